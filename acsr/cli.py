@@ -1,0 +1,49 @@
+"""The ``acsr`` command: ``acsr list`` and ``acsr run NAME [--quick] [--out DIR]``."""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import importlib
+import pkgutil
+from pathlib import Path
+from typing import Sequence
+
+__all__ = ["main", "list_experiments"]
+
+
+def list_experiments() -> dict[str, str]:
+    """Experiment name -> one-line description (read from the module docstring, so
+    listing imports nothing heavy)."""
+    import experiments
+
+    out: dict[str, str] = {}
+    for mod in pkgutil.iter_modules(experiments.__path__):
+        if mod.name.startswith("_") or mod.ispkg:
+            continue
+        path = Path(experiments.__path__[0]) / f"{mod.name}.py"
+        doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+        out[mod.name] = doc.strip().splitlines()[0] if doc.strip() else ""
+    return dict(sorted(out.items()))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="acsr", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="list experiments")
+    run = sub.add_parser("run", help="run an experiment")
+    run.add_argument("name")
+    args, rest = parser.parse_known_args(argv)
+    if args.command == "list":
+        for name, desc in list_experiments().items():
+            print(f"{name:28s} {desc}")
+        return 0
+    known = list_experiments()
+    if args.name not in known:
+        parser.error(f"unknown experiment {args.name!r}; one of: {', '.join(known)}")
+    module = importlib.import_module(f"experiments.{args.name}")
+    return int(module.main(rest) or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

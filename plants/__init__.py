@@ -1,0 +1,23 @@
+"""plants: what is controlled.
+
+ZeroDOF, SingleDOF          linear Resonant EHA models, python-control TFs (eq 4.1-4.13)
+baseline_strut_force        the baseline strut of eq 6.1
+LinearPlant                 a linear model wrapped as a sampled-data Plant for the loop
+ResonantEHA                 the nonlinear physical EHA (Chapter 4.4, 5.2) and its linearisation
+PoppetValve                 passive poppet check valve (eq 3.11-3.19), shared component
+PiezoPump                   the Chapter 3 piezo pump
+"""
+
+from acsr._lazy import lazy_exports
+
+_EXPORTS = {
+    "ZeroDOF": "linear",
+    "SingleDOF": "linear",
+    "baseline_strut_force": "linear",
+    "LinearPlant": "linear_plant",
+    "ResonantEHA": "eha",
+    "PoppetValve": "poppet",
+    "PiezoPump": "piezo_pump",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
