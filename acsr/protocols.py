@@ -14,7 +14,11 @@ Plant
     (state, outputs)``; named ``input_names`` (actuator commands), ``output_names`` (all
     recorded outputs), ``sensor_names`` (the subset a controller measures),
     ``state_names``; ``controller_info_data()`` with the model knowledge a controller may
-    use (e.g. the nominal secondary path).
+    use (e.g. the nominal secondary path). Optionally ``advance_many(state, t0, dt,
+    commands, phase0, omega, orders, amplitudes, phases) -> (state, outputs)`` runs
+    ``n`` samples open loop in one compiled call (``commands`` (n, n_act), ``phase0`` and
+    ``omega`` (n,), outputs (n, n_out) at the end of each sample); the loop uses it when
+    no controller has to run between samples (passive runs, batches, benchmarks).
 Controller
     ``reset(info)`` once, ``step(t, rotor_phase, rotor_speed, measurement) -> command``
     each sample, ``diagnostics() -> dict`` of what is worth recording.
