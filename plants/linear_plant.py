@@ -1,0 +1,311 @@
+"""A linear Resonant EHA model (:class:`~plants.linear.SingleDOF` or
+:class:`~plants.linear.ZeroDOF`) wrapped as a sampled-data :class:`acsr.protocols.Plant`.
+
+Integration is exact: over one sample the motor torque is held (ZOH) and each drive order
+is a harmonic oscillator ``(a sin phi_k, a cos phi_k)`` whose frequency is fixed, so the
+rotor (eq 4.10) plus the oscillators plus the held torque form one autonomous linear
+system ``z' = M z`` with ``z(t0 + dt) = expm(M dt) z(t0)``. ``expm(M dt)`` depends only on
+(blade-passing rate, harmonic orders, dt), not on the amplitudes (they scale the
+oscillator's initial state), and is cached.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from typing import Any
+
+import numpy as np
+from scipy.linalg import expm
+
+from acsr.protocols import Drive
+from plants.linear import SingleDOF, ZeroDOF
+
+__all__ = ["LinearPlant"]
+
+_CACHE_SIZE = 4096
+
+
+class LinearPlantError(FloatingPointError):
+    """A non-finite state or output in :class:`LinearPlant` (time and state named)."""
+
+
+class LinearPlant:
+    """Sampled-data plant of a linear Resonant EHA model, driven by gearbox displacement.
+
+    Parameters
+    ----------
+    model : SingleDOF or ZeroDOF
+        The linear model. A :class:`~plants.linear.SingleDOF` has the rotor dynamics of
+        eq 4.10 (states theta, omega). A :class:`~plants.linear.ZeroDOF` has no state of
+        its own: the rotor is locked to the piston (theta = (A/D) x, eq 4.1) and the
+        force is eq 4.4; the states returned are then that kinematic rotor angle and
+        speed.
+    name : str, optional
+        Name used in results and error messages.
+
+    Attributes
+    ----------
+    input_names : tuple of str
+        ``("T",)``: motor torque command [N m], held over the sample.
+    output_names : tuple of str
+        ``F_net`` [N] (eq 4.8, which includes c1 x_dot, or eq 4.4), ``theta_m`` [rad],
+        ``omega_m`` [rad/s], ``x`` [m], ``x_dot`` [m/s], ``torque`` [N m]; sampled at
+        the end of each interval.
+    sensor_names : tuple of str
+        ``("F_net",)``.
+    state_names : tuple of str
+        ``("theta", "omega")`` [rad, rad/s].
+
+    Notes
+    -----
+    Sign conventions are those of :mod:`plants.linear`: positive torque adds
+    ``+(A/D) T`` (low-pass filtered by the hydraulic spring for the single-DOF model) to
+    the fuselage force.
+    """
+
+    input_names = ("T",)
+    output_names = ("F_net", "theta_m", "omega_m", "x", "x_dot", "torque")
+    sensor_names = ("F_net",)
+    state_names = ("theta", "omega")
+
+    def __init__(self, model: SingleDOF | ZeroDOF, name: str | None = None) -> None:
+        if not isinstance(model, (SingleDOF, ZeroDOF)):
+            raise ValueError(
+                f"model must be a plants.SingleDOF or plants.ZeroDOF, got {type(model).__name__}")
+        self.model = model
+        self.name = name or f"linear_{'single' if isinstance(model, SingleDOF) else 'zero'}_dof"
+        self._single = isinstance(model, SingleDOF)
+        self._n = model.gear_ratio
+        self._cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
+
+    # -- protocol ----------------------------------------------------------------------
+    def reset(self, scenario: Any = None) -> np.ndarray:
+        """Return the zero state ``(theta, omega) = (0, 0)`` [rad, rad/s].
+
+        ``scenario`` is accepted for the protocol and not inspected.
+        """
+        self._cache.clear()
+        return np.zeros(2)
+
+    def controller_info_data(self) -> dict[str, Any]:
+        """Model knowledge for controllers.
+
+        Returns
+        -------
+        dict
+            ``secondary_path``: callable, frequencies [Hz] shape (m,) -> complex
+            F_net/T [N/(N m)] shape (m, 1, 1), from ``model.force_per_torque()``;
+            ``torque_to_null_force``: callable, frequencies [Hz] (m,) -> complex T/X
+            [N m/m] (m,); ``passive_force``: callable, [Hz] -> complex F/X [N/m] (m,);
+            ``motor_inertia`` [kg m^2]; ``gear_ratio`` A/D [rad/m];
+            ``hydraulic_stiffness`` k2 [N m/rad] (inf for a zero-DOF model);
+            ``model``: repr of the model.
+        """
+        model = self.model
+
+        def secondary_path(frequency_hz: np.ndarray) -> np.ndarray:
+            f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
+            return model.force_per_torque_response(f).reshape(-1, 1, 1)
+
+        return {
+            "secondary_path": secondary_path,
+            "torque_to_null_force": model.torque_response,
+            "passive_force": model.passive_force_response,
+            "motor_inertia": model.inertia,
+            "gear_ratio": self._n,
+            "hydraulic_stiffness": (model.hydraulic_stiffness if self._single else math.inf),
+            "model": repr(model),
+        }
+
+    def advance(self, state: np.ndarray, t0: float, dt: float, command: np.ndarray,
+                drive: Drive) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate one sample interval exactly.
+
+        Parameters
+        ----------
+        state : np.ndarray
+            ``(theta, omega)`` at ``t0`` [rad, rad/s], shape (2,).
+        t0 : float
+            Start time [s].
+        dt : float
+            Interval [s], > 0.
+        command : np.ndarray
+            Motor torque [N m], shape (1,), held over the interval.
+        drive : Drive
+            Gearbox displacement over the interval (see :mod:`acsr.protocols`).
+
+        Returns
+        -------
+        state : np.ndarray
+            ``(theta, omega)`` at ``t0 + dt``.
+        outputs : np.ndarray
+            Values of ``output_names`` at ``t0 + dt``, shape (6,).
+
+        Raises
+        ------
+        ValueError
+            For a bad state, interval, command or drive (before any work).
+        LinearPlantError
+            If the result is not finite (names the time and the state).
+        """
+        x0 = self._check_state(state)
+        dt = self._check_dt(dt)
+        torque = self._check_command(command)
+        orders, amps, phases = self._check_drive(drive)
+        return self._step(x0, float(t0), dt, torque, float(drive.phase0), float(drive.omega),
+                          orders, amps, phases)
+
+    def advance_many(self, state: np.ndarray, t0: float, dt: float, commands: np.ndarray,
+                     phase0: np.ndarray, omega: np.ndarray, orders: np.ndarray,
+                     amplitudes: np.ndarray, phases: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Run ``n`` samples open loop (see :mod:`acsr.protocols`).
+
+        Parameters
+        ----------
+        state : np.ndarray
+            Initial ``(theta, omega)`` [rad, rad/s].
+        t0 : float
+            Start time [s].
+        dt : float
+            Sample interval [s].
+        commands : np.ndarray
+            Torques [N m], shape (n, 1).
+        phase0, omega : np.ndarray
+            Blade-passing phase at each sample start [rad] and rate [rad/s], shape (n,).
+        orders, amplitudes, phases : np.ndarray
+            Drive harmonics (orders [-], amplitudes [m], phases [rad]), shape (k,).
+
+        Returns
+        -------
+        state : np.ndarray
+            Final state, shape (2,).
+        outputs : np.ndarray
+            Outputs at the end of each sample, shape (n, 6).
+        """
+        x = self._check_state(state)
+        dt = self._check_dt(dt)
+        cmds = np.asarray(commands, dtype=float).reshape(-1)
+        ph0 = np.asarray(phase0, dtype=float).reshape(-1)
+        om = np.asarray(omega, dtype=float).reshape(-1)
+        if not (cmds.shape == ph0.shape == om.shape):
+            raise ValueError(
+                f"commands {cmds.shape}, phase0 {ph0.shape} and omega {om.shape} must have "
+                "the same length n")
+        if not (np.all(np.isfinite(cmds)) and np.all(np.isfinite(ph0)) and np.all(np.isfinite(om))):
+            raise ValueError("commands [N m], phase0 [rad] and omega [rad/s] must be finite")
+        if np.any(om < 0):
+            raise ValueError(f"omega must be >= 0 rad/s, got min {om.min()} rad/s")
+        orders, amps, phs = self._check_drive(Drive(0.0, 0.0, orders, amplitudes, phases))
+        out = np.empty((cmds.size, len(self.output_names)))
+        for i in range(cmds.size):
+            x, out[i] = self._step(x, t0 + i * dt, dt, cmds[i], ph0[i], om[i], orders, amps, phs)
+        return x, out
+
+    # -- internals ---------------------------------------------------------------------
+    def _transition(self, omega: float, orders: np.ndarray, dt: float) -> np.ndarray:
+        """Top two rows of expm(M dt) for z = (theta, omega, s_1, c_1, ..., T) [cached]."""
+        key = (omega, dt, orders.tobytes())
+        phi = self._cache.get(key)
+        if phi is not None:
+            self._cache.move_to_end(key)
+            return phi
+        m = self.model
+        k = orders.size
+        size = 3 + 2 * k
+        a = np.zeros((size, size))
+        w = orders * omega
+        for j in range(k):  # d/dt (s, c) = w (c, -s)
+            a[2 + 2 * j, 3 + 2 * j] = w[j]
+            a[3 + 2 * j, 2 + 2 * j] = -w[j]
+        if self._single:
+            i, c2, k2, n = m.inertia, m.rotary_damping, m.hydraulic_stiffness, self._n
+            # eq 4.10: I theta'' = k2 (n x - theta) - c2 theta' - T, x = sum_j s_j
+            a[0, 1] = 1.0
+            a[1, 0] = -k2 / i
+            a[1, 1] = -c2 / i
+            a[1, 2:2 + 2 * k:2] = k2 * n / i
+            a[1, -1] = -1.0 / i
+        phi = expm(a * dt)[:2].copy()
+        self._cache[key] = phi
+        if len(self._cache) > _CACHE_SIZE:
+            self._cache.popitem(last=False)
+        return phi
+
+    def _step(self, x0, t0, dt, torque, phase0, omega, orders, amps, phases):
+        end_phase = orders * (phase0 + omega * dt) + phases
+        s1 = amps * np.sin(end_phase)
+        c1 = amps * np.cos(end_phase)
+        wk = orders * omega
+        x = float(np.sum(s1))
+        xd = float(np.sum(wk * c1))
+        n = self._n
+        m = self.model
+        if self._single:
+            phi = self._transition(omega, orders, dt)
+            start = orders * phase0 + phases
+            z = np.empty(3 + 2 * orders.size)
+            z[:2] = x0
+            z[2:-1:2] = amps * np.sin(start)
+            z[3:-1:2] = amps * np.cos(start)
+            z[-1] = torque
+            xs = phi @ z
+            # eq 4.8: F = c1 x' + k1 x + (A/D) k2 ((A/D) x - theta)
+            f = m.linear_damping * xd + m.strut_stiffness * x + n * m.hydraulic_stiffness * (
+                n * x - xs[0])
+        else:
+            xdd = float(np.sum(-wk * wk * s1))
+            xs = np.array([n * x, n * xd])  # eq 4.1: rigid transmission
+            # eq 4.4: F = (A/D)^2 I x'' + c x' + k x + (A/D) T
+            f = m.equivalent_mass * xdd + m.damping * xd + m.strut_stiffness * x + n * torque
+        out = np.array([f, xs[0], xs[1], x, xd, torque])
+        if not np.all(np.isfinite(out)):
+            raise LinearPlantError(
+                f"{self.name}: non-finite result at t = {t0 + dt:.6g} s, state (theta, omega) "
+                f"= {xs.tolist()} [rad, rad/s], outputs {dict(zip(self.output_names, out.tolist()))}")
+        return xs, out
+
+    @staticmethod
+    def _check_state(state) -> np.ndarray:
+        x = np.asarray(state, dtype=float).reshape(-1)
+        if x.shape != (2,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"state must be finite (theta [rad], omega [rad/s]), got {state!r}")
+        return x
+
+    @staticmethod
+    def _check_dt(dt) -> float:
+        from acsr.params import check_value
+
+        return check_value("dt", dt, "s")
+
+    @staticmethod
+    def _check_command(command) -> float:
+        c = np.asarray(command, dtype=float).reshape(-1)
+        if c.shape != (1,) or not math.isfinite(c[0]):
+            raise ValueError(f"command must be one finite torque [N m], got {command!r}")
+        return float(c[0])
+
+    @staticmethod
+    def _check_drive(drive: Drive):
+        orders = np.asarray(drive.orders, dtype=float).reshape(-1)
+        amps = np.asarray(drive.amplitudes, dtype=float).reshape(-1)
+        phases = np.asarray(drive.phases, dtype=float).reshape(-1)
+        if not (orders.shape == amps.shape == phases.shape):
+            raise ValueError(f"drive orders {orders.shape}, amplitudes {amps.shape} [m] and "
+                             f"phases {phases.shape} [rad] must have the same shape")
+        for label, v, unit in (("orders", orders, "-"), ("amplitudes", amps, "m"),
+                               ("phases", phases, "rad")):
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"drive.{label} must be finite [{unit}], got {v.tolist()}")
+        if not (math.isfinite(float(drive.phase0)) and math.isfinite(float(drive.omega))):
+            raise ValueError(f"drive.phase0 [rad] and drive.omega [rad/s] must be finite, got "
+                             f"{drive.phase0!r}, {drive.omega!r}")
+        if float(drive.omega) < 0:
+            raise ValueError(f"drive.omega = {drive.omega} rad/s must be >= 0")
+        if np.any(orders <= 0):
+            raise ValueError(f"drive.orders must be > 0, got {orders.tolist()}")
+        return orders, amps, phases
+
+    def __repr__(self) -> str:
+        return f"LinearPlant({self.model!r}, name={self.name!r})"
