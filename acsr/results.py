@@ -1,0 +1,313 @@
+"""Simulation results: time, named signals, metadata, harmonic analysis, save/load.
+
+A :class:`Result` holds the time vector ``time`` (n,) [s] and named signals, each
+time-first: (n,) for a scalar signal, (n, k) for a multichannel one. ``result["F_net"]``
+returns one. :func:`acsr.loop.simulate` records, at every sample time ``time[k]``:
+
+* every plant output (``F_net`` [N], ``P1`` [Pa], ...) as its own signal;
+* ``measurement`` (n, n_sensors): the sensor outputs plus noise/faults the controller
+  reads at ``time[k]`` (at the next step);
+* ``command`` (n, n_actuators) [N m]: the command held over the interval that ends at
+  ``time[k]`` (zero-order hold);
+* ``rotor_phase`` (n,) [rad]: the *unwrapped* blade-passing phase at ``time[k]``, and
+  ``rotor_speed`` (n,) [rad/s] the blade-passing rate held over the interval.
+
+Controller diagnostics are kept separately (``diagnostics``, on their own ``diagnostics_time``
+grid, usually decimated). Files are ``.npz`` with the metadata as a JSON string inside;
+no pickle is ever used.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Mapping, NamedTuple
+
+import numpy as np
+
+__all__ = ["Result", "Harmonics", "harmonic_analysis"]
+
+_TWO_PI = 2.0 * math.pi
+
+
+class Harmonics(NamedTuple):
+    """Harmonic content of a signal, sine convention ``y = mean + sum A_h sin(h phi + psi_h)``.
+
+    Attributes
+    ----------
+    amplitude : np.ndarray
+        Amplitude A_h of orders 1..n [signal unit], shape (n,) (or (n, k) multichannel).
+    phase : np.ndarray
+        Phase psi_h [rad] relative to the blade-passing phase phi (i.e. to the
+        displacement input's fundamental), in (-pi, pi].
+    """
+
+    amplitude: np.ndarray
+    phase: np.ndarray
+
+    @property
+    def phasor(self) -> np.ndarray:
+        """Complex amplitude ``A_h exp(i psi_h)``."""
+        return self.amplitude * np.exp(1j * self.phase)
+
+
+def _window(phase: np.ndarray, revolutions: float) -> int:
+    """First index of the last ``revolutions`` whole revolutions of an unwrapped phase."""
+    if phase[-1] - phase[0] < _TWO_PI * revolutions * (1.0 - 1e-9):
+        have = (phase[-1] - phase[0]) / _TWO_PI
+        raise ValueError(f"last_revolutions = {revolutions} but the record spans only "
+                         f"{have:.3f} revolutions")
+    target = phase[-1] - _TWO_PI * revolutions
+    # sample weights are the phase increment *into* each sample, so the window starts at
+    # the sample after the one closest to ``target``
+    i = int(np.searchsorted(phase, target))
+    if i > 0 and abs(phase[i - 1] - target) < abs(phase[i] - target):
+        i -= 1
+    return i + 1
+
+
+def harmonic_analysis(y: np.ndarray, phase: np.ndarray, n: int = 5,
+                      last_revolutions: float = 10) -> tuple[Harmonics, np.ndarray]:
+    """Fourier coefficients of ``y`` over its last whole revolutions of ``phase``.
+
+    The integral ``(1/(pi R)) int y exp(-i h phi) dphi`` is evaluated as a sum over samples
+    weighted by the phase increment into each sample. For a constant speed with an
+    integer number of samples per revolution this is the exact DFT over an integer
+    number of periods; with a speed schedule it follows the recorded phase.
+
+    Parameters
+    ----------
+    y : np.ndarray
+        Samples, shape (m,) or (m, k) [any unit].
+    phase : np.ndarray
+        Unwrapped blade-passing phase at the same samples [rad], shape (m,), increasing.
+    n : int
+        Highest order returned [-].
+    last_revolutions : float
+        Number of whole revolutions at the end of the record to analyse [-].
+
+    Returns
+    -------
+    Harmonics, np.ndarray
+        Amplitude and phase of orders 1..n; the mean over the window [unit of y].
+    """
+    if n < 1 or int(n) != n:
+        raise ValueError(f"n = {n!r} - must be a positive integer")
+    y = np.asarray(y, dtype=float)
+    phase = np.asarray(phase, dtype=float)
+    if y.shape[0] != phase.shape[0] or phase.shape[0] < 3:
+        raise ValueError(f"harmonic_analysis: y has {y.shape[0]} samples, phase "
+                         f"{phase.shape[0]} (need equal, >= 3)")
+    i0 = _window(phase, last_revolutions)
+    dphi = np.diff(phase)[i0 - 1:]
+    yw, pw = y[i0:], phase[i0:]
+    span = dphi.sum()
+    w = dphi / span
+    mean = np.tensordot(w, yw, axes=(0, 0))
+    orders = np.arange(1, int(n) + 1)
+    basis = np.exp(-1j * np.outer(pw, orders)) * dphi[:, None]  # (m, n)
+    z = np.tensordot(basis, yw, axes=(0, 0)) / (span / 2.0)  # (n,) or (n, k)
+    phasor = 1j * z  # sine convention: A exp(i psi) = i z
+    return Harmonics(np.abs(phasor), np.angle(phasor)), mean
+
+
+class Result:
+    """Time, named signals and metadata of one simulation.
+
+    Parameters
+    ----------
+    time : np.ndarray
+        Sample times [s], shape (n,).
+    signals : Mapping[str, np.ndarray]
+        Named signals, time-first, shape (n,) or (n, k).
+    metadata : Mapping[str, Any]
+        JSON-able description: ``plant``, ``controller``, ``scenario``,
+        ``sample_rate_hz``, names of channels ...
+    diagnostics_time : np.ndarray | None
+        Times of the controller diagnostics [s], shape (m,).
+    diagnostics : Mapping[str, np.ndarray] | None
+        Controller diagnostic scalars, each shape (m,).
+    """
+
+    def __init__(self, time: np.ndarray, signals: Mapping[str, np.ndarray],
+                 metadata: Mapping[str, Any] | None = None,
+                 diagnostics_time: np.ndarray | None = None,
+                 diagnostics: Mapping[str, np.ndarray] | None = None) -> None:
+        self.time = np.asarray(time, dtype=float)
+        n = self.time.shape[0]
+        self.signals: dict[str, np.ndarray] = {}
+        for name, value in signals.items():
+            arr = np.asarray(value)
+            if arr.shape[:1] != (n,):
+                raise ValueError(f"Result signal {name!r} has shape {arr.shape}; expected "
+                                 f"({n}, ...) to match time")
+            self.signals[name] = arr
+        self.metadata: dict[str, Any] = dict(metadata or {})
+        self.diagnostics_time = (np.zeros(0) if diagnostics_time is None
+                                 else np.asarray(diagnostics_time, dtype=float))
+        self.diagnostics: dict[str, np.ndarray] = {
+            k: np.asarray(v) for k, v in (diagnostics or {}).items()}
+        m = self.diagnostics_time.shape[0]
+        for k, v in self.diagnostics.items():
+            if v.shape[:1] != (m,):
+                raise ValueError(f"Result diagnostic {k!r} has shape {v.shape}; expected "
+                                 f"({m},) to match diagnostics_time")
+
+    # ---- access ----------------------------------------------------------------------
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            if name in self.diagnostics:
+                return self.diagnostics[name]
+            raise KeyError(f"no signal {name!r}; available: {sorted(self.signals)}") from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.signals
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Names of the recorded signals."""
+        return tuple(self.signals)
+
+    def __repr__(self) -> str:
+        dur = self.time[-1] - self.time[0] if self.time.size else 0.0
+        return (f"Result({self.time.size} samples, {dur:.3f} s, signals={list(self.signals)}, "
+                f"controller={self.metadata.get('controller', {}).get('name')!r})")
+
+    @property
+    def sample_rate_hz(self) -> float:
+        """Sample rate [Hz]."""
+        if "sample_rate_hz" in self.metadata:
+            return float(self.metadata["sample_rate_hz"])
+        return 1.0 / float(np.median(np.diff(self.time)))
+
+    def channel(self, name: str, index: int = 0) -> np.ndarray:
+        """One channel of a (possibly multichannel) signal, shape (n,)."""
+        arr = self[name]
+        return arr if arr.ndim == 1 else arr[:, index]
+
+    # ---- analysis --------------------------------------------------------------------
+    def _phase(self) -> np.ndarray:
+        if "rotor_phase" in self.signals:
+            return self.signals["rotor_phase"]
+        f = self.metadata.get("scenario", {}).get("frequency_hz")
+        if f is None:
+            raise ValueError("Result has no 'rotor_phase' signal and no scenario frequency")
+        return _TWO_PI * float(f) * self.time
+
+    def harmonics(self, signal: str, n: int = 5, last_revolutions: float = 10) -> Harmonics:
+        """Amplitude and phase of orders 1..n of ``signal`` over whole revolutions.
+
+        Parameters
+        ----------
+        signal : str
+            Signal name, e.g. ``"F_net"``.
+        n : int
+            Highest order [-].
+        last_revolutions : float
+            Number of whole revolutions at the end of the record [-].
+
+        Returns
+        -------
+        Harmonics
+            ``amplitude`` [signal unit] and ``phase`` [rad, relative to the displacement
+            input's fundamental], shape (n,) (or (n, k)).
+        """
+        h, _ = harmonic_analysis(self[signal], self._phase(), n, last_revolutions)
+        return h
+
+    def mean(self, signal: str, last_revolutions: float = 10) -> np.ndarray | float:
+        """Mean of ``signal`` over the last whole revolutions [signal unit]."""
+        _, m = harmonic_analysis(self[signal], self._phase(), 1, last_revolutions)
+        return m
+
+    def window(self, signal: str, last_revolutions: float = 10) -> np.ndarray:
+        """Samples of ``signal`` in the last whole revolutions, shape (m,) or (m, k)."""
+        i0 = _window(self._phase(), last_revolutions)
+        return self[signal][i0:]
+
+    def revolutions(self) -> float:
+        """Number of blade-passing revolutions recorded [-]."""
+        ph = self._phase()
+        return float((ph[-1] - ph[0]) / _TWO_PI)
+
+    # ---- persistence -----------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write ``path`` (``.npz`` appended if missing): arrays plus a JSON metadata
+        string; readable with ``allow_pickle=False``."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        arrays: dict[str, np.ndarray] = {"time": self.time,
+                                         "diagnostics_time": self.diagnostics_time}
+        for k, v in self.signals.items():
+            arrays[f"signal/{k}"] = v
+        for k, v in self.diagnostics.items():
+            arrays[f"diag/{k}"] = v
+        arrays["metadata_json"] = np.array(json.dumps(_jsonable(self.metadata)))
+        np.savez_compressed(path, **arrays)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Result":
+        """Read a file written by :meth:`save`."""
+        path = Path(path)
+        if not path.exists() and path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        with np.load(path, allow_pickle=False) as data:
+            signals = {k[len("signal/"):]: data[k] for k in data.files if k.startswith("signal/")}
+            diags = {k[len("diag/"):]: data[k] for k in data.files if k.startswith("diag/")}
+            metadata = json.loads(str(data["metadata_json"]))
+            return cls(data["time"], signals, metadata, data["diagnostics_time"], diags)
+
+    # ---- plotting --------------------------------------------------------------------
+    def plot(self, signals: tuple[str, ...] | None = None, fig=None):
+        """Plot signals against time, one axis each; return the matplotlib figure.
+
+        Parameters
+        ----------
+        signals : tuple[str, ...] | None
+            Names to plot; default ``F_net`` and ``command`` (those present).
+        """
+        from experiments._common import pyplot  # Agg backend when headless
+
+        plt = pyplot()
+        if signals is None:
+            signals = tuple(s for s in ("F_net", "command", "P1", "P2") if s in self.signals)
+            signals = signals or self.names[:2]
+        if fig is None:
+            fig, axes = plt.subplots(len(signals), 1, sharex=True, squeeze=False,
+                                     figsize=(8, 2.2 * len(signals)))
+            axes = axes[:, 0]
+        else:
+            axes = fig.subplots(len(signals), 1, sharex=True, squeeze=False)[:, 0]
+        for ax, name in zip(axes, signals):
+            ax.plot(self.time, self[name], lw=0.8)
+            ax.set_ylabel(name)
+            ax.grid(True, alpha=0.3)
+        axes[-1].set_xlabel("time [s]")
+        title = self.metadata.get("controller", {}).get("name")
+        if title:
+            axes[0].set_title(str(title))
+        return fig
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if math.isfinite(v) else str(v)
+    if obj is None or isinstance(obj, (str, int)):
+        return obj
+    return repr(obj)
