@@ -20,7 +20,8 @@ from plants import SingleDOF, ZeroDOF, baseline_strut_force
 
 def _tf_at(tf, f_hz):
     """Evaluate a python-control TF at s = j 2 pi f (python-control's own evaluator)."""
-    return np.array([complex(tf(2j * np.pi * f)) for f in np.atleast_1d(f_hz)])
+    return np.asarray(tf(2j * np.pi * np.atleast_1d(np.asarray(f_hz, dtype=float))),
+                      dtype=complex).reshape(-1)
 
 
 # ---------------------------------------------------------------- Table 4.1 values
