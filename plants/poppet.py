@@ -303,6 +303,17 @@ class PoppetValve:
         """Net flow Q = Q0 + A_Va u (eq 3.11) [m^3/s]."""
         return float(poppet_flow(float(state[1]), float(state[2]), self.constants))
 
+    def static_lift(self, p_up: float, p_down: float) -> float:
+        """Lift at rest (v = 0) under a constant pressure difference, eq 3.16-3.18 [m]."""
+        c = self.constants
+        f = c[I_AREA] * c[I_CF] * (float(p_up) - float(p_down)) - c[I_PRELOAD]
+        x = f / c[I_K_SPRING]
+        if x < 0.0:
+            x = f / (c[I_K_SPRING] + c[I_K_STOP])
+        elif x > c[I_LIFT]:
+            x = (f + c[I_K_STOP] * c[I_LIFT]) / (c[I_K_SPRING] + c[I_K_STOP])
+        return float(x)
+
     def steady_flow(self, p_up: float, p_down: float) -> float:
         """Quasi-steady orifice flow at the static lift for pressure difference dp [m^3/s].
 
@@ -311,13 +322,7 @@ class PoppetValve:
         """
         c = self.constants
         dp = float(p_up) - float(p_down)
-        f = c[I_AREA] * c[I_CF] * dp - c[I_PRELOAD]
-        x = f / c[I_K_SPRING]
-        if x < 0.0:
-            x = f / (c[I_K_SPRING] + c[I_K_STOP])
-        elif x > c[I_LIFT]:
-            x = (f + c[I_K_STOP] * c[I_LIFT]) / (c[I_K_SPRING] + c[I_K_STOP])
-        a = poppet_orifice_area(x, c)
+        a = poppet_orifice_area(self.static_lift(p_up, p_down), c)
         return float(np.sign(dp) * c[I_CD] * a * math.sqrt(2.0 * abs(dp) / c[I_DENSITY]))
 
     def ideal_flow(self, p_up: float, p_down: float) -> float:
