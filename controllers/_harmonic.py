@@ -1,0 +1,403 @@
+"""Private helpers shared by the harmonic controllers (FxLMS, HHC, QPAllocator).
+
+Phasor convention used throughout ``controllers``: a real signal at order ``k`` of the
+blade-passing phase ``phi`` is ``Re{c e^{i k phi}} = a cos(k phi) + b sin(k phi)`` with
+the complex phasor ``c = a - i b``. A secondary path ``T`` maps the command phasor to the
+sensor phasor in steady state: ``z_k = d_k + T_k u_k``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from acsr.params import check_value
+from acsr.protocols import ControllerInfo
+
+__all__ = [
+    "PhaseClock",
+    "DivergenceWatchdog",
+    "synthesise",
+    "project_to_limits",
+    "check_measurement",
+    "default_info",
+]
+
+TWO_PI = 2.0 * math.pi
+
+
+def default_info() -> ControllerInfo:
+    """A ControllerInfo for stand-alone use (2 kHz, orders 1..5, one channel)."""
+    return ControllerInfo(sample_rate_hz=2000.0)
+
+
+class PhaseClock:
+    """Counts fundamental revolutions from the (wrapped or unwrapped) rotor phase.
+
+    ``update(phase)`` returns True once per completed revolution of the blade-passing
+    phase; ``revolutions`` is the accumulated count [rev] (float).
+    """
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self._last: float | None = None
+        self.revolutions = 0.0
+        self.completed = 0
+
+    def update(self, phase: float) -> bool:
+        if self._last is None:
+            self._last = phase
+            return False
+        d = (phase - self._last + math.pi) % TWO_PI - math.pi  # wrapped increment [rad]
+        self._last = phase
+        self.revolutions += d / TWO_PI
+        n = int(math.floor(self.revolutions + 1e-12))
+        if n > self.completed:
+            self.completed = n
+            return True
+        return False
+
+
+class DivergenceWatchdog:
+    """Detects a growing residual over consecutive updates.
+
+    ``observe(residual)`` takes one non-negative residual per update (e.g. the summed
+    sensor variance over a revolution). ``reference(residual)`` records residuals of the
+    passive start (before adaptation); the largest is the reference, so the plant's
+    start-up transient does not count as divergence. The adaptation is declared
+    divergent when the residual has grown on ``patience`` consecutive updates **and**
+    exceeds ``ratio`` times the reference (worse than passive and still growing), or
+    when it is not finite.
+
+    Parameters
+    ----------
+    patience : int
+        Consecutive growing updates required [-].
+    ratio : float
+        Residual relative to the reference residual that counts as divergence [-]
+        (power ratio; 2.0 = +3 dB).
+    """
+
+    def __init__(self, patience: int = 4, ratio: float = 2.0) -> None:
+        if int(patience) != patience or patience < 1:
+            raise ValueError(f"DivergenceWatchdog.patience = {patience!r} [-]: integer >= 1")
+        self.patience = int(patience)
+        self.ratio = check_value("DivergenceWatchdog.ratio", ratio, "-")
+        self.reset()
+
+    def reset(self) -> None:
+        self.reference: float | None = None
+        self._last = math.inf
+        self._growing = 0
+        self.tripped = False
+        self.reason = ""
+
+    def reference_residual(self, residual: float) -> None:
+        if math.isfinite(residual):
+            self.reference = max(self.reference or 0.0, residual)
+
+    def observe(self, residual: float, when: str = "") -> bool:
+        if self.tripped:
+            return True
+        if not math.isfinite(residual):
+            self.tripped, self.reason = True, f"non-finite residual {residual} at {when}"
+            return True
+        if self.reference is None:
+            self.reference = max(residual, 1e-300)
+        self._growing = self._growing + 1 if residual > self._last else 0
+        self._last = residual
+        if self._growing >= self.patience and residual > self.ratio * self.reference:
+            self.tripped = True
+            self.reason = (f"residual grew on {self._growing} consecutive updates to "
+                           f"{residual:.4g} (> {self.ratio} x reference {self.reference:.4g}) "
+                           f"at {when}")
+        return self.tripped
+
+
+def synthesise(offset: np.ndarray, u: np.ndarray, phase: float, orders: np.ndarray) -> np.ndarray:
+    """Command ``offset + sum_k Re{u_k e^{i k phase}}`` per actuator.
+
+    Parameters
+    ----------
+    offset : np.ndarray
+        Mean torque per actuator [N m], shape (n_a,).
+    u : np.ndarray
+        Complex torque phasors [N m], shape (m, n_a).
+    phase : float
+        Blade-passing phase [rad].
+    orders : np.ndarray
+        Harmonic orders, shape (m,).
+    """
+    e = np.exp(1j * orders * phase)
+    return offset + (u * e[:, None]).real.sum(axis=0)
+
+
+def project_to_limits(offset: np.ndarray, u: np.ndarray, peak: float,
+                      rms: float) -> tuple[np.ndarray, bool]:
+    """Scale the harmonic phasors so that the worst-case peak and the RMS fit the limits.
+
+    Worst-case peak per actuator: ``|offset| + sum_k |u_k| <= peak`` [N m]; RMS:
+    ``sqrt(offset^2 + sum_k |u_k|^2 / 2) <= rms`` [N m]. The offset is kept, the dynamic
+    part scaled down uniformly (this is the anti-windup: the adapted weights never ask for
+    more than the actuator can give, so nothing accumulates behind a clip).
+
+    Returns
+    -------
+    u : np.ndarray
+        Projected phasors [N m], shape (m, n_a).
+    active : bool
+        True if a limit was active (scaling applied).
+    """
+    u = np.array(u, dtype=complex, copy=True)
+    active = False
+    for a in range(u.shape[1]):
+        mag = np.abs(u[:, a])
+        room_peak = max(peak - abs(offset[a]), 0.0)
+        room_rms = math.sqrt(max(rms * rms - offset[a] ** 2, 0.0))
+        s_peak = room_peak / mag.sum() if mag.sum() > room_peak else 1.0
+        dyn_rms = math.sqrt(0.5 * float(np.sum(mag * mag)))
+        s_rms = room_rms / dyn_rms if dyn_rms > room_rms else 1.0
+        s = min(s_peak, s_rms)
+        if s < 1.0:
+            u[:, a] *= s * (1.0 - 1e-12)
+            active = True
+    return u, active
+
+
+def check_measurement(measurement: Any, n_sensors: int, t: float, who: str) -> np.ndarray:
+    """Measurement as a float array of shape (n_sensors,); raise on a non-finite value."""
+    y = np.asarray(measurement, dtype=float).reshape(-1)
+    if y.shape[0] < n_sensors:
+        raise ValueError(f"{who}.step: measurement has {y.shape[0]} entries, "
+                         f"expected n_sensors = {n_sensors}")
+    y = y[:n_sensors]
+    if not np.all(np.isfinite(y)):
+        raise FloatingPointError(f"{who}.step: non-finite measurement {y} at t = {t} s")
+    return y
+
+
+def zoh_factor(frequency_hz: np.ndarray, sample_rate_hz: float) -> np.ndarray:
+    """Frequency response of the zero-order hold plus the half-sample it adds [-]:
+    ``e^{-i w Ts/2} sinc(w Ts/2)``, shape of ``frequency_hz``.
+
+    The controller's command is held over each sample, so a continuous-time model of
+    the plant (``force_per_torque()``) seen from the sampled controller is multiplied by
+    this factor (measurement at the sample instant, command held after it).
+    """
+    x = np.pi * np.asarray(frequency_hz, dtype=float) / sample_rate_hz  # w Ts / 2
+    return np.exp(-1j * x) * np.sinc(x / np.pi)
+
+
+def drive_sign(offset_nm: float) -> float:
+    """Direction in which the pump shaft is kept loaded: the sign of the offset torque
+    (the thesis's -1 N m: negative), +1 for a zero offset."""
+    return -1.0 if offset_nm < 0 else 1.0
+
+
+def cavitation_mean_torque_limit(plant_data: Any) -> float:
+    """Largest |mean torque| [N m] the chambers allow before the low side reaches the
+    vapour pressure, from ``plant_data``; ``inf`` when the plant does not publish it.
+
+    A mean torque ``T0`` holds a mean pressure difference ``T0 / D`` across the pump
+    (torque balance on the pump, eq 5.6 with steady shaft, D in m^3/rad); with both
+    chambers precharged to ``p_s`` and equal volumes it raises one side and lowers the
+    other by ``T0 / (2 D)``; the low side must stay above ``p_v`` (absolute):
+    ``|T0| <= 2 D (p_s - p_v)``. Keys read: ``max_mean_torque_nm`` (used directly), or
+    ``system_pressure`` [Pa], ``vapour_pressure`` [Pa] and ``pump_displacement``
+    [m^3/rad].
+    """
+    if not plant_data:
+        return math.inf
+    if "max_mean_torque_nm" in plant_data:
+        return float(plant_data["max_mean_torque_nm"])
+    try:
+        ps = float(plant_data["system_pressure"])
+        pv = float(plant_data["vapour_pressure"])
+        d = float(plant_data["pump_displacement"])
+    except (KeyError, TypeError, ValueError):
+        return math.inf
+    lim = 2.0 * d * (ps - pv)
+    return lim if lim > 0 else math.inf
+
+
+class HarmonicControllerBase:
+    """Shared machinery of FxLMS, HHC and QPAllocator (private).
+
+    Owns the command ``offset + sum_k Re{u_k e^{i k phi}}`` (``self.u`` phasors (m, n_a)
+    [N m]), the limits (worst-case peak and RMS projection = anti-windup, then a hard
+    clip), the revolution clock, the per-revolution residual (variance of each sensor
+    over the revolution) and the divergence watchdog with its offset-only fallback.
+    Subclasses implement ``_adapt(t, phase, speed, y, x)`` (per sample) and
+    ``_on_revolution(t, speed)``.
+    """
+
+    name = "harmonic"
+
+    def __init__(self, secondary_path: Any = None, offset: str = "fixed",
+                 offset_margin_nm: float = 0.3, start_revolutions: float = 2.0,
+                 watchdog_patience: int = 4, watchdog_ratio: float = 2.0) -> None:
+        from controllers.secondary_path import SecondaryPath
+
+        if offset not in ("fixed", "managed"):
+            raise ValueError(f"{type(self).__name__}.offset = {offset!r}: 'fixed' or 'managed'")
+        self.offset_mode = offset
+        self.offset_margin_nm = check_value(f"{type(self).__name__}.offset_margin_nm",
+                                            offset_margin_nm, "N m", "nonnegative")
+        self.start_revolutions = check_value(f"{type(self).__name__}.start_revolutions",
+                                             start_revolutions, "rev", "nonnegative")
+        if secondary_path is None:
+            secondary_path = SecondaryPath()
+        elif not isinstance(secondary_path, SecondaryPath):
+            secondary_path = SecondaryPath(secondary_path)
+        self.secondary_path = secondary_path
+        self.watchdog = DivergenceWatchdog(watchdog_patience, watchdog_ratio)
+        self.info: ControllerInfo | None = None
+
+    # -------------------------------------------------------------- contract
+    def reset(self, info: ControllerInfo) -> None:
+        """Bind to ``info`` (sample rate, harmonics, channels, limits, model)."""
+        if not isinstance(info, ControllerInfo):
+            raise ValueError(f"{type(self).__name__}.reset: info must be an acsr.ControllerInfo, "
+                             f"got {type(info).__name__}")
+        self.info = info
+        self.orders = np.asarray(info.harmonics, dtype=float)
+        m, na, ns = len(self.orders), info.n_actuators, info.n_sensors
+        self.n_a, self.n_s = na, ns
+        self.fs = info.sample_rate_hz
+        self.u = np.zeros((m, na), complex)
+        self.sign = drive_sign(info.offset_torque_nm)
+        self.mean_limit = min(cavitation_mean_torque_limit(info.plant_data),
+                              info.torque_limit_nm)
+        self.offset = np.full(na, info.offset_torque_nm)
+        self.secondary_path.reset(info)
+        self.watchdog.reset()
+        self.clock = PhaseClock()
+        self.fallback = False
+        self.fallback_reason = ""
+        self.limit_active = False
+        self.clip_count = 0
+        self._sum = np.zeros(ns)
+        self._sum2 = np.zeros(ns)
+        self._count = 0
+        self.residual = math.nan
+        self.residual_history: list[float] = []
+        self.t = 0.0
+        self._update_offset()
+        self._reset_algorithm()
+
+    def step(self, t: float, rotor_phase: float, rotor_speed: float,
+             measurement: np.ndarray) -> np.ndarray:
+        """One sample: measurement -> command [N m], shape (n_actuators,)."""
+        if self.info is None:
+            raise RuntimeError(f"{type(self).__name__}.step called before reset(info)")
+        y = check_measurement(measurement, self.n_s, t, type(self).__name__)
+        self.t = t
+        new_rev = self.clock.update(rotor_phase)
+        self._sum += y
+        self._sum2 += y * y
+        self._count += 1
+        self._observe(rotor_phase, y)
+        if new_rev:
+            n = max(self._count, 1)
+            var = self._sum2 / n - (self._sum / n) ** 2
+            self.residual = float(np.sum(np.maximum(var, 0.0)))
+            self.residual_history.append(self.residual)
+            self._sum[:] = 0.0
+            self._sum2[:] = 0.0
+            self._count = 0
+            if not self.fallback:
+                if self.clock.revolutions < self.start_revolutions + 1.0 - 1e-9:
+                    self.watchdog.reference_residual(self.residual)
+                elif self.watchdog.observe(self.residual, f"t = {t:.4f} s"):
+                    self._enter_fallback(self.watchdog.reason)
+                if not self.fallback:
+                    self._on_revolution(t, rotor_speed)
+        if not self.fallback and self.clock.revolutions >= self.start_revolutions:
+            self._adapt(t, rotor_phase, rotor_speed, y)
+        return self._command(rotor_phase)
+
+    # -------------------------------------------------------------- helpers
+    def _enter_fallback(self, reason: str) -> None:
+        self.fallback = True
+        self.fallback_reason = f"divergence detected, offset-only fallback: {reason}"
+        self.u[:] = 0.0
+        self.offset[:] = self.info.offset_torque_nm
+        self._on_fallback()
+
+    def _on_fallback(self) -> None:  # pragma: no cover - hook
+        pass
+
+    def _reset_algorithm(self) -> None:  # pragma: no cover - hook
+        pass
+
+    def _observe(self, phase: float, y: np.ndarray) -> None:  # pragma: no cover - hook
+        pass
+
+    def _on_revolution(self, t: float, rotor_speed: float) -> None:  # pragma: no cover
+        pass
+
+    def _adapt(self, t: float, phase: float, speed: float, y: np.ndarray) -> None:  # pragma: no cover
+        pass
+
+    def _update_offset(self) -> None:
+        """Managed offset: just enough mean torque to keep the command from reversing
+        (``|mean| = margin + sum_k |u_k|``, bounded by the cavitation limit)."""
+        if self.offset_mode == "managed":
+            need = self.offset_margin_nm + np.abs(self.u).sum(axis=0)
+            self.offset = self.sign * np.minimum(need, self.mean_limit)
+
+    def _limit(self) -> None:
+        info = self.info
+        self._update_offset()
+        self.u, active = project_to_limits(self.offset, self.u, info.torque_limit_nm,
+                                           info.rms_torque_limit_nm)
+        if active:
+            self._update_offset()
+        self.limit_active = active
+
+    def _command(self, phase: float) -> np.ndarray:
+        cmd = synthesise(self.offset, self.u, phase, self.orders)
+        lim = self.info.torque_limit_nm
+        if np.any(np.abs(cmd) > lim) or not np.all(np.isfinite(cmd)):
+            self.clip_count += 1
+            if not np.all(np.isfinite(cmd)):
+                self._enter_fallback(f"non-finite command at t = {self.t:.4f} s")
+                cmd = synthesise(self.offset, self.u, phase, self.orders)
+            cmd = np.clip(cmd, -lim, lim)
+        return cmd
+
+    def model_matrix(self, rotor_speed: float | None) -> np.ndarray:
+        """Secondary-path estimate seen by the sampled controller (ZOH included for a
+        model or array source), sensor units per N m, shape (m, n_s, n_a)."""
+        sp = self.secondary_path
+        T = sp.matrix(rotor_speed)
+        if sp.identify is None:
+            f = (abs(rotor_speed) / (2 * math.pi) if (rotor_speed and sp.track_speed)
+                 else self.info.nominal_frequency_hz)
+            T = T * zoh_factor(self.orders * f, self.fs)[:, None, None]
+        return T
+
+    def _base_diagnostics(self) -> dict[str, Any]:
+        """Scalar diagnostics (the loop records scalars): per harmonic ``k`` and actuator
+        ``a`` the command amplitude ``u_abs_nm_h{k}_a{a}`` [N m] and phase
+        ``u_phase_deg_h{k}_a{a}`` [deg]; ``offset_nm_a{a}`` [N m]; the last revolution's
+        residual (summed sensor variance, sensor units^2); revolutions; fallback flags."""
+        out: dict[str, Any] = {}
+        for j, k in enumerate(self.orders.astype(int)):
+            for a in range(self.n_a):
+                out[f"u_abs_nm_h{k}_a{a}"] = float(abs(self.u[j, a]))
+                out[f"u_phase_deg_h{k}_a{a}"] = float(np.degrees(np.angle(self.u[j, a])))
+        for a in range(self.n_a):
+            out[f"offset_nm_a{a}"] = float(self.offset[a])
+        out.update({
+            "residual": self.residual,
+            "revolutions": self.clock.revolutions,
+            "fallback": self.fallback,
+            "limit_active": self.limit_active,
+            "clip_count": self.clip_count,
+        })
+        return out

@@ -1,0 +1,203 @@
+"""Filtered-x LMS on sine/cosine references of each harmonic of the rotor phase."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from acsr.params import check_value
+from acsr.protocols import ControllerInfo
+from controllers._harmonic import HarmonicControllerBase
+from controllers.kalman import KalmanHarmonicEstimator
+
+__all__ = ["FxLMS"]
+
+
+class FxLMS(HarmonicControllerBase):
+    """Narrow-band filtered-x LMS, one complex weight per harmonic and actuator.
+
+    Command ``u(t) = offset + sum_k Re{W_k e^{i k phi}}`` (``W_k`` = ``self.u[k]`` [N m]).
+    The reference ``e^{i k phi}`` comes from the rotor phase; filtered by the secondary
+    path estimate it is ``T_hat_k e^{i k phi}``, and the instantaneous gradient of
+    ``|e|^2 / 2`` with respect to ``W_k`` gives the update (per sample)::
+
+        W_k <- (1 - nu / N) W_k - mu_k conj(e^{i k phi}) T_hat_k^H e(t)
+
+    ``e`` is the measurement with its running mean removed (``error="raw"``, the
+    classical form). With ``error="kalman"`` (default) the instantaneous product is
+    replaced by its harmonic-by-harmonic content: ``conj(e^{i k phi}) e(t)`` by the
+    :class:`KalmanHarmonicEstimator`'s phasor ``z_k / 2`` (its exact average over a
+    revolution). The classical form lets the error at order ``j`` ripple the weight of
+    order ``k`` at ``(j - k)`` per revolution, which re-enters as command at order ``j``;
+    on the proof-of-concept plant, whose hydraulic resonance sits near the 2nd harmonic
+    (|T_2| ~ 6 |T_1|), that cross-coupling makes ``step_size = 0.25`` unstable with
+    ``error="raw"`` (measured; stable at 0.1 but 3x slower). Averaged over a revolution
+    (quasi-static plant) the weights follow ``dW_k/dn = -(mu_k / 2) T_hat_k^H (d_k + T_k
+    W_k)``: they converge when every eigenvalue of ``T_hat_k^H T_k`` has a positive real
+    part -- for one channel ``Re{conj(T_hat) T} > 0``, a phase error below 90 deg
+    (:meth:`convergence_condition`). The step is normalised,
+    ``mu_k = 2 alpha / (N lambda_max(T_hat_k^H T_hat_k))`` with ``N`` samples per
+    revolution, so that with an exact path the error decays as ``exp(-alpha n)`` after
+    ``n`` revolutions. Torque limits are enforced by projecting the weights (peak and RMS,
+    see ``_harmonic.project_to_limits``), which is the anti-windup: nothing accumulates
+    behind a clip.
+
+    Parameters
+    ----------
+    step_size : float
+        Normalised step ``alpha`` [1/rev] (fraction of the error removed per revolution,
+        continuous-time rate). Default 0.25: 30 dB in about 14 revolutions.
+    leakage : float
+        Leakage ``nu`` [1/rev]; biases the optimum slightly, bounds the weights.
+    error : {"kalman", "raw"}
+        Gradient from the estimator's harmonic phasors, or the raw sample (see above).
+    estimator : KalmanHarmonicEstimator or None
+        Estimator for ``error="kalman"`` (default: one-revolution time constant).
+    secondary_path : SecondaryPath, array, callable or None
+        Secondary-path estimate; None: the plant's model (``ControllerInfo.secondary_path``).
+    offset : {"fixed", "managed"}
+        Mean torque: the scenario's fixed offset, or just enough to keep the command
+        from reversing (``margin + sum |W_k|``).
+    offset_margin_nm : float
+        Margin of the managed offset [N m].
+    start_revolutions : float
+        Revolutions of passive running before adaptation starts [rev] (the first
+        residuals are the watchdog's reference).
+    watchdog_patience, watchdog_ratio : int, float
+        Divergence detection (see ``DivergenceWatchdog``).
+    """
+
+    name = "fxlms"
+
+    def __init__(self, step_size: float = 0.25, leakage: float = 1e-4,
+                 error: str = "kalman", estimator: KalmanHarmonicEstimator | None = None,
+                 secondary_path: Any = None, offset: str = "fixed",
+                 offset_margin_nm: float = 0.3, start_revolutions: float = 2.0,
+                 watchdog_patience: int = 4, watchdog_ratio: float = 2.0) -> None:
+        self.step_size = check_value("FxLMS.step_size", step_size, "1/rev")
+        self.leakage = check_value("FxLMS.leakage", leakage, "1/rev", "nonnegative")
+        if error not in ("kalman", "raw"):
+            raise ValueError(f"FxLMS.error = {error!r}: 'kalman' or 'raw'")
+        self.error = error
+        self.estimator = estimator
+        super().__init__(secondary_path, offset, offset_margin_nm, start_revolutions,
+                         watchdog_patience, watchdog_ratio)
+        if self.secondary_path.identify is not None:
+            raise ValueError("FxLMS.secondary_path: online identification is implemented for "
+                             "the block-rate controllers (HHC, QPAllocator); give FxLMS a model "
+                             "or an array")
+
+    def reset(self, info: ControllerInfo) -> None:
+        """Bind to ``info`` and zero the weights."""
+        super().reset(info)
+
+    def _reset_algorithm(self) -> None:
+        if self.error == "kalman":
+            if self.estimator is None or self.estimator.harmonics != tuple(self.info.harmonics):
+                self.estimator = KalmanHarmonicEstimator(self.info.harmonics)
+            self.estimator.reset(self.info)
+        self._dc = np.zeros(self.n_s)
+        self._dc_init = False
+        self._set_path(None)
+
+    def _set_path(self, rotor_speed: float | None) -> None:
+        T = self.model_matrix(rotor_speed)
+        self.T_hat = T
+        self._TH = np.conj(np.transpose(T, (0, 2, 1)))  # (m, n_a, n_s)
+        lam = np.array([np.linalg.eigvalsh(Tk.conj().T @ Tk).max() for Tk in T])
+        if np.any(lam <= 0):
+            raise ValueError("FxLMS: secondary-path estimate has a zero gain at a harmonic")
+        w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
+        self.samples_per_rev = self.fs * 2 * math.pi / w
+        self.mu = 2.0 * self.step_size / (self.samples_per_rev * lam)  # normalised step
+        self._leak = 1.0 - self.leakage / self.samples_per_rev
+
+    def _on_revolution(self, t: float, rotor_speed: float) -> None:
+        if self.secondary_path.track_speed and self.secondary_path._model is not None:
+            self._set_path(rotor_speed)
+
+    def _observe(self, phase: float, y: np.ndarray) -> None:
+        if self.error == "kalman":
+            self.estimator.step(y, phase)
+
+    def _adapt(self, t: float, phase: float, speed: float, y: np.ndarray) -> None:
+        if self.error == "kalman":
+            z = self.estimator.phasors()  # (m, n_s)
+            g = 0.5 * np.einsum("kas,ks->ka", self._TH, z)  # <conj(x) T^H e> = T^H z / 2
+            self.u *= self._leak
+            self.u -= self.mu[:, None] * g
+        else:
+            if not self._dc_init:
+                self._dc[:] = y
+                self._dc_init = True
+            self._dc += (y - self._dc) / self.samples_per_rev  # running mean, ~1 rev
+            e = y - self._dc
+            xc = np.exp(-1j * self.orders * phase)  # conj(e^{i k phi})
+            g = self._TH @ e  # T_hat_k^H e, (m, n_a)
+            self.u *= self._leak
+            self.u -= (self.mu * xc)[:, None] * g
+        info = self.info
+        if self.offset_mode == "managed":
+            self._update_offset()
+        if np.any(np.abs(self.offset) + np.abs(self.u).sum(axis=0) > info.torque_limit_nm) or \
+                np.any(self.offset ** 2 + 0.5 * (np.abs(self.u) ** 2).sum(axis=0)
+                       > info.rms_torque_limit_nm ** 2):
+            self._limit()
+        else:
+            self.limit_active = False
+
+    # -------------------------------------------------------------- analysis
+    def convergence_condition(self, T_true: np.ndarray) -> np.ndarray:
+        """Smallest real part of the eigenvalues of ``T_hat_k^H T_k`` per harmonic
+        (sensor units^2 per N m^2), shape (m,); the averaged update converges when all
+        are > 0 (one channel: ``Re{conj(T_hat) T} > 0``, phase error < 90 deg).
+
+        Parameters
+        ----------
+        T_true : np.ndarray
+            True (sampled) secondary path, shape (m, n_s, n_a).
+        """
+        T = np.asarray(T_true, complex).reshape(self.T_hat.shape)
+        return np.array([np.linalg.eigvals(self._TH[k] @ T[k]).real.min()
+                         for k in range(T.shape[0])])
+
+    def step_size_bound(self, T_true: np.ndarray) -> np.ndarray:
+        """Largest stable ``alpha`` [1/rev] per harmonic from the averaged per-sample map
+        ``W <- (1 - mu/2 lambda) W``: ``alpha < 2 N lambda_max(T_hat^H T_hat) Re(l) /
+        |l|^2`` over the eigenvalues ``l`` of ``T_hat^H T`` (0 when one has
+        ``Re(l) <= 0``). Quasi-static: the plant's own lag lowers the practical bound.
+
+        Parameters
+        ----------
+        T_true : np.ndarray
+            True (sampled) secondary path, shape (m, n_s, n_a).
+        """
+        T = np.asarray(T_true, complex).reshape(self.T_hat.shape)
+        out = np.empty(T.shape[0])
+        for k in range(T.shape[0]):
+            lam_hat = np.linalg.eigvalsh(self._TH[k] @ self.T_hat[k]).max()
+            ls = np.linalg.eigvals(self._TH[k] @ T[k])
+            if np.any(ls.real <= 0):
+                out[k] = 0.0
+            else:
+                out[k] = float(np.min(2 * self.samples_per_rev * lam_hat * ls.real
+                                      / np.abs(ls) ** 2))
+        return out
+
+    def diagnostics(self) -> dict[str, Any]:
+        """Weights, offset, residual, normalised step, fallback flags (scalars)."""
+        out = self._base_diagnostics()
+        out["step_size_per_rev"] = self.step_size
+        for j, k in enumerate(self.orders.astype(int)):
+            out[f"mu_h{k}"] = float(self.mu[j])
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        """Settings for result metadata."""
+        return {"step_size_per_rev": self.step_size, "error": self.error, "leakage_per_rev": self.leakage,
+                "offset": self.offset_mode, "offset_margin_nm": self.offset_margin_nm,
+                "start_revolutions": self.start_revolutions,
+                "secondary_path_gain_factor": self.secondary_path.gain_factor,
+                "secondary_path_phase_offset_deg": self.secondary_path.phase_offset_deg}
