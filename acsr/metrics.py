@@ -1,0 +1,249 @@
+"""Figures of merit of a :class:`~acsr.results.Result` (Chapter 6 quantities).
+
+All functions analyse whole revolutions at the end of the record (``last_revolutions``)
+unless they take an array.
+
+fundamental, harmonic_amplitudes     per-harmonic amplitude of a signal [signal unit]
+rms                                  RMS of the dynamic part (mean removed) [signal unit]
+rms_equivalent_amplitude             sqrt(2) x RMS: equals the amplitude of a pure sinusoid
+baseline_strut_harmonics, baseline_strut_rms
+                                     the baseline strut of eq 6.1 for the same input [N]
+attenuation_db                       20 log10(reference / value) [dB]
+torque_peak, torque_rms, torque_harmonics
+                                     of the command (or any torque signal) [N m]
+torque_reversals                     sign changes with a hysteresis band [-]
+mean_electrical_power                [W]
+fundamental_per_revolution, convergence_revolutions
+                                     fundamental of each single revolution; first revolution
+                                     after which it stays within 1 dB of its final value
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from acsr.params import check_value
+from acsr.results import Result, harmonic_analysis
+from acsr.scenarios import Scenario
+
+__all__ = [
+    "BASELINE_STRUT_DAMPING",
+    "PROOF_OF_CONCEPT_STRUT_STIFFNESS",
+    "fundamental",
+    "harmonic_amplitudes",
+    "rms",
+    "rms_equivalent_amplitude",
+    "baseline_strut_harmonics",
+    "baseline_strut_rms",
+    "attenuation_db",
+    "torque_peak",
+    "torque_rms",
+    "torque_harmonics",
+    "torque_reversals",
+    "mean_electrical_power",
+    "fundamental_per_revolution",
+    "convergence_revolutions",
+]
+
+#: c_St of eq 6.1, "the damping taken as 40 kNs/m" (Section 6.1.1) [N s/m].
+BASELINE_STRUT_DAMPING = 40e3
+#: Strut (flex plate) stiffness of the proof-of-concept rig, Table 5.2 / 6.1 [N/m].
+PROOF_OF_CONCEPT_STRUT_STIFFNESS = 14.6e6
+
+
+def _signal(result: Result, signal: str, channel: int) -> np.ndarray:
+    y = result[signal]
+    return y if y.ndim == 1 else y[:, channel]
+
+
+def harmonic_amplitudes(result: Result, signal: str = "F_net", n: int = 5,
+                        last_revolutions: float = 10, channel: int = 0) -> np.ndarray:
+    """Amplitudes of orders 1..n of ``signal`` [signal unit], shape (n,)."""
+    y = _signal(result, signal, channel)
+    h, _ = harmonic_analysis(y, result._phase(), n, last_revolutions)
+    return h.amplitude
+
+
+def fundamental(result: Result, signal: str = "F_net", last_revolutions: float = 10,
+                channel: int = 0) -> float:
+    """Amplitude of the blade-passing fundamental of ``signal`` [signal unit]."""
+    return float(harmonic_amplitudes(result, signal, 1, last_revolutions, channel)[0])
+
+
+def rms(result: Result, signal: str = "F_net", last_revolutions: float = 10,
+        channel: int = 0, remove_mean: bool = True) -> float:
+    """RMS of ``signal`` over the last whole revolutions [signal unit].
+
+    With ``remove_mean`` (default) the mean over the window is removed first: the static
+    force of the offset torque is not vibration. The RMS is phase-weighted like the
+    harmonic analysis, so it is exact over whole revolutions.
+    """
+    y = _signal(result, signal, channel)
+    phase = result._phase()
+    from acsr.results import _window
+
+    i0 = _window(phase, last_revolutions)
+    w = np.diff(phase)[i0 - 1:]
+    w = w / w.sum()
+    yw = y[i0:]
+    mean = float(np.dot(w, yw)) if remove_mean else 0.0
+    return float(math.sqrt(np.dot(w, (yw - mean) ** 2)))
+
+
+def rms_equivalent_amplitude(result: Result, signal: str = "F_net",
+                             last_revolutions: float = 10, channel: int = 0) -> float:
+    """``sqrt(2) * rms``: the amplitude a pure sinusoid of the same RMS would have
+    [signal unit]; comparable with :func:`fundamental` and with eq 6.1's amplitudes."""
+    return math.sqrt(2.0) * rms(result, signal, last_revolutions, channel)
+
+
+def baseline_strut_harmonics(scenario: Scenario, n: int = 5,
+                             strut_stiffness: float = PROOF_OF_CONCEPT_STRUT_STIFFNESS,
+                             strut_damping: float = BASELINE_STRUT_DAMPING,
+                             speed_ratio: float = 1.0) -> np.ndarray:
+    """Force amplitude of the baseline strut for the scenario's input, orders 1..n [N].
+
+    eq 6.1: ``|F_h| = sqrt(k^2 + (c_St h w)^2) |X_h|`` for each input order h present in
+    the scenario (0 for absent orders), at ``w = 2 pi frequency_hz * speed_ratio``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Input displacement content.
+    n : int
+        Highest order [-].
+    strut_stiffness : float
+        k [N/m]; default the proof-of-concept 14.6 kN/mm.
+    strut_damping : float
+        c_St [N s/m]; default 40 kN s/m (Section 6.1.1).
+    speed_ratio : float
+        Rotor speed as a fraction of nominal [-].
+    """
+    k = check_value("strut_stiffness", strut_stiffness, "N/m")
+    c = check_value("strut_damping", strut_damping, "N s/m", "nonnegative")
+    w = 2.0 * math.pi * scenario.frequency_hz * check_value("speed_ratio", speed_ratio, "-")
+    out = np.zeros(int(n))
+    for order, amp in zip(scenario.orders, scenario.amplitudes):
+        h = int(order)
+        if h <= n:
+            out[h - 1] = math.sqrt(k**2 + (c * h * w) ** 2) * amp  # eq 6.1
+    return out
+
+
+def baseline_strut_rms(scenario: Scenario, n: int = 5, **kwargs: Any) -> float:
+    """RMS force of the baseline strut (eq 6.1) for the scenario's input [N]
+    (``sqrt(sum F_h^2 / 2)``)."""
+    f = baseline_strut_harmonics(scenario, n, **kwargs)
+    return float(math.sqrt(np.sum(f**2) / 2.0))
+
+
+def attenuation_db(value: float, reference: float) -> float:
+    """Attenuation of ``value`` relative to ``reference`` [dB]: ``20 log10(ref / value)``
+    (positive = reduced)."""
+    value = check_value("value", value, "-", "positive")
+    reference = check_value("reference", reference, "-", "positive")
+    return 20.0 * math.log10(reference / value)
+
+
+def torque_peak(result: Result, signal: str = "command", last_revolutions: float | None = None,
+                channel: int = 0) -> float:
+    """Peak |torque| [N m]; over the whole record unless ``last_revolutions`` is given."""
+    y = _signal(result, signal, channel)
+    if last_revolutions is not None:
+        from acsr.results import _window
+
+        y = y[_window(result._phase(), last_revolutions):]
+    return float(np.max(np.abs(y)))
+
+
+def torque_rms(result: Result, signal: str = "command", last_revolutions: float = 10,
+               channel: int = 0) -> float:
+    """RMS torque including the mean (the thermal load) [N m]."""
+    return rms(result, signal, last_revolutions, channel, remove_mean=False)
+
+
+def torque_harmonics(result: Result, signal: str = "command", n: int = 5,
+                     last_revolutions: float = 10, channel: int = 0) -> np.ndarray:
+    """Dynamic torque amplitude of orders 1..n [N m]."""
+    return harmonic_amplitudes(result, signal, n, last_revolutions, channel)
+
+
+def torque_reversals(y: np.ndarray, hysteresis: float = 0.02) -> int:
+    """Number of sign changes of ``y`` ignoring excursions inside ``+/- hysteresis``.
+
+    A reversal is counted when ``y`` goes from above ``+hysteresis`` to below
+    ``-hysteresis`` or back (a Schmitt trigger); use it on the shaft torque to count the
+    entries into the gear-pump free play.
+
+    Parameters
+    ----------
+    y : np.ndarray
+        Signal, shape (n,) [any unit].
+    hysteresis : float
+        Half-width of the dead band [unit of y].
+    """
+    y = np.asarray(y, dtype=float).reshape(-1)
+    h = check_value("hysteresis", hysteresis, "-", "nonnegative")
+    state = np.zeros(y.shape, dtype=np.int8)
+    state[y > h] = 1
+    state[y < -h] = -1
+    s = state[state != 0]  # inside the band the previous state persists
+    if s.size < 2:
+        return 0
+    return int(np.count_nonzero(s[1:] != s[:-1]))
+
+
+def mean_electrical_power(result: Result, signal: str = "electrical_power",
+                          last_revolutions: float = 10) -> float:
+    """Mean electrical power over the last whole revolutions [W]."""
+    return float(result.mean(signal, last_revolutions))
+
+
+def fundamental_per_revolution(result: Result, signal: str = "F_net",
+                               channel: int = 0) -> np.ndarray:
+    """Fundamental amplitude of each complete single revolution [signal unit], shape (R,).
+
+    Revolution r covers phases ``[2 pi r, 2 pi (r + 1))`` from the first recorded phase.
+    """
+    y = _signal(result, signal, channel)
+    phase = result._phase()
+    rel = (phase - phase[0]) / (2.0 * math.pi)
+    n_rev = int(math.floor(rel[-1] + 1e-9))
+    dphi = np.diff(phase, prepend=phase[0] - (phase[1] - phase[0]))
+    rev = np.floor(rel + 1e-9).astype(int)
+    z = y * np.exp(-1j * phase) * dphi
+    out = np.empty(n_rev)
+    sums = np.bincount(rev, weights=z.real, minlength=n_rev + 1) + 1j * np.bincount(
+        rev, weights=z.imag, minlength=n_rev + 1)
+    spans = np.bincount(rev, weights=dphi, minlength=n_rev + 1)
+    out[:] = np.abs(sums[:n_rev]) / (spans[:n_rev] / 2.0)
+    return out
+
+
+def convergence_revolutions(result: Result, signal: str = "F_net", tolerance_db: float = 1.0,
+                            final_revolutions: int = 5, channel: int = 0) -> float:
+    """Revolutions until the fundamental of ``signal`` stays within ``tolerance_db`` of its
+    final value [revolutions].
+
+    The final value is the mean of the per-revolution fundamental over the last
+    ``final_revolutions``. Returns the number of the first revolution after which every
+    later revolution is within the band (0 = converged from the start); ``inf`` if the
+    record never settles (the last revolution is outside the band).
+    """
+    f = fundamental_per_revolution(result, signal, channel)
+    if f.size < final_revolutions + 1:
+        raise ValueError(f"record has {f.size} revolutions; need more than "
+                         f"final_revolutions = {final_revolutions}")
+    final = float(np.mean(f[-final_revolutions:]))
+    tiny = max(final, 1e-300)
+    db = 20.0 * np.log10(np.maximum(f, 1e-300) / tiny)
+    outside = np.flatnonzero(np.abs(db) > tolerance_db)
+    if outside.size == 0:
+        return 0.0
+    last = int(outside[-1])
+    if last == f.size - 1:
+        return math.inf
+    return float(last + 1)

@@ -1,0 +1,97 @@
+"""acsr.results: whole-revolution harmonic analysis, save/load without pickle, plot."""
+
+import math
+
+import numpy as np
+import pytest
+
+from acsr.results import Result, harmonic_analysis
+from acsr.scenarios import Scenario, SpeedRamp
+
+
+def _synthetic(phase, amps, phis, mean=0.0):
+    return mean + sum(a * np.sin((h + 1) * phase + p) for h, (a, p) in enumerate(zip(amps, phis)))
+
+
+def test_exact_dft_with_integer_samples_per_revolution():
+    fs, f = 2000.0, 20.0  # 100 samples per revolution
+    t = np.arange(1, 2001) / fs
+    phase = 2 * math.pi * f * t
+    amps, phis = [3.0, 0.5, 0.2, 0.1, 0.05], [-2.0, 0.3, 1.0, -0.7, 3.0]
+    h, mean = harmonic_analysis(_synthetic(phase, amps, phis, 7.0), phase, 5, 10)
+    np.testing.assert_allclose(h.amplitude, amps, rtol=1e-12)
+    np.testing.assert_allclose(h.phase, phis, atol=1e-12)
+    assert math.isclose(mean, 7.0, rel_tol=1e-12)
+
+
+def test_non_integer_samples_per_revolution():
+    fs, f = 2000.0, 23.0  # 86.96 samples per revolution: window within half a sample
+    t = np.arange(1, 4001) / fs
+    phase = 2 * math.pi * f * t
+    h, _ = harmonic_analysis(_synthetic(phase, [1.0, 0.1], [0.5, -1.0]), phase, 2, 20)
+    np.testing.assert_allclose(h.amplitude, [1.0, 0.1], atol=2e-3)
+    np.testing.assert_allclose(h.phase, [0.5, -1.0], atol=2e-2)
+
+
+def test_speed_ramp_uses_the_recorded_phase():
+    s = Scenario(rotor_speed=SpeedRamp(-0.1, 0.0, 1.0), duration_s=2.0)
+    t = np.arange(1, 4001) / 2000.0
+    phase = s.phase(t)
+    y = _synthetic(phase, [2.0, 0.0, 0.4], [1.0, 0.0, -0.5])
+    h, _ = harmonic_analysis(y, phase, 3, 10)
+    np.testing.assert_allclose(h.amplitude, [2.0, 0.0, 0.4], atol=2e-3)
+    np.testing.assert_allclose(h.phase[[0, 2]], [1.0, -0.5], atol=1e-2)
+
+
+def test_too_few_revolutions_is_an_error():
+    phase = np.linspace(0, 4 * math.pi, 100)
+    with pytest.raises(ValueError, match="revolutions"):
+        harmonic_analysis(np.sin(phase), phase, 1, 3)
+
+
+def _result():
+    t = np.arange(1, 1001) / 2000.0
+    phase = 2 * math.pi * 20.0 * t
+    return Result(t, {"F_net": 5 * np.sin(phase + 0.2), "command": np.c_[np.cos(phase)],
+                      "rotor_phase": phase},
+                  {"scenario": Scenario().to_dict(), "sample_rate_hz": 2000.0,
+                   "controller": {"name": "Test"}},
+                  np.array([0.0, 0.1]), {"mu": np.array([1.0, 2.0])})
+
+
+def test_indexing_and_harmonics():
+    r = _result()
+    assert r["F_net"].shape == (1000,)
+    assert r["command"].shape == (1000, 1)
+    h = r.harmonics("F_net", n=2, last_revolutions=5)
+    np.testing.assert_allclose(h.amplitude, [5.0, 0.0], atol=1e-12)
+    assert math.isclose(h.phase[0], 0.2, abs_tol=1e-12)
+    with pytest.raises(KeyError, match="F_net"):
+        r["nope"]
+    with pytest.raises(ValueError, match="shape"):
+        Result(np.zeros(3), {"a": np.zeros(4)})
+
+
+def test_save_load_roundtrip_without_pickle(tmp_path):
+    r = _result()
+    path = r.save(tmp_path / "run")
+    assert path.suffix == ".npz"
+    with np.load(path, allow_pickle=False) as data:  # would fail on object arrays
+        assert "metadata_json" in data.files
+    back = Result.load(path)
+    np.testing.assert_array_equal(back.time, r.time)
+    for k in r.names:
+        np.testing.assert_array_equal(back[k], r[k])
+    np.testing.assert_array_equal(back.diagnostics["mu"], [1.0, 2.0])
+    assert back.metadata == r.metadata
+
+
+def test_plot_returns_a_figure():
+    import matplotlib
+
+    fig = _result().plot()
+    assert isinstance(fig, matplotlib.figure.Figure)
+    assert len(fig.axes) == 2
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
