@@ -478,24 +478,57 @@ class SingleDOF:
         d|p(jw)|^2/dw (exact, no grid)."""
         return _min_abs_poly_frequency_hz(-self._null_poly() / self.gear_ratio)
 
-    def _passive_extremum(self, kind: str, f_max_hz: float) -> float:
-        grid = np.linspace(0.1, f_max_hz, 20001)
+    def _passive_local_extrema(self, f_max_hz: float) -> tuple[list[float], list[float]]:
+        """Interior local minima and maxima of |F_Fu/X| on (0.05, f_max_hz] [Hz]."""
+        grid = np.geomspace(0.05, f_max_hz, 40001)
         mag = np.abs(self.passive_force_response(grid))
-        return _refine_extremum(lambda f: float(np.abs(self.passive_force_response(f))),
-                                grid, mag, kind)
+
+        def fun(f: float) -> float:
+            return float(np.abs(self.passive_force_response(f)))
+
+        d = np.diff(mag)
+        mins, maxs = [], []
+        for j in range(1, len(mag) - 1):
+            if d[j - 1] < 0 <= d[j]:
+                mins.append(_refine_extremum(fun, grid[j - 1:j + 2], mag[j - 1:j + 2], "min"))
+            elif d[j - 1] > 0 >= d[j]:
+                maxs.append(_refine_extremum(fun, grid[j - 1:j + 2], mag[j - 1:j + 2], "max"))
+        return mins, maxs
 
     def passive_peak_frequency_hz(self, f_max_hz: float = 1000.0) -> float:
-        """Frequency of the passive-force peak (maximum |F_Fu/X|, eq 4.13) in
-        (0.1, ``f_max_hz``] [Hz]; the peak sits near the rotor-on-fluid resonance."""
-        check_value("f_max_hz", f_max_hz, "Hz")
-        return self._passive_extremum("max", f_max_hz)
+        """Frequency of the passive-force resonant peak (first local maximum of
+        |F_Fu/X|, eq 4.13, above the isolation notch) [Hz].
 
-    def passive_min_frequency_hz(self, f_max_hz: float | None = None) -> float:
-        """Frequency of the passive isolation notch (minimum |F_Fu/X|, eq 4.13) [Hz],
-        searched below the passive peak."""
-        top = self.passive_peak_frequency_hz() if f_max_hz is None else check_value(
-            "f_max_hz", f_max_hz, "Hz")
-        return self._passive_extremum("min", top)
+        Near the rotor-on-fluid resonance. Above it |F_Fu/X| grows again as ``c1 w``.
+
+        Raises
+        ------
+        ValueError
+            If |F_Fu/X| has no local maximum below ``f_max_hz`` (a soft, heavily damped
+            transmission, e.g. Table 6.1 at 100-300 MPa).
+        """
+        check_value("f_max_hz", f_max_hz, "Hz")
+        _, maxs = self._passive_local_extrema(f_max_hz)
+        if not maxs:
+            raise ValueError(f"passive force |F/X| has no resonant peak below f_max_hz = "
+                             f"{f_max_hz} Hz (bulk_modulus = {self.bulk_modulus} Pa)")
+        return maxs[0]
+
+    def passive_min_frequency_hz(self, f_max_hz: float = 1000.0) -> float:
+        """Frequency of the passive isolation notch (first local minimum of |F_Fu/X|,
+        eq 4.13) [Hz].
+
+        Raises
+        ------
+        ValueError
+            If |F_Fu/X| has no local minimum below ``f_max_hz``.
+        """
+        check_value("f_max_hz", f_max_hz, "Hz")
+        mins, _ = self._passive_local_extrema(f_max_hz)
+        if not mins:
+            raise ValueError(f"passive force |F/X| has no isolation notch below f_max_hz = "
+                             f"{f_max_hz} Hz (bulk_modulus = {self.bulk_modulus} Pa)")
+        return mins[0]
 
     def __repr__(self) -> str:
         return (f"SingleDOF(strut_stiffness={self.strut_stiffness!r}, piston_area="
