@@ -1,0 +1,433 @@
+"""Compiled right-hand side and integrator of the nonlinear Resonant EHA.
+
+Layout
+------
+``p``  float64 parameter vector, indices ``P_*`` (built by :mod:`plants.eha`).
+``y``  float64 state vector, indices ``S_*``: the physical states (first ``N_ERR``, which
+       the error control sees), energy accumulators (integrated exactly alongside, for the
+       energy bookkeeping) and the last accepted step size (so that a state fully
+       determines the continuation).
+
+Integrator: Dormand-Prince 5(4) with FSAL, RMS error norm per state scale, PI step
+control, steps clipped to the end of each sample interval (the command is held, the
+drive is analytic). Pressure states are the "linear-fluid" pressures ``s`` of
+:func:`plants._components.smooth_floor`, so the cavitation floor is smooth.
+
+Status codes: 0 ok, 1 non-finite state, 2 state beyond its divergence bound,
+3 step size underflow, 4 too many steps.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from plants._components import (
+    _FAST,
+    accumulator_rate,
+    chamber_pressure_rates,
+    drive_displacement,
+    free_play_torque,
+    net_force,
+    piston_friction,
+    pump_coulomb_friction,
+    pump_flows,
+    smooth_floor,
+)
+from plants.poppet import N_CONST as POPPET_N, poppet_derivatives, poppet_flow
+
+# ---- parameter vector ----------------------------------------------------------------
+P_IM = 0          # motor-side inertia [kg m^2]
+P_KT = 1          # torque constant [N m/A]
+P_KC = 2          # back-EMF constant [V s/rad]
+P_R = 3           # winding resistance [ohm]
+P_L = 4           # winding inductance [H]
+P_CM = 5          # motor-shaft viscous loss [N m s/rad]
+P_D = 6           # pump displacement [m^3/rad]
+P_KIL_POS = 7     # pump internal leakage, P1 > P2 [m^3/(s Pa)]
+P_KIL_NEG = 8     # pump internal leakage, P1 < P2 [m^3/(s Pa)]
+P_KEL = 9         # pump external leakage [m^3/(s Pa)]
+P_FC_POS = 10     # pump Coulomb friction, positive rotation [N m]
+P_FC_NEG = 11     # pump Coulomb friction, negative rotation [N m]
+P_FC_GRAD = 12    # pump friction crossover gradient [N m s/rad]
+P_IP = 13         # pump gear inertia [kg m^2]
+P_CP = 14         # pump gear viscous loss [N m s/rad]
+P_FP = 15         # free-play half-width theta_Fp of eq 5.5 [rad]
+P_KT_SHAFT = 16   # split-shaft stiffness [N m/rad]
+P_A = 17          # piston area [m^2]
+P_FMX = 18        # piston Coulomb friction [N]
+P_CCF = 19        # piston friction crossover gradient [N s/m]
+P_KLC = 20        # piston internal leakage [m^3/(s Pa)]
+P_B = 21          # bulk modulus [Pa]
+P_V1 = 22         # chamber 1 initial volume [m^3]
+P_V2 = 23         # chamber 2 initial volume [m^3]
+P_PV = 24         # cavitation floor, absolute [Pa]
+P_PW = 25         # cavitation floor width [Pa] (0: no floor)
+P_K = 26          # strut stiffness [N/m]
+P_VHO = 27        # hose volume [m^3]
+P_BHO = 28        # hose bulk modulus [Pa]
+P_REFEED = 29     # 1.0: refeeding circuit with check valves, 0.0: enclosed
+P_VOLTAGE = 30    # 1.0: voltage mode (winding + current loop), 0.0: torque mode
+P_RIGID = 31      # 1.0: rigid shaft (no split shaft), 0.0: split shaft of eq 5.5-5.6
+P_KP = 32         # current-loop proportional gain [V/A]
+P_PREF = 33       # reference pressure for the compression energy [Pa]
+P_VALVE = 34      # start of the packed poppet constants (plants.poppet)
+N_PARAM = P_VALVE + POPPET_N
+
+# ---- state vector --------------------------------------------------------------------
+S_THM = 0     # motor angle [rad]
+S_WM = 1      # motor speed [rad/s]
+S_THP = 2     # pump angle [rad]
+S_WP = 3      # pump speed [rad/s]
+S_S1 = 4      # chamber 1 linear-fluid pressure [Pa]
+S_S2 = 5      # chamber 2 linear-fluid pressure [Pa]
+S_I = 6       # winding current [A]
+S_SAC = 7     # accumulator linear-fluid pressure [Pa]
+S_XV1 = 8     # check valve 1 lift [m]
+S_VV1 = 9     # check valve 1 velocity [m/s]
+S_Q01 = 10    # check valve 1 orifice flow [m^3/s]
+S_XV2 = 11
+S_VV2 = 12
+S_Q02 = 13
+N_ERR = 14
+S_E_ELEC = 14     # electrical input energy [J]
+S_E_R = 15        # winding copper loss [J]
+S_E_MOTOR = 16    # mechanical energy delivered by the motor to the rotor [J]
+S_E_VISC = 17     # motor-shaft viscous loss [J]
+S_E_PUMP = 18     # pump friction loss (Coulomb + viscous) [J]
+S_E_LEAK = 19     # leakage loss (pump internal/external, piston) [J]
+S_E_PFRIC = 20    # piston friction loss [J]
+S_E_GEAR = 21     # work done by the gearbox on the fluid through the piston [J]
+S_E_COMP = 22     # compression work stored in chambers and hose [J]
+S_E_VALVE = 23    # check-valve throttling loss [J]
+S_H = 24          # last accepted step [s]
+N_STATE = 25
+
+# ---- outputs -------------------------------------------------------------------------
+OUTPUT_NAMES = (
+    "F_net", "P1", "P2", "theta_m", "omega_m", "theta_p", "omega_p", "current", "x",
+    "x_dot", "torque", "electrical_power", "shaft_torque", "pump_torque", "P_acc", "Q_c1",
+    "Q_c2", "Q_1f",
+)
+N_OUT = len(OUTPUT_NAMES)
+
+# Dormand-Prince 5(4) tableau
+A21 = 1.0 / 5.0
+A31, A32 = 3.0 / 40.0, 9.0 / 40.0
+A41, A42, A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
+A51, A52, A53, A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
+A61, A62, A63, A64, A65 = (9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0,
+                           -5103.0 / 18656.0)
+B1, B3, B4, B5, B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
+E1 = 71.0 / 57600.0
+E3 = -71.0 / 16695.0
+E4 = 71.0 / 1920.0
+E5 = -17253.0 / 339200.0
+E6 = 22.0 / 525.0
+E7 = -1.0 / 40.0
+C2, C3, C4, C5 = 0.2, 0.3, 0.8, 8.0 / 9.0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def rhs_core(y, dy, p, command, x, xd, out):
+    """Time derivative ``dy`` of state ``y`` for command T [N m] and piston motion
+    ``x`` [m], ``xd`` [m/s]; fills ``out`` (length N_OUT) with the outputs."""
+    refeed = p[P_REFEED] > 0.5
+    d = p[P_D]
+    # -- pressures with the smooth cavitation floor (absolute) ------------------------
+    p1, g1 = smooth_floor(y[S_S1], p[P_PV], p[P_PW])
+    p2, g2 = smooth_floor(y[S_S2], p[P_PV], p[P_PW])
+    pac, gac = smooth_floor(y[S_SAC], p[P_PV], p[P_PW])
+    dp = p1 - p2
+    # -- motor, eq 4.16-4.18 -------------------------------------------------------------
+    kt = p[P_KT]
+    if p[P_VOLTAGE] > 0.5:
+        i = y[S_I]
+        i_ref = command / kt
+        # inner current loop with back-EMF feed-forward: E = R i_ref - K_C w + K_p (i_ref - i)
+        e = p[P_R] * i_ref - p[P_KC] * y[S_WM] + p[P_KP] * (i_ref - i)
+        dy[S_I] = (e + p[P_KC] * y[S_WM] - p[P_R] * i) / p[P_L]  # eq 4.16 (omega_e = -w)
+        p_elec = e * i
+    else:
+        i = command / kt  # ideal current loop
+        dy[S_I] = 0.0
+        p_elec = p[P_R] * i * i - p[P_KC] * y[S_WM] * i  # R i^2 + back-EMF power
+    t_motor = -kt * i  # eq 4.17, acting on the rotor in the +theta sense
+    # -- shaft, pump gears, eq 4.18, 5.5, 5.6 ------------------------------------------
+    wm = y[S_WM]
+    t_pump = d * dp  # pressure torque on the pump gears, eq 5.6
+    if p[P_RIGID] > 0.5:
+        w = wm
+        t_c = pump_coulomb_friction(w, p[P_FC_POS], p[P_FC_NEG], p[P_FC_GRAD])
+        inertia = p[P_IM] + p[P_IP]
+        acc = (t_motor - (p[P_CM] + p[P_CP]) * w - t_c - t_pump) / inertia  # eq 4.18
+        dy[S_THM] = w
+        dy[S_WM] = acc
+        dy[S_THP] = w
+        dy[S_WP] = acc
+        wp = w
+        t_sh = t_pump + t_c + p[P_CP] * w + p[P_IP] * acc
+    else:
+        wp = y[S_WP]
+        t_sh = free_play_torque(y[S_THM] - y[S_THP], p[P_FP], p[P_KT_SHAFT])  # eq 5.5
+        t_c = pump_coulomb_friction(wp, p[P_FC_POS], p[P_FC_NEG], p[P_FC_GRAD])
+        dy[S_THM] = wm
+        dy[S_WM] = (t_motor - p[P_CM] * wm - t_sh) / p[P_IM]  # eq 4.18, T_ex = T_sh
+        dy[S_THP] = wp
+        dy[S_WP] = (t_sh - t_pump - p[P_CP] * wp - t_c) / p[P_IP]  # eq 5.6
+    # -- pump flows, eq 4.19-4.20 -------------------------------------------------------
+    q1, q2, q_el = pump_flows(d, wp, p1, p2, pac, p[P_KIL_POS], p[P_KIL_NEG], p[P_KEL])
+    # -- circuit: refeeding (4.21-4.23, 3.11-3.19) or enclosed (4.31-4.32) --------------
+    qc1 = 0.0
+    qc2 = 0.0
+    e_valve = 0.0
+    if refeed:
+        c = p[P_VALVE:P_VALVE + POPPET_N]
+        a1, b1, c1 = poppet_derivatives(y[S_XV1], y[S_VV1], y[S_Q01], pac, p1, c)
+        a2, b2, c2 = poppet_derivatives(y[S_XV2], y[S_VV2], y[S_Q02], pac, p2, c)
+        dy[S_XV1] = a1
+        dy[S_VV1] = b1
+        dy[S_Q01] = c1
+        dy[S_XV2] = a2
+        dy[S_VV2] = b2
+        dy[S_Q02] = c2
+        qc1 = poppet_flow(y[S_VV1], y[S_Q01], c)  # eq 3.11
+        qc2 = poppet_flow(y[S_VV2], y[S_Q02], c)
+        e_valve = (pac - p1) * qc1 + (pac - p2) * qc2
+    else:
+        for k in range(S_XV1, S_Q02 + 1):
+            dy[k] = 0.0
+    q1f = q1 + qc1  # eq 4.22 (enclosed: eq 4.31, qc1 = 0)
+    q2f = q2 - qc2  # eq 4.23 (enclosed: eq 4.32, qc2 = 0)
+    q_acc = q_el - qc1 - qc2  # eq 4.21
+    ds_ac = accumulator_rate(q_acc, p[P_BHO], p[P_VHO])  # eq 4.24
+    dy[S_SAC] = ds_ac
+    # -- chambers, eq 4.25-4.26 ---------------------------------------------------------
+    ds1, ds2 = chamber_pressure_rates(q1f, q2f, x, xd, dp, p[P_A], p[P_V1], p[P_V2], p[P_B],
+                                      p[P_KLC])
+    dy[S_S1] = ds1
+    dy[S_S2] = ds2
+    # -- piston, strut, net force, eq 4.27-4.30 -----------------------------------------
+    f_fc = piston_friction(xd, p[P_FMX], p[P_CCF])  # eq 4.28
+    f_net = net_force(x, dp, f_fc, p[P_A], p[P_K])  # eq 4.27, 4.29, 4.30
+    # -- energy bookkeeping -------------------------------------------------------------
+    dy[S_E_ELEC] = p_elec
+    dy[S_E_R] = p[P_R] * i * i
+    dy[S_E_MOTOR] = t_motor * wm
+    dy[S_E_VISC] = p[P_CM] * wm * wm + (p[P_CP] * wm * wm if p[P_RIGID] > 0.5 else 0.0)
+    dy[S_E_PUMP] = t_c * wp + (0.0 if p[P_RIGID] > 0.5 else p[P_CP] * wp * wp)
+    k_il = p[P_KIL_POS] if dp >= 0.0 else p[P_KIL_NEG]
+    dy[S_E_LEAK] = ((k_il + p[P_KLC]) * dp * dp
+                    + p[P_KEL] * ((p1 - pac) ** 2 + (p2 - pac) ** 2))
+    dy[S_E_PFRIC] = f_fc * xd
+    dy[S_E_GEAR] = -p[P_A] * dp * xd
+    v1 = p[P_V1] + p[P_A] * x
+    v2 = p[P_V2] - p[P_A] * x
+    pref = p[P_PREF]
+    dy[S_E_COMP] = ((p1 - pref) * v1 / p[P_B] * ds1 + (p2 - pref) * v2 / p[P_B] * ds2
+                    + (pac - pref) * p[P_VHO] / p[P_BHO] * ds_ac)
+    dy[S_E_VALVE] = e_valve
+    dy[S_H] = 0.0
+    # -- outputs ------------------------------------------------------------------------
+    out[0] = f_net
+    out[1] = p1
+    out[2] = p2
+    out[3] = y[S_THM]
+    out[4] = wm
+    out[5] = y[S_THP]
+    out[6] = wp
+    out[7] = i
+    out[8] = x
+    out[9] = xd
+    out[10] = command
+    out[11] = p_elec
+    out[12] = -t_sh  # pump-shaft torque in the sign of the command T
+    out[13] = t_pump
+    out[14] = pac
+    out[15] = qc1
+    out[16] = qc2
+    out[17] = q1f
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def rhs(t, y, dy, p, command, t0, phase0, omega, orders, amplitudes, phases, out):
+    """Right-hand side at absolute time ``t`` [s] for a Drive starting at ``t0``."""
+    x, xd, _ = drive_displacement(t - t0, phase0, omega, orders, amplitudes, phases)
+    rhs_core(y, dy, p, command, x, xd, out)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _check(y, bound):
+    for k in range(N_ERR):
+        v = y[k]
+        if not math.isfinite(v):
+            return 1
+        if abs(v) > bound[k]:
+            return 2
+    return 0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes, phases,
+                       rtol, scale, bound, max_steps, out):
+    """Integrate ``y`` in place from ``t0`` to ``t0 + dt`` [s]; fill ``out`` at the end.
+
+    ``scale`` (N_ERR,) gives each state's absolute scale: the error weight is
+    ``rtol * (scale + |y|)`` (angles: ``rtol * scale``, their absolute value is
+    irrelevant). Returns (status, n_steps, t_reached).
+    """
+    n = N_STATE
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    k5 = np.empty(n)
+    k6 = np.empty(n)
+    k7 = np.empty(n)
+    yt = np.empty(n)
+    yn = np.empty(n)
+    t = t0
+    t_end = t0 + dt
+    h = y[S_H]
+    if not (h > 0.0) or h > dt:
+        h = min(dt, 1e-5)
+    rhs(t, y, k1, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+    steps = 0
+    h_min = 1e-14 * max(1.0, abs(t_end))
+    err_old = 1e-4
+    while t < t_end:
+        if steps >= max_steps:
+            return 4, steps, t
+        last = False
+        if t + h >= t_end - 1e-15 * max(1.0, abs(t_end)):
+            h_try = t_end - t
+            last = True
+        else:
+            h_try = h
+        for j in range(n):
+            yt[j] = y[j] + h_try * A21 * k1[j]
+        rhs(t + C2 * h_try, yt, k2, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        for j in range(n):
+            yt[j] = y[j] + h_try * (A31 * k1[j] + A32 * k2[j])
+        rhs(t + C3 * h_try, yt, k3, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        for j in range(n):
+            yt[j] = y[j] + h_try * (A41 * k1[j] + A42 * k2[j] + A43 * k3[j])
+        rhs(t + C4 * h_try, yt, k4, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        for j in range(n):
+            yt[j] = y[j] + h_try * (A51 * k1[j] + A52 * k2[j] + A53 * k3[j] + A54 * k4[j])
+        rhs(t + C5 * h_try, yt, k5, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        for j in range(n):
+            yt[j] = y[j] + h_try * (A61 * k1[j] + A62 * k2[j] + A63 * k3[j] + A64 * k4[j]
+                                    + A65 * k5[j])
+        rhs(t + h_try, yt, k6, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        for j in range(n):
+            yn[j] = y[j] + h_try * (B1 * k1[j] + B3 * k3[j] + B4 * k4[j] + B5 * k5[j]
+                                    + B6 * k6[j])
+        yn[S_H] = y[S_H]
+        rhs(t + h_try, yn, k7, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        # error estimate (RMS over the physical states)
+        acc = 0.0
+        for j in range(N_ERR):
+            e = h_try * (E1 * k1[j] + E3 * k3[j] + E4 * k4[j] + E5 * k5[j] + E6 * k6[j]
+                         + E7 * k7[j])
+            if j == S_THM or j == S_THP:
+                w = rtol * scale[j]
+            else:
+                w = rtol * (scale[j] + max(abs(y[j]), abs(yn[j])))
+            r = e / w
+            acc += r * r
+        err = math.sqrt(acc / N_ERR)
+        if not math.isfinite(err):
+            # a non-finite trial: shrink hard; report if it persists at the minimum step
+            if h_try <= h_min:
+                for j in range(n):
+                    y[j] = yn[j]
+                return 1, steps, t
+            h = h_try * 0.1
+            continue
+        steps += 1
+        if err <= 1.0:
+            t = t_end if last else t + h_try
+            for j in range(n):
+                y[j] = yn[j]
+                k1[j] = k7[j]
+            status = _check(y, bound)
+            if status != 0:
+                return status, steps, t
+            # PI controller (Hairer & Wanner II.4), beta = 0.04
+            if err < 1e-10:
+                fac = 5.0
+            else:
+                fac = 0.9 * err ** (-0.7 / 5.0) * err_old ** (0.04)
+                fac = min(5.0, max(0.2, fac))
+            err_old = max(err, 1e-4)
+            h_new = h_try * fac
+            if not last:
+                h = h_new
+            else:
+                h = max(h, h_new) if h_try < h else h_new
+            y[S_H] = h
+        else:
+            fac = max(0.2, 0.9 * err ** (-0.2))
+            h = h_try * fac
+            if h < h_min:
+                return 3, steps, t
+    return 0, steps, t
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def advance_many_kernel(y, t0, dt, commands, phase0, omega, orders, amplitudes, phases, p,
+                        rtol, scale, bound, max_steps, outputs):
+    """Run ``n = commands.shape[0]`` samples; outputs (n, N_OUT) at each sample's end.
+
+    Returns (status, failing sample index or n, time reached [s], total steps).
+    """
+    out = np.empty(N_OUT)
+    total = 0
+    for k in range(commands.shape[0]):
+        tk = t0 + k * dt
+        if p[P_VOLTAGE] < 0.5:
+            y[S_I] = commands[k] / p[P_KT]  # torque mode: the current follows the command
+        status, steps, t = integrate_interval(y, tk, dt, p, commands[k], phase0[k], omega[k],
+                                              orders, amplitudes, phases, rtol, scale, bound,
+                                              max_steps, out)
+        total += steps
+        if status != 0:
+            return status, k, t, total
+        for j in range(N_OUT):
+            outputs[k, j] = out[j]
+    return 0, commands.shape[0], t0 + commands.shape[0] * dt, total
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
+def batch_kernel(y0, t0, dt, commands, phase0, omega, orders, amplitudes, phases, params,
+                 rtol, scale, bound, max_steps, outputs, status):
+    """N plants with different parameter vectors, in parallel (numba prange).
+
+    ``y0`` (N, N_STATE) updated in place, ``commands`` (N, n), ``params`` (N, N_PARAM),
+    ``outputs`` (N, n, N_OUT), ``status`` (N, 2): status code and failing sample.
+    """
+    for m in prange(y0.shape[0]):
+        y = y0[m].copy()
+        s, k, t, total = advance_many_kernel(y, t0, dt, commands[m], phase0, omega, orders,
+                                             amplitudes, phases, params[m], rtol, scale[m],
+                                             bound[m], max_steps, outputs[m])
+        y0[m, :] = y
+        status[m, 0] = s
+        status[m, 1] = k
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def batch_kernel_serial(y0, t0, dt, commands, phase0, omega, orders, amplitudes, phases,
+                        params, rtol, scale, bound, max_steps, outputs, status):
+    """Serial twin of :func:`batch_kernel` (for joblib workers and timing)."""
+    for m in range(y0.shape[0]):
+        y = y0[m].copy()
+        s, k, t, total = advance_many_kernel(y, t0, dt, commands[m], phase0, omega, orders,
+                                             amplitudes, phases, params[m], rtol, scale[m],
+                                             bound[m], max_steps, outputs[m])
+        y0[m, :] = y
+        status[m, 0] = s
+        status[m, 1] = k

@@ -1,0 +1,623 @@
+"""The nonlinear Resonant EHA (thesis Section 4.4 and 5.2) as a sampled-data plant.
+
+:class:`ResonantEHA` implements :class:`acsr.protocols.Plant` (``reset``, ``advance``,
+the compiled ``advance_many`` fast path) with a numba Dormand-Prince 5(4) integrator
+(:mod:`plants._eha_kernel`) over the components of :mod:`plants._components`:
+
+* BLDC motor, eq 4.16-4.18: ``motor_mode="torque"`` (ideal current loop, ``i = T/K_t``)
+  or ``"voltage"`` (winding R, L and back-EMF integrated, driven by an inner proportional
+  current loop with back-EMF feed-forward, ``E = R i_ref - K_C w + K_p (i_ref - i)``, of
+  bandwidth ``current_loop_bandwidth_hz``; the input is still the torque command T).
+* Pump flows with internal (sign-dependent, Section 5.2.6) and external leakage, eq
+  4.19-4.20; pump Coulomb + viscous friction (Section 5.2.4).
+* Split shaft with free play, eq 5.5-5.6 (motor side ``I - I_p``, pump gears ``I_p``).
+* Enclosed circuit eq 4.31-4.32, or refeeding circuit eq 4.21-4.24 with two poppet check
+  valves (eq 3.11-3.19, :mod:`plants.poppet`). The case drain fills the hose accumulator
+  (eq 4.24) in both circuits.
+* Chambers with compressibility and volume change, piston leakage, eq 4.25-4.26, with a
+  smooth cavitation floor (absolute vapour pressure; :func:`plants._components.smooth_floor`).
+* Piston Coulomb friction eq 4.28, strut spring and net fuselage force eq 4.27-4.30.
+
+Choices where the thesis is ambiguous are documented in the preset
+:meth:`acsr.params.EHAParams.table_5_2` and in :data:`PISTON_LEAKAGE_CHOICE` /
+:data:`FREE_PLAY_CHOICE` here; sign conventions in :mod:`plants._components`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any, Callable
+
+import numpy as np
+
+from acsr.params import EHAParams, check_value
+from acsr.protocols import Drive
+from plants import _eha_kernel as K
+from plants.poppet import poppet_constants
+
+__all__ = [
+    "ResonantEHA",
+    "PlantDivergedError",
+    "PISTON_LEAKAGE_CHOICE",
+    "FREE_PLAY_CHOICE",
+    "STATE_NAMES",
+    "OUTPUT_NAMES",
+]
+
+#: Names of the state vector entries (units: rad, rad/s, Pa, A, m, m/s, m^3/s, J, s).
+STATE_NAMES = (
+    "theta_m", "omega_m", "theta_p", "omega_p", "s1", "s2", "current", "s_acc",
+    "valve1_lift", "valve1_velocity", "valve1_flow", "valve2_lift", "valve2_velocity",
+    "valve2_flow", "energy_electrical", "energy_copper", "energy_motor", "energy_viscous",
+    "energy_pump_friction", "energy_leakage", "energy_piston_friction", "energy_gearbox",
+    "energy_compression", "energy_valves", "step_size",
+)
+#: Names of the outputs returned by ``advance`` (units in :class:`ResonantEHA`).
+OUTPUT_NAMES = K.OUTPUT_NAMES
+
+#: The piston-leakage question (Table 5.2: 1.0e-11, Table 4.2: 1e-13 m^3/(s Pa)), settled
+#: by simulation in ``experiments.linearisation`` (passive F_net fundamental per metre,
+#: 10-30 Hz, 0.18 mm, -1 N m offset). ``minimum_hz`` is filled in from that run; the
+#: measured minimum of Section 6.1.1 is 20 Hz.
+PISTON_LEAKAGE_CHOICE: dict[str, Any] = {
+    "chosen_m3_per_s_pa": 1.0e-13,
+    "rejected_m3_per_s_pa": 1.0e-11,
+    "thesis_minimum_hz": 20.0,
+    "minimum_hz_chosen": None,
+    "minimum_hz_rejected": None,
+    "reason": "",
+}
+
+#: The free-play reading (eq 5.5 dead band +-theta_Fp vs the 40 deg "gross rotation" of
+#: Section 5.2.7.1, Figure 5.15); filled in by the test/experiment that settles it.
+FREE_PLAY_CHOICE: dict[str, Any] = {
+    "theta_fp_half_width_deg": None,
+    "total_dead_band_deg": None,
+    "reason": "",
+}
+
+
+class PlantDivergedError(RuntimeError):
+    """The plant integration diverged or produced a non-finite state.
+
+    Attributes
+    ----------
+    time : float
+        Time reached when the failure was detected [s].
+    state : np.ndarray
+        The state at that time (``STATE_NAMES``).
+    reason : str
+        What failed (non-finite, bound exceeded, step underflow, too many steps).
+    """
+
+    def __init__(self, message: str, time: float, state: np.ndarray, reason: str) -> None:
+        super().__init__(message)
+        self.time = float(time)
+        self.state = np.array(state, dtype=float)
+        self.reason = reason
+
+
+_REASONS = {1: "non-finite state", 2: "state beyond its divergence bound",
+            3: "step size underflow", 4: "too many steps in one sample interval"}
+
+# Typical magnitudes (error scale) and divergence bounds of the physical states.
+_SCALE = np.array([1.0, 10.0, 1.0, 10.0, 1e6, 1e6, 1.0, 1e6, 1e-4, 0.1, 1e-6, 1e-4, 0.1,
+                   1e-6])
+_BOUND = np.array([1e7, 1e5, 1e7, 1e5, 1e10, 1e10, 1e4, 1e10, 1.0, 1e4, 1.0, 1.0, 1e4, 1.0])
+
+
+def _inverse_floor(pressure: float, floor: float, width: float) -> float:
+    """Linear-fluid pressure s giving absolute ``pressure`` [Pa] through the smooth floor."""
+    if width <= 0.0:
+        return pressure
+    z = (pressure - floor) / width
+    if z > 40.0:
+        return pressure
+    z = max(z, 1e-12)
+    return floor + width * math.log(math.expm1(z))
+
+
+class ResonantEHA:
+    """The nonlinear Resonant EHA of thesis Section 4.4 / 5.2 (a :class:`acsr.protocols.Plant`).
+
+    Parameters
+    ----------
+    params : EHAParams
+        Physical parameters (:meth:`EHAParams.table_5_2`, :meth:`EHAParams.table_4_2`).
+    circuit : {"enclosed", "refeeding"}
+        Hydraulic circuit: eq 4.31-4.32, or eq 4.21-4.24 with two check valves
+        (needs ``params.refeeding``).
+    free_play : bool
+        Gear-pump free play of eq 5.5 (dead band ``params.pump.free_play_angle`` each side).
+    motor_mode : {"torque", "voltage"}
+        Ideal current loop, or winding dynamics with an inner current loop (module doc).
+    coulomb_friction : bool
+        Pump Coulomb friction (Section 5.2.4) and piston seal friction (eq 4.28).
+    leakage : bool
+        Pump internal/external and piston leakage (eq 4.19-4.20, 4.25-4.26).
+    cavitation : bool
+        Smooth cavitation floor at ``params.hydraulics.vapour_pressure`` (absolute).
+    split_shaft : bool
+        Motor and pump gears as two inertias joined by ``k_T`` (eq 5.5-5.6); ``False``
+        joins them rigidly (requires ``free_play=False``), the single-DOF transmission.
+    rtol : float
+        Relative tolerance of the compiled integrator [-].
+    current_loop_bandwidth_hz : float
+        Bandwidth of the inner current loop in voltage mode [Hz].
+    cavitation_width : float
+        Width of the smooth floor [Pa]; above ``floor + 40 width`` pressures are exact.
+
+    Attributes
+    ----------
+    input_names : tuple[str, ...]
+        ``("T",)``: motor torque command T_Mo [N m] (sign of :mod:`plants.linear`).
+    output_names : tuple[str, ...]
+        ``F_net`` [N] net fuselage force (eq 4.30); ``P1``, ``P2`` [Pa, absolute] line
+        pressures; ``theta_m``, ``omega_m``, ``theta_p``, ``omega_p`` [rad, rad/s] motor and
+        pump angles/speeds (pump sense); ``current`` [A] (sign of T); ``x`` [m], ``x_dot``
+        [m/s] piston; ``torque`` [N m] command; ``electrical_power`` [W] (torque mode:
+        ``R i^2 - K_C w i``; voltage mode ``E i``); ``shaft_torque`` [N m] pump-shaft
+        torque T_ex of eq 5.5 in the sign of T (equals ``T + I_m alpha_m + c_m w_m``; it
+        must not reverse to stay out of the free play); ``pump_torque`` [N m]
+        ``D (P1 - P2)``; ``P_acc`` [Pa] accumulator; ``Q_c1``, ``Q_c2`` [m^3/s]
+        check-valve flows (0 for the enclosed circuit); ``Q_1f`` [m^3/s] flow into
+        cylinder side 1 (Figure 4.13).
+    sensor_names : tuple[str, ...]
+        ``("F_net",)``.
+    state_names : tuple[str, ...]
+        :data:`STATE_NAMES`.
+    """
+
+    input_names = ("T",)
+    output_names = OUTPUT_NAMES
+    sensor_names = ("F_net",)
+    state_names = STATE_NAMES
+
+    def __init__(self, params: EHAParams, circuit: str = "enclosed", free_play: bool = True,
+                 motor_mode: str = "torque", *, coulomb_friction: bool = True,
+                 leakage: bool = True, cavitation: bool = True, split_shaft: bool = True,
+                 rtol: float = 1e-6, current_loop_bandwidth_hz: float = 1000.0,
+                 cavitation_width: float = 1e4) -> None:
+        if not isinstance(params, EHAParams):
+            raise ValueError(f"params must be an EHAParams, got {type(params).__name__}")
+        if circuit not in ("enclosed", "refeeding"):
+            raise ValueError(f"circuit = {circuit!r}: expected 'enclosed' or 'refeeding'")
+        if circuit == "refeeding" and params.refeeding is None:
+            raise ValueError("circuit = 'refeeding' needs params.refeeding (RefeedingParams)")
+        if motor_mode not in ("torque", "voltage"):
+            raise ValueError(f"motor_mode = {motor_mode!r}: expected 'torque' or 'voltage'")
+        if not split_shaft and free_play and params.pump.free_play_angle > 0.0:
+            raise ValueError("split_shaft = False (rigid coupling) needs free_play = False")
+        self.rtol = check_value("rtol", rtol, "-")
+        if not 1e-12 <= self.rtol <= 1e-2:
+            raise ValueError(f"rtol = {self.rtol} - must lie in [1e-12, 1e-2]")
+        self.current_loop_bandwidth_hz = check_value(
+            "current_loop_bandwidth_hz", current_loop_bandwidth_hz, "Hz")
+        self.cavitation_width = check_value("cavitation_width", cavitation_width, "Pa")
+        if params.pump.gear_inertia >= params.motor.inertia and split_shaft:
+            raise ValueError(
+                f"EHAParams.pump.gear_inertia = {params.pump.gear_inertia} kg m^2 must be below "
+                f"the combined inertia motor.inertia = {params.motor.inertia} kg m^2")
+        self.params = params
+        self.circuit = circuit
+        self.free_play = bool(free_play)
+        self.motor_mode = motor_mode
+        self.coulomb_friction = bool(coulomb_friction)
+        self.leakage = bool(leakage)
+        self.cavitation = bool(cavitation)
+        self.split_shaft = bool(split_shaft)
+        self.max_steps = 200_000
+        self._p = self._pack()
+        self._scale = _SCALE.copy()
+        self._bound = _BOUND.copy()
+        self._secondary_cache: Any = None
+
+    # -- constructors ------------------------------------------------------------------
+    @classmethod
+    def proof_of_concept(cls, **kwargs: Any) -> "ResonantEHA":
+        """Table 5.2: the proof-of-concept enclosed device of Chapters 5-6."""
+        return cls(EHAParams.table_5_2(), circuit="enclosed", **kwargs)
+
+    @classmethod
+    def table_4_2(cls, **kwargs: Any) -> "ResonantEHA":
+        """Table 4.2: the refeeding-circuit model of Section 4.4.1 (no free play)."""
+        kwargs.setdefault("free_play", False)
+        return cls(EHAParams.table_4_2(), circuit="refeeding", **kwargs)
+
+    def with_options(self, **kwargs: Any) -> "ResonantEHA":
+        """A copy with some constructor options changed (``params=`` included)."""
+        opts = dict(params=self.params, circuit=self.circuit, free_play=self.free_play,
+                    motor_mode=self.motor_mode, coulomb_friction=self.coulomb_friction,
+                    leakage=self.leakage, cavitation=self.cavitation,
+                    split_shaft=self.split_shaft, rtol=self.rtol,
+                    current_loop_bandwidth_hz=self.current_loop_bandwidth_hz,
+                    cavitation_width=self.cavitation_width)
+        opts.update(kwargs)
+        return type(self)(**opts)
+
+    # -- parameter vector ----------------------------------------------------------------
+    def _pack(self) -> np.ndarray:
+        pr = self.params
+        m, pu, cy, hy = pr.motor, pr.pump, pr.cylinder, pr.hydraulics
+        p = np.zeros(K.N_PARAM)
+        # Table 5.2's I is the combined rotor, coupling and pump inertia (eq 4.18, Section
+        # 5.2.3 "including the hydraulic pump inertia"): the motor side of the split shaft
+        # carries I - I_p.
+        p[K.P_IM] = m.inertia - pu.gear_inertia  # rigid: the kernel adds I_p back
+        p[K.P_IP] = pu.gear_inertia
+        p[K.P_KT] = m.torque_constant
+        p[K.P_KC] = m.back_emf_constant
+        p[K.P_R] = m.resistance
+        p[K.P_L] = m.inductance
+        p[K.P_CM] = m.viscous_friction
+        p[K.P_CP] = pu.gear_viscous_friction
+        p[K.P_D] = pu.displacement
+        leak = 1.0 if self.leakage else 0.0
+        p[K.P_KIL_POS] = leak * pu.internal_leakage_pos
+        p[K.P_KIL_NEG] = leak * pu.internal_leakage_neg
+        p[K.P_KEL] = leak * pu.external_leakage
+        p[K.P_KLC] = leak * cy.piston_leakage
+        fric = 1.0 if self.coulomb_friction else 0.0
+        p[K.P_FC_POS] = fric * pu.coulomb_friction_pos
+        p[K.P_FC_NEG] = fric * pu.coulomb_friction_neg
+        p[K.P_FC_GRAD] = pu.friction_crossover_gradient
+        p[K.P_FMX] = fric * cy.friction_force
+        p[K.P_CCF] = cy.friction_crossover_gradient
+        p[K.P_FP] = pu.free_play_angle if self.free_play else 0.0
+        p[K.P_KT_SHAFT] = pu.shaft_stiffness
+        p[K.P_A] = cy.piston_area
+        p[K.P_B] = hy.bulk_modulus
+        p[K.P_V1] = hy.chamber_volume
+        p[K.P_V2] = hy.chamber_volume
+        p[K.P_PV] = hy.vapour_pressure
+        p[K.P_PW] = self.cavitation_width if self.cavitation else 0.0
+        p[K.P_K] = pr.strut_stiffness
+        rf = pr.refeeding
+        if rf is not None:
+            p[K.P_VHO] = rf.hose_volume
+            p[K.P_BHO] = rf.hose_bulk_modulus
+            p[K.P_VALVE:] = poppet_constants(rf.valve, hy.density)
+        else:  # enclosed without a hose: a stiff, large accumulator (P_Ac ~ constant)
+            p[K.P_VHO] = 1.0
+            p[K.P_BHO] = hy.bulk_modulus
+        p[K.P_REFEED] = 1.0 if self.circuit == "refeeding" else 0.0
+        p[K.P_VOLTAGE] = 1.0 if self.motor_mode == "voltage" else 0.0
+        p[K.P_RIGID] = 0.0 if self.split_shaft else 1.0
+        # inner current loop: (R + K_p)/L = 2 pi f_c
+        p[K.P_KP] = max(0.0, 2.0 * math.pi * self.current_loop_bandwidth_hz * m.inductance
+                        - m.resistance)
+        p[K.P_PREF] = hy.system_pressure
+        return p
+
+    @property
+    def parameter_vector(self) -> np.ndarray:
+        """Copy of the packed parameter vector (indices ``plants._eha_kernel.P_*``)."""
+        return self._p.copy()
+
+    # -- equilibrium ---------------------------------------------------------------------
+    def equilibrium(self, offset_torque_nm: float = -1.0, x: float = 0.0,
+                    x_dot: float = 0.0) -> np.ndarray:
+        """Static (leakage-drift) equilibrium for a constant torque T [N m].
+
+        Pressures about the system pressure with ``P1 - P2 = (-T - friction)/D`` (the
+        pump torque balances the motor torque less friction), the shaft wound up onto its
+        loaded flank, the rotor turning at the leakage drift speed plus ``A x_dot / D``
+        (so a sinusoidal run starts on its trajectory), valves shut.
+
+        Parameters
+        ----------
+        offset_torque_nm : float
+            Constant command T [N m].
+        x, x_dot : float
+            Initial piston position [m] and velocity [m/s].
+
+        Returns
+        -------
+        np.ndarray
+            State vector, shape (N_STATE,).
+        """
+        from scipy.optimize import brentq
+
+        t0 = check_value("offset_torque_nm", offset_torque_nm, "N m", "finite")
+        p = self._p
+        d = p[K.P_D]
+        a = p[K.P_A]
+        pac = self.params.hydraulics.system_pressure
+        rigid = p[K.P_RIGID] > 0.5
+        c_tot = p[K.P_CM] + p[K.P_CP]
+
+        def speed(dp: float) -> float:
+            k_il = p[K.P_KIL_POS] if dp >= 0 else p[K.P_KIL_NEG]
+            return ((k_il + p[K.P_KLC] + 0.5 * p[K.P_KEL]) * dp + a * x_dot) / d
+
+        def coulomb(w: float) -> float:
+            return float(np.clip(p[K.P_FC_GRAD] * w, -p[K.P_FC_NEG], p[K.P_FC_POS]))
+
+        def balance(dp: float) -> float:
+            w = speed(dp)
+            return d * dp + t0 + c_tot * w + coulomb(w)
+
+        lim = 1e9
+        dp = brentq(balance, -lim, lim, xtol=1e-6, rtol=1e-14) if balance(-lim) < 0 < balance(lim) \
+            else -t0 / d
+        w = speed(dp)
+        y = np.zeros(K.N_STATE)
+        floor, width = p[K.P_PV], p[K.P_PW]
+        y[K.S_S1] = _inverse_floor(max(pac + 0.5 * dp, floor + 1.0), floor, width)
+        y[K.S_S2] = _inverse_floor(max(pac - 0.5 * dp, floor + 1.0), floor, width)
+        y[K.S_SAC] = _inverse_floor(pac, floor, width)
+        y[K.S_WM] = w
+        y[K.S_WP] = w
+        if not rigid:
+            t_sh = -t0 - p[K.P_CM] * w  # shaft torque in the +theta sense (eq 5.5)
+            fp = p[K.P_FP]
+            twist = t_sh / p[K.P_KT_SHAFT] + (fp if t_sh > 0 else -fp if t_sh < 0 else 0.0)
+            y[K.S_THM] = twist
+        y[K.S_I] = t0 / p[K.P_KT]
+        return y
+
+    # -- Plant protocol --------------------------------------------------------------------
+    def reset(self, scenario: Any = None) -> np.ndarray:
+        """Initial state for a scenario: the equilibrium for its ``offset_torque_nm``
+        (default -1 N m) with the piston at the drive's x(0), x_dot(0)."""
+        offset = float(getattr(scenario, "offset_torque_nm", -1.0))
+        x0 = xd0 = 0.0
+        if scenario is not None and hasattr(scenario, "orders"):
+            orders = np.asarray(scenario.orders, float)
+            amps = np.asarray(scenario.amplitudes, float)
+            phases = np.asarray(scenario.phases, float)
+            omega = float(np.asarray(scenario.omega(0.0)))
+            x0 = float(np.sum(amps * np.sin(phases)))
+            xd0 = float(np.sum(amps * orders * omega * np.cos(phases)))
+        y = self.equilibrium(offset, 0.0, xd0)
+        del x0  # the volumes are referred to x = 0; x(0) is a few um at most
+        return y
+
+    def _validate_state(self, state: np.ndarray) -> np.ndarray:
+        y = np.array(state, dtype=float)
+        if y.shape != (K.N_STATE,):
+            raise ValueError(f"state has shape {y.shape}, expected ({K.N_STATE},)")
+        if not np.all(np.isfinite(y)):
+            raise ValueError("state contains non-finite values")
+        return y
+
+    def _raise(self, status: int, t: float, y: np.ndarray) -> None:
+        named = ", ".join(f"{n}={v:.6g}" for n, v in zip(STATE_NAMES[:K.N_ERR], y[:K.N_ERR]))
+        raise PlantDivergedError(
+            f"ResonantEHA diverged at t = {t:.9g} s ({_REASONS.get(status, 'failure')}); "
+            f"state: {named}", t, y, _REASONS.get(status, "failure"))
+
+    def advance(self, state: np.ndarray, t0: float, dt: float, command: np.ndarray,
+                drive: Drive) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate one sample interval with the command held.
+
+        Parameters
+        ----------
+        state : np.ndarray
+            State at ``t0``, shape (N_STATE,).
+        t0, dt : float
+            Interval start and length [s].
+        command : np.ndarray
+            Torque command T [N m], shape (1,).
+        drive : Drive
+            Gearbox displacement over the interval.
+
+        Returns
+        -------
+        (state, outputs) : tuple of np.ndarray
+            State at ``t0 + dt`` and the outputs there, shape (N_OUT,).
+        """
+        cmd = np.asarray(command, dtype=float).reshape(-1)
+        if cmd.shape != (1,):
+            raise ValueError(f"command has shape {np.shape(command)}, expected (1,)")
+        st, out = self.advance_many(state, t0, dt, cmd.reshape(1, 1),
+                                    np.array([drive.phase0]), np.array([drive.omega]),
+                                    drive.orders, drive.amplitudes, drive.phases)
+        return st, out[0]
+
+    def advance_many(self, state: np.ndarray, t0: float, dt: float, commands: np.ndarray,
+                     phase0: np.ndarray, omega: np.ndarray, orders: np.ndarray,
+                     amplitudes: np.ndarray, phases: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Run ``n`` samples open loop in one compiled call.
+
+        Parameters
+        ----------
+        state : np.ndarray
+            State at ``t0``, shape (N_STATE,).
+        t0, dt : float
+            Start time and sample interval [s].
+        commands : np.ndarray
+            Torque command per sample [N m], shape (n, 1) or (n,).
+        phase0, omega : np.ndarray
+            Fundamental phase at each sample start [rad] and rate over it [rad/s], (n,).
+        orders, amplitudes, phases : np.ndarray
+            Drive harmonics: orders [-], amplitudes [m], phases [rad].
+
+        Returns
+        -------
+        (state, outputs) : tuple of np.ndarray
+            Final state and outputs at the end of each sample, shape (n, N_OUT).
+
+        Raises
+        ------
+        PlantDivergedError
+            Non-finite or diverging state, naming time and state.
+        """
+        y = self._validate_state(state)
+        t0 = check_value("t0", t0, "s", "finite")
+        dt = check_value("dt", dt, "s")
+        cmds = np.ascontiguousarray(np.asarray(commands, dtype=float).reshape(-1))
+        n = cmds.shape[0]
+        ph = np.ascontiguousarray(np.asarray(phase0, dtype=float).reshape(-1))
+        om = np.ascontiguousarray(np.asarray(omega, dtype=float).reshape(-1))
+        if ph.shape != (n,) or om.shape != (n,):
+            raise ValueError(f"phase0 and omega must have shape ({n},), got {ph.shape}, "
+                             f"{om.shape}")
+        if not (np.all(np.isfinite(cmds)) and np.all(np.isfinite(ph)) and np.all(np.isfinite(om))):
+            raise ValueError("commands [N m], phase0 [rad] and omega [rad/s] must be finite")
+        o, a, f = (np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1))
+                   for v in (orders, amplitudes, phases))
+        if not (o.shape == a.shape == f.shape):
+            raise ValueError("orders, amplitudes and phases must have the same length")
+        outputs = np.empty((n, K.N_OUT))
+        status, k, t, _ = K.advance_many_kernel(y, t0, dt, cmds, ph, om, o, a, f, self._p,
+                                                self.rtol, self._scale, self._bound,
+                                                self.max_steps, outputs)
+        if status != 0:
+            self._raise(status, t, y)
+        return y, outputs
+
+    # -- model knowledge for controllers ---------------------------------------------------
+    def controller_info_data(self) -> dict[str, Any]:
+        """Model knowledge for controllers.
+
+        Keys: ``secondary_path`` (callable frequency [Hz] (m,) -> complex (m, 1, 1) F_net
+        per N m of T, from :meth:`linearise` about the -1 N m equilibrium),
+        ``motor_inertia`` [kg m^2] (motor side of the split shaft: the pump-shaft torque is
+        ``T + motor_inertia * alpha_m + motor_viscous_friction * omega_m``),
+        ``motor_viscous_friction`` [N m s/rad], ``pump_gear_inertia`` [kg m^2],
+        ``combined_inertia`` [kg m^2], ``pump_displacement`` [m^3/rad], ``piston_area``
+        [m^2], ``strut_stiffness`` [N/m], ``system_pressure`` [Pa abs],
+        ``vapour_pressure`` [Pa abs], ``free_play_angle`` [rad], ``torque_constant``
+        [N m/A], ``peak_torque`` [N m], ``continuous_torque`` [N m].
+        """
+        pr = self.params
+        return {
+            "secondary_path": self.secondary_path,
+            "motor_inertia": float(self._p[K.P_IM]) if self.split_shaft else pr.motor.inertia,
+            "motor_viscous_friction": pr.motor.viscous_friction,
+            "pump_gear_inertia": pr.pump.gear_inertia,
+            "combined_inertia": pr.motor.inertia,
+            "pump_displacement": pr.pump.displacement,
+            "piston_area": pr.cylinder.piston_area,
+            "strut_stiffness": pr.strut_stiffness,
+            "system_pressure": pr.hydraulics.system_pressure,
+            "vapour_pressure": pr.hydraulics.vapour_pressure,
+            "free_play_angle": float(self._p[K.P_FP]),
+            "torque_constant": pr.motor.torque_constant,
+            "peak_torque": pr.motor.peak_torque,
+            "continuous_torque": pr.motor.continuous_torque,
+        }
+
+    def secondary_path(self, frequency_hz: np.ndarray) -> np.ndarray:
+        """F_net per N m of T at ``frequency_hz`` [Hz], complex, shape (m, 1, 1)."""
+        if self._secondary_cache is None:
+            self._secondary_cache = self.linearise(-1.0)
+        f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
+        if not np.all(np.isfinite(f)) or np.any(f < 0):
+            raise ValueError("frequency_hz must be finite and >= 0 [Hz]")
+        g = _freqresp(self._secondary_cache, f)
+        return g[:, 0, 1].reshape(-1, 1, 1)
+
+    # -- linearisation -------------------------------------------------------------------
+    def _active_states(self) -> list[int]:
+        idx = [K.S_WM, K.S_S1, K.S_S2] if not self.split_shaft else \
+            [K.S_THM, K.S_WM, K.S_THP, K.S_WP, K.S_S1, K.S_S2]
+        if self.motor_mode == "voltage":
+            idx.append(K.S_I)
+        if self.circuit == "refeeding" or self.leakage:
+            idx.append(K.S_SAC)
+        if self.circuit == "refeeding":
+            idx += list(range(K.S_XV1, K.S_Q02 + 1))
+        return idx
+
+    def linearise(self, operating_point: float | np.ndarray = -1.0, x: float = 0.0,
+                  x_dot: float = 0.0):
+        """Linear state-space model about an operating point, by central-difference
+        Jacobians of the compiled right-hand side.
+
+        Parameters
+        ----------
+        operating_point : float or np.ndarray
+            A constant torque T [N m] (its :meth:`equilibrium`), or a full state vector.
+        x, x_dot : float
+            Piston position [m] and velocity [m/s] of the operating point.
+
+        Returns
+        -------
+        control.StateSpace
+            Inputs ``("x_ddot", "T")`` [m/s^2, N m], output ``"F_net"`` [N]; the states
+            are the active physical states plus ``x`` and ``x_dot``. ``F/X`` is
+            ``F/X_ddot * s^2`` (see :meth:`frequency_response`).
+        """
+        import control as ct
+
+        if np.ndim(operating_point) == 0:
+            y0 = self.equilibrium(float(operating_point), x, x_dot)
+            command = float(operating_point)
+        else:
+            y0 = self._validate_state(operating_point)
+            command = float(y0[K.S_I] * self.params.motor.torque_constant)
+        idx = self._active_states()
+        nx = len(idx)
+        out = np.empty(K.N_OUT)
+        dy = np.empty(K.N_STATE)
+
+        def f(y: np.ndarray, t_cmd: float, xv: float, xdv: float) -> tuple[np.ndarray, float]:
+            K.rhs_core(y, dy, self._p, t_cmd, xv, xdv, out)
+            return dy[idx].copy(), float(out[0])
+
+        f0, _ = f(y0, command, x, x_dot)
+        jac = np.zeros((nx, nx + 3))
+        cjac = np.zeros(nx + 3)
+        for col in range(nx + 3):
+            if col < nx:
+                j = idx[col]
+                h = 1e-6 * (self._scale[j] + abs(y0[j]))
+            else:
+                h = [1e-7, 1e-5, 1e-4][col - nx]  # x [m], x_dot [m/s], T [N m]
+            args_p = [y0.copy(), command, x, x_dot]
+            args_m = [y0.copy(), command, x, x_dot]
+            if col < nx:
+                args_p[0][j] += h
+                args_m[0][j] -= h
+            elif col == nx:
+                args_p[2] += h
+                args_m[2] -= h
+            elif col == nx + 1:
+                args_p[3] += h
+                args_m[3] -= h
+            else:
+                args_p[1] += h
+                args_m[1] -= h
+            fp, cp = f(*args_p)
+            fm, cm = f(*args_m)
+            jac[:, col] = (fp - fm) / (2 * h)
+            cjac[col] = (cp - cm) / (2 * h)
+        a = np.zeros((nx + 2, nx + 2))
+        a[:nx, :nx] = jac[:, :nx]
+        a[:nx, nx] = jac[:, nx]
+        a[:nx, nx + 1] = jac[:, nx + 1]
+        a[nx, nx + 1] = 1.0
+        b = np.zeros((nx + 2, 2))
+        b[:nx, 1] = jac[:, nx + 2]
+        b[nx + 1, 0] = 1.0
+        c = np.zeros((1, nx + 2))
+        c[0, :nx] = cjac[:nx]
+        c[0, nx] = cjac[nx]
+        c[0, nx + 1] = cjac[nx + 1]
+        dmat = np.array([[0.0, cjac[nx + 2]]])
+        names = [STATE_NAMES[j] for j in idx] + ["x", "x_dot"]
+        return ct.ss(a, b, c, dmat, inputs=["x_ddot", "T"], outputs=["F_net"],
+                     states=names, name="resonant_eha_linearised")
+
+    def frequency_response(self, frequency_hz: np.ndarray, operating_point: float = -1.0
+                           ) -> tuple[np.ndarray, np.ndarray]:
+        """``(F/X [N/m], F/T [N/(N m)])`` of :meth:`linearise` at ``frequency_hz`` [Hz]."""
+        f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
+        g = _freqresp(self.linearise(operating_point), f)
+        s = 2j * np.pi * f
+        return g[:, 0, 0] * s**2, g[:, 0, 1]
+
+
+def _freqresp(sys, frequency_hz: np.ndarray) -> np.ndarray:
+    """C (sI - A)^-1 B + D at each frequency, complex (m, n_out, n_in)."""
+    a, b, c, d = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
+    n = a.shape[0]
+    res = np.empty((len(frequency_hz), c.shape[0], b.shape[1]), dtype=complex)
+    for k, fk in enumerate(frequency_hz):
+        s = 2j * np.pi * fk
+        res[k] = c @ np.linalg.solve(s * np.eye(n) - a, b) + d
+    return res
