@@ -19,16 +19,17 @@ class ToyPlant:
     input_names = ("T",)
     output_names = ("F_net", "z", "torque")
     sensor_names = ("F_net",)
-    state_names = ("z", "z_dot")
+    state_names = ("z", "z_dot", "T_eff")
 
     def __init__(self, mass=1.0, frequency_hz=25.0, damping_ratio=0.05, gain=1000.0,
-                 substeps=4, many=False, blow_up_at=None):
+                 substeps=4, many=False, blow_up_at=None, torque_lag_s=0.0):
         self.m = mass
         self.k = mass * (2 * math.pi * frequency_hz) ** 2
         self.c = 2 * damping_ratio * math.sqrt(self.k * mass)
         self.g = gain
         self.substeps = substeps
         self.blow_up_at = blow_up_at
+        self.lag = torque_lag_s  # first-order lag of the torque, 0 = none
         if many:
             self.advance_many = self._advance_many
 
@@ -36,20 +37,26 @@ class ToyPlant:
         return {"name": "ToyPlant", "k": self.k, "c": self.c, "m": self.m, "g": self.g}
 
     def controller_info_data(self):
-        k, c, m, g = self.k, self.c, self.m, self.g
+        k, c, m, g, lag = self.k, self.c, self.m, self.g, self.lag
 
         def secondary(f):
             s = 2j * np.pi * np.asarray(f, dtype=float)
-            # F_net = -(k + c s) z, z = g T / (m s^2 + c s + k)
-            return (-(k + c * s) * g / (m * s**2 + c * s + k))[:, None, None]
+            # F_net = -(k + c s) z, z = g T_eff / (m s^2 + c s + k), T_eff = T / (1 + lag s)
+            return (-(k + c * s) * g / (m * s**2 + c * s + k) / (1 + lag * s))[:, None, None]
 
         return {"secondary_path": secondary, "gain": g}
 
+    def passive_response(self, f):
+        """F_net / x of the base excitation [N/m] at frequencies f [Hz]."""
+        s = 2j * np.pi * np.asarray(f, dtype=float)
+        k, c, m = self.k, self.c, self.m
+        return (k + c * s) * m * s**2 / (m * s**2 + c * s + k)
+
     def reset(self, scenario):
-        return np.zeros(2)
+        return np.array([0.0, 0.0, float(getattr(scenario, "offset_torque_nm", 0.0))])
 
     def outputs(self, state):
-        return np.array([-self.k * state[0] - self.c * state[1], state[0], 0.0])
+        return np.array([-self.k * state[0] - self.c * state[1], state[0], state[2]])
 
     @staticmethod
     def _x(drive, tau):
@@ -61,28 +68,30 @@ class ToyPlant:
 
     def advance(self, state, t0, dt, command, drive):
         if self.blow_up_at is not None and t0 >= self.blow_up_at:
-            z, v = state
-            return state, np.array([np.inf, z, float(command[0])])
+            return state, np.array([np.inf, state[0], float(command[0])])
         T = float(command[0])
-        z, v = float(state[0]), float(state[1])
+        z, v, te = float(state[0]), float(state[1]), float(state[2])
         h = dt / self.substeps
-        k, c, m, g = self.k, self.c, self.m, self.g
+        k, c, m, g, lag = self.k, self.c, self.m, self.g, self.lag
 
-        def f(tau, z, v):
+        def f(tau, z, v, te):
             x, xd = self._x(drive, tau)
-            return v, (k * (x - z) + c * (xd - v) + g * T) / m
+            torque = te if lag > 0 else T
+            dte = (T - te) / lag if lag > 0 else 0.0
+            return v, (k * (x - z) + c * (xd - v) + g * torque) / m, dte
 
         tau = 0.0
         for _ in range(self.substeps):
-            a1, b1 = f(tau, z, v)
-            a2, b2 = f(tau + h / 2, z + h / 2 * a1, v + h / 2 * b1)
-            a3, b3 = f(tau + h / 2, z + h / 2 * a2, v + h / 2 * b2)
-            a4, b4 = f(tau + h, z + h * a3, v + h * b3)
+            a1, b1, c1 = f(tau, z, v, te)
+            a2, b2, c2 = f(tau + h / 2, z + h / 2 * a1, v + h / 2 * b1, te + h / 2 * c1)
+            a3, b3, c3 = f(tau + h / 2, z + h / 2 * a2, v + h / 2 * b2, te + h / 2 * c2)
+            a4, b4, c4 = f(tau + h, z + h * a3, v + h * b3, te + h * c3)
             z += h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
             v += h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+            te += h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
             tau += h
         x, xd = self._x(drive, dt)
-        return np.array([z, v]), np.array([k * (x - z) + c * (xd - v), z, T])
+        return np.array([z, v, te]), np.array([k * (x - z) + c * (xd - v), z, T])
 
     def _advance_many(self, state, t0, dt, commands, phase0, omega, orders, amplitudes, phases):
         out = np.empty((len(phase0), 3))
