@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from plants.poppet import (I_AREA_MAX, I_AREA_MIN, ideal_valve_flow, poppet_derivatives,
-                           poppet_flow, poppet_orifice_area)
+                           poppet_flow, poppet_flow_seated, poppet_orifice_area)
 
 N_STATE = 9
 
@@ -36,7 +36,8 @@ J_P_OUT = 4         #: load pressure at the outlet valve (thesis "upstream") [Pa
 J_HALF_STROKE = 5   #: half the free stroke d_Fr / 2 [m]
 J_OMEGA = 6         #: driving angular frequency 2 pi f [rad/s]
 J_IDEAL = 7         #: 1.0: instantaneous pressure-difference valves, 0.0: poppets
-N_PUMP = 8
+J_SEAT = 8          #: 1.0: count the displacement A_Va u also while pressed into the seat
+N_PUMP = 9
 
 #: Status codes of :func:`integrate`.
 OK, NON_FINITE, STEP_TOO_SMALL, TOO_MANY_STEPS = 0, 1, 2, 3
@@ -55,9 +56,12 @@ def flows(y, p, cin, cout):
     if p[J_IDEAL] > 0.5:
         q_in = ideal_valve_flow(p[J_P_IN], pc, cin)
         q_out = ideal_valve_flow(pc, p[J_P_OUT], cout)
+    elif p[J_SEAT] > 0.5:
+        q_in = poppet_flow(y[2], y[3], cin)      # eq 3.11 literally
+        q_out = poppet_flow(y[5], y[6], cout)
     else:
-        q_in = poppet_flow(y[2], y[3], cin)      # eq 3.11
-        q_out = poppet_flow(y[5], y[6], cout)    # eq 3.11
+        q_in = poppet_flow_seated(y[1], y[2], y[3], cin)    # eq 3.11 off the seat
+        q_out = poppet_flow_seated(y[4], y[5], y[6], cout)
     return pc, q_in, q_out
 
 

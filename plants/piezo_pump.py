@@ -333,6 +333,11 @@ class PiezoPump:
     ----------
     params : PiezoPumpParams
         Stack, chamber, fluid, pressures and valve (``PiezoPumpParams.table_3_1()``).
+    seat_displacement : bool
+        Count the valve-face displacement A_Va u of eq 3.11 also while a poppet is pressed
+        into its seat (eq 3.11 read literally). Default False: the soft end-stop
+        penetration of eq 3.16 displaces no fluid (see :mod:`plants.poppet`; settled by
+        simulation in ``experiments.piezo_pump``, key ``seat_displacement_check``).
 
     Raises
     ------
@@ -345,7 +350,7 @@ class PiezoPump:
                    "outlet_lift", "outlet_velocity", "outlet_orifice_flow", "volume_in",
                    "volume_out")
 
-    def __init__(self, params: PiezoPumpParams) -> None:
+    def __init__(self, params: PiezoPumpParams, seat_displacement: bool = False) -> None:
         if not isinstance(params, PiezoPumpParams):
             raise ValueError(f"params must be a PiezoPumpParams, got {type(params).__name__}")
         if params.downstream_pressure <= params.vapour_pressure:
@@ -357,6 +362,7 @@ class PiezoPump:
                 f"PiezoPumpParams.upstream_pressure = {params.upstream_pressure} Pa must "
                 f"exceed downstream_pressure = {params.downstream_pressure} Pa")
         self.params = params
+        self.seat_displacement = bool(seat_displacement)
         self.valve = PoppetValve(params.valve, params.density)
 
     @classmethod
@@ -365,13 +371,17 @@ class PiezoPump:
         return cls(PiezoPumpParams.table_3_1())
 
     def replace(self, **changes) -> "PiezoPump":
-        """A pump with some parameters changed; ``valve_<field>=`` changes the valves."""
+        """A pump with some parameters changed; ``valve_<field>=`` changes the valves.
+
+        ``seat_displacement=`` switches the eq 3.11 reading (see the class docstring).
+        """
+        seat = bool(changes.pop("seat_displacement", self.seat_displacement))
         valve_changes = {k[6:]: v for k, v in changes.items() if k.startswith("valve_")}
         pump_changes = {k: v for k, v in changes.items() if not k.startswith("valve_")}
         p = self.params
         if valve_changes:
             pump_changes["valve"] = dataclasses.replace(p.valve, **valve_changes)
-        return PiezoPump(dataclasses.replace(p, **pump_changes))
+        return PiezoPump(dataclasses.replace(p, **pump_changes), seat)
 
     # -- chamber (eq 3.5-3.10) ---------------------------------------------------------
     @property
@@ -441,6 +451,7 @@ class PiezoPump:
         c[_k.J_HALF_STROKE] = 0.5 * p.free_displacement
         c[_k.J_OMEGA] = 2.0 * math.pi * p.driving_frequency
         c[_k.J_IDEAL] = 1.0 if valve == "ideal" else 0.0
+        c[_k.J_SEAT] = 1.0 if self.seat_displacement else 0.0
         cv = poppet_constants(p.valve, p.density)
         return c, cv, cv.copy()
 

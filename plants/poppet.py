@@ -22,6 +22,7 @@ Calling from another numba kernel (exact signatures)
     a = poppet_orifice_area(x, c)                  # [m^2], eq 3.13, >= leakage area
     dx, dv, dq0 = poppet_derivatives(x, v, q0, p_up, p_down, c)   # eq 3.12-3.18
     q = poppet_flow(v, q0, c)                      # [m^3/s] net flow up -> down, eq 3.11
+    q = poppet_flow_seated(x, v, q0, c)            # same, displacement term only off the seat
     q = ideal_valve_flow(p_up, p_down, c)          # instantaneous orifice valve (Fig 3.5)
     r = poppet_relaxation_rate(x, q0, c)           # [1/s] |d(dq0/dt)/dq0|, for step control
     q0n = poppet_q0_implicit(q0, x, p_up, p_down, h, c)  # backward-Euler q0 update
@@ -50,6 +51,15 @@ Modelling choices (documented, not tuning)
   :func:`poppet_q0_implicit`, the closed-form backward-Euler step of eq 3.14 for frozen
   a and dp, which is L-stable. :func:`poppet_relaxation_rate` gives the rate for step
   control.
+* Seat penetration. Eq 3.16 lets the lift go "slightly negative" against the end-stop
+  stiffness k_St. With Table 3.1's k_St = 1000 kN/m and C_F = 0.4, a 90 bar closing
+  pressure pushes the 10 mm poppet 0.27 mm into its seat (a 20 mm poppet 1.1 mm), and the
+  displacement term A_Va u of eq 3.11 then makes a *shut* valve act as a piston whose
+  volumetric compliance A_Va^2 C_F / (k_Sp + k_St) rivals the chamber fluid's. Simulation
+  (``experiments.piezo_pump``) shows this reverses the thesis's Figure 3.12 trend for
+  large valves and explains most of the Figure 3.5 gap, so it is not what the thesis
+  computed. :func:`poppet_flow_seated` applies the displacement term only off the seat
+  and is the one the piezo pump uses; :func:`poppet_flow` is eq 3.11 literally.
 * The ideal "pressure-difference" valve (Figure 3.5) is the orifice equation with the
   full-lift area for dp > 0 and the leakage area otherwise. Its sqrt has an infinite
   slope at dp = 0; below ``IDEAL_TRANSITION_PA`` (0.1 bar) the flow is linear in dp with
@@ -72,6 +82,7 @@ __all__ = [
     "poppet_orifice_area",
     "poppet_derivatives",
     "poppet_flow",
+    "poppet_flow_seated",
     "poppet_relaxation_rate",
     "poppet_q0_implicit",
     "ideal_valve_flow",
@@ -197,6 +208,19 @@ def poppet_derivatives(x, v, q0, p_up, p_down, c):
 @njit(cache=True)
 def poppet_flow(v, q0, c):
     """Net flow through the valve, upstream to downstream, Q = Q0 + A_Va u (eq 3.11) [m^3/s]."""
+    return q0 + c[I_AREA] * v
+
+
+@njit(cache=True)
+def poppet_flow_seated(x, v, q0, c):
+    """Net flow with the displacement term of eq 3.11 only off the seat [m^3/s].
+
+    ``Q = Q0 + A_Va u`` for ``x >= 0``, ``Q = Q0`` while the poppet is pressed into the
+    seat (x < 0): the penetration of the soft end-stop contact of eq 3.16 is a contact
+    artefact that displaces no fluid (see module docstring).
+    """
+    if x < 0.0:
+        return q0
     return q0 + c[I_AREA] * v
 
 

@@ -190,8 +190,9 @@ def test_flow_peaks_near_400_hz_for_50_kn_per_m(pump):
 def test_high_response_poppet_follows_ideal_valve_below_500_hz(pump):
     # §3.3.1 / Fig 3.5: the 0.001 g poppet and the pressure-difference valve "up to 500 Hz
     # have a similar tendency but are altered at higher frequencies" (back flow of the
-    # returning valve area, finite opening time). Below 500 Hz both rise with frequency and
-    # the poppet keeps at least 2/3 of the ideal flow; at 1000 Hz it has fallen below 1/2.
+    # returning valve area, finite opening time). Reading of that description: below 500 Hz
+    # both rise with frequency and the poppet keeps at least 3/4 of the ideal flow; by
+    # 1000 Hz it has fallen below 0.6 of it.
     fs = np.array([100.0, 200.0, 300.0, 400.0, 500.0, 1000.0])
     hr = pump.replace(valve_mass=1e-6)
     q_hr = np.array([hr.replace(driving_frequency=f).mean_flow(24, 12) for f in fs])
@@ -200,5 +201,20 @@ def test_high_response_poppet_follows_ideal_valve_below_500_hz(pump):
     ratio = q_hr / q_id
     low = fs <= 500.0
     assert np.all(np.diff(q_hr[low]) > 0) and np.all(np.diff(q_id[low]) > 0)
-    assert np.all(ratio[low] > 2.0 / 3.0)
-    assert ratio[-1] < 0.5
+    assert np.all(ratio[low] > 0.75)
+    assert ratio[-1] < 0.6
+
+
+def test_seat_penetration_reading_of_eq_3_11(pump):
+    # Fig 3.12 / §3.3.1: "increasing the valve diameter and matching the spring stiffness is
+    # beneficial". Read literally, eq 3.11 counts the 1.03 mm seat penetration of a 20 mm
+    # poppet under 90 bar (eq 3.16, k_St + k_Sp = 1100 kN/m) as displaced fluid and the pump then
+    # runs backwards; with the displacement term only off the seat it still delivers.
+    big = pump.replace(valve_seat_diameter=20e-3, valve_spring_stiffness=100e3)
+    lift = big.valve.static_lift(10e5, 100e5)
+    assert lift == pytest.approx(-math.pi / 4 * 0.02**2 * 0.4 * 90e5 / 1.1e6, rel=1e-9)
+    assert lift < -1e-3
+    q_seated = big.mean_flow(20, 10)
+    q_literal = big.replace(seat_displacement=True).mean_flow(20, 10)
+    assert q_seated > 0.3 * pump.ideal_flow()
+    assert q_literal < 0.5 * q_seated

@@ -1,0 +1,325 @@
+"""Piezo pump of Chapter 3: flow against frequency, valve spring, diameter and load (Figs 3.5-3.13).
+
+Composes :class:`plants.PiezoPump` (Table 3.1 preset). Every sweep point is a compiled
+simulation from rest; the mean delivered flow is taken over whole cycles after the
+start-up transient. Outputs: ``summary.json``, one PNG per thesis figure and the sweep
+data in ``sweeps.npz`` / time histories in ``histories.npz``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any
+
+import numpy as np
+from joblib import Parallel, delayed
+from tqdm import tqdm
+
+from acsr import units as u
+from acsr.params import PiezoPumpParams
+from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
+from plants import PiezoPump
+
+__all__ = ["run", "main", "mean_flow_point"]
+
+SPRINGS = (5e3, 10e3, 20e3, 50e3, 100e3)  #: Figure 3.8/3.12 valve springs [N/m]
+
+
+def mean_flow_point(params: PiezoPumpParams, n_cycles: int, skip: int, valve: str = "poppet",
+                    **changes: float) -> float:
+    """Mean delivered flow of one pump variant [m^3/s] (a joblib task)."""
+    pump = PiezoPump(params)
+    if changes:
+        pump = pump.replace(**changes)
+    return pump.mean_flow(n_cycles=n_cycles, skip_cycles=skip, valve=valve)
+
+
+def _sweep(base: PiezoPumpParams, points: list[dict[str, Any]], config: ExperimentConfig,
+           n_cycles: int, skip: int, desc: str) -> np.ndarray:
+    n_jobs = int(config.extra.get("n_jobs", 1 if config.quick else 2))
+    it = tqdm(points, desc=desc, disable=not config.progress, leave=False)
+    tasks = (delayed(mean_flow_point)(base, n_cycles, skip, **pt) for pt in it)
+    if n_jobs == 1:
+        out = [t[0](*t[1], **t[2]) for t in tasks]
+    else:
+        out = Parallel(n_jobs=n_jobs)(tasks)
+    return np.asarray(out, dtype=float)
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """Run the Chapter 3 sweeps and return the summary."""
+    plt = pyplot()
+    base = PiezoPumpParams.table_3_1()
+    pump = PiezoPump(base)
+    quick = config.quick
+    n_cycles, skip = (10, 5) if quick else (30, 15)
+    out = config.directory
+    deviations: list[dict[str, Any]] = []
+    kl = lambda k: f"{k / 1e3:g} kN/m"  # noqa: E731
+
+    # ------------------------------------------------------------ linear figures
+    d_load = pump.loaded_displacement()            # eq 3.2 at 100 bar
+    q_ideal = pump.ideal_flow()                    # eq 3.1 at 400 Hz
+    res = {k: pump.replace(valve_spring_stiffness=k).valve.resonant_frequency_hz
+           for k in (5e3, 50e3)}                   # eq 3.20
+    current = pump.peak_current()                  # eq 3.21, amplitude 500 V
+    dtemp = pump.temperature_rise()                # eq 3.22
+
+    # ------------------------------------------------------------ Fig 3.8: flow vs frequency
+    freqs = (np.array([100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 800.0, 1000.0]) if quick
+             else np.arange(50.0, 1201.0, 50.0))
+    springs = (5e3, 50e3) if quick else SPRINGS
+    pts = [dict(driving_frequency=f, valve_spring_stiffness=k) for k in springs for f in freqs]
+    q_fk = _sweep(base, pts, config, n_cycles, skip, "Fig 3.8").reshape(len(springs), len(freqs))
+    i50 = springs.index(50e3)
+    f_peak = float(freqs[int(np.argmax(q_fk[i50]))])
+    q_linear = np.array([pump.ideal_flow(frequency=f) for f in freqs])
+
+    # ------------------------------------------------------------ Fig 3.5: high response vs ideal
+    pts = [dict(driving_frequency=f, valve_mass=1e-6) for f in freqs]
+    q_hr = _sweep(base, pts, config, n_cycles, skip, "Fig 3.5 poppet")
+    q_pd = np.array([mean_flow_point(base, n_cycles, skip, "ideal", driving_frequency=f)
+                     for f in freqs])
+    # eq 3.11 read literally: the valve-face displacement also counted while the poppet is
+    # pressed into its soft seat (eq 3.16 penetration C_F A_Va dp / (k_Sp + k_St) = 0.27 mm
+    # at 90 bar for the 10 mm valve)
+    pts = [dict(driving_frequency=f, valve_mass=1e-6, seat_displacement=True) for f in freqs]
+    q_hr_literal = _sweep(base, pts, config, n_cycles, skip, "Fig 3.5 literal eq 3.11")
+    ratio = q_hr / q_pd
+    ratio_literal = q_hr_literal / q_pd
+
+    # ------------------------------------------------------------ Fig 3.12: flow vs valve diameter
+    diams = (np.array([6.0, 10.0, 16.0]) if quick else np.arange(4.0, 24.1, 2.0)) * 1e-3
+    pts = [dict(valve_seat_diameter=d, valve_spring_stiffness=k) for k in springs for d in diams]
+    q_dk = _sweep(base, pts, config, n_cycles, skip, "Fig 3.12").reshape(len(springs), len(diams))
+    # the caption's "5 kN/mm to 100 kN/mm" read literally (x1000 the text's kN/m)
+    pts = [dict(valve_seat_diameter=d, valve_spring_stiffness=1e3 * k)
+           for k in (springs[0], springs[-1]) for d in diams]
+    q_dk_mm = _sweep(base, pts, config, n_cycles, skip, "Fig 3.12 kN/mm").reshape(2, len(diams))
+    pts = [dict(valve_seat_diameter=d, valve_spring_stiffness=k, seat_displacement=True)
+           for k in springs for d in diams]
+    q_dk_literal = _sweep(base, pts, config, n_cycles, skip, "Fig 3.12 literal eq 3.11").reshape(
+        len(springs), len(diams))
+
+    # ------------------------------------------------------------ Fig 3.13: flow vs load pressure
+    p_loads = (np.array([40.0, 100.0, 160.0]) if quick else np.arange(20.0, 201.0, 10.0)) * 1e5
+    springs_13 = (50e3,) if quick else (20e3, 50e3, 100e3)
+    pts = [dict(upstream_pressure=p, valve_spring_stiffness=k) for k in springs_13 for p in p_loads]
+    q_pk = _sweep(base, pts, config, n_cycles, skip, "Fig 3.13").reshape(len(springs_13),
+                                                                         len(p_loads))
+    # AW101 load demand (§3.3.2.1): cylinder against the 100 kN/mm strut, 35 kN peak,
+    # 0.35 mm at 18 Hz, actuator area 2.5e-3 m^2. Force and velocity are in quadrature, so
+    # the demand is the quarter ellipse Q = Q_pk sqrt(1 - (P / P_pk)^2).
+    act_area, stroke, f_bp = 2.5e-3, 0.35e-3, 18.0
+    load_force = u.kn_per_mm(100.0) * stroke
+    p_demand = load_force / act_area
+    v_demand = stroke * 2.0 * math.pi * f_bp
+    q_demand = act_area * v_demand
+    p_curve = np.linspace(0.0, p_demand, 50)
+    q_curve = q_demand * np.sqrt(1.0 - (p_curve / p_demand) ** 2)
+    # can the pump meet it? smallest margin (pump flow - demand flow) over the demand's
+    # pressure range, per spring (positive: the demand is met everywhere)
+    p_in_range = p_loads[p_loads <= p_demand]
+    q_dem_grid = q_demand * np.sqrt(1.0 - (p_in_range / p_demand) ** 2)
+    margins = {kl(k): float(np.min(q_pk[i, p_loads <= p_demand] - q_dem_grid))
+               for i, k in enumerate(springs_13)}
+
+    # ------------------------------------------------------------ Figs 3.6, 3.7, 3.9-3.11
+    n_hist = 6 if quick else 12
+    spc = 200 if quick else 400
+    cases = {
+        "fig_3_6_ideal_800hz": (pump.replace(driving_frequency=800.0), "ideal"),
+        "fig_3_7_high_response_800hz": (pump.replace(driving_frequency=800.0, valve_mass=1e-6),
+                                        "poppet"),
+        "fig_3_9_50kn_400hz": (pump, "poppet"),
+        "fig_3_10_5kn_400hz": (pump.replace(valve_spring_stiffness=5e3), "poppet"),
+        "fig_3_11_50kn_800hz": (pump.replace(driving_frequency=800.0), "poppet"),
+    }
+    histories = {name: p.simulate(n_hist, spc, valve) for name, (p, valve) in cases.items()}
+    mass_residual = 0.0
+    for r in histories.values():
+        k = r.n_cycles - 1
+        s = r.cycle(k)
+        d_in = r["volume_in"][s][-1] - r["volume_in"][s][0]
+        d_out = r["volume_out"][s][-1] - r["volume_out"][s][0]
+        dw = r["stored_volume"][s][-1] - r["stored_volume"][s][0]
+        mass_residual = max(mass_residual, abs(d_in - d_out - dw)
+                            / (pump.chamber_area * base.free_displacement))
+    q_cases = {name: r.mean_outlet_flow(n_hist // 2) for name, r in histories.items()}
+
+    # ------------------------------------------------------------ deviations
+    for dev in (
+        deviation("ideal_flow_m3_s_100bar", q_ideal, 12e-5,
+                  "A_Ch f d = 2.463e-3 m^2 x 400 Hz x 116.7 um = 11.5e-5 m^3/s (6.9 l/min); the "
+                  "thesis rounds to 12e-5 (7.2 l/min)"),
+        deviation("loaded_displacement_um_100bar", d_load * 1e6, 116.0, "eq 3.2"),
+        deviation("valve_resonance_hz.5", res[5e3], 356.0, "eq 3.20"),
+        deviation("valve_resonance_hz.50", res[50e3], 1130.0, "eq 3.20"),
+        deviation("flow_peak_frequency_hz", f_peak, 400.0,
+                  "frequency grid of the sweep; the model's 50 kN/m peak lies between grid points"),
+        deviation("peak_current_a", current, 26.0,
+                  "eq 3.21 with the 500 V amplitude of the 0-1000 V drive"),
+        deviation("temperature_rise_k", dtemp, 140.0,
+                  "eq 3.22 with the thesis's rounded 29e-3 m^2 and 4.2e-4 m^3 gives 144.8 K; the "
+                  "exact 56 x 169 mm cylinder (v/A = D/4) gives 140.0 K"),
+        deviation("load_demand_peak_pressure_bar", u.to_bar(p_demand), 150.0,
+                  "35 kN on the text's 2.5e-3 m^2 actuator is 140 bar; the printed 150 bar is "
+                  "the design maximum pressure of Appendix B, which sizes the Heavy piston at "
+                  "2.33e-3 m^2 (35 kN / 150 bar)"),
+        deviation("load_demand_peak_flow_m3_s", q_demand, 0.86e-4,
+                  "2.5e-3 m^2 x 40 mm/s (0.35 mm at 18 Hz) = 0.99e-4 m^3/s; Appendix B's Heavy "
+                  "column gives 0.92e-4; the printed 0.86e-4 m^3/s is Appendix B's "
+                  "Intermediate 2 max flow (24 Hz, 1.63e-3 m^2), apparently copied"),
+    ):
+        if dev is not None:
+            deviations.append(dev)
+
+    # ------------------------------------------------------------ figures
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(freqs, q_pd * 1e5, "k-o", ms=3, label="pressure-difference valve")
+    ax.plot(freqs, q_hr * 1e5, "C0-s", ms=3, label="high-response poppet (0.001 g)")
+    ax.plot(freqs, q_hr_literal * 1e5, "C0--", label="high-response poppet, eq 3.11 literal")
+    ax.plot(freqs, q_linear * 1e5, "k:", label="linear, eq 3.1-3.2")
+    ax.set(xlabel="driving frequency [Hz]", ylabel="mean flow [1e-5 m^3/s]",
+           title="Figure 3.5: high-response poppet and pressure-difference valve")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    save_figure(fig, out, "fig_3_5_high_response_vs_ideal")
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for i, k in enumerate(springs):
+        ax.plot(freqs, q_fk[i] * 1e5, "-o", ms=3, label=kl(k))
+    ax.plot(freqs, q_linear * 1e5, "k:", label="linear, eq 3.1-3.2")
+    ax.axhline(0.0, color="0.5", lw=0.5)
+    ax.set(xlabel="driving frequency [Hz]", ylabel="mean flow [1e-5 m^3/s]",
+           title="Figure 3.8: flow against frequency, 10 mm 1 g valves")
+    ax.grid(True, alpha=0.3)
+    ax.legend(title="valve spring")
+    save_figure(fig, out, "fig_3_8_flow_vs_frequency")
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for i, k in enumerate(springs):
+        ax.plot(diams * 1e3, q_dk[i] * 1e5, "-o", ms=3, label=kl(k))
+    ax.axhline(q_ideal * 1e5, color="k", ls=":", label="ideal linear flow (eq 3.1)")
+    ax.set(xlabel="valve seat diameter [mm]", ylabel="mean flow [1e-5 m^3/s]",
+           title="Figure 3.12: flow at 400 Hz against valve diameter")
+    ax.grid(True, alpha=0.3)
+    ax.legend(title="valve spring")
+    save_figure(fig, out, "fig_3_12_flow_vs_diameter")
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for i, k in enumerate(springs_13):
+        ax.plot(u.to_bar(p_loads), q_pk[i] * 1e5, "-o", ms=3, label=f"pump, {kl(k)}")
+    ax.plot(u.to_bar(p_curve), q_curve * 1e5, "k--", label="AW101 load demand")
+    ax.set(xlabel="upstream (load) pressure [bar]", ylabel="mean flow [1e-5 m^3/s]",
+           title="Figure 3.13: flow against load pressure, 400 Hz")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    save_figure(fig, out, "fig_3_13_flow_vs_load_pressure")
+
+    for name, r in histories.items():
+        n0 = (r.n_cycles - 3) * r.samples_per_cycle
+        t = (r.t[n0:] - r.t[n0]) * 1e3
+        fig, axs = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+        axs[0].plot(t, r["inlet_flow"][n0:] * 1e5, label="in")
+        axs[0].plot(t, r["outlet_flow"][n0:] * 1e5, label="out")
+        axs[0].set_ylabel("flow [1e-5 m^3/s]")
+        axs[0].legend()
+        if r.valve == "ideal":
+            axs[1].plot(t, r["inlet_area"][n0:] * 1e6, label="inlet")
+            axs[1].plot(t, r["outlet_area"][n0:] * 1e6, label="outlet")
+            axs[1].set_ylabel("orifice area [mm^2]")
+        else:
+            axs[1].plot(t, r["inlet_lift"][n0:] * 1e3, label="inlet")
+            axs[1].plot(t, r["outlet_lift"][n0:] * 1e3, label="outlet")
+            axs[1].set_ylabel("valve lift [mm]")
+        axs[1].legend()
+        axs[2].plot(t, u.to_bar(r["chamber_pressure"][n0:]))
+        axs[2].set(ylabel="chamber pressure [bar]", xlabel="time [ms]")
+        for a in axs:
+            a.grid(True, alpha=0.3)
+        axs[0].set_title(name.replace("_", " "))
+        save_figure(fig, out, name)
+
+    np.savez(out / "sweeps.npz", frequencies_hz=freqs, springs_n_per_m=np.array(springs),
+             flow_vs_frequency=q_fk, linear_flow=q_linear, high_response_flow=q_hr,
+             high_response_literal_flow=q_hr_literal, pressure_difference_flow=q_pd,
+             diameters_m=diams, flow_vs_diameter=q_dk, flow_vs_diameter_kn_per_mm=q_dk_mm,
+             flow_vs_diameter_literal=q_dk_literal,
+             load_pressures_pa=p_loads, springs_fig_3_13=np.array(springs_13),
+             flow_vs_load_pressure=q_pk, demand_pressure_pa=p_curve, demand_flow=q_curve)
+    np.savez(out / "histories.npz", **{f"{name}__{sig}": v for name, r in histories.items()
+                                       for sig, v in [("t", r.t), *r.signals.items()]})
+
+    low = freqs <= 500.0
+    return {
+        "ideal_flow_m3_s_100bar": q_ideal,
+        "loaded_displacement_um_100bar": d_load * 1e6,
+        "valve_resonance_hz": {"5": res[5e3], "50": res[50e3]},
+        "flow_peak_frequency_hz": f_peak,
+        "peak_current_a": current,
+        "temperature_rise_k": dtemp,
+        "deviations": deviations,
+        "chamber_stiffness_pa_per_m3": {**pump.stiffness_components,
+                                        "total": pump.total_stiffness},
+        "simulated_flow_m3_s_400hz_50kn": q_cases["fig_3_9_50kn_400hz"],
+        "simulated_flow_m3_s_400hz_5kn": q_cases["fig_3_10_5kn_400hz"],
+        "simulated_flow_m3_s_800hz_50kn": q_cases["fig_3_11_50kn_800hz"],
+        "flow_peak_m3_s_50kn": float(q_fk[i50].max()),
+        "high_response_to_ideal_ratio_below_500hz": [float(ratio[low].min()),
+                                                     float(ratio[low].max())],
+        "high_response_to_ideal_ratio_at_max_frequency": float(ratio[-1]),
+        "seat_displacement_check": {
+            "question": "eq 3.11's A_Va u while the poppet is pressed into its soft seat: fluid "
+                        "displacement or contact artefact?",
+            "high_response_to_ideal_ratio_below_500hz_literal": [
+                float(ratio_literal[low].min()), float(ratio_literal[low].max())],
+            "high_response_to_ideal_ratio_below_500hz_off_seat_only": [
+                float(ratio[low].min()), float(ratio[low].max())],
+            "fig_3_12_flow_at_largest_diameter_m3_s_literal": q_dk_literal[:, -1].tolist(),
+            "fig_3_12_flow_at_largest_diameter_m3_s_off_seat_only": q_dk[:, -1].tolist(),
+            "choice": "off the seat only (PiezoPump default, plants.poppet.poppet_flow_seated): "
+                      "the literal reading turns a shut valve into a piston (0.27 mm travel at "
+                      "90 bar for 10 mm, ~1 mm for 20 mm), contradicting Fig 3.5's 'similar "
+                      "tendency' and Fig 3.12's gain from larger valves",
+        },
+        "fig_3_12_best_flow_m3_s": float(q_dk.max()),
+        "fig_3_12_best_flow_fraction_of_ideal": float(q_dk.max() / q_ideal),
+        "fig_3_12_spring_unit_check": {
+            "best_flow_m3_s_kn_per_m": float(q_dk.max()),
+            "best_flow_m3_s_kn_per_mm": float(q_dk_mm.max()),
+            "conclusion": (f"with the caption's kN/mm (5e6-1e8 N/m) the best flow is "
+                           f"{q_dk_mm.max() / q_dk.max():.0%} of the kN/m sweep's: the 10 mm valve "
+                           f"needs {u.to_bar(5e6 * base.valve.max_lift / (base.valve.seat_area * base.valve.force_coefficient)):.0f} bar "
+                           "to reach full lift on 5 kN/mm (eq 3.17). The text's kN/m is the "
+                           "unit that gives Figure 3.12's flows"),
+        },
+        "load_demand_peak_pressure_bar": u.to_bar(p_demand),
+        "load_demand_peak_flow_m3_s": q_demand,
+        "load_demand_margin_m3_s": margins,
+        "mass_balance_residual_fraction_of_stroke_volume": mass_residual,
+        "model_notes": [
+            "pressures absolute; 'upstream' 100 bar is the outlet load, 'downstream' 10 bar "
+            "the inlet supply (Table 3.1)",
+            "cavitation: the chamber's stored volume may go negative (a vapour cavity) so the "
+            "chamber conserves volume exactly; the pressure floor is the 1 bar vapour pressure",
+            "eq 3.14's quadratic loss written Q0|Q0| (opposes reverse flow)",
+            "eq 3.11's displacement term applied only off the seat (see "
+            "seat_displacement_check)",
+            "Figure 3.5's high-response poppet: 0.001 g valve with the nominal 50 kN/m spring "
+            "(the thesis does not state the spring)",
+        ],
+        "n_cycles": n_cycles,
+        "skip_cycles": skip,
+    }
+
+
+# make_main names the output folder after the module; under ``python -m`` the module is
+# ``__main__``, so register it under its real name first (experiments._common is shared).
+_NAME = __spec__.name if __name__ == "__main__" and __spec__ is not None else __name__
+sys.modules.setdefault(_NAME, sys.modules[__name__])
+main = make_main(_NAME, run)
+
+if __name__ == "__main__":
+    raise SystemExit(main())
