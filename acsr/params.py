@@ -258,7 +258,7 @@ class PumpParams(ParamsBase):
     gear_viscous_friction: float = param("N m s/rad", "nonnegative", default=0.0,
                                          doc="Viscous loss on the pump gears c_fp (5.6)")
     free_play_angle: float = param("rad", "nonnegative", default=0.0,
-                                   doc="Free-play angle theta_Fp of eq 5.5")
+                                   doc="Free-play half-width theta_Fp of eq 5.5 (dead band +-theta_Fp)")
     shaft_stiffness: float = param("N m/rad", default=314.0, doc="Split-shaft stiffness k_T (5.5)")
 
 
@@ -402,8 +402,20 @@ class EHAParams(ParamsBase):
           20 Hz and 0.18 mm the piston displaces A x w = 550e-6*0.18e-3*126 = 1.2e-5 m^3/s
           peak, while 1e-11 m^3/(s Pa) across the ~20 bar dynamic pressure difference
           bypasses 2e-5 m^3/s: the chambers would be short-circuited and the passive
-          minimum at 20 Hz (Section 6.1.1) could not appear. Settled by simulation in
-          ``experiments.passive_response`` (key ``piston_leakage_choice``).
+          minimum at 20 Hz (Section 6.1.1) could not appear. Settled by simulation
+          (``plants.eha.piston_leakage_study``, recorded as ``piston_leakage_choice`` by
+          ``experiments.linearisation`` and ``experiments.passive_response``): with 1e-13
+          the passive F_net fundamental per metre has its minimum at 19-20 Hz; with 1e-11
+          it rises monotonically from 10 Hz (no absorber at all).
+        * free play: eq 5.5's dead band is +-theta_Fp, so a torque reversal turns the
+          rotor through 2 theta_Fp. Section 5.2.7.1 / Figure 5.15 call the observed free
+          play "the 40 deg gross rotation when the torque reversal occurs"; the simulated
+          blocked-port square-wave test (``plants.eha.free_play_study``) gives a gross
+          rotation of 2 theta_Fp plus a few degrees of compressibility, so Table 5.2's
+          "40 deg" is the total and **theta_Fp = 20 deg** (reading it as theta_Fp would
+          give ~80 deg). Inertia split: Table 5.2's 1.4e-4 kg m^2 is the combined rotor,
+          coupling and pump inertia (Section 5.2.3); the motor side of the split shaft
+          carries 1.35e-4, the pump gears 0.05e-4.
         * viscous losses: the rotor's 0.7 mNm s/rad of eq 5.2 (rotor in oil) acts on the
           motor shaft; the pump gears carry only their Coulomb friction (60 / 120 mNm,
           Section 5.2.4). Table 5.2's 2 mNm/(rad/s) "motor and pump" is the Table 4.2
@@ -427,7 +439,7 @@ class EHAParams(ParamsBase):
                 external_leakage=1.0e-13,
                 coulomb_friction_pos=0.060, coulomb_friction_neg=0.120,
                 friction_crossover_gradient=0.4, gear_inertia=0.05e-4,
-                gear_viscous_friction=0.0, free_play_angle=u.deg(40.0), shaft_stiffness=314.0,
+                gear_viscous_friction=0.0, free_play_angle=u.deg(20.0), shaft_stiffness=314.0,
             ),
             cylinder=CylinderParams(
                 piston_area=u.mm2(550.0), friction_force=550.0,

@@ -73,7 +73,8 @@ P_VOLTAGE = 30    # 1.0: voltage mode (winding + current loop), 0.0: torque mode
 P_RIGID = 31      # 1.0: rigid shaft (no split shaft), 0.0: split shaft of eq 5.5-5.6
 P_KP = 32         # current-loop proportional gain [V/A]
 P_PREF = 33       # reference pressure for the compression energy [Pa]
-P_VALVE = 34      # start of the packed poppet constants (plants.poppet)
+P_NINT = 34       # number of leading states integrated (7, 8, 14 or 24; see eha._pack)
+P_VALVE = 35      # start of the packed poppet constants (plants.poppet)
 N_PARAM = P_VALVE + POPPET_N
 
 # ---- state vector --------------------------------------------------------------------
@@ -83,8 +84,8 @@ S_THP = 2     # pump angle [rad]
 S_WP = 3      # pump speed [rad/s]
 S_S1 = 4      # chamber 1 linear-fluid pressure [Pa]
 S_S2 = 5      # chamber 2 linear-fluid pressure [Pa]
-S_I = 6       # winding current [A]
-S_SAC = 7     # accumulator linear-fluid pressure [Pa]
+S_SAC = 6     # accumulator linear-fluid pressure [Pa]
+S_I = 7       # winding current [A]
 S_XV1 = 8     # check valve 1 lift [m]
 S_VV1 = 9     # check valve 1 velocity [m/s]
 S_Q01 = 10    # check valve 1 orifice flow [m^3/s]
@@ -102,8 +103,10 @@ S_E_PFRIC = 20    # piston friction loss [J]
 S_E_GEAR = 21     # work done by the gearbox on the fluid through the piston [J]
 S_E_COMP = 22     # compression work stored in chambers and hose [J]
 S_E_VALVE = 23    # check-valve throttling loss [J]
-S_H = 24          # last accepted step [s]
-N_STATE = 25
+S_X = 24          # piston position at the state's time [m] (from the drive)
+S_XD = 25         # piston velocity at the state's time [m/s]
+S_H = 26          # last accepted step [s]
+N_STATE = 27
 
 # ---- outputs -------------------------------------------------------------------------
 OUTPUT_NAMES = (
@@ -128,6 +131,28 @@ E5 = -17253.0 / 339200.0
 E6 = 22.0 / 525.0
 E7 = -1.0 / 40.0
 C2, C3, C4, C5 = 0.2, 0.3, 0.8, 8.0 / 9.0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _energy_rates(dy, p, p_elec, i, t_motor, wm, wp, t_c, dp, p1, p2, pac, f_fc, xd, x,
+                  ds1, ds2, ds_ac, e_valve):
+    """Power flows [W] integrated into the energy accumulators S_E_*."""
+    dy[S_E_ELEC] = p_elec
+    dy[S_E_R] = p[P_R] * i * i
+    dy[S_E_MOTOR] = t_motor * wm
+    dy[S_E_VISC] = p[P_CM] * wm * wm + (p[P_CP] * wm * wm if p[P_RIGID] > 0.5 else 0.0)
+    dy[S_E_PUMP] = t_c * wp + (0.0 if p[P_RIGID] > 0.5 else p[P_CP] * wp * wp)
+    k_il = p[P_KIL_POS] if dp >= 0.0 else p[P_KIL_NEG]
+    dy[S_E_LEAK] = ((k_il + p[P_KLC]) * dp * dp
+                    + p[P_KEL] * ((p1 - pac) ** 2 + (p2 - pac) ** 2))
+    dy[S_E_PFRIC] = f_fc * xd
+    dy[S_E_GEAR] = -p[P_A] * dp * xd
+    v1 = p[P_V1] + p[P_A] * x
+    v2 = p[P_V2] - p[P_A] * x
+    pref = p[P_PREF]
+    dy[S_E_COMP] = ((p1 - pref) * v1 / p[P_B] * ds1 + (p2 - pref) * v2 / p[P_B] * ds2
+                    + (pac - pref) * p[P_VHO] / p[P_BHO] * ds_ac)
+    dy[S_E_VALVE] = e_valve
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -212,23 +237,12 @@ def rhs_core(y, dy, p, command, x, xd, out):
     # -- piston, strut, net force, eq 4.27-4.30 -----------------------------------------
     f_fc = piston_friction(xd, p[P_FMX], p[P_CCF])  # eq 4.28
     f_net = net_force(x, dp, f_fc, p[P_A], p[P_K])  # eq 4.27, 4.29, 4.30
-    # -- energy bookkeeping -------------------------------------------------------------
-    dy[S_E_ELEC] = p_elec
-    dy[S_E_R] = p[P_R] * i * i
-    dy[S_E_MOTOR] = t_motor * wm
-    dy[S_E_VISC] = p[P_CM] * wm * wm + (p[P_CP] * wm * wm if p[P_RIGID] > 0.5 else 0.0)
-    dy[S_E_PUMP] = t_c * wp + (0.0 if p[P_RIGID] > 0.5 else p[P_CP] * wp * wp)
-    k_il = p[P_KIL_POS] if dp >= 0.0 else p[P_KIL_NEG]
-    dy[S_E_LEAK] = ((k_il + p[P_KLC]) * dp * dp
-                    + p[P_KEL] * ((p1 - pac) ** 2 + (p2 - pac) ** 2))
-    dy[S_E_PFRIC] = f_fc * xd
-    dy[S_E_GEAR] = -p[P_A] * dp * xd
-    v1 = p[P_V1] + p[P_A] * x
-    v2 = p[P_V2] - p[P_A] * x
-    pref = p[P_PREF]
-    dy[S_E_COMP] = ((p1 - pref) * v1 / p[P_B] * ds1 + (p2 - pref) * v2 / p[P_B] * ds2
-                    + (pac - pref) * p[P_VHO] / p[P_BHO] * ds_ac)
-    dy[S_E_VALVE] = e_valve
+    # -- energy bookkeeping (only when integrated) ----------------------------------------
+    if p[P_NINT] > N_ERR:
+        _energy_rates(dy, p, p_elec, i, t_motor, wm, wp, t_c, dp, p1, p2, pac, f_fc, xd, x,
+                      ds1, ds2, ds_ac, e_valve)
+    dy[S_X] = 0.0
+    dy[S_XD] = 0.0
     dy[S_H] = 0.0
     # -- outputs ------------------------------------------------------------------------
     out[0] = f_net
@@ -278,16 +292,17 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
     ``rtol * (scale + |y|)`` (angles: ``rtol * scale``, their absolute value is
     irrelevant). Returns (status, n_steps, t_reached).
     """
-    n = N_STATE
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    k5 = np.empty(n)
-    k6 = np.empty(n)
-    k7 = np.empty(n)
-    yt = np.empty(n)
-    yn = np.empty(n)
+    n = int(p[P_NINT])
+    n_err = min(n, N_ERR)
+    k1 = np.empty(N_STATE)
+    k2 = np.empty(N_STATE)
+    k3 = np.empty(N_STATE)
+    k4 = np.empty(N_STATE)
+    k5 = np.empty(N_STATE)
+    k6 = np.empty(N_STATE)
+    k7 = np.empty(N_STATE)
+    yt = y.copy()
+    yn = y.copy()
     t = t0
     t_end = t0 + dt
     h = y[S_H]
@@ -325,11 +340,10 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
         for j in range(n):
             yn[j] = y[j] + h_try * (B1 * k1[j] + B3 * k3[j] + B4 * k4[j] + B5 * k5[j]
                                     + B6 * k6[j])
-        yn[S_H] = y[S_H]
         rhs(t + h_try, yn, k7, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
         # error estimate (RMS over the physical states)
         acc = 0.0
-        for j in range(N_ERR):
+        for j in range(n_err):
             e = h_try * (E1 * k1[j] + E3 * k3[j] + E4 * k4[j] + E5 * k5[j] + E6 * k6[j]
                          + E7 * k7[j])
             if j == S_THM or j == S_THP:
@@ -338,7 +352,7 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
                 w = rtol * (scale[j] + max(abs(y[j]), abs(yn[j])))
             r = e / w
             acc += r * r
-        err = math.sqrt(acc / N_ERR)
+        err = math.sqrt(acc / n_err)
         if not math.isfinite(err):
             # a non-finite trial: shrink hard; report if it persists at the minimum step
             if h_try <= h_min:
@@ -396,6 +410,9 @@ def advance_many_kernel(y, t0, dt, commands, phase0, omega, orders, amplitudes, 
         total += steps
         if status != 0:
             return status, k, t, total
+        xe, xde, _ = drive_displacement(dt, phase0[k], omega[k], orders, amplitudes, phases)
+        y[S_X] = xe
+        y[S_XD] = xde
         for j in range(N_OUT):
             outputs[k, j] = out[j]
     return 0, commands.shape[0], t0 + commands.shape[0] * dt, total

@@ -43,15 +43,18 @@ __all__ = [
     "FREE_PLAY_CHOICE",
     "STATE_NAMES",
     "OUTPUT_NAMES",
+    "passive_fundamental",
+    "piston_leakage_study",
+    "free_play_study",
 ]
 
 #: Names of the state vector entries (units: rad, rad/s, Pa, A, m, m/s, m^3/s, J, s).
 STATE_NAMES = (
-    "theta_m", "omega_m", "theta_p", "omega_p", "s1", "s2", "current", "s_acc",
+    "theta_m", "omega_m", "theta_p", "omega_p", "s1", "s2", "s_acc", "current",
     "valve1_lift", "valve1_velocity", "valve1_flow", "valve2_lift", "valve2_velocity",
     "valve2_flow", "energy_electrical", "energy_copper", "energy_motor", "energy_viscous",
     "energy_pump_friction", "energy_leakage", "energy_piston_friction", "energy_gearbox",
-    "energy_compression", "energy_valves", "step_size",
+    "energy_compression", "energy_valves", "x", "x_dot", "step_size",
 )
 #: Names of the outputs returned by ``advance`` (units in :class:`ResonantEHA`).
 OUTPUT_NAMES = K.OUTPUT_NAMES
@@ -102,9 +105,9 @@ _REASONS = {1: "non-finite state", 2: "state beyond its divergence bound",
             3: "step size underflow", 4: "too many steps in one sample interval"}
 
 # Typical magnitudes (error scale) and divergence bounds of the physical states.
-_SCALE = np.array([1.0, 10.0, 1.0, 10.0, 1e6, 1e6, 1.0, 1e6, 1e-4, 0.1, 1e-6, 1e-4, 0.1,
+_SCALE = np.array([1.0, 10.0, 1.0, 10.0, 1e6, 1e6, 1e6, 1.0, 1e-4, 0.1, 1e-6, 1e-4, 0.1,
                    1e-6])
-_BOUND = np.array([1e7, 1e5, 1e7, 1e5, 1e10, 1e10, 1e4, 1e10, 1.0, 1e4, 1.0, 1.0, 1e4, 1.0])
+_BOUND = np.array([1e7, 1e5, 1e7, 1e5, 1e10, 1e10, 1e10, 1e4, 1.0, 1e4, 1.0, 1.0, 1e4, 1.0])
 
 
 def _inverse_floor(pressure: float, floor: float, width: float) -> float:
@@ -147,6 +150,11 @@ class ResonantEHA:
         Bandwidth of the inner current loop in voltage mode [Hz].
     cavitation_width : float
         Width of the smooth floor [Pa]; above ``floor + 40 width`` pressures are exact.
+    energy : bool
+        Integrate the energy accumulators (``energy_*`` states [J]: electrical input,
+        copper, motor mechanical, viscous, pump friction, leakage, piston friction,
+        gearbox work, compression, valve throttling) for power bookkeeping; off by
+        default (they cost ~30 % speed).
 
     Attributes
     ----------
@@ -177,8 +185,8 @@ class ResonantEHA:
     def __init__(self, params: EHAParams, circuit: str = "enclosed", free_play: bool = True,
                  motor_mode: str = "torque", *, coulomb_friction: bool = True,
                  leakage: bool = True, cavitation: bool = True, split_shaft: bool = True,
-                 rtol: float = 1e-6, current_loop_bandwidth_hz: float = 1000.0,
-                 cavitation_width: float = 1e4) -> None:
+                 rtol: float = 2e-7, current_loop_bandwidth_hz: float = 1000.0,
+                 cavitation_width: float = 1e4, energy: bool = False) -> None:
         if not isinstance(params, EHAParams):
             raise ValueError(f"params must be an EHAParams, got {type(params).__name__}")
         if circuit not in ("enclosed", "refeeding"):
@@ -207,6 +215,7 @@ class ResonantEHA:
         self.leakage = bool(leakage)
         self.cavitation = bool(cavitation)
         self.split_shaft = bool(split_shaft)
+        self.energy = bool(energy)
         self.max_steps = 200_000
         self._p = self._pack()
         self._scale = _SCALE.copy()
@@ -232,7 +241,7 @@ class ResonantEHA:
                     leakage=self.leakage, cavitation=self.cavitation,
                     split_shaft=self.split_shaft, rtol=self.rtol,
                     current_loop_bandwidth_hz=self.current_loop_bandwidth_hz,
-                    cavitation_width=self.cavitation_width)
+                    cavitation_width=self.cavitation_width, energy=self.energy)
         opts.update(kwargs)
         return type(self)(**opts)
 
@@ -288,6 +297,18 @@ class ResonantEHA:
         p[K.P_KP] = max(0.0, 2.0 * math.pi * self.current_loop_bandwidth_hz * m.inductance
                         - m.resistance)
         p[K.P_PREF] = hy.system_pressure
+        # leading states the integrator advances: mechanics, chambers, accumulator; the
+        # winding current in voltage mode; the valves in the refeeding circuit; the energy
+        # accumulators when energy bookkeeping is on
+        if self.energy:
+            n_int = K.S_E_VALVE + 1
+        elif self.circuit == "refeeding":
+            n_int = K.N_ERR
+        elif self.motor_mode == "voltage":
+            n_int = K.S_I + 1
+        else:
+            n_int = K.S_SAC + 1
+        p[K.P_NINT] = float(n_int)
         return p
 
     @property
@@ -371,8 +392,23 @@ class ResonantEHA:
             x0 = float(np.sum(amps * np.sin(phases)))
             xd0 = float(np.sum(amps * orders * omega * np.cos(phases)))
         y = self.equilibrium(offset, 0.0, xd0)
-        del x0  # the volumes are referred to x = 0; x(0) is a few um at most
+        # the chamber volumes are referred to x = 0; x(0) is zero for the fundamental
+        y[K.S_X] = x0
+        y[K.S_XD] = xd0
         return y
+
+    def outputs(self, state: np.ndarray) -> np.ndarray:
+        """Outputs (``output_names``) of a state without integrating, shape (N_OUT,).
+
+        The command is taken as the one the state's current corresponds to
+        (``T = K_t i``) and the piston motion from the state's ``x``, ``x_dot``.
+        """
+        y = self._validate_state(state)
+        out = np.empty(K.N_OUT)
+        dy = np.empty(K.N_STATE)
+        K.rhs_core(y, dy, self._p, float(y[K.S_I] * self._p[K.P_KT]), float(y[K.S_X]),
+                   float(y[K.S_XD]), out)
+        return out
 
     def _validate_state(self, state: np.ndarray) -> np.ndarray:
         y = np.array(state, dtype=float)
@@ -621,3 +657,188 @@ def _freqresp(sys, frequency_hz: np.ndarray) -> np.ndarray:
         s = 2j * np.pi * fk
         res[k] = c @ np.linalg.solve(s * np.eye(n) - a, b) + d
     return res
+
+
+# --------------------------------------------------------------------------------------
+# Studies that settle the thesis's contradictions by simulation
+# --------------------------------------------------------------------------------------
+def passive_fundamental(plant: ResonantEHA, frequency_hz: float, amplitude_m: float = 0.18e-3,
+                        offset_torque_nm: float = -1.0, duration_s: float = 1.5,
+                        revolutions: int = 10, samples_per_cycle: int = 100
+                        ) -> tuple[complex, float]:
+    """Passive run at one frequency: fundamental phasor and AC RMS of F_net.
+
+    A pure sinusoid ``x = amplitude_m sin(w t)`` with the constant torque
+    ``offset_torque_nm``, integrated with ``advance_many`` at ``samples_per_cycle``
+    output samples per cycle; the last ``revolutions`` whole cycles are analysed.
+
+    Parameters
+    ----------
+    plant : ResonantEHA
+        The plant.
+    frequency_hz : float
+        Input frequency [Hz].
+    amplitude_m : float
+        Displacement amplitude [m].
+    offset_torque_nm : float
+        Constant torque command [N m].
+    duration_s : float
+        Simulated time [s] (at least ``revolutions`` cycles).
+    revolutions : int
+        Whole cycles analysed at the end [-].
+    samples_per_cycle : int
+        Output samples per cycle [-].
+
+    Returns
+    -------
+    (phasor, rms) : tuple
+        Complex fundamental amplitude of F_net (sine convention, ``|phasor|`` [N]) and
+        the RMS of F_net about its mean over the window [N].
+    """
+    f = check_value("frequency_hz", frequency_hz, "Hz")
+    amp = check_value("amplitude_m", amplitude_m, "m", "nonnegative")
+    dur = check_value("duration_s", duration_s, "s")
+    n_cyc = int(round(dur * f))
+    if n_cyc < revolutions:
+        raise ValueError(f"duration_s = {dur} s holds {n_cyc} cycles < revolutions = {revolutions}")
+    m = int(samples_per_cycle)
+    dt = 1.0 / (f * m)
+    n = n_cyc * m
+    om = 2.0 * math.pi * f
+    t = np.arange(n) * dt
+    y = plant.equilibrium(offset_torque_nm, 0.0, amp * om)
+    y[K.S_XD] = amp * om
+    _, out = plant.advance_many(y, 0.0, dt, np.full(n, float(offset_torque_nm)), om * t,
+                                np.full(n, om), np.array([1.0]), np.array([amp]),
+                                np.array([0.0]))
+    w = out[-revolutions * m:, 0]
+    te = t[-revolutions * m:] + dt
+    z = 2.0 / w.size * np.sum(w * np.exp(-1j * om * te))
+    return complex(1j * z), float(np.std(w))
+
+
+def _parabolic_minimum(freqs: np.ndarray, values: np.ndarray) -> float:
+    i = int(np.argmin(values))
+    if 0 < i < len(freqs) - 1:
+        f0, f1, f2 = freqs[i - 1:i + 2]
+        v0, v1, v2 = values[i - 1:i + 2]
+        den = (f0 - f1) * (f0 - f2) * (f1 - f2)
+        a = (f2 * (v1 - v0) + f1 * (v0 - v2) + f0 * (v2 - v1)) / den
+        b = (f2 * f2 * (v0 - v1) + f1 * f1 * (v2 - v0) + f0 * f0 * (v1 - v2)) / den
+        if a > 0:
+            return float(-b / (2 * a))
+    return float(freqs[i])
+
+
+def piston_leakage_study(frequencies_hz: np.ndarray | None = None,
+                         values: tuple[float, float] = (1.0e-13, 1.0e-11),
+                         params: EHAParams | None = None, duration_s: float = 1.5
+                         ) -> dict[str, Any]:
+    """Settle Table 5.2's piston leakage (1.0e-11) against Table 4.2's (1e-13).
+
+    Runs the passive proof-of-concept plant (0.18 mm, -1 N m) over ``frequencies_hz``
+    for each leakage value and locates the minimum of the F_net fundamental per metre
+    (parabolic interpolation on the grid). The thesis measured the minimum at 20 Hz
+    (Section 6.1.1, 6.1.3).
+
+    Parameters
+    ----------
+    frequencies_hz : np.ndarray | None
+        Grid [Hz]; default 10-30 Hz in 1 Hz steps.
+    values : tuple of float
+        (chosen, rejected) piston leakage coefficients [m^3/(s Pa)].
+    params : EHAParams | None
+        Base parameters (default Table 5.2).
+    duration_s : float
+        Simulated time per point [s].
+
+    Returns
+    -------
+    dict
+        ``chosen_m3_per_s_pa``, ``rejected_m3_per_s_pa``, ``minimum_hz_chosen``,
+        ``minimum_hz_rejected``, ``thesis_minimum_hz``, ``frequencies_hz``,
+        ``fundamental_n_per_m_chosen``, ``fundamental_n_per_m_rejected``, ``reason``.
+    """
+    freqs = np.arange(10.0, 30.5, 1.0) if frequencies_hz is None else \
+        np.asarray(frequencies_hz, dtype=float)
+    base = EHAParams.table_5_2() if params is None else params
+    result: dict[str, Any] = {"frequencies_hz": freqs.tolist(), "thesis_minimum_hz": 20.0}
+    for label, kl in zip(("chosen", "rejected"), values):
+        pr = replace(base, cylinder=replace(base.cylinder, piston_leakage=float(kl)))
+        plant = ResonantEHA(pr)
+        mags = np.array([abs(passive_fundamental(plant, f, duration_s=duration_s)[0]) / 0.18e-3
+                         for f in freqs])
+        result[f"{label}_m3_per_s_pa"] = float(kl)
+        result[f"fundamental_n_per_m_{label}"] = mags.tolist()
+        i = int(np.argmin(mags))
+        interior = 0 < i < len(freqs) - 1
+        result[f"minimum_hz_{label}"] = _parabolic_minimum(freqs, mags) if interior else None
+    result["reason"] = (
+        f"with {values[0]:.1e} m^3/(s Pa) the passive fundamental has its minimum at "
+        f"{result['minimum_hz_chosen']} Hz (thesis: 20 Hz); with {values[1]:.1e} "
+        + ("it has no interior minimum in the band (the piston leakage short-circuits the "
+           "chambers, the absorber disappears)" if result["minimum_hz_rejected"] is None
+           else f"the minimum is at {result['minimum_hz_rejected']:.2f} Hz"))
+    return result
+
+
+def free_play_study(half_widths_deg: tuple[float, ...] = (20.0, 40.0),
+                    torque_nm: float = 1.0, blocked_volume: float = 1e-6,
+                    params: EHAParams | None = None) -> dict[str, Any]:
+    """Simulate the blocked-port torque-reversal test of Figure 5.15.
+
+    The piston is held (no drive), each line is reduced to ``blocked_volume`` (ports
+    blocked at the pump) and the torque steps from ``+torque_nm`` to ``-torque_nm``.
+    The gross rotation at the reversal is the jump between straight-line fits of the
+    rotor angle (leakage drift) before and after it, at the reversal instant.
+
+    Parameters
+    ----------
+    half_widths_deg : tuple of float
+        theta_Fp values of eq 5.5 to try [deg].
+    torque_nm : float
+        Square-wave amplitude [N m] (Figure 5.15: 0.25-1.5 N m).
+    blocked_volume : float
+        Fluid volume on each side with the ports blocked [m^3].
+    params : EHAParams | None
+        Base parameters (default Table 5.2).
+
+    Returns
+    -------
+    dict
+        ``gross_rotation_deg`` per half-width, ``thesis_gross_rotation_deg`` (40),
+        ``chosen_half_width_deg`` (the one closest to 40 deg), ``reason``.
+    """
+    base = EHAParams.table_5_2() if params is None else params
+    rot: dict[str, float] = {}
+    fs = 10000.0
+    dt = 1.0 / fs
+    n1 = int(0.3 * fs)
+    for hw in half_widths_deg:
+        pr = replace(base, pump=replace(base.pump, free_play_angle=math.radians(hw)),
+                     hydraulics=replace(base.hydraulics, chamber_volume=blocked_volume))
+        plant = ResonantEHA(pr)
+        y = plant.equilibrium(torque_nm)
+        cmds = np.r_[np.full(n1, torque_nm), np.full(n1, -torque_nm)]
+        zeros = np.zeros(2 * n1)
+        _, out = plant.advance_many(y, 0.0, dt, cmds, zeros, zeros, np.array([1.0]),
+                                    np.array([0.0]), np.array([0.0]))
+        th = out[:, OUTPUT_NAMES.index("theta_m")]
+        t = (np.arange(2 * n1) + 1) * dt
+        tr = n1 * dt
+        pre = slice(n1 // 3, n1)
+        post = slice(n1 + n1 // 2, 2 * n1)
+        a1 = np.polyfit(t[pre], th[pre], 1)
+        a2 = np.polyfit(t[post], th[post], 1)
+        rot[f"{hw:g}"] = float(abs(np.degrees(np.polyval(a2, tr) - np.polyval(a1, tr))))
+    best = min(rot, key=lambda k: abs(rot[k] - 40.0))
+    return {
+        "half_widths_deg": [float(h) for h in half_widths_deg],
+        "gross_rotation_deg": rot,
+        "thesis_gross_rotation_deg": 40.0,
+        "chosen_half_width_deg": float(best),
+        "reason": (f"blocked-port reversal of +-{torque_nm} N m: gross rotation "
+                   + ", ".join(f"{v:.1f} deg for theta_Fp = {k} deg" for k, v in rot.items())
+                   + "; Figure 5.15 shows 40 deg, so Table 5.2's 40 deg is the total dead "
+                   f"band and theta_Fp = {best} deg"),
+    }
