@@ -14,8 +14,10 @@ Findings (THESIS_NOTES items settled by computation)
 * Light 1 torque: eq 4.5 with Table 4.1 at 0.9 x the eq 4.7 frequency gives 1.74 Nm for
   0.35 mm (the torque is ``(D/A) k x |1 - r^2 + 2 j zeta r|`` whatever the inertia, so
   only D/A, k, x, r and zeta matter). The printed 1.9 Nm is not reproduced by any
-  candidate tried (listed in ``light1_torque_candidates``); the closest is the Appendix C
-  Light 1 geometry (467 mm^2, 1.35 cm^3/rev): 1.84 Nm. Recorded under ``deviations``.
+  candidate at 90 % (listed in ``light1_torque_candidates``); the closest is the
+  Appendix C Light 1 geometry (467 mm^2, 1.35 cm^3/rev): 1.84 Nm at 90 %, and 1.93 Nm AT
+  resonance (2 zeta k x D/A), which suggests the 1.9 Nm was worked with the Appendix C
+  Light 1 pump. Recorded under ``deviations``.
 """
 
 from __future__ import annotations
@@ -91,6 +93,10 @@ def _light1_candidates() -> dict[str, float]:
             z152.torque_amplitude(0.9 * z152.antiphase_frequency_hz, STROKE)),
         "appendix_c_light1_pump1_0.9_x_eq_4_7": float(
             zc.torque_amplitude(0.9 * zc.antiphase_frequency_hz, STROKE)),
+        "appendix_c_light1_pump1_at_eq_4_7_resonance": float(
+            zc.torque_amplitude(zc.antiphase_frequency_hz, STROKE)),
+        "table_4_1_zero_dof_at_eq_4_7_resonance": float(
+            z.torque_amplitude(z.antiphase_frequency_hz, STROKE)),
     }
 
 
@@ -159,8 +165,9 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             ("single_dof_torque_42hz_nm_per_m", "eq 4.12"),
             ("light1_torque_nm",
              "eq 4.5 with Table 4.1 gives 1.74 Nm at 0.9 x 26.1 Hz; no candidate parameter "
-             "set or frequency definition tried gives 1.9 Nm (closest: Appendix C Light 1 "
-             "geometry, 1.84 Nm); see light1_torque_candidates"),
+             "set at 90 % of resonance gives 1.9 Nm (closest: Appendix C Light 1 geometry, "
+             "1.84 Nm; the same geometry AT resonance gives 1.93 Nm); see "
+             "light1_torque_candidates"),
         )
     ]
     summary["deviations"] = [d for d in devs if d is not None]
