@@ -195,7 +195,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     ax.set(xlabel="driving frequency [Hz]", ylabel="mean flow [1e-5 m^3/s]",
            title="Figure 3.8: flow against frequency, 10 mm 1 g valves")
     ax.grid(True, alpha=0.3)
-    ax.legend(title="valve spring")
+    ax.legend(title="valve spring", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     save_figure(fig, out, "fig_3_8_flow_vs_frequency")
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -205,7 +205,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     ax.set(xlabel="valve seat diameter [mm]", ylabel="mean flow [1e-5 m^3/s]",
            title="Figure 3.12: flow at 400 Hz against valve diameter")
     ax.grid(True, alpha=0.3)
-    ax.legend(title="valve spring")
+    ax.legend(title="valve spring", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     save_figure(fig, out, "fig_3_12_flow_vs_diameter")
 
     fig, ax = plt.subplots(figsize=(7, 4.5))

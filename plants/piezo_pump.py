@@ -379,6 +379,9 @@ class PiezoPump:
         valve_changes = {k[6:]: v for k, v in changes.items() if k.startswith("valve_")}
         pump_changes = {k: v for k, v in changes.items() if not k.startswith("valve_")}
         p = self.params
+        for name, obj in [(k, p) for k in pump_changes] + [(k, p.valve) for k in valve_changes]:
+            if name not in {f.name for f in dataclasses.fields(obj)}:
+                raise ValueError(f"{type(obj).__name__} has no field {name!r}")
         if valve_changes:
             pump_changes["valve"] = dataclasses.replace(p.valve, **valve_changes)
         return PiezoPump(dataclasses.replace(p, **pump_changes), seat)

@@ -113,6 +113,10 @@ def test_bad_parameters_raise():
         PiezoPump(base).simulate(n_cycles=0)
     with pytest.raises(ValueError, match="valve"):
         PiezoPump(base).simulate(n_cycles=2, valve="magic")
+    with pytest.raises(ValueError, match="valve_speed|speed"):
+        PiezoPump(base).replace(valve_speed=3.0)
+    with pytest.raises(ValueError, match=r"PoppetValveParams.mass = -0.001 kg"):
+        PiezoPump(base).replace(valve_mass=-1e-3)
     with pytest.raises(ValueError, match=r"capacitance = -1.0 F"):
         pz.peak_current(400.0, -1.0, 500.0)
 
