@@ -1,0 +1,295 @@
+"""Passive Resonant EHA force per metre of input, 10-30 Hz, against the baseline strut (Figs 6.2-6.4).
+
+The proof-of-concept plant (``ResonantEHA.proof_of_concept()``, Table 5.2) runs passively
+(offset torque -1 N m only) with the thesis's 0.18 mm input and its small harmonics
+(``Scenario()``, Section 6.1.2) at each frequency; the net fuselage force is analysed over
+whole revolutions after the transient.
+
+Definitions (the thesis leaves them open, THESIS_NOTES):
+
+* ``fundamental_n_per_m``: fundamental amplitude of F_net / fundamental input amplitude.
+* ``rms_n_per_m``: "the root mean square measure of all frequency components" (Section
+  6.1.1) as an amplitude: ``sqrt(2) * RMS(F_net - mean)`` / input amplitude, so that a pure
+  sinusoid gives the same number as its fundamental (the static force of the offset
+  torque is not vibration and is removed).
+* ``baseline_n_per_m``: eq 6.1, ``k_Bl = sqrt(k^2 + (c_St w)^2)`` with k = 14.6 kN/mm and
+  c_St = 40 kN s/m.
+* ``absorber_band_hz``: the frequencies between which the passive fundamental force is
+  below the baseline strut's (the crossings of the two curves in Figure 6.3), linearly
+  interpolated in log magnitude between grid points; an edge outside the sweep is None.
+  ``quality_factor = passive_minimum_hz / bandwidth`` (the thesis's Q = 20 / 4.3 = 4.7);
+  when the lower crossing does not exist (the simulated fundamental stays below the
+  baseline at low frequency, as every linear model predicts) Q uses the half-power band
+  (fundamental within 3 dB of its minimum) instead, and ``quality_factor_definition``
+  says which.
+* ``passive_minimum_hz``: minimum of the fundamental per metre, refined by a parabola
+  through the three grid points around the grid minimum (in log magnitude).
+* ``piston_leakage_choice``: the same sweep with Table 5.2's 1.0e-11 m^3/(s Pa) piston
+  leakage against the preset's 1e-13 (Table 4.2); the one whose passive minimum lies at
+  the measured 20 Hz (Section 6.1.1) is right.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from typing import Any
+
+import numpy as np
+
+from acsr import Scenario, metrics, simulate
+from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
+
+#: Thesis values (Henderson 2012) the results are compared with.
+THESIS = {
+    "passive_minimum_hz": (20.0, "Section 6.1.1 / 6.1.3: minimum of simulation and experiment"),
+    "absorber_band_hz": ((16.0, 20.3), "Section 6.1.1, Figure 6.3 (experiment)"),
+    "quality_factor": (4.7, "Section 6.1.1"),
+}
+
+REJECTED_PISTON_LEAKAGE = 1.0e-11  # Table 5.2 [m^3/(s Pa)]
+
+
+def _plant(piston_leakage: float | None = None):
+    from plants import ResonantEHA
+
+    plant = ResonantEHA.proof_of_concept()
+    if piston_leakage is not None:
+        p = plant.params
+        params = dataclasses.replace(
+            p, cylinder=dataclasses.replace(p.cylinder, piston_leakage=piston_leakage))
+        plant = plant.with_options(params=params)
+    return plant
+
+
+def _duration(frequency_hz: float, settle_s: float, measure_revs: int) -> float:
+    return settle_s + measure_revs / frequency_hz
+
+
+def passive_point(frequency_hz: float, piston_leakage: float | None = None,
+                  settle_s: float = 1.5, measure_revs: int = 10,
+                  sample_rate_hz: float = 4000.0) -> dict[str, Any]:
+    """One passive run at ``frequency_hz`` [Hz]: per-metre force figures [N/m]."""
+    plant = _plant(piston_leakage)
+    scenario = Scenario(frequency_hz=frequency_hz,
+                        duration_s=_duration(frequency_hz, settle_s, measure_revs))
+    r = simulate(plant, None, scenario, sample_rate_hz=sample_rate_hz)
+    x = scenario.amplitude_m
+    h = r.harmonics("F_net", n=5, last_revolutions=measure_revs)
+    p1 = r.window("P1", measure_revs)
+    p2 = r.window("P2", measure_revs)
+    return {
+        "frequency_hz": frequency_hz,
+        "fundamental_n_per_m": float(h.amplitude[0] / x),
+        "harmonics_n_per_m": (h.amplitude / x).tolist(),
+        "rms_n_per_m": metrics.rms_equivalent_amplitude(r, "F_net", measure_revs) / x,
+        "baseline_n_per_m": float(metrics.baseline_strut_harmonics(scenario, 1)[0] / x),
+        "mean_force_n": float(r.mean("F_net", measure_revs)),
+        "min_pressure_pa": float(min(p1.min(), p2.min())),
+        "pressure_crossings": int(np.count_nonzero(np.diff(np.sign(p1 - p2)) != 0)),
+    }
+
+
+def _refine_minimum(f: np.ndarray, y: np.ndarray) -> float:
+    i = int(np.argmin(y))
+    if i == 0 or i == len(y) - 1:
+        return float(f[i])
+    ly = np.log(y[i - 1:i + 2])
+    ff = f[i - 1:i + 2]
+    c = np.polyfit(ff, ly, 2)
+    if c[0] <= 0:
+        return float(f[i])
+    return float(np.clip(-c[1] / (2 * c[0]), ff[0], ff[-1]))
+
+
+def _crossings(f: np.ndarray, passive: np.ndarray, baseline: np.ndarray) -> list[float]:
+    d = np.log(passive) - np.log(baseline)
+    out = []
+    for i in range(len(f) - 1):
+        if d[i] == 0.0:
+            out.append(float(f[i]))
+        elif d[i] * d[i + 1] < 0:
+            out.append(float(f[i] + (f[i + 1] - f[i]) * d[i] / (d[i] - d[i + 1])))
+    return out
+
+
+def _band(f: np.ndarray, passive: np.ndarray, reference: np.ndarray, f_min: float
+          ) -> tuple[float | None, float | None]:
+    """Crossings of ``passive`` with ``reference`` either side of the minimum; None for
+    an edge outside the sweep."""
+    cross = _crossings(f, passive, reference)
+    lo = [c for c in cross if c <= f_min]
+    hi = [c for c in cross if c >= f_min]
+    return (lo[-1] if lo else None), (hi[0] if hi else None)
+
+
+def _sweep(frequencies: np.ndarray, leakage: float | None, config: ExperimentConfig,
+           settle_s: float, measure_revs: int, fs: float) -> list[dict[str, Any]]:
+    from joblib import Parallel, delayed
+
+    jobs = (delayed(passive_point)(float(f), leakage, settle_s, measure_revs, fs)
+            for f in frequencies)
+    if config.progress:
+        from tqdm.auto import tqdm
+
+        jobs = tqdm(list(jobs), desc=f"passive sweep (K_Lp={leakage or 'preset'})",
+                    leave=False)
+    return Parallel(n_jobs=2)(jobs)
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """Passive sweep of the proof-of-concept plant; returns the summary."""
+    from plants import eha
+
+    if config.quick:
+        frequencies = np.array([12.0, 16.0, 18.0, 20.0, 22.0, 26.0])
+        rejected_freqs = np.array([16.0, 20.0, 26.0])
+        settle_s, measure_revs, fs = 0.6, 6, 2000.0
+    else:
+        # 8-30 Hz: the thesis swept 10-30 Hz; 8 Hz looks for the lower band edge
+        frequencies = np.arange(8.0, 30.01, 1.0)
+        rejected_freqs = np.arange(10.0, 30.01, 2.0)
+        settle_s, measure_revs, fs = 1.5, 10, 4000.0
+
+    chosen_leak = _plant().params.cylinder.piston_leakage
+    rows = _sweep(frequencies, None, config, settle_s, measure_revs, fs)
+    rej = _sweep(rejected_freqs, REJECTED_PISTON_LEAKAGE, config, settle_s, measure_revs, fs)
+
+    f = np.array([r["frequency_hz"] for r in rows])
+    fund = np.array([r["fundamental_n_per_m"] for r in rows])
+    rms = np.array([r["rms_n_per_m"] for r in rows])
+    base = np.array([r["baseline_n_per_m"] for r in rows])
+    f_min = _refine_minimum(f, fund)
+    lo, hi = _band(f, fund, base, f_min)
+    half_lo, half_hi = _band(f, fund, np.full_like(fund, math.sqrt(2.0) * fund.min()), f_min)
+    if lo is not None and hi is not None:
+        band = (lo, hi)
+        q = f_min / (hi - lo)
+        q_definition = "passive_minimum_hz / (upper - lower crossing with the baseline)"
+    else:
+        band = None
+        q = (f_min / (half_hi - half_lo) if half_lo is not None and half_hi is not None
+             else None)
+        q_definition = ("the passive fundamental stays below the baseline down to the lowest "
+                        "swept frequency (no lower crossing), so Q = passive_minimum_hz / "
+                        "half-power (-3 dB about the minimum) bandwidth")
+    f_rej = np.array([r["frequency_hz"] for r in rej])
+    fund_rej = np.array([r["fundamental_n_per_m"] for r in rej])
+    f_min_rej = _refine_minimum(f_rej, fund_rej)
+    interior_rej = 0 < int(np.argmin(fund_rej)) < len(fund_rej) - 1
+
+    leakage_choice = {
+        "chosen_m3_per_s_pa": chosen_leak,
+        "rejected_m3_per_s_pa": REJECTED_PISTON_LEAKAGE,
+        "passive_minimum_hz_chosen": f_min,
+        "passive_minimum_hz_rejected": f_min_rej if interior_rej else None,
+        "rejected_fundamental_n_per_m": fund_rej.tolist(),
+        "rejected_frequencies_hz": f_rej.tolist(),
+        "min_fundamental_ratio_rejected_over_chosen": float(fund_rej.min() / fund.min()),
+        "thesis_minimum_hz": 20.0,
+        "reason": (
+            f"With K_Lp = {chosen_leak:g} m^3/(s Pa) the passive fundamental has its minimum "
+            f"at {f_min:.1f} Hz (thesis: 20 Hz). With Table 5.2's 1.0e-11 the piston is "
+            "short-circuited (the leakage flow across ~20 bar exceeds the flow the piston "
+            "displaces) and the fundamental "
+            + (f"has its minimum at {f_min_rej:.1f} Hz, "
+               if interior_rej else "has no minimum inside the swept band, ")
+            + f"its smallest value {fund_rej.min():.3g} N/m vs {fund.min():.3g} N/m."),
+        "plant_module_choice": dict(eha.PISTON_LEAKAGE_CHOICE),
+    }
+
+    summary: dict[str, Any] = {
+        "frequencies_hz": f.tolist(),
+        "fundamental_n_per_m": fund.tolist(),
+        "rms_n_per_m": rms.tolist(),
+        "baseline_n_per_m": base.tolist(),
+        "harmonics_n_per_m": [r["harmonics_n_per_m"] for r in rows],
+        "mean_force_n": [r["mean_force_n"] for r in rows],
+        "min_pressure_pa": [r["min_pressure_pa"] for r in rows],
+        "passive_minimum_hz": f_min,
+        "passive_minimum_n_per_m": float(fund.min()),
+        "absorber_band_hz": [lo, hi],
+        "absorber_bandwidth_hz": (hi - lo) if band else None,
+        "half_power_band_hz": [half_lo, half_hi],
+        "quality_factor": q,
+        "quality_factor_definition": q_definition,
+        "piston_leakage_choice": leakage_choice,
+        "definitions": {
+            "rms_n_per_m": "sqrt(2) * RMS(F_net - mean) / X over whole revolutions",
+            "absorber_band_hz": "crossings of the passive fundamental with eq 6.1's baseline",
+            "quality_factor": "passive_minimum_hz / (upper - lower band edge)",
+        },
+        "settings": {"settle_s": settle_s, "measure_revolutions": measure_revs,
+                     "sample_rate_hz": fs, "input": Scenario().to_dict()},
+        "thesis": {k: v[0] for k, v in THESIS.items()},
+    }
+    devs = [deviation("passive_minimum_hz", f_min, 20.0,
+                      "simulated minimum of the Table 5.2 plant (see piston_leakage_choice)")]
+    if lo is None:
+        devs.append({"key": "absorber_band_lower_hz", "computed": None, "thesis": 16.0,
+                     "reason": f"the simulated passive fundamental is below eq 6.1's baseline "
+                               f"at every swept frequency from {f[0]:g} Hz up to the minimum; "
+                               "so is the thesis's own single-DOF fit (Table 6.1, eq 6.2) and "
+                               "the linear models in general (k - m w^2 < k and c_1 < c_St), "
+                               "so the measured 16.0 Hz edge of Figure 6.3 is a feature of "
+                               "the rig (friction, harmonics) the model does not have"})
+    else:
+        devs.append(deviation("absorber_band_lower_hz", lo, 16.0,
+                              "band edge = crossing with eq 6.1's baseline; the thesis's "
+                              "edges are read off the measured Figure 6.3"))
+    if hi is not None:
+        devs.append(deviation("absorber_band_upper_hz", hi, 20.3,
+                              "band edge = crossing with eq 6.1's baseline; the thesis's "
+                              "edges are read off the measured Figure 6.3"))
+    if q is not None:
+        devs.append(deviation("quality_factor", q, 4.7, q_definition))
+    summary["deviations"] = [d for d in devs if d is not None]
+
+    np.savez(config.directory / "passive_response.npz", frequencies_hz=f,
+             fundamental_n_per_m=fund, rms_n_per_m=rms, baseline_n_per_m=base,
+             harmonics_n_per_m=np.array(summary["harmonics_n_per_m"]),
+             rejected_frequencies_hz=f_rej, rejected_fundamental_n_per_m=fund_rej)
+    _figures(config, f, fund, rms, base, np.array(summary["harmonics_n_per_m"]), f_rej,
+             fund_rej, (lo if lo is not None else f[0], hi if hi is not None else f[-1]),
+             f_min)
+    return summary
+
+
+def _figures(config, f, fund, rms, base, harm, f_rej, fund_rej, band, f_min) -> None:
+    plt = pyplot()
+    # Figure 6.2: harmonic components per metre
+    fig, ax = plt.subplots(figsize=(7, 4))
+    width = (f[1] - f[0]) / 6 if len(f) > 1 else 0.2
+    for h in range(harm.shape[1]):
+        ax.bar(f + (h - 2) * width, harm[:, h], width, label=f"order {h + 1}")
+    ax.set_xlabel("input frequency [Hz]")
+    ax.set_ylabel("F_net component per input [N/m]")
+    ax.set_title("Passive F_net harmonics (cf. Figure 6.2)")
+    ax.legend()
+    save_figure(fig, config.directory, "fig_6_2_passive_harmonics")
+    # Figures 6.3 / 6.4: fundamental, RMS, baseline
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.semilogy(f, fund, "o-", label="fundamental (simulation)")
+    ax.semilogy(f, rms, "s--", label="RMS as amplitude (simulation)")
+    ax.semilogy(f, base, "k-", label="baseline strut, eq 6.1")
+    ax.semilogy(f_rej, fund_rej, "x:", label="fundamental, K_Lp = 1e-11 (rejected)")
+    if band:
+        ax.axvspan(band[0], band[1], alpha=0.15, label=f"absorber band {band[0]:.1f}-"
+                   f"{band[1]:.1f} Hz")
+    ax.axvline(f_min, color="grey", lw=0.8)
+    ax.set_xlabel("input frequency [Hz]")
+    ax.set_ylabel("force per input displacement [N/m]")
+    ax.set_title("Passive Resonant EHA vs baseline (cf. Figures 6.3, 6.4)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, config.directory, "fig_6_3_passive_response")
+
+
+# ``python -m experiments.passive_response`` runs this file as __main__: name it properly
+_MODULE = __spec__.name if __name__ == "__main__" and __spec__ is not None else __name__
+sys.modules.setdefault(_MODULE, sys.modules[__name__])
+main = make_main(_MODULE, run)
+
+if __name__ == "__main__":
+    raise SystemExit(main())
