@@ -284,6 +284,7 @@ class HarmonicControllerBase:
         self._sum2 = np.zeros(ns)
         self._count = 0
         self.residual = math.nan
+        self.last_mean: np.ndarray | None = None
         self.residual_history: list[float] = []
         self.t = 0.0
         self._update_offset()
@@ -305,6 +306,7 @@ class HarmonicControllerBase:
             n = max(self._count, 1)
             var = self._sum2 / n - (self._sum / n) ** 2
             self.residual = float(np.sum(np.maximum(var, 0.0)))
+            self.last_mean = self._sum / n
             self.residual_history.append(self.residual)
             self._sum[:] = 0.0
             self._sum2[:] = 0.0
@@ -401,3 +403,91 @@ class HarmonicControllerBase:
             "clip_count": self.clip_count,
         })
         return out
+
+
+def simulate_quasi_static(controller: Any, T: np.ndarray, d: np.ndarray, *,
+                          revolutions: float = 40.0, sample_rate_hz: float = 2000.0,
+                          frequency_hz: float = 20.0, noise: float = 0.0, mean: float = 0.0,
+                          info: ControllerInfo | None = None, seed: int = 0,
+                          model: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Run a harmonic controller on the quasi-static harmonic plant (tests, theory).
+
+    The plant is ``z_k = d_k + T_k u_k`` per harmonic, sampled in time:
+    ``y(t) = mean + sum_k Re{(d_k + T_k u_k) e^{i k phi}} + noise`` where ``u_k`` are the
+    command phasors the controller held over the previous sample (``controller.u``,
+    which every controller in this package exposes). No dynamics: it isolates the
+    adaptation law from the plant's transient.
+
+    Parameters
+    ----------
+    controller : FxLMS, HHC or QPAllocator
+        Reset here with ``info`` (default: one channel, orders from ``T``'s length,
+        ``secondary_path`` = ``model`` or the exact ``T``).
+    T : np.ndarray
+        True path, shape (m, n_s, n_a) (or (m,)), sensor units per N m.
+    d : np.ndarray
+        Disturbance phasors, shape (m, n_s) (or (m,)), sensor units.
+    revolutions : float
+        Duration [rev].
+    sample_rate_hz, frequency_hz : float
+        Sample rate [Hz] and blade-passing frequency [Hz].
+    noise : float
+        Measurement noise standard deviation, sensor units.
+    mean : float
+        Constant sensor mean, sensor units.
+    info : ControllerInfo or None
+        Overrides the default info.
+    seed : int
+        Noise seed.
+    model : np.ndarray or None
+        The controller's secondary-path model (default: the exact ``T``).
+
+    Returns
+    -------
+    dict
+        ``time`` [s], ``measurement`` (n, n_s), ``command`` (n, n_a) [N m],
+        ``residual`` (per-revolution summed harmonic power |z|^2, sensor units^2) and
+        ``z`` (per-revolution phasors, (n_rev, m, n_s)).
+    """
+    T = np.asarray(T, complex)
+    if T.ndim == 1:
+        T = T[:, None, None]
+    d = np.asarray(d, complex)
+    if d.ndim == 1:
+        d = d[:, None]
+    m, ns, na = T.shape
+    if info is None:
+        path = T if model is None else np.asarray(model, complex).reshape(T.shape)
+        info = ControllerInfo(sample_rate_hz=sample_rate_hz, harmonics=tuple(range(1, m + 1)),
+                              n_actuators=na, n_sensors=ns, nominal_frequency_hz=frequency_hz,
+                              secondary_path=lambda f, _p=path: _p * np.ones((len(f), 1, 1)),
+                              seed=seed)
+    controller.reset(info)
+    orders = np.asarray(info.harmonics, float)
+    # the command is held over each sample: the sampled path includes the hold, which
+    # the controllers' model_matrix adds to a continuous-time model as well
+    T = T * zoh_factor(orders * frequency_hz, sample_rate_hz)[:, None, None]
+    n = int(round(revolutions * sample_rate_hz / frequency_hz))
+    w = 2 * math.pi * frequency_hz
+    dt = 1.0 / sample_rate_hz
+    rng = np.random.default_rng(seed)
+    y_hist = np.empty((n, ns))
+    c_hist = np.empty((n, na))
+    res, zs = [], []
+    u = np.zeros((m, na), complex)
+    per_rev = int(round(sample_rate_hz / frequency_hz))
+    for i in range(n):
+        t = i * dt
+        phi = w * t
+        z = d + np.einsum("ksa,ka->ks", T, u)
+        y = mean + (z * np.exp(1j * orders * phi)[:, None]).real.sum(axis=0)
+        if noise:
+            y = y + rng.normal(0.0, noise, ns)
+        y_hist[i] = y
+        c_hist[i] = controller.step(t, phi % TWO_PI, w, y)
+        u = np.array(controller.u, copy=True)
+        if i % per_rev == 0:
+            res.append(float(np.sum(np.abs(z) ** 2)))
+            zs.append(z)
+    return {"time": np.arange(n) * dt, "measurement": y_hist, "command": c_hist,
+            "residual": np.asarray(res), "z": np.asarray(zs)}

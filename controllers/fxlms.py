@@ -25,7 +25,7 @@ class FxLMS(HarmonicControllerBase):
 
         W_k <- (1 - nu / N) W_k - mu_k conj(e^{i k phi}) T_hat_k^H e(t)
 
-    ``e`` is the measurement with its running mean removed (``error="raw"``, the
+    ``e`` is the measurement minus the mean of the last whole revolution (``error="raw"``, the
     classical form). With ``error="kalman"`` (default) the instantaneous product is
     replaced by its harmonic-by-harmonic content: ``conj(e^{i k phi}) e(t)`` by the
     :class:`KalmanHarmonicEstimator`'s phasor ``z_k / 2`` (its exact average over a
@@ -132,7 +132,10 @@ class FxLMS(HarmonicControllerBase):
             if not self._dc_init:
                 self._dc[:] = y
                 self._dc_init = True
-            self._dc += (y - self._dc) / self.samples_per_rev  # running mean, ~1 rev
+            if self.last_mean is not None:
+                # mean of the last whole revolution: rejects every harmonic exactly (a
+                # running exponential mean would shift the fundamental's phase by ~9 deg)
+                self._dc = self.last_mean
             e = y - self._dc
             xc = np.exp(-1j * self.orders * phase)  # conj(e^{i k phi})
             g = self._TH @ e  # T_hat_k^H e, (m, n_a)

@@ -30,7 +30,10 @@ class SecondaryPath:
       ``[T_k, d_k]`` from block-rate pairs (command phasor, measured phasor) with the
       regressor ``[u_k; 1]``; the hosting controller adds a random probe of
       ``probe_nm`` [N m] per harmonic so that ``T`` and ``d`` separate. The model or
-      array, when given, is the prior.
+      array, when given, is the prior. The probe stays on, so it sets a floor on the
+      residual (``sum_k |T_k probe|^2``; on the proof-of-concept plant at 20 Hz the
+      default 0.01 N m is about -25 dB of the passive force): its size trades
+      identification speed against that floor.
 
     ``gain_factor`` and ``phase_offset_deg`` deliberately corrupt the estimate returned by
     :meth:`matrix` (``T_hat = gain_factor e^{i phase} T``), for robustness studies.
@@ -56,7 +59,7 @@ class SecondaryPath:
     """
 
     def __init__(self, source: Callable[[np.ndarray], np.ndarray] | np.ndarray | None = None,
-                 *, identify: str | None = None, probe_nm: float = 0.02,
+                 *, identify: str | None = None, probe_nm: float = 0.01,
                  forgetting: float = 0.97, process_noise: float = 1e-3,
                  track_speed: bool = True, gain_factor: float = 1.0,
                  phase_offset_deg: float = 0.0) -> None:
