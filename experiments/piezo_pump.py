@@ -76,6 +76,12 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     f_peak = float(freqs[int(np.argmax(q_fk[i50]))])
     q_linear = np.array([pump.ideal_flow(frequency=f) for f in freqs])
 
+    # the same 50 kN/m sweep with a saturated-integrator cavitation floor (volume discarded
+    # below the vapour pressure) instead of the conservative vapour cavity
+    pts = [dict(driving_frequency=f, cavitation="clamp") for f in freqs]
+    q_clamp = _sweep(base, pts, config, n_cycles, skip, "Fig 3.8 clamp")
+    f_peak_clamp = float(freqs[int(np.argmax(q_clamp))])
+
     # ------------------------------------------------------------ Fig 3.5: high response vs ideal
     pts = [dict(driving_frequency=f, valve_mass=1e-6) for f in freqs]
     q_hr = _sweep(base, pts, config, n_cycles, skip, "Fig 3.5 poppet")
@@ -243,7 +249,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         save_figure(fig, out, name)
 
     np.savez(out / "sweeps.npz", frequencies_hz=freqs, springs_n_per_m=np.array(springs),
-             flow_vs_frequency=q_fk, linear_flow=q_linear, high_response_flow=q_hr,
+             flow_vs_frequency=q_fk, flow_vs_frequency_50kn_clamp=q_clamp, linear_flow=q_linear, high_response_flow=q_hr,
              high_response_literal_flow=q_hr_literal, pressure_difference_flow=q_pd,
              diameters_m=diams, flow_vs_diameter=q_dk, flow_vs_diameter_kn_per_mm=q_dk_mm,
              flow_vs_diameter_literal=q_dk_literal,
@@ -270,6 +276,17 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "high_response_to_ideal_ratio_below_500hz": [float(ratio[low].min()),
                                                      float(ratio[low].max())],
         "high_response_to_ideal_ratio_at_max_frequency": float(ratio[-1]),
+        "cavitation_model_check": {
+            "question": "Section 3.2.2's 'lower saturation limit': a vapour cavity that must be "
+                        "refilled (conservative) or a saturated pressure integrator?",
+            "flow_peak_frequency_hz_cavity": f_peak,
+            "flow_peak_frequency_hz_clamp": f_peak_clamp,
+            "flow_m3_s_at_max_frequency_cavity": float(q_fk[i50][-1]),
+            "flow_m3_s_at_max_frequency_clamp": float(q_clamp[-1]),
+            "choice": "cavity (PiezoPump default): it conserves volume and reproduces the "
+                      "thesis's 50 kN/m peak near 400 Hz and decline above; the clamp creates "
+                      "liquid from nothing on every cavitating stroke and moves the peak up",
+        },
         "seat_displacement_check": {
             "question": "eq 3.11's A_Va u while the poppet is pressed into its soft seat: fluid "
                         "displacement or contact artefact?",

@@ -37,7 +37,8 @@ J_HALF_STROKE = 5   #: half the free stroke d_Fr / 2 [m]
 J_OMEGA = 6         #: driving angular frequency 2 pi f [rad/s]
 J_IDEAL = 7         #: 1.0: instantaneous pressure-difference valves, 0.0: poppets
 J_SEAT = 8          #: 1.0: count the displacement A_Va u also while pressed into the seat
-N_PUMP = 9
+J_CLAMP = 9         #: 1.0: saturated-integrator cavitation (no cavity volume; not conservative)
+N_PUMP = 10
 
 #: Status codes of :func:`integrate`.
 OK, NON_FINITE, STEP_TOO_SMALL, TOO_MANY_STEPS = 0, 1, 2, 3
@@ -72,6 +73,8 @@ def rhs(t, y, p, cin, cout, dy):
     # stack free displacement s = d/2 (1 - cos wt); the stack compliance is in K (eq 3.7)
     s_dot = p[J_HALF_STROKE] * p[J_OMEGA] * math.sin(p[J_OMEGA] * t)
     dy[0] = p[J_AREA] * s_dot + q_in - q_out    # continuity, dP = K dV (eq 3.5)
+    if p[J_CLAMP] > 0.5 and y[0] <= 0.0 and dy[0] < 0.0:
+        dy[0] = 0.0                             # pressure held at the floor, volume lost
     if p[J_IDEAL] > 0.5:
         for i in range(1, 7):
             dy[i] = 0.0

@@ -338,6 +338,11 @@ class PiezoPump:
         into its seat (eq 3.11 read literally). Default False: the soft end-stop
         penetration of eq 3.16 displaces no fluid (see :mod:`plants.poppet`; settled by
         simulation in ``experiments.piezo_pump``, key ``seat_displacement_check``).
+    cavitation : {"cavity", "clamp"}
+        ``"cavity"`` (default): below the vapour pressure a vapour cavity opens and must be
+        refilled, volume is conserved. ``"clamp"``: the pressure integrator saturates at
+        the vapour pressure and the missing volume is discarded (a Simulink saturated
+        integrator, one reading of Section 3.2.2); kept for comparison.
 
     Raises
     ------
@@ -350,7 +355,8 @@ class PiezoPump:
                    "outlet_lift", "outlet_velocity", "outlet_orifice_flow", "volume_in",
                    "volume_out")
 
-    def __init__(self, params: PiezoPumpParams, seat_displacement: bool = False) -> None:
+    def __init__(self, params: PiezoPumpParams, seat_displacement: bool = False,
+                 cavitation: Literal["cavity", "clamp"] = "cavity") -> None:
         if not isinstance(params, PiezoPumpParams):
             raise ValueError(f"params must be a PiezoPumpParams, got {type(params).__name__}")
         if params.downstream_pressure <= params.vapour_pressure:
@@ -363,6 +369,9 @@ class PiezoPump:
                 f"exceed downstream_pressure = {params.downstream_pressure} Pa")
         self.params = params
         self.seat_displacement = bool(seat_displacement)
+        if cavitation not in ("cavity", "clamp"):
+            raise ValueError(f"cavitation = {cavitation!r} must be 'cavity' or 'clamp'")
+        self.cavitation = cavitation
         self.valve = PoppetValve(params.valve, params.density)
 
     @classmethod
@@ -373,9 +382,11 @@ class PiezoPump:
     def replace(self, **changes) -> "PiezoPump":
         """A pump with some parameters changed; ``valve_<field>=`` changes the valves.
 
-        ``seat_displacement=`` switches the eq 3.11 reading (see the class docstring).
+        ``seat_displacement=`` and ``cavitation=`` switch the model readings (see the
+        class docstring).
         """
         seat = bool(changes.pop("seat_displacement", self.seat_displacement))
+        cavitation = changes.pop("cavitation", self.cavitation)
         valve_changes = {k[6:]: v for k, v in changes.items() if k.startswith("valve_")}
         pump_changes = {k: v for k, v in changes.items() if not k.startswith("valve_")}
         p = self.params
@@ -384,7 +395,7 @@ class PiezoPump:
                 raise ValueError(f"{type(obj).__name__} has no field {name!r}")
         if valve_changes:
             pump_changes["valve"] = dataclasses.replace(p.valve, **valve_changes)
-        return PiezoPump(dataclasses.replace(p, **pump_changes), seat)
+        return PiezoPump(dataclasses.replace(p, **pump_changes), seat, cavitation)
 
     # -- chamber (eq 3.5-3.10) ---------------------------------------------------------
     @property
@@ -455,6 +466,7 @@ class PiezoPump:
         c[_k.J_OMEGA] = 2.0 * math.pi * p.driving_frequency
         c[_k.J_IDEAL] = 1.0 if valve == "ideal" else 0.0
         c[_k.J_SEAT] = 1.0 if self.seat_displacement else 0.0
+        c[_k.J_CLAMP] = 1.0 if self.cavitation == "clamp" else 0.0
         cv = poppet_constants(p.valve, p.density)
         return c, cv, cv.copy()
 

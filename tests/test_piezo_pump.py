@@ -222,3 +222,18 @@ def test_seat_penetration_reading_of_eq_3_11(pump):
     q_literal = big.replace(seat_displacement=True).mean_flow(20, 10)
     assert q_seated > 0.3 * pump.ideal_flow()
     assert q_literal < 0.5 * q_seated
+
+
+def test_cavity_model_conserves_volume_where_a_clamp_does_not(pump):
+    # Section 3.2.2 "a lower saturation limit models cavitation". A saturated pressure
+    # integrator discards the volume the retracting stack opens below the vapour pressure,
+    # so in steady state the mean inflow no longer equals the mean outflow; the vapour
+    # cavity (default) keeps them equal. 800 Hz, 50 kN/m: the chamber cavitates every cycle.
+    fast = pump.replace(driving_frequency=800.0)
+    r = fast.simulate(24, 50)
+    assert r["cavity_volume"].max() > 0.0
+    assert r.mean_inlet_flow(12) == pytest.approx(r.mean_outlet_flow(12), rel=1e-3)
+    rc = fast.replace(cavitation="clamp").simulate(24, 50)
+    assert abs(rc.mean_inlet_flow(12) - rc.mean_outlet_flow(12)) > 0.05 * abs(rc.mean_outlet_flow(12))
+    with pytest.raises(ValueError, match="cavitation"):
+        pz.PiezoPump(pump.params, cavitation="boil")
