@@ -18,16 +18,13 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
+from acsr.loop import SimulationError
 from acsr.protocols import Drive
 from plants.linear import SingleDOF, ZeroDOF
 
 __all__ = ["LinearPlant"]
 
 _CACHE_SIZE = 4096
-
-
-class LinearPlantError(FloatingPointError):
-    """A non-finite state or output in :class:`LinearPlant` (time and state named)."""
 
 
 class LinearPlant:
@@ -146,7 +143,7 @@ class LinearPlant:
         ------
         ValueError
             For a bad state, interval, command or drive (before any work).
-        LinearPlantError
+        acsr.SimulationError
             If the result is not finite (names the time and the state).
         """
         x0 = self._check_state(state)
@@ -261,9 +258,11 @@ class LinearPlant:
             f = m.equivalent_mass * xdd + m.damping * xd + m.strut_stiffness * x + n * torque
         out = np.array([f, xs[0], xs[1], x, xd, torque])
         if not np.all(np.isfinite(out)):
-            raise LinearPlantError(
+            signals = {"theta": float(xs[0]), "omega": float(xs[1]),
+                       **dict(zip(self.output_names, out.tolist()))}
+            raise SimulationError(
                 f"{self.name}: non-finite result at t = {t0 + dt:.6g} s, state (theta, omega) "
-                f"= {xs.tolist()} [rad, rad/s], outputs {dict(zip(self.output_names, out.tolist()))}")
+                f"= {xs.tolist()} [rad, rad/s], outputs {signals}", t0 + dt, signals)
         return xs, out
 
     @staticmethod
@@ -306,6 +305,12 @@ class LinearPlant:
         if np.any(orders <= 0):
             raise ValueError(f"drive.orders must be > 0, got {orders.tolist()}")
         return orders, amps, phases
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description: class, model type and its parameters (SI)."""
+        params = {k: v for k, v in vars(self.model).items() if isinstance(v, float)}
+        return {"class": type(self).__name__, "name": self.name,
+                "model": type(self.model).__name__, "params": params}
 
     def __repr__(self) -> str:
         return f"LinearPlant({self.model!r}, name={self.name!r})"

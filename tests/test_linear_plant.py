@@ -170,3 +170,33 @@ def test_bad_input_raises(kwargs, match):
 def test_bad_model():
     with pytest.raises(ValueError, match="model"):
         LinearPlant("not a model")
+
+
+def test_non_finite_result_raises_simulation_error_naming_time_and_state():
+    from acsr.loop import SimulationError
+
+    p = LinearPlant(SingleDOF.table_4_1())
+    with np.errstate(over="ignore", invalid="ignore"):
+        with pytest.raises(SimulationError, match=r"t = 0\.0005 s.*theta") as exc:
+            p.advance(np.zeros(2), 0.0, DT, np.array([0.0]), _drive(amplitudes=np.array([1e305])))
+    assert exc.value.time == pytest.approx(DT)
+    assert "theta" in exc.value.signals
+
+
+def test_runs_in_the_closed_loop_passively():
+    # acsr.simulate with no controller (offset torque only): each harmonic of F_net equals
+    # |F/X(j n w)| x its displacement amplitude (eq 4.13); the mean is (A/D) x offset torque
+    from acsr import Scenario, simulate
+
+    m = SingleDOF.table_6_1()
+    sc = Scenario()
+    result = simulate(LinearPlant(m), None, sc)
+    n = int(np.max(sc.orders))
+    amp = result.harmonics("F_net", n).amplitude
+    for order, a in zip(sc.orders, sc.amplitudes):
+        expected = abs(m.passive_force_response(sc.frequency_hz * order)) * a
+        assert amp[int(order) - 1] == pytest.approx(expected, rel=1e-5)
+    offset = result.metadata["scenario"]["offset_torque_nm"]
+    assert result.mean("F_net") == pytest.approx(m.gear_ratio * offset, rel=1e-5)
+    desc = LinearPlant(m).describe()
+    assert desc["model"] == "SingleDOF" and desc["params"]["bulk_modulus"] == 700e6
