@@ -17,7 +17,8 @@ The thesis folds the stack's compliance into the chamber stiffness (eq 3.7) inst
 modelling the stack as a separate body. The stack is driven through its full free
 stroke, ``s(t) = d_Fr / 2 (1 - cos 2 pi f t)`` (Table 3.1: "0 to 180 um"); the chamber
 pressure compresses it by ``A_Ch (P - P_0) / k_Pi``, so that the loaded displacement is
-``d = d_Fr (1 - P A_Ch / F_B)`` as eq 3.2 (with F_B = k_Pi d_Fr). Continuity of the chamber
+``d = d_Fr (1 - P A_Ch / F_B)`` as eq 3.2 (with F_B = k_Pi d_Fr; Table 3.1: 390 kN/mm x
+180 um = 70.2 kN, the P-056.90's 70 kN). Continuity of the chamber
 with the total stiffness K of eq 3.10 is then
 
     dw/dt = A_Ch ds/dt + Q_in - Q_out,      P = P_Va + K max(w, 0)       (eq 3.5)
@@ -27,6 +28,21 @@ pressure). The thesis's "lower saturation limit" on the pressure is implemented 
 letting w go negative: -w is then the volume of the vapour cavity, which must be filled
 before the pressure rises again. This keeps the chamber exactly mass-conserving
 (in - out = change of stored volume), which a clipped pressure integrator would not be.
+
+Choices settled by simulation (``experiments.piezo_pump``)
+----------------------------------------------------------
+* cavitation: the cavity model puts the 50 kN/m flow peak at 400 Hz with a decline above,
+  as the thesis reports; a saturated pressure integrator (``cavitation="clamp"``, kept
+  for comparison) discards volume and moves the peak to ~1000 Hz
+  (summary key ``cavitation_model_check``);
+* eq 3.11's valve-face displacement is counted only off the seat
+  (:func:`plants.poppet.poppet_flow_seated`); counting the soft-seat penetration too
+  (``seat_displacement=True``) reverses Figure 3.12's trend for large valves
+  (``seat_displacement_check``).
+
+Integration: a compiled Dormand-Prince 5(4) with error control (``_piezo_kernel``);
+:meth:`PiezoPump.simulate_reference` integrates the same right-hand side with scipy's
+Radau for the tests.
 
 Pressures are absolute. Naming: the thesis's "upstream pressure" P_Up (100 bar) is the
 load at the *outlet* valve, its "downstream pressure" P_Do (10 bar) the supply at the

@@ -14,8 +14,8 @@ Calling from another numba kernel (exact signatures)
 ::
 
     from plants.poppet import (poppet_constants, poppet_derivatives, poppet_flow,
-                               poppet_orifice_area, ideal_valve_flow, poppet_q0_implicit,
-                               poppet_relaxation_rate)
+                               poppet_flow_seated, poppet_orifice_area, ideal_valve_flow,
+                               poppet_q0_implicit, poppet_relaxation_rate)
 
     c = poppet_constants(params, density)          # Python side, once: float64 (N_CONST,)
     # inside @njit code, all arguments float64 scalars except c:
@@ -45,7 +45,7 @@ Modelling choices (documented, not tuning)
   ``sqrt(2 dp / rho) / l`` (the jet velocity over the orifice length, ~1.5e5 1/s at 90 bar
   and l = 1 mm), independent of a. But when a valve slams shut, a falls by the ratio
   ``A(x_St)/a_min`` (~3000 for Table 3.1) faster than Q0 can follow and the rate becomes
-  ~1e10 1/s for a few nanoseconds. The equation is kept as printed (the physics: the
+  of order 1e10 1/s for a few nanoseconds. The equation is kept as printed (the physics: the
   quadratic loss of the vanishing orifice kills the trapped flow); integrators must
   either be error-controlled (the piezo pump kernel is) or update q0 with
   :func:`poppet_q0_implicit`, the closed-form backward-Euler step of eq 3.14 for frozen
@@ -63,8 +63,8 @@ Modelling choices (documented, not tuning)
 * The ideal "pressure-difference" valve (Figure 3.5) is the orifice equation with the
   full-lift area for dp > 0 and the leakage area otherwise. Its sqrt has an infinite
   slope at dp = 0; below ``IDEAL_TRANSITION_PA`` (0.1 bar) the flow is linear in dp with
-  the same value at the transition (a laminar-transition regularisation; it changes the
-  mean flow by far less than 1 % at the thesis's 90 bar differences).
+  the same value at the transition (a laminar-transition regularisation; lowering it to
+  100 Pa changes the Table 3.1 pump's mean flow by less than 0.01 % at 200-800 Hz).
 """
 
 from __future__ import annotations
