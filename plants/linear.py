@@ -171,6 +171,14 @@ class ZeroDOF:
         """Table 4.1 (2-tonne rotorcraft), damping from ``damping_ratio`` by eq 4.14.
 
         With zeta = 0.3 this gives c = 7.31e4 N s/m, the 7.3e4 N s/m printed in Table 4.1.
+
+        Notes
+        -----
+        §4.3's Light 1 torque (0.35 mm, zeta 0.3, 90 % of the eq 4.7 frequency) is
+        ``torque_amplitude(0.9 * antiphase_frequency_hz, 0.35e-3)`` = 1.74 N m with these
+        parameters, not the printed 1.9 N m; the Appendix C Light 1 pump (467 mm^2,
+        1.35 cm^3/rev) gives 1.84 N m at 90 % and 1.93 N m at resonance (see the
+        ``torque_required`` experiment).
         """
         from acsr.params import LinearEHAParams
 
@@ -260,6 +268,12 @@ class ZeroDOF:
 
         |k - m w^2 + j c w|^2 is least at ``w^2 = k/m - c^2/(2 m^2)``, slightly below the
         anti-phase frequency of eq 4.7 (0 if the damping is above ``sqrt(2 k m)``).
+
+        Notes
+        -----
+        For Table 4.1 (zeta = 0.3) this is 23.64 Hz; §4.2.2.1 reads 24.2 Hz off
+        Figure 4.7. The closed form is exact, so 24.2 Hz is a figure reading (it would
+        need zeta = 0.266); see the ``torque_required`` experiment.
         """
         m, c, k = self.equivalent_mass, self.damping, self.strut_stiffness
         w2 = k / m - c**2 / (2.0 * m**2)

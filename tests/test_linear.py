@@ -247,3 +247,12 @@ def test_other_bad_inputs():
         ZeroDOF.table_4_1().torque_amplitude(20.0, -1e-3)
     with pytest.raises(ValueError, match="bulk_modulus"):
         SingleDOF.table_4_1(bulk_modulus=0.0)
+
+
+def test_overdamped_zero_dof_has_minimum_torque_at_dc():
+    # |k - m w^2 + j c w| is monotonic when c^2 >= 2 k m (zeta >= 1/sqrt(2))
+    z = ZeroDOF.from_damping_ratio(20e6, 550e-6, u.cm3_per_rev(1.5), 1.4e-4, 0.75)
+    assert z.minimum_torque_frequency_hz() == 0.0
+    grid = np.linspace(0.0, 100.0, 1001)
+    mag = np.abs(z.torque_response(grid))
+    assert np.all(np.diff(mag) > 0)
