@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from acsr.params import PoppetValveParams
@@ -133,3 +135,33 @@ def test_bad_input():
     with pytest.raises(ValueError, match="max_lift"):
         import dataclasses
         PoppetValve(dataclasses.replace(PoppetValveParams.table_3_1(), max_lift=0.02))
+
+
+def test_valve_settles_to_static_lift_and_orifice_flow(valve):
+    # Under a constant 10 bar difference the valve (eq 3.15-3.17, zeta_Fr = 0.5) settles
+    # at its static lift A_Va C_F dp / k_Sp = 0.628 mm and the flow at the orifice
+    # equation's value (eq 3.12 with dQ0/dt = 0).
+    from scipy.integrate import solve_ivp
+
+    pu, pd = 20e5, 10e5
+    sol = solve_ivp(lambda t, y: valve.derivatives(y, pu, pd), (0.0, 0.02), [0.0, 0.0, 0.0],
+                    method="Radau", rtol=1e-9, atol=[1e-12, 1e-9, 1e-13])
+    assert sol.success
+    x, v, q0 = sol.y[:, -1]
+    assert x == pytest.approx(0.628e-3, rel=1e-3)
+    assert abs(v) < 1e-6
+    assert q0 == pytest.approx(valve.steady_flow(pu, pd), rel=1e-6)
+
+
+@settings(max_examples=200, deadline=None)
+@given(q0=st.floats(-1e-3, 1e-3), x=st.floats(-1e-3, 2e-3), dp=st.floats(-2e7, 2e7),
+       h=st.floats(1e-9, 1e-2))
+def test_implicit_step_properties(q0, x, dp, h):
+    # the closed-form backward-Euler step of eq 3.14 satisfies q = q0 + h f(q) for any
+    # step, lift and pressure; the area stays within [a_min, a(x_St)]
+    c = pp.poppet_constants(PoppetValveParams.table_3_1())
+    q = pp.poppet_q0_implicit(q0, x, dp, 0.0, h, c)
+    _, _, dq = pp.poppet_derivatives(x, 0.0, q, dp, 0.0, c)
+    assert q == pytest.approx(q0 + h * dq, rel=1e-9, abs=1e-15)
+    a = pp.poppet_orifice_area(x, c)
+    assert c[pp.I_AREA_MIN] <= a <= c[pp.I_AREA_MAX]
