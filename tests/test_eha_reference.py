@@ -1,0 +1,164 @@
+"""plants.eha: compiled integrator against a scipy solve_ivp reference, linearisation
+against plants.linear.SingleDOF, energy bookkeeping, piston-leakage choice."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.testing import assert_allclose
+from scipy.integrate import solve_ivp
+
+from acsr.params import EHAParams
+from acsr.scenarios import Scenario
+from plants import ResonantEHA, SingleDOF
+from plants import _eha_kernel as K
+from plants.eha import STATE_NAMES, piston_leakage_study
+
+
+def _reference_f_net(plant, y0, t_eval, omega, sc, rtol=1e-10):
+    """Same right-hand side (the compiled rhs called from Python), DOP853 at rtol."""
+    dy = np.empty(K.N_STATE)
+    out = np.empty(K.N_OUT)
+    o, a, f = sc.orders, sc.amplitudes, sc.phases
+    p = plant.parameter_vector
+
+    def fun(t, y):
+        K.rhs(t, y, dy, p, -1.0, 0.0, 0.0, omega, o, a, f, out)
+        d = dy.copy()
+        d[int(p[K.P_NINT]):] = 0.0  # only the integrated states move
+        return d
+
+    atol = np.r_[np.array([1.0, 10.0, 1.0, 10.0, 1e6, 1e6, 1e6, 1.0, 1e-4, 0.1, 1e-6, 1e-4,
+                           0.1, 1e-6]) * rtol, np.full(K.N_STATE - K.N_ERR, 1.0)]
+    sol = solve_ivp(fun, (0.0, t_eval[-1]), y0, method="DOP853", rtol=rtol, atol=atol,
+                    t_eval=t_eval)
+    assert sol.success
+    fnet = np.empty(t_eval.size)
+    for k in range(t_eval.size):
+        K.rhs(t_eval[k], sol.y[:, k], dy, p, -1.0, 0.0, 0.0, omega, o, a, f, out)
+        fnet[k] = out[0]
+    return fnet
+
+
+def test_compiled_integrator_against_solve_ivp_dop853():
+    """Issue 3: relative F_net error <= 1e-4 against the reference over 0.2-0.5 s
+    (default Table 5.2 plant, 0.18 mm at 20 Hz, -1 N m). The error is the RMS difference
+    over the RMS of the reference's *fluctuation* about its mean (the static 2.3 kN
+    preload excluded, so the test is not made easy by it)."""
+    plant = ResonantEHA.proof_of_concept()
+    sc = Scenario(harmonics=())
+    y0 = plant.reset(sc)
+    fs, t_end = 2000.0, 0.5
+    n = int(t_end * fs)
+    dt = 1.0 / fs
+    t_eval = np.arange(1, n + 1) * dt
+    om = 2 * math.pi * 20.0
+    ref = _reference_f_net(plant, y0, t_eval, om, sc)
+    _, out = plant.advance_many(y0, 0.0, dt, np.full(n, -1.0), om * (t_eval - dt),
+                                np.full(n, om), sc.orders, sc.amplitudes, sc.phases)
+    m = t_eval >= 0.2
+    err = np.sqrt(np.mean((out[m, 0] - ref[m]) ** 2)) / np.std(ref[m])
+    assert err <= 1e-4, err
+
+
+def test_linearisation_matches_single_dof_5_100_hz():
+    """Issue 3: free play, Coulomb friction and leakage off (rigid shaft): the numerical
+    linearisation equals SingleDOF (eq 4.11, 4.13) from the same numbers within 1 %."""
+    plant = ResonantEHA.proof_of_concept(free_play=False, coulomb_friction=False,
+                                         leakage=False, split_shaft=False)
+    f = np.linspace(5.0, 100.0, 191)
+    fx, ft = plant.frequency_response(f, -1.0)
+    sd = SingleDOF.from_params(plant.params.linear())
+    px, pt = sd.passive_force_response(f), sd.force_per_torque_response(f)
+    assert np.max(np.abs(fx / px - 1)) < 0.01
+    assert np.max(np.abs(ft / pt - 1)) < 0.01
+    sys = plant.linearise(-1.0)
+    assert sys.input_labels == ["x_ddot", "T"] and sys.output_labels == ["F_net"]
+
+
+def test_secondary_path_matches_small_signal_simulation():
+    """The published secondary path (linearised at -1 N m with leakage and friction) is
+    what the nonlinear plant does: a 0.1 N m probe at the fundamental on top of the 20 Hz
+    (10 Hz) passive run changes the F_net fundamental by G * 0.1 within 5 %. Free play is
+    off here: at 20 Hz the shaft touches the dead band each cycle (a nonlinearity no
+    linear model has; with it the agreement is ~10 %)."""
+    plant = ResonantEHA.proof_of_concept(free_play=False)
+    for f0 in (10.0, 20.0):
+        sc = Scenario(frequency_hz=f0, harmonics=())
+        m = 100
+        dt = 1.0 / (f0 * m)
+        n = int(1.5 * f0) * m
+        t = np.arange(n) * dt
+        om = 2 * math.pi * f0
+        phasors = []
+        for amp in (0.0, 0.1):
+            # interval means of amp sin(w t): the held command has the same fundamental
+            cmd = -1.0 + amp * np.sin(om * (t + dt / 2)) * np.sinc(om * dt / (2 * np.pi))
+            _, out = plant.advance_many(plant.reset(sc), 0.0, dt, cmd, om * t, np.full(n, om),
+                                        sc.orders, sc.amplitudes, sc.phases)
+            w, te = out[-10 * m:, 0], t[-10 * m:] + dt
+            phasors.append(2j / w.size * np.sum(w * np.exp(-1j * om * te)))  # sine convention
+        g_sim = (phasors[1] - phasors[0]) / 0.1
+        g_lin = plant.secondary_path(np.array([f0]))[0, 0, 0]
+        assert abs(g_sim / g_lin - 1) < 0.05, (f0, g_sim, g_lin)
+
+
+def test_energy_bookkeeping_voltage_mode():
+    """Mean electrical power = copper loss + inductive storage + converted power, and the
+    converted (mechanical) power = friction + leakage + compression + kinetic/shaft storage
+    - gearbox work, each within 1 % of the mean electrical power (eq 4.16-4.18 and the
+    pump/piston power flows), over whole cycles of a passive 20 Hz run.
+
+    eq 4.16-4.17 use K_C = 0.28 V s/rad but K_t = 0.355 N m/A (Table 5.2), so the air gap
+    converts K_C w i of electrical power into K_t w i of mechanical power; the check scales
+    the mechanical side by K_C / K_t."""
+    plant = ResonantEHA.proof_of_concept(motor_mode="voltage", energy=True)
+    sc = Scenario()
+    y0 = plant.reset(sc)
+    fs = 2000.0
+    dt = 1.0 / fs
+    n1, n2 = 400, 800  # analyse 0.2 s .. 0.6 s = 8 whole cycles
+    t = np.arange(n2) * dt
+    ph, om = sc.phase(t), sc.interval_rates(t, dt)
+    cmd = np.full(n2, -1.0)
+    ya, _ = plant.advance_many(y0, 0.0, dt, cmd[:n1], ph[:n1], om[:n1], sc.orders,
+                               sc.amplitudes, sc.phases)
+    yb, _ = plant.advance_many(ya, n1 * dt, dt, cmd[n1:], ph[n1:], om[n1:], sc.orders,
+                               sc.amplitudes, sc.phases)
+    d = {name: yb[i] - ya[i] for i, name in enumerate(STATE_NAMES)}
+    span = (n2 - n1) * dt
+    pr = plant.params
+    ip, im = pr.pump.gear_inertia, pr.motor.inertia - pr.pump.gear_inertia
+    fp = pr.pump.free_play_angle
+
+    def stored_mech(y):
+        tw = y[0] - y[2]
+        sh = 0.0 if abs(tw) < fp else 0.5 * pr.pump.shaft_stiffness * (abs(tw) - fp) ** 2
+        return 0.5 * im * y[1] ** 2 + 0.5 * ip * y[3] ** 2 + sh
+
+    def stored_l(y):
+        return 0.5 * pr.motor.inductance * y[STATE_NAMES.index("current")] ** 2
+
+    p_elec = d["energy_electrical"] / span
+    assert p_elec > 1.0  # a real power draw [W]
+    ratio = pr.motor.back_emf_constant / pr.motor.torque_constant
+    # energy_motor: motor torque on the rotor times rotor speed; -K_C w i = ratio * that
+    elec_side = d["energy_copper"] + (stored_l(yb) - stored_l(ya)) + ratio * d["energy_motor"]
+    assert abs(d["energy_electrical"] - elec_side) / span < 0.01 * p_elec
+    mech_in = d["energy_motor"]
+    losses = (d["energy_viscous"] + d["energy_pump_friction"] + d["energy_leakage"]
+              + d["energy_compression"] + stored_mech(yb) - stored_mech(ya)
+              - d["energy_gearbox"])
+    assert abs(mech_in - losses) / span < 0.01 * p_elec
+
+
+def test_piston_leakage_choice_passive_minimum_section_6_1_1():
+    """Section 6.1.1/6.1.3: the passive minimum is at 20 Hz. The thesis measured eight
+    frequencies between 10 and 30 Hz (~2.9 Hz apart), so the reading carries about
+    +-1.5 Hz. Table 4.2's 1e-13 reproduces it; Table 5.2's 1.0e-11 has no minimum."""
+    res = piston_leakage_study(np.arange(14.0, 27.0, 1.0))
+    assert res["minimum_hz_chosen"] is not None
+    assert abs(res["minimum_hz_chosen"] - 20.0) <= 1.5
+    assert res["minimum_hz_rejected"] is None
+    assert_allclose(EHAParams.table_5_2().cylinder.piston_leakage, 1e-13)
