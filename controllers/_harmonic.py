@@ -354,11 +354,38 @@ class HarmonicControllerBase:
 
     def _limit(self) -> None:
         info = self.info
+        if self.offset_mode == "managed":
+            self._limit_managed()
+            return
         self._update_offset()
         self.u, active = project_to_limits(self.offset, self.u, info.torque_limit_nm,
                                            info.rms_torque_limit_nm)
         if active:
             self._update_offset()
+        self.limit_active = active
+
+    def _limit_managed(self) -> None:
+        """Largest uniform scale ``s`` of the harmonics such that, with the managed mean
+        ``margin + s S`` (``S = sum |u_k|``), the peak ``margin + 2 s S`` and the RMS
+        ``sqrt((margin + s S)^2 + s^2 Q / 2)`` (``Q = sum |u_k|^2``) fit the limits."""
+        info = self.info
+        active = False
+        mg = min(self.offset_margin_nm, self.mean_limit)
+        for a in range(self.n_a):
+            mag = np.abs(self.u[:, a])
+            S, Q = float(mag.sum()), float(np.sum(mag * mag))
+            if S == 0.0:
+                continue
+            s_peak = max(info.torque_limit_nm - mg, 0.0) / (2.0 * S)
+            s_mean = max(self.mean_limit - mg, 0.0) / S
+            qa = S * S + 0.5 * Q
+            disc = (mg * S) ** 2 - qa * (mg * mg - info.rms_torque_limit_nm ** 2)
+            s_rms = max((-mg * S + math.sqrt(max(disc, 0.0))) / qa, 0.0)
+            sc = min(1.0, s_peak, s_rms, s_mean)
+            if sc < 1.0:
+                self.u[:, a] *= sc * (1.0 - 1e-12)
+                active = True
+        self._update_offset()
         self.limit_active = active
 
     def _command(self, phase: float) -> np.ndarray:

@@ -52,10 +52,15 @@ class QPAllocator(HHC):
     ``G = F/T = (A/D) k2 / (I s^2 + c2 s + k2)`` this is ``theta_k = G_k X_k - G_k T_k /
     ((A/D) k2)``, and ``X_k = (z_k - G_k T_k) / P_k`` from the measured force and the
     passive force ``P = F/X``. Hence ``P_k = zoh_k (1 + I (k w)^2 G_k / ((A/D) k2))`` and
-    ``tau0_k = P_k u_k - I (k w)^2 G_k X_k``. ``shaft_model="model"`` uses that (needs
-    ``plant_data`` keys ``motor_inertia`` [kg m^2], ``gear_ratio`` [rad/m],
-    ``hydraulic_stiffness`` [N m/rad], ``passive_force`` callable); ``"command"`` bounds
-    the command itself (``tau = T``); ``"auto"`` picks ``"model"`` when the keys exist.
+    ``tau0_k = P_k u_k - I (k w)^2 G_k X_k``. In general the plant may publish
+    ``plant_data["shaft_torque_model"]``: a callable ``f [Hz] (m,) -> (A, B)`` with
+    ``tau_k = A_k z_k + B_k T_k`` (pump-shaft torque phasor from the sensor and torque
+    phasors; e.g. from a linearisation of the nonlinear plant, see
+    ``experiments.compare_controllers.with_shaft_model``). ``shaft_model="model"`` uses
+    that key, or derives ``(A, B)`` as above from ``plant_data`` keys ``motor_inertia``
+    [kg m^2], ``gear_ratio`` [rad/m], ``hydraulic_stiffness`` [N m/rad] and
+    ``passive_force`` (callable); ``"command"`` bounds the command itself (``tau = T``);
+    ``"auto"`` picks ``"model"`` when the keys exist.
 
     Parameters
     ----------
@@ -110,14 +115,15 @@ class QPAllocator(HHC):
     def _reset_algorithm(self) -> None:
         super()._reset_algorithm()
         pd = self.info.plant_data or {}
-        have = all(k in pd for k in ("motor_inertia", "gear_ratio", "hydraulic_stiffness",
-                                     "passive_force")) and self.info.secondary_path is not None
+        have = ("shaft_torque_model" in pd) or (
+            all(k in pd for k in ("motor_inertia", "gear_ratio", "hydraulic_stiffness",
+                                  "passive_force")) and self.info.secondary_path is not None
+            and math.isfinite(float(pd["hydraulic_stiffness"])))
         if self.shaft_model == "model" and not have:
             raise ValueError("QPAllocator.shaft_model = 'model' needs plant_data keys "
                              "motor_inertia [kg m^2], gear_ratio [rad/m], hydraulic_stiffness "
                              "[N m/rad], passive_force and a secondary_path model")
-        self.shaft_model_used = "model" if (self.shaft_model in ("auto", "model") and have
-                                            and math.isfinite(float(pd["hydraulic_stiffness"]))) \
+        self.shaft_model_used = "model" if (self.shaft_model in ("auto", "model") and have) \
             else "command"
         self.z_ref = None
         self.solver_status = "not run"
@@ -187,27 +193,40 @@ class QPAllocator(HHC):
             p["Ti"][k].value = np.zeros((ns, na))
 
     # -------------------------------------------------------------- update
+    def _shaft_coefficients(self, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, B)`` with ``tau_k = A_k z_k + B_k T_k`` (continuous-time phasors), each
+        (m,) complex, from ``plant_data["shaft_torque_model"]`` or the linear-model keys."""
+        pd = self.info.plant_data
+        if "shaft_torque_model" in pd:
+            A, B = pd["shaft_torque_model"](f)
+            return np.asarray(A, complex).reshape(-1), np.asarray(B, complex).reshape(-1)
+        s = 2j * np.pi * f
+        inertia = float(pd["motor_inertia"])
+        n, k2 = float(pd["gear_ratio"]), float(pd["hydraulic_stiffness"])
+        G = np.asarray(self.info.secondary_path(f), complex).reshape(len(f), -1)[:, 0]
+        Pf = np.asarray(pd["passive_force"](f), complex).reshape(-1)
+        # eq 4.10: theta = G X - G T / (n k2); eq 4.11: z = Pf X + G T
+        g_tx, g_tt = G, -G / (n * k2)
+        acc = inertia * s ** 2  # tau = T + I theta''
+        return acc * g_tx / Pf, 1.0 + acc * (g_tt - g_tx * G / Pf)
+
     def _shaft_prediction(self, rotor_speed: float, z: np.ndarray, u_old: np.ndarray
                           ) -> tuple[np.ndarray, np.ndarray]:
         """``(tau0, P)``: predicted pump-shaft torque phasors at the current command and
-        their sensitivity to it, (m, n_a) complex each (see class docstring)."""
+        their sensitivity to it, (m, n_a) complex each (see class docstring).
+
+        With ``tau_k = A_k z_k + B_k zoh_k u_k`` and ``z`` moving by ``T_hat Du``:
+        ``tau0 = A z + B zoh u_old`` and ``P = A T_hat + B zoh``.
+        """
         if self.shaft_model_used == "command":
             return u_old.copy(), np.ones_like(u_old)
-        pd = self.info.plant_data
         w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
         f = self.orders * w / (2 * math.pi)
-        inertia = float(pd["motor_inertia"])
-        n, k2 = float(pd["gear_ratio"]), float(pd["hydraulic_stiffness"])
-        G = np.asarray(self.info.secondary_path(f), complex).reshape(len(f), self.n_s,
-                                                                       self.n_a)[:, 0, :]
-        Pf = np.asarray(pd["passive_force"](f), complex).reshape(-1)
+        A, B = self._shaft_coefficients(f)
         zoh = zoh_factor(f, self.fs)
-        Gz = G * zoh[:, None]
-        X = (z[:, 0] - (Gz * u_old).sum(axis=1)) / Pf  # displacement phasor [m], eq 4.11
-        kw2 = inertia * (self.orders * w) ** 2
-        P = zoh[:, None] * (1.0 + kw2[:, None] * G / (n * k2))  # d tau / d u
-        theta_x = G * X[:, None]  # rotor angle from the displacement, eq 4.10
-        tau0 = P * u_old - kw2[:, None] * theta_x
+        T = self.model_matrix(rotor_speed)[:, 0, :]  # (m, n_a), sensor 0
+        tau0 = A[:, None] * z[:, :1] + (B * zoh)[:, None] * u_old
+        P = A[:, None] * T + (B * zoh)[:, None]
         return tau0, P
 
     def _update(self, t: float, rotor_speed: float, z: np.ndarray) -> None:
