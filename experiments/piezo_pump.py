@@ -103,6 +103,13 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     pts = [dict(valve_seat_diameter=d, valve_spring_stiffness=1e3 * k)
            for k in (springs[0], springs[-1]) for d in diams]
     q_dk_mm = _sweep(base, pts, config, n_cycles, skip, "Fig 3.12 kN/mm").reshape(2, len(diams))
+    # beyond the figure: stiffer springs on larger valves (mass still 1 g), to see whether
+    # "close to the limit of the maximum ideal flow" is reachable
+    big_k = (500e3,) if quick else (200e3, 500e3, 1000e3)
+    big_d = (20e-3,) if quick else (14e-3, 20e-3, 24e-3)
+    pts = [dict(valve_seat_diameter=d, valve_spring_stiffness=k) for k in big_k for d in big_d]
+    q_big = _sweep(base, pts, config, n_cycles, skip, "Fig 3.12 stiff springs")
+    q_ideal_sim = mean_flow_point(base, n_cycles, skip, "ideal")
     pts = [dict(valve_seat_diameter=d, valve_spring_stiffness=k, seat_displacement=True)
            for k in springs for d in diams]
     q_dk_literal = _sweep(base, pts, config, n_cycles, skip, "Fig 3.12 literal eq 3.11").reshape(
@@ -169,6 +176,14 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         deviation("temperature_rise_k", dtemp, 140.0,
                   "eq 3.22 with the thesis's rounded 29e-3 m^2 and 4.2e-4 m^3 gives 144.8 K; the "
                   "exact 56 x 169 mm cylinder (v/A = D/4) gives 140.0 K"),
+        deviation("fig_3_12_best_flow_m3_s", float(max(q_dk.max(), q_big.max())), q_ideal,
+                  "thesis (no printed number): larger valves with matched springs reach 'close to "
+                  "the limit of the maximum ideal flow' (eq 3.1, 11.5e-5 m^3/s). With the 1 g "
+                  "valve mass held fixed, as the thesis states, the best flow over 4-24 mm and "
+                  "5 kN/m-1000 kN/m is this value; the same pump with instantaneous valves gives "
+                  f"{q_ideal_sim:.3g} m^3/s (fluid and stack compliance), so valve dynamics cost "
+                  "the rest. The caption's 'kN/mm' is read as the text's kN/m "
+                  "(fig_3_12_spring_unit_check)"),
         deviation("load_demand_peak_pressure_bar", u.to_bar(p_demand), 150.0,
                   "35 kN on the text's 2.5e-3 m^2 actuator is 140 bar; the printed 150 bar is "
                   "the design maximum pressure of Appendix B, which sizes the Heavy piston at "
@@ -303,6 +318,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         },
         "fig_3_12_best_flow_m3_s": float(q_dk.max()),
         "fig_3_12_best_flow_fraction_of_ideal": float(q_dk.max() / q_ideal),
+        "fig_3_12_stiff_spring_best_flow_m3_s": float(q_big.max()),
+        "ideal_valve_flow_m3_s_400hz": q_ideal_sim,
         "fig_3_12_spring_unit_check": {
             "best_flow_m3_s_kn_per_m": float(q_dk.max()),
             "best_flow_m3_s_kn_per_mm": float(q_dk_mm.max()),
