@@ -58,6 +58,7 @@ from typing import Literal
 
 import numpy as np
 
+from acsr.loop import SimulationError
 from acsr.params import PiezoPumpParams, RotorcraftSize, check_value
 from plants import _piezo_kernel as _k
 from plants.poppet import PoppetValve, poppet_constants
@@ -80,8 +81,8 @@ __all__ = [
 ValveModel = Literal["poppet", "ideal"]
 
 
-class SimulationError(RuntimeError):
-    """A piezo pump integration diverged, went non-finite or stalled."""
+# A diverging, non-finite or stalled integration raises the project's SimulationError
+# (re-exported here so ``plants.piezo_pump.SimulationError`` is the same class).
 
 
 # --------------------------------------------------------------------------------------
