@@ -195,10 +195,75 @@ class LinearPlant:
         if np.any(om < 0):
             raise ValueError(f"omega must be >= 0 rad/s, got min {om.min()} rad/s")
         orders, amps, phs = self._check_drive(Drive(0.0, 0.0, orders, amplitudes, phases))
-        out = np.empty((cmds.size, len(self.output_names)))
-        for i in range(cmds.size):
-            x, out[i] = self._step(x, t0 + i * dt, dt, cmds[i], ph0[i], om[i], orders, amps, phs)
-        return x, out
+        n = cmds.size
+        if n == 0:
+            return x, np.empty((0, len(self.output_names)))
+        # drive at the end of each sample (analytic)
+        end = orders[None, :] * (ph0 + om * dt)[:, None] + phs[None, :]
+        wk = orders[None, :] * om[:, None]
+        s_end = amps * np.sin(end)
+        xs_in = s_end.sum(axis=1)
+        xd_in = (wk * amps * np.cos(end)).sum(axis=1)
+        m = self.model
+        if not self._single:
+            xdd = (-wk * wk * s_end).sum(axis=1)
+            theta, omega_m = self._n * xs_in, self._n * xd_in  # eq 4.1
+            # eq 4.4
+            f = (m.equivalent_mass * xdd + m.damping * xd_in + m.strut_stiffness * xs_in
+                 + self._n * cmds)
+        else:
+            theta, omega_m = self._rotor_many(x, dt, cmds, ph0, om, orders, amps, phs)
+            # eq 4.8
+            f = (m.linear_damping * xd_in + m.strut_stiffness * xs_in
+                 + self._n * m.hydraulic_stiffness * (self._n * xs_in - theta))
+        out = np.column_stack([f, theta, omega_m, xs_in, xd_in, cmds])
+        bad = ~np.isfinite(out).all(axis=1)
+        if bad.any():
+            i = int(np.argmax(bad))
+            self._raise_non_finite(t0 + (i + 1) * dt, out[i])
+        return out[-1, 1:3].copy(), out
+
+    def _rotor_many(self, x0, dt, cmds, ph0, om, orders, amps, phs):
+        """Rotor states at the end of each of n samples, by the exact recurrence
+        x_{k+1} = Phi_r x_k + g_k, solved per eigen-mode with a linear filter."""
+        n = cmds.size
+        start = orders[None, :] * ph0[:, None] + phs[None, :]
+        s0 = amps * np.sin(start)
+        c0 = amps * np.cos(start)
+        g = np.empty((n, 2))
+        uniq, inverse = np.unique(om, return_inverse=True)
+        phi = None
+        for j, w in enumerate(uniq):
+            phi = self._transition(float(w), orders, dt)
+            sel = inverse == j
+            g[sel] = (s0[sel] @ phi[:, 2:-1:2].T + c0[sel] @ phi[:, 3:-1:2].T
+                      + cmds[sel, None] * phi[:, -1])
+        phi_r = phi[:, :2]  # rotor block: independent of omega
+        lam, vec = np.linalg.eig(phi_r)
+        if np.linalg.cond(vec) < 1e8 and abs(lam[0] - lam[1]) > 1e-9:
+            from scipy.signal import lfilter
+
+            inv = np.linalg.inv(vec)
+            b = g @ inv.T  # modal inputs, (n, 2)
+            z0 = inv @ x0
+            modes = np.empty((n, 2), dtype=complex)
+            for i in range(2):
+                modes[:, i] = lfilter([1.0], [1.0, -lam[i]], b[:, i], zi=[lam[i] * z0[i]])[0]
+            xs = (modes @ vec.T).real
+        else:  # repeated eigenvalues (critically damped): plain recurrence
+            xs = np.empty((n, 2))
+            state = x0.copy()
+            for k in range(n):
+                state = phi_r @ state + g[k]
+                xs[k] = state
+        return xs[:, 0], xs[:, 1]
+
+    def _raise_non_finite(self, t: float, row: np.ndarray) -> None:
+        signals = {"theta": float(row[1]), "omega": float(row[2]),
+                   **dict(zip(self.output_names, row.tolist()))}
+        raise SimulationError(
+            f"{self.name}: non-finite result at t = {t:.6g} s, state (theta, omega) = "
+            f"{[signals['theta'], signals['omega']]} [rad, rad/s], outputs {signals}", t, signals)
 
     # -- internals ---------------------------------------------------------------------
     def _transition(self, omega: float, orders: np.ndarray, dt: float) -> np.ndarray:
@@ -233,47 +298,41 @@ class LinearPlant:
     def _step(self, x0, t0, dt, torque, phase0, omega, orders, amps, phases):
         end_phase = orders * (phase0 + omega * dt) + phases
         s1 = amps * np.sin(end_phase)
-        c1 = amps * np.cos(end_phase)
         wk = orders * omega
-        x = float(np.sum(s1))
-        xd = float(np.sum(wk * c1))
+        x = float(s1.sum())
+        xd = float(np.dot(wk * amps, np.cos(end_phase)))
         n = self._n
         m = self.model
         if self._single:
             phi = self._transition(omega, orders, dt)
             start = orders * phase0 + phases
-            z = np.empty(3 + 2 * orders.size)
-            z[:2] = x0
-            z[2:-1:2] = amps * np.sin(start)
-            z[3:-1:2] = amps * np.cos(start)
-            z[-1] = torque
-            xs = phi @ z
+            # z = (theta, omega, a sin, a cos, ..., T); top rows of expm(M dt) @ z
+            xs = (phi[:, :2] @ x0 + phi[:, 2:-1:2] @ (amps * np.sin(start))
+                  + phi[:, 3:-1:2] @ (amps * np.cos(start)) + phi[:, -1] * torque)
             # eq 4.8: F = c1 x' + k1 x + (A/D) k2 ((A/D) x - theta)
             f = m.linear_damping * xd + m.strut_stiffness * x + n * m.hydraulic_stiffness * (
                 n * x - xs[0])
         else:
-            xdd = float(np.sum(-wk * wk * s1))
+            xdd = -float(np.dot(wk * wk, s1))
             xs = np.array([n * x, n * xd])  # eq 4.1: rigid transmission
             # eq 4.4: F = (A/D)^2 I x'' + c x' + k x + (A/D) T
             f = m.equivalent_mass * xdd + m.damping * xd + m.strut_stiffness * x + n * torque
         out = np.array([f, xs[0], xs[1], x, xd, torque])
-        if not np.all(np.isfinite(out)):
-            signals = {"theta": float(xs[0]), "omega": float(xs[1]),
-                       **dict(zip(self.output_names, out.tolist()))}
-            raise SimulationError(
-                f"{self.name}: non-finite result at t = {t0 + dt:.6g} s, state (theta, omega) "
-                f"= {xs.tolist()} [rad, rad/s], outputs {signals}", t0 + dt, signals)
+        if not math.isfinite(f + xs[0] + xs[1]):
+            self._raise_non_finite(t0 + dt, out)
         return xs, out
 
     @staticmethod
     def _check_state(state) -> np.ndarray:
         x = np.asarray(state, dtype=float).reshape(-1)
-        if x.shape != (2,) or not np.all(np.isfinite(x)):
+        if x.shape != (2,) or not math.isfinite(x[0] + x[1]):
             raise ValueError(f"state must be finite (theta [rad], omega [rad/s]), got {state!r}")
         return x
 
     @staticmethod
     def _check_dt(dt) -> float:
+        if isinstance(dt, float) and dt > 0 and math.isfinite(dt):
+            return dt
         from acsr.params import check_value
 
         return check_value("dt", dt, "s")
@@ -293,16 +352,18 @@ class LinearPlant:
         if not (orders.shape == amps.shape == phases.shape):
             raise ValueError(f"drive orders {orders.shape}, amplitudes {amps.shape} [m] and "
                              f"phases {phases.shape} [rad] must have the same shape")
-        for label, v, unit in (("orders", orders, "-"), ("amplitudes", amps, "m"),
-                               ("phases", phases, "rad")):
-            if not np.all(np.isfinite(v)):
-                raise ValueError(f"drive.{label} must be finite [{unit}], got {v.tolist()}")
-        if not (math.isfinite(float(drive.phase0)) and math.isfinite(float(drive.omega))):
+        phase0, omega = float(drive.phase0), float(drive.omega)
+        total = float(orders.sum() + amps.sum() + phases.sum()) + phase0 + omega
+        if not math.isfinite(total):
+            for label, v, unit in (("orders", orders, "-"), ("amplitudes", amps, "m"),
+                                   ("phases", phases, "rad")):
+                if not np.isfinite(v).all():
+                    raise ValueError(f"drive.{label} must be finite [{unit}], got {v.tolist()}")
             raise ValueError(f"drive.phase0 [rad] and drive.omega [rad/s] must be finite, got "
                              f"{drive.phase0!r}, {drive.omega!r}")
-        if float(drive.omega) < 0:
+        if omega < 0:
             raise ValueError(f"drive.omega = {drive.omega} rad/s must be >= 0")
-        if np.any(orders <= 0):
+        if orders.size and orders.min() <= 0:
             raise ValueError(f"drive.orders must be > 0, got {orders.tolist()}")
         return orders, amps, phases
 

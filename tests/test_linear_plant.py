@@ -110,6 +110,7 @@ def test_zero_dof_plant_is_eq_4_4():
 
 
 def test_advance_equals_advance_many_and_is_repeatable():
+    # state, outputs of advance_many (vectorised) equal the per-sample advance loop
     p = LinearPlant(SingleDOF.table_4_1())
     w = 2 * np.pi * 20.0
     rng = np.random.default_rng(3)
@@ -124,8 +125,15 @@ def test_advance_equals_advance_many_and_is_repeatable():
                                                          np.array([1e-4, 1e-5]),
                                                          np.array([0.0, 1.0])))
         rows.append(o)
-    assert_allclose(np.array(rows), out_many, rtol=0, atol=0)
-    assert_allclose(s, s_many, rtol=0, atol=0)
+    rows = np.array(rows)
+    # modal (lfilter) recurrence vs per-sample matrix products: round-off only
+    scale = np.max(np.abs(rows), axis=0)
+    assert np.all(np.abs(rows - out_many) <= 1e-9 * scale)
+    assert_allclose(s, s_many, rtol=1e-9, atol=1e-12)
+    again = p.advance_many(p.reset(None), 0.0, DT, cmds, w * DT * np.arange(200),
+                           np.full(200, w), np.array([1.0, 2.0]), np.array([1e-4, 1e-5]),
+                           np.array([0.0, 1.0]))[1]
+    assert_allclose(again, out_many, rtol=0, atol=0)  # same input -> same result
 
 
 def test_controller_info_secondary_path():
