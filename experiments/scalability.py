@@ -256,8 +256,32 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                                        for r in rows]),
              torque_plus_nm=np.array([[p["torque_plus_10pct_nm"] for p in r["pumps"]]
                                       for r in rows]))
+    _write_csv(out / "appendix_c_table.csv", rows)
     _figure(config, rows)
     return summary
+
+
+def _write_csv(path, rows: list[dict[str, Any]]) -> None:
+    """The recomputed Appendix C table, one line per (size, pump), with the printed values."""
+    import csv
+
+    cols = ["name", "mtow_kg", "strut_stiffness_kn_per_mm", "blade_passing_frequency_hz",
+            "dynamic_load_kn", "piston_area_m2", "piston_diameter_mm", "max_flow_m3_per_s",
+            "max_pressure_rise_bar_per_s", "zero_dof_equivalent_mass_kg",
+            "single_dof_mass_estimate_kg"]
+    pcols = ["pump_displacement_cm3_per_rev", "maximum_inertia_kg_cm2", "torque_minus_10pct_nm",
+             "torque_plus_10pct_nm", "appendix_c_method_torque_minus_10pct_nm",
+             "appendix_c_method_torque_plus_10pct_nm"]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols + ["pump"] + pcols + ["printed_inertia_kg_cm2", "printed_torque_minus_nm",
+                                               "printed_torque_plus_nm"])
+        for r in rows:
+            for j, pump in enumerate(r["pumps"]):
+                pr = r["printed"]
+                w.writerow([r[c] for c in cols] + [j + 1] + [pump[c] for c in pcols]
+                           + [pr["inertia"][j], pr["t_minus"][j],
+                              "" if pr["t_plus"][j] is None else pr["t_plus"][j]])
 
 
 def _figure(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:

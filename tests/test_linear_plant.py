@@ -208,3 +208,35 @@ def test_runs_in_the_closed_loop_passively():
     assert result.mean("F_net") == pytest.approx(m.gear_ratio * offset, rel=1e-5)
     desc = LinearPlant(m).describe()
     assert desc["model"] == "SingleDOF" and desc["params"]["bulk_modulus"] == 700e6
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(commands=np.zeros((3, 1)), phase0=np.zeros(2)), "same length"),
+    (dict(commands=np.array([[math.nan], [0.0], [0.0]])), "finite"),
+    (dict(omega=np.array([1.0, -1.0, 1.0])), "omega"),
+    (dict(dt=-1e-3), "dt"),
+    (dict(amplitudes=np.array([1e-4, 1e-4])), "same shape"),
+])
+def test_advance_many_bad_input_raises(kwargs, match):
+    p = LinearPlant(SingleDOF.table_4_1())
+    args = dict(state=np.zeros(2), t0=0.0, dt=DT, commands=np.zeros((3, 1)),
+                phase0=np.zeros(3), omega=np.full(3, 125.0), orders=np.array([1.0]),
+                amplitudes=np.array([1e-4]), phases=np.array([0.0]))
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        p.advance_many(**args)
+
+
+def test_advance_many_with_varying_speed_matches_advance():
+    # a speed ramp: one transition matrix per distinct omega, same result as stepping
+    p = LinearPlant(SingleDOF.table_6_1())
+    n = 300
+    om = 2 * np.pi * np.linspace(18.0, 22.0, n)
+    ph0 = np.concatenate([[0.0], np.cumsum(om[:-1] * DT)])
+    orders, amps, phs = np.array([1.0, 2.0]), np.array([1.8e-4, 7e-6]), np.array([0.0, 0.5])
+    cmds = 0.3 * np.sin(ph0)[:, None]
+    _, many = p.advance_many(p.reset(None), 0.0, DT, cmds, ph0, om, orders, amps, phs)
+    s = p.reset(None)
+    for i in range(n):
+        s, o = p.advance(s, i * DT, DT, cmds[i], Drive(ph0[i], om[i], orders, amps, phs))
+        assert np.all(np.abs(o - many[i]) <= 1e-9 * np.max(np.abs(many), axis=0))
