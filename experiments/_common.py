@@ -124,8 +124,12 @@ def deviation(key: str, computed: float, thesis: float, reason: str,
 
 def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]]):
     """Build ``main(argv=None) -> int`` for an experiment module."""
+    module = sys.modules[module_name]
+    if module_name == "__main__":  # run as ``python -m experiments.NAME``
+        spec = getattr(module, "__spec__", None)
+        module_name = spec.name if spec is not None else Path(module.__file__).stem
     name = module_name.rsplit(".", 1)[-1]
-    doc = (sys.modules[module_name].__doc__ or name).strip().splitlines()[0]
+    doc = (module.__doc__ or name).strip().splitlines()[0]
 
     def main(argv: Sequence[str] | None = None) -> int:
         parser = argparse.ArgumentParser(prog=f"python -m experiments.{name}", description=doc)

@@ -9,7 +9,6 @@ data in ``sweeps.npz`` / time histories in ``histories.npz``.
 from __future__ import annotations
 
 import math
-import sys
 from typing import Any
 
 import numpy as np
@@ -349,11 +348,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     }
 
 
-# make_main names the output folder after the module; under ``python -m`` the module is
-# ``__main__``, so register it under its real name first (experiments._common is shared).
-_NAME = __spec__.name if __name__ == "__main__" and __spec__ is not None else __name__
-sys.modules.setdefault(_NAME, sys.modules[__name__])
-main = make_main(_NAME, run)
+main = make_main(__name__, run)
 
 if __name__ == "__main__":
     raise SystemExit(main())
