@@ -155,11 +155,15 @@ class Trial:
         Torque phase relative to the displacement input [deg].
     value : float
         Measured objective (fundamental amplitude or RMS of F_net) [N].
+    shaft_reversed : bool | None
+        Whether the pump-shaft torque changed sign during the measurement (the gear pump
+        crossed its free play); None when the plant has no ``shaft_torque`` output.
     """
 
     magnitude_nm: float
     phase_deg: float
     value: float
+    shaft_reversed: bool | None = None
 
 
 @dataclass
@@ -553,6 +557,8 @@ def manual_search(plant: Any, scenario: Any, settings: SearchSettings | None = N
                          f"{scenario.offset_torque_nm} N m does not fit the torque limit "
                          f"{torque_limit_nm} N m")
     idx = plant.output_names.index(sensor)
+    shaft = (plant.output_names.index("shaft_torque") if "shaft_torque" in plant.output_names
+             else None)
     n_act = len(plant.input_names)
     rng = np.random.default_rng(scenario.seed if seed is None else seed)
     state = np.asarray(plant.reset(scenario), dtype=float)
@@ -594,7 +600,12 @@ def manual_search(plant: Any, scenario: Any, settings: SearchSettings | None = N
             state, out, ph = _run_segment(plant, state, scenario, t, n, fs, mag, ph_rad, n_act)
             t += n / fs
             value = measure(out, ph, s.measure_revolutions)
-            outcome.trials.append(Trial(mag, math.degrees(ph_rad), value))
+            reversed_ = None
+            if shaft is not None:
+                m = _samples_for(scenario, t, s.measure_revolutions, fs)
+                ts = out[-m:, shaft]
+                reversed_ = bool(ts.max() > 0.0 and ts.min() < 0.0)
+            outcome.trials.append(Trial(mag, math.degrees(ph_rad), value, reversed_))
             if bar is not None:
                 bar.update(1)
     finally:

@@ -97,3 +97,29 @@ def test_magnitude_grid_respects_the_torque_limit():
     with pytest.raises(ValueError, match="torque limit"):
         manual_search(ToyPlant(), Scenario(offset_torque_nm=-1.0),
                       SearchSettings(max_magnitude_nm=5.5))
+
+
+@pytest.mark.slow
+def test_quick_manual_search_experiment(tmp_path):
+    pytest.importorskip("plants.eha")
+    import json
+
+    from experiments import manual_search as exp
+
+    assert exp.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    d = json.loads((tmp_path / "manual_search" / "summary.json").read_text())
+    for key in ("torque_nm_10hz", "torque_nm_20hz", "phase_deg_20hz",
+                "fundamental_reduction_db_20hz", "rms_ratio_vs_baseline_20hz", "trials",
+                "plant_seconds_simulated", "by_frequency", "deviations"):
+        assert key in d
+    # the answers lie on the Section 6.2 grid
+    for key in ("torque_nm_10hz", "torque_nm_20hz"):
+        assert abs(d[key] / 0.14 - round(d[key] / 0.14)) < 1e-9
+    assert abs(d["phase_deg_20hz"] / 5.0 - round(d["phase_deg_20hz"] / 5.0)) < 1e-9
+    # Table 6.2: more torque is needed at 10 Hz than at 20 Hz (1.04 vs 0.64 N m simulated)
+    assert d["torque_nm_10hz"] > d["torque_nm_20hz"]
+    # Section 6.3: near-complete cancellation of the fundamental against the baseline
+    assert d["fundamental_reduction_db_20hz"] > 12.0
+    # the controller inside the loop runs the same procedure to the same answer
+    assert d["closed_loop_controller_20hz"]["agrees_with_offline"]
+    assert (tmp_path / "manual_search" / "fig_6_15_active.png").exists()
