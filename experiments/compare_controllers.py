@@ -1,0 +1,353 @@
+"""Passive, manual search, FxLMS, Kalman+HHC and QPAllocator on the nonlinear proof-of-concept EHA at 10-25 Hz.
+
+Every controller runs with its no-argument defaults (no tuning per case) on
+:class:`plants.ResonantEHA.proof_of_concept` driven by the thesis's test
+(:class:`acsr.Scenario`: 0.18 mm, 2nd..5th input harmonics at 4/3/2/1 %). Two offset
+cases: ``fixed_offset`` (the thesis's constant -1 N m mean torque, Section 6.2) and
+``managed_offset`` (FxLMS/HHC: the smallest mean that keeps the command from reversing;
+QPAllocator: the mean as a decision variable with the pump-shaft non-reversing
+constraint). ``controllers`` holds each controller's default configuration at 20 Hz
+(QPAllocator: constraint on), ``by_frequency`` the same at 10, 15 and 25 Hz.
+
+The QPAllocator's pump-shaft torque prediction comes from the plant's own linearisation
+about the -1 N m equilibrium (:func:`shaft_torque_model`): the shaft torque of eq 5.5 is
+``T + I_m alpha_m + c_m omega_m`` and the rotor angle's harmonics follow the linear model
+from the measured force and the command.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import numpy as np
+
+from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
+
+__all__ = ["run", "main", "shaft_torque_model", "ShaftModelPlant", "evaluate",
+           "make_controller", "CONTROLLERS", "TARGETS"]
+
+CONTROLLERS = ("passive", "manual_search", "fxlms", "hhc", "qp")
+FREQUENCIES_HZ = (10.0, 15.0, 25.0)
+
+#: Issue 4, "What it must reach" (20 Hz, default scenario, best adaptive controller).
+TARGETS = {
+    "fundamental_attenuation_db": (">=", 30.0),
+    "harmonic_attenuation_db_each": (">=", 15.0),
+    "rms_ratio_vs_baseline": ("<=", 1.0 / 8.0),
+    "convergence_revolutions": ("<=", 30.0),
+    "peak_torque_nm": ("<=", 6.0),
+    "rms_torque_nm": ("<=", 2.1),
+}
+
+
+# --------------------------------------------------------------------------------------
+# model knowledge for the QPAllocator's shaft constraint
+# --------------------------------------------------------------------------------------
+def shaft_torque_model(plant: Any, offset_torque_nm: float = -1.0
+                       ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """``f [Hz] -> (A, B)`` with pump-shaft torque phasor ``tau = A z + B T`` (``z`` the
+    F_net phasor [N], ``T`` the torque phasor [N m]), from ``plant.linearise``.
+
+    The linearisation has inputs ``(x_ddot, T)`` and the motor angle ``theta_m`` among
+    its states; per frequency ``theta = G_tx X + G_tT T`` and ``z = G_Fx X + G_FT T``
+    (``X`` the displacement phasor, ``G_.x = G_.xddot s^2``). Eliminating ``X`` and using
+    ``tau = T + I_m s^2 theta + c_m s theta`` (eq 5.5-5.6, motor side of the split
+    shaft; the sign of T) gives ``A = acc G_tx / G_Fx`` and
+    ``B = 1 + acc (G_tT - G_tx G_FT / G_Fx)`` with ``acc = I_m s^2 + c_m s``.
+    """
+    sys = plant.linearise(offset_torque_nm)
+    a, b, c, d = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
+    i_th = list(sys.state_labels).index("theta_m")
+    pd = plant.controller_info_data()
+    inertia, visc = float(pd["motor_inertia"]), float(pd["motor_viscous_friction"])
+    n = a.shape[0]
+
+    def model(frequency_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        f = np.atleast_1d(np.asarray(frequency_hz, float))
+        A = np.empty(f.shape, complex)
+        B = np.empty(f.shape, complex)
+        for j, fj in enumerate(f):
+            s = 2j * math.pi * fj
+            r = np.linalg.solve(s * np.eye(n) - a, b)  # states per (x_ddot, T)
+            g_tx, g_tt = r[i_th, 0] * s ** 2, r[i_th, 1]
+            g_fx = (c[0] @ r[:, 0] + d[0, 0]) * s ** 2
+            g_ft = c[0] @ r[:, 1] + d[0, 1]
+            acc = inertia * s ** 2 + visc * s
+            A[j] = acc * g_tx / g_fx
+            B[j] = 1.0 + acc * (g_tt - g_tx * g_ft / g_fx)
+        return A, B
+
+    return model
+
+
+class ShaftModelPlant:
+    """A plant whose ``controller_info_data`` also publishes ``shaft_torque_model``
+    (everything else is the wrapped plant's)."""
+
+    def __init__(self, plant: Any, offset_torque_nm: float = -1.0) -> None:
+        self._plant = plant
+        self._shaft = shaft_torque_model(plant, offset_torque_nm)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._plant, name)
+
+    def controller_info_data(self) -> dict[str, Any]:
+        data = dict(self._plant.controller_info_data())
+        data["shaft_torque_model"] = self._shaft
+        return data
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": type(self._plant).__name__, "shaft_torque_model": "linearised"}
+
+
+def default_plant() -> ShaftModelPlant:
+    """The proof-of-concept ResonantEHA (Table 5.2) with its linearised shaft model."""
+    from plants import ResonantEHA
+
+    return ShaftModelPlant(ResonantEHA.proof_of_concept())
+
+
+# --------------------------------------------------------------------------------------
+# controllers and metrics
+# --------------------------------------------------------------------------------------
+def make_controller(name: str, case: str = "default") -> Any:
+    """Controller ``name`` with its defaults; ``case`` = "default", "fixed_offset" or
+    "managed_offset" selects only the mean-torque handling."""
+    import controllers as C
+
+    if name in ("passive", "manual_search"):
+        return None
+    managed = case == "managed_offset"
+    if name == "fxlms":
+        return C.FxLMS(offset="managed") if managed else C.FxLMS()
+    if name == "hhc":
+        return C.HHC(offset="managed") if managed else C.HHC()
+    if name == "qp":
+        return C.QPAllocator(non_reversing=(case != "fixed_offset"))
+    raise ValueError(f"unknown controller {name!r}; one of {CONTROLLERS}")
+
+
+def _metrics(res: Any, passive: Any, scenario: Any, converge: float | None = None
+             ) -> dict[str, Any]:
+    from acsr import metrics as M
+
+    h = M.harmonic_amplitudes(res, "F_net", 5)
+    h0 = M.harmonic_amplitudes(passive, "F_net", 5)
+    shaft = res["shaft_torque"]
+    phase = res["rotor_phase"]
+    last = phase >= phase[-1] - 10 * 2 * math.pi
+    tq = M.torque_harmonics(res, "command", 5)
+    if converge is None:
+        try:
+            converge = M.convergence_revolutions(res, "F_net")
+        except ValueError:
+            converge = math.inf
+    return {
+        "fundamental_attenuation_db": M.attenuation_db(h[0], h0[0]),
+        "harmonic_attenuation_db": {str(k): M.attenuation_db(h[k - 1], h0[k - 1])
+                                    for k in range(2, 6)},
+        "fundamental_n": float(h[0]),
+        "harmonics_n": h.tolist(),
+        "rms_n": M.rms(res, "F_net"),
+        "rms_ratio_vs_baseline": M.rms(res, "F_net") / M.baseline_strut_rms(scenario),
+        "rms_ratio_vs_passive": M.rms(res, "F_net") / M.rms(passive, "F_net"),
+        "convergence_revolutions": converge,
+        "peak_torque_nm": M.torque_peak(res, "command"),
+        "rms_torque_nm": M.torque_rms(res, "command"),
+        "mean_torque_nm": float(np.mean(res["command"][last, 0])),
+        "torque_per_harmonic_nm": tq.tolist(),
+        "torque_reversals": M.torque_reversals(shaft[last]),
+        "torque_reversals_whole_record": M.torque_reversals(shaft),
+        "min_abs_shaft_torque_last_10_rev_nm": float(np.min(np.abs(shaft[last]))),
+        # time share with the pump shaft unloaded (|tau| < 0.02 N m: in the free play)
+        "shaft_unloaded_fraction": float(np.mean(np.abs(shaft[last]) < 0.02)),
+        "mean_electrical_power_w": M.mean_electrical_power(res),
+    }
+
+
+def evaluate(name: str, frequency_hz: float, duration_s: float, case: str = "default",
+             quick: bool = False, seed: int = 0, plant: Any = None,
+             scenario_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run one controller (and the passive reference) at one frequency; metrics dict.
+
+    ``convergence_revolutions`` of the manual search is the plant time its trials took
+    [rev] (each trial run to steady state, Section 6.2).
+    """
+    from acsr import Scenario, simulate
+    from acsr.loop import run_open_loop
+
+    plant = default_plant() if plant is None else plant
+    sc = Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed,
+                  **(scenario_kwargs or {}))
+    passive = run_open_loop(plant, sc)
+    converge = None
+    extra: dict[str, Any] = {}
+    if name == "passive":
+        res = passive
+        converge = 0.0
+    elif name == "manual_search":
+        from controllers.manual_search import SearchSettings, manual_search, sinusoid_commands
+
+        settings = SearchSettings(settle_revolutions=4, measure_revolutions=2,
+                                  warmup_revolutions=4, max_rounds=2) if quick \
+            else SearchSettings()
+        outcome, _, _ = manual_search(plant, sc, settings)
+        n = sc.n_samples(2000.0)
+        cmd, _, _ = sinusoid_commands(sc, 0.0, n, 2000.0, outcome.magnitude_nm,
+                                      outcome.phase_rad)
+        res = run_open_loop(plant, sc, cmd)
+        converge = outcome.plant_seconds * frequency_hz
+        extra = {"magnitude_nm": outcome.magnitude_nm, "phase_deg": outcome.phase_deg,
+                 "trials": len(outcome.trials)}
+    else:
+        ctl = make_controller(name, case)
+        res = simulate(plant, ctl, sc)
+        d = ctl.diagnostics()
+        extra = {"fallback": bool(d["fallback"]), "fallback_reason": ctl.fallback_reason}
+        if name == "qp":
+            extra.update({"solver_failures": ctl.n_solver_failures,
+                          "median_solve_ms": float(np.median(ctl.solve_times_ms)),
+                          "shaft_model": ctl.shaft_model_used,
+                          "max_shaft_slack_nm": max([u["shaft_slack_nm"]
+                                                     for u in ctl.update_log] or [0.0])})
+    out = _metrics(res, passive, sc, converge)
+    out.update(extra)
+    return out
+
+
+def _run_cases(jobs: list[tuple], config: ExperimentConfig) -> list[dict[str, Any]]:
+    from joblib import Parallel, delayed
+
+    def one(job):
+        name, f, dur, case = job
+        return evaluate(name, f, dur, case, config.quick, config.seed)
+
+    if config.quick:
+        return [one(j) for j in jobs]
+    from tqdm.auto import tqdm
+
+    it = tqdm(jobs, desc="compare_controllers", disable=not config.progress)
+    return Parallel(n_jobs=2)(delayed(evaluate)(n, f, d, c, False, config.seed)
+                              for n, f, d, c in it)
+
+
+def _targets(best: dict[str, Any], qp: dict[str, Any]) -> dict[str, Any]:
+    out = {}
+    for key, (op, lim) in TARGETS.items():
+        if key == "harmonic_attenuation_db_each":
+            val = min(best["harmonic_attenuation_db"].values())
+        else:
+            val = best[key]
+        met = val >= lim if op == ">=" else val <= lim
+        out[key] = {"target": f"{op} {lim}", "measured": val, "met": bool(met)}
+    out["qp_torque_reversals"] = {"target": "== 0", "measured": qp["torque_reversals"],
+                                  "met": qp["torque_reversals"] == 0}
+    return out
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """Run the comparison; return the summary (see module docstring)."""
+    dur = 1.0 if config.quick else 4.0
+    names_quick = ("passive", "fxlms", "hhc", "qp") if config.quick else CONTROLLERS
+    jobs: list[tuple] = []
+    for n in CONTROLLERS if not config.quick else names_quick + ("manual_search",):
+        jobs.append((n, 20.0, dur, "default"))
+    for case in ("fixed_offset", "managed_offset"):
+        for n in ("fxlms", "hhc", "qp"):
+            jobs.append((n, 20.0, dur, case))
+    freqs = (15.0,) if config.quick else FREQUENCIES_HZ
+    for f in freqs:
+        for n in (names_quick if config.quick else CONTROLLERS):
+            jobs.append((n, f, dur, "default"))
+    results = _run_cases(jobs, config)
+    table = {(j[0], j[1], j[3]): r for j, r in zip(jobs, results)}
+
+    controllers = {n: table[(n, 20.0, "default")] for n in CONTROLLERS
+                   if (n, 20.0, "default") in table}
+    cases = {}
+    for case in ("fixed_offset", "managed_offset"):
+        cases[case] = {"passive": controllers["passive"],
+                       "manual_search": controllers.get("manual_search")}
+        for n in ("fxlms", "hhc", "qp"):
+            cases[case][n] = table[(n, 20.0, case)]
+    by_frequency = {f"{f:g}": {n: table[(n, f, "default")] for n in CONTROLLERS
+                               if (n, f, "default") in table} for f in freqs}
+
+    adaptive = {k: v for k, v in controllers.items() if k in ("fxlms", "hhc", "qp")}
+    best_name = max(adaptive, key=lambda k: (-adaptive[k]["rms_ratio_vs_baseline"]))
+    best = adaptive[best_name]
+    tq = best["torque_per_harmonic_nm"]
+    harmonic_torque = {
+        "controller": best_name,
+        "orders": [1, 2, 3, 4, 5],
+        "torque_nm": tq,
+        "ratio_to_fundamental": [t / tq[0] if tq[0] > 0 else math.nan for t in tq],
+        "sum_of_harmonics_2_5_nm": float(sum(tq[1:])),
+        "answer": (f"At 20 Hz the {best_name} controller needs {tq[1]:.3f} N m at the 2nd "
+                   f"harmonic against {tq[0]:.3f} N m at the fundamental "
+                   f"({tq[1] / tq[0]:.2f} x); orders 2..5 together {sum(tq[1:]):.3f} N m, "
+                   f"peak command {best['peak_torque_nm']:.2f} N m of the 6 N m motor and "
+                   f"RMS {best['rms_torque_nm']:.2f} of 2.1 N m: "
+                   + ("not excessive." if best["peak_torque_nm"] <= 6.0
+                      and best["rms_torque_nm"] <= 2.1 else "beyond the motor's rating.")),
+    }
+    deviations = []
+    ms = controllers.get("manual_search")
+    if ms is not None and "magnitude_nm" in ms:
+        # Table 6.2: dynamic torque for minimum net force at 20 Hz: 0.57 (exp), 0.64 (sim)
+        rel = abs(ms["magnitude_nm"] - 0.64) / 0.64
+        if rel > 0.05:
+            deviations.append({"key": "controllers.manual_search.magnitude_nm",
+                               "computed": ms["magnitude_nm"], "thesis": 0.64,
+                               "relative_difference": rel,
+                               "reason": "the search runs on this package's nonlinear plant "
+                                         "model (Table 5.2 preset), whose loss and stiffness "
+                                         "choices differ from the thesis's simulation"})
+    summary = {
+        "frequency_hz": 20.0,
+        "duration_s": dur,
+        "controllers": controllers,
+        "fixed_offset": cases["fixed_offset"],
+        "managed_offset": cases["managed_offset"],
+        "by_frequency": by_frequency,
+        "harmonic_torque_nm": harmonic_torque,
+        "best_adaptive_controller": best_name,
+        "targets": _targets(best, controllers["qp"]),
+        "thesis": {"rms_ratio_vs_baseline_best": 0.25,
+                   "dynamic_torque_20hz_nm": {"experiment": 0.57, "simulation": 0.64}},
+        "deviations": deviations,
+        "notes": ("Metrics over the last 10 revolutions; torque_reversals counts pump-shaft "
+                  "torque sign changes (0.02 N m hysteresis) in the last 10 revolutions, "
+                  "torque_reversals_whole_record from t = 0 (the passive start-up at -1 N m "
+                  "is included there). rms_ratio_vs_baseline: F_net RMS over the eq 6.1 "
+                  "baseline strut's (40 kN s/m, 14.6 kN/mm) for the same input."),
+    }
+    _figure(summary, config)
+    return summary
+
+
+def _figure(summary: dict[str, Any], config: ExperimentConfig) -> None:
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    names = list(summary["controllers"])
+    for i, n in enumerate(names):
+        h = summary["controllers"][n]["harmonics_n"]
+        axes[0].bar(np.arange(1, 6) + (i - len(names) / 2) * 0.15, h, width=0.15, label=n)
+    axes[0].set_yscale("log")
+    axes[0].set_xlabel("harmonic order")
+    axes[0].set_ylabel("F_net amplitude [N]")
+    axes[0].legend(fontsize=7)
+    axes[0].set_title("20 Hz, default configurations")
+    tq = summary["harmonic_torque_nm"]
+    axes[1].bar(tq["orders"], tq["torque_nm"])
+    axes[1].set_xlabel("harmonic order")
+    axes[1].set_ylabel("torque amplitude [N m]")
+    axes[1].set_title(f"torque per harmonic ({tq['controller']})")
+    save_figure(fig, config.directory, "compare_controllers")
+
+
+main = make_main(__name__, run)
+
+if __name__ == "__main__":
+    raise SystemExit(main())
