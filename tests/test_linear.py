@@ -6,7 +6,6 @@ Sources are quoted beside each expected value (Henderson 2012: Table 4.1, §4.2.
 
 import math
 
-import control as ct
 import numpy as np
 import pytest
 from hypothesis import given, settings
