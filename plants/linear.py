@@ -91,10 +91,10 @@ def _min_abs_poly_frequency_hz(coeffs: np.ndarray) -> float:
         im[n - k] = a * jk.imag
     mag2 = np.polyadd(np.polymul(re, re), np.polymul(im, im))
     roots = np.roots(np.polyder(mag2))
-    cands = [r.real for r in roots if abs(r.imag) <= 1e-9 * max(abs(r), 1.0) and r.real > 0]
-    if not cands:
-        return 0.0
+    cands = [r.real for r in roots if abs(r.imag) <= 1e-6 * max(abs(r), 1.0) and r.real > 0]
     vals = [abs(p(1j * w)) for w in cands]
+    if not cands or min(vals) >= abs(p(0.0)):
+        return 0.0  # |p(jw)| is least at DC
     return float(cands[int(np.argmin(vals))] / (2.0 * math.pi))
 
 

@@ -255,3 +255,11 @@ def test_overdamped_zero_dof_has_minimum_torque_at_dc():
     grid = np.linspace(0.0, 100.0, 1001)
     mag = np.abs(z.torque_response(grid))
     assert np.all(np.diff(mag) > 0)
+
+
+def test_overdamped_single_dof_minimum_torque_at_dc():
+    # heavy linear damping: |T/X| (eq 4.12) grows from DC, so the minimum is at 0 Hz
+    s = SingleDOF(20e6, 550e-6, u.cm3_per_rev(1.5), 1.4e-4, 5e5, 7e-3, 900e6, 8.9e-6)
+    assert s.minimum_torque_frequency_hz() == 0.0
+    mag = np.abs(s.torque_response(np.linspace(0.0, 100.0, 1001)))
+    assert np.all(np.diff(mag) > 0)
