@@ -198,8 +198,10 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                 devs.append(deviation(
                     f"{tag}.appendix_c_method_torque_{which}_10pct_nm",
                     pump[f"appendix_c_method_torque_{which}_10pct_nm"], printed,
-                    "reconstructed Appendix C method; residual from the table's 2-figure "
-                    "rounding of torques and pump displacements"))
+                    "reconstructed Appendix C method; every other printed torque is within "
+                    "5 % of it (2-figure rounding). This one breaks the column pattern: "
+                    "torque per cm^3/rev is 1.30 N m here against 1.11-1.20 for every other "
+                    "pump, so a misprint in the table is likely"))
     method_errors = np.asarray(method_errors)
 
     # eq 4.15: at a constant gearing ratio (Light 1, pump 1) T ~ zeta k ~ zeta MTOW
