@@ -89,6 +89,9 @@ def test_scalability(tmp_path):
             assert pump["maximum_inertia_kg_cm2"] == pytest.approx(inertia, rel=0.01)
     # reconstructed torque method: Appendix C's 2-figure torques, rms within 5 %
     assert s["appendix_c_method_torque_rms_relative_error"] < 0.05
+    # ... and every printed torque within 5 % except Light 1 pump 3 (0.39 N m, a likely misprint)
+    method_devs = {k for k in _dev_keys(s) if "appendix_c_method" in k}
+    assert method_devs == {"Light 1.pump3.appendix_c_method_torque_minus_10pct_nm"}
     # Appendix A: 182 W (we get F0 V0 / 2 pi = 187 W from 35 kN, 33.6 mm/s) and 24 %
     assert s["appendix_a_output_power_w"] == pytest.approx(182, rel=0.05)
     assert s["appendix_a_efficiency"] == pytest.approx(0.24, abs=0.005)
