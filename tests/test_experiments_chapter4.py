@@ -100,3 +100,17 @@ def test_scalability(tmp_path):
     # the 0.7 factor: at least one candidate computation reproduces it within 1 %
     cands = s["single_dof_mass_factor_candidates"].values()
     assert min(abs(c - 0.7) for c in cands) < 0.007
+
+
+def test_runs_as_python_m_module(tmp_path):
+    # `python -m experiments.<name>` (module run as __main__) writes OUT/<name>/summary.json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, "-m", "experiments.scalability", "--quick",
+                           "--no-progress", "--out", str(tmp_path)], cwd=root,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "scalability" / "summary.json").exists()
