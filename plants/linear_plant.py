@@ -6,7 +6,11 @@ is a harmonic oscillator ``(a sin phi_k, a cos phi_k)`` whose frequency is fixed
 rotor (eq 4.10) plus the oscillators plus the held torque form one autonomous linear
 system ``z' = M z`` with ``z(t0 + dt) = expm(M dt) z(t0)``. ``expm(M dt)`` depends only on
 (blade-passing rate, harmonic orders, dt), not on the amplitudes (they scale the
-oscillator's initial state), and is cached.
+oscillator's initial state), and is cached. ``advance_many`` evaluates the drive for all
+samples at once and solves the rotor recurrence ``x_{k+1} = Phi x_k + g_k`` per
+eigen-mode with a linear filter (exact up to round-off), so passive runs are fast.
+
+The plant is displacement-driven: a drive with non-zero ``force_amplitudes`` is refused.
 """
 
 from __future__ import annotations
@@ -352,6 +356,10 @@ class LinearPlant:
         if not (orders.shape == amps.shape == phases.shape):
             raise ValueError(f"drive orders {orders.shape}, amplitudes {amps.shape} [m] and "
                              f"phases {phases.shape} [rad] must have the same shape")
+        fa = getattr(drive, "force_amplitudes", None)
+        if fa is not None and np.any(np.asarray(fa, dtype=float) != 0.0):
+            raise ValueError("LinearPlant is displacement-driven: drive.force_amplitudes [N] "
+                             f"must be None or zero, got {np.asarray(fa).tolist()}")
         phase0, omega = float(drive.phase0), float(drive.omega)
         total = float(orders.sum() + amps.sum() + phases.sum()) + phase0 + omega
         if not math.isfinite(total):

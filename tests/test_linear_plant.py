@@ -166,6 +166,7 @@ def _drive(**kw):
     (dict(drive=_drive(amplitudes=np.array([math.nan]))), "amplitudes"),
     (dict(drive=_drive(omega=-1.0)), "omega"),
     (dict(drive=_drive(orders=np.array([0.0]))), "orders"),
+    (dict(drive=_drive(force_amplitudes=np.array([100.0]))), "displacement-driven"),
 ])
 def test_bad_input_raises(kwargs, match):
     p = LinearPlant(SingleDOF.table_4_1())
