@@ -1,0 +1,233 @@
+"""Conformance of every exported plant and controller (Gymnasium env_checker style).
+
+The classes are discovered from the lazy ``_EXPORTS`` maps of :mod:`plants` and
+:mod:`controllers`, so a plant or controller added later is covered automatically. A
+class whose module is not importable yet is skipped with the reason; an exported name
+that is not a Plant / Controller (a transfer-function model, an estimator, a helper) is
+skipped as such. Construction: ``FACTORIES`` for classes that need arguments, otherwise
+the first of ``cls()``, ``cls.proof_of_concept()``, ``cls.table_6_1()`` that works.
+
+Checks
+------
+plants: protocol attributes; names are tuples of str, sensors a subset of outputs;
+``reset`` gives a finite 1-D state of ``len(state_names)``; ``advance`` keeps the shapes;
+same seed -> identical Result; repeated ``reset`` on one instance -> identical run;
+``advance_many`` (if any) equals the ``advance`` loop; no NaN; ``controller_info_data``
+is a dict whose ``secondary_path`` (if any) returns (m, n_sensors, n_actuators).
+controllers: protocol methods; run on a reference plant with noise: commands of shape
+(n_actuators,), finite, within the torque limit (``simulate`` raises otherwise); same seed
+-> identical commands with a fresh instance and after a second ``reset`` of the same
+instance; ``diagnostics()`` is a dict of JSON-able values without NaN.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import json
+import math
+
+import numpy as np
+import pytest
+
+import controllers
+import plants
+from acsr import Scenario, simulate
+from acsr.loop import controller_info
+from acsr.protocols import Controller, ControllerInfo, Plant
+
+
+def _linear_plant():
+    from plants.linear import SingleDOF
+    from plants.linear_plant import LinearPlant
+
+    return LinearPlant(SingleDOF.table_6_1())
+
+
+FACTORIES = {
+    "LinearPlant": _linear_plant,
+}
+_CLASSMETHODS = ("proof_of_concept", "table_6_1", "default")
+
+
+def _discover(package):
+    out = []
+    for name, module in sorted(package._EXPORTS.items()):
+        out.append(pytest.param(package.__name__, name, module, id=name))
+    return out
+
+
+def _load(package_name: str, name: str, module: str):
+    try:
+        mod = importlib.import_module(f"{package_name}.{module}")
+    except ImportError as exc:
+        pytest.skip(f"{package_name}.{module} not importable yet: {exc}")
+    obj = getattr(mod, name, None)
+    if obj is None:
+        pytest.skip(f"{package_name}.{module} does not define {name} yet")
+    return obj
+
+
+def _factory(name: str, cls):
+    if name in FACTORIES:
+        return FACTORIES[name]
+    if not isinstance(cls, type):
+        pytest.skip(f"{name} is not a class")
+    errors = []
+    for maker in [cls] + [getattr(cls, m) for m in _CLASSMETHODS if hasattr(cls, m)]:
+        try:
+            maker()
+            return maker
+        except (TypeError, ValueError) as exc:
+            errors.append(f"{getattr(maker, '__name__', maker)}: {exc}")
+    pytest.skip(f"cannot construct {name} without arguments ({'; '.join(errors)}); add it "
+                "to FACTORIES")
+
+
+_PLANT_ATTRS = ("input_names", "output_names", "sensor_names", "state_names", "reset",
+                "advance", "controller_info_data")
+_CONTROLLER_ATTRS = ("reset", "step", "diagnostics")
+
+SCENARIO = Scenario(duration_s=0.1, noise=5.0, seed=11)
+
+
+@pytest.mark.parametrize("package_name, name, module", _discover(plants))
+def test_plant_conformance(package_name, name, module):
+    cls = _load(package_name, name, module)
+    if not isinstance(cls, type) or not all(hasattr(cls, a) for a in _PLANT_ATTRS):
+        pytest.skip(f"{name} is not a Plant (acsr.protocols.Plant)")
+    make = _factory(name, cls)
+    plant = make()
+    assert isinstance(plant, Plant)
+    for attr in ("input_names", "output_names", "sensor_names", "state_names"):
+        names = getattr(plant, attr)
+        assert isinstance(names, tuple) and names and all(isinstance(s, str) for s in names), attr
+        assert len(set(names)) == len(names), f"{attr} has duplicates"
+    assert set(plant.sensor_names) <= set(plant.output_names)
+    assert "F_net" in plant.output_names
+
+    state = plant.reset(SCENARIO)
+    assert isinstance(state, np.ndarray) and state.ndim == 1
+    assert state.shape == (len(plant.state_names),) and np.isfinite(state).all()
+    drive = SCENARIO.drive(0.0, 2 * math.pi * 20.0)
+    cmd = np.full(len(plant.input_names), SCENARIO.offset_torque_nm)
+    s1, y1 = plant.advance(state.copy(), 0.0, 5e-4, cmd, drive)
+    assert s1.shape == state.shape and y1.shape == (len(plant.output_names),)
+    assert np.isfinite(s1).all() and np.isfinite(y1).all()
+
+    data = plant.controller_info_data()
+    assert isinstance(data, dict)
+    if data.get("secondary_path") is not None:
+        g = np.asarray(data["secondary_path"](np.array([10.0, 20.0])))
+        assert g.shape == (2, len(plant.sensor_names), len(plant.input_names))
+        assert np.isfinite(g).all()
+
+    # same seed -> same result with a fresh instance; reset -> same run on one instance
+    a = simulate(plant, None, SCENARIO)
+    b = simulate(make(), None, SCENARIO)
+    c = simulate(plant, None, SCENARIO)
+    for name_ in a.names:
+        np.testing.assert_array_equal(a[name_], b[name_])
+        np.testing.assert_array_equal(a[name_], c[name_])
+        assert np.isfinite(a[name_]).all(), name_
+    # advance_many must equal the advance loop
+    if hasattr(plant, "advance_many"):
+        class NoMany:
+            def __init__(self, p):
+                self._p = p
+                for at in _PLANT_ATTRS:
+                    if at not in ("reset", "advance", "controller_info_data"):
+                        setattr(self, at, getattr(p, at))
+
+            def reset(self, sc):
+                return self._p.reset(sc)
+
+            def advance(self, *args):
+                return self._p.advance(*args)
+
+            def controller_info_data(self):
+                return self._p.controller_info_data()
+
+        d = simulate(NoMany(make()), None, SCENARIO)
+        np.testing.assert_allclose(d["F_net"], a["F_net"], rtol=1e-9,
+                                   atol=1e-9 * np.max(np.abs(a["F_net"])))
+
+
+def _reference_plant():
+    try:
+        return _linear_plant()
+    except ImportError:
+        from tests._toy import ToyPlant
+
+        return ToyPlant(gain=5.0)
+
+
+def _jsonable_without_nan(d):
+    text = json.dumps(d, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+    assert "NaN" not in text and "Infinity" not in text, text[:300]
+
+
+@pytest.mark.parametrize("package_name, name, module", _discover(controllers))
+def test_controller_conformance(package_name, name, module):
+    cls = _load(package_name, name, module)
+    if not _is_controller_class(cls):
+        pytest.skip(f"{name} is not a Controller (acsr.protocols.Controller: reset(info), "
+                    "step(t, rotor_phase, rotor_speed, measurement), diagnostics())")
+    make = _factory(name, cls)
+    controller = make()
+    assert isinstance(controller, Controller)
+    scenario = Scenario(duration_s=0.5, noise=20.0, seed=5)
+    plant = _reference_plant()
+    a = simulate(plant, controller, scenario)  # raises on bad shape / NaN / limit
+    n_act = len(plant.input_names)
+    assert a["command"].shape == (a.time.size, n_act)
+    assert np.isfinite(a["command"]).all()
+    assert np.max(np.abs(a["command"])) <= 6.0
+    b = simulate(_reference_plant(), make(), scenario)
+    np.testing.assert_array_equal(a["command"], b["command"])
+    c = simulate(plant, controller, scenario)  # second reset of the same instance
+    np.testing.assert_array_equal(a["command"], c["command"])
+    assert isinstance(controller.diagnostics(), dict)
+    # one step by hand, with the info the loop would build
+    info = controller_info(plant, scenario, 2000.0)
+    assert isinstance(info, ControllerInfo)
+    controller.reset(info)
+    u = controller.step(0.0, 0.0, 2 * math.pi * 20.0, np.zeros(len(plant.sensor_names)))
+    u = np.asarray(u)
+    assert u.shape == (n_act,) and np.isfinite(u).all()
+    assert np.all(np.abs(u) <= info.torque_limit_nm)
+
+
+def _is_controller_class(cls) -> bool:
+    if not isinstance(cls, type) or not all(hasattr(cls, a) for a in _CONTROLLER_ATTRS):
+        return False
+    params = list(inspect.signature(cls.step).parameters)
+    return len(params) == 5  # self, t, rotor_phase, rotor_speed, measurement
+
+
+#: Controllers whose diagnostics were NaN before their first estimate when this checker was
+#: written (residual, solve_time_ms, predicted_shaft_margin_nm); reported to their owner.
+KNOWN_NAN_DIAGNOSTICS = {"FxLMS", "HHC", "QPAllocator"}
+
+
+@pytest.mark.parametrize("package_name, name, module", _discover(controllers))
+def test_controller_diagnostics_are_finite(package_name, name, module, request):
+    """diagnostics() scalars are JSON-able and never NaN/inf, also before the first
+    estimate (report 0 or a flag instead)."""
+    if name in KNOWN_NAN_DIAGNOSTICS:
+        request.applymarker(pytest.mark.xfail(
+            reason=f"{name}.diagnostics() reports NaN until its first estimate", strict=False))
+    cls = _load(package_name, name, module)
+    if not _is_controller_class(cls):
+        pytest.skip(f"{name} is not a Controller")
+    controller = _factory(name, cls)()
+    r = simulate(_reference_plant(), controller, Scenario(duration_s=0.3, seed=2))
+    _jsonable_without_nan(controller.diagnostics())
+    bad = [k for k, v in r.diagnostics.items() if not np.isfinite(v).all()]
+    assert not bad, f"{name}.diagnostics() gave non-finite values for {bad}"
+
+
+def test_discovery_covers_the_planned_names():
+    # a guard that discovery reads the maps (names reserved in the package __init__s)
+    assert {"ResonantEHA", "LinearPlant"} <= set(plants._EXPORTS)
+    assert {"ManualSearch", "Passive", "FxLMS", "HHC", "QPAllocator"} <= set(controllers._EXPORTS)
