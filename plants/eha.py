@@ -46,6 +46,7 @@ __all__ = [
     "passive_fundamental",
     "piston_leakage_study",
     "free_play_study",
+    "simulate_batch",
 ]
 
 #: Names of the state vector entries (units: rad, rad/s, Pa, A, m, m/s, m^3/s, J, s).
@@ -842,3 +843,98 @@ def free_play_study(half_widths_deg: tuple[float, ...] = (20.0, 40.0),
                    + "; Figure 5.15 shows 40 deg, so Table 5.2's 40 deg is the total dead "
                    f"band and theta_Fp = {best} deg"),
     }
+
+
+# --------------------------------------------------------------------------------------
+# Batches of parameter-varied plants
+# --------------------------------------------------------------------------------------
+def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: float = 2000.0,
+                   commands: np.ndarray | None = None, backend: str = "numba",
+                   n_jobs: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Run N plants (different parameters, same options and drive) open loop.
+
+    Parameters
+    ----------
+    plants : list of ResonantEHA
+        The plants; they must share ``rtol`` and the state layout (any parameters,
+        circuits and modes may differ).
+    scenario : acsr.scenarios.Scenario
+        Drive, duration and offset torque (constant speed or any schedule).
+    sample_rate_hz : float
+        Output / command-hold rate [Hz].
+    commands : np.ndarray | None
+        Torque per plant and sample [N m], shape (N, n); None = the scenario's offset.
+    backend : {"numba", "serial", "joblib"}
+        ``numba``: one compiled call with ``prange`` over the plants (all cores);
+        ``serial``: one compiled call, one core; ``joblib``: ``n_jobs`` worker processes
+        each running a serial compiled call on a share of the plants.
+    n_jobs : int
+        Workers for ``joblib``.
+
+    Returns
+    -------
+    (states, outputs) : tuple of np.ndarray
+        Final states (N, N_STATE) and outputs (N, n, N_OUT) at the sample ends.
+
+    Raises
+    ------
+    PlantDivergedError
+        If any plant diverges (the first one, by index).
+    """
+    if not plants:
+        raise ValueError("plants must be a non-empty list of ResonantEHA")
+    if backend not in ("numba", "serial", "joblib"):
+        raise ValueError(f"backend = {backend!r}: expected 'numba', 'serial' or 'joblib'")
+    fs = check_value("sample_rate_hz", sample_rate_hz, "Hz")
+    n = int(round(scenario.duration_s * fs))
+    if n < 1:
+        raise ValueError(f"scenario.duration_s = {scenario.duration_s} s is shorter than one sample")
+    dt = 1.0 / fs
+    t = np.arange(n) * dt
+    phase0 = np.ascontiguousarray(scenario.phase(t), dtype=float)
+    omega = np.ascontiguousarray(scenario.interval_rates(t, dt), dtype=float)
+    orders, amps, phases = (np.ascontiguousarray(np.asarray(v, dtype=float))
+                            for v in (scenario.orders, scenario.amplitudes, scenario.phases))
+    m = len(plants)
+    if commands is None:
+        cmds = np.full((m, n), float(getattr(scenario, "offset_torque_nm", -1.0)))
+    else:
+        cmds = np.ascontiguousarray(np.asarray(commands, dtype=float))
+        if cmds.shape != (m, n):
+            raise ValueError(f"commands has shape {cmds.shape}, expected ({m}, {n}) [N m]")
+    rtol = plants[0].rtol
+    y0 = np.ascontiguousarray(np.stack([p.reset(scenario) for p in plants]))
+    params = np.ascontiguousarray(np.stack([p._p for p in plants]))
+    scale = np.ascontiguousarray(np.stack([p._scale for p in plants]))
+    bound = np.ascontiguousarray(np.stack([p._bound for p in plants]))
+    max_steps = plants[0].max_steps
+    outputs = np.empty((m, n, K.N_OUT))
+    status = np.zeros((m, 2), dtype=np.int64)
+    if backend == "numba":
+        K.batch_kernel(y0, 0.0, dt, cmds, phase0, omega, orders, amps, phases, params, rtol,
+                       scale, bound, max_steps, outputs, status)
+    elif backend == "serial":
+        K.batch_kernel_serial(y0, 0.0, dt, cmds, phase0, omega, orders, amps, phases, params,
+                              rtol, scale, bound, max_steps, outputs, status)
+    else:
+        from joblib import Parallel, delayed
+
+        chunks = np.array_split(np.arange(m), max(1, int(n_jobs)))
+
+        def work(ix: np.ndarray):
+            yy = y0[ix].copy()
+            oo = np.empty((ix.size, n, K.N_OUT))
+            st = np.zeros((ix.size, 2), dtype=np.int64)
+            K.batch_kernel_serial(yy, 0.0, dt, cmds[ix], phase0, omega, orders, amps, phases,
+                                  params[ix], rtol, scale[ix], bound[ix], max_steps, oo, st)
+            return ix, yy, oo, st
+
+        for ix, yy, oo, st in Parallel(n_jobs=int(n_jobs))(delayed(work)(c) for c in chunks
+                                                           if c.size):
+            y0[ix], outputs[ix], status[ix] = yy, oo, st
+    bad = np.flatnonzero(status[:, 0] != 0)
+    if bad.size:
+        i = int(bad[0])
+        k = int(status[i, 1])
+        plants[i]._raise(int(status[i, 0]), k * dt, y0[i])
+    return y0, outputs
