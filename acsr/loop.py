@@ -245,7 +245,8 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
     y0 = _initial_outputs(plant, state, setup.n_out)
     outputs = np.empty((n, setup.n_out))
     try:
-        if hasattr(plant, "advance_many"):
+        if hasattr(plant, "advance_many") and setup.force is None:
+            # (advance_many carries no gearbox force input: force scenarios use advance)
             state, out = plant.advance_many(state, 0.0, setup.dt, applied, setup.phase_start,
                                             setup.omega, setup.orders, setup.amplitudes,
                                             setup.phases)
@@ -432,6 +433,8 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
                             if not (-lim <= v <= lim):
                                 raise _BadCommand
                 except (_BadCommand, TypeError, IndexError):
+                    if k:  # a non-finite plant output is the plant's fault: say so first
+                        _check_block(setup, outputs[:k], 0, plant)
                     _raise_command(cname, t, u, m, n_act, torque_limit_nm)
             commands[k] = u
             ua = u if again is None else u * again[k]

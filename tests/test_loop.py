@@ -176,3 +176,17 @@ def test_result_metadata_is_json_and_open_loop_commands():
 def test_null_plant_runs():
     r = simulate(NullPlant(), ConstantController(0.0), Scenario(duration_s=0.05))
     assert r["F_net"].shape == (100,)
+
+
+class EchoController(ConstantController):
+    """Passes a non-finite measurement through: NaN/inf in -> NaN out."""
+
+    def step(self, t, rotor_phase, rotor_speed, measurement):
+        return np.array([0.0 if np.isfinite(measurement[0]) else np.nan])
+
+
+def test_nan_from_the_plant_is_blamed_on_the_plant_not_the_controller():
+    with pytest.raises(SimulationError, match="ToyPlant produced non-finite") as err:
+        simulate(ToyPlant(blow_up_at=0.01), EchoController(0.0), Scenario(duration_s=0.2))
+    assert not isinstance(err.value, CommandError)
+    assert math.isclose(err.value.time, 0.0105)
