@@ -25,7 +25,6 @@ Findings (THESIS_NOTES items settled by computation)
 from __future__ import annotations
 
 import math
-import sys
 from typing import Any
 
 import numpy as np
@@ -220,9 +219,7 @@ def _figures(config: ExperimentConfig, data: dict[str, np.ndarray]) -> None:
     save_figure(fig, out, "fig_6_11_bulk_modulus")
 
 
-_MODULE = __spec__.name if __name__ == "__main__" and __spec__ is not None else __name__
-sys.modules.setdefault(_MODULE, sys.modules[__name__])
-main = make_main(_MODULE, run)
+main = make_main(__name__, run)
 
 if __name__ == "__main__":
     raise SystemExit(main())

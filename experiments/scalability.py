@@ -38,7 +38,6 @@ How Appendix C was computed (found by trying definitions against the printed num
 from __future__ import annotations
 
 import math
-import sys
 from typing import Any
 
 import numpy as np
@@ -305,9 +304,7 @@ def _figure(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:
     save_figure(fig, config.directory, "appendix_c_scalability")
 
 
-_MODULE = __spec__.name if __name__ == "__main__" and __spec__ is not None else __name__
-sys.modules.setdefault(_MODULE, sys.modules[__name__])
-main = make_main(_MODULE, run)
+main = make_main(__name__, run)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -23,7 +23,6 @@ Findings (THESIS_NOTES items settled by computation)
 from __future__ import annotations
 
 import math
-import sys
 from typing import Any
 
 import numpy as np
@@ -213,11 +212,7 @@ def _figures(config: ExperimentConfig, data: dict[str, np.ndarray], singles) -> 
     save_figure(fig, out, "fig_4_10_light1_damping")
 
 
-# ``python -m`` runs this file as "__main__"; make_main needs the real module name
-# (experiments/_common.make_main derives the experiment name from it).
-_MODULE = __spec__.name if __name__ == "__main__" and __spec__ is not None else __name__
-sys.modules.setdefault(_MODULE, sys.modules[__name__])
-main = make_main(_MODULE, run)
+main = make_main(__name__, run)
 
 if __name__ == "__main__":
     raise SystemExit(main())
