@@ -102,7 +102,7 @@ class _Setup:
     """Everything simulate and run_open_loop share: time base, drive, noise, faults."""
 
     def __init__(self, plant: Any, scenario: Scenario, sample_rate_hz: float,
-                 record: str | Sequence[str]) -> None:
+                 record: str | Sequence[str], t0: float = 0.0) -> None:
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario must be an acsr.Scenario, got {type(scenario).__name__}")
         self.fs = check_value("sample_rate_hz", sample_rate_hz, "Hz")
@@ -137,7 +137,7 @@ class _Setup:
         self.record_idx = np.array([self.output_names.index(r) for r in rec], dtype=int)
         self.record_names = tuple(rec)
 
-        t = np.arange(self.n) * self.dt  # start of each interval
+        t = check_value("t0", t0, "s", "finite") + np.arange(self.n) * self.dt  # starts
         self.t_start = t
         self.phase_start = scenario.phase(t)  # unwrapped
         self.phase_end = scenario.phase(t + self.dt)
@@ -148,7 +148,7 @@ class _Setup:
         self.force = scenario.force_amplitudes
         rng = np.random.default_rng(scenario.seed)
         # measurements at t_0 .. t_n (the last one is recorded, not read by the controller)
-        t_meas = np.arange(self.n + 1) * self.dt
+        t_meas = t0 + np.arange(self.n + 1) * self.dt
         if scenario.noise > 0.0:
             self.noise = rng.normal(0.0, scenario.noise, (self.n + 1, self.n_sen))
         else:
@@ -203,7 +203,8 @@ def _check_block(setup: _Setup, outputs: np.ndarray, k0: int, plant: Any) -> Non
 
 def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = None,
                   sample_rate_hz: float = 2000.0, record: str | Sequence[str] = "all",
-                  controller_name: str | None = None) -> Result:
+                  controller_name: str | None = None, initial_state: np.ndarray | None = None,
+                  t0: float = 0.0) -> Result:
     """Run the plant open loop with a known command sequence (passive, benchmarks).
 
     Uses the plant's ``advance_many`` (one compiled call) when present, otherwise a loop
@@ -224,12 +225,18 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
         Plant outputs to keep.
     controller_name : str | None
         Name stored in the metadata.
+    initial_state : np.ndarray | None
+        Start from this plant state instead of ``plant.reset(scenario)`` (e.g. to hold a
+        setting after a search, continuing the rig's state).
+    t0 : float
+        Start time [s]; the scenario's phase and schedules are evaluated from ``t0`` for
+        ``scenario.duration_s``.
 
     Returns
     -------
     Result
     """
-    setup = _Setup(plant, scenario, sample_rate_hz, record)
+    setup = _Setup(plant, scenario, sample_rate_hz, record, t0)
     n, n_act = setup.n, setup.n_act
     if commands is None:
         cmd = np.full((n, n_act), scenario.offset_torque_nm)
@@ -241,13 +248,17 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
         if not np.isfinite(cmd).all():
             raise ValueError("commands contains non-finite values [N m]")
     applied = cmd if setup.actuator_gain is None else cmd * setup.actuator_gain
-    state = np.asarray(plant.reset(scenario), dtype=float)
+    if initial_state is None:
+        state = np.asarray(plant.reset(scenario), dtype=float)
+    else:
+        state = np.array(initial_state, dtype=float)
     y0 = _initial_outputs(plant, state, setup.n_out)
     outputs = np.empty((n, setup.n_out))
     try:
         if hasattr(plant, "advance_many") and setup.force is None:
             # (advance_many carries no gearbox force input: force scenarios use advance)
-            state, out = plant.advance_many(state, 0.0, setup.dt, applied, setup.phase_start,
+            state, out = plant.advance_many(state, setup.t_start[0], setup.dt, applied,
+                                            setup.phase_start,
                                             setup.omega, setup.orders, setup.amplitudes,
                                             setup.phases)
             outputs[:] = out
@@ -272,6 +283,7 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
     signals["rotor_phase"] = setup.phase_end
     signals["rotor_speed"] = setup.omega
     meta = setup.metadata(plant, None, scenario)
+    meta["final_state"] = np.asarray(state, dtype=float).tolist()
     if controller_name is not None:
         meta["controller"] = {"name": controller_name}
     return Result(setup.t_start + setup.dt, signals, meta)

@@ -10,6 +10,11 @@ revolutions and is measured over 5 (fundamental of F_net by a DFT over whole rev
 Phase reference: the command is ``T = -1 N m + M sin(phi + P)`` with the displacement input
 ``x = X sin(phi)``: ``phase_deg`` is the torque phase relative to the displacement input.
 
+After the search the best setting is held, continuing the plant state (as on the rig;
+``best_*``), and re-run from the equilibrium (``from_equilibrium_fundamental_n``): above
+about 21 Hz the passive plant cavitates and the gear pump crosses its free play, the
+steady state depends on the history and ``steady_state_unique`` is False.
+
 Keys: ``torque_nm_10hz``, ``torque_nm_20hz`` (Table 6.2 simulation 1.04, 0.64 N m;
 experiment 0.98, 0.57), ``phase_deg_20hz`` (Section 6.2: -110 to -115 deg),
 ``fundamental_reduction_db_20hz`` (best fundamental against the baseline strut of eq 6.1;
@@ -53,13 +58,16 @@ def _plant():
     return ResonantEHA.proof_of_concept()
 
 
-def _final_run(plant, scenario: Scenario, magnitude: float, phase_rad: float):
-    """Run from the equilibrium with the found sinusoid to steady state: a Result."""
+def _final_run(plant, scenario: Scenario, magnitude: float, phase_rad: float,
+               state: np.ndarray | None = None, t0: float = 0.0):
+    """Hold the sinusoid for settle + measure revolutions: a Result. From the equilibrium
+    (``state=None``) or continuing the rig's state at ``t0`` [s] after the search."""
     sc = _with_duration(scenario, FINAL_SETTLE_REVS + FINAL_MEASURE_REVS)
     n = sc.n_samples(FS)
-    cmd, _, _ = sinusoid_commands(sc, 0.0, n, FS, magnitude, phase_rad)
+    cmd, _, _ = sinusoid_commands(sc, t0, n, FS, magnitude, phase_rad)
     return run_open_loop(plant, sc, cmd, FS, controller_name=f"sinusoid {magnitude:.2f} N m "
-                                                             f"{math.degrees(phase_rad):.0f} deg")
+                                                             f"{math.degrees(phase_rad):.0f} deg",
+                         initial_state=state, t0=t0)
 
 
 def _with_duration(scenario: Scenario, revolutions: float) -> Scenario:
@@ -74,8 +82,12 @@ def search_point(frequency_hz: float, settings: SearchSettings | None = None
     plant = _plant()
     scenario = Scenario(frequency_hz=frequency_hz)
     try:
-        outcome, _, t_search = manual_search(plant, scenario, settings, FS)
-        best = _final_run(plant, scenario, outcome.magnitude_nm, outcome.phase_rad)
+        outcome, state, t_search = manual_search(plant, scenario, settings, FS)
+        # hold the best as on the rig (continuing the state), and re-run it from the
+        # equilibrium to see whether that steady state is unique
+        best = _final_run(plant, scenario, outcome.magnitude_nm, outcome.phase_rad, state,
+                          t_search)
+        fresh = _final_run(plant, scenario, outcome.magnitude_nm, outcome.phase_rad)
         passive = _final_run(plant, scenario, 0.0, 0.0)
     except SimulationError as exc:
         return {"frequency_hz": frequency_hz, "error": str(exc)[:400]}
@@ -84,6 +96,7 @@ def search_point(frequency_hz: float, settings: SearchSettings | None = None
     base_rms = metrics.baseline_strut_rms(scenario, 5)
     fund_best = metrics.fundamental(best, "F_net", revs)
     fund_passive = metrics.fundamental(passive, "F_net", revs)
+    fund_fresh = metrics.fundamental(fresh, "F_net", revs)
     rms_best = metrics.rms(best, "F_net", revs)
     rms_passive = metrics.rms(passive, "F_net", revs)
     shaft = best.window("shaft_torque", revs) if "shaft_torque" in best else None
@@ -93,9 +106,12 @@ def search_point(frequency_hz: float, settings: SearchSettings | None = None
         "phase_deg": outcome.phase_deg,
         "trials": len(outcome.trials),
         "search_plant_seconds": t_search,
-        "plant_seconds": t_search + best.time[-1] + passive.time[-1],
+        "plant_seconds": t_search + 3 * (FINAL_SETTLE_REVS + FINAL_MEASURE_REVS) / frequency_hz,
         "passive_fundamental_n": fund_passive,
         "best_fundamental_n": fund_best,
+        "from_equilibrium_fundamental_n": fund_fresh,
+        "steady_state_unique": bool(abs(fund_fresh - fund_best) <= 0.2 * max(fund_best, 1.0)),
+        "improves_on_passive": bool(fund_best < fund_passive),
         "baseline_fundamental_n": float(base_h[0]),
         "passive_rms_n": rms_passive,
         "best_rms_n": rms_best,

@@ -190,3 +190,14 @@ def test_nan_from_the_plant_is_blamed_on_the_plant_not_the_controller():
         simulate(ToyPlant(blow_up_at=0.01), EchoController(0.0), Scenario(duration_s=0.2))
     assert not isinstance(err.value, CommandError)
     assert math.isclose(err.value.time, 0.0105)
+
+
+def test_open_loop_continuation_equals_one_long_run():
+    plant = ToyPlant(many=True)
+    whole = run_open_loop(plant, Scenario(duration_s=0.2))
+    first = run_open_loop(plant, Scenario(duration_s=0.1))
+    second = run_open_loop(plant, Scenario(duration_s=0.1),
+                           initial_state=np.array(first.metadata["final_state"]), t0=0.1)
+    np.testing.assert_allclose(second.time, whole.time[200:], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(second["F_net"], whole["F_net"][200:], rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(second["rotor_phase"], whole["rotor_phase"][200:], rtol=1e-14)
