@@ -175,7 +175,7 @@ def check_measurement(measurement: Any, n_sensors: int, t: float, who: str) -> n
         raise ValueError(f"{who}.step: measurement has {y.shape[0]} entries, "
                          f"expected n_sensors = {n_sensors}")
     y = y[:n_sensors]
-    if not np.all(np.isfinite(y)):
+    if not math.isfinite(float(y.sum())):
         raise FloatingPointError(f"{who}.step: non-finite measurement {y} at t = {t} s")
     return y
 
@@ -391,7 +391,7 @@ class HarmonicControllerBase:
     def _command(self, phase: float) -> np.ndarray:
         cmd = synthesise(self.offset, self.u, phase, self.orders)
         lim = self.info.torque_limit_nm
-        if np.any(np.abs(cmd) > lim) or not np.all(np.isfinite(cmd)):
+        if not (np.abs(cmd).max() <= lim):  # also catches NaN
             self.clip_count += 1
             if not np.all(np.isfinite(cmd)):
                 self._enter_fallback(f"non-finite command at t = {self.t:.4f} s")

@@ -100,6 +100,7 @@ class FxLMS(HarmonicControllerBase):
             self.estimator.reset(self.info)
         self._dc = np.zeros(self.n_s)
         self._dc_init = False
+        self._siso = self.n_s == 1
         self._set_path(None)
 
     def _set_path(self, rotor_speed: float | None) -> None:
@@ -125,7 +126,10 @@ class FxLMS(HarmonicControllerBase):
     def _adapt(self, t: float, phase: float, speed: float, y: np.ndarray) -> None:
         if self.error == "kalman":
             z = self.estimator.phasors()  # (m, n_s)
-            g = 0.5 * np.einsum("kas,ks->ka", self._TH, z)  # <conj(x) T^H e> = T^H z / 2
+            if self._siso:
+                g = 0.5 * self._TH[:, 0, :] * z  # <conj(x) T^H e> = T^H z / 2
+            else:
+                g = 0.5 * np.einsum("kas,ks->ka", self._TH, z)
             self.u *= self._leak
             self.u -= self.mu[:, None] * g
         else:
@@ -144,9 +148,10 @@ class FxLMS(HarmonicControllerBase):
         info = self.info
         if self.offset_mode == "managed":
             self._update_offset()
-        if np.any(np.abs(self.offset) + np.abs(self.u).sum(axis=0) > info.torque_limit_nm) or \
-                np.any(self.offset ** 2 + 0.5 * (np.abs(self.u) ** 2).sum(axis=0)
-                       > info.rms_torque_limit_nm ** 2):
+        mag = np.abs(self.u)
+        if (np.abs(self.offset) + mag.sum(axis=0)).max() > info.torque_limit_nm or \
+                (self.offset ** 2 + 0.5 * (mag * mag).sum(axis=0)).max() \
+                > info.rms_torque_limit_nm ** 2:
             self._limit()
         else:
             self.limit_active = False

@@ -133,18 +133,20 @@ class KalmanHarmonicEstimator:
         self._q = self.q_over_r * r
         self._r = r
         self._n_steps = 0
+        self._P_flat = kf.P.reshape(-1)  # view: diagonal = [:: n + 1]
+        self._row = np.empty(n)
+        if self.include_mean:
+            self._row[0] = 1.0
 
     # ------------------------------------------------------------------ filter
     def row(self, phase: float) -> np.ndarray:
         """Measurement row ``h(phi) = [1, cos(k phi), sin(k phi), ...]`` [-], shape (n,)."""
         kp = self.orders * phase
-        out = np.empty(self.n_per_channel)
+        out = self._row
         i0 = 1 if self.include_mean else 0
-        if self.include_mean:
-            out[0] = 1.0
         out[i0::2] = np.cos(kp)
         out[i0 + 1::2] = np.sin(kp)
-        return out
+        return out.copy()
 
     def predict(self) -> None:
         """Random-walk time update: ``x- = x``, ``P- = P + Q``."""
@@ -152,7 +154,9 @@ class KalmanHarmonicEstimator:
             self.kf.predict()
             return
         kf = self.kf
-        kf.P[np.diag_indices_from(kf.P)] += self._q  # P- = F P F' + Q with F = I
+        if self._P_flat.base is not kf.P and self._P_flat.base is not kf.P.base:
+            self._P_flat = kf.P.reshape(-1)  # kf.P was replaced by the user
+        self._P_flat[:: kf.P.shape[0] + 1] += self._q  # P- = F P F' + Q with F = I
         kf.x_prior = kf.x.copy()
         kf.P_prior = kf.P  # alias; copied on inspection
 
@@ -171,7 +175,13 @@ class KalmanHarmonicEstimator:
             kf.update(y, H=H)
             return kf.x_post
         x, P = kf.x, kf.P
-        for c in range(self.n_channels):
+        if self.n_channels == 1:
+            Ph = P @ h
+            S = float(h @ Ph) + self._r          # S = H P- H' + R
+            K = Ph / S                            # K = P- H' S^-1
+            x += K * (y[0] - float(h @ x))        # x+ = x- + K (y - H x-)
+            P -= np.outer(K, Ph)                  # P+ = (I - K H) P-
+        for c in range(self.n_channels if self.n_channels > 1 else 0):
             s = slice(c * n, (c + 1) * n)
             Pc = P[s, s]
             Ph = Pc @ h
@@ -224,8 +234,11 @@ class KalmanHarmonicEstimator:
     def phasors(self) -> np.ndarray:
         """Complex phasors ``c_k = a_k - i b_k`` (signal ``Re{c_k e^{i k phi}}``),
         sensor units, shape (m, n_channels)."""
-        b = self._blocks()
         i0 = 1 if self.include_mean else 0
+        if self.n_channels == 1:
+            x = self.kf.x
+            return (x[i0::2] - 1j * x[i0 + 1::2])[:, None]
+        b = self._blocks()
         return (b[:, i0::2] - 1j * b[:, i0 + 1::2]).T.copy()
 
     def amplitude(self) -> np.ndarray:
