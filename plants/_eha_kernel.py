@@ -273,6 +273,64 @@ def rhs(t, y, dy, p, command, t0, phase0, omega, orders, amplitudes, phases, out
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _drive_coefficients(orders, amplitudes, phases):
+    """Precomputed drive: (integer?, integer orders, a cos psi, a sin psi, max order)."""
+    m = orders.shape[0]
+    iorders = np.zeros(m, dtype=np.int64)
+    ca = np.empty(m)
+    sa = np.empty(m)
+    ok = True
+    nmax = 0
+    for k in range(m):
+        n = orders[k]
+        if n != math.floor(n) or n < 1.0 or n > 64.0:
+            ok = False
+        else:
+            iorders[k] = int(n)
+            nmax = max(nmax, int(n))
+        ca[k] = amplitudes[k] * math.cos(phases[k])
+        sa[k] = amplitudes[k] * math.sin(phases[k])
+    return ok, iorders, ca, sa, nmax
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _drive_xv(t, t0, phase0, omega, orders, amplitudes, phases, use_int, iorders, ca, sa):
+    """x [m], x_dot [m/s] of the drive; integer orders by the angle-addition recurrence
+    (one sin/cos per call instead of one per harmonic), same values as the general sum."""
+    phi = phase0 + omega * (t - t0)
+    x = 0.0
+    xd = 0.0
+    if use_int:
+        s1 = math.sin(phi)
+        c1 = math.cos(phi)
+        sn = 0.0
+        cn = 1.0
+        n = 0
+        for k in range(iorders.shape[0]):
+            while n < iorders[k]:  # sin((n+1) phi), cos((n+1) phi)
+                sn, cn = sn * c1 + cn * s1, cn * c1 - sn * s1
+                n += 1
+            # a sin(n phi + psi) = a cos(psi) sin(n phi) + a sin(psi) cos(n phi)
+            x += ca[k] * sn + sa[k] * cn
+            xd += n * omega * (ca[k] * cn - sa[k] * sn)
+    else:
+        for k in range(orders.shape[0]):
+            w = orders[k] * omega
+            arg = orders[k] * phi + phases[k]
+            x += amplitudes[k] * math.sin(arg)
+            xd += amplitudes[k] * w * math.cos(arg)
+    return x, xd
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _rhs_drive(t, y, dy, p, command, t0, phase0, omega, orders, amplitudes, phases, use_int,
+               iorders, ca, sa, nmax, out):
+    """rhs with the drive of :func:`_drive_xv`; same values as :func:`rhs`."""
+    x, xd = _drive_xv(t, t0, phase0, omega, orders, amplitudes, phases, use_int, iorders, ca, sa)
+    rhs_core(y, dy, p, command, x, xd, out)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _check(y, bound):
     for k in range(N_ERR):
         v = y[k]
@@ -308,7 +366,13 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
     h = y[S_H]
     if not (h > 0.0) or h > dt:
         h = min(dt, 1e-5)
-    rhs(t, y, k1, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+    use_int, iorders, ca, sa, nmax = _drive_coefficients(orders, amplitudes, phases)
+    if use_int:  # the recurrence needs the orders ascending
+        for a_ in range(iorders.shape[0] - 1):
+            if iorders[a_ + 1] < iorders[a_]:
+                use_int = False
+    _rhs_drive(t, y, k1, p, command, t0, phase0, omega, orders, amplitudes, phases, use_int,
+               iorders, ca, sa, nmax, out)
     steps = 0
     h_min = 1e-14 * max(1.0, abs(t_end))
     err_old = 1e-4
@@ -323,24 +387,30 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
             h_try = h
         for j in range(n):
             yt[j] = y[j] + h_try * A21 * k1[j]
-        rhs(t + C2 * h_try, yt, k2, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        _rhs_drive(t + C2 * h_try, yt, k2, p, command, t0, phase0, omega, orders, amplitudes,
+                   phases, use_int, iorders, ca, sa, nmax, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A31 * k1[j] + A32 * k2[j])
-        rhs(t + C3 * h_try, yt, k3, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        _rhs_drive(t + C3 * h_try, yt, k3, p, command, t0, phase0, omega, orders, amplitudes,
+                   phases, use_int, iorders, ca, sa, nmax, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A41 * k1[j] + A42 * k2[j] + A43 * k3[j])
-        rhs(t + C4 * h_try, yt, k4, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        _rhs_drive(t + C4 * h_try, yt, k4, p, command, t0, phase0, omega, orders, amplitudes,
+                   phases, use_int, iorders, ca, sa, nmax, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A51 * k1[j] + A52 * k2[j] + A53 * k3[j] + A54 * k4[j])
-        rhs(t + C5 * h_try, yt, k5, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        _rhs_drive(t + C5 * h_try, yt, k5, p, command, t0, phase0, omega, orders, amplitudes,
+                   phases, use_int, iorders, ca, sa, nmax, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A61 * k1[j] + A62 * k2[j] + A63 * k3[j] + A64 * k4[j]
                                     + A65 * k5[j])
-        rhs(t + h_try, yt, k6, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        _rhs_drive(t + h_try, yt, k6, p, command, t0, phase0, omega, orders, amplitudes,
+                   phases, use_int, iorders, ca, sa, nmax, out)
         for j in range(n):
             yn[j] = y[j] + h_try * (B1 * k1[j] + B3 * k3[j] + B4 * k4[j] + B5 * k5[j]
                                     + B6 * k6[j])
-        rhs(t + h_try, yn, k7, p, command, t0, phase0, omega, orders, amplitudes, phases, out)
+        _rhs_drive(t + h_try, yn, k7, p, command, t0, phase0, omega, orders, amplitudes,
+                   phases, use_int, iorders, ca, sa, nmax, out)
         # error estimate (RMS over the physical states)
         acc = 0.0
         for j in range(n_err):
@@ -416,6 +486,29 @@ def advance_many_kernel(y, t0, dt, commands, phase0, omega, orders, amplitudes, 
         for j in range(N_OUT):
             outputs[k, j] = out[j]
     return 0, commands.shape[0], t0 + commands.shape[0] * dt, total
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def advance_one_kernel(y, t0, dt, command, phase0, omega, orders, amplitudes, phases, p, rtol,
+                       scale, bound, max_steps, out):
+    """One sample interval (the closed-loop path); returns (status, time reached).
+
+    Status 5: the given state or command is not finite (checked before any work)."""
+    if not (math.isfinite(command) and math.isfinite(t0) and math.isfinite(phase0)
+            and math.isfinite(omega)):
+        return 5, t0
+    for j in range(y.shape[0]):
+        if not math.isfinite(y[j]):
+            return 5, t0
+    if p[P_VOLTAGE] < 0.5:
+        y[S_I] = command / p[P_KT]
+    status, steps, t = integrate_interval(y, t0, dt, p, command, phase0, omega, orders,
+                                          amplitudes, phases, rtol, scale, bound, max_steps, out)
+    if status == 0:
+        xe, xde, _ = drive_displacement(dt, phase0, omega, orders, amplitudes, phases)
+        y[S_X] = xe
+        y[S_XD] = xde
+    return status, t
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)

@@ -445,13 +445,30 @@ class ResonantEHA:
         (state, outputs) : tuple of np.ndarray
             State at ``t0 + dt`` and the outputs there, shape (N_OUT,).
         """
-        cmd = np.asarray(command, dtype=float).reshape(-1)
-        if cmd.shape != (1,):
-            raise ValueError(f"command has shape {np.shape(command)}, expected (1,)")
-        st, out = self.advance_many(state, t0, dt, cmd.reshape(1, 1),
-                                    np.array([drive.phase0]), np.array([drive.omega]),
-                                    drive.orders, drive.amplitudes, drive.phases)
-        return st, out[0]
+        y = np.array(state, dtype=float)
+        if y.shape != (K.N_STATE,):
+            raise ValueError(f"state has shape {y.shape}, expected ({K.N_STATE},)")
+        cmd = np.asarray(command, dtype=float)
+        if cmd.size != 1:
+            raise ValueError(f"command has shape {np.shape(command)}, expected (1,) [N m]")
+        if not dt > 0.0:
+            raise ValueError(f"dt = {dt} s must be > 0")
+        o = np.asarray(drive.orders, dtype=float)
+        a = np.asarray(drive.amplitudes, dtype=float)
+        f = np.asarray(drive.phases, dtype=float)
+        if not (o.shape == a.shape == f.shape):
+            raise ValueError("drive.orders, amplitudes and phases must have the same length")
+        out = np.empty(K.N_OUT)
+        status, t = K.advance_one_kernel(y, float(t0), float(dt), float(cmd.flat[0]),
+                                         float(drive.phase0), float(drive.omega), o, a, f,
+                                         self._p, self.rtol, self._scale, self._bound,
+                                         self.max_steps, out)
+        if status == 5:
+            raise ValueError("state [STATE_NAMES], command [N m], t0 [s] and the drive phase "
+                             "[rad] / rate [rad/s] must be finite")
+        if status != 0:
+            self._raise(status, t, y)
+        return y, out
 
     def advance_many(self, state: np.ndarray, t0: float, dt: float, commands: np.ndarray,
                      phase0: np.ndarray, omega: np.ndarray, orders: np.ndarray,

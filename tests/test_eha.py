@@ -254,3 +254,18 @@ def test_refeeding_plant_runs_and_valves_open():
     assert q1.max() > 1e-6 and q2.max() > 1e-6  # both valves pass > 1 cm^3/s at peak
     p_low = np.minimum(out[:, OUTPUT_NAMES.index("P1")], out[:, OUTPUT_NAMES.index("P2")])
     assert p_low.min() >= EHAParams.table_4_2().hydraulics.vapour_pressure
+
+
+def test_integrator_drive_recurrence_equals_trig_sum():
+    """The integrator evaluates integer-order drives by angle addition; same x, x_dot."""
+    from plants import _eha_kernel as K
+
+    for orders in (np.array([1.0, 2.0, 3.0, 5.0]), np.array([1.0, 2.5])):
+        amps = np.linspace(1e-4, 1e-5, orders.size)
+        phases = np.linspace(0.0, 1.0, orders.size)
+        use_int, io, ca, sa, _ = K._drive_coefficients(orders, amps, phases)
+        assert use_int == bool(np.all(orders == np.round(orders)))
+        for t in (0.0, 0.0123, 1.7):
+            x, xd = K._drive_xv(t, 0.1, 0.4, 130.0, orders, amps, phases, use_int, io, ca, sa)
+            xr, xdr, _ = C.drive_displacement(t - 0.1, 0.4, 130.0, orders, amps, phases)
+            assert_allclose([x, xd], [xr, xdr], rtol=1e-11, atol=1e-16)
