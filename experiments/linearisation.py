@@ -87,8 +87,10 @@ def run(config: ExperimentConfig) -> dict:
         d = deviation("piston_leakage_choice.minimum_hz_chosen", leak["minimum_hz_chosen"], 20.0,
                       "the thesis's 20 Hz is read off eight measured frequencies between 10 and "
                       "30 Hz (~2.9 Hz grid); the linear single-DOF model with the same numbers "
-                      "(eq 4.13, B = 700 MPa) puts its minimum at 19.8 Hz; the simulated "
-                      "pure-sinusoid input has none of the measured input harmonics")
+                      "(eq 4.13, B = 700 MPa) puts its minimum at 19.8 Hz and so does this plant "
+                      "with free play, friction and leakage off (19.76 Hz); the pump/piston "
+                      "leakage and the Coulomb frictions move it to 19.0 Hz "
+                      "(plants.eha.PISTON_LEAKAGE_CHOICE)")
         if d:
             deviations.append(d)
     d = deviation("free_play_choice.gross_rotation_deg", fp["gross_rotation_deg"]["20"], 40.0,

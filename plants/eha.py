@@ -61,24 +61,35 @@ STATE_NAMES = (
 OUTPUT_NAMES = K.OUTPUT_NAMES
 
 #: The piston-leakage question (Table 5.2: 1.0e-11, Table 4.2: 1e-13 m^3/(s Pa)), settled
-#: by simulation in ``experiments.linearisation`` (passive F_net fundamental per metre,
-#: 10-30 Hz, 0.18 mm, -1 N m offset). ``minimum_hz`` is filled in from that run; the
-#: measured minimum of Section 6.1.1 is 20 Hz.
+#: by simulation (:func:`piston_leakage_study`, run by ``experiments.linearisation``):
+#: passive F_net fundamental per metre, 10-30 Hz in 1 Hz steps, 0.18 mm, -1 N m, Table 5.2
+#: otherwise. Numbers from that run (minimum by parabolic interpolation on the grid).
 PISTON_LEAKAGE_CHOICE: dict[str, Any] = {
     "chosen_m3_per_s_pa": 1.0e-13,
     "rejected_m3_per_s_pa": 1.0e-11,
     "thesis_minimum_hz": 20.0,
-    "minimum_hz_chosen": None,
+    "minimum_hz_chosen": 18.97,
     "minimum_hz_rejected": None,
-    "reason": "",
+    "reason": (
+        "with 1e-13 (Table 4.2) the passive F_net fundamental has its minimum at 18.97 Hz "
+        "(thesis, Section 6.1.1: 20 Hz, read off eight measured frequencies); with 1.0e-11 "
+        "(Table 5.2) it rises monotonically from 10 Hz: the leakage (1e-11 x 40 bar = 4e-5 "
+        "m^3/s) exceeds the piston's displacement flow (1.2e-5 m^3/s at 20 Hz, 0.18 mm), "
+        "the chambers are short-circuited and there is no absorber. The same plant with "
+        "free play, friction and leakage off has its minimum at 19.76 Hz (SingleDOF eq 4.13: "
+        "19.8 Hz); the 1e-13 leakage and the Coulomb frictions move it to 19.0 Hz."),
 }
 
-#: The free-play reading (eq 5.5 dead band +-theta_Fp vs the 40 deg "gross rotation" of
-#: Section 5.2.7.1, Figure 5.15); filled in by the test/experiment that settles it.
+#: The free-play reading (eq 5.5's dead band is +-theta_Fp; Section 5.2.7.1 / Figure 5.15
+#: call the observed free play "the 40 deg gross rotation when the torque reversal
+#: occurs"), settled by :func:`free_play_study` (simulated blocked-port +-1 N m reversal).
 FREE_PLAY_CHOICE: dict[str, Any] = {
-    "theta_fp_half_width_deg": None,
-    "total_dead_band_deg": None,
-    "reason": "",
+    "theta_fp_half_width_deg": 20.0,
+    "total_dead_band_deg": 40.0,
+    "simulated_gross_rotation_deg": {"20": 41.9, "40": 82.1},
+    "reason": ("a reversal turns the rotor through 2 theta_Fp plus compressibility: "
+               "theta_Fp = 20 deg gives 41.9 deg (Figure 5.15: 40 deg), theta_Fp = 40 deg "
+               "gives 82.1 deg; Table 5.2's 40 deg is the total dead band"),
 }
 
 
