@@ -205,18 +205,10 @@ def _is_controller_class(cls) -> bool:
     return len(params) == 5  # self, t, rotor_phase, rotor_speed, measurement
 
 
-#: Controllers whose diagnostics were NaN before their first estimate when this checker was
-#: written (residual, solve_time_ms, predicted_shaft_margin_nm); reported to their owner.
-KNOWN_NAN_DIAGNOSTICS = {"FxLMS", "HHC", "QPAllocator"}
-
-
 @pytest.mark.parametrize("package_name, name, module", _discover(controllers))
-def test_controller_diagnostics_are_finite(package_name, name, module, request):
+def test_controller_diagnostics_are_finite(package_name, name, module):
     """diagnostics() scalars are JSON-able and never NaN/inf, also before the first
     estimate (report 0 or a flag instead)."""
-    if name in KNOWN_NAN_DIAGNOSTICS:
-        request.applymarker(pytest.mark.xfail(
-            reason=f"{name}.diagnostics() reports NaN until its first estimate", strict=False))
     cls = _load(package_name, name, module)
     if not _is_controller_class(cls):
         pytest.skip(f"{name} is not a Controller")
