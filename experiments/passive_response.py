@@ -1,4 +1,4 @@
-"""Passive Resonant EHA force per metre of input, 10-30 Hz, against the baseline strut (Figs 6.2-6.4).
+"""Passive Resonant EHA force per metre of input, 8-30 Hz, against the baseline strut (Figs 6.1-6.4).
 
 The proof-of-concept plant (``ResonantEHA.proof_of_concept()``, Table 5.2) runs passively
 (offset torque -1 N m only) with the thesis's 0.18 mm input and its small harmonics
@@ -199,8 +199,14 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "plant_module_choice": dict(eha.PISTON_LEAKAGE_CHOICE),
     }
 
+    from plants import SingleDOF
+
+    single = np.abs(SingleDOF.table_6_1().passive_force_response(f))  # eq 6.2, Table 6.1
+    trace = _time_trace(20.0, settle_s, fs)
+
     summary: dict[str, Any] = {
         "frequencies_hz": f.tolist(),
+        "single_dof_n_per_m": single.tolist(),
         "fundamental_n_per_m": fund.tolist(),
         "rms_n_per_m": rms.tolist(),
         "baseline_n_per_m": base.tolist(),
@@ -251,12 +257,39 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
              harmonics_n_per_m=np.array(summary["harmonics_n_per_m"]),
              rejected_frequencies_hz=f_rej, rejected_fundamental_n_per_m=fund_rej)
     _figures(config, f, fund, rms, base, np.array(summary["harmonics_n_per_m"]), f_rej,
-             fund_rej, (lo if lo is not None else f[0], hi if hi is not None else f[-1]),
-             f_min)
+             fund_rej, (lo, hi), f_min, single)
+    _trace_figure(config, trace)
     return summary
 
 
-def _figures(config, f, fund, rms, base, harm, f_rej, fund_rej, band, f_min) -> None:
+def _time_trace(frequency_hz: float, settle_s: float, fs: float) -> dict[str, np.ndarray]:
+    """Four cycles of pressures, F_net and input at ``frequency_hz`` (cf. Figure 6.1)."""
+    scenario = Scenario(frequency_hz=frequency_hz,
+                        duration_s=_duration(frequency_hz, settle_s, 4))
+    r = simulate(_plant(), None, scenario, sample_rate_hz=fs)
+    return {name: r.window(name, 4) for name in ("P1", "P2", "F_net", "x")} | {
+        "time": r.time[-len(r.window("F_net", 4)):]}
+
+
+def _trace_figure(config, trace) -> None:
+    plt = pyplot()
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 6))
+    t = trace["time"] - trace["time"][0]
+    axes[0].plot(t, trace["P1"] / 1e5, label="P1")
+    axes[0].plot(t, trace["P2"] / 1e5, label="P2")
+    axes[0].set_ylabel("pressure [bar abs]")
+    axes[0].legend(fontsize=8)
+    axes[1].plot(t, trace["F_net"] / 1e3)
+    axes[1].set_ylabel("F_net [kN]")
+    axes[2].plot(t, trace["x"] * 1e3)
+    axes[2].set_ylabel("piston x [mm]")
+    axes[2].set_xlabel("time [s]")
+    axes[0].set_title("Passive, 20 Hz, 0.18 mm, -1 N m offset (cf. Figures 6.1, 6.7, 6.8)")
+    save_figure(fig, config.directory, "fig_6_1_passive_20hz_trace")
+
+
+def _figures(config, f, fund, rms, base, harm, f_rej, fund_rej, band, f_min,
+             single) -> None:
     plt = pyplot()
     # Figure 6.2: harmonic components per metre
     fig, ax = plt.subplots(figsize=(7, 4))
@@ -273,10 +306,13 @@ def _figures(config, f, fund, rms, base, harm, f_rej, fund_rej, band, f_min) -> 
     ax.semilogy(f, fund, "o-", label="fundamental (simulation)")
     ax.semilogy(f, rms, "s--", label="RMS as amplitude (simulation)")
     ax.semilogy(f, base, "k-", label="baseline strut, eq 6.1")
+    ax.semilogy(f, single, "g-.", lw=0.9, label="single DOF, Table 6.1 (eq 6.2)")
     ax.semilogy(f_rej, fund_rej, "x:", label="fundamental, K_Lp = 1e-11 (rejected)")
-    if band:
-        ax.axvspan(band[0], band[1], alpha=0.15, label=f"absorber band {band[0]:.1f}-"
-                   f"{band[1]:.1f} Hz")
+    lo = band[0] if band[0] is not None else f[0]
+    hi = band[1] if band[1] is not None else f[-1]
+    ax.axvspan(lo, hi, alpha=0.15,
+               label=("below baseline " + ("<" if band[0] is None else "") + f"{lo:.1f}-"
+                      + (">" if band[1] is None else "") + f"{hi:.1f} Hz"))
     ax.axvline(f_min, color="grey", lw=0.8)
     ax.set_xlabel("input frequency [Hz]")
     ax.set_ylabel("force per input displacement [N/m]")
