@@ -129,13 +129,17 @@ def run(config: ExperimentConfig) -> dict:
     rel_err = float(np.sqrt(np.mean((out[m, 0] - ref[m]) ** 2)) / np.std(ref[m]))
     # tolerance sweep: speed against accuracy
     sweep = []
-    for rtol in ((1e-6, 2e-7) if quick else (3e-6, 1e-6, 5e-7, 2e-7, 1e-7)):
-        p2 = plant.with_options(rtol=rtol)
+    cases = ([("dopri5", 1e-6), ("dopri5", 2e-7)] if quick else
+             [("dopri5", r) for r in (3e-6, 1e-6, 5e-7, 2e-7, 1e-7)]
+             + [("dop853", r) for r in (1e-6, 3e-7, 1e-7)])
+    for method, rtol in cases:
+        p2 = plant.with_options(rtol=rtol, method=method)
         g2, _, _ = _plant_run(p2, sc)
         w2 = _best(g2, repeats)
         _, o2 = g2()
         e2 = float(np.sqrt(np.mean((o2[m, 0] - ref[m]) ** 2)) / np.std(ref[m]))
-        sweep.append({"rtol": rtol, "realtime_factor": dur / w2, "relative_error": e2})
+        sweep.append({"method": method, "rtol": rtol, "realtime_factor": dur / w2,
+                      "relative_error": e2})
     # what the stiff features cost: free play / Coulomb friction / split shaft off
     variants = {}
     for name, opts in (("no_free_play", dict(free_play=False)),
@@ -213,10 +217,10 @@ def run(config: ExperimentConfig) -> dict:
     for name, v in variants.items():
         rows.append((f"plant, {name}", f"{v:.1f} x real time", ""))
     for s in sweep:
-        rows.append((f"plant at rtol {s['rtol']:.0e}",
+        rows.append((f"plant, {s['method']} rtol {s['rtol']:.0e}",
                      f"{s['realtime_factor']:.1f} x, err {s['relative_error']:.1e}", ""))
     for k, v in summary.get("controller_timings", {}).items():
-        rows.append((f"controller: {k}", f"{v}", ""))
+        rows.append((f"controller: {k}", f"{v:.4g}" if isinstance(v, float) else f"{v}", ""))
     w0 = max(len(r[0]) for r in rows)
     w1 = max(len(r[1]) for r in rows)
     print(f"{'measure':<{w0}}  {'value':<{w1}}  target")

@@ -74,7 +74,8 @@ P_RIGID = 31      # 1.0: rigid shaft (no split shaft), 0.0: split shaft of eq 5.
 P_KP = 32         # current-loop proportional gain [V/A]
 P_PREF = 33       # reference pressure for the compression energy [Pa]
 P_NINT = 34       # number of leading states integrated (7, 8, 14 or 24; see eha._pack)
-P_VALVE = 35      # start of the packed poppet constants (plants.poppet)
+P_METHOD = 35     # 0.0: Dormand-Prince 5(4), 1.0: Dormand-Prince 8(5,3)
+P_VALVE = 36      # start of the packed poppet constants (plants.poppet)
 N_PARAM = P_VALVE + POPPET_N
 
 # ---- state vector --------------------------------------------------------------------
@@ -131,6 +132,17 @@ E5 = -17253.0 / 339200.0
 E6 = 22.0 / 525.0
 E7 = -1.0 / 40.0
 C2, C3, C4, C5 = 0.2, 0.3, 0.8, 8.0 / 9.0
+
+# Dormand-Prince 8(5,3) tableau (Hairer, Norsett & Wanner; the coefficients scipy's
+# DOP853 uses), frozen into the compiled code as constants.
+from scipy.integrate._ivp import dop853_coefficients as _d8  # noqa: E402
+
+R8_STAGES = _d8.N_STAGES
+R8_A = np.ascontiguousarray(_d8.A[:R8_STAGES, :R8_STAGES])
+R8_B = np.ascontiguousarray(_d8.B)
+R8_C = np.ascontiguousarray(_d8.C[:R8_STAGES])
+R8_E3 = np.ascontiguousarray(_d8.E3)
+R8_E5 = np.ascontiguousarray(_d8.E5)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -462,6 +474,122 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
+def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitudes, phases,
+                           rtol, scale, bound, max_steps, out):
+    """As :func:`integrate_interval` with the Dormand-Prince 8(5,3) pair (12 stages + FSAL,
+    error estimate of scipy's DOP853)."""
+    n = int(p[P_NINT])
+    n_err = min(n, N_ERR)
+    ns = R8_STAGES
+    kk = np.empty((ns + 1, N_STATE))
+    yt = y.copy()
+    yn = y.copy()
+    t = t0
+    t_end = t0 + dt
+    h = y[S_H]
+    if not (h > 0.0) or h > dt:
+        h = min(dt, 1e-5)
+    use_int, iorders, ca, sa, nmax = _drive_coefficients(orders, amplitudes, phases)
+    if use_int:
+        for a_ in range(iorders.shape[0] - 1):
+            if iorders[a_ + 1] < iorders[a_]:
+                use_int = False
+    k0 = np.empty(N_STATE)
+    _rhs_drive(t, y, k0, p, command, t0, phase0, omega, orders, amplitudes, phases, use_int,
+               iorders, ca, sa, nmax, out)
+    for j in range(n):
+        kk[0, j] = k0[j]
+    ktmp = np.empty(N_STATE)
+    steps = 0
+    h_min = 1e-14 * max(1.0, abs(t_end))
+    while t < t_end:
+        if steps >= max_steps:
+            return 4, steps, t
+        last = False
+        if t + h >= t_end - 1e-15 * max(1.0, abs(t_end)):
+            h_try = t_end - t
+            last = True
+        else:
+            h_try = h
+        for s in range(1, ns):
+            for j in range(n):
+                acc = 0.0
+                for r in range(s):
+                    acc += R8_A[s, r] * kk[r, j]
+                yt[j] = y[j] + h_try * acc
+            _rhs_drive(t + R8_C[s] * h_try, yt, ktmp, p, command, t0, phase0, omega, orders,
+                       amplitudes, phases, use_int, iorders, ca, sa, nmax, out)
+            for j in range(n):
+                kk[s, j] = ktmp[j]
+        for j in range(n):
+            acc = 0.0
+            for r in range(ns):
+                acc += R8_B[r] * kk[r, j]
+            yn[j] = y[j] + h_try * acc
+        _rhs_drive(t + h_try, yn, ktmp, p, command, t0, phase0, omega, orders, amplitudes,
+                   phases, use_int, iorders, ca, sa, nmax, out)
+        for j in range(n):
+            kk[ns, j] = ktmp[j]
+        e5 = 0.0
+        e3 = 0.0
+        for j in range(n_err):
+            a5 = 0.0
+            a3 = 0.0
+            for r in range(ns + 1):
+                a5 += R8_E5[r] * kk[r, j]
+                a3 += R8_E3[r] * kk[r, j]
+            if j == S_THM or j == S_THP:
+                w = rtol * scale[j]
+            else:
+                w = rtol * (scale[j] + max(abs(y[j]), abs(yn[j])))
+            e5 += (a5 / w) ** 2
+            e3 += (a3 / w) ** 2
+        if e5 == 0.0 and e3 == 0.0:
+            err = 0.0
+        else:
+            err = h_try * e5 / math.sqrt((e5 + 0.01 * e3) * n_err)
+        if not math.isfinite(err):
+            if h_try <= h_min:
+                for j in range(n):
+                    y[j] = yn[j]
+                return 1, steps, t
+            h = h_try * 0.1
+            continue
+        steps += 1
+        if err <= 1.0:
+            t = t_end if last else t + h_try
+            for j in range(n):
+                y[j] = yn[j]
+                kk[0, j] = kk[ns, j]
+            status = _check(y, bound)
+            if status != 0:
+                return status, steps, t
+            fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** (-1.0 / 8.0)))
+            h_new = h_try * fac
+            if not last:
+                h = h_new
+            else:
+                h = max(h, h_new) if h_try < h else h_new
+            y[S_H] = h
+        else:
+            h = h_try * max(0.2, 0.9 * err ** (-1.0 / 8.0))
+            if h < h_min:
+                return 3, steps, t
+    return 0, steps, t
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _integrate(y, t0, dt, p, command, phase0, omega, orders, amplitudes, phases, rtol, scale,
+               bound, max_steps, out):
+    """Dispatch on the method flag P_METHOD (0: Dormand-Prince 5(4), 1: 8(5,3))."""
+    if p[P_METHOD] > 0.5:
+        return integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
+                                      phases, rtol, scale, bound, max_steps, out)
+    return integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes, phases,
+                              rtol, scale, bound, max_steps, out)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def advance_many_kernel(y, t0, dt, commands, phase0, omega, orders, amplitudes, phases, p,
                         rtol, scale, bound, max_steps, outputs):
     """Run ``n = commands.shape[0]`` samples; outputs (n, N_OUT) at each sample's end.
@@ -474,9 +602,9 @@ def advance_many_kernel(y, t0, dt, commands, phase0, omega, orders, amplitudes, 
         tk = t0 + k * dt
         if p[P_VOLTAGE] < 0.5:
             y[S_I] = commands[k] / p[P_KT]  # torque mode: the current follows the command
-        status, steps, t = integrate_interval(y, tk, dt, p, commands[k], phase0[k], omega[k],
-                                              orders, amplitudes, phases, rtol, scale, bound,
-                                              max_steps, out)
+        status, steps, t = _integrate(y, tk, dt, p, commands[k], phase0[k], omega[k],
+                                      orders, amplitudes, phases, rtol, scale, bound,
+                                      max_steps, out)
         total += steps
         if status != 0:
             return status, k, t, total
@@ -502,8 +630,8 @@ def advance_one_kernel(y, t0, dt, command, phase0, omega, orders, amplitudes, ph
             return 5, t0
     if p[P_VOLTAGE] < 0.5:
         y[S_I] = command / p[P_KT]
-    status, steps, t = integrate_interval(y, t0, dt, p, command, phase0, omega, orders,
-                                          amplitudes, phases, rtol, scale, bound, max_steps, out)
+    status, steps, t = _integrate(y, t0, dt, p, command, phase0, omega, orders,
+                                  amplitudes, phases, rtol, scale, bound, max_steps, out)
     if status == 0:
         xe, xde, _ = drive_displacement(dt, phase0, omega, orders, amplitudes, phases)
         y[S_X] = xe

@@ -162,6 +162,10 @@ class ResonantEHA:
         Bandwidth of the inner current loop in voltage mode [Hz].
     cavitation_width : float
         Width of the smooth floor [Pa]; above ``floor + 40 width`` pressures are exact.
+    method : {"dopri5", "dop853"}
+        Embedded Runge-Kutta pair: Dormand-Prince 5(4) (default) or 8(5,3). Measured in
+        ``experiments.benchmark``: the kinks of free play and Coulomb friction, not smooth
+        accuracy, set the step count, so the 8th-order pair is not faster here.
     energy : bool
         Integrate the energy accumulators (``energy_*`` states [J]: electrical input,
         copper, motor mechanical, viscous, pump friction, leakage, piston friction,
@@ -198,7 +202,8 @@ class ResonantEHA:
                  motor_mode: str = "torque", *, coulomb_friction: bool = True,
                  leakage: bool = True, cavitation: bool = True, split_shaft: bool = True,
                  rtol: float = 2e-7, current_loop_bandwidth_hz: float = 1000.0,
-                 cavitation_width: float = 1e4, energy: bool = False) -> None:
+                 cavitation_width: float = 1e4, energy: bool = False,
+                 method: str = "dopri5") -> None:
         if not isinstance(params, EHAParams):
             raise ValueError(f"params must be an EHAParams, got {type(params).__name__}")
         if circuit not in ("enclosed", "refeeding"):
@@ -228,6 +233,9 @@ class ResonantEHA:
         self.cavitation = bool(cavitation)
         self.split_shaft = bool(split_shaft)
         self.energy = bool(energy)
+        if method not in ("dopri5", "dop853"):
+            raise ValueError(f"method = {method!r}: expected 'dopri5' or 'dop853'")
+        self.method = method
         self.max_steps = 200_000
         self._p = self._pack()
         self._scale = _SCALE.copy()
@@ -253,7 +261,8 @@ class ResonantEHA:
                     leakage=self.leakage, cavitation=self.cavitation,
                     split_shaft=self.split_shaft, rtol=self.rtol,
                     current_loop_bandwidth_hz=self.current_loop_bandwidth_hz,
-                    cavitation_width=self.cavitation_width, energy=self.energy)
+                    cavitation_width=self.cavitation_width, energy=self.energy,
+                    method=self.method)
         opts.update(kwargs)
         return type(self)(**opts)
 
@@ -321,6 +330,7 @@ class ResonantEHA:
         else:
             n_int = K.S_SAC + 1
         p[K.P_NINT] = float(n_int)
+        p[K.P_METHOD] = 1.0 if self.method == "dop853" else 0.0
         return p
 
     @property

@@ -62,6 +62,23 @@ def test_compiled_integrator_against_solve_ivp_dop853():
     assert err <= 1e-4, err
 
 
+def test_dop853_option_agrees_with_dopri5():
+    """The optional Dormand-Prince 8(5,3) integrator gives the same F_net (measured in
+    experiments.benchmark: it is not faster here, the kinks of free play and Coulomb
+    friction, not smooth accuracy, set the step count)."""
+    sc = Scenario(harmonics=())
+    dt, n = 5e-4, 400
+    t = np.arange(n) * dt
+    res = []
+    for method, rtol in (("dopri5", 1e-7), ("dop853", 1e-7)):
+        plant = ResonantEHA.proof_of_concept(method=method, rtol=rtol)
+        _, out = plant.advance_many(plant.reset(sc), 0.0, dt, np.full(n, -1.0), sc.phase(t),
+                                    sc.interval_rates(t, dt), sc.orders, sc.amplitudes,
+                                    sc.phases)
+        res.append(out[n // 2:, 0])
+    assert np.sqrt(np.mean((res[0] - res[1]) ** 2)) / np.std(res[0]) < 2e-4
+
+
 def test_linearisation_matches_single_dof_5_100_hz():
     """Issue 3: free play, Coulomb friction and leakage off (rigid shaft): the numerical
     linearisation equals SingleDOF (eq 4.11, 4.13) from the same numbers within 1 %."""
