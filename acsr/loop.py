@@ -176,12 +176,8 @@ class _Setup:
             "sample_rate_hz": self.fs,
             "output_names": list(self.output_names),
             "sensor_names": list(self.sensor_names),
-            "input_names": list(self.input_names_of(plant)),
+            "input_names": list(plant.input_names),
         }
-
-    @staticmethod
-    def input_names_of(plant: Any) -> tuple[str, ...]:
-        return tuple(plant.input_names)
 
 
 def _check_block(setup: _Setup, outputs: np.ndarray, k0: int, plant: Any) -> None:
@@ -486,6 +482,7 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
         "offset_torque_nm": info.offset_torque_nm, "seed": info.seed,
     }
     meta["wall_time_s"] = wall
+    meta["final_state"] = np.asarray(state, dtype=float).tolist()
     diag_time, diags = _collect_diagnostics(diag_t, diag_rows)
     return Result(t_start + dt, signals, meta, diag_time, diags)
 
