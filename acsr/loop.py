@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import time as _time
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -28,7 +28,8 @@ from acsr.protocols import ControllerInfo, Drive
 from acsr.results import Result
 from acsr.scenarios import Scenario
 
-__all__ = ["simulate", "run_open_loop", "SimulationError", "CommandError", "describe"]
+__all__ = ["simulate", "run_open_loop", "controller_info", "SimulationError", "CommandError",
+           "describe"]
 
 
 class SimulationError(RuntimeError):
