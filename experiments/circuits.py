@@ -159,7 +159,9 @@ def run(config: ExperimentConfig) -> dict:
                        "near 5 f0; with Table 4.2's constant 80 MPa the eq 4.13 hydraulic "
                        "resonance sqrt(k2/I) is at 17 Hz, below the fundamental, so no "
                        "harmonic is resonantly amplified and the residual is the odd-harmonic "
-                       "spectrum of the cavitation/refeeding clipping (3rd > 5th > 7th); the "
+                       "spectrum of the cavitation/refeeding clipping (3rd > 5th > 7th, at every "
+                       "fundamental tried from 15 to 35 Hz: see "
+                       "refeeding_dominant_harmonic_by_frequency in the full run); the "
                        "thesis's input frequency and hose stiffness are not given"),
         })
     if summary["refeeding_cancelling_torque_nm"] > plants["refeeding"].params.motor.peak_torque:
@@ -169,6 +171,16 @@ def run(config: ExperimentConfig) -> dict:
                   "to the input force' (k x); read as an order of magnitude, not a value")
     if d:
         deviations.append(d)
+    if not quick:  # is any other fundamental frequency's residual dominated by the 5th?
+        by_f = {}
+        for fx in (15.0, 20.0, 30.0, 35.0):
+            rx = cancel_fundamental(plants["refeeding"], fx, 1.0, 100, 8, 10, 1e-3 * f_input)
+            ax_ = np.abs(rx["harmonics"])
+            by_f[f"{fx:g}"] = {"dominant_harmonic": int(np.argmax(ax_[1:]) + 2),
+                               "residual_fundamental_n": float(ax_[0]),
+                               "harmonics_n": ax_.tolist(),
+                               "cancelling_torque_nm": float(abs(rx["torque"]))}
+        summary["refeeding_dominant_harmonic_by_frequency"] = by_f
     summary["deviations"] = deviations
     return summary
 
