@@ -4,6 +4,8 @@ ZeroDOF, SingleDOF          linear Resonant EHA models, python-control TFs (eq 4
 baseline_strut_force        the baseline strut of eq 6.1
 LinearPlant                 a linear model wrapped as a sampled-data Plant for the loop
 ResonantEHA                 the nonlinear physical EHA (Chapter 4.4, 5.2) and its linearisation
+PlantDivergedError          raised by ResonantEHA when a run diverges (names time and state)
+simulate_batch              N parameter-varied ResonantEHA plants in one compiled call
 PoppetValve                 passive poppet check valve (eq 3.11-3.19), shared component
 PiezoPump                   the Chapter 3 piezo pump
 """
@@ -16,6 +18,8 @@ _EXPORTS = {
     "baseline_strut_force": "linear",
     "LinearPlant": "linear_plant",
     "ResonantEHA": "eha",
+    "PlantDivergedError": "eha",
+    "simulate_batch": "eha",
     "PoppetValve": "poppet",
     "PiezoPump": "piezo_pump",
 }
