@@ -22,7 +22,8 @@ The procedure (what a person at the rig does; :func:`search_procedure`):
 4. magnitude sweep at the best phase: one 0.14 N m step up at a time while the force keeps
    falling, then down likewise;
 5. phase refinement at that magnitude: 5 deg steps either way while the force keeps falling;
-6. repeat 4-5 until a round changes nothing (at most ``max_rounds``), then hold the best.
+6. repeat 4-5 until a round changes nothing (at most ``max_rounds``), then hold the best
+   -- or the offset torque alone if no trial beat the passive device.
 
 Each trial is held for ``settle_revolutions`` (steady state) and then measured over
 ``measure_revolutions`` whole revolutions: the fundamental amplitude of the measured F_net
@@ -86,6 +87,9 @@ class SearchSettings:
         Largest magnitude tried [N m]; default ``torque_limit - |offset|``.
     objective : {"fundamental", "rms"}
         What is minimised: the fundamental amplitude of F_net (default) or its RMS.
+    min_improvement : float
+        Fraction by which the best trial must beat the passive device to be held [-];
+        otherwise the search holds the offset torque alone.
     """
 
     magnitude_step_nm: float = 0.14
@@ -98,8 +102,11 @@ class SearchSettings:
     max_rounds: int = 6
     max_magnitude_nm: float | None = None
     objective: str = "fundamental"
+    min_improvement: float = 0.01
 
     def __post_init__(self) -> None:
+        check_value("SearchSettings.min_improvement", self.min_improvement, "-",
+                    "unit_interval")
         check_value("SearchSettings.magnitude_step_nm", self.magnitude_step_nm, "N m")
         check_value("SearchSettings.phase_step_deg", self.phase_step_deg, "deg")
         check_value("SearchSettings.initial_magnitude_nm", self.initial_magnitude_nm, "N m")
@@ -178,6 +185,9 @@ class SearchOutcome:
         Objective at the best point [N].
     passive_value : float
         Objective of the passive device measured in the warm-up [N].
+    improved : bool
+        Whether the best trial beat the passive device; if not, the search holds the
+        offset torque alone (magnitude 0), as a person would.
     trials : list[Trial]
         Every trial in order.
     plant_seconds : float
@@ -188,6 +198,7 @@ class SearchOutcome:
     phase_deg: float = 0.0
     value: float = math.inf
     passive_value: float = math.nan
+    improved: bool = True
     trials: list[Trial] = field(default_factory=list)
     plant_seconds: float = 0.0
 
@@ -364,6 +375,9 @@ class ManualSearch(ControllerBase):
             i, j, v = stop.value
             self._magnitude = self.settings.magnitude(i)
             self._phase = self.settings.phase_rad(j)
+            if not v < (1.0 - self.settings.min_improvement) * self._outcome.passive_value:
+                self._magnitude, self._phase, v = 0.0, 0.0, self._outcome.passive_value
+                self._outcome.improved = False
             self._outcome.magnitude_nm = self._magnitude
             self._outcome.phase_deg = math.degrees(self._phase)
             self._outcome.value = v
@@ -594,6 +608,10 @@ def manual_search(plant: Any, scenario: Any, settings: SearchSettings | None = N
                 outcome.magnitude_nm = s.magnitude(bi)
                 outcome.phase_deg = math.degrees(s.phase_rad(bj))
                 outcome.value = bv
+                if not bv < (1.0 - s.min_improvement) * outcome.passive_value:
+                    outcome.magnitude_nm, outcome.phase_deg = 0.0, 0.0
+                    outcome.value = outcome.passive_value
+                    outcome.improved = False
                 break
             mag, ph_rad = s.magnitude(i), s.phase_rad(j)
             n = _samples_for(scenario, t, s.settle_revolutions + s.measure_revolutions, fs)

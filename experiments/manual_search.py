@@ -112,6 +112,7 @@ def search_point(frequency_hz: float, settings: SearchSettings | None = None
         "from_equilibrium_fundamental_n": fund_fresh,
         "steady_state_unique": bool(abs(fund_fresh - fund_best) <= 0.2 * max(fund_best, 1.0)),
         "improves_on_passive": bool(fund_best < fund_passive),
+        "search_improved": outcome.improved,
         "baseline_fundamental_n": float(base_h[0]),
         "passive_rms_n": rms_passive,
         "best_rms_n": rms_best,

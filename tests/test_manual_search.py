@@ -123,3 +123,17 @@ def test_quick_manual_search_experiment(tmp_path):
     # the controller inside the loop runs the same procedure to the same answer
     assert d["closed_loop_controller_20hz"]["agrees_with_offline"]
     assert (tmp_path / "manual_search" / "fig_6_15_active.png").exists()
+
+
+def test_holds_the_offset_alone_when_no_trial_beats_the_passive_device():
+    # gain 0: the torque cannot change the force, so no trial can beat the passive reading
+    settings = SearchSettings(settle_revolutions=3, measure_revolutions=2, max_rounds=1)
+    plant = ToyPlant(gain=0.0, damping_ratio=0.5, many=True)
+    outcome, _, t_end = manual_search(plant, Scenario(), settings)
+    assert not outcome.improved and outcome.magnitude_nm == 0.0
+    assert outcome.value == outcome.passive_value
+    controller = ManualSearch(settings)
+    r = simulate(ToyPlant(gain=0.0, damping_ratio=0.5), controller,
+                 Scenario(duration_s=t_end + 0.2))
+    assert not controller.outcome.improved
+    np.testing.assert_allclose(r["command"][-50:], -1.0)  # offset only
