@@ -69,9 +69,9 @@ class DivergenceWatchdog:
     sensor variance over a revolution). ``reference(residual)`` records residuals of the
     passive start (before adaptation); the largest is the reference, so the plant's
     start-up transient does not count as divergence. The adaptation is declared
-    divergent when the residual has grown on ``patience`` consecutive updates **and**
-    exceeds ``ratio`` times the reference (worse than passive and still growing), or
-    when it is not finite.
+    divergent when it exceeds ``ratio`` times the reference (worse than passive) and has
+    not decreased on ``patience`` consecutive updates, or has stayed above it for
+    ``3 patience`` updates, or when it is not finite.
 
     Parameters
     ----------
@@ -93,6 +93,7 @@ class DivergenceWatchdog:
         self.reference: float | None = None
         self._last = math.inf
         self._growing = 0
+        self._above = 0
         self.tripped = False
         self.reason = ""
 
@@ -108,13 +109,18 @@ class DivergenceWatchdog:
             return True
         if self.reference is None:
             self.reference = max(residual, 1e-300)
-        self._growing = self._growing + 1 if residual > self._last else 0
+        # a plateau counts as growth: block-rate controllers hold the residual for whole
+        # blocks, and a saturated wrong command sits still above the passive level
+        self._growing = self._growing + 1 if residual >= self._last else 0
         self._last = residual
-        if self._growing >= self.patience and residual > self.ratio * self.reference:
+        above = residual > self.ratio * self.reference
+        self._above = self._above + 1 if above else 0
+        if above and (self._growing >= self.patience or self._above >= 3 * self.patience):
             self.tripped = True
-            self.reason = (f"residual grew on {self._growing} consecutive updates to "
-                           f"{residual:.4g} (> {self.ratio} x reference {self.reference:.4g}) "
-                           f"at {when}")
+            self.reason = (f"residual {residual:.4g} above {self.ratio} x the passive "
+                           f"reference {self.reference:.4g}, not decreasing on "
+                           f"{self._growing} / above it on {self._above} consecutive "
+                           f"updates, at {when}")
         return self.tripped
 
 
@@ -283,7 +289,7 @@ class HarmonicControllerBase:
         self._sum = np.zeros(ns)
         self._sum2 = np.zeros(ns)
         self._count = 0
-        self.residual = math.nan
+        self.residual = 0.0  # 0 until the first whole revolution (see residual_history)
         self.last_mean: np.ndarray | None = None
         self.residual_history: list[float] = []
         self.t = 0.0
@@ -346,10 +352,14 @@ class HarmonicControllerBase:
         pass
 
     def _update_offset(self) -> None:
-        """Managed offset: just enough mean torque to keep the command from reversing
-        (``|mean| = margin + sum_k |u_k|``, bounded by the cavitation limit)."""
+        """Managed offset: the scenario's offset, raised to just enough mean torque to keep
+        the command from reversing (``|mean| = max(|offset|, margin + sum_k |u_k|)``),
+        bounded by the cavitation limit. The command-based rule knows nothing of the
+        rotor's inertial torque, so it never goes below the scenario's offset (which
+        carries the passive motion); :class:`QPAllocator` bounds the shaft torque itself."""
         if self.offset_mode == "managed":
-            need = self.offset_margin_nm + np.abs(self.u).sum(axis=0)
+            need = np.maximum(abs(self.info.offset_torque_nm),
+                              self.offset_margin_nm + np.abs(self.u).sum(axis=0))
             self.offset = self.sign * np.minimum(need, self.mean_limit)
 
     def _limit(self) -> None:
@@ -371,17 +381,21 @@ class HarmonicControllerBase:
         info = self.info
         active = False
         mg = min(self.offset_margin_nm, self.mean_limit)
+        m0 = abs(self.info.offset_torque_nm)
+        peak, rms = info.torque_limit_nm, info.rms_torque_limit_nm
         for a in range(self.n_a):
             mag = np.abs(self.u[:, a])
             S, Q = float(mag.sum()), float(np.sum(mag * mag))
             if S == 0.0:
                 continue
-            s_peak = max(info.torque_limit_nm - mg, 0.0) / (2.0 * S)
+            # mean = max(m0, mg + s S): check both branches of the max
+            s_peak = min(max(peak - m0, 0.0) / S, max(peak - mg, 0.0) / (2.0 * S))
             s_mean = max(self.mean_limit - mg, 0.0) / S
+            s_rms0 = math.sqrt(max(rms * rms - m0 * m0, 0.0) / (0.5 * Q))
             qa = S * S + 0.5 * Q
-            disc = (mg * S) ** 2 - qa * (mg * mg - info.rms_torque_limit_nm ** 2)
-            s_rms = max((-mg * S + math.sqrt(max(disc, 0.0))) / qa, 0.0)
-            sc = min(1.0, s_peak, s_rms, s_mean)
+            disc = (mg * S) ** 2 - qa * (mg * mg - rms * rms)
+            s_rms1 = max((-mg * S + math.sqrt(max(disc, 0.0))) / qa, 0.0)
+            sc = min(1.0, s_peak, s_mean, s_rms0, s_rms1)
             if sc < 1.0:
                 self.u[:, a] *= sc * (1.0 - 1e-12)
                 active = True

@@ -57,9 +57,14 @@ class FxLMS(HarmonicControllerBase):
         Estimator for ``error="kalman"`` (default: one-revolution time constant).
     secondary_path : SecondaryPath, array, callable or None
         Secondary-path estimate; None: the plant's model (``ControllerInfo.secondary_path``).
-    offset : {"fixed", "managed"}
-        Mean torque: the scenario's fixed offset, or just enough to keep the command
-        from reversing (``margin + sum |W_k|``).
+    offset : {"managed", "fixed"}
+        Mean torque: at least the scenario's offset, raised to ``margin + sum |W_k|``
+        when the harmonics need it so that the command does not reverse (default); or
+        the scenario's fixed offset (the thesis's -1 N m). Measured on the
+        proof-of-concept EHA (``experiments.compare_controllers``): with the fixed
+        offset the pump shaft spends about a third of each revolution unloaded in the
+        gear-pump free play at 20 Hz and the adaptation diverges at 10 and 15 Hz, so the
+        default is the managed offset.
     offset_margin_nm : float
         Margin of the managed offset [N m].
     start_revolutions : float
@@ -73,7 +78,7 @@ class FxLMS(HarmonicControllerBase):
 
     def __init__(self, step_size: float = 0.25, leakage: float = 1e-4,
                  error: str = "kalman", estimator: KalmanHarmonicEstimator | None = None,
-                 secondary_path: Any = None, offset: str = "fixed",
+                 secondary_path: Any = None, offset: str = "managed",
                  offset_margin_nm: float = 0.3, start_revolutions: float = 2.0,
                  watchdog_patience: int = 4, watchdog_ratio: float = 2.0) -> None:
         self.step_size = check_value("FxLMS.step_size", step_size, "1/rev")

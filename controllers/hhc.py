@@ -19,8 +19,9 @@ class HHC(HarmonicControllerBase):
     """Block-rate higher-harmonic control with a T-matrix and a Kalman estimate of ``z``.
 
     Every ``update_revolutions`` revolutions (after ``start_revolutions`` of passive
-    running) the harmonic phasors ``z_k`` of the sensors are read from a
-    :class:`KalmanHarmonicEstimator` and the command phasors are moved by the relaxed,
+    running) the harmonic phasors ``z_k`` of the sensors -- the
+    :class:`KalmanHarmonicEstimator`'s estimate averaged over the last whole revolution
+    -- are read and the command phasors are moved by the relaxed,
     weighted Newton step (per harmonic ``k``)::
 
         u_k <- u_k - a (T_k^H W T_k + R_k)^-1 T_k^H W z_k
@@ -53,7 +54,7 @@ class HHC(HarmonicControllerBase):
     secondary_path : SecondaryPath, array, callable or None
         T-matrix source; None: the plant's model.
     offset, offset_margin_nm, start_revolutions, watchdog_patience, watchdog_ratio
-        As for :class:`FxLMS`.
+        As for :class:`FxLMS` (default ``offset="managed"``, for the reason given there).
     """
 
     name = "hhc"
@@ -61,7 +62,7 @@ class HHC(HarmonicControllerBase):
     def __init__(self, relaxation: float = 0.5, update_revolutions: int = 2,
                  effort_weight: float = 0.0, sensor_weights: Sequence[float] | None = None,
                  estimator: KalmanHarmonicEstimator | None = None,
-                 secondary_path: Any = None, offset: str = "fixed",
+                 secondary_path: Any = None, offset: str = "managed",
                  offset_margin_nm: float = 0.3, start_revolutions: float = 2.0,
                  watchdog_patience: int = 4, watchdog_ratio: float = 2.0) -> None:
         self.relaxation = check_value("HHC.relaxation", relaxation, "-")
@@ -100,18 +101,30 @@ class HHC(HarmonicControllerBase):
         self._revs_since = 0
         self.last_update_norm = 0.0
         self.z = np.zeros((len(self.orders), self.n_s), complex)
+        self._zsum = np.zeros((len(self.orders), self.n_s), complex)
+        self._zcount = 0
 
     def _observe(self, phase: float, y: np.ndarray) -> None:
         self.estimator.step(y, phase)
+        self._zsum += self.estimator.phasors()
+        self._zcount += 1
 
     def _on_revolution(self, t: float, rotor_speed: float) -> None:
+        # the estimate averaged over the revolution just completed: harmonics the
+        # estimator does not model (orders > 5 of the nonlinear plant) ripple its states
+        # at whole multiples of the revolution rate, phase-locked to the tachometer, so a
+        # once-per-revolution snapshot would carry a constant bias; the average has none
+        z_rev = self._zsum / max(self._zcount, 1)
+        self._zsum[:] = 0.0
+        self._zcount = 0
         if self.clock.completed < self.start_revolutions:
             return
         self._revs_since += 1
         if self._revs_since < self.update_revolutions and self.n_updates > 0:
             return
         self._revs_since = 0
-        self.z = self.estimator.phasors()
+        self.z = z_rev
+        self._z_snapshot = self.estimator.phasors()
         self._update(t, rotor_speed, self.z)
         self.n_updates += 1
 
@@ -119,7 +132,9 @@ class HHC(HarmonicControllerBase):
         sp = self.secondary_path
         if sp.identify is not None:
             if self.n_updates > 0:
-                sp.observe(self.u, z)  # the phasors held during the last block
+                # the phasors held during the last block, against the estimate at its end
+                # (the revolution average lags more behind the block's step)
+                sp.observe(self.u, self._z_snapshot)
             if not sp.ready:
                 return None
         return self.model_matrix(rotor_speed)

@@ -131,7 +131,7 @@ class QPAllocator(HHC):
         self.n_solver_failures = 0
         self.solve_times_ms: list[float] = []
         self.shaft_slack_nm = 0.0
-        self.predicted_shaft_margin_nm = math.nan
+        self.predicted_shaft_margin_nm = 0.0  # 0 until the first update (n_updates)
         self.update_log: list[dict[str, Any]] = []
         self.tau0 = np.zeros_like(self.u)
         self._build_problem()
@@ -305,7 +305,7 @@ class QPAllocator(HHC):
             "rms_nm": np.sqrt(self.offset ** 2 + 0.5 * (mag ** 2).sum(axis=0)),
             "shaft_slack_nm": self.shaft_slack_nm,
             "predicted_shaft_margin_nm": self.predicted_shaft_margin_nm,
-            "solve_ms": self.solve_times_ms[-1] if self.solve_times_ms else math.nan,
+            "solve_ms": self.solve_times_ms[-1] if self.solve_times_ms else 0.0,
         })
 
     def _on_fallback(self) -> None:
@@ -319,7 +319,7 @@ class QPAllocator(HHC):
         out = super().diagnostics()
         out["solver_ok"] = float(self.solver_ok)
         out["n_solver_failures"] = self.n_solver_failures
-        out["solve_time_ms"] = self.solve_times_ms[-1] if self.solve_times_ms else math.nan
+        out["solve_time_ms"] = self.solve_times_ms[-1] if self.solve_times_ms else 0.0
         out["shaft_slack_nm"] = self.shaft_slack_nm
         out["predicted_shaft_margin_nm"] = self.predicted_shaft_margin_nm
         return out

@@ -7,7 +7,8 @@ cases: ``fixed_offset`` (the thesis's constant -1 N m mean torque, Section 6.2) 
 ``managed_offset`` (FxLMS/HHC: the smallest mean that keeps the command from reversing;
 QPAllocator: the mean as a decision variable with the pump-shaft non-reversing
 constraint). ``controllers`` holds each controller's default configuration at 20 Hz
-(QPAllocator: constraint on), ``by_frequency`` the same at 10, 15 and 25 Hz.
+(FxLMS/HHC: managed offset; QPAllocator: constraint on; passive and manual search: the
+fixed -1 N m of the thesis), ``by_frequency`` the same at 10, 15 and 25 Hz.
 
 The QPAllocator's pump-shaft torque prediction comes from the plant's own linearisation
 about the -1 N m equilibrium (:func:`shaft_torque_model`): the shaft torque of eq 5.5 is
@@ -118,11 +119,11 @@ def make_controller(name: str, case: str = "default") -> Any:
 
     if name in ("passive", "manual_search"):
         return None
-    managed = case == "managed_offset"
+    fixed = case == "fixed_offset"
     if name == "fxlms":
-        return C.FxLMS(offset="managed") if managed else C.FxLMS()
+        return C.FxLMS(offset="fixed") if fixed else C.FxLMS()
     if name == "hhc":
-        return C.HHC(offset="managed") if managed else C.HHC()
+        return C.HHC(offset="fixed") if fixed else C.HHC()
     if name == "qp":
         return C.QPAllocator(non_reversing=(case != "fixed_offset"))
     raise ValueError(f"unknown controller {name!r}; one of {CONTROLLERS}")
@@ -143,8 +144,19 @@ def _metrics(res: Any, passive: Any, scenario: Any, converge: float | None = Non
             converge = M.convergence_revolutions(res, "F_net")
         except ValueError:
             converge = math.inf
+    f_rev = M.fundamental_per_revolution(res)
+    f_pas = float(np.mean(M.fundamental_per_revolution(passive)[-10:]))
+    below = 20 * np.log10(f_pas / np.maximum(f_rev, 1e-300)) >= 30.0
+    bad = np.flatnonzero(~below)
+    conv30 = 0.0 if bad.size == 0 else (math.inf if bad[-1] == f_rev.size - 1
+                                        else float(bad[-1] + 1))
+    spread = 20 * np.log10(np.max(f_rev[-10:]) / max(np.min(f_rev[-10:]), 1e-300))
     return {
         "fundamental_attenuation_db": M.attenuation_db(h[0], h0[0]),
+        # supplementary to the convergence_revolutions (1 dB of the final value):
+        # first revolution after which the fundamental stays >= 30 dB below passive
+        "convergence_revolutions_30db": conv30,
+        "fundamental_spread_last_10_rev_db": float(spread),
         "harmonic_attenuation_db": {str(k): M.attenuation_db(h[k - 1], h0[k - 1])
                                     for k in range(2, 6)},
         "fundamental_n": float(h[0]),
@@ -241,6 +253,14 @@ def _targets(best: dict[str, Any], qp: dict[str, Any]) -> dict[str, Any]:
             val = best[key]
         met = val >= lim if op == ">=" else val <= lim
         out[key] = {"target": f"{op} {lim}", "measured": val, "met": bool(met)}
+        if key == "convergence_revolutions" and not met:
+            out[key]["reason"] = (
+                f"the per-revolution fundamental, {best['fundamental_attenuation_db']:.0f} dB "
+                f"below passive at the end, still varies by "
+                f"{best['fundamental_spread_last_10_rev_db']:.1f} dB over the last 10 "
+                f"revolutions, so a 1 dB band about the final value is entered late or "
+                f"never; it stays >= 30 dB below passive from revolution "
+                f"{best['convergence_revolutions_30db']:g} on")
     out["qp_torque_reversals"] = {"target": "== 0", "measured": qp["torque_reversals"],
                                   "met": qp["torque_reversals"] == 0}
     return out

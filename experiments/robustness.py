@@ -5,8 +5,9 @@ controller's defaults and the managed offset (so that the gear-pump free play do
 confound the adaptation question), its secondary-path estimate deliberately corrupted:
 ``T_hat = g e^{i D} T`` (:class:`controllers.SecondaryPath` ``gain_factor``,
 ``phase_offset_deg``). A run is **stable** when the divergence watchdog did not trip,
-the mean per-revolution fundamental over the last 10 revolutions is at least 6 dB below
-the passive EHA's,
+the mean per-revolution fundamental over the last 10 revolutions is at least 10 dB below
+the passive EHA's (a weight vector held at the torque limits in a wrong direction can sit
+a few dB below passive without converging),
 and it is not growing (last 5 revolutions at most 1 dB above the 5 before).
 The phase grid is refined by bisection at each sign's first stable/unstable pair;
 ``*_max_stable_phase_error_deg`` is the largest ``|D|`` for which every error in
@@ -72,7 +73,7 @@ def evaluate(name: str, phase_deg: float, gain: float, duration_s: float,
     fp = M.fundamental_per_revolution(passive)
     att = float(20 * np.log10(np.mean(fp[-10:]) / np.mean(f[-10:])))
     growth_db = float(20 * np.log10(np.mean(f[-5:]) / np.mean(f[-10:-5])))
-    stable = (not ctl.fallback) and att >= 6.0 and growth_db <= 1.0
+    stable = (not ctl.fallback) and att >= 10.0 and growth_db <= 1.0
     return {"phase_deg": phase_deg, "gain": gain, "attenuation_db": att,
             "growth_last_5_rev_db": growth_db, "fallback": bool(ctl.fallback),
             "stable": stable}
@@ -209,7 +210,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "theory_deg": theory(),
         "duration_s": dur,
         "criterion": "watchdog not tripped, mean per-revolution fundamental of the last 10 "
-                     "revolutions >= 6 dB below "
+                     "revolutions >= 10 dB below "
                      "passive, and not growing (last 5 revolutions <= +1 dB over the 5 "
                      "before)",
     }

@@ -32,7 +32,7 @@ def test_converges_to_60_db_noise_free_exact_path(error):
                                               (100.0, False), (-100.0, False)])
 def test_90_degree_boundary(phase, converges):
     # one harmonic, the classical (raw) FxLMS: averaged theory converges iff |error| < 90
-    c = FxLMS(error="raw", secondary_path=SecondaryPath(phase_offset_deg=phase))
+    c = FxLMS(error="raw", offset="fixed", secondary_path=SecondaryPath(phase_offset_deg=phase))
     out = simulate_quasi_static(c, T5[:1], D5[:1], revolutions=60)
     cond = c.convergence_condition(c.T_hat / (np.exp(1j * np.radians(phase))))
     assert (cond[0] > 0) == converges

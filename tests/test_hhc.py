@@ -34,7 +34,8 @@ def test_converges_to_60_db_noise_free_exact_path():
 def test_90_degree_boundary_small_relaxation(phase, converges):
     # relaxation 0.2: quasi-static limit arccos(0.1) = 84.3 deg, near the 90 deg of theory;
     # 4 revolutions per update so that the estimator (1 rev time constant) has settled
-    c = HHC(relaxation=0.2, update_revolutions=4,
+    # fixed offset: the law itself, before the (managed) torque limits bind and change it
+    c = HHC(relaxation=0.2, update_revolutions=4, offset="fixed",
             secondary_path=SecondaryPath(phase_offset_deg=phase))
     out = simulate_quasi_static(c, T5, D5, revolutions=120)
     if converges:
@@ -49,8 +50,10 @@ def test_relaxation_sets_the_phase_limit():
     # 1 - a e^{iD} has modulus 1 at cos D = a / 2 (a = 0.5: 75.5 deg); bracket it
     assert HHC().stability_phase_limit_deg == pytest.approx(math.degrees(math.acos(0.25)))
     # (4 revolutions per update: the estimator has settled; with 2 its lag lowers the limit)
-    ok = HHC(update_revolutions=4, secondary_path=SecondaryPath(phase_offset_deg=72.0))
-    bad = HHC(update_revolutions=4, secondary_path=SecondaryPath(phase_offset_deg=79.0))
+    ok = HHC(update_revolutions=4, offset="fixed",
+             secondary_path=SecondaryPath(phase_offset_deg=72.0))
+    bad = HHC(update_revolutions=4, offset="fixed",
+              secondary_path=SecondaryPath(phase_offset_deg=79.0))
     r_ok = simulate_quasi_static(ok, T5, D5, revolutions=100)["residual"]
     simulate_quasi_static(bad, T5, D5, revolutions=100)
     assert r_ok[-1] < r_ok[0] and not ok.fallback
@@ -75,7 +78,7 @@ def test_identified_path_without_model():
 
 
 def test_divergence_detected_and_offset_only_fallback():
-    c = HHC(secondary_path=SecondaryPath(phase_offset_deg=150.0))
+    c = HHC(offset="fixed", secondary_path=SecondaryPath(phase_offset_deg=150.0))
     out = simulate_quasi_static(c, T5, D5, revolutions=40)
     assert c.fallback
     d = c.diagnostics()
