@@ -1,4 +1,4 @@
-"""Passive Resonant EHA force per metre of input, 8-30 Hz, against the baseline strut (Figs 6.1-6.4).
+"""Passive Resonant EHA force per metre of input, 5-30 Hz, against the baseline strut (Figs 6.1-6.4).
 
 The proof-of-concept plant (``ResonantEHA.proof_of_concept()``, Table 5.2) runs passively
 (offset torque -1 N m only) with the thesis's 0.18 mm input and its small harmonics
@@ -51,10 +51,10 @@ THESIS = {
 REJECTED_PISTON_LEAKAGE = 1.0e-11  # Table 5.2 [m^3/(s Pa)]
 
 
-def _plant(piston_leakage: float | None = None):
+def _plant(piston_leakage: float | None = None, **options: Any):
     from plants import ResonantEHA
 
-    plant = ResonantEHA.proof_of_concept()
+    plant = ResonantEHA.proof_of_concept(**options)
     if piston_leakage is not None:
         p = plant.params
         params = dataclasses.replace(
@@ -69,9 +69,10 @@ def _duration(frequency_hz: float, settle_s: float, measure_revs: int) -> float:
 
 def passive_point(frequency_hz: float, piston_leakage: float | None = None,
                   settle_s: float = 1.5, measure_revs: int = 10,
-                  sample_rate_hz: float = 4000.0) -> dict[str, Any]:
-    """One passive run at ``frequency_hz`` [Hz]: per-metre force figures [N/m]."""
-    plant = _plant(piston_leakage)
+                  sample_rate_hz: float = 4000.0, **options: Any) -> dict[str, Any]:
+    """One passive run at ``frequency_hz`` [Hz]: per-metre force figures [N/m].
+    ``options`` go to ``ResonantEHA.proof_of_concept`` (e.g. ``coulomb_friction=False``)."""
+    plant = _plant(piston_leakage, **options)
     scenario = Scenario(frequency_hz=frequency_hz,
                         duration_s=_duration(frequency_hz, settle_s, measure_revs))
     r = simulate(plant, None, scenario, sample_rate_hz=sample_rate_hz)
@@ -147,8 +148,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         rejected_freqs = np.array([16.0, 20.0, 26.0])
         settle_s, measure_revs, fs = 0.6, 6, 2000.0
     else:
-        # 8-30 Hz: the thesis swept 10-30 Hz; 8 Hz looks for the lower band edge
-        frequencies = np.arange(8.0, 30.01, 1.0)
+        # 5-30 Hz: the thesis swept 10-30 Hz; below 10 Hz looks for the lower band edge
+        frequencies = np.arange(5.0, 30.01, 1.0)
         rejected_freqs = np.arange(10.0, 30.01, 2.0)
         settle_s, measure_revs, fs = 1.5, 10, 4000.0
 
@@ -203,6 +204,9 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
 
     single = np.abs(SingleDOF.table_6_1().passive_force_response(f))  # eq 6.2, Table 6.1
     trace = _time_trace(20.0, settle_s, fs)
+    # what lifts the low-frequency force: the same point without Coulomb friction
+    no_friction = passive_point(float(f[0]), None, settle_s, measure_revs, fs,
+                                coulomb_friction=False)["fundamental_n_per_m"]
 
     summary: dict[str, Any] = {
         "frequencies_hz": f.tolist(),
@@ -211,6 +215,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "rms_n_per_m": rms.tolist(),
         "baseline_n_per_m": base.tolist(),
         "harmonics_n_per_m": [r["harmonics_n_per_m"] for r in rows],
+        "lowest_frequency_without_coulomb_friction_n_per_m": no_friction,
         "mean_force_n": [r["mean_force_n"] for r in rows],
         "min_pressure_pa": [r["min_pressure_pa"] for r in rows],
         "passive_minimum_hz": f_min,
@@ -241,9 +246,17 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                                "so the measured 16.0 Hz edge of Figure 6.3 is a feature of "
                                "the rig (friction, harmonics) the model does not have"})
     else:
-        devs.append(deviation("absorber_band_lower_hz", lo, 16.0,
-                              "band edge = crossing with eq 6.1's baseline; the thesis's "
-                              "edges are read off the measured Figure 6.3"))
+        single_below = bool(np.all(single[f <= f_min] < base[f <= f_min]))
+        devs.append(deviation(
+            "absorber_band_lower_hz", lo, 16.0,
+            "band edge = crossing with eq 6.1's baseline. The simulated passive fundamental "
+            "is shallow and broad: it falls below the baseline from "
+            f"{lo:.1f} Hz (at {f[0]:g} Hz the piston and pump Coulomb friction lift it from "
+            f"{no_friction / 1e6:.2f} to {fund[0] / 1e6:.2f} kN/mm against the baseline's "
+            f"{base[0] / 1e6:.2f} kN/mm), "
+            + ("while the thesis's own single-DOF fit (Table 6.1, eq 6.2) is below the "
+               "baseline at every swept frequency below its minimum; " if single_below else "")
+            + "the thesis's 16.0 Hz edge is read off eight measured points of Figure 6.3"))
     if hi is not None:
         devs.append(deviation("absorber_band_upper_hz", hi, 20.3,
                               "band edge = crossing with eq 6.1's baseline; the thesis's "
