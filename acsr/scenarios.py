@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any, Union
+from typing import Any, NamedTuple, Union
 
 import numpy as np
 
@@ -39,6 +39,7 @@ __all__ = [
     "SpeedRamp",
     "SpeedStep",
     "Fault",
+    "Samples",
     "SpeedSchedule",
 ]
 
@@ -235,6 +236,24 @@ def _as_harmonic(h: Any) -> Harmonic:
                          "(order, ratio[, phase_rad])") from None
 
 
+class Samples(NamedTuple):
+    """Per-sample time base of a scenario.
+
+    Attributes
+    ----------
+    time : np.ndarray
+        Sample instants ``k / fs`` [s], shape (n,).
+    phase : np.ndarray
+        Unwrapped blade-passing phase at each instant [rad], shape (n,).
+    omega : np.ndarray
+        Blade-passing rate held over each interval [rad/s], shape (n,).
+    """
+
+    time: np.ndarray
+    phase: np.ndarray
+    omega: np.ndarray
+
+
 # --------------------------------------------------------------------------------------
 # Scenario
 # --------------------------------------------------------------------------------------
@@ -340,6 +359,20 @@ class Scenario:
     def sample_times(self, sample_rate_hz: float) -> np.ndarray:
         """Sample instants ``t_k = k / fs``, k = 0..n-1 [s], shape (n,)."""
         return np.arange(self.n_samples(sample_rate_hz)) / float(sample_rate_hz)
+
+    def samples(self, sample_rate_hz: float) -> "Samples":
+        """Per-sample arrays at ``sample_rate_hz`` [Hz]: sample instants [s], unwrapped
+        blade-passing phase there [rad] and the rate held over each interval [rad/s]."""
+        t = self.sample_times(sample_rate_hz)
+        return Samples(t, self.phase(t), self.interval_rates(t, 1.0 / float(sample_rate_hz)))
+
+    def drives(self, sample_rate_hz: float):
+        """Yield the :class:`~acsr.protocols.Drive` of every sample interval."""
+        smp = self.samples(sample_rate_hz)
+        orders, amps, phases, force = (self.orders, self.amplitudes, self.phases,
+                                       self.force_amplitudes)
+        for phi, w in zip(smp.phase, smp.omega):
+            yield Drive(float(phi), float(w), orders, amps, phases, force)
 
     def phase(self, t: np.ndarray | float) -> np.ndarray:
         """Unwrapped blade-passing phase phi(t) [rad] at times ``t`` [s]."""

@@ -99,3 +99,15 @@ def test_fault_gains():
     assert s.fault_gains(t, "sensor_gain", 1) is None
     with pytest.raises(ValueError, match="kind"):
         Fault("motor_fire", 0.0, 1.0)
+
+
+def test_samples_and_drives_per_interval():
+    s = Scenario(duration_s=0.01, rotor_speed=SpeedStep(0.05, 0.005))
+    smp = s.samples(2000.0)
+    assert smp.time.shape == smp.phase.shape == smp.omega.shape == (20,)
+    drives = list(s.drives(2000.0))
+    assert len(drives) == 20
+    # consecutive drives join: phase0 + omega dt of one = phase0 of the next
+    for a, b in zip(drives[:-1], drives[1:]):
+        assert math.isclose(a.phase0 + a.omega / 2000.0, b.phase0, rel_tol=1e-12)
+    assert math.isclose(drives[-1].omega, 2 * math.pi * 21.0)
