@@ -453,9 +453,14 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
             except (RuntimeError, ArithmeticError) as exc:
                 if isinstance(exc, SimulationError):
                     raise
+                t_fail = float(getattr(exc, "time", t))
+                state_fail = getattr(exc, "state", None)
+                sig = ({} if state_fail is None or not hasattr(plant, "state_names") else
+                       {n: float(v) for n, v in zip(plant.state_names, np.ravel(state_fail))})
                 raise SimulationError(
                     f"plant {_plant_name(plant)} failed over [{t:.6f}, {t + dt:.6f}] s with "
-                    f"{cname} commanding {np.asarray(u).tolist()} N m: {exc}", t) from exc
+                    f"{cname} commanding {np.asarray(u).tolist()} N m: {exc}", t_fail,
+                    sig) from exc
             outputs[k] = y
             if step is not None and k % diag_every == 0:
                 diag_t.append(t)

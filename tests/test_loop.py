@@ -201,3 +201,14 @@ def test_open_loop_continuation_equals_one_long_run():
     np.testing.assert_allclose(second.time, whole.time[200:], rtol=0, atol=1e-12)
     np.testing.assert_allclose(second["F_net"], whole["F_net"][200:], rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(second["rotor_phase"], whole["rotor_phase"][200:], rtol=1e-14)
+
+
+def test_nonlinear_plant_failure_becomes_simulation_error_with_time_and_state():
+    eha = pytest.importorskip("plants.eha")
+    plant = eha.ResonantEHA.proof_of_concept()
+    plant.max_steps = 50  # starve the integrator: it must fail, and say where
+    with pytest.raises(SimulationError, match=r"ResonantEHA.*ConstantController") as err:
+        simulate(plant, ConstantController(6.0), Scenario(duration_s=0.2, amplitude_m=2e-3))
+    assert isinstance(err.value.__cause__, eha.PlantDivergedError)
+    assert 0.0 < err.value.time < 0.2
+    assert "omega_m" in err.value.signals and "theta_m" in str(err.value)
