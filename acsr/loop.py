@@ -87,6 +87,14 @@ def _first_nonfinite(block: np.ndarray) -> tuple[int, list[int]]:
     return row, [int(c) for c in np.flatnonzero(bad[row])]
 
 
+def _failure_state(plant: Any, exc: BaseException) -> dict[str, float]:
+    """The named state a plant's exception carries (``exc.state``), if any."""
+    state = getattr(exc, "state", None)
+    if state is None or not hasattr(plant, "state_names"):
+        return {}
+    return {n: float(v) for n, v in zip(plant.state_names, np.ravel(state))}
+
+
 def _initial_outputs(plant: Any, state: np.ndarray, n_out: int) -> np.ndarray:
     fn = getattr(plant, "outputs", None)
     if callable(fn):
@@ -270,7 +278,8 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
             raise
         raise SimulationError(f"plant {_plant_name(plant)} failed in an open-loop run of "
                               f"{scenario.duration_s} s: {exc}",
-                              getattr(exc, "time", math.nan)) from exc
+                              float(getattr(exc, "time", math.nan)),
+                              _failure_state(plant, exc)) from exc
     _check_block(setup, outputs, 0, plant)
     y_all = np.vstack([y0[None, :], outputs])  # outputs at t_0..t_n
     meas_end = setup.measurements(y_all[:, setup.sensor_idx])[1:]
@@ -454,9 +463,7 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
                 if isinstance(exc, SimulationError):
                     raise
                 t_fail = float(getattr(exc, "time", t))
-                state_fail = getattr(exc, "state", None)
-                sig = ({} if state_fail is None or not hasattr(plant, "state_names") else
-                       {n: float(v) for n, v in zip(plant.state_names, np.ravel(state_fail))})
+                sig = _failure_state(plant, exc)
                 raise SimulationError(
                     f"plant {_plant_name(plant)} failed over [{t:.6f}, {t + dt:.6f}] s with "
                     f"{cname} commanding {np.asarray(u).tolist()} N m: {exc}", t_fail,
