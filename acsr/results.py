@@ -271,9 +271,7 @@ class Result:
         signals : tuple[str, ...] | None
             Names to plot; default ``F_net`` and ``command`` (those present).
         """
-        from experiments._common import pyplot  # Agg backend when headless
-
-        plt = pyplot()
+        plt = _pyplot()
         if signals is None:
             signals = tuple(s for s in ("F_net", "command", "P1", "P2") if s in self.signals)
             signals = signals or self.names[:2]
@@ -292,6 +290,19 @@ class Result:
         if title:
             axes[0].set_title(str(title))
         return fig
+
+
+def _pyplot():
+    """matplotlib.pyplot, with the Agg backend when there is no display."""
+    import os
+
+    import matplotlib
+
+    if not os.environ.get("DISPLAY") and not os.environ.get("MPLBACKEND"):
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def _jsonable(obj: Any) -> Any:
