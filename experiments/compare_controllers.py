@@ -6,7 +6,9 @@ Every controller runs with its no-argument defaults (no tuning per case) on
 cases: ``fixed_offset`` (the thesis's constant -1 N m mean torque, Section 6.2) and
 ``managed_offset`` (FxLMS/HHC: the smallest mean that keeps the command from reversing;
 QPAllocator: the mean as a decision variable with the pump-shaft non-reversing
-constraint). ``controllers`` holds each controller's default configuration at 20 Hz
+constraint); ``noisy`` repeats the adaptive defaults at 20 Hz with ``NOISE_N`` of white
+load-cell noise (the default scenario is noise-free, where HHC and QPAllocator converge
+to the numerical floor). ``controllers`` holds each controller's default configuration at 20 Hz
 (FxLMS/HHC: managed offset; QPAllocator: constraint on; passive and manual search: the
 fixed -1 N m of the thesis), ``by_frequency`` the same at 10, 15 and 25 Hz.
 
@@ -29,6 +31,9 @@ __all__ = ["run", "main", "shaft_torque_model", "ShaftModelPlant", "evaluate",
            "make_controller", "CONTROLLERS", "TARGETS"]
 
 CONTROLLERS = ("passive", "manual_search", "fxlms", "hhc", "qp")
+#: Load-cell noise of the ``noisy`` case [N] (std, white, seeded). The thesis gives no
+#: figure; 10 N is about 0.7 % of the passive fundamental at 20 Hz (an assumption).
+NOISE_N = 10.0
 FREQUENCIES_HZ = (10.0, 15.0, 25.0)
 
 #: Issue 4, "What it must reach" (20 Hz, default scenario, best adaptive controller).
@@ -113,8 +118,9 @@ def default_plant() -> ShaftModelPlant:
 # controllers and metrics
 # --------------------------------------------------------------------------------------
 def make_controller(name: str, case: str = "default") -> Any:
-    """Controller ``name`` with its defaults; ``case`` = "default", "fixed_offset" or
-    "managed_offset" selects only the mean-torque handling."""
+    """Controller ``name`` with its defaults; ``case`` = "default", "fixed_offset",
+    "managed_offset" or "noisy" selects only the mean-torque handling ("noisy": the
+    defaults, with ``NOISE_N`` of measurement noise in the scenario)."""
     import controllers as C
 
     if name in ("passive", "manual_search"):
@@ -190,8 +196,10 @@ def evaluate(name: str, frequency_hz: float, duration_s: float, case: str = "def
     from acsr.loop import run_open_loop
 
     plant = default_plant() if plant is None else plant
-    sc = Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed,
-                  **(scenario_kwargs or {}))
+    kw = dict(scenario_kwargs or {})
+    if case == "noisy":
+        kw.setdefault("noise", NOISE_N)
+    sc = Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed, **kw)
     passive = run_open_loop(plant, sc)
     converge = None
     extra: dict[str, Any] = {}
@@ -273,7 +281,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     jobs: list[tuple] = []
     for n in CONTROLLERS if not config.quick else names_quick + ("manual_search",):
         jobs.append((n, 20.0, dur, "default"))
-    for case in ("fixed_offset", "managed_offset"):
+    for case in ("fixed_offset", "managed_offset", "noisy"):
         for n in ("fxlms", "hhc", "qp"):
             jobs.append((n, 20.0, dur, case))
     freqs = (15.0,) if config.quick else FREQUENCIES_HZ
@@ -291,11 +299,14 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                        "manual_search": controllers.get("manual_search")}
         for n in ("fxlms", "hhc", "qp"):
             cases[case][n] = table[(n, 20.0, case)]
+    noisy = {n: table[(n, 20.0, "noisy")] for n in ("fxlms", "hhc", "qp")}
     by_frequency = {f"{f:g}": {n: table[(n, f, "default")] for n in CONTROLLERS
                                if (n, f, "default") in table} for f in freqs}
 
     adaptive = {k: v for k, v in controllers.items() if k in ("fxlms", "hhc", "qp")}
-    best_name = max(adaptive, key=lambda k: (-adaptive[k]["rms_ratio_vs_baseline"]))
+    # best: smallest RMS ratio (3 significant digits), then the deeper fundamental
+    best_name = max(adaptive, key=lambda k: (-round(adaptive[k]["rms_ratio_vs_baseline"], 3),
+                                             adaptive[k]["fundamental_attenuation_db"]))
     best = adaptive[best_name]
     tq = best["torque_per_harmonic_nm"]
     harmonic_torque = {
@@ -331,6 +342,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "fixed_offset": cases["fixed_offset"],
         "managed_offset": cases["managed_offset"],
         "by_frequency": by_frequency,
+        "noisy": {"noise_n": NOISE_N, "controllers": noisy},
         "harmonic_torque_nm": harmonic_torque,
         "best_adaptive_controller": best_name,
         "targets": _targets(best, controllers["qp"]),

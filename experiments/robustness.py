@@ -7,8 +7,9 @@ confound the adaptation question), its secondary-path estimate deliberately corr
 ``phase_offset_deg``). A run is **stable** when the divergence watchdog did not trip,
 the mean per-revolution fundamental over the last 10 revolutions is at least 10 dB below
 the passive EHA's (a weight vector held at the torque limits in a wrong direction can sit
-a few dB below passive without converging),
-and it is not growing (last 5 revolutions at most 1 dB above the 5 before).
+a few dB below passive without converging) and it is not growing (last 10 revolutions at
+most 1 dB above the 10 before), or it is 40 dB or more below passive (a converged floor,
+where the per-revolution amplitude is numerical noise).
 The phase grid is refined by bisection at each sign's first stable/unstable pair;
 ``*_max_stable_phase_error_deg`` is the largest ``|D|`` for which every error in
 ``[-D, D]`` is stable (the smaller of the two sides).
@@ -46,12 +47,12 @@ def theory() -> dict[str, float]:
             "hhc_relaxation_0p5_deg": math.degrees(math.acos(0.25))}
 
 
-def _controller(name: str, phase_deg: float, gain: float) -> Any:
+def _controller(name: str, phase_deg: float, gain: float, offset: str = "managed") -> Any:
     import controllers as C
 
     sp = C.SecondaryPath(phase_offset_deg=phase_deg, gain_factor=gain)
     cls = {"fxlms": C.FxLMS, "hhc": C.HHC}[name]
-    return cls(secondary_path=sp, offset="managed")
+    return cls(secondary_path=sp, offset=offset)
 
 
 def evaluate(name: str, phase_deg: float, gain: float, duration_s: float,
@@ -72,10 +73,12 @@ def evaluate(name: str, phase_deg: float, gain: float, duration_s: float,
     f = M.fundamental_per_revolution(res)
     fp = M.fundamental_per_revolution(passive)
     att = float(20 * np.log10(np.mean(fp[-10:]) / np.mean(f[-10:])))
-    growth_db = float(20 * np.log10(np.mean(f[-5:]) / np.mean(f[-10:-5])))
-    stable = (not ctl.fallback) and att >= 10.0 and growth_db <= 1.0
+    growth_db = float(20 * np.log10(np.mean(f[-10:]) / np.mean(f[-20:-10])))
+    # converged to a deep floor (>= 40 dB: the per-revolution amplitude there is
+    # numerical noise), or clearly attenuating and not growing
+    stable = (not ctl.fallback) and (att >= 40.0 or (att >= 10.0 and growth_db <= 1.0))
     return {"phase_deg": phase_deg, "gain": gain, "attenuation_db": att,
-            "growth_last_5_rev_db": growth_db, "fallback": bool(ctl.fallback),
+            "growth_last_10_rev_db": growth_db, "fallback": bool(ctl.fallback),
             "stable": stable}
 
 
@@ -87,7 +90,8 @@ def _quasi_static(name: str, phase_deg: float) -> bool:
 
     T = ResonantEHA.proof_of_concept().secondary_path(20.0 * np.arange(1, 6))[:, 0, 0]
     d = np.array([1456, 1880, 526, 250, 142], complex)  # passive harmonics [N]
-    ctl = _controller(name, phase_deg, 1.0)
+    # fixed offset: the adaptation law alone, before the managed limits bind
+    ctl = _controller(name, phase_deg, 1.0, offset="fixed")
     out = simulate_quasi_static(ctl, T, d, revolutions=80)
     r = out["residual"]
     return (not ctl.fallback) and r[-1] < 0.5 * r[0]
@@ -133,7 +137,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     from joblib import Parallel, delayed
 
     quick = config.quick
-    dur = 1.5 if quick else 4.0
+    dur = 1.5 if quick else 6.0
     phases = [-100.0, 0.0, 60.0, 100.0] if quick else list(np.arange(-120.0, 121.0, 15.0))
     gains = [2.0] if quick else [0.5, 0.71, 1.0, 1.41, 2.0]
     n_bisect = 1 if quick else 3
@@ -209,10 +213,9 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "model_phase_error": model_err,
         "theory_deg": theory(),
         "duration_s": dur,
-        "criterion": "watchdog not tripped, mean per-revolution fundamental of the last 10 "
-                     "revolutions >= 10 dB below "
-                     "passive, and not growing (last 5 revolutions <= +1 dB over the 5 "
-                     "before)",
+        "criterion": "watchdog not tripped, and the mean per-revolution fundamental of the "
+                     "last 10 revolutions either >= 40 dB below passive, or >= 10 dB below "
+                     "and not growing (last 10 revolutions <= +1 dB over the 10 before)",
     }
     devs = []
     for n in names:
