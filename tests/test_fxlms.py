@@ -85,3 +85,47 @@ def test_on_linear_plant_default_constructor():
     # exact linear plant and its own model: deep attenuation of orders 1..5 in 40 rev
     assert np.all(att > 40.0), att
     assert np.max(np.abs(res["command"])) <= 6.0
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.0, 5.0), min_size=5, max_size=5),
+       st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5),
+       st.sampled_from(["fixed", "managed"]))
+def test_limit_projection_always_feasible(mags, phases, mode):
+    # whatever the weights, after the projection the worst-case peak |mean| + sum |u_k|
+    # and the RMS sqrt(mean^2 + sum |u_k|^2 / 2) are within 6 N m and 2.1 N m
+    from acsr.protocols import ControllerInfo
+
+    c = FxLMS(offset=mode, secondary_path=SecondaryPath(T5))
+    c.reset(ControllerInfo(sample_rate_hz=2000.0))
+    c.u = (np.array(mags) * np.exp(1j * np.array(phases)))[:, None]
+    c._limit()
+    mag = np.abs(c.u[:, 0])
+    assert abs(c.offset[0]) + mag.sum() <= 6.0 + 1e-9
+    assert np.sqrt(c.offset[0] ** 2 + 0.5 * np.sum(mag ** 2)) <= 2.1 + 1e-9
+    if mode == "managed":  # the command cannot reverse: |mean| >= sum |u_k| + margin
+        assert abs(c.offset[0]) >= mag.sum() + c.offset_margin_nm - 1e-9
+        assert abs(c.offset[0]) >= 1.0 - 1e-12  # never below the scenario's offset
+
+
+def test_watchdog_plateau_and_reference():
+    from controllers._harmonic import DivergenceWatchdog
+
+    w = DivergenceWatchdog(patience=3, ratio=2.0)
+    for r in (1.0, 3.0, 2.0):  # start-up transient: largest is the reference
+        w.reference_residual(r)
+    assert w.reference == 3.0
+    for r in (5.0, 5.0, 5.0, 5.0):  # not decreasing, but below 2 x 3 = 6: fine
+        assert not w.observe(r)
+    assert w.observe(7.0)  # above 6 and not decreasing on >= 3 updates: diverging
+    assert "7" in w.reason
+    w = DivergenceWatchdog(patience=3, ratio=2.0)
+    w.reference_residual(1.0)
+    falling = [20.0 - i for i in range(9)]  # above 2, decreasing: recovering ...
+    assert not any(w.observe(r) for r in falling[:8])
+    assert w.observe(falling[8])  # ... but above the passive level for 3 x 3 updates
+    w.reset()
+    assert w.observe(float("nan"))
