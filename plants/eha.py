@@ -18,6 +18,16 @@ the compiled ``advance_many`` fast path) with a numba Dormand-Prince 5(4) integr
   smooth cavitation floor (absolute vapour pressure; :func:`plants._components.smooth_floor`).
 * Piston Coulomb friction eq 4.28, strut spring and net fuselage force eq 4.27-4.30.
 
+Integrator (measured in ``experiments.benchmark``): Dormand-Prince 5(4) with error
+control at ``rtol = 2e-7`` meets the issue's F_net accuracy (<= 1e-4 against a DOP853
+rtol 1e-10 ``solve_ivp`` reference on the same right-hand side). The step count
+(~20-30 k steps per simulated second at 20 Hz) is set by the split shaft: the pump gears
+(I_p = 5e-6 kg m^2) on k_T = 314 N m/rad ring at 1.26 kHz with no viscous damping
+(Section 5.2.4 puts only Coulomb friction on the pump), re-excited every cycle by the
+Coulomb-friction crossover and the free-play contact. With free play and Coulomb friction
+off the same plant needs ~8 k steps/s. An 8th-order pair (``method="dop853"``) and a
+tighter or looser weighting of individual states were measured and do not reduce it.
+
 Choices where the thesis is ambiguous are documented in the preset
 :meth:`acsr.params.EHAParams.table_5_2` and in :data:`PISTON_LEAKAGE_CHOICE` /
 :data:`FREE_PLAY_CHOICE` here; sign conventions in :mod:`plants._components`.
