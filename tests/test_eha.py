@@ -269,3 +269,74 @@ def test_integrator_drive_recurrence_equals_trig_sum():
             x, xd = K._drive_xv(t, 0.1, 0.4, 130.0, orders, amps, phases, use_int, io, ca, sa)
             xr, xdr, _ = C.drive_displacement(t - 0.1, 0.4, 130.0, orders, amps, phases)
             assert_allclose([x, xd], [xr, xdr], rtol=1e-11, atol=1e-16)
+
+
+def test_simulate_batch_equals_individual_runs():
+    """One compiled call over parameter-varied plants gives each plant's own run."""
+    from dataclasses import replace
+
+    from plants.eha import simulate_batch
+
+    base = EHAParams.table_5_2()
+    plants = [ResonantEHA(replace(base, hydraulics=replace(base.hydraulics, bulk_modulus=b)))
+              for b in (500e6, 700e6, 900e6)]
+    sc = Scenario(duration_s=0.05)
+    dt = 5e-4
+    n = 100
+    t = np.arange(n) * dt
+    for backend in ("numba", "serial"):
+        states, outs = simulate_batch(plants, sc, 2000.0, backend=backend)
+        for plant, st, o in zip(plants, states, outs):
+            s1, o1 = plant.advance_many(plant.reset(sc), 0.0, dt, np.full(n, -1.0), sc.phase(t),
+                                        sc.interval_rates(t, dt), sc.orders, sc.amplitudes,
+                                        sc.phases)
+            assert_allclose(o, o1, rtol=1e-12, atol=1e-12)
+    assert not np.allclose(outs[0, :, 0], outs[2, :, 0])  # the plants do differ
+
+
+def test_voltage_mode_tracks_torque_mode():
+    """Voltage mode (eq 4.16 winding with the inner current loop, (R + K_p)/L = 2 pi 1 kHz):
+    the current follows T/K_t through the first-order lag a/(s + a), a = 2 pi f_c, and F_net stays
+    within 3 % (of its fluctuation) of the ideal-current-loop plant's."""
+    sc = Scenario(harmonics=())
+    fs, n = 4000.0, 800
+    dt = 1.0 / fs
+    t = np.arange(n) * dt
+    om = 2 * math.pi * 20
+    res = []
+    for mode in ("torque", "voltage"):
+        plant = ResonantEHA.proof_of_concept(motor_mode=mode)
+        cmd = -1.0 + 0.3 * np.sin(om * (t + dt / 2)) * np.sinc(om * dt / (2 * np.pi))
+        _, out = plant.advance_many(plant.reset(sc), 0.0, dt, cmd, sc.phase(t),
+                                    sc.interval_rates(t, dt), sc.orders, sc.amplitudes, sc.phases)
+        res.append(out)
+    f_t, f_v = res[0][n // 2:, 0], res[1][n // 2:, 0]
+    assert np.sqrt(np.mean((f_t - f_v) ** 2)) < 0.03 * np.std(f_t)
+    # exact sampled response of di/dt = a (T/K_t - i), a = 2 pi 1 kHz, to the held command
+    ic = OUTPUT_NAMES.index("current")
+    a = 2 * math.pi * 1000.0
+    i_ref = cmd / 0.355
+    i = np.empty(n)
+    prev = -1.0 / 0.355  # reset: the equilibrium current of the -1 N m offset
+    for k in range(n):
+        prev = math.exp(-a * dt) * prev + (1 - math.exp(-a * dt)) * i_ref[k]
+        i[k] = prev
+    assert_allclose(res[1][:, ic], i, rtol=0, atol=1e-6 * np.ptp(i_ref))
+    assert_allclose(np.mean(res[1][n // 2:, ic]), -1.0 / 0.355, rtol=0.01)  # T = K_t i
+
+
+def test_cavitation_floor_holds_at_large_amplitude():
+    """Section 6.1.3: at 26 Hz the low-pressure side cavitates. Drive 0.35 mm at 26 Hz
+    with -1 N m: the low line reaches the floor, never goes below it, and the run stays
+    finite (the smooth floor keeps the integrator going)."""
+    plant = ResonantEHA.proof_of_concept()
+    sc = Scenario(frequency_hz=26.0, amplitude_m=0.35e-3, harmonics=())
+    dt, n = 5e-4, 800
+    t = np.arange(n) * dt
+    _, out = plant.advance_many(plant.reset(sc), 0.0, dt, np.full(n, -1.0), sc.phase(t),
+                                sc.interval_rates(t, dt), sc.orders, sc.amplitudes, sc.phases)
+    floor = EHAParams.table_5_2().hydraulics.vapour_pressure
+    p_low = np.minimum(out[:, OUTPUT_NAMES.index("P1")], out[:, OUTPUT_NAMES.index("P2")])
+    assert np.all(np.isfinite(out))
+    assert p_low.min() >= floor
+    assert p_low.min() < floor + 0.5e5  # it does reach the floor (within 0.5 bar)
