@@ -160,7 +160,8 @@ def run(config: ExperimentConfig) -> dict:
                        "resonance sqrt(k2/I) is at 17 Hz, below the fundamental, so no "
                        "harmonic is resonantly amplified and the residual is the odd-harmonic "
                        "spectrum of the cavitation/refeeding clipping (3rd > 5th > 7th, at every "
-                       "fundamental tried from 15 to 35 Hz: see "
+                       "fundamental tried from 20 to 35 Hz where the secant iteration cancels "
+                       "the fundamental: see "
                        "refeeding_dominant_harmonic_by_frequency in the full run); the "
                        "thesis's input frequency and hose stiffness are not given"),
         })
@@ -177,6 +178,7 @@ def run(config: ExperimentConfig) -> dict:
             rx = cancel_fundamental(plants["refeeding"], fx, 1.0, 100, 8, 10, 1e-3 * f_input)
             ax_ = np.abs(rx["harmonics"])
             by_f[f"{fx:g}"] = {"dominant_harmonic": int(np.argmax(ax_[1:]) + 2),
+                               "fundamental_cancelled": bool(ax_[0] < 0.01 * f_input),
                                "residual_fundamental_n": float(ax_[0]),
                                "harmonics_n": ax_.tolist(),
                                "cancelling_torque_nm": float(abs(rx["torque"]))}
