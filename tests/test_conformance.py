@@ -96,7 +96,41 @@ def test_plant_conformance(package_name, name, module):
     cls = _load(package_name, name, module)
     if not isinstance(cls, type) or not all(hasattr(cls, a) for a in _PLANT_ATTRS):
         pytest.skip(f"{name} is not a Plant (acsr.protocols.Plant)")
-    make = _factory(name, cls)
+    _check_plant(_factory(name, cls))
+
+
+def _eha_variant(**kwargs):
+    def make():
+        from plants.eha import ResonantEHA
+
+        if kwargs.get("circuit") == "refeeding":
+            return ResonantEHA.table_4_2()
+        return ResonantEHA.proof_of_concept(**kwargs)
+
+    return make
+
+
+#: Further configurations of exported plants worth checking (module, factory).
+PLANT_VARIANTS = {
+    "ResonantEHA-refeeding-table_4_2": ("plants.eha", _eha_variant(circuit="refeeding")),
+    "ResonantEHA-voltage-mode": ("plants.eha", _eha_variant(motor_mode="voltage")),
+    "LinearPlant-zero-dof": ("plants.linear_plant", lambda: importlib.import_module(
+        "plants.linear_plant").LinearPlant(importlib.import_module("plants.linear")
+                                           .ZeroDOF.table_6_1())),
+}
+
+
+@pytest.mark.parametrize("variant", sorted(PLANT_VARIANTS))
+def test_plant_variant_conformance(variant):
+    module, make = PLANT_VARIANTS[variant]
+    try:
+        importlib.import_module(module)
+    except ImportError as exc:
+        pytest.skip(f"{module} not importable yet: {exc}")
+    _check_plant(make)
+
+
+def _check_plant(make):
     plant = make()
     assert isinstance(plant, Plant)
     for attr in ("input_names", "output_names", "sensor_names", "state_names"):
