@@ -45,7 +45,18 @@ THESIS = {
     "torque_nm_20hz": (0.64, "Table 6.2, simulation (experiment 0.57)"),
     "phase_deg_20hz": (-112.5, "Section 6.2: minimum at -115 deg (Fig 6.12) / -110 deg (Fig 6.14)"),
     "rms_ratio_vs_baseline_20hz": (0.25, "Section 6.3: RMS reduction up to a factor of four"),
+    "torque_nm_10hz_experiment": (0.98, "Table 6.2, experiment"),
+    "torque_nm_20hz_experiment": (0.57, "Table 6.2, experiment"),
+    "frictionless_active_torque_nm_20hz": (1.15, "Section 6.3: frictionless leak-free active "
+                                                 "EHA pushing 0.18 mm against 14.6 kN/mm"),
 }
+
+
+def frictionless_active_torque_nm(params, amplitude_m: float = 0.18e-3) -> float:
+    """Torque of a frictionless, leak-free, massless active EHA holding the strut spring
+    through ``amplitude_m`` [m]: ``(D / A) k X`` [N m] (Section 6.3's 1.15 N m)."""
+    return (params.pump.displacement / params.cylinder.piston_area
+            * params.strut_stiffness * amplitude_m)
 
 FS = 2000.0  # controller / hold rate [Hz]
 FINAL_SETTLE_REVS = 20
@@ -220,6 +231,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "fundamental_reduction_vs_passive_db_20hz": r20["fundamental_reduction_vs_passive_db"],
         "rms_ratio_vs_baseline_20hz": r20["rms_ratio_vs_baseline"],
         "rms_ratio_vs_passive_20hz": r20["rms_ratio_vs_passive"],
+        "frictionless_active_torque_nm_20hz": frictionless_active_torque_nm(_plant().params),
         "trials": r20["trials"],
         "trials_10hz": r10["trials"],
         "trials_total": sum(r.get("trials", 0) for r in rows),

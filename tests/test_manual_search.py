@@ -137,3 +137,13 @@ def test_holds_the_offset_alone_when_no_trial_beats_the_passive_device():
                  Scenario(duration_s=t_end + 0.2))
     assert not controller.outcome.improved
     np.testing.assert_allclose(r["command"][-50:], -1.0)  # offset only
+
+
+def test_frictionless_active_torque_section_6_3():
+    # Section 6.3: "the 1.15 Nm that would be required from a frictionless leak free active
+    # EHA pushing 0.18 mm against a 14.6 kN/mm spring with the experimental pump and
+    # hydraulic cylinder" (1.52 cm^3/rev, 550 mm^2, Table 5.2): (D/A) k X = 1.156 N m
+    from acsr.params import EHAParams
+    from experiments.manual_search import frictionless_active_torque_nm
+
+    assert math.isclose(frictionless_active_torque_nm(EHAParams.table_5_2()), 1.15, rel_tol=0.01)
