@@ -340,3 +340,23 @@ def test_cavitation_floor_holds_at_large_amplitude():
     assert np.all(np.isfinite(out))
     assert p_low.min() >= floor
     assert p_low.min() < floor + 0.5e5  # it does reach the floor (within 0.5 bar)
+
+
+def test_shaft_torque_is_command_plus_motor_inertia_torque():
+    """The published pump-shaft torque (T_ex of eq 5.5, sign of T) equals
+    T + I_m alpha_m + c_m omega_m (eq 4.18 on the motor side of the split shaft), checked
+    against finite differences of the recorded motor speed; what a QP constraint uses."""
+    plant = ResonantEHA.proof_of_concept(free_play=False)
+    sc = Scenario(harmonics=())
+    fs = 40000.0
+    dt, n = 1.0 / fs, 4000
+    t = np.arange(n) * dt
+    _, out = plant.advance_many(plant.reset(sc), 0.0, dt, np.full(n, -1.0), sc.phase(t),
+                                sc.interval_rates(t, dt), sc.orders, sc.amplitudes, sc.phases)
+    w = out[:, OUTPUT_NAMES.index("omega_m")]
+    alpha = np.gradient(w, dt)
+    info = plant.controller_info_data()
+    pred = -1.0 + info["motor_inertia"] * alpha + info["motor_viscous_friction"] * w
+    sh = out[:, OUTPUT_NAMES.index("shaft_torque")]
+    k = slice(n // 2, n - 2)
+    assert np.sqrt(np.mean((sh[k] - pred[k]) ** 2)) < 0.02 * np.std(sh[k])
