@@ -93,6 +93,10 @@ def evaluate(case: str, name: str, mode: str, settle_s: float, hold_s: float,
         "before": _window_db(res, passive, settle_s - 0.5, settle_s),
         "fallback": bool(ctl.fallback),
         "peak_torque_nm": float(np.max(np.abs(res["command"]))),
+        # torque-limited at the end? (then the attenuation is the motor's, not the law's)
+        "limit_active_at_end": bool(ctl.limit_active),
+        "rms_torque_last_10_rev_nm": float(np.sqrt(np.mean(
+            res["command"][res.time >= last10, 0] ** 2))),
     }
     from acsr import metrics as M
 
@@ -130,8 +134,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         key = f"{name}_{mode}"
         att.setdefault(case, {})[key] = {"during": r["during"], "after": r["after"],
                                          "before": r["before"]}
-        detail.setdefault(case, {})[key] = {"fallback": r["fallback"],
-                                            "peak_torque_nm": r["peak_torque_nm"]}
+        detail.setdefault(case, {})[key] = {k: r[k] for k in (
+            "fallback", "peak_torque_nm", "limit_active_at_end", "rms_torque_last_10_rev_nm")}
     np.savez(config.directory / "rotor_speed.npz",
              **{f"{c}__{n}_{m}": np.asarray(r["fundamental_per_revolution_n"])
                 for (c, n, m), r in zip(jobs, results)},
@@ -158,7 +162,10 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                   for k, v in CASES.items()},
         "deviations": [],
         "notes": ("Appendix A's slowed rotor is -20 %; the thesis has no closed-loop "
-                  "numbers to compare, so no deviations are recorded."),
+                  "numbers to compare, so no deviations are recorded. runs[case][...] "
+                  "says whether the torque limits (peak 6 N m, RMS 2.1 N m incl. the mean) "
+                  "were binding at the end: then the attenuation after the change is "
+                  "limited by the motor, not by the secondary-path estimate."),
     }
 
 
