@@ -183,6 +183,22 @@ def run(config: ExperimentConfig) -> dict:
                                "harmonics_n": ax_.tolist(),
                                "cancelling_torque_nm": float(abs(rx["torque"]))}
         summary["refeeding_dominant_harmonic_by_frequency"] = by_f
+        # Table 4.2 gives no hose bulk modulus (the preset borrows Table 5.2's 180 MPa):
+        # how much does the refeeding residual depend on it?
+        base = plants["refeeding"].params
+        sens = {}
+        for bh in (18e6, 60e6, 180e6):
+            pr = replace(base, refeeding=replace(base.refeeding, hose_bulk_modulus=bh))
+            ph = ResonantEHA(pr, circuit="refeeding", free_play=False)
+            rh = cancel_fundamental(ph, f0, dur, m, revs, iters, 1e-3 * f_input)
+            ah = np.abs(rh["harmonics"])
+            sens[f"{bh / 1e6:g}"] = {
+                "dominant_harmonic": int(np.argmax(ah[1:]) + 2),
+                "residual_rms_n": float(np.std(rh["outputs"][-revs * m:, 0])),
+                "residual_fundamental_n": float(ah[0]),
+                "final_accumulator_pressure_pa": float(rh["outputs"][-1, idx("P_acc")]),
+            }
+        summary["refeeding_hose_bulk_modulus_sensitivity_mpa"] = sens
     summary["deviations"] = deviations
     return summary
 
