@@ -111,6 +111,15 @@ def search_point(frequency_hz: float, settings: SearchSettings | None = None
     rms_best = metrics.rms(best, "F_net", revs)
     rms_passive = metrics.rms(passive, "F_net", revs)
     shaft = best.window("shaft_torque", revs) if "shaft_torque" in best else None
+    # cross-checks: the torque that nulls the fundamental in linear models
+    from plants import SingleDOF
+
+    t_single = complex(SingleDOF.table_6_1().torque_response(np.array([frequency_hz]))[0])
+    hp = passive.harmonics("F_net", 1, revs)
+    f_passive = complex(hp.amplitude[0] * np.exp(1j * hp.phase[0]))  # sine convention
+    g = complex(plant.secondary_path(np.array([frequency_hz]))[0, 0, 0])
+    t_lin = -f_passive / g / scenario.amplitude_m  # N m per m of input, like t_single
+    x = scenario.amplitude_m
     return {
         "frequency_hz": frequency_hz,
         "torque_nm": outcome.magnitude_nm,
@@ -141,6 +150,10 @@ def search_point(frequency_hz: float, settings: SearchSettings | None = None
         "shaft_torque_reversals_per_rev": (metrics.torque_reversals(shaft, 0.02) / revs
                                            if shaft is not None else None),
         "trials_with_shaft_reversal": sum(1 for t in outcome.trials if t.shaft_reversed),
+        "single_dof_null_torque_nm": abs(t_single) * x,
+        "single_dof_null_phase_deg": math.degrees(np.angle(t_single)),
+        "linearised_null_torque_nm": abs(t_lin) * x,
+        "linearised_null_phase_deg": math.degrees(np.angle(t_lin)),
         "trial_list": [[t.magnitude_nm, t.phase_deg, t.value] for t in outcome.trials],
         "passive_search_value_n": outcome.passive_value,
         "best_search_value_n": outcome.value,
@@ -218,7 +231,12 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     map_vals = np.array(_parallel(map_jobs, config.progress, "Fig 6.14 map")).reshape(
         len(mags), len(map_phases), 2)
 
+    # where the residual harmonics come from: the passive device without input harmonics
+    clean = _final_run(_plant(), Scenario(harmonics=()), 0.0, 0.0)
+    clean_h = metrics.harmonic_amplitudes(clean, "F_net", 5, FINAL_MEASURE_REVS)
+
     plant_seconds = sum(r.get("plant_seconds", 0.0) for r in rows) + closed.time[-1]
+    plant_seconds += clean.time[-1]
     plant_seconds += len(map_jobs) * (FINAL_SETTLE_REVS + FINAL_MEASURE_REVS) / 20.0
     plant_seconds += sum(tr["plant_seconds"] for tr in traces)
 
@@ -232,6 +250,11 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "rms_ratio_vs_baseline_20hz": r20["rms_ratio_vs_baseline"],
         "rms_ratio_vs_passive_20hz": r20["rms_ratio_vs_passive"],
         "frictionless_active_torque_nm_20hz": frictionless_active_torque_nm(_plant().params),
+        "passive_harmonics_without_input_harmonics_n_20hz": clean_h.tolist(),
+        "single_dof_null_torque_nm_20hz": r20["single_dof_null_torque_nm"],
+        "single_dof_null_phase_deg_20hz": r20["single_dof_null_phase_deg"],
+        "linearised_null_torque_nm_20hz": r20["linearised_null_torque_nm"],
+        "linearised_null_phase_deg_20hz": r20["linearised_null_phase_deg"],
         "trials": r20["trials"],
         "trials_10hz": r10["trials"],
         "trials_total": sum(r.get("trials", 0) for r in rows),
@@ -255,19 +278,29 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     }
     reason_t = ("optimum of the simulated Table 5.2 plant on the 0.14 N m grid (the grid "
                 "itself quantises the torque to multiples of 0.14 N m)")
+
+    def cross(r):
+        return (f"; linear cross-checks at {r['frequency_hz']:g} Hz: the thesis's own "
+                f"single-DOF fit (Table 6.1, eq 4.12) needs {r['single_dof_null_torque_nm']:.2f}"
+                f" N m at {r['single_dof_null_phase_deg']:.0f} deg, the plant linearised "
+                f"about -1 N m (-F_passive / G) {r['linearised_null_torque_nm']:.2f} N m at "
+                f"{r['linearised_null_phase_deg']:.0f} deg")
+
     devs = [
-        deviation("torque_nm_10hz", r10["torque_nm"], 1.04, reason_t),
-        deviation("torque_nm_20hz", r20["torque_nm"], 0.64, reason_t + "; near 20 Hz the "
-                  "dynamic torque that keeps the pump-shaft torque from reversing is small "
-                  "and beyond it the gear pump rattles in its free play (see "
-                  "trials_with_shaft_reversal)"),
+        deviation("torque_nm_10hz", r10["torque_nm"], 1.04, reason_t + cross(r10)),
+        deviation("torque_nm_20hz", r20["torque_nm"], 0.64, reason_t + cross(r20) + "; "
+                  "larger magnitudes make the pump-shaft torque reverse and the gear pump "
+                  "rattle in its free play (see trials_with_shaft_reversal)"),
         deviation("phase_deg_20hz", r20["phase_deg"], -112.5,
-                  "phase of the simulated optimum relative to the displacement input; the "
-                  "thesis does not define its phase reference", tolerance=0.05),
+                  "phase of the simulated optimum relative to the displacement input (the "
+                  "thesis does not define its reference)" + cross(r20), tolerance=0.05),
         deviation("rms_ratio_vs_baseline_20hz", r20["rms_ratio_vs_baseline"], 0.25,
-                  "the fundamental is cancelled but the harmonics (passive 2nd harmonic "
-                  "from the free play and the offset-biased pressures) are not: the search "
-                  "acts on the fundamental only, as in the thesis"),
+                  "the search cancels the fundamental only, as in the thesis; the residual "
+                  f"is the 2nd harmonic ({r20['best_harmonics_n'][1]:.0f} N): the input's 4 % "
+                  "2nd harmonic (Section 6.1.2) at 40 Hz lies above the passive notch, where "
+                  "the device amplifies it (the passive 2nd harmonic is "
+                  f"{r20['passive_harmonics_n'][1]:.0f} N with the input harmonics and "
+                  f"{clean_h[1]:.0f} N without them)"),
     ]
     summary["deviations"] = [d for d in devs if d is not None]
 
