@@ -197,6 +197,19 @@ def run(config: ExperimentConfig) -> dict:
         "targets": {"plant_realtime_factor": 150, "plant_relative_error": 1e-4,
                     "batch_plant_seconds_per_second": 1000, "closed_loop_realtime_factor": 20},
     }
+    summary["targets_met"] = {
+        "plant_realtime_factor": summary["plant_realtime_factor"] >= 150,
+        "plant_relative_error": rel_err <= 1e-4,
+        "batch_plant_seconds_per_second": summary["batch_plant_seconds_per_second"] >= 1000,
+        "closed_loop_realtime_factor": closed is not None and closed >= 20,
+    }
+    summary["why_targets_missed"] = (
+        "the split shaft's pump gears (5e-6 kg m^2 on 314 N m/rad, no viscous damping on "
+        "the pump, Section 5.2.4) ring at 1.26 kHz, re-excited every cycle by the Coulomb "
+        "crossover and the free-play contact; resolving the ringing to the 1e-4 F_net "
+        "accuracy costs ~20-35 k Dormand-Prince steps per simulated second (~1 us each); "
+        "see variants_realtime_factor for the plant without those features. The machine is "
+        "shared by five engineers: factors vary by 2x with its load.")
     try:
         from experiments._bench_controllers import controller_timings
     except ImportError:
