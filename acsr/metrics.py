@@ -9,6 +9,8 @@ rms_equivalent_amplitude             sqrt(2) x RMS: equals the amplitude of a pu
 baseline_strut_harmonics, baseline_strut_rms
                                      the baseline strut of eq 6.1 for the same input [N]
 attenuation_db                       20 log10(reference / value) [dB]
+fundamental_vs_baseline_db, rms_ratio_vs_baseline
+                                     a Result against eq 6.1 for its own scenario
 torque_peak, torque_rms, torque_harmonics
                                      of the command (or any torque signal) [N m]
 torque_reversals                     sign changes with a hysteresis band [-]
@@ -39,6 +41,8 @@ __all__ = [
     "baseline_strut_harmonics",
     "baseline_strut_rms",
     "attenuation_db",
+    "fundamental_vs_baseline_db",
+    "rms_ratio_vs_baseline",
     "torque_peak",
     "torque_rms",
     "torque_harmonics",
@@ -138,6 +142,31 @@ def baseline_strut_rms(scenario: Scenario, n: int = 5, **kwargs: Any) -> float:
     (``sqrt(sum F_h^2 / 2)``)."""
     f = baseline_strut_harmonics(scenario, n, **kwargs)
     return float(math.sqrt(np.sum(f**2) / 2.0))
+
+
+def _scenario_of(result: Result) -> Scenario:
+    try:
+        return Scenario.from_dict(result.metadata["scenario"])
+    except KeyError:
+        raise ValueError("the Result has no scenario in its metadata (simulate() stores "
+                         "one)") from None
+
+
+def fundamental_vs_baseline_db(result: Result, signal: str = "F_net",
+                               last_revolutions: float = 10, **baseline: Any) -> float:
+    """Attenuation of the fundamental of ``signal`` against the eq 6.1 baseline strut for
+    the result's own scenario [dB] (positive = below the baseline). ``baseline`` goes to
+    :func:`baseline_strut_harmonics` (``strut_stiffness``, ``strut_damping``)."""
+    ref = baseline_strut_harmonics(_scenario_of(result), 1, **baseline)[0]
+    return attenuation_db(fundamental(result, signal, last_revolutions), ref)
+
+
+def rms_ratio_vs_baseline(result: Result, signal: str = "F_net", last_revolutions: float = 10,
+                          n: int = 5, **baseline: Any) -> float:
+    """RMS of ``signal`` (mean removed) over the RMS of the eq 6.1 baseline strut for the
+    result's own scenario, orders 1..n [-] (Section 6.3's "factor of four" is 0.25)."""
+    return rms(result, signal, last_revolutions) / baseline_strut_rms(_scenario_of(result), n,
+                                                                      **baseline)
 
 
 def attenuation_db(value: float, reference: float) -> float:

@@ -97,3 +97,21 @@ def test_convergence_revolutions():
     burst = _result(np.sin(2 * math.pi * rev) * np.where(rev >= 79, 3.0, 1.0))
     burst.signals["rotor_phase"] = 2 * math.pi * rev
     assert math.isinf(metrics.convergence_revolutions(burst, final_revolutions=5))
+
+
+def test_result_against_the_baseline_of_its_own_scenario():
+    # a Result whose F_net is exactly the eq 6.1 baseline force, sine convention:
+    # attenuation 0 dB, RMS ratio 1; half of it: 6.02 dB and 0.5
+    s = Scenario(duration_s=1.0)
+    t = np.arange(1, 2001) / 2000.0
+    ph = 2 * math.pi * 20 * t
+    amps = metrics.baseline_strut_harmonics(s, 5)
+    y = sum(a * np.sin((h + 1) * ph) for h, a in enumerate(amps))
+    r = Result(t, {"F_net": y, "rotor_phase": ph}, {"scenario": s.to_dict()})
+    assert abs(metrics.fundamental_vs_baseline_db(r)) < 1e-9
+    assert math.isclose(metrics.rms_ratio_vs_baseline(r), 1.0, rel_tol=1e-12)
+    half = Result(t, {"F_net": 0.5 * y, "rotor_phase": ph}, {"scenario": s.to_dict()})
+    assert math.isclose(metrics.fundamental_vs_baseline_db(half), 6.0206, rel_tol=1e-4)
+    assert math.isclose(metrics.rms_ratio_vs_baseline(half), 0.5, rel_tol=1e-12)
+    with pytest.raises(ValueError, match="scenario"):
+        metrics.rms_ratio_vs_baseline(Result(t, {"F_net": y, "rotor_phase": ph}))
