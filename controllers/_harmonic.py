@@ -304,8 +304,13 @@ class HarmonicControllerBase:
         y = check_measurement(measurement, self.n_s, t, type(self).__name__)
         self.t = t
         new_rev = self.clock.update(rotor_phase)
-        self._sum += y
-        self._sum2 += y * y
+        if self.n_s == 1:
+            v = y[0]
+            self._sum[0] += v
+            self._sum2[0] += v * v
+        else:
+            self._sum += y
+            self._sum2 += y * y
         self._count += 1
         self._observe(rotor_phase, y)
         if new_rev:

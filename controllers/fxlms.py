@@ -161,6 +161,17 @@ class FxLMS(HarmonicControllerBase):
         else:
             self.limit_active = False
 
+    def _command(self, phase: float) -> np.ndarray:
+        if self.error == "kalman" and self.n_a == 1 and not self.fallback:
+            # reuse the estimator's cos/sin(k phi) row of this sample (same phase)
+            row = self.estimator._row
+            i0 = 1 if self.estimator.include_mean else 0
+            u = self.u[:, 0]
+            v = self.offset[0] + float(u.real @ row[i0::2] - u.imag @ row[i0 + 1::2])
+            if abs(v) <= self.info.torque_limit_nm:  # else (or NaN): the general path
+                return np.array([v])
+        return super()._command(phase)
+
     # -------------------------------------------------------------- analysis
     def convergence_condition(self, T_true: np.ndarray) -> np.ndarray:
         """Smallest real part of the eigenvalues of ``T_hat_k^H T_k`` per harmonic
