@@ -233,6 +233,9 @@ def evaluate(name: str, frequency_hz: float, duration_s: float, case: str = "def
                                                      for u in ctl.update_log] or [0.0])})
     out = _metrics(res, passive, sc, converge)
     out.update(extra)
+    from acsr import metrics as M
+
+    out["fundamental_per_revolution_n"] = M.fundamental_per_revolution(res).tolist()
     return out
 
 
@@ -289,6 +292,9 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         for n in (names_quick if config.quick else CONTROLLERS):
             jobs.append((n, f, dur, "default"))
     results = _run_cases(jobs, config)
+    np.savez(config.directory / "fundamental_per_revolution.npz",
+             **{f"{n}__{f:g}hz__{c}": np.asarray(r.pop("fundamental_per_revolution_n"))
+                for (n, f, _, c), r in zip(jobs, results)})
     table = {(j[0], j[1], j[3]): r for j, r in zip(jobs, results)}
 
     controllers = {n: table[(n, 20.0, "default")] for n in CONTROLLERS
@@ -335,7 +341,12 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                                "reason": "the search runs on this package's nonlinear plant "
                                          "model (Table 5.2 preset), whose loss and stiffness "
                                          "choices differ from the thesis's simulation"})
+    settings = {}
+    for n in ("fxlms", "hhc", "qp"):
+        ctl = make_controller(n)
+        settings[n] = ctl.describe()
     summary = {
+        "settings": settings,
         "frequency_hz": 20.0,
         "duration_s": dur,
         "controllers": controllers,
