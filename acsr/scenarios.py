@@ -73,6 +73,7 @@ class ConstantSpeed:
         return self.ratio_value * np.asarray(t, dtype=float)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-able form, ``{"kind": "constant", ...}``."""
         return {"kind": "constant", **asdict(self)}
 
 
@@ -114,6 +115,7 @@ class SpeedRamp:
         return t + self.change * (0.5 * tau**2 / self.duration_s + after)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-able form, ``{"kind": "ramp", ...}``."""
         return {"kind": "ramp", **asdict(self)}
 
 
@@ -148,9 +150,11 @@ class SpeedStep:
         return t + self.change * np.maximum(t - self.time_s, 0.0)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-able form, ``{"kind": "step", ...}``."""
         return {"kind": "step", **asdict(self)}
 
 
+#: Any rotor-speed schedule: ``ratio(t)`` [-] and ``integral(t)`` [s], vectorised.
 SpeedSchedule = Union[ConstantSpeed, SpeedRamp, SpeedStep]
 _SCHEDULES = {"constant": ConstantSpeed, "ramp": SpeedRamp, "step": SpeedStep}
 

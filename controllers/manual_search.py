@@ -208,6 +208,7 @@ class SearchOutcome:
         return math.radians(self.phase_deg)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-able form with the trial list and ``n_trials``."""
         d = asdict(self)
         d["trials"] = [asdict(t) for t in self.trials]
         d["n_trials"] = len(self.trials)
