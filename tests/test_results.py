@@ -95,3 +95,20 @@ def test_plot_returns_a_figure():
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+
+
+def test_matches_numpy_fft_on_arbitrary_data(rng):
+    # 100 samples per revolution, last 10 revolutions = 1000 samples: order h is FFT bin 10 h
+    fs, f = 2000.0, 20.0
+    t = np.arange(1, 3001) / fs
+    phase = 2 * math.pi * f * t
+    y = rng.standard_normal(t.size)
+    h, mean = harmonic_analysis(y, phase, 5, 10)
+    seg = y[-1000:]
+    spec = np.fft.rfft(seg) * 2 / seg.size  # cos/sin coefficients relative to sample 0
+    # phase of the window's first sample, to refer the FFT to phi (sine convention)
+    z = spec[[10, 20, 30, 40, 50]] * np.exp(-1j * np.arange(1, 6) * phase[-1000])
+    np.testing.assert_allclose(h.amplitude, np.abs(z), rtol=1e-10)
+    np.testing.assert_allclose(np.exp(1j * h.phase), np.exp(1j * (np.angle(z) + math.pi / 2)),
+                               atol=1e-9)
+    assert math.isclose(mean, seg.mean(), rel_tol=1e-10)
