@@ -12,14 +12,17 @@ to the numerical floor). ``controllers`` holds each controller's default configu
 (FxLMS/HHC: managed offset; QPAllocator: constraint on; passive and manual search: the
 fixed -1 N m of the thesis), ``by_frequency`` the same at 10, 15 and 25 Hz.
 
-The QPAllocator's pump-shaft torque prediction comes from the plant's own linearisation
-about the -1 N m equilibrium (:func:`shaft_torque_model`): the shaft torque of eq 5.5 is
-``T + I_m alpha_m + c_m omega_m`` and the rotor angle's harmonics follow the linear model
-from the measured force and the command.
+The QPAllocator's pump-shaft torque prediction ``tau_k = A_k z_k + B_k T_k`` is
+identified once per frequency from two open-loop runs of the plant
+(:func:`identify_shaft_torque_model`, what a rig with a shaft-torque transducer would do);
+the plant's linearisation (:func:`shaft_torque_model`) is the alternative, but its
+zero-velocity slope of the seal's Coulomb friction makes it predict the shaft torque
+about 2x wrong. ``shaft_model_check`` compares both with the simulated shaft torque.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Callable
 
@@ -87,13 +90,78 @@ def shaft_torque_model(plant: Any, offset_torque_nm: float = -1.0
     return model
 
 
+def _phasors(res: Any, signal: str, n: int = 5) -> np.ndarray:
+    """Phasors ``c_k`` (signal ``Re{c_k e^{i k phi}}``) of orders 1..n over the last 5
+    revolutions (``Result.harmonics`` is in the sine convention)."""
+    h = res.harmonics(signal, n, last_revolutions=5)
+    return (np.asarray(h.amplitude) * np.exp(1j * (np.asarray(h.phase) - math.pi / 2))).ravel()
+
+
+def identify_shaft_torque_model(plant: Any, frequency_hz: float = 20.0, mean_nm: float = -2.0,
+                                probe_nm: float = 0.3, seed: int = 0, n: int = 5
+                                ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """``(A, B)`` of ``tau = A z + B T`` identified from two open-loop runs of the plant
+    (what a rig with a shaft-torque transducer would do once): the disturbance alone and
+    the disturbance plus a probe of ``probe_nm`` [N m] at each order (seeded random
+    phases), both about a mean torque ``mean_nm`` [N m] that keeps the shaft loaded;
+    ``A = tau_a / z_a``, ``B = (tau_b - A z_b) / T_b`` per order. The callable returns
+    the values of orders 1..m for any frequency vector of length m (identified at
+    ``frequency_hz``; used as is when the rotor speed changes).
+
+    Why not the linearisation (:func:`shaft_torque_model`): linearised at rest, the piston
+    seal's Coulomb friction (eq 4.28) acts as its zero-velocity slope, a huge viscous
+    damper, so the linear passive force F/X is 8x the simulated one at 20 Hz (without
+    the friction it is 3.5x too small) and the predicted shaft torque is off by about 2x
+    (``compare_controllers`` summary ``shaft_model_check``).
+    """
+    from acsr import Scenario
+    from acsr.loop import run_open_loop
+
+    rng = np.random.default_rng(seed)
+    p = probe_nm * np.exp(1j * rng.uniform(0.0, 2 * math.pi, n))
+    orders = np.arange(1, n + 1)
+    out = []
+    for probe in (np.zeros(n), p):
+        sc = Scenario(frequency_hz=frequency_hz, duration_s=1.0, offset_torque_nm=mean_nm,
+                      seed=seed)
+        k = sc.n_samples(2000.0)
+        t = np.arange(k) / 2000.0
+        phi = sc.phase(t)
+        mid = 0.5 * (phi + sc.phase(t + 1 / 2000.0))  # mid-sample phase of the held value
+        cmd = mean_nm + (probe[:, None] * np.exp(1j * orders[:, None] * mid[None, :])
+                         ).real.sum(axis=0)
+        res = run_open_loop(plant, sc, cmd)
+        out.append((_phasors(res, "F_net", n), _phasors(res, "shaft_torque", n),
+                    _phasors(res, "command", n)))
+    (za, ta, _), (zb, tb, Tb) = out
+    A = ta / za
+    B = (tb - A * zb) / Tb
+
+    def model(frequency_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        m = len(np.atleast_1d(frequency_hz))
+        return A[:m].copy(), B[:m].copy()
+
+    model.identified = {"A": A, "B": B, "frequency_hz": frequency_hz, "mean_nm": mean_nm,
+                        "probe_nm": probe_nm}
+    return model
+
+
 class ShaftModelPlant:
     """A plant whose ``controller_info_data`` also publishes ``shaft_torque_model``
-    (everything else is the wrapped plant's)."""
+    (everything else is the wrapped plant's): ``"identified"`` by
+    :func:`identify_shaft_torque_model` at ``frequency_hz`` or ``"linearised"``
+    (:func:`shaft_torque_model`)."""
 
-    def __init__(self, plant: Any, offset_torque_nm: float = -1.0) -> None:
+    def __init__(self, plant: Any, offset_torque_nm: float = -1.0, kind: str = "identified",
+                 frequency_hz: float = 20.0) -> None:
         self._plant = plant
-        self._shaft = shaft_torque_model(plant, offset_torque_nm)
+        self.kind = kind
+        if kind == "identified":
+            self._shaft = identify_shaft_torque_model(plant, frequency_hz)
+        elif kind == "linearised":
+            self._shaft = shaft_torque_model(plant, offset_torque_nm)
+        else:
+            raise ValueError(f"ShaftModelPlant.kind = {kind!r}: 'identified' or 'linearised'")
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._plant, name)
@@ -104,14 +172,17 @@ class ShaftModelPlant:
         return data
 
     def describe(self) -> dict[str, Any]:
-        return {"name": type(self._plant).__name__, "shaft_torque_model": "linearised"}
+        return {"name": type(self._plant).__name__, "shaft_torque_model": self.kind}
 
 
-def default_plant() -> ShaftModelPlant:
-    """The proof-of-concept ResonantEHA (Table 5.2) with its linearised shaft model."""
+@functools.lru_cache(maxsize=8)
+def default_plant(frequency_hz: float = 20.0, kind: str = "identified") -> ShaftModelPlant:
+    """The proof-of-concept ResonantEHA (Table 5.2) publishing a shaft-torque model
+    identified at ``frequency_hz`` [Hz] (or linearised); cached per process (the plant
+    keeps no state between runs: ``simulate`` resets it)."""
     from plants import ResonantEHA
 
-    return ShaftModelPlant(ResonantEHA.proof_of_concept())
+    return ShaftModelPlant(ResonantEHA.proof_of_concept(), kind=kind, frequency_hz=frequency_hz)
 
 
 # --------------------------------------------------------------------------------------
@@ -195,7 +266,7 @@ def evaluate(name: str, frequency_hz: float, duration_s: float, case: str = "def
     from acsr import Scenario, simulate
     from acsr.loop import run_open_loop
 
-    plant = default_plant() if plant is None else plant
+    plant = default_plant(frequency_hz) if plant is None else plant
     kw = dict(scenario_kwargs or {})
     if case == "noisy":
         kw.setdefault("noise", NOISE_N)
@@ -329,6 +400,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                    + ("not excessive." if best["peak_torque_nm"] <= 6.0
                       and best["rms_torque_nm"] <= 2.1 else "beyond the motor's rating.")),
     }
+    shaft_check = _shaft_model_check(20.0, dur, config.seed)
     deviations = []
     ms = controllers.get("manual_search")
     if ms is not None and "magnitude_nm" in ms:
@@ -355,6 +427,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "by_frequency": by_frequency,
         "noisy": {"noise_n": NOISE_N, "controllers": noisy},
         "harmonic_torque_nm": harmonic_torque,
+        "shaft_model_check": shaft_check,
         "best_adaptive_controller": best_name,
         "targets": _targets(best, controllers["qp"]),
         "thesis": {"rms_ratio_vs_baseline_best": 0.25,
@@ -368,6 +441,28 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     }
     _figure(summary, config)
     return summary
+
+
+def _shaft_model_check(frequency_hz: float, duration_s: float, seed: int) -> dict[str, Any]:
+    """Shaft-torque phasors predicted by both models vs simulated, in a QPAllocator run
+    (measured F_net and command phasors in, pump-shaft torque out) [N m]."""
+    import controllers as C
+    from acsr import Scenario, simulate
+
+    plant = default_plant(frequency_hz)
+    res = simulate(plant, C.QPAllocator(), Scenario(frequency_hz=frequency_hz,
+                                                     duration_s=duration_s, seed=seed))
+    z, T, tau = (_phasors(res, s) for s in ("F_net", "command", "shaft_torque"))
+    f = frequency_hz * np.arange(1, 6)
+    out = {"simulated_abs_nm": np.abs(tau).tolist(),
+           "simulated_phase_deg": np.degrees(np.angle(tau)).tolist()}
+    for kind, model in (("identified", plant._shaft),
+                        ("linearised", shaft_torque_model(plant._plant))):
+        A, B = model(f)
+        pred = A * z + B * T
+        out[f"{kind}_abs_nm"] = np.abs(pred).tolist()
+        out[f"{kind}_phase_deg"] = np.degrees(np.angle(pred)).tolist()
+    return out
 
 
 def _figure(summary: dict[str, Any], config: ExperimentConfig) -> None:
