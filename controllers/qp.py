@@ -55,8 +55,10 @@ class QPAllocator(HHC):
     ``tau0_k = P_k u_k - I (k w)^2 G_k X_k``. In general the plant may publish
     ``plant_data["shaft_torque_model"]``: a callable ``f [Hz] (m,) -> (A, B)`` with
     ``tau_k = A_k z_k + B_k T_k`` (pump-shaft torque phasor from the sensor and torque
-    phasors; e.g. from a linearisation of the nonlinear plant, see
-    ``experiments.compare_controllers.with_shaft_model``). ``shaft_model="model"`` uses
+    phasors; e.g. identified from open-loop runs of the nonlinear plant or from its
+    linearisation, see ``experiments.compare_controllers.identify_shaft_torque_model``
+    and ``shaft_torque_model``; on the proof-of-concept EHA the identified one predicts
+    the shaft fundamental within about 20 %, the linearised one about 2x wrong). ``shaft_model="model"`` uses
     that key, or derives ``(A, B)`` as above from ``plant_data`` keys ``motor_inertia``
     [kg m^2], ``gear_ratio`` [rad/m], ``hydraulic_stiffness`` [N m/rad] and
     ``passive_force`` (callable); ``"command"`` bounds the command itself (``tau = T``);
