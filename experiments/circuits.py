@@ -14,7 +14,6 @@ SingleDOF null torque (eq 4.12). Each trial restarts from the same equilibrium.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import replace
 
 import numpy as np
@@ -204,9 +203,7 @@ def run(config: ExperimentConfig) -> dict:
 
 
 # python -m runs this file as __main__: register it under its package name for make_main
-_MODULE = __spec__.name if __name__ == "__main__" and __spec__ is not None else __name__
-sys.modules.setdefault(_MODULE, sys.modules[__name__])
-main = make_main(_MODULE, run)
+main = make_main(__name__, run)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -28,7 +28,6 @@ for the same input; Section 6.3: "up to a factor of four", i.e. 0.25), ``trials`
 from __future__ import annotations
 
 import math
-import sys
 from typing import Any
 
 import numpy as np
@@ -399,9 +398,7 @@ def _figures(config, rows, traces, summary) -> None:
     save_figure(fig, config.directory, "fig_6_15_active")
 
 
-_MODULE = __spec__.name if __name__ == "__main__" and __spec__ is not None else __name__
-sys.modules.setdefault(_MODULE, sys.modules[__name__])
-main = make_main(_MODULE, run)
+main = make_main(__name__, run)
 
 if __name__ == "__main__":
     raise SystemExit(main())

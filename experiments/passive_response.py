@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from typing import Any
 
 import numpy as np
@@ -336,9 +335,7 @@ def _figures(config, f, fund, rms, base, harm, f_rej, fund_rej, band, f_min,
 
 
 # ``python -m experiments.passive_response`` runs this file as __main__: name it properly
-_MODULE = __spec__.name if __name__ == "__main__" and __spec__ is not None else __name__
-sys.modules.setdefault(_MODULE, sys.modules[__name__])
-main = make_main(_MODULE, run)
+main = make_main(__name__, run)
 
 if __name__ == "__main__":
     raise SystemExit(main())
