@@ -353,7 +353,8 @@ class HarmonicControllerBase:
     def _on_revolution(self, t: float, rotor_speed: float) -> None:  # pragma: no cover
         pass
 
-    def _adapt(self, t: float, phase: float, speed: float, y: np.ndarray) -> None:  # pragma: no cover
+    def _adapt(self, t: float, phase: float, speed: float,
+               y: np.ndarray) -> None:  # pragma: no cover - hook
         pass
 
     def _update_offset(self) -> None:

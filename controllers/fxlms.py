@@ -220,7 +220,8 @@ class FxLMS(HarmonicControllerBase):
 
     def describe(self) -> dict[str, Any]:
         """Settings for result metadata."""
-        return {"step_size_per_rev": self.step_size, "error": self.error, "leakage_per_rev": self.leakage,
+        return {"step_size_per_rev": self.step_size, "error": self.error,
+                "leakage_per_rev": self.leakage,
                 "offset": self.offset_mode, "offset_margin_nm": self.offset_margin_nm,
                 "start_revolutions": self.start_revolutions,
                 "secondary_path_gain_factor": self.secondary_path.gain_factor,

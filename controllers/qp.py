@@ -58,7 +58,8 @@ class QPAllocator(HHC):
     phasors; e.g. identified from open-loop runs of the nonlinear plant or from its
     linearisation, see ``experiments.compare_controllers.identify_shaft_torque_model``
     and ``shaft_torque_model``; on the proof-of-concept EHA the identified one predicts
-    the shaft fundamental within about 20 %, the linearised one about 2x wrong). ``shaft_model="model"`` uses
+    the shaft fundamental within about 20 %, the linearised one about 2x wrong).
+    ``shaft_model="model"`` uses
     that key, or derives ``(A, B)`` as above from ``plant_data`` keys ``motor_inertia``
     [kg m^2], ``gear_ratio`` [rad/m], ``hydraulic_stiffness`` [N m/rad] and
     ``passive_force`` (callable); ``"command"`` bounds the command itself (``tau = T``);

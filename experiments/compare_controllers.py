@@ -1,4 +1,4 @@
-"""Passive, manual search, FxLMS, Kalman+HHC and QPAllocator on the nonlinear proof-of-concept EHA at 10-25 Hz.
+"""Passive, manual search, FxLMS, Kalman+HHC and QPAllocator on the nonlinear EHA, 10-25 Hz.
 
 Every controller runs with its no-argument defaults (no tuning per case) on
 :class:`plants.ResonantEHA.proof_of_concept` driven by the thesis's test
@@ -321,8 +321,11 @@ def _run_cases(jobs: list[tuple], config: ExperimentConfig) -> list[dict[str, An
         return [one(j) for j in jobs]
     from tqdm.auto import tqdm
 
+    # the importable function (not __main__'s copy) so that worker processes can unpickle it
+    from experiments.compare_controllers import evaluate as ev
+
     it = tqdm(jobs, desc="compare_controllers", disable=not config.progress)
-    return Parallel(n_jobs=2)(delayed(evaluate)(n, f, d, c, False, config.seed)
+    return Parallel(n_jobs=2)(delayed(ev)(n, f, d, c, False, config.seed)
                               for n, f, d, c in it)
 
 

@@ -1,4 +1,4 @@
-"""Secondary-path phase error (-120..120 deg) and gain error (x0.5..x2): where FxLMS and HHC converge and diverge, measured on the nonlinear EHA.
+"""Secondary-path phase (-120..120 deg) and gain (x0.5..x2) errors: where FxLMS and HHC converge.
 
 Each run is the default scenario at 20 Hz on the proof-of-concept ResonantEHA with the
 controller's defaults and the managed offset (so that the gear-pump free play does not
@@ -132,6 +132,13 @@ def _bisect(fn, lo: float, hi: float, n: int) -> tuple[float, float]:
     return lo, hi
 
 
+def _importable_evaluate():
+    """``evaluate`` from the importable module (not ``__main__``'s copy), for joblib."""
+    from experiments.robustness import evaluate as ev
+
+    return ev
+
+
 def run(config: ExperimentConfig) -> dict[str, Any]:
     """Run the sweep; return the summary."""
     from joblib import Parallel, delayed
@@ -150,7 +157,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     else:
         from tqdm.auto import tqdm
 
-        results = par(delayed(evaluate)(n, p, g, dur, config.seed)
+        ev = _importable_evaluate()
+        results = par(delayed(ev)(n, p, g, dur, config.seed)
                       for n, p, g in tqdm(jobs, desc="robustness", disable=not config.progress))
     grid = {n: {"phase_deg": [], "attenuation_db": [], "stable": [], "fallback": []}
             for n in names}

@@ -1,4 +1,4 @@
-"""Rotor-speed ramps (-10 %, -20 % over 2 s) and a +5 % step: attenuation with the secondary path fixed at nominal speed, re-evaluated, or identified.
+"""Rotor-speed ramps (-10/-20 % in 2 s), +5 % step: secondary path fixed, re-evaluated, identified.
 
 Slowed-rotor flight (Appendix A: -20 %). Each controller first converges at the nominal
 20 Hz for ``settle_s``; the speed then ramps over 2 s (or steps) and holds. The
@@ -105,6 +105,13 @@ def evaluate(case: str, name: str, mode: str, settle_s: float, hold_s: float,
     return out
 
 
+def _importable_evaluate():
+    """``evaluate`` from the importable module (not ``__main__``'s copy), for joblib."""
+    from experiments.rotor_speed import evaluate as ev
+
+    return ev
+
+
 def run(config: ExperimentConfig) -> dict[str, Any]:
     """Run the rotor-speed study; return the summary."""
     if config.quick:
@@ -125,7 +132,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         from joblib import Parallel, delayed
         from tqdm.auto import tqdm
 
-        results = Parallel(n_jobs=2)(delayed(evaluate)(c, n, m, settle, hold, config.seed)
+        ev = _importable_evaluate()
+        results = Parallel(n_jobs=2)(delayed(ev)(c, n, m, settle, hold, config.seed)
                                      for c, n, m in tqdm(jobs, desc="rotor_speed",
                                                          disable=not config.progress))
     att: dict[str, dict[str, Any]] = {}
