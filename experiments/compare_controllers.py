@@ -12,12 +12,11 @@ to the numerical floor). ``controllers`` holds each controller's default configu
 (FxLMS/HHC: managed offset; QPAllocator: constraint on; passive and manual search: the
 fixed -1 N m of the thesis), ``by_frequency`` the same at 10, 15 and 25 Hz.
 
-The QPAllocator's pump-shaft torque prediction ``tau_k = A_k z_k + B_k T_k`` is
-identified once per frequency from two open-loop runs of the plant
-(:func:`identify_shaft_torque_model`, what a rig with a shaft-torque transducer would do);
-the plant's linearisation (:func:`shaft_torque_model`) is the alternative, but its
-zero-velocity slope of the seal's Coulomb friction makes it predict the shaft torque
-about 2x wrong. ``shaft_model_check`` compares both with the simulated shaft torque.
+The QPAllocator's pump-shaft torque prediction ``tau_k = A_k z_k + B_k T_k`` comes from
+the plant's linearisation about the -1 N m equilibrium (:func:`shaft_torque_model`);
+:func:`identify_shaft_torque_model` (two open-loop runs, what a rig with a shaft-torque
+transducer would do) is the alternative. ``shaft_model_check`` compares both with the
+simulated shaft torque; see :func:`default_plant` for why the linearised one is used.
 """
 
 from __future__ import annotations
@@ -152,7 +151,7 @@ class ShaftModelPlant:
     :func:`identify_shaft_torque_model` at ``frequency_hz`` or ``"linearised"``
     (:func:`shaft_torque_model`)."""
 
-    def __init__(self, plant: Any, offset_torque_nm: float = -1.0, kind: str = "identified",
+    def __init__(self, plant: Any, offset_torque_nm: float = -1.0, kind: str = "linearised",
                  frequency_hz: float = 20.0) -> None:
         self._plant = plant
         self.kind = kind
@@ -176,10 +175,19 @@ class ShaftModelPlant:
 
 
 @functools.lru_cache(maxsize=8)
-def default_plant(frequency_hz: float = 20.0, kind: str = "identified") -> ShaftModelPlant:
-    """The proof-of-concept ResonantEHA (Table 5.2) publishing a shaft-torque model
-    identified at ``frequency_hz`` [Hz] (or linearised); cached per process (the plant
-    keeps no state between runs: ``simulate`` resets it)."""
+def default_plant(frequency_hz: float = 20.0, kind: str = "linearised") -> ShaftModelPlant:
+    """The proof-of-concept ResonantEHA (Table 5.2) publishing a shaft-torque model,
+    linearised (default) or identified at ``frequency_hz`` [Hz]; cached per process (the
+    plant keeps no state between runs: ``simulate`` resets it).
+
+    Why linearised by default although it predicts the 20 Hz shaft fundamental about 2x
+    low (``shaft_model_check``): the identified model is closer at 20 Hz (about 20 %) but
+    depends strongly on the operating point where the shaft unloads during the
+    identification runs; at 25 Hz it made the QPAllocator's shaft constraint infeasible
+    (slack 0.93 N m) and the control fail (1.3 dB, 19 reversals per 10 revolutions),
+    where the linearised one gives 44 dB and none. The non-reversal measured with the
+    linearised model is therefore owed partly to the margin and the sum-of-amplitudes
+    bound, not to an accurate prediction."""
     from plants import ResonantEHA
 
     return ShaftModelPlant(ResonantEHA.proof_of_concept(), kind=kind, frequency_hz=frequency_hz)
@@ -459,8 +467,8 @@ def _shaft_model_check(frequency_hz: float, duration_s: float, seed: int) -> dic
     f = frequency_hz * np.arange(1, 6)
     out = {"simulated_abs_nm": np.abs(tau).tolist(),
            "simulated_phase_deg": np.degrees(np.angle(tau)).tolist()}
-    for kind, model in (("identified", plant._shaft),
-                        ("linearised", shaft_torque_model(plant._plant))):
+    for kind, model in (("linearised", plant._shaft),
+                        ("identified", identify_shaft_torque_model(plant._plant, frequency_hz))):
         A, B = model(f)
         pred = A * z + B * T
         out[f"{kind}_abs_nm"] = np.abs(pred).tolist()
