@@ -36,7 +36,7 @@ from plants._components import (
     pump_flows,
     smooth_floor,
 )
-from plants.poppet import N_CONST as POPPET_N, poppet_derivatives, poppet_flow
+from plants.poppet import N_CONST as POPPET_N, poppet_derivatives, poppet_flow_seated
 
 # ---- parameter vector ----------------------------------------------------------------
 P_IM = 0          # motor-side inertia [kg m^2]
@@ -74,7 +74,8 @@ P_RIGID = 31      # 1.0: rigid shaft (no split shaft), 0.0: split shaft of eq 5.
 P_KP = 32         # current-loop proportional gain [V/A]
 P_PREF = 33       # reference pressure for the compression energy [Pa]
 P_NINT = 34       # number of leading states integrated (7, 8, 14 or 24; see eha._pack)
-P_METHOD = 35     # 0.0: Dormand-Prince 5(4), 1.0: Dormand-Prince 8(5,3)
+P_METHOD = 35     # 0.0: Dormand-Prince 5(4) with kink location, 1.0: Dormand-Prince 8(5,3),
+                  # 2.0: Dormand-Prince 5(4) without kink location
 P_VALVE = 36      # start of the packed poppet constants (plants.poppet)
 N_PARAM = P_VALVE + POPPET_N
 
@@ -116,6 +117,18 @@ OUTPUT_NAMES = (
     "Q_c2", "Q_1f",
 )
 N_OUT = len(OUTPUT_NAMES)
+
+# ---- debug counters (integrate_interval's ``counters``) ---------------------------------
+CNT_STEPS = 0      # attempted steps (accepted + rejected by the error test)
+CNT_REJECTED = 1   # steps rejected by the error test
+CNT_RHS = 2        # right-hand-side evaluations
+CNT_KINK = 3       # attempts abandoned because they crossed a kink (redone to end on it)
+CNT_LIMIT = 4      # CNT_LIMIT + j: steps whose error norm is dominated by state j
+N_COUNTERS = CNT_LIMIT + N_ERR
+
+#: kink location ignores crossings in the first KINK_MIN_FRACTION of a step (a step that
+#: starts on a kink it has just been placed at)
+KINK_MIN_FRACTION = 1e-6
 
 # Dormand-Prince 5(4) tableau
 A21 = 1.0 / 5.0
@@ -221,7 +234,7 @@ def rhs_core(y, dy, p, command, x, xd, out):
     qc2 = 0.0
     e_valve = 0.0
     if refeed:
-        c = p[P_VALVE:P_VALVE + POPPET_N]
+        c = p[P_VALVE:]  # the poppet constants (a view, N_CONST long)
         a1, b1, c1 = poppet_derivatives(y[S_XV1], y[S_VV1], y[S_Q01], pac, p1, c)
         a2, b2, c2 = poppet_derivatives(y[S_XV2], y[S_VV2], y[S_Q02], pac, p2, c)
         dy[S_XV1] = a1
@@ -230,8 +243,10 @@ def rhs_core(y, dy, p, command, x, xd, out):
         dy[S_XV2] = a2
         dy[S_VV2] = b2
         dy[S_Q02] = c2
-        qc1 = poppet_flow(y[S_VV1], y[S_Q01], c)  # eq 3.11
-        qc2 = poppet_flow(y[S_VV2], y[S_Q02], c)
+        # eq 3.11 with the displacement term only off the seat (plants.poppet docstring:
+        # the seat penetration of a shut valve displaces no fluid)
+        qc1 = poppet_flow_seated(y[S_XV1], y[S_VV1], y[S_Q01], c)
+        qc2 = poppet_flow_seated(y[S_XV2], y[S_VV2], y[S_Q02], c)
         e_valve = (pac - p1) * qc1 + (pac - p2) * qc2
     else:
         for k in range(S_XV1, S_Q02 + 1):
@@ -354,17 +369,151 @@ def _check(y, bound):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _sincos_small(d):
+    """sin(d), cos(d); for |d| <= 0.05 by their Taylor series to d^11 / d^10 (truncation
+    below 1e-19 relative, i.e. the library values to rounding), otherwise the library."""
+    if abs(d) > 0.05:
+        return math.sin(d), math.cos(d)
+    d2 = d * d
+    s = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0
+                                                                      * (1.0 - d2 / 110.0)))))
+    c = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0
+                                                                 * (1.0 - d2 / 90.0))))
+    return s, c
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _drive_stage(s0, c0, dphi, omega, orders, amplitudes, phases, use_int, iorders, ca, sa):
+    """x [m], x_dot [m/s] of the drive at the fundamental phase ``phi0 + dphi`` given
+    ``s0, c0 = sin(phi0), cos(phi0)``: one rotation by the small ``dphi`` instead of a
+    library sin/cos per call (same values as :func:`_drive_xv` to rounding)."""
+    if not use_int:
+        phi = math.atan2(s0, c0) + dphi
+        x = 0.0
+        xd = 0.0
+        for k in range(orders.shape[0]):
+            arg = orders[k] * phi + phases[k]
+            x += amplitudes[k] * math.sin(arg)
+            xd += amplitudes[k] * orders[k] * omega * math.cos(arg)
+        return x, xd
+    sd, cd = _sincos_small(dphi)
+    s1 = s0 * cd + c0 * sd
+    c1 = c0 * cd - s0 * sd
+    x = 0.0
+    xd = 0.0
+    sn = 0.0
+    cn = 1.0
+    n = 0
+    for k in range(iorders.shape[0]):
+        while n < iorders[k]:  # sin((n+1) phi), cos((n+1) phi)
+            sn, cn = sn * c1 + cn * s1, cn * c1 - sn * s1
+            n += 1
+        x += ca[k] * sn + sa[k] * cn
+        xd += n * omega * (ca[k] * cn - sa[k] * sn)
+    return x, xd
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _use_recurrence(orders, amplitudes, phases):
+    use_int, iorders, ca, sa, nmax = _drive_coefficients(orders, amplitudes, phases)
+    if use_int:  # the recurrence needs the orders ascending
+        for a_ in range(iorders.shape[0] - 1):
+            if iorders[a_ + 1] < iorders[a_]:
+                use_int = False
+    return use_int, iorders, ca, sa
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _hermite_root(g0, g1, d0, d1):
+    """Root in (0, 1) of the cubic Hermite interpolant with values g0, g1 (opposite signs)
+    and scaled slopes d0, d1 (derivative times the step) at the ends: linear guess, then
+    safeguarded Newton on the cubic."""
+    th = g0 / (g0 - g1)
+    lo = 0.0
+    hi = 1.0
+    for _ in range(4):
+        s = th
+        h00 = (1.0 + 2.0 * s) * (1.0 - s) ** 2
+        h10 = s * (1.0 - s) ** 2
+        h01 = s * s * (3.0 - 2.0 * s)
+        h11 = s * s * (s - 1.0)
+        g = h00 * g0 + h10 * d0 + h01 * g1 + h11 * d1
+        if (g > 0.0) == (g0 > 0.0):
+            lo = s
+        else:
+            hi = s
+        dg = (6.0 * s * s - 6.0 * s) * (g0 - g1) + (3.0 * s * s - 4.0 * s + 1.0) * d0 \
+            + (3.0 * s * s - 2.0 * s) * d1
+        s_new = s - g / dg if dg != 0.0 else 0.5 * (lo + hi)
+        if not (lo < s_new < hi):
+            s_new = 0.5 * (lo + hi)
+        th = s_new
+    return th
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _kink_fraction(y, yn, k1, k7, h, p):
+    """Fraction of the step [t, t + h] at which the first kink of the right-hand side is
+    crossed (free-play edges of eq 5.5, ends of the pump-friction crossover band), or 2.0
+    if the step crosses none. Switching functions: ``twist -+ theta_Fp`` and
+    ``c omega_p - F_c+``, ``c omega_p + F_c-``; located on their cubic Hermite interpolants
+    (slopes from the stage derivatives k1, k7)."""
+    th = 2.0
+    rigid = p[P_RIGID] > 0.5
+    if not rigid and p[P_FP] > 0.0:
+        g0 = y[S_THM] - y[S_THP]
+        g1 = yn[S_THM] - yn[S_THP]
+        d0 = h * (k1[S_THM] - k1[S_THP])
+        d1 = h * (k7[S_THM] - k7[S_THP])
+        for edge in (p[P_FP], -p[P_FP]):
+            a = g0 - edge
+            b = g1 - edge
+            if (a > 0.0) != (b > 0.0):
+                th = min(th, _hermite_root(a, b, d0, d1))
+    if p[P_FC_POS] > 0.0 or p[P_FC_NEG] > 0.0:
+        c = p[P_FC_GRAD]
+        jw = S_WM if rigid else S_WP
+        g0 = c * y[jw]
+        g1 = c * yn[jw]
+        d0 = h * c * k1[jw]
+        d1 = h * c * k7[jw]
+        for edge in (p[P_FC_POS], -p[P_FC_NEG]):
+            a = g0 - edge
+            b = g1 - edge
+            if (a > 0.0) != (b > 0.0):
+                th = min(th, _hermite_root(a, b, d0, d1))
+    return th
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes, phases,
-                       rtol, scale, bound, max_steps, out):
+                       rtol, scale, bound, max_steps, out, k1=None, k1_valid=False,
+                       counters=None):
     """Integrate ``y`` in place from ``t0`` to ``t0 + dt`` [s]; fill ``out`` at the end.
 
     ``scale`` (N_ERR,) gives each state's absolute scale: the error weight is
     ``rtol * (scale + |y|)`` (angles: ``rtol * scale``, their absolute value is
     irrelevant). Returns (status, n_steps, t_reached).
+
+    ``k1`` (N_STATE,), if given, holds the derivative at ``(t0, y)`` when ``k1_valid``
+    (first-same-as-last across sample boundaries with an unchanged command and a
+    continuous drive) and receives the derivative at the end. The step size continues
+    from ``y[S_H]``. The drive is evaluated by rotating sin/cos of the step's start phase
+    by each stage's small phase increment (:func:`_drive_stage`). ``counters`` (int64,
+    N_COUNTERS), if given, accumulates the CNT_* counts (steps, rejections, rhs
+    evaluations, kink cuts, the state that dominates each step's error norm).
+
+    Kink location (``P_METHOD`` 0): a trial step whose end lies across a free-play edge or
+    an end of the pump-friction crossover band (:func:`_kink_fraction`) is abandoned and
+    redone to end at the crossing, so that no step straddles a kink of the rhs; the step
+    size then continues from the value before the cut. Same rhs, only the step placement
+    changes.
     """
     n = int(p[P_NINT])
     n_err = min(n, N_ERR)
-    k1 = np.empty(N_STATE)
+    if k1 is None:
+        k1 = np.empty(N_STATE)
+        k1_valid = False
     k2 = np.empty(N_STATE)
     k3 = np.empty(N_STATE)
     k4 = np.empty(N_STATE)
@@ -373,58 +522,107 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
     k7 = np.empty(N_STATE)
     yt = y.copy()
     yn = y.copy()
+    # error weights: 1/(rtol scale) for the angles, otherwise per step
     t = t0
     t_end = t0 + dt
     h = y[S_H]
     if not (h > 0.0) or h > dt:
         h = min(dt, 1e-5)
-    use_int, iorders, ca, sa, nmax = _drive_coefficients(orders, amplitudes, phases)
-    if use_int:  # the recurrence needs the orders ascending
-        for a_ in range(iorders.shape[0] - 1):
-            if iorders[a_ + 1] < iorders[a_]:
-                use_int = False
-    _rhs_drive(t, y, k1, p, command, t0, phase0, omega, orders, amplitudes, phases, use_int,
-               iorders, ca, sa, nmax, out)
+    use_int, iorders, ca, sa = _use_recurrence(orders, amplitudes, phases)
+    s0 = math.sin(phase0)
+    c0 = math.cos(phase0)
+    rhs_calls = 0
+    if not k1_valid:
+        x, xd = _drive_stage(s0, c0, 0.0, omega, orders, amplitudes, phases, use_int, iorders,
+                             ca, sa)
+        rhs_core(y, k1, p, command, x, xd, out)
+        rhs_calls += 1
     steps = 0
+    rejected = 0
+    kink_cuts = 0
+    locate = p[P_METHOD] < 0.5
+    cut = False
+    cut_pending = False
+    last = False
+    shortened = False
+    h_try = h
     h_min = 1e-14 * max(1.0, abs(t_end))
     err_old = 1e-4
+    tol_end = 1e-15 * max(1.0, abs(t_end))
     while t < t_end:
         if steps >= max_steps:
             return 4, steps, t
-        last = False
-        if t + h >= t_end - 1e-15 * max(1.0, abs(t_end)):
-            h_try = t_end - t
-            last = True
+        if cut_pending:  # redo the step to end at the located kink (h_try set below)
+            cut_pending = False
+            last = False
+            shortened = True
         else:
-            h_try = h
+            cut = False
+            last = False
+            rem = t_end - t
+            if t + h >= t_end - tol_end:
+                h_try = rem
+                last = True
+            elif t + 2.0 * h >= t_end - tol_end:
+                h_try = 0.5 * rem  # two equal steps instead of a full one and a sliver
+            else:
+                h_try = h
+            shortened = h_try < h
+        # drive phase at the step start relative to phase0, and its sin/cos
+        dphi0 = omega * (t - t0)
+        ss, cs = _sincos_small(dphi0)
+        sp = s0 * cs + c0 * ss
+        cp = c0 * cs - s0 * ss
+        wh = omega * h_try
         for j in range(n):
             yt[j] = y[j] + h_try * A21 * k1[j]
-        _rhs_drive(t + C2 * h_try, yt, k2, p, command, t0, phase0, omega, orders, amplitudes,
-                   phases, use_int, iorders, ca, sa, nmax, out)
+        x, xd = _drive_stage(sp, cp, C2 * wh, omega, orders, amplitudes, phases, use_int,
+                             iorders, ca, sa)
+        rhs_core(yt, k2, p, command, x, xd, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A31 * k1[j] + A32 * k2[j])
-        _rhs_drive(t + C3 * h_try, yt, k3, p, command, t0, phase0, omega, orders, amplitudes,
-                   phases, use_int, iorders, ca, sa, nmax, out)
+        x, xd = _drive_stage(sp, cp, C3 * wh, omega, orders, amplitudes, phases, use_int,
+                             iorders, ca, sa)
+        rhs_core(yt, k3, p, command, x, xd, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A41 * k1[j] + A42 * k2[j] + A43 * k3[j])
-        _rhs_drive(t + C4 * h_try, yt, k4, p, command, t0, phase0, omega, orders, amplitudes,
-                   phases, use_int, iorders, ca, sa, nmax, out)
+        x, xd = _drive_stage(sp, cp, C4 * wh, omega, orders, amplitudes, phases, use_int,
+                             iorders, ca, sa)
+        rhs_core(yt, k4, p, command, x, xd, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A51 * k1[j] + A52 * k2[j] + A53 * k3[j] + A54 * k4[j])
-        _rhs_drive(t + C5 * h_try, yt, k5, p, command, t0, phase0, omega, orders, amplitudes,
-                   phases, use_int, iorders, ca, sa, nmax, out)
+        x, xd = _drive_stage(sp, cp, C5 * wh, omega, orders, amplitudes, phases, use_int,
+                             iorders, ca, sa)
+        rhs_core(yt, k5, p, command, x, xd, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A61 * k1[j] + A62 * k2[j] + A63 * k3[j] + A64 * k4[j]
                                     + A65 * k5[j])
-        _rhs_drive(t + h_try, yt, k6, p, command, t0, phase0, omega, orders, amplitudes,
-                   phases, use_int, iorders, ca, sa, nmax, out)
+        if last:
+            x, xd = _drive_stage(s0, c0, omega * dt, omega, orders, amplitudes, phases,
+                                 use_int, iorders, ca, sa)
+        else:
+            x, xd = _drive_stage(sp, cp, wh, omega, orders, amplitudes, phases, use_int,
+                                 iorders, ca, sa)
+        rhs_core(yt, k6, p, command, x, xd, out)
         for j in range(n):
             yn[j] = y[j] + h_try * (B1 * k1[j] + B3 * k3[j] + B4 * k4[j] + B5 * k5[j]
                                     + B6 * k6[j])
-        _rhs_drive(t + h_try, yn, k7, p, command, t0, phase0, omega, orders, amplitudes,
-                   phases, use_int, iorders, ca, sa, nmax, out)
+        rhs_core(yn, k7, p, command, x, xd, out)
+        rhs_calls += 6
+        # kink location: a step that crosses a kink of the rhs is redone to end on it
+        if locate and not cut:
+            th = _kink_fraction(y, yn, k1, k7, h_try, p)
+            if KINK_MIN_FRACTION < th < 1.0 and th * h_try > 1e3 * h_min:
+                h_try = th * h_try
+                cut = True
+                cut_pending = True
+                steps += 1
+                kink_cuts += 1
+                continue
         # error estimate (RMS over the physical states)
         acc = 0.0
+        jmax = 0
+        rmax = 0.0
         for j in range(n_err):
             e = h_try * (E1 * k1[j] + E3 * k3[j] + E4 * k4[j] + E5 * k5[j] + E6 * k6[j]
                          + E7 * k7[j])
@@ -433,8 +631,15 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
             else:
                 w = rtol * (scale[j] + max(abs(y[j]), abs(yn[j])))
             r = e / w
-            acc += r * r
+            r2 = r * r
+            acc += r2
+            if counters is not None and r2 > rmax:
+                rmax = r2
+                jmax = j
         err = math.sqrt(acc / n_err)
+        if counters is not None:
+            counters[CNT_STEPS] += 1
+            counters[CNT_LIMIT + jmax] += 1
         if not math.isfinite(err):
             # a non-finite trial: shrink hard; report if it persists at the minimum step
             if h_try <= h_min:
@@ -460,16 +665,21 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
                 fac = min(5.0, max(0.2, fac))
             err_old = max(err, 1e-4)
             h_new = h_try * fac
-            if not last:
-                h = h_new
+            if shortened:  # a step shortened to meet the sample end: keep the longer
+                h = max(h, h_new)
             else:
-                h = max(h, h_new) if h_try < h else h_new
+                h = h_new
             y[S_H] = h
         else:
+            rejected += 1
             fac = max(0.2, 0.9 * err ** (-0.2))
             h = h_try * fac
             if h < h_min:
                 return 3, steps, t
+    if counters is not None:
+        counters[CNT_REJECTED] += rejected
+        counters[CNT_RHS] += rhs_calls
+        counters[CNT_KINK] += kink_cuts
     return 0, steps, t
 
 
@@ -580,31 +790,45 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _integrate(y, t0, dt, p, command, phase0, omega, orders, amplitudes, phases, rtol, scale,
-               bound, max_steps, out):
+               bound, max_steps, out, k1, k1_valid, counters):
     """Dispatch on the method flag P_METHOD (0: Dormand-Prince 5(4), 1: 8(5,3))."""
-    if p[P_METHOD] > 0.5:
+    if 0.5 < p[P_METHOD] < 1.5:
         return integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
                                       phases, rtol, scale, bound, max_steps, out)
     return integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes, phases,
-                              rtol, scale, bound, max_steps, out)
+                              rtol, scale, bound, max_steps, out, k1, k1_valid, counters)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def advance_many_kernel(y, t0, dt, commands, phase0, omega, orders, amplitudes, phases, p,
-                        rtol, scale, bound, max_steps, outputs):
+def advance_many_counted(y, t0, dt, commands, phase0, omega, orders, amplitudes, phases, p,
+                         rtol, scale, bound, max_steps, outputs, counters, fsal=False):
     """Run ``n = commands.shape[0]`` samples; outputs (n, N_OUT) at each sample's end.
 
+    The step size always continues across samples. With ``fsal`` the derivative at a
+    sample end is reused at the next sample's start when the command is unchanged and the
+    drive continues (same rate, phase continuous); measured saving 1 of ~37 rhs calls per
+    sample (~3 %), but the result then differs from :meth:`advance` from the state alone
+    in the last bits, so it is off by default. ``counters`` as in :func:`integrate_interval`.
     Returns (status, failing sample index or n, time reached [s], total steps).
     """
     out = np.empty(N_OUT)
+    k1 = np.zeros(N_STATE)
     total = 0
+    valid = False
     for k in range(commands.shape[0]):
         tk = t0 + k * dt
+        if k > 0:
+            ph_prev = phase0[k - 1] + omega[k - 1] * dt
+            valid = (valid and commands[k] == commands[k - 1] and omega[k] == omega[k - 1]
+                     and abs(phase0[k] - ph_prev) <= 1e-12 * max(1.0, abs(ph_prev)))
         if p[P_VOLTAGE] < 0.5:
             y[S_I] = commands[k] / p[P_KT]  # torque mode: the current follows the command
         status, steps, t = _integrate(y, tk, dt, p, commands[k], phase0[k], omega[k],
                                       orders, amplitudes, phases, rtol, scale, bound,
-                                      max_steps, out)
+                                      max_steps, out, k1, valid, counters)
+        # k1 now holds the derivative at the sample end; reusing it is off (fsal=False)
+        # so that advance() from the state alone reproduces advance_many bit for bit
+        valid = fsal and not (0.5 < p[P_METHOD] < 1.5)
         total += steps
         if status != 0:
             return status, k, t, total
@@ -614,6 +838,14 @@ def advance_many_kernel(y, t0, dt, commands, phase0, omega, orders, amplitudes, 
         for j in range(N_OUT):
             outputs[k, j] = out[j]
     return 0, commands.shape[0], t0 + commands.shape[0] * dt, total
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def advance_many_kernel(y, t0, dt, commands, phase0, omega, orders, amplitudes, phases, p,
+                        rtol, scale, bound, max_steps, outputs):
+    """:func:`advance_many_counted` without counters."""
+    return advance_many_counted(y, t0, dt, commands, phase0, omega, orders, amplitudes,
+                                phases, p, rtol, scale, bound, max_steps, outputs, None)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -630,8 +862,11 @@ def advance_one_kernel(y, t0, dt, command, phase0, omega, orders, amplitudes, ph
             return 5, t0
     if p[P_VOLTAGE] < 0.5:
         y[S_I] = command / p[P_KT]
+    k1 = np.empty(N_STATE)
+    counters = np.zeros(N_COUNTERS, dtype=np.int64)
     status, steps, t = _integrate(y, t0, dt, p, command, phase0, omega, orders,
-                                  amplitudes, phases, rtol, scale, bound, max_steps, out)
+                                  amplitudes, phases, rtol, scale, bound, max_steps, out, k1,
+                                  False, counters)
     if status == 0:
         xe, xde, _ = drive_displacement(dt, phase0, omega, orders, amplitudes, phases)
         y[S_X] = xe

@@ -213,7 +213,7 @@ class ResonantEHA:
                  leakage: bool = True, cavitation: bool = True, split_shaft: bool = True,
                  rtol: float = 2e-7, current_loop_bandwidth_hz: float = 1000.0,
                  cavitation_width: float = 1e4, energy: bool = False,
-                 method: str = "dopri5") -> None:
+                 method: str = "dopri5", locate_kinks: bool = True) -> None:
         if not isinstance(params, EHAParams):
             raise ValueError(f"params must be an EHAParams, got {type(params).__name__}")
         if circuit not in ("enclosed", "refeeding"):
@@ -246,6 +246,7 @@ class ResonantEHA:
         if method not in ("dopri5", "dop853"):
             raise ValueError(f"method = {method!r}: expected 'dopri5' or 'dop853'")
         self.method = method
+        self.locate_kinks = bool(locate_kinks)
         self.max_steps = 200_000
         self._p = self._pack()
         self._scale = _SCALE.copy()
@@ -272,7 +273,7 @@ class ResonantEHA:
                     split_shaft=self.split_shaft, rtol=self.rtol,
                     current_loop_bandwidth_hz=self.current_loop_bandwidth_hz,
                     cavitation_width=self.cavitation_width, energy=self.energy,
-                    method=self.method)
+                    method=self.method, locate_kinks=self.locate_kinks)
         opts.update(kwargs)
         return type(self)(**opts)
 
@@ -340,7 +341,8 @@ class ResonantEHA:
         else:
             n_int = K.S_SAC + 1
         p[K.P_NINT] = float(n_int)
-        p[K.P_METHOD] = 1.0 if self.method == "dop853" else 0.0
+        p[K.P_METHOD] = (1.0 if self.method == "dop853" else
+                         0.0 if self.locate_kinks else 2.0)
         return p
 
     @property

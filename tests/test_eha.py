@@ -17,6 +17,7 @@ from acsr.protocols import Drive, Plant
 from acsr.scenarios import Scenario
 from plants import ResonantEHA
 from plants import _components as C
+from plants import _eha_kernel as K
 from plants.eha import OUTPUT_NAMES, STATE_NAMES, PlantDivergedError, free_play_study
 
 D = 1.52e-6 / (2 * math.pi)  # Table 5.2 pump displacement [m^3/rad]
@@ -360,3 +361,17 @@ def test_shaft_torque_is_command_plus_motor_inertia_torque():
     sh = out[:, OUTPUT_NAMES.index("shaft_torque")]
     k = slice(n // 2, n - 2)
     assert np.sqrt(np.mean((sh[k] - pred[k]) ** 2)) < 0.02 * np.std(sh[k])
+
+
+def test_seated_check_valve_displaces_no_fluid():
+    """Refeeding circuit: a check valve pressed into its seat (lift < 0) passes only its
+    orifice flow q0, the face-displacement term A_Va v of eq 3.11 applies off the seat
+    (plants.poppet.poppet_flow_seated): no phantom flow from seat penetration."""
+    plant = ResonantEHA.table_4_2()
+    y = plant.equilibrium(-1.0)
+    area = plant.parameter_vector[K.P_VALVE + 0]
+    y[K.S_XV1], y[K.S_VV1], y[K.S_Q01] = -1e-5, 0.05, 1e-9
+    y[K.S_XV2], y[K.S_VV2], y[K.S_Q02] = 1e-5, 0.05, 1e-9
+    out = plant.outputs(y)
+    assert out[OUTPUT_NAMES.index("Q_c1")] == 1e-9
+    assert_allclose(out[OUTPUT_NAMES.index("Q_c2")], 1e-9 + area * 0.05, rtol=1e-12)
