@@ -383,18 +383,30 @@ def _sincos_small(d):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _drive_stage(s0, c0, dphi, omega, orders, amplitudes, phases, use_int, iorders, ca, sa):
+def _use_recurrence(orders, amplitudes, phases):
+    use_int, iorders, ca, sa, nmax = _drive_coefficients(orders, amplitudes, phases)
+    if use_int:  # the recurrence needs the orders ascending
+        for a_ in range(iorders.shape[0] - 1):
+            if iorders[a_ + 1] < iorders[a_]:
+                use_int = False
+    return use_int, iorders, ca, sa
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _drive_stage(s0, c0, dphi, omega, dc, use_int):
     """x [m], x_dot [m/s] of the drive at the fundamental phase ``phi0 + dphi`` given
     ``s0, c0 = sin(phi0), cos(phi0)``: one rotation by the small ``dphi`` instead of a
-    library sin/cos per call (same values as :func:`_drive_xv` to rounding)."""
+    library sin/cos per call (same values as :func:`_drive_xv` to rounding). ``dc`` is
+    :func:`_drive_table` (one array, so that a call costs one reference count)."""
+    m = dc.shape[1]
     if not use_int:
         phi = math.atan2(s0, c0) + dphi
         x = 0.0
         xd = 0.0
-        for k in range(orders.shape[0]):
-            arg = orders[k] * phi + phases[k]
-            x += amplitudes[k] * math.sin(arg)
-            xd += amplitudes[k] * orders[k] * omega * math.cos(arg)
+        for k in range(m):
+            arg = dc[3, k] * phi + dc[5, k]
+            x += dc[4, k] * math.sin(arg)
+            xd += dc[4, k] * dc[3, k] * omega * math.cos(arg)
         return x, xd
     sd, cd = _sincos_small(dphi)
     s1 = s0 * cd + c0 * sd
@@ -403,24 +415,31 @@ def _drive_stage(s0, c0, dphi, omega, orders, amplitudes, phases, use_int, iorde
     xd = 0.0
     sn = 0.0
     cn = 1.0
-    n = 0
-    for k in range(iorders.shape[0]):
-        while n < iorders[k]:  # sin((n+1) phi), cos((n+1) phi)
+    n = 0.0
+    for k in range(m):
+        while n < dc[0, k]:  # sin((n+1) phi), cos((n+1) phi)
             sn, cn = sn * c1 + cn * s1, cn * c1 - sn * s1
-            n += 1
-        x += ca[k] * sn + sa[k] * cn
-        xd += n * omega * (ca[k] * cn - sa[k] * sn)
+            n += 1.0
+        x += dc[1, k] * sn + dc[2, k] * cn
+        xd += n * omega * (dc[1, k] * cn - dc[2, k] * sn)
     return x, xd
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _use_recurrence(orders, amplitudes, phases):
-    use_int, iorders, ca, sa, nmax = _drive_coefficients(orders, amplitudes, phases)
-    if use_int:  # the recurrence needs the orders ascending
-        for a_ in range(iorders.shape[0] - 1):
-            if iorders[a_ + 1] < iorders[a_]:
-                use_int = False
-    return use_int, iorders, ca, sa
+def _drive_table(orders, amplitudes, phases):
+    """(use_int, table): rows integer orders, a cos psi, a sin psi, orders, amplitudes,
+    phases; ``use_int`` when the orders are integers 1..64 in ascending order."""
+    use_int, iorders, ca, sa = _use_recurrence(orders, amplitudes, phases)
+    m = orders.shape[0]
+    dc = np.empty((6, m))
+    for k in range(m):
+        dc[0, k] = iorders[k]
+        dc[1, k] = ca[k]
+        dc[2, k] = sa[k]
+        dc[3, k] = orders[k]
+        dc[4, k] = amplitudes[k]
+        dc[5, k] = phases[k]
+    return use_int, dc
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -528,13 +547,12 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
     h = y[S_H]
     if not (h > 0.0) or h > dt:
         h = min(dt, 1e-5)
-    use_int, iorders, ca, sa = _use_recurrence(orders, amplitudes, phases)
+    use_int, dc = _drive_table(orders, amplitudes, phases)
     s0 = math.sin(phase0)
     c0 = math.cos(phase0)
     rhs_calls = 0
     if not k1_valid:
-        x, xd = _drive_stage(s0, c0, 0.0, omega, orders, amplitudes, phases, use_int, iorders,
-                             ca, sa)
+        x, xd = _drive_stage(s0, c0, 0.0, omega, dc, use_int)
         rhs_core(y, k1, p, command, x, xd, out)
         rhs_calls += 1
     steps = 0
@@ -576,33 +594,27 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
         wh = omega * h_try
         for j in range(n):
             yt[j] = y[j] + h_try * A21 * k1[j]
-        x, xd = _drive_stage(sp, cp, C2 * wh, omega, orders, amplitudes, phases, use_int,
-                             iorders, ca, sa)
+        x, xd = _drive_stage(sp, cp, C2 * wh, omega, dc, use_int)
         rhs_core(yt, k2, p, command, x, xd, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A31 * k1[j] + A32 * k2[j])
-        x, xd = _drive_stage(sp, cp, C3 * wh, omega, orders, amplitudes, phases, use_int,
-                             iorders, ca, sa)
+        x, xd = _drive_stage(sp, cp, C3 * wh, omega, dc, use_int)
         rhs_core(yt, k3, p, command, x, xd, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A41 * k1[j] + A42 * k2[j] + A43 * k3[j])
-        x, xd = _drive_stage(sp, cp, C4 * wh, omega, orders, amplitudes, phases, use_int,
-                             iorders, ca, sa)
+        x, xd = _drive_stage(sp, cp, C4 * wh, omega, dc, use_int)
         rhs_core(yt, k4, p, command, x, xd, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A51 * k1[j] + A52 * k2[j] + A53 * k3[j] + A54 * k4[j])
-        x, xd = _drive_stage(sp, cp, C5 * wh, omega, orders, amplitudes, phases, use_int,
-                             iorders, ca, sa)
+        x, xd = _drive_stage(sp, cp, C5 * wh, omega, dc, use_int)
         rhs_core(yt, k5, p, command, x, xd, out)
         for j in range(n):
             yt[j] = y[j] + h_try * (A61 * k1[j] + A62 * k2[j] + A63 * k3[j] + A64 * k4[j]
                                     + A65 * k5[j])
         if last:
-            x, xd = _drive_stage(s0, c0, omega * dt, omega, orders, amplitudes, phases,
-                                 use_int, iorders, ca, sa)
+            x, xd = _drive_stage(s0, c0, omega * dt, omega, dc, use_int)
         else:
-            x, xd = _drive_stage(sp, cp, wh, omega, orders, amplitudes, phases, use_int,
-                                 iorders, ca, sa)
+            x, xd = _drive_stage(sp, cp, wh, omega, dc, use_int)
         rhs_core(yt, k6, p, command, x, xd, out)
         for j in range(n):
             yn[j] = y[j] + h_try * (B1 * k1[j] + B3 * k3[j] + B4 * k4[j] + B5 * k5[j]
