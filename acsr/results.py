@@ -26,6 +26,8 @@ from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
+from acsr._io import pyplot, to_jsonable
+
 __all__ = ["Result", "Harmonics", "harmonic_analysis"]
 
 _TWO_PI = 2.0 * math.pi
@@ -246,7 +248,7 @@ class Result:
             arrays[f"signal/{k}"] = v
         for k, v in self.diagnostics.items():
             arrays[f"diag/{k}"] = v
-        arrays["metadata_json"] = np.array(json.dumps(_jsonable(self.metadata)))
+        arrays["metadata_json"] = np.array(json.dumps(to_jsonable(self.metadata, fallback=repr)))
         np.savez_compressed(path, **arrays)
         return path
 
@@ -271,7 +273,7 @@ class Result:
         signals : tuple[str, ...] | None
             Names to plot; default ``F_net`` and ``command`` (those present).
         """
-        plt = _pyplot()
+        plt = pyplot()
         if signals is None:
             signals = tuple(s for s in ("F_net", "command", "P1", "P2") if s in self.signals)
             signals = signals or self.names[:2]
@@ -290,35 +292,3 @@ class Result:
         if title:
             axes[0].set_title(str(title))
         return fig
-
-
-def _pyplot():
-    """matplotlib.pyplot, with the Agg backend when there is no display."""
-    import os
-
-    import matplotlib
-
-    if not os.environ.get("DISPLAY") and not os.environ.get("MPLBACKEND"):
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (np.bool_, bool)):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else str(v)
-    if obj is None or isinstance(obj, (str, int)):
-        return obj
-    return repr(obj)

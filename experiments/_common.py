@@ -9,15 +9,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import os
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-import numpy as np
+from acsr._io import pyplot, to_jsonable
 
 __all__ = [
     "ExperimentConfig",
@@ -60,39 +58,6 @@ class ExperimentConfig:
         d = Path(self.out) / self.name
         d.mkdir(parents=True, exist_ok=True)
         return d
-
-
-def pyplot():
-    """matplotlib.pyplot with a non-interactive backend when there is no display."""
-    import matplotlib
-
-    if not os.environ.get("DISPLAY") and not os.environ.get("MPLBACKEND"):
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def to_jsonable(obj: Any) -> Any:
-    """numpy scalars/arrays, tuples and Paths -> plain JSON types; NaN/inf rejected."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, (np.bool_, bool)):
-        return bool(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        if not math.isfinite(v):
-            return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
-        return v
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 def write_summary(directory: Path, summary: dict[str, Any]) -> Path:

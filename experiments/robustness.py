@@ -84,7 +84,6 @@ def evaluate(name: str, phase_deg: float, gain: float, duration_s: float,
 
 def _quasi_static(name: str, phase_deg: float) -> bool:
     """Stable on the quasi-static harmonic plant with the EHA's path (fast)."""
-    import controllers as C
     from controllers._harmonic import simulate_quasi_static
     from plants import ResonantEHA
 
