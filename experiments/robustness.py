@@ -26,6 +26,7 @@ e^{iD}``, stable for ``cos D > tau alpha sin^2 D``: 76.3 deg.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -82,13 +83,27 @@ def evaluate(name: str, phase_deg: float, gain: float, duration_s: float,
             "stable": stable}
 
 
+@functools.lru_cache(maxsize=1)
+def _quasi_static_plant() -> tuple[np.ndarray, np.ndarray]:
+    """The EHA's model path T (orders 1..5 at 20 Hz) and its passive F_net harmonics d
+    [N] from a 1 s passive run of the default scenario, as cosine phasors (the
+    controllers' convention: a sin(theta + p) = Re{a e^(i(p - pi/2)) e^(i theta)})."""
+    from acsr import Scenario, simulate
+    from plants import ResonantEHA
+
+    plant = ResonantEHA.proof_of_concept()
+    T = plant.secondary_path(20.0 * np.arange(1, 6))[:, 0, 0]
+    h = simulate(plant, None, Scenario(duration_s=1.0)).harmonics("F_net", n=5,
+                                                                   last_revolutions=10)
+    d = np.asarray(h.amplitude) * np.exp(1j * (np.asarray(h.phase) - np.pi / 2))
+    return T, d
+
+
 def _quasi_static(name: str, phase_deg: float) -> bool:
     """Stable on the quasi-static harmonic plant with the EHA's path (fast)."""
     from controllers._harmonic import simulate_quasi_static
-    from plants import ResonantEHA
 
-    T = ResonantEHA.proof_of_concept().secondary_path(20.0 * np.arange(1, 6))[:, 0, 0]
-    d = np.array([1456, 1880, 526, 250, 142], complex)  # passive harmonics [N]
+    T, d = _quasi_static_plant()
     # fixed offset: the adaptation law alone, before the managed limits bind
     ctl = _controller(name, phase_deg, 1.0, offset="fixed")
     out = simulate_quasi_static(ctl, T, d, revolutions=80)
