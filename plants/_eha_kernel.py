@@ -130,6 +130,18 @@ N_COUNTERS = CNT_LIMIT + N_ERR
 #: starts on a kink it has just been placed at)
 KINK_MIN_FRACTION = 1e-6
 
+# ---- rows of the integrator's work array (one 2-D array: one reference count per call) --
+R_Y = 0        # state at the step start
+R_YT = 1       # stage state
+R_YN = 2       # state at the step end
+R_K1 = 3       # R_K1 .. R_K1 + 6: the seven stage derivatives
+R_OUT = 10     # outputs
+R_P = 11       # parameter vector
+R_SCALE = 12   # error scales (N_ERR)
+R_BOUND = 13   # divergence bounds (N_ERR)
+N_ROWS = 14
+N_WIDTH = max(N_PARAM, N_STATE, N_OUT)
+
 # Dormand-Prince 5(4) tableau
 A21 = 1.0 / 5.0
 A31, A32 = 3.0 / 40.0, 9.0 / 40.0
@@ -159,137 +171,150 @@ R8_E5 = np.ascontiguousarray(_d8.E5)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _energy_rates(dy, p, p_elec, i, t_motor, wm, wp, t_c, dp, p1, p2, pac, f_fc, xd, x,
+def _energy_rates(W, rdy, p_elec, i, t_motor, wm, wp, t_c, dp, p1, p2, pac, f_fc, xd, x,
                   ds1, ds2, ds_ac, e_valve):
     """Power flows [W] integrated into the energy accumulators S_E_*."""
-    dy[S_E_ELEC] = p_elec
-    dy[S_E_R] = p[P_R] * i * i
-    dy[S_E_MOTOR] = t_motor * wm
-    dy[S_E_VISC] = p[P_CM] * wm * wm + (p[P_CP] * wm * wm if p[P_RIGID] > 0.5 else 0.0)
-    dy[S_E_PUMP] = t_c * wp + (0.0 if p[P_RIGID] > 0.5 else p[P_CP] * wp * wp)
-    k_il = p[P_KIL_POS] if dp >= 0.0 else p[P_KIL_NEG]
-    dy[S_E_LEAK] = ((k_il + p[P_KLC]) * dp * dp
-                    + p[P_KEL] * ((p1 - pac) ** 2 + (p2 - pac) ** 2))
-    dy[S_E_PFRIC] = f_fc * xd
-    dy[S_E_GEAR] = -p[P_A] * dp * xd
-    v1 = p[P_V1] + p[P_A] * x
-    v2 = p[P_V2] - p[P_A] * x
-    pref = p[P_PREF]
-    dy[S_E_COMP] = ((p1 - pref) * v1 / p[P_B] * ds1 + (p2 - pref) * v2 / p[P_B] * ds2
-                    + (pac - pref) * p[P_VHO] / p[P_BHO] * ds_ac)
-    dy[S_E_VALVE] = e_valve
+    W[rdy, S_E_ELEC] = p_elec
+    W[rdy, S_E_R] = W[R_P, P_R] * i * i
+    W[rdy, S_E_MOTOR] = t_motor * wm
+    W[rdy, S_E_VISC] = W[R_P, P_CM] * wm * wm + (W[R_P, P_CP] * wm * wm if W[R_P, P_RIGID] > 0.5 else 0.0)
+    W[rdy, S_E_PUMP] = t_c * wp + (0.0 if W[R_P, P_RIGID] > 0.5 else W[R_P, P_CP] * wp * wp)
+    k_il = W[R_P, P_KIL_POS] if dp >= 0.0 else W[R_P, P_KIL_NEG]
+    W[rdy, S_E_LEAK] = ((k_il + W[R_P, P_KLC]) * dp * dp
+                    + W[R_P, P_KEL] * ((p1 - pac) ** 2 + (p2 - pac) ** 2))
+    W[rdy, S_E_PFRIC] = f_fc * xd
+    W[rdy, S_E_GEAR] = -W[R_P, P_A] * dp * xd
+    v1 = W[R_P, P_V1] + W[R_P, P_A] * x
+    v2 = W[R_P, P_V2] - W[R_P, P_A] * x
+    pref = W[R_P, P_PREF]
+    W[rdy, S_E_COMP] = ((p1 - pref) * v1 / W[R_P, P_B] * ds1 + (p2 - pref) * v2 / W[R_P, P_B] * ds2
+                    + (pac - pref) * W[R_P, P_VHO] / W[R_P, P_BHO] * ds_ac)
+    W[rdy, S_E_VALVE] = e_valve
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _rhs_rows(W, ry, rdy, command, x, xd):
+    """:func:`rhs_core` on rows of the work array ``W`` (:data:`R_P` parameters, row ``ry``
+    state, row ``rdy`` derivative, :data:`R_OUT` outputs): one array argument, so that a
+    call costs one reference count instead of four."""
+    refeed = W[R_P, P_REFEED] > 0.5
+    d = W[R_P, P_D]
+    # -- pressures with the smooth cavitation floor (absolute) ------------------------
+    p1, g1 = smooth_floor(W[ry, S_S1], W[R_P, P_PV], W[R_P, P_PW])
+    p2, g2 = smooth_floor(W[ry, S_S2], W[R_P, P_PV], W[R_P, P_PW])
+    pac, gac = smooth_floor(W[ry, S_SAC], W[R_P, P_PV], W[R_P, P_PW])
+    dp = p1 - p2
+    # -- motor, eq 4.16-4.18 -------------------------------------------------------------
+    kt = W[R_P, P_KT]
+    if W[R_P, P_VOLTAGE] > 0.5:
+        i = W[ry, S_I]
+        i_ref = command / kt
+        # inner current loop with back-EMF feed-forward: E = R i_ref - K_C w + K_p (i_ref - i)
+        e = W[R_P, P_R] * i_ref - W[R_P, P_KC] * W[ry, S_WM] + W[R_P, P_KP] * (i_ref - i)
+        W[rdy, S_I] = (e + W[R_P, P_KC] * W[ry, S_WM] - W[R_P, P_R] * i) / W[R_P, P_L]  # eq 4.16 (omega_e = -w)
+        p_elec = e * i
+    else:
+        i = command / kt  # ideal current loop
+        W[rdy, S_I] = 0.0
+        p_elec = W[R_P, P_R] * i * i - W[R_P, P_KC] * W[ry, S_WM] * i  # R i^2 + back-EMF power
+    t_motor = -kt * i  # eq 4.17, acting on the rotor in the +theta sense
+    # -- shaft, pump gears, eq 4.18, 5.5, 5.6 ------------------------------------------
+    wm = W[ry, S_WM]
+    t_pump = d * dp  # pressure torque on the pump gears, eq 5.6
+    if W[R_P, P_RIGID] > 0.5:
+        w = wm
+        t_c = pump_coulomb_friction(w, W[R_P, P_FC_POS], W[R_P, P_FC_NEG], W[R_P, P_FC_GRAD])
+        inertia = W[R_P, P_IM] + W[R_P, P_IP]
+        acc = (t_motor - (W[R_P, P_CM] + W[R_P, P_CP]) * w - t_c - t_pump) / inertia  # eq 4.18
+        W[rdy, S_THM] = w
+        W[rdy, S_WM] = acc
+        W[rdy, S_THP] = w
+        W[rdy, S_WP] = acc
+        wp = w
+        t_sh = t_pump + t_c + W[R_P, P_CP] * w + W[R_P, P_IP] * acc
+    else:
+        wp = W[ry, S_WP]
+        t_sh = free_play_torque(W[ry, S_THM] - W[ry, S_THP], W[R_P, P_FP], W[R_P, P_KT_SHAFT])  # eq 5.5
+        t_c = pump_coulomb_friction(wp, W[R_P, P_FC_POS], W[R_P, P_FC_NEG], W[R_P, P_FC_GRAD])
+        W[rdy, S_THM] = wm
+        W[rdy, S_WM] = (t_motor - W[R_P, P_CM] * wm - t_sh) / W[R_P, P_IM]  # eq 4.18, T_ex = T_sh
+        W[rdy, S_THP] = wp
+        W[rdy, S_WP] = (t_sh - t_pump - W[R_P, P_CP] * wp - t_c) / W[R_P, P_IP]  # eq 5.6
+    # -- pump flows, eq 4.19-4.20 -------------------------------------------------------
+    q1, q2, q_el = pump_flows(d, wp, p1, p2, pac, W[R_P, P_KIL_POS], W[R_P, P_KIL_NEG], W[R_P, P_KEL])
+    # -- circuit: refeeding (4.21-4.23, 3.11-3.19) or enclosed (4.31-4.32) --------------
+    qc1 = 0.0
+    qc2 = 0.0
+    e_valve = 0.0
+    if refeed:
+        c = W[R_P, P_VALVE:P_VALVE + POPPET_N]  # the poppet constants (a view, N_CONST long)
+        a1, b1, c1 = poppet_derivatives(W[ry, S_XV1], W[ry, S_VV1], W[ry, S_Q01], pac, p1, c)
+        a2, b2, c2 = poppet_derivatives(W[ry, S_XV2], W[ry, S_VV2], W[ry, S_Q02], pac, p2, c)
+        W[rdy, S_XV1] = a1
+        W[rdy, S_VV1] = b1
+        W[rdy, S_Q01] = c1
+        W[rdy, S_XV2] = a2
+        W[rdy, S_VV2] = b2
+        W[rdy, S_Q02] = c2
+        # eq 3.11 with the displacement term only off the seat (plants.poppet docstring:
+        # the seat penetration of a shut valve displaces no fluid)
+        qc1 = poppet_flow_seated(W[ry, S_XV1], W[ry, S_VV1], W[ry, S_Q01], c)
+        qc2 = poppet_flow_seated(W[ry, S_XV2], W[ry, S_VV2], W[ry, S_Q02], c)
+        e_valve = (pac - p1) * qc1 + (pac - p2) * qc2
+    else:
+        for k in range(S_XV1, S_Q02 + 1):
+            W[rdy, k] = 0.0
+    q1f = q1 + qc1  # eq 4.22 (enclosed: eq 4.31, qc1 = 0)
+    q2f = q2 - qc2  # eq 4.23 (enclosed: eq 4.32, qc2 = 0)
+    q_acc = q_el - qc1 - qc2  # eq 4.21
+    ds_ac = accumulator_rate(q_acc, W[R_P, P_BHO], W[R_P, P_VHO])  # eq 4.24
+    W[rdy, S_SAC] = ds_ac
+    # -- chambers, eq 4.25-4.26 ---------------------------------------------------------
+    ds1, ds2 = chamber_pressure_rates(q1f, q2f, x, xd, dp, W[R_P, P_A], W[R_P, P_V1], W[R_P, P_V2], W[R_P, P_B],
+                                      W[R_P, P_KLC])
+    W[rdy, S_S1] = ds1
+    W[rdy, S_S2] = ds2
+    # -- piston, strut, net force, eq 4.27-4.30 -----------------------------------------
+    f_fc = piston_friction(xd, W[R_P, P_FMX], W[R_P, P_CCF])  # eq 4.28
+    f_net = net_force(x, dp, f_fc, W[R_P, P_A], W[R_P, P_K])  # eq 4.27, 4.29, 4.30
+    # -- energy bookkeeping (only when integrated) ----------------------------------------
+    if W[R_P, P_NINT] > N_ERR:
+        _energy_rates(W, rdy, p_elec, i, t_motor, wm, wp, t_c, dp, p1, p2, pac, f_fc, xd, x,
+                      ds1, ds2, ds_ac, e_valve)
+    W[rdy, S_X] = 0.0
+    W[rdy, S_XD] = 0.0
+    W[rdy, S_H] = 0.0
+    # -- outputs ------------------------------------------------------------------------
+    W[R_OUT, 0] = f_net
+    W[R_OUT, 1] = p1
+    W[R_OUT, 2] = p2
+    W[R_OUT, 3] = W[ry, S_THM]
+    W[R_OUT, 4] = wm
+    W[R_OUT, 5] = W[ry, S_THP]
+    W[R_OUT, 6] = wp
+    W[R_OUT, 7] = i
+    W[R_OUT, 8] = x
+    W[R_OUT, 9] = xd
+    W[R_OUT, 10] = command
+    W[R_OUT, 11] = p_elec
+    W[R_OUT, 12] = -t_sh  # pump-shaft torque in the sign of the command T
+    W[R_OUT, 13] = t_pump
+    W[R_OUT, 14] = pac
+    W[R_OUT, 15] = qc1
+    W[R_OUT, 16] = qc2
+    W[R_OUT, 17] = q1f
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def rhs_core(y, dy, p, command, x, xd, out):
     """Time derivative ``dy`` of state ``y`` for command T [N m] and piston motion
     ``x`` [m], ``xd`` [m/s]; fills ``out`` (length N_OUT) with the outputs."""
-    refeed = p[P_REFEED] > 0.5
-    d = p[P_D]
-    # -- pressures with the smooth cavitation floor (absolute) ------------------------
-    p1, g1 = smooth_floor(y[S_S1], p[P_PV], p[P_PW])
-    p2, g2 = smooth_floor(y[S_S2], p[P_PV], p[P_PW])
-    pac, gac = smooth_floor(y[S_SAC], p[P_PV], p[P_PW])
-    dp = p1 - p2
-    # -- motor, eq 4.16-4.18 -------------------------------------------------------------
-    kt = p[P_KT]
-    if p[P_VOLTAGE] > 0.5:
-        i = y[S_I]
-        i_ref = command / kt
-        # inner current loop with back-EMF feed-forward: E = R i_ref - K_C w + K_p (i_ref - i)
-        e = p[P_R] * i_ref - p[P_KC] * y[S_WM] + p[P_KP] * (i_ref - i)
-        dy[S_I] = (e + p[P_KC] * y[S_WM] - p[P_R] * i) / p[P_L]  # eq 4.16 (omega_e = -w)
-        p_elec = e * i
-    else:
-        i = command / kt  # ideal current loop
-        dy[S_I] = 0.0
-        p_elec = p[P_R] * i * i - p[P_KC] * y[S_WM] * i  # R i^2 + back-EMF power
-    t_motor = -kt * i  # eq 4.17, acting on the rotor in the +theta sense
-    # -- shaft, pump gears, eq 4.18, 5.5, 5.6 ------------------------------------------
-    wm = y[S_WM]
-    t_pump = d * dp  # pressure torque on the pump gears, eq 5.6
-    if p[P_RIGID] > 0.5:
-        w = wm
-        t_c = pump_coulomb_friction(w, p[P_FC_POS], p[P_FC_NEG], p[P_FC_GRAD])
-        inertia = p[P_IM] + p[P_IP]
-        acc = (t_motor - (p[P_CM] + p[P_CP]) * w - t_c - t_pump) / inertia  # eq 4.18
-        dy[S_THM] = w
-        dy[S_WM] = acc
-        dy[S_THP] = w
-        dy[S_WP] = acc
-        wp = w
-        t_sh = t_pump + t_c + p[P_CP] * w + p[P_IP] * acc
-    else:
-        wp = y[S_WP]
-        t_sh = free_play_torque(y[S_THM] - y[S_THP], p[P_FP], p[P_KT_SHAFT])  # eq 5.5
-        t_c = pump_coulomb_friction(wp, p[P_FC_POS], p[P_FC_NEG], p[P_FC_GRAD])
-        dy[S_THM] = wm
-        dy[S_WM] = (t_motor - p[P_CM] * wm - t_sh) / p[P_IM]  # eq 4.18, T_ex = T_sh
-        dy[S_THP] = wp
-        dy[S_WP] = (t_sh - t_pump - p[P_CP] * wp - t_c) / p[P_IP]  # eq 5.6
-    # -- pump flows, eq 4.19-4.20 -------------------------------------------------------
-    q1, q2, q_el = pump_flows(d, wp, p1, p2, pac, p[P_KIL_POS], p[P_KIL_NEG], p[P_KEL])
-    # -- circuit: refeeding (4.21-4.23, 3.11-3.19) or enclosed (4.31-4.32) --------------
-    qc1 = 0.0
-    qc2 = 0.0
-    e_valve = 0.0
-    if refeed:
-        c = p[P_VALVE:]  # the poppet constants (a view, N_CONST long)
-        a1, b1, c1 = poppet_derivatives(y[S_XV1], y[S_VV1], y[S_Q01], pac, p1, c)
-        a2, b2, c2 = poppet_derivatives(y[S_XV2], y[S_VV2], y[S_Q02], pac, p2, c)
-        dy[S_XV1] = a1
-        dy[S_VV1] = b1
-        dy[S_Q01] = c1
-        dy[S_XV2] = a2
-        dy[S_VV2] = b2
-        dy[S_Q02] = c2
-        # eq 3.11 with the displacement term only off the seat (plants.poppet docstring:
-        # the seat penetration of a shut valve displaces no fluid)
-        qc1 = poppet_flow_seated(y[S_XV1], y[S_VV1], y[S_Q01], c)
-        qc2 = poppet_flow_seated(y[S_XV2], y[S_VV2], y[S_Q02], c)
-        e_valve = (pac - p1) * qc1 + (pac - p2) * qc2
-    else:
-        for k in range(S_XV1, S_Q02 + 1):
-            dy[k] = 0.0
-    q1f = q1 + qc1  # eq 4.22 (enclosed: eq 4.31, qc1 = 0)
-    q2f = q2 - qc2  # eq 4.23 (enclosed: eq 4.32, qc2 = 0)
-    q_acc = q_el - qc1 - qc2  # eq 4.21
-    ds_ac = accumulator_rate(q_acc, p[P_BHO], p[P_VHO])  # eq 4.24
-    dy[S_SAC] = ds_ac
-    # -- chambers, eq 4.25-4.26 ---------------------------------------------------------
-    ds1, ds2 = chamber_pressure_rates(q1f, q2f, x, xd, dp, p[P_A], p[P_V1], p[P_V2], p[P_B],
-                                      p[P_KLC])
-    dy[S_S1] = ds1
-    dy[S_S2] = ds2
-    # -- piston, strut, net force, eq 4.27-4.30 -----------------------------------------
-    f_fc = piston_friction(xd, p[P_FMX], p[P_CCF])  # eq 4.28
-    f_net = net_force(x, dp, f_fc, p[P_A], p[P_K])  # eq 4.27, 4.29, 4.30
-    # -- energy bookkeeping (only when integrated) ----------------------------------------
-    if p[P_NINT] > N_ERR:
-        _energy_rates(dy, p, p_elec, i, t_motor, wm, wp, t_c, dp, p1, p2, pac, f_fc, xd, x,
-                      ds1, ds2, ds_ac, e_valve)
-    dy[S_X] = 0.0
-    dy[S_XD] = 0.0
-    dy[S_H] = 0.0
-    # -- outputs ------------------------------------------------------------------------
-    out[0] = f_net
-    out[1] = p1
-    out[2] = p2
-    out[3] = y[S_THM]
-    out[4] = wm
-    out[5] = y[S_THP]
-    out[6] = wp
-    out[7] = i
-    out[8] = x
-    out[9] = xd
-    out[10] = command
-    out[11] = p_elec
-    out[12] = -t_sh  # pump-shaft torque in the sign of the command T
-    out[13] = t_pump
-    out[14] = pac
-    out[15] = qc1
-    out[16] = qc2
-    out[17] = q1f
+    W = np.zeros((N_ROWS, N_WIDTH))
+    W[R_P, :N_PARAM] = p
+    W[R_Y, :N_STATE] = y
+    _rhs_rows(W, R_Y, R_K1, command, x, xd)
+    dy[:] = W[R_K1, :N_STATE]
+    out[:] = W[R_OUT, :N_OUT]
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -471,32 +496,32 @@ def _hermite_root(g0, g1, d0, d1):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _kink_fraction(y, yn, k1, k7, h, p):
+def _kink_fraction(W, h):
     """Fraction of the step [t, t + h] at which the first kink of the right-hand side is
     crossed (free-play edges of eq 5.5, ends of the pump-friction crossover band), or 2.0
     if the step crosses none. Switching functions: ``twist -+ theta_Fp`` and
     ``c omega_p - F_c+``, ``c omega_p + F_c-``; located on their cubic Hermite interpolants
-    (slopes from the stage derivatives k1, k7)."""
+    (slopes from the stage derivatives k1, k7; rows of the work array ``W``)."""
     th = 2.0
-    rigid = p[P_RIGID] > 0.5
-    if not rigid and p[P_FP] > 0.0:
-        g0 = y[S_THM] - y[S_THP]
-        g1 = yn[S_THM] - yn[S_THP]
-        d0 = h * (k1[S_THM] - k1[S_THP])
-        d1 = h * (k7[S_THM] - k7[S_THP])
-        for edge in (p[P_FP], -p[P_FP]):
+    rigid = W[R_P, P_RIGID] > 0.5
+    if not rigid and W[R_P, P_FP] > 0.0:
+        g0 = W[R_Y, S_THM] - W[R_Y, S_THP]
+        g1 = W[R_YN, S_THM] - W[R_YN, S_THP]
+        d0 = h * (W[R_K1, S_THM] - W[R_K1, S_THP])
+        d1 = h * (W[R_K1 + 6, S_THM] - W[R_K1 + 6, S_THP])
+        for edge in (W[R_P, P_FP], -W[R_P, P_FP]):
             a = g0 - edge
             b = g1 - edge
             if (a > 0.0) != (b > 0.0):
                 th = min(th, _hermite_root(a, b, d0, d1))
-    if p[P_FC_POS] > 0.0 or p[P_FC_NEG] > 0.0:
-        c = p[P_FC_GRAD]
+    if W[R_P, P_FC_POS] > 0.0 or W[R_P, P_FC_NEG] > 0.0:
+        c = W[R_P, P_FC_GRAD]
         jw = S_WM if rigid else S_WP
-        g0 = c * y[jw]
-        g1 = c * yn[jw]
-        d0 = h * c * k1[jw]
-        d1 = h * c * k7[jw]
-        for edge in (p[P_FC_POS], -p[P_FC_NEG]):
+        g0 = c * W[R_Y, jw]
+        g1 = c * W[R_YN, jw]
+        d0 = h * c * W[R_K1, jw]
+        d1 = h * c * W[R_K1 + 6, jw]
+        for edge in (W[R_P, P_FC_POS], -W[R_P, P_FC_NEG]):
             a = g0 - edge
             b = g1 - edge
             if (a > 0.0) != (b > 0.0):
@@ -528,23 +553,47 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
     size then continues from the value before the cut. Same rhs, only the step placement
     changes.
     """
-    n = int(p[P_NINT])
+    W = np.zeros((N_ROWS, N_WIDTH))
+    for j in range(N_PARAM):
+        W[R_P, j] = p[j]
+    for j in range(N_STATE):
+        W[R_Y, j] = y[j]
+        W[R_YT, j] = y[j]
+        W[R_YN, j] = y[j]
+    for j in range(N_ERR):
+        W[R_SCALE, j] = scale[j]
+        W[R_BOUND, j] = bound[j]
+    have_k1 = k1 is not None
+    if have_k1 and k1_valid:
+        for j in range(N_STATE):
+            W[R_K1, j] = k1[j]
+    status, steps, t = _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes,
+                                 phases, rtol, max_steps, have_k1 and k1_valid, counters)
+    for j in range(N_STATE):
+        y[j] = W[R_Y, j]
+    for j in range(N_OUT):
+        out[j] = W[R_OUT, j]
+    if have_k1:
+        for j in range(N_STATE):
+            k1[j] = W[R_K1, j]
+    return status, steps, t
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rtol, max_steps,
+              k1_valid, counters):
+    """The Dormand-Prince 5(4) loop of :func:`integrate_interval` on the work array."""
+    n = int(W[R_P, P_NINT])
     n_err = min(n, N_ERR)
-    if k1 is None:
-        k1 = np.empty(N_STATE)
-        k1_valid = False
-    k2 = np.empty(N_STATE)
-    k3 = np.empty(N_STATE)
-    k4 = np.empty(N_STATE)
-    k5 = np.empty(N_STATE)
-    k6 = np.empty(N_STATE)
-    k7 = np.empty(N_STATE)
-    yt = y.copy()
-    yn = y.copy()
-    # error weights: 1/(rtol scale) for the angles, otherwise per step
+    K2 = R_K1 + 1
+    K3 = R_K1 + 2
+    K4 = R_K1 + 3
+    K5 = R_K1 + 4
+    K6 = R_K1 + 5
+    K7 = R_K1 + 6
     t = t0
     t_end = t0 + dt
-    h = y[S_H]
+    h = W[R_Y, S_H]
     if not (h > 0.0) or h > dt:
         h = min(dt, 1e-5)
     use_int, dc = _drive_table(orders, amplitudes, phases)
@@ -553,12 +602,12 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
     rhs_calls = 0
     if not k1_valid:
         x, xd = _drive_stage(s0, c0, 0.0, omega, dc, use_int)
-        rhs_core(y, k1, p, command, x, xd, out)
+        _rhs_rows(W, R_Y, R_K1, command, x, xd)
         rhs_calls += 1
     steps = 0
     rejected = 0
     kink_cuts = 0
-    locate = p[P_METHOD] < 0.5
+    locate = W[R_P, P_METHOD] < 0.5
     cut = False
     cut_pending = False
     last = False
@@ -587,43 +636,45 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
                 h_try = h
             shortened = h_try < h
         # drive phase at the step start relative to phase0, and its sin/cos
-        dphi0 = omega * (t - t0)
-        ss, cs = _sincos_small(dphi0)
+        ss, cs = _sincos_small(omega * (t - t0))
         sp = s0 * cs + c0 * ss
         cp = c0 * cs - s0 * ss
         wh = omega * h_try
         for j in range(n):
-            yt[j] = y[j] + h_try * A21 * k1[j]
+            W[R_YT, j] = W[R_Y, j] + h_try * A21 * W[R_K1, j]
         x, xd = _drive_stage(sp, cp, C2 * wh, omega, dc, use_int)
-        rhs_core(yt, k2, p, command, x, xd, out)
+        _rhs_rows(W, R_YT, K2, command, x, xd)
         for j in range(n):
-            yt[j] = y[j] + h_try * (A31 * k1[j] + A32 * k2[j])
+            W[R_YT, j] = W[R_Y, j] + h_try * (A31 * W[R_K1, j] + A32 * W[K2, j])
         x, xd = _drive_stage(sp, cp, C3 * wh, omega, dc, use_int)
-        rhs_core(yt, k3, p, command, x, xd, out)
+        _rhs_rows(W, R_YT, K3, command, x, xd)
         for j in range(n):
-            yt[j] = y[j] + h_try * (A41 * k1[j] + A42 * k2[j] + A43 * k3[j])
+            W[R_YT, j] = W[R_Y, j] + h_try * (A41 * W[R_K1, j] + A42 * W[K2, j]
+                                              + A43 * W[K3, j])
         x, xd = _drive_stage(sp, cp, C4 * wh, omega, dc, use_int)
-        rhs_core(yt, k4, p, command, x, xd, out)
+        _rhs_rows(W, R_YT, K4, command, x, xd)
         for j in range(n):
-            yt[j] = y[j] + h_try * (A51 * k1[j] + A52 * k2[j] + A53 * k3[j] + A54 * k4[j])
+            W[R_YT, j] = W[R_Y, j] + h_try * (A51 * W[R_K1, j] + A52 * W[K2, j]
+                                              + A53 * W[K3, j] + A54 * W[K4, j])
         x, xd = _drive_stage(sp, cp, C5 * wh, omega, dc, use_int)
-        rhs_core(yt, k5, p, command, x, xd, out)
+        _rhs_rows(W, R_YT, K5, command, x, xd)
         for j in range(n):
-            yt[j] = y[j] + h_try * (A61 * k1[j] + A62 * k2[j] + A63 * k3[j] + A64 * k4[j]
-                                    + A65 * k5[j])
+            W[R_YT, j] = W[R_Y, j] + h_try * (A61 * W[R_K1, j] + A62 * W[K2, j]
+                                              + A63 * W[K3, j] + A64 * W[K4, j]
+                                              + A65 * W[K5, j])
         if last:
             x, xd = _drive_stage(s0, c0, omega * dt, omega, dc, use_int)
         else:
             x, xd = _drive_stage(sp, cp, wh, omega, dc, use_int)
-        rhs_core(yt, k6, p, command, x, xd, out)
+        _rhs_rows(W, R_YT, K6, command, x, xd)
         for j in range(n):
-            yn[j] = y[j] + h_try * (B1 * k1[j] + B3 * k3[j] + B4 * k4[j] + B5 * k5[j]
-                                    + B6 * k6[j])
-        rhs_core(yn, k7, p, command, x, xd, out)
+            W[R_YN, j] = W[R_Y, j] + h_try * (B1 * W[R_K1, j] + B3 * W[K3, j] + B4 * W[K4, j]
+                                              + B5 * W[K5, j] + B6 * W[K6, j])
+        _rhs_rows(W, R_YN, K7, command, x, xd)
         rhs_calls += 6
         # kink location: a step that crosses a kink of the rhs is redone to end on it
         if locate and not cut:
-            th = _kink_fraction(y, yn, k1, k7, h_try, p)
+            th = _kink_fraction(W, h_try)
             if KINK_MIN_FRACTION < th < 1.0 and th * h_try > 1e3 * h_min:
                 h_try = th * h_try
                 cut = True
@@ -636,12 +687,12 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
         jmax = 0
         rmax = 0.0
         for j in range(n_err):
-            e = h_try * (E1 * k1[j] + E3 * k3[j] + E4 * k4[j] + E5 * k5[j] + E6 * k6[j]
-                         + E7 * k7[j])
+            e = h_try * (E1 * W[R_K1, j] + E3 * W[K3, j] + E4 * W[K4, j] + E5 * W[K5, j]
+                         + E6 * W[K6, j] + E7 * W[K7, j])
             if j == S_THM or j == S_THP:
-                w = rtol * scale[j]
+                w = rtol * W[R_SCALE, j]
             else:
-                w = rtol * (scale[j] + max(abs(y[j]), abs(yn[j])))
+                w = rtol * (W[R_SCALE, j] + max(abs(W[R_Y, j]), abs(W[R_YN, j])))
             r = e / w
             r2 = r * r
             acc += r2
@@ -656,7 +707,7 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
             # a non-finite trial: shrink hard; report if it persists at the minimum step
             if h_try <= h_min:
                 for j in range(n):
-                    y[j] = yn[j]
+                    W[R_Y, j] = W[R_YN, j]
                 return 1, steps, t
             h = h_try * 0.1
             continue
@@ -664,9 +715,9 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
         if err <= 1.0:
             t = t_end if last else t + h_try
             for j in range(n):
-                y[j] = yn[j]
-                k1[j] = k7[j]
-            status = _check(y, bound)
+                W[R_Y, j] = W[R_YN, j]
+                W[R_K1, j] = W[K7, j]
+            status = _check_rows(W)
             if status != 0:
                 return status, steps, t
             # PI controller (Hairer & Wanner II.4), beta = 0.04
@@ -681,7 +732,7 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
                 h = max(h, h_new)
             else:
                 h = h_new
-            y[S_H] = h
+            W[R_Y, S_H] = h
         else:
             rejected += 1
             fac = max(0.2, 0.9 * err ** (-0.2))
@@ -693,6 +744,17 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
         counters[CNT_RHS] += rhs_calls
         counters[CNT_KINK] += kink_cuts
     return 0, steps, t
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _check_rows(W):
+    for k in range(N_ERR):
+        v = W[R_Y, k]
+        if not math.isfinite(v):
+            return 1
+        if abs(v) > W[R_BOUND, k]:
+            return 2
+    return 0
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
