@@ -4,7 +4,7 @@ The classes are discovered from the lazy ``_EXPORTS`` maps of :mod:`plants` and
 :mod:`controllers`, so a plant or controller added later is covered automatically. A
 class whose module is not importable yet is skipped with the reason; an exported name
 that is not a Plant / Controller (a transfer-function model, an estimator, a helper) is
-skipped as such. Construction: ``FACTORIES`` for classes that need arguments, otherwise
+left out at collection. Construction: ``FACTORIES`` for classes that need arguments, otherwise
 the first of ``cls()``, ``cls.proof_of_concept()``, ``cls.table_6_1()`` that works.
 
 Checks
@@ -50,9 +50,34 @@ FACTORIES = {
 _CLASSMETHODS = ("proof_of_concept", "table_6_1", "default")
 
 
-def _discover(package):
+_PLANT_ATTRS = ("input_names", "output_names", "sensor_names", "state_names", "reset",
+                "advance", "controller_info_data")
+_CONTROLLER_ATTRS = ("reset", "step", "diagnostics")
+
+
+def _is_plant_class(cls) -> bool:
+    return isinstance(cls, type) and all(hasattr(cls, a) for a in _PLANT_ATTRS)
+
+
+def _is_controller_class(cls) -> bool:
+    if not isinstance(cls, type) or not all(hasattr(cls, a) for a in _CONTROLLER_ATTRS):
+        return False
+    params = list(inspect.signature(cls.step).parameters)
+    return len(params) == 5  # self, t, rotor_phase, rotor_speed, measurement
+
+
+def _discover(package, is_kind):
+    """Exported names for which ``is_kind`` holds (a module that does not import yet is
+    kept, and skipped with the reason when the test runs)."""
     out = []
     for name, module in sorted(package._EXPORTS.items()):
+        try:
+            obj = getattr(importlib.import_module(f"{package.__name__}.{module}"), name, None)
+        except ImportError:
+            obj = None
+        else:
+            if not is_kind(obj):
+                continue  # a model, estimator or helper, not a Plant / Controller
         out.append(pytest.param(package.__name__, name, module, id=name))
     return out
 
@@ -84,14 +109,11 @@ def _factory(name: str, cls):
                 "to FACTORIES")
 
 
-_PLANT_ATTRS = ("input_names", "output_names", "sensor_names", "state_names", "reset",
-                "advance", "controller_info_data")
-_CONTROLLER_ATTRS = ("reset", "step", "diagnostics")
 
 SCENARIO = Scenario(duration_s=0.1, noise=5.0, seed=11)
 
 
-@pytest.mark.parametrize("package_name, name, module", _discover(plants))
+@pytest.mark.parametrize("package_name, name, module", _discover(plants, _is_plant_class))
 def test_plant_conformance(package_name, name, module):
     cls = _load(package_name, name, module)
     if not isinstance(cls, type) or not all(hasattr(cls, a) for a in _PLANT_ATTRS):
@@ -201,7 +223,7 @@ def _jsonable_without_nan(d):
     assert "NaN" not in text and "Infinity" not in text, text[:300]
 
 
-@pytest.mark.parametrize("package_name, name, module", _discover(controllers))
+@pytest.mark.parametrize("package_name, name, module", _discover(controllers, _is_controller_class))
 def test_controller_conformance(package_name, name, module):
     cls = _load(package_name, name, module)
     if not _is_controller_class(cls):
@@ -232,14 +254,7 @@ def test_controller_conformance(package_name, name, module):
     assert np.all(np.abs(u) <= info.torque_limit_nm)
 
 
-def _is_controller_class(cls) -> bool:
-    if not isinstance(cls, type) or not all(hasattr(cls, a) for a in _CONTROLLER_ATTRS):
-        return False
-    params = list(inspect.signature(cls.step).parameters)
-    return len(params) == 5  # self, t, rotor_phase, rotor_speed, measurement
-
-
-@pytest.mark.parametrize("package_name, name, module", _discover(controllers))
+@pytest.mark.parametrize("package_name, name, module", _discover(controllers, _is_controller_class))
 def test_controller_diagnostics_are_finite(package_name, name, module):
     """diagnostics() scalars are JSON-able and never NaN/inf, also before the first
     estimate (report 0 or a flag instead)."""
