@@ -142,6 +142,12 @@ R_BOUND = 13   # divergence bounds (N_ERR)
 N_ROWS = 14
 N_WIDTH = max(N_PARAM, N_STATE, N_OUT)
 
+# PI step-size controller of the 5(4) pair (Hairer & Wanner II.4): h_new = h * safety *
+# err^-alpha * err_old^beta
+PI_SAFETY = 0.9
+PI_ALPHA = 0.7 / 5.0
+PI_BETA = 0.04
+
 # Dormand-Prince 5(4) tableau
 A21 = 1.0 / 5.0
 A31, A32 = 3.0 / 40.0, 9.0 / 40.0
@@ -724,7 +730,7 @@ def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rto
             if err < 1e-10:
                 fac = 5.0
             else:
-                fac = 0.9 * err ** (-0.7 / 5.0) * err_old ** (0.04)
+                fac = PI_SAFETY * err ** (-PI_ALPHA) * err_old ** PI_BETA
                 fac = min(5.0, max(0.2, fac))
             err_old = max(err, 1e-4)
             h_new = h_try * fac
@@ -735,7 +741,7 @@ def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rto
             W[R_Y, S_H] = h
         else:
             rejected += 1
-            fac = max(0.2, 0.9 * err ** (-0.2))
+            fac = max(0.2, PI_SAFETY * err ** (-0.2))
             h = h_try * fac
             if h < h_min:
                 return 3, steps, t

@@ -18,15 +18,23 @@ the compiled ``advance_many`` fast path) with a numba Dormand-Prince 5(4) integr
   smooth cavitation floor (absolute vapour pressure; :func:`plants._components.smooth_floor`).
 * Piston Coulomb friction eq 4.28, strut spring and net fuselage force eq 4.27-4.30.
 
-Integrator (measured in ``experiments.benchmark``): Dormand-Prince 5(4) with error
-control at ``rtol = 2e-7`` meets the issue's F_net accuracy (<= 1e-4 against a DOP853
-rtol 1e-10 ``solve_ivp`` reference on the same right-hand side). The step count
-(~20-30 k steps per simulated second at 20 Hz) is set by the split shaft: the pump gears
-(I_p = 5e-6 kg m^2) on k_T = 314 N m/rad ring at 1.26 kHz with no viscous damping
-(Section 5.2.4 puts only Coulomb friction on the pump), re-excited every cycle by the
-Coulomb-friction crossover and the free-play contact. With free play and Coulomb friction
-off the same plant needs ~8 k steps/s. An 8th-order pair (``method="dop853"``) and a
-tighter or looser weighting of individual states were measured and do not reduce it.
+Integrator (measured in ``experiments.benchmark``): Dormand-Prince 5(4) with kink
+location (a step never straddles a free-play edge of eq 5.5 or an end of the pump-friction
+crossover band: a trial step that crosses one is redone to end on it) and error control at
+``rtol = 1e-6``: relative F_net error 2.7e-5 on the default scenario over 2 s and 5.2e-5
+on the pure 20 Hz sine over 0.5 s, against a DOP853 rtol 1e-10 ``solve_ivp`` reference on
+the same right-hand side (issue: <= 1e-4). Without kink location the same accuracy needs
+rtol 2e-7 and ~40 % more steps. The step count (~28 k steps per simulated second at 20 Hz,
+~6 rhs evaluations of ~75 ns each) is set by the split shaft: the pump gears
+(I_p = 5e-6 kg m^2) on k_T = 314 N m/rad ring at 1.30 kHz (linearised eigenvalue
+-0.6 +- 8179j 1/s: Section 5.2.4 puts only Coulomb friction on the pump), re-excited every
+cycle by the Coulomb-friction crossover and the free-play contact; the ringing carries ~2 %
+of the F_net fluctuation, so it must be resolved in phase (>= 12 DP5 steps per period,
+see ``experiments.benchmark``) and no stiff (implicit) method can step over it. Each
+simulated second crosses ~2.8 k kinks (the ringing takes the pump speed through the
+friction band). An 8th-order pair (``method="dop853"``, without kink location) and other
+weightings of the states (error scales, PI gains) were measured and do not reduce the
+work at equal accuracy.
 
 Choices where the thesis is ambiguous are documented in the preset
 :meth:`acsr.params.EHAParams.table_5_2` and in :data:`PISTON_LEAKAGE_CHOICE` /
@@ -176,6 +184,11 @@ class ResonantEHA:
         Embedded Runge-Kutta pair: Dormand-Prince 5(4) (default) or 8(5,3). Measured in
         ``experiments.benchmark``: the kinks of free play and Coulomb friction, not smooth
         accuracy, set the step count, so the 8th-order pair is not faster here.
+    locate_kinks : bool
+        Dormand-Prince 5(4) only: end steps at the kinks of the right-hand side (free-play
+        edges, ends of the pump-friction crossover band) instead of letting the error
+        control straddle them. Same equations; measured ~6x smaller F_net error at the
+        same rtol (module docstring).
     energy : bool
         Integrate the energy accumulators (``energy_*`` states [J]: electrical input,
         copper, motor mechanical, viscous, pump friction, leakage, piston friction,
@@ -211,7 +224,7 @@ class ResonantEHA:
     def __init__(self, params: EHAParams, circuit: str = "enclosed", free_play: bool = True,
                  motor_mode: str = "torque", *, coulomb_friction: bool = True,
                  leakage: bool = True, cavitation: bool = True, split_shaft: bool = True,
-                 rtol: float = 2e-7, current_loop_bandwidth_hz: float = 1000.0,
+                 rtol: float = 1e-6, current_loop_bandwidth_hz: float = 1000.0,
                  cavitation_width: float = 1e4, energy: bool = False,
                  method: str = "dopri5", locate_kinks: bool = True) -> None:
         if not isinstance(params, EHAParams):
