@@ -1,7 +1,9 @@
 """Speed of the compiled EHA integrator, batches and the closed loop, beside solve_ivp.
 
-Measured on this machine (wall-clock, best of a few repeats; the machine is shared, so
-figures vary by tens of per cent between runs):
+Wall-clock figures (time.perf_counter, best of a few repeats) vary with the load of the
+shared 2-core machine; the load-independent counts (steps, rejected steps, kink cuts and
+rhs evaluations per simulated second, from ``plants._eha_kernel.advance_many_counted``)
+are reported beside them, with the in-situ cost per rhs evaluation.
 
 * ``plant_realtime_factor``: 2 s of the proof-of-concept plant (Table 5.2, all
   nonlinearities, default scenario: 0.18 mm at 20 Hz with harmonics, -1 N m) through
@@ -10,13 +12,23 @@ figures vary by tens of per cent between runs):
 * ``plant_relative_error``: RMS F_net difference to a ``solve_ivp`` DOP853 reference
   (rtol 1e-10, same compiled right-hand side) over the RMS of the reference's fluctuation,
   after the first 0.2 s (target <= 1e-4).
-* ``solve_ivp_realtime_factor``: the reference's own speed.
+* ``solve_ivp_realtime_factor``: the reference's own speed (``speedup_vs_solve_ivp``: the
+  ratio).
 * ``batch_plant_seconds_per_second``: 64 plants with different bulk moduli and strut
   stiffnesses, 2 s each, plant-seconds per wall second, best backend (numba ``prange``,
-  serial, joblib; each reported) (target >= 1000).
+  serial, joblib with 2 workers; each reported) (target >= 1000).
 * ``closed_loop_realtime_factor``: ``acsr.loop.simulate`` with a Python controller
   (a sinusoid generator in Python) at 2 kHz (target >= 20).
-``--quick`` runs tiny sizes (0.2-0.5 s, 8 plants). Controller timings from
+* ``tolerance_sweep``: the error/speed trade-off (method, kink location, rtol).
+* ``resolution_bound``: why 150x is out of reach with an explicit method: the pump-gear
+  mode (linearised eigenvalue) carries ``ringing_share`` of the F_net fluctuation (the
+  reference's spectrum, aliased band), so its phase must be resolved to
+  1e-4 / ringing_share over at least one drive cycle; the Dormand-Prince stability
+  function on the imaginary axis gives the minimum steps per period for that, hence the
+  minimum steps per simulated second and, at the measured rhs cost, the largest reachable
+  real-time factor. An implicit (stiff) method cannot step over the mode either: it must
+  resolve it to the same phase accuracy.
+``--quick`` runs tiny sizes (0.5 s, 8 plants). Controller timings from
 ``experiments._bench_controllers.controller_timings(quick)`` are merged when present.
 """
 
@@ -113,6 +125,68 @@ def _reference(plant: ResonantEHA, sc: Scenario, t_eval: np.ndarray, y0: np.ndar
     return fnet, wall
 
 
+def _counted(plant: ResonantEHA, sc: Scenario) -> dict:
+    """Load-independent work of one run: counters per simulated second."""
+    n = int(round(sc.duration_s * FS))
+    dt = 1.0 / FS
+    t = np.arange(n) * dt
+    y = plant.reset(sc)
+    out = np.empty((n, K.N_OUT))
+    c = np.zeros(K.N_COUNTERS, dtype=np.int64)
+    K.advance_many_counted(y, 0.0, dt, np.full(n, sc.offset_torque_nm), sc.phase(t),
+                           sc.interval_rates(t, dt), sc.orders, sc.amplitudes, sc.phases,
+                           plant._p, plant.rtol, plant._scale, plant._bound, plant.max_steps,
+                           out, c)
+    d = sc.duration_s
+    limit = {plant.state_names[j]: int(c[K.CNT_LIMIT + j]) for j in range(K.N_ERR)
+             if c[K.CNT_LIMIT + j]}
+    return {"steps_per_s": c[K.CNT_STEPS] / d, "rejected_per_s": c[K.CNT_REJECTED] / d,
+            "kink_cuts_per_s": c[K.CNT_KINK] / d, "rhs_per_s": c[K.CNT_RHS] / d,
+            "error_limiting_state_counts": limit}
+
+
+def _dp5_period_error(steps_per_period: int) -> float:
+    """|R(i w h)^N - 1| of the Dormand-Prince 5 stability function over one period of an
+    undamped oscillation with N steps per period (amplitude + phase error per period)."""
+    a = np.zeros((7, 7))
+    a[1, 0] = K.A21
+    a[2, :2] = (K.A31, K.A32)
+    a[3, :3] = (K.A41, K.A42, K.A43)
+    a[4, :4] = (K.A51, K.A52, K.A53, K.A54)
+    a[5, :5] = (K.A61, K.A62, K.A63, K.A64, K.A65)
+    b = np.array([K.B1, 0.0, K.B3, K.B4, K.B5, K.B6, 0.0])
+    z = 2j * math.pi / steps_per_period
+    r = 1.0 + z * b @ np.linalg.solve(np.eye(7) - z * a, np.ones(7))
+    return float(abs(r ** steps_per_period - 1.0))
+
+
+def _resolution_bound(plant: ResonantEHA, sc: Scenario, ref: np.ndarray, t_ref: np.ndarray,
+                      ns_per_rhs: float, tol: float = 1e-4) -> dict:
+    ev = np.linalg.eigvals(np.asarray(plant.linearise(sc.offset_torque_nm).A))
+    k = int(np.argmax(np.abs(ev.imag)))
+    f_ring = float(abs(ev[k].imag) / (2 * math.pi))
+    damping = float(-ev[k].real)
+    m = t_ref >= 0.2
+    r = ref[m] - ref[m].mean()
+    spec = np.fft.rfft(r) * 2.0 / r.size
+    f = np.fft.rfftfreq(r.size, 1.0 / FS)
+    alias = abs(f_ring - FS * round(f_ring / FS))  # where the mode appears at FS sampling
+    band = np.abs(f - alias) <= 0.25 * alias
+    share = float(np.sqrt(np.sum(np.abs(spec[band]) ** 2) / 2.0) / np.std(r))
+    periods_cycle = f_ring / sc.frequency_hz
+    periods_run = f_ring * sc.duration_s
+    out = {"mode_hz": f_ring, "mode_damping_per_s": damping, "ringing_share": share,
+           "ringing_alias_hz": float(alias)}
+    for label, periods in (("one_drive_cycle", periods_cycle), ("whole_run", periods_run)):
+        need = tol / max(share, 1e-12) / periods  # allowed error per period
+        n = next((n for n in range(4, 200) if _dp5_period_error(n) <= need), 200)
+        steps = n * f_ring
+        out[label] = {"periods": periods, "allowed_error_per_period": need,
+                      "min_steps_per_period": n, "min_steps_per_s": steps,
+                      "max_realtime_factor": 1.0 / (steps * 6 * ns_per_rhs * 1e-9)}
+    return out
+
+
 def run(config: ExperimentConfig) -> dict:
     """Run the benchmark; prints a table and returns the summary."""
     quick = config.quick
@@ -124,31 +198,45 @@ def run(config: ExperimentConfig) -> dict:
     go()  # compile / load the cache
     wall = _best(go, repeats)
     _, out = go()
+    work = _counted(plant, sc)
+    ns_per_rhs = wall / (work["rhs_per_s"] * dur) * 1e9
     ref, ref_wall = _reference(plant, sc, t_end, y0)
     m = t_end >= 0.2
-    rel_err = float(np.sqrt(np.mean((out[m, 0] - ref[m]) ** 2)) / np.std(ref[m]))
-    # tolerance sweep: speed against accuracy
+
+    def rel(o: np.ndarray) -> float:
+        return float(np.sqrt(np.mean((o[m, 0] - ref[m]) ** 2)) / np.std(ref[m]))
+
+    rel_err = rel(out)
+    # error / speed trade-off
     sweep = []
-    cases = ([("dopri5", 1e-6), ("dopri5", 2e-7)] if quick else
-             [("dopri5", r) for r in (3e-6, 1e-6, 5e-7, 2e-7, 1e-7)]
-             + [("dop853", r) for r in (1e-6, 3e-7, 1e-7)])
-    for method, rtol in cases:
-        p2 = plant.with_options(rtol=rtol, method=method)
+    cases = ([("dopri5", True, 1e-6), ("dopri5", True, 1e-5), ("dopri5", False, 2e-7)]
+             if quick else
+             [("dopri5", True, r) for r in (3e-7, 1e-6, 3e-6, 1e-5)]
+             + [("dopri5", False, r) for r in (1e-7, 2e-7, 1e-6)]
+             + [("dop853", False, r) for r in (1e-7, 1e-6)])
+    for method, locate, rtol in cases:
+        p2 = plant.with_options(rtol=rtol, method=method, locate_kinks=locate)
         g2, _, _ = _plant_run(p2, sc)
+        g2()
         w2 = _best(g2, repeats)
         _, o2 = g2()
-        e2 = float(np.sqrt(np.mean((o2[m, 0] - ref[m]) ** 2)) / np.std(ref[m]))
-        sweep.append({"method": method, "rtol": rtol, "realtime_factor": dur / w2,
-                      "relative_error": e2})
+        c2 = _counted(p2, sc)
+        sweep.append({"method": method, "locate_kinks": locate, "rtol": rtol,
+                      "realtime_factor": dur / w2, "relative_error": rel(o2),
+                      "steps_per_s": c2["steps_per_s"], "rhs_per_s": c2["rhs_per_s"],
+                      "meets_error_target": rel(o2) <= 1e-4})
     # what the stiff features cost: free play / Coulomb friction / split shaft off
     variants = {}
     for name, opts in (("no_free_play", dict(free_play=False)),
                        ("no_free_play_no_coulomb", dict(free_play=False, coulomb_friction=False)),
                        ("rigid_shaft_no_coulomb", dict(free_play=False, coulomb_friction=False,
                                                        split_shaft=False))):
-        g3, _, _ = _plant_run(ResonantEHA.proof_of_concept(**opts), sc)
+        pv = ResonantEHA.proof_of_concept(**opts)
+        g3, _, _ = _plant_run(pv, sc)
         g3()
-        variants[name] = dur / _best(g3, repeats)
+        variants[name] = {"realtime_factor": dur / _best(g3, repeats),
+                          "steps_per_s": _counted(pv, sc)["steps_per_s"]}
+    bound = _resolution_bound(plant, sc, ref, t_end, ns_per_rhs)
 
     # batch of parameter-varied plants
     n_batch = 8 if quick else 64
@@ -180,22 +268,29 @@ def run(config: ExperimentConfig) -> dict:
         closed = csc.duration_s / w
         closed_note = "acsr.loop.simulate, Python sinusoid controller, 2 kHz"
 
+    targets = {"plant_realtime_factor": 150.0, "plant_relative_error": 1e-4,
+               "batch_plant_seconds_per_second": 1000.0, "closed_loop_realtime_factor": 20.0}
     summary = {
         "plant_realtime_factor": dur / wall,
         "plant_relative_error": rel_err,
         "solve_ivp_realtime_factor": dur / ref_wall,
+        "speedup_vs_solve_ivp": ref_wall / wall,
         "batch_plant_seconds_per_second": batch[best_backend],
         "batch_backend": best_backend,
         "batch_by_backend": batch,
         "batch_size": n_batch,
         "closed_loop_realtime_factor": closed,
         "closed_loop_note": closed_note,
+        "plant_work": work,
+        "ns_per_rhs": ns_per_rhs,
+        "us_per_step": wall / (work["steps_per_s"] * dur) * 1e6,
         "tolerance_sweep": sweep,
-        "variants_realtime_factor": variants,
+        "variants": variants,
+        "resolution_bound": bound,
         "plant_rtol": plant.rtol,
+        "plant_locate_kinks": plant.locate_kinks,
         "simulated_seconds": dur,
-        "targets": {"plant_realtime_factor": 150, "plant_relative_error": 1e-4,
-                    "batch_plant_seconds_per_second": 1000, "closed_loop_realtime_factor": 20},
+        "targets": targets,
     }
     summary["targets_met"] = {
         "plant_realtime_factor": summary["plant_realtime_factor"] >= 150,
@@ -203,13 +298,21 @@ def run(config: ExperimentConfig) -> dict:
         "batch_plant_seconds_per_second": summary["batch_plant_seconds_per_second"] >= 1000,
         "closed_loop_realtime_factor": closed is not None and closed >= 20,
     }
+    lo = bound["one_drive_cycle"]
     summary["why_targets_missed"] = (
-        "the split shaft's pump gears (5e-6 kg m^2 on 314 N m/rad, no viscous damping on "
-        "the pump, Section 5.2.4) ring at 1.26 kHz, re-excited every cycle by the Coulomb "
-        "crossover and the free-play contact; resolving the ringing to the 1e-4 F_net "
-        "accuracy costs ~20-35 k Dormand-Prince steps per simulated second (~1 us each); "
-        "see variants_realtime_factor for the plant without those features. The machine is "
-        "shared by five engineers: factors vary by 2x with its load.")
+        f"the pump gears on the split shaft ring at {bound['mode_hz']:.0f} Hz (damping "
+        f"{bound['mode_damping_per_s']:.2f} 1/s), re-excited by ~{work['kink_cuts_per_s']:.0f} "
+        f"kink crossings per simulated second (free play, pump-friction band); the ringing "
+        f"carries {bound['ringing_share']:.1%} of the F_net fluctuation, so even if its phase "
+        f"error accumulated over one drive cycle only ({lo['periods']:.0f} periods), the "
+        f"1e-4 criterion needs >= {lo['min_steps_per_period']} Dormand-Prince steps per period "
+        f"= {lo['min_steps_per_s']:.0f} steps/s; at 6 rhs per step and the measured "
+        f"{ns_per_rhs:.0f} ns per rhs that caps the plant at {lo['max_realtime_factor']:.0f}x "
+        f"real time (over the whole run: {bound['whole_run']['min_steps_per_s']:.0f} steps/s, "
+        f"{bound['whole_run']['max_realtime_factor']:.0f}x); measured "
+        f"{work['steps_per_s']:.0f} steps/s. The batch is the single-plant speed times the "
+        f"2 cores. An implicit method cannot step over the mode (it must resolve it too). "
+        f"Wall-clock figures vary by tens of per cent with the machine's load.")
     try:
         from experiments._bench_controllers import controller_timings
     except ImportError:
@@ -217,30 +320,60 @@ def run(config: ExperimentConfig) -> dict:
     else:
         summary["controller_timings"] = controller_timings(quick)
 
+    met = summary["targets_met"]
+
+    def yn(key: str) -> str:
+        return "met" if met[key] else "MISSED"
+
     rows = [
-        ("plant alone (compiled DP5)", f"{summary['plant_realtime_factor']:.1f} x real time",
-         ">= 150"),
-        ("plant alone (solve_ivp DOP853)", f"{summary['solve_ivp_realtime_factor']:.2f} x real time",
-         "reference"),
-        ("relative F_net error vs reference", f"{rel_err:.2e}", "<= 1e-4"),
-        (f"batch of {n_batch} ({best_backend})", f"{batch[best_backend]:.0f} plant-s / s", ">= 1000"),
+        ("plant alone (compiled DP5, kink location)",
+         f"{summary['plant_realtime_factor']:.1f} x real time", ">= 150", yn("plant_realtime_factor")),
+        ("plant alone (solve_ivp DOP853 rtol 1e-10)",
+         f"{summary['solve_ivp_realtime_factor']:.2f} x real time",
+         f"compiled / solve_ivp = {summary['speedup_vs_solve_ivp']:.0f}", ""),
+        ("relative F_net error vs reference", f"{rel_err:.2e}", "<= 1e-4",
+         yn("plant_relative_error")),
+        (f"batch of {n_batch} ({best_backend})", f"{batch[best_backend]:.0f} plant-s / s",
+         ">= 1000", yn("batch_plant_seconds_per_second")),
         ("closed loop, Python controller 2 kHz",
-         "n/a" if closed is None else f"{closed:.1f} x real time", ">= 20"),
+         "n/a" if closed is None else f"{closed:.1f} x real time", ">= 20",
+         yn("closed_loop_realtime_factor")),
+        ("work: steps / rejected / kink cuts per sim s",
+         f"{work['steps_per_s']:.0f} / {work['rejected_per_s']:.0f} / "
+         f"{work['kink_cuts_per_s']:.0f}", "", ""),
+        ("work: rhs evaluations per sim s; cost",
+         f"{work['rhs_per_s']:.0f}; {ns_per_rhs:.0f} ns/rhs, "
+         f"{summary['us_per_step']:.2f} us/step", "", ""),
+        (f"bound: {bound['mode_hz']:.0f} Hz mode, {bound['ringing_share']:.1%} of F_net",
+         f">= {lo['min_steps_per_s']:.0f} steps/s -> <= {lo['max_realtime_factor']:.0f} x",
+         "one drive cycle", ""),
+        ("bound: same, error accumulated over the run",
+         f">= {bound['whole_run']['min_steps_per_s']:.0f} steps/s -> <= "
+         f"{bound['whole_run']['max_realtime_factor']:.0f} x", "whole run", ""),
     ]
+    for b_name, v in batch.items():
+        rows.append((f"batch backend {b_name}", f"{v:.0f} plant-s / s", "", ""))
     for name, v in variants.items():
-        rows.append((f"plant, {name}", f"{v:.1f} x real time", ""))
-    for s in sweep:
-        rows.append((f"plant, {s['method']} rtol {s['rtol']:.0e}",
-                     f"{s['realtime_factor']:.1f} x, err {s['relative_error']:.1e}", ""))
+        rows.append((f"plant, {name}", f"{v['realtime_factor']:.1f} x real time, "
+                     f"{v['steps_per_s']:.0f} steps/s", "", ""))
+    rows.append(("trade-off: method kinks rtol", "x real time, steps/s, rhs/s, F_net error",
+                 "", "error <= 1e-4"))
+    for c in sweep:
+        rows.append((f"  {c['method']} {'located' if c['locate_kinks'] else 'straddled'} "
+                     f"{c['rtol']:.0e}",
+                     f"{c['realtime_factor']:.1f} x, {c['steps_per_s']:.0f}, "
+                     f"{c['rhs_per_s']:.0f}, {c['relative_error']:.1e}", "",
+                     "yes" if c["meets_error_target"] else "no"))
     for k, v in summary.get("controller_timings", {}).items():
-        rows.append((f"controller: {k}", f"{v:.4g}" if isinstance(v, float) else f"{v}", ""))
+        rows.append((f"controller: {k}", f"{v:.4g}" if isinstance(v, float) else f"{v}", "", ""))
     w0 = max(len(r[0]) for r in rows)
     w1 = max(len(r[1]) for r in rows)
-    print(f"{'measure':<{w0}}  {'value':<{w1}}  target")
-    for r in rows:
-        print(f"{r[0]:<{w0}}  {r[1]:<{w1}}  {r[2]}")
-    (config.directory / "benchmark_table.txt").write_text(
-        "\n".join(f"{r[0]:<{w0}}  {r[1]:<{w1}}  {r[2]}" for r in rows) + "\n")
+    w2 = max(len(r[2]) for r in rows)
+    lines = [f"{'measure':<{w0}}  {'value':<{w1}}  {'target / ratio':<{w2}}  met"]
+    lines += [f"{r[0]:<{w0}}  {r[1]:<{w1}}  {r[2]:<{w2}}  {r[3]}" for r in rows]
+    text = "\n".join(lines) + "\n"
+    print(text, end="")
+    (config.directory / "benchmark_table.txt").write_text(text)
     return summary
 
 
