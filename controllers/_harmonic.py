@@ -12,6 +12,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from acsr.params import check_value
 from acsr.protocols import ControllerInfo
@@ -124,8 +125,29 @@ class DivergenceWatchdog:
         return self.tripped
 
 
+@njit(cache=True)
+def _synthesise_into(out: np.ndarray, offset: np.ndarray, u: np.ndarray, phase: float,
+                     orders: np.ndarray, limit: float) -> bool:
+    """``out[a] = offset[a] + sum_k Re{u[k, a] e^{i k phase}}`` [N m]; returns whether
+    every entry is within ``limit`` [N m] (False for NaN)."""
+    na = out.shape[0]
+    for a in range(na):
+        out[a] = 0.0
+    for k in range(orders.shape[0]):
+        kp = orders[k] * phase
+        c, s = math.cos(kp), math.sin(kp)
+        for a in range(na):
+            out[a] += u[k, a].real * c - u[k, a].imag * s
+    ok = True
+    for a in range(na):
+        out[a] += offset[a]
+        if not abs(out[a]) <= limit:
+            ok = False
+    return ok
+
+
 def synthesise(offset: np.ndarray, u: np.ndarray, phase: float, orders: np.ndarray) -> np.ndarray:
-    """Command ``offset + sum_k Re{u_k e^{i k phase}}`` per actuator.
+    """Command ``offset + sum_k Re{u_k e^{i k phase}}`` per actuator [N m], shape (n_a,).
 
     Parameters
     ----------
@@ -138,8 +160,95 @@ def synthesise(offset: np.ndarray, u: np.ndarray, phase: float, orders: np.ndarr
     orders : np.ndarray
         Harmonic orders, shape (m,).
     """
-    e = np.exp(1j * orders * phase)
-    return offset + (u * e[:, None]).real.sum(axis=0)
+    u = np.asarray(u, dtype=complex)
+    out = np.empty(u.shape[1])
+    _synthesise_into(out, np.asarray(offset, dtype=float), u, float(phase),
+                     np.asarray(orders, dtype=float), math.inf)
+    return out
+
+
+@njit(cache=True)
+def _magnitudes(u: np.ndarray, a: int) -> tuple[float, float]:
+    """``(sum_k |u_k|, sum_k |u_k|^2)`` of actuator ``a`` [N m, N^2 m^2]."""
+    S = 0.0
+    Q = 0.0
+    for k in range(u.shape[0]):
+        mk = abs(u[k, a])
+        S += mk
+        Q += mk * mk
+    return S, Q
+
+
+@njit(cache=True)
+def _limits_exceeded(u: np.ndarray, offset: np.ndarray, peak: float, rms: float) -> bool:
+    """True if an actuator's worst-case peak ``|offset| + sum_k |u_k|`` exceeds ``peak`` or
+    its RMS ``sqrt(offset^2 + sum_k |u_k|^2 / 2)`` exceeds ``rms`` [N m] (False on NaN)."""
+    for a in range(u.shape[1]):
+        S, Q = _magnitudes(u, a)
+        if abs(offset[a]) + S > peak or offset[a] ** 2 + 0.5 * Q > rms * rms:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _project_inplace(offset: np.ndarray, u: np.ndarray, peak: float, rms: float) -> bool:
+    """In-place core of :func:`project_to_limits`; returns whether a limit was active."""
+    active = False
+    for a in range(u.shape[1]):
+        S, Q = _magnitudes(u, a)
+        room_peak = max(peak - abs(offset[a]), 0.0)
+        room_rms = math.sqrt(max(rms * rms - offset[a] ** 2, 0.0))
+        s_peak = room_peak / S if S > room_peak else 1.0
+        dyn_rms = math.sqrt(0.5 * Q)
+        s_rms = room_rms / dyn_rms if dyn_rms > room_rms else 1.0
+        sc = min(s_peak, s_rms)
+        if sc < 1.0:
+            f = sc * (1.0 - 1e-12)
+            for k in range(u.shape[0]):
+                u[k, a] *= f
+            active = True
+    return active
+
+
+@njit(cache=True)
+def _scale_managed(u: np.ndarray, m0: float, mg: float, mean_limit: float, peak: float,
+                   rms: float) -> bool:
+    """In-place harmonic scaling of ``HarmonicControllerBase._limit_managed``; returns
+    whether a limit was active."""
+    active = False
+    for a in range(u.shape[1]):
+        S, Q = _magnitudes(u, a)
+        if S == 0.0:
+            continue
+        # mean = max(m0, mg + s S): check both branches of the max
+        s_peak = min(max(peak - m0, 0.0) / S, max(peak - mg, 0.0) / (2.0 * S))
+        s_mean = max(mean_limit - mg, 0.0) / S
+        s_rms0 = math.sqrt(max(rms * rms - m0 * m0, 0.0) / (0.5 * Q))
+        qa = S * S + 0.5 * Q
+        disc = (mg * S) ** 2 - qa * (mg * mg - rms * rms)
+        s_rms1 = max((-mg * S + math.sqrt(max(disc, 0.0))) / qa, 0.0)
+        sc = min(1.0, s_peak, s_mean, s_rms0, s_rms1)
+        if sc < 1.0:
+            f = sc * (1.0 - 1e-12)
+            for k in range(u.shape[0]):
+                u[k, a] *= f
+            active = True
+    return active
+
+
+@njit(cache=True)
+def _managed_offset(offset: np.ndarray, u: np.ndarray, sign: float, m0: float, margin: float,
+                    mean_limit: float) -> None:
+    """In place: ``offset[a] = sign min(max(m0, margin + sum_k |u_k|), mean_limit)`` [N m]
+    (NaN propagates, as ``np.maximum`` / ``np.minimum`` do)."""
+    for a in range(u.shape[1]):
+        S, _ = _magnitudes(u, a)
+        need = margin + S
+        if m0 > need:
+            need = m0
+        if need > mean_limit:
+            need = mean_limit
+        offset[a] = sign * need
 
 
 def project_to_limits(offset: np.ndarray, u: np.ndarray, peak: float,
@@ -151,6 +260,15 @@ def project_to_limits(offset: np.ndarray, u: np.ndarray, peak: float,
     part scaled down uniformly (this is the anti-windup: the adapted weights never ask for
     more than the actuator can give, so nothing accumulates behind a clip).
 
+    Parameters
+    ----------
+    offset : np.ndarray
+        Mean torque per actuator [N m], shape (n_a,).
+    u : np.ndarray
+        Complex torque phasors [N m], shape (m, n_a) (not modified).
+    peak, rms : float
+        Peak and RMS torque limits [N m].
+
     Returns
     -------
     u : np.ndarray
@@ -159,29 +277,25 @@ def project_to_limits(offset: np.ndarray, u: np.ndarray, peak: float,
         True if a limit was active (scaling applied).
     """
     u = np.array(u, dtype=complex, copy=True)
-    active = False
-    for a in range(u.shape[1]):
-        mag = np.abs(u[:, a])
-        room_peak = max(peak - abs(offset[a]), 0.0)
-        room_rms = math.sqrt(max(rms * rms - offset[a] ** 2, 0.0))
-        s_peak = room_peak / mag.sum() if mag.sum() > room_peak else 1.0
-        dyn_rms = math.sqrt(0.5 * float(np.sum(mag * mag)))
-        s_rms = room_rms / dyn_rms if dyn_rms > room_rms else 1.0
-        s = min(s_peak, s_rms)
-        if s < 1.0:
-            u[:, a] *= s * (1.0 - 1e-12)
-            active = True
-    return u, active
+    active = _project_inplace(np.asarray(offset, dtype=float), u, float(peak), float(rms))
+    return u, bool(active)
 
 
 def check_measurement(measurement: Any, n_sensors: int, t: float, who: str) -> np.ndarray:
-    """Measurement as a float array of shape (n_sensors,); raise on a non-finite value."""
-    y = np.asarray(measurement, dtype=float).reshape(-1)
-    if y.shape[0] < n_sensors:
-        raise ValueError(f"{who}.step: measurement has {y.shape[0]} entries, "
-                         f"expected n_sensors = {n_sensors}")
-    y = y[:n_sensors]
-    if not math.isfinite(float(y.sum())):
+    """Measurement as a float array of shape (n_sensors,); raise on a non-finite value.
+
+    A float64 array of exactly that shape is used as it is (no copy; the controllers
+    read it within the sample and keep no reference to it)."""
+    if type(measurement) is np.ndarray and measurement.dtype == np.float64 \
+            and measurement.shape == (n_sensors,):
+        y = measurement
+    else:
+        y = np.asarray(measurement, dtype=float).reshape(-1)
+        if y.shape[0] < n_sensors:
+            raise ValueError(f"{who}.step: measurement has {y.shape[0]} entries, "
+                             f"expected n_sensors = {n_sensors}")
+        y = y[:n_sensors]
+    if not math.isfinite(float(y[0]) if n_sensors == 1 else float(y.sum())):
         raise FloatingPointError(f"{who}.step: non-finite measurement {y} at t = {t} s")
     return y
 
@@ -276,9 +390,9 @@ class HarmonicControllerBase:
         self.fs = info.sample_rate_hz
         self.u = np.zeros((m, na), complex)
         self.sign = drive_sign(info.offset_torque_nm)
-        self.mean_limit = min(cavitation_mean_torque_limit(info.plant_data),
-                              info.torque_limit_nm)
-        self.offset = np.full(na, info.offset_torque_nm)
+        self.mean_limit = float(min(cavitation_mean_torque_limit(info.plant_data),
+                                    info.torque_limit_nm))
+        self.offset = np.full(na, info.offset_torque_nm, dtype=float)
         self.secondary_path.reset(info)
         self.watchdog.reset()
         self.clock = PhaseClock()
@@ -364,9 +478,19 @@ class HarmonicControllerBase:
         rotor's inertial torque, so it never goes below the scenario's offset (which
         carries the passive motion); :class:`QPAllocator` bounds the shaft torque itself."""
         if self.offset_mode == "managed":
-            need = np.maximum(abs(self.info.offset_torque_nm),
-                              self.offset_margin_nm + np.abs(self.u).sum(axis=0))
-            self.offset = self.sign * np.minimum(need, self.mean_limit)
+            _managed_offset(self.offset, self.u, self.sign, abs(self.info.offset_torque_nm),
+                            self.offset_margin_nm, self.mean_limit)
+
+    def _enforce_limits(self) -> None:
+        """Per-sample limit check after an adaptation step: managed offset, then the
+        projection (``_limit``) only when the worst-case peak or the RMS is exceeded."""
+        info = self.info
+        self._update_offset()
+        if _limits_exceeded(self.u, self.offset, info.torque_limit_nm,
+                            info.rms_torque_limit_nm):
+            self._limit()
+        else:
+            self.limit_active = False
 
     def _limit(self) -> None:
         info = self.info
@@ -374,48 +498,31 @@ class HarmonicControllerBase:
             self._limit_managed()
             return
         self._update_offset()
-        self.u, active = project_to_limits(self.offset, self.u, info.torque_limit_nm,
-                                           info.rms_torque_limit_nm)
+        active = _project_inplace(self.offset, self.u, info.torque_limit_nm,
+                                  info.rms_torque_limit_nm)
         if active:
             self._update_offset()
-        self.limit_active = active
+        self.limit_active = bool(active)
 
     def _limit_managed(self) -> None:
         """Largest uniform scale ``s`` of the harmonics such that, with the managed mean
         ``margin + s S`` (``S = sum |u_k|``), the peak ``margin + 2 s S`` and the RMS
         ``sqrt((margin + s S)^2 + s^2 Q / 2)`` (``Q = sum |u_k|^2``) fit the limits."""
         info = self.info
-        active = False
-        mg = min(self.offset_margin_nm, self.mean_limit)
-        m0 = abs(self.info.offset_torque_nm)
-        peak, rms = info.torque_limit_nm, info.rms_torque_limit_nm
-        for a in range(self.n_a):
-            mag = np.abs(self.u[:, a])
-            S, Q = float(mag.sum()), float(np.sum(mag * mag))
-            if S == 0.0:
-                continue
-            # mean = max(m0, mg + s S): check both branches of the max
-            s_peak = min(max(peak - m0, 0.0) / S, max(peak - mg, 0.0) / (2.0 * S))
-            s_mean = max(self.mean_limit - mg, 0.0) / S
-            s_rms0 = math.sqrt(max(rms * rms - m0 * m0, 0.0) / (0.5 * Q))
-            qa = S * S + 0.5 * Q
-            disc = (mg * S) ** 2 - qa * (mg * mg - rms * rms)
-            s_rms1 = max((-mg * S + math.sqrt(max(disc, 0.0))) / qa, 0.0)
-            sc = min(1.0, s_peak, s_mean, s_rms0, s_rms1)
-            if sc < 1.0:
-                self.u[:, a] *= sc * (1.0 - 1e-12)
-                active = True
+        active = _scale_managed(self.u, abs(info.offset_torque_nm),
+                                min(self.offset_margin_nm, self.mean_limit), self.mean_limit,
+                                info.torque_limit_nm, info.rms_torque_limit_nm)
         self._update_offset()
-        self.limit_active = active
+        self.limit_active = bool(active)
 
     def _command(self, phase: float) -> np.ndarray:
-        cmd = synthesise(self.offset, self.u, phase, self.orders)
+        cmd = np.empty(self.n_a)
         lim = self.info.torque_limit_nm
-        if not (np.abs(cmd).max() <= lim):  # also catches NaN
-            self.clip_count += 1
+        if not _synthesise_into(cmd, self.offset, self.u, phase, self.orders, lim):
+            self.clip_count += 1  # beyond the limit, or NaN
             if not np.all(np.isfinite(cmd)):
                 self._enter_fallback(f"non-finite command at t = {self.t:.4f} s")
-                cmd = synthesise(self.offset, self.u, phase, self.orders)
+                _synthesise_into(cmd, self.offset, self.u, phase, self.orders, lim)
             cmd = np.clip(cmd, -lim, lim)
         return cmd
 

@@ -6,6 +6,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from acsr.params import check_value
 from acsr.protocols import ControllerInfo
@@ -13,6 +14,23 @@ from controllers._harmonic import HarmonicControllerBase
 from controllers.kalman import KalmanHarmonicEstimator
 
 __all__ = ["FxLMS"]
+
+
+@njit(cache=True)
+def _kalman_gradient_step(u: np.ndarray, x: np.ndarray, TH: np.ndarray, mu: np.ndarray,
+                          leak: float, i0: int, n: int) -> None:
+    """In place: ``u_k <- leak u_k - mu_k T_hat_k^H z_k / 2`` with the sensor phasors
+    ``z_k[s] = a - i b`` read from the estimator state ``x`` (``n`` states per sensor,
+    the cosine/sine pair of order ``k`` at ``s n + i0 + 2 k``)."""
+    m, na = u.shape
+    ns = TH.shape[2]
+    for k in range(m):
+        for a in range(na):
+            g = 0j
+            for s in range(ns):
+                j = s * n + i0 + 2 * k
+                g += TH[k, a, s] * complex(x[j], -x[j + 1])
+            u[k, a] = u[k, a] * leak - mu[k] * (0.5 * g)  # <conj(x) T^H e> = T^H z / 2
 
 
 class FxLMS(HarmonicControllerBase):
@@ -130,13 +148,9 @@ class FxLMS(HarmonicControllerBase):
 
     def _adapt(self, t: float, phase: float, speed: float, y: np.ndarray) -> None:
         if self.error == "kalman":
-            z = self.estimator.phasors()  # (m, n_s)
-            if self._siso:
-                g = 0.5 * self._TH[:, 0, :] * z  # <conj(x) T^H e> = T^H z / 2
-            else:
-                g = 0.5 * np.einsum("kas,ks->ka", self._TH, z)
-            self.u *= self._leak
-            self.u -= self.mu[:, None] * g
+            est = self.estimator
+            _kalman_gradient_step(self.u, est.kf.x, self._TH, self.mu, self._leak, est._i0,
+                                  est.n_per_channel)
         else:
             if not self._dc_init:
                 self._dc[:] = y
@@ -150,27 +164,7 @@ class FxLMS(HarmonicControllerBase):
             g = self._TH @ e  # T_hat_k^H e, (m, n_a)
             self.u *= self._leak
             self.u -= (self.mu * xc)[:, None] * g
-        info = self.info
-        if self.offset_mode == "managed":
-            self._update_offset()
-        mag = np.abs(self.u)
-        if (np.abs(self.offset) + mag.sum(axis=0)).max() > info.torque_limit_nm or \
-                (self.offset ** 2 + 0.5 * (mag * mag).sum(axis=0)).max() \
-                > info.rms_torque_limit_nm ** 2:
-            self._limit()
-        else:
-            self.limit_active = False
-
-    def _command(self, phase: float) -> np.ndarray:
-        if self.error == "kalman" and self.n_a == 1 and not self.fallback:
-            # reuse the estimator's cos/sin(k phi) row of this sample (same phase)
-            row = self.estimator._row
-            i0 = 1 if self.estimator.include_mean else 0
-            u = self.u[:, 0]
-            v = self.offset[0] + float(u.real @ row[i0::2] - u.imag @ row[i0 + 1::2])
-            if abs(v) <= self.info.torque_limit_nm:  # else (or NaN): the general path
-                return np.array([v])
-        return super()._command(phase)
+        self._enforce_limits()
 
     # -------------------------------------------------------------- analysis
     def convergence_condition(self, T_true: np.ndarray) -> np.ndarray:

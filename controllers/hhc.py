@@ -101,12 +101,12 @@ class HHC(HarmonicControllerBase):
         self._revs_since = 0
         self.last_update_norm = 0.0
         self.z = np.zeros((len(self.orders), self.n_s), complex)
-        self._zsum = np.zeros((len(self.orders), self.n_s), complex)
+        self._xsum = np.zeros_like(self.estimator.kf.x)  # estimator states summed over the rev
         self._zcount = 0
 
     def _observe(self, phase: float, y: np.ndarray) -> None:
-        self.estimator.step(y, phase)
-        self._zsum += self.estimator.phasors()
+        x = self.estimator.step(y, phase)
+        np.add(self._xsum, x, out=self._xsum)  # phasors are linear in the state: sum x
         self._zcount += 1
 
     def _on_revolution(self, t: float, rotor_speed: float) -> None:
@@ -114,8 +114,8 @@ class HHC(HarmonicControllerBase):
         # estimator does not model (orders > 5 of the nonlinear plant) ripple its states
         # at whole multiples of the revolution rate, phase-locked to the tachometer, so a
         # once-per-revolution snapshot would carry a constant bias; the average has none
-        z_rev = self._zsum / max(self._zcount, 1)
-        self._zsum[:] = 0.0
+        z_rev = self.estimator.phasors(self._xsum / max(self._zcount, 1))
+        self._xsum[:] = 0.0
         self._zcount = 0
         if self.clock.completed < self.start_revolutions:
             return

@@ -7,11 +7,64 @@ from typing import Any, Sequence
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
+from numba import njit
 
 from acsr.params import check_value
 from acsr.protocols import ControllerInfo
 
 __all__ = ["KalmanHarmonicEstimator"]
+
+
+@njit(cache=True)
+def fill_row(row: np.ndarray, orders: np.ndarray, phase: float, i0: int) -> None:
+    """Measurement row in place: ``row[i0 + 2 j] = cos(k_j phase)``, ``row[i0 + 2 j + 1] =
+    sin(k_j phase)`` [-] (``row[0] = 1`` is left as set when ``i0 = 1``)."""
+    for j in range(orders.shape[0]):
+        kp = orders[j] * phase
+        row[i0 + 2 * j] = math.cos(kp)
+        row[i0 + 2 * j + 1] = math.sin(kp)
+
+
+@njit(cache=True)
+def _kalman_step(x: np.ndarray, P: np.ndarray, x_prior: np.ndarray, row: np.ndarray,
+                 ph: np.ndarray, y: np.ndarray, phase: float, orders: np.ndarray, i0: int,
+                 q: float, r: float, symmetrise: bool) -> None:
+    """One random-walk predict and scalar-per-channel update, in place on ``x`` and ``P``.
+
+    Channel ``c`` owns the diagonal block ``s = c n : (c + 1) n`` of ``P`` (the others stay
+    zero). ``row`` receives ``h(phase)``, ``x_prior`` the predicted state, ``ph`` is
+    work space of length ``n``.
+    """
+    n = row.shape[0]
+    fill_row(row, orders, phase, i0)
+    nx = x.shape[0]
+    for i in range(nx):
+        P[i, i] += q                            # P- = F P F' + Q with F = I
+        x_prior[i] = x[i]                       # x- = F x
+    for c in range(y.shape[0]):
+        o = c * n
+        hph = 0.0
+        hx = 0.0
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += P[o + i, o + j] * row[j]
+            ph[i] = acc                         # P- H'
+            hph += row[i] * acc
+            hx += row[i] * x[o + i]
+        S = hph + r                             # S = H P- H' + R
+        e = y[c] - hx                           # y - H x-
+        for i in range(n):
+            k = ph[i] / S                       # K = P- H' S^-1
+            x[o + i] += k * e                   # x+ = x- + K (y - H x-)
+            for j in range(n):
+                P[o + i, o + j] -= k * ph[j]    # P+ = (I - K H) P-
+    if symmetrise:
+        for i in range(nx):
+            for j in range(i + 1, nx):
+                v = 0.5 * (P[i, j] + P[j, i])
+                P[i, j] = v
+                P[j, i] = v
 
 
 class KalmanHarmonicEstimator:
@@ -25,9 +78,10 @@ class KalmanHarmonicEstimator:
 
     The filter is a ``filterpy.kalman.KalmanFilter`` (``self.kf``: ``x``, ``P``, ``Q``,
     ``R``, ``x_prior``, ``x_post``, ``P_prior``, ``P_post`` as filterpy names them). The
-    per-sample update uses the same equations written for a scalar measurement per
-    channel, which is 3x faster than ``kf.update``; ``use_filterpy_update=True`` calls
-    filterpy itself (the tests check both agree).
+    per-sample :meth:`step` runs the same equations, written for a scalar measurement per
+    channel, as one compiled (numba) call working in place on ``kf.x`` and ``kf.P``
+    (about 2 us against 11 us for the numpy form and more for ``kf.predict/update``);
+    ``use_filterpy_update=True`` calls filterpy itself (the tests check both agree).
 
     Tuning: one ratio ``q_over_r = q / r`` [-]. For a slowly varying harmonic the
     steady-state gain on a cosine/sine coefficient is about ``sqrt(q / (2 r))`` per sample
@@ -133,20 +187,21 @@ class KalmanHarmonicEstimator:
         self._q = self.q_over_r * r
         self._r = r
         self._n_steps = 0
-        self._P_flat = kf.P.reshape(-1)  # view: diagonal = [:: n + 1]
-        self._row = np.empty(n)
+        self._i0 = 1 if self.include_mean else 0
+        self._row = np.zeros(n)
         if self.include_mean:
             self._row[0] = 1.0
+        self._ph = np.empty(n)  # work space of the compiled update
+        self._x_prior = np.zeros(n * c)
+        kf.x_prior = self._x_prior
+        self._y1 = np.empty(1)
 
     # ------------------------------------------------------------------ filter
     def row(self, phase: float) -> np.ndarray:
         """Measurement row ``h(phi) = [1, cos(k phi), sin(k phi), ...]`` [-], shape (n,)."""
-        kp = self.orders * phase
-        out = self._row
-        i0 = 1 if self.include_mean else 0
-        out[i0::2] = np.cos(kp)
-        out[i0 + 1::2] = np.sin(kp)
-        return out.copy()
+        out = self._row.copy()
+        fill_row(out, self.orders, float(phase), self._i0)
+        return out
 
     def predict(self) -> None:
         """Random-walk time update: ``x- = x``, ``P- = P + Q``."""
@@ -154,9 +209,7 @@ class KalmanHarmonicEstimator:
             self.kf.predict()
             return
         kf = self.kf
-        if self._P_flat.base is not kf.P and self._P_flat.base is not kf.P.base:
-            self._P_flat = kf.P.reshape(-1)  # kf.P was replaced by the user
-        self._P_flat[:: kf.P.shape[0] + 1] += self._q  # P- = F P F' + Q with F = I
+        kf.P[np.diag_indices_from(kf.P)] += self._q  # P- = F P F' + Q with F = I
         kf.x_prior = kf.x.copy()
         kf.P_prior = kf.P  # alias; copied on inspection
 
@@ -175,13 +228,7 @@ class KalmanHarmonicEstimator:
             kf.update(y, H=H)
             return kf.x_post
         x, P = kf.x, kf.P
-        if self.n_channels == 1:
-            Ph = P @ h
-            S = float(h @ Ph) + self._r          # S = H P- H' + R
-            K = Ph / S                            # K = P- H' S^-1
-            x += K * (y[0] - float(h @ x))        # x+ = x- + K (y - H x-)
-            P -= np.outer(K, Ph)                  # P+ = (I - K H) P-
-        for c in range(self.n_channels if self.n_channels > 1 else 0):
+        for c in range(self.n_channels):
             s = slice(c * n, (c + 1) * n)
             Pc = P[s, s]
             Ph = Pc @ h
@@ -189,17 +236,50 @@ class KalmanHarmonicEstimator:
             K = Ph / S                            # K = P- H' S^-1
             x[s] += K * (y[c] - float(h @ x[s]))  # x+ = x- + K (y - H x-)
             Pc -= np.outer(K, Ph)                 # P+ = (I - K H) P-
+        self._row[:] = h
+        return self._after_update()
+
+    def _after_update(self) -> np.ndarray:
+        kf = self.kf
         self._n_steps += 1
         if self._n_steps % 64 == 0:
-            P[...] = 0.5 * (P + P.T)
+            kf.P[...] = 0.5 * (kf.P + kf.P.T)
+        kf.x_post = kf.x
+        kf.P_post = kf.P
+        return kf.x
+
+    def step(self, measurement: Any, phase: float) -> np.ndarray:
+        """``predict()`` then ``update(measurement, phase)``; returns ``x_post`` (a view).
+
+        Unless ``use_filterpy_update``, one compiled call does both, in place on the
+        filterpy filter's own ``x`` and ``P`` (``x_prior`` is kept in a buffer of the
+        estimator: copy it to keep it across samples).
+        """
+        kf = self.kf
+        x, P = kf.x, kf.P
+        if self.use_filterpy_update or x.ndim != 1 or x.dtype != np.float64 \
+                or P.dtype != np.float64:
+            self.predict()
+            return self.update(measurement, phase)
+        if type(measurement) is np.ndarray and measurement.dtype == np.float64 \
+                and measurement.shape == (self.n_channels,):
+            y = measurement
+        elif self.n_channels == 1 and isinstance(measurement, (float, int)):
+            y = self._y1
+            y[0] = measurement
+        else:
+            y = np.asarray(measurement, dtype=float).reshape(-1)
+            if y.shape[0] < self.n_channels:
+                raise ValueError(f"KalmanHarmonicEstimator.step: measurement has {y.shape[0]} "
+                                 f"entries, expected n_channels = {self.n_channels}")
+        self._n_steps += 1
+        _kalman_step(x, P, self._x_prior, self._row, self._ph, y, float(phase), self.orders,
+                     self._i0, self._q, self._r, self._n_steps % 64 == 0)
+        kf.x_prior = self._x_prior
+        kf.P_prior = P  # alias; copied on inspection
         kf.x_post = x
         kf.P_post = P
         return x
-
-    def step(self, measurement: Any, phase: float) -> np.ndarray:
-        """``predict()`` then ``update(measurement, phase)``; returns ``x_post``."""
-        self.predict()
-        return self.update(measurement, phase)
 
     # ------------------------------------------------------------------ accessors
     @property
@@ -231,14 +311,21 @@ class KalmanHarmonicEstimator:
             return np.zeros(self.n_channels)
         return self._blocks()[:, 0].copy()
 
-    def phasors(self) -> np.ndarray:
+    def phasors(self, x: np.ndarray | None = None) -> np.ndarray:
         """Complex phasors ``c_k = a_k - i b_k`` (signal ``Re{c_k e^{i k phi}}``),
-        sensor units, shape (m, n_channels)."""
-        i0 = 1 if self.include_mean else 0
+        sensor units, shape (m, n_channels).
+
+        Parameters
+        ----------
+        x : np.ndarray or None
+            A state vector laid out as ``x`` (e.g. a sum or average of states); None: the
+            current estimate.
+        """
+        i0 = self._i0
+        x = self.kf.x if x is None else np.asarray(x, dtype=float).reshape(-1)
         if self.n_channels == 1:
-            x = self.kf.x
             return (x[i0::2] - 1j * x[i0 + 1::2])[:, None]
-        b = self._blocks()
+        b = x.reshape(self.n_channels, self.n_per_channel)
         return (b[:, i0::2] - 1j * b[:, i0 + 1::2]).T.copy()
 
     def amplitude(self) -> np.ndarray:

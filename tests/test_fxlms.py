@@ -111,6 +111,28 @@ def test_limit_projection_always_feasible(mags, phases, mode):
         assert abs(c.offset[0]) >= 1.0 - 1e-12  # never below the scenario's offset
 
 
+def test_compiled_synthesis_and_projection_match_numpy(rng):
+    # the compiled command synthesis and peak/RMS projection against the numpy formulas
+    from controllers._harmonic import project_to_limits, synthesise
+
+    orders = np.arange(1.0, 6.0)
+    for _ in range(20):
+        u = rng.normal(0, 1.5, (5, 2)) + 1j * rng.normal(0, 1.5, (5, 2))
+        off = rng.normal(0, 1.0, 2)
+        phi = rng.uniform(0, 2 * np.pi)
+        ref = off + (u * np.exp(1j * orders * phi)[:, None]).real.sum(axis=0)
+        np.testing.assert_allclose(synthesise(off, u, phi, orders), ref, rtol=1e-13, atol=1e-13)
+        up, active = project_to_limits(off, u, 6.0, 2.1)
+        mag = np.abs(u)
+        s_peak = np.clip((6.0 - np.abs(off)) / mag.sum(axis=0), 0.0, 1.0)
+        s_rms = np.clip(np.sqrt(np.maximum(2.1 ** 2 - off ** 2, 0.0)
+                                / (0.5 * (mag ** 2).sum(axis=0))), 0.0, 1.0)
+        sc = np.minimum(s_peak, s_rms)
+        expect = np.where(sc < 1.0, sc * (1.0 - 1e-12), 1.0)
+        np.testing.assert_allclose(up, u * expect, rtol=1e-13, atol=1e-15)
+        assert active == bool(np.any(sc < 1.0))
+
+
 def test_watchdog_plateau_and_reference():
     from controllers._harmonic import DivergenceWatchdog
 

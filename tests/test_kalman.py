@@ -61,6 +61,36 @@ def test_fast_update_equals_filterpy(rng):
     assert_allclose(a.x_post, a.x)
 
 
+def test_compiled_step_equals_filterpy_single_channel_and_inspection(rng):
+    # the compiled predict/update works in place on filterpy's own x and P: x_prior,
+    # x_post and P as filterpy names them agree with filterpy's own predict/update
+    # (filterpy uses the Joseph form: rounding differs, ~1e-12 here; it grows to ~1e-10
+    # when the prior is 1e6 x r and the ratio small, equally for the numpy update)
+    a = KalmanHarmonicEstimator(q_over_r=1e-3, measurement_std=0.5)
+    b = KalmanHarmonicEstimator(q_over_r=1e-3, measurement_std=0.5, use_filterpy_update=True)
+    for i in range(500):  # crosses several 64-step symmetrisations
+        phi = 2 * np.pi * F0 * i / FS
+        y = 2.0 + np.cos(phi + 0.3) + 0.4 * np.sin(3 * phi) + rng.normal(0.0, 0.5)
+        xa = a.step(np.array([y]), phi)
+        b.step(np.array([y]), phi)
+    assert xa is a.kf.x and a.kf.x_post is a.kf.x  # filterpy owns the state
+    assert_allclose(a.x_prior, b.x_prior, rtol=1e-9, atol=1e-11)
+    assert_allclose(a.x_post, b.x_post, rtol=1e-9, atol=1e-11)
+    assert_allclose(a.P, b.P, rtol=1e-9, atol=1e-14)
+    assert_allclose(a.P, a.P.T, rtol=0, atol=1e-12 * np.abs(a.P).max())
+    assert_allclose(a.row(0.4), b.row(0.4), rtol=0, atol=1e-15)
+    # scalar measurements and a separate predict()/update() give the same filter
+    c = KalmanHarmonicEstimator(q_over_r=1e-3, measurement_std=0.5)
+    d = KalmanHarmonicEstimator(q_over_r=1e-3, measurement_std=0.5)
+    for i in range(500):
+        phi = 0.07 * i
+        c.step(float(np.cos(phi)), phi)
+        d.predict()
+        d.update(np.cos(phi), phi)
+    assert_allclose(c.x, d.x, rtol=1e-11, atol=1e-13)
+    assert_allclose(c.P, d.P, rtol=1e-11, atol=1e-16)
+
+
 def test_tracks_amplitude_step_within_revolutions():
     est = KalmanHarmonicEstimator(harmonics=(1,))
     est.configure(FS, F0)
