@@ -133,11 +133,14 @@ def _counted(plant: ResonantEHA, sc: Scenario) -> dict:
     y = plant.reset(sc)
     out = np.empty((n, K.N_OUT))
     c = np.zeros(K.N_COUNTERS, dtype=np.int64)
-    K.advance_many_counted(y, 0.0, dt, np.full(n, sc.offset_torque_nm), sc.phase(t),
+    _, _, _, total = K.advance_many_counted(y, 0.0, dt, np.full(n, sc.offset_torque_nm), sc.phase(t),
                            sc.interval_rates(t, dt), sc.orders, sc.amplitudes, sc.phases,
                            plant._p, plant.rtol, plant._scale, plant._bound, plant.max_steps,
                            out, c)
     d = sc.duration_s
+    if plant.method == "dop853":  # its loop keeps no counters: steps only, 12 rhs each
+        c[K.CNT_STEPS] = total
+        c[K.CNT_RHS] = 12 * total + n
     limit = {plant.state_names[j]: int(c[K.CNT_LIMIT + j]) for j in range(K.N_ERR)
              if c[K.CNT_LIMIT + j]}
     return {"steps_per_s": c[K.CNT_STEPS] / d, "rejected_per_s": c[K.CNT_REJECTED] / d,
@@ -177,7 +180,8 @@ def _resolution_bound(plant: ResonantEHA, sc: Scenario, ref: np.ndarray, t_ref: 
     periods_run = f_ring * sc.duration_s
     out = {"mode_hz": f_ring, "mode_damping_per_s": damping, "ringing_share": share,
            "ringing_alias_hz": float(alias)}
-    for label, periods in (("one_drive_cycle", periods_cycle), ("whole_run", periods_run)):
+    for label, periods in (("one_drive_cycle", periods_cycle),
+                           ("whole_run_coherent", periods_run)):
         need = tol / max(share, 1e-12) / periods  # allowed error per period
         n = next((n for n in range(4, 200) if _dp5_period_error(n) <= need), 200)
         steps = n * f_ring
@@ -308,8 +312,10 @@ def run(config: ExperimentConfig) -> dict:
         f"1e-4 criterion needs >= {lo['min_steps_per_period']} Dormand-Prince steps per period "
         f"= {lo['min_steps_per_s']:.0f} steps/s; at 6 rhs per step and the measured "
         f"{ns_per_rhs:.0f} ns per rhs that caps the plant at {lo['max_realtime_factor']:.0f}x "
-        f"real time (over the whole run: {bound['whole_run']['min_steps_per_s']:.0f} steps/s, "
-        f"{bound['whole_run']['max_realtime_factor']:.0f}x); measured "
+        f"real time (an estimate: the ringing's share is read off the reference's aliased "
+        f"spectrum; a phase error accumulating coherently over the whole run would need "
+        f"{bound['whole_run_coherent']['min_steps_per_s']:.0f} steps/s, more than measured, "
+        f"so it does not); measured "
         f"{work['steps_per_s']:.0f} steps/s. The batch is the single-plant speed times the "
         f"2 cores. An implicit method cannot step over the mode (it must resolve it too). "
         f"Wall-clock figures vary by tens of per cent with the machine's load.")
@@ -346,10 +352,7 @@ def run(config: ExperimentConfig) -> dict:
          f"{summary['us_per_step']:.2f} us/step", "", ""),
         (f"bound: {bound['mode_hz']:.0f} Hz mode, {bound['ringing_share']:.1%} of F_net",
          f">= {lo['min_steps_per_s']:.0f} steps/s -> <= {lo['max_realtime_factor']:.0f} x",
-         "one drive cycle", ""),
-        ("bound: same, error accumulated over the run",
-         f">= {bound['whole_run']['min_steps_per_s']:.0f} steps/s -> <= "
-         f"{bound['whole_run']['max_realtime_factor']:.0f} x", "whole run", ""),
+         "error over one drive cycle", ""),
     ]
     for b_name, v in batch.items():
         rows.append((f"batch backend {b_name}", f"{v:.0f} plant-s / s", "", ""))

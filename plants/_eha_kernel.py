@@ -424,14 +424,15 @@ def _use_recurrence(orders, amplitudes, phases):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _drive_stage(s0, c0, dphi, omega, dc, use_int):
+def _drive_stage(s0, c0, phi0, dphi, omega, dc, use_int):
     """x [m], x_dot [m/s] of the drive at the fundamental phase ``phi0 + dphi`` given
     ``s0, c0 = sin(phi0), cos(phi0)``: one rotation by the small ``dphi`` instead of a
     library sin/cos per call (same values as :func:`_drive_xv` to rounding). ``dc`` is
-    :func:`_drive_table` (one array, so that a call costs one reference count)."""
+    :func:`_drive_table` (one array, so that a call costs one reference count). Non-integer
+    orders use ``phi0`` itself and the library sin/cos per harmonic."""
     m = dc.shape[1]
     if not use_int:
-        phi = math.atan2(s0, c0) + dphi
+        phi = phi0 + dphi
         x = 0.0
         xd = 0.0
         for k in range(m):
@@ -607,7 +608,7 @@ def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rto
     c0 = math.cos(phase0)
     rhs_calls = 0
     if not k1_valid:
-        x, xd = _drive_stage(s0, c0, 0.0, omega, dc, use_int)
+        x, xd = _drive_stage(s0, c0, phase0, 0.0, omega, dc, use_int)
         _rhs_rows(W, R_Y, R_K1, command, x, xd)
         rhs_calls += 1
     steps = 0
@@ -642,36 +643,37 @@ def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rto
                 h_try = h
             shortened = h_try < h
         # drive phase at the step start relative to phase0, and its sin/cos
+        phs = phase0 + omega * (t - t0)
         ss, cs = _sincos_small(omega * (t - t0))
         sp = s0 * cs + c0 * ss
         cp = c0 * cs - s0 * ss
         wh = omega * h_try
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * A21 * W[R_K1, j]
-        x, xd = _drive_stage(sp, cp, C2 * wh, omega, dc, use_int)
+        x, xd = _drive_stage(sp, cp, phs, C2 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K2, command, x, xd)
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * (A31 * W[R_K1, j] + A32 * W[K2, j])
-        x, xd = _drive_stage(sp, cp, C3 * wh, omega, dc, use_int)
+        x, xd = _drive_stage(sp, cp, phs, C3 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K3, command, x, xd)
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * (A41 * W[R_K1, j] + A42 * W[K2, j]
                                               + A43 * W[K3, j])
-        x, xd = _drive_stage(sp, cp, C4 * wh, omega, dc, use_int)
+        x, xd = _drive_stage(sp, cp, phs, C4 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K4, command, x, xd)
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * (A51 * W[R_K1, j] + A52 * W[K2, j]
                                               + A53 * W[K3, j] + A54 * W[K4, j])
-        x, xd = _drive_stage(sp, cp, C5 * wh, omega, dc, use_int)
+        x, xd = _drive_stage(sp, cp, phs, C5 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K5, command, x, xd)
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * (A61 * W[R_K1, j] + A62 * W[K2, j]
                                               + A63 * W[K3, j] + A64 * W[K4, j]
                                               + A65 * W[K5, j])
         if last:
-            x, xd = _drive_stage(s0, c0, omega * dt, omega, dc, use_int)
+            x, xd = _drive_stage(s0, c0, phase0, omega * dt, omega, dc, use_int)
         else:
-            x, xd = _drive_stage(sp, cp, wh, omega, dc, use_int)
+            x, xd = _drive_stage(sp, cp, phs, wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K6, command, x, xd)
         for j in range(n):
             W[R_YN, j] = W[R_Y, j] + h_try * (B1 * W[R_K1, j] + B3 * W[K3, j] + B4 * W[K4, j]

@@ -375,3 +375,47 @@ def test_seated_check_valve_displaces_no_fluid():
     out = plant.outputs(y)
     assert out[OUTPUT_NAMES.index("Q_c1")] == 1e-9
     assert_allclose(out[OUTPUT_NAMES.index("Q_c2")], 1e-9 + area * 0.05, rtol=1e-12)
+
+
+def test_drive_by_rotation_matches_drive_displacement():
+    """The integrator's drive (sin/cos of the step start rotated by each stage's small phase
+    increment) equals the general harmonic sum to rounding, integer and non-integer orders."""
+    for orders in (np.array([1.0, 2.0, 3.0, 5.0]), np.array([1.0, 2.5])):
+        amps = np.linspace(1.8e-4, 1e-5, orders.size)
+        phases = np.linspace(0.0, 2.0, orders.size)
+        use_int, dc = K._drive_table(orders, amps, phases)
+        assert use_int == bool(np.all(orders == np.round(orders)))
+        om = 2 * math.pi * 20.0
+        for phi0 in (0.0, 1.3, 1e3 + 0.4):
+            for dphi in (0.0, 1e-4, 0.04, 0.2):
+                x, xd = K._drive_stage(math.sin(phi0), math.cos(phi0), phi0, dphi, om, dc,
+                                       use_int)
+                xr, xdr, _ = C.drive_displacement(dphi / om, phi0, om, orders, amps, phases)
+                assert abs(x - xr) <= 1e-15 + 1e-11 * abs(xr)
+                assert abs(xd - xdr) <= 1e-12 + 1e-11 * abs(xdr)
+
+
+def test_kink_location_counts_and_same_rhs():
+    """Kink location (default) cuts steps at the free-play edges and the pump-friction band;
+    with free play and Coulomb friction off there is nothing to locate. The debug counters
+    add up: rhs evaluations = 6 per attempted or abandoned step + 1 per sample."""
+    sc = Scenario(duration_s=0.1)
+    dt, n = 5e-4, 200
+    t = np.arange(n) * dt
+    for opts, expect_cuts in ((dict(), True), (dict(free_play=False, coulomb_friction=False),
+                                              False)):
+        plant = ResonantEHA.proof_of_concept(**opts)
+        c = np.zeros(K.N_COUNTERS, dtype=np.int64)
+        out = np.empty((n, K.N_OUT))
+        st = K.advance_many_counted(plant.reset(sc), 0.0, dt, np.full(n, -1.0), sc.phase(t),
+                                    sc.interval_rates(t, dt), sc.orders, sc.amplitudes,
+                                    sc.phases, plant._p, plant.rtol, plant._scale,
+                                    plant._bound, plant.max_steps, out, c)
+        assert st[0] == 0
+        assert (c[K.CNT_KINK] > 0) == expect_cuts
+        assert c[K.CNT_RHS] == 6 * (c[K.CNT_STEPS] + c[K.CNT_KINK]) + n
+        assert c[K.CNT_LIMIT:].sum() == c[K.CNT_STEPS]
+        _, out2 = plant.advance_many(plant.reset(sc), 0.0, dt, np.full(n, -1.0), sc.phase(t),
+                                     sc.interval_rates(t, dt), sc.orders, sc.amplitudes,
+                                     sc.phases)
+        assert_allclose(out2, out, rtol=0, atol=0)  # the counters do not change the result
