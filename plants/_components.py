@@ -176,9 +176,9 @@ def smooth_floor(s, floor, width):
     """
     if width <= 0.0:
         return s, 1.0
-    z = (s - floor) / width
-    if z > 40.0:
+    if s - floor > 40.0 * width:  # z > 40 without the division (the common case)
         return s, 1.0
+    z = (s - floor) / width
     if z < -40.0:
         ez = math.exp(z)
         return floor + width * ez, ez

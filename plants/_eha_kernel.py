@@ -147,6 +147,7 @@ N_WIDTH = max(N_PARAM, N_STATE, N_OUT)
 PI_SAFETY = 0.9
 PI_ALPHA = 0.7 / 5.0
 PI_BETA = 0.04
+LOG_1E_4 = math.log(1e-4)  # floor of the remembered error, log
 
 # Dormand-Prince 5(4) tableau
 A21 = 1.0 / 5.0
@@ -621,7 +622,7 @@ def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rto
     shortened = False
     h_try = h
     h_min = 1e-14 * max(1.0, abs(t_end))
-    err_old = 1e-4
+    log_err_old = LOG_1E_4
     tol_end = 1e-15 * max(1.0, abs(t_end))
     while t < t_end:
         if steps >= max_steps:
@@ -729,12 +730,15 @@ def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rto
             if status != 0:
                 return status, steps, t
             # PI controller (Hairer & Wanner II.4), beta = 0.04
+            # (one log and one exp instead of two pow: log(err_old) is carried)
             if err < 1e-10:
                 fac = 5.0
+                log_err = math.log(1e-10)
             else:
-                fac = PI_SAFETY * err ** (-PI_ALPHA) * err_old ** PI_BETA
+                log_err = math.log(err)
+                fac = PI_SAFETY * math.exp(-PI_ALPHA * log_err + PI_BETA * log_err_old)
                 fac = min(5.0, max(0.2, fac))
-            err_old = max(err, 1e-4)
+            log_err_old = max(log_err, LOG_1E_4)
             h_new = h_try * fac
             if shortened:  # a step shortened to meet the sample end: keep the longer
                 h = max(h, h_new)
