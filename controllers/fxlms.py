@@ -10,7 +10,7 @@ from numba import njit
 
 from acsr.params import check_value
 from acsr.protocols import ControllerInfo
-from controllers._harmonic import HarmonicControllerBase
+from controllers._harmonic import HarmonicControllerBase, _synthesise_into
 from controllers.kalman import KalmanHarmonicEstimator
 
 __all__ = ["FxLMS"]
@@ -62,6 +62,24 @@ class FxLMS(HarmonicControllerBase):
     see ``_harmonic.project_to_limits``), which is the anti-windup: nothing accumulates
     behind a clip.
 
+    Online identification (``SecondaryPath(identify="rls" | "kalman")``, no model needed):
+    from ``start_revolutions`` on, a random probe of ``SecondaryPath.probe_nm`` [N m] per
+    harmonic, re-drawn every revolution, is added to the weights, and once per revolution
+    :meth:`SecondaryPath.observe` gets a pair (command phasors, sensor phasors). The sensor
+    phasors are the estimator's, averaged over the revolution; the command phasors are
+    the held command's harmonic part passed through an identical Kalman filter, so both
+    carry the same lag (the filter's gains do not depend on the data) and ``z = d + T u``
+    holds between them while the weights move. The adaptation starts after
+    ``identify_revolutions`` updates, with the identified ``T`` filtering the references
+    and normalising the step, both refreshed every revolution. Measured on the
+    quasi-static plant of the tests (orders 1..5, no model, noise-free): after 4 updates
+    (``SecondaryPath.ready``) the estimate can still be 90..180 deg off at a harmonic --
+    the probes of all harmonics jump together, and the filters' cross-harmonic
+    transients do not commute with ``T`` -- after 6 it is within about 55 deg and
+    0.5..1.6 x, after 8 within 12 % / 8 deg (starting at 4 let the weights jump to 1.4 N m
+    in one revolution). The probe stays on and sets the floor of the residual
+    (``sum_k |T_k probe|^2``): 0.001 N m gives about -42 dB there.
+
     Parameters
     ----------
     step_size : float
@@ -90,6 +108,9 @@ class FxLMS(HarmonicControllerBase):
         residuals are the watchdog's reference).
     watchdog_patience, watchdog_ratio : int, float
         Divergence detection (see ``DivergenceWatchdog``).
+    identify_revolutions : int
+        With online identification: identification updates (revolutions of probing)
+        before the adaptation starts [rev] (see above).
     """
 
     name = "fxlms"
@@ -98,55 +119,129 @@ class FxLMS(HarmonicControllerBase):
                  error: str = "kalman", estimator: KalmanHarmonicEstimator | None = None,
                  secondary_path: Any = None, offset: str = "managed",
                  offset_margin_nm: float = 0.3, start_revolutions: float = 2.0,
-                 watchdog_patience: int = 4, watchdog_ratio: float = 2.0) -> None:
+                 watchdog_patience: int = 4, watchdog_ratio: float = 2.0,
+                 identify_revolutions: int = 8) -> None:
         self.step_size = check_value("FxLMS.step_size", step_size, "1/rev")
         self.leakage = check_value("FxLMS.leakage", leakage, "1/rev", "nonnegative")
         if error not in ("kalman", "raw"):
             raise ValueError(f"FxLMS.error = {error!r}: 'kalman' or 'raw'")
         self.error = error
         self.estimator = estimator
+        if int(identify_revolutions) != identify_revolutions or identify_revolutions < 0:
+            raise ValueError(f"FxLMS.identify_revolutions = {identify_revolutions!r} rev: "
+                             "integer >= 0")
+        self.identify_revolutions = int(identify_revolutions)
         super().__init__(secondary_path, offset, offset_margin_nm, start_revolutions,
                          watchdog_patience, watchdog_ratio)
-        if self.secondary_path.identify is not None:
-            raise ValueError("FxLMS.secondary_path: online identification is implemented for "
-                             "the block-rate controllers (HHC, QPAllocator); give FxLMS a model "
-                             "or an array")
 
     def reset(self, info: ControllerInfo) -> None:
         """Bind to ``info`` and zero the weights."""
         super().reset(info)
 
     def _reset_algorithm(self) -> None:
-        if self.error == "kalman":
+        self._identify = self.secondary_path.identify is not None
+        if self.error == "kalman" or self._identify:
             if self.estimator is None or self.estimator.harmonics != tuple(self.info.harmonics):
                 self.estimator = KalmanHarmonicEstimator(self.info.harmonics)
             self.estimator.reset(self.info)
         self._dc = np.zeros(self.n_s)
         self._dc_init = False
-        self._siso = self.n_s == 1
-        self._set_path(None)
+        if self._identify:
+            est = self.estimator
+            # the command's own phasors through an identical filter (its gains do not
+            # depend on the data): their lag matches that of the sensor phasors
+            self._u_estimator = KalmanHarmonicEstimator(
+                est.harmonics, q_over_r=est.q_over_r, measurement_std=est.measurement_std,
+                include_mean=est.include_mean, n_channels=self.n_a,
+                initial_std=est.initial_std)
+            self._yu = np.zeros(self.n_a)
+            self._zero_offset = np.zeros(self.n_a)
+            self._probe = np.zeros_like(self.u)
+            self._probing = False
+            self._xz_sum = np.zeros_like(est.kf.x)  # states summed over the revolution
+            self._xu_sum = np.zeros_like(self._u_estimator.kf.x)
+            self._x_count = 0
+            m = len(self.orders)
+            self.T_hat = np.zeros((m, self.n_s, self.n_a), complex)
+            self._TH = np.zeros((m, self.n_a, self.n_s), complex)
+            self.mu = np.zeros(m)
+            self._set_rate(None)
+            self.path_ready = False
+        else:
+            self._set_path(None)
+            self.path_ready = True
+
+    def _set_rate(self, rotor_speed: float | None) -> None:
+        w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
+        self.samples_per_rev = self.fs * 2 * math.pi / w
+        self._leak = 1.0 - self.leakage / self.samples_per_rev
 
     def _set_path(self, rotor_speed: float | None) -> None:
         T = self.model_matrix(rotor_speed)
         self.T_hat = T
         self._TH = np.conj(np.transpose(T, (0, 2, 1)))  # (m, n_a, n_s)
         lam = np.array([np.linalg.eigvalsh(Tk.conj().T @ Tk).max() for Tk in T])
+        self._set_rate(rotor_speed)
+        if self._identify:  # an identified harmonic with no gain yet is not adapted
+            ok = np.isfinite(lam) & (lam > 0)
+            self.mu = np.where(ok, 2.0 * self.step_size
+                               / (self.samples_per_rev * np.where(ok, lam, 1.0)), 0.0)
+            return
         if np.any(lam <= 0):
             raise ValueError("FxLMS: secondary-path estimate has a zero gain at a harmonic")
-        w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
-        self.samples_per_rev = self.fs * 2 * math.pi / w
         self.mu = 2.0 * self.step_size / (self.samples_per_rev * lam)  # normalised step
-        self._leak = 1.0 - self.leakage / self.samples_per_rev
 
     def _on_revolution(self, t: float, rotor_speed: float) -> None:
-        if self.secondary_path.track_speed and self.secondary_path._model is not None:
+        sp = self.secondary_path
+        if self._identify:
+            self._identify_revolution(rotor_speed)
+        elif sp.track_speed and sp._model is not None:
             self._set_path(rotor_speed)
 
+    def _identify_revolution(self, rotor_speed: float) -> None:
+        """Once per revolution after the start: one identification update from the
+        lag-matched phasor pair (command, sensor), a new random probe in the command, and
+        the step re-normalised on the new estimate."""
+        n = max(self._x_count, 1)
+        xz, xu = self._xz_sum / n, self._xu_sum / n
+        self._xz_sum[:] = 0.0
+        self._xu_sum[:] = 0.0
+        self._x_count = 0
+        if self.clock.completed < self.start_revolutions:
+            return
+        sp = self.secondary_path
+        if self._probing:
+            # revolution averages: the filters' cross-harmonic ripple (at whole multiples of
+            # the revolution rate, phase-locked) would bias a snapshot, not the average
+            sp.observe(self._u_estimator.phasors(xu), self.estimator.phasors(xz))
+        p = sp.probe()
+        self.u += p - self._probe
+        self._probe = p
+        self._probing = True
+        self._enforce_limits()
+        if sp.ready and sp.n_observations >= self.identify_revolutions:
+            self._set_path(rotor_speed)
+            self.path_ready = True
+
     def _observe(self, phase: float, y: np.ndarray) -> None:
-        if self.error == "kalman":
-            self.estimator.step(y, phase)
+        if self.error == "kalman" or self._identify:
+            xz = self.estimator.step(y, phase)
+        if self._identify:
+            # harmonic part of the command held over the last sample (self.u is not yet
+            # updated in this one) at this sample's phase: what the sensor responds to
+            _synthesise_into(self._yu, self._zero_offset, self.u, phase, self.orders, math.inf)
+            xu = self._u_estimator.step(self._yu, phase)
+            np.add(self._xz_sum, xz, out=self._xz_sum)
+            np.add(self._xu_sum, xu, out=self._xu_sum)
+            self._x_count += 1
+
+    def _on_fallback(self) -> None:
+        if self._identify:
+            self._probe[:] = 0.0
 
     def _adapt(self, t: float, phase: float, speed: float, y: np.ndarray) -> None:
+        if not self.path_ready:
+            return
         if self.error == "kalman":
             est = self.estimator
             _kalman_gradient_step(self.u, est.kf.x, self._TH, self.mu, self._leak, est._i0,
@@ -205,9 +300,11 @@ class FxLMS(HarmonicControllerBase):
         return out
 
     def diagnostics(self) -> dict[str, Any]:
-        """Weights, offset, residual, normalised step, fallback flags (scalars)."""
+        """Weights, offset, residual, normalised step, fallback flags, whether the
+        secondary-path estimate is in use (``path_ready``) (scalars)."""
         out = self._base_diagnostics()
         out["step_size_per_rev"] = self.step_size
+        out["path_ready"] = self.path_ready
         for j, k in enumerate(self.orders.astype(int)):
             out[f"mu_h{k}"] = float(self.mu[j])
         return out
@@ -218,5 +315,8 @@ class FxLMS(HarmonicControllerBase):
                 "leakage_per_rev": self.leakage,
                 "offset": self.offset_mode, "offset_margin_nm": self.offset_margin_nm,
                 "start_revolutions": self.start_revolutions,
+                "secondary_path_identify": self.secondary_path.identify or "none",
+                "secondary_path_probe_nm": self.secondary_path.probe_nm,
+                "identify_revolutions": self.identify_revolutions,
                 "secondary_path_gain_factor": self.secondary_path.gain_factor,
                 "secondary_path_phase_offset_deg": self.secondary_path.phase_offset_deg}

@@ -71,8 +71,54 @@ def test_bad_arguments():
         FxLMS(step_size=0.0)
     with pytest.raises(ValueError, match="error"):
         FxLMS(error="nope")
-    with pytest.raises(ValueError, match="identification"):
-        FxLMS(secondary_path=SecondaryPath(identify="rls"))
+    with pytest.raises(ValueError, match="identify_revolutions"):
+        FxLMS(secondary_path=SecondaryPath(identify="rls"), identify_revolutions=-1)
+
+
+@pytest.mark.parametrize("method", ["rls", "kalman"])
+def test_identified_path_without_model_converges_within_limits(method):
+    from acsr.protocols import ControllerInfo
+    from controllers._harmonic import zoh_factor
+
+    # no model at all (the info carries none): the path is identified online
+    info = ControllerInfo(sample_rate_hz=2000.0, harmonics=(1, 2, 3, 4, 5), seed=1)
+    sp = SecondaryPath(identify=method, probe_nm=0.001)
+    c = FxLMS(secondary_path=sp)
+    out = simulate_quasi_static(c, T5, D5, revolutions=60, info=info)
+    res = out["residual"]
+    # the probe sets the floor: sum_k |T_k 0.001|^2 / sum |D_k|^2 = -39 dB for a whole
+    # probe step, less once the weights have taken it up; converged within 30 revolutions
+    assert max(_db(res, i) for i in range(30, len(res))) < -40.0
+    assert not c.fallback and c.path_ready
+    cmd = out["command"][:, 0]
+    assert np.all(np.isfinite(cmd)) and np.max(np.abs(cmd)) <= 6.0
+    if method == "rls":  # the identified path is the sampled one (hold included)
+        T_sampled = T5 * zoh_factor(20.0 * np.arange(1, 6), 2000.0)
+        np.testing.assert_allclose(sp.matrix(None)[:, 0, 0], T_sampled, rtol=0.05)
+
+    # saturated: a disturbance far beyond the actuator; at every sample the projected
+    # weights (probe included) fit the peak and the RMS limits
+    big = FxLMS(step_size=0.5, secondary_path=SecondaryPath(identify=method, probe_nm=0.01))
+    peak_rms = []
+    enforce = big._enforce_limits
+
+    def checked():
+        enforce()
+        mag = np.abs(big.u[:, 0])
+        peak_rms.append((abs(big.offset[0]) + mag.sum(),
+                         np.sqrt(big.offset[0] ** 2 + 0.5 * np.sum(mag ** 2))))
+
+    big._enforce_limits = checked
+    out = simulate_quasi_static(big, T5, 3 * D5 * np.abs(T5) / np.abs(D5), revolutions=40,
+                                info=info)
+    cmd = out["command"][:, 0]
+    peak_rms = np.array(peak_rms)
+    assert len(peak_rms) > 2000 and big.limit_active and not big.fallback
+    assert np.all(peak_rms[:, 0] <= 6.0 + 1e-9) and np.all(peak_rms[:, 1] <= 2.1 + 1e-9)
+    assert np.all(np.isfinite(cmd)) and np.max(np.abs(cmd)) <= 6.0 + 1e-9
+    # (the RMS of the samples over one revolution follows the phasor RMS within 3 %
+    # while the weights move; over the run it stays below the limit)
+    assert np.sqrt(np.mean(cmd ** 2)) <= 2.1
 
 
 def test_on_linear_plant_default_constructor():
