@@ -121,6 +121,27 @@ def test_identified_path_without_model_converges_within_limits(method):
     assert np.sqrt(np.mean(cmd ** 2)) <= 2.1
 
 
+def test_identified_path_on_linear_plant_without_model():
+    # the linear proof-of-concept plant (its dynamics, not quasi-static) with its model
+    # withheld from the controller: the path is identified online from nothing
+    class NoModel(LinearPlant):
+        def controller_info_data(self):
+            data = dict(super().controller_info_data())
+            data.pop("secondary_path")
+            return data
+
+    plant = NoModel(SingleDOF.table_6_1())
+    sc = Scenario(duration_s=3.0)
+    passive = simulate(plant, None, sc).harmonics("F_net")
+    c = FxLMS(secondary_path=SecondaryPath(identify="rls", probe_nm=0.001))
+    res = simulate(plant, c, sc)
+    assert c.info.secondary_path is None and c.secondary_path.n_observations > 40
+    att = 20 * np.log10(passive.amplitude / res.harmonics("F_net").amplitude)
+    assert np.all(att > 40.0), att
+    assert c.path_ready and not c.fallback
+    assert np.max(np.abs(res["command"])) <= 6.0
+
+
 def test_on_linear_plant_default_constructor():
     plant = LinearPlant(SingleDOF.table_6_1())
     sc = Scenario(duration_s=2.0)
