@@ -316,8 +316,9 @@ def run(config: ExperimentConfig) -> dict:
         f"spectrum; a phase error accumulating coherently over the whole run would need "
         f"{bound['whole_run_coherent']['min_steps_per_s']:.0f} steps/s, more than measured, "
         f"so it does not); measured "
-        f"{work['steps_per_s']:.0f} steps/s. The batch is the single-plant speed times the "
-        f"2 cores. An implicit method cannot step over the mode (it must resolve it too). "
+        f"{work['steps_per_s']:.0f} steps/s. The batch can at best be the single-plant "
+        f"speed times the 2 cores (numba prange over plants; joblib adds process start-up and "
+        f"data transfer), and the cores are shared. An implicit method cannot step over the mode (it must resolve it too). "
         f"Wall-clock figures vary by tens of per cent with the machine's load.")
     try:
         from experiments._bench_controllers import controller_timings

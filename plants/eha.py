@@ -24,8 +24,9 @@ crossover band: a trial step that crosses one is redone to end on it) and error 
 ``rtol = 1e-6``: relative F_net error 2.7e-5 on the default scenario over 2 s and 5.2e-5
 on the pure 20 Hz sine over 0.5 s, against a DOP853 rtol 1e-10 ``solve_ivp`` reference on
 the same right-hand side (issue: <= 1e-4). Without kink location the same accuracy needs
-rtol 2e-7 and ~40 % more steps. The step count (~28 k steps per simulated second at 20 Hz,
-~6 rhs evaluations of ~75 ns each) is set by the split shaft: the pump gears
+rtol 2e-7 and ~40 % more steps. The step count (~25 k error-tested steps and ~2.9 k
+kink cuts per simulated second at 20 Hz, 6 rhs evaluations of ~70-80 ns each per step) is
+set by the split shaft: the pump gears
 (I_p = 5e-6 kg m^2) on k_T = 314 N m/rad ring at 1.30 kHz (linearised eigenvalue
 -0.6 +- 8179j 1/s: Section 5.2.4 puts only Coulomb friction on the pump), re-excited every
 cycle by the Coulomb-friction crossover and the free-play contact; the ringing carries ~2 %
