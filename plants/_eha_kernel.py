@@ -401,6 +401,18 @@ def _check(y, bound):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _n_error_states(n_err, refeed, volt):
+    """Number of the first ``n_err`` states in the error norm: the winding current only in
+    voltage mode, the check-valve states only in the refeeding circuit (the others are
+    held constant and would only dilute the RMS)."""
+    k = 0
+    for j in range(n_err):
+        if not ((j == S_I and not volt) or (j >= S_XV1 and not refeed)):
+            k += 1
+    return max(k, 1)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _sincos_small(d):
     """sin(d), cos(d); for |d| <= 0.05 by their Taylor series to d^11 / d^10 (truncation
     below 1e-19 relative, i.e. the library values to rounding), otherwise the library."""
@@ -593,6 +605,9 @@ def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rto
     """The Dormand-Prince 5(4) loop of :func:`integrate_interval` on the work array."""
     n = int(W[R_P, P_NINT])
     n_err = min(n, N_ERR)
+    refeed = W[R_P, P_REFEED] > 0.5
+    volt = W[R_P, P_VOLTAGE] > 0.5
+    n_act = _n_error_states(n_err, refeed, volt)
     K2 = R_K1 + 1
     K3 = R_K1 + 2
     K4 = R_K1 + 3
@@ -696,6 +711,8 @@ def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rto
         jmax = 0
         rmax = 0.0
         for j in range(n_err):
+            if (j == S_I and not volt) or (j >= S_XV1 and not refeed):
+                continue  # a state of a component this circuit / motor mode does not have
             e = h_try * (E1 * W[R_K1, j] + E3 * W[K3, j] + E4 * W[K4, j] + E5 * W[K5, j]
                          + E6 * W[K6, j] + E7 * W[K7, j])
             if j == S_THM or j == S_THP:
@@ -708,7 +725,7 @@ def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rto
             if counters is not None and r2 > rmax:
                 rmax = r2
                 jmax = j
-        err = math.sqrt(acc / n_err)
+        err = math.sqrt(acc / n_act)
         if counters is not None:
             counters[CNT_STEPS] += 1
             counters[CNT_LIMIT + jmax] += 1
@@ -776,6 +793,9 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
     error estimate of scipy's DOP853)."""
     n = int(p[P_NINT])
     n_err = min(n, N_ERR)
+    refeed = p[P_REFEED] > 0.5
+    volt = p[P_VOLTAGE] > 0.5
+    n_act = _n_error_states(n_err, refeed, volt)
     ns = R8_STAGES
     kk = np.empty((ns + 1, N_STATE))
     yt = y.copy()
@@ -829,6 +849,8 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
         e5 = 0.0
         e3 = 0.0
         for j in range(n_err):
+            if (j == S_I and not volt) or (j >= S_XV1 and not refeed):
+                continue
             a5 = 0.0
             a3 = 0.0
             for r in range(ns + 1):
@@ -843,7 +865,7 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
         if e5 == 0.0 and e3 == 0.0:
             err = 0.0
         else:
-            err = h_try * e5 / math.sqrt((e5 + 0.01 * e3) * n_err)
+            err = h_try * e5 / math.sqrt((e5 + 0.01 * e3) * n_act)
         if not math.isfinite(err):
             if h_try <= h_min:
                 for j in range(n):

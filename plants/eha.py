@@ -194,7 +194,7 @@ class ResonantEHA:
         Integrate the energy accumulators (``energy_*`` states [J]: electrical input,
         copper, motor mechanical, viscous, pump friction, leakage, piston friction,
         gearbox work, compression, valve throttling) for power bookkeeping; off by
-        default (they cost ~30 % speed).
+        default (measured: they cost ~5-15 % speed, same steps; the error norm ignores them).
 
     Attributes
     ----------
