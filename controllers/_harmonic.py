@@ -125,7 +125,7 @@ class DivergenceWatchdog:
         return self.tripped
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _synthesise_into(out: np.ndarray, offset: np.ndarray, u: np.ndarray, phase: float,
                      orders: np.ndarray, limit: float) -> bool:
     """``out[a] = offset[a] + sum_k Re{u[k, a] e^{i k phase}}`` [N m]; returns whether
@@ -167,7 +167,7 @@ def synthesise(offset: np.ndarray, u: np.ndarray, phase: float, orders: np.ndarr
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _magnitudes(u: np.ndarray, a: int) -> tuple[float, float]:
     """``(sum_k |u_k|, sum_k |u_k|^2)`` of actuator ``a`` [N m, N^2 m^2]."""
     S = 0.0
@@ -179,7 +179,19 @@ def _magnitudes(u: np.ndarray, a: int) -> tuple[float, float]:
     return S, Q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def _scale_actuator(u: np.ndarray, a: int, sc: float) -> bool:
+    """``u[:, a] *= sc (1 - 1e-12)`` if ``sc < 1`` (strictly inside the limit after
+    rounding); returns whether it scaled."""
+    if not sc < 1.0:
+        return False
+    f = sc * (1.0 - 1e-12)
+    for k in range(u.shape[0]):
+        u[k, a] *= f
+    return True
+
+
+@njit(cache=True, error_model="numpy")
 def _limits_exceeded(u: np.ndarray, offset: np.ndarray, peak: float, rms: float) -> bool:
     """True if an actuator's worst-case peak ``|offset| + sum_k |u_k|`` exceeds ``peak`` or
     its RMS ``sqrt(offset^2 + sum_k |u_k|^2 / 2)`` exceeds ``rms`` [N m] (False on NaN)."""
@@ -190,7 +202,7 @@ def _limits_exceeded(u: np.ndarray, offset: np.ndarray, peak: float, rms: float)
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _project_inplace(offset: np.ndarray, u: np.ndarray, peak: float, rms: float) -> bool:
     """In-place core of :func:`project_to_limits`; returns whether a limit was active."""
     active = False
@@ -201,16 +213,12 @@ def _project_inplace(offset: np.ndarray, u: np.ndarray, peak: float, rms: float)
         s_peak = room_peak / S if S > room_peak else 1.0
         dyn_rms = math.sqrt(0.5 * Q)
         s_rms = room_rms / dyn_rms if dyn_rms > room_rms else 1.0
-        sc = min(s_peak, s_rms)
-        if sc < 1.0:
-            f = sc * (1.0 - 1e-12)
-            for k in range(u.shape[0]):
-                u[k, a] *= f
+        if _scale_actuator(u, a, min(s_peak, s_rms)):
             active = True
     return active
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _scale_managed(u: np.ndarray, m0: float, mg: float, mean_limit: float, peak: float,
                    rms: float) -> bool:
     """In-place harmonic scaling of ``HarmonicControllerBase._limit_managed``; returns
@@ -227,16 +235,12 @@ def _scale_managed(u: np.ndarray, m0: float, mg: float, mean_limit: float, peak:
         qa = S * S + 0.5 * Q
         disc = (mg * S) ** 2 - qa * (mg * mg - rms * rms)
         s_rms1 = max((-mg * S + math.sqrt(max(disc, 0.0))) / qa, 0.0)
-        sc = min(1.0, s_peak, s_mean, s_rms0, s_rms1)
-        if sc < 1.0:
-            f = sc * (1.0 - 1e-12)
-            for k in range(u.shape[0]):
-                u[k, a] *= f
+        if _scale_actuator(u, a, min(1.0, s_peak, s_mean, s_rms0, s_rms1)):
             active = True
     return active
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _managed_offset(offset: np.ndarray, u: np.ndarray, sign: float, m0: float, margin: float,
                     mean_limit: float) -> None:
     """In place: ``offset[a] = sign min(max(m0, margin + sum_k |u_k|), mean_limit)`` [N m]
@@ -454,6 +458,15 @@ class HarmonicControllerBase:
         self.u[:] = 0.0
         self.offset[:] = self.info.offset_torque_nm
         self._on_fallback()
+
+    def _reset_estimator(self) -> None:
+        """``self.estimator`` bound to ``info`` (a default one-revolution
+        :class:`KalmanHarmonicEstimator` unless one for these harmonics was given)."""
+        from controllers.kalman import KalmanHarmonicEstimator
+
+        if self.estimator is None or self.estimator.harmonics != tuple(self.info.harmonics):
+            self.estimator = KalmanHarmonicEstimator(self.info.harmonics)
+        self.estimator.reset(self.info)
 
     def _on_fallback(self) -> None:  # pragma: no cover - hook
         pass

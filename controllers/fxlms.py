@@ -9,14 +9,13 @@ import numpy as np
 from numba import njit
 
 from acsr.params import check_value
-from acsr.protocols import ControllerInfo
 from controllers._harmonic import HarmonicControllerBase, _synthesise_into
 from controllers.kalman import KalmanHarmonicEstimator
 
 __all__ = ["FxLMS"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _kalman_gradient_step(u: np.ndarray, x: np.ndarray, TH: np.ndarray, mu: np.ndarray,
                           leak: float, i0: int, n: int) -> None:
     """In place: ``u_k <- leak u_k - mu_k T_hat_k^H z_k / 2`` with the sensor phasors
@@ -134,16 +133,10 @@ class FxLMS(HarmonicControllerBase):
         super().__init__(secondary_path, offset, offset_margin_nm, start_revolutions,
                          watchdog_patience, watchdog_ratio)
 
-    def reset(self, info: ControllerInfo) -> None:
-        """Bind to ``info`` and zero the weights."""
-        super().reset(info)
-
     def _reset_algorithm(self) -> None:
         self._identify = self.secondary_path.identify is not None
         if self.error == "kalman" or self._identify:
-            if self.estimator is None or self.estimator.harmonics != tuple(self.info.harmonics):
-                self.estimator = KalmanHarmonicEstimator(self.info.harmonics)
-            self.estimator.reset(self.info)
+            self._reset_estimator()
         self._dc = np.zeros(self.n_s)
         self._dc_init = False
         if self._identify:
@@ -262,6 +255,11 @@ class FxLMS(HarmonicControllerBase):
         self._enforce_limits()
 
     # -------------------------------------------------------------- analysis
+    def _eig_hat_true(self, T_true: np.ndarray) -> list[np.ndarray]:
+        """Eigenvalues of ``T_hat_k^H T_k`` per harmonic (sensor units^2 per N m^2)."""
+        T = np.asarray(T_true, complex).reshape(self.T_hat.shape)
+        return [np.linalg.eigvals(self._TH[k] @ T[k]) for k in range(T.shape[0])]
+
     def convergence_condition(self, T_true: np.ndarray) -> np.ndarray:
         """Smallest real part of the eigenvalues of ``T_hat_k^H T_k`` per harmonic
         (sensor units^2 per N m^2), shape (m,); the averaged update converges when all
@@ -272,9 +270,7 @@ class FxLMS(HarmonicControllerBase):
         T_true : np.ndarray
             True (sampled) secondary path, shape (m, n_s, n_a).
         """
-        T = np.asarray(T_true, complex).reshape(self.T_hat.shape)
-        return np.array([np.linalg.eigvals(self._TH[k] @ T[k]).real.min()
-                         for k in range(T.shape[0])])
+        return np.array([ls.real.min() for ls in self._eig_hat_true(T_true)])
 
     def step_size_bound(self, T_true: np.ndarray) -> np.ndarray:
         """Largest stable ``alpha`` [1/rev] per harmonic from the averaged per-sample map
@@ -287,16 +283,11 @@ class FxLMS(HarmonicControllerBase):
         T_true : np.ndarray
             True (sampled) secondary path, shape (m, n_s, n_a).
         """
-        T = np.asarray(T_true, complex).reshape(self.T_hat.shape)
-        out = np.empty(T.shape[0])
-        for k in range(T.shape[0]):
+        out = np.empty(self.T_hat.shape[0])
+        for k, ls in enumerate(self._eig_hat_true(T_true)):
             lam_hat = np.linalg.eigvalsh(self._TH[k] @ self.T_hat[k]).max()
-            ls = np.linalg.eigvals(self._TH[k] @ T[k])
-            if np.any(ls.real <= 0):
-                out[k] = 0.0
-            else:
-                out[k] = float(np.min(2 * self.samples_per_rev * lam_hat * ls.real
-                                      / np.abs(ls) ** 2))
+            out[k] = 0.0 if np.any(ls.real <= 0) else float(
+                np.min(2 * self.samples_per_rev * lam_hat * ls.real / np.abs(ls) ** 2))
         return out
 
     def diagnostics(self) -> dict[str, Any]:

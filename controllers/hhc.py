@@ -8,7 +8,6 @@ from typing import Any, Sequence
 import numpy as np
 
 from acsr.params import check_value
-from acsr.protocols import ControllerInfo
 from controllers._harmonic import HarmonicControllerBase
 from controllers.kalman import KalmanHarmonicEstimator
 
@@ -82,15 +81,8 @@ class HHC(HarmonicControllerBase):
                          watchdog_patience, watchdog_ratio)
 
     # -------------------------------------------------------------- contract
-    def reset(self, info: ControllerInfo) -> None:
-        """Bind to ``info``; zero the harmonic command; reset estimator and T-matrix."""
-        super().reset(info)
-
     def _reset_algorithm(self) -> None:
-        info = self.info
-        if self.estimator is None or self.estimator.harmonics != tuple(info.harmonics):
-            self.estimator = KalmanHarmonicEstimator(info.harmonics)
-        self.estimator.reset(info)
+        self._reset_estimator()
         w = np.ones(self.n_s) if self.sensor_weights is None else self.sensor_weights
         if w.shape != (self.n_s,):
             raise ValueError(f"{type(self).__name__}.sensor_weights has shape {w.shape}, "
@@ -139,16 +131,16 @@ class HHC(HarmonicControllerBase):
                 return None
         return self.model_matrix(rotor_speed)
 
+    def _gain(self, T_k: np.ndarray) -> np.ndarray:
+        """``(T_k^H W T_k + R_k)^-1 T_k^H W``, N m per sensor unit, shape (n_a, n_s)."""
+        A = T_k.conj().T @ self.W @ T_k
+        lam = float(np.linalg.eigvalsh(A).max())
+        return np.linalg.solve(A + self.effort_weight * lam * np.eye(self.n_a),
+                               T_k.conj().T @ self.W)
+
     def _newton_step(self, T: np.ndarray, z: np.ndarray) -> np.ndarray:
         """``-(T^H W T + R)^-1 T^H W z`` per harmonic [N m], shape (m, n_a)."""
-        du = np.zeros_like(self.u)
-        for k in range(T.shape[0]):
-            Tk = T[k]
-            A = Tk.conj().T @ self.W @ Tk
-            lam = float(np.linalg.eigvalsh(A).max())
-            A = A + self.effort_weight * lam * np.eye(self.n_a)
-            du[k] = -np.linalg.solve(A, Tk.conj().T @ self.W @ z[k])
-        return du
+        return np.stack([-self._gain(T[k]) @ z[k] for k in range(T.shape[0])])
 
     def _update(self, t: float, rotor_speed: float, z: np.ndarray) -> None:
         T = self._path(rotor_speed, z)
@@ -192,11 +184,7 @@ class HHC(HarmonicControllerBase):
         T = np.asarray(T_true, complex).reshape(T_hat.shape)
         out = np.empty(T.shape[0])
         for k in range(T.shape[0]):
-            A = T_hat[k].conj().T @ self.W @ T_hat[k]
-            lam = float(np.linalg.eigvalsh(A).max())
-            K = np.linalg.solve(A + self.effort_weight * lam * np.eye(self.n_a),
-                                T_hat[k].conj().T @ self.W)
-            M = np.eye(self.n_s) - self.relaxation * T[k] @ K
+            M = np.eye(self.n_s) - self.relaxation * T[k] @ self._gain(T_hat[k])
             out[k] = float(np.abs(np.linalg.eigvals(M)).max())
         return out
 

@@ -15,7 +15,7 @@ from acsr.protocols import ControllerInfo
 __all__ = ["KalmanHarmonicEstimator"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fill_row(row: np.ndarray, orders: np.ndarray, phase: float, i0: int) -> None:
     """Measurement row in place: ``row[i0 + 2 j] = cos(k_j phase)``, ``row[i0 + 2 j + 1] =
     sin(k_j phase)`` [-] (``row[0] = 1`` is left as set when ``i0 = 1``)."""
@@ -25,23 +25,25 @@ def fill_row(row: np.ndarray, orders: np.ndarray, phase: float, i0: int) -> None
         row[i0 + 2 * j + 1] = math.sin(kp)
 
 
-@njit(cache=True)
-def _kalman_step(x: np.ndarray, P: np.ndarray, x_prior: np.ndarray, row: np.ndarray,
-                 ph: np.ndarray, y: np.ndarray, phase: float, orders: np.ndarray, i0: int,
-                 q: float, r: float, symmetrise: bool) -> None:
-    """One random-walk predict and scalar-per-channel update, in place on ``x`` and ``P``.
+@njit(cache=True, error_model="numpy")
+def _predict(x: np.ndarray, P: np.ndarray, x_prior: np.ndarray, q: float) -> None:
+    """Random-walk time update in place; ``x_prior`` receives the predicted state."""
+    for i in range(x.shape[0]):
+        P[i, i] += q                            # P- = F P F' + Q with F = I
+        x_prior[i] = x[i]                       # x- = F x
 
-    Channel ``c`` owns the diagonal block ``s = c n : (c + 1) n`` of ``P`` (the others stay
-    zero). ``row`` receives ``h(phase)``, ``x_prior`` the predicted state, ``ph`` is
-    work space of length ``n``.
+
+@njit(cache=True, error_model="numpy")
+def _update(x: np.ndarray, P: np.ndarray, row: np.ndarray, ph: np.ndarray, y: np.ndarray,
+            phase: float, orders: np.ndarray, i0: int, r: float, symmetrise: bool) -> None:
+    """Scalar-per-channel measurement update in place on ``x`` and ``P``.
+
+    Channel ``c`` owns the diagonal block ``c n : (c + 1) n`` of ``P`` (the others stay
+    zero); ``row`` receives ``h(phase)``, ``ph`` is work space of length ``n``.
     """
     n = row.shape[0]
     fill_row(row, orders, phase, i0)
-    nx = x.shape[0]
-    for i in range(nx):
-        P[i, i] += q                            # P- = F P F' + Q with F = I
-        x_prior[i] = x[i]                       # x- = F x
-    for c in range(y.shape[0]):
+    for c in range(x.shape[0] // n):
         o = c * n
         hph = 0.0
         hx = 0.0
@@ -60,11 +62,21 @@ def _kalman_step(x: np.ndarray, P: np.ndarray, x_prior: np.ndarray, row: np.ndar
             for j in range(n):
                 P[o + i, o + j] -= k * ph[j]    # P+ = (I - K H) P-
     if symmetrise:
+        nx = x.shape[0]
         for i in range(nx):
             for j in range(i + 1, nx):
                 v = 0.5 * (P[i, j] + P[j, i])
                 P[i, j] = v
                 P[j, i] = v
+
+
+@njit(cache=True, error_model="numpy")
+def _kalman_step(x: np.ndarray, P: np.ndarray, x_prior: np.ndarray, row: np.ndarray,
+                 ph: np.ndarray, y: np.ndarray, phase: float, orders: np.ndarray, i0: int,
+                 q: float, r: float, symmetrise: bool) -> None:
+    """:func:`_predict` then :func:`_update` (one call from Python per sample)."""
+    _predict(x, P, x_prior, q)
+    _update(x, P, row, ph, y, phase, orders, i0, r, symmetrise)
 
 
 class KalmanHarmonicEstimator:
@@ -80,7 +92,8 @@ class KalmanHarmonicEstimator:
     ``R``, ``x_prior``, ``x_post``, ``P_prior``, ``P_post`` as filterpy names them). The
     per-sample :meth:`step` runs the same equations, written for a scalar measurement per
     channel, as one compiled (numba) call working in place on ``kf.x`` and ``kf.P``
-    (about 2 us against 11 us for the numpy form and more for ``kf.predict/update``);
+    (about 2 us against 11 us for the numpy form and more for ``kf.predict/update``;
+    :meth:`predict` and :meth:`update` alone use the same compiled halves);
     ``use_filterpy_update=True`` calls filterpy itself (the tests check both agree).
 
     Tuning: one ratio ``q_over_r = q / r`` [-]. For a slowly varying harmonic the
@@ -203,50 +216,63 @@ class KalmanHarmonicEstimator:
         fill_row(out, self.orders, float(phase), self._i0)
         return out
 
+    def _state(self) -> tuple[np.ndarray, np.ndarray]:
+        """filterpy's ``x`` and ``P`` as the compiled update needs them (1-D, float64,
+        contiguous); replaced in the filter only if someone set other ones."""
+        kf = self.kf
+        x, P = kf.x, kf.P
+        if x.ndim != 1 or x.dtype != np.float64 or not x.flags.c_contiguous:
+            x = kf.x = np.ascontiguousarray(x, dtype=float).reshape(-1)
+        if P.dtype != np.float64 or not P.flags.c_contiguous:
+            P = kf.P = np.ascontiguousarray(P, dtype=float)
+        return x, P
+
+    def _measurement(self, measurement: Any) -> np.ndarray:
+        if type(measurement) is np.ndarray and measurement.dtype == np.float64 \
+                and measurement.shape == (self.n_channels,):
+            return measurement
+        if self.n_channels == 1 and isinstance(measurement, (float, int)):
+            self._y1[0] = measurement
+            return self._y1
+        y = np.asarray(measurement, dtype=float).reshape(-1)
+        if y.shape[0] < self.n_channels:
+            raise ValueError(f"KalmanHarmonicEstimator: measurement has {y.shape[0]} entries, "
+                             f"expected n_channels = {self.n_channels}")
+        return y
+
     def predict(self) -> None:
         """Random-walk time update: ``x- = x``, ``P- = P + Q``."""
-        if self.use_filterpy_update:
-            self.kf.predict()
-            return
         kf = self.kf
-        kf.P[np.diag_indices_from(kf.P)] += self._q  # P- = F P F' + Q with F = I
-        kf.x_prior = kf.x.copy()
-        kf.P_prior = kf.P  # alias; copied on inspection
+        if self.use_filterpy_update:
+            kf.predict()
+            return
+        x, P = self._state()
+        _predict(x, P, self._x_prior, self._q)
+        kf.x_prior = self._x_prior
+        kf.P_prior = P  # alias; copied on inspection
 
     def update(self, measurement: Any, phase: float) -> np.ndarray:
         """Measurement update with ``y`` (shape (n_channels,)) at rotor phase ``phase`` [rad].
 
         Returns the posterior state ``x_post`` (a view; copy to keep).
         """
-        y = np.asarray(measurement, dtype=float).reshape(-1)
-        h = self.row(phase)
-        kf, n = self.kf, self.n_per_channel
+        y = self._measurement(measurement)
+        kf = self.kf
         if self.use_filterpy_update:
+            n = self.n_per_channel
+            h = self.row(phase)
             H = np.zeros((self.n_channels, n * self.n_channels))
             for c in range(self.n_channels):
                 H[c, c * n:(c + 1) * n] = h
             kf.update(y, H=H)
             return kf.x_post
-        x, P = kf.x, kf.P
-        for c in range(self.n_channels):
-            s = slice(c * n, (c + 1) * n)
-            Pc = P[s, s]
-            Ph = Pc @ h
-            S = float(h @ Ph) + self._r          # S = H P- H' + R
-            K = Ph / S                            # K = P- H' S^-1
-            x[s] += K * (y[c] - float(h @ x[s]))  # x+ = x- + K (y - H x-)
-            Pc -= np.outer(K, Ph)                 # P+ = (I - K H) P-
-        self._row[:] = h
-        return self._after_update()
-
-    def _after_update(self) -> np.ndarray:
-        kf = self.kf
+        x, P = self._state()
         self._n_steps += 1
-        if self._n_steps % 64 == 0:
-            kf.P[...] = 0.5 * (kf.P + kf.P.T)
-        kf.x_post = kf.x
-        kf.P_post = kf.P
-        return kf.x
+        _update(x, P, self._row, self._ph, y, float(phase), self.orders, self._i0, self._r,
+                self._n_steps % 64 == 0)
+        kf.x_post = x
+        kf.P_post = P
+        return x
 
     def step(self, measurement: Any, phase: float) -> np.ndarray:
         """``predict()`` then ``update(measurement, phase)``; returns ``x_post`` (a view).
@@ -255,23 +281,12 @@ class KalmanHarmonicEstimator:
         filterpy filter's own ``x`` and ``P`` (``x_prior`` is kept in a buffer of the
         estimator: copy it to keep it across samples).
         """
-        kf = self.kf
-        x, P = kf.x, kf.P
-        if self.use_filterpy_update or x.ndim != 1 or x.dtype != np.float64 \
-                or P.dtype != np.float64:
+        if self.use_filterpy_update:
             self.predict()
             return self.update(measurement, phase)
-        if type(measurement) is np.ndarray and measurement.dtype == np.float64 \
-                and measurement.shape == (self.n_channels,):
-            y = measurement
-        elif self.n_channels == 1 and isinstance(measurement, (float, int)):
-            y = self._y1
-            y[0] = measurement
-        else:
-            y = np.asarray(measurement, dtype=float).reshape(-1)
-            if y.shape[0] < self.n_channels:
-                raise ValueError(f"KalmanHarmonicEstimator.step: measurement has {y.shape[0]} "
-                                 f"entries, expected n_channels = {self.n_channels}")
+        kf = self.kf
+        x, P = self._state()
+        y = self._measurement(measurement)
         self._n_steps += 1
         _kalman_step(x, P, self._x_prior, self._row, self._ph, y, float(phase), self.orders,
                      self._i0, self._q, self._r, self._n_steps % 64 == 0)

@@ -154,10 +154,11 @@ def test_on_linear_plant_default_constructor():
     assert np.max(np.abs(res["command"])) <= 6.0
 
 
-from hypothesis import given, settings, strategies as st  # noqa: E402
+from hypothesis import example, given, settings, strategies as st  # noqa: E402
 
 
 @settings(max_examples=60, deadline=None)
+@example([0.0, 0.0, 0.0, 0.0, 1.3548246805066942e-232], [0.0] * 5, "managed")  # |u|^2 -> 0
 @given(st.lists(st.floats(0.0, 5.0), min_size=5, max_size=5),
        st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5),
        st.sampled_from(["fixed", "managed"]))
