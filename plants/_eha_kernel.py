@@ -184,7 +184,8 @@ def _energy_rates(W, rdy, p_elec, i, t_motor, wm, wp, t_c, dp, p1, p2, pac, f_fc
     W[rdy, S_E_ELEC] = p_elec
     W[rdy, S_E_R] = W[R_P, P_R] * i * i
     W[rdy, S_E_MOTOR] = t_motor * wm
-    W[rdy, S_E_VISC] = W[R_P, P_CM] * wm * wm + (W[R_P, P_CP] * wm * wm if W[R_P, P_RIGID] > 0.5 else 0.0)
+    W[rdy, S_E_VISC] = (W[R_P, P_CM] * wm * wm
+                        + (W[R_P, P_CP] * wm * wm if W[R_P, P_RIGID] > 0.5 else 0.0))
     W[rdy, S_E_PUMP] = t_c * wp + (0.0 if W[R_P, P_RIGID] > 0.5 else W[R_P, P_CP] * wp * wp)
     k_il = W[R_P, P_KIL_POS] if dp >= 0.0 else W[R_P, P_KIL_NEG]
     W[rdy, S_E_LEAK] = ((k_il + W[R_P, P_KLC]) * dp * dp
@@ -218,7 +219,8 @@ def _rhs_rows(W, ry, rdy, command, x, xd):
         i_ref = command / kt
         # inner current loop with back-EMF feed-forward: E = R i_ref - K_C w + K_p (i_ref - i)
         e = W[R_P, P_R] * i_ref - W[R_P, P_KC] * W[ry, S_WM] + W[R_P, P_KP] * (i_ref - i)
-        W[rdy, S_I] = (e + W[R_P, P_KC] * W[ry, S_WM] - W[R_P, P_R] * i) / W[R_P, P_L]  # eq 4.16 (omega_e = -w)
+        # eq 4.16 (omega_e = -w)
+        W[rdy, S_I] = (e + W[R_P, P_KC] * W[ry, S_WM] - W[R_P, P_R] * i) / W[R_P, P_L]
         p_elec = e * i
     else:
         i = command / kt  # ideal current loop
@@ -241,14 +243,16 @@ def _rhs_rows(W, ry, rdy, command, x, xd):
         t_sh = t_pump + t_c + W[R_P, P_CP] * w + W[R_P, P_IP] * acc
     else:
         wp = W[ry, S_WP]
-        t_sh = free_play_torque(W[ry, S_THM] - W[ry, S_THP], W[R_P, P_FP], W[R_P, P_KT_SHAFT])  # eq 5.5
+        t_sh = free_play_torque(W[ry, S_THM] - W[ry, S_THP], W[R_P, P_FP],
+                                W[R_P, P_KT_SHAFT])  # eq 5.5
         t_c = pump_coulomb_friction(wp, W[R_P, P_FC_POS], W[R_P, P_FC_NEG], W[R_P, P_FC_GRAD])
         W[rdy, S_THM] = wm
         W[rdy, S_WM] = (t_motor - W[R_P, P_CM] * wm - t_sh) / W[R_P, P_IM]  # eq 4.18, T_ex = T_sh
         W[rdy, S_THP] = wp
         W[rdy, S_WP] = (t_sh - t_pump - W[R_P, P_CP] * wp - t_c) / W[R_P, P_IP]  # eq 5.6
     # -- pump flows, eq 4.19-4.20 -------------------------------------------------------
-    q1, q2, q_el = pump_flows(d, wp, p1, p2, pac, W[R_P, P_KIL_POS], W[R_P, P_KIL_NEG], W[R_P, P_KEL])
+    q1, q2, q_el = pump_flows(d, wp, p1, p2, pac, W[R_P, P_KIL_POS], W[R_P, P_KIL_NEG],
+                              W[R_P, P_KEL])
     # -- circuit: refeeding (4.21-4.23, 3.11-3.19) or enclosed (4.31-4.32) --------------
     qc1 = 0.0
     qc2 = 0.0
@@ -277,8 +281,8 @@ def _rhs_rows(W, ry, rdy, command, x, xd):
     ds_ac = accumulator_rate(q_acc, W[R_P, P_BHO], W[R_P, P_VHO])  # eq 4.24
     W[rdy, S_SAC] = ds_ac
     # -- chambers, eq 4.25-4.26 ---------------------------------------------------------
-    ds1, ds2 = chamber_pressure_rates(q1f, q2f, x, xd, dp, W[R_P, P_A], W[R_P, P_V1], W[R_P, P_V2], W[R_P, P_B],
-                                      W[R_P, P_KLC])
+    ds1, ds2 = chamber_pressure_rates(q1f, q2f, x, xd, dp, W[R_P, P_A], W[R_P, P_V1],
+                                      W[R_P, P_V2], W[R_P, P_B], W[R_P, P_KLC])
     W[rdy, S_S1] = ds1
     W[rdy, S_S2] = ds2
     # -- piston, strut, net force, eq 4.27-4.30 -----------------------------------------
