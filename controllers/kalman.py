@@ -208,6 +208,7 @@ class KalmanHarmonicEstimator:
         self._x_prior = np.zeros(n * c)
         kf.x_prior = self._x_prior
         self._y1 = np.empty(1)
+        self._x_checked = self._P_checked = None  # the arrays _state() last accepted
 
     # ------------------------------------------------------------------ filter
     def row(self, phase: float) -> np.ndarray:
@@ -221,10 +222,13 @@ class KalmanHarmonicEstimator:
         contiguous); replaced in the filter only if someone set other ones."""
         kf = self.kf
         x, P = kf.x, kf.P
+        if x is self._x_checked and P is self._P_checked:
+            return x, P
         if x.ndim != 1 or x.dtype != np.float64 or not x.flags.c_contiguous:
             x = kf.x = np.ascontiguousarray(x, dtype=float).reshape(-1)
         if P.dtype != np.float64 or not P.flags.c_contiguous:
             P = kf.P = np.ascontiguousarray(P, dtype=float)
+        self._x_checked, self._P_checked = x, P
         return x, P
 
     def _measurement(self, measurement: Any) -> np.ndarray:

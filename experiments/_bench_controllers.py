@@ -29,7 +29,9 @@ def controller_timings(quick: bool = False, seed: int = 0) -> dict[str, Any]:
     ``estimator_fxlms_step_us_median``: one :meth:`controllers.FxLMS.step` (Kalman
     estimator update of 11 states + weight update + projection check + synthesis) per
     sample; ``kalman_step_us_median``: the estimator alone; ``hhc_step_us_median``: an
-    HHC sample between block updates. Targets (issue 4): 5 ms and 50 us.
+    HHC sample between block updates; ``fxlms_identified_step_us_median``: an FxLMS
+    sample with the secondary path identified online (a second, identical Kalman filter
+    on the command). Targets (issue 4): 5 ms and 50 us.
 
     Parameters
     ----------
@@ -38,7 +40,7 @@ def controller_timings(quick: bool = False, seed: int = 0) -> dict[str, Any]:
     seed : int
         Seed of the random phasors and measurements.
     """
-    from controllers import HHC, FxLMS, KalmanHarmonicEstimator, QPAllocator
+    from controllers import HHC, FxLMS, KalmanHarmonicEstimator, QPAllocator, SecondaryPath
 
     rng = np.random.default_rng(seed)
     info = _info()
@@ -69,6 +71,8 @@ def controller_timings(quick: bool = False, seed: int = 0) -> dict[str, Any]:
 
     fx = per_step(FxLMS(start_revolutions=0.0), n_step)
     hhc = per_step(HHC(), n_step)
+    fx_id = per_step(FxLMS(start_revolutions=0.0, secondary_path=SecondaryPath(identify="rls")),
+                     n_step)
     est = KalmanHarmonicEstimator()
     est.reset(info)
     kt = np.empty(n_step)
@@ -83,6 +87,7 @@ def controller_timings(quick: bool = False, seed: int = 0) -> dict[str, Any]:
         "estimator_fxlms_step_us_median": 1e6 * float(np.median(fx)),
         "kalman_step_us_median": 1e6 * float(np.median(kt)),
         "hhc_step_us_median": 1e6 * float(np.median(hhc)),
+        "fxlms_identified_step_us_median": 1e6 * float(np.median(fx_id)),
         "targets": {"qp_update_ms_median": 5.0, "estimator_fxlms_step_us_median": 50.0},
         "n_qp_updates": n_qp,
         "n_steps": n_step,
