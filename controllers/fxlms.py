@@ -108,8 +108,9 @@ class FxLMS(HarmonicControllerBase):
     watchdog_patience, watchdog_ratio : int, float
         Divergence detection (see ``DivergenceWatchdog``).
     identify_revolutions : int
-        With online identification: identification updates (revolutions of probing)
-        before the adaptation starts [rev] (see above).
+        With online identification and no prior (model or array): identification
+        updates (revolutions of probing) before the adaptation starts [rev] (see above);
+        with a prior the adaptation starts on it at ``start_revolutions``.
     """
 
     name = "fxlms"
@@ -160,6 +161,9 @@ class FxLMS(HarmonicControllerBase):
             self.mu = np.zeros(m)
             self._set_rate(None)
             self.path_ready = False
+            if self.secondary_path.has_prior:  # adapt on the prior, refine it online
+                self._set_path(None)
+                self.path_ready = True
         else:
             self._set_path(None)
             self.path_ready = True
@@ -212,7 +216,7 @@ class FxLMS(HarmonicControllerBase):
         self._probe = p
         self._probing = True
         self._enforce_limits()
-        if sp.ready and sp.n_observations >= self.identify_revolutions:
+        if sp.has_prior or (sp.ready and sp.n_observations >= self.identify_revolutions):
             self._set_path(rotor_speed)
             self.path_ready = True
 

@@ -142,6 +142,19 @@ def test_identified_path_on_linear_plant_without_model():
     assert np.max(np.abs(res["command"])) <= 6.0
 
 
+def test_identification_from_the_model_prior_adapts_at_once():
+    # with the plant's model as prior (the rotor_speed experiment's "identified" mode)
+    # the adaptation starts on it at start_revolutions and the RLS refines it
+    plant = LinearPlant(SingleDOF.table_6_1())
+    sc = Scenario(duration_s=2.0)
+    passive = simulate(plant, None, sc).harmonics("F_net")
+    c = FxLMS(secondary_path=SecondaryPath(identify="rls", probe_nm=0.001))
+    res = simulate(plant, c, sc)
+    assert c.secondary_path.has_prior and c.path_ready and not c.fallback
+    att = 20 * np.log10(passive.amplitude / res.harmonics("F_net").amplitude)
+    assert np.all(att > 35.0), att  # measured 40..67 dB (the probe's floor at order 2)
+
+
 def test_on_linear_plant_default_constructor():
     plant = LinearPlant(SingleDOF.table_6_1())
     sc = Scenario(duration_s=2.0)

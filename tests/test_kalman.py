@@ -91,6 +91,23 @@ def test_compiled_step_equals_filterpy_single_channel_and_inspection(rng):
     assert_allclose(c.P, d.P, rtol=1e-11, atol=1e-16)
 
 
+def test_state_replaced_in_filterpy_is_used(rng):
+    # filterpy owns x and P: arrays set there (a column state, a new P) are taken up
+    a = KalmanHarmonicEstimator(harmonics=(1, 2), q_over_r=1e-3)
+    b = KalmanHarmonicEstimator(harmonics=(1, 2), q_over_r=1e-3)
+    a.kf.x = np.full((5, 1), 0.5)
+    a.kf.P = np.asfortranarray(np.eye(5) * 4.0)
+    b.kf.x = np.full(5, 0.5)
+    b.kf.P = np.eye(5) * 4.0
+    for i in range(50):
+        y = rng.normal()
+        a.step(y, 0.1 * i)
+        b.step(y, 0.1 * i)
+    assert a.kf.x.shape == (5,)
+    assert_allclose(a.x, b.x, rtol=1e-13, atol=1e-15)
+    assert_allclose(a.P, b.P, rtol=1e-13, atol=1e-15)
+
+
 def test_tracks_amplitude_step_within_revolutions():
     est = KalmanHarmonicEstimator(harmonics=(1,))
     est.configure(FS, F0)
