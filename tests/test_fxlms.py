@@ -20,6 +20,14 @@ def _db(res, i):
     return 10 * np.log10(res[i] / res[0])
 
 
+def _attenuation_db(plant, controller, duration_s):
+    """Harmonic amplitudes of F_net against the passive run [dB] and the result."""
+    sc = Scenario(duration_s=duration_s)
+    passive = simulate(plant, None, sc).harmonics("F_net")
+    res = simulate(plant, controller, sc)
+    return 20 * np.log10(passive.amplitude / res.harmonics("F_net").amplitude), res
+
+
 @pytest.mark.parametrize("error", ["kalman", "raw"])
 def test_converges_to_60_db_noise_free_exact_path(error):
     c = FxLMS(error=error)
@@ -130,13 +138,9 @@ def test_identified_path_on_linear_plant_without_model():
             data.pop("secondary_path")
             return data
 
-    plant = NoModel(SingleDOF.table_6_1())
-    sc = Scenario(duration_s=3.0)
-    passive = simulate(plant, None, sc).harmonics("F_net")
     c = FxLMS(secondary_path=SecondaryPath(identify="rls", probe_nm=0.001))
-    res = simulate(plant, c, sc)
+    att, res = _attenuation_db(NoModel(SingleDOF.table_6_1()), c, 3.0)
     assert c.info.secondary_path is None and c.secondary_path.n_observations > 40
-    att = 20 * np.log10(passive.amplitude / res.harmonics("F_net").amplitude)
     assert np.all(att > 40.0), att
     assert c.path_ready and not c.fallback
     assert np.max(np.abs(res["command"])) <= 6.0
@@ -145,23 +149,14 @@ def test_identified_path_on_linear_plant_without_model():
 def test_identification_from_the_model_prior_adapts_at_once():
     # with the plant's model as prior (the rotor_speed experiment's "identified" mode)
     # the adaptation starts on it at start_revolutions and the RLS refines it
-    plant = LinearPlant(SingleDOF.table_6_1())
-    sc = Scenario(duration_s=2.0)
-    passive = simulate(plant, None, sc).harmonics("F_net")
     c = FxLMS(secondary_path=SecondaryPath(identify="rls", probe_nm=0.001))
-    res = simulate(plant, c, sc)
+    att, _ = _attenuation_db(LinearPlant(SingleDOF.table_6_1()), c, 2.0)
     assert c.secondary_path.has_prior and c.path_ready and not c.fallback
-    att = 20 * np.log10(passive.amplitude / res.harmonics("F_net").amplitude)
     assert np.all(att > 35.0), att  # measured 40..67 dB (the probe's floor at order 2)
 
 
 def test_on_linear_plant_default_constructor():
-    plant = LinearPlant(SingleDOF.table_6_1())
-    sc = Scenario(duration_s=2.0)
-    passive = simulate(plant, None, sc).harmonics("F_net")
-    res = simulate(plant, FxLMS(), sc)
-    h = res.harmonics("F_net")
-    att = 20 * np.log10(passive.amplitude / h.amplitude)
+    att, res = _attenuation_db(LinearPlant(SingleDOF.table_6_1()), FxLMS(), 2.0)
     # exact linear plant and its own model: deep attenuation of orders 1..5 in 40 rev
     assert np.all(att > 40.0), att
     assert np.max(np.abs(res["command"])) <= 6.0
