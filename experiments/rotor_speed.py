@@ -4,8 +4,7 @@ Slowed-rotor flight (Appendix A: -20 %). Each controller first converges at the 
 20 Hz for ``settle_s``; the speed then ramps over 2 s (or steps) and holds. The
 secondary path is either fixed at the nominal speed (``fixed``), re-evaluated from the
 plant's model at the current rotor speed (``tracked``, the default), or identified online
-by RLS with a 0.01 N m probe starting from the nominal model (``identified``, HHC and
-QPAllocator). ``fundamental_attenuation_db[case][controller_mode]`` gives ``during``
+by RLS with a 0.01 N m probe starting from the nominal model (``identified``). ``fundamental_attenuation_db[case][controller_mode]`` gives ``during``
 (whole revolutions inside the ramp, or the 2 s after the step) and ``after`` (the last
 10 revolutions), both against the passive EHA under the same speed schedule (FxLMS and
 HHC with the managed offset, QPAllocator with its shaft constraint; see ``_controller``):
@@ -123,8 +122,6 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         for case in CASES:
             for name in ("fxlms", "hhc", "qp"):
                 for mode in ("fixed", "tracked", "identified"):
-                    if name == "fxlms" and mode == "identified":
-                        continue  # FxLMS takes a model or an array (see FxLMS)
                     jobs.append((case, name, mode))
     if config.quick:
         results = [evaluate(c, n, m, settle, hold, config.seed) for c, n, m in jobs]
