@@ -23,7 +23,14 @@ import math
 
 from numba import njit
 
-#: LLVM fast-math flags without nnan/ninf, so that non-finite values stay detectable.
+#: LLVM fast-math flags of every compiled EHA function: none (strict IEEE). Measured
+#: (experiments.benchmark plant, 2 s): {nsz, arcp, contract, afn, reassoc} ~20 % faster,
+#: but the freshly compiled and the cache-loaded kernels then round differently (results
+#: would depend on the cache); {nsz, arcp, contract} ~15 % faster, but fused multiply-adds
+#: depend on the inlining context, so ``advance`` no longer reproduces ``advance_many`` bit
+#: for bit; {nsz, arcp} within the noise (<= 5 %). nnan/ninf are never allowed (non-finite
+#: states must stay detectable). Changing this requires changing plants/_eha_kernel.py
+#: too (numba's cache keys on each function's own source file, not on this constant).
 _FAST = False
 
 __all__ = [

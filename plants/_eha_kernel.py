@@ -15,6 +15,12 @@ drive is analytic). Pressure states are the "linear-fluid" pressures ``s`` of
 
 Status codes: 0 ok, 1 non-finite state, 2 state beyond its divergence bound,
 3 step size underflow, 4 too many steps.
+
+Compiled with the fast-math flags ``plants._components._FAST`` = False (strict IEEE).
+numba's on-disk cache keys each function on the content of its own source file only:
+after changing ``_FAST`` or any function of :mod:`plants._components` /
+:mod:`plants.poppet`, change this line too (or delete ``plants/__pycache__/*.nb*``),
+otherwise the cached kernel keeps the old inlined code.
 """
 
 from __future__ import annotations
