@@ -98,7 +98,48 @@ def _min_abs_poly_frequency_hz(coeffs: np.ndarray) -> float:
     return float(cands[int(np.argmin(vals))] / (2.0 * math.pi))
 
 
-class ZeroDOF:
+class _GearedEHA:
+    """What the zero- and single-DOF models share: the hydraulic gearing of eq 4.1-4.3.
+
+    Subclasses set ``strut_stiffness`` [N/m], ``piston_area`` [m^2],
+    ``pump_displacement`` [m^3/rad], ``inertia`` [kg m^2] and define
+    ``torque_response(frequency_hz)``.
+    """
+
+    strut_stiffness: float
+    piston_area: float
+    pump_displacement: float
+    inertia: float
+
+    @property
+    def gear_ratio(self) -> float:
+        """Hydraulic gearing ratio A/D [rad/m] (eq 4.1-4.2)."""
+        return self.piston_area / self.pump_displacement
+
+    @property
+    def equivalent_mass(self) -> float:
+        """Equivalent mass of the rotor at the strut, m_Eq = (A/D)^2 I (eq 4.3) [kg]; for
+        the single-DOF model, that of its rigid (zero-DOF) limit."""
+        return self.gear_ratio**2 * self.inertia
+
+    @property
+    def antiphase_frequency_hz(self) -> float:
+        """Frequency where inertial and spring forces are in anti-phase (eq 4.7) [Hz]; for
+        the single-DOF model, that of its rigid (zero-DOF) limit."""
+        return (self.pump_displacement / self.piston_area) * math.sqrt(
+            self.strut_stiffness / self.inertia) / (2.0 * math.pi)  # eq 4.7
+
+    def torque_response(self, frequency_hz) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def torque_amplitude(self, frequency_hz, displacement_amplitude: float) -> np.ndarray:
+        """|T_Mo| [N m] that nulls the fuselage force for a sinusoidal ``x`` of amplitude
+        ``displacement_amplitude`` [m] at ``frequency_hz`` [Hz] (eq 4.5 / 4.12)."""
+        xa = check_value("displacement_amplitude", displacement_amplitude, "m", "nonnegative")
+        return np.abs(self.torque_response(frequency_hz)) * xa
+
+
+class ZeroDOF(_GearedEHA):
     """Zero-degree-of-freedom Resonant EHA: rigid hydraulic transmission (eq 4.1-4.7).
 
     The rotor inertia appears at the strut as the equivalent mass ``(A/D)^2 I`` (eq 4.3)
@@ -197,22 +238,6 @@ class ZeroDOF:
 
     # -- derived quantities ------------------------------------------------------------
     @property
-    def gear_ratio(self) -> float:
-        """Hydraulic gearing ratio A/D [rad/m]."""
-        return self.piston_area / self.pump_displacement
-
-    @property
-    def equivalent_mass(self) -> float:
-        """Equivalent mass of the rotor at the strut, m_Eq = (A/D)^2 I (eq 4.3) [kg]."""
-        return self.gear_ratio**2 * self.inertia
-
-    @property
-    def antiphase_frequency_hz(self) -> float:
-        """Frequency where inertial and spring forces are in anti-phase (eq 4.7) [Hz]."""
-        return (self.pump_displacement / self.piston_area) * math.sqrt(
-            self.strut_stiffness / self.inertia) / (2.0 * math.pi)  # eq 4.7
-
-    @property
     def damping_ratio(self) -> float:
         """Damping ratio zeta = c / (2 sqrt(k m_Eq)) (eq 4.14 inverted) [-]."""
         return self.damping / (2.0 * math.sqrt(self.strut_stiffness * self.equivalent_mass))
@@ -257,12 +282,6 @@ class ZeroDOF:
         f = _check_frequencies(frequency_hz)
         return np.full(f.shape, self.gear_ratio, dtype=complex)
 
-    def torque_amplitude(self, frequency_hz, displacement_amplitude: float) -> np.ndarray:
-        """|T_Mo| [N m] that nulls the fuselage force for a sinusoidal ``x`` of amplitude
-        ``displacement_amplitude`` [m] at ``frequency_hz`` [Hz] (eq 4.5)."""
-        xa = check_value("displacement_amplitude", displacement_amplitude, "m", "nonnegative")
-        return np.abs(self.torque_response(frequency_hz)) * xa
-
     def minimum_torque_frequency_hz(self) -> float:
         """Frequency of minimum |T_Mo/X| (eq 4.5) [Hz].
 
@@ -290,7 +309,7 @@ class ZeroDOF:
                 f"inertia={self.inertia!r}, damping={self.damping!r})")
 
 
-class SingleDOF:
+class SingleDOF(_GearedEHA):
     """Single-degree-of-freedom Resonant EHA: compliant fluid transmission (eq 4.8-4.13).
 
     The rotor (inertia I, rotary damping c2, angle theta) is coupled to the piston by the
@@ -374,25 +393,9 @@ class SingleDOF:
 
     # -- derived quantities ------------------------------------------------------------
     @property
-    def gear_ratio(self) -> float:
-        """Hydraulic gearing ratio A/D [rad/m]."""
-        return self.piston_area / self.pump_displacement
-
-    @property
     def hydraulic_stiffness(self) -> float:
         """Pump torsional (hydraulic) stiffness k2 = 2 B D^2 / V_To (eq 4.9) [N m/rad]."""
         return 2.0 * self.bulk_modulus * self.pump_displacement**2 / self.fluid_volume  # eq 4.9
-
-    @property
-    def equivalent_mass(self) -> float:
-        """Zero-DOF equivalent mass (A/D)^2 I (eq 4.3) [kg]."""
-        return self.gear_ratio**2 * self.inertia
-
-    @property
-    def antiphase_frequency_hz(self) -> float:
-        """Anti-phase frequency of the rigid (zero-DOF) limit, eq 4.7 [Hz]."""
-        return (self.pump_displacement / self.piston_area) * math.sqrt(
-            self.strut_stiffness / self.inertia) / (2.0 * math.pi)  # eq 4.7
 
     @property
     def rotor_natural_frequency_hz(self) -> float:
@@ -480,12 +483,6 @@ class SingleDOF:
         """Complex F_Fu/T_Mo at ``frequency_hz`` [Hz] (eq 4.11) [N/(N m)]."""
         f = _check_frequencies(frequency_hz)
         return self.gear_ratio / _polyval_jw(self._den(), f)
-
-    def torque_amplitude(self, frequency_hz, displacement_amplitude: float) -> np.ndarray:
-        """|T_Mo| [N m] nulling the fuselage force for a sinusoidal ``x`` of amplitude
-        ``displacement_amplitude`` [m] at ``frequency_hz`` [Hz] (eq 4.12)."""
-        xa = check_value("displacement_amplitude", displacement_amplitude, "m", "nonnegative")
-        return np.abs(self.torque_response(frequency_hz)) * xa
 
     def minimum_torque_frequency_hz(self) -> float:
         """Frequency of minimum |T_Mo/X| (eq 4.12) [Hz], from the real roots of
