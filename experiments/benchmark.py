@@ -35,7 +35,6 @@ are reported beside them, with the in-situ cost per rhs evaluation.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import replace
 
@@ -381,10 +380,7 @@ def run(config: ExperimentConfig) -> dict:
     return summary
 
 
-# python -m runs this file as __main__: register it under its package name for make_main
-_MODULE = __spec__.name if __name__ == "__main__" and __spec__ is not None else __name__
-sys.modules.setdefault(_MODULE, sys.modules[__name__])
-main = make_main(_MODULE, run)
+main = make_main(__name__, run)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -202,7 +202,6 @@ def run(config: ExperimentConfig) -> dict:
     return summary
 
 
-# python -m runs this file as __main__: register it under its package name for make_main
 main = make_main(__name__, run)
 
 if __name__ == "__main__":

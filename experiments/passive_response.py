@@ -334,7 +334,6 @@ def _figures(config, f, fund, rms, base, harm, f_rej, fund_rej, band, f_min,
     save_figure(fig, config.directory, "fig_6_3_passive_response")
 
 
-# ``python -m experiments.passive_response`` runs this file as __main__: name it properly
 main = make_main(__name__, run)
 
 if __name__ == "__main__":
