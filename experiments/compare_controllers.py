@@ -374,9 +374,9 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         for n in (names_quick if config.quick else CONTROLLERS):
             jobs.append((n, f, dur, "default"))
     results = _run_cases(jobs, config)
-    np.savez(config.directory / "fundamental_per_revolution.npz",
-             **{f"{n}__{f:g}hz__{c}": np.asarray(r.pop("fundamental_per_revolution_n"))
-                for (n, f, _, c), r in zip(jobs, results)})
+    per_rev = {f"{n}__{f:g}hz__{c}": np.asarray(r.pop("fundamental_per_revolution_n"))
+               for (n, f, _, c), r in zip(jobs, results)}
+    np.savez(config.directory / "fundamental_per_revolution.npz", **per_rev)
     table = {(j[0], j[1], j[3]): r for j, r in zip(jobs, results)}
 
     controllers = {n: table[(n, 20.0, "default")] for n in CONTROLLERS
@@ -451,6 +451,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                   "baseline strut's (40 kN s/m, 14.6 kN/mm) for the same input."),
     }
     _figure(summary, config)
+    _convergence_figure(per_rev, config)
     return summary
 
 
@@ -494,6 +495,31 @@ def _figure(summary: dict[str, Any], config: ExperimentConfig) -> None:
     axes[1].set_ylabel("torque amplitude [N m]")
     axes[1].set_title(f"torque per harmonic ({tq['controller']})")
     save_figure(fig, config.directory, "compare_controllers")
+
+
+def _convergence_figure(per_rev: dict[str, np.ndarray], config: ExperimentConfig) -> None:
+    """Fundamental of F_net per revolution at 20 Hz, noise-free and with load-cell noise,
+    against the passive level and the 30 dB target."""
+    plt = pyplot()
+    passive = per_rev.get("passive__20hz__default")
+    if passive is None or passive.size == 0:
+        return
+    ref = float(np.mean(passive[-10:]))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    for ax, case, title in ((axes[0], "default", "20 Hz, noise-free"),
+                            (axes[1], "noisy", "20 Hz, 10 N load-cell noise")):
+        for n in ("manual_search", "fxlms", "hhc", "qp"):
+            y = per_rev.get(f"{n}__20hz__{case}")
+            if y is not None and y.size:
+                ax.semilogy(np.arange(1, y.size + 1), np.maximum(y, 1e-12), lw=1.0, label=n)
+        ax.axhline(ref, color="k", lw=0.8, label="passive")
+        ax.axhline(ref * 10 ** (-30 / 20), color="k", ls="--", lw=0.8, label="30 dB below passive")
+        ax.set_xlabel("revolution")
+        ax.set_title(title)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("fundamental of F_net [N]")
+    axes[0].legend(fontsize=7)
+    save_figure(fig, config.directory, "convergence")
 
 
 main = make_main(__name__, run)
