@@ -13,7 +13,8 @@ to the numerical floor). ``controllers`` holds each controller's default configu
 fixed -1 N m of the thesis), ``by_frequency`` the same at 10, 15 and 25 Hz.
 
 The QPAllocator's pump-shaft torque prediction ``tau_k = A_k z_k + B_k T_k`` comes from
-the plant's linearisation about the -1 N m equilibrium (:func:`shaft_torque_model`);
+the plant's linearisation about the -1 N m equilibrium, with the Coulomb frictions by
+their describing functions for the scenario's motion (:func:`shaft_torque_model`);
 :func:`identify_shaft_torque_model` (two open-loop runs, what a rig with a shaft-torque
 transducer would do) is the alternative. ``shaft_model_check`` compares both with the
 simulated shaft torque; see :func:`default_plant` for why the linearised one is used.
@@ -28,6 +29,7 @@ from typing import Any, Callable
 import numpy as np
 
 from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
+from acsr.scenarios import Scenario
 
 __all__ = ["run", "main", "shaft_torque_model", "ShaftModelPlant", "evaluate",
            "make_controller", "CONTROLLERS", "TARGETS"]
@@ -52,10 +54,13 @@ TARGETS = {
 # --------------------------------------------------------------------------------------
 # model knowledge for the QPAllocator's shaft constraint
 # --------------------------------------------------------------------------------------
-def shaft_torque_model(plant: Any, offset_torque_nm: float = -1.0
+def shaft_torque_model(plant: Any, offset_torque_nm: float = -1.0,
+                       amplitude_m: float | None = None, frequency_hz: float | None = None
                        ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """``f [Hz] -> (A, B)`` with pump-shaft torque phasor ``tau = A z + B T`` (``z`` the
-    F_net phasor [N], ``T`` the torque phasor [N m]), from ``plant.linearise``.
+    F_net phasor [N], ``T`` the torque phasor [N m]), from ``plant.linearise``; with
+    ``amplitude_m`` [m] and ``frequency_hz`` [Hz] the Coulomb frictions are linearised by
+    their describing functions for that gearbox motion (:meth:`ResonantEHA.linearise`).
 
     The linearisation has inputs ``(x_ddot, T)`` and the motor angle ``theta_m`` among
     its states; per frequency ``theta = G_tx X + G_tT T`` and ``z = G_Fx X + G_FT T``
@@ -64,7 +69,11 @@ def shaft_torque_model(plant: Any, offset_torque_nm: float = -1.0
     shaft; the sign of T) gives ``A = acc G_tx / G_Fx`` and
     ``B = 1 + acc (G_tT - G_tx G_FT / G_Fx)`` with ``acc = I_m s^2 + c_m s``.
     """
-    sys = plant.linearise(offset_torque_nm)
+    if amplitude_m is None:
+        sys = plant.linearise(offset_torque_nm)
+    else:
+        sys = plant.linearise(offset_torque_nm, amplitude_m=amplitude_m,
+                              frequency_hz=frequency_hz)
     a, b, c, d = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
     i_th = list(sys.state_labels).index("theta_m")
     pd = plant.controller_info_data()
@@ -158,7 +167,10 @@ class ShaftModelPlant:
         if kind == "identified":
             self._shaft = identify_shaft_torque_model(plant, frequency_hz)
         elif kind == "linearised":
-            self._shaft = shaft_torque_model(plant, offset_torque_nm)
+            # describing-function friction for the thesis's 0.18 mm input at frequency_hz
+            self._shaft = shaft_torque_model(plant, offset_torque_nm,
+                                             amplitude_m=Scenario().amplitude_m,
+                                             frequency_hz=frequency_hz)
         else:
             raise ValueError(f"ShaftModelPlant.kind = {kind!r}: 'identified' or 'linearised'")
 
@@ -180,14 +192,12 @@ def default_plant(frequency_hz: float = 20.0, kind: str = "linearised") -> Shaft
     linearised (default) or identified at ``frequency_hz`` [Hz]; cached per process (the
     plant keeps no state between runs: ``simulate`` resets it).
 
-    Why linearised by default although it predicts the 20 Hz shaft fundamental about 2x
-    low (``shaft_model_check``): the identified model is closer at 20 Hz (about 20 %) but
-    depends strongly on the operating point where the shaft unloads during the
-    identification runs; at 25 Hz it made the QPAllocator's shaft constraint infeasible
-    (slack 0.93 N m) and the control fail (1.3 dB, 19 reversals per 10 revolutions),
-    where the linearised one gives 44 dB and none. The non-reversal measured with the
-    linearised model is therefore owed partly to the margin and the sum-of-amplitudes
-    bound, not to an accurate prediction."""
+    The linearised model takes the Coulomb frictions by their describing functions for
+    the thesis's 0.18 mm at ``frequency_hz``: it predicts the 20 Hz shaft fundamental at
+    1.12 N m against 1.18 N m simulated (``shaft_model_check``), where the linearisation
+    at rest (friction slopes as dampers) gave 0.63 N m. The identified model depends
+    strongly on the operating point where the shaft unloads during the identification
+    runs; at 25 Hz it made the QPAllocator's shaft constraint infeasible."""
     from plants import ResonantEHA
 
     return ShaftModelPlant(ResonantEHA.proof_of_concept(), kind=kind, frequency_hz=frequency_hz)

@@ -625,7 +625,8 @@ class ResonantEHA:
         return idx
 
     def linearise(self, operating_point: float | np.ndarray = -1.0, x: float = 0.0,
-                  x_dot: float = 0.0):
+                  x_dot: float = 0.0, amplitude_m: float | None = None,
+                  frequency_hz: float | None = None):
         """Linear state-space model about an operating point, by central-difference
         Jacobians of the compiled right-hand side.
 
@@ -635,6 +636,15 @@ class ResonantEHA:
             A constant torque T [N m] (its :meth:`equilibrium`), or a full state vector.
         x, x_dot : float
             Piston position [m] and velocity [m/s] of the operating point.
+        amplitude_m, frequency_hz : float, optional
+            Gearbox displacement amplitude [m] and frequency [Hz] of the motion the model
+            is for. When both are given, the Coulomb frictions are replaced by their
+            describing functions for that motion instead of their crossover slopes at
+            rest: the piston seal (eq 4.28) by ``4 F_Mx / (pi V)`` [N s/m] with
+            ``V = 2 pi f X``, the pump (Section 5.2.4) by ``2 (F_pos + F_neg) / (pi W)``
+            [N m s/rad] with ``W = (A/D) V`` (eq 4.1). At rest the slopes (500 kN s/m,
+            0.4 N m s/rad) act as enormous dampers, which a sliding seal and a turning
+            pump never are.
 
         Returns
         -------
@@ -687,6 +697,13 @@ class ResonantEHA:
             fm, cm = f(*args_m)
             jac[:, col] = (fp - fm) / (2 * h)
             cjac[col] = (cp - cm) / (2 * h)
+        if (amplitude_m is None) != (frequency_hz is None):
+            raise ValueError("linearise: give both amplitude_m [m] and frequency_hz [Hz], "
+                             "or neither")
+        if amplitude_m is not None and self.coulomb_friction:
+            self._describing_friction(jac, cjac, idx, y0, command, x, x_dot,
+                                      check_value("amplitude_m", amplitude_m, "m"),
+                                      check_value("frequency_hz", frequency_hz, "Hz"))
         a = np.zeros((nx + 2, nx + 2))
         a[:nx, :nx] = jac[:, :nx]
         a[:nx, nx] = jac[:, nx]
@@ -703,6 +720,34 @@ class ResonantEHA:
         names = [STATE_NAMES[j] for j in idx] + ["x", "x_dot"]
         return ct.ss(a, b, c, dmat, inputs=["x_ddot", "T"], outputs=["F_net"],
                      states=names, name="resonant_eha_linearised")
+
+    def _describing_friction(self, jac: np.ndarray, cjac: np.ndarray, idx: list[int],
+                             y0: np.ndarray, command: float, x: float, x_dot: float,
+                             amplitude_m: float, frequency_hz: float) -> None:
+        """Swap the Coulomb frictions' local slopes in the Jacobians for describing
+        functions (see :meth:`linearise`), where the motion reverses each cycle (velocity
+        amplitude above the operating point's mean velocity)."""
+        pr = self.params
+        v = 2.0 * math.pi * frequency_hz * amplitude_m  # piston velocity amplitude [m/s]
+        cyl = pr.cylinder
+        nx = len(idx)
+        if v > abs(x_dot):
+            # F_net = k x - A dP + F_Fc (eq 4.27, 4.30): dF/dx_dot carries +dF_Fc/dx_dot
+            inside = abs(cyl.friction_crossover_gradient * x_dot) < cyl.friction_force
+            slope = cyl.friction_crossover_gradient if inside else 0.0
+            cjac[nx + 1] += 4.0 * cyl.friction_force / (math.pi * v) - slope
+        pump = pr.pump
+        w_amp = (cyl.piston_area / pump.displacement) * v  # eq 4.1, pump speed amplitude
+        j = K.S_WP if self.split_shaft else K.S_WM
+        inertia = pump.gear_inertia if self.split_shaft else pr.motor.inertia
+        grad = pump.friction_crossover_gradient
+        if j in idx and w_amp > abs(y0[j]):
+            inside = -pump.coulomb_friction_neg < grad * y0[j] < pump.coulomb_friction_pos
+            slope = grad if inside else 0.0
+            c_eq = 2.0 * (pump.coulomb_friction_pos + pump.coulomb_friction_neg) / (math.pi * w_amp)
+            r = idx.index(j)
+            # d(omega_dot)/d(omega) carries -slope / I; replace it by -c_eq / I
+            jac[r, r] += (slope - c_eq) / inertia
 
     def frequency_response(self, frequency_hz: np.ndarray, operating_point: float = -1.0
                            ) -> tuple[np.ndarray, np.ndarray]:

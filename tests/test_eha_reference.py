@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
@@ -179,3 +180,31 @@ def test_piston_leakage_choice_passive_minimum_section_6_1_1():
     assert abs(res["minimum_hz_chosen"] - 20.0) <= 1.5
     assert res["minimum_hz_rejected"] is None
     assert_allclose(EHAParams.table_5_2().cylinder.piston_leakage, 1e-13)
+
+
+def test_describing_function_linearisation_matches_the_simulated_passive_force():
+    """At rest the Coulomb crossover slopes (500 kN s/m on the piston) act as huge
+    dampers; linearised with their describing functions for the thesis's 0.18 mm at
+    20 Hz (Section 6.1.1), the model's passive F/X agrees with the simulated passive
+    fundamental of the full nonlinear plant within 10 %, the at-rest model is > 5x off."""
+    from acsr import simulate
+    from plants.eha import _freqresp
+
+    plant = ResonantEHA.proof_of_concept()
+    sc = Scenario(harmonics=(), duration_s=1.0)
+    fund = simulate(plant, None, sc).harmonics("F_net", n=1, last_revolutions=10).amplitude[0]
+    simulated = fund / sc.amplitude_m  # [N/m]
+    s = 2j * np.pi * 20.0
+    rest = abs(_freqresp(plant.linearise(-1.0), np.array([20.0]))[0, 0, 0] * s**2)
+    df = abs(_freqresp(plant.linearise(-1.0, amplitude_m=0.18e-3, frequency_hz=20.0),
+                       np.array([20.0]))[0, 0, 0] * s**2)
+    assert abs(df / simulated - 1.0) < 0.10, (df, simulated)
+    assert rest / simulated > 5.0, (rest, simulated)
+
+
+def test_describing_function_needs_amplitude_and_frequency():
+    plant = ResonantEHA.proof_of_concept()
+    with pytest.raises(ValueError, match="amplitude_m"):
+        plant.linearise(-1.0, amplitude_m=0.18e-3)
+    with pytest.raises(ValueError, match="frequency_hz"):
+        plant.linearise(-1.0, amplitude_m=0.18e-3, frequency_hz=-20.0)
