@@ -992,6 +992,19 @@ def advance_one_kernel(y, t0, dt, command, phase0, omega, orders, amplitudes, ph
     return status, t
 
 
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _batch_member(m, y0, t0, dt, commands, phase0, omega, orders, amplitudes, phases, params,
+                  rtol, scale, bound, max_steps, outputs, status):
+    """Plant ``m`` of a batch: advance it and store its final state and status."""
+    y = y0[m].copy()
+    s, k, t, total = advance_many_kernel(y, t0, dt, commands[m], phase0, omega, orders,
+                                         amplitudes, phases, params[m], rtol, scale[m],
+                                         bound[m], max_steps, outputs[m])
+    y0[m, :] = y
+    status[m, 0] = s
+    status[m, 1] = k
+
+
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
 def batch_kernel(y0, t0, dt, commands, phase0, omega, orders, amplitudes, phases, params,
                  rtol, scale, bound, max_steps, outputs, status):
@@ -1001,13 +1014,8 @@ def batch_kernel(y0, t0, dt, commands, phase0, omega, orders, amplitudes, phases
     ``outputs`` (N, n, N_OUT), ``status`` (N, 2): status code and failing sample.
     """
     for m in prange(y0.shape[0]):
-        y = y0[m].copy()
-        s, k, t, total = advance_many_kernel(y, t0, dt, commands[m], phase0, omega, orders,
-                                             amplitudes, phases, params[m], rtol, scale[m],
-                                             bound[m], max_steps, outputs[m])
-        y0[m, :] = y
-        status[m, 0] = s
-        status[m, 1] = k
+        _batch_member(m, y0, t0, dt, commands, phase0, omega, orders, amplitudes, phases,
+                      params, rtol, scale, bound, max_steps, outputs, status)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -1015,10 +1023,5 @@ def batch_kernel_serial(y0, t0, dt, commands, phase0, omega, orders, amplitudes,
                         params, rtol, scale, bound, max_steps, outputs, status):
     """Serial twin of :func:`batch_kernel` (for joblib workers and timing)."""
     for m in range(y0.shape[0]):
-        y = y0[m].copy()
-        s, k, t, total = advance_many_kernel(y, t0, dt, commands[m], phase0, omega, orders,
-                                             amplitudes, phases, params[m], rtol, scale[m],
-                                             bound[m], max_steps, outputs[m])
-        y0[m, :] = y
-        status[m, 0] = s
-        status[m, 1] = k
+        _batch_member(m, y0, t0, dt, commands, phase0, omega, orders, amplitudes, phases,
+                      params, rtol, scale, bound, max_steps, outputs, status)
