@@ -55,10 +55,11 @@ class QPAllocator(HHC):
     ``tau0_k = P_k u_k - I (k w)^2 G_k X_k``. In general the plant may publish
     ``plant_data["shaft_torque_model"]``: a callable ``f [Hz] (m,) -> (A, B)`` with
     ``tau_k = A_k z_k + B_k T_k`` (pump-shaft torque phasor from the sensor and torque
-    phasors; e.g. identified from open-loop runs of the nonlinear plant or from its
-    linearisation, see ``experiments.compare_controllers.identify_shaft_torque_model``
-    and ``shaft_torque_model``; on the proof-of-concept EHA the identified one predicts
-    the shaft fundamental within about 20 %, the linearised one about 2x wrong).
+    phasors). :class:`plants.ResonantEHA` publishes one from its linearisation with the
+    Coulomb frictions by their describing functions for the scenario's motion (20 Hz shaft
+    fundamental within about 5 % of the simulated one);
+    ``experiments.compare_controllers.identify_shaft_torque_model`` identifies one from
+    open-loop runs instead.
     ``shaft_model="model"`` uses
     that key, or derives ``(A, B)`` as above from ``plant_data`` keys ``motor_inertia``
     [kg m^2], ``gear_ratio`` [rad/m], ``hydraulic_stiffness`` [N m/rad] and

@@ -58,44 +58,11 @@ def shaft_torque_model(plant: Any, offset_torque_nm: float = -1.0,
                        amplitude_m: float | None = None, frequency_hz: float | None = None
                        ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """``f [Hz] -> (A, B)`` with pump-shaft torque phasor ``tau = A z + B T`` (``z`` the
-    F_net phasor [N], ``T`` the torque phasor [N m]), from ``plant.linearise``; with
+    F_net phasor [N], ``T`` the torque phasor [N m]) from the plant's linearisation; with
     ``amplitude_m`` [m] and ``frequency_hz`` [Hz] the Coulomb frictions are linearised by
-    their describing functions for that gearbox motion (:meth:`ResonantEHA.linearise`).
-
-    The linearisation has inputs ``(x_ddot, T)`` and the motor angle ``theta_m`` among
-    its states; per frequency ``theta = G_tx X + G_tT T`` and ``z = G_Fx X + G_FT T``
-    (``X`` the displacement phasor, ``G_.x = G_.xddot s^2``). Eliminating ``X`` and using
-    ``tau = T + I_m s^2 theta + c_m s theta`` (eq 5.5-5.6, motor side of the split
-    shaft; the sign of T) gives ``A = acc G_tx / G_Fx`` and
-    ``B = 1 + acc (G_tT - G_tx G_FT / G_Fx)`` with ``acc = I_m s^2 + c_m s``.
-    """
-    if amplitude_m is None:
-        sys = plant.linearise(offset_torque_nm)
-    else:
-        sys = plant.linearise(offset_torque_nm, amplitude_m=amplitude_m,
-                              frequency_hz=frequency_hz)
-    a, b, c, d = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
-    i_th = list(sys.state_labels).index("theta_m")
-    pd = plant.controller_info_data()
-    inertia, visc = float(pd["motor_inertia"]), float(pd["motor_viscous_friction"])
-    n = a.shape[0]
-
-    def model(frequency_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        f = np.atleast_1d(np.asarray(frequency_hz, float))
-        A = np.empty(f.shape, complex)
-        B = np.empty(f.shape, complex)
-        for j, fj in enumerate(f):
-            s = 2j * math.pi * fj
-            r = np.linalg.solve(s * np.eye(n) - a, b)  # states per (x_ddot, T)
-            g_tx, g_tt = r[i_th, 0] * s ** 2, r[i_th, 1]
-            g_fx = (c[0] @ r[:, 0] + d[0, 0]) * s ** 2
-            g_ft = c[0] @ r[:, 1] + d[0, 1]
-            acc = inertia * s ** 2 + visc * s
-            A[j] = acc * g_tx / g_fx
-            B[j] = 1.0 + acc * (g_tt - g_tx * g_ft / g_fx)
-        return A, B
-
-    return model
+    their describing functions for that gearbox motion
+    (:meth:`plants.ResonantEHA.shaft_torque_model_for`)."""
+    return plant.shaft_torque_model_for(offset_torque_nm, amplitude_m, frequency_hz)
 
 
 def _phasors(res: Any, signal: str, n: int = 5) -> np.ndarray:

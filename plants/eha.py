@@ -266,6 +266,10 @@ class ResonantEHA:
         self._scale = _SCALE.copy()
         self._bound = _BOUND.copy()
         self._secondary_cache: Any = None
+        # operating point of the published shaft-torque model: the thesis test (Section
+        # 6.1.1: 0.18 mm at 20 Hz, -1 N m) until reset(scenario) says otherwise
+        self._model_point: tuple[float, float, float] = (0.18e-3, 20.0, -1.0)
+        self._shaft_cache: dict[tuple[float, float, float], Any] = {}
 
     # -- constructors ------------------------------------------------------------------
     @classmethod
@@ -431,6 +435,10 @@ class ResonantEHA:
         """Initial state for a scenario: the equilibrium for its ``offset_torque_nm``
         (default -1 N m) with the piston at the drive's x(0), x_dot(0)."""
         offset = float(getattr(scenario, "offset_torque_nm", -1.0))
+        amp = getattr(scenario, "amplitude_m", None)
+        freq = getattr(scenario, "frequency_hz", None)
+        if amp is not None and freq is not None and amp > 0 and freq > 0:
+            self._model_point = (float(amp), float(freq), offset)
         x0 = xd0 = 0.0
         if scenario is not None and hasattr(scenario, "orders"):
             orders = np.asarray(scenario.orders, float)
@@ -582,7 +590,9 @@ class ResonantEHA:
         ``combined_inertia`` [kg m^2], ``pump_displacement`` [m^3/rad], ``piston_area``
         [m^2], ``strut_stiffness`` [N/m], ``system_pressure`` [Pa abs],
         ``vapour_pressure`` [Pa abs], ``free_play_angle`` [rad], ``torque_constant``
-        [N m/A], ``peak_torque`` [N m], ``continuous_torque`` [N m].
+        [N m/A], ``peak_torque`` [N m], ``continuous_torque`` [N m],
+        ``shaft_torque_model`` (:meth:`shaft_torque_model`, for the scenario of the last
+        :meth:`reset`).
         """
         pr = self.params
         return {
@@ -600,6 +610,7 @@ class ResonantEHA:
             "torque_constant": pr.motor.torque_constant,
             "peak_torque": pr.motor.peak_torque,
             "continuous_torque": pr.motor.continuous_torque,
+            "shaft_torque_model": self.shaft_torque_model,
         }
 
     def secondary_path(self, frequency_hz: np.ndarray) -> np.ndarray:
@@ -611,6 +622,61 @@ class ResonantEHA:
             raise ValueError("frequency_hz must be finite and >= 0 [Hz]")
         g = _freqresp(self._secondary_cache, f)
         return g[:, 0, 1].reshape(-1, 1, 1)
+
+    def shaft_torque_model(self, frequency_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, B)`` with the pump-shaft torque phasor ``tau = A z + B T`` per frequency
+        [Hz] (``z`` the F_net phasor [N], ``T`` the command phasor [N m]), for the
+        scenario of the last :meth:`reset` (see :meth:`shaft_torque_model_for`)."""
+        amplitude_m, f0, offset = self._model_point
+        key = self._model_point
+        if key not in self._shaft_cache:
+            self._shaft_cache[key] = self.shaft_torque_model_for(offset, amplitude_m, f0)
+        return self._shaft_cache[key](frequency_hz)
+
+    def shaft_torque_model_for(self, offset_torque_nm: float = -1.0,
+                               amplitude_m: float | None = None,
+                               frequency_hz: float | None = None):
+        """``f [Hz] -> (A, B)`` with pump-shaft torque phasor ``tau = A z + B T``, from
+        :meth:`linearise` about the ``offset_torque_nm`` [N m] equilibrium (with the
+        Coulomb frictions by their describing functions when ``amplitude_m`` [m] and
+        ``frequency_hz`` [Hz] of the gearbox motion are given).
+
+        Per frequency ``theta_m = G_tx X + G_tT T`` and ``z = G_Fx X + G_FT T``
+        (``X`` the displacement phasor); eliminating ``X`` and using
+        ``tau = T + I_m s^2 theta_m + c_m s theta_m`` (eq 5.5-5.6, motor side of the split
+        shaft, in the sign of T) gives ``A = acc G_tx / G_Fx`` and
+        ``B = 1 + acc (G_tT - G_tx G_FT / G_Fx)`` with ``acc = I_m s^2 + c_m s``.
+        """
+        if amplitude_m is None:
+            sys = self.linearise(offset_torque_nm)
+        else:
+            sys = self.linearise(offset_torque_nm, amplitude_m=amplitude_m,
+                                 frequency_hz=frequency_hz)
+        a, b, c, d = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
+        i_th = list(sys.state_labels).index("theta_m" if self.split_shaft else "omega_m")
+        inertia = float(self._p[K.P_IM])  # rotor side of the coupling (both shaft models)
+        visc = self.params.motor.viscous_friction
+        n = a.shape[0]
+        rigid = not self.split_shaft
+
+        def model(frequency: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            f = np.atleast_1d(np.asarray(frequency, float))
+            A = np.empty(f.shape, complex)
+            B = np.empty(f.shape, complex)
+            for j, fj in enumerate(f):
+                s = 2j * math.pi * fj
+                r = np.linalg.solve(s * np.eye(n) - a, b)  # states per (x_ddot, T)
+                if rigid:  # the state is omega_m: theta_m = omega_m / s
+                    r = r / s
+                g_tx, g_tt = r[i_th, 0] * s**2, r[i_th, 1]
+                g_fx = (c[0] @ r[:, 0] * (s if rigid else 1.0) + d[0, 0]) * s**2
+                g_ft = c[0] @ r[:, 1] * (s if rigid else 1.0) + d[0, 1]
+                acc = inertia * s**2 + visc * s
+                A[j] = acc * g_tx / g_fx
+                B[j] = 1.0 + acc * (g_tt - g_tx * g_ft / g_fx)
+            return A, B
+
+        return model
 
     # -- linearisation -------------------------------------------------------------------
     def _active_states(self) -> list[int]:

@@ -208,3 +208,28 @@ def test_describing_function_needs_amplitude_and_frequency():
         plant.linearise(-1.0, amplitude_m=0.18e-3)
     with pytest.raises(ValueError, match="frequency_hz"):
         plant.linearise(-1.0, amplitude_m=0.18e-3, frequency_hz=-20.0)
+
+
+def test_published_shaft_torque_model_predicts_the_simulated_shaft_fundamental():
+    """controller_info_data()["shaft_torque_model"] (for the scenario of the last reset,
+    describing-function friction) maps the F_net phasor to the pump-shaft torque phasor:
+    in a passive run at -2 N m (shaft loaded throughout) it predicts the simulated 20 Hz
+    shaft fundamental within 10 % and 5 deg; the linearisation at rest is > 5x off."""
+    from acsr import simulate
+
+    plant = ResonantEHA.proof_of_concept()
+    sc = Scenario(offset_torque_nm=-2.0, harmonics=(), duration_s=1.0)
+    res = simulate(plant, None, sc)
+    assert res["shaft_torque"].max() < 0.0  # loaded on one flank: no free play
+
+    def phasor(signal):
+        h = res.harmonics(signal, 1, last_revolutions=10)
+        return h.amplitude[0] * np.exp(1j * (h.phase[0] - np.pi / 2))
+
+    z, tau = phasor("F_net"), phasor("shaft_torque")
+    A, _ = plant.controller_info_data()["shaft_torque_model"](np.array([20.0]))
+    pred = A[0] * z
+    assert abs(abs(pred) / abs(tau) - 1.0) < 0.10, (abs(pred), abs(tau))
+    assert abs(np.degrees(np.angle(pred / tau))) < 5.0
+    A_rest, _ = plant.shaft_torque_model_for(-2.0)(np.array([20.0]))
+    assert abs(tau) / abs(A_rest[0] * z) > 5.0
