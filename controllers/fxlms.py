@@ -85,7 +85,20 @@ class FxLMS(HarmonicControllerBase):
         Normalised step ``alpha`` [1/rev] (fraction of the error removed per revolution,
         continuous-time rate). Default 0.25: 30 dB in about 14 revolutions.
     leakage : float
-        Leakage ``nu`` [1/rev]; biases the optimum slightly, bounds the weights.
+        Leakage ``nu`` [1/rev]. It bounds the weights and sets the residual floor: at the
+        fixed point ``nu W_k = -alpha T_hat_k^H e_k / lambda_max``, so each harmonic
+        settles at about ``nu / alpha`` of its passive value (``20 log10(alpha / nu)`` dB
+        below passive; tested). Default 2e-3: a -42 dB floor, 12 dB deeper than the
+        issue's 30 dB. The choice is a trade-off, measured on the proof-of-concept plant
+        at 20 Hz (``experiments.compare_controllers``, key ``fxlms_leakage_tradeoff``):
+        1e-4 gives 68 dB, but the decay is two-rate (about 4 dB/rev down to some 30 dB,
+        then 1..2 dB/rev with wobbles of a few dB as the other harmonics settle; the
+        slow part is there on the LTI ``SingleDOF`` plant as well, so it belongs to the
+        adaptation loop with the estimator and plant dynamics, not to a nonlinearity).
+        The fundamental then settles within 1 dB of its final value only after 34
+        revolutions (31 on ``SingleDOF``). 2e-3 gives 42 dB and settles in 17 (20). A
+        floor more than 40 dB below the disturbance lies under the noise of a real load
+        cell, so the deeper setting buys little in practice.
     error : {"kalman", "raw"}
         Gradient from the estimator's harmonic phasors, or the raw sample (see above).
     estimator : KalmanHarmonicEstimator or None
@@ -115,7 +128,7 @@ class FxLMS(HarmonicControllerBase):
 
     name = "fxlms"
 
-    def __init__(self, step_size: float = 0.25, leakage: float = 1e-4,
+    def __init__(self, step_size: float = 0.25, leakage: float = 2e-3,
                  error: str = "kalman", estimator: KalmanHarmonicEstimator | None = None,
                  secondary_path: Any = None, offset: str = "managed",
                  offset_margin_nm: float = 0.3, start_revolutions: float = 2.0,

@@ -11,6 +11,12 @@ load-cell noise (the default scenario is noise-free, where HHC and QPAllocator c
 to the numerical floor). ``controllers`` holds each controller's default configuration at 20 Hz
 (FxLMS/HHC: managed offset; QPAllocator: constraint on; passive and manual search: the
 fixed -1 N m of the thesis), ``by_frequency`` the same at 10, 15 and 25 Hz.
+``targets`` checks the issue's figures for the best adaptive controller (the one meeting
+the most of them, then the smallest RMS ratio, then the deepest fundamental) and
+``targets_by_controller`` for each. ``fxlms_leakage_tradeoff`` runs FxLMS at 20 Hz with
+other leakages: the leakage sets its residual floor and so how soon the 1 dB band about
+the final value is reached (HHC and QPAllocator have no floor in the noise-free case:
+they keep converging geometrically, so that band is never reached within a record).
 
 The QPAllocator's pump-shaft torque prediction ``tau_k = A_k z_k + B_k T_k`` comes from
 the plant's linearisation about the -1 N m equilibrium, with the Coulomb frictions by
@@ -173,21 +179,22 @@ def default_plant(frequency_hz: float = 20.0, kind: str = "linearised") -> Shaft
 # --------------------------------------------------------------------------------------
 # controllers and metrics
 # --------------------------------------------------------------------------------------
-def make_controller(name: str, case: str = "default") -> Any:
+def make_controller(name: str, case: str = "default", **kwargs: Any) -> Any:
     """Controller ``name`` with its defaults; ``case`` = "default", "fixed_offset",
     "managed_offset" or "noisy" selects only the mean-torque handling ("noisy": the
-    defaults, with ``NOISE_N`` of measurement noise in the scenario)."""
+    defaults, with ``NOISE_N`` of measurement noise in the scenario). ``kwargs`` go to
+    the constructor (the leakage trade-off only; the comparison itself uses none)."""
     import controllers as C
 
     if name in ("passive", "manual_search"):
         return None
     fixed = case == "fixed_offset"
     if name == "fxlms":
-        return C.FxLMS(offset="fixed") if fixed else C.FxLMS()
+        return C.FxLMS(offset="fixed", **kwargs) if fixed else C.FxLMS(**kwargs)
     if name == "hhc":
-        return C.HHC(offset="fixed") if fixed else C.HHC()
+        return C.HHC(offset="fixed", **kwargs) if fixed else C.HHC(**kwargs)
     if name == "qp":
-        return C.QPAllocator(non_reversing=(case != "fixed_offset"))
+        return C.QPAllocator(non_reversing=(case != "fixed_offset"), **kwargs)
     raise ValueError(f"unknown controller {name!r}; one of {CONTROLLERS}")
 
 
@@ -242,7 +249,8 @@ def _metrics(res: Any, passive: Any, scenario: Any, converge: float | None = Non
 
 def evaluate(name: str, frequency_hz: float, duration_s: float, case: str = "default",
              quick: bool = False, seed: int = 0, plant: Any = None,
-             scenario_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
+             scenario_kwargs: dict[str, Any] | None = None,
+             controller_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run one controller (and the passive reference) at one frequency; metrics dict.
 
     ``convergence_revolutions`` of the manual search is the plant time its trials took
@@ -277,7 +285,7 @@ def evaluate(name: str, frequency_hz: float, duration_s: float, case: str = "def
         extra = {"magnitude_nm": outcome.magnitude_nm, "phase_deg": outcome.phase_deg,
                  "trials": len(outcome.trials)}
     else:
-        ctl = make_controller(name, case)
+        ctl = make_controller(name, case, **(controller_kwargs or {}))
         res = simulate(plant, ctl, sc)
         d = ctl.diagnostics()
         extra = {"fallback": bool(d["fallback"]), "fallback_reason": ctl.fallback_reason}
@@ -299,8 +307,9 @@ def _run_cases(jobs: list[tuple], config: ExperimentConfig) -> list[dict[str, An
     from joblib import Parallel, delayed
 
     def one(job):
-        name, f, dur, case = job
-        return evaluate(name, f, dur, case, config.quick, config.seed)
+        name, f, dur, case = job[:4]
+        kw = job[4] if len(job) > 4 else None
+        return evaluate(name, f, dur, case, config.quick, config.seed, controller_kwargs=kw)
 
     if config.quick:
         return [one(j) for j in jobs]
@@ -310,8 +319,13 @@ def _run_cases(jobs: list[tuple], config: ExperimentConfig) -> list[dict[str, An
     from experiments.compare_controllers import evaluate as ev
 
     it = tqdm(jobs, desc="compare_controllers", disable=not config.progress)
-    return Parallel(n_jobs=2)(delayed(ev)(n, f, d, c, False, config.seed)
-                              for n, f, d, c in it)
+    return Parallel(n_jobs=2)(delayed(ev)(j[0], j[1], j[2], j[3], False, config.seed,
+                                          controller_kwargs=j[4] if len(j) > 4 else None)
+                              for j in it)
+
+
+def _n_met(metrics: dict[str, Any], qp: dict[str, Any]) -> int:
+    return sum(v["met"] for k, v in _targets(metrics, qp).items() if k != "qp_torque_reversals")
 
 
 def _targets(best: dict[str, Any], qp: dict[str, Any]) -> dict[str, Any]:
@@ -350,7 +364,11 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     for f in freqs:
         for n in (names_quick if config.quick else CONTROLLERS):
             jobs.append((n, f, dur, "default"))
-    results = _run_cases(jobs, config)
+    # FxLMS leakage trade-off (floor depth vs settling) at 20 Hz, beside the default run
+    leak_values = (1e-4,) if config.quick else (1e-4, 5e-4, 8e-3)
+    leak_jobs = [("fxlms", 20.0, dur, "default", {"leakage": v}) for v in leak_values]
+    results = _run_cases(jobs + leak_jobs, config)
+    results, leak_runs = results[:len(jobs)], results[len(jobs):]
     per_rev = {f"{n}__{f:g}hz__{c}": np.asarray(r.pop("fundamental_per_revolution_n"))
                for (n, f, _, c), r in zip(jobs, results)}
     np.savez(config.directory / "fundamental_per_revolution.npz", **per_rev)
@@ -369,10 +387,34 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                                if (n, f, "default") in table} for f in freqs}
 
     adaptive = {k: v for k, v in controllers.items() if k in ("fxlms", "hhc", "qp")}
-    # best: smallest RMS ratio (3 significant digits), then the deeper fundamental
-    best_name = max(adaptive, key=lambda k: (-round(adaptive[k]["rms_ratio_vs_baseline"], 3),
+    # best: the most of the issue's figures met, then the smallest RMS ratio (3 significant
+    # digits), then the deeper fundamental
+    qp20 = controllers["qp"]
+    best_name = max(adaptive, key=lambda k: (_n_met(adaptive[k], qp20),
+                                             -round(adaptive[k]["rms_ratio_vs_baseline"], 3),
                                              adaptive[k]["fundamental_attenuation_db"]))
     best = adaptive[best_name]
+    from controllers import FxLMS
+
+    default_fx = FxLMS()
+    pairs = sorted([(j[4]["leakage"], r) for j, r in zip(leak_jobs, leak_runs)]
+                   + [(default_fx.leakage, controllers["fxlms"])], key=lambda p: p[0])
+    leaks = [p[0] for p in pairs]
+    leak_runs = [p[1] for p in pairs]
+    leakage_tradeoff = {
+        "leakage_per_rev": leaks,
+        "default_leakage_per_rev": default_fx.leakage,
+        "predicted_floor_db": [20 * math.log10(v / default_fx.step_size) for v in leaks],
+        "fundamental_attenuation_db": [r["fundamental_attenuation_db"] for r in leak_runs],
+        "min_harmonic_attenuation_db": [min(r["harmonic_attenuation_db"].values())
+                                        for r in leak_runs],
+        "convergence_revolutions": [r["convergence_revolutions"] for r in leak_runs],
+        "convergence_revolutions_30db": [r["convergence_revolutions_30db"] for r in leak_runs],
+        "rms_ratio_vs_baseline": [r["rms_ratio_vs_baseline"] for r in leak_runs],
+        "note": ("FxLMS at 20 Hz, default scenario, everything else default: the leakage "
+                 "sets the residual floor (about leakage / step_size of passive) and with "
+                 "it how soon the fundamental settles within 1 dB of its final value"),
+    }
     tq = best["torque_per_harmonic_nm"]
     harmonic_torque = {
         "controller": best_name,
@@ -418,6 +460,10 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "shaft_model_check": shaft_check,
         "best_adaptive_controller": best_name,
         "targets": _targets(best, controllers["qp"]),
+        "targets_by_controller": {k: {kk: vv for kk, vv in _targets(v, qp20).items()
+                                      if kk != "qp_torque_reversals" or k == "qp"}
+                                  for k, v in adaptive.items()},
+        "fxlms_leakage_tradeoff": leakage_tradeoff,
         "thesis": {"rms_ratio_vs_baseline_best": 0.25,
                    "dynamic_torque_20hz_nm": {"experiment": 0.57, "simulation": 0.64}},
         "deviations": deviations,

@@ -30,10 +30,23 @@ def _attenuation_db(plant, controller, duration_s):
 
 @pytest.mark.parametrize("error", ["kalman", "raw"])
 def test_converges_to_60_db_noise_free_exact_path(error):
-    c = FxLMS(error=error)
+    # without leakage nothing bounds the residual from below (the default's floor: below)
+    c = FxLMS(error=error, leakage=0.0)
     out = simulate_quasi_static(c, T5, D5, revolutions=45)
     assert _db(out["residual"], -1) < -60.0
     assert not c.fallback
+
+
+@pytest.mark.parametrize("leakage", [2e-3, 8e-3])
+def test_leakage_sets_the_residual_floor(leakage):
+    # fixed point nu W = -alpha T^H e / |T|^2 with an exact path: e = (nu / alpha) d per
+    # harmonic, i.e. the residual settles 20 log10(alpha / nu) dB below the disturbance
+    c = FxLMS(leakage=leakage)
+    out = simulate_quasi_static(c, T5, D5, revolutions=80)
+    floor_db = 20 * np.log10(leakage / c.step_size)
+    assert _db(out["residual"], -1) == pytest.approx(floor_db, abs=1.0)
+    # settled: the last 10 revolutions agree within 0.1 dB
+    assert abs(_db(out["residual"], -1) - _db(out["residual"], -10)) < 0.1
 
 
 @pytest.mark.parametrize("phase, converges", [(80.0, True), (-80.0, True),
@@ -94,9 +107,14 @@ def test_identified_path_without_model_converges_within_limits(method):
     c = FxLMS(secondary_path=sp)
     out = simulate_quasi_static(c, T5, D5, revolutions=60, info=info)
     res = out["residual"]
-    # the probe sets the floor: sum_k |T_k 0.001|^2 / sum |D_k|^2 = -39 dB for a whole
-    # probe step, less once the weights have taken it up; converged within 30 revolutions
-    assert max(_db(res, i) for i in range(30, len(res))) < -40.0
+    # two floors add: the probe's, sum_k |T_k 0.001|^2 / sum |D_k|^2 = -39 dB for a whole
+    # probe step (less once the weights have taken it up), and the default leakage's,
+    # 20 log10(2e-3 / 0.25) = -42 dB; their power sum is -37 dB. Converged within 30
+    # revolutions:
+    assert max(_db(res, i) for i in range(30, len(res))) < -35.0
+    c0 = FxLMS(secondary_path=SecondaryPath(identify=method, probe_nm=0.001), leakage=0.0)
+    res0 = simulate_quasi_static(c0, T5, D5, revolutions=60, info=info)["residual"]
+    assert max(_db(res0, i) for i in range(30, len(res0))) < -40.0  # the probe's floor only
     assert not c.fallback and c.path_ready
     cmd = out["command"][:, 0]
     assert np.all(np.isfinite(cmd)) and np.max(np.abs(cmd)) <= 6.0
