@@ -50,8 +50,17 @@ class Harmonics(NamedTuple):
 
     @property
     def phasor(self) -> np.ndarray:
-        """Complex amplitude ``A_h exp(i psi_h)``."""
+        """Complex amplitude ``A_h exp(i psi_h)`` (sine convention)."""
         return self.amplitude * np.exp(1j * self.phase)
+
+    @property
+    def cosine_phasor(self) -> np.ndarray:
+        """The same harmonics in the controllers' convention (``controllers._harmonic``):
+        ``c_h`` with ``y = mean + sum Re{c_h exp(i h phi)}``, i.e. ``c_h = -i A_h
+        exp(i psi_h)``. Secondary paths, controller weights (``controller.u``) and the
+        Kalman estimator's phasors are in this convention; ratios of two phasors (a
+        transfer function) are the same in both."""
+        return -1j * self.phasor
 
 
 def _window(phase: np.ndarray, revolutions: float) -> int:

@@ -72,10 +72,9 @@ def shaft_torque_model(plant: Any, offset_torque_nm: float = -1.0,
 
 
 def _phasors(res: Any, signal: str, n: int = 5) -> np.ndarray:
-    """Phasors ``c_k`` (signal ``Re{c_k e^{i k phi}}``) of orders 1..n over the last 5
-    revolutions (``Result.harmonics`` is in the sine convention)."""
-    h = res.harmonics(signal, n, last_revolutions=5)
-    return (np.asarray(h.amplitude) * np.exp(1j * (np.asarray(h.phase) - math.pi / 2))).ravel()
+    """Phasors ``c_k`` (signal ``Re{c_k e^{i k phi}}``, the controllers' convention) of
+    orders 1..n over the last 5 revolutions."""
+    return np.asarray(res.harmonics(signal, n, last_revolutions=5).cosine_phasor).ravel()
 
 
 def identify_shaft_torque_model(plant: Any, frequency_hz: float = 20.0, mean_nm: float = -2.0,

@@ -24,6 +24,25 @@ def test_exact_dft_with_integer_samples_per_revolution():
     assert math.isclose(mean, 7.0, rel_tol=1e-12)
 
 
+def test_cosine_phasor_is_the_controllers_convention():
+    # y = mean + sum Re{c_h e^{i h phi}} rebuilds the signal (controllers._harmonic), and
+    # the Kalman estimator's phasors agree with it
+    from controllers.kalman import KalmanHarmonicEstimator
+
+    fs, f = 2000.0, 20.0
+    phase = 2 * math.pi * f * np.arange(1, 2001) / fs
+    amps, phis = [3.0, 0.5, 0.2], [-2.0, 0.3, 1.0]
+    y = _synthetic(phase, amps, phis, 1.5)
+    h, mean = harmonic_analysis(y, phase, 3, 10)
+    c = h.cosine_phasor
+    rebuilt = mean + sum((c[k] * np.exp(1j * (k + 1) * phase)).real for k in range(3))
+    np.testing.assert_allclose(rebuilt, y, atol=1e-10)
+    est = KalmanHarmonicEstimator((1, 2, 3))
+    for yi, pi in zip(y, phase):
+        x = est.step(np.array([yi]), pi % (2 * math.pi))
+    np.testing.assert_allclose(est.phasors(x)[:, 0], c, atol=1e-3 * amps[0])
+
+
 def test_non_integer_samples_per_revolution():
     fs, f = 2000.0, 23.0  # 86.96 samples per revolution: window within half a sample
     t = np.arange(1, 4001) / fs
