@@ -122,6 +122,46 @@ def test_secondary_path_matches_small_signal_simulation():
         assert abs(g_sim / g_lin - 1) < 0.05, (f0, g_sim, g_lin)
 
 
+def test_secondary_path_orders_1_to_5_in_the_controlled_state():
+    """Orders 1..5 at 20 Hz, all nonlinearities on, default scenario, in the state the
+    controllers work in: the command of a converged FxLMS run (managed offset about
+    -2 N m, orders 1..5 cancelled) replayed open loop, with a 0.02 N m probe per order,
+    gives the true F/T. The published path (linearised at rest) matches it within 5 % and
+    12 deg (measured 2 % / 10 deg). The describing-function linearisation (frictions for
+    the passive 0.18 mm motion) is 25 % low at 40 Hz, next to the 40 Hz hydraulic
+    resonance whose damping the friction sets -- why the secondary path stays the at-rest
+    one (the shaft-torque model uses the other). The 2nd order depends on that state: with
+    an uncancelled fundamental the same probe gives a 2nd-order F/T 30 % lower."""
+    from acsr.loop import run_open_loop, simulate
+    from controllers import FxLMS
+    from plants.eha import _freqresp
+
+    plant = ResonantEHA.proof_of_concept()
+    sc = Scenario(duration_s=3.0)
+    base = np.asarray(simulate(plant, FxLMS(), sc)["command"])[:, 0].copy()
+    n = base.size
+    ph_mid = sc.phase((np.arange(n) + 0.5) / 2000.0)
+
+    def phasor(res, sig, k):
+        p = res["rotor_phase"]
+        m = p >= p[-1] - 15 * 2 * np.pi
+        y = np.asarray(res[sig]).reshape(p.size, -1)[m, 0]
+        return 2 * np.mean(y * np.exp(-1j * k * p[m]))
+
+    r0 = run_open_loop(plant, sc, base)
+    f = 20.0 * np.arange(1, 6)
+    published = plant.secondary_path(f)[:, 0, 0]
+    df = _freqresp(plant.linearise(-2.0, amplitude_m=0.18e-3, frequency_hz=20.0), f)[:, 0, 1]
+    for k in range(1, 6):
+        r1 = run_open_loop(plant, sc, base + 0.02 * np.cos(k * ph_mid))
+        t_true = (phasor(r1, "F_net", k) - phasor(r0, "F_net", k)) / (
+            phasor(r1, "command", k) - phasor(r0, "command", k))
+        e = published[k - 1] / t_true
+        assert abs(abs(e) - 1) < 0.05 and abs(np.degrees(np.angle(e))) < 12.0, (k, e)
+        if k == 2:
+            assert abs(df[1] / t_true) < 0.85  # measured 0.75
+
+
 def test_energy_bookkeeping_voltage_mode():
     """Mean electrical power = copper loss + inductive storage + converted power, and the
     converted (mechanical) power = friction + leakage + compression + kinetic/shaft storage
