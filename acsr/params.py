@@ -236,6 +236,9 @@ class MotorParams(ParamsBase):
                                     doc="Viscous loss on the motor shaft c_sh")
     peak_torque: float = param("N m", default=6.0, doc="Peak torque (KBMS 17x01C)")
     continuous_torque: float = param("N m", default=2.1, doc="Continuous stall torque")
+    supply_voltage: float = param("V", default=240.0,
+                                  doc="Largest winding voltage |E| the drive can apply (voltage "
+                                      "mode; Table 5.1: Kollmorgen AKD 01206, 240 V output)")
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ Compiled with the fast-math flags ``plants._components._FAST`` = False (strict I
 numba's on-disk cache keys each function on the content of its own source file only:
 after changing ``_FAST`` or any function of :mod:`plants._components` /
 :mod:`plants.poppet`, change this line too (or delete ``plants/__pycache__/*.nb*``),
-otherwise the cached kernel keeps the old inlined code.
+otherwise the cached kernel keeps the old inlined code (layout: supply-voltage limit).
 """
 
 from __future__ import annotations
@@ -82,7 +82,8 @@ P_PREF = 33       # reference pressure for the compression energy [Pa]
 P_NINT = 34       # number of leading states integrated (7, 8, 14 or 24; see eha._pack)
 P_METHOD = 35     # 0.0: Dormand-Prince 5(4) with kink location, 1.0: Dormand-Prince 8(5,3),
                   # 2.0: Dormand-Prince 5(4) without kink location
-P_VALVE = 36      # start of the packed poppet constants (plants.poppet)
+P_VSUP = 36       # drive's supply voltage limit |E| <= P_VSUP [V] (voltage mode)
+P_VALVE = 37      # start of the packed poppet constants (plants.poppet)
 N_PARAM = P_VALVE + POPPET_N
 
 # ---- state vector --------------------------------------------------------------------
@@ -120,7 +121,7 @@ N_STATE = 27
 OUTPUT_NAMES = (
     "F_net", "P1", "P2", "theta_m", "omega_m", "theta_p", "omega_p", "current", "x",
     "x_dot", "torque", "electrical_power", "shaft_torque", "pump_torque", "P_acc", "Q_c1",
-    "Q_c2", "Q_1f",
+    "Q_c2", "Q_1f", "voltage",
 )
 N_OUT = len(OUTPUT_NAMES)
 
@@ -225,13 +226,20 @@ def _rhs_rows(W, ry, rdy, command, x, xd):
         i_ref = command / kt
         # inner current loop with back-EMF feed-forward: E = R i_ref - K_C w + K_p (i_ref - i)
         e = W[R_P, P_R] * i_ref - W[R_P, P_KC] * W[ry, S_WM] + W[R_P, P_KP] * (i_ref - i)
+        # the drive saturates at its supply (Table 5.1); the loop has no integrator to wind up
+        vs = W[R_P, P_VSUP]
+        if e > vs:
+            e = vs
+        elif e < -vs:
+            e = -vs
         # eq 4.16 (omega_e = -w)
         W[rdy, S_I] = (e + W[R_P, P_KC] * W[ry, S_WM] - W[R_P, P_R] * i) / W[R_P, P_L]
         p_elec = e * i
     else:
         i = command / kt  # ideal current loop
         W[rdy, S_I] = 0.0
-        p_elec = W[R_P, P_R] * i * i - W[R_P, P_KC] * W[ry, S_WM] * i  # R i^2 + back-EMF power
+        e = W[R_P, P_R] * i - W[R_P, P_KC] * W[ry, S_WM]  # eq 4.16 with di/dt = 0
+        p_elec = e * i  # R i^2 + back-EMF power
     t_motor = -kt * i  # eq 4.17, acting on the rotor in the +theta sense
     # -- shaft, pump gears, eq 4.18, 5.5, 5.6 ------------------------------------------
     wm = W[ry, S_WM]
@@ -320,6 +328,7 @@ def _rhs_rows(W, ry, rdy, command, x, xd):
     W[R_OUT, 15] = qc1
     W[R_OUT, 16] = qc2
     W[R_OUT, 17] = q1f
+    W[R_OUT, 18] = e  # winding voltage E [V] (eq 4.16)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)

@@ -210,7 +210,9 @@ class ResonantEHA:
         must not reverse to stay out of the free play); ``pump_torque`` [N m]
         ``D (P1 - P2)``; ``P_acc`` [Pa] accumulator; ``Q_c1``, ``Q_c2`` [m^3/s]
         check-valve flows (0 for the enclosed circuit); ``Q_1f`` [m^3/s] flow into
-        cylinder side 1 (Figure 4.13).
+        cylinder side 1 (Figure 4.13); ``voltage`` [V] winding voltage E of eq 4.16
+        (voltage mode: the current loop's output, limited to
+        ``MotorParams.supply_voltage``; torque mode: ``R i - K_C w`` with the ideal loop).
     sensor_names : tuple[str, ...]
         ``("F_net",)``.
     state_names : tuple[str, ...]
@@ -347,6 +349,7 @@ class ResonantEHA:
         p[K.P_KP] = max(0.0, 2.0 * math.pi * self.current_loop_bandwidth_hz * m.inductance
                         - m.resistance)
         p[K.P_PREF] = hy.system_pressure
+        p[K.P_VSUP] = m.supply_voltage
         # leading states the integrator advances: mechanics, chambers, accumulator; the
         # winding current in voltage mode; the valves in the refeeding circuit; the energy
         # accumulators when energy bookkeeping is on

@@ -326,6 +326,39 @@ def test_voltage_mode_tracks_torque_mode():
     assert_allclose(np.mean(res[1][n // 2:, ic]), -1.0 / 0.355, rtol=0.01)  # T = K_t i
 
 
+def test_voltage_mode_supply_limit():
+    """The drive's supply (Table 5.1: 240 V) bounds the winding voltage E of eq 4.16. At
+    the thesis's 20 Hz test it never binds (the same run with an unlimited supply is
+    identical); a 12 V supply clips E, so the current no longer reaches T/K_t and the
+    electrical power obeys P = E i."""
+    from dataclasses import replace
+
+    sc = Scenario(harmonics=())
+    fs, n = 4000.0, 800
+    dt = 1.0 / fs
+    t = np.arange(n) * dt
+    om = 2 * math.pi * 20
+    cmd = -1.0 + 1.5 * np.sin(om * (t + dt / 2))
+    base = ResonantEHA.proof_of_concept().params
+    outs = {}
+    for vs in (240.0, 1e6, 12.0):
+        params = replace(base, motor=replace(base.motor, supply_voltage=vs))
+        plant = ResonantEHA(params, motor_mode="voltage")
+        _, outs[vs] = plant.advance_many(plant.reset(sc), 0.0, dt, cmd, sc.phase(t),
+                                         sc.interval_rates(t, dt), sc.orders, sc.amplitudes,
+                                         sc.phases)
+    iv, ic, ip = (OUTPUT_NAMES.index(k) for k in ("voltage", "current", "electrical_power"))
+    assert_allclose(outs[240.0], outs[1e6], rtol=0, atol=0)
+    assert np.max(np.abs(outs[240.0][:, iv])) < 240.0
+    e12 = outs[12.0][:, iv]
+    assert np.max(np.abs(e12)) <= 12.0 and np.max(np.abs(e12)) == pytest.approx(12.0)
+    assert_allclose(outs[12.0][:, ip], e12 * outs[12.0][:, ic], rtol=1e-12)
+    short = np.abs(outs[12.0][:, ic] - cmd / 0.355)
+    assert np.max(short[n // 2:]) > 0.5  # A: the loop can no longer follow
+    with pytest.raises(ValueError, match="supply_voltage"):
+        replace(base.motor, supply_voltage=0.0)
+
+
 def test_cavitation_floor_holds_at_large_amplitude():
     """Section 6.1.3: at 26 Hz the low-pressure side cavitates. Drive 0.35 mm at 26 Hz
     with -1 N m: the low line reaches the floor, never goes below it, and the run stays
