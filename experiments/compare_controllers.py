@@ -530,10 +530,11 @@ def _convergence_figure(per_rev: dict[str, np.ndarray], config: ExperimentConfig
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for ax, case, title in ((axes[0], "default", "20 Hz, noise-free"),
                             (axes[1], "noisy", "20 Hz, 10 N load-cell noise")):
-        for n in ("manual_search", "fxlms", "hhc", "qp"):
+        for j, n in enumerate(("manual_search", "fxlms", "hhc", "qp")):
             y = per_rev.get(f"{n}__20hz__{case}")
-            if y is not None and y.size:
-                ax.semilogy(np.arange(1, y.size + 1), np.maximum(y, 1e-12), lw=1.0, label=n)
+            if y is not None and y.size:  # one colour per controller in both panels
+                ax.semilogy(np.arange(1, y.size + 1), np.maximum(y, 1e-12), lw=1.0, label=n,
+                            color=f"C{j}")
         ax.axhline(ref, color="k", lw=0.8, label="passive")
         ax.axhline(ref * 10 ** (-30 / 20), color="k", ls="--", lw=0.8, label="30 dB below passive")
         ax.set_xlabel("revolution")
