@@ -7,8 +7,9 @@ cases: ``fixed_offset`` (the thesis's constant -1 N m mean torque, Section 6.2) 
 ``managed_offset`` (FxLMS/HHC: the smallest mean that keeps the command from reversing;
 QPAllocator: the mean as a decision variable with the pump-shaft non-reversing
 constraint); ``noisy`` repeats the adaptive defaults at 20 Hz with ``NOISE_N`` of white
-load-cell noise (the default scenario is noise-free, where HHC and QPAllocator converge
-to the numerical floor). ``controllers`` holds each controller's default configuration at 20 Hz
+load-cell noise (the default scenario is noise-free, where HHC and QPAllocator keep
+converging geometrically to some 1e-8 of the passive fundamental; the few jumps at that
+level are the same at rtol 1e-8, so they belong to the model, not to the integrator). ``controllers`` holds each controller's default configuration at 20 Hz
 (FxLMS/HHC: managed offset; QPAllocator: constraint on; passive and manual search: the
 fixed -1 N m of the thesis), ``by_frequency`` the same at 10, 15 and 25 Hz.
 ``targets`` checks the issue's figures for the best adaptive controller (the one meeting
