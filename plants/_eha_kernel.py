@@ -20,7 +20,7 @@ Compiled with the fast-math flags ``plants._components._FAST`` = False (strict I
 numba's on-disk cache keys each function on the content of its own source file only:
 after changing ``_FAST`` or any function of :mod:`plants._components` /
 :mod:`plants.poppet`, change this line too (or delete ``plants/__pycache__/*.nb*``),
-otherwise the cached kernel keeps the old inlined code (layout: supply-voltage limit).
+otherwise the cached kernel keeps the old inlined code (layout: supply-voltage limit, reused work array).
 """
 
 from __future__ import annotations
@@ -592,22 +592,41 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
     size then continues from the value before the cut. Same rhs, only the step placement
     changes.
     """
+    W = _work_array(p, scale, bound)
+    use_int, dc = _drive_table(orders, amplitudes, phases)
+    return _interval_rows(W, use_int, dc, y, t0, dt, command, phase0, omega, rtol, max_steps,
+                          out, k1, k1_valid, counters)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _work_array(p, scale, bound):
+    """The integrator's work array with the parameter, scale and bound rows filled."""
     W = np.zeros((N_ROWS, N_WIDTH))
     for j in range(N_PARAM):
         W[R_P, j] = p[j]
+    for j in range(N_ERR):
+        W[R_SCALE, j] = scale[j]
+        W[R_BOUND, j] = bound[j]
+    return W
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _interval_rows(W, use_int, dc, y, t0, dt, command, phase0, omega, rtol, max_steps, out,
+                   k1, k1_valid, counters):
+    """One sample interval on a work array from :func:`_work_array` (reused across the
+    intervals of :func:`advance_many_counted`: every row the step reads is written first,
+    so reuse gives the same bits as a fresh array) and a drive table from
+    :func:`_drive_table` (the drive's harmonics do not change within a run)."""
     for j in range(N_STATE):
         W[R_Y, j] = y[j]
         W[R_YT, j] = y[j]
         W[R_YN, j] = y[j]
-    for j in range(N_ERR):
-        W[R_SCALE, j] = scale[j]
-        W[R_BOUND, j] = bound[j]
     have_k1 = k1 is not None
     if have_k1 and k1_valid:
         for j in range(N_STATE):
             W[R_K1, j] = k1[j]
-    status, steps, t = _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes,
-                                 phases, rtol, max_steps, have_k1 and k1_valid, counters)
+    status, steps, t = _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol,
+                                 max_steps, have_k1 and k1_valid, counters)
     for j in range(N_STATE):
         y[j] = W[R_Y, j]
     for j in range(N_OUT):
@@ -619,8 +638,8 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rtol, max_steps,
-              k1_valid, counters):
+def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k1_valid,
+              counters):
     """The Dormand-Prince 5(4) loop of :func:`integrate_interval` on the work array."""
     n = int(W[R_P, P_NINT])
     n_err = min(n, N_ERR)
@@ -638,7 +657,6 @@ def _dp5_rows(W, t0, dt, command, phase0, omega, orders, amplitudes, phases, rto
     h = W[R_Y, S_H]
     if not (h > 0.0) or h > dt:
         h = min(dt, 1e-5)
-    use_int, dc = _drive_table(orders, amplitudes, phases)
     s0 = math.sin(phase0)
     c0 = math.cos(phase0)
     rhs_calls = 0
@@ -942,6 +960,9 @@ def advance_many_counted(y, t0, dt, commands, phase0, omega, orders, amplitudes,
     k1 = np.zeros(N_STATE)
     total = 0
     valid = False
+    dp5 = not (0.5 < p[P_METHOD] < 1.5)
+    W = _work_array(p, scale, bound)  # one work array and drive table for the whole run
+    use_int, dc = _drive_table(orders, amplitudes, phases)
     for k in range(commands.shape[0]):
         tk = t0 + k * dt
         if k > 0:
@@ -950,9 +971,14 @@ def advance_many_counted(y, t0, dt, commands, phase0, omega, orders, amplitudes,
                      and abs(phase0[k] - ph_prev) <= 1e-12 * max(1.0, abs(ph_prev)))
         if p[P_VOLTAGE] < 0.5:
             y[S_I] = commands[k] / p[P_KT]  # torque mode: the current follows the command
-        status, steps, t = _integrate(y, tk, dt, p, commands[k], phase0[k], omega[k],
-                                      orders, amplitudes, phases, rtol, scale, bound,
-                                      max_steps, out, k1, valid, counters)
+        if dp5:
+            status, steps, t = _interval_rows(W, use_int, dc, y, tk, dt, commands[k],
+                                              phase0[k], omega[k], rtol, max_steps, out, k1,
+                                              valid, counters)
+        else:
+            status, steps, t = integrate_interval_853(y, tk, dt, p, commands[k], phase0[k],
+                                                      omega[k], orders, amplitudes, phases,
+                                                      rtol, scale, bound, max_steps, out)
         # k1 now holds the derivative at the sample end; reusing it is off (fsal=False)
         # so that advance() from the state alone reproduces advance_many bit for bit
         valid = fsal and not (0.5 < p[P_METHOD] < 1.5)
