@@ -20,7 +20,7 @@ Compiled with the fast-math flags ``plants._components._FAST`` = False (strict I
 numba's on-disk cache keys each function on the content of its own source file only:
 after changing ``_FAST`` or any function of :mod:`plants._components` /
 :mod:`plants.poppet`, change this line too (or delete ``plants/__pycache__/*.nb*``),
-otherwise the cached kernel keeps the old inlined code (layout: supply-voltage limit, reused work array).
+otherwise the cached kernel keeps the old inlined code (layout: supply-voltage limit, reused work array, drive polynomial).
 """
 
 from __future__ import annotations
@@ -146,7 +146,11 @@ R_OUT = 10     # outputs
 R_P = 11       # parameter vector
 R_SCALE = 12   # error scales (N_ERR)
 R_BOUND = 13   # divergence bounds (N_ERR)
-N_ROWS = 14
+R_DX = 14      # Taylor coefficients of the drive x about the interval's middle (_drive_taylor)
+R_DXD = 15     # ... and of x_dot
+N_ROWS = 16
+#: highest degree of the drive's Taylor polynomial over a sample interval
+DRIVE_MAX_DEGREE = 16
 N_WIDTH = max(N_PARAM, N_STATE, N_OUT)
 
 # PI step-size controller of the 5(4) pair (Hairer & Wanner II.4): h_new = h * safety *
@@ -507,6 +511,74 @@ def _drive_table(orders, amplitudes, phases):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _drive_taylor(W, phase0, omega, dt, dc, use_int):
+    """Taylor polynomials of the drive over one sample interval, about its middle: rows
+    :data:`R_DX` (x [m]) and :data:`R_DXD` (x_dot [m/s]) of ``W`` get the coefficients of
+    powers of ``u = tau - dt/2``. Returns the degree ``J`` of the x polynomial, the
+    smallest with a truncation ``r^(J+1)/(J+1)! <= 1e-17`` of each harmonic's amplitude
+    (``r = n_max omega dt / 2``; 10 for the default 20 Hz test at 2 kHz), or -1 when more
+    than :data:`DRIVE_MAX_DEGREE` would be needed (the caller then rotates sin/cos per
+    stage, :func:`_drive_stage`). One sin/cos per interval instead of one rotation per
+    stage; the values agree with the exact sum to rounding (tested)."""
+    m = dc.shape[1]
+    half = 0.5 * dt
+    wmax = 0.0
+    for k in range(m):
+        wmax = max(wmax, abs(dc[3, k] * omega))
+    r = wmax * half
+    deg = -1
+    term = 1.0
+    for j in range(DRIVE_MAX_DEGREE + 1):
+        term *= r / (j + 1.0)  # r^(j+1) / (j+1)!
+        if term <= 1e-17:
+            deg = j
+            break
+    if deg < 0:
+        return -1
+    for j in range(deg + 1):
+        W[R_DX, j] = 0.0
+    phi = phase0 + omega * half
+    s1 = math.sin(phi)
+    c1 = math.cos(phi)
+    sn = 0.0
+    cn = 1.0
+    n = 0.0
+    for k in range(m):
+        if use_int:
+            while n < dc[0, k]:  # sin((n+1) phi), cos((n+1) phi)
+                sn, cn = sn * c1 + cn * s1, cn * c1 - sn * s1
+                n += 1.0
+            sa = dc[1, k] * sn + dc[2, k] * cn  # a sin(n phi + psi)
+            ca = dc[1, k] * cn - dc[2, k] * sn  # a cos(n phi + psi)
+        else:
+            arg = dc[3, k] * phi + dc[5, k]
+            sa = dc[4, k] * math.sin(arg)
+            ca = dc[4, k] * math.cos(arg)
+        w = dc[3, k] * omega
+        f = 1.0  # w^j / j!
+        for j in range(deg + 1):
+            q = j % 4  # d^j/dtau^j sin = sin, cos, -sin, -cos
+            v = sa if q == 0 else (ca if q == 1 else (-sa if q == 2 else -ca))
+            W[R_DX, j] += f * v
+            f *= w / (j + 1.0)
+    for j in range(deg):
+        W[R_DXD, j] = (j + 1.0) * W[R_DX, j + 1]
+    return deg
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _drive_poly(W, deg, u):
+    """x [m], x_dot [m/s] at ``u = tau - dt/2`` [s] from :func:`_drive_taylor` (Horner)."""
+    x = W[R_DX, deg]
+    xd = W[R_DXD, deg - 1] if deg > 0 else 0.0
+    for j in range(deg - 1, -1, -1):
+        x = x * u + W[R_DX, j]
+    for j in range(deg - 2, -1, -1):
+        xd = xd * u + W[R_DXD, j]
+    return x, xd
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _hermite_root(g0, g1, d0, d1):
     """Root in (0, 1) of the cubic Hermite interpolant with values g0, g1 (opposite signs)
     and scaled slopes d0, d1 (derivative times the step) at the ends: linear guess, then
@@ -657,11 +729,20 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
     h = W[R_Y, S_H]
     if not (h > 0.0) or h > dt:
         h = min(dt, 1e-5)
-    s0 = math.sin(phase0)
-    c0 = math.cos(phase0)
+    deg = _drive_taylor(W, phase0, omega, dt, dc, use_int)
+    poly = deg >= 0
+    half = 0.5 * dt
+    s0 = 0.0
+    c0 = 1.0
+    if not poly:
+        s0 = math.sin(phase0)
+        c0 = math.cos(phase0)
     rhs_calls = 0
     if not k1_valid:
-        x, xd = _drive_stage(s0, c0, phase0, 0.0, omega, dc, use_int)
+        if poly:
+            x, xd = _drive_poly(W, deg, -half)
+        else:
+            x, xd = _drive_stage(s0, c0, phase0, 0.0, omega, dc, use_int)
         _rhs_rows(W, R_Y, R_K1, command, x, xd)
         rhs_calls += 1
     steps = 0
@@ -696,34 +777,52 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
                 h_try = h
             shortened = h_try < h
         # drive phase at the step start relative to phase0, and its sin/cos
+        u0 = (t - t0) - half  # step start relative to the interval's middle [s]
         phs = phase0 + omega * (t - t0)
-        ss, cs = _sincos_small(omega * (t - t0))
-        sp = s0 * cs + c0 * ss
-        cp = c0 * cs - s0 * ss
+        sp = 0.0
+        cp = 1.0
+        if not poly:
+            ss, cs = _sincos_small(omega * (t - t0))
+            sp = s0 * cs + c0 * ss
+            cp = c0 * cs - s0 * ss
         wh = omega * h_try
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * A21 * W[R_K1, j]
-        x, xd = _drive_stage(sp, cp, phs, C2 * wh, omega, dc, use_int)
+        if poly:
+            x, xd = _drive_poly(W, deg, u0 + C2 * h_try)
+        else:
+            x, xd = _drive_stage(sp, cp, phs, C2 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K2, command, x, xd)
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * (A31 * W[R_K1, j] + A32 * W[K2, j])
-        x, xd = _drive_stage(sp, cp, phs, C3 * wh, omega, dc, use_int)
+        if poly:
+            x, xd = _drive_poly(W, deg, u0 + C3 * h_try)
+        else:
+            x, xd = _drive_stage(sp, cp, phs, C3 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K3, command, x, xd)
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * (A41 * W[R_K1, j] + A42 * W[K2, j]
                                               + A43 * W[K3, j])
-        x, xd = _drive_stage(sp, cp, phs, C4 * wh, omega, dc, use_int)
+        if poly:
+            x, xd = _drive_poly(W, deg, u0 + C4 * h_try)
+        else:
+            x, xd = _drive_stage(sp, cp, phs, C4 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K4, command, x, xd)
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * (A51 * W[R_K1, j] + A52 * W[K2, j]
                                               + A53 * W[K3, j] + A54 * W[K4, j])
-        x, xd = _drive_stage(sp, cp, phs, C5 * wh, omega, dc, use_int)
+        if poly:
+            x, xd = _drive_poly(W, deg, u0 + C5 * h_try)
+        else:
+            x, xd = _drive_stage(sp, cp, phs, C5 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K5, command, x, xd)
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * (A61 * W[R_K1, j] + A62 * W[K2, j]
                                               + A63 * W[K3, j] + A64 * W[K4, j]
                                               + A65 * W[K5, j])
-        if last:
+        if poly:
+            x, xd = _drive_poly(W, deg, half if last else u0 + h_try)
+        elif last:
             x, xd = _drive_stage(s0, c0, phase0, omega * dt, omega, dc, use_int)
         else:
             x, xd = _drive_stage(sp, cp, phs, wh, omega, dc, use_int)

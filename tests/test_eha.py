@@ -428,6 +428,50 @@ def test_drive_by_rotation_matches_drive_displacement():
                 assert abs(xd - xdr) <= 1e-12 + 1e-11 * abs(xdr)
 
 
+def test_drive_taylor_polynomial_matches_drive_displacement():
+    """The integrator's drive over a sample interval (Taylor polynomials about its middle,
+    degree chosen for a 1e-17 truncation) equals the general harmonic sum to rounding over
+    the whole interval, integer and non-integer orders; too fast a drive for the highest
+    degree falls back (-1) to the per-stage rotation."""
+    om = 2 * math.pi * 20.0
+    for orders in (np.array([1.0, 2.0, 3.0, 4.0, 5.0]), np.array([1.0, 2.5])):
+        amps = np.linspace(1.8e-4, 1e-5, orders.size)
+        phases = np.linspace(0.0, 2.0, orders.size)
+        use_int, dc = K._drive_table(orders, amps, phases)
+        for dt in (5e-4, 2e-3):
+            W = np.zeros((K.N_ROWS, K.N_WIDTH))
+            for phi0 in (0.0, 1.3, 1e3 + 0.4):
+                deg = K._drive_taylor(W, phi0, om, dt, dc, use_int)
+                assert 0 <= deg <= K.DRIVE_MAX_DEGREE
+                for tau in np.linspace(0.0, dt, 7):
+                    x, xd = K._drive_poly(W, deg, tau - dt / 2)
+                    xr, xdr, _ = C.drive_displacement(tau, phi0, om, orders, amps, phases)
+                    assert abs(x - xr) <= 1e-12 * amps[0], (deg, tau, x - xr)
+                    assert abs(xd - xdr) <= 1e-12 * amps[0] * om, (deg, tau, xd - xdr)
+    use_int, dc = K._drive_table(np.array([1.0, 40.0]), np.array([1e-4, 1e-5]), np.zeros(2))
+    assert K._drive_taylor(np.zeros((K.N_ROWS, K.N_WIDTH)), 0.0, om, 5e-3, dc, use_int) == -1
+
+
+def test_slow_sample_rate_uses_the_rotation_drive_and_agrees():
+    """At 200 Hz sampling the 5th harmonic turns 1.6 rad per half interval, beyond the
+    Taylor drive (fallback to the per-stage rotation); with a constant command the run must
+    agree with the 2 kHz one at the common sample times (the physics does not depend on
+    the hold rate), to the integration tolerance."""
+    plant = ResonantEHA.proof_of_concept()
+    sc = Scenario(duration_s=0.3)
+    runs = {}
+    for fs in (200.0, 2000.0):
+        dt = 1.0 / fs
+        n = int(round(0.3 * fs))
+        t = np.arange(n) * dt
+        _, out = plant.advance_many(plant.reset(sc), 0.0, dt, np.full(n, -1.0), sc.phase(t),
+                                    sc.interval_rates(t, dt), sc.orders, sc.amplitudes,
+                                    sc.phases)
+        runs[fs] = out[:, 0]
+    fast = runs[2000.0][9::10]
+    assert np.sqrt(np.mean((runs[200.0] - fast) ** 2)) < 1e-3 * np.std(fast)
+
+
 def test_kink_location_counts_and_same_rhs():
     """Kink location (default) cuts steps at the free-play edges and the pump-friction band;
     with free play and Coulomb friction off there is nothing to locate. The debug counters
