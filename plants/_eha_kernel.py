@@ -20,7 +20,7 @@ Compiled with the fast-math flags ``plants._components._FAST`` = False (strict I
 numba's on-disk cache keys each function on the content of its own source file only:
 after changing ``_FAST`` or any function of :mod:`plants._components` /
 :mod:`plants.poppet`, change this line too (or delete ``plants/__pycache__/*.nb*``),
-otherwise the cached kernel keeps the old inlined code (layout: supply-voltage limit, reused work array, drive polynomial).
+otherwise the cached kernel keeps the old inlined code (layout: supply-voltage limit, reused work array, drive polynomial, end drive).
 """
 
 from __future__ import annotations
@@ -511,6 +511,32 @@ def _drive_table(orders, amplitudes, phases):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _drive_degree(omega, dt, dc):
+    """Degree of :func:`_drive_taylor`'s polynomial for this drive and interval, or -1."""
+    wmax = 0.0
+    for k in range(dc.shape[1]):
+        wmax = max(wmax, abs(dc[3, k] * omega))
+    r = wmax * 0.5 * dt
+    term = 1.0
+    for j in range(DRIVE_MAX_DEGREE + 1):
+        term *= r / (j + 1.0)  # r^(j+1) / (j+1)!
+        if term <= 1e-17:
+            return j
+    return -1
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _interval_end_drive(W, dt, phase0, omega, dc, orders, amplitudes, phases):
+    """x [m], x_dot [m/s] at the end of the interval just integrated (from its polynomial
+    when the interval had one, else the exact sum)."""
+    deg = _drive_degree(omega, dt, dc)
+    if deg >= 0:
+        return _drive_poly(W, deg, 0.5 * dt)
+    xe, xde, _ = drive_displacement(dt, phase0, omega, orders, amplitudes, phases)
+    return xe, xde
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _drive_taylor(W, phase0, omega, dt, dc, use_int):
     """Taylor polynomials of the drive over one sample interval, about its middle: rows
     :data:`R_DX` (x [m]) and :data:`R_DXD` (x_dot [m/s]) of ``W`` get the coefficients of
@@ -522,17 +548,7 @@ def _drive_taylor(W, phase0, omega, dt, dc, use_int):
     stage; the values agree with the exact sum to rounding (tested)."""
     m = dc.shape[1]
     half = 0.5 * dt
-    wmax = 0.0
-    for k in range(m):
-        wmax = max(wmax, abs(dc[3, k] * omega))
-    r = wmax * half
-    deg = -1
-    term = 1.0
-    for j in range(DRIVE_MAX_DEGREE + 1):
-        term *= r / (j + 1.0)  # r^(j+1) / (j+1)!
-        if term <= 1e-17:
-            deg = j
-            break
+    deg = _drive_degree(omega, dt, dc)
     if deg < 0:
         return -1
     for j in range(deg + 1):
@@ -1033,17 +1049,6 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _integrate(y, t0, dt, p, command, phase0, omega, orders, amplitudes, phases, rtol, scale,
-               bound, max_steps, out, k1, k1_valid, counters):
-    """Dispatch on the method flag P_METHOD (0: Dormand-Prince 5(4), 1: 8(5,3))."""
-    if 0.5 < p[P_METHOD] < 1.5:
-        return integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
-                                      phases, rtol, scale, bound, max_steps, out)
-    return integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes, phases,
-                              rtol, scale, bound, max_steps, out, k1, k1_valid, counters)
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def advance_many_counted(y, t0, dt, commands, phase0, omega, orders, amplitudes, phases, p,
                          rtol, scale, bound, max_steps, outputs, counters, fsal=False):
     """Run ``n = commands.shape[0]`` samples; outputs (n, N_OUT) at each sample's end.
@@ -1084,7 +1089,12 @@ def advance_many_counted(y, t0, dt, commands, phase0, omega, orders, amplitudes,
         total += steps
         if status != 0:
             return status, k, t, total
-        xe, xde, _ = drive_displacement(dt, phase0[k], omega[k], orders, amplitudes, phases)
+        if dp5:
+            xe, xde = _interval_end_drive(W, dt, phase0[k], omega[k], dc, orders, amplitudes,
+                                          phases)
+        else:
+            xe, xde, _ = drive_displacement(dt, phase0[k], omega[k], orders, amplitudes,
+                                            phases)
         y[S_X] = xe
         y[S_XD] = xde
         for j in range(N_OUT):
@@ -1116,13 +1126,24 @@ def advance_one_kernel(y, t0, dt, command, phase0, omega, orders, amplitudes, ph
         y[S_I] = command / p[P_KT]
     k1 = np.empty(N_STATE)
     counters = np.zeros(N_COUNTERS, dtype=np.int64)
-    status, steps, t = _integrate(y, t0, dt, p, command, phase0, omega, orders,
-                                  amplitudes, phases, rtol, scale, bound, max_steps, out, k1,
-                                  False, counters)
-    if status == 0:
-        xe, xde, _ = drive_displacement(dt, phase0, omega, orders, amplitudes, phases)
-        y[S_X] = xe
-        y[S_XD] = xde
+    if 0.5 < p[P_METHOD] < 1.5:
+        status, steps, t = integrate_interval_853(y, t0, dt, p, command, phase0, omega,
+                                                  orders, amplitudes, phases, rtol, scale,
+                                                  bound, max_steps, out)
+        if status == 0:
+            xe, xde, _ = drive_displacement(dt, phase0, omega, orders, amplitudes, phases)
+            y[S_X] = xe
+            y[S_XD] = xde
+    else:  # the same sequence as advance_many_counted, so that both give the same bits
+        W = _work_array(p, scale, bound)
+        use_int, dc = _drive_table(orders, amplitudes, phases)
+        status, steps, t = _interval_rows(W, use_int, dc, y, t0, dt, command, phase0, omega,
+                                          rtol, max_steps, out, k1, False, counters)
+        if status == 0:
+            xe, xde = _interval_end_drive(W, dt, phase0, omega, dc, orders, amplitudes,
+                                          phases)
+            y[S_X] = xe
+            y[S_XD] = xde
     return status, t
 
 
