@@ -19,8 +19,9 @@ are reported beside them, with the in-situ cost per rhs evaluation.
   serial, joblib with 2 workers; each reported) (target >= 1000).
 * ``closed_loop_realtime_factor``: ``acsr.loop.simulate`` with a Python controller
   (a sinusoid generator in Python) at 2 kHz (target >= 20).
-* ``tolerance_sweep``: the error/speed trade-off (method, kink location, rtol).
-* ``resolution_bound``: why 150x is out of reach with an explicit method: the pump-gear
+* ``tolerance_sweep``: the error/speed trade-off (method, kink location, rtol);
+  ``plant_realtime_factor_at_error_target``: its fastest entry that meets 1e-4.
+* ``resolution_bound``: what an explicit method must pay at least: the pump-gear
   mode (linearised eigenvalue) carries ``ringing_share`` of the F_net fluctuation (the
   reference's spectrum, aliased band), so its phase must be resolved to
   1e-4 / ringing_share over at least one drive cycle; the Dormand-Prince stability
@@ -302,22 +303,38 @@ def run(config: ExperimentConfig) -> dict:
         "closed_loop_realtime_factor": closed is not None and closed >= 20,
     }
     lo = bound["one_drive_cycle"]
+    passing = [r for r in sweep if r["meets_error_target"]]
+    at_target = max(passing, key=lambda r: r["realtime_factor"]) if passing else None
+    summary["plant_realtime_factor_at_error_target"] = at_target
+    scaling = batch["numba"] / batch["serial"] if batch.get("serial") else math.nan
     summary["why_targets_missed"] = (
-        f"the pump gears on the split shaft ring at {bound['mode_hz']:.0f} Hz (damping "
-        f"{bound['mode_damping_per_s']:.2f} 1/s), re-excited by ~{work['kink_cuts_per_s']:.0f} "
-        f"kink crossings per simulated second (free play, pump-friction band); the ringing "
-        f"carries {bound['ringing_share']:.1%} of the F_net fluctuation, so even if its phase "
-        f"error accumulated over one drive cycle only ({lo['periods']:.0f} periods), the "
-        f"1e-4 criterion needs >= {lo['min_steps_per_period']} Dormand-Prince steps per period "
-        f"= {lo['min_steps_per_s']:.0f} steps/s; at 6 rhs per step and the measured "
-        f"{ns_per_rhs:.0f} ns per rhs that caps the plant at {lo['max_realtime_factor']:.0f}x "
-        f"real time (an estimate: the ringing's share is read off the reference's aliased "
-        f"spectrum; a phase error accumulating coherently over the whole run would need "
-        f"{bound['whole_run_coherent']['min_steps_per_s']:.0f} steps/s, more than measured, "
-        f"so it does not); measured "
-        f"{work['steps_per_s']:.0f} steps/s. The batch can at best be the single-plant "
-        f"speed times the 2 cores (numba prange over plants; joblib adds process start-up and "
-        f"data transfer), and the cores are shared. An implicit method cannot step over the mode (it must resolve it too). "
+        f"Plant: at its default rtol {plant.rtol:g} it runs at "
+        f"{summary['plant_realtime_factor']:.0f}x with an F_net error of {rel_err:.1e}, "
+        f"{1e-4 / rel_err:.1f}x inside the 1e-4 target; the fastest setting of the sweep that "
+        f"still meets 1e-4 is "
+        + (f"{at_target['method']} rtol {at_target['rtol']:g} "
+           f"({'kinks located' if at_target['locate_kinks'] else 'kinks straddled'}) at "
+           f"{at_target['realtime_factor']:.0f}x (error {at_target['relative_error']:.1e})"
+           if at_target else "none")
+        + f". What sets the cost: the pump gears on the split shaft ring at "
+        f"{bound['mode_hz']:.0f} Hz (damping {bound['mode_damping_per_s']:.2f} 1/s), "
+        f"re-excited by ~{work['kink_cuts_per_s']:.0f} kink crossings per simulated second "
+        f"(free play, pump-friction band); the ringing carries {bound['ringing_share']:.1%} of "
+        f"the F_net fluctuation, so even with its phase error accumulating over one drive "
+        f"cycle only ({lo['periods']:.0f} periods) the 1e-4 criterion needs >= "
+        f"{lo['min_steps_per_period']} Dormand-Prince steps per period = "
+        f"{lo['min_steps_per_s']:.0f} steps/s, at 6 rhs per step and the measured "
+        f"{ns_per_rhs:.0f} ns per rhs (in situ, step overhead included) at most "
+        f"{lo['max_realtime_factor']:.0f}x; measured {work['steps_per_s']:.0f} steps/s, of "
+        f"which {work['kink_cuts_per_s']:.0f} abandoned at kinks and "
+        f"{work['rejected_per_s']:.0f} rejected (an estimate: the ringing's share is read "
+        f"off the reference's aliased spectrum). An implicit method cannot step over the mode "
+        f"either (it must resolve its phase too); an exponential integrator that propagates "
+        f"the piecewise-linear shaft exactly could, but the chamber volumes change with x "
+        f"(eq 4.25, 1.1 % at 0.18 mm), so the system is not piecewise LTI. Batch: at best the "
+        f"single-plant speed times the cores (numba prange over plants; measured scaling "
+        f"{scaling:.2f}x on this shared 2-core machine; joblib adds process start-up and data "
+        f"transfer): {2 * summary['plant_realtime_factor']:.0f} plant-s/s at 2x, against 1000. "
         f"Wall-clock figures vary by tens of per cent with the machine's load.")
     try:
         from experiments._bench_controllers import controller_timings
