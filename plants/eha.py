@@ -25,17 +25,19 @@ crossover band: a trial step that crosses one is redone to end on it) and error 
 on the pure 20 Hz sine over 0.5 s, against a DOP853 rtol 1e-10 ``solve_ivp`` reference on
 the same right-hand side (issue: <= 1e-4). Without kink location the same accuracy needs
 rtol 2e-7 and ~40 % more steps. The step count (~25 k error-tested steps and ~2.9 k
-kink cuts per simulated second at 20 Hz, 6 rhs evaluations of ~70-80 ns each per step) is
+kink cuts per simulated second at 20 Hz, 6 rhs evaluations per step at ~45-50 ns each
+including the step's own work, ~130x real time on this machine) is
 set by the split shaft: the pump gears
 (I_p = 5e-6 kg m^2) on k_T = 314 N m/rad ring at 1.30 kHz (linearised eigenvalue
 -0.6 +- 8179j 1/s: Section 5.2.4 puts only Coulomb friction on the pump), re-excited every
-cycle by the Coulomb-friction crossover and the free-play contact; the ringing carries ~2 %
-of the F_net fluctuation, so it must be resolved in phase (>= 12 DP5 steps per period,
+cycle by the Coulomb-friction crossover and the free-play contact; the ringing carries ~3 %
+of the F_net fluctuation (2.9 % measured), so it must be resolved in phase (>= 13 DP5 steps per period,
 see ``experiments.benchmark``) and no stiff (implicit) method can step over it. Each
 simulated second crosses ~2.8 k kinks (the ringing takes the pump speed through the
 friction band). An 8th-order pair (``method="dop853"``, without kink location) and other
 weightings of the states (error scales, PI gains) were measured and do not reduce the
-work at equal accuracy.
+work at equal accuracy. rtol 3e-6 would reach ~150x with a 6.7e-5 error on the default
+scenario, but gives 1.2e-4 on the pure 20 Hz sine, so the default stays 1e-6.
 
 Choices where the thesis is ambiguous are documented in the preset
 :meth:`acsr.params.EHAParams.table_5_2` and in :data:`PISTON_LEAKAGE_CHOICE` /
