@@ -237,19 +237,17 @@ def fundamental_per_revolution(result: Result, signal: str = "F_net",
 
     Revolution r covers phases ``[2 pi r, 2 pi (r + 1))`` from the first recorded phase.
     """
+    from acsr.results import phase_fourier
+
     y = _signal(result, signal, channel)
     phase = result._phase()
-    rel = (phase - phase[0]) / (2.0 * math.pi)
-    n_rev = int(math.floor(rel[-1] + 1e-9))
-    dphi = np.diff(phase, prepend=phase[0] - (phase[1] - phase[0]))
-    rev = np.floor(rel + 1e-9).astype(int)
-    z = y * np.exp(-1j * phase) * dphi
-    out = np.empty(n_rev)
-    sums = np.bincount(rev, weights=z.real, minlength=n_rev + 1) + 1j * np.bincount(
-        rev, weights=z.imag, minlength=n_rev + 1)
-    spans = np.bincount(rev, weights=dphi, minlength=n_rev + 1)
-    out[:] = np.abs(sums[:n_rev]) / (spans[:n_rev] / 2.0)
-    return out
+    n_rev = int(math.floor((phase[-1] - phase[0]) / (2.0 * math.pi) + 1e-9))
+    if n_rev < 1:
+        return np.zeros(0)
+    edges = phase[0] + 2.0 * math.pi * np.arange(n_rev + 1)
+    edges[-1] = min(edges[-1], phase[-1])
+    c, _ = phase_fourier(y, phase, edges, 1)
+    return np.abs(c[:, 0])
 
 
 def convergence_revolutions(result: Result, signal: str = "F_net", tolerance_db: float = 1.0,

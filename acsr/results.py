@@ -28,7 +28,7 @@ import numpy as np
 
 from acsr._io import pyplot, to_jsonable
 
-__all__ = ["Result", "Harmonics", "harmonic_analysis"]
+__all__ = ["Result", "Harmonics", "harmonic_analysis", "phase_fourier"]
 
 _TWO_PI = 2.0 * math.pi
 
@@ -82,10 +82,14 @@ def harmonic_analysis(y: np.ndarray, phase: np.ndarray, n: int = 5,
                       last_revolutions: float = 10) -> tuple[Harmonics, np.ndarray]:
     """Fourier coefficients of ``y`` over its last whole revolutions of ``phase``.
 
-    The integral ``(1/(pi R)) int y exp(-i h phi) dphi`` is evaluated as a sum over samples
-    weighted by the phase increment into each sample. For a constant speed with an
-    integer number of samples per revolution this is the exact DFT over an integer
-    number of periods; with a speed schedule it follows the recorded phase.
+    The integral ``(1/(pi R)) int (y - mean) exp(-i h phi) dphi`` over exactly the last
+    ``R`` revolutions is evaluated by :func:`phase_fourier` (trapezoidal rule in the
+    recorded phase, the window's start interpolated between samples, the mean removed by
+    the same quadrature). For a constant speed with an integer number of samples per
+    revolution this is the exact DFT over an integer number of periods; otherwise the
+    error is third order in the phase step (a large static force no longer leaks into
+    the harmonics at non-integer samples per revolution); with a speed schedule it follows
+    the recorded phase.
 
     Parameters
     ----------
@@ -110,17 +114,71 @@ def harmonic_analysis(y: np.ndarray, phase: np.ndarray, n: int = 5,
     if y.shape[0] != phase.shape[0] or phase.shape[0] < 3:
         raise ValueError(f"harmonic_analysis: y has {y.shape[0]} samples, phase "
                          f"{phase.shape[0]} (need equal, >= 3)")
-    i0 = _window(phase, last_revolutions)
-    dphi = np.diff(phase)[i0 - 1:]
-    yw, pw = y[i0:], phase[i0:]
-    span = dphi.sum()
-    w = dphi / span
-    mean = np.tensordot(w, yw, axes=(0, 0))
-    orders = np.arange(1, int(n) + 1)
-    basis = np.exp(-1j * np.outer(pw, orders)) * dphi[:, None]  # (m, n)
-    z = np.tensordot(basis, yw, axes=(0, 0)) / (span / 2.0)  # (n,) or (n, k)
+    _window(phase, last_revolutions)  # checks the record is long enough
+    start = max(phase[-1] - _TWO_PI * float(last_revolutions), phase[0])
+    c, mean = phase_fourier(y, phase, np.array([start, phase[-1]]), int(n))
+    z = c[0]
+    mean = mean[0] if y.ndim > 1 else float(mean[0])
     phasor = 1j * z  # sine convention: A exp(i psi) = i z
     return Harmonics(np.abs(phasor), np.angle(phasor)), mean
+
+
+def phase_fourier(y: np.ndarray, phase: np.ndarray, edges: np.ndarray, n: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Fourier phasors of ``y`` over consecutive phase segments (cosine convention).
+
+    For each segment ``[edges[j], edges[j+1]]`` [rad] and order ``h = 1..n``:
+    ``c_h = (2 / span) int (y - mean) exp(-i h phi) dphi`` (so that
+    ``y ~ mean + sum Re{c_h exp(i h phi)}``) and the segment mean, by the trapezoidal rule
+    on the samples with ``y`` interpolated linearly at the edges. The mean is removed
+    with the same quadrature (``int y e - mean int e``), so a constant leaks into no
+    harmonic even when a segment does not start and end on samples.
+
+    Parameters
+    ----------
+    y : np.ndarray
+        Samples, shape (m,) or (m, k).
+    phase : np.ndarray
+        Unwrapped, increasing phase of the samples [rad], shape (m,).
+    edges : np.ndarray
+        Increasing segment edges within ``[phase[0], phase[-1]]`` [rad], shape (E,).
+    n : int
+        Highest order.
+
+    Returns
+    -------
+    c : np.ndarray
+        Phasors, shape (E - 1, n) or (E - 1, n, k).
+    mean : np.ndarray
+        Segment means, shape (E - 1,) or (E - 1, k).
+    """
+    y = np.asarray(y, dtype=float)
+    y2 = y.reshape(y.shape[0], -1)
+    phase = np.asarray(phase, dtype=float)
+    edges = np.asarray(edges, dtype=float)
+    pos = np.searchsorted(phase, edges)
+    ye = np.stack([np.interp(edges, phase, y2[:, j]) for j in range(y2.shape[1])], axis=1)
+    ph = np.insert(phase, pos, edges)
+    yy = np.insert(y2, pos, ye, axis=0)
+    loc = pos + np.arange(edges.size)  # where the edges sit in the merged arrays
+    orders = np.arange(0, int(n) + 1)
+    e = np.exp(-1j * np.outer(ph, orders))  # (M, n + 1); order 0 = 1
+    dph = np.diff(ph)
+    trap_e = 0.5 * (e[1:] + e[:-1]) * dph[:, None]  # int of e alone, per interval
+    g = e[:, :, None] * yy[:, None, :]
+    trap_g = 0.5 * (g[1:] + g[:-1]) * dph[:, None, None]
+    zero_e = np.zeros((1,) + trap_e.shape[1:], complex)
+    zero_g = np.zeros((1,) + trap_g.shape[1:], complex)
+    cum_e = np.concatenate([zero_e, np.cumsum(trap_e, axis=0)])
+    cum_g = np.concatenate([zero_g, np.cumsum(trap_g, axis=0)])
+    ie = cum_e[loc[1:]] - cum_e[loc[:-1]]  # (E - 1, n + 1)
+    ig = cum_g[loc[1:]] - cum_g[loc[:-1]]  # (E - 1, n + 1, k)
+    span = np.diff(edges)
+    mean = ig[:, 0, :].real / span[:, None]
+    c = (ig[:, 1:, :] - mean[:, None, :] * ie[:, 1:, None]) / (span[:, None, None] / 2.0)
+    if y.ndim == 1:
+        return c[:, :, 0], mean[:, 0]
+    return c, mean
 
 
 class Result:

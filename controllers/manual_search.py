@@ -286,16 +286,20 @@ def search_procedure(settings: SearchSettings, max_magnitude_nm: float
 
 def _objective_from_samples(y: np.ndarray, phase: np.ndarray, kind: str) -> float:
     """Fundamental amplitude (or RMS of the dynamic part) over the samples' whole
-    revolutions, weighted by the phase increments (exact DFT for integer samples/rev)."""
+    revolutions: the fundamental by :func:`acsr.results.phase_fourier` over the samples'
+    phase span (exact DFT for integer samples/rev; the static force does not leak into it
+    otherwise), the RMS weighted by the phase increments."""
     dphi = np.diff(phase)
-    yw, pw = y[1:], phase[1:]
+    yw = y[1:]
     span = float(dphi.sum())
     if kind == "rms":
         w = dphi / span
         mean = float(np.dot(w, yw))
         return float(math.sqrt(np.dot(w, (yw - mean) ** 2)))
-    z = np.dot(yw * dphi, np.exp(-1j * pw))
-    return float(abs(z) / (span / 2.0))
+    from acsr.results import phase_fourier
+
+    c, _ = phase_fourier(y, phase, np.array([phase[0], phase[-1]]), 1)
+    return float(abs(c[0, 0]))
 
 
 class ManualSearch(ControllerBase):

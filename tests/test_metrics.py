@@ -32,6 +32,24 @@ def test_baseline_strut_eq_6_1_against_plants_linear():
     assert math.isclose(metrics.baseline_strut_rms(s), f[0] / math.sqrt(2), rel_tol=1e-12)
 
 
+def test_static_force_does_not_leak_at_non_integer_samples_per_revolution():
+    # 17 Hz at 2 kHz: 117.6 samples per revolution, so revolutions do not start on samples.
+    # A 2.3 kN static force (the -1 N m offset's A/D T) with a 0.1 N fundamental and a 50 N
+    # 2nd harmonic: the per-revolution fundamental and the 10-revolution harmonics must see
+    # 0.1 N (a phase-increment-weighted sum without the mean removed read 20-40 N here).
+    f, fs = 17.0, 2000.0
+    t = np.arange(1, 4001) / fs
+    ph = 2 * math.pi * f * t
+    y = 2300.0 + 0.1 * np.sin(ph + 0.3) + 50.0 * np.sin(2 * ph - 1.0)
+    r = _result(y, f=f, fs=fs)
+    per_rev = metrics.fundamental_per_revolution(r)
+    assert per_rev.size == 33
+    np.testing.assert_allclose(per_rev, 0.1, rtol=0.01)  # 2nd-order leak: ~2e-4 N per rev
+    h = metrics.harmonic_amplitudes(r, "F_net", 3)
+    np.testing.assert_allclose(h, [0.1, 50.0, 0.0], rtol=1e-3, atol=1e-4)
+    assert metrics.convergence_revolutions(r) == 0.0
+
+
 def test_rms_and_amplitudes_of_a_known_waveform():
     t = np.arange(1, 2001) / 2000.0
     ph = 2 * math.pi * 20 * t

@@ -116,12 +116,18 @@ def test_plot_returns_a_figure():
     plt.close(fig)
 
 
-def test_matches_numpy_fft_on_arbitrary_data(rng):
-    # 100 samples per revolution, last 10 revolutions = 1000 samples: order h is FFT bin 10 h
+def test_matches_numpy_fft_on_periodic_data(rng):
+    # 100 samples per revolution, last 10 revolutions = 1000 samples: order h is FFT bin 10 h.
+    # Any signal periodic over the window and below the sampling Nyquist (here random
+    # coefficients at every bin up to 490, i.e. orders up to 49 and the inter-harmonics of
+    # the 10-revolution period): the trapezoidal rule over whole periods is the DFT.
     fs, f = 2000.0, 20.0
     t = np.arange(1, 3001) / fs
     phase = 2 * math.pi * f * t
-    y = rng.standard_normal(t.size)
+    bins = np.arange(1, 491)
+    a, b = rng.standard_normal((2, bins.size))
+    y = 0.3 + (a * np.cos(np.outer(phase, bins) / 10) + b * np.sin(np.outer(phase, bins) / 10)
+               ).sum(axis=1) / 20
     h, mean = harmonic_analysis(y, phase, 5, 10)
     seg = y[-1000:]
     spec = np.fft.rfft(seg) * 2 / seg.size  # cos/sin coefficients relative to sample 0
