@@ -206,8 +206,9 @@ def chamber_pressure_rates(q1f, q2f, x, x_dot, dp, area, v1i, v2i, bulk, k_lc):
     v1 = v1i + area * x
     v2 = v2i - area * x
     leak = k_lc * dp
-    ds1 = bulk / v1 * (q1f - area * x_dot - leak)  # eq 4.25
-    ds2 = bulk / v2 * (area * x_dot + leak - q2f)  # eq 4.26
+    b12 = bulk / (v1 * v2)  # one division for both chambers
+    ds1 = b12 * v2 * (q1f - area * x_dot - leak)  # eq 4.25
+    ds2 = b12 * v1 * (area * x_dot + leak - q2f)  # eq 4.26
     return ds1, ds2
 
 

@@ -83,7 +83,9 @@ P_NINT = 34       # number of leading states integrated (7, 8, 14 or 24; see eha
 P_METHOD = 35     # 0.0: Dormand-Prince 5(4) with kink location, 1.0: Dormand-Prince 8(5,3),
                   # 2.0: Dormand-Prince 5(4) without kink location
 P_VSUP = 36       # drive's supply voltage limit |E| <= P_VSUP [V] (voltage mode)
-P_VALVE = 37      # start of the packed poppet constants (plants.poppet)
+P_INV_IM = 37     # 1 / P_IM [1/(kg m^2)] (a multiplication per rhs instead of a division)
+P_INV_IP = 38     # 1 / P_IP [1/(kg m^2)]
+P_VALVE = 39      # start of the packed poppet constants (plants.poppet)
 N_PARAM = P_VALVE + POPPET_N
 
 # ---- state vector --------------------------------------------------------------------
@@ -265,9 +267,9 @@ def _rhs_rows(W, ry, rdy, command, x, xd):
                                 W[R_P, P_KT_SHAFT])  # eq 5.5
         t_c = pump_coulomb_friction(wp, W[R_P, P_FC_POS], W[R_P, P_FC_NEG], W[R_P, P_FC_GRAD])
         W[rdy, S_THM] = wm
-        W[rdy, S_WM] = (t_motor - W[R_P, P_CM] * wm - t_sh) / W[R_P, P_IM]  # eq 4.18, T_ex = T_sh
+        W[rdy, S_WM] = (t_motor - W[R_P, P_CM] * wm - t_sh) * W[R_P, P_INV_IM]  # eq 4.18, T_ex = T_sh
         W[rdy, S_THP] = wp
-        W[rdy, S_WP] = (t_sh - t_pump - W[R_P, P_CP] * wp - t_c) / W[R_P, P_IP]  # eq 5.6
+        W[rdy, S_WP] = (t_sh - t_pump - W[R_P, P_CP] * wp - t_c) * W[R_P, P_INV_IP]  # eq 5.6
     # -- pump flows, eq 4.19-4.20 -------------------------------------------------------
     q1, q2, q_el = pump_flows(d, wp, p1, p2, pac, W[R_P, P_KIL_POS], W[R_P, P_KIL_NEG],
                               W[R_P, P_KEL])

@@ -352,6 +352,8 @@ class ResonantEHA:
                         - m.resistance)
         p[K.P_PREF] = hy.system_pressure
         p[K.P_VSUP] = m.supply_voltage
+        p[K.P_INV_IM] = 1.0 / p[K.P_IM]
+        p[K.P_INV_IP] = 1.0 / p[K.P_IP]
         # leading states the integrator advances: mechanics, chambers, accumulator; the
         # winding current in voltage mode; the valves in the refeeding circuit; the energy
         # accumulators when energy bookkeeping is on
