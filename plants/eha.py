@@ -137,9 +137,19 @@ class PlantDivergedError(RuntimeError):
 _REASONS = {1: "non-finite state", 2: "state beyond its divergence bound",
             3: "step size underflow", 4: "too many steps in one sample interval"}
 
-# Typical magnitudes (error scale) and divergence bounds of the physical states.
-_SCALE = np.array([1.0, 10.0, 1.0, 10.0, 1e6, 1e6, 1e6, 1.0, 1e-4, 0.1, 1e-6, 1e-4, 0.1,
-                   1e-6])
+# Error scales (the integrator's weight is rtol * (scale + |y|); angles rtol * scale) and
+# divergence bounds of the physical states. The angles carry a tight absolute scale
+# (0.02 rad: rtol 1e-6 then holds the pumped volume D theta to 5e-15 m^3, i.e. the
+# chamber pressures to ~0.4 Pa) and the speeds a loose one (100 rad/s): F_net follows the
+# pressures, which integrate the pump speed, so a speed error matters only through the
+# angle it accumulates. Measured on the default scenario against the DOP853 reference
+# (experiments.benchmark): 11 % fewer steps than angle 1 rad / speed 10 rad/s at the same
+# F_net error (2.3e-5 vs 2.6e-5; pure 20 Hz sine 5.1e-5 for both).
+_SCALE = np.array([0.02, 100.0, 0.02, 100.0, 1e6, 1e6, 1e6, 1.0, 1e-4, 0.1, 1e-6, 1e-4,
+                   0.1, 1e-6])
+# Typical magnitudes for the finite-difference steps of linearise() (1e-6 of them).
+_FD_SCALE = np.array([1.0, 10.0, 1.0, 10.0, 1e6, 1e6, 1e6, 1.0, 1e-4, 0.1, 1e-6, 1e-4, 0.1,
+                      1e-6])
 _BOUND = np.array([1e7, 1e5, 1e7, 1e5, 1e10, 1e10, 1e10, 1e4, 1.0, 1e4, 1.0, 1.0, 1e4, 1.0])
 
 
@@ -749,7 +759,7 @@ class ResonantEHA:
         for col in range(nx + 3):
             if col < nx:
                 j = idx[col]
-                h = 1e-6 * (self._scale[j] + abs(y0[j]))
+                h = 1e-6 * (_FD_SCALE[j] + abs(y0[j]))
             else:
                 h = [1e-7, 1e-5, 1e-4][col - nx]  # x [m], x_dot [m/s], T [N m]
             args_p = [y0.copy(), command, x, x_dot]
