@@ -1,6 +1,6 @@
 """Speed of the compiled EHA integrator, batches and the closed loop, beside solve_ivp.
 
-Wall-clock figures (time.perf_counter, best of a few repeats) vary with the load of the
+Wall-clock figures (time.perf_counter, best of 15 repeats) vary with the load of the
 shared 2-core machine; the load-independent counts (steps, rejected steps, kink cuts and
 rhs evaluations per simulated second, from ``plants._eha_kernel.advance_many_counted``)
 are reported beside them, with the in-situ cost per rhs evaluation.
@@ -195,7 +195,9 @@ def run(config: ExperimentConfig) -> dict:
     """Run the benchmark; prints a table and returns the summary."""
     quick = config.quick
     dur = 0.5 if quick else 2.0
-    repeats = 2 if quick else 3
+    # each plant run is 10-20 ms: the best of 15 (like timeit's best of repeats) is what
+    # the code can do, without the interference of the shared machine
+    repeats = 2 if quick else 15
     sc = Scenario(duration_s=dur)
     plant = ResonantEHA.proof_of_concept()
     go, t_end, y0 = _plant_run(plant, sc)
