@@ -21,12 +21,13 @@ the compiled ``advance_many`` fast path) with a numba Dormand-Prince 5(4) integr
 Integrator (measured in ``experiments.benchmark``): Dormand-Prince 5(4) with kink
 location (a step never straddles a free-play edge of eq 5.5 or an end of the pump-friction
 crossover band: a trial step that crosses one is redone to end on it) and error control at
-``rtol = 1e-6``: relative F_net error 2.7e-5 on the default scenario over 2 s and 5.2e-5
-on the pure 20 Hz sine over 0.5 s, against a DOP853 rtol 1e-10 ``solve_ivp`` reference on
-the same right-hand side (issue: <= 1e-4). Without kink location the same accuracy needs
-rtol 2e-7 and ~40 % more steps. The step count (~25 k error-tested steps and ~2.9 k
-kink cuts per simulated second at 20 Hz, 6 rhs evaluations per step at ~45-50 ns each
-including the step's own work, ~130x real time on this machine) is
+``rtol = 1e-6`` (error scales: ``_SCALE``): relative F_net error 2.3e-5 on the default
+scenario over 2 s and 5.1e-5 on the pure 20 Hz sine over 0.5 s, against a DOP853 rtol
+1e-10 ``solve_ivp`` reference on the same right-hand side (issue: <= 1e-4). Without kink
+location the same accuracy needs rtol 2e-7 and ~40 % more steps. The step count (~22 k
+error-tested steps and ~2.6 k kink cuts per simulated second at 20 Hz, 6 rhs evaluations
+per step at ~45-50 ns each including the step's own work, ~140x real time on this
+machine) is
 set by the split shaft: the pump gears
 (I_p = 5e-6 kg m^2) on k_T = 314 N m/rad ring at 1.30 kHz (linearised eigenvalue
 -0.6 +- 8179j 1/s: Section 5.2.4 puts only Coulomb friction on the pump), re-excited every
@@ -36,8 +37,9 @@ see ``experiments.benchmark``) and no stiff (implicit) method can step over it. 
 simulated second crosses ~2.8 k kinks (the ringing takes the pump speed through the
 friction band). An 8th-order pair (``method="dop853"``, without kink location) and other
 weightings of the states (error scales, PI gains) were measured and do not reduce the
-work at equal accuracy. rtol 3e-6 would reach ~150x with a 6.7e-5 error on the default
-scenario, but gives 1.2e-4 on the pure 20 Hz sine, so the default stays 1e-6.
+work at equal accuracy. rtol 3e-6 would reach ~160x with a 6.1e-5 error on the default
+scenario, but gives 1.4e-4 on the pure 20 Hz sine (2e-6: 1.0e-4), so the default stays
+1e-6.
 
 Choices where the thesis is ambiguous are documented in the preset
 :meth:`acsr.params.EHAParams.table_5_2` and in :data:`PISTON_LEAKAGE_CHOICE` /
