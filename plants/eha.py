@@ -34,10 +34,10 @@ set by the split shaft: the pump gears
 cycle by the Coulomb-friction crossover and the free-play contact; the ringing carries ~3 %
 of the F_net fluctuation (2.9 % measured), so it must be resolved in phase (>= 13 DP5 steps per period,
 see ``experiments.benchmark``) and no stiff (implicit) method can step over it. Each
-simulated second crosses ~2.8 k kinks (the ringing takes the pump speed through the
-friction band). An 8th-order pair (``method="dop853"``, without kink location) and other
-weightings of the states (error scales, PI gains) were measured and do not reduce the
-work at equal accuracy. rtol 3e-6 would reach ~160x with a 6.1e-5 error on the default
+simulated second crosses ~2.6 k kinks (the ringing takes the pump speed through the
+friction band). An 8th-order pair (``method="dop853"``, without kink location) takes
+fewer steps but more rhs evaluations at equal accuracy; weighting the error by what F_net
+depends on (angles tight, speeds loose, ``_SCALE``) saved 11 % of the steps. rtol 3e-6 would reach ~160x with a 6.1e-5 error on the default
 scenario, but gives 1.4e-4 on the pure 20 Hz sine (2e-6: 1.0e-4), so the default stays
 1e-6.
 
