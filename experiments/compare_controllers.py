@@ -13,9 +13,10 @@ level are the same at rtol 1e-8, so they belong to the model, not to the integra
 (FxLMS/HHC: managed offset; QPAllocator: constraint on; passive and manual search: the
 fixed -1 N m of the thesis), ``by_frequency`` the same at 10, 15 and 25 Hz.
 At 25 Hz the passive EHA and the manual search leave the pump shaft reversing through its
-free play every cycle; those runs are chaotic (two integrator tolerances, 1e-6 and 1e-7,
-part by 13 % within 0.3 s, and their 10-revolution figures move by tens of per cent with
-any change of step placement), so read them as orders of magnitude; the adaptive
+free play every cycle; those runs are chaotic (the compiled integrator at rtol 1e-6 or
+1e-7 and a DOP853 rtol 1e-10 reference part by 11-13 % of the F_net fluctuation within
+0.3 s, and their 10-revolution figures move by tens of per cent with any change of step
+placement), so read them as orders of magnitude; the adaptive
 controllers keep the shaft loaded and are not affected.
 ``targets`` checks the issue's figures for the best adaptive controller (the one meeting
 the most of them, then the smallest RMS ratio, then the deepest fundamental) and
