@@ -804,6 +804,8 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
             sp = s0 * cs + c0 * ss
             cp = c0 * cs - s0 * ss
         wh = omega * h_try
+        # the drive's two forms are written out per stage: folding them into one helper
+        # function was measured 30 % slower (102x vs 144x real time)
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * A21 * W[R_K1, j]
         if poly:
