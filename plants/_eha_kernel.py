@@ -597,6 +597,31 @@ def _drive_poly(W, deg, u):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _drive_poly_stages(W, deg, u2, u3, u4, u5, u6):
+    """:func:`_drive_poly` at the five later stage times of a step at once: five
+    independent Horner chains interleaved, so that they run in parallel (a step's drive
+    values depend only on its start and size)."""
+    x2 = x3 = x4 = x5 = x6 = W[R_DX, deg]
+    v = W[R_DXD, deg - 1] if deg > 0 else 0.0
+    d2 = d3 = d4 = d5 = d6 = v
+    for j in range(deg - 1, -1, -1):
+        c = W[R_DX, j]
+        x2 = x2 * u2 + c
+        x3 = x3 * u3 + c
+        x4 = x4 * u4 + c
+        x5 = x5 * u5 + c
+        x6 = x6 * u6 + c
+    for j in range(deg - 2, -1, -1):
+        c = W[R_DXD, j]
+        d2 = d2 * u2 + c
+        d3 = d3 * u3 + c
+        d4 = d4 * u4 + c
+        d5 = d5 * u5 + c
+        d6 = d6 * u6 + c
+    return x2, d2, x3, d3, x4, d4, x5, d5, x6, d6
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _hermite_root(g0, g1, d0, d1):
     """Root in (0, 1) of the cubic Hermite interpolant with values g0, g1 (opposite signs)
     and scaled slopes d0, d1 (derivative times the step) at the ends: linear guess, then
@@ -804,19 +829,25 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
             sp = s0 * cs + c0 * ss
             cp = c0 * cs - s0 * ss
         wh = omega * h_try
-        # the drive's two forms are written out per stage: folding them into one helper
-        # function was measured 30 % slower (102x vs 144x real time)
+        # the drive's two forms are written out per stage (folding them into one helper
+        # function was measured 30 % slower); the polynomial values of all stages are
+        # computed together up front (interleaved chains: 144x -> 150x real time)
+        px2 = pd2 = px3 = pd3 = px4 = pd4 = px5 = pd5 = px6 = pd6 = 0.0
+        if poly:
+            (px2, pd2, px3, pd3, px4, pd4, px5, pd5, px6, pd6) = _drive_poly_stages(
+                W, deg, u0 + C2 * h_try, u0 + C3 * h_try, u0 + C4 * h_try, u0 + C5 * h_try,
+                half if last else u0 + h_try)
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * A21 * W[R_K1, j]
         if poly:
-            x, xd = _drive_poly(W, deg, u0 + C2 * h_try)
+            x, xd = px2, pd2
         else:
             x, xd = _drive_stage(sp, cp, phs, C2 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K2, command, x, xd)
         for j in range(n):
             W[R_YT, j] = W[R_Y, j] + h_try * (A31 * W[R_K1, j] + A32 * W[K2, j])
         if poly:
-            x, xd = _drive_poly(W, deg, u0 + C3 * h_try)
+            x, xd = px3, pd3
         else:
             x, xd = _drive_stage(sp, cp, phs, C3 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K3, command, x, xd)
@@ -824,7 +855,7 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
             W[R_YT, j] = W[R_Y, j] + h_try * (A41 * W[R_K1, j] + A42 * W[K2, j]
                                               + A43 * W[K3, j])
         if poly:
-            x, xd = _drive_poly(W, deg, u0 + C4 * h_try)
+            x, xd = px4, pd4
         else:
             x, xd = _drive_stage(sp, cp, phs, C4 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K4, command, x, xd)
@@ -832,7 +863,7 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
             W[R_YT, j] = W[R_Y, j] + h_try * (A51 * W[R_K1, j] + A52 * W[K2, j]
                                               + A53 * W[K3, j] + A54 * W[K4, j])
         if poly:
-            x, xd = _drive_poly(W, deg, u0 + C5 * h_try)
+            x, xd = px5, pd5
         else:
             x, xd = _drive_stage(sp, cp, phs, C5 * wh, omega, dc, use_int)
         _rhs_rows(W, R_YT, K5, command, x, xd)
@@ -841,7 +872,7 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
                                               + A63 * W[K3, j] + A64 * W[K4, j]
                                               + A65 * W[K5, j])
         if poly:
-            x, xd = _drive_poly(W, deg, half if last else u0 + h_try)
+            x, xd = px6, pd6
         elif last:
             x, xd = _drive_stage(s0, c0, phase0, omega * dt, omega, dc, use_int)
         else:
