@@ -522,7 +522,7 @@ def _drive_degree(omega, dt, dc):
     term = 1.0
     for j in range(DRIVE_MAX_DEGREE + 1):
         term *= r / (j + 1.0)  # r^(j+1) / (j+1)!
-        if term <= 1e-17:
+        if term <= 1e-16:
             return j
     return -1
 
@@ -543,7 +543,7 @@ def _drive_taylor(W, phase0, omega, dt, dc, use_int):
     """Taylor polynomials of the drive over one sample interval, about its middle: rows
     :data:`R_DX` (x [m]) and :data:`R_DXD` (x_dot [m/s]) of ``W`` get the coefficients of
     powers of ``u = tau - dt/2``. Returns the degree ``J`` of the x polynomial, the
-    smallest with a truncation ``r^(J+1)/(J+1)! <= 1e-17`` of each harmonic's amplitude
+    smallest with a truncation ``r^(J+1)/(J+1)! <= 1e-16`` of each harmonic's amplitude
     (``r = n_max omega dt / 2``; 10 for the default 20 Hz test at 2 kHz), or -1 when more
     than :data:`DRIVE_MAX_DEGREE` would be needed (the caller then rotates sin/cos per
     stage, :func:`_drive_stage`). One sin/cos per interval instead of one rotation per

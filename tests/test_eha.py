@@ -430,7 +430,7 @@ def test_drive_by_rotation_matches_drive_displacement():
 
 def test_drive_taylor_polynomial_matches_drive_displacement():
     """The integrator's drive over a sample interval (Taylor polynomials about its middle,
-    degree chosen for a 1e-17 truncation) equals the general harmonic sum to rounding over
+    degree chosen for a 1e-16 truncation) equals the general harmonic sum to rounding over
     the whole interval, integer and non-integer orders; too fast a drive for the highest
     degree falls back (-1) to the per-stage rotation."""
     om = 2 * math.pi * 20.0
