@@ -26,7 +26,7 @@ scenario over 2 s and 5.1e-5 on the pure 20 Hz sine over 0.5 s, against a DOP853
 1e-10 ``solve_ivp`` reference on the same right-hand side (issue: <= 1e-4). Without kink
 location the same accuracy needs rtol 2e-7 and ~40 % more steps. The step count (~22 k
 error-tested steps and ~2.6 k kink cuts per simulated second at 20 Hz, 6 rhs evaluations
-per step at ~45-50 ns each including the step's own work, ~140x real time on this
+per step at ~45 ns each including the step's own work, ~150x real time on this
 machine) is
 set by the split shaft: the pump gears
 (I_p = 5e-6 kg m^2) on k_T = 314 N m/rad ring at 1.30 kHz (linearised eigenvalue
