@@ -37,9 +37,9 @@ see ``experiments.benchmark``) and no stiff (implicit) method can step over it. 
 simulated second crosses ~2.6 k kinks (the ringing takes the pump speed through the
 friction band). An 8th-order pair (``method="dop853"``, without kink location) takes
 fewer steps but more rhs evaluations at equal accuracy; weighting the error by what F_net
-depends on (angles tight, speeds loose, ``_SCALE``) saved 11 % of the steps. rtol 3e-6 would reach ~160x with a 6.1e-5 error on the default
-scenario, but gives 1.4e-4 on the pure 20 Hz sine (2e-6: 1.0e-4), so the default stays
-1e-6.
+depends on (angles tight, speeds loose, ``_SCALE``) saved 11 % of the steps. rtol 3e-6
+would reach ~165x with a 5.9e-5 error on the default scenario, but gives 1.4e-4 on the
+pure 20 Hz sine (2e-6: 1.0e-4), so the default stays 1e-6.
 
 Choices where the thesis is ambiguous are documented in the preset
 :meth:`acsr.params.EHAParams.table_5_2` and in :data:`PISTON_LEAKAGE_CHOICE` /
