@@ -50,6 +50,15 @@ class SecondaryPath:
         RLS forgetting factor per update [-], in (0, 1].
     process_noise : float
         Kalman random-walk variance of ``T`` per update relative to ``|T|^2`` [-].
+    disturbance_noise : float
+        Kalman random-walk variance of the disturbance ``d`` per update relative to
+        ``|d_hat|^2 + 1`` [-]. Under closed-loop adaptation the weights move with the
+        disturbance, so a ``d`` that may wander quickly absorbs part of the response to
+        them and biases ``T``. Measured on the quasi-static plant of the tests (FxLMS,
+        orders 1-5, no model, 0.001 N m probe, 60 revolutions): the 2nd-order gain comes
+        out 0.1 / 5 / 21 / 30 % low at 0 / 1e-6 / 1e-4 / 1e-3; other orders within 3 %.
+        Default 1e-6: 0.1 % of ``|d|`` per update, a slowly varying disturbance (before
+        this parameter the variance was tied to ``|T|`` and the 2nd order ended 35 % low).
     track_speed : bool
         Re-evaluate a model at the current rotor speed (else: at the nominal speed).
     gain_factor : float
@@ -61,6 +70,7 @@ class SecondaryPath:
     def __init__(self, source: Callable[[np.ndarray], np.ndarray] | np.ndarray | None = None,
                  *, identify: str | None = None, probe_nm: float = 0.01,
                  forgetting: float = 0.97, process_noise: float = 1e-3,
+                 disturbance_noise: float = 1e-6,
                  track_speed: bool = True, gain_factor: float = 1.0,
                  phase_offset_deg: float = 0.0) -> None:
         if identify not in _METHODS:
@@ -71,6 +81,8 @@ class SecondaryPath:
             raise ValueError(f"SecondaryPath.forgetting = {forgetting} [-] must be <= 1")
         self.process_noise = check_value("SecondaryPath.process_noise", process_noise, "-",
                                          "nonnegative")
+        self.disturbance_noise = check_value("SecondaryPath.disturbance_noise",
+                                             disturbance_noise, "-", "nonnegative")
         self.gain_factor = check_value("SecondaryPath.gain_factor", gain_factor, "-")
         self.phase_offset_deg = check_value("SecondaryPath.phase_offset_deg", phase_offset_deg,
                                             "deg", "finite")
@@ -193,7 +205,9 @@ class SecondaryPath:
                 P = P / self.forgetting
             else:
                 q = self.process_noise * self._t_scale[k] ** 2
-                P = P + np.diag(np.r_[np.full(self.n_actuators, q), 1e-2 * q])
+                qd = self.disturbance_noise * (
+                    np.max(np.abs(self._theta[k, :, -1])) ** 2 + self._z_var)
+                P = P + np.diag(np.r_[np.full(self.n_actuators, q), qd])
             self._P[k] = 0.5 * (P + P.conj().T)
         self.n_observations += 1
 

@@ -118,9 +118,11 @@ def test_identified_path_without_model_converges_within_limits(method):
     assert not c.fallback and c.path_ready
     cmd = out["command"][:, 0]
     assert np.all(np.isfinite(cmd)) and np.max(np.abs(cmd)) <= 6.0
-    if method == "rls":  # the identified path is the sampled one (hold included)
-        T_sampled = T5 * zoh_factor(20.0 * np.arange(1, 6), 2000.0)
-        np.testing.assert_allclose(sp.matrix(None)[:, 0, 0], T_sampled, rtol=0.05)
+    # the identified path is the sampled one (hold included); the Kalman form's 2nd order
+    # (the largest gain) is the least accurate, measured 5 % low (SecondaryPath docstring)
+    T_sampled = T5 * zoh_factor(20.0 * np.arange(1, 6), 2000.0)
+    np.testing.assert_allclose(sp.matrix(None)[:, 0, 0], T_sampled,
+                               rtol=0.05 if method == "rls" else 0.1)
 
     # saturated: a disturbance far beyond the actuator; at every sample the projected
     # weights (probe included) fit the peak and the RMS limits
