@@ -20,7 +20,8 @@ Compiled with the fast-math flags ``plants._components._FAST`` = False (strict I
 numba's on-disk cache keys each function on the content of its own source file only:
 after changing ``_FAST`` or any function of :mod:`plants._components` /
 :mod:`plants.poppet`, change this line too (or delete ``plants/__pycache__/*.nb*``),
-otherwise the cached kernel keeps the old inlined code (layout: supply-voltage limit, reused work array, drive polynomial, end drive).
+otherwise the cached kernel keeps the old inlined code (last layout change: supply
+voltage, reciprocal inertias, drive polynomial rows).
 """
 
 from __future__ import annotations
@@ -267,7 +268,8 @@ def _rhs_rows(W, ry, rdy, command, x, xd):
                                 W[R_P, P_KT_SHAFT])  # eq 5.5
         t_c = pump_coulomb_friction(wp, W[R_P, P_FC_POS], W[R_P, P_FC_NEG], W[R_P, P_FC_GRAD])
         W[rdy, S_THM] = wm
-        W[rdy, S_WM] = (t_motor - W[R_P, P_CM] * wm - t_sh) * W[R_P, P_INV_IM]  # eq 4.18, T_ex = T_sh
+        # eq 4.18 with T_ex = T_sh
+        W[rdy, S_WM] = (t_motor - W[R_P, P_CM] * wm - t_sh) * W[R_P, P_INV_IM]
         W[rdy, S_THP] = wp
         W[rdy, S_WP] = (t_sh - t_pump - W[R_P, P_CP] * wp - t_c) * W[R_P, P_INV_IP]  # eq 5.6
     # -- pump flows, eq 4.19-4.20 -------------------------------------------------------

@@ -31,9 +31,9 @@ machine) is
 set by the split shaft: the pump gears
 (I_p = 5e-6 kg m^2) on k_T = 314 N m/rad ring at 1.30 kHz (linearised eigenvalue
 -0.6 +- 8179j 1/s: Section 5.2.4 puts only Coulomb friction on the pump), re-excited every
-cycle by the Coulomb-friction crossover and the free-play contact; the ringing carries ~3 %
-of the F_net fluctuation (2.9 % measured), so it must be resolved in phase (>= 13 DP5 steps per period,
-see ``experiments.benchmark``) and no stiff (implicit) method can step over it. Each
+cycle by the Coulomb-friction crossover and the free-play contact; the ringing carries 2.9 %
+of the F_net fluctuation, so it must be resolved in phase (>= 13 DP5 steps per period, see
+``experiments.benchmark``) and no stiff (implicit) method can step over it. Each
 simulated second crosses ~2.6 k kinks (the ringing takes the pump speed through the
 friction band). An 8th-order pair (``method="dop853"``, without kink location) takes
 fewer steps but more rhs evaluations at equal accuracy; weighting the error by what F_net
