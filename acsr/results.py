@@ -86,10 +86,11 @@ def harmonic_analysis(y: np.ndarray, phase: np.ndarray, n: int = 5,
     ``R`` revolutions is evaluated by :func:`phase_fourier` (trapezoidal rule in the
     recorded phase, the window's start interpolated between samples, the mean removed by
     the same quadrature). For a constant speed with an integer number of samples per
-    revolution this is the exact DFT over an integer number of periods; otherwise the
-    error is third order in the phase step (a large static force no longer leaks into
-    the harmonics at non-integer samples per revolution); with a speed schedule it follows
-    the recorded phase.
+    revolution this is the exact DFT of a signal periodic over the window (the two end
+    samples carry half weight, so noise or drift is weighted slightly differently from an
+    FFT of the window); otherwise the error is third order in the phase step (a large
+    static force no longer leaks into the harmonics at non-integer samples per
+    revolution); with a speed schedule it follows the recorded phase.
 
     Parameters
     ----------
@@ -116,7 +117,8 @@ def harmonic_analysis(y: np.ndarray, phase: np.ndarray, n: int = 5,
                          f"{phase.shape[0]} (need equal, >= 3)")
     _window(phase, last_revolutions)  # checks the record is long enough
     start = max(phase[-1] - _TWO_PI * float(last_revolutions), phase[0])
-    c, mean = phase_fourier(y, phase, np.array([start, phase[-1]]), int(n))
+    i0 = max(int(np.searchsorted(phase, start)) - 1, 0)  # the window and the sample before
+    c, mean = phase_fourier(y[i0:], phase[i0:], np.array([start, phase[-1]]), int(n))
     z = c[0]
     mean = mean[0] if y.ndim > 1 else float(mean[0])
     phasor = 1j * z  # sine convention: A exp(i psi) = i z

@@ -286,9 +286,10 @@ def search_procedure(settings: SearchSettings, max_magnitude_nm: float
 
 def _objective_from_samples(y: np.ndarray, phase: np.ndarray, kind: str) -> float:
     """Fundamental amplitude (or RMS of the dynamic part) over the samples' whole
-    revolutions: the fundamental by :func:`acsr.results.phase_fourier` over the samples'
-    phase span (exact DFT for integer samples/rev; the static force does not leak into it
-    otherwise), the RMS weighted by the phase increments."""
+    revolutions: the fundamental by :func:`acsr.results.phase_fourier` over exactly the
+    last ``R`` revolutions, ``R`` the samples' span rounded to whole revolutions (so that
+    neither the static force nor the other harmonics leak into it when a revolution is
+    not a whole number of samples), the RMS weighted by the phase increments."""
     dphi = np.diff(phase)
     yw = y[1:]
     span = float(dphi.sum())
@@ -298,7 +299,9 @@ def _objective_from_samples(y: np.ndarray, phase: np.ndarray, kind: str) -> floa
         return float(math.sqrt(np.dot(w, (yw - mean) ** 2)))
     from acsr.results import phase_fourier
 
-    c, _ = phase_fourier(y, phase, np.array([phase[0], phase[-1]]), 1)
+    revs = max(1, round(span / (2.0 * math.pi)))
+    start = max(phase[-1] - 2.0 * math.pi * revs, phase[0])
+    c, _ = phase_fourier(y, phase, np.array([start, phase[-1]]), 1)
     return float(abs(c[0, 0]))
 
 

@@ -11,7 +11,8 @@ are reported beside them, with the in-situ cost per rhs evaluation.
   target >= 150).
 * ``plant_relative_error``: RMS F_net difference to a ``solve_ivp`` DOP853 reference
   (rtol 1e-10, same compiled right-hand side) over the RMS of the reference's fluctuation,
-  after the first 0.2 s (target <= 1e-4).
+  after the first 0.2 s (target <= 1e-4); ``plant_relative_error_pure_sine`` the same on
+  the pure 20 Hz sine over 0.2-0.5 s (the tests' second accuracy case).
 * ``solve_ivp_realtime_factor``: the reference's own speed (``speedup_vs_solve_ivp``: the
   ratio).
 * ``batch_plant_seconds_per_second``: 64 plants with different bulk moduli and strut
@@ -20,7 +21,8 @@ are reported beside them, with the in-situ cost per rhs evaluation.
 * ``closed_loop_realtime_factor``: ``acsr.loop.simulate`` with a Python controller
   (a sinusoid generator in Python) at 2 kHz (target >= 20).
 * ``tolerance_sweep``: the error/speed trade-off (method, kink location, rtol);
-  ``plant_realtime_factor_at_error_target``: its fastest entry that meets 1e-4.
+  ``plant_realtime_factor_at_error_target``: its fastest entry that meets 1e-4 on both
+  accuracy cases (the default configuration is the headline run itself, not re-timed).
 * ``resolution_bound``: what an explicit method must pay at least: the pump-gear
   mode (linearised eigenvalue) carries ``ringing_share`` of the F_net fluctuation (the
   reference's spectrum, aliased band), so its phase must be resolved to
@@ -36,6 +38,7 @@ are reported beside them, with the in-situ cost per rhs evaluation.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import replace
 
@@ -213,6 +216,19 @@ def run(config: ExperimentConfig) -> dict:
         return float(np.sqrt(np.mean((o[m, 0] - ref[m]) ** 2)) / np.std(ref[m]))
 
     rel_err = rel(out)
+    # the second accuracy case of the tests: the pure 20 Hz sine over 0.2-0.5 s
+    sine = Scenario(harmonics=(), duration_s=0.5)
+    _, t_sine, y_sine = _plant_run(plant, sine)
+    ref_sine, _ = _reference(plant, sine, t_sine, y_sine)
+    m_sine = t_sine >= 0.2
+
+    def rel_sine(p2: ResonantEHA) -> float:
+        g, _, _ = _plant_run(p2, sine)
+        _, o = g()
+        return float(np.sqrt(np.mean((o[m_sine, 0] - ref_sine[m_sine]) ** 2))
+                     / np.std(ref_sine[m_sine]))
+
+    rel_err_sine = rel_sine(plant)
     # error / speed trade-off
     sweep = []
     cases = ([("dopri5", True, 1e-6), ("dopri5", True, 1e-5), ("dopri5", False, 2e-7)]
@@ -222,15 +238,20 @@ def run(config: ExperimentConfig) -> dict:
              + [("dop853", False, r) for r in (1e-7, 1e-6)])
     for method, locate, rtol in cases:
         p2 = plant.with_options(rtol=rtol, method=method, locate_kinks=locate)
-        g2, _, _ = _plant_run(p2, sc)
-        g2()
-        w2 = _best(g2, repeats)
-        _, o2 = g2()
-        c2 = _counted(p2, sc)
+        if (method, locate, rtol) == (plant.method, plant.locate_kinks, plant.rtol):
+            w2, o2, c2 = wall, out, work  # the headline run itself, not a second timing
+        else:
+            g2, _, _ = _plant_run(p2, sc)
+            g2()
+            w2 = _best(g2, repeats)
+            _, o2 = g2()
+            c2 = _counted(p2, sc)
+        e_sine = rel_sine(p2)
         sweep.append({"method": method, "locate_kinks": locate, "rtol": rtol,
                       "realtime_factor": dur / w2, "relative_error": rel(o2),
+                      "relative_error_pure_sine": e_sine,
                       "steps_per_s": c2["steps_per_s"], "rhs_per_s": c2["rhs_per_s"],
-                      "meets_error_target": rel(o2) <= 1e-4})
+                      "meets_error_target": rel(o2) <= 1e-4 and e_sine <= 1e-4})
     # what the stiff features cost: free play / Coulomb friction / split shaft off
     variants = {}
     for name, opts in (("no_free_play", dict(free_play=False)),
@@ -279,6 +300,7 @@ def run(config: ExperimentConfig) -> dict:
     summary = {
         "plant_realtime_factor": dur / wall,
         "plant_relative_error": rel_err,
+        "plant_relative_error_pure_sine": rel_err_sine,
         "solve_ivp_realtime_factor": dur / ref_wall,
         "speedup_vs_solve_ivp": ref_wall / wall,
         "batch_plant_seconds_per_second": batch[best_backend],
@@ -309,11 +331,12 @@ def run(config: ExperimentConfig) -> dict:
     at_target = max(passing, key=lambda r: r["realtime_factor"]) if passing else None
     summary["plant_realtime_factor_at_error_target"] = at_target
     scaling = batch["numba"] / batch["serial"] if batch.get("serial") else math.nan
+    cores = os.cpu_count() or 1
     summary["why_targets_missed"] = (
         f"Plant: at its default rtol {plant.rtol:g} it runs at "
-        f"{summary['plant_realtime_factor']:.0f}x with an F_net error of {rel_err:.1e}, "
-        f"{1e-4 / rel_err:.1f}x inside the 1e-4 target; the fastest setting of the sweep that "
-        f"still meets 1e-4 is "
+        f"{summary['plant_realtime_factor']:.0f}x with an F_net error of {rel_err:.1e} "
+        f"({rel_err_sine:.1e} on the pure 20 Hz sine), inside the 1e-4 target; the fastest "
+        f"setting of the sweep that meets 1e-4 on both is "
         + (f"{at_target['method']} rtol {at_target['rtol']:g} "
            f"({'kinks located' if at_target['locate_kinks'] else 'kinks straddled'}) at "
            f"{at_target['realtime_factor']:.0f}x (error {at_target['relative_error']:.1e})"
@@ -335,8 +358,9 @@ def run(config: ExperimentConfig) -> dict:
         f"the piecewise-linear shaft exactly could, but the chamber volumes change with x "
         f"(eq 4.25, 1.1 % at 0.18 mm), so the system is not piecewise LTI. Batch: at best the "
         f"single-plant speed times the cores (numba prange over plants; measured scaling "
-        f"{scaling:.2f}x on this shared 2-core machine; joblib adds process start-up and data "
-        f"transfer): {2 * summary['plant_realtime_factor']:.0f} plant-s/s at 2x, against 1000. "
+        f"{scaling:.2f}x on this shared {cores}-core machine; joblib adds process start-up and "
+        f"data transfer): {cores * summary['plant_realtime_factor']:.0f} plant-s/s at "
+        f"{cores}x, against 1000. "
         f"Wall-clock figures vary by tens of per cent with the machine's load.")
     try:
         from experiments._bench_controllers import controller_timings
@@ -358,6 +382,7 @@ def run(config: ExperimentConfig) -> dict:
          f"compiled / solve_ivp = {summary['speedup_vs_solve_ivp']:.0f}", ""),
         ("relative F_net error vs reference", f"{rel_err:.2e}", "<= 1e-4",
          yn("plant_relative_error")),
+        ("  same, pure 20 Hz sine over 0.2-0.5 s", f"{rel_err_sine:.2e}", "<= 1e-4", ""),
         (f"batch of {n_batch} ({best_backend})", f"{batch[best_backend]:.0f} plant-s / s",
          ">= 1000", yn("batch_plant_seconds_per_second")),
         ("closed loop, Python controller 2 kHz",
@@ -378,13 +403,14 @@ def run(config: ExperimentConfig) -> dict:
     for name, v in variants.items():
         rows.append((f"plant, {name}", f"{v['realtime_factor']:.1f} x real time, "
                      f"{v['steps_per_s']:.0f} steps/s", "", ""))
-    rows.append(("trade-off: method kinks rtol", "x real time, steps/s, rhs/s, F_net error",
-                 "", "error <= 1e-4"))
+    rows.append(("trade-off: method kinks rtol",
+                 "x real time, steps/s, rhs/s, F_net error (pure sine)", "", "error <= 1e-4"))
     for c in sweep:
         rows.append((f"  {c['method']} {'located' if c['locate_kinks'] else 'straddled'} "
                      f"{c['rtol']:.0e}",
                      f"{c['realtime_factor']:.1f} x, {c['steps_per_s']:.0f}, "
-                     f"{c['rhs_per_s']:.0f}, {c['relative_error']:.1e}", "",
+                     f"{c['rhs_per_s']:.0f}, {c['relative_error']:.1e} "
+                     f"({c['relative_error_pure_sine']:.1e})", "",
                      "yes" if c["meets_error_target"] else "no"))
     for k, v in summary.get("controller_timings", {}).items():
         rows.append((f"controller: {k}", f"{v:.4g}" if isinstance(v, float) else f"{v}", "", ""))

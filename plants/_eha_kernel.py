@@ -233,7 +233,9 @@ def _rhs_rows(W, ry, rdy, command, x, xd):
         i_ref = command / kt
         # inner current loop with back-EMF feed-forward: E = R i_ref - K_C w + K_p (i_ref - i)
         e = W[R_P, P_R] * i_ref - W[R_P, P_KC] * W[ry, S_WM] + W[R_P, P_KP] * (i_ref - i)
-        # the drive saturates at its supply (Table 5.1); the loop has no integrator to wind up
+        # the drive saturates at its supply (Table 5.1); the loop has no integrator to wind up.
+        # The clip is a kink that kink location does not know: with a supply that binds,
+        # steps straddle it and the error control alone handles it
         vs = W[R_P, P_VSUP]
         if e > vs:
             e = vs
@@ -549,7 +551,9 @@ def _drive_taylor(W, phase0, omega, dt, dc, use_int):
     (``r = n_max omega dt / 2``; 10 for the default 20 Hz test at 2 kHz), or -1 when more
     than :data:`DRIVE_MAX_DEGREE` would be needed (the caller then rotates sin/cos per
     stage, :func:`_drive_stage`). One sin/cos per interval instead of one rotation per
-    stage; the values agree with the exact sum to rounding (tested)."""
+    stage. The x_dot polynomial has degree ``J - 1``, so its truncation is ~(J+1)/r times
+    larger (~3e-15 relative at the default); both agree with the exact sum to 1e-12 of
+    the amplitude (tested)."""
     m = dc.shape[1]
     half = 0.5 * dt
     deg = _drive_degree(omega, dt, dc)
@@ -698,8 +702,10 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
     ``k1`` (N_STATE,), if given, holds the derivative at ``(t0, y)`` when ``k1_valid``
     (first-same-as-last across sample boundaries with an unchanged command and a
     continuous drive) and receives the derivative at the end. The step size continues
-    from ``y[S_H]``. The drive is evaluated by rotating sin/cos of the step's start phase
-    by each stage's small phase increment (:func:`_drive_stage`). ``counters`` (int64,
+    from ``y[S_H]``. The drive comes from its Taylor polynomials over the interval
+    (:func:`_drive_taylor`), or, for a drive too fast for them, from rotating sin/cos of
+    the step's start phase by each stage's small phase increment (:func:`_drive_stage`).
+    ``counters`` (int64,
     N_COUNTERS), if given, accumulates the CNT_* counts (steps, rejections, rhs
     evaluations, kink cuts, the state that dominates each step's error norm).
 

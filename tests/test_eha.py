@@ -459,6 +459,10 @@ def test_slow_sample_rate_uses_the_rotation_drive_and_agrees():
     the hold rate), to the integration tolerance."""
     plant = ResonantEHA.proof_of_concept()
     sc = Scenario(duration_s=0.3)
+    _, dc = K._drive_table(sc.orders, sc.amplitudes, sc.phases)
+    om = 2 * math.pi * sc.frequency_hz
+    assert K._drive_degree(om, 1 / 200.0, dc) == -1  # the fallback is what runs at 200 Hz
+    assert K._drive_degree(om, 1 / 2000.0, dc) >= 0
     runs = {}
     for fs in (200.0, 2000.0):
         dt = 1.0 / fs
