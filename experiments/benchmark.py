@@ -49,7 +49,7 @@ from acsr.scenarios import Scenario
 from experiments._common import ExperimentConfig, make_main
 from plants import ResonantEHA
 from plants import _eha_kernel as K
-from plants.eha import simulate_batch
+from plants.eha import TYPICAL_MAGNITUDE, simulate_batch
 
 FS = 2000.0
 
@@ -113,8 +113,7 @@ def _reference(plant: ResonantEHA, sc: Scenario, t_eval: np.ndarray, y0: np.ndar
         return d
 
     rtol = 1e-10
-    atol = np.r_[np.array([1.0, 10.0, 1.0, 10.0, 1e6, 1e6, 1e6, 1.0, 1e-4, 0.1, 1e-6, 1e-4,
-                           0.1, 1e-6]) * rtol, np.full(K.N_STATE - K.N_ERR, 1.0)]
+    atol = np.r_[TYPICAL_MAGNITUDE * rtol, np.full(K.N_STATE - K.N_ERR, 1.0)]
     t0 = time.perf_counter()
     sol = solve_ivp(fun, (0.0, t_eval[-1]), y0, method="DOP853", rtol=rtol, atol=atol,
                     t_eval=t_eval)

@@ -149,9 +149,11 @@ _REASONS = {1: "non-finite state", 2: "state beyond its divergence bound",
 # F_net error (2.3e-5 vs 2.6e-5; pure 20 Hz sine 5.1e-5 for both).
 _SCALE = np.array([0.02, 100.0, 0.02, 100.0, 1e6, 1e6, 1e6, 1.0, 1e-4, 0.1, 1e-6, 1e-4,
                    0.1, 1e-6])
-# Typical magnitudes for the finite-difference steps of linearise() (1e-6 of them).
-_FD_SCALE = np.array([1.0, 10.0, 1.0, 10.0, 1e6, 1e6, 1e6, 1.0, 1e-4, 0.1, 1e-6, 1e-4, 0.1,
-                      1e-6])
+#: Typical magnitudes of the physical states (angles 1 rad, speeds 10 rad/s, pressures
+#: 1 MPa, ...): the finite-difference steps of linearise() are 1e-6 of them, and the
+#: solve_ivp references (benchmark, tests) take them, times rtol, as absolute tolerances.
+TYPICAL_MAGNITUDE = np.array([1.0, 10.0, 1.0, 10.0, 1e6, 1e6, 1e6, 1.0, 1e-4, 0.1, 1e-6,
+                              1e-4, 0.1, 1e-6])
 _BOUND = np.array([1e7, 1e5, 1e7, 1e5, 1e10, 1e10, 1e10, 1e4, 1.0, 1e4, 1.0, 1.0, 1e4, 1.0])
 
 
@@ -761,7 +763,7 @@ class ResonantEHA:
         for col in range(nx + 3):
             if col < nx:
                 j = idx[col]
-                h = 1e-6 * (_FD_SCALE[j] + abs(y0[j]))
+                h = 1e-6 * (TYPICAL_MAGNITUDE[j] + abs(y0[j]))
             else:
                 h = [1e-7, 1e-5, 1e-4][col - nx]  # x [m], x_dot [m/s], T [N m]
             args_p = [y0.copy(), command, x, x_dot]

@@ -14,7 +14,7 @@ from acsr.params import EHAParams
 from acsr.scenarios import Scenario
 from plants import ResonantEHA, SingleDOF
 from plants import _eha_kernel as K
-from plants.eha import STATE_NAMES, piston_leakage_study
+from plants.eha import STATE_NAMES, TYPICAL_MAGNITUDE, piston_leakage_study
 
 
 def _reference_f_net(plant, y0, t_eval, omega, sc, rtol=1e-10):
@@ -30,8 +30,7 @@ def _reference_f_net(plant, y0, t_eval, omega, sc, rtol=1e-10):
         d[int(p[K.P_NINT]):] = 0.0  # only the integrated states move
         return d
 
-    atol = np.r_[np.array([1.0, 10.0, 1.0, 10.0, 1e6, 1e6, 1e6, 1.0, 1e-4, 0.1, 1e-6, 1e-4,
-                           0.1, 1e-6]) * rtol, np.full(K.N_STATE - K.N_ERR, 1.0)]
+    atol = np.r_[TYPICAL_MAGNITUDE * rtol, np.full(K.N_STATE - K.N_ERR, 1.0)]
     sol = solve_ivp(fun, (0.0, t_eval[-1]), y0, method="DOP853", rtol=rtol, atol=atol,
                     t_eval=t_eval)
     assert sol.success
