@@ -141,11 +141,8 @@ def test_secondary_path_orders_1_to_5_in_the_controlled_state():
     n = base.size
     ph_mid = sc.phase((np.arange(n) + 0.5) / 2000.0)
 
-    def phasor(res, sig, k):
-        p = res["rotor_phase"]
-        m = p >= p[-1] - 15 * 2 * np.pi
-        y = np.asarray(res[sig]).reshape(p.size, -1)[m, 0]
-        return 2 * np.mean(y * np.exp(-1j * k * p[m]))
+    def phasor(res, sig, k):  # controllers' convention, last 15 revolutions
+        return res.harmonics(sig, 5, last_revolutions=15).cosine_phasor.reshape(5, -1)[k - 1, 0]
 
     r0 = run_open_loop(plant, sc, base)
     f = 20.0 * np.arange(1, 6)
@@ -262,8 +259,7 @@ def test_published_shaft_torque_model_predicts_the_simulated_shaft_fundamental()
     assert res["shaft_torque"].max() < 0.0  # loaded on one flank: no free play
 
     def phasor(signal):
-        h = res.harmonics(signal, 1, last_revolutions=10)
-        return h.amplitude[0] * np.exp(1j * (h.phase[0] - np.pi / 2))
+        return complex(res.harmonics(signal, 1, last_revolutions=10).cosine_phasor.ravel()[0])
 
     z, tau = phasor("F_net"), phasor("shaft_torque")
     A, _ = plant.controller_info_data()["shaft_torque_model"](np.array([20.0]))
