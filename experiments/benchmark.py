@@ -16,8 +16,10 @@ are reported beside them, with the in-situ cost per rhs evaluation.
 * ``solve_ivp_realtime_factor``: the reference's own speed (``speedup_vs_solve_ivp``: the
   ratio).
 * ``batch_plant_seconds_per_second``: 64 plants with different bulk moduli and strut
-  stiffnesses, 2 s each, plant-seconds per wall second, best backend (numba ``prange``,
-  serial, joblib with 2 workers; each reported) (target >= 1000).
+  stiffnesses, 2 s each, plant-seconds per wall second, best backend (the SIMD lane
+  kernel of :mod:`plants._eha_lanes` on all cores and on one, the scalar kernel with numba
+  ``prange`` and serial, joblib with 2 workers; each reported, best of 3 for the compiled
+  ones) (target >= 1000).
 * ``closed_loop_realtime_factor``: ``acsr.loop.simulate`` with a Python controller
   (a sinusoid generator in Python) at 2 kHz (target >= 20).
 * ``tolerance_sweep``: the error/speed trade-off (method, kink location, rtol);
@@ -274,9 +276,10 @@ def run(config: ExperimentConfig) -> dict:
               for k, b in zip(rng.uniform(13e6, 16e6, n_batch), rng.uniform(500e6, 900e6, n_batch))]
     bsc = Scenario(duration_s=b_dur)
     batch = {}
-    for backend in ("numba", "serial", "joblib"):
+    for backend in ("lanes", "lanes_serial", "numba", "serial", "joblib"):
         simulate_batch(plants[:2], Scenario(duration_s=0.01), backend=backend)  # warm up
-        w = _best(lambda: simulate_batch(plants, bsc, backend=backend), 1)
+        reps = 1 if backend in ("serial", "joblib") else 3
+        w = _best(lambda: simulate_batch(plants, bsc, backend=backend), reps)
         batch[backend] = n_batch * b_dur / w
     best_backend = max(batch, key=batch.get)
 
@@ -306,6 +309,8 @@ def run(config: ExperimentConfig) -> dict:
         "batch_backend": best_backend,
         "batch_by_backend": batch,
         "batch_size": n_batch,
+        "batch_simd_gain_one_core": batch["lanes_serial"] / batch["serial"],
+        "batch_lane_thread_scaling": batch["lanes"] / batch["lanes_serial"],
         "closed_loop_realtime_factor": closed,
         "closed_loop_note": closed_note,
         "plant_work": work,
@@ -330,6 +335,8 @@ def run(config: ExperimentConfig) -> dict:
     at_target = max(passing, key=lambda r: r["realtime_factor"]) if passing else None
     summary["plant_realtime_factor_at_error_target"] = at_target
     scaling = batch["numba"] / batch["serial"] if batch.get("serial") else math.nan
+    lane_scaling = batch["lanes"] / batch["lanes_serial"]
+    simd_gain = batch["lanes_serial"] / batch["serial"]
     cores = os.cpu_count() or 1
     summary["why_targets_missed"] = (
         f"Plant: at its default rtol {plant.rtol:g} it runs at "
@@ -355,11 +362,13 @@ def run(config: ExperimentConfig) -> dict:
         f"off the reference's aliased spectrum). An implicit method cannot step over the mode "
         f"either (it must resolve its phase too); an exponential integrator that propagates "
         f"the piecewise-linear shaft exactly could, but the chamber volumes change with x "
-        f"(eq 4.25, 1.1 % at 0.18 mm), so the system is not piecewise LTI. Batch: at best the "
-        f"single-plant speed times the cores (numba prange over plants; measured scaling "
-        f"{scaling:.2f}x on this shared {cores}-core machine; joblib adds process start-up and "
-        f"data transfer): {cores * summary['plant_realtime_factor']:.0f} plant-s/s at "
-        f"{cores}x, against 1000. "
+        f"(eq 4.25, 1.1 % at 0.18 mm), so the system is not piecewise LTI. Batch: the lane "
+        f"kernel (plants._eha_lanes, same results bit for bit) integrates 8 plants per "
+        f"vector lane block, {simd_gain:.2f}x the scalar kernel on one core "
+        f"({batch['lanes_serial']:.0f} against {batch['serial']:.0f} plant-s/s); the blocks "
+        f"run one per thread ({lane_scaling:.2f}x on this shared {cores}-core machine; the "
+        f"scalar kernel's prange scales {scaling:.2f}x, joblib adds process start-up and "
+        f"data transfer): {batch['lanes']:.0f} plant-s/s against 1000. "
         f"Wall-clock figures vary by tens of per cent with the machine's load.")
     try:
         from experiments._bench_controllers import controller_timings

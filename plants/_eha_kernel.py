@@ -20,8 +20,8 @@ Compiled with the fast-math flags ``plants._components._FAST`` = False (strict I
 numba's on-disk cache keys each function on the content of its own source file only:
 after changing ``_FAST`` or any function of :mod:`plants._components` /
 :mod:`plants.poppet`, change this line too (or delete ``plants/__pycache__/*.nb*``),
-otherwise the cached kernel keeps the old inlined code (last layout change: supply
-voltage, reciprocal inertias, drive polynomial rows).
+otherwise the cached kernel keeps the old inlined code (last layout change: square-root
+PI controller).
 """
 
 from __future__ import annotations
@@ -157,11 +157,16 @@ DRIVE_MAX_DEGREE = 16
 N_WIDTH = max(N_PARAM, N_STATE, N_OUT)
 
 # PI step-size controller of the 5(4) pair (Hairer & Wanner II.4): h_new = h * safety *
-# err^-alpha * err_old^beta
+# err^-alpha * err_old^beta, with alpha = 9/64 (Hairer's 0.7/5 = 0.14) and beta = 5/128
+# (~0.04) so that both powers are products of square roots (_pi_factor): correctly rounded,
+# hence the same bits in the scalar and the lane (SIMD) kernel, where a library log/exp
+# per step would keep the loop scalar
 PI_SAFETY = 0.9
-PI_ALPHA = 0.7 / 5.0
-PI_BETA = 0.04
-LOG_1E_4 = math.log(1e-4)  # floor of the remembered error, log
+PI_ALPHA = 9.0 / 64.0
+PI_BETA = 5.0 / 128.0
+ERR_OLD_FLOOR = 1e-4  # floor of the remembered error
+Q32_FLOOR = math.sqrt(math.sqrt(math.sqrt(math.sqrt(math.sqrt(ERR_OLD_FLOOR)))))  # its 1/32 power
+Q128_FLOOR = math.sqrt(math.sqrt(Q32_FLOOR))  # ... and 1/128 power
 
 # Dormand-Prince 5(4) tableau
 A21 = 1.0 / 5.0
@@ -806,7 +811,8 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
     shortened = False
     h_try = h
     h_min = 1e-14 * max(1.0, abs(t_end))
-    log_err_old = LOG_1E_4
+    q32_old = Q32_FLOOR
+    q128_old = Q128_FLOOR
     tol_end = 1e-15 * max(1.0, abs(t_end))
     while t < t_end:
         if steps >= max_steps:
@@ -941,16 +947,8 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
             status = _check_rows(W)
             if status != 0:
                 return status, steps, t
-            # PI controller (Hairer & Wanner II.4), beta = 0.04
-            # (one log and one exp instead of two pow: log(err_old) is carried)
-            if err < 1e-10:
-                fac = 5.0
-                log_err = math.log(1e-10)
-            else:
-                log_err = math.log(err)
-                fac = PI_SAFETY * math.exp(-PI_ALPHA * log_err + PI_BETA * log_err_old)
-                fac = min(5.0, max(0.2, fac))
-            log_err_old = max(log_err, LOG_1E_4)
+            # PI controller (Hairer & Wanner II.4), square-root powers (_pi_factor)
+            fac, q32_old, q128_old = _pi_factor(err, q32_old, q128_old)
             h_new = h_try * fac
             if shortened:  # a step shortened to meet the sample end: keep the longer
                 h = max(h, h_new)
@@ -968,6 +966,31 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
         counters[CNT_RHS] += rhs_calls
         counters[CNT_KINK] += kink_cuts
     return 0, steps, t
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _pi_factor(err, q32_old, q128_old):
+    """Step growth factor after an accepted step with error norm ``err``:
+    ``0.9 err^(-9/64) err_old^(5/128)`` clipped to [0.2, 5] (5 for ``err < 1e-10``), with
+    ``err_old`` the previous accepted step's error floored at :data:`ERR_OLD_FLOOR`.
+    One chain of seven square roots of ``e = max(err, 1e-10)`` gives e^(1/8), e^(1/32),
+    e^(1/64), e^(1/128); the remembered error is carried as its 1/32 and 1/128 powers
+    (``q32_old``, ``q128_old``; start: :data:`Q32_FLOOR`, :data:`Q128_FLOOR`), floored
+    exactly because a correctly rounded square root is monotone. Returns
+    ``(fac, q32, q128)`` for the next step."""
+    e = max(err, 1e-10)
+    s1 = math.sqrt(e)
+    s2 = math.sqrt(s1)
+    r8 = math.sqrt(s2)
+    s4 = math.sqrt(r8)
+    r32 = math.sqrt(s4)
+    r64 = math.sqrt(r32)
+    r128 = math.sqrt(r64)
+    fac = PI_SAFETY * (q32_old * q128_old) / (r8 * r64)
+    fac = min(5.0, max(0.2, fac))
+    if err < 1e-10:
+        fac = 5.0
+    return fac, max(r32, Q32_FLOOR), max(r128, Q128_FLOOR)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)

@@ -52,11 +52,13 @@ import math
 from dataclasses import replace
 from typing import Any
 
+import numba
 import numpy as np
 
 from acsr.params import EHAParams, check_value
 from acsr.protocols import Drive
 from plants import _eha_kernel as K
+from plants import _eha_lanes as LANES
 from plants.poppet import poppet_constants
 
 __all__ = [
@@ -1045,7 +1047,7 @@ def free_play_study(half_widths_deg: tuple[float, ...] = (20.0, 40.0),
 # Batches of parameter-varied plants
 # --------------------------------------------------------------------------------------
 def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: float = 2000.0,
-                   commands: np.ndarray | None = None, backend: str = "numba",
+                   commands: np.ndarray | None = None, backend: str = "auto",
                    n_jobs: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Run N plants (different parameters, same options and drive) open loop.
 
@@ -1060,10 +1062,15 @@ def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: flo
         Output / command-hold rate [Hz].
     commands : np.ndarray | None
         Torque per plant and sample [N m], shape (N, n); None = the scenario's offset.
-    backend : {"numba", "serial", "joblib"}
-        ``numba``: one compiled call with ``prange`` over the plants (all cores);
-        ``serial``: one compiled call, one core; ``joblib``: ``n_jobs`` worker processes
-        each running a serial compiled call on a share of the plants.
+    backend : {"auto", "lanes", "lanes_serial", "numba", "serial", "joblib"}
+        ``lanes``: the SIMD kernel (:mod:`plants._eha_lanes`: eight plants per vector
+        lane block, one block per thread, same results bit for bit) -- enclosed circuit,
+        Dormand-Prince 5(4), plants sharing motor mode, shaft model and energy option;
+        ``lanes_serial``: the same on one core; ``numba``: the scalar kernel, one compiled
+        call with ``prange`` over the plants (all cores); ``serial``: the scalar kernel on
+        one core; ``joblib``: ``n_jobs`` worker processes each running a serial compiled
+        call on a share of the plants; ``auto`` (default): ``lanes`` where it applies,
+        else ``numba``.
     n_jobs : int
         Workers for ``joblib``.
 
@@ -1079,8 +1086,9 @@ def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: flo
     """
     if not plants:
         raise ValueError("plants must be a non-empty list of ResonantEHA")
-    if backend not in ("numba", "serial", "joblib"):
-        raise ValueError(f"backend = {backend!r}: expected 'numba', 'serial' or 'joblib'")
+    backends = ("auto", "lanes", "lanes_serial", "numba", "serial", "joblib")
+    if backend not in backends:
+        raise ValueError(f"backend = {backend!r}: expected one of {backends}")
     fs = check_value("sample_rate_hz", sample_rate_hz, "Hz")
     n = int(round(scenario.duration_s * fs))
     if n < 1:
@@ -1106,13 +1114,27 @@ def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: flo
     max_steps = plants[0].max_steps
     outputs = np.empty((m, n, K.N_OUT))
     status = np.zeros((m, 2), dtype=np.int64)
+    if backend in ("auto", "lanes", "lanes_serial"):
+        taylor, low, _ = LANES.drive_taylor_table(dt, phase0, omega, orders, amps, phases)
+        why = LANES.lanes_supported(params, np.array([low]))
+        if why and backend != "auto":
+            raise ValueError(f"backend = {backend!r} cannot run this batch: {why}")
+        if not why:
+            args = (y0, 0.0, dt, cmds, taylor, params, rtol, scale, bound, max_steps,
+                    outputs, status)
+            if backend == "lanes_serial":
+                LANES.lanes_batch_kernel_serial(*args)
+            else:
+                LANES.lanes_batch_kernel(*args, numba.get_num_threads())
+        else:
+            backend = "numba"
     if backend == "numba":
         K.batch_kernel(y0, 0.0, dt, cmds, phase0, omega, orders, amps, phases, params, rtol,
                        scale, bound, max_steps, outputs, status)
     elif backend == "serial":
         K.batch_kernel_serial(y0, 0.0, dt, cmds, phase0, omega, orders, amps, phases, params,
                               rtol, scale, bound, max_steps, outputs, status)
-    else:
+    elif backend == "joblib":
         from joblib import Parallel, delayed
 
         chunks = np.array_split(np.arange(m), max(1, int(n_jobs)))

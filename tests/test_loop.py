@@ -206,7 +206,7 @@ def test_open_loop_continuation_equals_one_long_run():
 def test_nonlinear_plant_failure_becomes_simulation_error_with_time_and_state():
     eha = pytest.importorskip("plants.eha")
     plant = eha.ResonantEHA.proof_of_concept()
-    plant.max_steps = 50  # starve the integrator: it must fail, and say where
+    plant.max_steps = 10  # starve the integrator: it must fail, and say where
     with pytest.raises(SimulationError, match=r"ResonantEHA.*ConstantController") as err:
         simulate(plant, ConstantController(6.0), Scenario(duration_s=0.2, amplitude_m=2e-3))
     assert isinstance(err.value.__cause__, eha.PlantDivergedError)

@@ -1,0 +1,920 @@
+"""Lane-parallel (SIMD) twin of :mod:`plants._eha_kernel`'s Dormand-Prince 5(4) integrator
+for batches of enclosed-circuit plants: :data:`NL` plants advance together, each with its
+own step size, time and sample interval, and every arithmetic loop over the lanes is one
+that LLVM vectorises.
+
+Why a twin
+----------
+One plant's integration is a chain of dependent stages: at ~44 ns per right-hand side in
+situ the single-plant speed is bounded near 150-220x real time (``experiments.benchmark``'s
+resolution bound), and a batch on two cores near twice that. Eight independent plants fill
+the vector registers instead: the right-hand side costs ~2 ns per plant when its lanes sit
+in one flat array at compile-time offsets (measured; the same code on a 2-D array with
+run-time strides does not vectorise: "too many memory checks needed").
+
+Same numbers, bit for bit
+-------------------------
+Each lane performs exactly the scalar kernel's operations in the same order (strict IEEE,
+no fast-math): the same physics components (:mod:`plants._components`), the same stage
+sums, error norm, kink location, PI control and drive polynomials (zero-padded to a common
+degree, which changes no bit of a Horner sum). ``tests/test_eha_lanes.py`` asserts that a
+lane batch equals :func:`plants._eha_kernel.advance_many_kernel` run per plant, bit for bit,
+in torque and voltage mode, split and rigid shaft, with and without energy bookkeeping.
+The right-hand side :func:`_rhs_block` mirrors :func:`plants._eha_kernel._rhs_rows` line by
+line for the enclosed circuit; a change to one must be made to the other (the bit-equality
+test fails otherwise).
+
+Scope: enclosed circuit, Dormand-Prince 5(4) with or without kink location, torque or
+voltage mode, split or rigid shaft, drives slow enough for the per-interval Taylor
+polynomial (``_drive_degree >= 0``), no energy bookkeeping; everything else (refeeding
+circuit, DOP853, energy accumulators, very fast drives) runs on the scalar kernel
+(:func:`lanes_supported` says which). The loop is compiled for the two state counts the
+scope has (7: torque mode, 8: voltage mode), ~40 s each on first use, then cached.
+
+Layout: ``V[row * NL + lane]``, rows ``L_*`` below.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import literally, njit, prange
+
+from plants._components import (
+    _FAST,
+    accumulator_rate,
+    chamber_pressure_rates,
+    free_play_torque,
+    net_force,
+    piston_friction,
+    pump_coulomb_friction,
+    pump_flows,
+    smooth_floor,
+)
+from plants._eha_kernel import (
+    A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65,
+    B1, B3, B4, B5, B6, C2, C3, C4, C5, DRIVE_MAX_DEGREE, E1, E3, E4, E5, E6, E7,
+    KINK_MIN_FRACTION, N_ERR, N_OUT, N_PARAM, N_ROWS, N_STATE, N_WIDTH,
+    P_A, P_B, P_BHO, P_CCF, P_CM, P_CP, P_D, P_FC_GRAD, P_FC_NEG, P_FC_POS, P_FMX, P_FP,
+    P_INV_IM, P_INV_IP, P_IM, P_IP, P_K, P_KC, P_KEL, P_KIL_NEG, P_KIL_POS, P_KLC, P_KP,
+    P_KT, P_KT_SHAFT, P_L, P_METHOD, P_NINT, P_PREF, P_PV, P_PW, P_R, P_REFEED, P_RIGID,
+    P_V1, P_V2, P_VHO, P_VOLTAGE, P_VSUP, PI_SAFETY, R_DX, R_DXD,
+    S_E_COMP, S_E_ELEC, S_E_GEAR, S_E_LEAK, S_E_MOTOR, S_E_PFRIC, S_E_PUMP, S_E_R,
+    S_E_VALVE, S_E_VISC, S_H, S_I, S_S1, S_S2, S_SAC, S_THM, S_THP, S_WM, S_WP, S_X,
+    S_XD, S_XV1, S_Q02, Q32_FLOOR, Q128_FLOOR, _drive_degree, _drive_table, _drive_taylor,
+    _n_error_states, _hermite_root, _pi_factor,
+)
+
+#: plants per lane block (eight doubles: two AVX2 registers, one AVX-512 register)
+NL = 8
+N_DRIVE = DRIVE_MAX_DEGREE + 1
+
+# ---- rows of the lane block (each row NL doubles) ------------------------------------
+L_Y = 0                        # state at the step start
+L_YT = L_Y + N_STATE           # stage state
+L_YN = L_YT + N_STATE          # state at the step end
+L_K = L_YN + N_STATE           # L_K + s * N_STATE: stage derivative s = 0..6
+L_K1, L_K2, L_K3, L_K4, L_K5, L_K6, L_K7 = (L_K + s * N_STATE for s in range(7))
+L_K0 = L_K + 7 * N_STATE       # derivative at an interval start (copied to stage 0)
+L_P = L_K0 + N_STATE           # parameter vector
+L_SC = L_P + N_PARAM           # error scales
+L_BD = L_SC + N_ERR            # divergence bounds
+L_PR = L_BD + N_ERR           # p1, p2, p_acc after the cavitation floor
+L_X = L_PR + 3                 # L_X + s: drive x [m] at evaluation s (0 interval start,
+                               # 1..5 stages 2..6 / 7)
+L_XD = L_X + 6                 # ... and x_dot [m/s]
+L_U = L_XD + 6                 # L_U + s: drive polynomial argument of evaluation s [s]
+L_CMD = L_U + 6                # command [N m]
+L_H = L_CMD + 1                # trial step [s]
+L_T = L_H + 1                  # L_T + k: intermediate values of the last rhs
+L_ERR = L_T + 12              # error norm
+L_FAC = L_ERR + 1              # PI growth factor if accepted (_pi_factor)
+L_Q32 = L_FAC + 1              # remembered error of the PI controller, 1/32 power
+L_Q128 = L_Q32 + 1             # ... and 1/128 power
+L_Q32N = L_Q128 + 1            # the values to remember if the step is accepted
+L_Q128N = L_Q32N + 1
+L_KINK = L_Q128N + 1           # > 0: the trial step crosses a kink candidate
+L_ACPT = L_KINK + 1            # 1.0: the lane's trial step is accepted
+L_BAD = L_ACPT + 1             # > 0: the accepted state fails _check_rows
+# per-lane bookkeeping of _dp5_rows (flags as 0.0 / 1.0)
+L_TT = L_BAD + 1               # time reached [s]
+L_TK = L_TT + 1                # start of the lane's sample interval [s]
+L_TEND = L_TK + 1              # its end [s]
+L_HH = L_TEND + 1              # step size carried to the next trial [s]
+L_HMIN = L_HH + 1              # smallest step [s]
+L_TOL = L_HMIN + 1             # end-of-interval tolerance [s]
+L_DONE = L_TOL + 1             # lane finished (all samples, a failure, or padding)
+L_CUT = L_DONE + 1             # this trial is a redo that ends on a located kink
+L_CUTP = L_CUT + 1             # a kink cut is pending (the next trial is its redo)
+L_LAST = L_CUTP + 1            # the trial ends the sample interval
+L_SHORT = L_LAST + 1           # the trial was shortened (interval end or kink)
+L_SKIP = L_SHORT + 1           # the trial was abandoned (kink cut) or needs scalar care
+L_STEPS = L_SKIP + 1           # trial steps in the current interval (max_steps)
+L_DX = L_STEPS + 1               # L_DX + j: Taylor coefficient j of x (zero-padded)
+L_DXD = L_DX + N_DRIVE         # ... of x_dot
+N_LROWS = L_DXD + N_DRIVE
+
+
+def lanes_supported(params: np.ndarray, degrees: np.ndarray) -> str:
+    """'' if every plant of the batch (rows of ``params``) and interval (drive polynomial
+    degrees ``degrees``) can run on the lanes, else the reason it cannot."""
+    p = np.atleast_2d(params)
+    if np.any(p[:, P_REFEED] > 0.5):
+        return "refeeding circuit (check valves are scalar-only)"
+    if np.any((p[:, P_METHOD] > 0.5) & (p[:, P_METHOD] < 1.5)):
+        return "Dormand-Prince 8(5,3) method"
+    if np.any(p[:, P_NINT] > N_ERR):
+        return "energy bookkeeping (each variant of the lane loop is another compilation)"
+    for idx in (P_VOLTAGE, P_RIGID, P_NINT, P_METHOD):
+        if np.unique(p[:, idx]).size > 1:
+            return "plants differ in motor mode, shaft model, integrated states or method"
+    if np.any(np.asarray(degrees) < 0):
+        return "drive too fast for the per-interval Taylor polynomial"
+    return ""
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _rhs_block(V, ry, rdy, rx, volt, rigid, energy, keep):
+    """:func:`plants._eha_kernel._rhs_rows` for the enclosed circuit on all lanes: state
+    rows ``ry``, derivative rows ``rdy``, drive evaluation ``rx`` (rows ``L_X + rx``,
+    ``L_XD + rx``); the intermediates (rows L_T, read by the energy bookkeeping and
+    :func:`_lane_outputs`) only when ``keep`` or ``energy``. Compiled once per call site with the rows as literals
+    (``numba.literally``): with constant offsets LLVM can tell the streams apart and
+    vectorises the lane loops (inlined or with run-time rows it does not: measured 2.6 vs
+    ~8 ns per lane)."""
+    literally(ry)
+    literally(rdy)
+    literally(rx)
+    literally(keep)
+    literally(energy)
+    # -- pressures with the smooth cavitation floor: the exp/log1p branch is taken rarely,
+    # so it runs as a scalar loop only when some lane needs it
+    need = 0
+    for l in range(NL):
+        pv = V[(L_P + P_PV) * NL + l]
+        pw = V[(L_P + P_PW) * NL + l]
+        lowest = min(V[(ry + S_S1) * NL + l], min(V[(ry + S_S2) * NL + l],
+                                                   V[(ry + S_SAC) * NL + l]))
+        # smooth_floor returns s itself when width <= 0 or s - floor > 40 width
+        need += 0 if (pw <= 0.0) | (lowest - pv > 40.0 * pw) else 1
+    if need > 0:
+        for l in range(NL):
+            pv = V[(L_P + P_PV) * NL + l]
+            pw = V[(L_P + P_PW) * NL + l]
+            V[L_PR * NL + l] = smooth_floor(V[(ry + S_S1) * NL + l], pv, pw)[0]
+            V[(L_PR + 1) * NL + l] = smooth_floor(V[(ry + S_S2) * NL + l], pv, pw)[0]
+            V[(L_PR + 2) * NL + l] = smooth_floor(V[(ry + S_SAC) * NL + l], pv, pw)[0]
+    else:
+        for l in range(NL):
+            V[L_PR * NL + l] = V[(ry + S_S1) * NL + l]
+            V[(L_PR + 1) * NL + l] = V[(ry + S_S2) * NL + l]
+            V[(L_PR + 2) * NL + l] = V[(ry + S_SAC) * NL + l]
+    for l in range(NL):
+        command = V[L_CMD * NL + l]
+        x = V[(L_X + rx) * NL + l]
+        xd = V[(L_XD + rx) * NL + l]
+        d = V[(L_P + P_D) * NL + l]
+        p1 = V[L_PR * NL + l]
+        p2 = V[(L_PR + 1) * NL + l]
+        pac = V[(L_PR + 2) * NL + l]
+        dp = p1 - p2
+        # -- motor, eq 4.16-4.18 ---------------------------------------------------------
+        kt = V[(L_P + P_KT) * NL + l]
+        wm = V[(ry + S_WM) * NL + l]
+        if volt:
+            i = V[(ry + S_I) * NL + l]
+            i_ref = command / kt
+            e = (V[(L_P + P_R) * NL + l] * i_ref - V[(L_P + P_KC) * NL + l] * wm
+                 + V[(L_P + P_KP) * NL + l] * (i_ref - i))
+            vs = V[(L_P + P_VSUP) * NL + l]
+            if e > vs:
+                e = vs
+            elif e < -vs:
+                e = -vs
+            V[(rdy + S_I) * NL + l] = ((e + V[(L_P + P_KC) * NL + l] * wm
+                                        - V[(L_P + P_R) * NL + l] * i) / V[(L_P + P_L) * NL + l])
+            p_elec = e * i
+        else:
+            i = command / kt
+            e = V[(L_P + P_R) * NL + l] * i - V[(L_P + P_KC) * NL + l] * wm
+            p_elec = e * i
+        t_motor = -kt * i
+        # -- shaft, pump gears, eq 4.18, 5.5, 5.6 ----------------------------------------
+        t_pump = d * dp
+        cp = V[(L_P + P_CP) * NL + l]
+        if rigid:
+            w = wm
+            t_c = pump_coulomb_friction(w, V[(L_P + P_FC_POS) * NL + l],
+                                        V[(L_P + P_FC_NEG) * NL + l],
+                                        V[(L_P + P_FC_GRAD) * NL + l])
+            inertia = V[(L_P + P_IM) * NL + l] + V[(L_P + P_IP) * NL + l]
+            acc = (t_motor - (V[(L_P + P_CM) * NL + l] + cp) * w - t_c - t_pump) / inertia
+            V[(rdy + S_THM) * NL + l] = w
+            V[(rdy + S_WM) * NL + l] = acc
+            V[(rdy + S_THP) * NL + l] = w
+            V[(rdy + S_WP) * NL + l] = acc
+            wp = w
+            t_sh = t_pump + t_c + cp * w + V[(L_P + P_IP) * NL + l] * acc
+        else:
+            wp = V[(ry + S_WP) * NL + l]
+            t_sh = free_play_torque(V[(ry + S_THM) * NL + l] - V[(ry + S_THP) * NL + l],
+                                    V[(L_P + P_FP) * NL + l], V[(L_P + P_KT_SHAFT) * NL + l])
+            t_c = pump_coulomb_friction(wp, V[(L_P + P_FC_POS) * NL + l],
+                                        V[(L_P + P_FC_NEG) * NL + l],
+                                        V[(L_P + P_FC_GRAD) * NL + l])
+            V[(rdy + S_THM) * NL + l] = wm
+            V[(rdy + S_WM) * NL + l] = ((t_motor - V[(L_P + P_CM) * NL + l] * wm - t_sh)
+                                        * V[(L_P + P_INV_IM) * NL + l])
+            V[(rdy + S_THP) * NL + l] = wp
+            V[(rdy + S_WP) * NL + l] = ((t_sh - t_pump - cp * wp - t_c)
+                                        * V[(L_P + P_INV_IP) * NL + l])
+        # -- pump flows, eq 4.19-4.20; enclosed circuit, eq 4.31-4.32 -----------------------
+        q1, q2, q_el = pump_flows(d, wp, p1, p2, pac, V[(L_P + P_KIL_POS) * NL + l],
+                                  V[(L_P + P_KIL_NEG) * NL + l], V[(L_P + P_KEL) * NL + l])
+        q1f = q1 + 0.0
+        q2f = q2 - 0.0
+        q_acc = q_el - 0.0 - 0.0
+        ds_ac = accumulator_rate(q_acc, V[(L_P + P_BHO) * NL + l], V[(L_P + P_VHO) * NL + l])
+        V[(rdy + S_SAC) * NL + l] = ds_ac
+        # -- chambers, eq 4.25-4.26 --------------------------------------------------------
+        area = V[(L_P + P_A) * NL + l]
+        ds1, ds2 = chamber_pressure_rates(q1f, q2f, x, xd, dp, area, V[(L_P + P_V1) * NL + l],
+                                          V[(L_P + P_V2) * NL + l], V[(L_P + P_B) * NL + l],
+                                          V[(L_P + P_KLC) * NL + l])
+        V[(rdy + S_S1) * NL + l] = ds1
+        V[(rdy + S_S2) * NL + l] = ds2
+        # -- piston, strut, net force, eq 4.27-4.30 ----------------------------------------
+        f_fc = piston_friction(xd, V[(L_P + P_FMX) * NL + l], V[(L_P + P_CCF) * NL + l])
+        f_net = net_force(x, dp, f_fc, area, V[(L_P + P_K) * NL + l])
+        if not keep and not energy:
+            continue  # nobody reads this evaluation's intermediates
+        V[L_T * NL + l] = i
+        V[(L_T + 1) * NL + l] = p_elec
+        V[(L_T + 2) * NL + l] = e
+        V[(L_T + 3) * NL + l] = t_motor
+        V[(L_T + 4) * NL + l] = t_c
+        V[(L_T + 5) * NL + l] = t_sh
+        V[(L_T + 6) * NL + l] = t_pump
+        V[(L_T + 7) * NL + l] = wp
+        V[(L_T + 8) * NL + l] = f_fc
+        V[(L_T + 9) * NL + l] = f_net
+        V[(L_T + 10) * NL + l] = q1f
+        V[(L_T + 11) * NL + l] = ds_ac
+    # -- energy bookkeeping (only when integrated) in a loop of its own, so that each loop
+    # has few enough memory streams for the vectoriser; the outputs are gathered from the
+    # intermediates L_T where a sample interval ends (_lane_outputs)
+    if energy:
+        for l in range(NL):
+            x = V[(L_X + rx) * NL + l]
+            xd = V[(L_XD + rx) * NL + l]
+            p1 = V[L_PR * NL + l]
+            p2 = V[(L_PR + 1) * NL + l]
+            pac = V[(L_PR + 2) * NL + l]
+            dp = p1 - p2
+            i = V[L_T * NL + l]
+            wm = V[(ry + S_WM) * NL + l]
+            wp = V[(L_T + 7) * NL + l]
+            t_c = V[(L_T + 4) * NL + l]
+            f_fc = V[(L_T + 8) * NL + l]
+            area = V[(L_P + P_A) * NL + l]
+            cp = V[(L_P + P_CP) * NL + l]
+            V[(rdy + S_E_ELEC) * NL + l] = V[(L_T + 1) * NL + l]
+            V[(rdy + S_E_R) * NL + l] = V[(L_P + P_R) * NL + l] * i * i
+            V[(rdy + S_E_MOTOR) * NL + l] = V[(L_T + 3) * NL + l] * wm
+            cm = V[(L_P + P_CM) * NL + l]
+            V[(rdy + S_E_VISC) * NL + l] = (cm * wm * wm + (cp * wm * wm if rigid else 0.0))
+            V[(rdy + S_E_PUMP) * NL + l] = t_c * wp + (0.0 if rigid else cp * wp * wp)
+            k_il = V[(L_P + P_KIL_POS) * NL + l] if dp >= 0.0 else V[(L_P + P_KIL_NEG) * NL + l]
+            V[(rdy + S_E_LEAK) * NL + l] = ((k_il + V[(L_P + P_KLC) * NL + l]) * dp * dp
+                                            + V[(L_P + P_KEL) * NL + l]
+                                            * ((p1 - pac) * (p1 - pac) + (p2 - pac) * (p2 - pac)))
+            V[(rdy + S_E_PFRIC) * NL + l] = f_fc * xd
+            V[(rdy + S_E_GEAR) * NL + l] = -area * dp * xd
+            v1 = V[(L_P + P_V1) * NL + l] + area * x
+            v2 = V[(L_P + P_V2) * NL + l] - area * x
+            pref = V[(L_P + P_PREF) * NL + l]
+            bulk = V[(L_P + P_B) * NL + l]
+            V[(rdy + S_E_COMP) * NL + l] = ((p1 - pref) * v1 / bulk * V[(rdy + S_S1) * NL + l]
+                                            + (p2 - pref) * v2 / bulk * V[(rdy + S_S2) * NL + l]
+                                            + (pac - pref) * V[(L_P + P_VHO) * NL + l]
+                                            / V[(L_P + P_BHO) * NL + l]
+                                            * V[(L_T + 11) * NL + l])
+
+
+
+
+#: the degree every lane's drive polynomial is zero-padded to
+D_PAD = DRIVE_MAX_DEGREE
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _drive_start(V, D):
+    """Drive x, x_dot of every lane at its interval start (argument row L_U) into rows
+    L_X, L_XD: :func:`plants._eha_kernel._drive_poly`'s Horner sums over coefficients
+    zero-padded to :data:`D` (the leading zeros change no bit)."""
+    for l in range(NL):
+        u = V[L_U * NL + l]
+        x = V[(L_DX + D) * NL + l]
+        for j in range(D - 1, -1, -1):
+            x = x * u + V[(L_DX + j) * NL + l]
+        xd = V[(L_DXD + D - 1) * NL + l]
+        for j in range(D - 2, -1, -1):
+            xd = xd * u + V[(L_DXD + j) * NL + l]
+        V[L_X * NL + l] = x
+        V[L_XD * NL + l] = xd
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _drive_stages(V, D):
+    """:func:`_drive_start` at the five later stage arguments (rows L_U + 1 .. 5) at once:
+    ten independent Horner chains per lane, as in ``_drive_poly_stages``."""
+    literally(D)
+    for l in range(NL):
+        u1 = V[(L_U + 1) * NL + l]
+        u2 = V[(L_U + 2) * NL + l]
+        u3 = V[(L_U + 3) * NL + l]
+        u4 = V[(L_U + 4) * NL + l]
+        u5 = V[(L_U + 5) * NL + l]
+        c = V[(L_DX + D) * NL + l]
+        x1 = x2 = x3 = x4 = x5 = c
+        for j in range(D - 1, -1, -1):
+            c = V[(L_DX + j) * NL + l]
+            x1 = x1 * u1 + c
+            x2 = x2 * u2 + c
+            x3 = x3 * u3 + c
+            x4 = x4 * u4 + c
+            x5 = x5 * u5 + c
+        c = V[(L_DXD + D - 1) * NL + l]
+        d1 = d2 = d3 = d4 = d5 = c
+        for j in range(D - 2, -1, -1):
+            c = V[(L_DXD + j) * NL + l]
+            d1 = d1 * u1 + c
+            d2 = d2 * u2 + c
+            d3 = d3 * u3 + c
+            d4 = d4 * u4 + c
+            d5 = d5 * u5 + c
+        V[(L_X + 1) * NL + l] = x1
+        V[(L_X + 2) * NL + l] = x2
+        V[(L_X + 3) * NL + l] = x3
+        V[(L_X + 4) * NL + l] = x4
+        V[(L_X + 5) * NL + l] = x5
+        V[(L_XD + 1) * NL + l] = d1
+        V[(L_XD + 2) * NL + l] = d2
+        V[(L_XD + 3) * NL + l] = d3
+        V[(L_XD + 4) * NL + l] = d4
+        V[(L_XD + 5) * NL + l] = d5
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _lane_end_drive(V, l, u, D):
+    """:func:`_drive_start` for one lane at ``u`` (the interval-end drive)."""
+    x = V[(L_DX + D) * NL + l]
+    for j in range(D - 1, -1, -1):
+        x = x * u + V[(L_DX + j) * NL + l]
+    xd = V[(L_DXD + D - 1) * NL + l]
+    for j in range(D - 2, -1, -1):
+        xd = xd * u + V[(L_DXD + j) * NL + l]
+    return x, xd
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _lane_kink_fraction(V, l, h, rigid):
+    """:func:`plants._eha_kernel._kink_fraction` for lane ``l``."""
+    th = 2.0
+    fp = V[(L_P + P_FP) * NL + l]
+    if not rigid and fp > 0.0:
+        g0 = V[(L_Y + S_THM) * NL + l] - V[(L_Y + S_THP) * NL + l]
+        g1 = V[(L_YN + S_THM) * NL + l] - V[(L_YN + S_THP) * NL + l]
+        d0 = h * (V[(L_K1 + S_THM) * NL + l] - V[(L_K1 + S_THP) * NL + l])
+        d1 = h * (V[(L_K7 + S_THM) * NL + l] - V[(L_K7 + S_THP) * NL + l])
+        for edge in (fp, -fp):
+            a = g0 - edge
+            b = g1 - edge
+            if (a > 0.0) != (b > 0.0):
+                th = min(th, _hermite_root(a, b, d0, d1))
+    fc_pos = V[(L_P + P_FC_POS) * NL + l]
+    fc_neg = V[(L_P + P_FC_NEG) * NL + l]
+    if fc_pos > 0.0 or fc_neg > 0.0:
+        c = V[(L_P + P_FC_GRAD) * NL + l]
+        jw = S_WM if rigid else S_WP
+        g0 = c * V[(L_Y + jw) * NL + l]
+        g1 = c * V[(L_YN + jw) * NL + l]
+        d0 = h * c * V[(L_K1 + jw) * NL + l]
+        d1 = h * c * V[(L_K7 + jw) * NL + l]
+        for edge in (fc_pos, -fc_neg):
+            a = g0 - edge
+            b = g1 - edge
+            if (a > 0.0) != (b > 0.0):
+                th = min(th, _hermite_root(a, b, d0, d1))
+    return th
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _kink_candidates(V, rigid):
+    """Row L_KINK: > 0 where the trial step crosses one of ``_kink_fraction``'s switching
+    surfaces (only those lanes need the scalar root search; elsewhere it returns 2.0)."""
+    jw = S_WM if rigid else S_WP
+    count = 0
+    for l in range(NL):
+        fp = V[(L_P + P_FP) * NL + l]
+        g0 = V[(L_Y + S_THM) * NL + l] - V[(L_Y + S_THP) * NL + l]
+        g1 = V[(L_YN + S_THM) * NL + l] - V[(L_YN + S_THP) * NL + l]
+        play = (not rigid) & (fp > 0.0) & ((((g0 - fp) > 0.0) != ((g1 - fp) > 0.0))
+                                          | (((g0 + fp) > 0.0) != ((g1 + fp) > 0.0)))
+        fc_pos = V[(L_P + P_FC_POS) * NL + l]
+        fc_neg = V[(L_P + P_FC_NEG) * NL + l]
+        c = V[(L_P + P_FC_GRAD) * NL + l]
+        f0 = c * V[(L_Y + jw) * NL + l]
+        f1 = c * V[(L_YN + jw) * NL + l]
+        fric = ((fc_pos > 0.0) | (fc_neg > 0.0)) & (
+            (((f0 - fc_pos) > 0.0) != ((f1 - fc_pos) > 0.0))
+            | (((f0 + fc_neg) > 0.0) != ((f1 + fc_neg) > 0.0)))
+        V[L_KINK * NL + l] = 1.0 if (play | fric) else 0.0
+        count += 1 if (play | fric) else 0
+    return count
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _stage_sums(V, n, s):
+    """Stage state rows L_YT (s = 2..6) or the step end L_YN (s = 7) of the first ``n``
+    states, the scalar kernel's sums term by term, with each lane's trial step from row
+    L_H. ``n`` and ``s`` are compile-time literals: the inner loop over the states has a
+    constant trip count, LLVM unrolls it and vectorises the loop over the lanes."""
+    literally(n)
+    literally(s)
+    for l in range(NL):
+        h = V[L_H * NL + l]
+        for j in range(n):
+            y = V[(L_Y + j) * NL + l]
+            if s == 2:
+                V[(L_YT + j) * NL + l] = y + h * A21 * V[(L_K1 + j) * NL + l]
+            elif s == 3:
+                V[(L_YT + j) * NL + l] = y + h * (A31 * V[(L_K1 + j) * NL + l]
+                                                  + A32 * V[(L_K2 + j) * NL + l])
+            elif s == 4:
+                V[(L_YT + j) * NL + l] = y + h * (A41 * V[(L_K1 + j) * NL + l]
+                                                  + A42 * V[(L_K2 + j) * NL + l]
+                                                  + A43 * V[(L_K3 + j) * NL + l])
+            elif s == 5:
+                V[(L_YT + j) * NL + l] = y + h * (A51 * V[(L_K1 + j) * NL + l]
+                                                  + A52 * V[(L_K2 + j) * NL + l]
+                                                  + A53 * V[(L_K3 + j) * NL + l]
+                                                  + A54 * V[(L_K4 + j) * NL + l])
+            elif s == 6:
+                V[(L_YT + j) * NL + l] = y + h * (A61 * V[(L_K1 + j) * NL + l]
+                                                  + A62 * V[(L_K2 + j) * NL + l]
+                                                  + A63 * V[(L_K3 + j) * NL + l]
+                                                  + A64 * V[(L_K4 + j) * NL + l]
+                                                  + A65 * V[(L_K5 + j) * NL + l])
+            else:
+                V[(L_YN + j) * NL + l] = y + h * (B1 * V[(L_K1 + j) * NL + l]
+                                                  + B3 * V[(L_K3 + j) * NL + l]
+                                                  + B4 * V[(L_K4 + j) * NL + l]
+                                                  + B5 * V[(L_K5 + j) * NL + l]
+                                                  + B6 * V[(L_K6 + j) * NL + l])
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _error_norms(V, n_e, n_act, rtol):
+    """Rows L_ERR (the scalar kernel's RMS error norm over the first ``n_e`` states --
+    the enclosed circuit has no check-valve states and the winding current only in
+    voltage mode -- summed in the same order) and L_FAC
+    (:func:`plants._eha_kernel._pi_factor` with the lane's remembered error; rows
+    L_Q32N, L_Q128N what to remember if accepted)."""
+    literally(n_e)
+    for l in range(NL):
+        h = V[L_H * NL + l]
+        acc = 0.0
+        for j in range(n_e):
+            e = h * (E1 * V[(L_K1 + j) * NL + l] + E3 * V[(L_K3 + j) * NL + l]
+                     + E4 * V[(L_K4 + j) * NL + l] + E5 * V[(L_K5 + j) * NL + l]
+                     + E6 * V[(L_K6 + j) * NL + l] + E7 * V[(L_K7 + j) * NL + l])
+            if j == S_THM or j == S_THP:
+                w = rtol * V[(L_SC + j) * NL + l]
+            else:
+                a = abs(V[(L_Y + j) * NL + l])
+                b = abs(V[(L_YN + j) * NL + l])
+                w = rtol * (V[(L_SC + j) * NL + l] + (b if b > a else a))  # max(a, b)
+            r = e / w
+            acc += r * r
+        err = math.sqrt(acc / n_act)
+        V[L_ERR * NL + l] = err
+        fac, q32, q128 = _pi_factor(err, V[L_Q32 * NL + l], V[L_Q128 * NL + l])
+        V[L_FAC * NL + l] = fac
+        V[L_Q32N * NL + l] = q32
+        V[L_Q128N * NL + l] = q128
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _accept_copy(V, n):
+    """Accepted lanes (row L_ACPT): state <- step end, first stage <- last (FSAL); row
+    L_BAD marks the accepted lanes whose new state fails ``_check_rows`` (non-finite or
+    beyond the bound); returns how many."""
+    literally(n)
+    count = 0
+    for l in range(NL):
+        a = V[L_ACPT * NL + l] > 0.5
+        for j in range(n):
+            V[(L_Y + j) * NL + l] = V[(L_YN + j) * NL + l] if a else V[(L_Y + j) * NL + l]
+            V[(L_K1 + j) * NL + l] = V[(L_K7 + j) * NL + l] if a else V[(L_K1 + j) * NL + l]
+        bad = 0
+        for k in range(N_ERR):
+            v = abs(V[(L_Y + k) * NL + l])
+            ok = (v <= V[(L_BD + k) * NL + l]) & (v < math.inf)
+            bad += 0 if ok else 1
+        V[L_BAD * NL + l] = 1.0 if (a & (bad > 0)) else 0.0
+        count += 1 if (a & (bad > 0)) else 0
+    return count
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _check_lane(V, l):
+    """:func:`plants._eha_kernel._check_rows` for lane ``l`` (its status code)."""
+    for k in range(N_ERR):
+        v = V[(L_Y + k) * NL + l]
+        if not math.isfinite(v):
+            return 1
+        if abs(v) > V[(L_BD + k) * NL + l]:
+            return 2
+    return 0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _lane_start(V, l, m, k, t0, dt, commands, taylor, torque):
+    """Lane ``l`` (plant ``m``) begins sample interval ``k``: what
+    :func:`plants._eha_kernel.advance_many_counted` and ``_dp5_rows`` do before the first
+    step (current of an ideal loop, step size carried over, drive polynomial of the
+    interval from ``taylor`` (k, 2, N_DRIVE), zero-padded)."""
+    tk = t0 + k * dt
+    cmd = commands[m, k]
+    V[L_CMD * NL + l] = cmd
+    if torque:
+        V[(L_Y + S_I) * NL + l] = cmd / V[(L_P + P_KT) * NL + l]
+    for j in range(N_STATE):
+        v = V[(L_Y + j) * NL + l]
+        V[(L_YT + j) * NL + l] = v
+        V[(L_YN + j) * NL + l] = v
+    t_end = tk + dt
+    h = V[(L_Y + S_H) * NL + l]
+    if not (h > 0.0) or h > dt:
+        h = min(dt, 1e-5)
+    V[L_TT * NL + l] = tk
+    V[L_TK * NL + l] = tk
+    V[L_TEND * NL + l] = t_end
+    V[L_HH * NL + l] = h
+    V[L_HMIN * NL + l] = 1e-14 * max(1.0, abs(t_end))
+    V[L_TOL * NL + l] = 1e-15 * max(1.0, abs(t_end))
+    V[L_Q32 * NL + l] = Q32_FLOOR
+    V[L_Q128 * NL + l] = Q128_FLOOR
+    V[L_CUT * NL + l] = 0.0
+    V[L_CUTP * NL + l] = 0.0
+    V[L_LAST * NL + l] = 0.0
+    V[L_SHORT * NL + l] = 0.0
+    V[L_STEPS * NL + l] = 0.0
+    for j in range(N_DRIVE):
+        V[(L_DX + j) * NL + l] = taylor[k, 0, j]
+        V[(L_DXD + j) * NL + l] = taylor[k, 1, j]
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _trials(V, half):
+    """Each lane's trial step (``_dp5_rows``'s loop head) and the drive arguments of its
+    stages, all lanes at once: a pending kink cut is redone with the cut step; otherwise
+    the carried step, the rest of the interval, or half of it (two equal steps instead of
+    a sliver). Finished lanes get a zero step."""
+    for l in range(NL):
+        done = V[L_DONE * NL + l] > 0.5
+        pending = V[L_CUTP * NL + l] > 0.5
+        t = V[L_TT * NL + l]
+        h = V[L_HH * NL + l]
+        t_end = V[L_TEND * NL + l]
+        tol = V[L_TOL * NL + l]
+        rem = t_end - t
+        ends = t + h >= t_end - tol
+        two = t + 2.0 * h >= t_end - tol
+        h_new = rem if ends else (0.5 * rem if two else h)
+        h_try = V[L_H * NL + l] if pending else h_new
+        h_try = 0.0 if done else h_try
+        last = (not pending) & ends
+        V[L_CUT * NL + l] = V[L_CUT * NL + l] if pending else 0.0
+        V[L_CUTP * NL + l] = 0.0
+        V[L_LAST * NL + l] = 1.0 if last else 0.0
+        V[L_SHORT * NL + l] = 1.0 if (pending | (h_try < h)) else 0.0
+        V[L_H * NL + l] = h_try
+        u0 = (t - V[L_TK * NL + l]) - half
+        V[(L_U + 1) * NL + l] = u0 + C2 * h_try
+        V[(L_U + 2) * NL + l] = u0 + C3 * h_try
+        V[(L_U + 3) * NL + l] = u0 + C4 * h_try
+        V[(L_U + 4) * NL + l] = u0 + C5 * h_try
+        V[(L_U + 5) * NL + l] = half if last else u0 + h_try
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _verdicts(V):
+    """Row L_ACPT: lanes whose trial is accepted (not finished, not abandoned at a kink,
+    finite error norm <= 1; their step count L_STEPS + 1); row L_SKIP gets the lanes that
+    need scalar care (rejected or non-finite); returns how many."""
+    count = 0
+    for l in range(NL):
+        live = (V[L_DONE * NL + l] < 0.5) & (V[L_SKIP * NL + l] < 0.5)
+        err = V[L_ERR * NL + l]
+        ok = live & (err <= 1.0)
+        V[L_ACPT * NL + l] = 1.0 if ok else 0.0
+        V[L_SKIP * NL + l] = 1.0 if (live & (not ok)) else 0.0
+        V[L_STEPS * NL + l] += 1.0 if ok else 0.0
+        count += 1 if (live & (not ok)) else 0
+    return count
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _advance_accepted(V):
+    """Accepted lanes: time, remembered error and next step size (``_dp5_rows`` after an
+    accepted step; a step shortened to meet the sample end keeps the longer size).
+    Returns how many lanes completed their sample interval."""
+    count = 0
+    for l in range(NL):
+        a = V[L_ACPT * NL + l] > 0.5
+        h_try = V[L_H * NL + l]
+        last = V[L_LAST * NL + l] > 0.5
+        t = V[L_TEND * NL + l] if last else V[L_TT * NL + l] + h_try
+        h_new = h_try * V[L_FAC * NL + l]
+        hh = V[L_HH * NL + l]
+        h = (hh if hh > h_new else h_new) if V[L_SHORT * NL + l] > 0.5 else h_new
+        V[L_TT * NL + l] = t if a else V[L_TT * NL + l]
+        V[L_Q32 * NL + l] = V[L_Q32N * NL + l] if a else V[L_Q32 * NL + l]
+        V[L_Q128 * NL + l] = V[L_Q128N * NL + l] if a else V[L_Q128 * NL + l]
+        V[L_HH * NL + l] = h if a else hh
+        V[(L_Y + S_H) * NL + l] = h if a else V[(L_Y + S_H) * NL + l]
+        count += 1 if (a & (not (t < V[L_TEND * NL + l]))) else 0
+    return count
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _lane_outputs(V, l, out):
+    """The outputs (``OUTPUT_NAMES``) of lane ``l``'s last right-hand side, the step-end
+    one (``_rhs_rows``'s R_OUT row: state row L_Y (= L_YN once accepted), drive
+    evaluation 5, intermediates L_T), into ``out``."""
+    out[0] = V[(L_T + 9) * NL + l]
+    out[1] = V[L_PR * NL + l]
+    out[2] = V[(L_PR + 1) * NL + l]
+    out[3] = V[(L_Y + S_THM) * NL + l]
+    out[4] = V[(L_Y + S_WM) * NL + l]
+    out[5] = V[(L_Y + S_THP) * NL + l]
+    out[6] = V[(L_T + 7) * NL + l]
+    out[7] = V[L_T * NL + l]
+    out[8] = V[(L_X + 5) * NL + l]
+    out[9] = V[(L_XD + 5) * NL + l]
+    out[10] = V[L_CMD * NL + l]
+    out[11] = V[(L_T + 1) * NL + l]
+    out[12] = -V[(L_T + 5) * NL + l]
+    out[13] = V[(L_T + 6) * NL + l]
+    out[14] = V[(L_PR + 2) * NL + l]
+    out[15] = 0.0
+    out[16] = 0.0
+    out[17] = V[(L_T + 10) * NL + l]
+    out[18] = V[(L_T + 2) * NL + l]
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _lane_stop(V, l, m, code, k, y0, status):
+    status[m, 0] = code
+    status[m, 1] = k
+    V[L_DONE * NL + l] = 1.0
+    for j in range(N_STATE):
+        y0[m, j] = V[(L_Y + j) * NL + l]
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _lane_load(V, l, m, y0, params, scale, bound):
+    """Put plant ``m`` (parameters, error scales, bounds, initial state) into lane ``l``."""
+    for j in range(N_PARAM):
+        V[(L_P + j) * NL + l] = params[m, j]
+    for j in range(N_ERR):
+        V[(L_SC + j) * NL + l] = scale[m, j]
+        V[(L_BD + j) * NL + l] = bound[m, j]
+    for j in range(N_STATE):
+        V[(L_Y + j) * NL + l] = y0[m, j]
+    V[L_DONE * NL + l] = 0.0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _block_run(queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
+               outputs, status):
+    """One lane block through the plants of ``queue`` (indices into the batch): the first
+    :data:`NL` fill the lanes, and a lane whose plant is finished takes the next one, so
+    that no lane idles while plants are left."""
+    V = np.zeros(N_LROWS * NL)
+    plant = np.empty(NL, dtype=np.int64)
+    for l in range(NL):
+        if l < queue.shape[0]:
+            plant[l] = queue[l]
+            _lane_load(V, l, queue[l], y0, params, scale, bound)
+        else:  # padding lane: a copy of the first plant, computed, never used
+            plant[l] = -1
+            _lane_load(V, l, queue[0], y0, params, scale, bound)
+            V[L_DONE * NL + l] = 1.0
+    p0 = params[queue[0]]
+    n = int(p0[P_NINT])
+    volt = p0[P_VOLTAGE] > 0.5
+    energy = n > N_ERR
+    # one padded degree for every run: each further degree would be another compilation
+    # of the whole loop (~40 s) for ~2 % of its time
+    _block_degree(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
+                  max_steps, outputs, status, n, volt, energy, D_PAD)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _block_degree(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
+                  max_steps, outputs, status, n, volt, energy, D):
+    """:func:`_block_steps` specialised on the state count and the motor mode (compile-time
+    literals: constant trip counts and offsets for the vectoriser)."""
+    literally(D)
+    if volt:
+        _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
+                     bound, max_steps, outputs, status, 8, 8, True, False, D)
+    else:
+        _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
+                     bound, max_steps, outputs, status, 7, 7, False, False, D)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
+                 bound, max_steps, outputs, status, n, n_err, volt, energy, D):
+    """The Dormand-Prince loop of a lane block: each lane follows ``_dp5_rows`` exactly
+    (same trial steps, kink cuts, rejections, PI control, sample-interval ends); the
+    arithmetic over the lanes runs in vectorised loops, only the rare branches (kink
+    roots, rejections, failures, interval ends) per lane."""
+    literally(n)
+    literally(n_err)  # min(n, N_ERR)
+    literally(volt)
+    literally(energy)  # n > N_ERR
+    literally(D)
+    n_samples = commands.shape[1]
+    p0 = params[queue[0]]
+    rigid = p0[P_RIGID] > 0.5
+    locate = p0[P_METHOD] < 0.5
+    n_act = _n_error_states(n_err, False, volt)
+    half = 0.5 * dt
+    kidx = np.zeros(NL, dtype=np.int64)
+    max_st = float(max_steps)
+    start = np.zeros(NL, dtype=np.bool_)
+    if n_samples == 0:
+        return
+    nxt = 0  # next plant of the queue
+    for l in range(NL):
+        if plant[l] >= 0:
+            nxt += 1
+            _lane_start(V, l, plant[l], 0, t0, dt, commands, taylor, not volt)
+            start[l] = True
+    while True:
+        # -- refill finished lanes, derivative at the start of the lanes' new intervals ------
+        any_start = False
+        active = 0
+        for l in range(NL):
+            if V[L_DONE * NL + l] < 0.5 and V[L_STEPS * NL + l] >= max_st:
+                _lane_stop(V, l, plant[l], 4, kidx[l], y0, status)
+            if V[L_DONE * NL + l] > 0.5 and nxt < queue.shape[0]:
+                plant[l] = queue[nxt]
+                nxt += 1
+                _lane_load(V, l, plant[l], y0, params, scale, bound)
+                kidx[l] = 0
+                _lane_start(V, l, plant[l], 0, t0, dt, commands, taylor, not volt)
+                start[l] = True
+            if V[L_DONE * NL + l] < 0.5:
+                active += 1
+                if start[l]:
+                    any_start = True
+        if active == 0:
+            break
+        if any_start:
+            for l in range(NL):
+                V[L_U * NL + l] = -half
+            _drive_start(V, D)
+            _rhs_block(V, L_Y, L_K0, 0, volt, rigid, energy, False)
+            for l in range(NL):
+                if start[l]:
+                    start[l] = False
+                    for j in range(N_STATE):
+                        V[(L_K1 + j) * NL + l] = V[(L_K0 + j) * NL + l]
+        # -- the trial steps, six stages and error norms, all lanes at once ----------------
+        _trials(V, half)
+        _drive_stages(V, D)
+        _stage_sums(V, n, 2)
+        _rhs_block(V, L_YT, L_K2, 1, volt, rigid, energy, False)
+        _stage_sums(V, n, 3)
+        _rhs_block(V, L_YT, L_K3, 2, volt, rigid, energy, False)
+        _stage_sums(V, n, 4)
+        _rhs_block(V, L_YT, L_K4, 3, volt, rigid, energy, False)
+        _stage_sums(V, n, 5)
+        _rhs_block(V, L_YT, L_K5, 4, volt, rigid, energy, False)
+        _stage_sums(V, n, 6)
+        _rhs_block(V, L_YT, L_K6, 5, volt, rigid, energy, False)
+        _stage_sums(V, n, 7)
+        _rhs_block(V, L_YN, L_K7, 5, volt, rigid, energy, True)
+        if volt:  # the error norm's states: 0 .. 7 with the winding current, else 0 .. 6
+            _error_norms(V, 8, n_act, rtol)
+        else:
+            _error_norms(V, 7, n_act, rtol)
+        # -- kink location: a trial that crosses a kink is abandoned, redone to end on it --
+        for l in range(NL):
+            V[L_SKIP * NL + l] = 0.0
+        if locate and _kink_candidates(V, rigid) > 0:
+            for l in range(NL):
+                if (V[L_KINK * NL + l] > 0.0 and V[L_CUT * NL + l] < 0.5
+                        and V[L_DONE * NL + l] < 0.5):
+                    h_try = V[L_H * NL + l]
+                    th = _lane_kink_fraction(V, l, h_try, rigid)
+                    if KINK_MIN_FRACTION < th < 1.0 and th * h_try > 1e3 * V[L_HMIN * NL + l]:
+                        V[L_H * NL + l] = th * h_try
+                        V[L_CUT * NL + l] = 1.0
+                        V[L_CUTP * NL + l] = 1.0
+                        V[L_SKIP * NL + l] = 1.0
+                        V[L_STEPS * NL + l] += 1.0
+        # -- verdicts: accepted lanes in bulk, rejected / non-finite ones one by one ----------
+        n_care = _verdicts(V)
+        for l in range(NL if n_care > 0 else 0):
+            if V[L_SKIP * NL + l] > 0.5 and V[L_CUTP * NL + l] < 0.5:
+                h_try = V[L_H * NL + l]
+                err = V[L_ERR * NL + l]
+                if not math.isfinite(err):
+                    if h_try <= V[L_HMIN * NL + l]:
+                        for j in range(n):
+                            V[(L_Y + j) * NL + l] = V[(L_YN + j) * NL + l]
+                        _lane_stop(V, l, plant[l], 1, kidx[l], y0, status)
+                        continue
+                    V[L_HH * NL + l] = h_try * 0.1
+                    continue
+                V[L_STEPS * NL + l] += 1.0
+                V[L_HH * NL + l] = h_try * max(0.2, PI_SAFETY * err ** (-0.2))
+                if V[L_HH * NL + l] < V[L_HMIN * NL + l]:
+                    _lane_stop(V, l, plant[l], 3, kidx[l], y0, status)
+        n_bad = _accept_copy(V, n)
+        for l in range(NL if n_bad > 0 else 0):
+            if V[L_BAD * NL + l] > 0.0:
+                V[L_ACPT * NL + l] = 0.0
+                _lane_stop(V, l, plant[l], _check_lane(V, l), kidx[l], y0, status)
+        n_end = _advance_accepted(V)
+        # -- sample-interval ends ------------------------------------------------------------
+        for l in range(NL if n_end > 0 else 0):
+            if V[L_ACPT * NL + l] > 0.5 and not (V[L_TT * NL + l] < V[L_TEND * NL + l]):
+                m = plant[l]
+                k = kidx[l]
+                _lane_outputs(V, l, outputs[m, k])
+                xe, xde = _lane_end_drive(V, l, half, D)
+                V[(L_Y + S_X) * NL + l] = xe
+                V[(L_Y + S_XD) * NL + l] = xde
+                k += 1
+                kidx[l] = k
+                V[L_STEPS * NL + l] = 0.0
+                if k == n_samples:
+                    _lane_stop(V, l, m, 0, k, y0, status)
+                else:
+                    _lane_start(V, l, m, k, t0, dt, commands, taylor, not volt)
+                    start[l] = True
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def drive_taylor_table(dt, phase0, omega, orders, amplitudes, phases):
+    """Every interval's drive polynomial (``_drive_taylor``), zero-padded: (n, 2, N_DRIVE)
+    for x and x_dot; the lowest degree (-1: some interval's drive is too fast for a
+    polynomial, the lanes cannot run it) and the highest."""
+    use_int, dc = _drive_table(orders, amplitudes, phases)
+    n = omega.shape[0]
+    out = np.zeros((n, 2, N_DRIVE))
+    scratch = np.zeros((N_ROWS, N_WIDTH))
+    low = DRIVE_MAX_DEGREE
+    high = 0
+    for k in range(n):
+        deg = _drive_taylor(scratch, phase0[k], omega[k], dt, dc, use_int)
+        low = min(low, deg)
+        high = max(high, deg)
+        for j in range(N_DRIVE):
+            out[k, 0, j] = scratch[R_DX, j] if 0 <= j <= deg else 0.0
+            out[k, 1, j] = scratch[R_DXD, j] if j < deg else 0.0
+    return out, low, high
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
+def lanes_batch_kernel(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
+                       outputs, status, n_groups):
+    """:func:`plants._eha_kernel.batch_kernel` on lane blocks of :data:`NL` plants: the
+    plants are dealt round-robin to ``n_groups`` lane blocks (one per thread is best), the
+    blocks run in parallel (numba ``prange``), each refilling its lanes from its share.
+    Same results bit for bit. ``taylor`` from :func:`drive_taylor_table`; the caller
+    checks :func:`lanes_supported` first."""
+    m = y0.shape[0]
+    g = max(1, min(n_groups, m))
+    for b in prange(g):
+        queue = np.arange(b, m, g)
+        _block_run(queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
+                   max_steps, outputs, status)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def lanes_batch_kernel_serial(y0, t0, dt, commands, taylor, params, rtol, scale, bound,
+                              max_steps, outputs, status):
+    """Serial twin of :func:`lanes_batch_kernel`: one lane block through all plants (one
+    core: the SIMD gain alone)."""
+    _block_run(np.arange(y0.shape[0]), y0, t0, dt, commands, taylor, params, rtol, scale,
+               bound, max_steps, outputs, status)
