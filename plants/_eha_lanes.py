@@ -86,7 +86,8 @@ L_X = L_PR + 3                 # L_X + s: drive x [m] at evaluation s (0 interva
 L_XD = L_X + 6                 # ... and x_dot [m/s]
 L_U = L_XD + 6                 # L_U + s: drive polynomial argument of evaluation s [s]
 L_CMD = L_U + 6                # command [N m]
-L_H = L_CMD + 1                # trial step [s]
+L_IREF = L_CMD + 1             # command / K_t [A]
+L_H = L_IREF + 1               # trial step [s]
 L_T = L_H + 1                  # L_T + k: intermediate values of the last rhs
 L_ERR = L_T + 12              # error norm
 L_FAC = L_ERR + 1              # PI growth factor if accepted (_pi_factor)
@@ -184,7 +185,7 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, energy, keep):
         wm = V[(ry + S_WM) * NL + l]
         if volt:
             i = V[(ry + S_I) * NL + l]
-            i_ref = command / kt
+            i_ref = V[L_IREF * NL + l]  # command / kt, once per interval (_lane_start)
             e = (V[(L_P + P_R) * NL + l] * i_ref - V[(L_P + P_KC) * NL + l] * wm
                  + V[(L_P + P_KP) * NL + l] * (i_ref - i))
             vs = V[(L_P + P_VSUP) * NL + l]
@@ -196,7 +197,7 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, energy, keep):
                                         - V[(L_P + P_R) * NL + l] * i) / V[(L_P + P_L) * NL + l])
             p_elec = e * i
         else:
-            i = command / kt
+            i = V[L_IREF * NL + l]  # command / kt, once per interval (_lane_start)
             e = V[(L_P + P_R) * NL + l] * i - V[(L_P + P_KC) * NL + l] * wm
             p_elec = e * i
         t_motor = -kt * i
@@ -364,18 +365,6 @@ def _drive_stages(V, D):
         V[(L_XD + 3) * NL + l] = d3
         V[(L_XD + 4) * NL + l] = d4
         V[(L_XD + 5) * NL + l] = d5
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _lane_end_drive(V, l, u, D):
-    """:func:`_drive_start` for one lane at ``u`` (the interval-end drive)."""
-    x = V[(L_DX + D) * NL + l]
-    for j in range(D - 1, -1, -1):
-        x = x * u + V[(L_DX + j) * NL + l]
-    xd = V[(L_DXD + D - 1) * NL + l]
-    for j in range(D - 2, -1, -1):
-        xd = xd * u + V[(L_DXD + j) * NL + l]
-    return x, xd
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -549,12 +538,11 @@ def _lane_start(V, l, m, k, t0, dt, commands, taylor, torque):
     tk = t0 + k * dt
     cmd = commands[m, k]
     V[L_CMD * NL + l] = cmd
+    V[L_IREF * NL + l] = cmd / V[(L_P + P_KT) * NL + l]
     if torque:
         V[(L_Y + S_I) * NL + l] = cmd / V[(L_P + P_KT) * NL + l]
-    for j in range(N_STATE):
-        v = V[(L_Y + j) * NL + l]
-        V[(L_YT + j) * NL + l] = v
-        V[(L_YN + j) * NL + l] = v
+    # (_interval_rows also copies the state into its stage rows; here the stage sums write
+    # every state the lane right-hand side reads -- the first n -- before it reads them)
     t_end = tk + dt
     h = V[(L_Y + S_H) * NL + l]
     if not (h > 0.0) or h > dt:
@@ -795,7 +783,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
             for l in range(NL):
                 if start[l]:
                     start[l] = False
-                    for j in range(N_STATE):
+                    for j in range(n):
                         V[(L_K1 + j) * NL + l] = V[(L_K0 + j) * NL + l]
         # -- the trial steps, six stages and error norms, all lanes at once ----------------
         _trials(V, half)
@@ -861,9 +849,10 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
                 m = plant[l]
                 k = kidx[l]
                 _lane_outputs(V, l, outputs[m, k])
-                xe, xde = _lane_end_drive(V, l, half, D)
-                V[(L_Y + S_X) * NL + l] = xe
-                V[(L_Y + S_XD) * NL + l] = xde
+                # the interval-end drive (_interval_end_drive: the polynomial at +dt/2) is
+                # the last stage's, whose argument was dt/2 exactly (same Horner sum)
+                V[(L_Y + S_X) * NL + l] = V[(L_X + 5) * NL + l]
+                V[(L_Y + S_XD) * NL + l] = V[(L_XD + 5) * NL + l]
                 k += 1
                 kidx[l] = k
                 V[L_STEPS * NL + l] = 0.0
