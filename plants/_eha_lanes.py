@@ -19,7 +19,8 @@ no fast-math): the same physics components (:mod:`plants._components`), the same
 sums, error norm, kink location, PI control and drive polynomials (zero-padded to a common
 degree, which changes no bit of a Horner sum). ``tests/test_eha_lanes.py`` asserts that a
 lane batch equals :func:`plants._eha_kernel.advance_many_kernel` run per plant, bit for bit,
-in torque and voltage mode, split and rigid shaft, with and without energy bookkeeping.
+in torque and voltage mode, split and rigid shaft, kinks located and straddled, on a
+speed ramp and through the cavitation floor.
 The right-hand side :func:`_rhs_block` mirrors :func:`plants._eha_kernel._rhs_rows` line by
 line for the enclosed circuit; a change to one must be made to the other (the bit-equality
 test fails otherwise).
@@ -55,15 +56,14 @@ from plants._components import (
 from plants._eha_kernel import (
     A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65,
     B1, B3, B4, B5, B6, C2, C3, C4, C5, DRIVE_MAX_DEGREE, E1, E3, E4, E5, E6, E7,
-    KINK_MIN_FRACTION, N_ERR, N_OUT, N_PARAM, N_ROWS, N_STATE, N_WIDTH,
+    KINK_MIN_FRACTION, N_ERR, N_PARAM, N_ROWS, N_STATE, N_WIDTH,
     P_A, P_B, P_BHO, P_CCF, P_CM, P_CP, P_D, P_FC_GRAD, P_FC_NEG, P_FC_POS, P_FMX, P_FP,
     P_INV_IM, P_INV_IP, P_IM, P_IP, P_K, P_KC, P_KEL, P_KIL_NEG, P_KIL_POS, P_KLC, P_KP,
-    P_KT, P_KT_SHAFT, P_L, P_METHOD, P_NINT, P_PREF, P_PV, P_PW, P_R, P_REFEED, P_RIGID,
+    P_KT, P_KT_SHAFT, P_L, P_METHOD, P_NINT, P_PV, P_PW, P_R, P_REFEED, P_RIGID,
     P_V1, P_V2, P_VHO, P_VOLTAGE, P_VSUP, PI_SAFETY, R_DX, R_DXD,
-    S_E_COMP, S_E_ELEC, S_E_GEAR, S_E_LEAK, S_E_MOTOR, S_E_PFRIC, S_E_PUMP, S_E_R,
-    S_E_VALVE, S_E_VISC, S_H, S_I, S_S1, S_S2, S_SAC, S_THM, S_THP, S_WM, S_WP, S_X,
-    S_XD, S_XV1, S_Q02, Q32_FLOOR, Q128_FLOOR, _drive_degree, _drive_table, _drive_taylor,
-    _n_error_states, _hermite_root, _pi_factor,
+    S_H, S_I, S_S1, S_S2, S_SAC, S_THM, S_THP, S_WM, S_WP, S_X,
+    S_XD, Q32_FLOOR, Q128_FLOOR, _drive_table, _drive_taylor, _n_error_states,
+    _hermite_root, _pi_factor,
 )
 
 #: plants per lane block (eight doubles: two AVX2 registers, one AVX-512 register)
@@ -136,19 +136,18 @@ def lanes_supported(params: np.ndarray, degrees: np.ndarray) -> str:
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _rhs_block(V, ry, rdy, rx, volt, rigid, energy, keep):
+def _rhs_block(V, ry, rdy, rx, volt, rigid, keep):
     """:func:`plants._eha_kernel._rhs_rows` for the enclosed circuit on all lanes: state
     rows ``ry``, derivative rows ``rdy``, drive evaluation ``rx`` (rows ``L_X + rx``,
-    ``L_XD + rx``); the intermediates (rows L_T, read by the energy bookkeeping and
-    :func:`_lane_outputs`) only when ``keep`` or ``energy``. Compiled once per call site with the rows as literals
-    (``numba.literally``): with constant offsets LLVM can tell the streams apart and
+    ``L_XD + rx``); the intermediates (rows L_T, read by :func:`_lane_outputs`) only when
+    ``keep`` (the step-end evaluation); no energy bookkeeping (scalar kernel only).
+    Compiled once per call site with the rows as literals (``numba.literally``): with constant offsets LLVM can tell the streams apart and
     vectorises the lane loops (inlined or with run-time rows it does not: measured 2.6 vs
     ~8 ns per lane)."""
     literally(ry)
     literally(rdy)
     literally(rx)
     literally(keep)
-    literally(energy)
     # -- pressures with the smooth cavitation floor: the exp/log1p branch is taken rarely,
     # so it runs as a scalar loop only when some lane needs it
     need = 0
@@ -172,7 +171,6 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, energy, keep):
             V[(L_PR + 1) * NL + l] = V[(ry + S_S2) * NL + l]
             V[(L_PR + 2) * NL + l] = V[(ry + S_SAC) * NL + l]
     for l in range(NL):
-        command = V[L_CMD * NL + l]
         x = V[(L_X + rx) * NL + l]
         xd = V[(L_XD + rx) * NL + l]
         d = V[(L_P + P_D) * NL + l]
@@ -248,7 +246,7 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, energy, keep):
         # -- piston, strut, net force, eq 4.27-4.30 ----------------------------------------
         f_fc = piston_friction(xd, V[(L_P + P_FMX) * NL + l], V[(L_P + P_CCF) * NL + l])
         f_net = net_force(x, dp, f_fc, area, V[(L_P + P_K) * NL + l])
-        if not keep and not energy:
+        if not keep:
             continue  # nobody reads this evaluation's intermediates
         V[L_T * NL + l] = i
         V[(L_T + 1) * NL + l] = p_elec
@@ -262,45 +260,7 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, energy, keep):
         V[(L_T + 9) * NL + l] = f_net
         V[(L_T + 10) * NL + l] = q1f
         V[(L_T + 11) * NL + l] = ds_ac
-    # -- energy bookkeeping (only when integrated) in a loop of its own, so that each loop
-    # has few enough memory streams for the vectoriser; the outputs are gathered from the
-    # intermediates L_T where a sample interval ends (_lane_outputs)
-    if energy:
-        for l in range(NL):
-            x = V[(L_X + rx) * NL + l]
-            xd = V[(L_XD + rx) * NL + l]
-            p1 = V[L_PR * NL + l]
-            p2 = V[(L_PR + 1) * NL + l]
-            pac = V[(L_PR + 2) * NL + l]
-            dp = p1 - p2
-            i = V[L_T * NL + l]
-            wm = V[(ry + S_WM) * NL + l]
-            wp = V[(L_T + 7) * NL + l]
-            t_c = V[(L_T + 4) * NL + l]
-            f_fc = V[(L_T + 8) * NL + l]
-            area = V[(L_P + P_A) * NL + l]
-            cp = V[(L_P + P_CP) * NL + l]
-            V[(rdy + S_E_ELEC) * NL + l] = V[(L_T + 1) * NL + l]
-            V[(rdy + S_E_R) * NL + l] = V[(L_P + P_R) * NL + l] * i * i
-            V[(rdy + S_E_MOTOR) * NL + l] = V[(L_T + 3) * NL + l] * wm
-            cm = V[(L_P + P_CM) * NL + l]
-            V[(rdy + S_E_VISC) * NL + l] = (cm * wm * wm + (cp * wm * wm if rigid else 0.0))
-            V[(rdy + S_E_PUMP) * NL + l] = t_c * wp + (0.0 if rigid else cp * wp * wp)
-            k_il = V[(L_P + P_KIL_POS) * NL + l] if dp >= 0.0 else V[(L_P + P_KIL_NEG) * NL + l]
-            V[(rdy + S_E_LEAK) * NL + l] = ((k_il + V[(L_P + P_KLC) * NL + l]) * dp * dp
-                                            + V[(L_P + P_KEL) * NL + l]
-                                            * ((p1 - pac) * (p1 - pac) + (p2 - pac) * (p2 - pac)))
-            V[(rdy + S_E_PFRIC) * NL + l] = f_fc * xd
-            V[(rdy + S_E_GEAR) * NL + l] = -area * dp * xd
-            v1 = V[(L_P + P_V1) * NL + l] + area * x
-            v2 = V[(L_P + P_V2) * NL + l] - area * x
-            pref = V[(L_P + P_PREF) * NL + l]
-            bulk = V[(L_P + P_B) * NL + l]
-            V[(rdy + S_E_COMP) * NL + l] = ((p1 - pref) * v1 / bulk * V[(rdy + S_S1) * NL + l]
-                                            + (p2 - pref) * v2 / bulk * V[(rdy + S_S2) * NL + l]
-                                            + (pac - pref) * V[(L_P + P_VHO) * NL + l]
-                                            / V[(L_P + P_BHO) * NL + l]
-                                            * V[(L_T + 11) * NL + l])
+
 
 
 
@@ -702,33 +662,30 @@ def _block_run(queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound, 
             plant[l] = -1
             _lane_load(V, l, queue[0], y0, params, scale, bound)
             V[L_DONE * NL + l] = 1.0
-    p0 = params[queue[0]]
-    n = int(p0[P_NINT])
-    volt = p0[P_VOLTAGE] > 0.5
-    energy = n > N_ERR
+    volt = params[queue[0], P_VOLTAGE] > 0.5
     # one padded degree for every run: each further degree would be another compilation
     # of the whole loop (~40 s) for ~2 % of its time
     _block_degree(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
-                  max_steps, outputs, status, n, volt, energy, D_PAD)
+                  max_steps, outputs, status, volt, D_PAD)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _block_degree(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
-                  max_steps, outputs, status, n, volt, energy, D):
-    """:func:`_block_steps` specialised on the state count and the motor mode (compile-time
+                  max_steps, outputs, status, volt, D):
+    """:func:`_block_steps` specialised on the motor mode, i.e. the state count (compile-time
     literals: constant trip counts and offsets for the vectoriser)."""
     literally(D)
     if volt:
         _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                     bound, max_steps, outputs, status, 8, 8, True, False, D)
+                     bound, max_steps, outputs, status, 8, 8, True, D)
     else:
         _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                     bound, max_steps, outputs, status, 7, 7, False, False, D)
+                     bound, max_steps, outputs, status, 7, 7, False, D)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                 bound, max_steps, outputs, status, n, n_err, volt, energy, D):
+                 bound, max_steps, outputs, status, n, n_err, volt, D):
     """The Dormand-Prince loop of a lane block: each lane follows ``_dp5_rows`` exactly
     (same trial steps, kink cuts, rejections, PI control, sample-interval ends); the
     arithmetic over the lanes runs in vectorised loops, only the rare branches (kink
@@ -736,7 +693,6 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
     literally(n)
     literally(n_err)  # min(n, N_ERR)
     literally(volt)
-    literally(energy)  # n > N_ERR
     literally(D)
     n_samples = commands.shape[1]
     p0 = params[queue[0]]
@@ -779,7 +735,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
             for l in range(NL):
                 V[L_U * NL + l] = -half
             _drive_start(V, D)
-            _rhs_block(V, L_Y, L_K0, 0, volt, rigid, energy, False)
+            _rhs_block(V, L_Y, L_K0, 0, volt, rigid, False)
             for l in range(NL):
                 if start[l]:
                     start[l] = False
@@ -789,17 +745,17 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
         _trials(V, half)
         _drive_stages(V, D)
         _stage_sums(V, n, 2)
-        _rhs_block(V, L_YT, L_K2, 1, volt, rigid, energy, False)
+        _rhs_block(V, L_YT, L_K2, 1, volt, rigid, False)
         _stage_sums(V, n, 3)
-        _rhs_block(V, L_YT, L_K3, 2, volt, rigid, energy, False)
+        _rhs_block(V, L_YT, L_K3, 2, volt, rigid, False)
         _stage_sums(V, n, 4)
-        _rhs_block(V, L_YT, L_K4, 3, volt, rigid, energy, False)
+        _rhs_block(V, L_YT, L_K4, 3, volt, rigid, False)
         _stage_sums(V, n, 5)
-        _rhs_block(V, L_YT, L_K5, 4, volt, rigid, energy, False)
+        _rhs_block(V, L_YT, L_K5, 4, volt, rigid, False)
         _stage_sums(V, n, 6)
-        _rhs_block(V, L_YT, L_K6, 5, volt, rigid, energy, False)
+        _rhs_block(V, L_YT, L_K6, 5, volt, rigid, False)
         _stage_sums(V, n, 7)
-        _rhs_block(V, L_YN, L_K7, 5, volt, rigid, energy, True)
+        _rhs_block(V, L_YN, L_K7, 5, volt, rigid, True)
         if volt:  # the error norm's states: 0 .. 7 with the winding current, else 0 .. 6
             _error_norms(V, 8, n_act, rtol)
         else:
