@@ -661,6 +661,17 @@ def _hermite_root(g0, g1, d0, d1):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _edge_crossing(th, g0, g1, d0, d1, edge):
+    """``min(th, fraction)`` where the switching function (values g0, g1, scaled slopes
+    d0, d1 at the step's ends) crosses ``edge`` within the step, else ``th``."""
+    a = g0 - edge
+    b = g1 - edge
+    if (a > 0.0) != (b > 0.0):
+        th = min(th, _hermite_root(a, b, d0, d1))
+    return th
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _kink_fraction(W, h):
     """Fraction of the step [t, t + h] at which the first kink of the right-hand side is
     crossed (free-play edges of eq 5.5, ends of the pump-friction crossover band), or 2.0
@@ -674,11 +685,8 @@ def _kink_fraction(W, h):
         g1 = W[R_YN, S_THM] - W[R_YN, S_THP]
         d0 = h * (W[R_K1, S_THM] - W[R_K1, S_THP])
         d1 = h * (W[R_K1 + 6, S_THM] - W[R_K1 + 6, S_THP])
-        for edge in (W[R_P, P_FP], -W[R_P, P_FP]):
-            a = g0 - edge
-            b = g1 - edge
-            if (a > 0.0) != (b > 0.0):
-                th = min(th, _hermite_root(a, b, d0, d1))
+        th = _edge_crossing(th, g0, g1, d0, d1, W[R_P, P_FP])
+        th = _edge_crossing(th, g0, g1, d0, d1, -W[R_P, P_FP])
     if W[R_P, P_FC_POS] > 0.0 or W[R_P, P_FC_NEG] > 0.0:
         c = W[R_P, P_FC_GRAD]
         jw = S_WM if rigid else S_WP
@@ -686,11 +694,8 @@ def _kink_fraction(W, h):
         g1 = c * W[R_YN, jw]
         d0 = h * c * W[R_K1, jw]
         d1 = h * c * W[R_K1 + 6, jw]
-        for edge in (W[R_P, P_FC_POS], -W[R_P, P_FC_NEG]):
-            a = g0 - edge
-            b = g1 - edge
-            if (a > 0.0) != (b > 0.0):
-                th = min(th, _hermite_root(a, b, d0, d1))
+        th = _edge_crossing(th, g0, g1, d0, d1, W[R_P, P_FC_POS])
+        th = _edge_crossing(th, g0, g1, d0, d1, -W[R_P, P_FC_NEG])
     return th
 
 

@@ -33,6 +33,10 @@ circuit, DOP853, energy accumulators, very fast drives) runs on the scalar kerne
 scope has (7: torque mode, 8: voltage mode), ~40 s each on first use, then cached.
 
 Layout: ``V[row * NL + lane]``, rows ``L_*`` below.
+
+numba's on-disk cache keys each function on its own source file: after changing a function
+of :mod:`plants._components` or :mod:`plants._eha_kernel` that this module calls, delete
+``plants/__pycache__/*.nb*`` (the bit-equality tests fail on a stale cache).
 """
 
 from __future__ import annotations
@@ -63,7 +67,7 @@ from plants._eha_kernel import (
     P_V1, P_V2, P_VHO, P_VOLTAGE, P_VSUP, PI_SAFETY, R_DX, R_DXD,
     S_H, S_I, S_S1, S_S2, S_SAC, S_THM, S_THP, S_WM, S_WP, S_X,
     S_XD, Q32_FLOOR, Q128_FLOOR, _drive_table, _drive_taylor, _n_error_states,
-    _hermite_root, _pi_factor,
+    _edge_crossing, _pi_factor,
 )
 
 #: plants per lane block (eight doubles: two AVX2 registers, one AVX-512 register)
@@ -337,11 +341,8 @@ def _lane_kink_fraction(V, l, h, rigid):
         g1 = V[(L_YN + S_THM) * NL + l] - V[(L_YN + S_THP) * NL + l]
         d0 = h * (V[(L_K1 + S_THM) * NL + l] - V[(L_K1 + S_THP) * NL + l])
         d1 = h * (V[(L_K7 + S_THM) * NL + l] - V[(L_K7 + S_THP) * NL + l])
-        for edge in (fp, -fp):
-            a = g0 - edge
-            b = g1 - edge
-            if (a > 0.0) != (b > 0.0):
-                th = min(th, _hermite_root(a, b, d0, d1))
+        th = _edge_crossing(th, g0, g1, d0, d1, fp)
+        th = _edge_crossing(th, g0, g1, d0, d1, -fp)
     fc_pos = V[(L_P + P_FC_POS) * NL + l]
     fc_neg = V[(L_P + P_FC_NEG) * NL + l]
     if fc_pos > 0.0 or fc_neg > 0.0:
@@ -351,11 +352,8 @@ def _lane_kink_fraction(V, l, h, rigid):
         g1 = c * V[(L_YN + jw) * NL + l]
         d0 = h * c * V[(L_K1 + jw) * NL + l]
         d1 = h * c * V[(L_K7 + jw) * NL + l]
-        for edge in (fc_pos, -fc_neg):
-            a = g0 - edge
-            b = g1 - edge
-            if (a > 0.0) != (b > 0.0):
-                th = min(th, _hermite_root(a, b, d0, d1))
+        th = _edge_crossing(th, g0, g1, d0, d1, fc_pos)
+        th = _edge_crossing(th, g0, g1, d0, d1, -fc_neg)
     return th
 
 
