@@ -18,8 +18,8 @@ are reported beside them, with the in-situ cost per rhs evaluation.
 * ``batch_plant_seconds_per_second``: 64 plants with different bulk moduli and strut
   stiffnesses, 2 s each, plant-seconds per wall second, best backend (the SIMD lane
   kernel of :mod:`plants._eha_lanes` on all cores and on one, the scalar kernel with numba
-  ``prange`` and serial, joblib with 2 workers; each reported, best of 3 for the compiled
-  ones) (target >= 1000).
+  ``prange`` and serial, joblib with 2 workers; each reported, best of 3 each)
+  (target >= 1000).
 * ``closed_loop_realtime_factor``: ``acsr.loop.simulate`` with a Python controller
   (a sinusoid generator in Python) at 2 kHz (target >= 20).
 * ``tolerance_sweep``: the error/speed trade-off (method, kink location, rtol);
@@ -278,8 +278,7 @@ def run(config: ExperimentConfig) -> dict:
     batch = {}
     for backend in ("lanes", "lanes_serial", "numba", "serial", "joblib"):
         simulate_batch(plants[:2], Scenario(duration_s=0.01), backend=backend)  # warm up
-        reps = 1 if backend in ("serial", "joblib") else 3
-        w = _best(lambda: simulate_batch(plants, bsc, backend=backend), reps)
+        w = _best(lambda: simulate_batch(plants, bsc, backend=backend), 3)
         batch[backend] = n_batch * b_dur / w
     best_backend = max(batch, key=batch.get)
 
@@ -368,7 +367,7 @@ def run(config: ExperimentConfig) -> dict:
         f"({batch['lanes_serial']:.0f} against {batch['serial']:.0f} plant-s/s); the blocks "
         f"run one per thread ({lane_scaling:.2f}x on this shared {cores}-core machine; the "
         f"scalar kernel's prange scales {scaling:.2f}x, joblib adds process start-up and "
-        f"data transfer): {batch['lanes']:.0f} plant-s/s against 1000. "
+        f"data transfer): {batch[best_backend]:.0f} plant-s/s ({best_backend}) against 1000. "
         f"Wall-clock figures vary by tens of per cent with the machine's load.")
     try:
         from experiments._bench_controllers import controller_timings

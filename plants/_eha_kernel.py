@@ -21,7 +21,8 @@ numba's on-disk cache keys each function on the content of its own source file o
 after changing ``_FAST`` or any function of :mod:`plants._components` /
 :mod:`plants.poppet`, change this line too (or delete ``plants/__pycache__/*.nb*``),
 otherwise the cached kernel keeps the old inlined code (last layout change: square-root
-PI controller).
+PI controller). :mod:`plants._eha_lanes` compiles several of these functions in as well:
+its cache goes stale the same way (delete the files).
 """
 
 from __future__ import annotations
@@ -162,8 +163,6 @@ N_WIDTH = max(N_PARAM, N_STATE, N_OUT)
 # hence the same bits in the scalar and the lane (SIMD) kernel, where a library log/exp
 # per step would keep the loop scalar
 PI_SAFETY = 0.9
-PI_ALPHA = 9.0 / 64.0
-PI_BETA = 5.0 / 128.0
 ERR_OLD_FLOOR = 1e-4  # floor of the remembered error
 Q32_FLOOR = math.sqrt(math.sqrt(math.sqrt(math.sqrt(math.sqrt(ERR_OLD_FLOOR)))))  # its 1/32 power
 Q128_FLOOR = math.sqrt(math.sqrt(Q32_FLOOR))  # ... and 1/128 power

@@ -161,7 +161,8 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, keep):
         lowest = min(V[(ry + S_S1) * NL + l], min(V[(ry + S_S2) * NL + l],
                                                    V[(ry + S_SAC) * NL + l]))
         # smooth_floor returns s itself when width <= 0 or s - floor > 40 width
-        need += 0 if (pw <= 0.0) | (lowest - pv > 40.0 * pw) else 1
+        done = V[L_DONE * NL + l] > 0.5  # a finished lane's state is never read again
+        need += 0 if done | (pw <= 0.0) | (lowest - pv > 40.0 * pw) else 1
     if need > 0:
         for l in range(NL):
             pv = V[(L_P + P_PV) * NL + l]
@@ -329,6 +330,18 @@ def _drive_stages(V, D):
         V[(L_XD + 3) * NL + l] = d3
         V[(L_XD + 4) * NL + l] = d4
         V[(L_XD + 5) * NL + l] = d5
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _lane_end_drive(V, l, u, D):
+    """:func:`_drive_start` for lane ``l`` alone at ``u``."""
+    x = V[(L_DX + D) * NL + l]
+    for j in range(D - 1, -1, -1):
+        x = x * u + V[(L_DX + j) * NL + l]
+    xd = V[(L_DXD + D - 1) * NL + l]
+    for j in range(D - 2, -1, -1):
+        xd = xd * u + V[(L_DXD + j) * NL + l]
+    return x, xd
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -701,7 +714,10 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
     kidx = np.zeros(NL, dtype=np.int64)
     max_st = float(max_steps)
     start = np.zeros(NL, dtype=np.bool_)
-    if n_samples == 0:
+    if n_samples == 0:  # nothing to integrate: every plant ok at sample 0
+        for i in range(queue.shape[0]):
+            status[queue[i], 0] = 0
+            status[queue[i], 1] = 0
         return
     nxt = 0  # next plant of the queue
     for l in range(NL):
@@ -714,8 +730,6 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
         any_start = False
         active = 0
         for l in range(NL):
-            if V[L_DONE * NL + l] < 0.5 and V[L_STEPS * NL + l] >= max_st:
-                _lane_stop(V, l, plant[l], 4, kidx[l], y0, status)
             if V[L_DONE * NL + l] > 0.5 and nxt < queue.shape[0]:
                 plant[l] = queue[nxt]
                 nxt += 1
@@ -723,6 +737,8 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
                 kidx[l] = 0
                 _lane_start(V, l, plant[l], 0, t0, dt, commands, taylor, not volt)
                 start[l] = True
+            if V[L_DONE * NL + l] < 0.5 and V[L_STEPS * NL + l] >= max_st:
+                _lane_stop(V, l, plant[l], 4, kidx[l], y0, status)
             if V[L_DONE * NL + l] < 0.5:
                 active += 1
                 if start[l]:
@@ -804,9 +820,15 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
                 k = kidx[l]
                 _lane_outputs(V, l, outputs[m, k])
                 # the interval-end drive (_interval_end_drive: the polynomial at +dt/2) is
-                # the last stage's, whose argument was dt/2 exactly (same Horner sum)
-                V[(L_Y + S_X) * NL + l] = V[(L_X + 5) * NL + l]
-                V[(L_Y + S_XD) * NL + l] = V[(L_XD + 5) * NL + l]
+                # the last stage's when its argument was dt/2 exactly (same Horner sum);
+                # a kink-cut redo that rounds onto the interval end was not flagged last
+                if V[L_LAST * NL + l] > 0.5:
+                    V[(L_Y + S_X) * NL + l] = V[(L_X + 5) * NL + l]
+                    V[(L_Y + S_XD) * NL + l] = V[(L_XD + 5) * NL + l]
+                else:
+                    xe, xde = _lane_end_drive(V, l, half, D)
+                    V[(L_Y + S_X) * NL + l] = xe
+                    V[(L_Y + S_XD) * NL + l] = xde
                 k += 1
                 kidx[l] = k
                 V[L_STEPS * NL + l] = 0.0
@@ -847,7 +869,7 @@ def lanes_batch_kernel(y0, t0, dt, commands, taylor, params, rtol, scale, bound,
     Same results bit for bit. ``taylor`` from :func:`drive_taylor_table`; the caller
     checks :func:`lanes_supported` first."""
     m = y0.shape[0]
-    g = max(1, min(n_groups, m))
+    g = max(1, min(n_groups, (m + NL - 1) // NL))  # no block with fewer than NL plants
     for b in prange(g):
         queue = np.arange(b, m, g)
         _block_run(queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound,

@@ -1065,12 +1065,13 @@ def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: flo
     backend : {"auto", "lanes", "lanes_serial", "numba", "serial", "joblib"}
         ``lanes``: the SIMD kernel (:mod:`plants._eha_lanes`: eight plants per vector
         lane block, one block per thread, same results bit for bit) -- enclosed circuit,
-        Dormand-Prince 5(4), plants sharing motor mode, shaft model and energy option;
+        Dormand-Prince 5(4), no energy bookkeeping, plants sharing motor mode, shaft model
+        and kink location;
         ``lanes_serial``: the same on one core; ``numba``: the scalar kernel, one compiled
         call with ``prange`` over the plants (all cores); ``serial``: the scalar kernel on
         one core; ``joblib``: ``n_jobs`` worker processes each running a serial compiled
-        call on a share of the plants; ``auto`` (default): ``lanes`` where it applies,
-        else ``numba``.
+        call on a share of the plants; ``auto`` (default): ``lanes`` where it applies and
+        the batch fills more than one lane block, else ``numba``.
     n_jobs : int
         Workers for ``joblib``.
 
@@ -1107,6 +1108,12 @@ def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: flo
         if cmds.shape != (m, n):
             raise ValueError(f"commands has shape {cmds.shape}, expected ({m}, {n}) [N m]")
     rtol = plants[0].rtol
+    for i, p in enumerate(plants):
+        if p.rtol != rtol or p.max_steps != plants[0].max_steps:
+            raise ValueError(
+                f"plants[{i}] has rtol = {p.rtol} and max_steps = {p.max_steps}, plants[0] "
+                f"{rtol} and {plants[0].max_steps}: a batch integrates all plants with one "
+                f"tolerance and one step limit")
     y0 = np.ascontiguousarray(np.stack([p.reset(scenario) for p in plants]))
     params = np.ascontiguousarray(np.stack([p._p for p in plants]))
     scale = np.ascontiguousarray(np.stack([p._scale for p in plants]))
@@ -1117,6 +1124,8 @@ def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: flo
     if backend in ("auto", "lanes", "lanes_serial"):
         taylor, low, _ = LANES.drive_taylor_table(dt, phase0, omega, orders, amps, phases)
         why = LANES.lanes_supported(params, np.array([low]))
+        if not why and backend == "auto" and m <= LANES.NL:
+            why = "a batch no larger than one lane block runs faster on the scalar prange"
         if why and backend != "auto":
             raise ValueError(f"backend = {backend!r} cannot run this batch: {why}")
         if not why:

@@ -64,18 +64,23 @@ def test_lanes_equal_scalar_default_plant_with_refill():
     """Eleven varied plants (one full lane block plus three lanes refilled from the queue,
     padding lanes in the parallel split): every output and final state bit-identical."""
     plants = _varied(11)
-    outs = _check_equal(plants, Scenario(duration_s=0.1))
+    outs = _check_equal(plants, Scenario(duration_s=0.1), backends=("auto", "lanes",
+                                                                    "lanes_serial"))
     assert np.ptp(outs[:, -1, 0]) > 1.0  # the plants do differ (F_net at the end, N)
 
 
 def test_lanes_equal_scalar_voltage_mode_and_commands():
-    """Voltage mode (winding current integrated, supply clip) with a different, varying
-    command per plant and per sample."""
-    plants = _varied(3, motor_mode="voltage")
+    """Voltage mode (winding current integrated) with a different, varying command per
+    plant and per sample, and a 25 V supply so that the drive's voltage clip binds."""
+    plants = [p.with_options(params=replace(p.params, motor=replace(p.params.motor,
+                                                                     supply_voltage=25.0)))
+              for p in _varied(3, motor_mode="voltage")]
     sc = Scenario(duration_s=0.06)
     rng = np.random.default_rng(5)
     cmds = -1.0 + 0.4 * rng.standard_normal((3, sc.n_samples(FS)))
-    _check_equal(plants, sc, cmds, backends=("lanes",))
+    outs = _check_equal(plants, sc, cmds, backends=("lanes",))
+    volts = np.abs(outs[:, :, K.OUTPUT_NAMES.index("voltage")])
+    assert np.isclose(volts.max(), 25.0, rtol=1e-12)  # clipped at the supply
 
 
 def test_lanes_equal_scalar_rigid_shaft_straddled_ramp():
@@ -102,10 +107,11 @@ def test_lanes_equal_scalar_through_cavitation():
 
 def test_lanes_fall_back_or_refuse():
     """``auto`` runs what the lanes cannot on the scalar kernel (refeeding circuit, energy
-    bookkeeping); asking for ``lanes`` explicitly names the reason."""
+    bookkeeping, DOP853); asking for ``lanes`` explicitly names the reason."""
     sc = Scenario(duration_s=0.005)
     for plants, why in (([ResonantEHA.table_4_2()], "refeeding"),
-                        ([ResonantEHA.proof_of_concept(energy=True)], "energy")):
+                        ([ResonantEHA.proof_of_concept(energy=True)], "energy"),
+                        ([ResonantEHA.proof_of_concept(method="dop853")], "8\\(5,3\\)")):
         _, out_auto = simulate_batch(plants, sc, FS)
         _, out_numba = simulate_batch(plants, sc, FS, backend="numba")
         assert_array_equal(out_auto, out_numba)
@@ -116,12 +122,58 @@ def test_lanes_fall_back_or_refuse():
                                                  np.array([10]))
 
 
+def _kernel_inputs(plants, sc):
+    """The arrays simulate_batch hands to the batch kernels."""
+    n = sc.n_samples(FS)
+    dt = 1.0 / FS
+    t = np.arange(n) * dt
+    phase0 = np.ascontiguousarray(sc.phase(t), dtype=float)
+    omega = np.ascontiguousarray(sc.interval_rates(t, dt), dtype=float)
+    drive = tuple(np.ascontiguousarray(np.asarray(v, dtype=float))
+                  for v in (sc.orders, sc.amplitudes, sc.phases))
+    y0 = np.stack([p.reset(sc) for p in plants])
+    params = np.stack([p.parameter_vector for p in plants])
+    scale = np.stack([p._scale for p in plants])
+    bound = np.stack([p._bound for p in plants])
+    cmds = np.full((len(plants), n), sc.offset_torque_nm)
+    return dt, phase0, omega, drive, y0, params, scale, bound, cmds
+
+
+def test_lanes_failures_mid_run_and_refill_like_the_scalar_kernel():
+    """Two of eleven plants exceed a (tightened) divergence bound mid-run: each stops with
+    the scalar kernel's status, failing sample and state, its lane takes the next plant,
+    and every other plant's outputs and final state stay bit-identical. Run on two lane
+    blocks (11 plants: refill and padding) and on one."""
+    plants = _varied(11)
+    sc = Scenario(duration_s=0.05)
+    dt, phase0, omega, drive, y0, params, scale, bound, cmds = _kernel_inputs(plants, sc)
+    n = cmds.shape[1]
+    # the motor angle swings up to ~1 rad within the first ~30 samples
+    bound[1, K.S_THM] = 0.7  # plant 1 (first block) fails part-way ...
+    bound[9, K.S_THM] = 0.9  # ... and plant 9 (a refill) later
+    ref = [y0.copy(), np.zeros((11, n, K.N_OUT)), np.zeros((11, 2), dtype=np.int64)]
+    K.batch_kernel_serial(ref[0], 0.0, dt, cmds, phase0, omega, *drive, params, plants[0].rtol,
+                          scale, bound, plants[0].max_steps, ref[1], ref[2])
+    assert list(ref[2][[1, 9], 0]) == [2, 2] and 0 < ref[2][1, 1] < n and 0 < ref[2][9, 1] < n
+    assert np.all(np.delete(ref[2][:, 0], [1, 9]) == 0)
+    taylor, _, _ = LANES.drive_taylor_table(dt, phase0, omega, *drive)
+    for groups in (2, 1):
+        got = [y0.copy(), np.zeros((11, n, K.N_OUT)), np.zeros((11, 2), dtype=np.int64)]
+        LANES.lanes_batch_kernel(got[0], 0.0, dt, cmds, taylor, params, plants[0].rtol, scale,
+                                 bound, plants[0].max_steps, got[1], got[2], groups)
+        assert_array_equal(got[2], ref[2])
+        assert_array_equal(got[0], ref[0])
+        for m in range(11):
+            k = ref[2][m, 1]  # outputs exist for the samples completed before a failure
+            assert_array_equal(got[1][m, :k], ref[1][m, :k])
+
+
 def test_lanes_report_a_failure_like_the_scalar_kernel():
-    """A plant that runs out of steps stops the batch with the scalar kernel's error (same
-    time and state); the other lanes' plants are unaffected."""
-    plants = _varied(3)
+    """Plants that run out of steps stop the batch with the scalar kernel's error (same
+    time, reason and state)."""
+    plants = _varied(9)
     for p in plants:
-        p.max_steps = 3  # a batch shares plants[0]'s limit
+        p.max_steps = 3  # a batch shares one limit
     sc = Scenario(duration_s=0.01)
     with pytest.raises(PlantDivergedError) as scalar_err:
         simulate_batch(plants, sc, FS, backend="numba")
@@ -130,3 +182,6 @@ def test_lanes_report_a_failure_like_the_scalar_kernel():
     assert lane_err.value.time == scalar_err.value.time
     assert lane_err.value.reason == scalar_err.value.reason
     assert_array_equal(lane_err.value.state, scalar_err.value.state)
+    plants[4].max_steps = 4
+    with pytest.raises(ValueError, match="max_steps"):
+        simulate_batch(plants, sc, FS)
