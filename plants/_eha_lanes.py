@@ -610,29 +610,30 @@ def _advance_accepted(V):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _lane_outputs(V, l, out):
+def _lane_outputs(V, l, outputs, m, k):
     """The outputs (``OUTPUT_NAMES``) of lane ``l``'s last right-hand side, the step-end
     one (``_rhs_rows``'s R_OUT row: state row L_Y (= L_YN once accepted), drive
-    evaluation 5, intermediates L_T), into ``out``."""
-    out[0] = V[(L_T + 9) * NL + l]
-    out[1] = V[L_PR * NL + l]
-    out[2] = V[(L_PR + 1) * NL + l]
-    out[3] = V[(L_Y + S_THM) * NL + l]
-    out[4] = V[(L_Y + S_WM) * NL + l]
-    out[5] = V[(L_Y + S_THP) * NL + l]
-    out[6] = V[(L_T + 7) * NL + l]
-    out[7] = V[L_T * NL + l]
-    out[8] = V[(L_X + 5) * NL + l]
-    out[9] = V[(L_XD + 5) * NL + l]
-    out[10] = V[L_CMD * NL + l]
-    out[11] = V[(L_T + 1) * NL + l]
-    out[12] = -V[(L_T + 5) * NL + l]
-    out[13] = V[(L_T + 6) * NL + l]
-    out[14] = V[(L_PR + 2) * NL + l]
-    out[15] = 0.0
-    out[16] = 0.0
-    out[17] = V[(L_T + 10) * NL + l]
-    out[18] = V[(L_T + 2) * NL + l]
+    evaluation 5, intermediates L_T), into ``outputs[m, k]`` (indexed element by element:
+    no view object per call)."""
+    outputs[m, k, 0] = V[(L_T + 9) * NL + l]
+    outputs[m, k, 1] = V[L_PR * NL + l]
+    outputs[m, k, 2] = V[(L_PR + 1) * NL + l]
+    outputs[m, k, 3] = V[(L_Y + S_THM) * NL + l]
+    outputs[m, k, 4] = V[(L_Y + S_WM) * NL + l]
+    outputs[m, k, 5] = V[(L_Y + S_THP) * NL + l]
+    outputs[m, k, 6] = V[(L_T + 7) * NL + l]
+    outputs[m, k, 7] = V[L_T * NL + l]
+    outputs[m, k, 8] = V[(L_X + 5) * NL + l]
+    outputs[m, k, 9] = V[(L_XD + 5) * NL + l]
+    outputs[m, k, 10] = V[L_CMD * NL + l]
+    outputs[m, k, 11] = V[(L_T + 1) * NL + l]
+    outputs[m, k, 12] = -V[(L_T + 5) * NL + l]
+    outputs[m, k, 13] = V[(L_T + 6) * NL + l]
+    outputs[m, k, 14] = V[(L_PR + 2) * NL + l]
+    outputs[m, k, 15] = 0.0
+    outputs[m, k, 16] = 0.0
+    outputs[m, k, 17] = V[(L_T + 10) * NL + l]
+    outputs[m, k, 18] = V[(L_T + 2) * NL + l]
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -818,7 +819,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
             if V[L_ACPT * NL + l] > 0.5 and not (V[L_TT * NL + l] < V[L_TEND * NL + l]):
                 m = plant[l]
                 k = kidx[l]
-                _lane_outputs(V, l, outputs[m, k])
+                _lane_outputs(V, l, outputs, m, k)
                 # the interval-end drive (_interval_end_drive: the polynomial at +dt/2) is
                 # the last stage's when its argument was dt/2 exactly (same Horner sum);
                 # a kink-cut redo that rounds onto the interval end was not flagged last
