@@ -275,25 +275,33 @@ D_PAD = DRIVE_MAX_DEGREE
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _lane_drive(V, l, u, D):
+    """Drive x [m], x_dot [m/s] of lane ``l`` at ``u``: :func:`plants._eha_kernel._drive_poly`'s
+    Horner sums over coefficients zero-padded to degree ``D`` (>= every interval's degree;
+    the leading zeros change no bit)."""
+    x = V[(L_DX + D) * NL + l]
+    for j in range(D - 1, -1, -1):
+        x = x * u + V[(L_DX + j) * NL + l]
+    xd = V[(L_DXD + D - 1) * NL + l]
+    for j in range(D - 2, -1, -1):
+        xd = xd * u + V[(L_DXD + j) * NL + l]
+    return x, xd
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _drive_start(V, D):
-    """Drive x, x_dot of every lane at its interval start (argument row L_U) into rows
-    L_X, L_XD: :func:`plants._eha_kernel._drive_poly`'s Horner sums over coefficients
-    zero-padded to :data:`D` (the leading zeros change no bit)."""
+    """:func:`_lane_drive` of every lane at its interval start (argument row L_U) into rows
+    L_X, L_XD."""
+    literally(D)
     for l in range(NL):
-        u = V[L_U * NL + l]
-        x = V[(L_DX + D) * NL + l]
-        for j in range(D - 1, -1, -1):
-            x = x * u + V[(L_DX + j) * NL + l]
-        xd = V[(L_DXD + D - 1) * NL + l]
-        for j in range(D - 2, -1, -1):
-            xd = xd * u + V[(L_DXD + j) * NL + l]
+        x, xd = _lane_drive(V, l, V[L_U * NL + l], D)
         V[L_X * NL + l] = x
         V[L_XD * NL + l] = xd
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _drive_stages(V, D):
-    """:func:`_drive_start` at the five later stage arguments (rows L_U + 1 .. 5) at once:
+    """:func:`_lane_drive` at the five later stage arguments (rows L_U + 1 .. 5) at once:
     ten independent Horner chains per lane, as in ``_drive_poly_stages``."""
     literally(D)
     for l in range(NL):
@@ -330,18 +338,6 @@ def _drive_stages(V, D):
         V[(L_XD + 3) * NL + l] = d3
         V[(L_XD + 4) * NL + l] = d4
         V[(L_XD + 5) * NL + l] = d5
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _lane_end_drive(V, l, u, D):
-    """:func:`_drive_start` for lane ``l`` alone at ``u``."""
-    x = V[(L_DX + D) * NL + l]
-    for j in range(D - 1, -1, -1):
-        x = x * u + V[(L_DX + j) * NL + l]
-    xd = V[(L_DXD + D - 1) * NL + l]
-    for j in range(D - 2, -1, -1):
-        xd = xd * u + V[(L_DXD + j) * NL + l]
-    return x, xd
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -827,7 +823,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
                     V[(L_Y + S_X) * NL + l] = V[(L_X + 5) * NL + l]
                     V[(L_Y + S_XD) * NL + l] = V[(L_XD + 5) * NL + l]
                 else:
-                    xe, xde = _lane_end_drive(V, l, half, D)
+                    xe, xde = _lane_drive(V, l, half, D)
                     V[(L_Y + S_X) * NL + l] = xe
                     V[(L_Y + S_XD) * NL + l] = xde
                 k += 1
