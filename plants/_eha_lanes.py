@@ -145,9 +145,9 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, keep):
     rows ``ry``, derivative rows ``rdy``, drive evaluation ``rx`` (rows ``L_X + rx``,
     ``L_XD + rx``); the intermediates (rows L_T, read by :func:`_lane_outputs`) only when
     ``keep`` (the step-end evaluation); no energy bookkeeping (scalar kernel only).
-    Compiled once per call site with the rows as literals (``numba.literally``): with constant offsets LLVM can tell the streams apart and
-    vectorises the lane loops (inlined or with run-time rows it does not: measured 2.6 vs
-    ~8 ns per lane)."""
+    Compiled once per call site with the rows as literals (``numba.literally``): with
+    constant offsets LLVM can tell the streams apart and vectorises the lane loops
+    (inlined or with run-time rows it does not: measured 2.6 vs ~8 ns per lane)."""
     literally(ry)
     literally(rdy)
     literally(rx)
