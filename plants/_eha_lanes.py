@@ -92,8 +92,9 @@ L_U = L_XD + 6                 # L_U + s: drive polynomial argument of evaluatio
 L_CMD = L_U + 6                # command [N m]
 L_IREF = L_CMD + 1             # command / K_t [A]
 L_H = L_IREF + 1               # trial step [s]
-L_T = L_H + 1                  # L_T + k: intermediate values of the last rhs
-L_ERR = L_T + 12              # error norm
+L_T = L_H + 1                  # L_T + k: i, p_elec, e, t_sh, t_pump, w_p, F_net, Q_1f of
+                               # the last step-end rhs (read by _lane_outputs)
+L_ERR = L_T + 8               # error norm
 L_FAC = L_ERR + 1              # PI growth factor if accepted (_pi_factor)
 L_Q32 = L_FAC + 1              # remembered error of the PI controller, 1/32 power
 L_Q128 = L_Q32 + 1             # ... and 1/128 power
@@ -256,72 +257,68 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, keep):
         V[L_T * NL + l] = i
         V[(L_T + 1) * NL + l] = p_elec
         V[(L_T + 2) * NL + l] = e
-        V[(L_T + 3) * NL + l] = t_motor
-        V[(L_T + 4) * NL + l] = t_c
-        V[(L_T + 5) * NL + l] = t_sh
-        V[(L_T + 6) * NL + l] = t_pump
-        V[(L_T + 7) * NL + l] = wp
-        V[(L_T + 8) * NL + l] = f_fc
-        V[(L_T + 9) * NL + l] = f_net
-        V[(L_T + 10) * NL + l] = q1f
-        V[(L_T + 11) * NL + l] = ds_ac
+        V[(L_T + 3) * NL + l] = t_sh
+        V[(L_T + 4) * NL + l] = t_pump
+        V[(L_T + 5) * NL + l] = wp
+        V[(L_T + 6) * NL + l] = f_net
+        V[(L_T + 7) * NL + l] = q1f
 
 
 
 
 
-#: the degree every lane's drive polynomial is zero-padded to
+#: the degree every lane's drive polynomial is zero-padded to (one degree for every run:
+#: a smaller one per run would be another compilation of the whole loop for ~2 % of its
+#: time)
 D_PAD = DRIVE_MAX_DEGREE
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _lane_drive(V, l, u, D):
-    """Drive x [m], x_dot [m/s] of lane ``l`` at ``u``: :func:`plants._eha_kernel._drive_poly`'s
-    Horner sums over coefficients zero-padded to degree ``D`` (>= every interval's degree;
-    the leading zeros change no bit)."""
-    x = V[(L_DX + D) * NL + l]
-    for j in range(D - 1, -1, -1):
+def _lane_drive(V, l, u):
+    """Drive x [m], x_dot [m/s] of lane ``l`` at ``u``: the Horner sums of
+    :func:`plants._eha_kernel._drive_poly` over coefficients zero-padded to degree
+    :data:`D_PAD` (>= every interval's degree; the leading zeros change no bit)."""
+    x = V[(L_DX + D_PAD) * NL + l]
+    for j in range(D_PAD - 1, -1, -1):
         x = x * u + V[(L_DX + j) * NL + l]
-    xd = V[(L_DXD + D - 1) * NL + l]
-    for j in range(D - 2, -1, -1):
+    xd = V[(L_DXD + D_PAD - 1) * NL + l]
+    for j in range(D_PAD - 2, -1, -1):
         xd = xd * u + V[(L_DXD + j) * NL + l]
     return x, xd
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _drive_start(V, D):
+def _drive_start(V):
     """:func:`_lane_drive` of every lane at its interval start (argument row L_U) into rows
     L_X, L_XD."""
-    literally(D)
     for l in range(NL):
-        x, xd = _lane_drive(V, l, V[L_U * NL + l], D)
+        x, xd = _lane_drive(V, l, V[L_U * NL + l])
         V[L_X * NL + l] = x
         V[L_XD * NL + l] = xd
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _drive_stages(V, D):
+def _drive_stages(V):
     """:func:`_lane_drive` at the five later stage arguments (rows L_U + 1 .. 5) at once:
     ten independent Horner chains per lane, as in ``_drive_poly_stages``."""
-    literally(D)
     for l in range(NL):
         u1 = V[(L_U + 1) * NL + l]
         u2 = V[(L_U + 2) * NL + l]
         u3 = V[(L_U + 3) * NL + l]
         u4 = V[(L_U + 4) * NL + l]
         u5 = V[(L_U + 5) * NL + l]
-        c = V[(L_DX + D) * NL + l]
+        c = V[(L_DX + D_PAD) * NL + l]
         x1 = x2 = x3 = x4 = x5 = c
-        for j in range(D - 1, -1, -1):
+        for j in range(D_PAD - 1, -1, -1):
             c = V[(L_DX + j) * NL + l]
             x1 = x1 * u1 + c
             x2 = x2 * u2 + c
             x3 = x3 * u3 + c
             x4 = x4 * u4 + c
             x5 = x5 * u5 + c
-        c = V[(L_DXD + D - 1) * NL + l]
+        c = V[(L_DXD + D_PAD - 1) * NL + l]
         d1 = d2 = d3 = d4 = d5 = c
-        for j in range(D - 2, -1, -1):
+        for j in range(D_PAD - 2, -1, -1):
             c = V[(L_DXD + j) * NL + l]
             d1 = d1 * u1 + c
             d2 = d2 * u2 + c
@@ -611,24 +608,24 @@ def _lane_outputs(V, l, outputs, m, k):
     one (``_rhs_rows``'s R_OUT row: state row L_Y (= L_YN once accepted), drive
     evaluation 5, intermediates L_T), into ``outputs[m, k]`` (indexed element by element:
     no view object per call)."""
-    outputs[m, k, 0] = V[(L_T + 9) * NL + l]
+    outputs[m, k, 0] = V[(L_T + 6) * NL + l]
     outputs[m, k, 1] = V[L_PR * NL + l]
     outputs[m, k, 2] = V[(L_PR + 1) * NL + l]
     outputs[m, k, 3] = V[(L_Y + S_THM) * NL + l]
     outputs[m, k, 4] = V[(L_Y + S_WM) * NL + l]
     outputs[m, k, 5] = V[(L_Y + S_THP) * NL + l]
-    outputs[m, k, 6] = V[(L_T + 7) * NL + l]
+    outputs[m, k, 6] = V[(L_T + 5) * NL + l]
     outputs[m, k, 7] = V[L_T * NL + l]
     outputs[m, k, 8] = V[(L_X + 5) * NL + l]
     outputs[m, k, 9] = V[(L_XD + 5) * NL + l]
     outputs[m, k, 10] = V[L_CMD * NL + l]
     outputs[m, k, 11] = V[(L_T + 1) * NL + l]
-    outputs[m, k, 12] = -V[(L_T + 5) * NL + l]
-    outputs[m, k, 13] = V[(L_T + 6) * NL + l]
+    outputs[m, k, 12] = -V[(L_T + 3) * NL + l]
+    outputs[m, k, 13] = V[(L_T + 4) * NL + l]
     outputs[m, k, 14] = V[(L_PR + 2) * NL + l]
     outputs[m, k, 15] = 0.0
     outputs[m, k, 16] = 0.0
-    outputs[m, k, 17] = V[(L_T + 10) * NL + l]
+    outputs[m, k, 17] = V[(L_T + 7) * NL + l]
     outputs[m, k, 18] = V[(L_T + 2) * NL + l]
 
 
@@ -671,29 +668,19 @@ def _block_run(queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound, 
             _lane_load(V, l, queue[0], y0, params, scale, bound)
             V[L_DONE * NL + l] = 1.0
     volt = params[queue[0], P_VOLTAGE] > 0.5
-    # one padded degree for every run: each further degree would be another compilation
-    # of the whole loop (~40 s) for ~2 % of its time
-    _block_degree(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
-                  max_steps, outputs, status, volt, D_PAD)
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _block_degree(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
-                  max_steps, outputs, status, volt, D):
-    """:func:`_block_steps` specialised on the motor mode, i.e. the state count (compile-time
-    literals: constant trip counts and offsets for the vectoriser)."""
-    literally(D)
+    # the hot loop specialised on the motor mode, i.e. the state count (compile-time
+    # literals: constant trip counts and offsets for the vectoriser)
     if volt:
         _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                     bound, max_steps, outputs, status, 8, 8, True, D)
+                     bound, max_steps, outputs, status, 8, 8, True)
     else:
         _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                     bound, max_steps, outputs, status, 7, 7, False, D)
+                     bound, max_steps, outputs, status, 7, 7, False)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                 bound, max_steps, outputs, status, n, n_err, volt, D):
+                 bound, max_steps, outputs, status, n, n_err, volt):
     """The Dormand-Prince loop of a lane block: each lane follows ``_dp5_rows`` exactly
     (same trial steps, kink cuts, rejections, PI control, sample-interval ends); the
     arithmetic over the lanes runs in vectorised loops, only the rare branches (kink
@@ -701,7 +688,6 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
     literally(n)
     literally(n_err)  # min(n, N_ERR)
     literally(volt)
-    literally(D)
     n_samples = commands.shape[1]
     p0 = params[queue[0]]
     rigid = p0[P_RIGID] > 0.5
@@ -745,7 +731,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
         if any_start:
             for l in range(NL):
                 V[L_U * NL + l] = -half
-            _drive_start(V, D)
+            _drive_start(V)
             _rhs_block(V, L_Y, L_K0, 0, volt, rigid, False)
             for l in range(NL):
                 if start[l]:
@@ -754,7 +740,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
                         V[(L_K1 + j) * NL + l] = V[(L_K0 + j) * NL + l]
         # -- the trial steps, six stages and error norms, all lanes at once ----------------
         _trials(V, half)
-        _drive_stages(V, D)
+        _drive_stages(V)
         _stage_sums(V, n, 2)
         _rhs_block(V, L_YT, L_K2, 1, volt, rigid, False)
         _stage_sums(V, n, 3)
@@ -823,7 +809,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
                     V[(L_Y + S_X) * NL + l] = V[(L_X + 5) * NL + l]
                     V[(L_Y + S_XD) * NL + l] = V[(L_XD + 5) * NL + l]
                 else:
-                    xe, xde = _lane_drive(V, l, half, D)
+                    xe, xde = _lane_drive(V, l, half)
                     V[(L_Y + S_X) * NL + l] = xe
                     V[(L_Y + S_XD) * NL + l] = xde
                 k += 1
@@ -839,22 +825,20 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def drive_taylor_table(dt, phase0, omega, orders, amplitudes, phases):
     """Every interval's drive polynomial (``_drive_taylor``), zero-padded: (n, 2, N_DRIVE)
-    for x and x_dot; the lowest degree (-1: some interval's drive is too fast for a
-    polynomial, the lanes cannot run it) and the highest."""
+    for x and x_dot, and the lowest degree (-1: some interval's drive is too fast for a
+    polynomial, the lanes cannot run it)."""
     use_int, dc = _drive_table(orders, amplitudes, phases)
     n = omega.shape[0]
     out = np.zeros((n, 2, N_DRIVE))
     scratch = np.zeros((N_ROWS, N_WIDTH))
     low = DRIVE_MAX_DEGREE
-    high = 0
     for k in range(n):
         deg = _drive_taylor(scratch, phase0[k], omega[k], dt, dc, use_int)
         low = min(low, deg)
-        high = max(high, deg)
         for j in range(N_DRIVE):
             out[k, 0, j] = scratch[R_DX, j] if 0 <= j <= deg else 0.0
             out[k, 1, j] = scratch[R_DXD, j] if j < deg else 0.0
-    return out, low, high
+    return out, low
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)

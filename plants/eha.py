@@ -1122,7 +1122,7 @@ def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: flo
     outputs = np.empty((m, n, K.N_OUT))
     status = np.zeros((m, 2), dtype=np.int64)
     if backend in ("auto", "lanes", "lanes_serial"):
-        taylor, low, _ = LANES.drive_taylor_table(dt, phase0, omega, orders, amps, phases)
+        taylor, low = LANES.drive_taylor_table(dt, phase0, omega, orders, amps, phases)
         why = LANES.lanes_supported(params, np.array([low]))
         if not why and backend == "auto" and m <= LANES.NL:
             why = "a batch no larger than one lane block runs faster on the scalar prange"

@@ -156,7 +156,7 @@ def test_lanes_failures_mid_run_and_refill_like_the_scalar_kernel():
                           scale, bound, plants[0].max_steps, ref[1], ref[2])
     assert list(ref[2][[1, 9], 0]) == [2, 2] and 0 < ref[2][1, 1] < n and 0 < ref[2][9, 1] < n
     assert np.all(np.delete(ref[2][:, 0], [1, 9]) == 0)
-    taylor, _, _ = LANES.drive_taylor_table(dt, phase0, omega, *drive)
+    taylor, _ = LANES.drive_taylor_table(dt, phase0, omega, *drive)
     for groups in (2, 1):
         got = [y0.copy(), np.zeros((11, n, K.N_OUT)), np.zeros((11, 2), dtype=np.int64)]
         LANES.lanes_batch_kernel(got[0], 0.0, dt, cmds, taylor, params, plants[0].rtol, scale,
