@@ -218,11 +218,14 @@ def _energy_rates(W, rdy, p_elec, i, t_motor, wm, wp, t_c, dp, p1, p2, pac, f_fc
     W[rdy, S_E_VALVE] = e_valve
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _rhs_rows(W, ry, rdy, command, x, xd):
     """:func:`rhs_core` on rows of the work array ``W`` (:data:`R_P` parameters, row ``ry``
-    state, row ``rdy`` derivative, :data:`R_OUT` outputs): one array argument, so that a
-    call costs one reference count instead of four."""
+    state, row ``rdy`` derivative, :data:`R_OUT` outputs). Inlined (``inline="always"``),
+    as are the other work-array helpers of the step loop: a compiled call that passes an
+    array costs an atomic reference-count increment and decrement, which was ~16 % of a
+    single plant's run (profiled with ``perf``); inlined, the run is ~10 % faster with
+    the same bits."""
     refeed = W[R_P, P_REFEED] > 0.5
     d = W[R_P, P_D]
     # -- pressures with the smooth cavitation floor (absolute) ------------------------
@@ -594,7 +597,7 @@ def _drive_taylor(W, phase0, omega, dt, dc, use_int):
     return deg
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _drive_poly(W, deg, u):
     """x [m], x_dot [m/s] at ``u = tau - dt/2`` [s] from :func:`_drive_taylor` (Horner)."""
     x = W[R_DX, deg]
@@ -606,7 +609,7 @@ def _drive_poly(W, deg, u):
     return x, xd
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _drive_poly_stages(W, deg, u2, u3, u4, u5, u6):
     """:func:`_drive_poly` at the five later stage times of a step at once: five
     independent Horner chains interleaved, so that they run in parallel (a step's drive
@@ -670,7 +673,7 @@ def _edge_crossing(th, g0, g1, d0, d1, edge):
     return th
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _kink_fraction(W, h):
     """Fraction of the step [t, t + h] at which the first kink of the right-hand side is
     crossed (free-play edges of eq 5.5, ends of the pump-friction crossover band), or 2.0
@@ -997,7 +1000,7 @@ def _pi_factor(err, q32_old, q128_old):
     return fac, max(r32, Q32_FLOOR), max(r128, Q128_FLOOR)
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _check_rows(W):
     for k in range(N_ERR):
         v = W[R_Y, k]

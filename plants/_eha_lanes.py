@@ -32,7 +32,11 @@ circuit, DOP853, energy accumulators, very fast drives) runs on the scalar kerne
 (:func:`lanes_supported` says which). The loop is compiled for the two state counts the
 scope has (7: torque mode, 8: voltage mode), ~40 s each on first use, then cached.
 
-Layout: ``V[row * NL + lane]``, rows ``L_*`` below.
+Layout: ``V[row * NL + lane]``, rows ``L_*`` below. The per-lane helpers (``_lane_*``,
+``_check_lane``) are inlined into the loop (``inline="always"``: a compiled call that
+passes ``V`` costs a call and an atomic reference count; inlined, the batch ran ~12 %
+faster, same bits); the vectorised block functions stay calls (inlined, they gained
+nothing measurable).
 
 numba's on-disk cache keys each function on its own source file: after changing a function
 of :mod:`plants._components` or :mod:`plants._eha_kernel` that this module calls, delete
@@ -273,7 +277,7 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, keep):
 D_PAD = DRIVE_MAX_DEGREE
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _lane_drive(V, l, u):
     """Drive x [m], x_dot [m/s] of lane ``l`` at ``u``: the Horner sums of
     :func:`plants._eha_kernel._drive_poly` over coefficients zero-padded to degree
@@ -337,7 +341,7 @@ def _drive_stages(V):
         V[(L_XD + 5) * NL + l] = d5
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _lane_kink_fraction(V, l, h, rigid):
     """:func:`plants._eha_kernel._kink_fraction` for lane ``l``."""
     th = 2.0
@@ -481,7 +485,7 @@ def _accept_copy(V, n):
     return count
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _check_lane(V, l):
     """:func:`plants._eha_kernel._check_rows` for lane ``l`` (its status code)."""
     for k in range(N_ERR):
@@ -493,7 +497,7 @@ def _check_lane(V, l):
     return 0
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _lane_start(V, l, m, k, t0, dt, commands, taylor, torque):
     """Lane ``l`` (plant ``m``) begins sample interval ``k``: what
     :func:`plants._eha_kernel.advance_many_counted` and ``_dp5_rows`` do before the first
@@ -602,7 +606,7 @@ def _advance_accepted(V):
     return count
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _lane_outputs(V, l, outputs, m, k):
     """The outputs (``OUTPUT_NAMES``) of lane ``l``'s last right-hand side, the step-end
     one (``_rhs_rows``'s R_OUT row: state row L_Y (= L_YN once accepted), drive
@@ -629,7 +633,7 @@ def _lane_outputs(V, l, outputs, m, k):
     outputs[m, k, 18] = V[(L_T + 2) * NL + l]
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _lane_stop(V, l, m, code, k, y0, status):
     status[m, 0] = code
     status[m, 1] = k
@@ -638,7 +642,7 @@ def _lane_stop(V, l, m, code, k, y0, status):
         y0[m, j] = V[(L_Y + j) * NL + l]
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _lane_load(V, l, m, y0, params, scale, bound):
     """Put plant ``m`` (parameters, error scales, bounds, initial state) into lane ``l``."""
     for j in range(N_PARAM):
