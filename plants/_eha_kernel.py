@@ -634,7 +634,7 @@ def _drive_poly_stages(W, deg, u2, u3, u4, u5, u6):
     return x2, d2, x3, d3, x4, d4, x5, d5, x6, d6
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _hermite_root(g0, g1, d0, d1):
     """Root in (0, 1) of the cubic Hermite interpolant with values g0, g1 (opposite signs)
     and scaled slopes d0, d1 (derivative times the step) at the ends: linear guess, then
@@ -662,7 +662,7 @@ def _hermite_root(g0, g1, d0, d1):
     return th
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _edge_crossing(th, g0, g1, d0, d1, edge):
     """``min(th, fraction)`` where the switching function (values g0, g1, scaled slopes
     d0, d1 at the step's ends) crosses ``edge`` within the step, else ``th``."""

@@ -271,58 +271,85 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, keep):
 
 
 
-#: the degree every lane's drive polynomial is zero-padded to (one degree for every run:
-#: a smaller one per run would be another compilation of the whole loop for ~2 % of its
-#: time)
-D_PAD = DRIVE_MAX_DEGREE
+#: the degrees the drive polynomials are evaluated at: each run uses the smallest one at
+#: or above its highest interval degree (the coefficients above that are zero, and leading
+#: zeros change no bit of a Horner sum); the default 20 Hz drive has degree 10, so it
+#: evaluates 11 coefficients instead of the table's 17
+D_BUCKETS = (8, 10, 12, DRIVE_MAX_DEGREE)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _drive_bucket(taylor):
+    """The smallest of :data:`D_BUCKETS` at or above the highest degree with a nonzero
+    coefficient in ``taylor`` (:func:`drive_taylor_table`)."""
+    top = 0
+    for k in range(taylor.shape[0]):
+        for j in range(N_DRIVE - 1, top, -1):
+            if taylor[k, 0, j] != 0.0 or taylor[k, 1, j] != 0.0:
+                top = j
+                break
+    for d in D_BUCKETS:
+        if d >= top:
+            return d
+    return DRIVE_MAX_DEGREE
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
-def _lane_drive(V, l, u):
+def _lane_drive(V, l, u, d):
     """Drive x [m], x_dot [m/s] of lane ``l`` at ``u``: the Horner sums of
-    :func:`plants._eha_kernel._drive_poly` over coefficients zero-padded to degree
-    :data:`D_PAD` (>= every interval's degree; the leading zeros change no bit)."""
-    x = V[(L_DX + D_PAD) * NL + l]
-    for j in range(D_PAD - 1, -1, -1):
+    :func:`plants._eha_kernel._drive_poly` from degree ``d`` (>= every interval's degree:
+    :func:`_drive_bucket`; the leading zeros change no bit)."""
+    x = V[(L_DX + d) * NL + l]
+    for j in range(d - 1, -1, -1):
         x = x * u + V[(L_DX + j) * NL + l]
-    xd = V[(L_DXD + D_PAD - 1) * NL + l]
-    for j in range(D_PAD - 2, -1, -1):
+    xd = V[(L_DXD + d - 1) * NL + l]
+    for j in range(d - 2, -1, -1):
         xd = xd * u + V[(L_DXD + j) * NL + l]
     return x, xd
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _drive_start(V):
+def _drive_start(V, d):
     """:func:`_lane_drive` of every lane at its interval start (argument row L_U) into rows
-    L_X, L_XD."""
+    L_X, L_XD; ``d`` a compile-time literal (constant trip counts: the loop over the lanes
+    vectorises)."""
+    literally(d)
     for l in range(NL):
-        x, xd = _lane_drive(V, l, V[L_U * NL + l])
+        u = V[L_U * NL + l]
+        x = V[(L_DX + d) * NL + l]
+        for j in range(d - 1, -1, -1):
+            x = x * u + V[(L_DX + j) * NL + l]
+        xd = V[(L_DXD + d - 1) * NL + l]
+        for j in range(d - 2, -1, -1):
+            xd = xd * u + V[(L_DXD + j) * NL + l]
         V[L_X * NL + l] = x
         V[L_XD * NL + l] = xd
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _drive_stages(V):
+def _drive_stages(V, d):
     """:func:`_lane_drive` at the five later stage arguments (rows L_U + 1 .. 5) at once:
-    ten independent Horner chains per lane, as in ``_drive_poly_stages``."""
+    ten independent Horner chains per lane, as in ``_drive_poly_stages``; ``d`` a
+    compile-time literal."""
+    literally(d)
     for l in range(NL):
         u1 = V[(L_U + 1) * NL + l]
         u2 = V[(L_U + 2) * NL + l]
         u3 = V[(L_U + 3) * NL + l]
         u4 = V[(L_U + 4) * NL + l]
         u5 = V[(L_U + 5) * NL + l]
-        c = V[(L_DX + D_PAD) * NL + l]
+        c = V[(L_DX + d) * NL + l]
         x1 = x2 = x3 = x4 = x5 = c
-        for j in range(D_PAD - 1, -1, -1):
+        for j in range(d - 1, -1, -1):
             c = V[(L_DX + j) * NL + l]
             x1 = x1 * u1 + c
             x2 = x2 * u2 + c
             x3 = x3 * u3 + c
             x4 = x4 * u4 + c
             x5 = x5 * u5 + c
-        c = V[(L_DXD + D_PAD - 1) * NL + l]
+        c = V[(L_DXD + d - 1) * NL + l]
         d1 = d2 = d3 = d4 = d5 = c
-        for j in range(D_PAD - 2, -1, -1):
+        for j in range(d - 2, -1, -1):
             c = V[(L_DXD + j) * NL + l]
             d1 = d1 * u1 + c
             d2 = d2 * u2 + c
@@ -339,6 +366,31 @@ def _drive_stages(V):
         V[(L_XD + 3) * NL + l] = d3
         V[(L_XD + 4) * NL + l] = d4
         V[(L_XD + 5) * NL + l] = d5
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _drive_eval(V, d, stages):
+    """:func:`_drive_stages` (``stages``) or :func:`_drive_start` at the bucket ``d`` (a
+    run-time value: one predictable branch per call, each bucket's function compiled with
+    its literal)."""
+    if stages:
+        if d == D_BUCKETS[0]:
+            _drive_stages(V, D_BUCKETS[0])
+        elif d == D_BUCKETS[1]:
+            _drive_stages(V, D_BUCKETS[1])
+        elif d == D_BUCKETS[2]:
+            _drive_stages(V, D_BUCKETS[2])
+        else:
+            _drive_stages(V, D_BUCKETS[3])
+    else:
+        if d == D_BUCKETS[0]:
+            _drive_start(V, D_BUCKETS[0])
+        elif d == D_BUCKETS[1]:
+            _drive_start(V, D_BUCKETS[1])
+        elif d == D_BUCKETS[2]:
+            _drive_start(V, D_BUCKETS[2])
+        else:
+            _drive_start(V, D_BUCKETS[3])
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
@@ -464,12 +516,17 @@ def _error_norms(V, n_e, n_act, rtol):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _accept_copy(V, n):
-    """Accepted lanes (row L_ACPT): state <- step end, first stage <- last (FSAL); row
-    L_BAD marks the accepted lanes whose new state fails ``_check_rows`` (non-finite or
-    beyond the bound); returns how many."""
+def _accept_advance(V, n):
+    """Accepted lanes (row L_ACPT): state <- step end, first stage <- last (FSAL); an
+    accepted state that fails ``_check_rows`` (non-finite or beyond the bound) is marked
+    in row L_BAD and withdrawn from L_ACPT; the others advance their time, remembered
+    error and next step size (``_dp5_rows`` after an accepted step; a step shortened to
+    meet the sample end keeps the longer size). One loop, so that it is long enough for
+    LLVM to vectorise it rather than unroll it into scalar branches. Returns (lanes that
+    failed the check, lanes that completed their sample interval)."""
     literally(n)
-    count = 0
+    n_bad = 0
+    n_end = 0
     for l in range(NL):
         a = V[L_ACPT * NL + l] > 0.5
         for j in range(n):
@@ -480,9 +537,24 @@ def _accept_copy(V, n):
             v = abs(V[(L_Y + k) * NL + l])
             ok = (v <= V[(L_BD + k) * NL + l]) & (v < math.inf)
             bad += 0 if ok else 1
-        V[L_BAD * NL + l] = 1.0 if (a & (bad > 0)) else 0.0
-        count += 1 if (a & (bad > 0)) else 0
-    return count
+        failed = a & (bad > 0)
+        V[L_BAD * NL + l] = 1.0 if failed else 0.0
+        n_bad += 1 if failed else 0
+        a = a & (bad == 0)
+        V[L_ACPT * NL + l] = 1.0 if a else 0.0
+        h_try = V[L_H * NL + l]
+        last = V[L_LAST * NL + l] > 0.5
+        t = V[L_TEND * NL + l] if last else V[L_TT * NL + l] + h_try
+        h_new = h_try * V[L_FAC * NL + l]
+        hh = V[L_HH * NL + l]
+        h = (hh if hh > h_new else h_new) if V[L_SHORT * NL + l] > 0.5 else h_new
+        V[L_TT * NL + l] = t if a else V[L_TT * NL + l]
+        V[L_Q32 * NL + l] = V[L_Q32N * NL + l] if a else V[L_Q32 * NL + l]
+        V[L_Q128 * NL + l] = V[L_Q128N * NL + l] if a else V[L_Q128 * NL + l]
+        V[L_HH * NL + l] = h if a else hh
+        V[(L_Y + S_H) * NL + l] = h if a else V[(L_Y + S_H) * NL + l]
+        n_end += 1 if (a & (not (t < V[L_TEND * NL + l]))) else 0
+    return n_bad, n_end
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
@@ -583,29 +655,6 @@ def _verdicts(V):
     return count
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _advance_accepted(V):
-    """Accepted lanes: time, remembered error and next step size (``_dp5_rows`` after an
-    accepted step; a step shortened to meet the sample end keeps the longer size).
-    Returns how many lanes completed their sample interval."""
-    count = 0
-    for l in range(NL):
-        a = V[L_ACPT * NL + l] > 0.5
-        h_try = V[L_H * NL + l]
-        last = V[L_LAST * NL + l] > 0.5
-        t = V[L_TEND * NL + l] if last else V[L_TT * NL + l] + h_try
-        h_new = h_try * V[L_FAC * NL + l]
-        hh = V[L_HH * NL + l]
-        h = (hh if hh > h_new else h_new) if V[L_SHORT * NL + l] > 0.5 else h_new
-        V[L_TT * NL + l] = t if a else V[L_TT * NL + l]
-        V[L_Q32 * NL + l] = V[L_Q32N * NL + l] if a else V[L_Q32 * NL + l]
-        V[L_Q128 * NL + l] = V[L_Q128N * NL + l] if a else V[L_Q128 * NL + l]
-        V[L_HH * NL + l] = h if a else hh
-        V[(L_Y + S_H) * NL + l] = h if a else V[(L_Y + S_H) * NL + l]
-        count += 1 if (a & (not (t < V[L_TEND * NL + l]))) else 0
-    return count
-
-
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _lane_outputs(V, l, outputs, m, k):
     """The outputs (``OUTPUT_NAMES``) of lane ``l``'s last right-hand side, the step-end
@@ -698,6 +747,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
     locate = p0[P_METHOD] < 0.5
     n_act = _n_error_states(n_err, False, volt)
     half = 0.5 * dt
+    dpad = _drive_bucket(taylor)
     kidx = np.zeros(NL, dtype=np.int64)
     max_st = float(max_steps)
     start = np.zeros(NL, dtype=np.bool_)
@@ -735,7 +785,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
         if any_start:
             for l in range(NL):
                 V[L_U * NL + l] = -half
-            _drive_start(V)
+            _drive_eval(V, dpad, False)
             _rhs_block(V, L_Y, L_K0, 0, volt, rigid, False)
             for l in range(NL):
                 if start[l]:
@@ -744,7 +794,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
                         V[(L_K1 + j) * NL + l] = V[(L_K0 + j) * NL + l]
         # -- the trial steps, six stages and error norms, all lanes at once ----------------
         _trials(V, half)
-        _drive_stages(V)
+        _drive_eval(V, dpad, True)
         _stage_sums(V, n, 2)
         _rhs_block(V, L_YT, L_K2, 1, volt, rigid, False)
         _stage_sums(V, n, 3)
@@ -794,12 +844,10 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
                 V[L_HH * NL + l] = h_try * max(0.2, PI_SAFETY * err ** (-0.2))
                 if V[L_HH * NL + l] < V[L_HMIN * NL + l]:
                     _lane_stop(V, l, plant[l], 3, kidx[l], y0, status)
-        n_bad = _accept_copy(V, n)
+        n_bad, n_end = _accept_advance(V, n)
         for l in range(NL if n_bad > 0 else 0):
             if V[L_BAD * NL + l] > 0.0:
-                V[L_ACPT * NL + l] = 0.0
                 _lane_stop(V, l, plant[l], _check_lane(V, l), kidx[l], y0, status)
-        n_end = _advance_accepted(V)
         # -- sample-interval ends ------------------------------------------------------------
         for l in range(NL if n_end > 0 else 0):
             if V[L_ACPT * NL + l] > 0.5 and not (V[L_TT * NL + l] < V[L_TEND * NL + l]):
@@ -813,7 +861,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
                     V[(L_Y + S_X) * NL + l] = V[(L_X + 5) * NL + l]
                     V[(L_Y + S_XD) * NL + l] = V[(L_XD + 5) * NL + l]
                 else:
-                    xe, xde = _lane_drive(V, l, half)
+                    xe, xde = _lane_drive(V, l, half, dpad)
                     V[(L_Y + S_X) * NL + l] = xe
                     V[(L_Y + S_XD) * NL + l] = xde
                 k += 1
