@@ -185,3 +185,25 @@ def test_lanes_report_a_failure_like_the_scalar_kernel():
     plants[4].max_steps = 4
     with pytest.raises(ValueError, match="max_steps"):
         simulate_batch(plants, sc, FS)
+
+
+@pytest.mark.parametrize("frequency_hz", [8.0, 20.0, 30.0, 60.0])
+def test_drive_bucket_covers_every_interval_and_keeps_the_bits(frequency_hz):
+    """The lanes evaluate the drive polynomials from the smallest degree bucket at or above
+    every interval's degree: no nonzero coefficient lies above it, no smaller bucket would
+    do, and a batch at that bucket still equals the scalar kernel bit for bit."""
+    sc = Scenario(frequency_hz=frequency_hz, duration_s=0.02)
+    n = sc.n_samples(FS)
+    dt = 1.0 / FS
+    t = np.arange(n) * dt
+    taylor, low = LANES.drive_taylor_table(
+        dt, sc.phase(t), sc.interval_rates(t, dt), *(np.asarray(v, dtype=float)
+                                                    for v in (sc.orders, sc.amplitudes,
+                                                              sc.phases)))
+    assert low >= 0
+    d = LANES._drive_bucket(taylor)
+    assert d in LANES.D_BUCKETS
+    assert not np.any(taylor[:, 0, d + 1:]) and not np.any(taylor[:, 1, d:])
+    top = max(j for j in range(taylor.shape[2]) if np.any(taylor[:, :, j]))
+    assert d == min(b for b in LANES.D_BUCKETS if b >= top)
+    _check_equal(_varied(9), sc, backends=("lanes_serial",))
