@@ -1,7 +1,9 @@
 """Speed of the compiled EHA integrator, batches and the closed loop, beside solve_ivp.
 
-Wall-clock figures (time.perf_counter, best of 15 repeats) vary with the load of the
-shared 2-core machine; the load-independent counts (steps, rejected steps, kink cuts and
+Wall-clock figures (time.perf_counter, best of repeats) vary with the load of the
+shared 2-core machine, and its speed drifts over seconds: the headline plant is timed in
+three rounds of 15 spread over the run (``plant_realtime_factor_rounds``, the best is the
+figure) and every batch backend in two passes of 3; the load-independent counts (steps, rejected steps, kink cuts and
 rhs evaluations per simulated second, from ``plants._eha_kernel.advance_many_counted``)
 are reported beside them, with the in-situ cost per rhs evaluation.
 
@@ -18,7 +20,7 @@ are reported beside them, with the in-situ cost per rhs evaluation.
 * ``batch_plant_seconds_per_second``: 64 plants with different bulk moduli and strut
   stiffnesses, 2 s each, plant-seconds per wall second, best backend (the SIMD lane
   kernel of :mod:`plants._eha_lanes` on all cores and on one, the scalar kernel with numba
-  ``prange`` and serial, joblib with 2 workers; each reported, best of 3 each)
+  ``prange`` and serial, joblib with 2 workers; each reported, best of 2 x 3 each)
   (target >= 1000).
 * ``closed_loop_realtime_factor``: ``acsr.loop.simulate`` with a Python controller
   (a sinusoid generator in Python) at 2 kHz (target >= 20).
@@ -206,10 +208,13 @@ def run(config: ExperimentConfig) -> dict:
     plant = ResonantEHA.proof_of_concept()
     go, t_end, y0 = _plant_run(plant, sc)
     go()  # compile / load the cache
-    wall = _best(go, repeats)
+    # the headline timing in three rounds spread over the benchmark (here, after the
+    # sweep, after the batch): the machine's speed drifts over seconds, and one round of
+    # 15 can fall wholly into a slow spell
+    wall_rounds = [_best(go, repeats)]
+    wall = wall_rounds[0]
     _, out = go()
     work = _counted(plant, sc)
-    ns_per_rhs = wall / (work["rhs_per_s"] * dur) * 1e9
     ref, ref_wall = _reference(plant, sc, t_end, y0)
     m = t_end >= 0.2
 
@@ -240,7 +245,7 @@ def run(config: ExperimentConfig) -> dict:
     for method, locate, rtol in cases:
         p2 = plant.with_options(rtol=rtol, method=method, locate_kinks=locate)
         if (method, locate, rtol) == (plant.method, plant.locate_kinks, plant.rtol):
-            w2, o2, c2 = wall, out, work  # the headline run itself, not a second timing
+            w2, o2, c2 = wall, out, work  # the headline run (its final best set below)
         else:
             g2, _, _ = _plant_run(p2, sc)
             g2()
@@ -252,7 +257,9 @@ def run(config: ExperimentConfig) -> dict:
                       "realtime_factor": dur / w2, "relative_error": rel(o2),
                       "relative_error_pure_sine": e_sine,
                       "steps_per_s": c2["steps_per_s"], "rhs_per_s": c2["rhs_per_s"],
-                      "meets_error_target": rel(o2) <= 1e-4 and e_sine <= 1e-4})
+                      "meets_error_target": rel(o2) <= 1e-4 and e_sine <= 1e-4,
+                      "headline": w2 is wall})
+    wall_rounds.append(_best(go, repeats))
     # what the stiff features cost: free play / Coulomb friction / split shaft off
     variants = {}
     for name, opts in (("no_free_play", dict(free_play=False)),
@@ -264,7 +271,6 @@ def run(config: ExperimentConfig) -> dict:
         g3()
         variants[name] = {"realtime_factor": dur / _best(g3, repeats),
                           "steps_per_s": _counted(pv, sc)["steps_per_s"]}
-    bound = _resolution_bound(plant, sc, ref, t_end, ns_per_rhs)
 
     # batch of parameter-varied plants
     n_batch = 8 if quick else 64
@@ -276,11 +282,21 @@ def run(config: ExperimentConfig) -> dict:
               for k, b in zip(rng.uniform(13e6, 16e6, n_batch), rng.uniform(500e6, 900e6, n_batch))]
     bsc = Scenario(duration_s=b_dur)
     batch = {}
-    for backend in ("lanes", "lanes_serial", "numba", "serial", "joblib"):
+    backends = ("lanes", "lanes_serial", "numba", "serial", "joblib")
+    for backend in backends:
         simulate_batch(plants[:2], Scenario(duration_s=0.01), backend=backend)  # warm up
-        w = _best(lambda: simulate_batch(plants, bsc, backend=backend), 3)
-        batch[backend] = n_batch * b_dur / w
+    for _ in range(2):  # two passes over the backends: each one's best of 3 + 3, spread
+        for backend in backends:
+            w = _best(lambda: simulate_batch(plants, bsc, backend=backend), 3)
+            batch[backend] = max(batch.get(backend, 0.0), n_batch * b_dur / w)
     best_backend = max(batch, key=batch.get)
+    wall_rounds.append(_best(go, repeats))
+    wall = min(wall_rounds)
+    for row in sweep:
+        if row.pop("headline"):
+            row["realtime_factor"] = dur / wall
+    ns_per_rhs = wall / (work["rhs_per_s"] * dur) * 1e9
+    bound = _resolution_bound(plant, sc, ref, t_end, ns_per_rhs)
 
     # closed loop with a Python controller
     closed = None
@@ -300,6 +316,7 @@ def run(config: ExperimentConfig) -> dict:
                "batch_plant_seconds_per_second": 1000.0, "closed_loop_realtime_factor": 20.0}
     summary = {
         "plant_realtime_factor": dur / wall,
+        "plant_realtime_factor_rounds": [dur / w for w in wall_rounds],
         "plant_relative_error": rel_err,
         "plant_relative_error_pure_sine": rel_err_sine,
         "solve_ivp_realtime_factor": dur / ref_wall,
