@@ -425,6 +425,21 @@ def _rhs_drive(t, y, dy, p, command, t0, phase0, omega, orders, amplitudes, phas
     rhs_core(y, dy, p, command, x, xd, out)
 
 
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _rhs_drive_rows(W, t, y, dy, command, t0, phase0, omega, orders, amplitudes, phases,
+                    use_int, iorders, ca, sa, out):
+    """:func:`_rhs_drive` on a work array from :func:`_work_array` (the parameter row set
+    once, no array allocated per call; same values)."""
+    x, xd = _drive_xv(t, t0, phase0, omega, orders, amplitudes, phases, use_int, iorders, ca, sa)
+    for j in range(N_STATE):
+        W[R_Y, j] = y[j]
+    _rhs_rows(W, R_Y, R_K1, command, x, xd)
+    for j in range(N_STATE):
+        dy[j] = W[R_K1, j]
+    for j in range(N_OUT):
+        out[j] = W[R_OUT, j]
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _check(y, bound):
     for k in range(N_ERR):
@@ -1035,9 +1050,10 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
         for a_ in range(iorders.shape[0] - 1):
             if iorders[a_ + 1] < iorders[a_]:
                 use_int = False
+    W = _work_array(p, scale, bound)
     k0 = np.empty(N_STATE)
-    _rhs_drive(t, y, k0, p, command, t0, phase0, omega, orders, amplitudes, phases, use_int,
-               iorders, ca, sa, nmax, out)
+    _rhs_drive_rows(W, t, y, k0, command, t0, phase0, omega, orders, amplitudes, phases,
+                    use_int, iorders, ca, sa, out)
     for j in range(n):
         kk[0, j] = k0[j]
     ktmp = np.empty(N_STATE)
@@ -1058,8 +1074,8 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
                 for r in range(s):
                     acc += R8_A[s, r] * kk[r, j]
                 yt[j] = y[j] + h_try * acc
-            _rhs_drive(t + R8_C[s] * h_try, yt, ktmp, p, command, t0, phase0, omega, orders,
-                       amplitudes, phases, use_int, iorders, ca, sa, nmax, out)
+            _rhs_drive_rows(W, t + R8_C[s] * h_try, yt, ktmp, command, t0, phase0, omega,
+                            orders, amplitudes, phases, use_int, iorders, ca, sa, out)
             for j in range(n):
                 kk[s, j] = ktmp[j]
         for j in range(n):
@@ -1067,8 +1083,8 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
             for r in range(ns):
                 acc += R8_B[r] * kk[r, j]
             yn[j] = y[j] + h_try * acc
-        _rhs_drive(t + h_try, yn, ktmp, p, command, t0, phase0, omega, orders, amplitudes,
-                   phases, use_int, iorders, ca, sa, nmax, out)
+        _rhs_drive_rows(W, t + h_try, yn, ktmp, command, t0, phase0, omega, orders, amplitudes,
+                        phases, use_int, iorders, ca, sa, out)
         for j in range(n):
             kk[ns, j] = ktmp[j]
         e5 = 0.0
