@@ -417,19 +417,12 @@ def _drive_xv(t, t0, phase0, omega, orders, amplitudes, phases, use_int, iorders
     return x, xd
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _rhs_drive(t, y, dy, p, command, t0, phase0, omega, orders, amplitudes, phases, use_int,
-               iorders, ca, sa, nmax, out):
-    """rhs with the drive of :func:`_drive_xv`; same values as :func:`rhs`."""
-    x, xd = _drive_xv(t, t0, phase0, omega, orders, amplitudes, phases, use_int, iorders, ca, sa)
-    rhs_core(y, dy, p, command, x, xd, out)
-
-
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _rhs_drive_rows(W, t, y, dy, command, t0, phase0, omega, orders, amplitudes, phases,
                     use_int, iorders, ca, sa, out):
-    """:func:`_rhs_drive` on a work array from :func:`_work_array` (the parameter row set
-    once, no array allocated per call; same values)."""
+    """:func:`rhs` with the drive of :func:`_drive_xv`, on a work array from
+    :func:`_work_array` (the parameter row set once, no array allocated per call; same
+    values as :func:`rhs_core`)."""
     x, xd = _drive_xv(t, t0, phase0, omega, orders, amplitudes, phases, use_int, iorders, ca, sa)
     for j in range(N_STATE):
         W[R_Y, j] = y[j]
