@@ -309,29 +309,25 @@ def _lane_drive(V, l, u, d):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _drive_start(V, d):
-    """:func:`_lane_drive` of every lane at its interval start (argument row L_U) into rows
-    L_X, L_XD; ``d`` a compile-time literal (constant trip counts: the loop over the lanes
-    vectorises)."""
+def _drive(V, d, stages):
+    """:func:`_lane_drive` of every lane from degree ``d`` (a compile-time literal: constant
+    trip counts, the loop over the lanes vectorises): with ``stages`` at the five later
+    stage arguments (rows L_U + 1 .. 5) at once, ten independent Horner chains per lane as
+    in ``_drive_poly_stages``, into rows L_X + 1 .. 5, L_XD + 1 .. 5; else at the interval
+    start (row L_U) into rows L_X, L_XD."""
     literally(d)
-    for l in range(NL):
-        u = V[L_U * NL + l]
-        x = V[(L_DX + d) * NL + l]
-        for j in range(d - 1, -1, -1):
-            x = x * u + V[(L_DX + j) * NL + l]
-        xd = V[(L_DXD + d - 1) * NL + l]
-        for j in range(d - 2, -1, -1):
-            xd = xd * u + V[(L_DXD + j) * NL + l]
-        V[L_X * NL + l] = x
-        V[L_XD * NL + l] = xd
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _drive_stages(V, d):
-    """:func:`_lane_drive` at the five later stage arguments (rows L_U + 1 .. 5) at once:
-    ten independent Horner chains per lane, as in ``_drive_poly_stages``; ``d`` a
-    compile-time literal."""
-    literally(d)
+    if not stages:
+        for l in range(NL):
+            u = V[L_U * NL + l]
+            x = V[(L_DX + d) * NL + l]
+            for j in range(d - 1, -1, -1):
+                x = x * u + V[(L_DX + j) * NL + l]
+            xd = V[(L_DXD + d - 1) * NL + l]
+            for j in range(d - 2, -1, -1):
+                xd = xd * u + V[(L_DXD + j) * NL + l]
+            V[L_X * NL + l] = x
+            V[L_XD * NL + l] = xd
+        return
     for l in range(NL):
         u1 = V[(L_U + 1) * NL + l]
         u2 = V[(L_U + 2) * NL + l]
@@ -370,27 +366,16 @@ def _drive_stages(V, d):
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _drive_eval(V, d, stages):
-    """:func:`_drive_stages` (``stages``) or :func:`_drive_start` at the bucket ``d`` (a
-    run-time value: one predictable branch per call, each bucket's function compiled with
-    its literal)."""
-    if stages:
-        if d == D_BUCKETS[0]:
-            _drive_stages(V, D_BUCKETS[0])
-        elif d == D_BUCKETS[1]:
-            _drive_stages(V, D_BUCKETS[1])
-        elif d == D_BUCKETS[2]:
-            _drive_stages(V, D_BUCKETS[2])
-        else:
-            _drive_stages(V, D_BUCKETS[3])
+    """:func:`_drive` at the bucket ``d``, a run-time value here: one predictable branch
+    per call to the function compiled with that bucket as its literal."""
+    if d == D_BUCKETS[0]:
+        _drive(V, D_BUCKETS[0], stages)
+    elif d == D_BUCKETS[1]:
+        _drive(V, D_BUCKETS[1], stages)
+    elif d == D_BUCKETS[2]:
+        _drive(V, D_BUCKETS[2], stages)
     else:
-        if d == D_BUCKETS[0]:
-            _drive_start(V, D_BUCKETS[0])
-        elif d == D_BUCKETS[1]:
-            _drive_start(V, D_BUCKETS[1])
-        elif d == D_BUCKETS[2]:
-            _drive_start(V, D_BUCKETS[2])
-        else:
-            _drive_start(V, D_BUCKETS[3])
+        _drive(V, D_BUCKETS[3], stages)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
