@@ -318,13 +318,7 @@ def _drive(V, d, stages):
     literally(d)
     if not stages:
         for l in range(NL):
-            u = V[L_U * NL + l]
-            x = V[(L_DX + d) * NL + l]
-            for j in range(d - 1, -1, -1):
-                x = x * u + V[(L_DX + j) * NL + l]
-            xd = V[(L_DXD + d - 1) * NL + l]
-            for j in range(d - 2, -1, -1):
-                xd = xd * u + V[(L_DXD + j) * NL + l]
+            x, xd = _lane_drive(V, l, V[L_U * NL + l], d)  # inlined: the loop vectorises
             V[L_X * NL + l] = x
             V[L_XD * NL + l] = xd
         return
