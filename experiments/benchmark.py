@@ -2,10 +2,11 @@
 
 Wall-clock figures (time.perf_counter, best of repeats) vary with the load of the
 shared 2-core machine, and its speed drifts over seconds: the headline plant is timed in
-three rounds of 15 spread over the run (``plant_realtime_factor_rounds``, the best is the
-figure) and every batch backend in two passes of 3; the load-independent counts (steps, rejected steps, kink cuts and
-rhs evaluations per simulated second, from ``plants._eha_kernel.advance_many_counted``)
-are reported beside them, with the in-situ cost per rhs evaluation.
+three rounds of 15 spread over the run (``plant_realtime_factor_rounds``; the best is the
+figure), every batch backend in two passes of 3. The load-independent counts (steps,
+rejected steps, kink cuts and rhs evaluations per simulated second, from
+``plants._eha_kernel.advance_many_counted``) are reported beside them, with the in-situ
+cost per rhs evaluation.
 
 * ``plant_realtime_factor``: 2 s of the proof-of-concept plant (Table 5.2, all
   nonlinearities, default scenario: 0.18 mm at 20 Hz with harmonics, -1 N m) through
@@ -244,7 +245,8 @@ def run(config: ExperimentConfig) -> dict:
              + [("dop853", False, r) for r in (1e-7, 1e-6)])
     for method, locate, rtol in cases:
         p2 = plant.with_options(rtol=rtol, method=method, locate_kinks=locate)
-        if (method, locate, rtol) == (plant.method, plant.locate_kinks, plant.rtol):
+        headline = (method, locate, rtol) == (plant.method, plant.locate_kinks, plant.rtol)
+        if headline:
             w2, o2, c2 = wall, out, work  # the headline run (its final best set below)
         else:
             g2, _, _ = _plant_run(p2, sc)
@@ -258,7 +260,7 @@ def run(config: ExperimentConfig) -> dict:
                       "relative_error_pure_sine": e_sine,
                       "steps_per_s": c2["steps_per_s"], "rhs_per_s": c2["rhs_per_s"],
                       "meets_error_target": rel(o2) <= 1e-4 and e_sine <= 1e-4,
-                      "headline": w2 is wall})
+                      "headline": headline})
     wall_rounds.append(_best(go, repeats))
     # what the stiff features cost: free play / Coulomb friction / split shaft off
     variants = {}

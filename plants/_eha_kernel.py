@@ -1038,7 +1038,7 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
     h = y[S_H]
     if not (h > 0.0) or h > dt:
         h = min(dt, 1e-5)
-    use_int, iorders, ca, sa, nmax = _drive_coefficients(orders, amplitudes, phases)
+    use_int, iorders, ca, sa, _ = _drive_coefficients(orders, amplitudes, phases)
     if use_int:
         for a_ in range(iorders.shape[0] - 1):
             if iorders[a_ + 1] < iorders[a_]:
