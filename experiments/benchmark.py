@@ -2,11 +2,11 @@
 
 Wall-clock figures (time.perf_counter, best of repeats) vary with the load of the
 shared 2-core machine, and its speed drifts over seconds: the headline plant is timed in
-three rounds of 15 spread over the run (``plant_realtime_factor_rounds``; the best is the
-figure), every batch backend in two passes of 3. The load-independent counts (steps,
-rejected steps, kink cuts and rhs evaluations per simulated second, from
-``plants._eha_kernel.advance_many_counted``) are reported beside them, with the in-situ
-cost per rhs evaluation.
+three rounds of 15 (2 with ``--quick``) spread over the run
+(``plant_realtime_factor_rounds``; the best is the figure), every batch backend in two
+passes of 3. The load-independent counts (steps, rejected steps, kink cuts and rhs
+evaluations per simulated second, from ``plants._eha_kernel.advance_many_counted``) are
+reported beside them, with the in-situ cost per rhs evaluation.
 
 * ``plant_realtime_factor``: 2 s of the proof-of-concept plant (Table 5.2, all
   nonlinearities, default scenario: 0.18 mm at 20 Hz with harmonics, -1 N m) through
@@ -27,7 +27,8 @@ cost per rhs evaluation.
   (a sinusoid generator in Python) at 2 kHz (target >= 20).
 * ``tolerance_sweep``: the error/speed trade-off (method, kink location, rtol);
   ``plant_realtime_factor_at_error_target``: its fastest entry that meets 1e-4 on both
-  accuracy cases (the default configuration is the headline run itself, not re-timed).
+  accuracy cases. Every row is one round of repeats, so that the rows compare alike: the
+  default configuration's row is the headline's first round, not a separate timing.
 * ``resolution_bound``: what an explicit method must pay at least: the pump-gear
   mode (linearised eigenvalue) carries ``ringing_share`` of the F_net fluctuation (the
   reference's spectrum, aliased band), so its phase must be resolved to
@@ -245,9 +246,8 @@ def run(config: ExperimentConfig) -> dict:
              + [("dop853", False, r) for r in (1e-7, 1e-6)])
     for method, locate, rtol in cases:
         p2 = plant.with_options(rtol=rtol, method=method, locate_kinks=locate)
-        headline = (method, locate, rtol) == (plant.method, plant.locate_kinks, plant.rtol)
-        if headline:
-            w2, o2, c2 = wall, out, work  # the headline run (its final best set below)
+        if (method, locate, rtol) == (plant.method, plant.locate_kinks, plant.rtol):
+            w2, o2, c2 = wall, out, work  # the headline run's first round
         else:
             g2, _, _ = _plant_run(p2, sc)
             g2()
@@ -259,8 +259,7 @@ def run(config: ExperimentConfig) -> dict:
                       "realtime_factor": dur / w2, "relative_error": rel(o2),
                       "relative_error_pure_sine": e_sine,
                       "steps_per_s": c2["steps_per_s"], "rhs_per_s": c2["rhs_per_s"],
-                      "meets_error_target": rel(o2) <= 1e-4 and e_sine <= 1e-4,
-                      "headline": headline})
+                      "meets_error_target": rel(o2) <= 1e-4 and e_sine <= 1e-4})
     wall_rounds.append(_best(go, repeats))
     # what the stiff features cost: free play / Coulomb friction / split shaft off
     variants = {}
@@ -294,9 +293,6 @@ def run(config: ExperimentConfig) -> dict:
     best_backend = max(batch, key=batch.get)
     wall_rounds.append(_best(go, repeats))
     wall = min(wall_rounds)
-    for row in sweep:
-        if row.pop("headline"):
-            row["realtime_factor"] = dur / wall
     ns_per_rhs = wall / (work["rhs_per_s"] * dur) * 1e9
     bound = _resolution_bound(plant, sc, ref, t_end, ns_per_rhs)
 
