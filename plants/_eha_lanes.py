@@ -32,6 +32,12 @@ circuit, DOP853, energy accumulators, very fast drives) runs on the scalar kerne
 (:func:`lanes_supported` says which). The loop is compiled for the two state counts the
 scope has (7: torque mode, 8: voltage mode), ~40 s each on first use, then cached.
 
+Scheduling: a block's lanes are shared among its plants in segments of
+:data:`SEGMENT_SAMPLES` samples, the free lane going to the plant with the most remaining
+work by its own record so far (:func:`_pick`); plants differ in cost by up to ~1.6x, and
+whole plants in queue order left a block's last lanes running its slowest plants alone
+(measured on the benchmark batch: +5 % on two threads, same bits).
+
 Layout: ``V[row * NL + lane]``, rows ``L_*`` below. The per-lane helpers (``_lane_*``,
 ``_check_lane``) are inlined into the loop (``inline="always"``: a compiled call that
 passes ``V`` costs a call and an atomic reference count; inlined, the batch ran ~12 %
@@ -76,6 +82,13 @@ from plants._eha_kernel import (
 
 #: plants per lane block (eight doubles: two AVX2 registers, one AVX-512 register)
 NL = 8
+#: a plant yields its lane at every SEGMENT_SAMPLES-th sample, and the lane goes to the
+#: block's plant with the most remaining work (:func:`_pick`). Plants run at different
+#: costs (32-53 thousand trials for 2 s of the benchmark's batch), so whole plants dealt
+#: in queue order left the last lanes of a block running alone: a simulation of the
+#: benchmark batch's measured trial counts gives a lane efficiency of 0.93 that way, 0.98
+#: with 250-sample segments (0.125 s at 2 kHz; 100 gives the same)
+SEGMENT_SAMPLES = 250
 N_DRIVE = DRIVE_MAX_DEGREE + 1
 
 # ---- rows of the lane block (each row NL doubles) ------------------------------------
@@ -684,35 +697,54 @@ def _lane_load(V, l, m, y0, params, scale, bound):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _pick(pk, spent, st, n_samples):
+    """The plant a free lane takes next (index into the block's queue, -1: none ready):
+    a plant not started yet (queue order), else the ready one with the most remaining work
+    by its own record -- samples left times the lane trials it has spent per sample so far
+    (longest remaining work first: the block's plants finish together instead of leaving
+    a few lanes running the slowest ones alone). ``pk``: next sample of each plant;
+    ``spent``: its trials; ``st``: 0 ready, 1 in a lane, 2 finished or failed."""
+    best = -1
+    best_est = -1.0
+    for i in range(pk.shape[0]):
+        if st[i] != 0:
+            continue
+        est = math.inf if pk[i] == 0 else (n_samples - pk[i]) * (spent[i] / pk[i])
+        if est > best_est:
+            best = i
+            best_est = est
+    return best
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _block_run(queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
-               outputs, status):
-    """One lane block through the plants of ``queue`` (indices into the batch): the first
-    :data:`NL` fill the lanes, and a lane whose plant is finished takes the next one, so
-    that no lane idles while plants are left."""
+               outputs, status, seg):
+    """One lane block through the plants of ``queue`` (indices into the batch). A lane
+    whose plant is finished, or has reached a multiple of ``seg`` samples (0: never),
+    takes the plant :func:`_pick` names, so that no lane idles while plants are left and
+    the block's last lanes are not left with its slowest plants. Each sample interval
+    starts from the state (with its carried step size) alone, so a plant's results do not
+    depend on when or in which lane it runs."""
     V = np.zeros(N_LROWS * NL)
     plant = np.empty(NL, dtype=np.int64)
-    for l in range(NL):
-        if l < queue.shape[0]:
-            plant[l] = queue[l]
-            _lane_load(V, l, queue[l], y0, params, scale, bound)
-        else:  # padding lane: a copy of the first plant, computed, never used
-            plant[l] = -1
-            _lane_load(V, l, queue[0], y0, params, scale, bound)
-            V[L_DONE * NL + l] = 1.0
+    for l in range(NL):  # every lane free; computed on valid numbers until it takes a plant
+        plant[l] = -1
+        _lane_load(V, l, queue[0], y0, params, scale, bound)
+        V[L_DONE * NL + l] = 1.0
     volt = params[queue[0], P_VOLTAGE] > 0.5
     # the hot loop specialised on the motor mode, i.e. the state count (compile-time
     # literals: constant trip counts and offsets for the vectoriser)
     if volt:
         _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                     bound, max_steps, outputs, status, 8, 8, True)
+                     bound, max_steps, outputs, status, seg, 8, 8, True)
     else:
         _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                     bound, max_steps, outputs, status, 7, 7, False)
+                     bound, max_steps, outputs, status, seg, 7, 7, False)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                 bound, max_steps, outputs, status, n, n_err, volt):
+                 bound, max_steps, outputs, status, seg, n, n_err, volt):
     """The Dormand-Prince loop of a lane block: each lane follows ``_dp5_rows`` exactly
     (same trial steps, kink cuts, rejections, PI control, sample-interval ends); the
     arithmetic over the lanes runs in vectorised loops, only the rare branches (kink
@@ -735,28 +767,41 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
             status[queue[i], 0] = 0
             status[queue[i], 1] = 0
         return
-    nxt = 0  # next plant of the queue
-    for l in range(NL):
-        if plant[l] >= 0:
-            nxt += 1
-            _lane_start(V, l, plant[l], 0, t0, dt, commands, taylor, not volt)
-            start[l] = True
+    n_q = queue.shape[0]
+    pk = np.zeros(n_q, dtype=np.int64)  # next sample of each plant of the queue
+    spent = np.zeros(n_q)  # lane trials each plant has taken
+    st = np.zeros(n_q, dtype=np.int64)  # 0 ready, 1 in a lane, 2 finished or failed
+    lane_q = np.full(NL, -1, dtype=np.int64)  # queue index of each lane's plant
+    parked = np.zeros(NL, dtype=np.bool_)  # the lane's plant yielded it at a segment end
+    n_ready = n_q  # plants with st == 0
     while True:
-        # -- refill finished lanes, derivative at the start of the lanes' new intervals ------
+        # -- free lanes take the next plant, derivative at the start of new intervals ------
         any_start = False
         active = 0
         for l in range(NL):
-            if V[L_DONE * NL + l] > 0.5 and nxt < queue.shape[0]:
-                plant[l] = queue[nxt]
-                nxt += 1
-                _lane_load(V, l, plant[l], y0, params, scale, bound)
-                kidx[l] = 0
-                _lane_start(V, l, plant[l], 0, t0, dt, commands, taylor, not volt)
-                start[l] = True
             if V[L_DONE * NL + l] < 0.5 and V[L_STEPS * NL + l] >= max_st:
                 _lane_stop(V, l, plant[l], 4, kidx[l], y0, status)
+            if V[L_DONE * NL + l] > 0.5 and lane_q[l] >= 0:  # release the lane's plant
+                i = lane_q[l]
+                pk[i] = kidx[l]
+                st[i] = 0 if parked[l] else 2
+                n_ready += 1 if parked[l] else 0
+                parked[l] = False
+                lane_q[l] = -1
+            if V[L_DONE * NL + l] > 0.5 and n_ready > 0:
+                i = _pick(pk, spent, st, n_samples)
+                if i >= 0:
+                    st[i] = 1
+                    n_ready -= 1
+                    lane_q[l] = i
+                    plant[l] = queue[i]
+                    _lane_load(V, l, plant[l], y0, params, scale, bound)
+                    kidx[l] = pk[i]
+                    _lane_start(V, l, plant[l], pk[i], t0, dt, commands, taylor, not volt)
+                    start[l] = True
             if V[L_DONE * NL + l] < 0.5:
                 active += 1
+                spent[lane_q[l]] += 1.0
                 if start[l]:
                     any_start = True
         if active == 0:
@@ -848,6 +893,11 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
                 V[L_STEPS * NL + l] = 0.0
                 if k == n_samples:
                     _lane_stop(V, l, m, 0, k, y0, status)
+                elif seg > 0 and k % seg == 0:  # segment end: yield the lane (_pick)
+                    for j in range(N_STATE):
+                        y0[m, j] = V[(L_Y + j) * NL + l]
+                    V[L_DONE * NL + l] = 1.0
+                    parked[l] = True
                 else:
                     _lane_start(V, l, m, k, t0, dt, commands, taylor, not volt)
                     start[l] = True
@@ -874,10 +924,11 @@ def drive_taylor_table(dt, phase0, omega, orders, amplitudes, phases):
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
 def lanes_batch_kernel(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
-                       outputs, status, n_groups):
+                       outputs, status, n_groups, seg=SEGMENT_SAMPLES):
     """:func:`plants._eha_kernel.batch_kernel` on lane blocks of :data:`NL` plants: the
     plants are dealt round-robin to ``n_groups`` lane blocks (one per thread is best), the
-    blocks run in parallel (numba ``prange``), each refilling its lanes from its share.
+    blocks run in parallel (numba ``prange``), each sharing its lanes among its plants
+    (:func:`_block_run`; ``seg``: samples a plant keeps a lane, 0 = to its end).
     Same results bit for bit. ``taylor`` from :func:`drive_taylor_table`; the caller
     checks :func:`lanes_supported` first."""
     m = y0.shape[0]
@@ -885,13 +936,13 @@ def lanes_batch_kernel(y0, t0, dt, commands, taylor, params, rtol, scale, bound,
     for b in prange(g):
         queue = np.arange(b, m, g)
         _block_run(queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
-                   max_steps, outputs, status)
+                   max_steps, outputs, status, seg)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def lanes_batch_kernel_serial(y0, t0, dt, commands, taylor, params, rtol, scale, bound,
-                              max_steps, outputs, status):
+                              max_steps, outputs, status, seg=SEGMENT_SAMPLES):
     """Serial twin of :func:`lanes_batch_kernel`: one lane block through all plants (one
     core: the SIMD gain alone)."""
     _block_run(np.arange(y0.shape[0]), y0, t0, dt, commands, taylor, params, rtol, scale,
-               bound, max_steps, outputs, status)
+               bound, max_steps, outputs, status, seg)

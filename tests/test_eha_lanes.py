@@ -157,15 +157,54 @@ def test_lanes_failures_mid_run_and_refill_like_the_scalar_kernel():
     assert list(ref[2][[1, 9], 0]) == [2, 2] and 0 < ref[2][1, 1] < n and 0 < ref[2][9, 1] < n
     assert np.all(np.delete(ref[2][:, 0], [1, 9]) == 0)
     taylor, _ = LANES.drive_taylor_table(dt, phase0, omega, *drive)
-    for groups in (2, 1):
+    for groups, seg in ((2, LANES.SEGMENT_SAMPLES), (1, LANES.SEGMENT_SAMPLES), (2, 3)):
         got = [y0.copy(), np.zeros((11, n, K.N_OUT)), np.zeros((11, 2), dtype=np.int64)]
         LANES.lanes_batch_kernel(got[0], 0.0, dt, cmds, taylor, params, plants[0].rtol, scale,
-                                 bound, plants[0].max_steps, got[1], got[2], groups)
+                                 bound, plants[0].max_steps, got[1], got[2], groups, seg)
         assert_array_equal(got[2], ref[2])
         assert_array_equal(got[0], ref[0])
         for m in range(11):
             k = ref[2][m, 1]  # outputs exist for the samples completed before a failure
             assert_array_equal(got[1][m, :k], ref[1][m, :k])
+
+
+def test_lanes_shared_in_segments_keep_the_bits():
+    """Plants that yield their lane every few samples and resume in another lane, in
+    another order, still give the scalar kernel's results bit for bit (each sample
+    interval starts from the state and its carried step size alone): 19 plants on two
+    blocks and on one, 7-sample segments, the default, and whole plants."""
+    plants = _varied(19, seed=5)
+    sc = Scenario(duration_s=0.04)
+    dt, phase0, omega, drive, y0, params, scale, bound, cmds = _kernel_inputs(plants, sc)
+    n = cmds.shape[1]
+    ref_states, ref_outs = _scalar(plants, sc, cmds)
+    taylor, _ = LANES.drive_taylor_table(dt, phase0, omega, *drive)
+    for seg in (7, LANES.SEGMENT_SAMPLES, 0):
+        for groups in (2, 1):
+            y, out = y0.copy(), np.zeros((19, n, K.N_OUT))
+            status = np.full((19, 2), -1, dtype=np.int64)
+            LANES.lanes_batch_kernel(y, 0.0, dt, cmds, taylor, params, plants[0].rtol, scale,
+                                     bound, plants[0].max_steps, out, status, groups, seg)
+            assert_array_equal(status, np.c_[np.zeros(19, int), np.full(19, n)])
+            assert_array_equal(out, ref_outs, err_msg=f"seg {seg}, {groups} blocks")
+            assert_array_equal(y, ref_states, err_msg=f"seg {seg}, {groups} blocks")
+
+
+def test_pick_gives_a_free_lane_the_most_remaining_work():
+    """_pick: plants not started first (queue order), then the ready plant with the most
+    samples left times its own trials per sample; never one in a lane or finished."""
+    pk = np.array([10, 0, 40, 20, 0, 30])
+    spent = np.array([100.0, 0.0, 800.0, 300.0, 0.0, 90.0])
+    st = np.array([0, 1, 0, 0, 0, 0])  # plant 1 is in a lane
+    assert LANES._pick(pk, spent, st, 100) == 4  # the one ready plant not started
+    st[4] = 1
+    # remaining work: (100 - pk) * spent / pk = 900, -, 1200, 1200, -, 210: the first of
+    # the two largest
+    assert LANES._pick(pk, spent, st, 100) == 2
+    st[2] = 2
+    assert LANES._pick(pk, spent, st, 100) == 3
+    st[:] = [1, 2, 1, 2, 1, 2]
+    assert LANES._pick(pk, spent, st, 100) == -1
 
 
 def test_lanes_report_a_failure_like_the_scalar_kernel():
