@@ -55,6 +55,7 @@ from acsr.scenarios import Scenario
 from experiments._common import ExperimentConfig, make_main
 from plants import ResonantEHA
 from plants import _eha_kernel as K
+from plants import _eha_lanes as LANES
 from plants.eha import TYPICAL_MAGNITUDE, simulate_batch
 
 FS = 2000.0
@@ -377,7 +378,7 @@ def run(config: ExperimentConfig) -> dict:
         f"either (it must resolve its phase too); an exponential integrator that propagates "
         f"the piecewise-linear shaft exactly could, but the chamber volumes change with x "
         f"(eq 4.25, 1.1 % at 0.18 mm), so the system is not piecewise LTI. Batch: the lane "
-        f"kernel (plants._eha_lanes, same results bit for bit) integrates 8 plants per "
+        f"kernel (plants._eha_lanes, same results bit for bit) integrates {LANES.NL} plants per "
         f"vector lane block, {simd_gain:.2f}x the scalar kernel on one core "
         f"({batch['lanes_serial']:.0f} against {batch['serial']:.0f} plant-s/s); the blocks "
         f"run one per thread ({lane_scaling:.2f}x on this shared {cores}-core machine; the "

@@ -7,8 +7,8 @@ Why a twin
 ----------
 One plant's integration is a chain of dependent stages: at ~44 ns per right-hand side in
 situ the single-plant speed is bounded near 150-220x real time (``experiments.benchmark``'s
-resolution bound), and a batch on two cores near twice that. Eight independent plants fill
-the vector registers instead: the right-hand side costs ~2 ns per plant when its lanes sit
+resolution bound), and a batch on two cores near twice that. Independent plants fill the
+vector registers instead: the right-hand side costs ~2 ns per plant when its lanes sit
 in one flat array at compile-time offsets (measured; the same code on a 2-D array with
 run-time strides does not vectorise: "too many memory checks needed").
 
@@ -80,8 +80,11 @@ from plants._eha_kernel import (
     _edge_crossing, _pi_factor,
 )
 
-#: plants per lane block (eight doubles: two AVX2 registers, one AVX-512 register)
-NL = 8
+#: plants per lane block: sixteen doubles, four AVX2 registers a row. Measured on the
+#: benchmark batch in interleaved A/B runs: 16 lanes +9-16 % over 8 (each latency-bound
+#: chain -- the PI controller's square roots, the drive's Horner sums -- serves twice the
+#: plants), 32 lanes 6 % slower than 16
+NL = 16
 #: a plant yields its lane at every SEGMENT_SAMPLES-th sample, and the lane goes to the
 #: block's plant with the most remaining work (:func:`_pick`). Plants run at different
 #: costs (32-53 thousand trials for 2 s of the benchmark's batch), so whole plants dealt

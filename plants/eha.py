@@ -1063,7 +1063,7 @@ def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: flo
     commands : np.ndarray | None
         Torque per plant and sample [N m], shape (N, n); None = the scenario's offset.
     backend : {"auto", "lanes", "lanes_serial", "numba", "serial", "joblib"}
-        ``lanes``: the SIMD kernel (:mod:`plants._eha_lanes`: eight plants per vector
+        ``lanes``: the SIMD kernel (:mod:`plants._eha_lanes`: 16 plants per vector
         lane block, one block per thread, lanes shared among the block's plants in
         250-sample segments, longest remaining work first; same results bit for bit) -- enclosed circuit,
         Dormand-Prince 5(4), no energy bookkeeping, plants sharing motor mode, shaft model

@@ -61,9 +61,10 @@ def _check_equal(plants, sc, commands=None, backends=("lanes", "lanes_serial")):
 
 
 def test_lanes_equal_scalar_default_plant_with_refill():
-    """Eleven varied plants (one full lane block plus three lanes refilled from the queue,
-    padding lanes in the parallel split): every output and final state bit-identical."""
-    plants = _varied(11)
+    """Nineteen varied plants (one full lane block plus three lanes refilled from the
+    queue, padding lanes in the parallel split): every output and final state
+    bit-identical."""
+    plants = _varied(LANES.NL + 3)
     outs = _check_equal(plants, Scenario(duration_s=0.1), backends=("auto", "lanes",
                                                                     "lanes_serial"))
     assert np.ptp(outs[:, -1, 0]) > 1.0  # the plants do differ (F_net at the end, N)
@@ -140,30 +141,34 @@ def _kernel_inputs(plants, sc):
 
 
 def test_lanes_failures_mid_run_and_refill_like_the_scalar_kernel():
-    """Two of eleven plants exceed a (tightened) divergence bound mid-run: each stops with
-    the scalar kernel's status, failing sample and state, its lane takes the next plant,
-    and every other plant's outputs and final state stay bit-identical. Run on two lane
-    blocks (11 plants: refill and padding) and on one."""
-    plants = _varied(11)
+    """Two of nineteen plants exceed a (tightened) divergence bound mid-run: each stops
+    with the scalar kernel's status, failing sample and state, its lane takes the next
+    plant, and every other plant's outputs and final state stay bit-identical. Run on two
+    lane blocks (padding), on one (refill), and on two sharing lanes in 3-sample
+    segments."""
+    m_pl = LANES.NL + 3
+    plants = _varied(m_pl)
     sc = Scenario(duration_s=0.05)
     dt, phase0, omega, drive, y0, params, scale, bound, cmds = _kernel_inputs(plants, sc)
     n = cmds.shape[1]
     # the motor angle swings up to ~1 rad within the first ~30 samples
+    late = LANES.NL + 1
     bound[1, K.S_THM] = 0.7  # plant 1 (first block) fails part-way ...
-    bound[9, K.S_THM] = 0.9  # ... and plant 9 (a refill) later
-    ref = [y0.copy(), np.zeros((11, n, K.N_OUT)), np.zeros((11, 2), dtype=np.int64)]
+    bound[late, K.S_THM] = 0.9  # ... and a refill later
+    ref = [y0.copy(), np.zeros((m_pl, n, K.N_OUT)), np.zeros((m_pl, 2), dtype=np.int64)]
     K.batch_kernel_serial(ref[0], 0.0, dt, cmds, phase0, omega, *drive, params, plants[0].rtol,
                           scale, bound, plants[0].max_steps, ref[1], ref[2])
-    assert list(ref[2][[1, 9], 0]) == [2, 2] and 0 < ref[2][1, 1] < n and 0 < ref[2][9, 1] < n
-    assert np.all(np.delete(ref[2][:, 0], [1, 9]) == 0)
+    assert (list(ref[2][[1, late], 0]) == [2, 2] and 0 < ref[2][1, 1] < n
+            and 0 < ref[2][late, 1] < n)
+    assert np.all(np.delete(ref[2][:, 0], [1, late]) == 0)
     taylor, _ = LANES.drive_taylor_table(dt, phase0, omega, *drive)
     for groups, seg in ((2, LANES.SEGMENT_SAMPLES), (1, LANES.SEGMENT_SAMPLES), (2, 3)):
-        got = [y0.copy(), np.zeros((11, n, K.N_OUT)), np.zeros((11, 2), dtype=np.int64)]
+        got = [y0.copy(), np.zeros((m_pl, n, K.N_OUT)), np.zeros((m_pl, 2), dtype=np.int64)]
         LANES.lanes_batch_kernel(got[0], 0.0, dt, cmds, taylor, params, plants[0].rtol, scale,
                                  bound, plants[0].max_steps, got[1], got[2], groups, seg)
         assert_array_equal(got[2], ref[2])
         assert_array_equal(got[0], ref[0])
-        for m in range(11):
+        for m in range(m_pl):
             k = ref[2][m, 1]  # outputs exist for the samples completed before a failure
             assert_array_equal(got[1][m, :k], ref[1][m, :k])
 
@@ -171,9 +176,11 @@ def test_lanes_failures_mid_run_and_refill_like_the_scalar_kernel():
 def test_lanes_shared_in_segments_keep_the_bits():
     """Plants that yield their lane every few samples and resume in another lane, in
     another order, still give the scalar kernel's results bit for bit (each sample
-    interval starts from the state and its carried step size alone): 19 plants on two
-    blocks and on one, 7-sample segments, the default, and whole plants."""
-    plants = _varied(19, seed=5)
+    interval starts from the state and its carried step size alone): more plants than
+    lanes in each of two blocks and in one, 7-sample segments, the default, and whole
+    plants."""
+    m_pl = 2 * LANES.NL + 5
+    plants = _varied(m_pl, seed=5)
     sc = Scenario(duration_s=0.04)
     dt, phase0, omega, drive, y0, params, scale, bound, cmds = _kernel_inputs(plants, sc)
     n = cmds.shape[1]
@@ -181,11 +188,11 @@ def test_lanes_shared_in_segments_keep_the_bits():
     taylor, _ = LANES.drive_taylor_table(dt, phase0, omega, *drive)
     for seg in (7, LANES.SEGMENT_SAMPLES, 0):
         for groups in (2, 1):
-            y, out = y0.copy(), np.zeros((19, n, K.N_OUT))
-            status = np.full((19, 2), -1, dtype=np.int64)
+            y, out = y0.copy(), np.zeros((m_pl, n, K.N_OUT))
+            status = np.full((m_pl, 2), -1, dtype=np.int64)
             LANES.lanes_batch_kernel(y, 0.0, dt, cmds, taylor, params, plants[0].rtol, scale,
                                      bound, plants[0].max_steps, out, status, groups, seg)
-            assert_array_equal(status, np.c_[np.zeros(19, int), np.full(19, n)])
+            assert_array_equal(status, np.c_[np.zeros(m_pl, int), np.full(m_pl, n)])
             assert_array_equal(out, ref_outs, err_msg=f"seg {seg}, {groups} blocks")
             assert_array_equal(y, ref_states, err_msg=f"seg {seg}, {groups} blocks")
 
