@@ -32,11 +32,12 @@ circuit, DOP853, energy accumulators, very fast drives) runs on the scalar kerne
 (:func:`lanes_supported` says which). The loop is compiled for the two state counts the
 scope has (7: torque mode, 8: voltage mode), ~40 s each on first use, then cached.
 
-Scheduling: a block's lanes are shared among its plants in segments of
-:data:`SEGMENT_SAMPLES` samples, the free lane going to the plant with the most remaining
-work by its own record so far (:func:`_pick`); plants differ in cost by up to ~1.6x, and
-whole plants in queue order left a block's last lanes running its slowest plants alone
-(measured on the benchmark batch: +5 % on two threads, same bits).
+Scheduling: the blocks' lanes share one pool of the batch's plants in segments of
+:data:`SEGMENT_SAMPLES` samples, a free lane claiming (atomically) the ready plant with the
+most remaining work by its own record so far (:func:`_pick`). Plants differ in cost by up
+to ~1.6x, and whole plants dealt round-robin left a block's last lanes running its
+slowest plants alone (measured on the benchmark batch: +5 % on two threads with 8 lanes,
+same bits); one pool for all blocks also lets a block on a slower core take fewer plants.
 
 Layout: ``V[row * NL + lane]``, rows ``L_*`` below. The per-lane helpers (``_lane_*``,
 ``_check_lane``) are inlined into the loop (``inline="always"``: a compiled call that
@@ -54,7 +55,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import literally, njit, prange
+from numba import literally, njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from plants._components import (
     _FAST,
@@ -699,14 +702,64 @@ def _lane_load(V, l, m, y0, params, scale, bound):
     V[L_DONE * NL + l] = 0.0
 
 
+@intrinsic
+def _atomic_cas(typingctx, arr, idx, expected, new):
+    """``arr[idx] = new`` if ``arr[idx] == expected``, in one atomic step (int64 1-D
+    array; sequentially consistent); True if it swapped."""
+    if not (isinstance(arr, types.Array) and arr.dtype == types.int64 and arr.ndim == 1):
+        return None
+    sig = types.boolean(arr, idx, expected, new)
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty, ety, nty = signature.args
+        a, i, e, nv = args
+        ary = context.make_array(aryty)(context, builder, a)
+        i = context.cast(builder, i, idxty, types.intp)
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i])
+        e = context.cast(builder, e, ety, types.int64)
+        nv = context.cast(builder, nv, nty, types.int64)
+        return builder.extract_value(builder.cmpxchg(ptr, e, nv, "seq_cst", "seq_cst"), 1)
+
+    return sig, codegen
+
+
+@intrinsic
+def _atomic_add(typingctx, arr, idx, val):
+    """``arr[idx] += val`` in one atomic step (int64 1-D array; sequentially consistent,
+    so the stores before it are seen before it); returns the old value."""
+    if not (isinstance(arr, types.Array) and arr.dtype == types.int64 and arr.ndim == 1):
+        return None
+    sig = types.int64(arr, idx, val)
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty, vty = signature.args
+        a, i, v = args
+        ary = context.make_array(aryty)(context, builder, a)
+        i = context.cast(builder, i, idxty, types.intp)
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i])
+        v = context.cast(builder, v, vty, types.int64)
+        return builder.atomic_rmw("add", ptr, v, "seq_cst")
+
+    return sig, codegen
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _pool(m):
+    """The plants' shared bookkeeping (see :func:`_block_run`), allocated outside the
+    ``prange`` (an allocation in a parallel function becomes a parfor of its own, which
+    the blocks' atomic updates did not reach: measured)."""
+    return (np.zeros(m, dtype=np.int64), np.zeros(m), np.zeros(m, dtype=np.int64),
+            np.full(1, m, dtype=np.int64))
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _pick(pk, spent, st, n_samples):
-    """The plant a free lane takes next (index into the block's queue, -1: none ready):
-    a plant not started yet (queue order), else the ready one with the most remaining work
-    by its own record -- samples left times the lane trials it has spent per sample so far
-    (longest remaining work first: the block's plants finish together instead of leaving
-    a few lanes running the slowest ones alone). ``pk``: next sample of each plant;
-    ``spent``: its trials; ``st``: 0 ready, 1 in a lane, 2 finished or failed."""
+    """The plant a free lane takes next (-1: none ready): a plant not started yet (batch
+    order), else the ready one with the most remaining work by its own record -- samples
+    left times the lane trials it has spent per sample so far (longest remaining work
+    first: the plants finish together instead of leaving a few lanes running the slowest
+    ones alone). ``pk``: next sample of each plant; ``spent``: its trials; ``st``: 0 ready,
+    1 in a lane, 2 finished or failed. The caller claims the plant (``_atomic_cas``)."""
     best = -1
     best_est = -1.0
     for i in range(pk.shape[0]):
@@ -720,34 +773,36 @@ def _pick(pk, spent, st, n_samples):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _block_run(queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
-               outputs, status, seg):
-    """One lane block through the plants of ``queue`` (indices into the batch). A lane
+def _block_run(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
+               outputs, status, seg, pk, spent, st, ready):
+    """One lane block through the batch's plants, shared with the other blocks: a lane
     whose plant is finished, or has reached a multiple of ``seg`` samples (0: never),
-    takes the plant :func:`_pick` names, so that no lane idles while plants are left and
-    the block's last lanes are not left with its slowest plants. Each sample interval
-    starts from the state (with its carried step size) alone, so a plant's results do not
-    depend on when or in which lane it runs."""
+    takes the plant :func:`_pick` names from the pool ``pk, spent, st, ready`` (next
+    sample, trials spent and state of each plant, plants ready; :func:`_pool`), claimed
+    atomically, so that no lane idles while plants are left, the last lanes are not left
+    with the slowest plants, and a block on a slower core takes fewer plants. Each sample
+    interval starts from the state (with its carried step size) alone, so a plant's
+    results do not depend on when, in which block or in which lane it runs."""
     V = np.zeros(N_LROWS * NL)
     plant = np.empty(NL, dtype=np.int64)
     for l in range(NL):  # every lane free; computed on valid numbers until it takes a plant
         plant[l] = -1
-        _lane_load(V, l, queue[0], y0, params, scale, bound)
+        _lane_load(V, l, 0, y0, params, scale, bound)
         V[L_DONE * NL + l] = 1.0
-    volt = params[queue[0], P_VOLTAGE] > 0.5
+    volt = params[0, P_VOLTAGE] > 0.5
     # the hot loop specialised on the motor mode, i.e. the state count (compile-time
     # literals: constant trip counts and offsets for the vectoriser)
     if volt:
-        _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                     bound, max_steps, outputs, status, seg, 8, 8, True)
+        _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
+                     max_steps, outputs, status, seg, pk, spent, st, ready, 8, 8, True)
     else:
-        _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                     bound, max_steps, outputs, status, seg, 7, 7, False)
+        _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
+                     max_steps, outputs, status, seg, pk, spent, st, ready, 7, 7, False)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, scale,
-                 bound, max_steps, outputs, status, seg, n, n_err, volt):
+def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
+                 max_steps, outputs, status, seg, pk, spent, st, ready, n, n_err, volt):
     """The Dormand-Prince loop of a lane block: each lane follows ``_dp5_rows`` exactly
     (same trial steps, kink cuts, rejections, PI control, sample-interval ends); the
     arithmetic over the lanes runs in vectorised loops, only the rare branches (kink
@@ -756,7 +811,7 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
     literally(n_err)  # min(n, N_ERR)
     literally(volt)
     n_samples = commands.shape[1]
-    p0 = params[queue[0]]
+    p0 = params[0]
     rigid = p0[P_RIGID] > 0.5
     locate = p0[P_METHOD] < 0.5
     n_act = _n_error_states(n_err, False, volt)
@@ -766,17 +821,16 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
     max_st = float(max_steps)
     start = np.zeros(NL, dtype=np.bool_)
     if n_samples == 0:  # nothing to integrate: every plant ok at sample 0
-        for i in range(queue.shape[0]):
-            status[queue[i], 0] = 0
-            status[queue[i], 1] = 0
+        for i in range(y0.shape[0]):
+            status[i, 0] = 0
+            status[i, 1] = 0
         return
-    n_q = queue.shape[0]
-    pk = np.zeros(n_q, dtype=np.int64)  # next sample of each plant of the queue
-    spent = np.zeros(n_q)  # lane trials each plant has taken
-    st = np.zeros(n_q, dtype=np.int64)  # 0 ready, 1 in a lane, 2 finished or failed
-    lane_q = np.full(NL, -1, dtype=np.int64)  # queue index of each lane's plant
+    lane_q = np.full(NL, -1, dtype=np.int64)  # the plant in each lane
     parked = np.zeros(NL, dtype=np.bool_)  # the lane's plant yielded it at a segment end
-    n_ready = n_q  # plants with st == 0
+    # trials of the lane's plant since it took the lane: added to the pool's record at the
+    # release, not per trial (the blocks writing the pool's cache lines every trial cost
+    # 7 %: measured)
+    trials = np.zeros(NL)
     while True:
         # -- free lanes take the next plant, derivative at the start of new intervals ------
         any_start = False
@@ -786,25 +840,31 @@ def _block_steps(V, plant, queue, y0, t0, dt, commands, taylor, params, rtol, sc
                 _lane_stop(V, l, plant[l], 4, kidx[l], y0, status)
             if V[L_DONE * NL + l] > 0.5 and lane_q[l] >= 0:  # release the lane's plant
                 i = lane_q[l]
-                pk[i] = kidx[l]
-                st[i] = 0 if parked[l] else 2
-                n_ready += 1 if parked[l] else 0
+                pk[i] = kidx[l]  # (y0[i] written at the stop / segment end)
+                spent[i] += trials[l]
+                trials[l] = 0.0
+                if parked[l]:
+                    _atomic_add(st, i, -1)  # 1 -> 0: ready again, after its state
+                    _atomic_add(ready, 0, 1)
+                else:
+                    _atomic_add(st, i, 1)  # 1 -> 2: finished or failed
                 parked[l] = False
                 lane_q[l] = -1
-            if V[L_DONE * NL + l] > 0.5 and n_ready > 0:
+            if V[L_DONE * NL + l] > 0.5 and ready[0] > 0:
                 i = _pick(pk, spent, st, n_samples)
+                while i >= 0 and not _atomic_cas(st, i, 0, 1):  # another block was first
+                    i = _pick(pk, spent, st, n_samples)
                 if i >= 0:
-                    st[i] = 1
-                    n_ready -= 1
+                    _atomic_add(ready, 0, -1)
                     lane_q[l] = i
-                    plant[l] = queue[i]
+                    plant[l] = i
                     _lane_load(V, l, plant[l], y0, params, scale, bound)
                     kidx[l] = pk[i]
                     _lane_start(V, l, plant[l], pk[i], t0, dt, commands, taylor, not volt)
                     start[l] = True
             if V[L_DONE * NL + l] < 0.5:
                 active += 1
-                spent[lane_q[l]] += 1.0
+                trials[l] += 1.0
                 if start[l]:
                     any_start = True
         if active == 0:
@@ -929,17 +989,17 @@ def drive_taylor_table(dt, phase0, omega, orders, amplitudes, phases):
 def lanes_batch_kernel(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
                        outputs, status, n_groups, seg=SEGMENT_SAMPLES):
     """:func:`plants._eha_kernel.batch_kernel` on lane blocks of :data:`NL` plants: the
-    plants are dealt round-robin to ``n_groups`` lane blocks (one per thread is best), the
-    blocks run in parallel (numba ``prange``), each sharing its lanes among its plants
-    (:func:`_block_run`; ``seg``: samples a plant keeps a lane, 0 = to its end).
+    ``n_groups`` lane blocks (one per thread is best) run in parallel (numba ``prange``),
+    their lanes taking the plants from one shared pool (:func:`_block_run`; ``seg``:
+    samples a plant keeps a lane, 0 = to its end).
     Same results bit for bit. ``taylor`` from :func:`drive_taylor_table`; the caller
     checks :func:`lanes_supported` first."""
     m = y0.shape[0]
     g = max(1, min(n_groups, (m + NL - 1) // NL))  # no block with fewer than NL plants
+    pk, spent, st, ready = _pool(m)
     for b in prange(g):
-        queue = np.arange(b, m, g)
-        _block_run(queue, y0, t0, dt, commands, taylor, params, rtol, scale, bound,
-                   max_steps, outputs, status, seg)
+        _block_run(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
+                   outputs, status, seg, pk, spent, st, ready)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -947,5 +1007,6 @@ def lanes_batch_kernel_serial(y0, t0, dt, commands, taylor, params, rtol, scale,
                               max_steps, outputs, status, seg=SEGMENT_SAMPLES):
     """Serial twin of :func:`lanes_batch_kernel`: one lane block through all plants (one
     core: the SIMD gain alone)."""
-    _block_run(np.arange(y0.shape[0]), y0, t0, dt, commands, taylor, params, rtol, scale,
-               bound, max_steps, outputs, status, seg)
+    pk, spent, st, ready = _pool(y0.shape[0])
+    _block_run(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps, outputs,
+               status, seg, pk, spent, st, ready)

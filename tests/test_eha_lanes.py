@@ -198,7 +198,7 @@ def test_lanes_shared_in_segments_keep_the_bits():
 
 
 def test_pick_gives_a_free_lane_the_most_remaining_work():
-    """_pick: plants not started first (queue order), then the ready plant with the most
+    """_pick: plants not started first (batch order), then the ready plant with the most
     samples left times its own trials per sample; never one in a lane or finished."""
     pk = np.array([10, 0, 40, 20, 0, 30])
     spent = np.array([100.0, 0.0, 800.0, 300.0, 0.0, 90.0])
