@@ -1072,7 +1072,7 @@ def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: flo
         call with ``prange`` over the plants (all cores); ``serial``: the scalar kernel on
         one core; ``joblib``: ``n_jobs`` worker processes each running a serial compiled
         call on a share of the plants; ``auto`` (default): ``lanes`` where it applies and
-        the batch fills more than one lane block, else ``numba``.
+        the batch fills at least three quarters of a lane block, else ``numba``.
     n_jobs : int
         Workers for ``joblib``.
 
@@ -1125,8 +1125,11 @@ def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: flo
     if backend in ("auto", "lanes", "lanes_serial"):
         taylor, low = LANES.drive_taylor_table(dt, phase0, omega, orders, amps, phases)
         why = LANES.lanes_supported(params, np.array([low]))
-        if not why and backend == "auto" and m <= LANES.NL:
-            why = "a batch no larger than one lane block runs faster on the scalar prange"
+        if not why and backend == "auto" and 4 * m < 3 * LANES.NL:
+            # measured (2 s, 2 cores): 10 plants 325 (lanes) vs 358 (numba) plant-s/s,
+            # 12 plants 379 vs 346
+            why = ("a batch filling less than three quarters of a lane block runs faster "
+                   "on the scalar prange")
         if why and backend != "auto":
             raise ValueError(f"backend = {backend!r} cannot run this batch: {why}")
         if not why:
