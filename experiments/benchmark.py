@@ -3,10 +3,11 @@
 Wall-clock figures (time.perf_counter, best of repeats) vary with the load of the
 shared 2-core machine, and its speed drifts over seconds: the headline plant is timed in
 three rounds of 15 (2 with ``--quick``) spread over the run
-(``plant_realtime_factor_rounds``; the best is the figure), every batch backend in two
-passes of 3. The load-independent counts (steps, rejected steps, kink cuts and rhs
-evaluations per simulated second, from ``plants._eha_kernel.advance_many_counted``) are
-reported beside them, with the in-situ cost per rhs evaluation.
+(``plant_realtime_factor_rounds``; the best is the figure), every batch backend in three
+passes of 3 (two after the tolerance sweep, one at the end). The load-independent counts
+(steps, rejected steps, kink cuts and rhs evaluations per simulated second, from
+``plants._eha_kernel.advance_many_counted``) are reported beside them, with the in-situ
+cost per rhs evaluation.
 
 * ``plant_realtime_factor``: 2 s of the proof-of-concept plant (Table 5.2, all
   nonlinearities, default scenario: 0.18 mm at 20 Hz with harmonics, -1 N m) through
@@ -21,7 +22,7 @@ reported beside them, with the in-situ cost per rhs evaluation.
 * ``batch_plant_seconds_per_second``: 64 plants with different bulk moduli and strut
   stiffnesses, 2 s each, plant-seconds per wall second, best backend (the SIMD lane
   kernel of :mod:`plants._eha_lanes` on all cores and on one, the scalar kernel with numba
-  ``prange`` and serial, joblib with 2 workers; each reported, best of 2 x 3 each)
+  ``prange`` and serial, joblib with 2 workers; each reported, best of 3 x 3 each)
   (target >= 1000).
 * ``closed_loop_realtime_factor``: ``acsr.loop.simulate`` with a Python controller
   (a sinusoid generator in Python) at 2 kHz (target >= 20).
@@ -287,11 +288,16 @@ def run(config: ExperimentConfig) -> dict:
     backends = ("lanes", "lanes_serial", "numba", "serial", "joblib")
     for backend in backends:
         simulate_batch(plants[:2], Scenario(duration_s=0.01), backend=backend)  # warm up
-    for _ in range(2):  # two passes over the backends: each one's best of 3 + 3, spread
+
+    def batch_pass() -> None:
+        """One pass over the backends, each one's best of 3 kept if it beats its earlier
+        passes' (three passes spread over the run, like the headline plant's rounds)."""
         for backend in backends:
             w = _best(lambda: simulate_batch(plants, bsc, backend=backend), 3)
             batch[backend] = max(batch.get(backend, 0.0), n_batch * b_dur / w)
-    best_backend = max(batch, key=batch.get)
+
+    batch_pass()
+    batch_pass()
     wall_rounds.append(_best(go, repeats))
     wall = min(wall_rounds)
     ns_per_rhs = wall / (work["rhs_per_s"] * dur) * 1e9
@@ -310,6 +316,8 @@ def run(config: ExperimentConfig) -> dict:
         w = _best(lambda: simulate(plant, _PythonSine(), csc, sample_rate_hz=FS), 1)
         closed = csc.duration_s / w
         closed_note = "acsr.loop.simulate, Python sinusoid controller, 2 kHz"
+    batch_pass()  # the batch's third pass, after the closed loop
+    best_backend = max(batch, key=batch.get)
 
     targets = {"plant_realtime_factor": 150.0, "plant_relative_error": 1e-4,
                "batch_plant_seconds_per_second": 1000.0, "closed_loop_realtime_factor": 20.0}
