@@ -89,11 +89,11 @@ from plants._eha_kernel import (
 #: plants), 32 lanes 6 % slower than 16
 NL = 16
 #: a plant yields its lane at every SEGMENT_SAMPLES-th sample, and the lane goes to the
-#: block's plant with the most remaining work (:func:`_pick`). Plants run at different
-#: costs (32-53 thousand trials for 2 s of the benchmark's batch), so whole plants dealt
-#: in queue order left the last lanes of a block running alone: a simulation of the
-#: benchmark batch's measured trial counts gives a lane efficiency of 0.93 that way, 0.98
-#: with 250-sample segments (0.125 s at 2 kHz; 100 gives the same)
+#: ready plant with the most remaining work (:func:`_pick`). Plants run at different costs
+#: (32-53 thousand trials for 2 s of the benchmark's batch), so whole plants dealt in
+#: queue order left a block's last lanes running alone: a simulation of the benchmark
+#: batch's measured trial counts on two blocks gives a lane efficiency of 0.93 (8 lanes) or
+#: 0.88 (16) that way, 0.98 with 250-sample segments (0.125 s at 2 kHz; 100 the same)
 SEGMENT_SAMPLES = 250
 N_DRIVE = DRIVE_MAX_DEGREE + 1
 
@@ -784,7 +784,7 @@ def _block_run(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_ste
     interval starts from the state (with its carried step size) alone, so a plant's
     results do not depend on when, in which block or in which lane it runs."""
     V = np.zeros(N_LROWS * NL)
-    plant = np.empty(NL, dtype=np.int64)
+    plant = np.empty(NL, dtype=np.int64)  # the plant in each lane, -1: none
     for l in range(NL):  # every lane free; computed on valid numbers until it takes a plant
         plant[l] = -1
         _lane_load(V, l, 0, y0, params, scale, bound)
@@ -825,7 +825,6 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
             status[i, 0] = 0
             status[i, 1] = 0
         return
-    lane_q = np.full(NL, -1, dtype=np.int64)  # the plant in each lane
     parked = np.zeros(NL, dtype=np.bool_)  # the lane's plant yielded it at a segment end
     # trials of the lane's plant since it took the lane: added to the pool's record at the
     # release, not per trial (the blocks writing the pool's cache lines every trial cost
@@ -838,8 +837,8 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
         for l in range(NL):
             if V[L_DONE * NL + l] < 0.5 and V[L_STEPS * NL + l] >= max_st:
                 _lane_stop(V, l, plant[l], 4, kidx[l], y0, status)
-            if V[L_DONE * NL + l] > 0.5 and lane_q[l] >= 0:  # release the lane's plant
-                i = lane_q[l]
+            if V[L_DONE * NL + l] > 0.5 and plant[l] >= 0:  # release the lane's plant
+                i = plant[l]
                 pk[i] = kidx[l]  # (y0[i] written at the stop / segment end)
                 spent[i] += trials[l]
                 trials[l] = 0.0
@@ -849,18 +848,17 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
                 else:
                     _atomic_add(st, i, 1)  # 1 -> 2: finished or failed
                 parked[l] = False
-                lane_q[l] = -1
+                plant[l] = -1
             if V[L_DONE * NL + l] > 0.5 and ready[0] > 0:
                 i = _pick(pk, spent, st, n_samples)
                 while i >= 0 and not _atomic_cas(st, i, 0, 1):  # another block was first
                     i = _pick(pk, spent, st, n_samples)
                 if i >= 0:
                     _atomic_add(ready, 0, -1)
-                    lane_q[l] = i
                     plant[l] = i
-                    _lane_load(V, l, plant[l], y0, params, scale, bound)
+                    _lane_load(V, l, i, y0, params, scale, bound)
                     kidx[l] = pk[i]
-                    _lane_start(V, l, plant[l], pk[i], t0, dt, commands, taylor, not volt)
+                    _lane_start(V, l, i, pk[i], t0, dt, commands, taylor, not volt)
                     start[l] = True
             if V[L_DONE * NL + l] < 0.5:
                 active += 1
