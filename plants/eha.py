@@ -1064,10 +1064,10 @@ def simulate_batch(plants: list[ResonantEHA], scenario: Any, sample_rate_hz: flo
         Torque per plant and sample [N m], shape (N, n); None = the scenario's offset.
     backend : {"auto", "lanes", "lanes_serial", "numba", "serial", "joblib"}
         ``lanes``: the SIMD kernel (:mod:`plants._eha_lanes`: 16 plants per vector
-        lane block, one block per thread, lanes shared among the block's plants in
-        250-sample segments, longest remaining work first; same results bit for bit) -- enclosed circuit,
-        Dormand-Prince 5(4), no energy bookkeeping, plants sharing motor mode, shaft model
-        and kink location;
+        lane block, one block per thread, the blocks' lanes sharing one pool of the
+        plants in 250-sample segments, longest remaining work first; same results bit
+        for bit) -- enclosed circuit, Dormand-Prince 5(4), no energy bookkeeping, plants
+        sharing motor mode, shaft model and kink location;
         ``lanes_serial``: the same on one core; ``numba``: the scalar kernel, one compiled
         call with ``prange`` over the plants (all cores); ``serial``: the scalar kernel on
         one core; ``joblib``: ``n_jobs`` worker processes each running a serial compiled
