@@ -117,7 +117,7 @@ L_IREF = L_CMD + 1             # command / K_t [A]
 L_H = L_IREF + 1               # trial step [s]
 L_T = L_H + 1                  # L_T + k: i, p_elec, e, t_sh, t_pump, w_p, F_net, Q_1f of
                                # the last step-end rhs (read by _lane_outputs)
-L_ERR = L_T + 8               # error norm
+L_ERR = L_T + 8               # error norm (its sum of squares before _error_norms)
 L_FAC = L_ERR + 1              # PI growth factor if accepted (_pi_factor)
 L_Q32 = L_FAC + 1              # remembered error of the PI controller, 1/32 power
 L_Q128 = L_Q32 + 1             # ... and 1/128 power
@@ -201,7 +201,7 @@ def _lane_state(V, l, ry, j, s):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _rhs_block(V, ry, rdy, rx, volt, rigid, keep, s):
+def _rhs_block(V, ry, rdy, rx, volt, rigid, keep, s, rtol):
     """:func:`plants._eha_kernel._rhs_rows` for the enclosed circuit on all lanes: the
     state of rows ``ry`` (``s`` = 0; else unused) or of stage ``s`` = 2..7, summed in place from the
     stage derivatives (:func:`_stage_value`; the step end, s = 7, is also stored in rows
@@ -209,8 +209,9 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, keep, s):
     separate pass that stores and reloads it: +3.6 % best, +4.5 % median in interleaved
     A/B runs, same bits), derivative rows ``rdy``, drive evaluation ``rx`` (rows
     ``L_X + rx``, ``L_XD + rx``); the intermediates (rows L_T, read by
-    :func:`_lane_outputs`) only when ``keep`` (the step-end evaluation); no energy
-    bookkeeping (scalar kernel only).
+    :func:`_lane_outputs`) and the error norm's sum of squares (row L_ERR, finished by
+    :func:`_error_norms`) only when ``keep`` (the step-end evaluation, with ``rtol``); no
+    energy bookkeeping (scalar kernel only).
     Compiled once per call site with the rows as literals (``numba.literally``): with
     constant offsets LLVM can tell the streams apart and vectorises the lane loops
     (inlined or with run-time rows it does not: measured 2.6 vs ~8 ns per lane)."""
@@ -331,6 +332,25 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, keep, s):
         V[(L_T + 5) * NL + l] = wp
         V[(L_T + 6) * NL + l] = f_net
         V[(L_T + 7) * NL + l] = q1f
+        # the error norm's sum of squares over the scalar kernel's states (the enclosed
+        # circuit has no check-valve states, the winding current only in voltage mode),
+        # in its order: here, where the step end's derivative has just been computed,
+        # rather than in a pass of its own (+2.6 % best, +2.4 % median, same bits)
+        h = V[L_H * NL + l]
+        acc = 0.0
+        for j in range(8 if volt else 7):
+            e = h * (E1 * V[(L_K1 + j) * NL + l] + E3 * V[(L_K3 + j) * NL + l]
+                     + E4 * V[(L_K4 + j) * NL + l] + E5 * V[(L_K5 + j) * NL + l]
+                     + E6 * V[(L_K6 + j) * NL + l] + E7 * V[(L_K7 + j) * NL + l])
+            if j == S_THM or j == S_THP:
+                w = rtol * V[(L_SC + j) * NL + l]
+            else:
+                a = abs(V[(L_Y + j) * NL + l])
+                b = abs(V[(L_YN + j) * NL + l])
+                w = rtol * (V[(L_SC + j) * NL + l] + (b if b > a else a))  # max(a, b)
+            r = e / w
+            acc += r * r
+        V[L_ERR * NL + l] = acc
 
 
 
@@ -489,29 +509,13 @@ def _kink_candidates(V, rigid):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _error_norms(V, n_e, n_act, rtol):
-    """Rows L_ERR (the scalar kernel's RMS error norm over the first ``n_e`` states --
-    the enclosed circuit has no check-valve states and the winding current only in
-    voltage mode -- summed in the same order) and L_FAC
-    (:func:`plants._eha_kernel._pi_factor` with the lane's remembered error; rows
-    L_Q32N, L_Q128N what to remember if accepted)."""
-    literally(n_e)
+def _error_norms(V, n_act):
+    """Rows L_ERR (the scalar kernel's RMS error norm, from the sum of squares the
+    step-end :func:`_rhs_block` left there) and L_FAC (:func:`plants._eha_kernel._pi_factor`
+    with the lane's remembered error; rows L_Q32N, L_Q128N what to remember if
+    accepted)."""
     for l in range(NL):
-        h = V[L_H * NL + l]
-        acc = 0.0
-        for j in range(n_e):
-            e = h * (E1 * V[(L_K1 + j) * NL + l] + E3 * V[(L_K3 + j) * NL + l]
-                     + E4 * V[(L_K4 + j) * NL + l] + E5 * V[(L_K5 + j) * NL + l]
-                     + E6 * V[(L_K6 + j) * NL + l] + E7 * V[(L_K7 + j) * NL + l])
-            if j == S_THM or j == S_THP:
-                w = rtol * V[(L_SC + j) * NL + l]
-            else:
-                a = abs(V[(L_Y + j) * NL + l])
-                b = abs(V[(L_YN + j) * NL + l])
-                w = rtol * (V[(L_SC + j) * NL + l] + (b if b > a else a))  # max(a, b)
-            r = e / w
-            acc += r * r
-        err = math.sqrt(acc / n_act)
+        err = math.sqrt(V[L_ERR * NL + l] / n_act)
         V[L_ERR * NL + l] = err
         fac, q32, q128 = _pi_factor(err, V[L_Q32 * NL + l], V[L_Q128 * NL + l])
         V[L_FAC * NL + l] = fac
@@ -877,7 +881,7 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
             for l in range(NL):
                 V[L_U * NL + l] = -half
             _drive_eval(V, dpad, False)
-            _rhs_block(V, L_Y, L_K0, 0, volt, rigid, False, 0)
+            _rhs_block(V, L_Y, L_K0, 0, volt, rigid, False, 0, rtol)
             for l in range(NL):
                 if start[l]:
                     start[l] = False
@@ -886,16 +890,13 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
         # -- the trial steps, six stages and error norms, all lanes at once ----------------
         _trials(V, half)
         _drive_eval(V, dpad, True)
-        _rhs_block(V, L_Y, L_K2, 1, volt, rigid, False, 2)
-        _rhs_block(V, L_Y, L_K3, 2, volt, rigid, False, 3)
-        _rhs_block(V, L_Y, L_K4, 3, volt, rigid, False, 4)
-        _rhs_block(V, L_Y, L_K5, 4, volt, rigid, False, 5)
-        _rhs_block(V, L_Y, L_K6, 5, volt, rigid, False, 6)
-        _rhs_block(V, L_Y, L_K7, 5, volt, rigid, True, 7)
-        if volt:  # the error norm's states: 0 .. 7 with the winding current, else 0 .. 6
-            _error_norms(V, 8, n_act, rtol)
-        else:
-            _error_norms(V, 7, n_act, rtol)
+        _rhs_block(V, L_Y, L_K2, 1, volt, rigid, False, 2, rtol)
+        _rhs_block(V, L_Y, L_K3, 2, volt, rigid, False, 3, rtol)
+        _rhs_block(V, L_Y, L_K4, 3, volt, rigid, False, 4, rtol)
+        _rhs_block(V, L_Y, L_K5, 4, volt, rigid, False, 5, rtol)
+        _rhs_block(V, L_Y, L_K6, 5, volt, rigid, False, 6, rtol)
+        _rhs_block(V, L_Y, L_K7, 5, volt, rigid, True, 7, rtol)
+        _error_norms(V, n_act)
         # -- kink location: a trial that crosses a kink is abandoned, redone to end on it --
         for l in range(NL):
             V[L_SKIP * NL + l] = 0.0
