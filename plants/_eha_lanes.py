@@ -189,11 +189,12 @@ def _stage_value(V, l, j, s):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
-def _lane_state(V, l, ry, j, s):
-    """State ``j`` of lane ``l``: row ``ry`` (s = 0) or stage ``s`` (:func:`_stage_value`,
-    stored in row L_YN when s = 7, the step end the error norm and the checks read)."""
+def _lane_state(V, l, j, s):
+    """State ``j`` of lane ``l``: the step start (rows L_Y, s = 0) or stage ``s``
+    (:func:`_stage_value`, stored in rows L_YN when s = 7: the step end that the error
+    norm and the checks read)."""
     if s == 0:
-        return V[(ry + j) * NL + l]
+        return V[(L_Y + j) * NL + l]
     v = _stage_value(V, l, j, s)
     if s == 7:
         V[(L_YN + j) * NL + l] = v
@@ -201,21 +202,20 @@ def _lane_state(V, l, ry, j, s):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _rhs_block(V, ry, rdy, rx, volt, rigid, keep, s, rtol):
-    """:func:`plants._eha_kernel._rhs_rows` for the enclosed circuit on all lanes: the
-    state of rows ``ry`` (``s`` = 0; else unused) or of stage ``s`` = 2..7, summed in place from the
-    stage derivatives (:func:`_stage_value`; the step end, s = 7, is also stored in rows
-    L_YN; computing the stage state in the right-hand side's own loops instead of a
-    separate pass that stores and reloads it: +3.6 % best, +4.5 % median in interleaved
-    A/B runs, same bits), derivative rows ``rdy``, drive evaluation ``rx`` (rows
-    ``L_X + rx``, ``L_XD + rx``); the intermediates (rows L_T, read by
+def _rhs_block(V, rdy, rx, volt, rigid, keep, s, rtol):
+    """:func:`plants._eha_kernel._rhs_rows` for the enclosed circuit on all lanes, at the
+    step start (``s`` = 0, rows L_Y) or at stage ``s`` = 2..7, whose state is summed in
+    place from the stage derivatives (:func:`_stage_value`; the step end, s = 7, is also
+    stored in rows L_YN). Summing the stage state in the right-hand side's own loops
+    instead of in a pass that stores it for them to reload: +3.6 % best, +4.5 % median in
+    interleaved A/B runs, same bits. Derivative rows ``rdy``, drive evaluation ``rx``
+    (rows ``L_X + rx``, ``L_XD + rx``); the intermediates (rows L_T, read by
     :func:`_lane_outputs`) and the error norm's sum of squares (row L_ERR, finished by
     :func:`_error_norms`) only when ``keep`` (the step-end evaluation, with ``rtol``); no
     energy bookkeeping (scalar kernel only).
     Compiled once per call site with the rows as literals (``numba.literally``): with
     constant offsets LLVM can tell the streams apart and vectorises the lane loops
     (inlined or with run-time rows it does not: measured 2.6 vs ~8 ns per lane)."""
-    literally(ry)
     literally(rdy)
     literally(rx)
     literally(keep)
@@ -226,9 +226,9 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, keep, s, rtol):
     for l in range(NL):
         pv = V[(L_P + P_PV) * NL + l]
         pw = V[(L_P + P_PW) * NL + l]
-        s1 = _lane_state(V, l, ry, S_S1, s)
-        s2 = _lane_state(V, l, ry, S_S2, s)
-        sac = _lane_state(V, l, ry, S_SAC, s)
+        s1 = _lane_state(V, l, S_S1, s)
+        s2 = _lane_state(V, l, S_S2, s)
+        sac = _lane_state(V, l, S_SAC, s)
         V[L_PR * NL + l] = s1  # the raw values, floored below where needed
         V[(L_PR + 1) * NL + l] = s2
         V[(L_PR + 2) * NL + l] = sac
@@ -253,12 +253,12 @@ def _rhs_block(V, ry, rdy, rx, volt, rigid, keep, s, rtol):
         dp = p1 - p2
         # -- motor, eq 4.16-4.18 ---------------------------------------------------------
         kt = V[(L_P + P_KT) * NL + l]
-        wm = _lane_state(V, l, ry, S_WM, s)
-        thm = _lane_state(V, l, ry, S_THM, s) if (s == 7 or not rigid) else 0.0
-        thp = _lane_state(V, l, ry, S_THP, s) if (s == 7 or not rigid) else 0.0
-        wp_y = _lane_state(V, l, ry, S_WP, s) if (s == 7 or not rigid) else 0.0
+        wm = _lane_state(V, l, S_WM, s)
+        thm = _lane_state(V, l, S_THM, s) if (s == 7 or not rigid) else 0.0
+        thp = _lane_state(V, l, S_THP, s) if (s == 7 or not rigid) else 0.0
+        wp_y = _lane_state(V, l, S_WP, s) if (s == 7 or not rigid) else 0.0
         if volt:
-            i = _lane_state(V, l, ry, S_I, s)
+            i = _lane_state(V, l, S_I, s)
             i_ref = V[L_IREF * NL + l]  # command / kt, once per interval (_lane_start)
             e = (V[(L_P + P_R) * NL + l] * i_ref - V[(L_P + P_KC) * NL + l] * wm
                  + V[(L_P + P_KP) * NL + l] * (i_ref - i))
@@ -881,7 +881,7 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
             for l in range(NL):
                 V[L_U * NL + l] = -half
             _drive_eval(V, dpad, False)
-            _rhs_block(V, L_Y, L_K0, 0, volt, rigid, False, 0, rtol)
+            _rhs_block(V, L_K0, 0, volt, rigid, False, 0, rtol)
             for l in range(NL):
                 if start[l]:
                     start[l] = False
@@ -890,12 +890,12 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
         # -- the trial steps, six stages and error norms, all lanes at once ----------------
         _trials(V, half)
         _drive_eval(V, dpad, True)
-        _rhs_block(V, L_Y, L_K2, 1, volt, rigid, False, 2, rtol)
-        _rhs_block(V, L_Y, L_K3, 2, volt, rigid, False, 3, rtol)
-        _rhs_block(V, L_Y, L_K4, 3, volt, rigid, False, 4, rtol)
-        _rhs_block(V, L_Y, L_K5, 4, volt, rigid, False, 5, rtol)
-        _rhs_block(V, L_Y, L_K6, 5, volt, rigid, False, 6, rtol)
-        _rhs_block(V, L_Y, L_K7, 5, volt, rigid, True, 7, rtol)
+        _rhs_block(V, L_K2, 1, volt, rigid, False, 2, rtol)
+        _rhs_block(V, L_K3, 2, volt, rigid, False, 3, rtol)
+        _rhs_block(V, L_K4, 3, volt, rigid, False, 4, rtol)
+        _rhs_block(V, L_K5, 4, volt, rigid, False, 5, rtol)
+        _rhs_block(V, L_K6, 5, volt, rigid, False, 6, rtol)
+        _rhs_block(V, L_K7, 5, volt, rigid, True, 7, rtol)
         _error_norms(V, n_act)
         # -- kink location: a trial that crosses a kink is abandoned, redone to end on it --
         for l in range(NL):
