@@ -30,7 +30,8 @@ voltage mode, split or rigid shaft, drives slow enough for the per-interval Tayl
 polynomial (``_drive_degree >= 0``), no energy bookkeeping; everything else (refeeding
 circuit, DOP853, energy accumulators, very fast drives) runs on the scalar kernel
 (:func:`lanes_supported` says which). The loop is compiled for the two state counts the
-scope has (7: torque mode, 8: voltage mode), ~40 s each on first use, then cached.
+scope has (7: torque mode, 8: voltage mode), ~100 s each on first use here (16 lanes,
+seven right-hand-side specialisations), then cached.
 
 Scheduling: the blocks' lanes share one pool of the batch's plants in segments of
 :data:`SEGMENT_SAMPLES` samples, a free lane claiming (atomically) the ready plant with the
