@@ -203,24 +203,25 @@ def _lane_state(V, l, j, s):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _rhs_block(V, rdy, rx, volt, rigid, keep, s, rtol):
+def _rhs_block(V, s, volt, rigid, rtol):
     """:func:`plants._eha_kernel._rhs_rows` for the enclosed circuit on all lanes, at the
     step start (``s`` = 0, rows L_Y) or at stage ``s`` = 2..7, whose state is summed in
     place from the stage derivatives (:func:`_stage_value`; the step end, s = 7, is also
     stored in rows L_YN). Summing the stage state in the right-hand side's own loops
     instead of in a pass that stores it for them to reload: +3.6 % best, +4.5 % median in
-    interleaved A/B runs, same bits. Derivative rows ``rdy``, drive evaluation ``rx``
-    (rows ``L_X + rx``, ``L_XD + rx``); the intermediates (rows L_T, read by
+    interleaved A/B runs, same bits. The stage's derivative goes to rows L_K0 (s = 0, an
+    interval start) or L_K1 + (s - 1) * N_STATE, its drive is evaluation 0 or s - 1
+    (rows L_X, L_XD; the step end shares stage 6's); the intermediates (rows L_T, read by
     :func:`_lane_outputs`) and the error norm's sum of squares (row L_ERR, finished by
-    :func:`_error_norms`) only when ``keep`` (the step-end evaluation, with ``rtol``); no
-    energy bookkeeping (scalar kernel only).
-    Compiled once per call site with the rows as literals (``numba.literally``): with
+    :func:`_error_norms`) only at the step end (with ``rtol``); no energy bookkeeping
+    (scalar kernel only).
+    Compiled once per stage with ``s`` a literal (``numba.literally``): with
     constant offsets LLVM can tell the streams apart and vectorises the lane loops
     (inlined or with run-time rows it does not: measured 2.6 vs ~8 ns per lane)."""
-    literally(rdy)
-    literally(rx)
-    literally(keep)
     literally(s)
+    rdy = L_K0 if s == 0 else L_K1 + (s - 1) * N_STATE  # derivative rows
+    rx = 0 if s == 0 else min(s - 1, 5)  # drive evaluation
+    keep = s == 7  # the step end
     # -- pressures with the smooth cavitation floor: the exp/log1p branch is taken rarely,
     # so it runs as a scalar loop only when some lane needs it
     need = 0
@@ -882,7 +883,7 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
             for l in range(NL):
                 V[L_U * NL + l] = -half
             _drive_eval(V, dpad, False)
-            _rhs_block(V, L_K0, 0, volt, rigid, False, 0, rtol)
+            _rhs_block(V, 0, volt, rigid, rtol)
             for l in range(NL):
                 if start[l]:
                     start[l] = False
@@ -891,12 +892,12 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
         # -- the trial steps, six stages and error norms, all lanes at once ----------------
         _trials(V, half)
         _drive_eval(V, dpad, True)
-        _rhs_block(V, L_K2, 1, volt, rigid, False, 2, rtol)
-        _rhs_block(V, L_K3, 2, volt, rigid, False, 3, rtol)
-        _rhs_block(V, L_K4, 3, volt, rigid, False, 4, rtol)
-        _rhs_block(V, L_K5, 4, volt, rigid, False, 5, rtol)
-        _rhs_block(V, L_K6, 5, volt, rigid, False, 6, rtol)
-        _rhs_block(V, L_K7, 5, volt, rigid, True, 7, rtol)
+        _rhs_block(V, 2, volt, rigid, rtol)
+        _rhs_block(V, 3, volt, rigid, rtol)
+        _rhs_block(V, 4, volt, rigid, rtol)
+        _rhs_block(V, 5, volt, rigid, rtol)
+        _rhs_block(V, 6, volt, rigid, rtol)
+        _rhs_block(V, 7, volt, rigid, rtol)
         _error_norms(V, n_act)
         # -- kink location: a trial that crosses a kink is abandoned, redone to end on it --
         for l in range(NL):
