@@ -1,15 +1,18 @@
-"""Small I/O helpers shared by results and experiments: JSON conversion, pyplot."""
+"""Small I/O helpers shared by results and experiments: JSON conversion, atomic writes,
+pyplot."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import tempfile
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
-__all__ = ["to_jsonable", "pyplot"]
+__all__ = ["to_jsonable", "pyplot", "atomic_path", "atomic_write_text", "atomic_write_bytes"]
 
 
 def to_jsonable(obj: Any, fallback: Callable[[Any], Any] | None = None) -> Any:
@@ -40,6 +43,48 @@ def to_jsonable(obj: Any, fallback: Callable[[Any], Any] | None = None) -> Any:
     if obj is None or isinstance(obj, (str, int)):
         return obj
     return fallback(obj) if fallback is not None else obj
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success rename it over ``path``.
+
+    The temporary file lives in the same folder (so the rename is atomic on POSIX) and
+    keeps ``path``'s suffix (or ``suffix``), so writers that choose a format by suffix
+    (``savefig``, ``np.savez``) see the right one. If the body raises, the temporary
+    file is removed and ``path`` is left as it was: a reader sees the old complete file
+    or the new complete file, never a partial one. The data is flushed to disk
+    (``fsync``) before the rename.
+    """
+    path = Path(path)
+    if not path.name:
+        raise ValueError(f"atomic_path: path = {str(path)!r} names no file")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sfx = path.suffix if suffix is None else suffix
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{sfx}", dir=path.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        with open(tmp_path, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp_path, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp_path.unlink()
+        raise
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_path`); return ``path``."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def atomic_write_text(path: str | Path, text: str, encoding: str = "utf-8") -> Path:
+    """Write ``text`` to ``path`` atomically (see :func:`atomic_path`); return ``path``."""
+    return atomic_write_bytes(path, text.encode(encoding))
 
 
 def pyplot():
