@@ -23,6 +23,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from acsr.errors import CommandError, SimulationError
 from acsr.params import check_value
 from acsr.protocols import ControllerInfo, Drive
 from acsr.results import Result
@@ -30,29 +31,6 @@ from acsr.scenarios import Scenario
 
 __all__ = ["simulate", "run_open_loop", "controller_info", "SimulationError", "CommandError",
            "describe"]
-
-
-class SimulationError(RuntimeError):
-    """A diverging or non-finite simulation, or a controller command beyond its limits.
-
-    Attributes
-    ----------
-    time : float
-        Simulation time at which the problem was detected [s].
-    signals : dict[str, float]
-        The offending signals (or state) and their values.
-    """
-
-    def __init__(self, message: str, time: float = math.nan,
-                 signals: dict[str, float] | None = None) -> None:
-        super().__init__(message)
-        self.time = time
-        self.signals = dict(signals or {})
-
-
-class CommandError(SimulationError):
-    """A controller returned a non-finite command, the wrong shape, or one beyond the
-    torque limit."""
 
 
 def describe(obj: Any) -> dict[str, Any]:

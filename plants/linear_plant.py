@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
-from acsr.loop import SimulationError
+from acsr.errors import SimulationError
 from acsr.protocols import Drive
 from plants.linear import SingleDOF, ZeroDOF
 

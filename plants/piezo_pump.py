@@ -58,7 +58,7 @@ from typing import Literal
 
 import numpy as np
 
-from acsr.loop import SimulationError
+from acsr.errors import SimulationError
 from acsr.params import PiezoPumpParams, RotorcraftSize, check_value
 from plants import _piezo_kernel as _k
 from plants.poppet import PoppetValve, poppet_constants
