@@ -57,7 +57,8 @@ from experiments._common import ExperimentConfig, make_main
 from plants import ResonantEHA
 from plants import _eha_kernel as K
 from plants import _eha_lanes as LANES
-from plants.eha import TYPICAL_MAGNITUDE, simulate_batch
+from plants import simulate_batch
+from plants.eha import TYPICAL_MAGNITUDE
 
 FS = 2000.0
 

@@ -35,14 +35,14 @@ simulated shaft torque; see :func:`default_plant` for why the linearised one is 
 
 from __future__ import annotations
 
-import functools
 import math
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
-from acsr.scenarios import Scenario
+from plants import (ShaftModelPlant, default_plant, identify_shaft_torque_model,
+                    shaft_torque_model)
 
 __all__ = ["run", "main", "shaft_torque_model", "ShaftModelPlant", "evaluate",
            "make_controller", "CONTROLLERS", "TARGETS"]
@@ -62,124 +62,6 @@ TARGETS = {
     "peak_torque_nm": ("<=", 6.0),
     "rms_torque_nm": ("<=", 2.1),
 }
-
-
-# --------------------------------------------------------------------------------------
-# model knowledge for the QPAllocator's shaft constraint
-# --------------------------------------------------------------------------------------
-def shaft_torque_model(plant: Any, offset_torque_nm: float = -1.0,
-                       amplitude_m: float | None = None, frequency_hz: float | None = None
-                       ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
-    """``f [Hz] -> (A, B)`` with pump-shaft torque phasor ``tau = A z + B T`` (``z`` the
-    F_net phasor [N], ``T`` the torque phasor [N m]) from the plant's linearisation; with
-    ``amplitude_m`` [m] and ``frequency_hz`` [Hz] the Coulomb frictions are linearised by
-    their describing functions for that gearbox motion
-    (:meth:`plants.ResonantEHA.shaft_torque_model_for`)."""
-    return plant.shaft_torque_model_for(offset_torque_nm, amplitude_m, frequency_hz)
-
-
-def _phasors(res: Any, signal: str, n: int = 5) -> np.ndarray:
-    """Phasors ``c_k`` (signal ``Re{c_k e^{i k phi}}``, the controllers' convention) of
-    orders 1..n over the last 5 revolutions."""
-    return np.asarray(res.harmonics(signal, n, last_revolutions=5).cosine_phasor).ravel()
-
-
-def identify_shaft_torque_model(plant: Any, frequency_hz: float = 20.0, mean_nm: float = -2.0,
-                                probe_nm: float = 0.3, seed: int = 0, n: int = 5
-                                ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
-    """``(A, B)`` of ``tau = A z + B T`` identified from two open-loop runs of the plant
-    (what a rig with a shaft-torque transducer would do once): the disturbance alone and
-    the disturbance plus a probe of ``probe_nm`` [N m] at each order (seeded random
-    phases), both about a mean torque ``mean_nm`` [N m] that keeps the shaft loaded;
-    ``A = tau_a / z_a``, ``B = (tau_b - A z_b) / T_b`` per order. The callable returns
-    the values of orders 1..m for any frequency vector of length m (identified at
-    ``frequency_hz``; used as is when the rotor speed changes).
-
-    Why not the linearisation (:func:`shaft_torque_model`): linearised at rest, the piston
-    seal's Coulomb friction (eq 4.28) acts as its zero-velocity slope, a huge viscous
-    damper, so the linear passive force F/X is 8x the simulated one at 20 Hz (without
-    the friction it is 3.5x too small) and the predicted shaft torque is off by about 2x
-    (``compare_controllers`` summary ``shaft_model_check``).
-    """
-    from acsr import Scenario
-    from acsr.loop import run_open_loop
-
-    rng = np.random.default_rng(seed)
-    p = probe_nm * np.exp(1j * rng.uniform(0.0, 2 * math.pi, n))
-    orders = np.arange(1, n + 1)
-    out = []
-    for probe in (np.zeros(n), p):
-        sc = Scenario(frequency_hz=frequency_hz, duration_s=1.0, offset_torque_nm=mean_nm,
-                      seed=seed)
-        k = sc.n_samples(2000.0)
-        t = np.arange(k) / 2000.0
-        phi = sc.phase(t)
-        mid = 0.5 * (phi + sc.phase(t + 1 / 2000.0))  # mid-sample phase of the held value
-        cmd = mean_nm + (probe[:, None] * np.exp(1j * orders[:, None] * mid[None, :])
-                         ).real.sum(axis=0)
-        res = run_open_loop(plant, sc, cmd)
-        out.append((_phasors(res, "F_net", n), _phasors(res, "shaft_torque", n),
-                    _phasors(res, "command", n)))
-    (za, ta, _), (zb, tb, Tb) = out
-    A = ta / za
-    B = (tb - A * zb) / Tb
-
-    def model(frequency_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        m = len(np.atleast_1d(frequency_hz))
-        return A[:m].copy(), B[:m].copy()
-
-    model.identified = {"A": A, "B": B, "frequency_hz": frequency_hz, "mean_nm": mean_nm,
-                        "probe_nm": probe_nm}
-    return model
-
-
-class ShaftModelPlant:
-    """A plant whose ``controller_info_data`` also publishes ``shaft_torque_model``
-    (everything else is the wrapped plant's): ``"identified"`` by
-    :func:`identify_shaft_torque_model` at ``frequency_hz`` or ``"linearised"``
-    (:func:`shaft_torque_model`)."""
-
-    def __init__(self, plant: Any, offset_torque_nm: float = -1.0, kind: str = "linearised",
-                 frequency_hz: float = 20.0) -> None:
-        self._plant = plant
-        self.kind = kind
-        if kind == "identified":
-            self._shaft = identify_shaft_torque_model(plant, frequency_hz)
-        elif kind == "linearised":
-            # describing-function friction for the thesis's 0.18 mm input at frequency_hz
-            self._shaft = shaft_torque_model(plant, offset_torque_nm,
-                                             amplitude_m=Scenario().amplitude_m,
-                                             frequency_hz=frequency_hz)
-        else:
-            raise ValueError(f"ShaftModelPlant.kind = {kind!r}: 'identified' or 'linearised'")
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._plant, name)
-
-    def controller_info_data(self) -> dict[str, Any]:
-        data = dict(self._plant.controller_info_data())
-        data["shaft_torque_model"] = self._shaft
-        return data
-
-    def describe(self) -> dict[str, Any]:
-        return {"name": type(self._plant).__name__, "shaft_torque_model": self.kind}
-
-
-@functools.lru_cache(maxsize=8)
-def default_plant(frequency_hz: float = 20.0, kind: str = "linearised") -> ShaftModelPlant:
-    """The proof-of-concept ResonantEHA (Table 5.2) publishing a shaft-torque model,
-    linearised (default) or identified at ``frequency_hz`` [Hz]; cached per process (the
-    plant keeps no state between runs: ``simulate`` resets it).
-
-    The linearised model takes the Coulomb frictions by their describing functions for
-    the thesis's 0.18 mm at ``frequency_hz``: it predicts the 20 Hz shaft fundamental at
-    1.12 N m against 1.18 N m simulated (``shaft_model_check``), where the linearisation
-    at rest (friction slopes as dampers) gave 0.63 N m. The identified model depends
-    strongly on the operating point where the shaft unloads during the identification
-    runs; at 25 Hz it made the QPAllocator's shaft constraint infeasible."""
-    from plants import ResonantEHA
-
-    return ShaftModelPlant(ResonantEHA.proof_of_concept(), kind=kind, frequency_hz=frequency_hz)
 
 
 # --------------------------------------------------------------------------------------

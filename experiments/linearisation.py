@@ -18,8 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
-from plants import ResonantEHA, SingleDOF
-from plants.eha import free_play_study, piston_leakage_study
+from plants import ResonantEHA, SingleDOF, free_play_study, piston_leakage_study
 
 
 def run(config: ExperimentConfig) -> dict:
@@ -87,9 +86,10 @@ def run(config: ExperimentConfig) -> dict:
                       "the thesis's 20 Hz is read off eight measured frequencies between 10 and "
                       "30 Hz (~2.9 Hz grid); the linear single-DOF model with the same numbers "
                       "(eq 4.13, B = 700 MPa) puts its minimum at 19.8 Hz and so does this plant "
-                      "with free play, friction and leakage off (19.76 Hz); the pump/piston "
-                      "leakage and the Coulomb frictions move it to 19.0 Hz "
-                      "(plants.eha.PISTON_LEAKAGE_CHOICE)")
+                      f"with free play, friction and leakage off ({leak['minimum_hz_lossless'] or float('nan'):.2f} "
+                      "Hz); the pump/piston leakage and "
+                      f"the Coulomb frictions move it to {leak['minimum_hz_chosen']:.2f} Hz "
+                      "(plants.piston_leakage_study)")
         if d:
             deviations.append(d)
     d = deviation("free_play_choice.gross_rotation_deg", fp["gross_rotation_deg"]["20"], 40.0,

@@ -140,8 +140,6 @@ def _sweep(frequencies: np.ndarray, leakage: float | None, config: ExperimentCon
 
 def run(config: ExperimentConfig) -> dict[str, Any]:
     """Passive sweep of the proof-of-concept plant; returns the summary."""
-    from plants import eha
-
     if config.quick:
         frequencies = np.array([12.0, 16.0, 18.0, 20.0, 22.0, 26.0])
         rejected_freqs = np.array([16.0, 20.0, 26.0])
@@ -196,7 +194,6 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             + (f"has its minimum at {f_min_rej:.1f} Hz, "
                if interior_rej else "has no minimum inside the swept band, ")
             + f"its smallest value {fund_rej.min():.3g} N/m vs {fund.min():.3g} N/m."),
-        "plant_module_choice": dict(eha.PISTON_LEAKAGE_CHOICE),
     }
 
     from plants import SingleDOF

@@ -62,7 +62,7 @@ def evaluate(name: str, phase_deg: float, gain: float, duration_s: float,
     from acsr import Scenario, simulate
     from acsr import metrics as M
     from acsr.loop import run_open_loop
-    from experiments.compare_controllers import default_plant
+    from plants import default_plant
 
     plant = default_plant()
     sc = Scenario(duration_s=duration_s, seed=seed)
@@ -117,7 +117,7 @@ def model_phase_error(duration_s: float, seed: int = 0) -> dict[str, Any]:
     the error the deliberate ``D`` adds to."""
     import controllers as C
     from acsr import Scenario, simulate
-    from experiments.compare_controllers import default_plant
+    from plants import default_plant
 
     plant = default_plant()
     sp = C.SecondaryPath(identify="rls")

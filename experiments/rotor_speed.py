@@ -77,7 +77,7 @@ def evaluate(case: str, name: str, mode: str, settle_s: float, hold_s: float,
     """One run: attenuation during and after the speed change, and diagnostics."""
     from acsr import Scenario, simulate
     from acsr.loop import run_open_loop
-    from experiments.compare_controllers import default_plant
+    from plants import default_plant
 
     plant = default_plant()
     sched, t_end_change = _schedule(case, settle_s)

@@ -6,8 +6,25 @@ LinearPlant                 a linear model wrapped as a sampled-data Plant for t
 ResonantEHA                 the nonlinear physical EHA (Chapter 4.4, 5.2) and its linearisation
 PlantDivergedError          raised by ResonantEHA when a run diverges (names time and state)
 simulate_batch              N parameter-varied ResonantEHA plants in one compiled call
+freqresp                    C (sI - A)^-1 B + D of a state-space model at frequencies [Hz]
 PoppetValve                 passive poppet check valve (eq 3.11-3.19), shared component
 PiezoPump                   the Chapter 3 piezo pump
+
+Studies that settle the thesis's open questions by simulation (:mod:`plants.studies`):
+
+passive_fundamental         passive F_net fundamental phasor and RMS at one frequency
+piston_leakage_study        Table 4.2's vs Table 5.2's piston leakage (passive minimum)
+free_play_study             eq 5.5's theta_Fp vs Figure 5.15's 40 deg gross rotation
+shaft_torque_model          linearised pump-shaft torque model tau = A z + B T
+identify_shaft_torque_model the same identified from two open-loop runs
+ShaftModelPlant             a plant publishing one of those models to controllers
+default_plant               the proof-of-concept plant of the controller experiments
+
+Modules: ``eha`` (the model; STATE_NAMES, OUTPUT_NAMES, TYPICAL_MAGNITUDE), ``batch``,
+``studies``, ``linear``, ``linear_plant``, ``poppet``, ``piezo_pump``. The private
+modules behind them: ``_eha_layout`` (parameter packing, state names and scales),
+``_eha_linear`` (linearisation, secondary path, shaft-torque model), the compiled kernels
+``_eha_kernel``, ``_eha_lanes``, ``_piezo_kernel`` and their components ``_components``.
 """
 
 from acsr._lazy import lazy_exports
@@ -19,9 +36,17 @@ _EXPORTS = {
     "LinearPlant": "linear_plant",
     "ResonantEHA": "eha",
     "PlantDivergedError": "eha",
-    "simulate_batch": "eha",
+    "simulate_batch": "batch",
+    "freqresp": "_eha_linear",
     "PoppetValve": "poppet",
     "PiezoPump": "piezo_pump",
+    "passive_fundamental": "studies",
+    "piston_leakage_study": "studies",
+    "free_play_study": "studies",
+    "shaft_torque_model": "studies",
+    "identify_shaft_torque_model": "studies",
+    "ShaftModelPlant": "studies",
+    "default_plant": "studies",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

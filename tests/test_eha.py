@@ -18,7 +18,8 @@ from acsr.scenarios import Scenario
 from plants import ResonantEHA
 from plants import _components as C
 from plants import _eha_kernel as K
-from plants.eha import OUTPUT_NAMES, STATE_NAMES, PlantDivergedError, free_play_study
+from plants import PlantDivergedError, free_play_study
+from plants.eha import OUTPUT_NAMES, STATE_NAMES
 
 D = 1.52e-6 / (2 * math.pi)  # Table 5.2 pump displacement [m^3/rad]
 
@@ -276,7 +277,7 @@ def test_simulate_batch_equals_individual_runs():
     """One compiled call over parameter-varied plants gives each plant's own run."""
     from dataclasses import replace
 
-    from plants.eha import simulate_batch
+    from plants import simulate_batch
 
     base = EHAParams.table_5_2()
     plants = [ResonantEHA(replace(base, hydraulics=replace(base.hydraulics, bulk_modulus=b)))

@@ -18,7 +18,7 @@ from acsr.scenarios import Scenario, SpeedRamp
 from plants import ResonantEHA
 from plants import _eha_kernel as K
 from plants import _eha_lanes as LANES
-from plants.eha import PlantDivergedError, simulate_batch
+from plants import PlantDivergedError, simulate_batch
 
 FS = 2000.0
 

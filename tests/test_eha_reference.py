@@ -14,7 +14,8 @@ from acsr.params import EHAParams
 from acsr.scenarios import Scenario
 from plants import ResonantEHA, SingleDOF
 from plants import _eha_kernel as K
-from plants.eha import STATE_NAMES, TYPICAL_MAGNITUDE, piston_leakage_study
+from plants import piston_leakage_study
+from plants.eha import STATE_NAMES, TYPICAL_MAGNITUDE
 
 
 def _reference_f_net(plant, y0, t_eval, omega, sc, rtol=1e-10):
@@ -133,7 +134,7 @@ def test_secondary_path_orders_1_to_5_in_the_controlled_state():
     an uncancelled fundamental the same probe gives a 2nd-order F/T 30 % lower."""
     from acsr.loop import run_open_loop, simulate
     from controllers import FxLMS
-    from plants.eha import _freqresp
+    from plants import freqresp
 
     plant = ResonantEHA.proof_of_concept()
     sc = Scenario(duration_s=3.0)
@@ -147,7 +148,7 @@ def test_secondary_path_orders_1_to_5_in_the_controlled_state():
     r0 = run_open_loop(plant, sc, base)
     f = 20.0 * np.arange(1, 6)
     published = plant.secondary_path(f)[:, 0, 0]
-    df = _freqresp(plant.linearise(-2.0, amplitude_m=0.18e-3, frequency_hz=20.0), f)[:, 0, 1]
+    df = freqresp(plant.linearise(-2.0, amplitude_m=0.18e-3, frequency_hz=20.0), f)[:, 0, 1]
     for k in range(1, 6):
         r1 = run_open_loop(plant, sc, base + 0.02 * np.cos(k * ph_mid))
         t_true = (phasor(r1, "F_net", k) - phasor(r0, "F_net", k)) / (
@@ -224,15 +225,15 @@ def test_describing_function_linearisation_matches_the_simulated_passive_force()
     20 Hz (Section 6.1.1), the model's passive F/X agrees with the simulated passive
     fundamental of the full nonlinear plant within 10 %, the at-rest model is > 5x off."""
     from acsr import simulate
-    from plants.eha import _freqresp
+    from plants import freqresp
 
     plant = ResonantEHA.proof_of_concept()
     sc = Scenario(harmonics=(), duration_s=1.0)
     fund = simulate(plant, None, sc).harmonics("F_net", n=1, last_revolutions=10).amplitude[0]
     simulated = fund / sc.amplitude_m  # [N/m]
     s = 2j * np.pi * 20.0
-    rest = abs(_freqresp(plant.linearise(-1.0), np.array([20.0]))[0, 0, 0] * s**2)
-    df = abs(_freqresp(plant.linearise(-1.0, amplitude_m=0.18e-3, frequency_hz=20.0),
+    rest = abs(freqresp(plant.linearise(-1.0), np.array([20.0]))[0, 0, 0] * s**2)
+    df = abs(freqresp(plant.linearise(-1.0, amplitude_m=0.18e-3, frequency_hz=20.0),
                        np.array([20.0]))[0, 0, 0] * s**2)
     assert abs(df / simulated - 1.0) < 0.10, (df, simulated)
     assert rest / simulated > 5.0, (rest, simulated)
