@@ -8,6 +8,10 @@ Result                                                 named signals, harmonics,
 ControllerInfo, Controller, Plant, Drive               the contracts (acsr.protocols)
 SimulationError                                        a diverging or non-finite run
 params, units, metrics                                 modules: parameter sets, unit helpers, metrics
+SimulationError, CommandError                          the run-time errors (acsr.errors)
+to_jsonable, pyplot, atomic_path, atomic_write_text,   JSON conversion, headless pyplot,
+atomic_write_bytes                                     atomic file writes (shared I/O helpers)
+lazy_exports                                           PEP 562 lazy re-export for package __init__s
 """
 
 from acsr._lazy import lazy_exports
@@ -17,6 +21,12 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "simulate": "loop",
     "SimulationError": "errors",
+    "CommandError": "errors",
+    "to_jsonable": "_io",
+    "pyplot": "_io",
+    "atomic_path": "_io",
+    "atomic_write_text": "_io",
+    "atomic_write_bytes": "_io",
     "Scenario": "scenarios",
     "Result": "results",
     "ControllerInfo": "protocols",
@@ -24,5 +34,5 @@ _EXPORTS = {
     "Plant": "protocols",
     "Drive": "protocols",
 }
-__all__ = sorted(_EXPORTS) + ["__version__"]
+__all__ = sorted(_EXPORTS) + ["__version__", "lazy_exports"]
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

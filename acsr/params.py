@@ -406,17 +406,20 @@ class EHAParams(ParamsBase):
           peak, while 1e-11 m^3/(s Pa) across the ~20 bar dynamic pressure difference
           bypasses 2e-5 m^3/s: the chambers would be short-circuited and the passive
           minimum at 20 Hz (Section 6.1.1) could not appear. Settled by simulation
-          (``plants.eha.piston_leakage_study``, recorded as ``piston_leakage_choice`` by
-          ``experiments.linearisation`` and ``experiments.passive_response``): with 1e-13
-          the passive F_net fundamental per metre has its minimum at 19-20 Hz; with 1e-11
-          it rises monotonically from 10 Hz (no absorber at all).
+          (:func:`plants.studies.piston_leakage_study`, which picks the value whose passive
+          F_net minimum lies nearest the thesis's 20 Hz; recorded as
+          ``piston_leakage_choice`` by ``experiments.linearisation`` and
+          ``experiments.passive_response``): 1e-13 gives the absorber minimum near 20 Hz,
+          1.0e-11 no minimum at all.
         * free play: eq 5.5's dead band is +-theta_Fp, so a torque reversal turns the
           rotor through 2 theta_Fp. Section 5.2.7.1 / Figure 5.15 call the observed free
           play "the 40 deg gross rotation when the torque reversal occurs"; the simulated
-          blocked-port square-wave test (``plants.eha.free_play_study``) gives a gross
-          rotation of 2 theta_Fp plus a few degrees of compressibility, so Table 5.2's
-          "40 deg" is the total and **theta_Fp = 20 deg** (reading it as theta_Fp would
-          give ~80 deg). Inertia split: Table 5.2's 1.4e-4 kg m^2 is the combined rotor,
+          blocked-port square-wave test (:func:`plants.studies.free_play_study`, which
+          picks the half-width whose gross rotation is nearest 40 deg; recorded as
+          ``free_play_choice`` by ``experiments.linearisation``) turns the rotor through
+          2 theta_Fp plus the chambers' compressibility, so Table 5.2's "40 deg" is the
+          total and **theta_Fp = 20 deg** (reading it as theta_Fp would double the
+          rotation). Inertia split: Table 5.2's 1.4e-4 kg m^2 is the combined rotor,
           coupling and pump inertia (Section 5.2.3); the motor side of the split shaft
           carries 1.35e-4, the pump gears 0.05e-4.
         * viscous losses: the rotor's 0.7 mNm s/rad of eq 5.2 (rotor in oil) acts on the

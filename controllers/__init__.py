@@ -7,9 +7,19 @@ FxLMS                     filtered-x LMS on harmonic references
 HHC                       frequency-domain higher-harmonic control
 QPAllocator               HHC update as a constrained convex problem (cvxpy)
 Passive                   offset torque only
+
+Building blocks, for new controllers and for analysing these ones:
+
+ControllerBase            reset/step/diagnostics skeleton of the simple controllers
+HarmonicControllerBase    shared machinery of FxLMS, HHC and QPAllocator
+DivergenceWatchdog        per-revolution residual watchdog with offset-only fallback
+synthesise                command offset + sum_k Re{u_k e^{i k phi}} at one phase
+project_to_limits         worst-case peak / RMS projection of the harmonic phasors
+zoh_factor                zero-order-hold factor of the sampled command per frequency
+simulate_quasi_static     steady-state harmonic iteration z_k = d_k + T_k u_k (no plant)
 """
 
-from acsr._lazy import lazy_exports
+from acsr import lazy_exports
 
 _EXPORTS = {
     "ManualSearch": "manual_search",
@@ -19,6 +29,13 @@ _EXPORTS = {
     "HHC": "hhc",
     "QPAllocator": "qp",
     "Passive": "passive",
+    "ControllerBase": "_base",
+    "HarmonicControllerBase": "_harmonic",
+    "DivergenceWatchdog": "_harmonic",
+    "synthesise": "_harmonic",
+    "project_to_limits": "_harmonic",
+    "zoh_factor": "_harmonic",
+    "simulate_quasi_static": "_harmonic",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

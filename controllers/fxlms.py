@@ -205,7 +205,7 @@ class FxLMS(HarmonicControllerBase):
         sp = self.secondary_path
         if self._identify:
             self._identify_revolution(rotor_speed)
-        elif sp.track_speed and sp._model is not None:
+        elif sp.track_speed and sp.has_model:
             self._set_path(rotor_speed)
 
     def _identify_revolution(self, rotor_speed: float) -> None:
@@ -254,7 +254,8 @@ class FxLMS(HarmonicControllerBase):
             return
         if self.error == "kalman":
             est = self.estimator
-            _kalman_gradient_step(self.u, est.kf.x, self._TH, self.mu, self._leak, est._i0,
+            _kalman_gradient_step(self.u, est.kf.x, self._TH, self.mu, self._leak,
+                                  est.first_harmonic_index,
                                   est.n_per_channel)
         else:
             if not self._dc_init:

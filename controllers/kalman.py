@@ -156,6 +156,12 @@ class KalmanHarmonicEstimator:
         return 2 * len(self.harmonics) + (1 if self.include_mean else 0)
 
     @property
+    def first_harmonic_index(self) -> int:
+        """Index of the first harmonic's cosine state within a channel's states [-]
+        (1 when the mean is estimated, else 0)."""
+        return 1 if self.include_mean else 0
+
+    @property
     def time_constant_samples(self) -> float:
         """Approximate tracking time constant ``sqrt(2 r / q)`` [samples]."""
         return math.sqrt(2.0 / self.q_over_r)

@@ -56,9 +56,9 @@ class QPAllocator(HHC):
     ``plant_data["shaft_torque_model"]``: a callable ``f [Hz] (m,) -> (A, B)`` with
     ``tau_k = A_k z_k + B_k T_k`` (pump-shaft torque phasor from the sensor and torque
     phasors). :class:`plants.ResonantEHA` publishes one from its linearisation with the
-    Coulomb frictions by their describing functions for the scenario's motion (20 Hz shaft
-    fundamental within about 5 % of the simulated one);
-    ``experiments.compare_controllers.identify_shaft_torque_model`` identifies one from
+    Coulomb frictions by their describing functions for the scenario's motion (checked
+    against the simulated shaft torque by ``experiments.compare_controllers``, summary
+    ``shaft_model_check``); ``plants.identify_shaft_torque_model`` identifies one from
     open-loop runs instead.
     ``shaft_model="model"`` uses
     that key, or derives ``(A, B)`` as above from ``plant_data`` keys ``motor_inertia``
@@ -317,6 +317,12 @@ class QPAllocator(HHC):
         self.offset = np.full(self.n_a, self.info.offset_torque_nm)
 
     # -------------------------------------------------------------- reporting
+    @property
+    def problem(self) -> Any:
+        """The parametrised ``cvxpy.Problem`` solved at each update (DPP: declared once
+        at ``reset``, re-solved with new parameter values); None before ``reset``."""
+        return getattr(self, "_prob", None)
+
     def diagnostics(self) -> dict[str, Any]:
         """HHC diagnostics plus solver status (``solver_ok`` 1/0), failures, last solve
         time [ms], shaft slack [N m] and predicted shaft margin [N m]."""

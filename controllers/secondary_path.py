@@ -156,6 +156,12 @@ class SecondaryPath:
 
     # ------------------------------------------------------------------ use
     @property
+    def has_model(self) -> bool:
+        """True when the path is a callable model of frequency (re-evaluated as the rotor
+        speed changes), False for a fixed array or a purely identified path."""
+        return getattr(self, "_model", None) is not None
+
+    @property
     def ready(self) -> bool:
         """True when an estimate exists (prior, or enough identification updates)."""
         return self.has_prior or self.n_observations >= self.n_actuators + 3

@@ -146,8 +146,8 @@ def _counted(plant: ResonantEHA, sc: Scenario) -> dict:
     c = np.zeros(K.N_COUNTERS, dtype=np.int64)
     _, _, _, total = K.advance_many_counted(y, 0.0, dt, np.full(n, sc.offset_torque_nm), sc.phase(t),
                            sc.interval_rates(t, dt), sc.orders, sc.amplitudes, sc.phases,
-                           plant._p, plant.rtol, plant._scale, plant._bound, plant.max_steps,
-                           out, c)
+                           plant.parameter_vector, plant.rtol, plant.error_scale,
+                           plant.divergence_bound, plant.max_steps, out, c)
     d = sc.duration_s
     if plant.method == "dop853":  # its loop keeps no counters: steps only, 12 rhs each
         c[K.CNT_STEPS] = total

@@ -101,7 +101,7 @@ def _quasi_static_plant() -> tuple[np.ndarray, np.ndarray]:
 
 def _quasi_static(name: str, phase_deg: float) -> bool:
     """Stable on the quasi-static harmonic plant with the EHA's path (fast)."""
-    from controllers._harmonic import simulate_quasi_static
+    from controllers import simulate_quasi_static
 
     T, d = _quasi_static_plant()
     # fixed offset: the adaptation law alone, before the managed limits bind
@@ -126,7 +126,7 @@ def model_phase_error(duration_s: float, seed: int = 0) -> dict[str, Any]:
     w = 2 * math.pi * 20.0
     model = C.SecondaryPath(track_speed=False)
     model.reset(ctl.info)
-    from controllers._harmonic import zoh_factor
+    from controllers import zoh_factor
 
     t_model = model.matrix(w)[:, 0, 0] * zoh_factor(20.0 * ctl.orders, ctl.fs)
     t_id = sp.matrix(w)[:, 0, 0]

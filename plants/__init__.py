@@ -27,7 +27,7 @@ modules behind them: ``_eha_layout`` (parameter packing, state names and scales)
 ``_eha_kernel``, ``_eha_lanes``, ``_piezo_kernel`` and their components ``_components``.
 """
 
-from acsr._lazy import lazy_exports
+from acsr import lazy_exports
 
 _EXPORTS = {
     "ZeroDOF": "linear",

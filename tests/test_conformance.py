@@ -1,11 +1,13 @@
 """Conformance of every exported plant and controller (Gymnasium env_checker style).
 
-The classes are discovered from the lazy ``_EXPORTS`` maps of :mod:`plants` and
-:mod:`controllers`, so a plant or controller added later is covered automatically. A
-class whose module is not importable yet is skipped with the reason; an exported name
-that is not a Plant / Controller (a transfer-function model, an estimator, a helper) is
-left out at collection. Construction: ``FACTORIES`` for classes that need arguments, otherwise
-the first of ``cls()``, ``cls.proof_of_concept()``, ``cls.table_6_1()`` that works.
+The classes are discovered from the public names (``__all__``) of :mod:`plants` and
+:mod:`controllers`, so a plant or controller added later is covered automatically. Every
+exported name must import (an import error fails collection, it is never skipped); an
+exported name that is not a Plant / Controller (a transfer-function model, an estimator,
+a study, a helper) is left out at collection. Construction: ``FACTORIES`` for classes that
+need arguments, otherwise the first of ``cls()``, ``cls.proof_of_concept()``,
+``cls.table_6_1()`` that works; a class none of them builds fails (add it to
+``FACTORIES``).
 
 Checks
 ------
@@ -38,8 +40,7 @@ from acsr.protocols import Controller, ControllerInfo, Plant
 
 
 def _linear_plant():
-    from plants.linear import SingleDOF
-    from plants.linear_plant import LinearPlant
+    from plants import LinearPlant, SingleDOF
 
     return LinearPlant(SingleDOF.table_6_1())
 
@@ -67,37 +68,22 @@ def _is_controller_class(cls) -> bool:
 
 
 def _discover(package, is_kind):
-    """Exported names for which ``is_kind`` holds (a module that does not import yet is
-    kept, and skipped with the reason when the test runs)."""
+    """Exported names (``package.__all__``) for which ``is_kind`` holds; importing each
+    is part of the check (an import error fails collection)."""
     out = []
-    for name, module in sorted(package._EXPORTS.items()):
-        try:
-            obj = getattr(importlib.import_module(f"{package.__name__}.{module}"), name, None)
-        except ImportError:
-            obj = None
-        else:
-            if not is_kind(obj):
-                continue  # a model, estimator or helper, not a Plant / Controller
-        out.append(pytest.param(package.__name__, name, module, id=name))
+    for name in sorted(package.__all__):
+        if is_kind(getattr(package, name)):  # else a model, estimator, study or helper
+            out.append(pytest.param(package.__name__, name, id=name))
     return out
 
 
-def _load(package_name: str, name: str, module: str):
-    try:
-        mod = importlib.import_module(f"{package_name}.{module}")
-    except ImportError as exc:
-        pytest.skip(f"{package_name}.{module} not importable yet: {exc}")
-    obj = getattr(mod, name, None)
-    if obj is None:
-        pytest.skip(f"{package_name}.{module} does not define {name} yet")
-    return obj
+def _load(package_name: str, name: str):
+    return getattr(importlib.import_module(package_name), name)
 
 
 def _factory(name: str, cls):
     if name in FACTORIES:
         return FACTORIES[name]
-    if not isinstance(cls, type):
-        pytest.skip(f"{name} is not a class")
     errors = []
     for maker in [cls] + [getattr(cls, m) for m in _CLASSMETHODS if hasattr(cls, m)]:
         try:
@@ -105,7 +91,7 @@ def _factory(name: str, cls):
             return maker
         except (TypeError, ValueError) as exc:
             errors.append(f"{getattr(maker, '__name__', maker)}: {exc}")
-    pytest.skip(f"cannot construct {name} without arguments ({'; '.join(errors)}); add it "
+    pytest.fail(f"cannot construct {name} without arguments ({'; '.join(errors)}); add it "
                 "to FACTORIES")
 
 
@@ -113,17 +99,14 @@ def _factory(name: str, cls):
 SCENARIO = Scenario(duration_s=0.1, noise=5.0, seed=11)
 
 
-@pytest.mark.parametrize("package_name, name, module", _discover(plants, _is_plant_class))
-def test_plant_conformance(package_name, name, module):
-    cls = _load(package_name, name, module)
-    if not isinstance(cls, type) or not all(hasattr(cls, a) for a in _PLANT_ATTRS):
-        pytest.skip(f"{name} is not a Plant (acsr.protocols.Plant)")
-    _check_plant(_factory(name, cls))
+@pytest.mark.parametrize("package_name, name", _discover(plants, _is_plant_class))
+def test_plant_conformance(package_name, name):
+    _check_plant(_factory(name, _load(package_name, name)))
 
 
 def _eha_variant(**kwargs):
     def make():
-        from plants.eha import ResonantEHA
+        from plants import ResonantEHA
 
         if kwargs.get("circuit") == "refeeding":
             return ResonantEHA.table_4_2()
@@ -132,24 +115,17 @@ def _eha_variant(**kwargs):
     return make
 
 
-#: Further configurations of exported plants worth checking (module, factory).
+#: Further configurations of exported plants worth checking (factories).
 PLANT_VARIANTS = {
-    "ResonantEHA-refeeding-table_4_2": ("plants.eha", _eha_variant(circuit="refeeding")),
-    "ResonantEHA-voltage-mode": ("plants.eha", _eha_variant(motor_mode="voltage")),
-    "LinearPlant-zero-dof": ("plants.linear_plant", lambda: importlib.import_module(
-        "plants.linear_plant").LinearPlant(importlib.import_module("plants.linear")
-                                           .ZeroDOF.table_6_1())),
+    "ResonantEHA-refeeding-table_4_2": _eha_variant(circuit="refeeding"),
+    "ResonantEHA-voltage-mode": _eha_variant(motor_mode="voltage"),
+    "LinearPlant-zero-dof": lambda: plants.LinearPlant(plants.ZeroDOF.table_6_1()),
 }
 
 
 @pytest.mark.parametrize("variant", sorted(PLANT_VARIANTS))
 def test_plant_variant_conformance(variant):
-    module, make = PLANT_VARIANTS[variant]
-    try:
-        importlib.import_module(module)
-    except ImportError as exc:
-        pytest.skip(f"{module} not importable yet: {exc}")
-    _check_plant(make)
+    _check_plant(PLANT_VARIANTS[variant])
 
 
 def _check_plant(make):
@@ -210,12 +186,7 @@ def _check_plant(make):
 
 
 def _reference_plant():
-    try:
-        return _linear_plant()
-    except ImportError:
-        from tests._toy import ToyPlant
-
-        return ToyPlant(gain=5.0)
+    return _linear_plant()
 
 
 def _jsonable_without_nan(d):
@@ -223,13 +194,9 @@ def _jsonable_without_nan(d):
     assert "NaN" not in text and "Infinity" not in text, text[:300]
 
 
-@pytest.mark.parametrize("package_name, name, module", _discover(controllers, _is_controller_class))
-def test_controller_conformance(package_name, name, module):
-    cls = _load(package_name, name, module)
-    if not _is_controller_class(cls):
-        pytest.skip(f"{name} is not a Controller (acsr.protocols.Controller: reset(info), "
-                    "step(t, rotor_phase, rotor_speed, measurement), diagnostics())")
-    make = _factory(name, cls)
+@pytest.mark.parametrize("package_name, name", _discover(controllers, _is_controller_class))
+def test_controller_conformance(package_name, name):
+    make = _factory(name, _load(package_name, name))
     controller = make()
     assert isinstance(controller, Controller)
     scenario = Scenario(duration_s=0.5, noise=20.0, seed=5)
@@ -254,14 +221,11 @@ def test_controller_conformance(package_name, name, module):
     assert np.all(np.abs(u) <= info.torque_limit_nm)
 
 
-@pytest.mark.parametrize("package_name, name, module", _discover(controllers, _is_controller_class))
-def test_controller_diagnostics_are_finite(package_name, name, module):
+@pytest.mark.parametrize("package_name, name", _discover(controllers, _is_controller_class))
+def test_controller_diagnostics_are_finite(package_name, name):
     """diagnostics() scalars are JSON-able and never NaN/inf, also before the first
     estimate (report 0 or a flag instead)."""
-    cls = _load(package_name, name, module)
-    if not _is_controller_class(cls):
-        pytest.skip(f"{name} is not a Controller")
-    controller = _factory(name, cls)()
+    controller = _factory(name, _load(package_name, name))()
     r = simulate(_reference_plant(), controller, Scenario(duration_s=0.3, seed=2))
     _jsonable_without_nan(controller.diagnostics())
     bad = [k for k, v in r.diagnostics.items() if not np.isfinite(v).all()]
@@ -269,6 +233,8 @@ def test_controller_diagnostics_are_finite(package_name, name, module):
 
 
 def test_discovery_covers_the_planned_names():
-    # a guard that discovery reads the maps (names reserved in the package __init__s)
-    assert {"ResonantEHA", "LinearPlant"} <= set(plants._EXPORTS)
-    assert {"ManualSearch", "Passive", "FxLMS", "HHC", "QPAllocator"} <= set(controllers._EXPORTS)
+    # a guard that discovery finds the plants and controllers among the public names
+    found = {p.values[1] for p in _discover(plants, _is_plant_class)}
+    assert {"ResonantEHA", "LinearPlant"} <= found
+    found = {p.values[1] for p in _discover(controllers, _is_controller_class)}
+    assert {"ManualSearch", "Passive", "FxLMS", "HHC", "QPAllocator"} <= found

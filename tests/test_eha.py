@@ -491,8 +491,9 @@ def test_kink_location_counts_and_same_rhs():
         out = np.empty((n, K.N_OUT))
         st = K.advance_many_counted(plant.reset(sc), 0.0, dt, np.full(n, -1.0), sc.phase(t),
                                     sc.interval_rates(t, dt), sc.orders, sc.amplitudes,
-                                    sc.phases, plant._p, plant.rtol, plant._scale,
-                                    plant._bound, plant.max_steps, out, c)
+                                    sc.phases, plant.parameter_vector, plant.rtol,
+                                    plant.error_scale, plant.divergence_bound, plant.max_steps,
+                                    out, c)
         assert st[0] == 0
         assert (c[K.CNT_KINK] > 0) == expect_cuts
         assert c[K.CNT_RHS] == 6 * (c[K.CNT_STEPS] + c[K.CNT_KINK]) + n

@@ -134,8 +134,8 @@ def _kernel_inputs(plants, sc):
                   for v in (sc.orders, sc.amplitudes, sc.phases))
     y0 = np.stack([p.reset(sc) for p in plants])
     params = np.stack([p.parameter_vector for p in plants])
-    scale = np.stack([p._scale for p in plants])
-    bound = np.stack([p._bound for p in plants])
+    scale = np.stack([p.error_scale for p in plants])
+    bound = np.stack([p.divergence_bound for p in plants])
     cmds = np.full((len(plants), n), sc.offset_torque_nm)
     return dt, phase0, omega, drive, y0, params, scale, bound, cmds
 

@@ -216,6 +216,7 @@ def test_piston_leakage_choice_passive_minimum_section_6_1_1():
     assert res["minimum_hz_chosen"] is not None
     assert abs(res["minimum_hz_chosen"] - 20.0) <= 1.5
     assert res["minimum_hz_rejected"] is None
+    assert res["chosen_m3_per_s_pa"] == EHAParams.table_5_2().cylinder.piston_leakage
     assert_allclose(EHAParams.table_5_2().cylinder.piston_leakage, 1e-13)
 
 

@@ -6,9 +6,8 @@ import pytest
 from acsr.loop import simulate
 from acsr.scenarios import Scenario
 from controllers import FxLMS, SecondaryPath
-from controllers._harmonic import simulate_quasi_static
-from plants.linear import SingleDOF
-from plants.linear_plant import LinearPlant
+from controllers import simulate_quasi_static
+from plants import LinearPlant, SingleDOF
 
 # secondary path of the proof-of-concept single-DOF model (Table 6.1) at 20..100 Hz,
 # F_net/T [N/(N m)], rounded; and a disturbance like its passive response [N]
@@ -99,7 +98,7 @@ def test_bad_arguments():
 @pytest.mark.parametrize("method", ["rls", "kalman"])
 def test_identified_path_without_model_converges_within_limits(method):
     from acsr.protocols import ControllerInfo
-    from controllers._harmonic import zoh_factor
+    from controllers import zoh_factor
 
     # no model at all (the info carries none): the path is identified online
     info = ControllerInfo(sample_rate_hz=2000.0, harmonics=(1, 2, 3, 4, 5), seed=1)
@@ -209,7 +208,7 @@ def test_limit_projection_always_feasible(mags, phases, mode):
 
 def test_compiled_synthesis_and_projection_match_numpy(rng):
     # the compiled command synthesis and peak/RMS projection against the numpy formulas
-    from controllers._harmonic import project_to_limits, synthesise
+    from controllers import project_to_limits, synthesise
 
     orders = np.arange(1.0, 6.0)
     for _ in range(20):
@@ -230,7 +229,7 @@ def test_compiled_synthesis_and_projection_match_numpy(rng):
 
 
 def test_watchdog_plateau_and_reference():
-    from controllers._harmonic import DivergenceWatchdog
+    from controllers import DivergenceWatchdog
 
     w = DivergenceWatchdog(patience=3, ratio=2.0)
     for r in (1.0, 3.0, 2.0):  # start-up transient: largest is the reference

@@ -9,9 +9,8 @@ import pytest
 from acsr.loop import simulate
 from acsr.scenarios import Scenario
 from controllers import HHC, SecondaryPath
-from controllers._harmonic import simulate_quasi_static
-from plants.linear import SingleDOF
-from plants.linear_plant import LinearPlant
+from controllers import simulate_quasi_static
+from plants import LinearPlant, SingleDOF
 
 T5 = np.array([3000 - 300j, 1800 - 17000j, -1800 - 300j, -800 - 70j, -450 - 30j])
 D5 = np.array([1500 + 200j, 2600j, 500.0, 280.0, 130.0])
@@ -62,7 +61,7 @@ def test_relaxation_sets_the_phase_limit():
 
 def test_identified_path_without_model():
     from acsr.protocols import ControllerInfo
-    from controllers._harmonic import zoh_factor
+    from controllers import zoh_factor
 
     sp = SecondaryPath(identify="rls", probe_nm=0.003)
     c = HHC(secondary_path=sp)

@@ -30,9 +30,9 @@ class Recorder:
 
 def test_passive_linear_plant_matches_single_dof_frequency_response():
     # The loop + harmonic analysis against plants.linear's transfer function F/X (eq 4.13)
-    linear = pytest.importorskip("plants.linear")
-    LinearPlant = pytest.importorskip("plants.linear_plant").LinearPlant
-    model = linear.SingleDOF.table_6_1()
+    from plants import LinearPlant, SingleDOF
+
+    model = SingleDOF.table_6_1()
     s = Scenario(duration_s=3.0, harmonics=((3, 0.05),))
     r = simulate(LinearPlant(model), None, s)
     h = r.harmonics("F_net", n=3, last_revolutions=10)
@@ -204,11 +204,12 @@ def test_open_loop_continuation_equals_one_long_run():
 
 
 def test_nonlinear_plant_failure_becomes_simulation_error_with_time_and_state():
-    eha = pytest.importorskip("plants.eha")
-    plant = eha.ResonantEHA.proof_of_concept()
+    from plants import PlantDivergedError, ResonantEHA
+
+    plant = ResonantEHA.proof_of_concept()
     plant.max_steps = 10  # starve the integrator: it must fail, and say where
     with pytest.raises(SimulationError, match=r"ResonantEHA.*ConstantController") as err:
         simulate(plant, ConstantController(6.0), Scenario(duration_s=0.2, amplitude_m=2e-3))
-    assert isinstance(err.value.__cause__, eha.PlantDivergedError)
+    assert isinstance(err.value.__cause__, PlantDivergedError)
     assert 0.0 < err.value.time < 0.2
     assert "omega_m" in err.value.signals and "theta_m" in str(err.value)

@@ -101,7 +101,6 @@ def test_magnitude_grid_respects_the_torque_limit():
 
 @pytest.mark.slow
 def test_quick_manual_search_experiment(tmp_path):
-    pytest.importorskip("plants.eha")
     import json
 
     from experiments import manual_search as exp

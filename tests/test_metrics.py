@@ -22,8 +22,9 @@ def test_baseline_strut_eq_6_1_against_plants_linear():
     f = metrics.baseline_strut_harmonics(s, n=3)
     assert math.isclose(f[0] / 0.18e-3, 15.44e6, rel_tol=1e-3)
     assert f[1] == 0.0 and f[2] == 0.0
-    plants_linear = pytest.importorskip("plants.linear")
-    tf = plants_linear.baseline_strut_force(14.6e6, 40e3)
+    from plants import baseline_strut_force
+
+    tf = baseline_strut_force(14.6e6, 40e3)
     assert math.isclose(f[0], abs(tf(2j * math.pi * 20.0)) * 0.18e-3, rel_tol=1e-9)
     # with the default input harmonics the 3rd order is 3 % of the input at 60 Hz
     f3 = metrics.baseline_strut_harmonics(Scenario(), n=5)[2]

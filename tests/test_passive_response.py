@@ -5,8 +5,6 @@ import math
 
 import pytest
 
-pytest.importorskip("plants.eha")
-
 
 @pytest.mark.slow
 def test_quick_passive_response(tmp_path):

@@ -7,9 +7,8 @@ import pytest
 from acsr.loop import simulate
 from acsr.scenarios import Scenario
 from controllers import QPAllocator, SecondaryPath
-from controllers._harmonic import simulate_quasi_static
-from plants.linear import SingleDOF
-from plants.linear_plant import LinearPlant
+from controllers import simulate_quasi_static
+from plants import LinearPlant, SingleDOF
 
 T5 = np.array([3000 - 300j, 1800 - 17000j, -1800 - 300j, -800 - 70j, -450 - 30j])
 D5 = np.array([1500 + 200j, 2600j, 500.0, 280.0, 130.0])
@@ -19,7 +18,7 @@ TOL = 1e-6  # interior-point solver tolerance on the constraints [N m]
 def test_problem_is_dpp_and_converges_quasi_static():
     c = QPAllocator()
     out = simulate_quasi_static(c, T5, D5, revolutions=40)
-    assert c._prob.is_dpp()
+    assert c.problem.is_dpp()
     res = out["residual"]
     assert 10 * np.log10(res[-1] / res[0]) < -60.0
     assert all(log["status"] == "optimal" for log in c.update_log)
@@ -65,7 +64,7 @@ def test_solver_failure_falls_back_to_last_command(monkeypatch):
     def fail(*a, **k):
         raise cp.error.SolverError("forced")
 
-    monkeypatch.setattr(c._prob, "solve", fail)
+    monkeypatch.setattr(c.problem, "solve", fail)
     c._update(0.0, 2 * np.pi * 20, c.estimator.phasors())
     d = c.diagnostics()
     assert d["solver_ok"] == 0.0 and d["n_solver_failures"] == 1
