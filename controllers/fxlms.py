@@ -50,7 +50,7 @@ class FxLMS(HarmonicControllerBase):
     order ``k`` at ``(j - k)`` per revolution, which re-enters as command at order ``j``;
     on the proof-of-concept plant, whose hydraulic resonance sits near the 2nd harmonic
     (|T_2| ~ 6 |T_1|), that cross-coupling makes ``step_size = 0.25`` unstable with
-    ``error="raw"`` (measured; stable at 0.1 but 3x slower). Averaged over a revolution
+    ``error="raw"`` (stable at 0.1, but slower; docs/performance.md). Averaged over a revolution
     (quasi-static plant) the weights follow ``dW_k/dn = -(mu_k / 2) T_hat_k^H (d_k + T_k
     W_k)``: they converge when every eigenvalue of ``T_hat_k^H T_k`` has a positive real
     part -- for one channel ``Re{conj(T_hat) T} > 0``, a phase error below 90 deg
@@ -70,14 +70,12 @@ class FxLMS(HarmonicControllerBase):
     carry the same lag (the filter's gains do not depend on the data) and ``z = d + T u``
     holds between them while the weights move. The adaptation starts after
     ``identify_revolutions`` updates, with the identified ``T`` filtering the references
-    and normalising the step, both refreshed every revolution. Measured on the
-    quasi-static plant of the tests (orders 1..5, no model, noise-free): after 4 updates
-    (``SecondaryPath.ready``) the estimate can still be 90..180 deg off at a harmonic --
-    the probes of all harmonics jump together, and the filters' cross-harmonic
-    transients do not commute with ``T`` -- after 6 it is within about 55 deg and
-    0.5..1.6 x, after 8 within 12 % / 8 deg (starting at 4 let the weights jump to 1.4 N m
-    in one revolution). The probe stays on and sets the floor of the residual
-    (``sum_k |T_k probe|^2``): 0.001 N m gives about -42 dB there.
+    and normalising the step, both refreshed every revolution. Right after
+    ``SecondaryPath.ready`` the estimate can still be far off at a harmonic -- the probes
+    of all harmonics jump together, and the filters' cross-harmonic transients do not
+    commute with ``T`` -- hence the wait for ``identify_revolutions`` updates (accuracy
+    per update count on the tests' quasi-static plant: docs/performance.md). The probe
+    stays on and sets the floor of the residual (``sum_k |T_k probe|^2``).
 
     Parameters
     ----------
@@ -89,16 +87,13 @@ class FxLMS(HarmonicControllerBase):
         fixed point ``nu W_k = -alpha T_hat_k^H e_k / lambda_max``, so each harmonic
         settles at about ``nu / alpha`` of its passive value (``20 log10(alpha / nu)`` dB
         below passive; tested). Default 2e-3: a -42 dB floor, 12 dB deeper than the
-        issue's 30 dB. The choice is a trade-off, measured on the proof-of-concept plant
-        at 20 Hz (``experiments.compare_controllers``, key ``fxlms_leakage_tradeoff``):
-        1e-4 gives 68 dB, but the decay is two-rate (about 4 dB/rev down to some 30 dB,
-        then 1..2 dB/rev with wobbles of a few dB as the other harmonics settle; the
-        slow part is there on the LTI ``SingleDOF`` plant as well, so it belongs to the
-        adaptation loop with the estimator and plant dynamics, not to a nonlinearity).
-        The fundamental then settles within 1 dB of its final value only after 34
-        revolutions (31 on ``SingleDOF``). 2e-3 gives 42 dB and settles in 17 (20). A
-        floor more than 40 dB below the disturbance lies under the noise of a real load
-        cell, so the deeper setting buys little in practice.
+        issue's 30 dB. The choice is a trade-off (``experiments.compare_controllers``, key
+        ``fxlms_leakage_tradeoff``): a smaller leakage gives a deeper floor, but the
+        decay below some 30 dB is slow (two-rate, on the LTI ``SingleDOF`` plant as well,
+        so it belongs to the adaptation loop, not to a nonlinearity) and the fundamental
+        settles within 1 dB of its final value about twice as late. A floor more than
+        40 dB below the disturbance lies under the noise of a real load cell, so the
+        deeper setting buys little in practice.
     error : {"kalman", "raw"}
         Gradient from the estimator's harmonic phasors, or the raw sample (see above).
     estimator : KalmanHarmonicEstimator or None
@@ -108,11 +103,11 @@ class FxLMS(HarmonicControllerBase):
     offset : {"managed", "fixed"}
         Mean torque: at least the scenario's offset, raised to ``margin + sum |W_k|``
         when the harmonics need it so that the command does not reverse (default); or
-        the scenario's fixed offset (the thesis's -1 N m). Measured on the
-        proof-of-concept EHA (``experiments.compare_controllers``): with the fixed
-        offset the pump shaft spends about a third of each revolution unloaded in the
-        gear-pump free play at 20 Hz and the adaptation diverges at 10 and 15 Hz, so the
-        default is the managed offset.
+        the scenario's fixed offset (the thesis's -1 N m). On the proof-of-concept EHA
+        (``experiments.compare_controllers``, case ``fixed_offset``) the fixed offset
+        leaves the pump shaft unloaded in the gear-pump free play for part of each
+        revolution and the adaptation diverges at low frequencies, so the default is the
+        managed offset.
     offset_margin_nm : float
         Margin of the managed offset [N m].
     start_revolutions : float

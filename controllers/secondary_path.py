@@ -55,13 +55,10 @@ class SecondaryPath:
         ``max_s |d_hat_s|^2 + 1`` (the largest sensor's estimate, plus the unit
         measurement variance) [-]. Under closed-loop adaptation the weights move with the
         disturbance, so a ``d`` that may wander quickly absorbs part of the response to
-        them and biases ``T``. Measured on the quasi-static plant of the tests (FxLMS,
-        orders 1-5, no model, 0.001 N m probe, 60 revolutions): the 2nd-order gain comes
-        out 0.1 / 5 / 21 / 30 % low at 0 / 1e-6 / 1e-4 / 1e-3; other orders within 3 %.
-        Default 1e-6: 0.1 % of ``|d|`` per update, a slowly varying disturbance (before
-        this parameter the variance was tied to ``|T|`` and the 2nd order ended 35 % low).
-        The benefit of a non-zero value for a wandering disturbance is argued, not
-        measured (the rotor_speed experiment identifies with RLS).
+        them and biases ``T`` (the 2nd order most, on the tests' quasi-static plant;
+        figures in docs/performance.md). Default 1e-6: 0.1 % of ``|d|`` per update, a
+        slowly varying disturbance. The benefit of a non-zero value for a wandering
+        disturbance is argued, not shown (the rotor_speed experiment identifies with RLS).
     track_speed : bool
         Re-evaluate a model at the current rotor speed (else: at the nominal speed).
     gain_factor : float
