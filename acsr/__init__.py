@@ -2,16 +2,18 @@
 
 The core vocabulary and the closed loop. Public names:
 
-simulate(plant, controller, scenario, ...) -> Result   sampled-data closed loop (acsr.loop)
-Scenario                                               gearbox excitation and rotor speed (acsr.scenarios)
-Result                                                 named signals, harmonics, save/load (acsr.results)
-ControllerInfo, Controller, Plant, Drive               the contracts (acsr.protocols)
-SimulationError                                        a diverging or non-finite run
-params, units, metrics                                 modules: parameter sets, unit helpers, metrics
-SimulationError, CommandError                          the run-time errors (acsr.errors)
-to_jsonable, pyplot, atomic_path, atomic_write_text,   JSON conversion, headless pyplot,
-atomic_write_bytes                                     atomic file writes (shared I/O helpers)
-lazy_exports                                           PEP 562 lazy re-export for package __init__s
+simulate(plant, controller, scenario, ...) -> Result
+                                  sampled-data closed loop (acsr.loop)
+Scenario                          gearbox excitation and rotor speed (acsr.scenarios)
+Result                            named signals, harmonics, save/load (acsr.results)
+ControllerInfo, Controller, Plant, Drive
+                                  the contracts (acsr.protocols)
+SimulationError, CommandError     a diverging or non-finite run, a bad command (acsr.errors)
+params, units, metrics            modules: parameter sets, unit helpers, metrics
+to_jsonable, pyplot               JSON conversion, headless pyplot (shared I/O helpers)
+atomic_path, atomic_write_text, atomic_write_bytes
+                                  atomic file writes (temporary file beside the target, rename)
+lazy_exports                      PEP 562 lazy re-export for the packages' __init__s
 """
 
 from acsr._lazy import lazy_exports

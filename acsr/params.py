@@ -255,13 +255,14 @@ class PumpParams(ParamsBase):
                                         doc="Pump Coulomb friction, positive rotation")
     coulomb_friction_neg: float = param("N m", "nonnegative", default=0.0,
                                         doc="Pump Coulomb friction, negative rotation")
-    friction_crossover_gradient: float = param("N m s/rad", default=0.4,
-                                               doc="Slope of the Coulomb friction through zero speed")
+    friction_crossover_gradient: float = param(
+        "N m s/rad", default=0.4, doc="Slope of the Coulomb friction through zero speed")
     gear_inertia: float = param("kg m^2", default=0.05e-4, doc="Pump gear inertia I_p (5.6)")
     gear_viscous_friction: float = param("N m s/rad", "nonnegative", default=0.0,
                                          doc="Viscous loss on the pump gears c_fp (5.6)")
-    free_play_angle: float = param("rad", "nonnegative", default=0.0,
-                                   doc="Free-play half-width theta_Fp of eq 5.5 (dead band +-theta_Fp)")
+    free_play_angle: float = param(
+        "rad", "nonnegative", default=0.0,
+        doc="Free-play half-width theta_Fp of eq 5.5 (dead band +-theta_Fp)")
     shaft_stiffness: float = param("N m/rad", default=314.0, doc="Split-shaft stiffness k_T (5.5)")
 
 
@@ -280,7 +281,8 @@ class HydraulicParams(ParamsBase):
     """Fluid and chambers (4.25-4.26) with the system and vapour pressures (absolute)."""
 
     bulk_modulus: float = param("Pa", doc="Fluid bulk modulus B")
-    chamber_volume: float = param("m^3", doc="Initial volume of each chamber and its line V_1i = V_2i")
+    chamber_volume: float = param("m^3",
+                                  doc="Initial volume of each chamber and its line V_1i = V_2i")
     system_pressure: float = param("Pa", doc="Mean (accumulator) pressure P_Ac, absolute")
     vapour_pressure: float = param("Pa", "nonnegative",
                                    doc="Cavitation floor, absolute pressure")

@@ -54,10 +54,9 @@ import numpy as np
 from acsr.params import EHAParams
 from acsr.scenarios import Scenario
 from experiments._common import ExperimentConfig, make_main
-from plants import ResonantEHA
+from plants import ResonantEHA, simulate_batch
 from plants import _eha_kernel as K
 from plants import _eha_lanes as LANES
-from plants import simulate_batch
 from plants.eha import TYPICAL_MAGNITUDE
 
 FS = 2000.0

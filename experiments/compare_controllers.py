@@ -41,8 +41,7 @@ from typing import Any
 import numpy as np
 
 from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
-from plants import (ShaftModelPlant, default_plant, identify_shaft_torque_model,
-                    shaft_torque_model)
+from plants import ShaftModelPlant, default_plant, identify_shaft_torque_model, shaft_torque_model
 
 __all__ = ["run", "main", "shaft_torque_model", "ShaftModelPlant", "evaluate",
            "make_controller", "CONTROLLERS", "TARGETS"]
@@ -366,6 +365,12 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     return summary
 
 
+def _phasors(res: Any, signal: str, n: int = 5) -> np.ndarray:
+    """Phasors ``c_k`` (the controllers' convention) of orders 1..n over the last 5
+    revolutions."""
+    return np.asarray(res.harmonics(signal, n, last_revolutions=5).cosine_phasor).ravel()
+
+
 def _shaft_model_check(frequency_hz: float, duration_s: float, seed: int) -> dict[str, Any]:
     """Shaft-torque phasors predicted by both models vs simulated, in a QPAllocator run
     (measured F_net and command phasors in, pump-shaft torque out) [N m]."""
@@ -379,8 +384,8 @@ def _shaft_model_check(frequency_hz: float, duration_s: float, seed: int) -> dic
     f = frequency_hz * np.arange(1, 6)
     out = {"simulated_abs_nm": np.abs(tau).tolist(),
            "simulated_phase_deg": np.degrees(np.angle(tau)).tolist()}
-    for kind, model in (("linearised", plant._shaft),
-                        ("identified", identify_shaft_torque_model(plant._plant, frequency_hz))):
+    for kind, model in (("linearised", plant.shaft_torque_model),
+                        ("identified", identify_shaft_torque_model(plant.wrapped, frequency_hz))):
         A, B = model(f)
         pred = A * z + B * T
         out[f"{kind}_abs_nm"] = np.abs(pred).tolist()

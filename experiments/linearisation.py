@@ -14,7 +14,6 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
@@ -86,9 +85,10 @@ def run(config: ExperimentConfig) -> dict:
                       "the thesis's 20 Hz is read off eight measured frequencies between 10 and "
                       "30 Hz (~2.9 Hz grid); the linear single-DOF model with the same numbers "
                       "(eq 4.13, B = 700 MPa) puts its minimum at 19.8 Hz and so does this plant "
-                      f"with free play, friction and leakage off ({leak['minimum_hz_lossless'] or float('nan'):.2f} "
-                      "Hz); the pump/piston leakage and "
-                      f"the Coulomb frictions move it to {leak['minimum_hz_chosen']:.2f} Hz "
+                      "with free play, friction and leakage off "
+                      f"({leak['minimum_hz_lossless'] or float('nan'):.2f} Hz); the pump/piston "
+                      "leakage and the Coulomb frictions move it to "
+                      f"{leak['minimum_hz_chosen']:.2f} Hz "
                       "(plants.piston_leakage_study)")
         if d:
             deviations.append(d)

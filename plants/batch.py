@@ -74,7 +74,8 @@ def simulate_batch(plants: list["ResonantEHA"], scenario: Any, sample_rate_hz: f
     fs = check_value("sample_rate_hz", sample_rate_hz, "Hz")
     n = int(round(scenario.duration_s * fs))
     if n < 1:
-        raise ValueError(f"scenario.duration_s = {scenario.duration_s} s is shorter than one sample")
+        raise ValueError(f"scenario.duration_s = {scenario.duration_s} s is shorter than one "
+                         "sample")
     dt = 1.0 / fs
     t = np.arange(n) * dt
     phase0 = np.ascontiguousarray(scenario.phase(t), dtype=float)

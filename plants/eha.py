@@ -30,16 +30,17 @@ one is redone to end on it) and error control at ``rtol = 1e-6`` (error scales:
 :data:`plants._eha_layout.ERROR_SCALE`, tight on angles, loose on speeds, because F_net
 follows the pressures, which integrate the pump speed). Contract (issue 3): the relative
 F_net error against a DOP853 rtol 1e-10 ``solve_ivp`` reference on the same right-hand
-side stays within 1e-4 -- on the pure 20 Hz sine checked by ``tests/test_eha_reference.py``,
-on the default scenario by ``experiments.benchmark`` (figures in docs/performance.md);
-the default rtol is the loosest that keeps both within it. Kink location is what lets that rtol hold the
-bound; the step count is set by the split shaft: the pump gears (I_p = 5e-6 kg m^2) on
-k_T = 314 N m/rad ring at 1.30 kHz (linearised eigenvalue -0.6 +- 8179j 1/s: Section
-5.2.4 puts only Coulomb friction on the pump), re-excited every cycle by the
-Coulomb-friction crossover and the free-play contact. The ringing carries part of the
-F_net fluctuation, so it must be resolved in phase and no stiff (implicit) method can
-step over it. An 8th-order pair (``method="dop853"``, without kink location) takes fewer
-steps but more rhs evaluations at equal accuracy.
+side stays within 1e-4 -- on the pure 20 Hz sine checked by
+``tests/test_eha_reference.py``, on the default scenario by ``experiments.benchmark``
+(figures in docs/performance.md); the default rtol is the loosest that keeps both within
+it, and kink location is what lets that rtol hold the bound. The step count is set by
+the split shaft: the pump gears (I_p = 5e-6 kg m^2) on k_T = 314 N m/rad ring at
+1.30 kHz (linearised eigenvalue -0.6 +- 8179j 1/s: Section 5.2.4 puts only Coulomb
+friction on the pump), re-excited every cycle by the Coulomb-friction crossover and the
+free-play contact. The ringing carries part of the F_net fluctuation, so it must be
+resolved in phase and no stiff (implicit) method can step over it. An 8th-order pair
+(``method="dop853"``, without kink location) takes fewer steps but more rhs evaluations
+at equal accuracy.
 
 Choices where the thesis is ambiguous (piston leakage, free play, viscous losses, vapour
 pressure) are documented in the preset :meth:`acsr.params.EHAParams.table_5_2`, settled

@@ -549,7 +549,8 @@ class SingleDOF(_GearedEHA):
                 f"fluid_volume={self.fluid_volume!r})")
 
 
-def baseline_strut_force(strut_stiffness: float, strut_damping: float = 40e3) -> ct.TransferFunction:
+def baseline_strut_force(strut_stiffness: float, strut_damping: float = 40e3
+                         ) -> ct.TransferFunction:
     """Baseline strut with no isolator: F_Fu/X = c_St s + k (eq 6.1).
 
     Its magnitude ``|G(j w)| = sqrt(k^2 + (c_St w)^2)`` is the baseline equivalent

@@ -333,6 +333,16 @@ class ShaftModelPlant:
         else:
             raise ValueError(f"ShaftModelPlant.kind = {kind!r}: 'identified' or 'linearised'")
 
+    @property
+    def wrapped(self) -> Any:
+        """The wrapped plant."""
+        return self._plant
+
+    def shaft_torque_model(self, frequency_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, B)`` of the published model ``tau = A z + B T`` at ``frequency_hz`` [Hz]
+        (the ``kind`` chosen at construction)."""
+        return self._shaft(frequency_hz)
+
     def __getattr__(self, name: str) -> Any:
         return getattr(self._plant, name)
 

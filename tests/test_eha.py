@@ -15,10 +15,9 @@ from numpy.testing import assert_allclose
 from acsr.params import EHAParams
 from acsr.protocols import Drive, Plant
 from acsr.scenarios import Scenario
-from plants import ResonantEHA
+from plants import PlantDivergedError, ResonantEHA, free_play_study
 from plants import _components as C
 from plants import _eha_kernel as K
-from plants import PlantDivergedError, free_play_study
 from plants.eha import OUTPUT_NAMES, STATE_NAMES
 
 D = 1.52e-6 / (2 * math.pi)  # Table 5.2 pump displacement [m^3/rad]

@@ -15,10 +15,9 @@ from numpy.testing import assert_array_equal
 
 from acsr.params import EHAParams
 from acsr.scenarios import Scenario, SpeedRamp
-from plants import ResonantEHA
+from plants import PlantDivergedError, ResonantEHA, simulate_batch
 from plants import _eha_kernel as K
 from plants import _eha_lanes as LANES
-from plants import PlantDivergedError, simulate_batch
 
 FS = 2000.0
 

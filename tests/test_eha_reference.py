@@ -12,9 +12,8 @@ from scipy.integrate import solve_ivp
 
 from acsr.params import EHAParams
 from acsr.scenarios import Scenario
-from plants import ResonantEHA, SingleDOF
+from plants import ResonantEHA, SingleDOF, piston_leakage_study
 from plants import _eha_kernel as K
-from plants import piston_leakage_study
 from plants.eha import STATE_NAMES, TYPICAL_MAGNITUDE
 
 

@@ -2,11 +2,12 @@
 
 import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from acsr.loop import simulate
 from acsr.scenarios import Scenario
-from controllers import FxLMS, SecondaryPath
-from controllers import simulate_quasi_static
+from controllers import FxLMS, SecondaryPath, simulate_quasi_static
 from plants import LinearPlant, SingleDOF
 
 # secondary path of the proof-of-concept single-DOF model (Table 6.1) at 20..100 Hz,
@@ -179,9 +180,6 @@ def test_on_linear_plant_default_constructor():
     # exact linear plant and its own model: deep attenuation of orders 1..5 in 40 rev
     assert np.all(att > 40.0), att
     assert np.max(np.abs(res["command"])) <= 6.0
-
-
-from hypothesis import example, given, settings, strategies as st  # noqa: E402
 
 
 @settings(max_examples=60, deadline=None)

@@ -145,7 +145,8 @@ def test_controller_info_secondary_path():
     assert_allclose(g[:, 0, 0], m.force_per_torque()(2j * np.pi * f), rtol=1e-12)
     assert info["motor_inertia"] == m.inertia
     assert info["gear_ratio"] == pytest.approx(m.gear_ratio)
-    assert math.isinf(LinearPlant(ZeroDOF.table_4_1()).controller_info_data()["hydraulic_stiffness"])
+    zero = LinearPlant(ZeroDOF.table_4_1()).controller_info_data()
+    assert math.isinf(zero["hydraulic_stiffness"])
 
 
 def _drive(**kw):

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from acsr import Scenario, simulate
-from controllers.manual_search import (ManualSearch, SearchSettings, manual_search,
-                                       search_procedure)
+from controllers.manual_search import ManualSearch, SearchSettings, manual_search, search_procedure
 from tests._toy import ToyPlant
 
 

@@ -5,7 +5,8 @@ from pathlib import Path
 import nbformat
 import pytest
 
-NOTEBOOK = Path(__file__).resolve().parents[1] / "experiments" / "notebooks" / "transfer_functions.ipynb"
+NOTEBOOK = (Path(__file__).resolve().parents[1] / "experiments" / "notebooks"
+            / "transfer_functions.ipynb")
 ROOT = NOTEBOOK.parents[2]
 
 

@@ -88,5 +88,6 @@ def test_appendix_sizes():
 def test_poppet_resonance_eq_3_20():
     # Section 3.3.1: 1 g valve, 5 and 50 kN/m -> 356 Hz and 1130 Hz
     v = p.PoppetValveParams.table_3_1()
-    assert dataclasses.replace(v, spring_stiffness=5e3).resonant_frequency_hz == pytest.approx(356, rel=0.005)
+    soft = dataclasses.replace(v, spring_stiffness=5e3)
+    assert soft.resonant_frequency_hz == pytest.approx(356, rel=0.005)
     assert v.resonant_frequency_hz == pytest.approx(1130, rel=0.005)

@@ -44,7 +44,8 @@ def test_temperature_rise_140_k(pump):
     # gives v/A = D/4 and 140.0 K.
     assert pump.temperature_rise() == pytest.approx(140.0, rel=0.05)
     s = pz.PI_STACKS["P-056.90"]
-    assert pz.temperature_rise(5e3, 400.0, s.volume, 200.0, s.surface) == pytest.approx(140.0, rel=1e-3)
+    assert pz.temperature_rise(5e3, 400.0, s.volume, 200.0, s.surface) == pytest.approx(
+        140.0, rel=1e-3)
 
 
 def test_valve_resonance_eq_3_20(pump):
@@ -234,6 +235,7 @@ def test_cavity_model_conserves_volume_where_a_clamp_does_not(pump):
     assert r["cavity_volume"].max() > 0.0
     assert r.mean_inlet_flow(12) == pytest.approx(r.mean_outlet_flow(12), rel=1e-3)
     rc = fast.replace(cavitation="clamp").simulate(24, 50)
-    assert abs(rc.mean_inlet_flow(12) - rc.mean_outlet_flow(12)) > 0.05 * abs(rc.mean_outlet_flow(12))
+    out_flow = rc.mean_outlet_flow(12)
+    assert abs(rc.mean_inlet_flow(12) - out_flow) > 0.05 * abs(out_flow)
     with pytest.raises(ValueError, match="cavitation"):
         pz.PiezoPump(pump.params, cavitation="boil")

@@ -39,8 +39,8 @@ def test_damping_eq_3_19(valve):
 def test_orifice_area_eq_3_13(valve):
     # 10 mm seat, 45 deg: 2 sin cos x = x, a(1 mm) = sqrt(2) pi/4 (10^2 - 9^2) mm^2 = 21.10 mm^2
     assert valve.full_lift_area == pytest.approx(21.10e-6, rel=1e-3)
-    assert valve.orifice_area(0.5e-3) == pytest.approx(math.sqrt(2) * math.pi / 4 * (100 - 9.5**2) * 1e-6,
-                                                       rel=1e-9)
+    assert valve.orifice_area(0.5e-3) == pytest.approx(
+        math.sqrt(2) * math.pi / 4 * (100 - 9.5**2) * 1e-6, rel=1e-9)
     # seal leakage: 1e-4 of the 78.5 mm^2 seat, shut or pressed into the seat
     a_min = 1e-4 * math.pi / 4 * 0.01**2
     assert valve.orifice_area(0.0) == pytest.approx(a_min)

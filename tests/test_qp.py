@@ -6,8 +6,7 @@ import pytest
 
 from acsr.loop import simulate
 from acsr.scenarios import Scenario
-from controllers import QPAllocator, SecondaryPath
-from controllers import simulate_quasi_static
+from controllers import QPAllocator, SecondaryPath, simulate_quasi_static
 from plants import LinearPlant, SingleDOF
 
 T5 = np.array([3000 - 300j, 1800 - 17000j, -1800 - 300j, -800 - 70j, -450 - 30j])
