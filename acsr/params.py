@@ -401,7 +401,7 @@ class EHAParams(ParamsBase):
     def table_5_2(cls) -> "EHAParams":
         """Table 5.2: the proof-of-concept enclosed Resonant EHA as simulated in Ch. 6.
 
-        Choices where the thesis disagrees with itself (see THESIS_NOTES):
+        Choices where the thesis disagrees with itself (docs/thesis_deviations.md):
 
         * piston leakage: **1e-13** m^3/(s Pa) (Table 4.2), not Table 5.2's 1.0e-11. At
           20 Hz and 0.18 mm the piston displaces A x w = 550e-6*0.18e-3*126 = 1.2e-5 m^3/s

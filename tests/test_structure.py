@@ -20,6 +20,7 @@ Rules
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -84,7 +85,8 @@ def _imports(path: Path) -> list[tuple[str, int]]:
     return out
 
 
-def _private_imports(root: Path = ROOT) -> set[tuple[str, str, int]]:
+@functools.lru_cache(maxsize=None)
+def _private_imports(root: Path = ROOT) -> frozenset[tuple[str, str, int]]:
     """(file, private module path, line) for every import of another package's private
     module or name; the module path is cut after its first private component."""
     found = set()
@@ -98,7 +100,7 @@ def _private_imports(root: Path = ROOT) -> set[tuple[str, str, int]]:
             cut = next(i for i, p in enumerate(parts) if i and p.startswith("_")
                        and not p.startswith("__"))
             found.add((rel, ".".join(parts[:cut + 1]), line))
-    return found
+    return frozenset(found)
 
 
 def test_no_module_imports_another_packages_private_module():
