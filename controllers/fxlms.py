@@ -328,3 +328,21 @@ class FxLMS(HarmonicControllerBase):
                 "identify_revolutions": self.identify_revolutions,
                 "secondary_path_gain_factor": self.secondary_path.gain_factor,
                 "secondary_path_phase_offset_deg": self.secondary_path.phase_offset_deg}
+
+    # -------------------------------------------------------------- control objects
+    def adaptation_loop(self, harmonic: int = 1, plant: Any = None,
+                        frequency_hz: float | None = None, true_plant: Any = None):
+        """The adaptation loop at ``harmonic`` as python-control systems with its
+        per-revolution convergence factor and margins
+        (:class:`controllers.adaptation_loop.AdaptationLoop`; derivation in
+        :mod:`controllers.adaptation_loop`). Arguments as :meth:`HHC.adaptation_loop`."""
+        from controllers.adaptation_loop import fxlms_loop
+
+        return fxlms_loop(self, harmonic, plant, frequency_hz, true_plant)
+
+    def loop_system(self, harmonic: int = 1, plant: Any = None,
+                    frequency_hz: float | None = None, true_plant: Any = None):
+        """``adaptation_loop(...).open_loop``: the loop broken at the command, a discrete
+        ``control.StateSpace`` at the controller rate (``dt = 1 / fs`` [s]); its closed
+        loop sampled per revolution is ``adaptation_loop(...).closed_loop``."""
+        return self.adaptation_loop(harmonic, plant, frequency_hz, true_plant).open_loop

@@ -210,3 +210,21 @@ class HHC(HarmonicControllerBase):
                 "secondary_path_identify": sp.identify or "none",
                 "secondary_path_gain_factor": sp.gain_factor,
                 "secondary_path_phase_offset_deg": sp.phase_offset_deg}
+
+    # -------------------------------------------------------------- control objects
+    def adaptation_loop(self, harmonic: int = 1, plant: Any = None,
+                        frequency_hz: float | None = None, true_plant: Any = None):
+        """The update loop at ``harmonic`` as python-control systems with its convergence
+        factor and margins (:class:`controllers.adaptation_loop.AdaptationLoop`; the
+        derivation is in :mod:`controllers.adaptation_loop`). ``plant`` supplies the
+        model (as :func:`acsr.simulate` would at ``frequency_hz`` [Hz]; None: this
+        controller's own reset info); ``true_plant`` the true path (default: the model)."""
+        from controllers.adaptation_loop import hhc_loop
+
+        return hhc_loop(self, harmonic, plant, frequency_hz, true_plant)
+
+    def loop_system(self, harmonic: int = 1, plant: Any = None,
+                    frequency_hz: float | None = None, true_plant: Any = None):
+        """``adaptation_loop(...).open_loop``: the loop broken at the command, a discrete
+        ``control.StateSpace`` sampled per update (``dt = update_revolutions / f`` [s])."""
+        return self.adaptation_loop(harmonic, plant, frequency_hz, true_plant).open_loop

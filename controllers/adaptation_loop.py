@@ -1,0 +1,359 @@
+"""The harmonic controllers' adaptation loops as python-control systems.
+
+Per harmonic ``k`` the HHC and FxLMS adaptations are linear loops around the sampled
+secondary path: in steady state the sensor phasor is ``z = d + T u`` (quasi-static plant,
+the phasor convention of :mod:`controllers`), the controller reads ``z`` through its
+:class:`~controllers.KalmanHarmonicEstimator` and moves the command phasor ``u``. Broken at
+the command, each loop is a discrete-time transfer function with real coefficients times
+the complex mismatch ``c = G_k T_k`` (the controller's normalised model gain ``G_k``
+against the true sampled path ``T_k``; ``c = 1`` with an exact model, ``c = g e^{iD}``
+for a gain ratio ``g`` and phase error ``D``). A real-coefficient loop's Nyquist curve
+is symmetric about the real axis, so its classical phase margin is the largest phase error
+``|D|`` the loop tolerates (a rotation of the baseband loop) and its gain margin the largest
+gain ratio.
+
+HHC (:class:`~controllers.HHC`, update ``u_{n+1} = u_n - a G z_n`` every ``N_u``
+revolutions, ``z_n`` the estimator's phasor averaged over the revolution before the update),
+sampled at the update rate ``dt = N_u / f`` [s]::
+
+    L(z) = a c H(z) / (z - 1),   H(z) = 1 - r (z - 1) / (z - gamma)
+
+``H`` is the estimator's lag: of a step of the true phasor at an update, the fraction
+``r`` is still missing from the revolution average read at the next update, and the rest
+decays by ``gamma`` per update. With an ideal estimator (``r = 0``) the closed-loop pole is
+``1 - a c`` and the loop tolerates ``|D| < arccos(a / 2)`` (HHC's docstring).
+
+FxLMS (:class:`~controllers.FxLMS`, ``error="kalman"``: per sample ``u_i = l u_{i-1} -
+(mu / 2) T_hat^H z_hat_i``, ``l = 1 - nu / N`` the leakage, ``mu = 2 alpha / (N lambda)``),
+with the estimate following the true phasor as ``z_hat_i = beta z_hat_{i-1} + (1 - beta)
+(d + T u_{i-1})``, sampled at the controller rate ``dt = 1 / fs``::
+
+    L(z) = (alpha c / N) (1 - beta) z / ((z - beta) (z - l))
+
+Its closed loop sampled once per revolution (``A^N``) gives the per-revolution
+convergence factor.
+
+``r``, ``gamma`` and ``beta`` are not assumed: :func:`estimator_lag` measures them by running
+the controller's own estimator (the same filter, gains and revolution averaging) on a unit
+phasor step after its covariance has settled (10 revolutions). What the loops leave out:
+the plant's own transient after a command change (quasi-static ``T``), the torque limits
+and the managed offset (both inactive in small-signal operation), and the cross-harmonic
+ripple of the estimate (zero on average over a revolution).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["AdaptationLoop", "EstimatorLag", "estimator_lag", "hhc_loop", "fxlms_loop",
+           "bind"]
+
+
+@dataclass(frozen=True)
+class EstimatorLag:
+    """Response of a harmonic estimator to a unit step of the true phasor.
+
+    Attributes
+    ----------
+    revolution_average : np.ndarray
+        Fraction of the step still missing from the estimate averaged over revolution
+        ``j = 1, 2, ...`` after the step [-], complex, shape (n_rev,).
+    per_revolution : complex
+        Decay of the missing fraction per revolution, ``E_{j+1} / E_j`` late in the
+        response [-].
+    per_sample : float
+        ``beta``: the equivalent first-order pole per sample [-] (real part of
+        ``per_revolution ** (1 / N)``).
+    samples_per_revolution : float
+        ``N`` [-].
+    """
+
+    revolution_average: np.ndarray
+    per_revolution: complex
+    per_sample: float
+    samples_per_revolution: float
+
+
+@dataclass(frozen=True)
+class AdaptationLoop:
+    """One harmonic's adaptation loop.
+
+    Attributes
+    ----------
+    open_loop : control.StateSpace
+        ``|c| L0(z)``, the real-coefficient loop broken at the command (negative feedback),
+        discrete with ``dt`` [s]: ``ct.stability_margins``, ``ct.nyquist_plot`` and
+        ``ct.bode_plot`` apply to it. The mismatch's phase is not in it (see module
+        docstring); compare ``phase_error_deg`` with its phase margin.
+    closed_loop : control.StateSpace
+        The closed loop with the complex mismatch, in real form (each complex state as a
+        (real, imaginary) pair), sampled per ``closed_loop_dt`` [s]; its poles come in the
+        pairs ``p, conj(p)`` of the complex loop. Input: disturbance phasor (Re, Im);
+        output: the error phasor the controller reads (Re, Im).
+    harmonic : int
+        Order ``k`` [-].
+    frequency_hz : float
+        Blade-passing frequency of the analysis [Hz].
+    mismatch : complex
+        ``c = G_k T_k`` [-].
+    phase_error_deg : float
+        ``angle(c)`` [deg]: the phase of the true path relative to the model.
+    gain_ratio : float
+        ``|c|`` [-].
+    convergence_factor_per_revolution : float
+        Spectral radius of the closed loop per revolution [-]; < 1 converges.
+    phase_margin_deg : float
+        Phase margin of ``open_loop`` [deg].
+    gain_margin : float
+        Gain margin of ``open_loop`` [-] (inf if none).
+    phase_error_margin_deg : float
+        ``phase_margin_deg - |phase_error_deg|`` [deg]: the further phase error the loop
+        tolerates (> 0: stable).
+    """
+
+    open_loop: Any
+    closed_loop: Any
+    closed_loop_dt: float
+    harmonic: int
+    frequency_hz: float
+    mismatch: complex
+    phase_error_deg: float
+    gain_ratio: float
+    convergence_factor_per_revolution: float
+    phase_margin_deg: float
+    gain_margin: float
+    phase_error_margin_deg: float
+
+    @property
+    def revolutions_to_30db(self) -> float:
+        """Revolutions for the error to fall by 30 dB at the convergence factor [rev]."""
+        rho = self.convergence_factor_per_revolution
+        return math.inf if rho >= 1.0 else 30.0 / (-20.0 * math.log10(rho))
+
+
+def bind(controller: Any, plant: Any = None, frequency_hz: float | None = None,
+         sample_rate_hz: float = 2000.0, harmonics: tuple[int, ...] = (1, 2, 3, 4, 5)) -> Any:
+    """A copy of ``controller`` reset for ``plant`` at ``frequency_hz`` (the info
+    :func:`acsr.simulate` would give it); the controller itself is left untouched.
+
+    Without ``plant`` the controller must have been reset already (its own info is used,
+    at ``frequency_hz`` if given).
+    """
+    from acsr.loop import controller_info
+    from acsr.scenarios import Scenario
+
+    ctl = copy.deepcopy(controller)
+    if plant is None:
+        if getattr(ctl, "info", None) is None:
+            raise ValueError(f"{type(controller).__name__}: give plant= (or reset the "
+                             "controller first)")
+        if frequency_hz is not None:
+            from dataclasses import replace
+
+            ctl.reset(replace(ctl.info, nominal_frequency_hz=float(frequency_hz)))
+        return ctl
+    f = 20.0 if frequency_hz is None else float(frequency_hz)
+    info = controller_info(plant, Scenario(frequency_hz=f), sample_rate_hz, harmonics)
+    ctl.reset(info)
+    return ctl
+
+
+def _true_path(ctl: Any, true_plant: Any) -> np.ndarray:
+    """The true sampled path (ZOH included) at the controller's nominal frequency."""
+    from controllers._harmonic import zoh_factor
+
+    f = ctl.info.nominal_frequency_hz
+    if true_plant is None:
+        T = ctl.secondary_path.true_matrix(None)
+        if ctl.secondary_path.identify is not None:
+            raise ValueError("adaptation loop: an identified path has no truth; give true_plant=")
+    else:
+        data = true_plant.controller_info_data()
+        T = np.asarray(data["secondary_path"](ctl.orders * f), complex).reshape(
+            len(ctl.orders), ctl.n_s, ctl.n_a)
+        return T * zoh_factor(ctl.orders * f, ctl.fs)[:, None, None]
+    return T * zoh_factor(ctl.orders * f, ctl.fs)[:, None, None]
+
+
+def _index(ctl: Any, harmonic: int) -> int:
+    orders = [int(k) for k in ctl.orders]
+    if harmonic not in orders:
+        raise ValueError(f"harmonic = {harmonic!r}: not among the controller's orders {orders}")
+    return orders.index(harmonic)
+
+
+def estimator_lag(estimator: Any, info: Any, harmonic: int, revolutions: int = 6
+                  ) -> EstimatorLag:
+    """Measure a :class:`~controllers.KalmanHarmonicEstimator`'s phasor step response.
+
+    A copy of ``estimator`` is reset with ``info``, run on a zero signal for 10 revolutions
+    (its covariance, independent of the data, settles), then on ``Re{e^{i k phi}}`` (unit
+    phasor at order ``harmonic``) for ``revolutions`` revolutions; the estimate's missing
+    fraction ``1 - z_hat_k`` is averaged over each revolution, as HHC does.
+
+    Parameters
+    ----------
+    estimator : KalmanHarmonicEstimator
+    info : ControllerInfo
+    harmonic : int
+        Order ``k`` [-].
+    revolutions : int
+        Revolutions recorded after the step [rev].
+    """
+    est = copy.deepcopy(estimator)
+    est.reset(info)
+    n = int(round(info.sample_rate_hz / info.nominal_frequency_hz))
+    if abs(n - info.sample_rate_hz / info.nominal_frequency_hz) > 1e-9:
+        raise ValueError(f"estimator_lag: {info.sample_rate_hz} Hz / "
+                         f"{info.nominal_frequency_hz} Hz is not a whole number of samples "
+                         "per revolution")
+    j = list(est.harmonics).index(harmonic)
+    dphi = 2 * math.pi / n
+    y = np.zeros(est.n_channels)
+    for i in range(10 * n):
+        est.step(y, (i * dphi) % (2 * math.pi))
+    missing = np.empty(revolutions, complex)
+    for r in range(revolutions):
+        acc = 0j
+        for i in range(n):
+            phi = (i + 1) * dphi  # the sample after the step is the first of revolution 1
+            y[:] = math.cos(harmonic * phi)
+            est.step(y, phi % (2 * math.pi))
+            acc += 1.0 - est.phasors()[j, 0]
+        missing[r] = acc / n
+    per_rev = complex(missing[-1] / missing[-2])
+    beta = float((per_rev ** (1.0 / n)).real)
+    return EstimatorLag(missing, per_rev, beta, float(n))
+
+
+def _real_form(a: np.ndarray) -> np.ndarray:
+    """Complex matrix -> real matrix acting on stacked (Re, Im)."""
+    a = np.atleast_2d(np.asarray(a, complex))
+    return np.block([[a.real, -a.imag], [a.imag, a.real]])
+
+
+def _margins(num: np.ndarray, den: np.ndarray, dt: float) -> tuple[float, float]:
+    """Gain margin [-] and phase margin [deg] of the discrete loop ``num / den`` (in
+    ``z``, sample time ``dt`` [s]), from its frequency
+    response on (0, pi / dt] (the Nyquist frequency included). ``ct.stability_margins``
+    gives the same phase margin, but its polynomial method reports the integrator's
+    ``w = 0`` as a phase crossover (gain margin 0) and its frequency-grid method misses a
+    crossover at exactly the Nyquist frequency, where these loops have theirs."""
+    z = np.exp(1j * np.pi * np.geomspace(1e-6, 1.0, 20001))
+    L = np.polyval(num, z) / np.polyval(den, z)
+    mag = np.abs(L)
+    phase = np.unwrap(np.angle(L))
+    pm = math.inf
+    cross = np.nonzero((mag[:-1] >= 1.0) & (mag[1:] < 1.0))[0]
+    if cross.size:
+        i = cross[0]
+        t = (mag[i] - 1.0) / (mag[i] - mag[i + 1])
+        pm = math.degrees(math.pi + phase[i] + t * (phase[i + 1] - phase[i]))
+    gm = math.inf
+    # phase crossings of -180 deg (mod 360), and the Nyquist point when real and negative
+    ph = (phase + math.pi) / (2 * math.pi)
+    k = np.floor(ph)
+    idx = np.nonzero(k[1:] != k[:-1])[0]
+    gains = [mag[i] for i in idx]
+    if abs(L[-1].imag) <= 1e-9 * mag[-1] and L[-1].real < 0:
+        gains.append(mag[-1])
+    if gains:
+        gm = 1.0 / max(gains)
+    return float(gm), float(pm)
+
+
+def _single_channel(ctl: Any) -> None:
+    if ctl.n_a != 1 or ctl.n_s != 1:
+        raise ValueError(f"{type(ctl).__name__}: the adaptation loop is implemented for one "
+                         f"actuator and one sensor, got {ctl.n_a} x {ctl.n_s}")
+
+
+def hhc_loop(hhc: Any, harmonic: int = 1, plant: Any = None, frequency_hz: float | None = None,
+             true_plant: Any = None, sample_rate_hz: float = 2000.0) -> AdaptationLoop:
+    """HHC's loop at ``harmonic`` (module docstring), on ``plant``'s model at
+    ``frequency_hz`` [Hz]; the truth is ``true_plant``'s path (default: the model's, so
+    that only the SecondaryPath's deliberate ``gain_factor`` / ``phase_offset_deg`` err)."""
+    import control as ct
+
+    ctl = bind(hhc, plant, frequency_hz, sample_rate_hz)
+    _single_channel(ctl)
+    k = _index(ctl, harmonic)
+    T = _true_path(ctl, true_plant)[k]
+    G = ctl._gain(ctl.model_matrix(None)[k])
+    c = complex((G @ T)[0, 0])
+    lag = estimator_lag(ctl.estimator, ctl.info, harmonic,
+                        revolutions=max(4, ctl.update_revolutions + 2))
+    nu = ctl.update_revolutions
+    r = complex(lag.revolution_average[nu - 1])
+    gamma = complex(lag.per_revolution) ** nu
+    a = ctl.relaxation
+    f = ctl.info.nominal_frequency_hz
+    dt = nu / f
+    # L = a |c| (1 - r (z - 1) / (z - gamma)) / (z - 1), real parts of r, gamma (their
+    # imaginary parts are the estimator's cross-harmonic ripple, < 1e-3 of them)
+    rr, gg = r.real, gamma.real
+    num = a * abs(c) * np.array([1.0 - rr, -(gg - rr)])
+    den = np.polymul([1.0, -1.0], [1.0, -gg])
+    open_loop = ct.tf2ss(ct.tf(num, den, dt))
+    # closed loop (complex): states u_n and the lag state w_n = sum_i gamma^i du_{n-i};
+    # z_read = d + T (u_n - r w_n); u+ = u - a G z_read; w+ = gamma w + (u+ - u)
+    #   du = -a (G d + c (u - r w))
+    A = np.array([[1 - a * c, a * c * r], [-a * c, gamma + a * c * r]], complex)
+    B = np.array([[-a], [-a]], complex)  # input: G d, the disturbance seen through G
+    C = np.array([[c, -c * r]], complex)  # output: G z_read, the error the update uses
+    D = np.array([[1.0]], complex)
+    closed = ct.ss(_real_form(A), _real_form(B), _real_form(C), _real_form(D), dt)
+    rho_update = float(np.abs(np.linalg.eigvals(A)).max())
+    gm, pm = _margins(num, den, dt)
+    pe = math.degrees(np.angle(c))
+    return AdaptationLoop(open_loop, closed, dt, harmonic, f, c, pe, abs(c),
+                          rho_update ** (1.0 / nu), pm, gm, pm - abs(pe))
+
+
+def fxlms_loop(fxlms: Any, harmonic: int = 1, plant: Any = None,
+               frequency_hz: float | None = None, true_plant: Any = None,
+               sample_rate_hz: float = 2000.0) -> AdaptationLoop:
+    """FxLMS's (``error="kalman"``) loop at ``harmonic`` (module docstring), as
+    :func:`hhc_loop`."""
+    import control as ct
+
+    ctl = bind(fxlms, plant, frequency_hz, sample_rate_hz)
+    _single_channel(ctl)
+    if ctl.error != "kalman":
+        raise ValueError("FxLMS.loop_system: implemented for error='kalman' (the default)")
+    if ctl.secondary_path.identify is not None:
+        raise ValueError("FxLMS.loop_system: implemented for a model or array path")
+    k = _index(ctl, harmonic)
+    T = _true_path(ctl, true_plant)[k]
+    n = ctl.samples_per_rev
+    # (mu / 2) T_hat^H T = alpha c / N with c = T_hat^H T / lambda_max(T_hat^H T_hat)
+    c = complex((ctl._TH[k] @ T)[0, 0]) * ctl.mu[k] / 2.0 * n / ctl.step_size
+    lag = estimator_lag(ctl.estimator, ctl.info, harmonic)
+    beta = lag.per_sample
+    leak = ctl._leak
+    g = ctl.step_size * abs(c) / n
+    dt = 1.0 / ctl.fs
+    num = g * (1.0 - beta) * np.array([1.0, 0.0])
+    den = np.polymul([1.0, -beta], [1.0, -leak])
+    open_loop = ct.tf2ss(ct.tf(num, den, dt))
+    # closed loop per sample (complex), states [u, e] with e = z_hat / T the estimated
+    # error in command units: e_i = beta e_{i-1} + (1 - beta) (d / T + u_{i-1});
+    # u_i = leak u_{i-1} - g_c e_i with g_c = alpha c / N; input d / T, output e
+    gc = ctl.step_size * c / n
+    A1 = np.array([[leak - gc * (1 - beta), -gc * beta], [(1 - beta), beta]], complex)
+    B1 = np.array([[-gc * (1 - beta)], [1 - beta]], complex)
+    n_int = int(round(n))
+    A = np.linalg.matrix_power(A1, n_int)
+    Bsum = sum(np.linalg.matrix_power(A1, i) for i in range(n_int)) @ B1
+    C = np.array([[0.0, 1.0]], complex)
+    closed = ct.ss(_real_form(A), _real_form(Bsum), _real_form(C), np.zeros((2, 2)), n_int * dt)
+    rho_rev = float(np.abs(np.linalg.eigvals(A)).max())
+    gm, pm = _margins(num, den, dt)
+    pe = math.degrees(np.angle(c))
+    return AdaptationLoop(open_loop, closed, n_int * dt, harmonic, ctl.info.nominal_frequency_hz,
+                          c, pe, abs(c), rho_rev, pm, gm, pm - abs(pe))
