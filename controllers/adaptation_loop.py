@@ -50,8 +50,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["AdaptationLoop", "EstimatorLag", "estimator_lag", "hhc_loop", "fxlms_loop",
-           "bind"]
+__all__ = [
+    "AdaptationLoop",
+    "EstimatorLag",
+    "bind",
+    "estimator_lag",
+    "fxlms_loop",
+    "hhc_loop",
+]
 
 
 @dataclass(frozen=True)
@@ -207,7 +213,7 @@ def estimator_lag(estimator: Any, info: Any, harmonic: int, revolutions: int = 6
     """
     est = copy.deepcopy(estimator)
     est.reset(info)
-    n = int(round(info.sample_rate_hz / info.nominal_frequency_hz))
+    n = round(info.sample_rate_hz / info.nominal_frequency_hz)
     if abs(n - info.sample_rate_hz / info.nominal_frequency_hz) > 1e-9:
         raise ValueError(f"estimator_lag: {info.sample_rate_hz} Hz / "
                          f"{info.nominal_frequency_hz} Hz is not a whole number of samples "
@@ -347,7 +353,7 @@ def fxlms_loop(fxlms: Any, harmonic: int = 1, plant: Any = None,
     gc = ctl.step_size * c / n
     A1 = np.array([[leak - gc * (1 - beta), -gc * beta], [(1 - beta), beta]], complex)
     B1 = np.array([[-gc * (1 - beta)], [1 - beta]], complex)
-    n_int = int(round(n))
+    n_int = round(n)
     A = np.linalg.matrix_power(A1, n_int)
     Bsum = sum(np.linalg.matrix_power(A1, i) for i in range(n_int)) @ B1
     C = np.array([[0.0, 1.0]], complex)

@@ -8,7 +8,7 @@ import pytest
 
 from acsr import Scenario, simulate
 from acsr import metrics as M
-from controllers import FxLMS, HHC, SecondaryPath
+from controllers import HHC, FxLMS, SecondaryPath
 from plants import LinearPlant, SingleDOF
 
 
