@@ -453,6 +453,14 @@ class ResonantEHA:
         y[K.S_I] = t0 / p[K.P_KT]
         return y
 
+    def to_nlsys(self, scenario: Any = None, name: str | None = None) -> Any:
+        """This plant as a ``control.NonlinearIOSystem`` over its compiled right-hand side
+        (inputs ``T`` [N m], and ``x`` [m], ``x_dot`` [m/s] unless ``scenario`` drives the
+        piston; outputs ``OUTPUT_NAMES``); see :mod:`plants._eha_nlsys`."""
+        from plants._eha_nlsys import to_nlsys
+
+        return to_nlsys(self, scenario, name)
+
     # -- Plant protocol --------------------------------------------------------------------
     def reset(self, scenario: Any = None) -> np.ndarray:
         """Initial state for a scenario: the equilibrium for its ``offset_torque_nm``
