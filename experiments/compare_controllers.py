@@ -41,7 +41,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
+from experiments._common import (ExperimentConfig, Option, deviation, floats, make_main,
+                                 names, number, pyplot, save_figure, save_npz)
+from acsr.params import EHAParams
 from acsr.scenarios import Scenario
 
 __all__ = ["run", "main", "shaft_torque_model", "ShaftModelPlant", "evaluate",
@@ -204,79 +206,50 @@ def make_controller(name: str, case: str = "default", **kwargs: Any) -> Any:
     raise ValueError(f"unknown controller {name!r}; one of {CONTROLLERS}")
 
 
-def _metrics(res: Any, passive: Any, scenario: Any, converge: float | None = None
-             ) -> dict[str, Any]:
-    from acsr import metrics as M
+#: Keys of each run's entry in the summary (the study metrics in the layout this
+#: experiment's summaries have always had; acsr.study.METRICS gives units and meanings).
+RUN_KEYS = ("fundamental_attenuation_db", "convergence_revolutions_30db",
+            "fundamental_spread_last_10_rev_db", "fundamental_n", "rms_n",
+            "rms_ratio_vs_baseline", "rms_ratio_vs_passive", "convergence_revolutions",
+            "peak_torque_nm", "rms_torque_nm", "mean_torque_nm", "torque_reversals",
+            "torque_reversals_whole_record", "min_abs_shaft_torque_last_10_rev_nm",
+            "shaft_unloaded_fraction", "mean_electrical_power_w", "failed", "error")
 
-    h = M.harmonic_amplitudes(res, "F_net", 5)
-    h0 = M.harmonic_amplitudes(passive, "F_net", 5)
-    shaft = res["shaft_torque"]
-    phase = res["rotor_phase"]
-    last = phase >= phase[-1] - 10 * 2 * math.pi
-    tq = M.torque_harmonics(res, "command", 5)
-    if converge is None:
-        try:
-            converge = M.convergence_revolutions(res, "F_net")
-        except ValueError:
-            converge = math.inf
-    f_rev = M.fundamental_per_revolution(res)
-    f_pas = float(np.mean(M.fundamental_per_revolution(passive)[-10:]))
-    below = 20 * np.log10(f_pas / np.maximum(f_rev, 1e-300)) >= 30.0
-    bad = np.flatnonzero(~below)
-    conv30 = 0.0 if bad.size == 0 else (math.inf if bad[-1] == f_rev.size - 1
-                                        else float(bad[-1] + 1))
-    spread = 20 * np.log10(np.max(f_rev[-10:]) / max(np.min(f_rev[-10:]), 1e-300))
-    return {
-        "fundamental_attenuation_db": M.attenuation_db(h[0], h0[0]),
-        # supplementary to the issue's convergence_revolutions (1 dB of the final value):
-        # first revolution after which the fundamental stays >= 30 dB below passive
-        "convergence_revolutions_30db": conv30,
-        "fundamental_spread_last_10_rev_db": float(spread),
-        "harmonic_attenuation_db": {str(k): M.attenuation_db(h[k - 1], h0[k - 1])
-                                    for k in range(2, 6)},
-        "fundamental_n": float(h[0]),
-        "harmonics_n": h.tolist(),
-        "rms_n": M.rms(res, "F_net"),
-        "rms_ratio_vs_baseline": M.rms(res, "F_net") / M.baseline_strut_rms(scenario),
-        "rms_ratio_vs_passive": M.rms(res, "F_net") / M.rms(passive, "F_net"),
-        "convergence_revolutions": converge,
-        "peak_torque_nm": M.torque_peak(res, "command"),
-        "rms_torque_nm": M.torque_rms(res, "command"),
-        "mean_torque_nm": float(np.mean(res["command"][last, 0])),
-        "torque_per_harmonic_nm": tq.tolist(),
-        "torque_reversals": M.torque_reversals(shaft[last]),
-        "torque_reversals_whole_record": M.torque_reversals(shaft),
-        "min_abs_shaft_torque_last_10_rev_nm": float(np.min(np.abs(shaft[last]))),
-        # time share with the pump shaft unloaded (|tau| < 0.02 N m: in the free play)
-        "shaft_unloaded_fraction": float(np.mean(np.abs(shaft[last]) < 0.02)),
-        "mean_electrical_power_w": M.mean_electrical_power(res),
-    }
+
+def _entry(metrics: dict[str, Any]) -> dict[str, Any]:
+    from acsr.study import legacy_layout
+
+    out = {k: metrics[k] for k in RUN_KEYS}
+    out.update(legacy_layout(metrics))
+    return out
 
 
 def evaluate(name: str, frequency_hz: float, duration_s: float, case: str = "default",
              quick: bool = False, seed: int = 0, plant: Any = None,
              scenario_kwargs: dict[str, Any] | None = None,
-             controller_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Run one controller (and the passive reference) at one frequency; metrics dict.
+             controller_kwargs: dict[str, Any] | None = None,
+             model_plant: Any = None, params: Any = None) -> dict[str, Any]:
+    """Run one controller (and the passive reference) at one frequency; metrics dict
+    (:func:`acsr.study.evaluate`, with ``plant`` the true plant, default
+    :func:`default_plant`, and ``model_plant`` the one the controller is designed on,
+    default ``plant``).
 
     ``convergence_revolutions`` of the manual search is the plant time its trials took
     [rev] (each trial run to steady state, Section 6.2).
     """
-    from acsr import Scenario, simulate
+    from acsr import Scenario
+    from acsr import metrics as M
+    from acsr import study
     from acsr.loop import run_open_loop
 
-    plant = default_plant(frequency_hz) if plant is None else plant
+    plant = study_plant(frequency_hz, params) if plant is None else plant
     kw = dict(scenario_kwargs or {})
     if case == "noisy":
         kw.setdefault("noise", NOISE_N)
     sc = Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed, **kw)
     passive = run_open_loop(plant, sc)
-    converge = None
     extra: dict[str, Any] = {}
-    if name == "passive":
-        res = passive
-        converge = 0.0
-    elif name == "manual_search":
+    if name == "manual_search":
         from controllers.manual_search import SearchSettings, manual_search, sinusoid_commands
 
         settings = SearchSettings(settle_revolutions=4, measure_revolutions=2,
@@ -287,54 +260,46 @@ def evaluate(name: str, frequency_hz: float, duration_s: float, case: str = "def
         cmd, _, _ = sinusoid_commands(sc, 0.0, n, 2000.0, outcome.magnitude_nm,
                                       outcome.phase_rad)
         res = run_open_loop(plant, sc, cmd)
-        converge = outcome.plant_seconds * frequency_hz
+        metrics = study.measure(res, passive, sc, convergence_revolutions=outcome.plant_seconds
+                                * frequency_hz)
+        per_rev = M.fundamental_per_revolution(res)
         extra = {"magnitude_nm": outcome.magnitude_nm, "phase_deg": outcome.phase_deg,
                  "trials": len(outcome.trials)}
     else:
-        ctl = make_controller(name, case, **(controller_kwargs or {}))
-        res = simulate(plant, ctl, sc)
-        d = ctl.diagnostics()
-        extra = {"fallback": bool(d["fallback"]), "fallback_reason": ctl.fallback_reason}
+        ctl = None if name == "passive" else make_controller(name, case,
+                                                             **(controller_kwargs or {}))
+        r = study.evaluate(plant, ctl, sc, model_plant, passive=passive)
+        metrics, per_rev = r.metrics, r.fundamental_per_revolution
+        if ctl is not None:
+            extra = {"fallback": metrics["fallback"],
+                     "fallback_reason": ctl.fallback_reason}
         if name == "qp":
             extra.update({"solver_failures": ctl.n_solver_failures,
-                          "median_solve_ms": float(np.median(ctl.solve_times_ms)),
+                          "median_solve_ms": float(np.median(ctl.solve_times_ms))
+                          if ctl.solve_times_ms else math.nan,
                           "shaft_model": ctl.shaft_model_used,
                           "max_shaft_slack_nm": max([u["shaft_slack_nm"]
                                                      for u in ctl.update_log] or [0.0])})
-    out = _metrics(res, passive, sc, converge)
+    out = _entry(metrics)
     out.update(extra)
-    from acsr import metrics as M
-
-    out["fundamental_per_revolution_n"] = M.fundamental_per_revolution(res).tolist()
+    out["fundamental_per_revolution_n"] = np.asarray(per_rev).tolist()
     return out
 
 
-def _run_cases(jobs: list[tuple], config: ExperimentConfig) -> list[dict[str, Any]]:
-    from joblib import Parallel, delayed
-
-    def one(job):
-        name, f, dur, case = job[:4]
-        kw = job[4] if len(job) > 4 else None
-        return evaluate(name, f, dur, case, config.quick, config.seed, controller_kwargs=kw)
-
-    if config.quick:
-        return [one(j) for j in jobs]
-    from tqdm.auto import tqdm
-
-    # the importable function (not __main__'s copy) so that worker processes can unpickle it
-    from experiments.compare_controllers import evaluate as ev
-
-    it = tqdm(jobs, desc="compare_controllers", disable=not config.progress)
-    return Parallel(n_jobs=2)(delayed(ev)(j[0], j[1], j[2], j[3], False, config.seed,
-                                          controller_kwargs=j[4] if len(j) > 4 else None)
-                              for j in it)
+def _job(name: str, frequency_hz: float, duration_s: float, case: str, config: Any,
+         controller_kwargs: dict[str, Any] | None = None, params: Any = None
+         ) -> dict[str, Any]:
+    """One run of :func:`evaluate`, by keyword."""
+    return {"name": name, "frequency_hz": frequency_hz, "duration_s": duration_s,
+            "case": case, "quick": config.quick, "seed": config.seed,
+            "controller_kwargs": controller_kwargs, "params": params}
 
 
-def _n_met(metrics: dict[str, Any], qp: dict[str, Any]) -> int:
+def _n_met(metrics: dict[str, Any], qp: dict[str, Any] | None) -> int:
     return sum(v["met"] for k, v in _targets(metrics, qp).items() if k != "qp_torque_reversals")
 
 
-def _targets(best: dict[str, Any], qp: dict[str, Any]) -> dict[str, Any]:
+def _targets(best: dict[str, Any], qp: dict[str, Any] | None) -> dict[str, Any]:
     out = {}
     for key, (op, lim) in TARGETS.items():
         if key == "harmonic_attenuation_db_each":
@@ -351,78 +316,90 @@ def _targets(best: dict[str, Any], qp: dict[str, Any]) -> dict[str, Any]:
                 f"revolutions, so a 1 dB band about the final value is entered late or "
                 f"never; it stays >= 30 dB below passive from revolution "
                 f"{best['convergence_revolutions_30db']:g} on")
-    out["qp_torque_reversals"] = {"target": "== 0", "measured": qp["torque_reversals"],
-                                  "met": qp["torque_reversals"] == 0}
+    if qp is not None:  # None: the QPAllocator was not run (--controllers)
+        out["qp_torque_reversals"] = {"target": "== 0", "measured": qp["torque_reversals"],
+                                      "met": qp["torque_reversals"] == 0}
     return out
 
 
-def run(config: ExperimentConfig) -> dict[str, Any]:
-    """Run the comparison; return the summary (see module docstring)."""
-    dur = 1.0 if config.quick else 4.0
-    names_quick = ("passive", "fxlms", "hhc", "qp") if config.quick else CONTROLLERS
-    jobs: list[tuple] = []
-    for n in CONTROLLERS if not config.quick else names_quick + ("manual_search",):
-        jobs.append((n, 20.0, dur, "default"))
-    for case in ("fixed_offset", "managed_offset", "noisy"):
-        for n in ("fxlms", "hhc", "qp"):
-            jobs.append((n, 20.0, dur, case))
-    freqs = (15.0,) if config.quick else FREQUENCIES_HZ
-    for f in freqs:
-        for n in (names_quick if config.quick else CONTROLLERS):
-            jobs.append((n, f, dur, "default"))
-    # FxLMS leakage trade-off (floor depth vs settling) at 20 Hz, beside the default run
-    leak_values = (1e-4,) if config.quick else (1e-4, 5e-4, 8e-3)
-    leak_jobs = [("fxlms", 20.0, dur, "default", {"leakage": v}) for v in leak_values]
-    results = _run_cases(jobs + leak_jobs, config)
-    results, leak_runs = results[:len(jobs)], results[len(jobs):]
-    per_rev = {f"{n}__{f:g}hz__{c}": np.asarray(r.pop("fundamental_per_revolution_n"))
-               for (n, f, _, c), r in zip(jobs, results)}
-    np.savez(config.directory / "fundamental_per_revolution.npz", **per_rev)
-    table = {(j[0], j[1], j[3]): r for j, r in zip(jobs, results)}
+def study_plant(frequency_hz: float = 20.0, params: Any = None) -> ShaftModelPlant:
+    """:func:`default_plant`, or the same built on a preset (``--params``, an
+    :class:`acsr.params.EHAParams`); cached per process."""
+    return default_plant(frequency_hz) if params is None else _preset_plant(frequency_hz,
+                                                                              params)
 
-    controllers = {n: table[(n, 20.0, "default")] for n in CONTROLLERS
-                   if (n, 20.0, "default") in table}
-    cases = {}
-    for case in ("fixed_offset", "managed_offset"):
-        cases[case] = {"passive": controllers["passive"],
-                       "manual_search": controllers.get("manual_search")}
-        for n in ("fxlms", "hhc", "qp"):
-            cases[case][n] = table[(n, 20.0, case)]
-    noisy = {n: table[(n, 20.0, "noisy")] for n in ("fxlms", "hhc", "qp")}
-    by_frequency = {f"{f:g}": {n: table[(n, f, "default")] for n in CONTROLLERS
-                               if (n, f, "default") in table} for f in freqs}
 
-    adaptive = {k: v for k, v in controllers.items() if k in ("fxlms", "hhc", "qp")}
-    # best: the most of the issue's figures met, then the smallest RMS ratio (3 significant
-    # digits), then the deeper fundamental
-    qp20 = controllers["qp"]
-    best_name = max(adaptive, key=lambda k: (_n_met(adaptive[k], qp20),
-                                             -round(adaptive[k]["rms_ratio_vs_baseline"], 3),
-                                             adaptive[k]["fundamental_attenuation_db"]))
-    best = adaptive[best_name]
+@functools.lru_cache(maxsize=8)
+def _preset_plant(frequency_hz: float, params: Any) -> ShaftModelPlant:
+    from plants import ResonantEHA
+
+    return ShaftModelPlant(ResonantEHA(params), frequency_hz=frequency_hz)
+
+
+#: The study's command-line options (``acsr run compare_controllers --help``).
+OPTIONS = (
+    Option("frequencies", floats("Hz"), "by_frequency rotor frequencies [Hz] "
+           "(default 10,15,25; --quick 15)"),
+    Option("controllers", names(CONTROLLERS), "controllers at 20 Hz and in by_frequency "
+           f"(default {','.join(CONTROLLERS)}; --quick without manual_search in by_frequency)"),
+    Option("duration", number("s"), "record length of every run [s] (default 4; --quick 1)"),
+    Option("leakages", floats("1/rev"), "FxLMS leakages of fxlms_leakage_tradeoff besides "
+           "the default [1/rev] (default 1e-4,5e-4,8e-3; --quick 1e-4)"),
+)
+ADAPTIVE = ("fxlms", "hhc", "qp")
+
+
+def _cases(config: ExperimentConfig, dur: float) -> tuple[list[dict], list[dict], tuple]:
+    """The runs as data: (comparison jobs, leakage jobs, by_frequency frequencies)."""
+    quick = config.quick
+    chosen = config.opt("controllers", CONTROLLERS)
+    main_names = [n for n in CONTROLLERS if n in chosen]
+    if quick and "manual_search" in main_names:  # --quick: the search last (it is slow)
+        main_names = [n for n in main_names if n != "manual_search"] + ["manual_search"]
+    freq_names = [n for n in main_names if not (quick and n == "manual_search")]
+    freqs = tuple(config.opt("frequencies", (15.0,) if quick else FREQUENCIES_HZ))
+    p = config.params
+    jobs = [_job(n, 20.0, dur, "default", config, params=p) for n in main_names]
+    jobs += [_job(n, 20.0, dur, case, config, params=p)
+             for case in ("fixed_offset", "managed_offset", "noisy")
+             for n in ADAPTIVE if n in chosen]
+    jobs += [_job(n, f, dur, "default", config, params=p) for f in freqs for n in freq_names]
+    leaks = config.opt("leakages", (1e-4,) if quick else (1e-4, 5e-4, 8e-3))
+    leak_jobs = ([_job("fxlms", 20.0, dur, "default", config, {"leakage": v}, params=p)
+                  for v in leaks] if "fxlms" in chosen else [])
+    return jobs, leak_jobs, freqs
+
+
+def _leakage_tradeoff(leak_jobs: list[dict], leak_runs: list[dict],
+                      fxlms_default: dict | None) -> dict[str, Any]:
     from controllers import FxLMS
 
     default_fx = FxLMS()
-    pairs = sorted([(j[4]["leakage"], r) for j, r in zip(leak_jobs, leak_runs)]
-                   + [(default_fx.leakage, controllers["fxlms"])], key=lambda p: p[0])
+    pairs = [(j["controller_kwargs"]["leakage"], r) for j, r in zip(leak_jobs, leak_runs)]
+    if fxlms_default is not None:
+        pairs.append((default_fx.leakage, fxlms_default))
+    pairs.sort(key=lambda p: p[0])
     leaks = [p[0] for p in pairs]
-    leak_runs = [p[1] for p in pairs]
-    leakage_tradeoff = {
+    runs = [p[1] for p in pairs]
+    return {
         "leakage_per_rev": leaks,
         "default_leakage_per_rev": default_fx.leakage,
         "predicted_floor_db": [20 * math.log10(v / default_fx.step_size) for v in leaks],
-        "fundamental_attenuation_db": [r["fundamental_attenuation_db"] for r in leak_runs],
+        "fundamental_attenuation_db": [r["fundamental_attenuation_db"] for r in runs],
         "min_harmonic_attenuation_db": [min(r["harmonic_attenuation_db"].values())
-                                        for r in leak_runs],
-        "convergence_revolutions": [r["convergence_revolutions"] for r in leak_runs],
-        "convergence_revolutions_30db": [r["convergence_revolutions_30db"] for r in leak_runs],
-        "rms_ratio_vs_baseline": [r["rms_ratio_vs_baseline"] for r in leak_runs],
+                                        for r in runs],
+        "convergence_revolutions": [r["convergence_revolutions"] for r in runs],
+        "convergence_revolutions_30db": [r["convergence_revolutions_30db"] for r in runs],
+        "rms_ratio_vs_baseline": [r["rms_ratio_vs_baseline"] for r in runs],
         "note": ("FxLMS at 20 Hz, default scenario, everything else default: the leakage "
                  "sets the residual floor (about leakage / step_size of passive) and with "
                  "it how soon the fundamental settles within 1 dB of its final value"),
     }
+
+
+def _harmonic_torque(best_name: str, best: dict[str, Any]) -> dict[str, Any]:
     tq = best["torque_per_harmonic_nm"]
-    harmonic_torque = {
+    return {
         "controller": best_name,
         "orders": [1, 2, 3, 4, 5],
         "torque_nm": tq,
@@ -436,61 +413,98 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                    + ("not excessive." if best["peak_torque_nm"] <= 6.0
                       and best["rms_torque_nm"] <= 2.1 else "beyond the motor's rating.")),
     }
-    shaft_check = _shaft_model_check(20.0, dur, config.seed)
-    deviations = []
-    ms = controllers.get("manual_search")
-    if ms is not None and "magnitude_nm" in ms:
-        # Table 6.2: dynamic torque for minimum net force at 20 Hz: 0.57 (exp), 0.64 (sim)
-        rel = abs(ms["magnitude_nm"] - 0.64) / 0.64
-        if rel > 0.05:
-            deviations.append({"key": "controllers.manual_search.magnitude_nm",
-                               "computed": ms["magnitude_nm"], "thesis": 0.64,
-                               "relative_difference": rel,
-                               "reason": "the search runs on this package's nonlinear plant "
-                                         "model (Table 5.2 preset), whose loss and stiffness "
-                                         "choices differ from the thesis's simulation"})
-    settings = {}
-    for n in ("fxlms", "hhc", "qp"):
-        ctl = make_controller(n)
-        settings[n] = ctl.describe()
-    summary = {
-        "settings": settings,
+
+
+def _deviations(ms: dict[str, Any] | None) -> list[dict[str, Any]]:
+    if ms is None or "magnitude_nm" not in ms:
+        return []
+    # Table 6.2: dynamic torque for minimum net force at 20 Hz: 0.57 (exp), 0.64 (sim)
+    dev = deviation("controllers.manual_search.magnitude_nm", ms["magnitude_nm"], 0.64,
+                    "the search runs on this package's nonlinear plant model (Table 5.2 "
+                    "preset), whose loss and stiffness choices differ from the thesis's "
+                    "simulation")
+    return [dev] if dev is not None else []
+
+
+def _best(adaptive: dict[str, dict], qp20: dict | None) -> str:
+    """The most of the issue's figures met, then the smallest RMS ratio (3 significant
+    digits), then the deeper fundamental; failed runs last."""
+    return max(adaptive, key=lambda k: (not adaptive[k]["failed"],
+                                        _n_met(adaptive[k], qp20),
+                                        -round(adaptive[k]["rms_ratio_vs_baseline"], 3),
+                                        adaptive[k]["fundamental_attenuation_db"]))
+
+
+NOTES = ("Metrics over the last 10 revolutions; torque_reversals counts pump-shaft "
+         "torque sign changes (0.02 N m hysteresis) in the last 10 revolutions, "
+         "torque_reversals_whole_record from t = 0 (the passive start-up at -1 N m "
+         "is included there). rms_ratio_vs_baseline: F_net RMS over the eq 6.1 "
+         "baseline strut's (40 kN s/m, 14.6 kN/mm) for the same input.")
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """Run the comparison; return the summary (see module docstring)."""
+    dur = config.opt("duration", 1.0 if config.quick else 4.0)
+    jobs, leak_jobs, freqs = _cases(config, dur)
+    results = config.map(evaluate, jobs + leak_jobs, desc="compare_controllers")
+    results, leak_runs = results[:len(jobs)], results[len(jobs):]
+    per_rev = {f"{j['name']}__{j['frequency_hz']:g}hz__{j['case']}":
+               np.asarray(r.pop("fundamental_per_revolution_n")) for j, r in zip(jobs, results)}
+    save_npz(config.directory / "fundamental_per_revolution.npz", **per_rev)
+    table = {(j["name"], j["frequency_hz"], j["case"]): r for j, r in zip(jobs, results)}
+
+    def pick(names_: tuple, f: float, case: str) -> dict[str, Any]:
+        return {n: table[(n, f, case)] for n in names_ if (n, f, case) in table}
+
+    controllers = pick(CONTROLLERS, 20.0, "default")
+    cases = {case: {"passive": controllers.get("passive"),
+                    "manual_search": controllers.get("manual_search"),
+                    **pick(ADAPTIVE, 20.0, case)}
+             for case in ("fixed_offset", "managed_offset")}
+    by_frequency = {f"{f:g}": pick(CONTROLLERS, f, "default") for f in freqs}
+    adaptive = pick(ADAPTIVE, 20.0, "default")
+    qp20 = controllers.get("qp")
+    summary: dict[str, Any] = {
+        "settings": {n: make_controller(n).describe() for n in ADAPTIVE},
         "frequency_hz": 20.0,
         "duration_s": dur,
         "controllers": controllers,
         "fixed_offset": cases["fixed_offset"],
         "managed_offset": cases["managed_offset"],
         "by_frequency": by_frequency,
-        "noisy": {"noise_n": NOISE_N, "controllers": noisy},
-        "harmonic_torque_nm": harmonic_torque,
-        "shaft_model_check": shaft_check,
-        "best_adaptive_controller": best_name,
-        "targets": _targets(best, controllers["qp"]),
-        "targets_by_controller": {k: {kk: vv for kk, vv in _targets(v, qp20).items()
-                                      if kk != "qp_torque_reversals" or k == "qp"}
-                                  for k, v in adaptive.items()},
-        "fxlms_leakage_tradeoff": leakage_tradeoff,
+        "noisy": {"noise_n": NOISE_N, "controllers": pick(ADAPTIVE, 20.0, "noisy")},
+        "fxlms_leakage_tradeoff": _leakage_tradeoff(leak_jobs, leak_runs,
+                                                    controllers.get("fxlms")),
         "thesis": {"rms_ratio_vs_baseline_best": 0.25,
                    "dynamic_torque_20hz_nm": {"experiment": 0.57, "simulation": 0.64}},
-        "deviations": deviations,
-        "notes": ("Metrics over the last 10 revolutions; torque_reversals counts pump-shaft "
-                  "torque sign changes (0.02 N m hysteresis) in the last 10 revolutions, "
-                  "torque_reversals_whole_record from t = 0 (the passive start-up at -1 N m "
-                  "is included there). rms_ratio_vs_baseline: F_net RMS over the eq 6.1 "
-                  "baseline strut's (40 kN s/m, 14.6 kN/mm) for the same input."),
+        "deviations": _deviations(controllers.get("manual_search")),
+        "notes": NOTES,
+        "shaft_model_check": _shaft_model_check(20.0, dur, config.seed, config.params),
     }
-    _figure(summary, config)
+    if adaptive:
+        best_name = _best(adaptive, qp20)
+        best = adaptive[best_name]
+        summary.update({
+            "harmonic_torque_nm": _harmonic_torque(best_name, best),
+            "best_adaptive_controller": best_name,
+            "targets": _targets(best, qp20),
+            "targets_by_controller": {k: {kk: vv for kk, vv in _targets(v, qp20).items()
+                                          if kk != "qp_torque_reversals" or k == "qp"}
+                                      for k, v in adaptive.items()},
+        })
+        _figure(summary, config)
     _convergence_figure(per_rev, config)
     return summary
 
 
-def _shaft_model_check(frequency_hz: float, duration_s: float, seed: int) -> dict[str, Any]:
+def _shaft_model_check(frequency_hz: float, duration_s: float, seed: int, params: Any = None
+                       ) -> dict[str, Any]:
     """Shaft-torque phasors predicted by both models vs simulated, in a QPAllocator run
     (measured F_net and command phasors in, pump-shaft torque out) [N m]."""
     import controllers as C
     from acsr import Scenario, simulate
 
-    plant = default_plant(frequency_hz)
+    plant = study_plant(frequency_hz, params)
     res = simulate(plant, C.QPAllocator(), Scenario(frequency_hz=frequency_hz,
                                                      duration_s=duration_s, seed=seed))
     z, T, tau = (_phasors(res, s) for s in ("F_net", "command", "shaft_torque"))
@@ -552,7 +566,7 @@ def _convergence_figure(per_rev: dict[str, np.ndarray], config: ExperimentConfig
     save_figure(fig, config.directory, "convergence")
 
 
-main = make_main(__name__, run)
+main = make_main(__name__, run, options=OPTIONS, params=EHAParams)
 
 if __name__ == "__main__":
     raise SystemExit(main())

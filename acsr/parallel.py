@@ -1,0 +1,170 @@
+"""One parallel map for every study: named jobs, worker processes, progress over finished jobs.
+
+``parallel_map(fn, jobs)`` calls ``fn(**job)`` for each job that is a mapping of keyword
+arguments (``fn(job)`` for any other job, e.g. a frozen dataclass) and returns the
+results in the order of ``jobs``. Jobs are named (mappings or dataclasses), never
+positional tuples, so that adding a field to a job does not shift the others.
+
+Execution: ``n_jobs == 1`` (or a single job) runs in this process, in order, with no
+pickling; otherwise joblib's process backend (loky) runs up to ``n_jobs`` workers and the
+tqdm bar advances as jobs *finish* (not as they are submitted). Every job is seeded by its
+own arguments, so the results do not depend on ``n_jobs`` or on the completion order.
+
+Interrupts: a ``KeyboardInterrupt`` (Ctrl-C) or ``SIGTERM`` during the map shuts the
+worker processes down (loky's reusable executor would otherwise keep them alive, idle,
+after the run) and re-raises ``KeyboardInterrupt`` in the caller; nothing is returned.
+
+Functions defined in a module run as ``python -m pkg.mod`` live in ``__main__``; they are
+resolved to the importable ``pkg.mod`` copy before they are sent to a worker, so a study's
+``evaluate`` works the same from the command line and from an import.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import importlib
+import os
+import signal
+import sys
+import threading
+from collections.abc import Mapping
+from typing import Any, Callable, Iterable, Iterator
+
+__all__ = ["parallel_map", "default_n_jobs", "shutdown_workers"]
+
+
+def default_n_jobs() -> int:
+    """Worker count when ``n_jobs`` is None: the CPUs this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _call(fn: Callable[..., Any], job: Any) -> Any:
+    return fn(**job) if isinstance(job, Mapping) else fn(job)
+
+
+def _indexed_call(fn: Callable[..., Any], index: int, job: Any) -> tuple[int, Any]:
+    return index, _call(fn, job)
+
+
+def _importable(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn`` from its importable module when it was defined in ``__main__`` (a module
+    run with ``python -m``), so that worker processes can unpickle it by reference."""
+    if getattr(fn, "__module__", None) != "__main__":
+        return fn
+    spec = getattr(sys.modules["__main__"], "__spec__", None)
+    name = getattr(fn, "__qualname__", "")
+    if spec is None or not spec.name or "<" in name or "." in name:
+        return fn  # a script or a nested function: cloudpickle sends it by value
+    return getattr(importlib.import_module(spec.name), name, fn)
+
+
+def shutdown_workers() -> None:
+    """Terminate joblib's (loky's) reusable worker processes, if any are running."""
+    try:
+        from joblib.externals.loky import get_reusable_executor
+    except ImportError:  # pragma: no cover - joblib is a dependency
+        return
+    with contextlib.suppress(Exception):
+        get_reusable_executor().shutdown(wait=True, kill_workers=True)
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises KeyboardInterrupt (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):  # noqa: ARG001 - signal handler signature
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _check_job(job: Any, i: int) -> None:
+    if isinstance(job, (tuple, list)):
+        raise ValueError(f"parallel_map: job {i} is a {type(job).__name__}; jobs are "
+                         "mappings of keyword arguments or dataclasses, not positional "
+                         "tuples")
+    if not (isinstance(job, Mapping) or dataclasses.is_dataclass(job) or job is None
+            or isinstance(job, (str, int, float))):
+        raise ValueError(f"parallel_map: job {i} is a {type(job).__name__}; expected a "
+                         "mapping or a dataclass")
+
+
+def parallel_map(fn: Callable[..., Any], jobs: Iterable[Any], n_jobs: int | None = None,
+                 progress: bool = True, desc: str | None = None) -> list[Any]:
+    """``[fn(**job) for job in jobs]`` on worker processes, with a progress bar.
+
+    Parameters
+    ----------
+    fn : callable
+        A module-level function (picklable by reference). Called as ``fn(**job)`` for a
+        mapping job, ``fn(job)`` otherwise.
+    jobs : iterable
+        Mappings of keyword arguments or (frozen) dataclasses; tuples and lists are
+        refused (``ValueError``), so that no job is positional.
+    n_jobs : int | None
+        Worker processes; None = the CPUs available (:func:`default_n_jobs`); 1 = run in
+        this process, in order.
+    progress : bool
+        Show a tqdm bar over finished jobs.
+    desc : str | None
+        The bar's label (default ``fn``'s name).
+
+    Returns
+    -------
+    list
+        ``fn``'s results in the order of ``jobs``.
+
+    Raises
+    ------
+    ValueError
+        A bad ``n_jobs`` or job, before any job runs.
+    KeyboardInterrupt
+        Ctrl-C or SIGTERM during the map; the workers are shut down first.
+    """
+    jobs = list(jobs)
+    for i, job in enumerate(jobs):
+        _check_job(job, i)
+    if n_jobs is None:
+        n_jobs = default_n_jobs()
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
+        raise ValueError(f"parallel_map: n_jobs = {n_jobs!r} - a positive integer "
+                         "(processes) or None")
+    from tqdm.auto import tqdm
+
+    label = desc or getattr(fn, "__name__", "jobs")
+    bar = tqdm(total=len(jobs), desc=label, disable=not progress)
+    try:
+        if n_jobs == 1 or len(jobs) <= 1:
+            out = []
+            for job in jobs:
+                out.append(_call(fn, job))
+                bar.update(1)
+            return out
+        from joblib import Parallel, delayed
+
+        target = _importable(fn)
+        results: list[Any] = [None] * len(jobs)
+        with _sigterm_as_interrupt():
+            try:
+                par = Parallel(n_jobs=min(n_jobs, len(jobs)), return_as="generator_unordered")
+                for i, value in par(delayed(_indexed_call)(target, i, job)
+                                    for i, job in enumerate(jobs)):
+                    results[i] = value
+                    bar.update(1)
+            except KeyboardInterrupt:
+                shutdown_workers()
+                raise
+        return results
+    finally:
+        bar.close()

@@ -1,0 +1,386 @@
+"""Closed-loop studies: one run of a controller on a plant, reduced to the named metrics.
+
+``evaluate(plant, controller, scenario, model_plant=None, **options)`` runs the passive
+reference and the closed loop and returns a :class:`StudyResult` whose ``metrics`` are the
+figures of merit every experiment reports (:data:`METRICS`: name -> unit, meaning).
+``model_plant`` is the nominal plant the controller is designed on: its
+``controller_info_data()`` (secondary path, shaft-torque model, plant data) goes into the
+:class:`~acsr.protocols.ControllerInfo`, while ``plant`` is the true one simulated (and
+the passive reference). With ``model_plant=None`` the controller sees the true plant.
+
+:func:`measure` computes the same metrics from Results already simulated (e.g. an
+open-loop run with commands found by a manual search).
+
+Metrics are computed over the last ``last_revolutions`` whole revolutions (default 10)
+of channel ``channel`` of ``F_net`` (:mod:`acsr.metrics`); per-order values are flat keys
+with an ``_h{k}`` suffix (``attenuation_db_h2``), so that every metric is a scalar (a
+column of a table, a variable of a sweep). A metric whose signal the plant does not
+record (``shaft_torque``, ``electrical_power``) is NaN.
+
+This module sits above ``plants`` and ``controllers`` (it builds controllers by name,
+:func:`make_controller`); the core modules (``acsr.loop``, ``acsr.metrics`` ...) never
+import it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from acsr import metrics as M
+from acsr.results import Result
+from acsr.scenarios import Scenario
+
+__all__ = ["evaluate", "measure", "StudyResult", "ModelPlant", "make_controller",
+           "CONTROLLERS", "METRICS", "metric_names", "failed_metrics"]
+
+#: Controller names :func:`make_controller` knows -> class in ``controllers`` (None:
+#: passive, the scenario's offset torque only).
+CONTROLLERS: dict[str, str | None] = {"passive": None, "fxlms": "FxLMS", "hhc": "HHC",
+                                      "qp": "QPAllocator"}
+
+#: Scalar metrics: name -> (unit, meaning). ``{k}`` keys exist for orders 1..n.
+METRICS: dict[str, tuple[str, str]] = {
+    "failed": ("-", "the run raised (SimulationError, a non-finite value or a solver "
+                    "failure); every numeric metric is then NaN"),
+    "error": ("-", "'Type: message' of the failure, '' when the run succeeded"),
+    "failure_time_s": ("s", "simulation time of the failure (NaN: none, or not known)"),
+    "fundamental_attenuation_db": ("dB", "F_net fundamental vs the passive EHA's, "
+                                         "20 log10(passive / controlled)"),
+    "attenuation_db_h{k}": ("dB", "F_net order k vs the passive EHA's"),
+    "attenuation_vs_baseline_db_h{k}": ("dB", "F_net order k vs the eq 6.1 baseline strut "
+                                              "for the same input (NaN: order not in the "
+                                              "input)"),
+    "harmonic_n_h{k}": ("N", "F_net amplitude of order k"),
+    "fundamental_n": ("N", "F_net fundamental amplitude"),
+    "rms_n": ("N", "F_net RMS, mean removed"),
+    "rms_ratio_vs_baseline": ("-", "F_net RMS over the eq 6.1 baseline strut's "
+                                   "(40 kN s/m, 14.6 kN/mm), orders 1..n"),
+    "rms_ratio_vs_passive": ("-", "F_net RMS over the passive EHA's"),
+    "peak_torque_nm": ("N m", "peak |command| over the whole record"),
+    "rms_torque_nm": ("N m", "RMS command including the mean (thermal load)"),
+    "mean_torque_nm": ("N m", "mean command (actuator channel 0)"),
+    "torque_nm_h{k}": ("N m", "command amplitude of order k"),
+    "mean_electrical_power_w": ("W", "mean electrical power"),
+    "torque_reversals": ("-", "pump-shaft torque sign changes (0.02 N m hysteresis)"),
+    "torque_reversals_whole_record": ("-", "the same from t = 0"),
+    "min_abs_shaft_torque_last_10_rev_nm": ("N m", "smallest |shaft torque| in the window"),
+    "shaft_unloaded_fraction": ("-", "time share with |shaft torque| < 0.02 N m (in the "
+                                     "gear-pump free play)"),
+    "convergence_revolutions": ("rev", "first revolution after which the per-revolution "
+                                       "fundamental stays within 1 dB of its final value "
+                                       "(mean of the last 5); inf: never"),
+    "convergence_revolutions_30db": ("rev", "first revolution after which the "
+                                            "per-revolution fundamental stays >= 30 dB "
+                                            "below the passive level; inf: never"),
+    "fundamental_spread_last_10_rev_db": ("dB", "max / min per-revolution fundamental "
+                                                "over the last 10 revolutions"),
+    "fallback": ("-", "the controller's divergence watchdog fell back"),
+    "fallback_reason": ("-", "the controller's reason for falling back ('' if none)"),
+}
+
+_SIMULATE_OPTIONS = ("sample_rate_hz", "harmonics", "torque_limit_nm", "rms_torque_limit_nm",
+                     "record", "diagnostics_every")
+
+
+def metric_names(n_harmonics: int = 5) -> tuple[str, ...]:
+    """The keys of :attr:`StudyResult.metrics` for orders 1..``n_harmonics``."""
+    out: list[str] = []
+    for key in METRICS:
+        if "{k}" in key:
+            out.extend(key.format(k=k) for k in range(1, n_harmonics + 1))
+        else:
+            out.append(key)
+    return tuple(out)
+
+
+def failed_metrics(error: BaseException | str, n_harmonics: int = 5,
+                   time_s: float = math.nan) -> dict[str, Any]:
+    """The metrics of a failed run: ``failed`` True, ``error``, every number NaN."""
+    msg = error if isinstance(error, str) else f"{type(error).__name__}: {error}"
+    out: dict[str, Any] = {k: math.nan for k in metric_names(n_harmonics)}
+    out.update(failed=True, error=msg, failure_time_s=float(time_s), fallback=False,
+               fallback_reason="")
+    return out
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """What :func:`evaluate` returns.
+
+    Attributes
+    ----------
+    metrics : dict[str, Any]
+        Scalar metrics, keys :func:`metric_names` (units in :data:`METRICS`).
+    result : Result | None
+        The closed-loop record (None when the run failed before returning one).
+    passive : Result | None
+        The passive reference on the same plant and scenario.
+    fundamental_per_revolution : np.ndarray
+        F_net fundamental of each whole revolution of ``result`` [N], shape (R,).
+    controller : dict[str, Any]
+        The controller's ``describe()`` (empty for passive).
+    """
+
+    metrics: dict[str, Any]
+    result: Result | None = None
+    passive: Result | None = None
+    fundamental_per_revolution: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    controller: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def failed(self) -> bool:
+        return bool(self.metrics["failed"])
+
+    def per_order(self, name: str) -> np.ndarray:
+        """The ``name_h1 .. name_hn`` metrics as an array, e.g. ``per_order("attenuation_db")``."""
+        vals = []
+        k = 1
+        while f"{name}_h{k}" in self.metrics:
+            vals.append(self.metrics[f"{name}_h{k}"])
+            k += 1
+        if not vals:
+            raise KeyError(f"no per-order metric {name!r}_h1..; per-order names: "
+                           f"{sorted({m.rsplit('_h', 1)[0] for m in METRICS if '{k}' in m})}")
+        return np.asarray(vals, dtype=float)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able: the metrics, ``fundamental_per_revolution_n`` and ``controller``."""
+        from acsr._io import to_jsonable
+
+        return to_jsonable({**self.metrics,
+                            "fundamental_per_revolution_n": self.fundamental_per_revolution,
+                            "controller": self.controller}, fallback=repr)
+
+
+class ModelPlant:
+    """The true ``plant`` as the loop sees it, publishing ``model_plant``'s controller data.
+
+    Every attribute is the true plant's (it is what is simulated), except
+    ``controller_info_data()``, which is the nominal model's: the secondary path, the
+    shaft-torque model and the plant data the controller is designed on
+    (:func:`acsr.loop.controller_info`). ``describe()`` names both.
+    """
+
+    def __init__(self, plant: Any, model_plant: Any) -> None:
+        if not hasattr(model_plant, "controller_info_data"):
+            raise ValueError(f"model_plant {type(model_plant).__name__} has no "
+                             "controller_info_data(); see acsr.protocols.Plant")
+        self._plant = plant
+        self._model = model_plant
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._plant, name)
+
+    def controller_info_data(self) -> dict[str, Any]:
+        return dict(self._model.controller_info_data())
+
+    def describe(self) -> dict[str, Any]:
+        from acsr.loop import describe
+
+        out = describe(self._plant)
+        out["model_plant"] = describe(self._model)
+        return out
+
+
+def make_controller(name: str, **options: Any) -> Any:
+    """A controller from :data:`CONTROLLERS` by name with constructor ``options``
+    (``"passive"``: None, and it takes no options)."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"controller = {name!r}; one of {sorted(CONTROLLERS)}")
+    cls_name = CONTROLLERS[name]
+    if cls_name is None:
+        if options:
+            raise ValueError(f"controller 'passive' takes no options, got {sorted(options)}")
+        return None
+    import controllers
+
+    return getattr(controllers, cls_name)(**options)
+
+
+def _optional(fn, *args, **kwargs) -> Any:
+    """``fn(...)`` or NaN when the signal it reads is not recorded."""
+    try:
+        return fn(*args, **kwargs)
+    except KeyError:
+        return math.nan
+
+
+def _db(value: float, reference: float) -> float:
+    if not (value > 0 and reference > 0 and math.isfinite(value) and math.isfinite(reference)):
+        return math.nan
+    return M.attenuation_db(value, reference)
+
+
+def measure(result: Result, passive: Result, scenario: Scenario, n_harmonics: int = 5,
+            last_revolutions: float = 10, channel: int = 0,
+            convergence_revolutions: float | None = None) -> dict[str, Any]:
+    """The :data:`METRICS` of ``result`` against ``passive`` (both on ``scenario``).
+
+    ``convergence_revolutions`` overrides the 1 dB settling measure (e.g. the plant time
+    of a manual search's trials). The controller-side keys (``fallback``, ...) are left
+    to :func:`evaluate`; here ``failed`` is False and ``error`` ''.
+    """
+    n = int(n_harmonics)
+    h = M.harmonic_amplitudes(result, "F_net", n, last_revolutions, channel)
+    h0 = M.harmonic_amplitudes(passive, "F_net", n, last_revolutions, channel)
+    base = M.baseline_strut_harmonics(scenario, n)
+    phase = result["rotor_phase"]
+    last = phase >= phase[-1] - last_revolutions * 2 * math.pi
+    if convergence_revolutions is None:
+        try:
+            convergence_revolutions = M.convergence_revolutions(result, "F_net",
+                                                                channel=channel)
+        except ValueError:
+            convergence_revolutions = math.inf
+    f_rev = M.fundamental_per_revolution(result, "F_net", channel)
+    f_pas = float(np.mean(M.fundamental_per_revolution(passive, "F_net", channel)[-10:]))
+    below = 20 * np.log10(f_pas / np.maximum(f_rev, 1e-300)) >= 30.0
+    bad = np.flatnonzero(~below)
+    conv30 = 0.0 if bad.size == 0 else (math.inf if bad[-1] == f_rev.size - 1
+                                        else float(bad[-1] + 1))
+    spread = 20 * np.log10(np.max(f_rev[-10:]) / max(np.min(f_rev[-10:]), 1e-300))
+    tq = M.torque_harmonics(result, "command", n, last_revolutions)
+    rms = M.rms(result, "F_net", last_revolutions, channel)
+    out: dict[str, Any] = {"failed": False, "error": "", "failure_time_s": math.nan,
+                           "fundamental_attenuation_db": M.attenuation_db(h[0], h0[0])}
+    for k in range(1, n + 1):
+        out[f"attenuation_db_h{k}"] = _db(h[k - 1], h0[k - 1])
+    for k in range(1, n + 1):
+        out[f"attenuation_vs_baseline_db_h{k}"] = _db(h[k - 1], base[k - 1])
+    for k in range(1, n + 1):
+        out[f"harmonic_n_h{k}"] = float(h[k - 1])
+    out.update({
+        "fundamental_n": float(h[0]),
+        "rms_n": rms,
+        "rms_ratio_vs_baseline": rms / M.baseline_strut_rms(scenario, n),
+        "rms_ratio_vs_passive": rms / M.rms(passive, "F_net", last_revolutions, channel),
+        "peak_torque_nm": M.torque_peak(result, "command"),
+        "rms_torque_nm": M.torque_rms(result, "command", last_revolutions),
+        "mean_torque_nm": float(np.mean(result["command"][last, 0]))
+        if result["command"].ndim > 1 else float(np.mean(result["command"][last])),
+    })
+    for k in range(1, n + 1):
+        out[f"torque_nm_h{k}"] = float(tq[k - 1])
+    out["mean_electrical_power_w"] = _optional(M.mean_electrical_power, result,
+                                               last_revolutions=last_revolutions)
+    if "shaft_torque" in result:
+        shaft = result.channel("shaft_torque")
+        out.update({
+            "torque_reversals": M.torque_reversals(shaft[last]),
+            "torque_reversals_whole_record": M.torque_reversals(shaft),
+            "min_abs_shaft_torque_last_10_rev_nm": float(np.min(np.abs(shaft[last]))),
+            "shaft_unloaded_fraction": float(np.mean(np.abs(shaft[last]) < 0.02)),
+        })
+    else:
+        out.update({k: math.nan for k in ("torque_reversals", "torque_reversals_whole_record",
+                                          "min_abs_shaft_torque_last_10_rev_nm",
+                                          "shaft_unloaded_fraction")})
+    out.update({"convergence_revolutions": convergence_revolutions,
+                "convergence_revolutions_30db": conv30,
+                "fundamental_spread_last_10_rev_db": float(spread),
+                "fallback": False, "fallback_reason": ""})
+    return out
+
+
+def _failure(exc: BaseException) -> tuple[str, float]:
+    return f"{type(exc).__name__}: {exc}", float(getattr(exc, "time", math.nan))
+
+
+def evaluate(plant: Any, controller: Any, scenario: Scenario | None = None,
+             model_plant: Any = None, *, passive: Result | None = None,
+             n_harmonics: int = 5, last_revolutions: float = 10, channel: int = 0,
+             catch: bool = True, **simulate_options: Any) -> StudyResult:
+    """Run ``controller`` on ``plant`` through ``scenario`` and measure it.
+
+    Parameters
+    ----------
+    plant : Plant
+        The true plant, simulated (closed loop and passive reference).
+    controller : Controller | str | None
+        A controller object (reset by the run), a name of :data:`CONTROLLERS`, or None
+        (passive: the result is the reference itself, ``convergence_revolutions`` 0).
+    scenario : Scenario | None
+        The test; default ``Scenario()``.
+    model_plant : Plant | None
+        The nominal plant the controller is designed on (its ``controller_info_data()``
+        goes into the ControllerInfo); None = ``plant``.
+    passive : Result | None
+        A passive run of ``plant`` on ``scenario`` to reuse (same sample rate); default:
+        run it here.
+    n_harmonics : int
+        Orders 1..n in the metrics [-].
+    last_revolutions : float
+        Analysis window [rev].
+    channel : int
+        F_net channel analysed (multi-strut plants) [-].
+    catch : bool
+        Record a failure of the closed loop (:class:`acsr.SimulationError`,
+        ``ArithmeticError``, ``numpy.linalg.LinAlgError``) as ``failed`` metrics instead
+        of raising. Bad arguments (``ValueError``) always raise.
+    **simulate_options
+        ``sample_rate_hz``, ``harmonics``, ``torque_limit_nm``, ``rms_torque_limit_nm``,
+        ``record``, ``diagnostics_every`` for :func:`acsr.simulate`.
+
+    Returns
+    -------
+    StudyResult
+    """
+    from acsr.loop import SimulationError, describe, run_open_loop, simulate
+
+    unknown = sorted(set(simulate_options) - set(_SIMULATE_OPTIONS))
+    if unknown:
+        raise ValueError(f"evaluate: unknown option(s) {unknown}; simulate options are "
+                         f"{list(_SIMULATE_OPTIONS)}")
+    scenario = Scenario() if scenario is None else scenario
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"evaluate: scenario must be an acsr.Scenario, got "
+                         f"{type(scenario).__name__}")
+    if isinstance(controller, str):
+        controller = make_controller(controller)
+    if passive is None:
+        open_kw = {k: simulate_options[k] for k in ("sample_rate_hz", "record")
+                   if k in simulate_options}
+        passive = run_open_loop(plant, scenario, **open_kw)
+    desc = describe(controller) if controller is not None else {}
+    if controller is None:
+        metrics = measure(passive, passive, scenario, n_harmonics, last_revolutions, channel,
+                          convergence_revolutions=0.0)
+        return StudyResult(metrics, passive, passive, _per_rev(passive, channel), desc)
+    loop_plant = plant if model_plant is None else ModelPlant(plant, model_plant)
+    catchable = (SimulationError, ArithmeticError, np.linalg.LinAlgError) if catch else ()
+    try:
+        res = simulate(loop_plant, controller, scenario, **simulate_options)
+    except catchable as exc:
+        msg, t = _failure(exc)
+        return StudyResult(failed_metrics(msg, n_harmonics, t), getattr(exc, "result", None),
+                           passive, np.zeros(0), desc)
+    if getattr(res, "failed", False) or res.metadata.get("failed", False):
+        msg = str(res.metadata.get("error", "the run was marked failed"))
+        t = float(res.metadata.get("failure_time_s", math.nan))
+        return StudyResult(failed_metrics(msg, n_harmonics, t), res, passive, np.zeros(0),
+                           desc)
+    metrics = measure(res, passive, scenario, n_harmonics, last_revolutions, channel)
+    diag = controller.diagnostics()
+    metrics["fallback"] = bool(diag.get("fallback", False))
+    reason = getattr(controller, "fallback_reason", None)
+    metrics["fallback_reason"] = "" if reason is None else str(reason)
+    return StudyResult(metrics, res, passive, _per_rev(res, channel), desc)
+
+
+def _per_rev(result: Result, channel: int) -> np.ndarray:
+    return M.fundamental_per_revolution(result, "F_net", channel)
+
+
+def legacy_layout(metrics: Mapping[str, Any]) -> dict[str, Any]:
+    """The nested layout of ``compare_controllers`` summaries from flat metrics:
+    ``harmonic_attenuation_db`` {"2": ..}, ``harmonics_n`` and ``torque_per_harmonic_nm``
+    lists (orders 1..n)."""
+    n = sum(1 for k in metrics if k.startswith("harmonic_n_h"))
+    return {"harmonic_attenuation_db": {str(k): metrics[f"attenuation_db_h{k}"]
+                                        for k in range(2, n + 1)},
+            "harmonics_n": [metrics[f"harmonic_n_h{k}"] for k in range(1, n + 1)],
+            "torque_per_harmonic_nm": [metrics[f"torque_nm_h{k}"] for k in range(1, n + 1)]}
