@@ -1,4 +1,5 @@
-"""The ``acsr`` command: ``acsr list`` and ``acsr run NAME [--quick] [--out DIR]``."""
+"""The ``acsr`` command: ``acsr list``, ``acsr run NAME [--quick] [--out DIR]``,
+``acsr sweep SPEC.toml --out DIR`` and ``acsr report RESULTS... --out report.html``."""
 
 from __future__ import annotations
 
@@ -6,10 +7,10 @@ import argparse
 import ast
 import importlib
 import pkgutil
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
-__all__ = ["main", "list_experiments"]
+__all__ = ["list_experiments", "main"]
 
 
 def list_experiments() -> dict[str, str]:
@@ -33,7 +34,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     sub.add_parser("list", help="list experiments")
     run = sub.add_parser("run", help="run an experiment")
     run.add_argument("name")
+    from acsr import report as _report
+    from acsr import sweep as _sweep
+
+    _sweep.add_subcommand(sub)
+    _report.add_subcommand(sub)
     args, rest = parser.parse_known_args(argv)
+    if args.command in ("sweep", "report"):
+        if rest:
+            parser.error(f"unrecognized arguments: {' '.join(rest)}")
+        return int(args.handler(args) or 0)
     if args.command == "list":
         for name, desc in list_experiments().items():
             print(f"{name:28s} {desc}")

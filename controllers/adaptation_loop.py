@@ -213,28 +213,29 @@ def estimator_lag(estimator: Any, info: Any, harmonic: int, revolutions: int = 6
     """
     est = copy.deepcopy(estimator)
     est.reset(info)
-    n = round(info.sample_rate_hz / info.nominal_frequency_hz)
-    if abs(n - info.sample_rate_hz / info.nominal_frequency_hz) > 1e-9:
-        raise ValueError(f"estimator_lag: {info.sample_rate_hz} Hz / "
-                         f"{info.nominal_frequency_hz} Hz is not a whole number of samples "
-                         "per revolution")
+    n = info.sample_rate_hz / info.nominal_frequency_hz  # samples per revolution [-]
     j = list(est.harmonics).index(harmonic)
     dphi = 2 * math.pi / n
     y = np.zeros(est.n_channels)
-    for i in range(10 * n):
+    i0 = math.ceil(10 * n)  # the first sample of the step (revolutions counted from it)
+    for i in range(i0):
         est.step(y, (i * dphi) % (2 * math.pi))
     missing = np.empty(revolutions, complex)
+    phi0 = i0 * dphi
+    i = i0
     for r in range(revolutions):
-        acc = 0j
-        for i in range(n):
-            phi = (i + 1) * dphi  # the sample after the step is the first of revolution 1
-            y[:] = math.cos(harmonic * phi)
-            est.step(y, phi % (2 * math.pi))
+        acc, count = 0j, 0
+        while (i * dphi - phi0) < 2 * math.pi * (r + 1) - 1e-9:
+            phi = i * dphi
+            y[:] = math.cos(harmonic * (phi - phi0))  # unit phasor relative to the step
+            est.step(y, (phi - phi0) % (2 * math.pi))
             acc += 1.0 - est.phasors()[j, 0]
-        missing[r] = acc / n
+            count += 1
+            i += 1
+        missing[r] = acc / count
     per_rev = complex(missing[-1] / missing[-2])
     beta = float((per_rev ** (1.0 / n)).real)
-    return EstimatorLag(missing, per_rev, beta, float(n))
+    return EstimatorLag(missing, per_rev, beta, n)
 
 
 def _real_form(a: np.ndarray) -> np.ndarray:
@@ -353,12 +354,12 @@ def fxlms_loop(fxlms: Any, harmonic: int = 1, plant: Any = None,
     gc = ctl.step_size * c / n
     A1 = np.array([[leak - gc * (1 - beta), -gc * beta], [(1 - beta), beta]], complex)
     B1 = np.array([[-gc * (1 - beta)], [1 - beta]], complex)
-    n_int = round(n)
+    n_int = round(n)  # the per-revolution system holds whole samples
     A = np.linalg.matrix_power(A1, n_int)
     Bsum = sum(np.linalg.matrix_power(A1, i) for i in range(n_int)) @ B1
     C = np.array([[0.0, 1.0]], complex)
     closed = ct.ss(_real_form(A), _real_form(Bsum), _real_form(C), np.zeros((2, 2)), n_int * dt)
-    rho_rev = float(np.abs(np.linalg.eigvals(A)).max())
+    rho_rev = float(np.abs(np.linalg.eigvals(A1)).max() ** n)  # N need not be whole
     gm, pm = _margins(num, den, dt)
     pe = math.degrees(np.angle(c))
     return AdaptationLoop(open_loop, closed, n_int * dt, harmonic, ctl.info.nominal_frequency_hz,

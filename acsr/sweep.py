@@ -1,0 +1,1192 @@
+"""Declarative closed-loop sweeps: a TOML spec -> runs -> an xarray Dataset (netCDF + CSV).
+
+``acsr sweep SPEC.toml --out DIR`` and :func:`run` evaluate every combination of the
+spec's grid axes and Monte Carlo samples with :func:`acsr.study.evaluate`, the controller
+designed on the nominal plant (the preset) while the simulated plant carries the
+sampled parameters (``model_plant``). The runs go through
+:func:`acsr.parallel.parallel_map`: local processes by default (joblib), or a
+dask.distributed cluster (``cluster="local"`` for a ``LocalCluster``, ``scheduler=ADDRESS``
+for a running one) with the same spec and results.
+
+Spec (TOML; quantities as numbers in SI or strings with a unit, ``"500 MPa"``)::
+
+    [sweep]
+    name = "robustness_mc"      # results are DIR/<files>; the name labels them
+    seed = 3                    # every sampled value and noise seed derives from it
+    samples = 64                # Monte Carlo samples (the ``sample`` dimension; default 1)
+    metrics = ["fundamental_attenuation_db", ...]   # kept (default: DEFAULT_METRICS)
+    n_harmonics = 5             # orders in the metrics
+    [sweep.targets]             # "fraction of runs meeting a target" (default below)
+    fundamental_attenuation_db = ">= 20"
+    [plant]
+    preset = "proof_of_concept" # a ResonantEHA constructor (PLANT_PRESETS)
+    params = "file.toml"        # optional: EHAParams saved with acsr.params.save_toml
+    options = { free_play = true }   # ResonantEHA constructor options
+    [parameters.bulk_modulus]   # a sampled parameter (field of EHAParams, found by name
+    distribution = "uniform"    #   or as a dotted path "hydraulics.bulk_modulus")
+    low = "500 MPa"             # uniform / log-uniform: low, high; normal: mean, std
+    high = "900 MPa"
+    [parameters.friction]       # one factor applied to several fields
+    fields = ["cylinder.friction_force", "pump.coulomb_friction_pos", ...]
+    relative = true             # values multiply the nominal ("+-50 %" = 0.5 .. 1.5)
+    distribution = "uniform"
+    low = 0.5
+    high = 1.5
+    [parameters.free_play_angle]
+    values = ["10 deg", "20 deg"]   # a grid: its own dimension
+    [scenario]                  # acsr.Scenario fields; a list is a grid axis, a table
+    frequency_hz = [15.0, 20.0] #   with ``distribution`` is sampled
+    duration_s = 1.5
+    amplitude_m = "0.18 mm"
+    noise = 0.0
+    rotor_speed = { kind = "ramp", change = -0.1, start_s = 0.5, duration_s = 1.0 }
+    phase_error_deg = { distribution = "uniform", low = -45.0, high = 45.0 }
+    gain_error = 1.0            # secondary-path estimate errors (SecondaryPath
+                                #   phase_offset_deg, gain_factor) of every controller
+    [controllers]
+    names = ["fxlms", "hhc", "qp"]
+    [controllers.fxlms]         # constructor options of one controller
+    step_size = 0.25
+
+Dimensions: ``controller``, then the parameter grids, then the scenario grids (spec order),
+then ``sample``; sampled values are coordinates along ``sample`` (the same draws for every
+grid point and controller: paired comparisons). Each scenario's noise seed is
+``seed + sample``.
+
+Persistence: every finished run is written at once to ``DIR/runs/NNNNNN.json``
+(atomically, :func:`acsr._io.atomic_path`); a restarted sweep reads them and runs only
+the missing ones, so a killed sweep loses at most the runs in flight. ``DIR/spec.json``
+records the spec: a restart with a different spec in the same folder is refused. A run
+that raises records ``failed`` and its ``error`` and the sweep goes on. At the end:
+``DIR/<name>.nc`` (netCDF4), ``DIR/<name>.csv`` (one row per run), ``DIR/summary.json``
+and the figures (metric distributions per controller, fraction meeting the targets,
+sensitivity ranking of the sampled parameters).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import time
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "DEFAULT_METRICS",
+    "PLANT_PRESETS",
+    "Distribution",
+    "SweepResult",
+    "SweepSpec",
+    "load_dataset",
+    "load_spec",
+    "parse_quantity",
+    "run",
+]
+
+#: Metrics kept when the spec does not list them (acsr.study.METRICS names).
+DEFAULT_METRICS = (
+    "fundamental_attenuation_db", "attenuation_db_h1", "attenuation_db_h2",
+    "attenuation_db_h3", "rms_ratio_vs_passive", "rms_ratio_vs_baseline", "peak_torque_nm",
+    "rms_torque_nm", "mean_electrical_power_w", "torque_reversals",
+    "convergence_revolutions", "convergence_revolutions_30db", "fallback",
+)
+#: Target of the "fraction meeting the target" figure when the spec gives none: 20 dB
+#: of fundamental attenuation against the passive EHA (assumed; the thesis's best manual
+#: setting gave 12 dB against the baseline strut, Table 6.2).
+DEFAULT_TARGETS = {"fundamental_attenuation_db": ">= 20"}
+#: ResonantEHA constructors a spec may name.
+PLANT_PRESETS = ("proof_of_concept", "table_4_2")
+_DISTRIBUTIONS = ("uniform", "normal", "log-uniform")
+_CONTROLLER_SCENARIO = ("phase_error_deg", "gain_error")
+
+# unit -> (SI unit, factor); "deg" and the thesis's units through acsr.units
+_UNITS: dict[str, tuple[str, float]] = {}
+
+
+def _init_units() -> None:
+    from acsr import units as u
+
+    table = {
+        "Pa": ("Pa", 1.0), "kPa": ("Pa", 1e3), "MPa": ("Pa", u.mpa(1.0)), "GPa": ("Pa", 1e9),
+        "bar": ("Pa", u.bar(1.0)),
+        "rad": ("rad", 1.0), "deg": ("rad", u.deg(1.0)),
+        "m": ("m", 1.0), "mm": ("m", u.mm(1.0)), "um": ("m", 1e-6),
+        "m^2": ("m^2", 1.0), "mm^2": ("m^2", u.mm2(1.0)),
+        "m^3": ("m^3", 1.0), "cm^3": ("m^3", u.cm3(1.0)),
+        "N": ("N", 1.0), "kN": ("N", 1e3),
+        "N m": ("N m", 1.0), "Nm": ("N m", 1.0), "mNm": ("N m", u.mnm(1.0)),
+        "N/m": ("N/m", 1.0), "kN/mm": ("N/m", u.kn_per_mm(1.0)),
+        "N m/rad": ("N m/rad", 1.0),
+        "kg m^2": ("kg m^2", 1.0), "kg cm^2": ("kg m^2", u.kg_cm2(1.0)),
+        "cm^3/rev": ("m^3/rad", u.cm3_per_rev(1.0)), "m^3/rad": ("m^3/rad", 1.0),
+        "m^3/(s Pa)": ("m^3/(s Pa)", 1.0),
+        "Hz": ("Hz", 1.0), "s": ("s", 1.0), "ms": ("s", 1e-3),
+        "N s/m": ("N s/m", 1.0), "N m s/rad": ("N m s/rad", 1.0),
+        "-": ("-", 1.0),
+    }
+    _UNITS.update(table)
+
+
+_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def parse_quantity(value: Any, unit: str | None, name: str) -> float:
+    """A spec quantity in SI: a number (already SI) or ``"<number> <unit>"``.
+
+    Parameters
+    ----------
+    value : float or str
+        ``500e6`` or ``"500 MPa"``; ``"50 %"`` is 0.5 (a fraction).
+    unit : str or None
+        The SI unit the field expects (``"Pa"``); None: no check.
+    name : str
+        Spec field, for the error message.
+
+    Raises
+    ------
+    ValueError
+        Not a number, an unknown unit, or a unit of another dimension than ``unit``.
+    """
+    if not _UNITS:
+        _init_units()
+    if isinstance(value, bool):
+        raise ValueError(f"{name} = {value!r}: expected a number or '<number> <unit>'")
+    if isinstance(value, (int, float)):
+        v = float(value)
+    elif isinstance(value, str):
+        m = _QUANTITY.match(value)
+        if not m:
+            raise ValueError(f"{name} = {value!r}: expected a number or '<number> <unit>'")
+        v, text = float(m.group(1)), m.group(2)
+        if text == "%":
+            v = v / 100.0
+        elif text:
+            if text not in _UNITS:
+                raise ValueError(f"{name} = {value!r}: unknown unit {text!r}; known: "
+                                 f"{sorted(_UNITS)}")
+            si, factor = _UNITS[text]
+            if unit is not None and unit not in ("", "-") and si != unit:
+                raise ValueError(f"{name} = {value!r}: unit {text!r} is {si}, the field "
+                                 f"is in {unit}")
+            v = v * factor
+    else:
+        raise ValueError(f"{name} = {value!r}: expected a number or '<number> <unit>'")
+    if not math.isfinite(v):
+        raise ValueError(f"{name} = {value!r} [{unit}] must be finite")
+    return v
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """A sampled quantity.
+
+    Attributes
+    ----------
+    kind : {"uniform", "normal", "log-uniform"}
+    low, high : float
+        Bounds (uniform, log-uniform), SI or factor.
+    mean, std : float
+        Normal distribution moments, SI or factor.
+    """
+
+    kind: str
+    low: float = math.nan
+    high: float = math.nan
+    mean: float = math.nan
+    std: float = math.nan
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` draws [SI or factor]."""
+        if self.kind == "uniform":
+            return rng.uniform(self.low, self.high, n)
+        if self.kind == "log-uniform":
+            return np.exp(rng.uniform(math.log(self.low), math.log(self.high), n))
+        return rng.normal(self.mean, self.std, n)
+
+
+def _distribution(table: Mapping[str, Any], unit: str | None, name: str) -> Distribution:
+    kind = table.get("distribution")
+    if kind not in _DISTRIBUTIONS:
+        raise ValueError(f"{name}.distribution = {kind!r}: one of {_DISTRIBUTIONS}")
+    q = {k: parse_quantity(table[k], unit, f"{name}.{k}") for k in ("low", "high", "mean", "std")
+         if k in table}
+    if kind in ("uniform", "log-uniform"):
+        if "low" not in q or "high" not in q:
+            raise ValueError(f"{name}: a {kind} distribution needs low and high")
+        if not q["low"] < q["high"]:
+            raise ValueError(f"{name}: low = {table['low']!r} must be below high = "
+                             f"{table['high']!r}")
+        if kind == "log-uniform" and q["low"] <= 0:
+            raise ValueError(f"{name}: log-uniform needs low > 0, got {table['low']!r}")
+        return Distribution(kind, low=q["low"], high=q["high"])
+    if "mean" not in q or "std" not in q or q["std"] < 0:
+        raise ValueError(f"{name}: a normal distribution needs mean and std >= 0")
+    return Distribution(kind, mean=q["mean"], std=q["std"])
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """One swept quantity: a grid (``values``) or a distribution.
+
+    Attributes
+    ----------
+    name : str
+        Dimension / coordinate name.
+    group : {"parameter", "scenario"}
+    unit : str
+        SI unit of the values ("-" for factors).
+    values : tuple[float, ...] or None
+        Grid values; None for a sampled quantity.
+    distribution : Distribution or None
+    fields : tuple[str, ...]
+        EHAParams dotted paths set (parameters only).
+    relative : bool
+        The values multiply the nominal values of ``fields``.
+    """
+
+    name: str
+    group: str
+    unit: str
+    values: tuple[Any, ...] | None = None
+    distribution: Distribution | None = None
+    fields: tuple[str, ...] = ()
+    relative: bool = False
+
+    @property
+    def sampled(self) -> bool:
+        return self.distribution is not None
+
+
+def _param_fields(params: Any, prefix: str = "") -> dict[str, tuple[str, Any]]:
+    """Dotted path -> (unit, value) of every numeric leaf of a params dataclass."""
+    out: dict[str, tuple[str, Any]] = {}
+    for f in fields(params):
+        v = getattr(params, f.name)
+        path = f"{prefix}{f.name}"
+        if is_dataclass(v):
+            out.update(_param_fields(v, path + "."))
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            out[path] = (f.metadata.get("unit", ""), v)
+    return out
+
+
+def _resolve_field(name: str, leaves: Mapping[str, tuple[str, Any]]) -> str:
+    if name in leaves:
+        return name
+    hits = [p for p in leaves if p.rsplit(".", 1)[-1] == name]
+    if len(hits) == 1:
+        return hits[0]
+    if not hits:
+        raise ValueError(f"parameters.{name}: no EHAParams field of that name; known: "
+                         f"{sorted(leaves)}")
+    raise ValueError(f"parameters.{name}: ambiguous, give the path: one of {hits}")
+
+
+def set_field(params: Any, path: str, value: float) -> Any:
+    """``params`` with the dotted field ``path`` replaced (nested frozen dataclasses)."""
+    head, _, rest = path.partition(".")
+    if not rest:
+        return replace(params, **{head: value})
+    return replace(params, **{head: set_field(getattr(params, head), rest, value)})
+
+
+def get_field(params: Any, path: str) -> float:
+    for part in path.split("."):
+        params = getattr(params, part)
+    return float(params)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parsed, validated sweep spec (module docstring). Build with :func:`load_spec`.
+
+    Attributes
+    ----------
+    raw : dict
+        The spec as read (TOML tables).
+    name : str
+    seed : int
+    samples : int
+    metrics : tuple[str, ...]
+    targets : dict[str, tuple[str, float]]
+        metric -> (">=" or "<=", value).
+    n_harmonics : int
+    plant_preset : str
+    plant_options : dict
+    params_file : str or None
+    quantities : tuple[Quantity, ...]
+        Parameter then scenario quantities, spec order.
+    scenario : dict
+        Fixed Scenario fields (SI).
+    controllers : tuple[str, ...]
+    controller_options : dict[str, dict]
+    """
+
+    raw: dict[str, Any]
+    name: str
+    seed: int
+    samples: int
+    metrics: tuple[str, ...]
+    targets: dict[str, tuple[str, float]]
+    n_harmonics: int
+    plant_preset: str
+    plant_options: dict[str, Any]
+    params_file: str | None
+    quantities: tuple[Quantity, ...]
+    scenario: dict[str, Any]
+    controllers: tuple[str, ...]
+    controller_options: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    # ---------------------------------------------------------------- structure
+    @property
+    def grid(self) -> tuple[Quantity, ...]:
+        return tuple(q for q in self.quantities if not q.sampled)
+
+    @property
+    def sampled(self) -> tuple[Quantity, ...]:
+        return tuple(q for q in self.quantities if q.sampled)
+
+    @property
+    def dims(self) -> tuple[str, ...]:
+        return ("controller", *(q.name for q in self.grid), "sample")
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return (len(self.controllers), *(len(q.values) for q in self.grid), self.samples)
+
+    @property
+    def n_runs(self) -> int:
+        return int(np.prod(self.shape))
+
+    def fingerprint(self) -> str:
+        """SHA-256 of the canonical spec (sorted JSON)."""
+        return hashlib.sha256(json.dumps(self.raw, sort_keys=True, default=str).encode()
+                              ).hexdigest()
+
+    def draws(self) -> dict[str, np.ndarray]:
+        """Sampled values per sampled quantity, shape (samples,) [SI or factor]; one
+        generator seeded by ``seed``, quantities in spec order."""
+        rng = np.random.default_rng(self.seed)
+        return {q.name: q.distribution.sample(rng, self.samples) for q in self.sampled}
+
+    def nominal_params(self) -> Any:
+        from acsr.params import EHAParams, load_toml
+
+        if self.params_file:
+            p = load_toml(self.params_file)
+            if not isinstance(p, EHAParams):
+                raise ValueError(f"plant.params = {self.params_file!r}: holds a "
+                                 f"{type(p).__name__}, expected EHAParams")
+            return p
+        from plants import ResonantEHA
+
+        return getattr(ResonantEHA, self.plant_preset)().params
+
+    def run_values(self, index: int) -> dict[str, Any]:
+        """Coordinates of run ``index`` (C order over :attr:`shape`): ``controller``,
+        the grid values, ``sample`` and the sampled values."""
+        idx = np.unravel_index(index, self.shape)
+        out: dict[str, Any] = {"controller": self.controllers[idx[0]]}
+        for q, i in zip(self.grid, idx[1:-1]):
+            out[q.name] = q.values[i]
+        s = int(idx[-1])
+        out["sample"] = s
+        for name, vals in self.draws().items():
+            out[name] = float(vals[s])
+        return out
+
+
+def _quantity_unit(name: str) -> str:
+    return {"frequency_hz": "Hz", "amplitude_m": "m", "duration_s": "s", "noise": "N",
+            "offset_torque_nm": "N m", "force_amplitude_n": "N", "phase_error_deg": "deg",
+            "gain_error": "-"}.get(name, "")
+
+
+_SCENARIO_KEYS = ("frequency_hz", "amplitude_m", "duration_s", "noise", "offset_torque_nm",
+                  "force_amplitude_n", "rotor_speed", "harmonics", "phase_error_deg",
+                  "gain_error")
+
+
+def load_spec(spec: str | Path | Mapping[str, Any]) -> SweepSpec:
+    """Parse and validate a spec (TOML path, TOML text or dict); ``ValueError`` naming
+    the field on any problem, before a run starts."""
+    if isinstance(spec, SweepSpec):
+        return spec
+    if isinstance(spec, Mapping):
+        raw = json.loads(json.dumps(dict(spec)))
+        base = Path.cwd()
+    else:
+        text = str(spec)
+        path = Path(text)
+        if "\n" not in text and path.suffix == ".toml":
+            if not path.is_file():
+                raise ValueError(f"sweep spec {text!r}: no such file")
+            raw = tomllib.loads(path.read_text())
+            base = path.resolve().parent
+        else:
+            raw = tomllib.loads(text)
+            base = Path.cwd()
+    unknown = set(raw) - {"sweep", "plant", "parameters", "scenario", "controllers"}
+    if unknown:
+        raise ValueError(f"sweep spec: unknown table(s) {sorted(unknown)}")
+    sw = dict(raw.get("sweep", {}))
+    name = str(sw.get("name", "sweep"))
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+        raise ValueError(f"sweep.name = {name!r}: letters, digits, '_', '-', '.'")
+    seed = sw.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"sweep.seed = {seed!r}: a non-negative integer")
+    samples = sw.get("samples", 1)
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise ValueError(f"sweep.samples = {samples!r}: an integer >= 1")
+    n_h = sw.get("n_harmonics", 5)
+    if isinstance(n_h, bool) or not isinstance(n_h, int) or n_h < 1:
+        raise ValueError(f"sweep.n_harmonics = {n_h!r}: an integer >= 1")
+    from acsr.study import metric_names
+
+    known = set(metric_names(n_h))
+    metrics = tuple(sw.get("metrics", [m for m in DEFAULT_METRICS if m in known]))
+    bad = [m for m in metrics if m not in known]
+    if bad:
+        raise ValueError(f"sweep.metrics: unknown {bad}; known: {sorted(known)}")
+    targets = {}
+    for m, t in dict(sw.get("targets", DEFAULT_TARGETS)).items():
+        mt = re.fullmatch(r"\s*(>=|<=)\s*(\S+)\s*", str(t))
+        if m not in known or not mt:
+            raise ValueError(f"sweep.targets.{m} = {t!r}: a metric and '>= value' or "
+                             "'<= value'")
+        targets[m] = (mt.group(1), float(mt.group(2)))
+    extra = set(sw) - {"name", "seed", "samples", "metrics", "targets", "n_harmonics"}
+    if extra:
+        raise ValueError(f"sweep: unknown key(s) {sorted(extra)}")
+
+    pl = dict(raw.get("plant", {}))
+    preset = pl.get("preset", "proof_of_concept")
+    if preset not in PLANT_PRESETS:
+        raise ValueError(f"plant.preset = {preset!r}: one of {PLANT_PRESETS}")
+    params_file = pl.get("params")
+    if params_file is not None:
+        pf = Path(params_file)
+        params_file = str(pf if pf.is_absolute() else base / pf)
+        if not Path(params_file).is_file():
+            raise ValueError(f"plant.params = {pl['params']!r}: no such file")
+    options = dict(pl.get("options", {}))
+    extra = set(pl) - {"preset", "params", "options"}
+    if extra:
+        raise ValueError(f"plant: unknown key(s) {sorted(extra)}")
+
+    from acsr.params import EHAParams, load_toml
+
+    nominal = load_toml(params_file) if params_file else (
+        EHAParams.table_5_2() if preset == "proof_of_concept" else EHAParams.table_4_2())
+    leaves = _param_fields(nominal)
+    quantities: list[Quantity] = []
+    for pname, table in dict(raw.get("parameters", {})).items():
+        if not isinstance(table, Mapping):
+            raise ValueError(f"parameters.{pname}: a table (values = [...] or distribution)")
+        relative = bool(table.get("relative", False))
+        paths = tuple(_resolve_field(f, leaves) for f in table.get("fields", [pname]))
+        units = {leaves[p][0] for p in paths}
+        unit = "-" if relative else units.pop()
+        if not relative and units:
+            raise ValueError(f"parameters.{pname}: fields of different units; use relative")
+        extra = set(table) - {"fields", "relative", "values", "distribution", "low", "high",
+                              "mean", "std"}
+        if extra:
+            raise ValueError(f"parameters.{pname}: unknown key(s) {sorted(extra)}")
+        qunit = None if relative else unit
+        if "values" in table:
+            vals = tuple(parse_quantity(v, qunit, f"parameters.{pname}.values")
+                         for v in table["values"])
+            if not vals:
+                raise ValueError(f"parameters.{pname}.values is empty")
+            quantities.append(Quantity(pname, "parameter", unit, values=vals, fields=paths,
+                                       relative=relative))
+        else:
+            quantities.append(Quantity(pname, "parameter", unit,
+                                       distribution=_distribution(table, qunit,
+                                                                  f"parameters.{pname}"),
+                                       fields=paths, relative=relative))
+    fixed: dict[str, Any] = {}
+    for key, value in dict(raw.get("scenario", {})).items():
+        if key not in _SCENARIO_KEYS:
+            raise ValueError(f"scenario.{key}: unknown; one of {_SCENARIO_KEYS}")
+        unit = _quantity_unit(key)
+        if key in ("rotor_speed", "harmonics"):
+            if key == "rotor_speed" and isinstance(value, list):
+                quantities.append(Quantity(key, "scenario", "", values=tuple(value)))
+            else:
+                fixed[key] = value
+            continue
+        if isinstance(value, Mapping):
+            quantities.append(Quantity(key, "scenario", unit,
+                                       distribution=_distribution(value, unit if unit != "deg"
+                                                                  else None,
+                                                                  f"scenario.{key}")))
+        elif isinstance(value, list):
+            vals = tuple(parse_quantity(v, unit if unit != "deg" else None, f"scenario.{key}")
+                         for v in value)
+            if not vals:
+                raise ValueError(f"scenario.{key} is empty")
+            quantities.append(Quantity(key, "scenario", unit, values=vals))
+        else:
+            fixed[key] = parse_quantity(value, unit if unit != "deg" else None,
+                                        f"scenario.{key}")
+    names = [q.name for q in quantities]
+    if len(set(names)) != len(names) or {"controller", "sample"} & set(names):
+        raise ValueError(f"sweep spec: axis names must be unique and not 'controller' / "
+                         f"'sample': {names}")
+    ct = dict(raw.get("controllers", {}))
+    cnames = tuple(ct.pop("names", ["hhc"]))
+    from acsr.study import CONTROLLERS
+
+    for c in cnames:
+        if c not in CONTROLLERS:
+            raise ValueError(f"controllers.names: {c!r} unknown; one of {sorted(CONTROLLERS)}")
+    if len(set(cnames)) != len(cnames) or not cnames:
+        raise ValueError(f"controllers.names = {list(cnames)}: non-empty, no repeats")
+    for c in ct:
+        if c not in cnames:
+            raise ValueError(f"controllers.{c}: options for a controller not in names")
+    spec = SweepSpec(raw=raw, name=name, seed=seed, samples=samples, metrics=metrics,
+                     targets=targets, n_harmonics=n_h, plant_preset=preset,
+                     plant_options=options, params_file=params_file,
+                     quantities=tuple(quantities), scenario=fixed, controllers=cnames,
+                     controller_options={c: dict(v) for c, v in ct.items()})
+    _check_buildable(spec)
+    return spec
+
+
+def _check_buildable(spec: SweepSpec) -> None:
+    """Build the nominal plant, scenario and controllers once (bad options raise here)."""
+    _nominal_plant(spec)
+    _scenario(spec, {q.name: (q.values[0] if not q.sampled else
+                                        q.distribution.sample(np.random.default_rng(0), 1)[0])
+                                for q in spec.quantities if q.group == "scenario"}, 0)
+    for c in spec.controllers:
+        _controller(spec, c, 0.0, 1.0)
+
+
+# ------------------------------------------------------------------ building one run
+_PLANTS: dict[Any, Any] = {}
+
+
+def _nominal_plant(spec: SweepSpec) -> Any:
+    from plants import ResonantEHA
+
+    key = (spec.plant_preset, spec.params_file, json.dumps(spec.plant_options, sort_keys=True))
+    if key not in _PLANTS:
+        base = getattr(ResonantEHA, spec.plant_preset)(**spec.plant_options)
+        if spec.params_file:
+            base = base.with_options(params=spec.nominal_params())
+        _PLANTS.clear()
+        _PLANTS[key] = base
+    return _PLANTS[key]
+
+
+def _true_plant(spec: SweepSpec, values: Mapping[str, Any]) -> Any:
+    nominal = _nominal_plant(spec)
+    params = nominal.params
+    changed = False
+    for q in spec.quantities:
+        if q.group != "parameter":
+            continue
+        v = float(values[q.name])
+        for path in q.fields:
+            new = get_field(nominal.params, path) * v if q.relative else v
+            params = set_field(params, path, new)
+            changed = True
+    return nominal.with_options(params=params) if changed else nominal
+
+
+def _scenario(spec: SweepSpec, values: Mapping[str, Any], sample: int):
+    from acsr.scenarios import Scenario
+
+    d = dict(spec.scenario)
+    for q in spec.quantities:
+        if q.group == "scenario" and q.name in values:
+            d[q.name] = values[q.name]
+    phase = float(d.pop("phase_error_deg", 0.0))
+    gain = float(d.pop("gain_error", 1.0))
+    d["seed"] = spec.seed + int(sample)
+    base = Scenario().to_dict()
+    for k, v in d.items():
+        base[k] = v
+    if "rotor_speed" in d:
+        rs = dict(d["rotor_speed"])
+        rs.setdefault("kind", "constant")
+        base["rotor_speed"] = rs
+    if "harmonics" in d:
+        base["harmonics"] = [h if isinstance(h, Mapping) else
+                             {"order": h[0], "ratio": h[1], **({"phase_rad": h[2]}
+                                                               if len(h) > 2 else {})}
+                             for h in d["harmonics"]]
+    sc = Scenario.from_dict(base)
+    return sc, phase, gain
+
+
+def _controller(spec: SweepSpec, name: str, phase_deg: float, gain: float) -> Any:
+    from acsr.study import make_controller
+
+    opts = dict(spec.controller_options.get(name, {}))
+    if name == "passive":
+        return None
+    if phase_deg != 0.0 or gain != 1.0 or "secondary_path" not in opts:
+        from controllers import SecondaryPath
+
+        if "secondary_path" in opts:
+            raise ValueError(f"controllers.{name}.secondary_path: set phase_error_deg / "
+                             "gain_error in [scenario] instead")
+        opts["secondary_path"] = SecondaryPath(phase_offset_deg=phase_deg, gain_factor=gain)
+    return make_controller(name, **opts)
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, (np.floating, float)):
+        f = float(v)
+        return f if math.isfinite(f) else {"float": repr(f)}
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.bool_,)):
+        return bool(v)
+    if isinstance(v, Mapping):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    return v
+
+
+def _unjson(v: Any) -> Any:
+    if isinstance(v, Mapping) and set(v) == {"float"}:
+        return float(v["float"])
+    if isinstance(v, Mapping):
+        return {k: _unjson(x) for k, x in v.items()}
+    return v
+
+
+def run_one(spec_raw: Mapping[str, Any], index: int) -> dict[str, Any]:
+    """Evaluate run ``index`` of a spec (module-level: sent to worker processes).
+
+    Returns a JSON-able record: ``index``, ``values`` (coordinates), ``metrics`` (the
+    kept ones, with ``failed`` and ``error``), ``plant_seconds`` [s], ``wall_time_s`` [s].
+    Any exception of the run itself is recorded, not raised.
+    """
+    from acsr.study import evaluate, failed_metrics
+
+    spec = load_spec(spec_raw) if not isinstance(spec_raw, SweepSpec) else spec_raw
+    values = spec.run_values(index)
+    t0 = time.perf_counter()
+    sc = None
+    try:
+        plant = _true_plant(spec, values)
+        sc, phase, gain = _scenario(spec, values, values["sample"])
+        ctl = _controller(spec, values["controller"], phase, gain)
+        res = evaluate(plant, ctl, sc, model_plant=_nominal_plant(spec),
+                       n_harmonics=spec.n_harmonics)
+        metrics = res.metrics
+    except Exception as exc:  # noqa: BLE001 - a failing run is data, not a crash
+        metrics = failed_metrics(f"{type(exc).__name__}: {exc}", spec.n_harmonics)
+    keep = {m: metrics.get(m, math.nan) for m in spec.metrics}
+    keep["failed"] = bool(metrics.get("failed", False))
+    keep["error"] = str(metrics.get("error", ""))
+    return _jsonable({"index": int(index), "values": values, "metrics": keep,
+                      "plant_seconds": float(sc.duration_s) if sc is not None else 0.0,
+                      "wall_time_s": time.perf_counter() - t0, "pid": os.getpid()})
+
+
+# ------------------------------------------------------------------ persistence
+def _run_path(directory: Path, index: int) -> Path:
+    return directory / "runs" / f"{index:06d}.json"
+
+
+def _write_record(directory: Path, record: Mapping[str, Any]) -> None:
+    from acsr._io import atomic_write_text
+
+    atomic_write_text(_run_path(directory, int(record["index"])),
+                      json.dumps(record, sort_keys=True) + "\n")
+
+
+def _read_records(directory: Path, n_runs: int) -> dict[int, dict[str, Any]]:
+    out: dict[int, dict[str, Any]] = {}
+    folder = directory / "runs"
+    if not folder.is_dir():
+        return out
+    for p in folder.glob("[0-9]*.json"):
+        try:
+            rec = json.loads(p.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue  # cannot happen with atomic writes; a foreign file is ignored
+        i = int(rec.get("index", -1))
+        if 0 <= i < n_runs and p.name == f"{i:06d}.json":
+            out[i] = _unjson(rec)
+    return out
+
+
+def _claim_directory(spec: SweepSpec, directory: Path) -> None:
+    from acsr._io import atomic_write_text
+
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / "spec.json"
+    fp = spec.fingerprint()
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old.get("fingerprint") != fp:
+            raise ValueError(f"--out {directory}: holds the runs of another spec "
+                             f"({old.get('name')!r}, fingerprint {old.get('fingerprint')!r}); "
+                             "use a new folder")
+        return
+    atomic_write_text(path, json.dumps({"name": spec.name, "fingerprint": fp,
+                                        "spec": spec.raw}, indent=2, sort_keys=True) + "\n")
+
+
+# ------------------------------------------------------------------ the sweep
+@dataclass
+class SweepResult:
+    """What :func:`run` produced.
+
+    Attributes
+    ----------
+    dataset : xarray.Dataset
+    directory : Path
+    paths : dict[str, Path]
+        ``netcdf``, ``csv``, ``summary`` and the figures.
+    n_runs, n_computed, n_reused, n_failed : int
+        Runs in the spec, computed by this call, read back from ``runs/``, failed.
+    throughput : float
+        Plant-seconds simulated per wall-second by this call's map [s/s] (NaN when
+        nothing was computed).
+    wall_time_s : float
+        Wall time of this call's map [s].
+    summary : dict
+    """
+
+    dataset: Any
+    directory: Path
+    paths: dict[str, Path]
+    n_runs: int
+    n_computed: int
+    n_reused: int
+    n_failed: int
+    throughput: float
+    wall_time_s: float
+    summary: dict[str, Any]
+
+
+def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None = None, *,
+        n_jobs: int | None = None, cluster: str | None = None, scheduler: str | None = None,
+        progress: bool = True, figures: bool = True, command: str | None = None
+        ) -> SweepResult:
+    """Run a sweep (module docstring) and write its results under ``out``.
+
+    Parameters
+    ----------
+    spec : path, TOML text, dict or SweepSpec
+    out : path or None
+        Results folder (default ``results/sweeps/<name>``).
+    n_jobs : int or None
+        Local worker processes (None: the CPUs available; 1: in this process). With a
+        cluster: ignored (the cluster's workers run the jobs).
+    cluster : {"local"} or None
+        ``"local"``: start a ``distributed.LocalCluster`` (processes, one thread each,
+        ``n_jobs`` workers) for this sweep.
+    scheduler : str or None
+        Address of a running dask scheduler (``tcp://host:8786``).
+    progress : bool
+        tqdm bar over finished runs.
+    figures : bool
+        Write the figures.
+    command : str or None
+        Command line recorded in the summary.
+    """
+    from acsr.parallel import parallel_map
+
+    spec = load_spec(spec)
+    if cluster is not None and cluster != "local":
+        raise ValueError(f"cluster = {cluster!r}: 'local' or None")
+    if cluster is not None and scheduler is not None:
+        raise ValueError("give cluster='local' or scheduler=ADDRESS, not both")
+    directory = Path(out) if out is not None else Path("results") / "sweeps" / spec.name
+    _claim_directory(spec, directory)
+    done = _read_records(directory, spec.n_runs)
+    todo = [i for i in range(spec.n_runs) if i not in done]
+    jobs = [{"spec_raw": spec.raw, "index": i} for i in todo]
+
+    def keep(i: int, record: Any) -> None:
+        _write_record(directory, record)
+        done[int(record["index"])] = _unjson(record)
+
+    t0 = time.perf_counter()
+    backend_info: dict[str, Any] = {"backend": "local processes (joblib)"}
+    if jobs:
+        if cluster is None and scheduler is None:
+            parallel_map(run_one, jobs, n_jobs=n_jobs, progress=progress,
+                         desc=f"sweep {spec.name}", on_result=keep)
+        else:
+            from distributed import Client, LocalCluster
+
+            lc = None
+            if cluster == "local":
+                from acsr.parallel import default_n_jobs
+
+                workers = n_jobs or default_n_jobs()
+                lc = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                  dashboard_address=None)
+                client = Client(lc)
+                backend_info = {"backend": "dask LocalCluster", "workers": workers}
+            else:
+                client = Client(scheduler)
+                backend_info = {"backend": "dask scheduler", "address": scheduler}
+            try:
+                parallel_map(run_one, jobs, progress=progress, desc=f"sweep {spec.name}",
+                             on_result=keep, backend="dask", client=client)
+            finally:
+                client.close()
+                if lc is not None:
+                    lc.close()
+    wall = time.perf_counter() - t0
+    computed = [done[i] for i in todo if i in done]
+    plant_s = sum(r["plant_seconds"] for r in computed)
+    throughput = plant_s / wall if computed and wall > 0 else math.nan
+    ds = to_dataset(spec, done)
+    paths = _write_outputs(spec, directory, ds, done, figures)
+    summary = summarise(spec, ds)
+    summary["execution"] = {**backend_info, "n_jobs": n_jobs, "runs_computed": len(computed),
+                            "runs_reused": spec.n_runs - len(todo),
+                            "wall_time_s": wall, "plant_seconds": plant_s,
+                            "throughput_plant_s_per_s": throughput}
+    summary["provenance"] = _provenance(spec, command)
+    from acsr._io import atomic_write_text, to_jsonable
+
+    atomic_write_text(directory / "summary.json",
+                      json.dumps(to_jsonable(summary), indent=2, sort_keys=True) + "\n")
+    paths["summary"] = directory / "summary.json"
+    n_failed = int(np.sum(ds["failed"].values))
+    return SweepResult(ds, directory, paths, spec.n_runs, len(computed),
+                       spec.n_runs - len(todo), n_failed, throughput, wall, summary)
+
+
+def _provenance(spec: SweepSpec, command: str | None) -> dict[str, Any]:
+    import platform
+    import subprocess
+    import sys
+
+    import acsr
+
+    commit = None
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], check=False, capture_output=True, text=True,
+                                cwd=Path(__file__).resolve().parent, timeout=10
+                                ).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    return {"acsr_version": acsr.__version__, "git_commit": commit,
+            "command": command or " ".join(sys.argv), "seed": spec.seed,
+            "python": platform.python_version(), "numpy": np.__version__,
+            "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+
+# ------------------------------------------------------------------ results
+def _metric_unit(name: str) -> str:
+    from acsr.study import METRICS
+
+    if name in METRICS:
+        return METRICS[name][0]
+    base = re.sub(r"_h\d+$", "_h{k}", name)
+    return METRICS.get(base, ("", ""))[0]
+
+
+def to_dataset(spec: SweepSpec, records: Mapping[int, Mapping[str, Any]]) -> Any:
+    """The runs as an ``xarray.Dataset`` over :attr:`SweepSpec.dims` (missing runs NaN,
+    ``completed`` False)."""
+    import xarray as xr
+
+    shape = spec.shape
+    n = spec.n_runs
+    data: dict[str, np.ndarray] = {}
+    for m in spec.metrics:
+        data[m] = np.full(n, np.nan)
+    failed = np.zeros(n, dtype=np.int8)
+    completed = np.zeros(n, dtype=np.int8)
+    error = np.full(n, "", dtype=object)
+    wall = np.full(n, np.nan)
+    for i, rec in records.items():
+        met = rec["metrics"]
+        for m in spec.metrics:
+            v = met.get(m, math.nan)
+            data[m][i] = float(v) if not isinstance(v, str) else math.nan
+        failed[i] = bool(met.get("failed", False))
+        error[i] = str(met.get("error", ""))
+        completed[i] = 1
+        wall[i] = float(rec.get("wall_time_s", math.nan))
+    dims = spec.dims
+    ds = xr.Dataset()
+    for m, arr in data.items():
+        ds[m] = (dims, arr.reshape(shape), {"units": _metric_unit(m)})
+    ds["failed"] = (dims, failed.reshape(shape), {"units": "-", "meaning": "1: the run failed"})
+    ds["completed"] = (dims, completed.reshape(shape), {"units": "-"})
+    ds["error"] = (dims, error.reshape(shape).astype(str), {"units": "-"})
+    ds["wall_time_s"] = (dims, wall.reshape(shape), {"units": "s"})
+    ds = ds.assign_coords(controller=("controller", list(spec.controllers)),
+                          sample=("sample", np.arange(spec.samples)))
+    for q in spec.grid:
+        vals = q.values
+        if q.name == "rotor_speed":
+            vals = [json.dumps(v, sort_keys=True) for v in vals]
+        ds = ds.assign_coords({q.name: (q.name, list(vals))})
+        ds[q.name].attrs["units"] = q.unit or "-"
+        ds[q.name].attrs["relative"] = int(q.relative)
+    for name, vals in spec.draws().items():
+        q = next(q for q in spec.sampled if q.name == name)
+        ds = ds.assign_coords({name: ("sample", vals)})
+        ds[name].attrs.update({"units": q.unit or "-", "relative": int(q.relative),
+                               "distribution": json.dumps(q.distribution.__dict__)})
+    ds.attrs.update({"sweep_name": spec.name, "seed": spec.seed, "samples": spec.samples,
+                     "spec_json": json.dumps(spec.raw, sort_keys=True),
+                     "spec_fingerprint": spec.fingerprint(),
+                     "plant_preset": spec.plant_preset})
+    return ds
+
+
+def load_dataset(path: str | Path) -> Any:
+    """A sweep's netCDF file (or its folder) as an ``xarray.Dataset`` (loaded)."""
+    import xarray as xr
+
+    p = Path(path)
+    if p.is_dir():
+        spec = json.loads((p / "spec.json").read_text())
+        p = p / f"{spec['name']}.nc"
+    with xr.open_dataset(p, engine="netcdf4") as ds:
+        return ds.load()
+
+
+def _write_outputs(spec: SweepSpec, directory: Path, ds: Any,
+                   records: Mapping[int, Mapping[str, Any]], figures: bool) -> dict[str, Path]:
+    from acsr._io import atomic_path
+
+    paths: dict[str, Path] = {}
+    nc = directory / f"{spec.name}.nc"
+    with atomic_path(nc) as tmp:
+        ds.to_netcdf(tmp, engine="netcdf4")
+    paths["netcdf"] = nc
+    csv = directory / f"{spec.name}.csv"
+    df = ds.to_dataframe().reset_index()
+    with atomic_path(csv) as tmp:
+        df.to_csv(tmp, index=False)
+    paths["csv"] = csv
+    if figures:
+        paths.update(_figures(spec, ds, directory))
+    return paths
+
+
+def _meets(spec: SweepSpec, ds: Any) -> Any:
+    ok = None
+    for m, (op, v) in spec.targets.items():
+        x = ds[m]
+        cond = (x >= v) if op == ">=" else (x <= v)
+        cond = cond & (ds["failed"] == 0) & (ds["completed"] == 1)
+        ok = cond if ok is None else ok & cond
+    return ok
+
+
+def sensitivity(spec: SweepSpec, ds: Any, metric: str) -> dict[str, dict[str, float]]:
+    """Spearman rank correlation of ``metric`` with each sampled quantity, per
+    controller (successful runs, pooled over the grid): controller -> name -> rho."""
+    from scipy.stats import spearmanr
+
+    out: dict[str, dict[str, float]] = {}
+    for c in spec.controllers:
+        sub = ds.sel(controller=c)
+        y = sub[metric]
+        ok = (sub["failed"] == 0) & (sub["completed"] == 1) & np.isfinite(y)
+        res: dict[str, float] = {}
+        for q in spec.sampled:
+            x = sub[q.name].broadcast_like(y)
+            xv, yv = x.values[ok.values], y.values[ok.values]
+            if xv.size >= 3 and np.ptp(xv) > 0 and np.ptp(yv) > 0:
+                res[q.name] = float(spearmanr(xv, yv).statistic)
+            else:
+                res[q.name] = math.nan
+        out[c] = res
+    return out
+
+
+def summarise(spec: SweepSpec, ds: Any) -> dict[str, Any]:
+    """Per-controller statistics (median, 5th / 95th percentile over successful runs),
+    the fraction of runs meeting the targets, the failures and the sensitivity ranking."""
+    per: dict[str, Any] = {}
+    meets = _meets(spec, ds)
+    for c in spec.controllers:
+        sub = ds.sel(controller=c)
+        okm = (sub["failed"] == 0) & (sub["completed"] == 1)
+        stats = {}
+        for m in spec.metrics:
+            v = sub[m].values[okm.values]
+            v = v[np.isfinite(v)]
+            stats[m] = ({"median": float(np.median(v)), "p05": float(np.percentile(v, 5)),
+                         "p95": float(np.percentile(v, 95)), "n": int(v.size)}
+                        if v.size else {"median": math.nan, "p05": math.nan,
+                                        "p95": math.nan, "n": 0})
+        n = int(sub["completed"].sum())
+        per[c] = {"metrics": stats, "runs": n, "failed": int(sub["failed"].sum()),
+                  "target_fraction": (float(meets.sel(controller=c).sum()) / n) if n else
+                  math.nan}
+    first = next(iter(spec.targets))
+    sens = sensitivity(spec, ds, first) if spec.sampled else {}
+    ranking = {c: sorted(((k, v) for k, v in d.items()), key=lambda kv: -abs(kv[1])
+                         if math.isfinite(kv[1]) else 0.0) for c, d in sens.items()}
+    errors = sorted({str(e) for e in np.asarray(ds["error"].values).ravel() if str(e)})
+    return {"sweep": spec.name, "kind": "sweep", "n_runs": spec.n_runs,
+            "n_completed": int(ds["completed"].sum()), "n_failed": int(ds["failed"].sum()),
+            "dims": {d: int(s) for d, s in zip(spec.dims, spec.shape)},
+            "targets": {m: f"{op} {v}" for m, (op, v) in spec.targets.items()},
+            "controllers": per, "sensitivity_metric": first,
+            "sensitivity_spearman": {c: dict(r) for c, r in ranking.items()},
+            "errors": errors[:20], "spec": spec.raw,
+            "metric_units": {m: _metric_unit(m) for m in spec.metrics}}
+
+
+def _figures(spec: SweepSpec, ds: Any, directory: Path) -> dict[str, Path]:
+    from acsr._io import atomic_path, pyplot
+
+    plt = pyplot()
+    paths: dict[str, Path] = {}
+    ok = (ds["failed"] == 0) & (ds["completed"] == 1)
+    # 1. distribution of each metric per controller
+    ms = [m for m in spec.metrics if m != "fallback"]
+    ncol = min(3, len(ms))
+    nrow = math.ceil(len(ms) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.0 * nrow), squeeze=False)
+    for ax, m in zip(axes.ravel(), ms):
+        data = []
+        for c in spec.controllers:
+            v = ds[m].sel(controller=c).values[ok.sel(controller=c).values]
+            data.append(v[np.isfinite(v)])
+        if any(d.size for d in data):
+            ax.boxplot([d if d.size else [np.nan] for d in data], showfliers=True)
+            ax.set_xticks(range(1, len(spec.controllers) + 1), spec.controllers)
+        ax.set_title(f"{m} [{_metric_unit(m)}]", fontsize=8)
+        ax.grid(alpha=0.3)
+    for ax in axes.ravel()[len(ms):]:
+        ax.axis("off")
+    fig.suptitle(f"{spec.name}: distribution per controller ({spec.n_runs} runs)")
+    fig.tight_layout()
+    paths["figure_distributions"] = _save(fig, directory / "metric_distributions.png",
+                                          atomic_path, plt)
+    # 2. fraction of runs meeting the targets, per controller (and first grid axis)
+    meets = _meets(spec, ds)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    grid = [q for q in spec.grid]
+    if grid:
+        g = grid[0]
+        other = [d for d in spec.dims if d not in ("controller", g.name)]
+        frac = meets.mean(dim=other) if other else meets
+        width = 0.8 / len(spec.controllers)
+        x = np.arange(len(g.values))
+        for j, c in enumerate(spec.controllers):
+            ax.bar(x + j * width, frac.sel(controller=c).values, width, label=c)
+        ax.set_xticks(x + 0.4 - width / 2, [str(v) for v in ds[g.name].values])
+        ax.set_xlabel(f"{g.name} [{g.unit}]")
+        ax.legend()
+    else:
+        frac = meets.mean(dim=[d for d in spec.dims if d != "controller"])
+        ax.bar(list(spec.controllers), frac.values)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("fraction of runs")
+    ax.set_title("meeting " + ", ".join(f"{m} {op} {v}" for m, (op, v) in spec.targets.items()),
+                 fontsize=9)
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    paths["figure_target_fraction"] = _save(fig, directory / "target_fraction.png",
+                                            atomic_path, plt)
+    # 3. sensitivity ranking of the sampled quantities
+    if spec.sampled:
+        metric = next(iter(spec.targets))
+        sens = sensitivity(spec, ds, metric)
+        names = [q.name for q in spec.sampled]
+        fig, ax = plt.subplots(figsize=(6, 0.6 + 0.5 * len(names) * len(spec.controllers)))
+        order = sorted(names, key=lambda n: -np.nanmax([abs(sens[c][n]) if math.isfinite(
+            sens[c][n]) else 0.0 for c in spec.controllers]))
+        h = 0.8 / len(spec.controllers)
+        y = np.arange(len(order))
+        for j, c in enumerate(spec.controllers):
+            ax.barh(y + j * h, [sens[c][n] for n in order], h, label=c)
+        ax.set_yticks(y + 0.4 - h / 2, order)
+        ax.invert_yaxis()
+        ax.axvline(0, color="k", lw=0.8)
+        ax.set_xlim(-1, 1)
+        ax.set_xlabel(f"Spearman rank correlation with {metric}")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3, axis="x")
+        fig.tight_layout()
+        paths["figure_sensitivity"] = _save(fig, directory / "sensitivity.png", atomic_path,
+                                            plt)
+    return paths
+
+
+def _save(fig, path: Path, atomic_path, plt) -> Path:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    return path
+
+
+# ------------------------------------------------------------------ command line
+def add_subcommand(sub: Any) -> None:
+    """``acsr sweep SPEC.toml --out DIR [--cluster local | --scheduler ADDRESS]``."""
+    p = sub.add_parser("sweep", help="run a declarative closed-loop sweep (TOML spec)",
+                       description=__doc__.strip().splitlines()[0])
+    p.add_argument("spec", type=Path, help="sweep spec (TOML)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="results folder (default results/sweeps/<name>); a restart in the "
+                        "same folder skips the finished runs")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--cluster", choices=["local"], default=None,
+                   help="run on a dask.distributed LocalCluster (processes)")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on the dask.distributed scheduler at ADDRESS")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="worker processes (local or LocalCluster; default: the CPUs)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.set_defaults(handler=_cli)
+
+
+def _cli(args: Any) -> int:
+    import sys
+
+    if args.jobs is not None and args.jobs < 1:
+        raise SystemExit(f"acsr sweep: --jobs = {args.jobs}: an integer >= 1")
+    res = run(args.spec, args.out, n_jobs=args.jobs, cluster=args.cluster,
+              scheduler=args.scheduler, progress=not args.no_progress,
+              figures=not args.no_figures, command="acsr " + " ".join(sys.argv[1:]))
+    s = res.summary
+    ex = s["execution"]
+    print(f"sweep {s['sweep']}: {res.n_runs} runs ({res.n_computed} computed, "
+          f"{res.n_reused} reused, {res.n_failed} failed) on {ex['backend']}; dims "
+          + ", ".join(f"{d}={n}" for d, n in s["dims"].items()))
+    if res.n_computed:
+        print(f"  {ex['plant_seconds']:.1f} plant-s in {ex['wall_time_s']:.1f} s wall: "
+              f"{res.throughput:.1f} plant-s/s")
+    metric = s["sensitivity_metric"]
+    tgt = s["targets"]
+    for c, d in s["controllers"].items():
+        st = d["metrics"].get(metric, {})
+        print(f"  {c:8s} {metric} median {st.get('median', math.nan):.2f} "
+              f"[p05 {st.get('p05', math.nan):.2f}, p95 {st.get('p95', math.nan):.2f}]; "
+              f"meets {', '.join(f'{m} {t}' for m, t in tgt.items())}: "
+              f"{100 * d['target_fraction']:.0f} %; failed {d['failed']}")
+        sens = s["sensitivity_spearman"].get(c)
+        if sens:
+            print("           sensitivity (Spearman): "
+                  + ", ".join(f"{k} {v:+.2f}" for k, v in sens.items()))
+    for k, p in res.paths.items():
+        print(f"  {k}: {p}")
+    return 0
