@@ -719,6 +719,8 @@ def _read_records(directory: Path, n_runs: int) -> dict[int, dict[str, Any]]:
     folder = directory / "runs"
     if not folder.is_dir():
         return out
+    for p in folder.glob(".*.tmp.json"):  # a writer killed before its rename
+        p.unlink(missing_ok=True)
     for p in folder.glob("[0-9]*.json"):
         try:
             rec = json.loads(p.read_text())
