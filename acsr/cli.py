@@ -1,4 +1,9 @@
-"""The ``acsr`` command: ``acsr list`` and ``acsr run NAME [--quick] [--out DIR]``."""
+"""The ``acsr`` command: ``acsr list`` and ``acsr run NAME [options]``.
+
+``acsr run NAME --help`` shows the experiment's own options (``--quick``, ``--out``,
+``--seed``, ``--jobs``, ``--params FILE.toml`` and the study's, e.g. ``--frequencies``);
+everything after ``NAME`` goes to the experiment.
+"""
 
 from __future__ import annotations
 
@@ -31,9 +36,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="acsr", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list experiments")
-    run = sub.add_parser("run", help="run an experiment")
+    run = sub.add_parser("run", help="run an experiment (acsr run NAME --help: its options)",
+                         add_help=False)
     run.add_argument("name")
-    args, rest = parser.parse_known_args(argv)
+    run.add_argument("rest", nargs=argparse.REMAINDER)
+    args = parser.parse_args(argv)
     if args.command == "list":
         for name, desc in list_experiments().items():
             print(f"{name:28s} {desc}")
@@ -42,7 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.name not in known:
         parser.error(f"unknown experiment {args.name!r}; one of: {', '.join(known)}")
     module = importlib.import_module(f"experiments.{args.name}")
-    return int(module.main(rest) or 0)
+    return int(module.main(list(args.rest), prog=f"acsr run {args.name}") or 0)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -14,7 +14,7 @@ Every experiment also takes ``--quick``, ``--out DIR``, ``--seed N`` (>= 0), ``-
 ``--no-progress`` and ``--params FILE.toml`` (a preset written by
 :func:`acsr.params.save_toml`; ``config.params``, None when not given; ``params=`` names
 the parameter type(s) the study accepts and a file of another type is refused before the
-run).
+run; a study that declares no type refuses ``--params``).
 
 What a run writes belongs to that run: the output folder is validated (created, writable)
 before the run starts; an earlier ``summary.json`` there is replaced at the start by one
@@ -109,6 +109,13 @@ def _number(text: str, unit: str, check: str, integer_only: bool = False) -> flo
     if check == "nonnegative" and v < 0:
         raise argparse.ArgumentTypeError(f"{text!r} [{unit}] must be >= 0")
     return v
+
+
+def _out_root(text: str) -> Path:
+    """``--out``: a non-empty folder path."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path; give a folder, e.g. --out results")
+    return Path(text)
 
 
 def number(unit: str, check: str = "positive") -> Callable[[str], float]:
@@ -357,7 +364,8 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
     options : sequence of Option
         The study's own options (see the module docstring).
     params : type | tuple of types | None
-        The :class:`acsr.params.ParamsBase` types ``--params`` accepts (None: any).
+        The :class:`acsr.params.ParamsBase` types ``--params`` accepts (None: the study
+        takes no preset, and ``--params`` is refused before the run).
     """
     module = sys.modules[module_name]
     if module_name == "__main__":  # run as ``python -m experiments.NAME``
@@ -373,22 +381,26 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
         prog = prog or f"python -m experiments.{name}"
         parser = argparse.ArgumentParser(prog=prog, description=doc)
         parser.add_argument("--quick", action="store_true", help="reduced run (seconds)")
-        parser.add_argument("--out", type=Path, default=Path("results"),
+        parser.add_argument("--out", type=_out_root, default=Path("results"),
                             help="output root; writes OUT/%s/ (default: results/)" % name)
         parser.add_argument("--seed", type=integer("nonnegative"), default=0,
                             help="random seed, an integer >= 0 (default 0)")
         parser.add_argument("--jobs", type=integer("positive"), default=None,
                             help="worker processes (default: all CPUs; 1 with --quick)")
         parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
-        kinds = "/".join(t.__name__ for t in types) or "any"
+        kinds = "/".join(t.__name__ for t in types)
         parser.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
-                            help=f"parameter preset written by acsr.params.save_toml "
-                                 f"({kinds}); default: the study's own plant")
+                            help=(f"parameter preset written by acsr.params.save_toml "
+                                  f"({kinds}); default: the study's own plant" if types else
+                                  "not taken: this study reproduces fixed thesis tables"))
         for o in declared:
             parser.add_argument(o.flag, dest=f"opt_{o.name}", type=o.parse, default=o.default,
-                                help=o.help)
+                                help=o.help, metavar=o.name.upper())
         args = parser.parse_args(argv)
         preset = None
+        if args.params is not None and not types:
+            parser.error(f"--params {args.params}: {name} takes no parameter preset (it "
+                         "reproduces fixed thesis tables)")
         if args.params is not None:
             from acsr.params import load_toml
 
@@ -396,7 +408,7 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
                 preset = load_toml(args.params)
             except (OSError, ValueError, TypeError) as exc:
                 parser.error(f"--params {args.params}: {exc}")
-            if types and not isinstance(preset, types):
+            if not isinstance(preset, types):
                 parser.error(f"--params {args.params}: a {type(preset).__name__} preset; "
                              f"{name} takes {kinds}")
         directory = _prepare_directory(parser, args.out, name)

@@ -47,13 +47,14 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
+from typing import Callable
 
 import numpy as np
 
 from acsr.params import EHAParams
 from acsr.scenarios import Scenario
-from experiments._common import ExperimentConfig, make_main
+from experiments._common import ExperimentConfig, Option, make_main, names, save_text
 from plants import ResonantEHA
 from plants import _eha_kernel as K
 from plants import _eha_lanes as LANES
@@ -201,13 +202,53 @@ def _resolution_bound(plant: ResonantEHA, sc: Scenario, ref: np.ndarray, t_ref: 
     return out
 
 
-def run(config: ExperimentConfig) -> dict:
-    """Run the benchmark; prints a table and returns the summary."""
-    quick = config.quick
-    dur = 0.5 if quick else 2.0
+# --------------------------------------------------------------------------------------
+# sections: the benchmark as an ordered list of named steps
+# --------------------------------------------------------------------------------------
+@dataclass
+class Bench:
+    """What every section reads and writes.
+
+    Attributes
+    ----------
+    quick, seed : bool, int
+        The run's ``--quick`` and ``--seed``.
+    summary : dict
+        The summary: a section writes its keys here.
+    rows : list
+        Table rows ``(measure, value, target / ratio, met)`` added by :meth:`row`; printed
+        after the core rows in ``benchmark_table.txt``.
+    state : dict
+        Objects sections share (the headline plant, its timing rounds, ...).
+    """
+
+    quick: bool
+    seed: int = 0
+    summary: dict = field(default_factory=dict)
+    rows: list = field(default_factory=list)
+    state: dict = field(default_factory=dict)
+
+    def row(self, measure: str, value: str, target: str = "", met: str = "") -> None:
+        """Add a row to the printed table."""
+        self.rows.append((measure, value, target, met))
+
+
+@dataclass(frozen=True)
+class Section:
+    """A named benchmark step ``fn(bench) -> None``; ``requires`` the sections it reads
+    (run first when ``--sections`` picks a subset)."""
+
+    name: str
+    fn: Callable[[Bench], None]
+    requires: tuple[str, ...] = ()
+
+
+def _headline(b: Bench) -> None:
+    """The proof-of-concept plant: first timing round, work counts, accuracy."""
+    dur = 0.5 if b.quick else 2.0
     # each plant run is 10-20 ms: the best of 15 (like timeit's best of repeats) is what
     # the code can do, without the interference of the shared machine
-    repeats = 2 if quick else 15
+    repeats = 2 if b.quick else 15
     sc = Scenario(duration_s=dur)
     plant = ResonantEHA.proof_of_concept()
     go, t_end, y0 = _plant_run(plant, sc)
@@ -215,8 +256,7 @@ def run(config: ExperimentConfig) -> dict:
     # the headline timing in three rounds spread over the benchmark (here, after the
     # sweep, after the batch): the machine's speed drifts over seconds, and one round of
     # 15 can fall wholly into a slow spell
-    wall_rounds = [_best(go, repeats)]
-    wall = wall_rounds[0]
+    rounds = [_best(go, repeats)]
     _, out = go()
     work = _counted(plant, sc)
     ref, ref_wall = _reference(plant, sc, t_end, y0)
@@ -225,7 +265,6 @@ def run(config: ExperimentConfig) -> dict:
     def rel(o: np.ndarray) -> float:
         return float(np.sqrt(np.mean((o[m, 0] - ref[m]) ** 2)) / np.std(ref[m]))
 
-    rel_err = rel(out)
     # the second accuracy case of the tests: the pure 20 Hz sine over 0.2-0.5 s
     sine = Scenario(harmonics=(), duration_s=0.5)
     _, t_sine, y_sine = _plant_run(plant, sine)
@@ -238,32 +277,60 @@ def run(config: ExperimentConfig) -> dict:
         return float(np.sqrt(np.mean((o[m_sine, 0] - ref_sine[m_sine]) ** 2))
                      / np.std(ref_sine[m_sine]))
 
-    rel_err_sine = rel_sine(plant)
-    # error / speed trade-off
-    sweep = []
+    b.state.update(dur=dur, repeats=repeats, sc=sc, plant=plant, go=go, rounds=rounds,
+                   out=out, work=work, ref=ref, t_end=t_end, rel=rel, rel_sine=rel_sine)
+    b.summary.update({
+        "plant_relative_error": rel(out),
+        "plant_relative_error_pure_sine": rel_sine(plant),
+        "solve_ivp_realtime_factor": dur / ref_wall,
+        "plant_work": work,
+        "plant_rtol": plant.rtol,
+        "plant_locate_kinks": plant.locate_kinks,
+        "simulated_seconds": dur,
+    })
+    b.state["ref_wall"] = ref_wall
+
+
+def _headline_round(b: Bench) -> None:
+    """Another round of the headline timing (rounds are spread over the run)."""
+    b.state["rounds"].append(_best(b.state["go"], b.state["repeats"]))
+
+
+def _tolerance_sweep(b: Bench) -> None:
+    """The error / speed trade-off: method, kink location, rtol."""
+    st = b.state
+    plant, dur, repeats, rel = st["plant"], st["dur"], st["repeats"], st["rel"]
     cases = ([("dopri5", True, 1e-6), ("dopri5", True, 1e-5), ("dopri5", False, 2e-7)]
-             if quick else
+             if b.quick else
              [("dopri5", True, r) for r in (3e-7, 1e-6, 3e-6, 1e-5)]
              + [("dopri5", False, r) for r in (1e-7, 2e-7, 1e-6)]
              + [("dop853", False, r) for r in (1e-7, 1e-6)])
+    sweep = []
     for method, locate, rtol in cases:
         p2 = plant.with_options(rtol=rtol, method=method, locate_kinks=locate)
         if (method, locate, rtol) == (plant.method, plant.locate_kinks, plant.rtol):
-            w2, o2, c2 = wall, out, work  # the headline run's first round
+            w2, o2, c2 = st["rounds"][0], st["out"], st["work"]  # the headline's 1st round
         else:
-            g2, _, _ = _plant_run(p2, sc)
+            g2, _, _ = _plant_run(p2, st["sc"])
             g2()
             w2 = _best(g2, repeats)
             _, o2 = g2()
-            c2 = _counted(p2, sc)
-        e_sine = rel_sine(p2)
+            c2 = _counted(p2, st["sc"])
+        e_sine = st["rel_sine"](p2)
         sweep.append({"method": method, "locate_kinks": locate, "rtol": rtol,
                       "realtime_factor": dur / w2, "relative_error": rel(o2),
                       "relative_error_pure_sine": e_sine,
                       "steps_per_s": c2["steps_per_s"], "rhs_per_s": c2["rhs_per_s"],
                       "meets_error_target": rel(o2) <= 1e-4 and e_sine <= 1e-4})
-    wall_rounds.append(_best(go, repeats))
-    # what the stiff features cost: free play / Coulomb friction / split shaft off
+    passing = [r for r in sweep if r["meets_error_target"]]
+    b.summary["tolerance_sweep"] = sweep
+    b.summary["plant_realtime_factor_at_error_target"] = (
+        max(passing, key=lambda r: r["realtime_factor"]) if passing else None)
+
+
+def _variants(b: Bench) -> None:
+    """What the stiff features cost: free play / Coulomb friction / split shaft off."""
+    dur, sc = b.state["dur"], b.state["sc"]
     variants = {}
     for name, opts in (("no_free_play", dict(free_play=False)),
                        ("no_free_play_no_coulomb", dict(free_play=False, coulomb_friction=False)),
@@ -272,98 +339,170 @@ def run(config: ExperimentConfig) -> dict:
         pv = ResonantEHA.proof_of_concept(**opts)
         g3, _, _ = _plant_run(pv, sc)
         g3()
-        variants[name] = {"realtime_factor": dur / _best(g3, repeats),
+        variants[name] = {"realtime_factor": dur / _best(g3, b.state["repeats"]),
                           "steps_per_s": _counted(pv, sc)["steps_per_s"]}
+    b.summary["variants"] = variants
 
-    # batch of parameter-varied plants
-    n_batch = 8 if quick else 64
-    b_dur = 0.2 if quick else 2.0
-    rng = np.random.default_rng(config.seed)
+
+_BACKENDS = ("lanes", "lanes_serial", "numba", "serial", "joblib")
+
+
+def _batch_setup(b: Bench) -> None:
+    """64 parameter-varied plants (8 with --quick), every backend warmed up."""
+    n_batch = 8 if b.quick else 64
+    rng = np.random.default_rng(b.seed)
     base = EHAParams.table_5_2()
-    plants = [ResonantEHA(replace(base, strut_stiffness=k,
-                                  hydraulics=replace(base.hydraulics, bulk_modulus=b)))
-              for k, b in zip(rng.uniform(13e6, 16e6, n_batch), rng.uniform(500e6, 900e6, n_batch))]
+    b.state["batch_plants"] = [
+        ResonantEHA(replace(base, strut_stiffness=k,
+                            hydraulics=replace(base.hydraulics, bulk_modulus=bm)))
+        for k, bm in zip(rng.uniform(13e6, 16e6, n_batch), rng.uniform(500e6, 900e6, n_batch))]
+    b.state["batch"] = {}
+    b.state["batch_duration"] = 0.2 if b.quick else 2.0
+    for backend in _BACKENDS:
+        simulate_batch(b.state["batch_plants"][:2], Scenario(duration_s=0.01), backend=backend)
+
+
+def _batch_pass(b: Bench) -> None:
+    """One pass over the backends, each one's best of 3 kept if it beats its earlier
+    passes' (three passes spread over the run, like the headline plant's rounds)."""
+    plants, batch, b_dur = b.state["batch_plants"], b.state["batch"], b.state["batch_duration"]
     bsc = Scenario(duration_s=b_dur)
-    batch = {}
-    backends = ("lanes", "lanes_serial", "numba", "serial", "joblib")
-    for backend in backends:
-        simulate_batch(plants[:2], Scenario(duration_s=0.01), backend=backend)  # warm up
+    for backend in _BACKENDS:
+        w = _best(lambda: simulate_batch(plants, bsc, backend=backend), 3)
+        batch[backend] = max(batch.get(backend, 0.0), len(plants) * b_dur / w)
 
-    def batch_pass() -> None:
-        """One pass over the backends, each one's best of 3 kept if it beats its earlier
-        passes' (three passes spread over the run, like the headline plant's rounds)."""
-        for backend in backends:
-            w = _best(lambda: simulate_batch(plants, bsc, backend=backend), 3)
-            batch[backend] = max(batch.get(backend, 0.0), n_batch * b_dur / w)
 
-    batch_pass()
-    batch_pass()
-    wall_rounds.append(_best(go, repeats))
-    wall = min(wall_rounds)
-    ns_per_rhs = wall / (work["rhs_per_s"] * dur) * 1e9
-    bound = _resolution_bound(plant, sc, ref, t_end, ns_per_rhs)
+def _resolution(b: Bench) -> None:
+    """The headline figure (best round) and the resolution bound at its rhs cost."""
+    st = b.state
+    wall = min(st["rounds"])
+    ns_per_rhs = wall / (st["work"]["rhs_per_s"] * st["dur"]) * 1e9
+    st["wall"], st["ns_per_rhs"] = wall, ns_per_rhs
+    b.summary["resolution_bound"] = _resolution_bound(st["plant"], st["sc"], st["ref"],
+                                                      st["t_end"], ns_per_rhs)
 
-    # closed loop with a Python controller
-    closed = None
-    closed_note = ""
-    try:
-        from acsr.loop import simulate
-    except ImportError as exc:  # pragma: no cover - depends on the loop engineer's module
-        closed_note = f"acsr.loop.simulate unavailable: {exc}"
-    else:
-        csc = Scenario(duration_s=0.2 if quick else 2.0)
-        simulate(plant, _PythonSine(), Scenario(duration_s=0.01), sample_rate_hz=FS)
-        w = _best(lambda: simulate(plant, _PythonSine(), csc, sample_rate_hz=FS), 1)
-        closed = csc.duration_s / w
-        closed_note = "acsr.loop.simulate, Python sinusoid controller, 2 kHz"
-    batch_pass()  # the batch's third pass, after the closed loop
+
+def _closed_loop(b: Bench) -> None:
+    """acsr.loop.simulate with a Python controller at 2 kHz."""
+    from acsr.loop import simulate
+
+    plant = b.state["plant"]
+    csc = Scenario(duration_s=0.2 if b.quick else 2.0)
+    simulate(plant, _PythonSine(), Scenario(duration_s=0.01), sample_rate_hz=FS)
+    w = _best(lambda: simulate(plant, _PythonSine(), csc, sample_rate_hz=FS), 1)
+    b.summary["closed_loop_realtime_factor"] = csc.duration_s / w
+    b.summary["closed_loop_note"] = "acsr.loop.simulate, Python sinusoid controller, 2 kHz"
+
+
+def _headline_summary(b: Bench) -> None:
+    """The headline figures, targets and the explanation of what sets the cost."""
+    st, s = b.state, b.summary
+    batch, dur, wall = st["batch"], st["dur"], st["wall"]
     best_backend = max(batch, key=batch.get)
-
-    targets = {"plant_realtime_factor": 150.0, "plant_relative_error": 1e-4,
-               "batch_plant_seconds_per_second": 1000.0, "closed_loop_realtime_factor": 20.0}
-    summary = {
+    s.update({
         "plant_realtime_factor": dur / wall,
-        "plant_realtime_factor_rounds": [dur / w for w in wall_rounds],
-        "plant_relative_error": rel_err,
-        "plant_relative_error_pure_sine": rel_err_sine,
-        "solve_ivp_realtime_factor": dur / ref_wall,
-        "speedup_vs_solve_ivp": ref_wall / wall,
+        "plant_realtime_factor_rounds": [dur / w for w in st["rounds"]],
+        "speedup_vs_solve_ivp": st["ref_wall"] / wall,
         "batch_plant_seconds_per_second": batch[best_backend],
         "batch_backend": best_backend,
         "batch_by_backend": batch,
-        "batch_size": n_batch,
+        "batch_size": len(st["batch_plants"]),
         "batch_simd_gain_one_core": batch["lanes_serial"] / batch["serial"],
         "batch_lane_thread_scaling": batch["lanes"] / batch["lanes_serial"],
-        "closed_loop_realtime_factor": closed,
-        "closed_loop_note": closed_note,
-        "plant_work": work,
-        "ns_per_rhs": ns_per_rhs,
-        "us_per_step": wall / (work["steps_per_s"] * dur) * 1e6,
-        "tolerance_sweep": sweep,
-        "variants": variants,
-        "resolution_bound": bound,
-        "plant_rtol": plant.rtol,
-        "plant_locate_kinks": plant.locate_kinks,
-        "simulated_seconds": dur,
-        "targets": targets,
-    }
-    summary["targets_met"] = {
-        "plant_realtime_factor": summary["plant_realtime_factor"] >= 150,
-        "plant_relative_error": rel_err <= 1e-4,
-        "batch_plant_seconds_per_second": summary["batch_plant_seconds_per_second"] >= 1000,
+        "ns_per_rhs": st["ns_per_rhs"],
+        "us_per_step": wall / (st["work"]["steps_per_s"] * dur) * 1e6,
+        "targets": dict(TARGETS),
+    })
+    closed = s.get("closed_loop_realtime_factor")
+    s["targets_met"] = {
+        "plant_realtime_factor": s["plant_realtime_factor"] >= 150,
+        "plant_relative_error": s["plant_relative_error"] <= 1e-4,
+        "batch_plant_seconds_per_second": s["batch_plant_seconds_per_second"] >= 1000,
         "closed_loop_realtime_factor": closed is not None and closed >= 20,
     }
+    s["why_targets_missed"] = _why(b)
+
+
+def _controller_timings(b: Bench) -> None:
+    """Controller timings from experiments._bench_controllers."""
+    from experiments._bench_controllers import controller_timings
+
+    b.summary["controller_timings"] = controller_timings(b.quick)
+
+
+#: The benchmark, in order. Add a section with one line, e.g.
+#: ``SECTIONS.append(Section("airframe", airframe_section))``: ``fn(bench)`` writes its
+#: summary keys into ``bench.summary`` and its table rows with ``bench.row(...)``.
+SECTIONS: list[Section] = [
+    Section("headline", _headline),
+    Section("tolerance_sweep", _tolerance_sweep, ("headline",)),
+    Section("headline_round_2", _headline_round, ("headline",)),
+    Section("variants", _variants, ("headline",)),
+    Section("batch", _batch_setup),
+    Section("batch_pass_1", _batch_pass, ("batch",)),
+    Section("batch_pass_2", _batch_pass, ("batch",)),
+    Section("headline_round_3", _headline_round, ("headline",)),
+    Section("resolution_bound", _resolution, ("headline",)),
+    Section("closed_loop", _closed_loop, ("headline",)),
+    Section("batch_pass_3", _batch_pass, ("batch",)),
+    Section("headline_summary", _headline_summary,
+            ("headline", "tolerance_sweep", "batch", "resolution_bound", "closed_loop")),
+    Section("controller_timings", _controller_timings),
+]
+
+TARGETS = {"plant_realtime_factor": 150.0, "plant_relative_error": 1e-4,
+           "batch_plant_seconds_per_second": 1000.0, "closed_loop_realtime_factor": 20.0}
+
+
+def _select(chosen: tuple[str, ...] | None) -> list[Section]:
+    """The sections to run: all, or ``chosen`` with what they require, in order."""
+    if chosen is None:
+        return list(SECTIONS)
+    known = {s.name: s for s in SECTIONS}
+    bad = [c for c in chosen if c not in known]
+    if bad:
+        raise ValueError(f"benchmark sections {bad} unknown; one of {list(known)}")
+    need: set[str] = set()
+    todo = list(chosen)
+    while todo:
+        name = todo.pop()
+        if name not in need:
+            need.add(name)
+            todo.extend(known[name].requires)
+    return [s for s in SECTIONS if s.name in need]
+
+
+OPTIONS = (Option("sections", lambda text: names(tuple(s.name for s in SECTIONS))(text),
+                  "run only these sections (and what they require), comma-separated "
+                  "(default: all)"),)
+
+
+def run(config: ExperimentConfig) -> dict:
+    """Run the benchmark's sections; prints a table and returns the summary."""
+    bench = Bench(quick=config.quick, seed=config.seed)
+    for sec in _select(config.opt("sections")):
+        sec.fn(bench)
+    text = _table(bench)
+    print(text, end="")
+    save_text(config.directory / "benchmark_table.txt", text)
+    return bench.summary
+
+
+def _why(b: Bench) -> str:
+    st, s = b.state, b.summary
+    batch, work, bound, plant = st["batch"], st["work"], s["resolution_bound"], st["plant"]
+    rel_err, rel_err_sine = s["plant_relative_error"], s["plant_relative_error_pure_sine"]
+    at_target = s.get("plant_realtime_factor_at_error_target")
     lo = bound["one_drive_cycle"]
-    passing = [r for r in sweep if r["meets_error_target"]]
-    at_target = max(passing, key=lambda r: r["realtime_factor"]) if passing else None
-    summary["plant_realtime_factor_at_error_target"] = at_target
+    best_backend = s["batch_backend"]
     scaling = batch["numba"] / batch["serial"] if batch.get("serial") else math.nan
     lane_scaling = batch["lanes"] / batch["lanes_serial"]
     simd_gain = batch["lanes_serial"] / batch["serial"]
     cores = os.cpu_count() or 1
-    summary["why_targets_missed"] = (
+    ns_per_rhs = st["ns_per_rhs"]
+    return (
         f"Plant: at its default rtol {plant.rtol:g} it runs at "
-        f"{summary['plant_realtime_factor']:.0f}x with an F_net error of {rel_err:.1e} "
+        f"{s['plant_realtime_factor']:.0f}x with an F_net error of {rel_err:.1e} "
         f"({rel_err_sine:.1e} on the pure 20 Hz sine), inside the 1e-4 target; the fastest "
         f"setting of the sweep that meets 1e-4 on both is "
         + (f"{at_target['method']} rtol {at_target['rtol']:g} "
@@ -393,29 +532,33 @@ def run(config: ExperimentConfig) -> dict:
         f"scalar kernel's prange scales {scaling:.2f}x, joblib adds process start-up and "
         f"data transfer): {batch[best_backend]:.0f} plant-s/s ({best_backend}) against 1000. "
         f"Wall-clock figures vary by tens of per cent with the machine's load.")
-    try:
-        from experiments._bench_controllers import controller_timings
-    except ImportError:
-        summary["controller_timings_note"] = "experiments._bench_controllers not present"
-    else:
-        summary["controller_timings"] = controller_timings(quick)
 
-    met = summary["targets_met"]
+
+def _core_rows(s: dict) -> list[tuple[str, str, str, str]]:
+    """The table rows of the core sections (those present in the summary)."""
+    if "targets_met" not in s:
+        return []
+    met = s["targets_met"]
 
     def yn(key: str) -> str:
         return "met" if met[key] else "MISSED"
 
+    work, bound, batch = s["plant_work"], s["resolution_bound"], s["batch_by_backend"]
+    lo = bound["one_drive_cycle"]
+    closed = s.get("closed_loop_realtime_factor")
     rows = [
         ("plant alone (compiled DP5, kink location)",
-         f"{summary['plant_realtime_factor']:.1f} x real time", ">= 150", yn("plant_realtime_factor")),
+         f"{s['plant_realtime_factor']:.1f} x real time", ">= 150", yn("plant_realtime_factor")),
         ("plant alone (solve_ivp DOP853 rtol 1e-10)",
-         f"{summary['solve_ivp_realtime_factor']:.2f} x real time",
-         f"compiled / solve_ivp = {summary['speedup_vs_solve_ivp']:.0f}", ""),
-        ("relative F_net error vs reference", f"{rel_err:.2e}", "<= 1e-4",
+         f"{s['solve_ivp_realtime_factor']:.2f} x real time",
+         f"compiled / solve_ivp = {s['speedup_vs_solve_ivp']:.0f}", ""),
+        ("relative F_net error vs reference", f"{s['plant_relative_error']:.2e}", "<= 1e-4",
          yn("plant_relative_error")),
-        ("  same, pure 20 Hz sine over 0.2-0.5 s", f"{rel_err_sine:.2e}", "<= 1e-4", ""),
-        (f"batch of {n_batch} ({best_backend})", f"{batch[best_backend]:.0f} plant-s / s",
-         ">= 1000", yn("batch_plant_seconds_per_second")),
+        ("  same, pure 20 Hz sine over 0.2-0.5 s", f"{s['plant_relative_error_pure_sine']:.2e}",
+         "<= 1e-4", ""),
+        (f"batch of {s['batch_size']} ({s['batch_backend']})",
+         f"{s['batch_plant_seconds_per_second']:.0f} plant-s / s", ">= 1000",
+         yn("batch_plant_seconds_per_second")),
         ("closed loop, Python controller 2 kHz",
          "n/a" if closed is None else f"{closed:.1f} x real time", ">= 20",
          yn("closed_loop_realtime_factor")),
@@ -423,40 +566,43 @@ def run(config: ExperimentConfig) -> dict:
          f"{work['steps_per_s']:.0f} / {work['rejected_per_s']:.0f} / "
          f"{work['kink_cuts_per_s']:.0f}", "", ""),
         ("work: rhs evaluations per sim s; cost",
-         f"{work['rhs_per_s']:.0f}; {ns_per_rhs:.0f} ns/rhs, "
-         f"{summary['us_per_step']:.2f} us/step", "", ""),
+         f"{work['rhs_per_s']:.0f}; {s['ns_per_rhs']:.0f} ns/rhs, "
+         f"{s['us_per_step']:.2f} us/step", "", ""),
         (f"bound: {bound['mode_hz']:.0f} Hz mode, {bound['ringing_share']:.1%} of F_net",
          f">= {lo['min_steps_per_s']:.0f} steps/s -> <= {lo['max_realtime_factor']:.0f} x",
          "error over one drive cycle", ""),
     ]
-    for b_name, v in batch.items():
-        rows.append((f"batch backend {b_name}", f"{v:.0f} plant-s / s", "", ""))
-    for name, v in variants.items():
-        rows.append((f"plant, {name}", f"{v['realtime_factor']:.1f} x real time, "
-                     f"{v['steps_per_s']:.0f} steps/s", "", ""))
+    rows += [(f"batch backend {k}", f"{v:.0f} plant-s / s", "", "") for k, v in batch.items()]
+    rows += [(f"plant, {k}", f"{v['realtime_factor']:.1f} x real time, "
+              f"{v['steps_per_s']:.0f} steps/s", "", "") for k, v in s["variants"].items()]
     rows.append(("trade-off: method kinks rtol",
                  "x real time, steps/s, rhs/s, F_net error (pure sine)", "", "error <= 1e-4"))
-    for c in sweep:
+    for c in s["tolerance_sweep"]:
         rows.append((f"  {c['method']} {'located' if c['locate_kinks'] else 'straddled'} "
                      f"{c['rtol']:.0e}",
                      f"{c['realtime_factor']:.1f} x, {c['steps_per_s']:.0f}, "
                      f"{c['rhs_per_s']:.0f}, {c['relative_error']:.1e} "
                      f"({c['relative_error_pure_sine']:.1e})", "",
                      "yes" if c["meets_error_target"] else "no"))
-    for k, v in summary.get("controller_timings", {}).items():
+    return rows
+
+
+def _table(b: Bench) -> str:
+    rows = _core_rows(b.summary)
+    for k, v in b.summary.get("controller_timings", {}).items():
         rows.append((f"controller: {k}", f"{v:.4g}" if isinstance(v, float) else f"{v}", "", ""))
+    rows += b.rows
+    if not rows:
+        return ""
     w0 = max(len(r[0]) for r in rows)
     w1 = max(len(r[1]) for r in rows)
     w2 = max(len(r[2]) for r in rows)
     lines = [f"{'measure':<{w0}}  {'value':<{w1}}  {'target / ratio':<{w2}}  met"]
     lines += [f"{r[0]:<{w0}}  {r[1]:<{w1}}  {r[2]:<{w2}}  {r[3]}" for r in rows]
-    text = "\n".join(lines) + "\n"
-    print(text, end="")
-    (config.directory / "benchmark_table.txt").write_text(text)
-    return summary
+    return "\n".join(lines) + "\n"
 
 
-main = make_main(__name__, run)
+main = make_main(__name__, run, options=OPTIONS)
 
 if __name__ == "__main__":
     raise SystemExit(main())

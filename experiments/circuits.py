@@ -19,7 +19,8 @@ from dataclasses import replace
 import numpy as np
 
 from acsr.params import EHAParams
-from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
+from experiments._common import (ExperimentConfig, Option, deviation, make_main, number, pyplot,
+                                 save_figure, save_npz)
 from plants import ResonantEHA, SingleDOF
 from plants.eha import OUTPUT_NAMES
 
@@ -85,44 +86,9 @@ def cancel_fundamental(plant: ResonantEHA, f0: float, duration_s: float, m: int,
             "passive_harmonics": None}
 
 
-def run(config: ExperimentConfig) -> dict:
-    """Run the experiment; figures and data go to ``config.directory``."""
-    out_dir = config.directory
-    f0 = float(config.extra.get("frequency_hz", 25.0))  # Table 4.1/4.2 design case, 25 Hz
-    quick = config.quick
-    dur, m, revs, iters = (0.6, 100, 5, 6) if quick else (1.6, 200, 10, 12)
-    plants = {
-        "refeeding": ResonantEHA.table_4_2(),
-        "enclosed": ResonantEHA(enclosed_section_4_4_2(), circuit="enclosed", free_play=False),
-    }
-    f_input = plants["refeeding"].params.strut_stiffness * AMPLITUDE_M
-    res = {name: cancel_fundamental(p, f0, dur, m, revs, iters, tol_n=1e-3 * f_input)
-           for name, p in plants.items()}
-
-    summary: dict = {"frequency_hz": f0, "amplitude_m": AMPLITUDE_M,
-                     "input_spring_force_n": f_input}
+def _figure(res: dict, m: int, revs: int, out_dir) -> None:
+    """Figures 4.12 / 4.15 (F_net, three cycles), 4.13 (flow into side 1), harmonics."""
     idx = OUTPUT_NAMES.index
-    for name, r in res.items():
-        o = r["outputs"][-revs * m:]
-        f = o[:, 0]
-        amps = np.abs(r["harmonics"])
-        summary[f"{name}_cancelling_torque_nm"] = float(abs(r["torque"]))
-        summary[f"{name}_cancelling_torque_phase_deg"] = float(np.degrees(np.angle(r["torque"])))
-        summary[f"{name}_residual_fundamental_n"] = float(amps[0])
-        summary[f"{name}_residual_rms_n"] = float(np.std(f))
-        summary[f"{name}_residual_harmonics_n"] = amps.tolist()
-        summary[f"{name}_dominant_residual_harmonic"] = int(np.argmax(amps[1:]) + 2)
-        summary[f"{name}_iterations"] = r["history"]
-        summary[f"{name}_min_line_pressure_pa"] = float(min(o[:, idx("P1")].min(),
-                                                             o[:, idx("P2")].min()))
-        np.savez(out_dir / f"{name}.npz", time=r["time"], outputs=r["outputs"],
-                 output_names=np.array(OUTPUT_NAMES), harmonics=r["harmonics"],
-                 torque=np.array([r["torque"]]))
-    o = res["refeeding"]["outputs"][-revs * m:]
-    summary["refeeding_peak_check_valve_flow_m3_per_s"] = float(
-        max(o[:, idx("Q_c1")].max(), o[:, idx("Q_c2")].max()))
-
-    # figures: 4.12 / 4.15 (F_net, three cycles), 4.13 (flow into side 1), harmonics
     plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7))
     for ax, name, title in ((axes[0, 0], "refeeding", "refeeding circuit (cf. Fig 4.12)"),
@@ -149,6 +115,84 @@ def run(config: ExperimentConfig) -> dict:
     fig.tight_layout()
     save_figure(fig, out_dir, "circuits")
 
+
+def _full_run_checks(refeeding: ResonantEHA, f0: float, f_input: float,
+                     resolution: tuple) -> dict:
+    """Is any other fundamental frequency's residual dominated by the 5th? And how much
+    does the refeeding residual depend on the hose bulk modulus, which Table 4.2 does not
+    give (the preset borrows Table 5.2's 180 MPa)?"""
+    dur, m, revs, iters = resolution
+    idx = OUTPUT_NAMES.index
+    by_f = {}
+    for fx in (15.0, 20.0, 30.0, 35.0):
+        rx = cancel_fundamental(refeeding, fx, 1.0, 100, 8, 10, 1e-3 * f_input)
+        ax_ = np.abs(rx["harmonics"])
+        by_f[f"{fx:g}"] = {"dominant_harmonic": int(np.argmax(ax_[1:]) + 2),
+                           "fundamental_cancelled": bool(ax_[0] < 0.01 * f_input),
+                           "residual_fundamental_n": float(ax_[0]),
+                           "harmonics_n": ax_.tolist(),
+                           "cancelling_torque_nm": float(abs(rx["torque"]))}
+    base = refeeding.params
+    sens = {}
+    for bh in (18e6, 60e6, 180e6):
+        pr = replace(base, refeeding=replace(base.refeeding, hose_bulk_modulus=bh))
+        ph = ResonantEHA(pr, circuit="refeeding", free_play=False)
+        rh = cancel_fundamental(ph, f0, dur, m, revs, iters, 1e-3 * f_input)
+        ah = np.abs(rh["harmonics"])
+        sens[f"{bh / 1e6:g}"] = {
+            "dominant_harmonic": int(np.argmax(ah[1:]) + 2),
+            "residual_rms_n": float(np.std(rh["outputs"][-revs * m:, 0])),
+            "residual_fundamental_n": float(ah[0]),
+            "final_accumulator_pressure_pa": float(rh["outputs"][-1, idx("P_acc")]),
+        }
+    return {"refeeding_dominant_harmonic_by_frequency": by_f,
+            "refeeding_hose_bulk_modulus_sensitivity_mpa": sens}
+
+
+OPTIONS = (Option("frequency", number("Hz"), "input frequency [Hz] (default 25, the "
+                  "Table 4.1/4.2 design case)"),)
+
+
+def run(config: ExperimentConfig) -> dict:
+    """Run the experiment; figures and data go to ``config.directory``."""
+    out_dir = config.directory
+    # Table 4.1/4.2 design case, 25 Hz
+    f0 = float(config.opt("frequency", config.extra.get("frequency_hz", 25.0)))
+    quick = config.quick
+    dur, m, revs, iters = (0.6, 100, 5, 6) if quick else (1.6, 200, 10, 12)
+    plants = {
+        "refeeding": ResonantEHA.table_4_2(),
+        "enclosed": ResonantEHA(enclosed_section_4_4_2(), circuit="enclosed", free_play=False),
+    }
+    f_input = plants["refeeding"].params.strut_stiffness * AMPLITUDE_M
+    res = {name: cancel_fundamental(p, f0, dur, m, revs, iters, tol_n=1e-3 * f_input)
+           for name, p in plants.items()}
+
+    summary: dict = {"frequency_hz": f0, "amplitude_m": AMPLITUDE_M,
+                     "input_spring_force_n": f_input}
+    idx = OUTPUT_NAMES.index
+    for name, r in res.items():
+        o = r["outputs"][-revs * m:]
+        f = o[:, 0]
+        amps = np.abs(r["harmonics"])
+        summary[f"{name}_cancelling_torque_nm"] = float(abs(r["torque"]))
+        summary[f"{name}_cancelling_torque_phase_deg"] = float(np.degrees(np.angle(r["torque"])))
+        summary[f"{name}_residual_fundamental_n"] = float(amps[0])
+        summary[f"{name}_residual_rms_n"] = float(np.std(f))
+        summary[f"{name}_residual_harmonics_n"] = amps.tolist()
+        summary[f"{name}_dominant_residual_harmonic"] = int(np.argmax(amps[1:]) + 2)
+        summary[f"{name}_iterations"] = r["history"]
+        summary[f"{name}_min_line_pressure_pa"] = float(min(o[:, idx("P1")].min(),
+                                                             o[:, idx("P2")].min()))
+        save_npz(out_dir / f"{name}.npz", time=r["time"], outputs=r["outputs"],
+                 output_names=np.array(OUTPUT_NAMES), harmonics=r["harmonics"],
+                 torque=np.array([r["torque"]]))
+    o = res["refeeding"]["outputs"][-revs * m:]
+    summary["refeeding_peak_check_valve_flow_m3_per_s"] = float(
+        max(o[:, idx("Q_c1")].max(), o[:, idx("Q_c2")].max()))
+
+    _figure(res, m, revs, out_dir)
+
     deviations = []
     if summary["refeeding_dominant_residual_harmonic"] != 5:
         deviations.append({
@@ -171,38 +215,13 @@ def run(config: ExperimentConfig) -> dict:
                   "to the input force' (k x); read as an order of magnitude, not a value")
     if d:
         deviations.append(d)
-    if not quick:  # is any other fundamental frequency's residual dominated by the 5th?
-        by_f = {}
-        for fx in (15.0, 20.0, 30.0, 35.0):
-            rx = cancel_fundamental(plants["refeeding"], fx, 1.0, 100, 8, 10, 1e-3 * f_input)
-            ax_ = np.abs(rx["harmonics"])
-            by_f[f"{fx:g}"] = {"dominant_harmonic": int(np.argmax(ax_[1:]) + 2),
-                               "fundamental_cancelled": bool(ax_[0] < 0.01 * f_input),
-                               "residual_fundamental_n": float(ax_[0]),
-                               "harmonics_n": ax_.tolist(),
-                               "cancelling_torque_nm": float(abs(rx["torque"]))}
-        summary["refeeding_dominant_harmonic_by_frequency"] = by_f
-        # Table 4.2 gives no hose bulk modulus (the preset borrows Table 5.2's 180 MPa):
-        # how much does the refeeding residual depend on it?
-        base = plants["refeeding"].params
-        sens = {}
-        for bh in (18e6, 60e6, 180e6):
-            pr = replace(base, refeeding=replace(base.refeeding, hose_bulk_modulus=bh))
-            ph = ResonantEHA(pr, circuit="refeeding", free_play=False)
-            rh = cancel_fundamental(ph, f0, dur, m, revs, iters, 1e-3 * f_input)
-            ah = np.abs(rh["harmonics"])
-            sens[f"{bh / 1e6:g}"] = {
-                "dominant_harmonic": int(np.argmax(ah[1:]) + 2),
-                "residual_rms_n": float(np.std(rh["outputs"][-revs * m:, 0])),
-                "residual_fundamental_n": float(ah[0]),
-                "final_accumulator_pressure_pa": float(rh["outputs"][-1, idx("P_acc")]),
-            }
-        summary["refeeding_hose_bulk_modulus_sensitivity_mpa"] = sens
+    if not quick:
+        summary.update(_full_run_checks(plants["refeeding"], f0, f_input, (dur, m, revs, iters)))
     summary["deviations"] = deviations
     return summary
 
 
-main = make_main(__name__, run)
+main = make_main(__name__, run, options=OPTIONS)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
+from experiments._common import (ExperimentConfig, deviation, make_main, pyplot, save_figure,
+                                 save_npz)
 from plants import ResonantEHA, SingleDOF
 from plants.eha import free_play_study, piston_leakage_study
 
@@ -40,7 +41,7 @@ def run(config: ExperimentConfig) -> dict:
     leak = piston_leakage_study(grid, duration_s=1.0 if config.quick else 1.5)
     fp = free_play_study((20.0, 40.0))
 
-    np.savez(out / "linearisation.npz", frequency_hz=f, nonlinear_linearised_fx=fx,
+    save_npz(out / "linearisation.npz", frequency_hz=f, nonlinear_linearised_fx=fx,
              nonlinear_linearised_ft=ft, single_dof_fx=px, single_dof_ft=pt,
              full_linearised_fx=gx, full_linearised_ft=gt,
              leakage_grid_hz=grid,

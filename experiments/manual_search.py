@@ -36,7 +36,9 @@ from acsr import Scenario, SimulationError, metrics, simulate
 from acsr.loop import run_open_loop
 from controllers.manual_search import (ManualSearch, SearchSettings, manual_search,
                                        sinusoid_commands)
-from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
+from acsr.params import EHAParams
+from experiments._common import (ExperimentConfig, Option, deviation, floats, make_main, pyplot,
+                                 save_figure, save_npz, save_text)
 
 #: Thesis values (Henderson 2012).
 THESIS = {
@@ -62,10 +64,13 @@ FINAL_SETTLE_REVS = 20
 FINAL_MEASURE_REVS = 10
 
 
-def _plant():
+def _plant(params: Any = None):
+    """The proof-of-concept plant (Table 5.2), or the same on an EHAParams preset."""
     from plants import ResonantEHA
 
-    return ResonantEHA.proof_of_concept()
+    if params is None:
+        return ResonantEHA.proof_of_concept()
+    return ResonantEHA(params, circuit="enclosed")
 
 
 def _final_run(plant, scenario: Scenario, magnitude: float, phase_rad: float,
@@ -86,10 +91,10 @@ def _with_duration(scenario: Scenario, revolutions: float) -> Scenario:
     return dataclasses.replace(scenario, duration_s=revolutions / scenario.frequency_hz)
 
 
-def search_point(frequency_hz: float, settings: SearchSettings | None = None
-                 ) -> dict[str, Any]:
+def search_point(frequency_hz: float, settings: SearchSettings | None = None,
+                 params: Any = None) -> dict[str, Any]:
     """Manual search at one frequency plus the passive and best steady-state runs."""
-    plant = _plant()
+    plant = _plant(params)
     scenario = Scenario(frequency_hz=frequency_hz)
     try:
         outcome, state, t_search = manual_search(plant, scenario, settings, FS)
@@ -159,9 +164,10 @@ def search_point(frequency_hz: float, settings: SearchSettings | None = None
     }
 
 
-def _map_point(frequency_hz: float, magnitude: float, phase_deg: float) -> tuple[float, float]:
+def _map_point(frequency_hz: float, magnitude: float, phase_deg: float, params: Any = None
+               ) -> tuple[float, float]:
     """Fundamental and RMS of F_net [N] of one sinusoid run from the equilibrium."""
-    plant = _plant()
+    plant = _plant(params)
     sc = Scenario(frequency_hz=frequency_hz)
     try:
         r = _final_run(plant, sc, magnitude, math.radians(phase_deg))
@@ -171,41 +177,27 @@ def _map_point(frequency_hz: float, magnitude: float, phase_deg: float) -> tuple
             metrics.rms(r, "F_net", FINAL_MEASURE_REVS))
 
 
-def _parallel(jobs, progress: bool, desc: str):
-    from joblib import Parallel
+OPTIONS = (Option("frequencies", floats("Hz"), "search frequencies [Hz]; 10 and 20 Hz "
+                  "(Table 6.2) are always included (default 5..30 step 2.5; --quick 10,20)"),)
 
-    jobs = list(jobs)
-    if progress:
-        from tqdm.auto import tqdm
+PROCEDURE = ("warm-up (passive), coarse phase sweep every 30 deg at 0.56 N m, "
+             "5 deg sweep around the best, then alternate 0.14 N m magnitude "
+             "and 5 deg phase hill climbs until a round changes nothing; state "
+             "carried over between trials as on the rig")
+PHASE_REFERENCE = ("T = offset + M sin(phi + P), x = X sin(phi): P is the torque "
+                   "phase relative to the displacement input's fundamental")
 
-        jobs = tqdm(jobs, desc=desc, leave=False)
-    return Parallel(n_jobs=2)(jobs)
 
-
-def run(config: ExperimentConfig) -> dict[str, Any]:
-    """Manual search at 10 and 20 Hz (Table 6.2) and over 5-30 Hz (Figure 6.15)."""
-    from joblib import delayed
-
-    if config.quick:
-        freqs = [10.0, 20.0]
-    else:
-        freqs = [5.0, 7.5, 10.0, 12.5, 15.0, 17.5, 20.0, 22.5, 25.0, 27.5, 30.0]
-    rows = _parallel((delayed(search_point)(f) for f in freqs), config.progress,
-                     "manual search")
-    by_f = {r["frequency_hz"]: r for r in rows}
-    r10, r20 = by_f[10.0], by_f[20.0]
-    for r in (r10, r20):
-        if "error" in r:
-            raise SimulationError(f"manual search failed at {r['frequency_hz']} Hz: "
-                                  f"{r['error']}")
-
-    # the same procedure as a controller inside the closed loop (Controller protocol)
+def _closed_loop(r20: dict[str, Any], progress: bool, params: Any = None
+                 ) -> tuple[dict[str, Any], float]:
+    """The same procedure as a controller inside the closed loop (Controller protocol);
+    (summary entry, plant seconds)."""
     controller = ManualSearch()
     scenario = Scenario(duration_s=r20["search_plant_seconds"] + 1.0)
-    closed = simulate(_plant(), controller, scenario, sample_rate_hz=FS,
-                      progress=config.progress)
+    closed = simulate(_plant(params), controller, scenario, sample_rate_hz=FS,
+                      progress=progress)
     got = controller.outcome
-    closed_loop = {
+    return {
         "torque_nm": got.magnitude_nm, "phase_deg": got.phase_deg, "trials": len(got.trials),
         "plant_seconds": got.plant_seconds,
         "agrees_with_offline": bool(math.isclose(got.magnitude_nm, r20["torque_nm"])
@@ -213,68 +205,28 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "held_fundamental_n": metrics.fundamental(closed, "F_net", 10),
         "wall_time_s": closed.metadata.get("wall_time_s"),
         "realtime_factor": scenario.duration_s / closed.metadata["wall_time_s"],
-    }
+    }, float(closed.time[-1])
 
-    # Figures 6.12 / 6.13: phase sweep at the best 20 Hz magnitude; Fig 6.14 map
+
+def _rms_map(r20: dict[str, Any], config: ExperimentConfig) -> dict[str, Any]:
+    """Figure 6.14: fundamental and RMS over magnitude x phase about the 20 Hz optimum."""
     best_p = r20["phase_deg"]
-    phase_offsets = [-30.0, -15.0, -5.0, 0.0, 5.0, 15.0, 30.0]
-    phase_sweep = [best_p + d for d in phase_offsets]
     if config.quick:
         mags = [r20["torque_nm"] - 0.14, r20["torque_nm"], r20["torque_nm"] + 0.14]
         map_phases = [best_p - 20.0, best_p, best_p + 20.0]
     else:
         mags = list(np.arange(1, 9) * 0.14)
         map_phases = list(best_p + np.arange(-60.0, 61.0, 10.0))
-    traces = _phase_traces(r20["torque_nm"], phase_sweep)
-    map_jobs = [delayed(_map_point)(20.0, float(m), float(p)) for m in mags for p in map_phases]
-    map_vals = np.array(_parallel(map_jobs, config.progress, "Fig 6.14 map")).reshape(
+    jobs = [{"frequency_hz": 20.0, "magnitude": float(m), "phase_deg": float(p),
+             "params": config.params} for m in mags for p in map_phases]
+    vals = np.array(config.map(_map_point, jobs, desc="Fig 6.14 map")).reshape(
         len(mags), len(map_phases), 2)
+    return {"magnitudes_nm": mags, "phases_deg": map_phases,
+            "fundamental_n": vals[..., 0].tolist(), "rms_n": vals[..., 1].tolist()}
 
-    # where the residual harmonics come from: the passive device without input harmonics
-    clean = _final_run(_plant(), Scenario(harmonics=()), 0.0, 0.0)
-    clean_h = metrics.harmonic_amplitudes(clean, "F_net", 5, FINAL_MEASURE_REVS)
 
-    plant_seconds = sum(r.get("plant_seconds", 0.0) for r in rows) + closed.time[-1]
-    plant_seconds += clean.time[-1]
-    plant_seconds += len(map_jobs) * (FINAL_SETTLE_REVS + FINAL_MEASURE_REVS) / 20.0
-    plant_seconds += sum(tr["plant_seconds"] for tr in traces)
-
-    summary: dict[str, Any] = {
-        "torque_nm_10hz": r10["torque_nm"],
-        "torque_nm_20hz": r20["torque_nm"],
-        "phase_deg_10hz": r10["phase_deg"],
-        "phase_deg_20hz": r20["phase_deg"],
-        "fundamental_reduction_db_20hz": r20["fundamental_reduction_db"],
-        "fundamental_reduction_vs_passive_db_20hz": r20["fundamental_reduction_vs_passive_db"],
-        "rms_ratio_vs_baseline_20hz": r20["rms_ratio_vs_baseline"],
-        "rms_ratio_vs_passive_20hz": r20["rms_ratio_vs_passive"],
-        "frictionless_active_torque_nm_20hz": frictionless_active_torque_nm(_plant().params),
-        "passive_harmonics_without_input_harmonics_n_20hz": clean_h.tolist(),
-        "single_dof_null_torque_nm_20hz": r20["single_dof_null_torque_nm"],
-        "single_dof_null_phase_deg_20hz": r20["single_dof_null_phase_deg"],
-        "linearised_null_torque_nm_20hz": r20["linearised_null_torque_nm"],
-        "linearised_null_phase_deg_20hz": r20["linearised_null_phase_deg"],
-        "trials": r20["trials"],
-        "trials_10hz": r10["trials"],
-        "trials_total": sum(r.get("trials", 0) for r in rows),
-        "plant_seconds_simulated": plant_seconds,
-        "search_plant_seconds_20hz": r20["search_plant_seconds"],
-        "by_frequency": [{k: v for k, v in r.items() if k != "trial_list"} for r in rows],
-        "closed_loop_controller_20hz": closed_loop,
-        "phase_reference": "T = offset + M sin(phi + P), x = X sin(phi): P is the torque "
-                           "phase relative to the displacement input's fundamental",
-        "procedure": {
-            "settings": SearchSettings().__dict__,
-            "description": "warm-up (passive), coarse phase sweep every 30 deg at 0.56 N m, "
-                           "5 deg sweep around the best, then alternate 0.14 N m magnitude "
-                           "and 5 deg phase hill climbs until a round changes nothing; state "
-                           "carried over between trials as on the rig",
-        },
-        "fig_6_14_map": {"magnitudes_nm": mags, "phases_deg": map_phases,
-                         "fundamental_n": map_vals[..., 0].tolist(),
-                         "rms_n": map_vals[..., 1].tolist()},
-        "thesis": {k: v[0] for k, v in THESIS.items()},
-    }
+def _deviations(r10: dict[str, Any], r20: dict[str, Any], clean_h: np.ndarray
+                ) -> list[dict[str, Any]]:
     reason_t = ("optimum of the simulated Table 5.2 plant on the 0.14 N m grid (the grid "
                 "itself quantises the torque to multiples of 0.14 N m)")
 
@@ -301,15 +253,75 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                   f"{r20['passive_harmonics_n'][1]:.0f} N with the input harmonics and "
                   f"{clean_h[1]:.0f} N without them)"),
     ]
-    summary["deviations"] = [d for d in devs if d is not None]
+    return [d for d in devs if d is not None]
 
+
+#: Summary key -> (frequency, key of that frequency's search_point row).
+ROW_KEYS = {
+    "torque_nm_10hz": (10.0, "torque_nm"), "torque_nm_20hz": (20.0, "torque_nm"),
+    "phase_deg_10hz": (10.0, "phase_deg"), "phase_deg_20hz": (20.0, "phase_deg"),
+    "fundamental_reduction_db_20hz": (20.0, "fundamental_reduction_db"),
+    "fundamental_reduction_vs_passive_db_20hz": (20.0, "fundamental_reduction_vs_passive_db"),
+    "rms_ratio_vs_baseline_20hz": (20.0, "rms_ratio_vs_baseline"),
+    "rms_ratio_vs_passive_20hz": (20.0, "rms_ratio_vs_passive"),
+    "single_dof_null_torque_nm_20hz": (20.0, "single_dof_null_torque_nm"),
+    "single_dof_null_phase_deg_20hz": (20.0, "single_dof_null_phase_deg"),
+    "linearised_null_torque_nm_20hz": (20.0, "linearised_null_torque_nm"),
+    "linearised_null_phase_deg_20hz": (20.0, "linearised_null_phase_deg"),
+    "trials": (20.0, "trials"), "trials_10hz": (10.0, "trials"),
+    "search_plant_seconds_20hz": (20.0, "search_plant_seconds"),
+}
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """Manual search at 10 and 20 Hz (Table 6.2) and over 5-30 Hz (Figure 6.15)."""
+    default = [10.0, 20.0] if config.quick else [5.0, 7.5, 10.0, 12.5, 15.0, 17.5, 20.0, 22.5,
+                                                 25.0, 27.5, 30.0]
+    freqs = sorted(set(config.opt("frequencies", default)) | {10.0, 20.0})
+    rows = config.map(search_point, [{"frequency_hz": f, "params": config.params}
+                                     for f in freqs], desc="manual search")
+    by_f = {r["frequency_hz"]: r for r in rows}
+    r10, r20 = by_f[10.0], by_f[20.0]
+    for r in (r10, r20):
+        if "error" in r:
+            raise SimulationError(f"manual search failed at {r['frequency_hz']} Hz: "
+                                  f"{r['error']}")
+    closed_loop, closed_s = _closed_loop(r20, config.progress, config.params)
+    # Figures 6.12 / 6.13: phase sweep at the best 20 Hz magnitude; Fig 6.14 map
+    phase_offsets = [-30.0, -15.0, -5.0, 0.0, 5.0, 15.0, 30.0]
+    traces = _phase_traces(r20["torque_nm"], [r20["phase_deg"] + d for d in phase_offsets],
+                           config.params)
+    rms_map = _rms_map(r20, config)
+    # where the residual harmonics come from: the passive device without input harmonics
+    clean = _final_run(_plant(config.params), Scenario(harmonics=()), 0.0, 0.0)
+    clean_h = metrics.harmonic_amplitudes(clean, "F_net", 5, FINAL_MEASURE_REVS)
+    n_map = len(rms_map["magnitudes_nm"]) * len(rms_map["phases_deg"])
+    plant_seconds = (sum(r.get("plant_seconds", 0.0) for r in rows) + closed_s
+                     + clean.time[-1] + n_map * (FINAL_SETTLE_REVS + FINAL_MEASURE_REVS) / 20.0
+                     + sum(tr["plant_seconds"] for tr in traces))
+    summary: dict[str, Any] = {k: by_f[f][key] for k, (f, key) in ROW_KEYS.items()}
+    summary.update({
+        "frictionless_active_torque_nm_20hz": frictionless_active_torque_nm(
+            _plant(config.params).params),
+        "passive_harmonics_without_input_harmonics_n_20hz": clean_h.tolist(),
+        "trials_total": sum(r.get("trials", 0) for r in rows),
+        "plant_seconds_simulated": plant_seconds,
+        "by_frequency": [{k: v for k, v in r.items() if k != "trial_list"} for r in rows],
+        "closed_loop_controller_20hz": closed_loop,
+        "phase_reference": PHASE_REFERENCE,
+        "procedure": {"settings": SearchSettings().__dict__, "description": PROCEDURE},
+        "fig_6_14_map": rms_map,
+        "thesis": {k: v[0] for k, v in THESIS.items()},
+        "deviations": _deviations(r10, r20, clean_h),
+    })
     _save_data(config, rows, summary, traces)
     _figures(config, rows, traces, summary)
     return summary
 
 
-def _phase_traces(magnitude: float, phases_deg: list[float]) -> list[dict[str, Any]]:
-    plant = _plant()
+def _phase_traces(magnitude: float, phases_deg: list[float], params: Any = None
+                  ) -> list[dict[str, Any]]:
+    plant = _plant(params)
     sc = Scenario()
     out = []
     for p in phases_deg:
@@ -324,15 +336,17 @@ def _phase_traces(magnitude: float, phases_deg: list[float]) -> list[dict[str, A
 
 def _save_data(config, rows, summary, traces) -> None:
     import csv
+    import io
 
-    with open(config.directory / "trials.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["frequency_hz", "magnitude_nm", "phase_deg", "fundamental_n"])
-        for r in rows:
-            for m, p, v in r.get("trial_list", []):
-                w.writerow([r["frequency_hz"], f"{m:.4f}", f"{p:.1f}", f"{v:.6g}"])
+    fh = io.StringIO(newline="")
+    w = csv.writer(fh)
+    w.writerow(["frequency_hz", "magnitude_nm", "phase_deg", "fundamental_n"])
+    for r in rows:
+        for m, p, v in r.get("trial_list", []):
+            w.writerow([r["frequency_hz"], f"{m:.4f}", f"{p:.1f}", f"{v:.6g}"])
+    save_text(config.directory / "trials.csv", fh.getvalue())
     ok = [r for r in rows if "error" not in r]
-    np.savez(config.directory / "manual_search.npz",
+    save_npz(config.directory / "manual_search.npz",
              frequencies_hz=np.array([r["frequency_hz"] for r in ok]),
              torque_nm=np.array([r["torque_nm"] for r in ok]),
              phase_deg=np.array([r["phase_deg"] for r in ok]),
@@ -398,7 +412,7 @@ def _figures(config, rows, traces, summary) -> None:
     save_figure(fig, config.directory, "fig_6_15_active")
 
 
-main = make_main(__name__, run)
+main = make_main(__name__, run, options=OPTIONS, params=EHAParams)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -38,7 +38,9 @@ from typing import Any
 import numpy as np
 
 from acsr import Scenario, metrics, simulate
-from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
+from acsr.params import EHAParams
+from experiments._common import (ExperimentConfig, Option, deviation, floats, make_main, pyplot,
+                                 save_figure, save_npz)
 
 #: Thesis values (Henderson 2012) the results are compared with.
 THESIS = {
@@ -50,10 +52,12 @@ THESIS = {
 REJECTED_PISTON_LEAKAGE = 1.0e-11  # Table 5.2 [m^3/(s Pa)]
 
 
-def _plant(piston_leakage: float | None = None, **options: Any):
+def _plant(piston_leakage: float | None = None, params: Any = None, **options: Any):
+    from acsr.params import EHAParams
     from plants import ResonantEHA
 
-    plant = ResonantEHA.proof_of_concept(**options)
+    plant = ResonantEHA(EHAParams.table_5_2() if params is None else params,
+                        circuit="enclosed", **options)
     if piston_leakage is not None:
         p = plant.params
         params = dataclasses.replace(
@@ -68,10 +72,12 @@ def _duration(frequency_hz: float, settle_s: float, measure_revs: int) -> float:
 
 def passive_point(frequency_hz: float, piston_leakage: float | None = None,
                   settle_s: float = 1.5, measure_revs: int = 10,
-                  sample_rate_hz: float = 4000.0, **options: Any) -> dict[str, Any]:
+                  sample_rate_hz: float = 4000.0, params: Any = None,
+                  **options: Any) -> dict[str, Any]:
     """One passive run at ``frequency_hz`` [Hz]: per-metre force figures [N/m].
-    ``options`` go to ``ResonantEHA.proof_of_concept`` (e.g. ``coulomb_friction=False``)."""
-    plant = _plant(piston_leakage, **options)
+    ``params`` is the EHAParams preset (default Table 5.2); ``options`` go to
+    ``ResonantEHA`` (e.g. ``coulomb_friction=False``)."""
+    plant = _plant(piston_leakage, params, **options)
     scenario = Scenario(frequency_hz=frequency_hz,
                         duration_s=_duration(frequency_hz, settle_s, measure_revs))
     r = simulate(plant, None, scenario, sample_rate_hz=sample_rate_hz)
@@ -124,62 +130,67 @@ def _band(f: np.ndarray, passive: np.ndarray, reference: np.ndarray, f_min: floa
     return (lo[-1] if lo else None), (hi[0] if hi else None)
 
 
-def _sweep(frequencies: np.ndarray, leakage: float | None, config: ExperimentConfig,
-           settle_s: float, measure_revs: int, fs: float) -> list[dict[str, Any]]:
-    from joblib import Parallel, delayed
-
-    jobs = (delayed(passive_point)(float(f), leakage, settle_s, measure_revs, fs)
-            for f in frequencies)
-    if config.progress:
-        from tqdm.auto import tqdm
-
-        jobs = tqdm(list(jobs), desc=f"passive sweep (K_Lp={leakage or 'preset'})",
-                    leave=False)
-    return Parallel(n_jobs=2)(jobs)
+OPTIONS = (
+    Option("frequencies", floats("Hz"), "input frequencies [Hz] (default 5..30 step 1; "
+           "--quick 12,16,18,20,22,26)"),
+    Option("rejected_frequencies", floats("Hz"), "frequencies of the rejected-leakage sweep "
+           "[Hz] (default 10..30 step 2; --quick 16,20,26)"),
+)
 
 
-def run(config: ExperimentConfig) -> dict[str, Any]:
-    """Passive sweep of the proof-of-concept plant; returns the summary."""
-    from plants import eha
-
+def _settings(config: ExperimentConfig) -> dict[str, Any]:
+    """The sweep grids and resolution (quick or full), as data."""
     if config.quick:
-        frequencies = np.array([12.0, 16.0, 18.0, 20.0, 22.0, 26.0])
-        rejected_freqs = np.array([16.0, 20.0, 26.0])
-        settle_s, measure_revs, fs = 0.6, 6, 2000.0
+        d = {"frequencies": [12.0, 16.0, 18.0, 20.0, 22.0, 26.0],
+             "rejected_frequencies": [16.0, 20.0, 26.0],
+             "settle_s": 0.6, "measure_revs": 6, "fs": 2000.0}
     else:
         # 5-30 Hz: the thesis swept 10-30 Hz; below 10 Hz looks for the lower band edge
-        frequencies = np.arange(5.0, 30.01, 1.0)
-        rejected_freqs = np.arange(10.0, 30.01, 2.0)
-        settle_s, measure_revs, fs = 1.5, 10, 4000.0
+        d = {"frequencies": np.arange(5.0, 30.01, 1.0).tolist(),
+             "rejected_frequencies": np.arange(10.0, 30.01, 2.0).tolist(),
+             "settle_s": 1.5, "measure_revs": 10, "fs": 4000.0}
+    for k in ("frequencies", "rejected_frequencies"):
+        d[k] = np.array(sorted(config.opt(k, d[k])), dtype=float)
+    return d
 
-    chosen_leak = _plant().params.cylinder.piston_leakage
-    rows = _sweep(frequencies, None, config, settle_s, measure_revs, fs)
-    rej = _sweep(rejected_freqs, REJECTED_PISTON_LEAKAGE, config, settle_s, measure_revs, fs)
 
-    f = np.array([r["frequency_hz"] for r in rows])
-    fund = np.array([r["fundamental_n_per_m"] for r in rows])
-    rms = np.array([r["rms_n_per_m"] for r in rows])
-    base = np.array([r["baseline_n_per_m"] for r in rows])
-    f_min = _refine_minimum(f, fund)
+def _sweeps(st: dict[str, Any], config: ExperimentConfig) -> tuple[list[dict], list[dict]]:
+    """Both sweeps (preset and rejected piston leakage) in one parallel map."""
+    common = {"settle_s": st["settle_s"], "measure_revs": st["measure_revs"],
+              "sample_rate_hz": st["fs"], "params": config.params}
+    jobs = ([{"frequency_hz": float(f), "piston_leakage": None, **common}
+             for f in st["frequencies"]]
+            + [{"frequency_hz": float(f), "piston_leakage": REJECTED_PISTON_LEAKAGE, **common}
+               for f in st["rejected_frequencies"]])
+    out = config.map(passive_point, jobs, desc="passive sweep")
+    n = len(st["frequencies"])
+    return out[:n], out[n:]
+
+
+def _bands(f: np.ndarray, fund: np.ndarray, base: np.ndarray, f_min: float) -> dict[str, Any]:
+    """Absorber band (crossings with the baseline), half-power band and Q."""
     lo, hi = _band(f, fund, base, f_min)
     half_lo, half_hi = _band(f, fund, np.full_like(fund, math.sqrt(2.0) * fund.min()), f_min)
     if lo is not None and hi is not None:
-        band = (lo, hi)
         q = f_min / (hi - lo)
         q_definition = "passive_minimum_hz / (upper - lower crossing with the baseline)"
     else:
-        band = None
         q = (f_min / (half_hi - half_lo) if half_lo is not None and half_hi is not None
              else None)
         q_definition = ("the passive fundamental stays below the baseline down to the lowest "
                         "swept frequency (no lower crossing), so Q = passive_minimum_hz / "
                         "half-power (-3 dB about the minimum) bandwidth")
-    f_rej = np.array([r["frequency_hz"] for r in rej])
-    fund_rej = np.array([r["fundamental_n_per_m"] for r in rej])
+    return {"lo": lo, "hi": hi, "half_lo": half_lo, "half_hi": half_hi, "q": q,
+            "q_definition": q_definition, "band": lo is not None and hi is not None}
+
+
+def _leakage_choice(chosen_leak: float, f_min: float, fund: np.ndarray, f_rej: np.ndarray,
+                    fund_rej: np.ndarray) -> dict[str, Any]:
+    from plants import eha
+
     f_min_rej = _refine_minimum(f_rej, fund_rej)
     interior_rej = 0 < int(np.argmin(fund_rej)) < len(fund_rej) - 1
-
-    leakage_choice = {
+    return {
         "chosen_m3_per_s_pa": chosen_leak,
         "rejected_m3_per_s_pa": REJECTED_PISTON_LEAKAGE,
         "passive_minimum_hz_chosen": f_min,
@@ -199,41 +210,10 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "plant_module_choice": dict(eha.PISTON_LEAKAGE_CHOICE),
     }
 
-    from plants import SingleDOF
 
-    single = np.abs(SingleDOF.table_6_1().passive_force_response(f))  # eq 6.2, Table 6.1
-    trace = _time_trace(20.0, settle_s, fs)
-    # what lifts the low-frequency force: the same point without Coulomb friction
-    no_friction = passive_point(float(f[0]), None, settle_s, measure_revs, fs,
-                                coulomb_friction=False)["fundamental_n_per_m"]
-
-    summary: dict[str, Any] = {
-        "frequencies_hz": f.tolist(),
-        "single_dof_n_per_m": single.tolist(),
-        "fundamental_n_per_m": fund.tolist(),
-        "rms_n_per_m": rms.tolist(),
-        "baseline_n_per_m": base.tolist(),
-        "harmonics_n_per_m": [r["harmonics_n_per_m"] for r in rows],
-        "lowest_frequency_without_coulomb_friction_n_per_m": no_friction,
-        "mean_force_n": [r["mean_force_n"] for r in rows],
-        "min_pressure_pa": [r["min_pressure_pa"] for r in rows],
-        "passive_minimum_hz": f_min,
-        "passive_minimum_n_per_m": float(fund.min()),
-        "absorber_band_hz": [lo, hi],
-        "absorber_bandwidth_hz": (hi - lo) if band else None,
-        "half_power_band_hz": [half_lo, half_hi],
-        "quality_factor": q,
-        "quality_factor_definition": q_definition,
-        "piston_leakage_choice": leakage_choice,
-        "definitions": {
-            "rms_n_per_m": "sqrt(2) * RMS(F_net - mean) / X over whole revolutions",
-            "absorber_band_hz": "crossings of the passive fundamental with eq 6.1's baseline",
-            "quality_factor": "passive_minimum_hz / (upper - lower band edge)",
-        },
-        "settings": {"settle_s": settle_s, "measure_revolutions": measure_revs,
-                     "sample_rate_hz": fs, "input": Scenario().to_dict()},
-        "thesis": {k: v[0] for k, v in THESIS.items()},
-    }
+def _deviations(f, fund, base, single, b: dict[str, Any], f_min: float,
+                no_friction: float) -> list[dict[str, Any]]:
+    lo, hi, q = b["lo"], b["hi"], b["q"]
     devs = [deviation("passive_minimum_hz", f_min, 20.0,
                       "simulated minimum of the Table 5.2 plant (see piston_leakage_choice)")]
     if lo is None:
@@ -261,24 +241,79 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                               "band edge = crossing with eq 6.1's baseline; the thesis's "
                               "edges are read off the measured Figure 6.3"))
     if q is not None:
-        devs.append(deviation("quality_factor", q, 4.7, q_definition))
-    summary["deviations"] = [d for d in devs if d is not None]
+        devs.append(deviation("quality_factor", q, 4.7, b["q_definition"]))
+    return [d for d in devs if d is not None]
 
-    np.savez(config.directory / "passive_response.npz", frequencies_hz=f,
+
+DEFINITIONS = {
+    "rms_n_per_m": "sqrt(2) * RMS(F_net - mean) / X over whole revolutions",
+    "absorber_band_hz": "crossings of the passive fundamental with eq 6.1's baseline",
+    "quality_factor": "passive_minimum_hz / (upper - lower band edge)",
+}
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """Passive sweep of the proof-of-concept plant; returns the summary."""
+    from plants import SingleDOF
+
+    st = _settings(config)
+    settle_s, measure_revs, fs = st["settle_s"], st["measure_revs"], st["fs"]
+    chosen_leak = _plant(params=config.params).params.cylinder.piston_leakage
+    rows, rej = _sweeps(st, config)
+    f = np.array([r["frequency_hz"] for r in rows])
+    fund = np.array([r["fundamental_n_per_m"] for r in rows])
+    rms = np.array([r["rms_n_per_m"] for r in rows])
+    base = np.array([r["baseline_n_per_m"] for r in rows])
+    harm = np.array([r["harmonics_n_per_m"] for r in rows])
+    f_min = _refine_minimum(f, fund)
+    b = _bands(f, fund, base, f_min)
+    lo, hi = b["lo"], b["hi"]
+    f_rej = np.array([r["frequency_hz"] for r in rej])
+    fund_rej = np.array([r["fundamental_n_per_m"] for r in rej])
+    single = np.abs(SingleDOF.table_6_1().passive_force_response(f))  # eq 6.2, Table 6.1
+    trace = _time_trace(20.0, settle_s, fs, config.params)
+    # what lifts the low-frequency force: the same point without Coulomb friction
+    no_friction = passive_point(float(f[0]), None, settle_s, measure_revs, fs, config.params,
+                                coulomb_friction=False)["fundamental_n_per_m"]
+    summary: dict[str, Any] = {
+        "frequencies_hz": f.tolist(),
+        "single_dof_n_per_m": single.tolist(),
+        "fundamental_n_per_m": fund.tolist(),
+        "rms_n_per_m": rms.tolist(),
+        "baseline_n_per_m": base.tolist(),
+        "harmonics_n_per_m": harm.tolist(),
+        "lowest_frequency_without_coulomb_friction_n_per_m": no_friction,
+        "mean_force_n": [r["mean_force_n"] for r in rows],
+        "min_pressure_pa": [r["min_pressure_pa"] for r in rows],
+        "passive_minimum_hz": f_min,
+        "passive_minimum_n_per_m": float(fund.min()),
+        "absorber_band_hz": [lo, hi],
+        "absorber_bandwidth_hz": (hi - lo) if b["band"] else None,
+        "half_power_band_hz": [b["half_lo"], b["half_hi"]],
+        "quality_factor": b["q"],
+        "quality_factor_definition": b["q_definition"],
+        "piston_leakage_choice": _leakage_choice(chosen_leak, f_min, fund, f_rej, fund_rej),
+        "definitions": DEFINITIONS,
+        "settings": {"settle_s": settle_s, "measure_revolutions": measure_revs,
+                     "sample_rate_hz": fs, "input": Scenario().to_dict()},
+        "thesis": {k: v[0] for k, v in THESIS.items()},
+        "deviations": _deviations(f, fund, base, single, b, f_min, no_friction),
+    }
+    save_npz(config.directory / "passive_response.npz", frequencies_hz=f,
              fundamental_n_per_m=fund, rms_n_per_m=rms, baseline_n_per_m=base,
-             harmonics_n_per_m=np.array(summary["harmonics_n_per_m"]),
-             rejected_frequencies_hz=f_rej, rejected_fundamental_n_per_m=fund_rej)
-    _figures(config, f, fund, rms, base, np.array(summary["harmonics_n_per_m"]), f_rej,
-             fund_rej, (lo, hi), f_min, single)
+             harmonics_n_per_m=harm, rejected_frequencies_hz=f_rej,
+             rejected_fundamental_n_per_m=fund_rej)
+    _figures(config, f, fund, rms, base, harm, f_rej, fund_rej, (lo, hi), f_min, single)
     _trace_figure(config, trace)
     return summary
 
 
-def _time_trace(frequency_hz: float, settle_s: float, fs: float) -> dict[str, np.ndarray]:
+def _time_trace(frequency_hz: float, settle_s: float, fs: float, params: Any = None
+                ) -> dict[str, np.ndarray]:
     """Four cycles of pressures, F_net and input at ``frequency_hz`` (cf. Figure 6.1)."""
     scenario = Scenario(frequency_hz=frequency_hz,
                         duration_s=_duration(frequency_hz, settle_s, 4))
-    r = simulate(_plant(), None, scenario, sample_rate_hz=fs)
+    r = simulate(_plant(params=params), None, scenario, sample_rate_hz=fs)
     return {name: r.window(name, 4) for name in ("P1", "P2", "F_net", "x")} | {
         "time": r.time[-len(r.window("F_net", 4)):]}
 
@@ -334,7 +369,7 @@ def _figures(config, f, fund, rms, base, harm, f_rej, fund_rej, band, f_min,
     save_figure(fig, config.directory, "fig_6_3_passive_response")
 
 
-main = make_main(__name__, run)
+main = make_main(__name__, run, options=OPTIONS, params=EHAParams)
 
 if __name__ == "__main__":
     raise SystemExit(main())

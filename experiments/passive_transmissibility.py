@@ -31,7 +31,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from acsr import units as u
-from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
+from experiments._common import (ExperimentConfig, deviation, make_main, pyplot, save_figure,
+                                 save_npz)
 from plants import SingleDOF, ZeroDOF, baseline_strut_force
 
 #: Bulk moduli of Figure 6.11 [MPa] (plus infinity = zero DOF).
@@ -117,7 +118,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     data["fig_6_11_zero_dof_n_per_m"] = np.abs(z61.passive_force_response(f))
     base = baseline_strut_force(s61[700.0].strut_stiffness)
     data["baseline_strut_n_per_m"] = np.abs(base(2j * np.pi * f))
-    np.savez(out / "passive_transmissibility.npz", **data)
+    save_npz(out / "passive_transmissibility.npz", **data)
 
     # Table 6.1 with the printed k2 = 11.5 N m/rad (B chosen so eq 4.9 gives 11.5)
     s700 = s61[700.0]

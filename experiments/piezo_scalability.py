@@ -9,13 +9,15 @@ Outputs: ``summary.json``, ``table.csv`` and ``appendix_b.png``.
 from __future__ import annotations
 
 import csv
+import io
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from acsr.params import appendix_sizes
-from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
+from acsr.parallel import parallel_map
+from experiments._common import (ExperimentConfig, deviation, make_main, pyplot, save_figure,
+                                 save_text)
 from plants.piezo_pump import appendix_b_row, peak_current
 
 __all__ = ["run", "main", "APPENDIX_B_PRINTED"]
@@ -41,7 +43,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     """Compute the Appendix B table and compare it with the printed one."""
     plt = pyplot()
     sizes = appendix_sizes()
-    rows = [appendix_b_row(s) for s in tqdm(sizes, disable=not config.progress, leave=False)]
+    rows = parallel_map(appendix_b_row, sizes, n_jobs=1, progress=config.progress,
+                        desc="Appendix B")  # closed-form rows: no worker processes
     deviations: list[dict[str, Any]] = []
     worst = 0.0
     for key, (printed, unit, factor) in APPENDIX_B_PRINTED.items():
@@ -75,10 +78,11 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                   if not (r["stack_meets_blocking_force"] and r["stack_meets_free_displacement"])]
 
     out = config.directory
-    with open(out / "table.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    fh = io.StringIO(newline="")
+    w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    save_text(out / "table.csv", fh.getvalue())
 
     names = [r["name"] for r in rows]
     x = np.arange(len(rows))

@@ -32,7 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
+from acsr.params import EHAParams
+from experiments._common import (ExperimentConfig, Option, deviation, floats, make_main, names,
+                                 number, pyplot, save_figure, save_npz)
 
 __all__ = ["run", "main", "evaluate", "theory"]
 
@@ -57,22 +59,26 @@ def _controller(name: str, phase_deg: float, gain: float, offset: str = "managed
 
 
 def evaluate(name: str, phase_deg: float, gain: float, duration_s: float,
-             seed: int = 0) -> dict[str, Any]:
-    """One run on the nonlinear EHA: stable flag, attenuation [dB], fallback."""
-    from acsr import Scenario, simulate
+             seed: int = 0, frequency_hz: float = 20.0, params: Any = None) -> dict[str, Any]:
+    """One run on the nonlinear EHA (:func:`acsr.study.evaluate`): stable flag,
+    attenuation [dB], fallback."""
+    from acsr import Scenario
     from acsr import metrics as M
-    from acsr.loop import run_open_loop
-    from experiments.compare_controllers import default_plant
+    from acsr import study
+    from experiments.compare_controllers import study_plant
 
-    plant = default_plant()
-    sc = Scenario(duration_s=duration_s, seed=seed)
-    passive = run_open_loop(plant, sc)
+    plant = study_plant(frequency_hz, params)
+    sc = Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed)
     ctl = _controller(name, phase_deg, gain)
-    res = simulate(plant, ctl, sc)
+    r = study.evaluate(plant, ctl, sc)
+    if r.failed:
+        return {"phase_deg": phase_deg, "gain": gain, "attenuation_db": math.nan,
+                "growth_last_10_rev_db": math.nan, "fallback": bool(ctl.fallback),
+                "stable": False, "error": r.metrics["error"]}
     # per-revolution amplitudes: a weight vector circling at the torque limit would
     # average out of a 10-revolution DFT and look attenuated
-    f = M.fundamental_per_revolution(res)
-    fp = M.fundamental_per_revolution(passive)
+    f = r.fundamental_per_revolution
+    fp = M.fundamental_per_revolution(r.passive)
     att = float(20 * np.log10(np.mean(fp[-10:]) / np.mean(f[-10:])))
     growth_db = float(20 * np.log10(np.mean(f[-10:]) / np.mean(f[-20:-10])))
     # converged to a deep floor (>= 40 dB: the per-revolution amplitude there is
@@ -146,128 +152,139 @@ def _bisect(fn, lo: float, hi: float, n: int) -> tuple[float, float]:
     return lo, hi
 
 
-def _importable_evaluate():
-    """``evaluate`` from the importable module (not ``__main__``'s copy), for joblib."""
-    from experiments.robustness import evaluate as ev
+OPTIONS = (
+    Option("controllers", names(NAMES), "controllers (default fxlms,hhc)"),
+    Option("phase_errors_deg", floats("deg", "finite"), "secondary-path phase errors of "
+           "the grid [deg], must include 0 (default -120..120 step 15; --quick "
+           "-100,0,60,100)"),
+    Option("gains", floats("-"), "secondary-path gain errors at 0 deg [-] (default "
+           "0.5,0.71,1,1.41,2; --quick 2)"),
+    Option("frequency", number("Hz"), "rotor frequency [Hz] (default 20)"),
+    Option("duration", number("s"), "record length [s] (default 6; --quick 1.5)"),
+)
 
-    return ev
+CRITERION = ("watchdog not tripped, and the mean per-revolution fundamental of the "
+             "last 10 revolutions either >= 40 dB below passive, or >= 10 dB below "
+             "and not growing (last 10 revolutions <= +1 dB over the 10 before)")
 
 
-def run(config: ExperimentConfig) -> dict[str, Any]:
-    """Run the sweep; return the summary."""
-    from joblib import Parallel, delayed
-
-    quick = config.quick
-    dur = 1.5 if quick else 6.0
-    phases = [-100.0, 0.0, 60.0, 100.0] if quick else list(np.arange(-120.0, 121.0, 15.0))
-    gains = [2.0] if quick else [0.5, 0.71, 1.0, 1.41, 2.0]
-    n_bisect = 1 if quick else 3
-    names = NAMES
-    jobs = [(n, p, 1.0) for n in names for p in phases] + \
-           [(n, 0.0, g) for n in names for g in gains if g != 1.0]
-    par = Parallel(n_jobs=1 if quick else 2)
-    if quick:
-        results = [evaluate(n, p, g, dur, config.seed) for n, p, g in jobs]
-    else:
-        from tqdm.auto import tqdm
-
-        ev = _importable_evaluate()
-        results = par(delayed(ev)(n, p, g, dur, config.seed)
-                      for n, p, g in tqdm(jobs, desc="robustness", disable=not config.progress))
-    grid = {n: {"phase_deg": [], "attenuation_db": [], "stable": [], "fallback": []}
-            for n in names}
-    gain_table = {n: {} for n in names}
-    for (n, p, g), r in zip(jobs, results):
-        if g == 1.0:
-            for k in ("phase_deg", "attenuation_db", "stable", "fallback"):
-                grid[n][k].append(r[k])
-        else:
-            gain_table[n][f"{g:g}"] = {"attenuation_db": r["attenuation_db"],
-                                       "stable": r["stable"]}
-    for n in names:
-        i0 = grid[n]["phase_deg"].index(0.0)
-        gain_table[n]["1"] = {"attenuation_db": grid[n]["attenuation_db"][i0],
-                              "stable": grid[n]["stable"][i0]}
-    boundaries: dict[str, dict[str, Any]] = {}
-    for n in names:
-        ph, st = grid[n]["phase_deg"], grid[n]["stable"]
-        i0 = ph.index(0.0)
-        side = {}
-        for sign, rng in (("positive", range(i0, len(ph))), ("negative", range(i0, -1, -1))):
-            idx = list(rng)
-            last = idx[0]
-            first_bad = None
-            for i in idx[1:]:
-                if st[i]:
-                    last = i
-                else:
-                    first_bad = i
-                    break
-            if not st[idx[0]]:
-                side[sign] = {"stable_deg": 0.0, "unstable_deg": 0.0}
-            elif first_bad is None:
-                side[sign] = {"stable_deg": abs(ph[last]), "unstable_deg": None}
+def _boundary(ph: list[float], st: list[bool], stable_at) -> dict[str, Any]:
+    """Each side's last stable / first unstable phase error of the grid, refined by
+    bisection with ``stable_at(signed_deg) -> bool`` (``None``: no refinement)."""
+    i0 = ph.index(0.0)
+    side = {}
+    for sign, rng in (("positive", range(i0, len(ph))), ("negative", range(i0, -1, -1))):
+        idx = list(rng)
+        last, first_bad = idx[0], None
+        for i in idx[1:]:
+            if st[i]:
+                last = i
             else:
-                lo, hi = abs(ph[last]), abs(ph[first_bad])
-                s = 1.0 if sign == "positive" else -1.0
-                lo, hi = _bisect(lambda a: evaluate(n, s * a, 1.0, dur, config.seed)["stable"],
-                                 lo, hi, n_bisect)
-                side[sign] = {"stable_deg": lo, "unstable_deg": hi}
-        boundaries[n] = side
-    qs = {}
-    model_err = model_phase_error(1.5 if quick else 4.0, config.seed)
-    if not quick:
-        for n in names:
-            lo, hi = _bisect(lambda a: _quasi_static(n, a), 45.0, 100.0, 5)
-            qs[n] = {"stable_deg": lo, "unstable_deg": hi}
+                first_bad = i
+                break
+        if not st[idx[0]]:
+            side[sign] = {"stable_deg": 0.0, "unstable_deg": 0.0}
+        elif first_bad is None:
+            side[sign] = {"stable_deg": abs(ph[last]), "unstable_deg": None}
+        else:
+            s = 1.0 if sign == "positive" else -1.0
+            lo, hi = stable_at(s, abs(ph[last]), abs(ph[first_bad]))
+            side[sign] = {"stable_deg": lo, "unstable_deg": hi}
+    return side
 
-    def max_stable(n: str) -> float:
-        return float(min(boundaries[n]["positive"]["stable_deg"],
-                         boundaries[n]["negative"]["stable_deg"]))
 
-    summary: dict[str, Any] = {
-        "fxlms_max_stable_phase_error_deg": max_stable("fxlms"),
-        "hhc_max_stable_phase_error_deg": max_stable("hhc"),
-        "boundaries": boundaries,
-        "phase_grid": grid,
-        "gain_error": gain_table,
-        "quasi_static": qs,
-        "model_phase_error": model_err,
-        "theory_deg": theory(),
-        "duration_s": dur,
-        "criterion": "watchdog not tripped, and the mean per-revolution fundamental of the "
-                     "last 10 revolutions either >= 40 dB below passive, or >= 10 dB below "
-                     "and not growing (last 10 revolutions <= +1 dB over the 10 before)",
-    }
-    devs = []
-    for n in names:
-        v = max_stable(n)
-        rel = abs(v - 90.0) / 90.0
-        if rel > 0.05:
-            devs.append({"key": f"{n}_max_stable_phase_error_deg", "computed": v,
-                         "thesis": 90.0, "relative_difference": rel,
-                         "reason": "90 deg is the averaged bound of a gradient law with no lag; "
-                                   "the estimator's one-revolution lag (FxLMS), the finite "
-                                   "relaxation 0.5 (HHC, arccos(0.25) = 75.5 deg) and the "
-                                   "plant's own transient between updates lower it "
-                                   "(theory_deg, quasi_static)"})
-    summary["deviations"] = devs
+def _deviations(max_stable: dict[str, float]) -> list[dict[str, Any]]:
+    out = []
+    for n, v in max_stable.items():
+        d = deviation(f"{n}_max_stable_phase_error_deg", v, 90.0,
+                      "90 deg is the averaged bound of a gradient law with no lag; the "
+                      "estimator's one-revolution lag (FxLMS), the finite relaxation 0.5 "
+                      "(HHC, arccos(0.25) = 75.5 deg) and the plant's own transient between "
+                      "updates lower it (theory_deg, quasi_static)")
+        if d is not None:
+            out.append(d)
+    return out
+
+
+def _figure(grid: dict[str, dict], config: ExperimentConfig) -> None:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    for n in names:
-        ax.plot(grid[n]["phase_deg"], grid[n]["attenuation_db"], "o-", label=n)
+    for n, g in grid.items():
+        ax.plot(g["phase_deg"], g["attenuation_db"], "o-", label=n)
     ax.axvline(90, color="k", ls=":")
     ax.axvline(-90, color="k", ls=":")
     ax.set_xlabel("secondary-path phase error [deg]")
     ax.set_ylabel("fundamental attenuation [dB]")
     ax.legend()
     save_figure(fig, config.directory, "robustness")
-    np.savez(config.directory / "robustness.npz",
-             **{f"{n}_{k}": np.asarray(v, float) for n in names for k, v in grid[n].items()})
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """Run the sweep; return the summary."""
+    quick = config.quick
+    dur = config.opt("duration", 1.5 if quick else 6.0)
+    freq = config.opt("frequency", 20.0)
+    phases = list(config.opt("phase_errors_deg", [-100.0, 0.0, 60.0, 100.0] if quick
+                             else list(np.arange(-120.0, 121.0, 15.0))))
+    if 0.0 not in phases:
+        raise ValueError(f"--phase-errors-deg {phases}: the grid must include 0 deg")
+    phases = sorted(phases)
+    gains = config.opt("gains", [2.0] if quick else [0.5, 0.71, 1.0, 1.41, 2.0])
+    n_bisect = 1 if quick else 3
+    names_ = [n for n in NAMES if n in config.opt("controllers", NAMES)]
+    common = {"duration_s": dur, "seed": config.seed, "frequency_hz": freq,
+              "params": config.params}
+    jobs = ([{"name": n, "phase_deg": float(p), "gain": 1.0, **common}
+             for n in names_ for p in phases]
+            + [{"name": n, "phase_deg": 0.0, "gain": float(g), **common}
+               for n in names_ for g in gains if g != 1.0])
+    results = config.map(evaluate, jobs, desc="robustness")
+    grid = {n: {"phase_deg": [], "attenuation_db": [], "stable": [], "fallback": []}
+            for n in names_}
+    gain_table: dict[str, dict] = {n: {} for n in names_}
+    for j, r in zip(jobs, results):
+        if j["gain"] == 1.0:
+            for k in ("phase_deg", "attenuation_db", "stable", "fallback"):
+                grid[j["name"]][k].append(r[k])
+        else:
+            gain_table[j["name"]][f"{j['gain']:g}"] = {"attenuation_db": r["attenuation_db"],
+                                                      "stable": r["stable"]}
+    boundaries = {}
+    for n in names_:
+        i0 = grid[n]["phase_deg"].index(0.0)
+        gain_table[n]["1"] = {"attenuation_db": grid[n]["attenuation_db"][i0],
+                              "stable": grid[n]["stable"][i0]}
+
+        def stable_at(sign: float, lo: float, hi: float, n: str = n) -> tuple[float, float]:
+            return _bisect(lambda a: evaluate(n, sign * a, 1.0, **common)["stable"], lo, hi,
+                           n_bisect)
+
+        boundaries[n] = _boundary(grid[n]["phase_deg"], grid[n]["stable"], stable_at)
+    qs = {} if quick else {n: dict(zip(("stable_deg", "unstable_deg"),
+                                       _bisect(lambda a, n=n: _quasi_static(n, a),
+                                               45.0, 100.0, 5))) for n in names_}
+    max_stable = {n: float(min(boundaries[n]["positive"]["stable_deg"],
+                               boundaries[n]["negative"]["stable_deg"])) for n in names_}
+    summary: dict[str, Any] = {
+        **{f"{n}_max_stable_phase_error_deg": v for n, v in max_stable.items()},
+        "boundaries": boundaries,
+        "phase_grid": grid,
+        "gain_error": gain_table,
+        "quasi_static": qs,
+        "model_phase_error": model_phase_error(1.5 if quick else 4.0, config.seed),
+        "theory_deg": theory(),
+        "duration_s": dur,
+        "frequency_hz": freq,
+        "criterion": CRITERION,
+        "deviations": _deviations(max_stable),
+    }
+    _figure(grid, config)
+    save_npz(config.directory / "robustness.npz",
+             **{f"{n}_{k}": np.asarray(v, float) for n in names_ for k, v in grid[n].items()})
     return summary
 
 
-main = make_main(__name__, run)
+main = make_main(__name__, run, options=OPTIONS, params=EHAParams)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -18,7 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
+from acsr.params import EHAParams
+from experiments._common import (ExperimentConfig, Option, make_main, names, number, pyplot,
+                                 save_figure, save_npz)
 
 __all__ = ["run", "main", "CASES"]
 
@@ -73,20 +75,30 @@ def _window_db(res: Any, passive: Any, t0: float, t1: float) -> float:
 
 
 def evaluate(case: str, name: str, mode: str, settle_s: float, hold_s: float,
-             seed: int = 0) -> dict[str, Any]:
-    """One run: attenuation during and after the speed change, and diagnostics."""
-    from acsr import Scenario, simulate
-    from acsr.loop import run_open_loop
-    from experiments.compare_controllers import default_plant
+             seed: int = 0, params: Any = None) -> dict[str, Any]:
+    """One run (:func:`acsr.study.evaluate`): attenuation during and after the speed
+    change, and diagnostics."""
+    from acsr import Scenario
+    from acsr import metrics as M
+    from acsr import study
+    from experiments.compare_controllers import study_plant
 
-    plant = default_plant()
+    plant = study_plant(20.0, params)
     sched, t_end_change = _schedule(case, settle_s)
     sc = Scenario(duration_s=t_end_change + hold_s, rotor_speed=sched, seed=seed)
-    passive = run_open_loop(plant, sc)
     ctl = _controller(name, mode)
-    res = simulate(plant, ctl, sc)
+    r = study.evaluate(plant, ctl, sc)
+    res, passive = r.result, r.passive
+    if r.failed:
+        nan = math.nan
+        return {"during": nan, "after": nan, "before": nan, "fallback": bool(ctl.fallback),
+                "peak_torque_nm": nan, "limit_active_at_end": bool(ctl.limit_active),
+                "rms_torque_last_10_rev_nm": nan, "error": r.metrics["error"],
+                "fundamental_per_revolution_n": [],
+                "passive_fundamental_per_revolution_n":
+                    M.fundamental_per_revolution(passive).tolist()}
     last10 = res.time[-1] - 10 / (20.0 * (1 + CASES[case][1]))
-    out = {
+    return {
         "during": _window_db(res, passive, settle_s, t_end_change),
         "after": _window_db(res, passive, last10, res.time[-1] + 1e-9),
         "before": _window_db(res, passive, settle_s - 0.5, settle_s),
@@ -96,68 +108,72 @@ def evaluate(case: str, name: str, mode: str, settle_s: float, hold_s: float,
         "limit_active_at_end": bool(ctl.limit_active),
         "rms_torque_last_10_rev_nm": float(np.sqrt(np.mean(
             res["command"][res.time >= last10, 0] ** 2))),
+        "fundamental_per_revolution_n": r.fundamental_per_revolution.tolist(),
+        "passive_fundamental_per_revolution_n": M.fundamental_per_revolution(passive).tolist(),
     }
-    from acsr import metrics as M
-
-    out["fundamental_per_revolution_n"] = M.fundamental_per_revolution(res).tolist()
-    out["passive_fundamental_per_revolution_n"] = M.fundamental_per_revolution(passive).tolist()
-    return out
 
 
-def _importable_evaluate():
-    """``evaluate`` from the importable module (not ``__main__``'s copy), for joblib."""
-    from experiments.rotor_speed import evaluate as ev
+OPTIONS = (
+    Option("cases", names(tuple(CASES)), f"speed changes (default {','.join(CASES)}; "
+           "--quick ramp_-20pct)"),
+    Option("controllers", names(("fxlms", "hhc", "qp")), "controllers (default fxlms,hhc,qp; "
+           "--quick hhc)"),
+    Option("modes", names(("fixed", "tracked", "identified")), "secondary-path modes "
+           "(default fixed,tracked,identified; --quick fixed,tracked)"),
+    Option("settle", number("s"), "convergence time before the change [s] (default 2; "
+           "--quick 1)"),
+    Option("hold", number("s"), "time after the change [s] (default 1; --quick 0.6)"),
+)
 
-    return ev
+NOTES = ("Appendix A's slowed rotor is -20 %; the thesis has no closed-loop "
+         "numbers to compare, so no deviations are recorded. runs[case][...] "
+         "says whether the torque limits (peak 6 N m, RMS 2.1 N m incl. the mean) "
+         "were binding at the end: then the attenuation after the change is "
+         "limited by the motor, not by the secondary-path estimate.")
 
 
-def run(config: ExperimentConfig) -> dict[str, Any]:
-    """Run the rotor-speed study; return the summary."""
-    if config.quick:
-        settle, hold = 1.0, 0.6
-        jobs = [("ramp_-20pct", "hhc", "fixed"), ("ramp_-20pct", "hhc", "tracked")]
-    else:
-        settle, hold = 2.0, 1.0
-        jobs = []
-        for case in CASES:
-            for name in ("fxlms", "hhc", "qp"):
-                for mode in ("fixed", "tracked", "identified"):
-                    jobs.append((case, name, mode))
-    if config.quick:
-        results = [evaluate(c, n, m, settle, hold, config.seed) for c, n, m in jobs]
-    else:
-        from joblib import Parallel, delayed
-        from tqdm.auto import tqdm
-
-        ev = _importable_evaluate()
-        results = Parallel(n_jobs=2)(delayed(ev)(c, n, m, settle, hold, config.seed)
-                                     for c, n, m in tqdm(jobs, desc="rotor_speed",
-                                                         disable=not config.progress))
-    att: dict[str, dict[str, Any]] = {}
-    detail: dict[str, dict[str, Any]] = {}
-    for (case, name, mode), r in zip(jobs, results):
-        key = f"{name}_{mode}"
-        att.setdefault(case, {})[key] = {"during": r["during"], "after": r["after"],
-                                         "before": r["before"]}
-        detail.setdefault(case, {})[key] = {k: r[k] for k in (
-            "fallback", "peak_torque_nm", "limit_active_at_end", "rms_torque_last_10_rev_nm")}
-    np.savez(config.directory / "rotor_speed.npz",
-             **{f"{c}__{n}_{m}": np.asarray(r["fundamental_per_revolution_n"])
-                for (c, n, m), r in zip(jobs, results)},
-             **{f"{c}__passive": np.asarray(r["passive_fundamental_per_revolution_n"])
-                for (c, n, m), r in zip(jobs, results)})
+def _figure(jobs: list[dict], results: list[dict], config: ExperimentConfig) -> None:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.8))
-    for (c, n, m), r in zip(jobs, results):
-        if c == "ramp_-20pct":
-            ax.semilogy(r["fundamental_per_revolution_n"], label=f"{n} {m}")
-    p = [r for (c, _, _), r in zip(jobs, results) if c == "ramp_-20pct"][0]
-    ax.semilogy(p["passive_fundamental_per_revolution_n"], "k--", label="passive")
+    ramp = [(j, r) for j, r in zip(jobs, results) if j["case"] == "ramp_-20pct"]
+    for j, r in ramp:
+        ax.semilogy(r["fundamental_per_revolution_n"], label=f"{j['name']} {j['mode']}")
+    if ramp:
+        ax.semilogy(ramp[0][1]["passive_fundamental_per_revolution_n"], "k--", label="passive")
     ax.set_xlabel("revolution")
     ax.set_ylabel("F_net fundamental [N]")
     ax.set_title("-20 % rotor speed ramp over 2 s")
     ax.legend(fontsize=7)
     save_figure(fig, config.directory, "rotor_speed")
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """Run the rotor-speed study; return the summary."""
+    quick = config.quick
+    settle = config.opt("settle", 1.0 if quick else 2.0)
+    hold = config.opt("hold", 0.6 if quick else 1.0)
+    cases = config.opt("cases", ("ramp_-20pct",) if quick else tuple(CASES))
+    ctls = config.opt("controllers", ("hhc",) if quick else ("fxlms", "hhc", "qp"))
+    modes = config.opt("modes", ("fixed", "tracked") if quick
+                       else ("fixed", "tracked", "identified"))
+    jobs = [{"case": c, "name": n, "mode": m, "settle_s": settle, "hold_s": hold,
+             "seed": config.seed, "params": config.params}
+            for c in cases for n in ctls for m in modes]
+    results = config.map(evaluate, jobs, desc="rotor_speed")
+    att: dict[str, dict[str, Any]] = {}
+    detail: dict[str, dict[str, Any]] = {}
+    for j, r in zip(jobs, results):
+        key = f"{j['name']}_{j['mode']}"
+        att.setdefault(j["case"], {})[key] = {"during": r["during"], "after": r["after"],
+                                              "before": r["before"]}
+        detail.setdefault(j["case"], {})[key] = {k: r[k] for k in (
+            "fallback", "peak_torque_nm", "limit_active_at_end", "rms_torque_last_10_rev_nm")}
+    save_npz(config.directory / "rotor_speed.npz",
+             **{f"{j['case']}__{j['name']}_{j['mode']}":
+                np.asarray(r["fundamental_per_revolution_n"]) for j, r in zip(jobs, results)},
+             **{f"{j['case']}__passive": np.asarray(r["passive_fundamental_per_revolution_n"])
+                for j, r in zip(jobs, results)})
+    _figure(jobs, results, config)
     return {
         "fundamental_attenuation_db": att,
         "runs": detail,
@@ -166,15 +182,11 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "cases": {k: {"kind": v[0], "change": v[1], "ramp_duration_s": v[2]}
                   for k, v in CASES.items()},
         "deviations": [],
-        "notes": ("Appendix A's slowed rotor is -20 %; the thesis has no closed-loop "
-                  "numbers to compare, so no deviations are recorded. runs[case][...] "
-                  "says whether the torque limits (peak 6 N m, RMS 2.1 N m incl. the mean) "
-                  "were binding at the end: then the attenuation after the change is "
-                  "limited by the motor, not by the secondary-path estimate."),
+        "notes": NOTES,
     }
 
 
-main = make_main(__name__, run)
+main = make_main(__name__, run, options=OPTIONS, params=EHAParams)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -44,7 +44,8 @@ import numpy as np
 
 from acsr import units as u
 from acsr.params import LinearEHAParams, RotorcraftSize, appendix_sizes
-from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
+from experiments._common import (ExperimentConfig, deviation, make_main, pyplot, save_figure,
+                                 save_npz, save_text)
 from plants import SingleDOF, ZeroDOF
 
 DAMPING_RATIO = 0.3  # §4.3
@@ -151,12 +152,9 @@ def appendix_a_power(force_n: float, velocity_m_per_s: float, n: int = 200001) -
     return float(np.trapezoid(np.maximum(p, 0.0), ph) / (2.0 * math.pi))
 
 
-def run(config: ExperimentConfig) -> dict[str, Any]:
-    """Recompute Appendix C, eq 4.15 and the Appendix A indices; write figures and data."""
-    out = config.directory
-    sizes = appendix_sizes()
-    rows = [size_row(s) for s in sizes]
-
+def _table_deviations(rows: list[dict[str, Any]]) -> tuple[list, np.ndarray]:
+    """Every recomputed Appendix C entry against the printed one (rows gain
+    ``printed``); and the reconstructed method's relative torque errors."""
     devs: list[dict[str, Any] | None] = []
     torque_reason_m = ("eq 4.5 for a device resonant at f_bp gives (D/A) k x |1 - r^2 + 2j "
                        "zeta r| at r = 0.9; the printed row is 0.7 x that at r = 1.1 "
@@ -201,9 +199,11 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                     "5 % of it (2-figure rounding). This one breaks the column pattern: "
                     "torque per cm^3/rev is 1.30 N m here against 1.11-1.20 for every other "
                     "pump, so a misprint in the table is likely"))
-    method_errors = np.asarray(method_errors)
+    return devs, np.asarray(method_errors)
 
-    # eq 4.15: at a constant gearing ratio (Light 1, pump 1) T ~ zeta k ~ zeta MTOW
+
+def _eq_4_15(rows: list[dict[str, Any]], sizes: list) -> list[dict[str, Any]]:
+    """eq 4.15: at a constant gearing ratio (Light 1, pump 1) T ~ zeta k ~ zeta MTOW."""
     n_const = rows[0]["pumps"][0]["gear_ratio_rad_per_m"]
     eq415 = []
     for s in sizes:
@@ -213,6 +213,17 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         eq415.append({"name": s.name, "mtow_kg": s.mtow, "damping_n_s_per_m": c,
                       "torque_at_resonance_nm": t_res,
                       "torque_per_mtow_nm_per_tonne": t_res / (s.mtow / 1000.0)})
+    return eq415
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """Recompute Appendix C, eq 4.15 and the Appendix A indices; write figures and data."""
+    out = config.directory
+    sizes = appendix_sizes()
+    rows = [size_row(s) for s in sizes]
+
+    devs, method_errors = _table_deviations(rows)
+    eq415 = _eq_4_15(rows, sizes)
     per_tonne = np.array([e["torque_per_mtow_nm_per_tonne"] for e in eq415])
 
     power = appendix_a_power(APPENDIX_A["force_n"], APPENDIX_A["velocity_m_per_s"])
@@ -247,7 +258,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     }
     devs.append(deviation("appendix_a_efficiency", eff, 0.24, "182 / 750"))
     summary["deviations"] = [d for d in devs if d is not None]
-    np.savez(out / "scalability.npz",
+    save_npz(out / "scalability.npz",
              mtow_kg=np.array([r["mtow_kg"] for r in rows]),
              zero_dof_mass_kg=np.array([r["zero_dof_equivalent_mass_kg"] for r in rows]),
              single_dof_mass_kg=np.array([r["single_dof_mass_estimate_kg"] for r in rows]),
@@ -265,6 +276,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
 def _write_csv(path, rows: list[dict[str, Any]]) -> None:
     """The recomputed Appendix C table, one line per (size, pump), with the printed values."""
     import csv
+    import io
 
     cols = ["name", "mtow_kg", "strut_stiffness_kn_per_mm", "blade_passing_frequency_hz",
             "dynamic_load_kn", "piston_area_m2", "piston_diameter_mm", "max_flow_m3_per_s",
@@ -273,16 +285,17 @@ def _write_csv(path, rows: list[dict[str, Any]]) -> None:
     pcols = ["pump_displacement_cm3_per_rev", "maximum_inertia_kg_cm2", "torque_minus_10pct_nm",
              "torque_plus_10pct_nm", "appendix_c_method_torque_minus_10pct_nm",
              "appendix_c_method_torque_plus_10pct_nm"]
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols + ["pump"] + pcols + ["printed_inertia_kg_cm2", "printed_torque_minus_nm",
-                                               "printed_torque_plus_nm"])
-        for r in rows:
-            for j, pump in enumerate(r["pumps"]):
-                pr = r["printed"]
-                w.writerow([r[c] for c in cols] + [j + 1] + [pump[c] for c in pcols]
-                           + [pr["inertia"][j], pr["t_minus"][j],
-                              "" if pr["t_plus"][j] is None else pr["t_plus"][j]])
+    fh = io.StringIO(newline="")
+    w = csv.writer(fh)
+    w.writerow(cols + ["pump"] + pcols + ["printed_inertia_kg_cm2", "printed_torque_minus_nm",
+                                           "printed_torque_plus_nm"])
+    for r in rows:
+        for j, pump in enumerate(r["pumps"]):
+            pr = r["printed"]
+            w.writerow([r[c] for c in cols] + [j + 1] + [pump[c] for c in pcols]
+                       + [pr["inertia"][j], pr["t_minus"][j],
+                          "" if pr["t_plus"][j] is None else pr["t_plus"][j]])
+    save_text(path, fh.getvalue())
 
 
 def _figure(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:

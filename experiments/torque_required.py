@@ -29,7 +29,8 @@ import numpy as np
 
 from acsr import units as u
 from acsr.params import LinearEHAParams, appendix_sizes
-from experiments._common import ExperimentConfig, deviation, make_main, pyplot, save_figure
+from experiments._common import (ExperimentConfig, deviation, make_main, pyplot, save_figure,
+                                 save_npz)
 from plants import SingleDOF, ZeroDOF
 
 #: Thesis values (Henderson 2012) these results are compared with.
@@ -127,7 +128,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         h = m.torque_response(f_410)
         data[f"fig_4_10_zeta_{zeta}_nm_per_m"] = np.abs(h)
         data[f"fig_4_10_zeta_{zeta}_phase_deg"] = np.degrees(np.angle(h))
-    np.savez(out / "torque_required.npz", **data)
+    save_npz(out / "torque_required.npz", **data)
 
     zl = light1[0.3]
     f_light = 0.9 * zl.antiphase_frequency_hz
