@@ -12,7 +12,9 @@ own arguments, so the results do not depend on ``n_jobs`` or on the completion o
 
 Interrupts: a ``KeyboardInterrupt`` (Ctrl-C) or ``SIGTERM`` during the map shuts the
 worker processes down (loky's reusable executor would otherwise keep them alive, idle,
-after the run) and re-raises ``KeyboardInterrupt`` in the caller; nothing is returned.
+after the run) and re-raises ``KeyboardInterrupt`` in the caller; nothing is returned. A
+parent killed outright (SIGKILL) cannot do that, so every worker also watches its parent
+and exits within about half a second of being orphaned.
 
 Functions defined in a module run as ``python -m pkg.mod`` live in ``__main__``; they are
 resolved to the importable ``pkg.mod`` copy before they are sent to a worker, so a study's
@@ -28,6 +30,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Mapping
 from typing import Any, Callable, Iterable, Iterator
 
@@ -46,7 +49,31 @@ def _call(fn: Callable[..., Any], job: Any) -> Any:
     return fn(**job) if isinstance(job, Mapping) else fn(job)
 
 
-def _indexed_call(fn: Callable[..., Any], index: int, job: Any) -> tuple[int, Any]:
+_WATCHING: list[int] = []  # the parent pid a worker watches (set once per worker)
+
+
+def _exit_when_orphaned(parent: int, period_s: float = 0.5) -> None:
+    """In a worker: end this process when its parent is gone (a run killed with SIGKILL
+    cannot shut its workers down; loky's would otherwise finish their task and idle)."""
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)
+        time.sleep(period_s)
+
+
+def _watch_parent(parent: int) -> None:
+    """Start the orphan watch in a worker whose parent is ``parent`` (the mapping
+    process's pid, passed from there: a worker that starts after its parent died must not
+    take its new parent for the real one)."""
+    if not _WATCHING:
+        _WATCHING.append(parent)
+        threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True,
+                         name="acsr-orphan-watch").start()
+
+
+def _indexed_call(fn: Callable[..., Any], index: int, job: Any, parent: int
+                  ) -> tuple[int, Any]:
+    _watch_parent(parent)
     return index, _call(fn, job)
 
 
@@ -157,8 +184,10 @@ def parallel_map(fn: Callable[..., Any], jobs: Iterable[Any], n_jobs: int | None
         results: list[Any] = [None] * len(jobs)
         with _sigterm_as_interrupt():
             try:
-                par = Parallel(n_jobs=min(n_jobs, len(jobs)), return_as="generator_unordered")
-                for i, value in par(delayed(_indexed_call)(target, i, job)
+                me = os.getpid()
+                par = Parallel(n_jobs=min(n_jobs, len(jobs)), return_as="generator_unordered",
+                               initializer=_watch_parent, initargs=(me,))
+                for i, value in par(delayed(_indexed_call)(target, i, job, me)
                                     for i, job in enumerate(jobs)):
                     results[i] = value
                     bar.update(1)

@@ -290,8 +290,11 @@ class Result:
         return h
 
     def mean(self, signal: str, last_revolutions: float = 10) -> np.ndarray | float:
-        """Mean of ``signal`` over the last whole revolutions [signal unit]."""
+        """Mean of ``signal`` over the last whole revolutions [signal unit]: a float for a
+        single-channel signal (shape (n,) or (n, 1)), else an array of shape (k,)."""
         _, m = harmonic_analysis(self[signal], self._phase(), 1, last_revolutions)
+        if np.ndim(m) and np.size(m) == 1:
+            return float(np.ravel(m)[0])
         return m
 
     def window(self, signal: str, last_revolutions: float = 10) -> np.ndarray:
@@ -332,6 +335,95 @@ class Result:
             diags = {k[len("diag/"):]: data[k] for k in data.files if k.startswith("diag/")}
             metadata = json.loads(str(data["metadata_json"]))
             return cls(data["time"], signals, metadata, data["diagnostics_time"], diags)
+
+    # ---- export ----------------------------------------------------------------------
+    def _columns(self) -> list[tuple[str, np.ndarray]]:
+        """Flat columns: a 1-D signal by its name, channel j of a (n, k) signal as
+        ``name[j]``; non-numeric signals are refused."""
+        cols: list[tuple[str, np.ndarray]] = [("time", self.time)]
+        for name, arr in self.signals.items():
+            if arr.dtype.kind not in "biuf":
+                raise ValueError(f"Result signal {name!r} has dtype {arr.dtype}; only numeric "
+                                 "signals can be exported")
+            if arr.ndim == 1:
+                cols.append((name, arr))
+            else:
+                flat = arr.reshape(arr.shape[0], -1)
+                cols.extend((f"{name}[{j}]", flat[:, j]) for j in range(flat.shape[1]))
+        return cols
+
+    def units(self) -> dict[str, str]:
+        """Units of the signals that have known ones: the loop's own (``time``
+        [s], ``command`` [N m], ``rotor_phase`` [rad], ``rotor_speed`` [rad/s]) and any
+        the plant recorded in ``metadata["units"]``."""
+        out = {"time": "s", "command": "N m", "rotor_phase": "rad", "rotor_speed": "rad/s"}
+        out.update({str(k): str(v) for k, v in dict(self.metadata.get("units", {})).items()})
+        return {k: v for k, v in out.items() if k == "time" or k in self.signals}
+
+    def to_dataframe(self):
+        """The signals as a :class:`pandas.DataFrame` indexed by ``time`` [s] (one column
+        per 1-D signal, ``name[j]`` per channel of a multichannel one). Needs pandas."""
+        try:
+            import pandas as pd
+        except ImportError as exc:  # pragma: no cover - pandas is in the test/export extras
+            raise ImportError("Result.to_dataframe needs pandas (pip install "
+                              "'acsr[export]')") from exc
+        cols = self._columns()
+        df = pd.DataFrame({k: v for k, v in cols[1:]}, index=pd.Index(self.time, name="time"))
+        df.attrs["units"] = self.units()
+        return df
+
+    def to_xarray(self):
+        """The record as an :class:`xarray.Dataset`: coordinate ``time`` [s], one variable
+        per signal (dims ``("time",)`` or ``("time", "<name>_channel")``), the controller
+        diagnostics on their own ``diagnostics_time`` [s] coordinate (``diag_<name>``),
+        ``units`` attributes where known (:meth:`units`) and the metadata as a JSON string
+        attribute ``metadata_json`` (netCDF attributes hold no nested mappings). Needs
+        xarray."""
+        try:
+            import xarray as xr
+        except ImportError as exc:  # pragma: no cover - xarray is in the test/export extras
+            raise ImportError("Result.to_xarray needs xarray (pip install "
+                              "'acsr[export]')") from exc
+        units = self.units()
+        data = {}
+        for name, arr in self.signals.items():
+            if arr.dtype.kind not in "biuf":
+                raise ValueError(f"Result signal {name!r} has dtype {arr.dtype}; only numeric "
+                                 "signals can be exported")
+            dims = ("time",) if arr.ndim == 1 else ("time",) + tuple(
+                f"{name}_channel" if i == 1 else f"{name}_dim{i}" for i in range(1, arr.ndim))
+            attrs = {"units": units[name]} if name in units else {}
+            data[name] = xr.Variable(dims, arr, attrs)
+        for name, arr in self.diagnostics.items():
+            if arr.dtype.kind in "biuf":
+                data[f"diag_{name}"] = xr.Variable(("diagnostics_time",) + tuple(
+                    f"diag_{name}_dim{i}" for i in range(1, arr.ndim)), arr)
+        coords = {"time": ("time", self.time, {"units": "s"}),
+                  "diagnostics_time": ("diagnostics_time", self.diagnostics_time,
+                                       {"units": "s"})}
+        return xr.Dataset(data, coords=coords, attrs={
+            "metadata_json": json.dumps(to_jsonable(self.metadata, fallback=repr))})
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the signals as CSV atomically (temporary file, then rename): a header
+        row (``time`` then the columns of :meth:`to_dataframe`), one row per sample,
+        numbers with full precision (``repr`` of the float, so they read back exactly).
+        The path is used as given; returns it."""
+        import csv
+        import io
+
+        from acsr._io import atomic_write_text
+
+        path = Path(path)
+        cols = self._columns()
+        buf = io.StringIO(newline="")
+        w = csv.writer(buf)
+        w.writerow([c[0] for c in cols])
+        block = np.column_stack([c[1].astype(float) for c in cols])
+        w.writerows([repr(float(v)) for v in row] for row in block)
+        atomic_write_text(path, buf.getvalue())
+        return path
 
     # ---- plotting --------------------------------------------------------------------
     def plot(self, signals: tuple[str, ...] | None = None, fig=None):
