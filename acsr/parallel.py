@@ -7,14 +7,16 @@ positional tuples, so that adding a field to a job does not shift the others.
 
 Execution: ``n_jobs == 1`` (or a single job) runs in this process, in order, with no
 pickling; otherwise joblib's process backend (loky) runs up to ``n_jobs`` workers and the
-tqdm bar advances as jobs *finish* (not as they are submitted). Every job is seeded by its
+tqdm bar advances as jobs *finish* (not as they are submitted). ``backend="dask"`` runs
+the same jobs on a dask.distributed cluster (``client=``), with the same contract.
+``on_result(index, value)`` is called here as each job finishes (persist it at once). Every job is seeded by its
 own arguments, so the results do not depend on ``n_jobs`` or on the completion order.
 
 Interrupts: a ``KeyboardInterrupt`` (Ctrl-C) or ``SIGTERM`` during the map shuts the
 worker processes down (loky's reusable executor would otherwise keep them alive, idle,
 after the run) and re-raises ``KeyboardInterrupt`` in the caller; nothing is returned. A
-parent killed outright (SIGKILL) cannot do that, so every worker also watches its parent
-and exits within about half a second of being orphaned.
+parent killed outright (SIGKILL) cannot do that, so every loky worker also watches its
+parent and exits within about half a second of being orphaned.
 
 Functions defined in a module run as ``python -m pkg.mod`` live in ``__main__``; they are
 resolved to the importable ``pkg.mod`` copy before they are sent to a worker, so a study's
@@ -31,10 +33,10 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Mapping
-from typing import Any, Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from typing import Any
 
-__all__ = ["parallel_map", "default_n_jobs", "shutdown_workers"]
+__all__ = ["default_n_jobs", "parallel_map", "shutdown_workers"]
 
 
 def default_n_jobs() -> int:
@@ -71,9 +73,10 @@ def _watch_parent(parent: int) -> None:
                          name="acsr-orphan-watch").start()
 
 
-def _indexed_call(fn: Callable[..., Any], index: int, job: Any, parent: int
+def _indexed_call(fn: Callable[..., Any], index: int, job: Any, parent: int | None = None
                   ) -> tuple[int, Any]:
-    _watch_parent(parent)
+    if parent is not None:
+        _watch_parent(parent)
     return index, _call(fn, job)
 
 
@@ -106,7 +109,7 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         yield
         return
 
-    def handler(signum, frame):  # noqa: ARG001 - signal handler signature
+    def handler(signum, frame):
         raise KeyboardInterrupt(f"signal {signum}")
 
     previous = signal.signal(signal.SIGTERM, handler)
@@ -128,7 +131,9 @@ def _check_job(job: Any, i: int) -> None:
 
 
 def parallel_map(fn: Callable[..., Any], jobs: Iterable[Any], n_jobs: int | None = None,
-                 progress: bool = True, desc: str | None = None) -> list[Any]:
+                 progress: bool = True, desc: str | None = None, *,
+                 on_result: Callable[[int, Any], None] | None = None,
+                 backend: str = "loky", client: Any = None) -> list[Any]:
     """``[fn(**job) for job in jobs]`` on worker processes, with a progress bar.
 
     Parameters
@@ -146,6 +151,16 @@ def parallel_map(fn: Callable[..., Any], jobs: Iterable[Any], n_jobs: int | None
         Show a tqdm bar over finished jobs.
     desc : str | None
         The bar's label (default ``fn``'s name).
+    on_result : callable or None
+        ``on_result(index, value)`` in this process as each job finishes (completion
+        order), e.g. to persist it at once so that an interrupted map loses only the jobs
+        in flight.
+    backend : {"loky", "dask"}
+        ``"loky"``: local processes (joblib). ``"dask"``: the workers of ``client`` (a
+        ``distributed.Client``; jobs submitted at once, results gathered as they
+        finish); ``n_jobs`` is then ignored.
+    client : distributed.Client or None
+        The cluster for ``backend="dask"``.
 
     Returns
     -------
@@ -167,15 +182,23 @@ def parallel_map(fn: Callable[..., Any], jobs: Iterable[Any], n_jobs: int | None
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
         raise ValueError(f"parallel_map: n_jobs = {n_jobs!r} - a positive integer "
                          "(processes) or None")
+    if backend not in ("loky", "dask"):
+        raise ValueError(f"parallel_map: backend = {backend!r} - 'loky' or 'dask'")
+    if backend == "dask" and client is None:
+        raise ValueError("parallel_map: backend = 'dask' needs client= (distributed.Client)")
     from tqdm.auto import tqdm
 
     label = desc or getattr(fn, "__name__", "jobs")
     bar = tqdm(total=len(jobs), desc=label, disable=not progress)
     try:
+        if backend == "dask":
+            return _dask_map(fn, jobs, client, bar, on_result)
         if n_jobs == 1 or len(jobs) <= 1:
             out = []
-            for job in jobs:
+            for i, job in enumerate(jobs):
                 out.append(_call(fn, job))
+                if on_result is not None:
+                    on_result(i, out[-1])
                 bar.update(1)
             return out
         from joblib import Parallel, delayed
@@ -190,6 +213,8 @@ def parallel_map(fn: Callable[..., Any], jobs: Iterable[Any], n_jobs: int | None
                 for i, value in par(delayed(_indexed_call)(target, i, job, me)
                                     for i, job in enumerate(jobs)):
                     results[i] = value
+                    if on_result is not None:
+                        on_result(i, value)
                     bar.update(1)
             except KeyboardInterrupt:
                 shutdown_workers()
@@ -197,3 +222,28 @@ def parallel_map(fn: Callable[..., Any], jobs: Iterable[Any], n_jobs: int | None
         return results
     finally:
         bar.close()
+
+
+def _dask_map(fn: Callable[..., Any], jobs: list[Any], client: Any, bar: Any,
+              on_result: Callable[[int, Any], None] | None) -> list[Any]:
+    """The dask.distributed branch of :func:`parallel_map`: every job submitted to
+    ``client`` (``pure=False``: a job is never merged with an equal-looking one), results
+    taken as they complete; an interrupt cancels what has not finished."""
+    from distributed import as_completed
+
+    target = _importable(fn)
+    futures = [client.submit(_indexed_call, target, i, job, pure=False)
+               for i, job in enumerate(jobs)]
+    results: list[Any] = [None] * len(jobs)
+    with _sigterm_as_interrupt():
+        try:
+            for fut in as_completed(futures):
+                i, value = fut.result()
+                results[i] = value
+                if on_result is not None:
+                    on_result(i, value)
+                bar.update(1)
+        except KeyboardInterrupt:
+            client.cancel(futures)
+            raise
+    return results
