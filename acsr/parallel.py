@@ -9,7 +9,8 @@ Execution: ``n_jobs == 1`` (or a single job) runs in this process, in order, wit
 pickling; otherwise joblib's process backend (loky) runs up to ``n_jobs`` workers and the
 tqdm bar advances as jobs *finish* (not as they are submitted). ``backend="dask"`` runs
 the same jobs on a dask.distributed cluster (``client=``), with the same contract.
-``on_result(index, value)`` is called here as each job finishes (persist it at once). Every job is seeded by its
+``on_result(index, value)`` is called here as each job finishes (persist it at once).
+Every job is seeded by its
 own arguments, so the results do not depend on ``n_jobs`` or on the completion order.
 
 Interrupts: a ``KeyboardInterrupt`` (Ctrl-C) or ``SIGTERM`` during the map shuts the

@@ -255,13 +255,14 @@ class PumpParams(ParamsBase):
                                         doc="Pump Coulomb friction, positive rotation")
     coulomb_friction_neg: float = param("N m", "nonnegative", default=0.0,
                                         doc="Pump Coulomb friction, negative rotation")
-    friction_crossover_gradient: float = param("N m s/rad", default=0.4,
-                                               doc="Slope of the Coulomb friction through zero speed")
+    friction_crossover_gradient: float = param(
+        "N m s/rad", default=0.4, doc="Slope of the Coulomb friction through zero speed")
     gear_inertia: float = param("kg m^2", default=0.05e-4, doc="Pump gear inertia I_p (5.6)")
     gear_viscous_friction: float = param("N m s/rad", "nonnegative", default=0.0,
                                          doc="Viscous loss on the pump gears c_fp (5.6)")
-    free_play_angle: float = param("rad", "nonnegative", default=0.0,
-                                   doc="Free-play half-width theta_Fp of eq 5.5 (dead band +-theta_Fp)")
+    free_play_angle: float = param(
+        "rad", "nonnegative", default=0.0,
+        doc="Free-play half-width theta_Fp of eq 5.5 (dead band +-theta_Fp)")
     shaft_stiffness: float = param("N m/rad", default=314.0, doc="Split-shaft stiffness k_T (5.5)")
 
 
@@ -280,7 +281,8 @@ class HydraulicParams(ParamsBase):
     """Fluid and chambers (4.25-4.26) with the system and vapour pressures (absolute)."""
 
     bulk_modulus: float = param("Pa", doc="Fluid bulk modulus B")
-    chamber_volume: float = param("m^3", doc="Initial volume of each chamber and its line V_1i = V_2i")
+    chamber_volume: float = param("m^3",
+                                  doc="Initial volume of each chamber and its line V_1i = V_2i")
     system_pressure: float = param("Pa", doc="Mean (accumulator) pressure P_Ac, absolute")
     vapour_pressure: float = param("Pa", "nonnegative",
                                    doc="Cavitation floor, absolute pressure")
@@ -406,17 +408,20 @@ class EHAParams(ParamsBase):
           peak, while 1e-11 m^3/(s Pa) across the ~20 bar dynamic pressure difference
           bypasses 2e-5 m^3/s: the chambers would be short-circuited and the passive
           minimum at 20 Hz (Section 6.1.1) could not appear. Settled by simulation
-          (``plants.eha.piston_leakage_study``, recorded as ``piston_leakage_choice`` by
-          ``experiments.linearisation`` and ``experiments.passive_response``): with 1e-13
-          the passive F_net fundamental per metre has its minimum at 19-20 Hz; with 1e-11
-          it rises monotonically from 10 Hz (no absorber at all).
+          (:func:`plants.studies.piston_leakage_study`, which picks the value whose passive
+          F_net minimum lies nearest the thesis's 20 Hz; recorded as
+          ``piston_leakage_choice`` by ``experiments.linearisation`` and
+          ``experiments.passive_response``): 1e-13 gives the absorber minimum near 20 Hz,
+          1.0e-11 no minimum at all.
         * free play: eq 5.5's dead band is +-theta_Fp, so a torque reversal turns the
           rotor through 2 theta_Fp. Section 5.2.7.1 / Figure 5.15 call the observed free
           play "the 40 deg gross rotation when the torque reversal occurs"; the simulated
-          blocked-port square-wave test (``plants.eha.free_play_study``) gives a gross
-          rotation of 2 theta_Fp plus a few degrees of compressibility, so Table 5.2's
-          "40 deg" is the total and **theta_Fp = 20 deg** (reading it as theta_Fp would
-          give ~80 deg). Inertia split: Table 5.2's 1.4e-4 kg m^2 is the combined rotor,
+          blocked-port square-wave test (:func:`plants.studies.free_play_study`, which
+          picks the half-width whose gross rotation is nearest 40 deg; recorded as
+          ``free_play_choice`` by ``experiments.linearisation``) turns the rotor through
+          2 theta_Fp plus the chambers' compressibility, so Table 5.2's "40 deg" is the
+          total and **theta_Fp = 20 deg** (reading it as theta_Fp would double the
+          rotation). Inertia split: Table 5.2's 1.4e-4 kg m^2 is the combined rotor,
           coupling and pump inertia (Section 5.2.3); the motor side of the split shaft
           carries 1.35e-4, the pump gears 0.05e-4.
         * viscous losses: the rotor's 0.7 mNm s/rad of eq 5.2 (rotor in oil) acts on the

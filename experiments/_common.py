@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from acsr._io import atomic_path, atomic_write_text, pyplot, to_jsonable
+from acsr import atomic_path, atomic_write_text, pyplot, to_jsonable
 
 __all__ = [
     "ExperimentConfig",

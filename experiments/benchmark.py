@@ -55,10 +55,10 @@ import numpy as np
 from acsr.params import EHAParams
 from acsr.scenarios import Scenario
 from experiments._common import ExperimentConfig, Option, make_main, names, save_text
-from plants import ResonantEHA
+from plants import ResonantEHA, simulate_batch
 from plants import _eha_kernel as K
 from plants import _eha_lanes as LANES
-from plants.eha import TYPICAL_MAGNITUDE, simulate_batch
+from plants.eha import TYPICAL_MAGNITUDE
 
 FS = 2000.0
 
@@ -144,10 +144,11 @@ def _counted(plant: ResonantEHA, sc: Scenario) -> dict:
     y = plant.reset(sc)
     out = np.empty((n, K.N_OUT))
     c = np.zeros(K.N_COUNTERS, dtype=np.int64)
-    _, _, _, total = K.advance_many_counted(y, 0.0, dt, np.full(n, sc.offset_torque_nm), sc.phase(t),
+    _, _, _, total = K.advance_many_counted(y, 0.0, dt, np.full(n, sc.offset_torque_nm),
+                                            sc.phase(t),
                            sc.interval_rates(t, dt), sc.orders, sc.amplitudes, sc.phases,
-                           plant._p, plant.rtol, plant._scale, plant._bound, plant.max_steps,
-                           out, c)
+                           plant.parameter_vector, plant.rtol, plant.error_scale,
+                           plant.divergence_bound, plant.max_steps, out, c)
     d = sc.duration_s
     if plant.method == "dop853":  # its loop keeps no counters: steps only, 12 rhs each
         c[K.CNT_STEPS] = total

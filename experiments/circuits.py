@@ -19,8 +19,16 @@ from dataclasses import replace
 import numpy as np
 
 from acsr.params import EHAParams
-from experiments._common import (ExperimentConfig, Option, deviation, make_main, number, pyplot,
-                                 save_figure, save_npz)
+from experiments._common import (
+    ExperimentConfig,
+    Option,
+    deviation,
+    make_main,
+    number,
+    pyplot,
+    save_figure,
+    save_npz,
+)
 from plants import ResonantEHA, SingleDOF
 from plants.eha import OUTPUT_NAMES
 
@@ -49,7 +57,8 @@ def _trial(plant: ResonantEHA, f0: float, torque: complex, duration_s: float, m:
     t = np.arange(n) * dt
     om = 2.0 * math.pi * f0
     # interval means of the sinusoid, so the held command has the intended fundamental
-    cmd = abs(torque) * np.sin(om * (t + dt / 2) + np.angle(torque)) * np.sinc(om * dt / (2 * np.pi))
+    cmd = (abs(torque) * np.sin(om * (t + dt / 2) + np.angle(torque))
+           * np.sinc(om * dt / (2 * np.pi)))
     y0 = plant.equilibrium(0.0, 0.0, AMPLITUDE_M * om)
     _, out = plant.advance_many(y0, 0.0, dt, cmd, om * t, np.full(n, om), np.array([1.0]),
                                 np.array([AMPLITUDE_M]), np.array([0.0]))

@@ -1,4 +1,4 @@
-"""Manual magnitude/phase torque search on the proof-of-concept plant, 5-30 Hz (Figs 6.12-6.15, Table 6.2).
+"""Manual magnitude/phase torque search on the proof-of-concept EHA, 5-30 Hz (Fig 6.12-6.15, Tab 6.2).
 
 The thesis found its active torque by hand (Section 6.2): a sinusoid at the input
 frequency on top of the -1 N m offset, magnitude in 0.14 N m and phase in 5 deg steps,
@@ -34,11 +34,19 @@ import numpy as np
 
 from acsr import Scenario, SimulationError, metrics, simulate
 from acsr.loop import run_open_loop
-from controllers.manual_search import (ManualSearch, SearchSettings, manual_search,
-                                       sinusoid_commands)
 from acsr.params import EHAParams
-from experiments._common import (ExperimentConfig, Option, deviation, floats, make_main, pyplot,
-                                 save_figure, save_npz, save_text)
+from controllers.manual_search import ManualSearch, SearchSettings, manual_search, sinusoid_commands
+from experiments._common import (
+    ExperimentConfig,
+    Option,
+    deviation,
+    floats,
+    make_main,
+    pyplot,
+    save_figure,
+    save_npz,
+    save_text,
+)
 
 #: Thesis values (Henderson 2012).
 THESIS = {

@@ -1,4 +1,4 @@
-"""Passive Resonant EHA force per metre of input, 5-30 Hz, against the baseline strut (Figs 6.1-6.4).
+"""Passive Resonant EHA force per metre of input, 5-30 Hz, against the baseline strut (Fig 6.1-6.4).
 
 The proof-of-concept plant (``ResonantEHA.proof_of_concept()``, Table 5.2) runs passively
 (offset torque -1 N m only) with the thesis's 0.18 mm input and its small harmonics
@@ -39,8 +39,16 @@ import numpy as np
 
 from acsr import Scenario, metrics, simulate
 from acsr.params import EHAParams
-from experiments._common import (ExperimentConfig, Option, deviation, floats, make_main, pyplot,
-                                 save_figure, save_npz)
+from experiments._common import (
+    ExperimentConfig,
+    Option,
+    deviation,
+    floats,
+    make_main,
+    pyplot,
+    save_figure,
+    save_npz,
+)
 
 #: Thesis values (Henderson 2012) the results are compared with.
 THESIS = {
@@ -186,8 +194,6 @@ def _bands(f: np.ndarray, fund: np.ndarray, base: np.ndarray, f_min: float) -> d
 
 def _leakage_choice(chosen_leak: float, f_min: float, fund: np.ndarray, f_rej: np.ndarray,
                     fund_rej: np.ndarray) -> dict[str, Any]:
-    from plants import eha
-
     f_min_rej = _refine_minimum(f_rej, fund_rej)
     interior_rej = 0 < int(np.argmin(fund_rej)) < len(fund_rej) - 1
     return {
@@ -207,7 +213,6 @@ def _leakage_choice(chosen_leak: float, f_min: float, fund: np.ndarray, f_rej: n
             + (f"has its minimum at {f_min_rej:.1f} Hz, "
                if interior_rej else "has no minimum inside the swept band, ")
             + f"its smallest value {fund_rej.min():.3g} N/m vs {fund.min():.3g} N/m."),
-        "plant_module_choice": dict(eha.PISTON_LEAKAGE_CHOICE),
     }
 
 

@@ -31,8 +31,14 @@ import numpy as np
 from scipy.optimize import brentq
 
 from acsr import units as u
-from experiments._common import (ExperimentConfig, deviation, make_main, pyplot, save_figure,
-                                 save_npz)
+from experiments._common import (
+    ExperimentConfig,
+    deviation,
+    make_main,
+    pyplot,
+    save_figure,
+    save_npz,
+)
 from plants import SingleDOF, ZeroDOF, baseline_strut_force
 
 #: Bulk moduli of Figure 6.11 [MPa] (plus infinity = zero DOF).

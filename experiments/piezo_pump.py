@@ -15,8 +15,16 @@ import numpy as np
 
 from acsr import units as u
 from acsr.params import PiezoPumpParams
-from experiments._common import (ExperimentConfig, Option, deviation, integer, make_main, pyplot,
-                                 save_figure, save_npz)
+from experiments._common import (
+    ExperimentConfig,
+    Option,
+    deviation,
+    integer,
+    make_main,
+    pyplot,
+    save_figure,
+    save_npz,
+)
 from plants import PiezoPump
 
 __all__ = ["run", "main", "mean_flow_point"]
@@ -328,6 +336,9 @@ def _summary(v: dict[str, Any], pump: PiezoPump, base: PiezoPumpParams, n_cycles
                for name, r in v["histories"].items()}
     low = freqs <= 500.0
     f_peak_clamp = float(freqs[int(np.argmax(q["clamp"]))])
+    # eq 3.17: the pressure that lifts the 10 mm valve fully on a 5 kN/mm spring
+    full_lift_pa = 5e6 * base.valve.max_lift / (base.valve.seat_area
+                                                * base.valve.force_coefficient)
     return {
         "ideal_flow_m3_s_100bar": v["q_ideal"],
         "loaded_displacement_um_100bar": v["d_load"] * 1e6,
@@ -379,14 +390,15 @@ def _summary(v: dict[str, Any], pump: PiezoPump, base: PiezoPumpParams, n_cycles
             "best_flow_m3_s_kn_per_mm": float(q_dk_mm.max()),
             "conclusion": (f"with the caption's kN/mm (5e6-1e8 N/m) the best flow is "
                            f"{q_dk_mm.max() / q_dk.max():.0%} of the kN/m sweep's: the 10 mm valve "
-                           f"needs {u.to_bar(5e6 * base.valve.max_lift / (base.valve.seat_area * base.valve.force_coefficient)):.0f} bar "
+                           f"needs {u.to_bar(full_lift_pa):.0f} bar "
                            "to reach full lift on 5 kN/mm (eq 3.17). The text's kN/m is the "
                            "unit that gives Figure 3.12's flows"),
         },
         "load_demand_peak_pressure_bar": u.to_bar(d["p_demand"]),
         "load_demand_peak_flow_m3_s": d["q_demand"],
         "load_demand_margin_m3_s": d["margins"],
-        "mass_balance_residual_fraction_of_stroke_volume": _mass_residual(v["histories"], pump, base),
+        "mass_balance_residual_fraction_of_stroke_volume": _mass_residual(v["histories"], pump,
+                                                                          base),
         "model_notes": [
             "pressures absolute; 'upstream' 100 bar is the outlet load, 'downstream' 10 bar "
             "the inlet supply (Table 3.1)",

@@ -14,10 +14,16 @@ from typing import Any
 
 import numpy as np
 
-from acsr.params import appendix_sizes
 from acsr.parallel import parallel_map
-from experiments._common import (ExperimentConfig, deviation, make_main, pyplot, save_figure,
-                                 save_text)
+from acsr.params import appendix_sizes
+from experiments._common import (
+    ExperimentConfig,
+    deviation,
+    make_main,
+    pyplot,
+    save_figure,
+    save_text,
+)
 from plants.piezo_pump import appendix_b_row, peak_current
 
 __all__ = ["run", "main", "APPENDIX_B_PRINTED"]
@@ -69,7 +75,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                   + ("blocking force %.1f kN < target %.1f kN" %
                      (r["stack_blocking_force_n"] / 1e3, r["target_blocking_force_n"] / 1e3)
                      if not r["stack_meets_blocking_force"] else "")
-                  + ("; " if not (r["stack_meets_blocking_force"] or r["stack_meets_free_displacement"])
+                  + ("; " if not (r["stack_meets_blocking_force"]
+                                  or r["stack_meets_free_displacement"])
                      else "")
                   + ("free displacement %.0f um < required %.0f um" %
                      (r["stack_free_displacement_m"] * 1e6, r["free_displacement_m"] * 1e6)

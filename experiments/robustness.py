@@ -33,8 +33,18 @@ from typing import Any
 import numpy as np
 
 from acsr.params import EHAParams
-from experiments._common import (ExperimentConfig, Option, deviation, floats, make_main, names,
-                                 number, pyplot, save_figure, save_npz)
+from experiments._common import (
+    ExperimentConfig,
+    Option,
+    deviation,
+    floats,
+    make_main,
+    names,
+    number,
+    pyplot,
+    save_figure,
+    save_npz,
+)
 
 __all__ = ["run", "main", "evaluate", "theory"]
 
@@ -62,12 +72,10 @@ def evaluate(name: str, phase_deg: float, gain: float, duration_s: float,
              seed: int = 0, frequency_hz: float = 20.0, params: Any = None) -> dict[str, Any]:
     """One run on the nonlinear EHA (:func:`acsr.study.evaluate`): stable flag,
     attenuation [dB], fallback."""
-    from acsr import Scenario
+    from acsr import Scenario, study
     from acsr import metrics as M
-    from acsr import study
-    from experiments.compare_controllers import study_plant
 
-    plant = study_plant(frequency_hz, params)
+    plant = study.default_plant(frequency_hz, params)
     sc = Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed)
     ctl = _controller(name, phase_deg, gain)
     r = study.evaluate(plant, ctl, sc)
@@ -107,7 +115,7 @@ def _quasi_static_plant() -> tuple[np.ndarray, np.ndarray]:
 
 def _quasi_static(name: str, phase_deg: float) -> bool:
     """Stable on the quasi-static harmonic plant with the EHA's path (fast)."""
-    from controllers._harmonic import simulate_quasi_static
+    from controllers import simulate_quasi_static
 
     T, d = _quasi_static_plant()
     # fixed offset: the adaptation law alone, before the managed limits bind
@@ -123,7 +131,7 @@ def model_phase_error(duration_s: float, seed: int = 0) -> dict[str, Any]:
     the error the deliberate ``D`` adds to."""
     import controllers as C
     from acsr import Scenario, simulate
-    from experiments.compare_controllers import default_plant
+    from plants import default_plant
 
     plant = default_plant()
     sp = C.SecondaryPath(identify="rls")
@@ -132,7 +140,7 @@ def model_phase_error(duration_s: float, seed: int = 0) -> dict[str, Any]:
     w = 2 * math.pi * 20.0
     model = C.SecondaryPath(track_speed=False)
     model.reset(ctl.info)
-    from controllers._harmonic import zoh_factor
+    from controllers import zoh_factor
 
     t_model = model.matrix(w)[:, 0, 0] * zoh_factor(20.0 * ctl.orders, ctl.fs)
     t_id = sp.matrix(w)[:, 0, 0]

@@ -4,7 +4,8 @@ Slowed-rotor flight (Appendix A: -20 %). Each controller first converges at the 
 20 Hz for ``settle_s``; the speed then ramps over 2 s (or steps) and holds. The
 secondary path is either fixed at the nominal speed (``fixed``), re-evaluated from the
 plant's model at the current rotor speed (``tracked``, the default), or identified online
-by RLS with a 0.01 N m probe starting from the nominal model (``identified``). ``fundamental_attenuation_db[case][controller_mode]`` gives ``during``
+by RLS with a 0.01 N m probe starting from the nominal model (``identified``).
+``fundamental_attenuation_db[case][controller_mode]`` gives ``during``
 (whole revolutions inside the ramp, or the 2 s after the step) and ``after`` (the last
 10 revolutions), both against the passive EHA under the same speed schedule (FxLMS and
 HHC with the managed offset, QPAllocator with its shaft constraint; see ``_controller``):
@@ -19,8 +20,16 @@ from typing import Any
 import numpy as np
 
 from acsr.params import EHAParams
-from experiments._common import (ExperimentConfig, Option, make_main, names, number, pyplot,
-                                 save_figure, save_npz)
+from experiments._common import (
+    ExperimentConfig,
+    Option,
+    make_main,
+    names,
+    number,
+    pyplot,
+    save_figure,
+    save_npz,
+)
 
 __all__ = ["run", "main", "CASES"]
 
@@ -78,12 +87,10 @@ def evaluate(case: str, name: str, mode: str, settle_s: float, hold_s: float,
              seed: int = 0, params: Any = None) -> dict[str, Any]:
     """One run (:func:`acsr.study.evaluate`): attenuation during and after the speed
     change, and diagnostics."""
-    from acsr import Scenario
+    from acsr import Scenario, study
     from acsr import metrics as M
-    from acsr import study
-    from experiments.compare_controllers import study_plant
 
-    plant = study_plant(20.0, params)
+    plant = study.default_plant(20.0, params)
     sched, t_end_change = _schedule(case, settle_s)
     sc = Scenario(duration_s=t_end_change + hold_s, rotor_speed=sched, seed=seed)
     ctl = _controller(name, mode)

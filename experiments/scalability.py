@@ -44,8 +44,15 @@ import numpy as np
 
 from acsr import units as u
 from acsr.params import LinearEHAParams, RotorcraftSize, appendix_sizes
-from experiments._common import (ExperimentConfig, deviation, make_main, pyplot, save_figure,
-                                 save_npz, save_text)
+from experiments._common import (
+    ExperimentConfig,
+    deviation,
+    make_main,
+    pyplot,
+    save_figure,
+    save_npz,
+    save_text,
+)
 from plants import SingleDOF, ZeroDOF
 
 DAMPING_RATIO = 0.3  # §4.3
@@ -209,7 +216,8 @@ def _eq_4_15(rows: list[dict[str, Any]], sizes: list) -> list[dict[str, Any]]:
     for s in sizes:
         c = DAMPING_RATIO * 2.0 * math.sqrt(s.strut_stiffness * s.strut_stiffness
                                             / (2 * math.pi * s.blade_passing_frequency) ** 2)
-        t_res = c * 2 * math.pi * s.blade_passing_frequency * s.dynamic_stroke / n_const  # eq 4.5 at resonance
+        # eq 4.5 at resonance
+        t_res = c * 2 * math.pi * s.blade_passing_frequency * s.dynamic_stroke / n_const
         eq415.append({"name": s.name, "mtow_kg": s.mtow, "damping_n_s_per_m": c,
                       "torque_at_resonance_nm": t_res,
                       "torque_per_mtow_nm_per_tonne": t_res / (s.mtow / 1000.0)})

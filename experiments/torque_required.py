@@ -29,8 +29,14 @@ import numpy as np
 
 from acsr import units as u
 from acsr.params import LinearEHAParams, appendix_sizes
-from experiments._common import (ExperimentConfig, deviation, make_main, pyplot, save_figure,
-                                 save_npz)
+from experiments._common import (
+    ExperimentConfig,
+    deviation,
+    make_main,
+    pyplot,
+    save_figure,
+    save_npz,
+)
 from plants import SingleDOF, ZeroDOF
 
 #: Thesis values (Henderson 2012) these results are compared with.

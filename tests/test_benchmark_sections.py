@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from experiments import benchmark
-from experiments._common import ExperimentConfig
+from experiments import ExperimentConfig, benchmark
 
 
 def test_selection_pulls_in_requirements_in_order():

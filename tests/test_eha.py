@@ -15,10 +15,10 @@ from numpy.testing import assert_allclose
 from acsr.params import EHAParams
 from acsr.protocols import Drive, Plant
 from acsr.scenarios import Scenario
-from plants import ResonantEHA
+from plants import PlantDivergedError, ResonantEHA, free_play_study
 from plants import _components as C
 from plants import _eha_kernel as K
-from plants.eha import OUTPUT_NAMES, STATE_NAMES, PlantDivergedError, free_play_study
+from plants.eha import OUTPUT_NAMES, STATE_NAMES
 
 D = 1.52e-6 / (2 * math.pi)  # Table 5.2 pump displacement [m^3/rad]
 
@@ -276,7 +276,7 @@ def test_simulate_batch_equals_individual_runs():
     """One compiled call over parameter-varied plants gives each plant's own run."""
     from dataclasses import replace
 
-    from plants.eha import simulate_batch
+    from plants import simulate_batch
 
     base = EHAParams.table_5_2()
     plants = [ResonantEHA(replace(base, hydraulics=replace(base.hydraulics, bulk_modulus=b)))
@@ -490,8 +490,9 @@ def test_kink_location_counts_and_same_rhs():
         out = np.empty((n, K.N_OUT))
         st = K.advance_many_counted(plant.reset(sc), 0.0, dt, np.full(n, -1.0), sc.phase(t),
                                     sc.interval_rates(t, dt), sc.orders, sc.amplitudes,
-                                    sc.phases, plant._p, plant.rtol, plant._scale,
-                                    plant._bound, plant.max_steps, out, c)
+                                    sc.phases, plant.parameter_vector, plant.rtol,
+                                    plant.error_scale, plant.divergence_bound, plant.max_steps,
+                                    out, c)
         assert st[0] == 0
         assert (c[K.CNT_KINK] > 0) == expect_cuts
         assert c[K.CNT_RHS] == 6 * (c[K.CNT_STEPS] + c[K.CNT_KINK]) + n

@@ -13,9 +13,10 @@ import types
 
 import pytest
 
+import experiments as _common  # the public plumbing (experiments.__all__)
+from acsr import pyplot
 from acsr.params import EHAParams, PiezoPumpParams, save_toml
-from experiments import _common
-from experiments._common import Option, floats, names, number
+from experiments import Option, floats, names, number
 
 
 def _module(run, **make_kw):
@@ -40,7 +41,7 @@ def test_options_params_and_provenance(tmp_path):
 
     def run(config):
         seen["config"] = config
-        fig = _common.pyplot().figure()
+        fig = pyplot().figure()
         _common.save_figure(fig, config.directory, "fig")
         return {"f": list(config.opt("frequencies", (20.0,)))}
 
@@ -64,7 +65,8 @@ def test_options_params_and_provenance(tmp_path):
     import acsr
 
     assert p["acsr_version"] == acsr.__version__
-    git = subprocess.run(["git", "-C", os.path.dirname(_common.__file__), "rev-parse", "HEAD"],
+    git = subprocess.run(["git", "-C", os.path.dirname(os.path.abspath(__file__)), "rev-parse",
+                          "HEAD"],
                          capture_output=True, text=True, check=False)
     if git.returncode == 0:
         assert p["git_commit"] == git.stdout.strip()

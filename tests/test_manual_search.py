@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from acsr import Scenario, simulate
-from controllers.manual_search import (ManualSearch, SearchSettings, manual_search,
-                                       search_procedure)
+from controllers.manual_search import ManualSearch, SearchSettings, manual_search, search_procedure
 from tests._toy import ToyPlant
 
 
@@ -101,7 +100,6 @@ def test_magnitude_grid_respects_the_torque_limit():
 
 @pytest.mark.slow
 def test_quick_manual_search_experiment(tmp_path):
-    pytest.importorskip("plants.eha")
     import json
 
     from experiments import manual_search as exp
