@@ -1,5 +1,11 @@
-"""The ``acsr`` command: ``acsr list``, ``acsr run NAME [--quick] [--out DIR]``,
-``acsr sweep SPEC.toml --out DIR`` and ``acsr report RESULTS... --out report.html``."""
+"""The ``acsr`` command: ``acsr list``, ``acsr run NAME [options]``,
+``acsr sweep SPEC.toml --out DIR`` (:mod:`acsr.sweep`) and ``acsr report RESULTS...
+--out report.html`` (:mod:`acsr.report`).
+
+``acsr run NAME --help`` shows the experiment's own options (``--quick``, ``--out``,
+``--seed``, ``--jobs``, ``--params FILE.toml`` and the study's, e.g. ``--frequencies``);
+everything after ``NAME`` goes to the experiment.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +13,10 @@ import argparse
 import ast
 import importlib
 import pkgutil
-from collections.abc import Sequence
 from pathlib import Path
+from typing import Sequence
 
-__all__ = ["list_experiments", "main"]
+__all__ = ["main", "list_experiments"]
 
 
 def list_experiments() -> dict[str, str]:
@@ -32,17 +38,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="acsr", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list experiments")
-    run = sub.add_parser("run", help="run an experiment")
+    run = sub.add_parser("run", help="run an experiment (acsr run NAME --help: its options)",
+                         add_help=False)
     run.add_argument("name")
+    run.add_argument("rest", nargs=argparse.REMAINDER)
     from acsr import report as _report
     from acsr import sweep as _sweep
 
     _sweep.add_subcommand(sub)
     _report.add_subcommand(sub)
-    args, rest = parser.parse_known_args(argv)
+    args = parser.parse_args(argv)
     if args.command in ("sweep", "report"):
-        if rest:
-            parser.error(f"unrecognized arguments: {' '.join(rest)}")
         return int(args.handler(args) or 0)
     if args.command == "list":
         for name, desc in list_experiments().items():
@@ -52,7 +58,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.name not in known:
         parser.error(f"unknown experiment {args.name!r}; one of: {', '.join(known)}")
     module = importlib.import_module(f"experiments.{args.name}")
-    return int(module.main(rest) or 0)
+    return int(module.main(list(args.rest), prog=f"acsr run {args.name}") or 0)
 
 
 if __name__ == "__main__":  # pragma: no cover

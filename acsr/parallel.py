@@ -9,12 +9,15 @@ Execution: ``n_jobs == 1`` (or a single job) runs in this process, in order, wit
 pickling; otherwise joblib's process backend (loky) runs up to ``n_jobs`` workers and the
 tqdm bar advances as jobs *finish* (not as they are submitted). ``backend="dask"`` runs
 the same jobs on a dask.distributed cluster (``client=``), with the same contract.
-``on_result(index, value)`` is called here as each job finishes (persist it at once). Every job is seeded by its
+``on_result(index, value)`` is called here as each job finishes (persist it at once).
+Every job is seeded by its
 own arguments, so the results do not depend on ``n_jobs`` or on the completion order.
 
 Interrupts: a ``KeyboardInterrupt`` (Ctrl-C) or ``SIGTERM`` during the map shuts the
 worker processes down (loky's reusable executor would otherwise keep them alive, idle,
-after the run) and re-raises ``KeyboardInterrupt`` in the caller; nothing is returned.
+after the run) and re-raises ``KeyboardInterrupt`` in the caller; nothing is returned. A
+parent killed outright (SIGKILL) cannot do that, so every loky worker also watches its
+parent and exits within about half a second of being orphaned.
 
 Functions defined in a module run as ``python -m pkg.mod`` live in ``__main__``; they are
 resolved to the importable ``pkg.mod`` copy before they are sent to a worker, so a study's
@@ -30,6 +33,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
@@ -48,7 +52,32 @@ def _call(fn: Callable[..., Any], job: Any) -> Any:
     return fn(**job) if isinstance(job, Mapping) else fn(job)
 
 
-def _indexed_call(fn: Callable[..., Any], index: int, job: Any) -> tuple[int, Any]:
+_WATCHING: list[int] = []  # the parent pid a worker watches (set once per worker)
+
+
+def _exit_when_orphaned(parent: int, period_s: float = 0.5) -> None:
+    """In a worker: end this process when its parent is gone (a run killed with SIGKILL
+    cannot shut its workers down; loky's would otherwise finish their task and idle)."""
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)
+        time.sleep(period_s)
+
+
+def _watch_parent(parent: int) -> None:
+    """Start the orphan watch in a worker whose parent is ``parent`` (the mapping
+    process's pid, passed from there: a worker that starts after its parent died must not
+    take its new parent for the real one)."""
+    if not _WATCHING:
+        _WATCHING.append(parent)
+        threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True,
+                         name="acsr-orphan-watch").start()
+
+
+def _indexed_call(fn: Callable[..., Any], index: int, job: Any, parent: int | None = None
+                  ) -> tuple[int, Any]:
+    if parent is not None:
+        _watch_parent(parent)
     return index, _call(fn, job)
 
 
@@ -179,8 +208,10 @@ def parallel_map(fn: Callable[..., Any], jobs: Iterable[Any], n_jobs: int | None
         results: list[Any] = [None] * len(jobs)
         with _sigterm_as_interrupt():
             try:
-                par = Parallel(n_jobs=min(n_jobs, len(jobs)), return_as="generator_unordered")
-                for i, value in par(delayed(_indexed_call)(target, i, job)
+                me = os.getpid()
+                par = Parallel(n_jobs=min(n_jobs, len(jobs)), return_as="generator_unordered",
+                               initializer=_watch_parent, initargs=(me,))
+                for i, value in par(delayed(_indexed_call)(target, i, job, me)
                                     for i, job in enumerate(jobs)):
                     results[i] = value
                     if on_result is not None:

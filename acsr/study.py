@@ -24,6 +24,7 @@ import it.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -34,8 +35,8 @@ from acsr import metrics as M
 from acsr.results import Result
 from acsr.scenarios import Scenario
 
-__all__ = ["evaluate", "measure", "StudyResult", "ModelPlant", "make_controller",
-           "CONTROLLERS", "METRICS", "metric_names", "failed_metrics"]
+__all__ = ["CONTROLLERS", "METRICS", "ModelPlant", "StudyResult", "default_plant", "evaluate",
+           "failed_metrics", "legacy_layout", "make_controller", "measure", "metric_names"]
 
 #: Controller names :func:`make_controller` knows -> class in ``controllers`` (None:
 #: passive, the scenario's offset torque only).
@@ -184,6 +185,29 @@ class ModelPlant:
         out = describe(self._plant)
         out["model_plant"] = describe(self._model)
         return out
+
+
+def default_plant(frequency_hz: float = 20.0, params: Any = None) -> Any:
+    """The studies' plant: :func:`plants.default_plant` (the proof-of-concept EHA,
+    Table 5.2, publishing its linearised shaft-torque model for ``frequency_hz`` [Hz]), or
+    the same built on ``params`` (an :class:`acsr.params.EHAParams` preset, e.g. from
+    ``--params FILE.toml``). Cached per process (a plant keeps no state between runs)."""
+    import plants
+
+    if params is None:
+        return plants.default_plant(frequency_hz)
+    return _preset_plant(float(frequency_hz), params)
+
+
+@functools.lru_cache(maxsize=8)
+def _preset_plant(frequency_hz: float, params: Any) -> Any:
+    from acsr.params import EHAParams
+    from plants import ResonantEHA, ShaftModelPlant
+
+    if not isinstance(params, EHAParams):
+        raise ValueError(f"default_plant: params must be an EHAParams, got "
+                         f"{type(params).__name__}")
+    return ShaftModelPlant(ResonantEHA(params), frequency_hz=frequency_hz)
 
 
 def make_controller(name: str, **options: Any) -> Any:

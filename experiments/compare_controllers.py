@@ -9,7 +9,8 @@ QPAllocator: the mean as a decision variable with the pump-shaft non-reversing
 constraint); ``noisy`` repeats the adaptive defaults at 20 Hz with ``NOISE_N`` of white
 load-cell noise (the default scenario is noise-free, where HHC and QPAllocator keep
 converging geometrically to some 1e-8 of the passive fundamental; the few jumps at that
-level are the same at rtol 1e-8, so they belong to the model, not to the integrator). ``controllers`` holds each controller's default configuration at 20 Hz
+level are the same at rtol 1e-8, so they belong to the model, not to the integrator).
+``controllers`` holds each controller's default configuration at 20 Hz
 (FxLMS/HHC: managed offset; QPAllocator: constraint on; passive and manual search: the
 fixed -1 N m of the thesis), ``by_frequency`` the same at 10, 15 and 25 Hz.
 At 25 Hz the passive EHA and the manual search leave the pump shaft reversing through its
@@ -35,16 +36,26 @@ simulated shaft torque; see :func:`default_plant` for why the linearised one is 
 
 from __future__ import annotations
 
-import functools
 import math
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
-from experiments._common import (ExperimentConfig, Option, deviation, floats, make_main,
-                                 names, number, pyplot, save_figure, save_npz)
+from acsr import study
 from acsr.params import EHAParams
-from acsr.scenarios import Scenario
+from experiments._common import (
+    ExperimentConfig,
+    Option,
+    deviation,
+    floats,
+    make_main,
+    names,
+    number,
+    pyplot,
+    save_figure,
+    save_npz,
+)
+from plants import ShaftModelPlant, identify_shaft_torque_model, shaft_torque_model
 
 __all__ = ["run", "main", "shaft_torque_model", "ShaftModelPlant", "evaluate",
            "make_controller", "CONTROLLERS", "TARGETS"]
@@ -64,124 +75,6 @@ TARGETS = {
     "peak_torque_nm": ("<=", 6.0),
     "rms_torque_nm": ("<=", 2.1),
 }
-
-
-# --------------------------------------------------------------------------------------
-# model knowledge for the QPAllocator's shaft constraint
-# --------------------------------------------------------------------------------------
-def shaft_torque_model(plant: Any, offset_torque_nm: float = -1.0,
-                       amplitude_m: float | None = None, frequency_hz: float | None = None
-                       ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
-    """``f [Hz] -> (A, B)`` with pump-shaft torque phasor ``tau = A z + B T`` (``z`` the
-    F_net phasor [N], ``T`` the torque phasor [N m]) from the plant's linearisation; with
-    ``amplitude_m`` [m] and ``frequency_hz`` [Hz] the Coulomb frictions are linearised by
-    their describing functions for that gearbox motion
-    (:meth:`plants.ResonantEHA.shaft_torque_model_for`)."""
-    return plant.shaft_torque_model_for(offset_torque_nm, amplitude_m, frequency_hz)
-
-
-def _phasors(res: Any, signal: str, n: int = 5) -> np.ndarray:
-    """Phasors ``c_k`` (signal ``Re{c_k e^{i k phi}}``, the controllers' convention) of
-    orders 1..n over the last 5 revolutions."""
-    return np.asarray(res.harmonics(signal, n, last_revolutions=5).cosine_phasor).ravel()
-
-
-def identify_shaft_torque_model(plant: Any, frequency_hz: float = 20.0, mean_nm: float = -2.0,
-                                probe_nm: float = 0.3, seed: int = 0, n: int = 5
-                                ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
-    """``(A, B)`` of ``tau = A z + B T`` identified from two open-loop runs of the plant
-    (what a rig with a shaft-torque transducer would do once): the disturbance alone and
-    the disturbance plus a probe of ``probe_nm`` [N m] at each order (seeded random
-    phases), both about a mean torque ``mean_nm`` [N m] that keeps the shaft loaded;
-    ``A = tau_a / z_a``, ``B = (tau_b - A z_b) / T_b`` per order. The callable returns
-    the values of orders 1..m for any frequency vector of length m (identified at
-    ``frequency_hz``; used as is when the rotor speed changes).
-
-    Why not the linearisation (:func:`shaft_torque_model`): linearised at rest, the piston
-    seal's Coulomb friction (eq 4.28) acts as its zero-velocity slope, a huge viscous
-    damper, so the linear passive force F/X is 8x the simulated one at 20 Hz (without
-    the friction it is 3.5x too small) and the predicted shaft torque is off by about 2x
-    (``compare_controllers`` summary ``shaft_model_check``).
-    """
-    from acsr import Scenario
-    from acsr.loop import run_open_loop
-
-    rng = np.random.default_rng(seed)
-    p = probe_nm * np.exp(1j * rng.uniform(0.0, 2 * math.pi, n))
-    orders = np.arange(1, n + 1)
-    out = []
-    for probe in (np.zeros(n), p):
-        sc = Scenario(frequency_hz=frequency_hz, duration_s=1.0, offset_torque_nm=mean_nm,
-                      seed=seed)
-        k = sc.n_samples(2000.0)
-        t = np.arange(k) / 2000.0
-        phi = sc.phase(t)
-        mid = 0.5 * (phi + sc.phase(t + 1 / 2000.0))  # mid-sample phase of the held value
-        cmd = mean_nm + (probe[:, None] * np.exp(1j * orders[:, None] * mid[None, :])
-                         ).real.sum(axis=0)
-        res = run_open_loop(plant, sc, cmd)
-        out.append((_phasors(res, "F_net", n), _phasors(res, "shaft_torque", n),
-                    _phasors(res, "command", n)))
-    (za, ta, _), (zb, tb, Tb) = out
-    A = ta / za
-    B = (tb - A * zb) / Tb
-
-    def model(frequency_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        m = len(np.atleast_1d(frequency_hz))
-        return A[:m].copy(), B[:m].copy()
-
-    model.identified = {"A": A, "B": B, "frequency_hz": frequency_hz, "mean_nm": mean_nm,
-                        "probe_nm": probe_nm}
-    return model
-
-
-class ShaftModelPlant:
-    """A plant whose ``controller_info_data`` also publishes ``shaft_torque_model``
-    (everything else is the wrapped plant's): ``"identified"`` by
-    :func:`identify_shaft_torque_model` at ``frequency_hz`` or ``"linearised"``
-    (:func:`shaft_torque_model`)."""
-
-    def __init__(self, plant: Any, offset_torque_nm: float = -1.0, kind: str = "linearised",
-                 frequency_hz: float = 20.0) -> None:
-        self._plant = plant
-        self.kind = kind
-        if kind == "identified":
-            self._shaft = identify_shaft_torque_model(plant, frequency_hz)
-        elif kind == "linearised":
-            # describing-function friction for the thesis's 0.18 mm input at frequency_hz
-            self._shaft = shaft_torque_model(plant, offset_torque_nm,
-                                             amplitude_m=Scenario().amplitude_m,
-                                             frequency_hz=frequency_hz)
-        else:
-            raise ValueError(f"ShaftModelPlant.kind = {kind!r}: 'identified' or 'linearised'")
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._plant, name)
-
-    def controller_info_data(self) -> dict[str, Any]:
-        data = dict(self._plant.controller_info_data())
-        data["shaft_torque_model"] = self._shaft
-        return data
-
-    def describe(self) -> dict[str, Any]:
-        return {"name": type(self._plant).__name__, "shaft_torque_model": self.kind}
-
-
-@functools.lru_cache(maxsize=8)
-def default_plant(frequency_hz: float = 20.0, kind: str = "linearised") -> ShaftModelPlant:
-    """The proof-of-concept ResonantEHA (Table 5.2) publishing a shaft-torque model,
-    linearised (default) or identified at ``frequency_hz`` [Hz]; cached per process (the
-    plant keeps no state between runs: ``simulate`` resets it).
-
-    The linearised model takes the Coulomb frictions by their describing functions for
-    the thesis's 0.18 mm at ``frequency_hz``: it predicts the 20 Hz shaft fundamental at
-    1.12 N m against 1.18 N m simulated (``shaft_model_check``), where the linearisation
-    at rest (friction slopes as dampers) gave 0.63 N m. The identified model depends
-    strongly on the operating point where the shaft unloads during the identification
-    runs; at 25 Hz it made the QPAllocator's shaft constraint infeasible."""
-    from plants import ResonantEHA
-
-    return ShaftModelPlant(ResonantEHA.proof_of_concept(), kind=kind, frequency_hz=frequency_hz)
 
 
 # --------------------------------------------------------------------------------------
@@ -239,10 +132,9 @@ def evaluate(name: str, frequency_hz: float, duration_s: float, case: str = "def
     """
     from acsr import Scenario
     from acsr import metrics as M
-    from acsr import study
     from acsr.loop import run_open_loop
 
-    plant = study_plant(frequency_hz, params) if plant is None else plant
+    plant = study.default_plant(frequency_hz, params) if plant is None else plant
     kw = dict(scenario_kwargs or {})
     if case == "noisy":
         kw.setdefault("noise", NOISE_N)
@@ -320,20 +212,6 @@ def _targets(best: dict[str, Any], qp: dict[str, Any] | None) -> dict[str, Any]:
         out["qp_torque_reversals"] = {"target": "== 0", "measured": qp["torque_reversals"],
                                       "met": qp["torque_reversals"] == 0}
     return out
-
-
-def study_plant(frequency_hz: float = 20.0, params: Any = None) -> ShaftModelPlant:
-    """:func:`default_plant`, or the same built on a preset (``--params``, an
-    :class:`acsr.params.EHAParams`); cached per process."""
-    return default_plant(frequency_hz) if params is None else _preset_plant(frequency_hz,
-                                                                              params)
-
-
-@functools.lru_cache(maxsize=8)
-def _preset_plant(frequency_hz: float, params: Any) -> ShaftModelPlant:
-    from plants import ResonantEHA
-
-    return ShaftModelPlant(ResonantEHA(params), frequency_hz=frequency_hz)
 
 
 #: The study's command-line options (``acsr run compare_controllers --help``).
@@ -497,6 +375,12 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     return summary
 
 
+def _phasors(res: Any, signal: str, n: int = 5) -> np.ndarray:
+    """Phasors ``c_k`` (the controllers' convention) of orders 1..n over the last 5
+    revolutions."""
+    return np.asarray(res.harmonics(signal, n, last_revolutions=5).cosine_phasor).ravel()
+
+
 def _shaft_model_check(frequency_hz: float, duration_s: float, seed: int, params: Any = None
                        ) -> dict[str, Any]:
     """Shaft-torque phasors predicted by both models vs simulated, in a QPAllocator run
@@ -504,15 +388,15 @@ def _shaft_model_check(frequency_hz: float, duration_s: float, seed: int, params
     import controllers as C
     from acsr import Scenario, simulate
 
-    plant = study_plant(frequency_hz, params)
+    plant = study.default_plant(frequency_hz, params)
     res = simulate(plant, C.QPAllocator(), Scenario(frequency_hz=frequency_hz,
                                                      duration_s=duration_s, seed=seed))
     z, T, tau = (_phasors(res, s) for s in ("F_net", "command", "shaft_torque"))
     f = frequency_hz * np.arange(1, 6)
     out = {"simulated_abs_nm": np.abs(tau).tolist(),
            "simulated_phase_deg": np.degrees(np.angle(tau)).tolist()}
-    for kind, model in (("linearised", plant._shaft),
-                        ("identified", identify_shaft_torque_model(plant._plant, frequency_hz))):
+    for kind, model in (("linearised", plant.shaft_torque_model),
+                        ("identified", identify_shaft_torque_model(plant.wrapped, frequency_hz))):
         A, B = model(f)
         pred = A * z + B * T
         out[f"{kind}_abs_nm"] = np.abs(pred).tolist()

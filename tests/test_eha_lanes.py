@@ -15,10 +15,9 @@ from numpy.testing import assert_array_equal
 
 from acsr.params import EHAParams
 from acsr.scenarios import Scenario, SpeedRamp
-from plants import ResonantEHA
+from plants import PlantDivergedError, ResonantEHA, simulate_batch
 from plants import _eha_kernel as K
 from plants import _eha_lanes as LANES
-from plants.eha import PlantDivergedError, simulate_batch
 
 FS = 2000.0
 
@@ -134,8 +133,8 @@ def _kernel_inputs(plants, sc):
                   for v in (sc.orders, sc.amplitudes, sc.phases))
     y0 = np.stack([p.reset(sc) for p in plants])
     params = np.stack([p.parameter_vector for p in plants])
-    scale = np.stack([p._scale for p in plants])
-    bound = np.stack([p._bound for p in plants])
+    scale = np.stack([p.error_scale for p in plants])
+    bound = np.stack([p.divergence_bound for p in plants])
     cmds = np.full((len(plants), n), sc.offset_torque_nm)
     return dt, phase0, omega, drive, y0, params, scale, bound, cmds
 
