@@ -334,7 +334,8 @@ def _git_commit() -> str:
     import subprocess
 
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], check=False, capture_output=True, text=True,
+        return subprocess.run(["git", "rev-parse", "HEAD"], check=False, capture_output=True,
+                              text=True,
                               cwd=Path(__file__).resolve().parent, timeout=10
                               ).stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):

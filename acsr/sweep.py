@@ -764,7 +764,8 @@ class SweepResult:
         Runs in the spec, computed by this call, read back from ``runs/``, failed.
     throughput : float
         Plant-seconds simulated per wall-second by this call's map [s/s] (NaN when
-        nothing was computed).
+        nothing was computed); the workers' start-up and first-use loading are in it, a
+        cluster's own start (``summary["execution"]["cluster_setup_s"]``) is not.
     wall_time_s : float
         Wall time of this call's map [s].
     summary : dict
@@ -825,15 +826,19 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
         _write_record(directory, record)
         done[int(record["index"])] = _unjson(record)
 
-    t0 = time.perf_counter()
     backend_info: dict[str, Any] = {"backend": "local processes (joblib)"}
+    setup_s = 0.0
+    wall = 0.0
     if jobs:
         if cluster is None and scheduler is None:
+            t0 = time.perf_counter()
             parallel_map(run_one, jobs, n_jobs=n_jobs, progress=progress,
                          desc=f"sweep {spec.name}", on_result=keep)
+            wall = time.perf_counter() - t0
         else:
             from distributed import Client, LocalCluster
 
+            ts = time.perf_counter()
             lc = None
             if cluster == "local":
                 from acsr.parallel import default_n_jobs
@@ -846,14 +851,16 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
             else:
                 client = Client(scheduler)
                 backend_info = {"backend": "dask scheduler", "address": scheduler}
+            setup_s = time.perf_counter() - ts
             try:
+                t0 = time.perf_counter()
                 parallel_map(run_one, jobs, progress=progress, desc=f"sweep {spec.name}",
                              on_result=keep, backend="dask", client=client)
+                wall = time.perf_counter() - t0
             finally:
                 client.close()
                 if lc is not None:
                     lc.close()
-    wall = time.perf_counter() - t0
     computed = [done[i] for i in todo if i in done]
     plant_s = sum(r["plant_seconds"] for r in computed)
     throughput = plant_s / wall if computed and wall > 0 else math.nan
@@ -862,7 +869,8 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
     summary = summarise(spec, ds)
     summary["execution"] = {**backend_info, "n_jobs": n_jobs, "runs_computed": len(computed),
                             "runs_reused": spec.n_runs - len(todo),
-                            "wall_time_s": wall, "plant_seconds": plant_s,
+                            "cluster_setup_s": setup_s, "wall_time_s": wall,
+                            "plant_seconds": plant_s,
                             "throughput_plant_s_per_s": throughput}
     summary["provenance"] = _provenance(spec, command)
     from acsr._io import atomic_write_text, to_jsonable
@@ -884,7 +892,8 @@ def _provenance(spec: SweepSpec, command: str | None) -> dict[str, Any]:
 
     commit = None
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], check=False, capture_output=True, text=True,
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], check=False, capture_output=True,
+                                text=True,
                                 cwd=Path(__file__).resolve().parent, timeout=10
                                 ).stdout.strip() or None
     except (OSError, subprocess.SubprocessError):

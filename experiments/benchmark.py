@@ -54,6 +54,7 @@ import numpy as np
 
 from acsr.params import EHAParams
 from acsr.scenarios import Scenario
+from experiments._bench_sweep import sweep_section
 from experiments._common import ExperimentConfig, Option, make_main, names, save_text
 from plants import ResonantEHA, simulate_batch
 from plants import _eha_kernel as K
@@ -450,6 +451,7 @@ SECTIONS: list[Section] = [
             ("headline", "tolerance_sweep", "batch", "resolution_bound", "closed_loop")),
     Section("controller_timings", _controller_timings),
 ]
+SECTIONS.append(Section("sweep_throughput", sweep_section))
 
 TARGETS = {"plant_realtime_factor": 150.0, "plant_relative_error": 1e-4,
            "batch_plant_seconds_per_second": 1000.0, "closed_loop_realtime_factor": 20.0}

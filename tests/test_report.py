@@ -107,11 +107,15 @@ def test_html_is_self_contained(results):
 _CHECKER = """<script>
 window.__errors = [];
 window.addEventListener('error', function (e) {
-  window.__errors.push(String(e.message || (e.target && (e.target.src || e.target.href)) || 'error'));
+  var t = e.target;
+  window.__errors.push(String(e.message || (t && (t.src || t.href)) || 'error'));
 }, true);
 ['error', 'warn'].forEach(function (k) {
   var f = console[k];
-  console[k] = function () { window.__errors.push(k + ': ' + Array.prototype.join.call(arguments, ' ')); f.apply(console, arguments); };
+  console[k] = function () {
+    window.__errors.push(k + ': ' + Array.prototype.join.call(arguments, ' '));
+    f.apply(console, arguments);
+  };
 });
 window.addEventListener('load', function () {
   var imgs = Array.prototype.slice.call(document.images);
@@ -130,7 +134,7 @@ window.addEventListener('load', function () {
 def _chromium(args, timeout=180):
     with tempfile.TemporaryDirectory() as profile:
         return subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={profile}", *args],
-                              capture_output=True, text=True, timeout=timeout)
+                              check=False, capture_output=True, text=True, timeout=timeout)
 
 
 def _check_page(page: Path, tmp_path: Path) -> tuple[dict, list[str]]:

@@ -144,7 +144,8 @@ def test_a_killed_sweep_resumes_without_losing_or_repeating_runs(tmp_path):
     n_runs = 10
     assert 3 <= len(before) < n_runs
     assert not (out / "resume.nc").exists()
-    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900,
+                          check=False)
     assert done.returncode == 0, done.stderr[-2000:]
     after = {p.name: p.read_bytes() for p in runs.glob("*.json")}
     # none lost, and no temporary file of a write the kill interrupted is left

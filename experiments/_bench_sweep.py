@@ -1,0 +1,63 @@
+"""Benchmark section: closed-loop sweep throughput (acsr.sweep), local and LocalCluster.
+
+A Monte Carlo sweep of HHC on the proof-of-concept ResonantEHA over the bulk modulus
+(500-900 MPa) at 20 Hz, run twice on two workers: local processes (joblib) and a
+``distributed.LocalCluster`` (two processes, one thread each). Throughput = simulated
+plant-seconds (closed loop; each run also simulates its passive reference, not counted)
+per wall-second of the map; the workers' start-up and first-use loading of the compiled
+kernels are in it, the LocalCluster's own start is reported apart. A warm-up sweep first
+compiles / loads the kernels in this process.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Any
+
+TARGET = 100.0  # plant-seconds per wall-second on 2 cores (issue 14)
+
+
+def _spec(samples: int, duration_s: float, name: str) -> dict[str, Any]:
+    return {"sweep": {"name": name, "seed": 7, "samples": samples},
+            "parameters": {"bulk_modulus": {"distribution": "uniform", "low": "500 MPa",
+                                            "high": "900 MPa"}},
+            "scenario": {"frequency_hz": 20.0, "duration_s": duration_s},
+            "controllers": {"names": ["hhc"]}}
+
+
+def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
+    """Throughput of the same sweep locally and on a LocalCluster [plant-s/s]."""
+    from acsr import sweep
+
+    samples, dur = (4, 0.6) if quick else (16, 2.0)
+    out: dict[str, Any] = {"runs": samples, "run_duration_s": dur, "workers": n_jobs,
+                           "target_plant_s_per_s": TARGET}
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        sweep.run(_spec(1, 0.6, "warmup"), root / "w", n_jobs=1, progress=False,
+                  figures=False)
+        loc = sweep.run(_spec(samples, dur, "local"), root / "l", n_jobs=n_jobs,
+                        progress=False, figures=False)
+        lc = sweep.run(_spec(samples, dur, "local"), root / "c", n_jobs=n_jobs,
+                       cluster="local", progress=False, figures=False)
+    out["local_plant_s_per_s"] = loc.throughput
+    out["local_wall_s"] = loc.wall_time_s
+    out["local_cluster_plant_s_per_s"] = lc.throughput
+    out["local_cluster_wall_s"] = lc.wall_time_s
+    out["local_cluster_setup_s"] = lc.summary["execution"]["cluster_setup_s"]
+    out["equal_results"] = bool(
+        (loc.dataset["fundamental_attenuation_db"] == lc.dataset["fundamental_attenuation_db"]
+         ).all())
+    return out
+
+
+def sweep_section(b: Any) -> None:
+    """``experiments.benchmark`` section ``sweep_throughput``."""
+    r = sweep_throughput(b.quick)
+    b.summary["sweep_throughput"] = r
+    for key, label in (("local_plant_s_per_s", "local processes"),
+                       ("local_cluster_plant_s_per_s", "dask LocalCluster")):
+        v = r[key]
+        b.row(f"closed-loop sweep throughput, {label} ({r['workers']} workers)",
+              f"{v:.1f} plant-s/s", f">= {TARGET:.0f}", "met" if v >= TARGET else "missed")
