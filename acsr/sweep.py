@@ -1122,7 +1122,7 @@ def _figures(spec: SweepSpec, ds: Any, directory: Path) -> dict[str, Path]:
         metric = next(iter(spec.targets))
         sens = sensitivity(spec, ds, metric)
         names = [q.name for q in spec.sampled]
-        fig, ax = plt.subplots(figsize=(6, 0.6 + 0.5 * len(names) * len(spec.controllers)))
+        fig, ax = plt.subplots(figsize=(6, 1.2 + 0.22 * len(names) * len(spec.controllers)))
         order = sorted(names, key=lambda n: -np.nanmax([abs(sens[c][n]) if math.isfinite(
             sens[c][n]) else 0.0 for c in spec.controllers]))
         h = 0.8 / len(spec.controllers)
