@@ -6,7 +6,8 @@ A Monte Carlo sweep of HHC on the proof-of-concept ResonantEHA over the bulk mod
 plant-seconds (closed loop; each run also simulates its passive reference, not counted)
 per wall-second of the map; the workers' start-up and first-use loading of the compiled
 kernels are in it, the LocalCluster's own start is reported apart. A warm-up sweep first
-compiles / loads the kernels in this process.
+compiles / loads the kernels in this process. ``--quick`` times two short runs in this
+process only (no workers, no cluster).
 """
 
 from __future__ import annotations
@@ -30,13 +31,22 @@ def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
     """Throughput of the same sweep locally and on a LocalCluster [plant-s/s]."""
     from acsr import sweep
 
-    samples, dur = (4, 0.6) if quick else (16, 2.0)
+    samples, dur = (2, 0.6) if quick else (16, 2.0)
     out: dict[str, Any] = {"runs": samples, "run_duration_s": dur, "workers": n_jobs,
                            "target_plant_s_per_s": TARGET}
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         sweep.run(_spec(1, 0.6, "warmup"), root / "w", n_jobs=1, progress=False,
                   figures=False)
+        if quick:
+            # --quick (run by the tests): the path only, in this process; the LocalCluster
+            # figure needs worker processes and a cluster start of several seconds
+            loc = sweep.run(_spec(samples, dur, "local"), root / "l", n_jobs=1,
+                            progress=False, figures=False)
+            out.update({"workers": 1, "local_plant_s_per_s": loc.throughput,
+                        "local_wall_s": loc.wall_time_s,
+                        "local_cluster_plant_s_per_s": None})
+            return out
         loc = sweep.run(_spec(samples, dur, "local"), root / "l", n_jobs=n_jobs,
                         progress=False, figures=False)
         lc = sweep.run(_spec(samples, dur, "local"), root / "c", n_jobs=n_jobs,
@@ -59,5 +69,7 @@ def sweep_section(b: Any) -> None:
     for key, label in (("local_plant_s_per_s", "local processes"),
                        ("local_cluster_plant_s_per_s", "dask LocalCluster")):
         v = r[key]
+        if v is None:
+            continue
         b.row(f"closed-loop sweep throughput, {label} ({r['workers']} workers)",
               f"{v:.1f} plant-s/s", f">= {TARGET:.0f}", "met" if v >= TARGET else "missed")
