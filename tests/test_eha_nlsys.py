@@ -66,6 +66,7 @@ def test_interconnected_feedback_matches_the_sampled_loop(plant):
                   inputs=["F_net", "T0"], outputs=["T"], name="feedback")
     loop = ct.interconnect([eha, fb], inplist=["feedback.T0"], inputs=["T0"],
                            outlist=["eha.F_net", "eha.torque"], outputs=["F_net", "torque"],
+                           check_unused=False,
                            connections=[["eha.T", "feedback.T"],
                                         ["feedback.F_net", "eha.F_net"]])
     ref = simulate(plant, _Proportional(k), sc)

@@ -243,3 +243,26 @@ def test_shipped_robustness_spec_parses():
         nom.params.cylinder.friction_force * v["friction"])
     assert p.params.pump.external_leakage == pytest.approx(
         nom.params.pump.external_leakage * v["leakage"])
+
+
+def test_a_params_file_is_the_nominal_plant(tmp_path):
+    """plant.params: an EHAParams preset saved with acsr.params.save_toml (relative to
+    the spec file) replaces the preset's parameters; the parameter axes vary around it."""
+    import dataclasses
+
+    from acsr.params import EHAParams, save_toml
+
+    base = EHAParams.table_5_2()
+    p = dataclasses.replace(base, hydraulics=dataclasses.replace(base.hydraulics,
+                                                                 bulk_modulus=650e6))
+    save_toml(p, tmp_path / "plant.toml")
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[plant]\nparams = "plant.toml"\n[parameters.friction]\n'
+                    'fields = ["cylinder.friction_force"]\nrelative = true\nvalues = [2.0]\n'
+                    '[scenario]\nfrequency_hz = 20.0\n[controllers]\nnames = ["hhc"]\n')
+    s = sweep.load_spec(spec)
+    nominal = sweep._nominal_plant(s)
+    assert nominal.params.hydraulics.bulk_modulus == 650e6
+    true = sweep._true_plant(s, s.run_values(0))
+    assert true.params.cylinder.friction_force == 2.0 * base.cylinder.friction_force
+    assert true.params.hydraulics.bulk_modulus == 650e6
