@@ -7,6 +7,7 @@ FxLMS                     filtered-x LMS on harmonic references
 HHC                       frequency-domain higher-harmonic control
 QPAllocator               HHC update as a constrained convex problem (cvxpy)
 Passive                   offset torque only
+AdaptationLoop            HHC / FxLMS adaptation loop per harmonic as python-control systems
 
 Building blocks, for new controllers and for analysing these ones:
 
@@ -29,6 +30,7 @@ _EXPORTS = {
     "HHC": "hhc",
     "QPAllocator": "qp",
     "Passive": "passive",
+    "AdaptationLoop": "adaptation_loop",
     "ControllerBase": "_base",
     "HarmonicControllerBase": "_harmonic",
     "DivergenceWatchdog": "_harmonic",

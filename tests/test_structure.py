@@ -54,9 +54,6 @@ ALLOWED = {
 PENDING = {
     # kernels branch: the DOP853 tableau without scipy's private module
     ("plants/_eha_kernel.py", "scipy.integrate._ivp"),
-    # study branch: experiments/_common.py should import ``from acsr import pyplot,
-    # to_jsonable`` (public since this branch)
-    ("experiments/_common.py", "acsr._io"),
 }
 
 
