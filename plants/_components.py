@@ -23,6 +23,8 @@ import math
 
 from numba import njit
 
+from plants import _nbcache  # noqa: F401  (before the first @njit: cache keyed on all sources)
+
 #: LLVM fast-math flags of every compiled EHA function: none (strict IEEE). Measured
 #: (experiments.benchmark plant, 2 s): {nsz, arcp, contract, afn, reassoc} ~20 % faster,
 #: but the freshly compiled and the cache-loaded kernels then round differently (results

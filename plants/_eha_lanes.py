@@ -60,28 +60,59 @@ from numba import literally, njit, prange, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from plants._components import (
-    _FAST,
-    accumulator_rate,
-    chamber_pressure_rates,
-    free_play_torque,
-    net_force,
-    piston_friction,
-    pump_coulomb_friction,
-    pump_flows,
-    smooth_floor,
-)
+from plants._components import _FAST, smooth_floor
+from plants._dp5 import Q32_FLOOR, Q128_FLOOR, reject_factor
 from plants._eha_kernel import (
-    A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65,
-    B1, B3, B4, B5, B6, C2, C3, C4, C5, DRIVE_MAX_DEGREE, E1, E3, E4, E5, E6, E7,
-    KINK_MIN_FRACTION, N_ERR, N_PARAM, N_ROWS, N_STATE, N_WIDTH,
-    P_A, P_B, P_BHO, P_CCF, P_CM, P_CP, P_D, P_FC_GRAD, P_FC_NEG, P_FC_POS, P_FMX, P_FP,
-    P_INV_IM, P_INV_IP, P_IM, P_IP, P_K, P_KC, P_KEL, P_KIL_NEG, P_KIL_POS, P_KLC, P_KP,
-    P_KT, P_KT_SHAFT, P_L, P_METHOD, P_NINT, P_PV, P_PW, P_R, P_REFEED, P_RIGID,
-    P_V1, P_V2, P_VHO, P_VOLTAGE, P_VSUP, PI_SAFETY, R_DX, R_DXD,
-    S_H, S_I, S_S1, S_S2, S_SAC, S_THM, S_THP, S_WM, S_WP, S_X,
-    S_XD, Q32_FLOOR, Q128_FLOOR, _drive_table, _drive_taylor, _n_error_states,
-    _edge_crossing, _pi_factor,
+    DRIVE_MAX_DEGREE,
+    KINK_MIN_FRACTION,
+    N_ERR,
+    N_PARAM,
+    N_ROWS,
+    N_STATE,
+    N_WIDTH,
+    P_FC_GRAD,
+    P_FC_NEG,
+    P_FC_POS,
+    P_FP,
+    P_KT,
+    P_METHOD,
+    P_NINT,
+    P_PV,
+    P_PW,
+    P_REFEED,
+    P_RIGID,
+    P_VOLTAGE,
+    R_DX,
+    R_DXD,
+    S_H,
+    S_I,
+    S_S1,
+    S_S2,
+    S_SAC,
+    S_THM,
+    S_THP,
+    S_WM,
+    S_WP,
+    S_X,
+    S_XD,
+    _drive_table,
+    _drive_taylor,
+    _n_error_states,
+    _pi_factor,
+)
+from plants._eha_rhs import eha_kink_core, eha_rates
+from plants._tableau import DP5_C2 as C2
+from plants._tableau import DP5_C3 as C3
+from plants._tableau import DP5_C4 as C4
+from plants._tableau import DP5_C5 as C5
+from plants._tableau import (
+    dp5_error,
+    dp5_solution,
+    dp5_stage2,
+    dp5_stage3,
+    dp5_stage4,
+    dp5_stage5,
+    dp5_stage6,
 )
 
 #: plants per lane block: sixteen doubles, four AVX2 registers a row. Measured on the
@@ -171,22 +202,22 @@ def _stage_value(V, l, j, s):
     h = V[L_H * NL + l]
     y = V[(L_Y + j) * NL + l]
     if s == 2:
-        return y + h * A21 * V[(L_K1 + j) * NL + l]
+        return dp5_stage2(y, h, V[(L_K1 + j) * NL + l])
     elif s == 3:
-        return y + h * (A31 * V[(L_K1 + j) * NL + l] + A32 * V[(L_K2 + j) * NL + l])
+        return dp5_stage3(y, h, V[(L_K1 + j) * NL + l], V[(L_K2 + j) * NL + l])
     elif s == 4:
-        return y + h * (A41 * V[(L_K1 + j) * NL + l] + A42 * V[(L_K2 + j) * NL + l]
-                        + A43 * V[(L_K3 + j) * NL + l])
+        return dp5_stage4(y, h, V[(L_K1 + j) * NL + l], V[(L_K2 + j) * NL + l],
+                          V[(L_K3 + j) * NL + l])
     elif s == 5:
-        return y + h * (A51 * V[(L_K1 + j) * NL + l] + A52 * V[(L_K2 + j) * NL + l]
-                        + A53 * V[(L_K3 + j) * NL + l] + A54 * V[(L_K4 + j) * NL + l])
+        return dp5_stage5(y, h, V[(L_K1 + j) * NL + l], V[(L_K2 + j) * NL + l],
+                          V[(L_K3 + j) * NL + l], V[(L_K4 + j) * NL + l])
     elif s == 6:
-        return y + h * (A61 * V[(L_K1 + j) * NL + l] + A62 * V[(L_K2 + j) * NL + l]
-                        + A63 * V[(L_K3 + j) * NL + l] + A64 * V[(L_K4 + j) * NL + l]
-                        + A65 * V[(L_K5 + j) * NL + l])
-    return y + h * (B1 * V[(L_K1 + j) * NL + l] + B3 * V[(L_K3 + j) * NL + l]
-                    + B4 * V[(L_K4 + j) * NL + l] + B5 * V[(L_K5 + j) * NL + l]
-                    + B6 * V[(L_K6 + j) * NL + l])
+        return dp5_stage6(y, h, V[(L_K1 + j) * NL + l], V[(L_K2 + j) * NL + l],
+                          V[(L_K3 + j) * NL + l], V[(L_K4 + j) * NL + l],
+                          V[(L_K5 + j) * NL + l])
+    return dp5_solution(y, h, V[(L_K1 + j) * NL + l], V[(L_K3 + j) * NL + l],
+                        V[(L_K4 + j) * NL + l], V[(L_K5 + j) * NL + l],
+                        V[(L_K6 + j) * NL + l])
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
@@ -248,82 +279,28 @@ def _rhs_block(V, s, volt, rigid, rtol):
     for l in range(NL):
         x = V[(L_X + rx) * NL + l]
         xd = V[(L_XD + rx) * NL + l]
-        d = V[(L_P + P_D) * NL + l]
         p1 = V[L_PR * NL + l]
         p2 = V[(L_PR + 1) * NL + l]
         pac = V[(L_PR + 2) * NL + l]
-        dp = p1 - p2
-        # -- motor, eq 4.16-4.18 ---------------------------------------------------------
-        kt = V[(L_P + P_KT) * NL + l]
         wm = _lane_state(V, l, S_WM, s)
+        # a rigid shaft reads no angles and no pump speed (except to store the step end)
         thm = _lane_state(V, l, S_THM, s) if (s == 7 or not rigid) else 0.0
         thp = _lane_state(V, l, S_THP, s) if (s == 7 or not rigid) else 0.0
         wp_y = _lane_state(V, l, S_WP, s) if (s == 7 or not rigid) else 0.0
-        if volt:
-            i = _lane_state(V, l, S_I, s)
-            i_ref = V[L_IREF * NL + l]  # command / kt, once per interval (_lane_start)
-            e = (V[(L_P + P_R) * NL + l] * i_ref - V[(L_P + P_KC) * NL + l] * wm
-                 + V[(L_P + P_KP) * NL + l] * (i_ref - i))
-            vs = V[(L_P + P_VSUP) * NL + l]
-            if e > vs:
-                e = vs
-            elif e < -vs:
-                e = -vs
-            V[(rdy + S_I) * NL + l] = ((e + V[(L_P + P_KC) * NL + l] * wm
-                                        - V[(L_P + P_R) * NL + l] * i) / V[(L_P + P_L) * NL + l])
-            p_elec = e * i
-        else:
-            i = V[L_IREF * NL + l]  # command / kt, once per interval (_lane_start)
-            e = V[(L_P + P_R) * NL + l] * i - V[(L_P + P_KC) * NL + l] * wm
-            p_elec = e * i
-        t_motor = -kt * i
-        # -- shaft, pump gears, eq 4.18, 5.5, 5.6 ----------------------------------------
-        t_pump = d * dp
-        cp = V[(L_P + P_CP) * NL + l]
-        if rigid:
-            w = wm
-            t_c = pump_coulomb_friction(w, V[(L_P + P_FC_POS) * NL + l],
-                                        V[(L_P + P_FC_NEG) * NL + l],
-                                        V[(L_P + P_FC_GRAD) * NL + l])
-            inertia = V[(L_P + P_IM) * NL + l] + V[(L_P + P_IP) * NL + l]
-            acc = (t_motor - (V[(L_P + P_CM) * NL + l] + cp) * w - t_c - t_pump) / inertia
-            V[(rdy + S_THM) * NL + l] = w
-            V[(rdy + S_WM) * NL + l] = acc
-            V[(rdy + S_THP) * NL + l] = w
-            V[(rdy + S_WP) * NL + l] = acc
-            wp = w
-            t_sh = t_pump + t_c + cp * w + V[(L_P + P_IP) * NL + l] * acc
-        else:
-            wp = wp_y
-            t_sh = free_play_torque(thm - thp,
-                                    V[(L_P + P_FP) * NL + l], V[(L_P + P_KT_SHAFT) * NL + l])
-            t_c = pump_coulomb_friction(wp, V[(L_P + P_FC_POS) * NL + l],
-                                        V[(L_P + P_FC_NEG) * NL + l],
-                                        V[(L_P + P_FC_GRAD) * NL + l])
-            V[(rdy + S_THM) * NL + l] = wm
-            V[(rdy + S_WM) * NL + l] = ((t_motor - V[(L_P + P_CM) * NL + l] * wm - t_sh)
-                                        * V[(L_P + P_INV_IM) * NL + l])
-            V[(rdy + S_THP) * NL + l] = wp
-            V[(rdy + S_WP) * NL + l] = ((t_sh - t_pump - cp * wp - t_c)
-                                        * V[(L_P + P_INV_IP) * NL + l])
-        # -- pump flows, eq 4.19-4.20; enclosed circuit, eq 4.31-4.32 -----------------------
-        q1, q2, q_el = pump_flows(d, wp, p1, p2, pac, V[(L_P + P_KIL_POS) * NL + l],
-                                  V[(L_P + P_KIL_NEG) * NL + l], V[(L_P + P_KEL) * NL + l])
-        q1f = q1 + 0.0
-        q2f = q2 - 0.0
-        q_acc = q_el - 0.0 - 0.0
-        ds_ac = accumulator_rate(q_acc, V[(L_P + P_BHO) * NL + l], V[(L_P + P_VHO) * NL + l])
-        V[(rdy + S_SAC) * NL + l] = ds_ac
-        # -- chambers, eq 4.25-4.26 --------------------------------------------------------
-        area = V[(L_P + P_A) * NL + l]
-        ds1, ds2 = chamber_pressure_rates(q1f, q2f, x, xd, dp, area, V[(L_P + P_V1) * NL + l],
-                                          V[(L_P + P_V2) * NL + l], V[(L_P + P_B) * NL + l],
-                                          V[(L_P + P_KLC) * NL + l])
+        i_ref = V[L_IREF * NL + l]  # command / kt, once per interval (_lane_start)
+        i = _lane_state(V, l, S_I, s) if volt else i_ref
+        (dthm, dwm, dthp, dwp, ds1, ds2, ds_ac, di, f_net, p_elec, e, t_sh, t_pump, wp, q1f,
+         _, _, _, _) = eha_rates(V, L_P * NL + l, NL, volt, rigid, thm, wm, thp, wp_y, p1,
+                                 p2, pac, i, i_ref, x, xd, 0.0, 0.0)  # enclosed circuit
+        V[(rdy + S_THM) * NL + l] = dthm
+        V[(rdy + S_WM) * NL + l] = dwm
+        V[(rdy + S_THP) * NL + l] = dthp
+        V[(rdy + S_WP) * NL + l] = dwp
         V[(rdy + S_S1) * NL + l] = ds1
         V[(rdy + S_S2) * NL + l] = ds2
-        # -- piston, strut, net force, eq 4.27-4.30 ----------------------------------------
-        f_fc = piston_friction(xd, V[(L_P + P_FMX) * NL + l], V[(L_P + P_CCF) * NL + l])
-        f_net = net_force(x, dp, f_fc, area, V[(L_P + P_K) * NL + l])
+        V[(rdy + S_SAC) * NL + l] = ds_ac
+        if volt:
+            V[(rdy + S_I) * NL + l] = di
         if not keep:
             continue  # nobody reads this evaluation's intermediates
         V[L_T * NL + l] = i
@@ -341,9 +318,9 @@ def _rhs_block(V, s, volt, rigid, rtol):
         h = V[L_H * NL + l]
         acc = 0.0
         for j in range(8 if volt else 7):
-            e = h * (E1 * V[(L_K1 + j) * NL + l] + E3 * V[(L_K3 + j) * NL + l]
-                     + E4 * V[(L_K4 + j) * NL + l] + E5 * V[(L_K5 + j) * NL + l]
-                     + E6 * V[(L_K6 + j) * NL + l] + E7 * V[(L_K7 + j) * NL + l])
+            e = dp5_error(h, V[(L_K1 + j) * NL + l], V[(L_K3 + j) * NL + l],
+                          V[(L_K4 + j) * NL + l], V[(L_K5 + j) * NL + l],
+                          V[(L_K6 + j) * NL + l], V[(L_K7 + j) * NL + l])
             if j == S_THM or j == S_THP:
                 w = rtol * V[(L_SC + j) * NL + l]
             else:
@@ -353,9 +330,6 @@ def _rhs_block(V, s, volt, rigid, rtol):
             r = e / w
             acc += r * r
         V[L_ERR * NL + l] = acc
-
-
-
 
 
 #: the degrees the drive polynomials are evaluated at: each run uses the smallest one at
@@ -461,28 +435,17 @@ def _drive_eval(V, d, stages):
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _lane_kink_fraction(V, l, h, rigid):
-    """:func:`plants._eha_kernel._kink_fraction` for lane ``l``."""
-    th = 2.0
-    fp = V[(L_P + P_FP) * NL + l]
-    if not rigid and fp > 0.0:
-        g0 = V[(L_Y + S_THM) * NL + l] - V[(L_Y + S_THP) * NL + l]
-        g1 = V[(L_YN + S_THM) * NL + l] - V[(L_YN + S_THP) * NL + l]
-        d0 = h * (V[(L_K1 + S_THM) * NL + l] - V[(L_K1 + S_THP) * NL + l])
-        d1 = h * (V[(L_K7 + S_THM) * NL + l] - V[(L_K7 + S_THP) * NL + l])
-        th = _edge_crossing(th, g0, g1, d0, d1, fp)
-        th = _edge_crossing(th, g0, g1, d0, d1, -fp)
-    fc_pos = V[(L_P + P_FC_POS) * NL + l]
-    fc_neg = V[(L_P + P_FC_NEG) * NL + l]
-    if fc_pos > 0.0 or fc_neg > 0.0:
-        c = V[(L_P + P_FC_GRAD) * NL + l]
-        jw = S_WM if rigid else S_WP
-        g0 = c * V[(L_Y + jw) * NL + l]
-        g1 = c * V[(L_YN + jw) * NL + l]
-        d0 = h * c * V[(L_K1 + jw) * NL + l]
-        d1 = h * c * V[(L_K7 + jw) * NL + l]
-        th = _edge_crossing(th, g0, g1, d0, d1, fc_pos)
-        th = _edge_crossing(th, g0, g1, d0, d1, -fc_neg)
-    return th
+    """:func:`plants._eha_rhs.eha_kink_fraction` for lane ``l``."""
+    jw = S_WM if rigid else S_WP
+    return eha_kink_core(
+        h, rigid, V[(L_P + P_FP) * NL + l], V[(L_P + P_FC_POS) * NL + l],
+        V[(L_P + P_FC_NEG) * NL + l], V[(L_P + P_FC_GRAD) * NL + l],
+        V[(L_Y + S_THM) * NL + l] - V[(L_Y + S_THP) * NL + l],
+        V[(L_YN + S_THM) * NL + l] - V[(L_YN + S_THP) * NL + l],
+        V[(L_K1 + S_THM) * NL + l] - V[(L_K1 + S_THP) * NL + l],
+        V[(L_K7 + S_THM) * NL + l] - V[(L_K7 + S_THP) * NL + l],
+        V[(L_Y + jw) * NL + l], V[(L_YN + jw) * NL + l], V[(L_K1 + jw) * NL + l],
+        V[(L_K7 + jw) * NL + l])
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -929,7 +892,7 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
                     V[L_HH * NL + l] = h_try * 0.1
                     continue
                 V[L_STEPS * NL + l] += 1.0
-                V[L_HH * NL + l] = h_try * max(0.2, PI_SAFETY * err ** (-0.2))
+                V[L_HH * NL + l] = h_try * reject_factor(err)
                 if V[L_HH * NL + l] < V[L_HMIN * NL + l]:
                     _lane_stop(V, l, plant[l], 3, kidx[l], y0, status)
         n_bad, n_end = _accept_advance(V, n)

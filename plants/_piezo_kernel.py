@@ -11,7 +11,8 @@ State ``y`` (N_STATE = 9):
 8     cumulative volume out through the outlet valve                             m^3
 ====  =========================================================================  ======
 
-Integrator: Dormand-Prince 5(4) with FSAL and the standard (non-PI) step-size controller, error
+Integrator: the Dormand-Prince 5(4) trial step of :func:`plants._dp5.dp5_trial` (tableau
+:mod:`plants._tableau`) with FSAL and the elementary (non-PI) step-size controller, error
 norm RMS of ``err / (atol + rtol |y|)``, stepping exactly onto every output time.
 """
 
@@ -22,8 +23,17 @@ import math
 import numpy as np
 from numba import njit
 
-from plants.poppet import (I_AREA_MAX, I_AREA_MIN, ideal_valve_flow, poppet_derivatives,
-                           poppet_flow, poppet_flow_seated, poppet_orifice_area)
+from plants._dp5 import R_K1, R_K3, R_K4, R_K5, R_K6, R_K7, R_USER, R_Y, R_YN, dp5_trial
+from plants._tableau import dp5_error
+from plants.poppet import (
+    I_AREA_MAX,
+    I_AREA_MIN,
+    ideal_valve_flow,
+    poppet_derivatives,
+    poppet_flow,
+    poppet_flow_seated,
+    poppet_orifice_area,
+)
 
 N_STATE = 9
 
@@ -51,44 +61,63 @@ def chamber_pressure(w, p):
 
 
 @njit(cache=True)
-def flows(y, p, cin, cout):
-    """(chamber pressure [Pa], inlet flow [m^3/s], outlet flow [m^3/s])."""
-    pc = chamber_pressure(y[0], p)
+def _flows(w, x_in, v_in, q0_in, x_out, v_out, q0_out, p, cin, cout):
+    """:func:`flows` from the state values (stored volume, the valves' lift, velocity and
+    orifice flow)."""
+    pc = chamber_pressure(w, p)
     if p[J_IDEAL] > 0.5:
         q_in = ideal_valve_flow(p[J_P_IN], pc, cin)
         q_out = ideal_valve_flow(pc, p[J_P_OUT], cout)
     elif p[J_SEAT] > 0.5:
-        q_in = poppet_flow(y[2], y[3], cin)      # eq 3.11 literally
-        q_out = poppet_flow(y[5], y[6], cout)
+        q_in = poppet_flow(v_in, q0_in, cin)      # eq 3.11 literally
+        q_out = poppet_flow(v_out, q0_out, cout)
     else:
-        q_in = poppet_flow_seated(y[1], y[2], y[3], cin)    # eq 3.11 off the seat
-        q_out = poppet_flow_seated(y[4], y[5], y[6], cout)
+        q_in = poppet_flow_seated(x_in, v_in, q0_in, cin)    # eq 3.11 off the seat
+        q_out = poppet_flow_seated(x_out, v_out, q0_out, cout)
     return pc, q_in, q_out
+
+
+@njit(cache=True)
+def flows(y, p, cin, cout):
+    """(chamber pressure [Pa], inlet flow [m^3/s], outlet flow [m^3/s])."""
+    return _flows(y[0], y[1], y[2], y[3], y[4], y[5], y[6], p, cin, cout)
+
+
+@njit(cache=True)
+def _rates(t, w, x_in, v_in, q0_in, x_out, v_out, q0_out, p, cin, cout):
+    """dy/dt at time t [s] from the first seven state values (the cumulative volumes do
+    not enter): a tuple of the nine derivatives."""
+    pc, q_in, q_out = _flows(w, x_in, v_in, q0_in, x_out, v_out, q0_out, p, cin, cout)
+    # stack free displacement s = d/2 (1 - cos wt); the stack compliance is in K (eq 3.7)
+    s_dot = p[J_HALF_STROKE] * p[J_OMEGA] * math.sin(p[J_OMEGA] * t)
+    dw = p[J_AREA] * s_dot + q_in - q_out    # continuity, dP = K dV (eq 3.5)
+    if p[J_CLAMP] > 0.5 and w <= 0.0 and dw < 0.0:
+        dw = 0.0                             # pressure held at the floor, volume lost
+    if p[J_IDEAL] > 0.5:
+        dx1 = dv1 = dq1 = dx2 = dv2 = dq2 = 0.0
+    else:
+        dx1, dv1, dq1 = poppet_derivatives(x_in, v_in, q0_in, p[J_P_IN], pc, cin)
+        dx2, dv2, dq2 = poppet_derivatives(x_out, v_out, q0_out, pc, p[J_P_OUT], cout)
+    return dw, dx1, dv1, dq1, dx2, dv2, dq2, q_in, q_out
 
 
 @njit(cache=True)
 def rhs(t, y, p, cin, cout, dy):
     """Fill ``dy`` with dy/dt at time t [s]."""
-    pc, q_in, q_out = flows(y, p, cin, cout)
-    # stack free displacement s = d/2 (1 - cos wt); the stack compliance is in K (eq 3.7)
-    s_dot = p[J_HALF_STROKE] * p[J_OMEGA] * math.sin(p[J_OMEGA] * t)
-    dy[0] = p[J_AREA] * s_dot + q_in - q_out    # continuity, dP = K dV (eq 3.5)
-    if p[J_CLAMP] > 0.5 and y[0] <= 0.0 and dy[0] < 0.0:
-        dy[0] = 0.0                             # pressure held at the floor, volume lost
-    if p[J_IDEAL] > 0.5:
-        for i in range(1, 7):
-            dy[i] = 0.0
-    else:
-        dx, dv, dq = poppet_derivatives(y[1], y[2], y[3], p[J_P_IN], pc, cin)
-        dy[1] = dx
-        dy[2] = dv
-        dy[3] = dq
-        dx, dv, dq = poppet_derivatives(y[4], y[5], y[6], pc, p[J_P_OUT], cout)
-        dy[4] = dx
-        dy[5] = dv
-        dy[6] = dq
-    dy[7] = q_in
-    dy[8] = q_out
+    d = _rates(t, y[0], y[1], y[2], y[3], y[4], y[5], y[6], p, cin, cout)
+    for i in range(N_STATE):
+        dy[i] = d[i]
+
+
+@njit(cache=True, inline="always")
+def _rhs_rows(ctx, W, ry, rdy, s, t):
+    """:func:`rhs` on rows of a :mod:`plants._dp5` work array (its ``rhs`` contract);
+    ``ctx = (p, cin, cout)``."""
+    p, cin, cout = ctx
+    d = _rates(t, W[ry, 0], W[ry, 1], W[ry, 2], W[ry, 3], W[ry, 4], W[ry, 5], W[ry, 6], p,
+               cin, cout)
+    for i in range(N_STATE):
+        W[rdy, i] = d[i]
 
 
 @njit(cache=True)
@@ -112,19 +141,6 @@ def outputs(y, p, cin, cout):
     return pc, q_in, q_out, a_in, a_out, max(-y[0], 0.0)
 
 
-# Dormand-Prince 5(4) tableau
-_C2, _C3, _C4, _C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
-_A21 = 1.0 / 5.0
-_A31, _A32 = 3.0 / 40.0, 9.0 / 40.0
-_A41, _A42, _A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
-_A51, _A52, _A53, _A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
-_A61, _A62, _A63, _A64, _A65 = (9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0,
-                                49.0 / 176.0, -5103.0 / 18656.0)
-_B1, _B3, _B4, _B5, _B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
-_E1, _E3, _E4, _E5, _E6, _E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0,
-                                -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0)
-
-
 @njit(cache=True)
 def integrate(y0, t_out, p, cin, cout, rtol, atol, h_max, max_steps):
     """Integrate from ``t_out[0]`` through every time in ``t_out``.
@@ -136,18 +152,12 @@ def integrate(y0, t_out, p, cin, cout, rtol, atol, h_max, max_steps):
     n = y0.shape[0]
     Y = np.empty((n_out, n))
     Y[0] = y0
-    y = y0.copy()
+    W = np.empty((R_USER, n))  # the stepper's rows (error scales: atol, below)
+    for i in range(n):
+        W[R_Y, i] = y0[i]
+    ctx = (p, cin, cout)
     t = t_out[0]
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    k5 = np.empty(n)
-    k6 = np.empty(n)
-    k7 = np.empty(n)
-    yt = np.empty(n)
-    y5 = np.empty(n)
-    rhs(t, y, p, cin, cout, k1)
+    _rhs_rows(ctx, W, R_Y, R_K1, 1, t)
     h = min(h_max, 1e-7)
     n_acc = 0
     n_rej = 0
@@ -161,34 +171,15 @@ def integrate(y0, t_out, p, cin, cout, rtol, atol, h_max, max_steps):
             if t + h >= t_end:
                 h = t_end - t
                 last = True
-            for i in range(n):
-                yt[i] = y[i] + h * _A21 * k1[i]
-            rhs(t + _C2 * h, yt, p, cin, cout, k2)
-            for i in range(n):
-                yt[i] = y[i] + h * (_A31 * k1[i] + _A32 * k2[i])
-            rhs(t + _C3 * h, yt, p, cin, cout, k3)
-            for i in range(n):
-                yt[i] = y[i] + h * (_A41 * k1[i] + _A42 * k2[i] + _A43 * k3[i])
-            rhs(t + _C4 * h, yt, p, cin, cout, k4)
-            for i in range(n):
-                yt[i] = y[i] + h * (_A51 * k1[i] + _A52 * k2[i] + _A53 * k3[i] + _A54 * k4[i])
-            rhs(t + _C5 * h, yt, p, cin, cout, k5)
-            for i in range(n):
-                yt[i] = y[i] + h * (_A61 * k1[i] + _A62 * k2[i] + _A63 * k3[i] + _A64 * k4[i]
-                                    + _A65 * k5[i])
-            rhs(t + h, yt, p, cin, cout, k6)
-            for i in range(n):
-                y5[i] = y[i] + h * (_B1 * k1[i] + _B3 * k3[i] + _B4 * k4[i] + _B5 * k5[i]
-                                    + _B6 * k6[i])
-            rhs(t + h, y5, p, cin, cout, k7)
+            dp5_trial(_rhs_rows, ctx, W, n, t, h)
             err = 0.0
             finite = True
             for i in range(n):
-                e = h * (_E1 * k1[i] + _E3 * k3[i] + _E4 * k4[i] + _E5 * k5[i] + _E6 * k6[i]
-                         + _E7 * k7[i])
-                sc = atol[i] + rtol * max(abs(y[i]), abs(y5[i]))
+                e = dp5_error(h, W[R_K1, i], W[R_K3, i], W[R_K4, i], W[R_K5, i], W[R_K6, i],
+                              W[R_K7, i])
+                sc = atol[i] + rtol * max(abs(W[R_Y, i]), abs(W[R_YN, i]))
                 err += (e / sc) ** 2
-                if not (math.isfinite(y5[i]) and math.isfinite(k7[i])):
+                if not (math.isfinite(W[R_YN, i]) and math.isfinite(W[R_K7, i])):
                     finite = False
             err = math.sqrt(err / n)
             if not finite:
@@ -196,8 +187,8 @@ def integrate(y0, t_out, p, cin, cout, rtol, atol, h_max, max_steps):
             if err <= 1.0:
                 t = t_end if last else t + h
                 for i in range(n):
-                    y[i] = y5[i]
-                    k1[i] = k7[i]
+                    W[R_Y, i] = W[R_YN, i]
+                    W[R_K1, i] = W[R_K7, i]
                 n_acc += 1
                 fac = 0.9 * err ** -0.2 if err > 1e-10 else 5.0
                 h_new = h * min(5.0, max(0.2, fac))
@@ -212,5 +203,6 @@ def integrate(y0, t_out, p, cin, cout, rtol, atol, h_max, max_steps):
                     if not finite:
                         return Y, NON_FINITE, t, n_acc, n_rej
                     return Y, STEP_TOO_SMALL, t, n_acc, n_rej
-        Y[j] = y
+        for i in range(n):
+            Y[j, i] = W[R_Y, i]
     return Y, OK, t, n_acc, n_rej

@@ -1,0 +1,409 @@
+"""The Dormand-Prince 5(4) stepper of the compiled kernels, on a caller-supplied
+right-hand side: one trial step (:func:`dp5_trial`), the step-size control
+(:func:`pi_factor`, :func:`reject_factor`, :func:`trial_size`) and an adaptive
+integrator over one interval with kink location (:func:`dp5_interval`).
+
+Tableau and stage sums: :mod:`plants._tableau` (Hairer, Norsett & Wanner, *Solving ODEs
+I*, Table II.5.2). Step control: Hairer & Wanner II.4, PI controller (below).
+
+Work array
+----------
+One 2-D float64 array ``W`` (one reference count per compiled call, rows at compile-time
+offsets) with the stepper's rows first and the caller's own rows from :data:`R_USER` on;
+its width is at least the number of states ``n``:
+
+=========  ==================================================================
+R_Y        state at the step start (the interval's state between calls)
+R_YT       stage state (stages 2-6)
+R_YN       state at the step end (the fifth-order solution)
+R_K1..K7   stage derivatives; R_K1 holds f(t, y) at the step start, R_K7 the
+           derivative at the step end (first-same-as-last: copied to R_K1 on accept)
+R_SCALE    absolute error scale of each state (its natural magnitude)
+R_BOUND    divergence bound of each state (|y| beyond it: status 2)
+R_NORM     error-norm kind of each state: 0 not in the norm, 1 weight
+           ``rtol (scale + max(|y0|, |y1|))``, 2 weight ``rtol scale`` (states
+           whose absolute value is irrelevant, e.g. angles)
+=========  ==================================================================
+
+Caller-supplied functions (numba dispatchers, passed as arguments: each distinct one
+compiles its own specialisation of the stepper, and LLVM inlines it)
+    ``rhs(ctx, W, ry, rdy, s, t)``: write the derivative of the state in row ``ry`` at time
+    ``t`` into row ``rdy``. ``s`` names the evaluation: 1 the step start (only when the
+    interval begins without a valid R_K1), 2-6 the stages, 7 the step end. ``ctx`` is
+    anything the caller passes through (a tuple of arrays and scalars).
+    ``begin(ctx, W, t, h, last)``: called before every trial step from ``t`` of size ``h``
+    (``last``: it ends the interval exactly), e.g. to tabulate inputs at the stage times.
+    ``kinks(ctx, W, h)``: the fraction of the trial step (rows R_Y, R_YN, R_K1, R_K7
+    filled) at which it first crosses a kink of the right-hand side, 2.0 if none.
+    :func:`no_begin` and :func:`no_kinks` are the do-nothing versions.
+
+Status codes: 0 ok, 1 non-finite state, 2 state beyond its divergence bound, 3 step size
+underflow, 4 too many steps.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from plants._components import _FAST
+from plants._tableau import (
+    DP5_C2,
+    DP5_C3,
+    DP5_C4,
+    DP5_C5,
+    dp5_error,
+    dp5_solution,
+    dp5_stage2,
+    dp5_stage3,
+    dp5_stage4,
+    dp5_stage5,
+    dp5_stage6,
+)
+
+# ---- rows of the work array ------------------------------------------------------------
+R_Y = 0
+R_YT = 1
+R_YN = 2
+R_K1 = 3
+R_K2, R_K3, R_K4, R_K5, R_K6, R_K7 = 4, 5, 6, 7, 8, 9
+R_SCALE = 10
+R_BOUND = 11
+R_NORM = 12
+R_USER = 13  #: first row free for the caller
+
+# ---- error-norm kinds (row R_NORM) -------------------------------------------------------
+NORM_OFF = 0.0
+NORM_REL = 1.0
+NORM_ABS = 2.0
+
+# ---- counters (dp5_interval's ``counters``, int64) ---------------------------------------
+CNT_STEPS = 0      # attempted steps (accepted + rejected by the error test)
+CNT_REJECTED = 1   # steps rejected by the error test
+CNT_RHS = 2        # right-hand-side evaluations
+CNT_KINK = 3       # attempts abandoned because they crossed a kink (redone to end on it)
+CNT_LIMIT = 4      # CNT_LIMIT + j: steps whose error norm is dominated by state j
+
+#: kink location ignores crossings in the first KINK_MIN_FRACTION of a step (a step that
+#: starts on a kink it has just been placed at)
+KINK_MIN_FRACTION = 1e-6
+
+# PI step-size controller of the 5(4) pair (Hairer & Wanner II.4): h_new = h * safety *
+# err^-alpha * err_old^beta, with alpha = 9/64 (Hairer's 0.7/5 = 0.14) and beta = 5/128
+# (~0.04) so that both powers are products of square roots (pi_factor): correctly rounded,
+# hence the same bits in the scalar and the lane (SIMD) kernel, where a library log/exp
+# per step would keep the loop scalar
+PI_SAFETY = 0.9
+ERR_OLD_FLOOR = 1e-4  # floor of the remembered error
+Q32_FLOOR = math.sqrt(math.sqrt(math.sqrt(math.sqrt(math.sqrt(ERR_OLD_FLOOR)))))  # its 1/32 power
+Q128_FLOOR = math.sqrt(math.sqrt(Q32_FLOOR))  # ... and 1/128 power
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def pi_factor(err, q32_old, q128_old):
+    """Step growth factor after an accepted step with error norm ``err``:
+    ``0.9 err^(-9/64) err_old^(5/128)`` clipped to [0.2, 5] (5 for ``err < 1e-10``), with
+    ``err_old`` the previous accepted step's error floored at :data:`ERR_OLD_FLOOR`.
+    One chain of seven square roots of ``e = max(err, 1e-10)`` gives e^(1/8), e^(1/32),
+    e^(1/64), e^(1/128); the remembered error is carried as its 1/32 and 1/128 powers
+    (``q32_old``, ``q128_old``; start: :data:`Q32_FLOOR`, :data:`Q128_FLOOR`), floored
+    exactly because a correctly rounded square root is monotone. Returns
+    ``(fac, q32, q128)`` for the next step."""
+    e = max(err, 1e-10)
+    s1 = math.sqrt(e)
+    s2 = math.sqrt(s1)
+    r8 = math.sqrt(s2)
+    s4 = math.sqrt(r8)
+    r32 = math.sqrt(s4)
+    r64 = math.sqrt(r32)
+    r128 = math.sqrt(r64)
+    fac = PI_SAFETY * (q32_old * q128_old) / (r8 * r64)
+    fac = min(5.0, max(0.2, fac))
+    if err < 1e-10:
+        fac = 5.0
+    return fac, max(r32, Q32_FLOOR), max(r128, Q128_FLOOR)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def reject_factor(err):
+    """Step reduction after a rejected step with error norm ``err > 1``:
+    ``max(0.2, 0.9 err^(-1/5))`` (the elementary controller; no PI memory)."""
+    return max(0.2, PI_SAFETY * err ** (-0.2))
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def trial_size(t, h, t_end, tol_end):
+    """The next trial step from ``t`` with the carried size ``h`` towards ``t_end``:
+    ``(h_try, last)``; the rest of the interval when the carried step reaches it (within
+    ``tol_end``: ``last`` = True, the step ends exactly on ``t_end``), half of the rest
+    when two carried steps would (two equal steps instead of a full one and a sliver),
+    else ``h``."""
+    if t + h >= t_end - tol_end:
+        return t_end - t, True
+    if t + 2.0 * h >= t_end - tol_end:
+        return 0.5 * (t_end - t), False
+    return h, False
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def hermite_root(g0, g1, d0, d1):
+    """Root in (0, 1) of the cubic Hermite interpolant with values g0, g1 (opposite signs)
+    and scaled slopes d0, d1 (derivative times the step) at the ends: linear guess, then
+    four steps of safeguarded Newton on the cubic."""
+    th = g0 / (g0 - g1)
+    lo = 0.0
+    hi = 1.0
+    for _ in range(4):
+        s = th
+        h00 = (1.0 + 2.0 * s) * (1.0 - s) ** 2
+        h10 = s * (1.0 - s) ** 2
+        h01 = s * s * (3.0 - 2.0 * s)
+        h11 = s * s * (s - 1.0)
+        g = h00 * g0 + h10 * d0 + h01 * g1 + h11 * d1
+        if (g > 0.0) == (g0 > 0.0):
+            lo = s
+        else:
+            hi = s
+        dg = (6.0 * s * s - 6.0 * s) * (g0 - g1) + (3.0 * s * s - 4.0 * s + 1.0) * d0 \
+            + (3.0 * s * s - 2.0 * s) * d1
+        s_new = s - g / dg if dg != 0.0 else 0.5 * (lo + hi)
+        if not (lo < s_new < hi):
+            s_new = 0.5 * (lo + hi)
+        th = s_new
+    return th
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def edge_crossing(th, g0, g1, d0, d1, edge):
+    """``min(th, fraction)`` where a switching function (values g0, g1 and scaled slopes
+    d0, d1 at a step's ends) crosses ``edge`` within the step, else ``th``: the building
+    block of a ``kinks`` function."""
+    a = g0 - edge
+    b = g1 - edge
+    if (a > 0.0) != (b > 0.0):
+        th = min(th, hermite_root(a, b, d0, d1))
+    return th
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def no_begin(ctx, W, t, h, last):
+    """A ``begin`` that does nothing."""
+    return
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def no_kinks(ctx, W, h):
+    """A ``kinks`` that finds none."""
+    return 2.0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def dp5_trial(rhs, ctx, W, n, t, h):
+    """One Dormand-Prince 5(4) trial step of size ``h`` from ``(t, W[R_Y])`` with
+    ``W[R_K1] = f(t, y)`` given: stages 2-6 (state in R_YT, derivatives R_K2..R_K6), the
+    fifth-order solution in R_YN and its derivative (FSAL) in R_K7. States ``0 .. n-1``;
+    the error estimate is :func:`plants._tableau.dp5_error` of the stage rows. Six
+    right-hand-side calls."""
+    for j in range(n):
+        W[R_YT, j] = dp5_stage2(W[R_Y, j], h, W[R_K1, j])
+    rhs(ctx, W, R_YT, R_K2, 2, t + DP5_C2 * h)
+    for j in range(n):
+        W[R_YT, j] = dp5_stage3(W[R_Y, j], h, W[R_K1, j], W[R_K2, j])
+    rhs(ctx, W, R_YT, R_K3, 3, t + DP5_C3 * h)
+    for j in range(n):
+        W[R_YT, j] = dp5_stage4(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j])
+    rhs(ctx, W, R_YT, R_K4, 4, t + DP5_C4 * h)
+    for j in range(n):
+        W[R_YT, j] = dp5_stage5(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j], W[R_K4, j])
+    rhs(ctx, W, R_YT, R_K5, 5, t + DP5_C5 * h)
+    for j in range(n):
+        W[R_YT, j] = dp5_stage6(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j], W[R_K4, j],
+                                W[R_K5, j])
+    rhs(ctx, W, R_YT, R_K6, 6, t + h)
+    for j in range(n):
+        W[R_YN, j] = dp5_solution(W[R_Y, j], h, W[R_K1, j], W[R_K3, j], W[R_K4, j],
+                                  W[R_K5, j], W[R_K6, j])
+    rhs(ctx, W, R_YN, R_K7, 7, t + h)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def n_norm_states(W, n_err):
+    """Number of states among the first ``n_err`` whose R_NORM kind is not
+    :data:`NORM_OFF` (at least 1: the RMS divisor)."""
+    k = 0
+    for j in range(n_err):
+        if W[R_NORM, j] != NORM_OFF:
+            k += 1
+    return max(k, 1)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def check_rows(W, n_check):
+    """Status of the accepted state (row R_Y) over its first ``n_check`` states: 1 if one
+    is not finite, 2 if one is beyond its bound (row R_BOUND), else 0."""
+    for k in range(n_check):
+        v = W[R_Y, k]
+        if not math.isfinite(v):
+            return 1
+        if abs(v) > W[R_BOUND, k]:
+            return 2
+    return 0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def dp5_interval(rhs, begin, kinks, ctx, W, n, n_err, n_check, t0, t_end, h, jh, rtol,
+                 locate, max_steps, k1_valid, counters):
+    """Integrate the state in row R_Y from ``t0`` to ``t_end`` [s] in place.
+
+    Parameters
+    ----------
+    rhs, begin, kinks
+        The caller's functions (module docstring); :func:`no_begin`, :func:`no_kinks`.
+    ctx
+        Passed through to them.
+    W : np.ndarray
+        Work array (module docstring): R_Y the state at ``t0`` (in: the start, out: the
+        state reached), R_SCALE, R_BOUND and R_NORM filled; R_K1 = f(t0, y) when
+        ``k1_valid`` (out: the derivative at the state reached).
+    n : int
+        States integrated (columns ``0 .. n-1``).
+    n_err : int
+        States considered for the error norm (``<= n``; R_NORM selects among them).
+    n_check : int
+        States checked after every accepted step (non-finite, beyond R_BOUND).
+    t0, t_end : float
+        Interval [s].
+    h : float
+        Step size to start with [s] (> 0; the carried size of the previous interval).
+    jh : int
+        Column of row R_Y that receives the step size carried on after every accepted
+        step (-1: none).
+    rtol : float
+        Relative tolerance; the RMS error norm over the selected states, each weighted by
+        ``rtol * scale`` (R_NORM 2) or ``rtol * (scale + max(|y0|, |y1|))`` (R_NORM 1).
+    locate : bool
+        Kink location: a trial step that ``kinks`` finds crossing a kink (at fraction
+        ``KINK_MIN_FRACTION < th < 1``, and no shorter than 1e3 minimum steps) is
+        abandoned and redone to end there, so that no step straddles a kink of the
+        right-hand side; the step size continues from the value before the cut.
+    max_steps : int
+        Trial steps allowed (status 4 beyond).
+    k1_valid : bool
+        R_K1 already holds the derivative at the start (else one ``rhs`` call, s = 1).
+    counters : np.ndarray or None
+        int64, accumulates the CNT_* counts (``CNT_LIMIT + j``: state j dominated the
+        error norm of a step).
+
+    Returns
+    -------
+    (status, steps, t) : the status code, the trial steps counted against ``max_steps``
+    and the time reached [s].
+
+    Step control: the PI controller :func:`pi_factor` after an accepted step (the
+    remembered error restarts at each call), :func:`reject_factor` after a rejected one,
+    ``h / 10`` after a non-finite trial (status 1 if that persists at the minimum step
+    ``1e-14 max(1, |t_end|)``); a step shortened to meet ``t_end`` or a kink keeps the
+    longer of the carried and the proposed size. Trial sizes: :func:`trial_size`.
+    """
+    n_act = n_norm_states(W, n_err)
+    t = t0
+    rhs_calls = 0
+    if not k1_valid:
+        rhs(ctx, W, R_Y, R_K1, 1, t0)
+        rhs_calls += 1
+    steps = 0
+    rejected = 0
+    kink_cuts = 0
+    cut = False
+    cut_pending = False
+    last = False
+    shortened = False
+    h_try = h
+    h_min = 1e-14 * max(1.0, abs(t_end))
+    q32_old = Q32_FLOOR
+    q128_old = Q128_FLOOR
+    tol_end = 1e-15 * max(1.0, abs(t_end))
+    while t < t_end:
+        if steps >= max_steps:
+            return 4, steps, t
+        if cut_pending:  # redo the step to end at the located kink (h_try set below)
+            cut_pending = False
+            last = False
+            shortened = True
+        else:
+            cut = False
+            h_try, last = trial_size(t, h, t_end, tol_end)
+            shortened = h_try < h
+        begin(ctx, W, t, h_try, last)
+        dp5_trial(rhs, ctx, W, n, t, h_try)
+        rhs_calls += 6
+        # kink location: a step that crosses a kink of the rhs is redone to end on it
+        if locate and not cut:
+            th = kinks(ctx, W, h_try)
+            if KINK_MIN_FRACTION < th < 1.0 and th * h_try > 1e3 * h_min:
+                h_try = th * h_try
+                cut = True
+                cut_pending = True
+                steps += 1
+                kink_cuts += 1
+                continue
+        # error estimate (RMS over the selected states)
+        acc = 0.0
+        jmax = 0
+        rmax = 0.0
+        for j in range(n_err):
+            kind = W[R_NORM, j]
+            if kind == NORM_OFF:
+                continue
+            e = dp5_error(h_try, W[R_K1, j], W[R_K3, j], W[R_K4, j], W[R_K5, j], W[R_K6, j],
+                          W[R_K7, j])
+            if kind == NORM_ABS:
+                w = rtol * W[R_SCALE, j]
+            else:
+                w = rtol * (W[R_SCALE, j] + max(abs(W[R_Y, j]), abs(W[R_YN, j])))
+            r = e / w
+            r2 = r * r
+            acc += r2
+            if counters is not None and r2 > rmax:
+                rmax = r2
+                jmax = j
+        err = math.sqrt(acc / n_act)
+        if counters is not None:
+            counters[CNT_STEPS] += 1
+            counters[CNT_LIMIT + jmax] += 1
+        if not math.isfinite(err):
+            # a non-finite trial: shrink hard; report if it persists at the minimum step
+            if h_try <= h_min:
+                for j in range(n):
+                    W[R_Y, j] = W[R_YN, j]
+                return 1, steps, t
+            h = h_try * 0.1
+            continue
+        steps += 1
+        if err <= 1.0:
+            t = t_end if last else t + h_try
+            for j in range(n):
+                W[R_Y, j] = W[R_YN, j]
+                W[R_K1, j] = W[R_K7, j]
+            status = check_rows(W, n_check)
+            if status != 0:
+                return status, steps, t
+            fac, q32_old, q128_old = pi_factor(err, q32_old, q128_old)
+            h_new = h_try * fac
+            if shortened:  # a step shortened to meet the interval end: keep the longer
+                h = max(h, h_new)
+            else:
+                h = h_new
+            if jh >= 0:
+                W[R_Y, jh] = h
+        else:
+            rejected += 1
+            h = h_try * reject_factor(err)
+            if h < h_min:
+                return 3, steps, t
+    if counters is not None:
+        counters[CNT_REJECTED] += rejected
+        counters[CNT_RHS] += rhs_calls
+        counters[CNT_KINK] += kink_cuts
+    return 0, steps, t
