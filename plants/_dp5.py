@@ -1,7 +1,8 @@
 """The Dormand-Prince 5(4) stepper of the compiled kernels, on a caller-supplied
-right-hand side: one trial step (:func:`dp5_trial`), the step-size control
+right-hand side: one trial step (``_trial_template``), the step-size control
 (:func:`pi_factor`, :func:`reject_factor`, :func:`trial_size`) and an adaptive
-integrator over one interval with kink location (:func:`dp5_interval`).
+integrator over one interval with kink location (``_interval_template``), compiled for
+each kernel with its functions bound in by :func:`make_stepper`.
 
 Tableau and stage sums: :mod:`plants._tableau` (Hairer, Norsett & Wanner, *Solving ODEs
 I*, Table II.5.2). Step control: Hairer & Wanner II.4, PI controller (below).
@@ -25,8 +26,8 @@ R_NORM     error-norm kind of each state: 0 not in the norm, 1 weight
            whose absolute value is irrelevant, e.g. angles)
 =========  ==================================================================
 
-Caller-supplied functions (numba dispatchers, passed as arguments: each distinct one
-compiles its own specialisation of the stepper, and LLVM inlines it)
+Caller-supplied functions (numba dispatchers compiled ``inline="always"``, bound into the
+stepper by :func:`make_stepper`)
     ``rhs(ctx, W, ry, rdy, s, t)``: write the derivative of the state in row ``ry`` at time
     ``t`` into row ``rdy``. ``s`` names the evaluation: 1 the step start (only when the
     interval begins without a valid R_K1), 2-6 the stages, 7 the step end. ``ctx`` is
@@ -43,7 +44,10 @@ underflow, 4 too many steps.
 
 from __future__ import annotations
 
+import inspect
 import math
+import sys
+import textwrap
 
 from numba import njit
 
@@ -78,7 +82,7 @@ NORM_OFF = 0.0
 NORM_REL = 1.0
 NORM_ABS = 2.0
 
-# ---- counters (dp5_interval's ``counters``, int64) ---------------------------------------
+# ---- counters (the interval integrator's ``counters``, int64) ---------------------------------------
 CNT_STEPS = 0      # attempted steps (accepted + rejected by the error test)
 CNT_REJECTED = 1   # steps rejected by the error test
 CNT_RHS = 2        # right-hand-side evaluations
@@ -199,35 +203,6 @@ def no_kinks(ctx, W, h):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def dp5_trial(rhs, ctx, W, n, t, h):
-    """One Dormand-Prince 5(4) trial step of size ``h`` from ``(t, W[R_Y])`` with
-    ``W[R_K1] = f(t, y)`` given: stages 2-6 (state in R_YT, derivatives R_K2..R_K6), the
-    fifth-order solution in R_YN and its derivative (FSAL) in R_K7. States ``0 .. n-1``;
-    the error estimate is :func:`plants._tableau.dp5_error` of the stage rows. Six
-    right-hand-side calls."""
-    for j in range(n):
-        W[R_YT, j] = dp5_stage2(W[R_Y, j], h, W[R_K1, j])
-    rhs(ctx, W, R_YT, R_K2, 2, t + DP5_C2 * h)
-    for j in range(n):
-        W[R_YT, j] = dp5_stage3(W[R_Y, j], h, W[R_K1, j], W[R_K2, j])
-    rhs(ctx, W, R_YT, R_K3, 3, t + DP5_C3 * h)
-    for j in range(n):
-        W[R_YT, j] = dp5_stage4(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j])
-    rhs(ctx, W, R_YT, R_K4, 4, t + DP5_C4 * h)
-    for j in range(n):
-        W[R_YT, j] = dp5_stage5(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j], W[R_K4, j])
-    rhs(ctx, W, R_YT, R_K5, 5, t + DP5_C5 * h)
-    for j in range(n):
-        W[R_YT, j] = dp5_stage6(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j], W[R_K4, j],
-                                W[R_K5, j])
-    rhs(ctx, W, R_YT, R_K6, 6, t + h)
-    for j in range(n):
-        W[R_YN, j] = dp5_solution(W[R_Y, j], h, W[R_K1, j], W[R_K3, j], W[R_K4, j],
-                                  W[R_K5, j], W[R_K6, j])
-    rhs(ctx, W, R_YN, R_K7, 7, t + h)
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def n_norm_states(W, n_err):
     """Number of states among the first ``n_err`` whose R_NORM kind is not
     :data:`NORM_OFF` (at least 1: the RMS divisor)."""
@@ -251,17 +226,42 @@ def check_rows(W, n_check):
     return 0
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def dp5_interval(rhs, begin, kinks, ctx, W, n, n_err, n_check, t0, t_end, h, jh, rtol,
-                 locate, max_steps, k1_valid, counters):
+def _trial_template(ctx, W, n, t, h):
+    """One Dormand-Prince 5(4) trial step of size ``h`` from ``(t, W[R_Y])`` with
+    ``W[R_K1] = f(t, y)`` given: stages 2-6 (state in R_YT, derivatives R_K2..R_K6), the
+    fifth-order solution in R_YN and its derivative (FSAL) in R_K7. States ``0 .. n-1``;
+    the error estimate is :func:`plants._tableau.dp5_error` of the stage rows. Six
+    right-hand-side calls (``rhs``: the bound right-hand side, :func:`make_stepper`)."""
+    for j in range(n):
+        W[R_YT, j] = dp5_stage2(W[R_Y, j], h, W[R_K1, j])
+    rhs(ctx, W, R_YT, R_K2, 2, t + DP5_C2 * h)  # noqa: F821  (bound by make_stepper)
+    for j in range(n):
+        W[R_YT, j] = dp5_stage3(W[R_Y, j], h, W[R_K1, j], W[R_K2, j])
+    rhs(ctx, W, R_YT, R_K3, 3, t + DP5_C3 * h)  # noqa: F821  (bound by make_stepper)
+    for j in range(n):
+        W[R_YT, j] = dp5_stage4(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j])
+    rhs(ctx, W, R_YT, R_K4, 4, t + DP5_C4 * h)  # noqa: F821  (bound by make_stepper)
+    for j in range(n):
+        W[R_YT, j] = dp5_stage5(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j], W[R_K4, j])
+    rhs(ctx, W, R_YT, R_K5, 5, t + DP5_C5 * h)  # noqa: F821  (bound by make_stepper)
+    for j in range(n):
+        W[R_YT, j] = dp5_stage6(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j], W[R_K4, j],
+                                W[R_K5, j])
+    rhs(ctx, W, R_YT, R_K6, 6, t + h)  # noqa: F821  (bound by make_stepper)
+    for j in range(n):
+        W[R_YN, j] = dp5_solution(W[R_Y, j], h, W[R_K1, j], W[R_K3, j], W[R_K4, j],
+                                  W[R_K5, j], W[R_K6, j])
+    rhs(ctx, W, R_YN, R_K7, 7, t + h)  # noqa: F821  (bound by make_stepper)
+
+
+def _interval_template(ctx, W, n, n_err, n_check, t0, t_end, h, jh, rtol, locate, max_steps,
+                       k1_valid, counters):
     """Integrate the state in row R_Y from ``t0`` to ``t_end`` [s] in place.
 
     Parameters
     ----------
-    rhs, begin, kinks
-        The caller's functions (module docstring); :func:`no_begin`, :func:`no_kinks`.
     ctx
-        Passed through to them.
+        Passed through to the bound ``rhs``, ``begin``, ``kinks`` (:func:`make_stepper`).
     W : np.ndarray
         Work array (module docstring): R_Y the state at ``t0`` (in: the start, out: the
         state reached), R_SCALE, R_BOUND and R_NORM filled; R_K1 = f(t0, y) when
@@ -310,7 +310,7 @@ def dp5_interval(rhs, begin, kinks, ctx, W, n, n_err, n_check, t0, t_end, h, jh,
     t = t0
     rhs_calls = 0
     if not k1_valid:
-        rhs(ctx, W, R_Y, R_K1, 1, t0)
+        rhs(ctx, W, R_Y, R_K1, 1, t0)  # noqa: F821  (bound by make_stepper)
         rhs_calls += 1
     steps = 0
     rejected = 0
@@ -335,12 +335,12 @@ def dp5_interval(rhs, begin, kinks, ctx, W, n, n_err, n_check, t0, t_end, h, jh,
             cut = False
             h_try, last = trial_size(t, h, t_end, tol_end)
             shortened = h_try < h
-        begin(ctx, W, t, h_try, last)
-        dp5_trial(rhs, ctx, W, n, t, h_try)
+        begin(ctx, W, t, h_try, last)  # noqa: F821
+        dp5_trial(ctx, W, n, t, h_try)  # noqa: F821
         rhs_calls += 6
         # kink location: a step that crosses a kink of the rhs is redone to end on it
         if locate and not cut:
-            th = kinks(ctx, W, h_try)
+            th = kinks(ctx, W, h_try)  # noqa: F821
             if KINK_MIN_FRACTION < th < 1.0 and th * h_try > 1e3 * h_min:
                 h_try = th * h_try
                 cut = True
@@ -407,3 +407,54 @@ def dp5_interval(rhs, begin, kinks, ctx, W, n, n_err, n_check, t0, t_end, h, jh,
         counters[CNT_RHS] += rhs_calls
         counters[CNT_KINK] += kink_cuts
     return 0, steps, t
+
+
+_TEMPLATES = (_trial_template, _interval_template)
+
+
+def make_stepper(module: str, rhs, begin=no_begin, kinks=no_kinks, name: str = "dp5"):
+    """Compile this module's Dormand-Prince 5(4) trial step and interval integrator with
+    the right-hand side ``rhs`` and the hooks ``begin``, ``kinks`` bound in.
+
+    Parameters
+    ----------
+    module : str
+        ``__name__`` of the calling module (its file keys the numba cache; call this at
+        its module level, after defining the three functions).
+    rhs, begin, kinks : numba dispatchers
+        ``rhs(ctx, W, ry, rdy, s, t)``, ``begin(ctx, W, t, h, last)``, ``kinks(ctx, W,
+        h)`` (module docstring), compiled ``inline="always"``.
+    name : str
+        Prefix of the compiled functions' names, unique within ``module``.
+
+    Returns
+    -------
+    (trial, interval)
+        ``trial(ctx, W, n, t, h)``: one trial step (``_trial_template``: stages 2-6, the
+        solution in R_YN, its derivative in R_K7); ``interval(ctx, W, n, n_err, n_check,
+        t0, t_end, h, jh, rtol, locate, max_steps, k1_valid, counters)``: the adaptive
+        integrator (``_interval_template``), returning ``(status, steps, t)``.
+
+    Why bound, not passed: a compiled function that passes a dispatcher on as an
+    argument makes its caller embed the dispatcher's Python address, and numba refuses
+    to cache anything that links such code. The templates are compiled from their one
+    source (this module) into ``module``'s namespace with the three names as globals, so
+    that the calls are ordinary static calls (inlined like any other) and cached with the
+    calling module (keyed on its sources, which include this module's:
+    :mod:`plants._nbcache`).
+    """
+    mod = sys.modules[module]
+    src = "\n\n".join(textwrap.dedent(inspect.getsource(f)) for f in _TEMPLATES)
+    trial_name, interval_name = f"{name}_trial", f"{name}_interval"
+    src = (src.replace("def _trial_template(", f"def {trial_name}(")
+           .replace("def _interval_template(", f"def {interval_name}(")
+           .replace("dp5_trial(ctx, W, n, t, h_try)", f"{trial_name}(ctx, W, n, t, h_try)"))
+    ns = dict(globals())
+    ns.update(rhs=rhs, begin=begin, kinks=kinks, __name__=module)
+    exec(compile(src, mod.__file__, "exec"), ns)  # noqa: S102  (this module's own source)
+    trial = njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")(
+        ns[trial_name])
+    ns[trial_name] = trial
+    interval = njit(cache=True, error_model="numpy", fastmath=_FAST)(ns[interval_name])
+    ns[interval_name] = interval
+    return trial, interval

@@ -6,9 +6,10 @@ Composition (one definition of each piece)
   (re-exported here);
 * right-hand side: :func:`plants._eha_rhs.eha_rhs_rows` with the EHA at column 0 (plus the
   energy bookkeeping, :func:`_energy_rates`, which only this kernel integrates);
-* Dormand-Prince 5(4) stepper: :func:`plants._dp5.dp5_interval` (FSAL, RMS error norm per
-  state scale, PI step control, kink location) with this module's ``begin`` (the drive at
-  the stage times), ``rhs`` and ``kinks`` (:func:`plants._eha_rhs.eha_kink_fraction`);
+* Dormand-Prince 5(4) stepper: :func:`plants._dp5.make_stepper`'s interval (FSAL, RMS error
+  norm per state scale, PI step control, kink location) bound to this module's ``begin``
+  (the drive at the stage times), ``rhs`` and ``kinks``
+  (:func:`plants._eha_rhs.eha_kink_fraction`);
 * tableaux: :mod:`plants._tableau` (Dormand-Prince 5(4), and 8(5,3) for
   :func:`integrate_interval_853`).
 
@@ -54,7 +55,7 @@ from plants._dp5 import (
     R_Y,
     R_YN,
     R_YT,
-    dp5_interval,
+    make_stepper,
     pi_factor,
 )
 from plants._eha_layout import *  # P_*, S_*, N_*, OUTPUT_NAMES: re-exported
@@ -517,7 +518,8 @@ def _drive_poly_stages(W, deg, u2, u3, u4, u5, u6):
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _begin(ctx, W, t, h_try, last):
-    """``begin`` of :func:`plants._dp5.dp5_interval`: the drive x [m], x_dot [m/s] at the
+    """``begin`` of the stepper (:func:`plants._dp5.make_stepper`): the drive x [m], x_dot [m/s] at
+    the
     stage times 2..6 of the trial step ``[t, t + h_try]`` into row :data:`R_DRV` (stage
     ``s`` at columns ``2 (s - 2)``, ``2 (s - 2) + 1``; the step end, stage 7, shares stage
     6's). With the interval's Taylor polynomials (``deg >= 0``) the five values come from
@@ -559,7 +561,8 @@ def _begin(ctx, W, t, h_try, last):
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _stage_rhs(ctx, W, ry, rdy, s, t):
-    """``rhs`` of :func:`plants._dp5.dp5_interval`: :func:`_rhs_rows` with the drive of
+    """``rhs`` of the stepper (:func:`plants._dp5.make_stepper`): :func:`_rhs_rows` with the
+    drive of
     evaluation ``s`` (1: the interval start, from the polynomial at ``-dt/2`` or the
     start phase; 2..7: row :data:`R_DRV`, filled by :func:`_begin`)."""
     (p, command, dc, use_int, deg, t0, dt, phase0, omega, s0, c0) = ctx
@@ -577,10 +580,15 @@ def _stage_rhs(ctx, W, ry, rdy, s, t):
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _kinks(ctx, W, h):
-    """``kinks`` of :func:`plants._dp5.dp5_interval`: the free-play edges of eq 5.5 and
+    """``kinks`` of the stepper (:func:`plants._dp5.make_stepper`): the free-play edges of eq
+    5.5 and
     the ends of the pump-friction crossover band
     (:func:`plants._eha_rhs.eha_kink_fraction`)."""
     return eha_kink_fraction(W, 0, ctx[0], 0, h)
+
+
+#: the Dormand-Prince 5(4) stepper with this kernel's drive, right-hand side and kinks
+_eha_trial, _eha_interval = make_stepper(__name__, _stage_rhs, _begin, _kinks, name="_eha_dp5")
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -605,7 +613,7 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
 
     Kink location (``P_METHOD`` 0): a trial step whose end lies across a free-play edge or
     an end of the pump-friction crossover band is abandoned and redone to end at the
-    crossing (:func:`plants._dp5.dp5_interval`), so that no step straddles a kink of the
+    crossing (:func:`plants._dp5.make_stepper`), so that no step straddles a kink of the
     rhs; the step size then continues from the value before the cut. Same rhs, only the
     step placement changes.
     """
@@ -669,7 +677,7 @@ def _interval_rows(W, use_int, dc, y, t0, dt, command, phase0, omega, rtol, max_
 def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k1_valid,
               counters):
     """The Dormand-Prince 5(4) interval of :func:`integrate_interval` on the work array:
-    :func:`plants._dp5.dp5_interval` with :func:`_begin`, :func:`_stage_rhs` and
+    the stepper (:func:`plants._dp5.make_stepper`) with :func:`_begin`, :func:`_stage_rhs` and
     :func:`_kinks`."""
     p = W[R_P]
     n = int(p[P_NINT])
@@ -684,8 +692,8 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
         s0 = math.sin(phase0)
         c0 = math.cos(phase0)
     ctx = (p, command, dc, use_int, deg, t0, dt, phase0, omega, s0, c0)
-    return dp5_interval(_stage_rhs, _begin, _kinks, ctx, W, n, n_err, N_ERR, t0, t0 + dt, h,
-                        S_H, rtol, p[P_METHOD] < 0.5, max_steps, k1_valid, counters)
+    return _eha_interval(ctx, W, n, n_err, N_ERR, t0, t0 + dt, h, S_H, rtol, p[P_METHOD] < 0.5,
+                         max_steps, k1_valid, counters)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)

@@ -52,7 +52,7 @@ def _module_file(name: str) -> str | None:
     return None
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _imports(path: str, mtime_ns: int, size: int) -> tuple[str, ...]:
     """Files of the registered packages that ``path`` imports (directly)."""
     with open(path, "rb") as f:
@@ -87,7 +87,7 @@ def dependencies(path: str) -> tuple[str, ...]:
     return tuple(sorted(seen))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _file_hash(path: str, mtime_ns: int, size: int) -> bytes:
     with open(path, "rb") as f:
         return hashlib.sha256(f.read()).digest()

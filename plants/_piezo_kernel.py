@@ -11,7 +11,7 @@ State ``y`` (N_STATE = 9):
 8     cumulative volume out through the outlet valve                             m^3
 ====  =========================================================================  ======
 
-Integrator: the Dormand-Prince 5(4) trial step of :func:`plants._dp5.dp5_trial` (tableau
+Integrator: the Dormand-Prince 5(4) trial step of :func:`plants._dp5.make_stepper` (tableau
 :mod:`plants._tableau`) with FSAL and the elementary (non-PI) step-size controller, error
 norm RMS of ``err / (atol + rtol |y|)``, stepping exactly onto every output time.
 """
@@ -23,7 +23,18 @@ import math
 import numpy as np
 from numba import njit
 
-from plants._dp5 import R_K1, R_K3, R_K4, R_K5, R_K6, R_K7, R_USER, R_Y, R_YN, dp5_trial
+from plants._dp5 import (
+    R_K1,
+    R_K3,
+    R_K4,
+    R_K5,
+    R_K6,
+    R_K7,
+    R_USER,
+    R_Y,
+    R_YN,
+    make_stepper,
+)
 from plants._tableau import dp5_error
 from plants.poppet import (
     I_AREA_MAX,
@@ -120,6 +131,11 @@ def _rhs_rows(ctx, W, ry, rdy, s, t):
         W[rdy, i] = d[i]
 
 
+#: the Dormand-Prince 5(4) trial step with the pump's right-hand side (its own step control
+#: below)
+_piezo_trial, _ = make_stepper(__name__, _rhs_rows, name="_piezo_dp5")
+
+
 @njit(cache=True)
 def rhs_vector(t, y, p, cin, cout):
     """dy/dt as a new array (for scipy's solve_ivp reference)."""
@@ -171,7 +187,7 @@ def integrate(y0, t_out, p, cin, cout, rtol, atol, h_max, max_steps):
             if t + h >= t_end:
                 h = t_end - t
                 last = True
-            dp5_trial(_rhs_rows, ctx, W, n, t, h)
+            _piezo_trial(ctx, W, n, t, h)
             err = 0.0
             finite = True
             for i in range(n):

@@ -68,7 +68,7 @@ def test_dop853_order_conditions():
 def test_stage_functions_are_the_tableau_combinations():
     """dp5_stage*/dp5_solution/dp5_error equal the tableau rows applied to the stages
     (to rounding: they are the kernels' exact operation order)."""
-    a, b, c, e = _dp5()
+    a, b, _, e = _dp5()
     rng = np.random.default_rng(1)
     y, h = 0.7, 1e-3
     k = rng.standard_normal(7)
