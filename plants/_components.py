@@ -25,14 +25,13 @@ from numba import njit
 
 from plants import _nbcache  # noqa: F401  (before the first @njit: cache keyed on all sources)
 
-#: LLVM fast-math flags of every compiled EHA function: none (strict IEEE). Measured
-#: (experiments.benchmark plant, 2 s): {nsz, arcp, contract, afn, reassoc} ~20 % faster,
-#: but the freshly compiled and the cache-loaded kernels then round differently (results
-#: would depend on the cache); {nsz, arcp, contract} ~15 % faster, but fused multiply-adds
-#: depend on the inlining context, so ``advance`` no longer reproduces ``advance_many`` bit
-#: for bit; {nsz, arcp} within the noise (<= 5 %). nnan/ninf are never allowed (non-finite
-#: states must stay detectable). Changing this requires changing plants/_eha_kernel.py
-#: too (numba's cache keys on each function's own source file, not on this constant).
+#: LLVM fast-math flags of every compiled EHA function: none (strict IEEE). Fast-math
+#: would make results depend on the compilation: with reassociation the freshly compiled
+#: and the cache-loaded kernels round differently, and with contraction (fused
+#: multiply-adds, chosen per inlining context) ``advance`` no longer reproduces
+#: ``advance_many`` bit for bit, nor the lane kernel the scalar one. nnan/ninf are never
+#: allowed (non-finite states must stay detectable). The numba cache is keyed on this
+#: module's source too (:mod:`plants._nbcache`).
 _FAST = False
 
 __all__ = [

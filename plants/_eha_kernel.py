@@ -815,9 +815,9 @@ def advance_many_counted(y, t0, dt, commands, phase0, omega, orders, amplitudes,
 
     The step size always continues across samples. With ``fsal`` the derivative at a
     sample end is reused at the next sample's start when the command is unchanged and the
-    drive continues (same rate, phase continuous); measured saving 1 of ~37 rhs calls per
-    sample (~3 %), but the result then differs from :meth:`advance` from the state alone
-    in the last bits, so it is off by default. ``counters`` as in :func:`integrate_interval`.
+    drive continues (same rate, phase continuous), saving one rhs call per sample, but the
+    result then differs from :meth:`advance` from the state alone in the last bits, so it
+    is off by default. ``counters`` as in :func:`integrate_interval`.
     Returns (status, failing sample index or n, time reached [s], total steps).
     """
     out = np.empty(N_OUT)

@@ -1,54 +1,52 @@
-"""Lane-parallel (SIMD) twin of :mod:`plants._eha_kernel`'s Dormand-Prince 5(4) integrator
+"""Lane-parallel (SIMD) form of :mod:`plants._eha_kernel`'s Dormand-Prince 5(4) integrator
 for batches of enclosed-circuit plants: :data:`NL` plants advance together, each with its
 own step size, time and sample interval, and every arithmetic loop over the lanes is one
 that LLVM vectorises.
 
-Why a twin
-----------
-One plant's integration is a chain of dependent stages: at ~44 ns per right-hand side in
-situ the single-plant speed is bounded near 150-220x real time (``experiments.benchmark``'s
-resolution bound), and a batch on two cores near twice that. Independent plants fill the
-vector registers instead: the right-hand side costs ~2 ns per plant when its lanes sit
-in one flat array at compile-time offsets (measured; the same code on a 2-D array with
-run-time strides does not vectorise: "too many memory checks needed").
+Why a lane form
+---------------
+One plant's integration is a chain of dependent stages, so a single plant cannot fill the
+vector registers; independent plants can, when each quantity's lanes sit side by side in
+one flat array at compile-time offsets (the same code on a 2-D array with run-time strides
+does not vectorise: "too many memory checks needed").
 
-Same numbers, bit for bit
--------------------------
-Each lane performs exactly the scalar kernel's operations in the same order (strict IEEE,
-no fast-math): the same physics components (:mod:`plants._components`), the same stage
-sums, error norm, kink location, PI control and drive polynomials (zero-padded to a common
-degree, which changes no bit of a Horner sum). ``tests/test_eha_lanes.py`` asserts that a
-lane batch equals :func:`plants._eha_kernel.advance_many_kernel` run per plant, bit for bit,
-in torque and voltage mode, split and rigid shaft, kinks located and straddled, on a
-speed ramp and through the cavitation floor.
-The right-hand side :func:`_rhs_block` mirrors :func:`plants._eha_kernel._rhs_rows` line by
-line for the enclosed circuit; a change to one must be made to the other (the bit-equality
-test fails otherwise).
+One definition, the same numbers bit for bit
+--------------------------------------------
+The physics is :func:`plants._eha_rhs.eha_rates` (called per lane with the parameters read
+at stride :data:`NL`), the stage sums and the error combination are
+:mod:`plants._tableau`'s, the step control :mod:`plants._dp5`'s (``pi_factor``,
+``reject_factor``, the trial-size rule written as selects over the lanes) and the kink
+location :func:`plants._eha_rhs.eha_kink_core`. Each lane therefore performs exactly the
+scalar kernel's operations in the same order (strict IEEE, no fast-math; drive polynomials
+zero-padded to a common degree, which changes no bit of a Horner sum).
+``tests/test_eha_lanes.py`` asserts that a lane batch equals
+:func:`plants._eha_kernel.advance_many_kernel` run per plant, bit for bit, in torque and
+voltage mode, split and rigid shaft, kinks located and straddled, on a speed ramp and
+through the cavitation floor. What is lane-specific is only the arrangement: the
+pressures' cavitation floor in a pass of its own (its exp/log1p branch is rare), the stage
+states summed inside the right-hand side's loops, the error norm's sum of squares at the
+step-end evaluation, and the rare per-lane branches (kink roots, rejections, failures,
+interval ends) outside the vector loops.
 
 Scope: enclosed circuit, Dormand-Prince 5(4) with or without kink location, torque or
 voltage mode, split or rigid shaft, drives slow enough for the per-interval Taylor
 polynomial (``_drive_degree >= 0``), no energy bookkeeping; everything else (refeeding
 circuit, DOP853, energy accumulators, very fast drives) runs on the scalar kernel
 (:func:`lanes_supported` says which). The loop is compiled for the two state counts the
-scope has (7: torque mode, 8: voltage mode), ~100 s each on first use here (16 lanes,
-seven right-hand-side specialisations), then cached.
+scope has (7: torque mode, 8: voltage mode; seven right-hand-side specialisations each,
+a long first compilation), then cached (keyed on every source it compiles in:
+:mod:`plants._nbcache`).
 
 Scheduling: the blocks' lanes share one pool of the batch's plants in segments of
 :data:`SEGMENT_SAMPLES` samples, a free lane claiming (atomically) the ready plant with the
-most remaining work by its own record so far (:func:`_pick`). Plants differ in cost by up
-to ~1.6x, and whole plants dealt round-robin left a block's last lanes running its
-slowest plants alone (measured on the benchmark batch: +5 % on two threads with 8 lanes,
-same bits); one pool for all blocks also lets a block on a slower core take fewer plants.
+most remaining work by its own record so far (:func:`_pick`). Plants differ in cost, and
+whole plants dealt round-robin left a block's last lanes running its slowest plants alone;
+one pool for all blocks also lets a block on a slower core take fewer plants.
 
 Layout: ``V[row * NL + lane]``, rows ``L_*`` below. The per-lane helpers (``_lane_*``,
 ``_check_lane``) are inlined into the loop (``inline="always"``: a compiled call that
-passes ``V`` costs a call and an atomic reference count; inlined, the batch ran ~12 %
-faster, same bits); the vectorised block functions stay calls (inlined, they gained
-nothing measurable).
-
-numba's on-disk cache keys each function on its own source file: after changing a function
-of :mod:`plants._components` or :mod:`plants._eha_kernel` that this module calls, delete
-``plants/__pycache__/*.nb*`` (the bit-equality tests fail on a stale cache).
+passes ``V`` costs a call and an atomic reference count); the vectorised block functions
+stay calls.
 """
 
 from __future__ import annotations
@@ -115,17 +113,14 @@ from plants._tableau import (
     dp5_stage6,
 )
 
-#: plants per lane block: sixteen doubles, four AVX2 registers a row. Measured on the
-#: benchmark batch in interleaved A/B runs: 16 lanes +9-16 % over 8 (each latency-bound
+#: plants per lane block: sixteen doubles, four AVX2 registers a row (each latency-bound
 #: chain -- the PI controller's square roots, the drive's Horner sums -- serves twice the
-#: plants), 32 lanes 6 % slower than 16
+#: plants of 8 lanes; 32 lanes were slower than 16: docs/performance.md)
 NL = 16
 #: a plant yields its lane at every SEGMENT_SAMPLES-th sample, and the lane goes to the
-#: ready plant with the most remaining work (:func:`_pick`). Plants run at different costs
-#: (32-53 thousand trials for 2 s of the benchmark's batch), so whole plants dealt in
-#: queue order left a block's last lanes running alone: a simulation of the benchmark
-#: batch's measured trial counts on two blocks gives a lane efficiency of 0.93 (8 lanes) or
-#: 0.88 (16) that way, 0.98 with 250-sample segments (0.125 s at 2 kHz; 100 the same)
+#: ready plant with the most remaining work (:func:`_pick`). Plants run at different costs,
+#: so whole plants dealt in queue order left a block's last lanes running alone; segments
+#: of this length keep the lanes busy to the end (docs/performance.md)
 SEGMENT_SAMPLES = 250
 N_DRIVE = DRIVE_MAX_DEGREE + 1
 
@@ -235,12 +230,11 @@ def _lane_state(V, l, j, s):
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _rhs_block(V, s, volt, rigid, rtol):
-    """:func:`plants._eha_kernel._rhs_rows` for the enclosed circuit on all lanes, at the
+    """:func:`plants._eha_rhs.eha_rates` for the enclosed circuit on all lanes, at the
     step start (``s`` = 0, rows L_Y) or at stage ``s`` = 2..7, whose state is summed in
     place from the stage derivatives (:func:`_stage_value`; the step end, s = 7, is also
-    stored in rows L_YN). Summing the stage state in the right-hand side's own loops
-    instead of in a pass that stores it for them to reload: +3.6 % best, +4.5 % median in
-    interleaved A/B runs, same bits. The stage's derivative goes to rows L_K0 (s = 0, an
+    stored in rows L_YN; summed in the right-hand side's own loops instead of in a pass
+    that stores it for them to reload: faster, same bits). The stage's derivative goes to rows L_K0 (s = 0, an
     interval start) or L_K1 + (s - 1) * N_STATE, its drive is evaluation 0 or s - 1
     (rows L_X, L_XD; the step end shares stage 6's); the intermediates (rows L_T, read by
     :func:`_lane_outputs`) and the error norm's sum of squares (row L_ERR, finished by
@@ -248,7 +242,7 @@ def _rhs_block(V, s, volt, rigid, rtol):
     (scalar kernel only).
     Compiled once per stage with ``s`` a literal (``numba.literally``): with
     constant offsets LLVM can tell the streams apart and vectorises the lane loops
-    (inlined or with run-time rows it does not: measured 2.6 vs ~8 ns per lane)."""
+    (inlined or with run-time rows it does not)."""
     literally(s)
     rdy = L_K0 if s == 0 else L_K1 + (s - 1) * N_STATE  # derivative rows
     rx = 0 if s == 0 else min(s - 1, 5)  # drive evaluation
@@ -314,7 +308,7 @@ def _rhs_block(V, s, volt, rigid, rtol):
         # the error norm's sum of squares over the scalar kernel's states (the enclosed
         # circuit has no check-valve states, the winding current only in voltage mode),
         # in its order: here, where the step end's derivative has just been computed,
-        # rather than in a pass of its own (+2.6 % best, +2.4 % median, same bits)
+        # rather than in a pass of its own (faster, same bits)
         h = V[L_H * NL + l]
         acc = 0.0
         for j in range(8 if volt else 7):
@@ -802,8 +796,8 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
         return
     parked = np.zeros(NL, dtype=np.bool_)  # the lane's plant yielded it at a segment end
     # trials of the lane's plant since it took the lane: added to the pool's record at the
-    # release, not per trial (the blocks writing the pool's cache lines every trial cost
-    # 7 %: measured)
+    # release, not per trial (the blocks writing the pool's cache lines every trial is
+    # slower)
     trials = np.zeros(NL)
     while True:
         # -- free lanes take the next plant, derivative at the start of new intervals ------
