@@ -92,8 +92,8 @@ def test_every_cached_plants_function_uses_the_dependency_stamp():
     for info in pkgutil.iter_modules(plants.__path__):
         mod = importlib.import_module(f"plants.{info.name}")
         for obj in vars(mod).values():
-            if isinstance(obj, CPUDispatcher) and obj.__module__ == mod.__name__ \
-                    and obj._cache is not None and type(obj._cache).__name__ != "NullCache":
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__ \
+                    and type(obj._cache).__name__ != "NullCache":
                 assert isinstance(obj._cache._impl.locator, (
                     _nbcache.DependencyInTreeLocator,
                     _nbcache.DependencyUserProvidedLocator)), obj
