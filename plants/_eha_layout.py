@@ -1,17 +1,17 @@
-"""Layout of the nonlinear Resonant EHA's compiled arrays: names, scales, parameter packing.
+"""Layout of the nonlinear Resonant EHA's compiled arrays, in one place: the parameter
+vector ``p`` (indices ``P_*``, filled by :func:`pack_parameters`), the state vector ``y``
+(indices ``S_*``, names :data:`STATE_NAMES`), the outputs (:data:`OUTPUT_NAMES`), and the
+error scale :data:`ERROR_SCALE` / divergence bound :data:`DIVERGENCE_BOUND` of the
+physical states. Read by the right-hand side (:mod:`plants._eha_rhs`), the scalar and lane
+kernels, any kernel that embeds EHAs (:mod:`plants._airframe_kernel`) and the model
+(:class:`plants.ResonantEHA`).
 
-The compiled kernels (:mod:`plants._eha_kernel`, :mod:`plants._eha_lanes`) take three
-float64 arrays per plant besides the state; this module builds them from an
-:class:`acsr.params.EHAParams` and the model options of :class:`plants.ResonantEHA`:
-
-* the parameter vector ``p`` (slots ``P_*`` of :mod:`plants._eha_kernel`), by
-  :func:`pack_parameters`;
-* the error scale :data:`ERROR_SCALE` of the step-size control and the divergence bound
-  :data:`DIVERGENCE_BOUND` of the physical states (first ``N_ERR`` states).
-
-The state vector's entries are :data:`STATE_NAMES` (indices ``S_*``), the outputs
-:data:`OUTPUT_NAMES`.
+``y``: the physical states (the first :data:`N_ERR`, which the error control sees),
+energy accumulators (integrated exactly alongside, for the energy bookkeeping), the drive
+position at the state's time and the last accepted step size (so that a state fully
+determines the continuation).
 """
+
 
 from __future__ import annotations
 
@@ -20,12 +20,97 @@ import math
 import numpy as np
 
 from acsr.params import EHAParams
-from plants import _eha_kernel as K
+from plants.poppet import N_CONST as POPPET_N
 from plants.poppet import poppet_constants
 
-__all__ = ["STATE_NAMES", "OUTPUT_NAMES", "ERROR_SCALE", "TYPICAL_MAGNITUDE",
-           "DIVERGENCE_BOUND", "pack_parameters"]
+# ---- parameter vector ----------------------------------------------------------------
+P_IM = 0          # motor-side inertia [kg m^2]
+P_KT = 1          # torque constant [N m/A]
+P_KC = 2          # back-EMF constant [V s/rad]
+P_R = 3           # winding resistance [ohm]
+P_L = 4           # winding inductance [H]
+P_CM = 5          # motor-shaft viscous loss [N m s/rad]
+P_D = 6           # pump displacement [m^3/rad]
+P_KIL_POS = 7     # pump internal leakage, P1 > P2 [m^3/(s Pa)]
+P_KIL_NEG = 8     # pump internal leakage, P1 < P2 [m^3/(s Pa)]
+P_KEL = 9         # pump external leakage [m^3/(s Pa)]
+P_FC_POS = 10     # pump Coulomb friction, positive rotation [N m]
+P_FC_NEG = 11     # pump Coulomb friction, negative rotation [N m]
+P_FC_GRAD = 12    # pump friction crossover gradient [N m s/rad]
+P_IP = 13         # pump gear inertia [kg m^2]
+P_CP = 14         # pump gear viscous loss [N m s/rad]
+P_FP = 15         # free-play half-width theta_Fp of eq 5.5 [rad]
+P_KT_SHAFT = 16   # split-shaft stiffness [N m/rad]
+P_A = 17          # piston area [m^2]
+P_FMX = 18        # piston Coulomb friction [N]
+P_CCF = 19        # piston friction crossover gradient [N s/m]
+P_KLC = 20        # piston internal leakage [m^3/(s Pa)]
+P_B = 21          # bulk modulus [Pa]
+P_V1 = 22         # chamber 1 initial volume [m^3]
+P_V2 = 23         # chamber 2 initial volume [m^3]
+P_PV = 24         # cavitation floor, absolute [Pa]
+P_PW = 25         # cavitation floor width [Pa] (0: no floor)
+P_K = 26          # strut stiffness [N/m]
+P_VHO = 27        # hose volume [m^3]
+P_BHO = 28        # hose bulk modulus [Pa]
+P_REFEED = 29     # 1.0: refeeding circuit with check valves, 0.0: enclosed
+P_VOLTAGE = 30    # 1.0: voltage mode (winding + current loop), 0.0: torque mode
+P_RIGID = 31      # 1.0: rigid shaft (no split shaft), 0.0: split shaft of eq 5.5-5.6
+P_KP = 32         # current-loop proportional gain [V/A]
+P_PREF = 33       # reference pressure for the compression energy [Pa]
+P_NINT = 34       # number of leading states integrated (7, 8, 14 or 24; see eha._pack)
+P_METHOD = 35     # 0.0: Dormand-Prince 5(4) with kink location, 1.0: Dormand-Prince 8(5,3),
+                  # 2.0: Dormand-Prince 5(4) without kink location
+P_VSUP = 36       # drive's supply voltage limit |E| <= P_VSUP [V] (voltage mode)
+P_INV_IM = 37     # 1 / P_IM [1/(kg m^2)] (a multiplication per rhs instead of a division)
+P_INV_IP = 38     # 1 / P_IP [1/(kg m^2)]
+P_VALVE = 39      # start of the packed poppet constants (plants.poppet)
+N_PARAM = P_VALVE + POPPET_N
+#: states of one EHA in a bigger state vector, by circuit and motor mode (P_NINT without
+#: energy bookkeeping): torque mode 7 (S_THM .. S_SAC), voltage mode 8 (+ S_I), refeeding
+#: circuit 14 (+ S_I, held in torque mode, and the check valves S_XV1 .. S_Q02)
+N_EHA_TORQUE, N_EHA_VOLTAGE, N_EHA_REFEED = 7, 8, 14
 
+# ---- state vector --------------------------------------------------------------------
+S_THM = 0     # motor angle [rad]
+S_WM = 1      # motor speed [rad/s]
+S_THP = 2     # pump angle [rad]
+S_WP = 3      # pump speed [rad/s]
+S_S1 = 4      # chamber 1 linear-fluid pressure [Pa]
+S_S2 = 5      # chamber 2 linear-fluid pressure [Pa]
+S_SAC = 6     # accumulator linear-fluid pressure [Pa]
+S_I = 7       # winding current [A]
+S_XV1 = 8     # check valve 1 lift [m]
+S_VV1 = 9     # check valve 1 velocity [m/s]
+S_Q01 = 10    # check valve 1 orifice flow [m^3/s]
+S_XV2 = 11
+S_VV2 = 12
+S_Q02 = 13
+N_ERR = 14
+S_E_ELEC = 14     # electrical input energy [J]
+S_E_R = 15        # winding copper loss [J]
+S_E_MOTOR = 16    # mechanical energy delivered by the motor to the rotor [J]
+S_E_VISC = 17     # motor-shaft viscous loss [J]
+S_E_PUMP = 18     # pump friction loss (Coulomb + viscous) [J]
+S_E_LEAK = 19     # leakage loss (pump internal/external, piston) [J]
+S_E_PFRIC = 20    # piston friction loss [J]
+S_E_GEAR = 21     # work done by the gearbox on the fluid through the piston [J]
+S_E_COMP = 22     # compression work stored in chambers and hose [J]
+S_E_VALVE = 23    # check-valve throttling loss [J]
+S_X = 24          # piston position at the state's time [m] (from the drive)
+S_XD = 25         # piston velocity at the state's time [m/s]
+S_H = 26          # last accepted step [s]
+N_STATE = 27
+
+# ---- outputs -------------------------------------------------------------------------
+OUTPUT_NAMES = (
+    "F_net", "P1", "P2", "theta_m", "omega_m", "theta_p", "omega_p", "current", "x",
+    "x_dot", "torque", "electrical_power", "shaft_torque", "pump_torque", "P_acc", "Q_c1",
+    "Q_c2", "Q_1f", "voltage",
+)
+N_OUT = len(OUTPUT_NAMES)
+
+# ---- names, scales and packing -------------------------------------------------------
 #: Names of the state vector entries (units: rad, rad/s, Pa, A, m, m/s, m^3/s, J, s).
 STATE_NAMES = (
     "theta_m", "omega_m", "theta_p", "omega_p", "s1", "s2", "s_acc", "current",
@@ -34,8 +119,6 @@ STATE_NAMES = (
     "energy_pump_friction", "energy_leakage", "energy_piston_friction", "energy_gearbox",
     "energy_compression", "energy_valves", "x", "x_dot", "step_size",
 )
-#: Names of the outputs returned by ``advance`` (units in :class:`plants.ResonantEHA`).
-OUTPUT_NAMES = K.OUTPUT_NAMES
 
 #: Error scales of the physical states: the integrator's weight is rtol * (scale + |y|).
 #: The angles carry a tight absolute scale (0.02 rad: rtol 1e-6 then holds the pumped
@@ -61,7 +144,7 @@ def pack_parameters(params: EHAParams, *, circuit: str, free_play: bool, motor_m
                     split_shaft: bool, current_loop_bandwidth_hz: float,
                     cavitation_width: float, energy: bool, method: str,
                     locate_kinks: bool) -> np.ndarray:
-    """The kernels' parameter vector (slots ``plants._eha_kernel.P_*``), shape (N_PARAM,).
+    """The kernels' parameter vector (slots ``P_*`` above), shape (N_PARAM,).
 
     The options are those of :class:`plants.ResonantEHA` (validated there): switched-off
     effects (leakage, Coulomb friction, free play, cavitation) enter as zero coefficients,
@@ -69,69 +152,75 @@ def pack_parameters(params: EHAParams, *, circuit: str, free_play: bool, motor_m
     """
     pr = params
     m, pu, cy, hy = pr.motor, pr.pump, pr.cylinder, pr.hydraulics
-    p = np.zeros(K.N_PARAM)
+    p = np.zeros(N_PARAM)
     # Table 5.2's I is the combined rotor, coupling and pump inertia (eq 4.18, Section
     # 5.2.3 "including the hydraulic pump inertia"): the motor side of the split shaft
     # carries I - I_p.
-    p[K.P_IM] = m.inertia - pu.gear_inertia  # rigid: the kernel adds I_p back
-    p[K.P_IP] = pu.gear_inertia
-    p[K.P_KT] = m.torque_constant
-    p[K.P_KC] = m.back_emf_constant
-    p[K.P_R] = m.resistance
-    p[K.P_L] = m.inductance
-    p[K.P_CM] = m.viscous_friction
-    p[K.P_CP] = pu.gear_viscous_friction
-    p[K.P_D] = pu.displacement
+    p[P_IM] = m.inertia - pu.gear_inertia  # rigid: the kernel adds I_p back
+    p[P_IP] = pu.gear_inertia
+    p[P_KT] = m.torque_constant
+    p[P_KC] = m.back_emf_constant
+    p[P_R] = m.resistance
+    p[P_L] = m.inductance
+    p[P_CM] = m.viscous_friction
+    p[P_CP] = pu.gear_viscous_friction
+    p[P_D] = pu.displacement
     leak = 1.0 if leakage else 0.0
-    p[K.P_KIL_POS] = leak * pu.internal_leakage_pos
-    p[K.P_KIL_NEG] = leak * pu.internal_leakage_neg
-    p[K.P_KEL] = leak * pu.external_leakage
-    p[K.P_KLC] = leak * cy.piston_leakage
+    p[P_KIL_POS] = leak * pu.internal_leakage_pos
+    p[P_KIL_NEG] = leak * pu.internal_leakage_neg
+    p[P_KEL] = leak * pu.external_leakage
+    p[P_KLC] = leak * cy.piston_leakage
     fric = 1.0 if coulomb_friction else 0.0
-    p[K.P_FC_POS] = fric * pu.coulomb_friction_pos
-    p[K.P_FC_NEG] = fric * pu.coulomb_friction_neg
-    p[K.P_FC_GRAD] = pu.friction_crossover_gradient
-    p[K.P_FMX] = fric * cy.friction_force
-    p[K.P_CCF] = cy.friction_crossover_gradient
-    p[K.P_FP] = pu.free_play_angle if free_play else 0.0
-    p[K.P_KT_SHAFT] = pu.shaft_stiffness
-    p[K.P_A] = cy.piston_area
-    p[K.P_B] = hy.bulk_modulus
-    p[K.P_V1] = hy.chamber_volume
-    p[K.P_V2] = hy.chamber_volume
-    p[K.P_PV] = hy.vapour_pressure
-    p[K.P_PW] = cavitation_width if cavitation else 0.0
-    p[K.P_K] = pr.strut_stiffness
+    p[P_FC_POS] = fric * pu.coulomb_friction_pos
+    p[P_FC_NEG] = fric * pu.coulomb_friction_neg
+    p[P_FC_GRAD] = pu.friction_crossover_gradient
+    p[P_FMX] = fric * cy.friction_force
+    p[P_CCF] = cy.friction_crossover_gradient
+    p[P_FP] = pu.free_play_angle if free_play else 0.0
+    p[P_KT_SHAFT] = pu.shaft_stiffness
+    p[P_A] = cy.piston_area
+    p[P_B] = hy.bulk_modulus
+    p[P_V1] = hy.chamber_volume
+    p[P_V2] = hy.chamber_volume
+    p[P_PV] = hy.vapour_pressure
+    p[P_PW] = cavitation_width if cavitation else 0.0
+    p[P_K] = pr.strut_stiffness
     rf = pr.refeeding
     if rf is not None:
-        p[K.P_VHO] = rf.hose_volume
-        p[K.P_BHO] = rf.hose_bulk_modulus
-        p[K.P_VALVE:] = poppet_constants(rf.valve, hy.density)
+        p[P_VHO] = rf.hose_volume
+        p[P_BHO] = rf.hose_bulk_modulus
+        p[P_VALVE:] = poppet_constants(rf.valve, hy.density)
     else:  # enclosed without a hose: a stiff, large accumulator (P_Ac ~ constant)
-        p[K.P_VHO] = 1.0
-        p[K.P_BHO] = hy.bulk_modulus
-    p[K.P_REFEED] = 1.0 if circuit == "refeeding" else 0.0
-    p[K.P_VOLTAGE] = 1.0 if motor_mode == "voltage" else 0.0
-    p[K.P_RIGID] = 0.0 if split_shaft else 1.0
+        p[P_VHO] = 1.0
+        p[P_BHO] = hy.bulk_modulus
+    p[P_REFEED] = 1.0 if circuit == "refeeding" else 0.0
+    p[P_VOLTAGE] = 1.0 if motor_mode == "voltage" else 0.0
+    p[P_RIGID] = 0.0 if split_shaft else 1.0
     # inner current loop: (R + K_p)/L = 2 pi f_c
-    p[K.P_KP] = max(0.0, 2.0 * math.pi * current_loop_bandwidth_hz * m.inductance
+    p[P_KP] = max(0.0, 2.0 * math.pi * current_loop_bandwidth_hz * m.inductance
                     - m.resistance)
-    p[K.P_PREF] = hy.system_pressure
-    p[K.P_VSUP] = m.supply_voltage
-    p[K.P_INV_IM] = 1.0 / p[K.P_IM]
-    p[K.P_INV_IP] = 1.0 / p[K.P_IP]
+    p[P_PREF] = hy.system_pressure
+    p[P_VSUP] = m.supply_voltage
+    p[P_INV_IM] = 1.0 / p[P_IM]
+    p[P_INV_IP] = 1.0 / p[P_IP]
     # leading states the integrator advances: mechanics, chambers, accumulator; the
     # winding current in voltage mode; the valves in the refeeding circuit; the energy
     # accumulators when energy bookkeeping is on
     if energy:
-        n_int = K.S_E_VALVE + 1
+        n_int = S_E_VALVE + 1
     elif circuit == "refeeding":
-        n_int = K.N_ERR
+        n_int = N_ERR
     elif motor_mode == "voltage":
-        n_int = K.S_I + 1
+        n_int = S_I + 1
     else:
-        n_int = K.S_SAC + 1
-    p[K.P_NINT] = float(n_int)
-    p[K.P_METHOD] = (1.0 if method == "dop853" else
+        n_int = S_SAC + 1
+    p[P_NINT] = float(n_int)
+    p[P_METHOD] = (1.0 if method == "dop853" else
                      0.0 if locate_kinks else 2.0)
     return p
+
+
+#: What ``from plants._eha_layout import *`` gives the kernels: the index constants and
+#: counts (P_*, S_*, N_*), the names and the scales.
+__all__ = sorted(n for n in dir() if n.isupper() and not n.startswith("_")) + [
+    "pack_parameters"]
