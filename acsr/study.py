@@ -384,7 +384,8 @@ def evaluate(plant: Any, controller: Any, scenario: Scenario | None = None,
                            passive, np.zeros(0), desc)
     if getattr(res, "failed", False) or res.metadata.get("failed", False):
         msg = str(res.metadata.get("error", "the run was marked failed"))
-        t = float(res.metadata.get("failure_time_s", math.nan))
+        t = float(res.metadata.get("error_time_s", res.metadata.get("failure_time_s",
+                                                                    math.nan)))
         return StudyResult(failed_metrics(msg, n_harmonics, t), res, passive, np.zeros(0),
                            desc)
     metrics = measure(res, passive, scenario, n_harmonics, last_revolutions, channel)

@@ -22,7 +22,8 @@ that says ``"complete": false``; every file is written atomically (:func:`save_f
 :func:`save_npz`, :func:`save_text`, :func:`write_summary`: temporary file, then rename);
 and the final ``summary.json``, written last, has ``"complete": true`` and a
 ``provenance`` block (package version, git commit when available, the command line, the
-seed and the options). Ctrl-C or SIGTERM stops the run, shuts its worker processes down
+seed, the options and ``files``: what this run wrote in the folder; anything else there
+is an earlier run's). Ctrl-C or SIGTERM stops the run, shuts its worker processes down
 and leaves the incomplete summary; the exit status is then 130.
 """
 
@@ -420,6 +421,7 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
             params=preset, n_jobs=args.jobs)
         command = " ".join([prog] + [shlex.quote(a) for a in argv])
         prov = provenance(config, command)
+        wall0 = time.time() - 1.0  # file times have a coarse resolution on some systems
         prov["started_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
         # an earlier run's summary must not stand beside this run's data
         write_summary(directory, {"experiment": name, "complete": False,
@@ -439,6 +441,10 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
         summary.setdefault("quick", config.quick)
         summary.setdefault("wall_time_s", time.perf_counter() - t0)
         prov["finished_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        # the files this run wrote (anything else in the folder is an earlier run's)
+        prov["files"] = sorted(p.name for p in directory.iterdir()
+                               if p.is_file() and not p.name.startswith(".")
+                               and p.name != "summary.json" and p.stat().st_mtime >= wall0)
         summary["provenance"] = prov
         summary["complete"] = True
         path = write_summary(directory, summary)

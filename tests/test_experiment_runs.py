@@ -70,6 +70,7 @@ def test_options_params_and_provenance(tmp_path):
                          capture_output=True, text=True, check=False)
     if git.returncode == 0:
         assert p["git_commit"] == git.stdout.strip()
+    assert p["files"] == ["fig.png"]
     # atomic writes leave no temporary files behind
     assert sorted(x.name for x in (tmp_path / "fake_study").iterdir()) == ["fig.png",
                                                                          "summary.json"]
