@@ -1,4 +1,4 @@
-"""Manual magnitude/phase torque search on the proof-of-concept EHA, 5-30 Hz (Fig 6.12-6.15, Tab 6.2).
+"""Manual magnitude/phase torque search, proof-of-concept EHA, 5-30 Hz (Figs 6.12-6.15, Table 6.2).
 
 The thesis found its active torque by hand (Section 6.2): a sinusoid at the input
 frequency on top of the -1 N m offset, magnitude in 0.14 N m and phase in 5 deg steps,
