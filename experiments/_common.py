@@ -35,6 +35,7 @@ import datetime as _dt
 import json
 import math
 import os
+import re
 import shlex
 import signal
 import subprocess
@@ -346,6 +347,25 @@ def _sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, previous)
 
 
+def _join_negative_values(argv: list[str], parser: argparse.ArgumentParser) -> list[str]:
+    """``--flag -36,0,36`` -> ``--flag=-36,0,36`` for the parser's options, so that a value
+    starting with a minus sign is read as the value (argparse would take it for an
+    option) and checked by the option's own parser (``--seed -5`` is refused as a
+    negative seed, not as a missing argument)."""
+    flags = {f for a in parser._actions for f in a.option_strings if a.nargs is None}
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a in flags and i + 1 < len(argv) and re.match(r"^-[\d.]", argv[i + 1]):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(a)
+            i += 1
+    return out
+
+
 def _params_types(params: Any) -> tuple[type, ...]:
     if params is None:
         return ()
@@ -397,7 +417,7 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
         for o in declared:
             parser.add_argument(o.flag, dest=f"opt_{o.name}", type=o.parse, default=o.default,
                                 help=o.help, metavar=o.name.upper())
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_join_negative_values(argv, parser))
         preset = None
         if args.params is not None and not types:
             parser.error(f"--params {args.params}: {name} takes no parameter preset (it "

@@ -34,7 +34,7 @@ SPRINGS = (5e3, 10e3, 20e3, 50e3, 100e3)  #: Figure 3.8/3.12 valve springs [N/m]
 
 def mean_flow_point(params: PiezoPumpParams, n_cycles: int, skip: int, valve: str = "poppet",
                     **changes: float) -> float:
-    """Mean delivered flow of one pump variant [m^3/s] (a joblib task)."""
+    """Mean delivered flow of one pump variant [m^3/s] (one job of the sweeps' parallel map)."""
     pump = PiezoPump(params)
     if changes:
         pump = pump.replace(**changes)

@@ -80,11 +80,12 @@ def test_options_params_and_provenance(tmp_path):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--seed", "-5"], "--seed"),
+    (["--seed", "-5"], "must be >= 0"),
     (["--seed", "1.5"], "--seed"),
     (["--out", ""], "--out"),
     (["--frequencies", "15,abc"], "--frequencies"),
     (["--frequencies", "-15"], "--frequencies"),
+    (["--frequencies", "-15,20"], "must be > 0"),
     (["--controllers", "fxlms,lms"], "--controllers"),
     (["--phase-error-deg", "nan"], "--phase-error-deg"),
     (["--jobs", "0"], "--jobs"),
