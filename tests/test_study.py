@@ -12,7 +12,7 @@ from acsr import metrics as M
 from acsr.loop import run_open_loop
 from tests._toy import ConstantController, ToyPlant
 
-SC = Scenario(frequency_hz=20.0, duration_s=0.8)  # 16 revolutions
+SC = Scenario(frequency_hz=20.0, duration_s=0.6)  # 12 revolutions (the window is the last 10)
 
 
 def _db(ref: float, val: float) -> float:
