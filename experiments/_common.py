@@ -22,7 +22,8 @@ that says ``"complete": false``; every file is written atomically (:func:`save_f
 :func:`save_npz`, :func:`save_text`, :func:`write_summary`: temporary file, then rename);
 and the final ``summary.json``, written last, has ``"complete": true`` and a
 ``provenance`` block (package version, git commit when available, the command line, the
-seed and the options). Ctrl-C or SIGTERM stops the run, shuts its worker processes down
+seed, the options and ``files``: what this run wrote in the folder; anything else there
+is an earlier run's). Ctrl-C or SIGTERM stops the run, shuts its worker processes down
 and leaves the incomplete summary; the exit status is then 130.
 """
 
@@ -34,6 +35,7 @@ import datetime as _dt
 import json
 import math
 import os
+import re
 import shlex
 import signal
 import subprocess
@@ -345,6 +347,25 @@ def _sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, previous)
 
 
+def _join_negative_values(argv: list[str], parser: argparse.ArgumentParser) -> list[str]:
+    """``--flag -36,0,36`` -> ``--flag=-36,0,36`` for the parser's options, so that a value
+    starting with a minus sign is read as the value (argparse would take it for an
+    option) and checked by the option's own parser (``--seed -5`` is refused as a
+    negative seed, not as a missing argument)."""
+    flags = {f for a in parser._actions for f in a.option_strings if a.nargs is None}
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a in flags and i + 1 < len(argv) and re.match(r"^-[\d.]", argv[i + 1]):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(a)
+            i += 1
+    return out
+
+
 def _params_types(params: Any) -> tuple[type, ...]:
     if params is None:
         return ()
@@ -396,7 +417,7 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
         for o in declared:
             parser.add_argument(o.flag, dest=f"opt_{o.name}", type=o.parse, default=o.default,
                                 help=o.help, metavar=o.name.upper())
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_join_negative_values(argv, parser))
         preset = None
         if args.params is not None and not types:
             parser.error(f"--params {args.params}: {name} takes no parameter preset (it "
@@ -420,6 +441,7 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
             params=preset, n_jobs=args.jobs)
         command = " ".join([prog] + [shlex.quote(a) for a in argv])
         prov = provenance(config, command)
+        wall0 = time.time() - 1.0  # file times have a coarse resolution on some systems
         prov["started_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
         # an earlier run's summary must not stand beside this run's data
         write_summary(directory, {"experiment": name, "complete": False,
@@ -439,6 +461,10 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
         summary.setdefault("quick", config.quick)
         summary.setdefault("wall_time_s", time.perf_counter() - t0)
         prov["finished_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        # the files this run wrote (anything else in the folder is an earlier run's)
+        prov["files"] = sorted(p.name for p in directory.iterdir()
+                               if p.is_file() and not p.name.startswith(".")
+                               and p.name != "summary.json" and p.stat().st_mtime >= wall0)
         summary["provenance"] = prov
         summary["complete"] = True
         path = write_summary(directory, summary)
