@@ -33,6 +33,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from acsr import units as u
 
 __all__ = [
@@ -83,13 +85,18 @@ def check_value(name: str, value: Any, unit: str, check: str = "positive") -> fl
     """Validate one scalar; raise ``ValueError`` naming field, value and unit.
 
     Used by the parameter dataclasses and by constructors that take plain floats
-    (e.g. :class:`plants.ZeroDOF`).
+    (e.g. :class:`plants.ZeroDOF`). Accepted: Python and numpy ints and floats (and 0-d
+    numeric arrays); refused: ``None``, booleans (``True`` is not 1 N m), strings (a unit
+    in a string, ``"20 Hz"``, is not parsed) and arrays.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a real number in {unit}, got {value!r}") from None
+    if isinstance(value, (bool, np.bool_)) or value is None or isinstance(value, (str, bytes)):
+        raise ValueError(f"{name} must be a real number in {unit}, got {value!r}")
+    if not isinstance(value, (int, float, np.integer, np.floating)):
+        if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+            value = value.item()
+        else:
+            raise ValueError(f"{name} must be a real number in {unit}, got {value!r} "
+                             f"({type(value).__name__})")
     v = float(value)
     if not math.isfinite(v):
         raise ValueError(f"{name} = {v} {unit} is not finite")
@@ -108,11 +115,15 @@ class ParamsBase:
     def __post_init__(self) -> None:
         for f in fields(self):  # type: ignore[arg-type]
             value = getattr(self, f.name)
-            if dataclasses.is_dataclass(value):
+            nested = _NESTED.get((type(self).__name__, f.name))
+            if nested is not None:
+                if value is None and f.default is None:
+                    continue  # an optional sub-set (e.g. EHAParams.refeeding)
+                if not isinstance(value, nested):
+                    raise ValueError(f"{type(self).__name__}.{f.name} must be a "
+                                     f"{nested.__name__}, got {value!r}")
                 continue  # nested sets validate themselves
             if "check" in f.metadata:
-                if value is None:
-                    continue
                 v = check_value(f"{type(self).__name__}.{f.name}", value, f.metadata["unit"],
                                 f.metadata["check"])
                 object.__setattr__(self, f.name, v)
@@ -554,6 +565,14 @@ class RotorcraftSize(ParamsBase):
     chamber_diameter: float = param("m", default=0.056, doc="Appendix B piezo chamber diameter")
 
     def _check(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ValueError(f"RotorcraftSize.name = {self.name!r} - a non-empty string")
+        if isinstance(self.pump_displacements, (str, bytes)) or \
+                not hasattr(self.pump_displacements, "__len__") or \
+                len(self.pump_displacements) != 3:
+            raise ValueError(f"RotorcraftSize.pump_displacements = {self.pump_displacements!r}"
+                             " - three displacements [m^3/rad] (Appendix C pumps 1-3)")
+        object.__setattr__(self, "pump_displacements", tuple(self.pump_displacements))
         for i, d in enumerate(self.pump_displacements):
             check_value(f"RotorcraftSize.pump_displacements[{i}]", d, "m^3/rad")
 
@@ -624,9 +643,14 @@ def _toml_lines(d: dict[str, Any], prefix: str) -> list[str]:
 
 def save_toml(params: ParamsBase, path: str | Path) -> Path:
     """Write a parameter set to TOML (SI units; the set's type in ``type``)."""
+    from acsr._io import atomic_write_text
+
+    if not isinstance(params, ParamsBase):
+        raise ValueError(f"save_toml: params must be an acsr.params parameter set, got "
+                         f"{type(params).__name__}")
     path = Path(path)
     body = {"type": type(params).__name__, **params.to_dict()}
-    path.write_text("\n".join(_toml_lines(body, "")) + "\n")
+    atomic_write_text(path, "\n".join(_toml_lines(body, "")) + "\n")
     return path
 
 
@@ -638,7 +662,10 @@ def load_toml(path: str | Path) -> ParamsBase:
     ValueError
         For an unknown ``type``, a misspelt field or an invalid value.
     """
-    data = tomllib.loads(Path(path).read_text())
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from None
     kind = data.pop("type", None)
     if kind not in _TYPES:
         raise ValueError(f"{path}: 'type' must be one of {sorted(_TYPES)}, got {kind!r}")

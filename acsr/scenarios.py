@@ -24,7 +24,7 @@ Speed schedules are small frozen dataclasses with ``ratio(t)`` and ``integral(t)
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any, NamedTuple, Union
 
 import numpy as np
@@ -39,11 +39,20 @@ __all__ = [
     "SpeedRamp",
     "SpeedStep",
     "Fault",
+    "FAULT_KINDS",
     "Samples",
     "SpeedSchedule",
 ]
 
 _TWO_PI = 2.0 * math.pi
+
+
+def _is_integer(v: Any) -> bool:
+    """An int-valued real number (int, integral float or numpy integer), not a bool."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
+                                                                 np.floating)):
+        return False
+    return math.isfinite(float(v)) and float(v) == int(v)
 
 
 # --------------------------------------------------------------------------------------
@@ -181,7 +190,7 @@ class Harmonic:
     phase_rad: float = 0.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.order, bool) or int(self.order) != self.order or self.order < 2:
+        if not _is_integer(self.order) or self.order < 2:
             raise ValueError(f"Harmonic.order = {self.order!r} - must be an integer >= 2")
         object.__setattr__(self, "order", int(self.order))
         object.__setattr__(self, "ratio",
@@ -190,37 +199,147 @@ class Harmonic:
                            check_value("Harmonic.phase_rad", self.phase_rad, "rad", "finite"))
 
 
+#: Fault kinds by what they act on; see :class:`Fault` for each kind's ``value``.
+SENSOR_FAULTS = ("sensor_gain", "sensor_bias", "sensor_dropout", "sensor_nan", "sensor_stuck",
+                 "sensor_spikes", "sensor_saturation", "sensor_latency", "sensor_polarity")
+TACHOMETER_FAULTS = ("tach_loss", "tach_phase_slip", "tach_zero_speed",
+                     "tach_implausible_speed")
+ACTUATOR_FAULTS = ("actuator_gain", "actuator_dead", "actuator_free", "actuator_bias",
+                   "actuator_stuck", "actuator_polarity")
+FAULT_KINDS = SENSOR_FAULTS + TACHOMETER_FAULTS + ACTUATOR_FAULTS
+# kind -> (unit of value, check, default value); None = the kind takes no value
+_FAULT_VALUE: dict[str, tuple[str, str, float] | None] = {
+    "sensor_gain": ("-", "finite", 1.0), "sensor_bias": ("sensor unit", "finite", 0.0),
+    "sensor_dropout": ("sensor unit", "finite", 0.0), "sensor_nan": None,
+    "sensor_stuck": None, "sensor_spikes": ("sensor unit", "positive", math.nan),
+    "sensor_saturation": ("sensor unit", "positive", math.nan),
+    "sensor_latency": ("s", "nonnegative", math.nan), "sensor_polarity": None,
+    "tach_loss": None, "tach_phase_slip": ("rad", "finite", math.nan),
+    "tach_zero_speed": None, "tach_implausible_speed": ("-", "positive", math.nan),
+    "actuator_gain": ("-", "finite", 1.0), "actuator_dead": None, "actuator_free": None,
+    "actuator_bias": ("N m", "finite", math.nan), "actuator_stuck": None,
+    "actuator_polarity": None,
+}
+#: Fraction of the samples that carry a spike in a ``sensor_spikes`` fault [-] (assumed:
+#: isolated glitches, 1 in 50 samples; the spike signs are random, seeded).
+SPIKE_FRACTION = 0.02
+
+
 @dataclass(frozen=True)
 class Fault:
-    """A sensor or actuator fault from ``time_s`` onwards.
+    """A sensor, tachometer or actuator fault active over ``[time_s, end_s)``.
+
+    Sensor faults act on the measurement the controller reads (the recorded plant
+    outputs stay true), tachometer faults on the rotor phase and speed the controller
+    reads (the plant is driven by the true ones), actuator faults on the torque that
+    reaches the plant (the recorded ``command`` is the controller's).
+
+    ============================  ==================================================
+    kind                          effect (``value`` and its unit)
+    ============================  ==================================================
+    ``sensor_gain``               measurement times ``value`` [-]
+    ``sensor_bias``               ``value`` added [sensor unit, N for F_net]
+    ``sensor_dropout``            channel reads ``value`` (default 0) [sensor unit]
+    ``sensor_nan``                channel reads NaN (no value)
+    ``sensor_stuck``              channel holds its last reading before the onset
+    ``sensor_spikes``             +-``value`` added on 2 % of the samples (seeded)
+    ``sensor_saturation``         reading clipped to +-``value`` [sensor unit]
+    ``sensor_latency``            reading delayed by ``value`` [s] (whole samples)
+    ``sensor_polarity``           reading sign inverted (no value)
+    ``tach_loss``                 phase reading frozen at the onset, speed reads 0
+    ``tach_phase_slip``           ``value`` [rad] added to the phase reading
+    ``tach_zero_speed``           speed reads 0 (phase still true)
+    ``tach_implausible_speed``    speed reading times ``value`` [-]
+    ``actuator_gain``             torque reaching the plant times ``value`` [-]
+    ``actuator_dead``             no torque reaches the plant (motor without power)
+    ``actuator_free``             the thesis's "runs free" (Appendix A): no torque,
+                                  the rotor turns freely; same effect as ``dead`` on a
+                                  torque-input plant, kept for the record's wording
+    ``actuator_bias``             ``value`` [N m] added to the torque
+    ``actuator_stuck``            torque held at its value before the onset
+    ``actuator_polarity``         torque sign inverted (no value)
+    ============================  ==================================================
 
     Attributes
     ----------
-    kind : {"sensor_gain", "sensor_bias", "actuator_gain"}
-        ``sensor_gain``: measurement multiplied by ``value`` [-]; ``sensor_bias``:
-        ``value`` added to the measurement [sensor unit, N]; ``actuator_gain``: the
-        torque reaching the plant is the command times ``value`` [-] (0 = dead motor).
+    kind : str
+        One of :data:`FAULT_KINDS` (table above).
     time_s : float
         Onset [s].
-    value : float
-        Gain [-] or bias [N].
+    value : float | None
+        The kind's value (table above); None = its default. Giving a value to a kind
+        that takes none is an error (it would be ignored).
     channel : int | None
-        Sensor or actuator index; None = all channels.
+        Sensor (sensor faults) or actuator (actuator faults) index; None = all channels.
+        Tachometer faults take no channel.
+    end_s : float | None
+        End [s] (exclusive); None = to the end of the run.
     """
 
     kind: str
     time_s: float
-    value: float
+    value: float | None = None
     channel: int | None = None
+    end_s: float | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in ("sensor_gain", "sensor_bias", "actuator_gain"):
-            raise ValueError(f"Fault.kind = {self.kind!r} - expected 'sensor_gain', "
-                             "'sensor_bias' or 'actuator_gain'")
-        check_value("Fault.time_s", self.time_s, "s", "nonnegative")
-        check_value("Fault.value", self.value, "-", "finite")
-        if self.channel is not None and (int(self.channel) != self.channel or self.channel < 0):
-            raise ValueError(f"Fault.channel = {self.channel!r} - must be a non-negative int")
+        if not isinstance(self.kind, str) or self.kind not in _FAULT_VALUE:
+            raise ValueError(f"Fault.kind = {self.kind!r} - expected one of {list(FAULT_KINDS)}")
+        object.__setattr__(self, "time_s",
+                           check_value("Fault.time_s", self.time_s, "s", "nonnegative"))
+        spec = _FAULT_VALUE[self.kind]
+        if spec is None:
+            if self.value is not None:
+                raise ValueError(f"Fault.value = {self.value!r} given for kind {self.kind!r}, "
+                                 "which takes no value (it would be ignored)")
+        else:
+            unit, check, default = spec
+            if self.value is None:
+                if math.isnan(default):
+                    raise ValueError(f"Fault.value is required for kind {self.kind!r} "
+                                     f"[{unit}]")
+                object.__setattr__(self, "value", default)
+            else:
+                object.__setattr__(self, "value", check_value(
+                    f"Fault.value ({self.kind})", self.value, unit, check))
+        if self.channel is not None:
+            if self.kind in TACHOMETER_FAULTS:
+                raise ValueError(f"Fault.channel = {self.channel!r} given for the tachometer "
+                                 f"fault {self.kind!r}, which has no channel")
+            if isinstance(self.channel, bool) or not isinstance(self.channel, (int, np.integer)) \
+                    or self.channel < 0:
+                raise ValueError(f"Fault.channel = {self.channel!r} - must be a non-negative "
+                                 "integer index [-]")
+            object.__setattr__(self, "channel", int(self.channel))
+        if self.end_s is not None:
+            end = check_value("Fault.end_s", self.end_s, "s", "positive")
+            if not end > self.time_s:
+                raise ValueError(f"Fault.end_s = {end} s must be after Fault.time_s = "
+                                 f"{self.time_s} s")
+            object.__setattr__(self, "end_s", end)
+
+    @property
+    def target(self) -> str:
+        """``"sensor"``, ``"tachometer"`` or ``"actuator"``."""
+        return self.kind.split("_", 1)[0].replace("tach", "tachometer")
+
+    def active(self, t: np.ndarray | float) -> np.ndarray:
+        """Whether the fault is active at times ``t`` [s] (``time_s <= t < end_s``)."""
+        t = np.asarray(t, dtype=float)
+        on = t >= self.time_s
+        return on if self.end_s is None else on & (t < self.end_s)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form (None entries omitted) that ``Fault(**d)`` reads back."""
+        return {k: v for k, v in asdict(self).items() if v is not None}
+
+
+def _harmonic_from_dict(h: dict[str, Any]) -> Harmonic:
+    unknown = set(h) - {"order", "ratio", "phase_rad"}
+    if unknown or "order" not in h or "ratio" not in h:
+        raise ValueError(f"Scenario.harmonics entry {h!r}: keys 'order', 'ratio' [-] and "
+                         "optionally 'phase_rad' [rad]")
+    return Harmonic(**h)
 
 
 def _default_harmonics() -> tuple[Harmonic, ...]:
@@ -232,12 +351,32 @@ def _as_harmonic(h: Any) -> Harmonic:
     if isinstance(h, Harmonic):
         return h
     if isinstance(h, dict):
-        return Harmonic(**h)
+        return _harmonic_from_dict(h)
     try:
         return Harmonic(*h)
     except TypeError:
         raise ValueError(f"Scenario.harmonics entry {h!r}: expected Harmonic or "
                          "(order, ratio[, phase_rad])") from None
+
+
+def _as_sequence(name: str, value: Any) -> tuple[Any, ...]:
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
+        raise ValueError(f"{name} = {value!r} - expected a sequence (tuple or list)")
+    return tuple(value)
+
+
+def _as_fault(f: Any) -> Fault:
+    if isinstance(f, Fault):
+        return f
+    if isinstance(f, dict):
+        unknown = set(f) - {"kind", "time_s", "value", "channel", "end_s"}
+        if unknown:
+            raise ValueError(f"Scenario.faults entry {f!r}: unknown key(s) {sorted(unknown)}")
+        if "kind" not in f or "time_s" not in f:
+            raise ValueError(f"Scenario.faults entry {f!r}: 'kind' and 'time_s' [s] are "
+                             "required")
+        return Fault(**f)
+    raise ValueError(f"Scenario.faults entry {f!r}: expected a Fault or a dict")
 
 
 class Samples(NamedTuple):
@@ -313,7 +452,8 @@ class Scenario:
                                   ("force_amplitude_n", "N", "nonnegative")):
             object.__setattr__(self, name,
                                check_value(f"Scenario.{name}", getattr(self, name), unit, check))
-        harmonics = tuple(_as_harmonic(h) for h in self.harmonics)
+        harmonics = tuple(_as_harmonic(h) for h in _as_sequence("Scenario.harmonics",
+                                                                 self.harmonics))
         orders = [h.order for h in harmonics]
         if len(set(orders)) != len(orders):
             raise ValueError(f"Scenario.harmonics: repeated orders {orders}")
@@ -321,11 +461,11 @@ class Scenario:
         if not isinstance(self.rotor_speed, (ConstantSpeed, SpeedRamp, SpeedStep)):
             raise ValueError(f"Scenario.rotor_speed = {self.rotor_speed!r} - expected "
                              "ConstantSpeed, SpeedRamp or SpeedStep")
-        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
+        if not _is_integer(self.seed) or self.seed < 0:
             raise ValueError(f"Scenario.seed = {self.seed!r} - must be a non-negative integer")
         object.__setattr__(self, "seed", int(self.seed))
-        faults = tuple(f if isinstance(f, Fault) else Fault(**f) for f in self.faults)
-        object.__setattr__(self, "faults", faults)
+        object.__setattr__(self, "faults", tuple(_as_fault(f) for f in _as_sequence(
+            "Scenario.faults", self.faults)))
 
     # ---- harmonic content -----------------------------------------------------------
     @property
@@ -420,7 +560,7 @@ class Scenario:
                 raise ValueError(f"Fault.channel = {f.channel} but the plant has only "
                                  f"{n_channels} channel(s) for {kind}")
             cols = slice(None) if f.channel is None else slice(f.channel, f.channel + 1)
-            active = np.asarray(t) >= f.time_s
+            active = f.active(t)
             if bias:
                 out[active, cols] += f.value
             else:
@@ -440,19 +580,80 @@ class Scenario:
             "noise": self.noise,
             "seed": self.seed,
             "force_amplitude_n": self.force_amplitude_n,
-            "faults": [asdict(f) for f in self.faults],
+            "faults": [f.to_dict() for f in self.faults],
         }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Scenario":
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict`; an unknown key is an error naming it."""
+        if not isinstance(data, dict):
+            raise ValueError(f"Scenario.from_dict: expected a dict, got {type(data).__name__}")
         data = dict(data)
-        speed = dict(data.pop("rotor_speed", {"kind": "constant"}))
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"Scenario: unknown key(s) {sorted(unknown)}; known: "
+                             f"{sorted(known)}")
+        speed = data.pop("rotor_speed", {"kind": "constant"})
+        if not isinstance(speed, dict):
+            raise ValueError(f"Scenario.rotor_speed = {speed!r}: expected a table/dict with "
+                             "'kind'")
+        speed = dict(speed)
         kind = speed.pop("kind", "constant")
         if kind not in _SCHEDULES:
             raise ValueError(f"Scenario.rotor_speed.kind = {kind!r} - expected one of "
                              f"{sorted(_SCHEDULES)}")
-        data["rotor_speed"] = _SCHEDULES[kind](**speed)
-        data["harmonics"] = tuple(Harmonic(**h) for h in data.get("harmonics", ()))
-        data["faults"] = tuple(Fault(**f) for f in data.get("faults", ()))
+        try:
+            data["rotor_speed"] = _SCHEDULES[kind](**speed)
+        except TypeError as exc:
+            raise ValueError(f"Scenario.rotor_speed ({kind}): {exc}") from None
+        data["harmonics"] = tuple(h if not isinstance(h, dict) else _harmonic_from_dict(h)
+                                  for h in _as_sequence("Scenario.harmonics",
+                                                        data.get("harmonics", ())))
+        data["faults"] = tuple(_as_sequence("Scenario.faults", data.get("faults", ())))
         return cls(**data)
+
+    # ---- TOML ------------------------------------------------------------------------
+    def to_toml(self) -> str:
+        """TOML text (SI units) that :meth:`from_toml` / :meth:`load_toml` read back:
+        top-level scalars, ``[rotor_speed]``, ``[[harmonics]]`` and ``[[faults]]``."""
+        from acsr.params import _toml_value
+
+        d = self.to_dict()
+        lines = [f"{k} = {_toml_value(v)}" for k, v in d.items()
+                 if not isinstance(v, (dict, list))]
+        lines += ["", "[rotor_speed]"] + [f"{k} = {_toml_value(v)}"
+                                          for k, v in d["rotor_speed"].items()]
+        for table in ("harmonics", "faults"):
+            for entry in d[table]:
+                lines += ["", f"[[{table}]]"] + [f"{k} = {_toml_value(v)}"
+                                                 for k, v in entry.items()]
+        return "\n".join(lines) + "\n"
+
+    @classmethod
+    def from_toml(cls, text: str) -> "Scenario":
+        """A scenario from TOML text (the layout of :meth:`to_toml`; every key optional)."""
+        import tomllib
+
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"Scenario TOML: {exc}") from None
+        return cls.from_dict(data)
+
+    @classmethod
+    def load_toml(cls, path: Any) -> "Scenario":
+        """Read a scenario from a TOML file; errors name the file."""
+        from pathlib import Path
+
+        path = Path(path)
+        try:
+            return cls.from_toml(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path}: {exc}") from None
+
+    def save_toml(self, path: Any) -> Any:
+        """Write :meth:`to_toml` to ``path`` atomically; return the path."""
+        from acsr._io import atomic_write_text
+
+        return atomic_write_text(path, self.to_toml())
