@@ -23,36 +23,16 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from acsr._faults import FaultModel
+from acsr.errors import CommandError, SimulationError
 from acsr.params import check_value
 from acsr.protocols import ControllerInfo, Drive
 from acsr.results import Result
 from acsr.scenarios import Scenario
 
-__all__ = ["simulate", "run_open_loop", "controller_info", "SimulationError", "CommandError",
+__all__ = ["simulate", "run_open_loop", "controller_info", "plant_limits", "RIG_LIMITS",
+           "SimulationError", "CommandError",
            "describe"]
-
-
-class SimulationError(RuntimeError):
-    """A diverging or non-finite simulation, or a controller command beyond its limits.
-
-    Attributes
-    ----------
-    time : float
-        Simulation time at which the problem was detected [s].
-    signals : dict[str, float]
-        The offending signals (or state) and their values.
-    """
-
-    def __init__(self, message: str, time: float = math.nan,
-                 signals: dict[str, float] | None = None) -> None:
-        super().__init__(message)
-        self.time = time
-        self.signals = dict(signals or {})
-
-
-class CommandError(SimulationError):
-    """A controller returned a non-finite command, the wrong shape, or one beyond the
-    torque limit."""
 
 
 def describe(obj: Any) -> dict[str, Any]:
@@ -107,13 +87,103 @@ def _initial_outputs(plant: Any, state: np.ndarray, n_out: int) -> np.ndarray:
     return np.zeros(n_out)
 
 
+
+#: Table 5.2 rig (KBMS 17x01C motor, 14.6 kN/mm flex plate, eq 6.1's 40 kN s/m): the
+#: limits and baseline used for a plant that publishes none of its own.
+RIG_LIMITS = {"torque_limit_nm": 6.0, "rms_torque_limit_nm": 2.1,
+              "baseline_stiffness_n_per_m": 14.6e6, "baseline_damping_n_s_per_m": 40e3}
+# contract key -> older keys plants already publish (ResonantEHA: MotorParams ratings)
+_LIMIT_ALIASES = {"torque_limit_nm": ("peak_torque",),
+                  "rms_torque_limit_nm": ("continuous_torque",),
+                  "baseline_stiffness_n_per_m": ("strut_stiffness",),
+                  "baseline_damping_n_s_per_m": ()}
+
+
+def plant_limits(plant: Any) -> dict[str, Any]:
+    """Torque limits and baseline strut of ``plant`` from its ``controller_info_data()``.
+
+    Keys (the contract): ``torque_limit_nm`` (peak per actuator [N m]),
+    ``rms_torque_limit_nm`` (continuous per actuator [N m]), ``baseline_stiffness_n_per_m``
+    [N/m], ``baseline_damping_n_s_per_m`` [N s/m]; for plants that publish the motor
+    ratings and strut under their parameter names, ``peak_torque``, ``continuous_torque``
+    and ``strut_stiffness`` are read. Whatever the plant publishes neither way falls back
+    to :data:`RIG_LIMITS` (the Table 5.2 proof-of-concept rig); ``source`` says which
+    entries came from the plant (``"plant"``) and which from the rig.
+    """
+    data = dict(plant.controller_info_data()) if hasattr(plant, "controller_info_data") else {}
+    out: dict[str, Any] = {}
+    source: dict[str, str] = {}
+    for key, default in RIG_LIMITS.items():
+        for name in (key,) + _LIMIT_ALIASES[key]:
+            if name in data and data[name] is not None:
+                out[key] = check_value(f"{_plant_name(plant)}.controller_info_data()[{name!r}]",
+                                       data[name], "N m" if "torque" in key else
+                                       ("N/m" if "stiff" in key else "N s/m"))
+                source[key] = "plant"
+                break
+        else:
+            out[key] = default
+            source[key] = "Table 5.2 rig (plant publishes none)"
+    out["source"] = source
+    return out
+
+
+def _resolve_limits(plant: Any, torque_limit_nm: float | None,
+                    rms_torque_limit_nm: float | None) -> tuple[float, float, dict[str, Any]]:
+    lim = plant_limits(plant)
+    peak, rms = lim["torque_limit_nm"], lim["rms_torque_limit_nm"]
+    if torque_limit_nm is not None:
+        req = check_value("torque_limit_nm", torque_limit_nm, "N m")
+        if req > peak * (1 + 1e-12):
+            raise ValueError(f"torque_limit_nm = {req} N m exceeds the motor's peak torque of "
+                             f"{peak} N m ({_plant_name(plant)}, {lim['source']['torque_limit_nm']})")
+        peak = req
+    if rms_torque_limit_nm is not None:
+        req = check_value("rms_torque_limit_nm", rms_torque_limit_nm, "N m")
+        if req > lim["rms_torque_limit_nm"] * (1 + 1e-12):
+            raise ValueError(f"rms_torque_limit_nm = {req} N m exceeds the motor's continuous "
+                             f"torque of {lim['rms_torque_limit_nm']} N m ({_plant_name(plant)})")
+        rms = req
+    return peak, rms, lim
+
+
+def _check_harmonics(harmonics: Any, scenario: Scenario, fs: float) -> tuple[int, ...]:
+    """Controlled orders: a non-empty sequence of distinct integers >= 1 whose highest
+    frequency (at the scenario's fastest rotor speed) lies below Nyquist."""
+    if isinstance(harmonics, (str, bytes)) or not hasattr(harmonics, "__iter__"):
+        raise ValueError(f"harmonics = {harmonics!r} - a sequence of integer orders [-]")
+    hs = tuple(harmonics)
+    if not hs:
+        raise ValueError("harmonics = () - at least one order [-]")
+    for h in hs:
+        if isinstance(h, (bool, np.bool_)) or not isinstance(h, (int, np.integer, float,
+                                                                  np.floating)) \
+                or not math.isfinite(float(h)) or float(h) != int(h) or h < 1:
+            raise ValueError(f"harmonics = {harmonics!r} - entry {h!r} is not an integer "
+                             "order >= 1 [-] (non-integers are not truncated)")
+    hs = tuple(int(h) for h in hs)
+    if len(set(hs)) != len(hs):
+        raise ValueError(f"harmonics = {harmonics!r} - repeated orders")
+    _check_nyquist("harmonics", max(hs), scenario, fs)
+    return hs
+
+
+def _check_nyquist(name: str, order: float, scenario: Scenario, fs: float) -> None:
+    t = np.linspace(0.0, scenario.duration_s, 257)
+    f_max = float(np.max(scenario.frequency(t))) * order
+    if not f_max < fs / 2.0:
+        raise ValueError(f"{name}: order {order:g} at up to {f_max:.6g} Hz is at or above the "
+                         f"Nyquist frequency {fs / 2.0:.6g} Hz of sample_rate_hz = {fs} Hz")
+
+
 class _Setup:
     """Everything simulate and run_open_loop share: time base, drive, noise, faults."""
 
     def __init__(self, plant: Any, scenario: Scenario, sample_rate_hz: float,
                  record: str | Sequence[str], t0: float = 0.0) -> None:
         if not isinstance(scenario, Scenario):
-            raise ValueError(f"scenario must be an acsr.Scenario, got {type(scenario).__name__}")
+            raise ValueError(f"scenario must be an acsr.Scenario, got {scenario!r} "
+                             f"({type(scenario).__name__}); e.g. Scenario(frequency_hz=20.0)")
         self.fs = check_value("sample_rate_hz", sample_rate_hz, "Hz")
         self.dt = 1.0 / self.fs
         self.n = scenario.n_samples(self.fs)
@@ -121,6 +191,12 @@ class _Setup:
             if not hasattr(plant, attr):
                 raise ValueError(f"plant {_plant_name(plant)} lacks {attr!r}; see "
                                  "acsr.protocols.Plant")
+        if scenario.force_amplitude_n > 0.0 and not getattr(plant, "accepts_force_input",
+                                                             False):
+            raise ValueError(f"Scenario.force_amplitude_n = {scenario.force_amplitude_n} N but "
+                             f"plant {_plant_name(plant)} is displacement-driven (it declares "
+                             "no accepts_force_input): the force would be ignored")
+        _check_nyquist("Scenario.harmonics", float(np.max(scenario.orders)), scenario, self.fs)
         self.output_names = tuple(plant.output_names)
         self.sensor_names = tuple(plant.sensor_names)
         self.n_act = len(plant.input_names)
@@ -137,8 +213,11 @@ class _Setup:
                 rec = self.sensor_names
             else:
                 rec = (record,)
-        else:
+        elif hasattr(record, "__iter__"):
             rec = tuple(record)
+        else:
+            raise ValueError(f"record = {record!r} - 'all', 'sensors' or a sequence of output "
+                             "names")
         unknown = [r for r in rec if r not in self.output_names]
         if unknown:
             raise ValueError(f"record: unknown output(s) {unknown}; plant outputs are "
@@ -155,27 +234,26 @@ class _Setup:
         self.amplitudes = scenario.amplitudes
         self.phases = scenario.phases
         self.force = scenario.force_amplitudes
-        rng = np.random.default_rng(scenario.seed)
         # measurements at t_0 .. t_n (the last one is recorded, not read by the controller)
         t_meas = t0 + np.arange(self.n + 1) * self.dt
-        if scenario.noise > 0.0:
-            self.noise = rng.normal(0.0, scenario.noise, (self.n + 1, self.n_sen))
-        else:
-            self.noise = None
-        self.sensor_gain = scenario.fault_gains(t_meas, "sensor_gain", self.n_sen)
-        self.sensor_bias = scenario.fault_gains(t_meas, "sensor_bias", self.n_sen)
-        self.actuator_gain = scenario.fault_gains(t, "actuator_gain", self.n_act)
+        self.faults = FaultModel(scenario, t_meas, t, self.phase_start, self.omega,
+                                 self.n_sen, self.n_act, self.dt, scenario.offset_torque_nm)
 
-    def measurements(self, y_sensor: np.ndarray) -> np.ndarray:
-        """Vectorised measurement of sensor outputs at t_0..t_n, shape (n + 1, n_sen)."""
-        m = np.array(y_sensor, dtype=float)
-        if self.sensor_gain is not None:
-            m *= self.sensor_gain
-        if self.sensor_bias is not None:
-            m += self.sensor_bias
-        if self.noise is not None:
-            m += self.noise
-        return m
+    def signals(self, outputs: np.ndarray, meas: np.ndarray, commands: np.ndarray,
+                applied: np.ndarray | None, n: int) -> dict[str, np.ndarray]:
+        """The recorded signals of the first ``n`` samples (see :mod:`acsr.results`)."""
+        sig = {name: outputs[:n, i] for name, i in zip(self.record_names, self.record_idx)}
+        sig["measurement"] = meas[1:n + 1]
+        sig["command"] = commands[:n]
+        sig["rotor_phase"] = self.phase_end[:n]
+        sig["rotor_speed"] = self.omega[:n]
+        fm = self.faults
+        if fm.has_tach:  # what the controller read at the start of each interval
+            sig["tach_phase"] = fm.tach_phase[:n]
+            sig["tach_speed"] = fm.tach_speed[:n]
+        if applied is not None and fm.has_actuator_faults:
+            sig["applied_torque"] = applied[:n]
+        return sig
 
     def metadata(self, plant: Any, controller: Any, scenario: Scenario) -> dict[str, Any]:
         return {
@@ -186,24 +264,35 @@ class _Setup:
             "output_names": list(self.output_names),
             "sensor_names": list(self.sensor_names),
             "input_names": list(plant.input_names),
+            "faults": self.faults.windows,
         }
 
 
-def _check_block(setup: _Setup, outputs: np.ndarray, k0: int, plant: Any) -> None:
-    """Raise SimulationError at the first non-finite output in rows k0.. of ``outputs``."""
-    block = outputs[k0:]
-    if np.isfinite(block).all():
-        return
-    row, cols = _first_nonfinite(block)
-    k = k0 + row
-    t = (k + 1) * setup.dt
-    sig = {setup.output_names[c]: float(block[row, c]) for c in cols}
-    good = outputs[k - 1] if k > 0 else None
-    last = ({n: float(v) for n, v in zip(setup.output_names, good)} if good is not None
+def _nonfinite_error(setup: _Setup, outputs: np.ndarray, k: int, plant: Any
+                     ) -> SimulationError:
+    """SimulationError for the non-finite output row ``k`` (end of interval k)."""
+    row = outputs[k]
+    cols = [int(c) for c in np.flatnonzero(~np.isfinite(row))]
+    t = (k + 1) * setup.dt + setup.t_start[0]
+    sig = {setup.output_names[c]: float(row[c]) for c in cols}
+    last = ({n: float(v) for n, v in zip(setup.output_names, outputs[k - 1])} if k > 0
             else {})
-    raise SimulationError(
+    return SimulationError(
         f"plant {_plant_name(plant)} produced non-finite outputs at t = {t:.6f} s: {sig}; "
         f"last finite outputs at t = {t - setup.dt:.6f} s: {last}", t, sig)
+
+
+def _failed_result(setup: _Setup, plant: Any, controller: Any, scenario: Scenario,
+                   exc: SimulationError, outputs: np.ndarray, meas: np.ndarray,
+                   commands: np.ndarray, applied: np.ndarray | None, n_done: int,
+                   extra: dict[str, Any]) -> Result:
+    """The run up to the failure: the ``n_done`` completed samples, marked failed."""
+    meta = setup.metadata(plant, controller, scenario)
+    meta.update(extra)
+    meta.update({"failed": True, "error": str(exc), "error_type": type(exc).__name__,
+                 "error_time_s": float(exc.time), "completed_samples": int(n_done)})
+    sig = setup.signals(outputs, meas, commands, applied, n_done)
+    return Result(setup.t_start[:n_done] + setup.dt, sig, meta)
 
 
 def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = None,
@@ -213,7 +302,9 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
     """Run the plant open loop with a known command sequence (passive, benchmarks).
 
     Uses the plant's ``advance_many`` (one compiled call) when present, otherwise a loop
-    over ``advance``.
+    over ``advance``. Noise and faults act as in :func:`simulate` (the same
+    :class:`~acsr._faults.FaultModel`): actuator faults on the torque that reaches the
+    plant, sensor faults on the recorded ``measurement``.
 
     Parameters
     ----------
@@ -240,25 +331,41 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
     Returns
     -------
     Result
+
+    Raises
+    ------
+    SimulationError
+        Non-finite plant outputs or a plant failure; ``exc.result`` holds the samples
+        before the first non-finite one (a failed ``advance_many`` call returns nothing,
+        so its partial result is empty).
     """
     setup = _Setup(plant, scenario, sample_rate_hz, record, t0)
     n, n_act = setup.n, setup.n_act
     if commands is None:
         cmd = np.full((n, n_act), scenario.offset_torque_nm)
     else:
-        cmd = np.asarray(commands, dtype=float).reshape(n, -1) if np.ndim(commands) == 1 \
-            else np.asarray(commands, dtype=float)
+        try:
+            arr = np.asarray(commands, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"commands = {commands!r} - numeric array [N m]") from None
+        cmd = arr.reshape(n, -1) if arr.ndim == 1 and arr.size == n else arr
         if cmd.shape != (n, n_act):
             raise ValueError(f"commands has shape {np.shape(commands)}; expected ({n}, {n_act})")
         if not np.isfinite(cmd).all():
             raise ValueError("commands contains non-finite values [N m]")
-    applied = cmd if setup.actuator_gain is None else cmd * setup.actuator_gain
+    fm = setup.faults
+    applied = fm.applied(0, n, cmd) if fm.has_actuator_faults else cmd
     if initial_state is None:
         state = np.asarray(plant.reset(scenario), dtype=float)
     else:
         state = np.array(initial_state, dtype=float)
     y0 = _initial_outputs(plant, state, setup.n_out)
-    outputs = np.empty((n, setup.n_out))
+    outputs = np.full((n, setup.n_out), np.nan)
+    hist = np.empty((n + 1, setup.n_sen))
+    hist[0] = y0[setup.sensor_idx]
+    meas = np.full((n + 1, setup.n_sen), np.nan)
+    meta_extra = {"final_state": None}
+    done = 0
     try:
         if hasattr(plant, "advance_many") and setup.force is None:
             # (advance_many carries no gearbox force input: force scenarios use advance)
@@ -267,29 +374,36 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
                                             setup.omega, setup.orders, setup.amplitudes,
                                             setup.phases)
             outputs[:] = out
+            done = n
         else:
             orders, amps, phs, force = setup.orders, setup.amplitudes, setup.phases, setup.force
             for k in range(n):
                 drive = Drive(setup.phase_start[k], setup.omega[k], orders, amps, phs, force)
                 state, outputs[k] = plant.advance(state, setup.t_start[k], setup.dt,
                                                   applied[k], drive)
+                done = k + 1
+        bad = ~np.isfinite(outputs[:done]).all(axis=1)
+        if bad.any():
+            done = int(np.argmax(bad))
+            raise _nonfinite_error(setup, outputs, done, plant)
     except (RuntimeError, ArithmeticError) as exc:
-        if isinstance(exc, SimulationError):
-            raise
-        raise SimulationError(f"plant {_plant_name(plant)} failed in an open-loop run of "
-                              f"{scenario.duration_s} s: {exc}",
-                              float(getattr(exc, "time", math.nan)),
-                              _failure_state(plant, exc)) from exc
-    _check_block(setup, outputs, 0, plant)
-    y_all = np.vstack([y0[None, :], outputs])  # outputs at t_0..t_n
-    meas_end = setup.measurements(y_all[:, setup.sensor_idx])[1:]
-    signals = {name: outputs[:, i] for name, i in zip(setup.record_names, setup.record_idx)}
-    signals["measurement"] = meas_end
-    signals["command"] = cmd
-    signals["rotor_phase"] = setup.phase_end
-    signals["rotor_speed"] = setup.omega
+        if not isinstance(exc, SimulationError):
+            exc = SimulationError(f"plant {_plant_name(plant)} failed in an open-loop run of "
+                                  f"{scenario.duration_s} s: {exc}",
+                                  float(getattr(exc, "time", math.nan)),
+                                  _failure_state(plant, exc))
+        hist[1:done + 1] = outputs[:done, setup.sensor_idx]
+        meas[:done + 1] = fm.measure(0, done + 1, hist)
+        exc.result = _failed_result(setup, plant, None, scenario, exc, outputs, meas, cmd,
+                                    applied, done, {})
+        raise exc from exc.__cause__ if exc.__cause__ else None
+    hist[1:] = outputs[:, setup.sensor_idx]
+    meas = fm.measure(0, n + 1, hist)
+    signals = setup.signals(outputs, meas, cmd, applied, n)
     meta = setup.metadata(plant, None, scenario)
-    meta["final_state"] = np.asarray(state, dtype=float).tolist()
+    meta_extra["final_state"] = np.asarray(state, dtype=float).tolist()
+    meta.update(meta_extra)
+    meta["failed"] = False
     if controller_name is not None:
         meta["controller"] = {"name": controller_name}
     return Result(setup.t_start + setup.dt, signals, meta)
@@ -297,13 +411,24 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
 
 def controller_info(plant: Any, scenario: Scenario, sample_rate_hz: float,
                     harmonics: tuple[int, ...] = (1, 2, 3, 4, 5),
-                    torque_limit_nm: float = 6.0, rms_torque_limit_nm: float = 2.1,
+                    torque_limit_nm: float | None = None,
+                    rms_torque_limit_nm: float | None = None,
                     seed: int | None = None) -> ControllerInfo:
     """The :class:`~acsr.protocols.ControllerInfo` that :func:`simulate` gives a controller.
 
     ``secondary_path`` and ``plant_data`` come from ``plant.controller_info_data()`` (keys
-    ``secondary_path`` and anything else, which goes to ``plant_data``).
+    ``secondary_path`` and anything else, which goes to ``plant_data``). The torque limits
+    are the plant's (:func:`plant_limits`); a requested limit may lower them, not exceed
+    them (``ValueError``).
     """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be an acsr.Scenario, got {scenario!r}")
+    fs = check_value("sample_rate_hz", sample_rate_hz, "Hz")
+    hs = _check_harmonics(harmonics, scenario, fs)
+    peak, rms, _ = _resolve_limits(plant, torque_limit_nm, rms_torque_limit_nm)
+    if abs(scenario.offset_torque_nm) > peak:
+        raise ValueError(f"Scenario.offset_torque_nm = {scenario.offset_torque_nm} N m exceeds "
+                         f"torque_limit_nm = {peak} N m")
     data = dict(plant.controller_info_data()) if hasattr(plant, "controller_info_data") else {}
     secondary = data.pop("secondary_path", None)
     plant_data = dict(data.pop("plant_data", {}))
@@ -311,12 +436,12 @@ def controller_info(plant: Any, scenario: Scenario, sample_rate_hz: float,
     plant_data.setdefault("sensor_names", tuple(plant.sensor_names))
     plant_data.setdefault("input_names", tuple(plant.input_names))
     return ControllerInfo(
-        sample_rate_hz=float(sample_rate_hz),
-        harmonics=tuple(int(h) for h in harmonics),
+        sample_rate_hz=fs,
+        harmonics=hs,
         n_actuators=len(plant.input_names),
         n_sensors=len(plant.sensor_names),
-        torque_limit_nm=torque_limit_nm,
-        rms_torque_limit_nm=rms_torque_limit_nm,
+        torque_limit_nm=peak,
+        rms_torque_limit_nm=min(rms, peak),
         offset_torque_nm=scenario.offset_torque_nm,
         nominal_frequency_hz=scenario.frequency_hz,
         secondary_path=secondary,
@@ -328,8 +453,8 @@ def controller_info(plant: Any, scenario: Scenario, sample_rate_hz: float,
 def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
              sample_rate_hz: float = 2000.0, progress: bool = False,
              record: str | Sequence[str] = "all", harmonics: tuple[int, ...] = (1, 2, 3, 4, 5),
-             torque_limit_nm: float = 6.0, rms_torque_limit_nm: float = 2.1,
-             diagnostics_every: int | None = None) -> Result:
+             torque_limit_nm: float | None = None, rms_torque_limit_nm: float | None = None,
+             diagnostics_every: int | None = None, on_error: str = "raise") -> Result:
     """Run ``controller`` on ``plant`` through ``scenario``; return the :class:`Result`.
 
     Parameters
@@ -341,6 +466,7 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
         one ``advance_many`` call when the plant has it).
     scenario : Scenario | None
         The test; default ``Scenario()`` (the thesis's 0.18 mm, 20 Hz, -1 N m test).
+        Its noise and faults act through one :class:`~acsr._faults.FaultModel`.
     sample_rate_hz : float
         Controller sample rate = command hold interval [Hz].
     progress : bool
@@ -348,96 +474,129 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
     record : "all" | "sensors" | sequence of str
         Plant outputs to record (the measurement and command are always recorded).
     harmonics : tuple[int, ...]
-        Orders the controller is asked to control (ControllerInfo.harmonics).
-    torque_limit_nm : float
-        Peak command per actuator [N m] (KBMS 17x01C: 6 N m); a command beyond it (or
-        non-finite) raises :class:`CommandError` naming the controller and time.
-    rms_torque_limit_nm : float
-        Continuous RMS torque limit passed to the controller [N m] (2.1 N m).
+        Orders the controller is asked to control (ControllerInfo.harmonics): integers
+        >= 1, below Nyquist at the fastest rotor speed.
+    torque_limit_nm : float | None
+        Peak command per actuator [N m]; None = the plant's motor peak torque
+        (:func:`plant_limits`; the Table 5.2 rig's 6 N m for a plant that publishes
+        none). A value above the plant's is refused. A command beyond it (or
+        non-finite) is a :class:`CommandError` naming the controller and time.
+    rms_torque_limit_nm : float | None
+        Continuous RMS torque limit passed to the controller [N m]; None = the plant's.
     diagnostics_every : int | None
         Record ``controller.diagnostics()`` every this many samples; default: about
         100 Hz (``max(1, round(fs / 100))``).
+    on_error : {"raise", "return"}
+        On a failure, raise :class:`SimulationError` (its ``result`` attribute holds the
+        run up to the failure) or return that failed :class:`Result`
+        (``metadata["failed"]`` True, ``error``, ``error_time_s``).
 
     Returns
     -------
     Result
+        ``metadata["failed"]`` (False for a complete run), ``metadata["events"]`` (fault
+        windows and the controller's detections, fallbacks and re-engagements with their
+        times, from ``controller.events()`` when it has one), ``metadata["limits"]``.
 
     Raises
     ------
     ValueError
         Bad arguments, before any work starts.
     SimulationError
-        Non-finite plant outputs, a plant integrator failure (re-raised with context), or a
-        bad command (:class:`CommandError`).
+        Non-finite plant outputs (found at the sample where they appear), a plant
+        integrator failure (re-raised with context), a controller exception, or a bad
+        command (:class:`CommandError`).
     """
     scenario = Scenario() if scenario is None else scenario
-    check_value("torque_limit_nm", torque_limit_nm, "N m")
-    if abs(scenario.offset_torque_nm) > torque_limit_nm:
-        raise ValueError(f"Scenario.offset_torque_nm = {scenario.offset_torque_nm} N m exceeds "
-                         f"torque_limit_nm = {torque_limit_nm} N m")
-    if controller is None:
-        if not progress:
-            return run_open_loop(plant, scenario, None, sample_rate_hz, record)
+    if on_error not in ("raise", "return"):
+        raise ValueError(f"on_error = {on_error!r} - 'raise' or 'return'")
+    if not isinstance(progress, (bool, np.bool_)):
+        raise ValueError(f"progress = {progress!r} - True or False")
     for attr in ("reset", "step", "diagnostics"):
         if controller is not None and not callable(getattr(controller, attr, None)):
             raise ValueError(f"controller {type(controller).__name__} lacks {attr}(); see "
                              "acsr.protocols.Controller")
     setup = _Setup(plant, scenario, sample_rate_hz, record)
-    n, dt, n_act, n_out = setup.n, setup.dt, setup.n_act, setup.n_out
     info = controller_info(plant, scenario, setup.fs, harmonics, torque_limit_nm,
                            rms_torque_limit_nm)
+    limits = plant_limits(plant)
+    limits_meta = {"torque_limit_nm": info.torque_limit_nm,
+                   "rms_torque_limit_nm": info.rms_torque_limit_nm,
+                   "baseline_stiffness_n_per_m": limits["baseline_stiffness_n_per_m"],
+                   "baseline_damping_n_s_per_m": limits["baseline_damping_n_s_per_m"],
+                   "source": limits["source"]}
     if diagnostics_every is None:
         diagnostics_every = max(1, int(round(setup.fs / 100.0)))
-    if int(diagnostics_every) != diagnostics_every or diagnostics_every < 1:
+    if isinstance(diagnostics_every, (bool, np.bool_)) or not isinstance(
+            diagnostics_every, (int, np.integer)) or diagnostics_every < 1:
         raise ValueError(f"diagnostics_every = {diagnostics_every!r} - positive integer samples")
+    if controller is None and not progress:
+        try:
+            r = run_open_loop(plant, scenario, None, sample_rate_hz, record)
+        except SimulationError as exc:
+            if exc.result is not None:
+                exc.result.metadata["limits"] = limits_meta
+            if on_error == "return" and exc.result is not None:
+                return exc.result
+            raise
+        r.metadata["limits"] = limits_meta
+        r.metadata["events"] = _fault_events(setup)
+        return r
+    n, dt, n_act, n_out = setup.n, setup.dt, setup.n_act, setup.n_out
     cname = type(controller).__name__ if controller is not None else "Passive"
 
     state = np.asarray(plant.reset(scenario), dtype=float)
     if controller is not None:
         controller.reset(info)
 
-    outputs = np.empty((n, n_out))
-    commands = np.empty((n, n_act))
-    meas = np.empty((n + 1, setup.n_sen))
+    outputs = np.full((n, n_out), np.nan)
+    commands = np.full((n, n_act), np.nan)
+    meas = np.full((n + 1, setup.n_sen), np.nan)
+    hist = np.empty((n + 1, setup.n_sen))  # true sensor outputs at t_0..t_n
     y = _initial_outputs(plant, state, n_out)
     sidx = setup.sensor_idx
-    noise, sgain, sbias, again = setup.noise, setup.sensor_gain, setup.sensor_bias, \
-        setup.actuator_gain
+    hist[0] = y[sidx]
+    fm = setup.faults
+    measure_one = fm.measure_one
+    act_faults = fm.has_actuator_faults
+    applied = np.full((n, n_act), np.nan) if act_faults else None
     orders, amps, phs, force = setup.orders, setup.amplitudes, setup.phases, setup.force
     phase_start, omega_arr, t_start = setup.phase_start, setup.omega, setup.t_start
+    tach_phase, tach_speed = fm.tach_phase, fm.tach_speed
     two_pi = 2.0 * math.pi
-    lim = torque_limit_nm * (1.0 + 1e-9)
+    torque_limit = info.torque_limit_nm
+    lim = torque_limit * (1.0 + 1e-9)
     offset_cmd = np.full(n_act, scenario.offset_torque_nm)
     advance = plant.advance
     step = controller.step if controller is not None else None
     diag_every = int(diagnostics_every)
     diag_rows: list[dict[str, Any]] = []
     diag_t: list[float] = []
+    isfinite = math.isfinite
 
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=n, desc=f"simulate {cname}", unit="sample", leave=False)
-    check_every = 256
     wall0 = _time.perf_counter()
     k = 0
     try:
         for k in range(n):
-            m = y[sidx]
-            if sgain is not None:
-                m = m * sgain[k]
-            if sbias is not None:
-                m = m + sbias[k]
-            if noise is not None:
-                m = m + noise[k]
+            m = measure_one(k, hist)
             meas[k] = m
             t = t_start[k]
             if step is None:
                 u = offset_cmd
             else:
-                phi = phase_start[k]
-                u = step(t, phi % two_pi, omega_arr[k], m)
+                try:
+                    u = step(t, tach_phase[k] % two_pi, tach_speed[k], m)
+                except SimulationError:
+                    raise
+                except Exception as exc:  # the controller's own failure, with context
+                    raise SimulationError(
+                        f"controller {cname} raised {type(exc).__name__} at t = {t:.6f} s "
+                        f"(measurement {np.asarray(m).tolist()}): {exc}", t) from exc
                 # command check: shape, finiteness, limit (NaN fails the comparisons)
                 try:
                     if n_act == 1:
@@ -451,11 +610,14 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
                             if not (-lim <= v <= lim):
                                 raise _BadCommand
                 except (_BadCommand, TypeError, IndexError):
-                    if k:  # a non-finite plant output is the plant's fault: say so first
-                        _check_block(setup, outputs[:k], 0, plant)
-                    _raise_command(cname, t, u, m, n_act, torque_limit_nm)
+                    _raise_command(cname, t, u, n_act, torque_limit)
             commands[k] = u
-            ua = u if again is None else u * again[k]
+            if act_faults:
+                ua = fm.applied(k, k + 1, np.asarray(u, float)[None, :],
+                                applied[k - 1] if k else None)[0]
+                applied[k] = ua
+            else:
+                ua = u
             drive = Drive(phase_start[k], omega_arr[k], orders, amps, phs, force)
             try:
                 state, y = advance(state, t, dt, ua, drive)
@@ -469,57 +631,81 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
                     f"{cname} commanding {np.asarray(u).tolist()} N m: {exc}", t_fail,
                     sig) from exc
             outputs[k] = y
+            if not isfinite(outputs[k].sum()) and not np.isfinite(outputs[k]).all():
+                raise _nonfinite_error(setup, outputs, k, plant)
+            hist[k + 1] = outputs[k, sidx]
             if step is not None and k % diag_every == 0:
                 diag_t.append(t)
                 diag_rows.append(controller.diagnostics())
-            if (k + 1) % check_every == 0:
-                _check_block(setup, outputs[: k + 1], k + 1 - check_every, plant)
-                if bar is not None:
-                    bar.update(check_every)
+            if bar is not None and (k + 1) % 256 == 0:
+                bar.update(256)
+    except SimulationError as exc:
+        # row k was not completed (its output is missing or non-finite)
+        extra = {"limits": limits_meta, "controller_info": _info_meta(info),
+                 "events": _events(setup, controller, upto=float(exc.time))}
+        meas[k] = np.nan
+        if k > 0:
+            meas[k] = measure_one(k, hist)
+        diag_time, diags = _collect_diagnostics(diag_t, diag_rows)
+        res = _failed_result(setup, plant, controller, scenario, exc, outputs, meas,
+                             commands, applied, k, extra)
+        res.diagnostics_time, res.diagnostics = diag_time, diags
+        exc.result = res
+        if on_error == "return":
+            return res
+        raise
     finally:
         if bar is not None:
             bar.close()
-    _check_block(setup, outputs, (n // check_every) * check_every if n >= check_every else 0,
-                 plant)
     wall = _time.perf_counter() - wall0
-    meas[n] = _measure_at(setup, outputs[-1, sidx], n)
-    signals = {name: outputs[:, i] for name, i in zip(setup.record_names, setup.record_idx)}
-    signals["measurement"] = meas[1:]
-    signals["command"] = commands
-    signals["rotor_phase"] = setup.phase_end
-    signals["rotor_speed"] = setup.omega
+    meas[n] = measure_one(n, hist)
+    signals = setup.signals(outputs, meas, commands, applied, n)
     meta = setup.metadata(plant, controller, scenario)
-    meta["controller_info"] = {
-        "harmonics": list(info.harmonics), "torque_limit_nm": info.torque_limit_nm,
-        "rms_torque_limit_nm": info.rms_torque_limit_nm,
-        "offset_torque_nm": info.offset_torque_nm, "seed": info.seed,
-    }
+    meta["controller_info"] = _info_meta(info)
+    meta["limits"] = limits_meta
     meta["wall_time_s"] = wall
     meta["final_state"] = np.asarray(state, dtype=float).tolist()
+    meta["failed"] = False
+    meta["events"] = _events(setup, controller)
     diag_time, diags = _collect_diagnostics(diag_t, diag_rows)
     return Result(t_start + dt, signals, meta, diag_time, diags)
 
 
-def _measure_at(setup: _Setup, y_sensor: np.ndarray, k: int) -> np.ndarray:
-    m = np.array(y_sensor, dtype=float)
-    if setup.sensor_gain is not None:
-        m *= setup.sensor_gain[k]
-    if setup.sensor_bias is not None:
-        m += setup.sensor_bias[k]
-    if setup.noise is not None:
-        m += setup.noise[k]
-    return m
+def _info_meta(info: ControllerInfo) -> dict[str, Any]:
+    return {"harmonics": list(info.harmonics), "torque_limit_nm": info.torque_limit_nm,
+            "rms_torque_limit_nm": info.rms_torque_limit_nm,
+            "offset_torque_nm": info.offset_torque_nm, "seed": info.seed}
+
+
+def _fault_events(setup: _Setup) -> list[dict[str, Any]]:
+    out = []
+    for w in setup.faults.windows:
+        out.append({"t": w["start_s"], "event": "fault_start", "source": "scenario",
+                    "detail": w["kind"], "channel": w["channel"]})
+        if w["end_s"] is not None:
+            out.append({"t": w["end_s"], "event": "fault_end", "source": "scenario",
+                        "detail": w["kind"], "channel": w["channel"]})
+    return out
+
+
+def _events(setup: _Setup, controller: Any, upto: float = math.inf) -> list[dict[str, Any]]:
+    """Fault windows of the scenario and the controller's own events, by time."""
+    out = [e for e in _fault_events(setup) if e["t"] <= upto]
+    fn = getattr(controller, "events", None)
+    if callable(fn):
+        for e in fn():
+            e = dict(e)
+            e.setdefault("source", "controller")
+            out.append(e)
+    out.sort(key=lambda e: e["t"])
+    return out
 
 
 class _BadCommand(Exception):
     pass
 
 
-def _raise_command(cname: str, t: float, u: Any, m: np.ndarray, n_act: int,
-                   limit: float) -> None:
-    if not np.isfinite(m).all():
-        raise SimulationError(f"non-finite measurement {m.tolist()} at t = {t:.6f} s fed to "
-                              f"controller {cname}", t, {"measurement": float(np.nan)})
+def _raise_command(cname: str, t: float, u: Any, n_act: int, limit: float) -> None:
     try:
         arr = np.asarray(u, dtype=float)
     except (TypeError, ValueError):

@@ -152,21 +152,39 @@ def _scenario_of(result: Result) -> Scenario:
                          "one)") from None
 
 
+def _baseline_of(result: Result, baseline: dict[str, Any]) -> dict[str, Any]:
+    """The baseline strut of the result's plant: ``metadata["limits"]`` as
+    :func:`acsr.simulate` records it from the plant (``baseline_stiffness_n_per_m``,
+    ``baseline_damping_n_s_per_m``); explicit ``strut_stiffness`` / ``strut_damping``
+    win; a result without them (older files, hand-made results) gets the Table 5.2 rig."""
+    lim = result.metadata.get("limits", {}) if isinstance(result.metadata, dict) else {}
+    out = dict(baseline)
+    if "baseline_stiffness_n_per_m" in lim:
+        out.setdefault("strut_stiffness", lim["baseline_stiffness_n_per_m"])
+    if "baseline_damping_n_s_per_m" in lim:
+        out.setdefault("strut_damping", lim["baseline_damping_n_s_per_m"])
+    return out
+
+
 def fundamental_vs_baseline_db(result: Result, signal: str = "F_net",
                                last_revolutions: float = 10, **baseline: Any) -> float:
     """Attenuation of the fundamental of ``signal`` against the eq 6.1 baseline strut for
-    the result's own scenario [dB] (positive = below the baseline). ``baseline`` goes to
-    :func:`baseline_strut_harmonics` (``strut_stiffness``, ``strut_damping``)."""
-    ref = baseline_strut_harmonics(_scenario_of(result), 1, **baseline)[0]
+    the result's own scenario [dB] (positive = below the baseline). The strut is the
+    result's plant's (see :func:`_baseline_of`); ``baseline`` overrides it
+    (``strut_stiffness`` [N/m], ``strut_damping`` [N s/m])."""
+    ref = baseline_strut_harmonics(_scenario_of(result), 1,
+                                   **_baseline_of(result, baseline))[0]
     return attenuation_db(fundamental(result, signal, last_revolutions), ref)
 
 
 def rms_ratio_vs_baseline(result: Result, signal: str = "F_net", last_revolutions: float = 10,
                           n: int = 5, **baseline: Any) -> float:
     """RMS of ``signal`` (mean removed) over the RMS of the eq 6.1 baseline strut for the
-    result's own scenario, orders 1..n [-] (Section 6.3's "factor of four" is 0.25)."""
-    return rms(result, signal, last_revolutions) / baseline_strut_rms(_scenario_of(result), n,
-                                                                      **baseline)
+    result's own scenario, orders 1..n [-] (Section 6.3's "factor of four" is 0.25). The
+    strut is the result's plant's (stiffness and damping its ``controller_info_data()``
+    publishes, recorded by :func:`acsr.simulate`); ``baseline`` overrides it."""
+    return rms(result, signal, last_revolutions) / baseline_strut_rms(
+        _scenario_of(result), n, **_baseline_of(result, baseline))
 
 
 def attenuation_db(value: float, reference: float) -> float:
