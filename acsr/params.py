@@ -54,6 +54,9 @@ __all__ = [
     "load_toml",
     "save_toml",
     "check_value",
+    "check_int",
+    "check_bool",
+    "check_choice",
 ]
 
 _CHECKS = ("positive", "nonnegative", "finite", "ratio", "unit_interval")
@@ -107,6 +110,34 @@ def check_value(name: str, value: Any, unit: str, check: str = "positive") -> fl
     if check == "unit_interval" and not 0.0 <= v <= 1.0:
         raise ValueError(f"{name} = {v} {unit} must lie in [0, 1]")
     return v
+
+
+def check_int(name: str, value: Any, unit: str = "-", minimum: int | None = None) -> int:
+    """Validate an integer setting (a Python or numpy int, or an integral float); refuse
+    booleans, None, strings and non-integers (they are not truncated)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be an integer [{unit}], got {value!r}")
+    if not math.isfinite(float(value)) or float(value) != int(value):
+        raise ValueError(f"{name} = {value!r} [{unit}] is not an integer")
+    v = int(value)
+    if minimum is not None and v < minimum:
+        raise ValueError(f"{name} = {v} [{unit}] must be >= {minimum}")
+    return v
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """Validate a flag: True or False only (not 0/1, strings or None)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def check_choice(name: str, value: Any, choices: tuple[Any, ...]) -> Any:
+    """Validate one of ``choices`` (compared by equality, strings exactly)."""
+    if not any(value is c or (type(value) is type(c) and value == c) for c in choices):
+        raise ValueError(f"{name} = {value!r} - expected one of {list(choices)}")
+    return value
 
 
 class ParamsBase:

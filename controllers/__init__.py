@@ -7,6 +7,7 @@ FxLMS                     filtered-x LMS on harmonic references
 HHC                       frequency-domain higher-harmonic control
 QPAllocator               HHC update as a constrained convex problem (cvxpy)
 Passive                   offset torque only
+Supervisor                ride-through and re-engagement settings of FxLMS / HHC / QPAllocator
 """
 
 from acsr._lazy import lazy_exports
@@ -19,6 +20,7 @@ _EXPORTS = {
     "HHC": "hhc",
     "QPAllocator": "qp",
     "Passive": "passive",
+    "Supervisor": "_harmonic",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

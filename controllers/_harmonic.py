@@ -14,10 +14,11 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from acsr.params import check_value
+from acsr.params import check_bool, check_int, check_value
 from acsr.protocols import ControllerInfo
 
 __all__ = [
+    "Supervisor",
     "PhaseClock",
     "DivergenceWatchdog",
     "synthesise",
@@ -286,7 +287,9 @@ def project_to_limits(offset: np.ndarray, u: np.ndarray, peak: float,
 
 
 def check_measurement(measurement: Any, n_sensors: int, t: float, who: str) -> np.ndarray:
-    """Measurement as a float array of shape (n_sensors,); raise on a non-finite value.
+    """Measurement as a float array of shape (n_sensors,) (too few entries: ValueError).
+    Non-finite values pass through: the controllers screen each sample and do not use
+    a bad one (:meth:`HarmonicControllerBase.step`).
 
     A float64 array of exactly that shape is used as it is (no copy; the controllers
     read it within the sample and keep no reference to it)."""
@@ -299,8 +302,6 @@ def check_measurement(measurement: Any, n_sensors: int, t: float, who: str) -> n
             raise ValueError(f"{who}.step: measurement has {y.shape[0]} entries, "
                              f"expected n_sensors = {n_sensors}")
         y = y[:n_sensors]
-    if not math.isfinite(float(y[0]) if n_sensors == 1 else float(y.sum())):
-        raise FloatingPointError(f"{who}.step: non-finite measurement {y} at t = {t} s")
     return y
 
 
@@ -348,6 +349,93 @@ def cavitation_mean_torque_limit(plant_data: Any) -> float:
     return lim if lim > 0 else math.inf
 
 
+class Supervisor:
+    """Settings of the ride-through and re-engagement logic of the harmonic controllers.
+
+    Bad samples (:meth:`HarmonicControllerBase.step`): a non-finite measurement; one
+    whose distance from the last revolution's mean exceeds ``measurement_limit`` times
+    the largest seen during the passive start (a spike or a wild sensor; a level that
+    lasts ``accept_level_revolutions`` is accepted as real); a non-finite speed or one
+    outside ``speed_range`` x nominal (a tachometer reading 0, or 10 x); a tachometer
+    phase step of more than ``phase_jump_deg`` from the phase the speed predicts (a slip:
+    absorbed by rotating the phasors). A bad sample is not used for estimation,
+    adaptation or the residual; the command is held (bad measurement) or decays toward
+    the offset with time constant ``decay_revolutions`` (bad speed or phase: the phase
+    reference itself is in doubt).
+
+    After a fallback (watchdog, non-finite command, solver failures) the controller
+    commands the offset only; after ``recover_revolutions`` clean revolutions whose
+    residual is within the watchdog ratio of the passive reference it re-identifies the
+    secondary path (``n_a + 2`` probe states of ``probe_nm`` per harmonic, each held for
+    ``settle_revolutions`` + ``measure_revolutions``, least squares for ``T_k`` and
+    ``d_k`` from the per-revolution Fourier phasors: the sampled path, hold and delay
+    included) and adapts again on it, at most ``max_reengagements`` times.
+
+    Parameters
+    ----------
+    reengage : bool
+        Re-engage after a fallback (False: the fallback is final, as before).
+    recover_revolutions : int
+        Clean revolutions required before re-identifying [rev].
+    probe_nm : float
+        Probe amplitude per harmonic [N m].
+    settle_revolutions, measure_revolutions : int
+        Per probe state: revolutions discarded while the plant settles, then averaged
+        [rev].
+    max_reengagements : int
+        Re-engagements allowed per run [-].
+    measurement_limit : float
+        Plausible excursion as a multiple of the passive start's largest [-].
+    accept_level_revolutions : float
+        Implausible-but-finite samples lasting this long are accepted as a new level [rev].
+    speed_range : tuple[float, float]
+        Plausible |speed| as fractions of nominal [-].
+    phase_jump_deg : float
+        Tachometer phase step that counts as a slip [deg].
+    decay_revolutions : float
+        Time constant of the command's decay during a bad speed/phase [rev].
+    max_bad_fraction : float
+        A revolution with more bad samples than this fraction is not used by the
+        watchdog or the block update [-].
+    """
+
+    def __init__(self, reengage: bool = True, recover_revolutions: int = 3,
+                 probe_nm: float = 0.2, settle_revolutions: int = 1,
+                 measure_revolutions: int = 1, max_reengagements: int = 5,
+                 measurement_limit: float = 4.0, accept_level_revolutions: float = 2.0,
+                 speed_range: tuple[float, float] = (0.3, 3.0), phase_jump_deg: float = 20.0,
+                 decay_revolutions: float = 1.0, max_bad_fraction: float = 0.2) -> None:
+        self.reengage = check_bool("Supervisor.reengage", reengage)
+        self.recover_revolutions = check_int("Supervisor.recover_revolutions",
+                                             recover_revolutions, "rev", 1)
+        self.probe_nm = check_value("Supervisor.probe_nm", probe_nm, "N m")
+        self.settle_revolutions = check_int("Supervisor.settle_revolutions",
+                                            settle_revolutions, "rev", 0)
+        self.measure_revolutions = check_int("Supervisor.measure_revolutions",
+                                             measure_revolutions, "rev", 1)
+        self.max_reengagements = check_int("Supervisor.max_reengagements", max_reengagements,
+                                           "-", 0)
+        self.measurement_limit = check_value("Supervisor.measurement_limit",
+                                             measurement_limit, "-")
+        if self.measurement_limit <= 1.0:
+            raise ValueError(f"Supervisor.measurement_limit = {measurement_limit} [-] must be "
+                             "> 1 (the passive start itself would be implausible)")
+        self.accept_level_revolutions = check_value("Supervisor.accept_level_revolutions",
+                                                    accept_level_revolutions, "rev")
+        if isinstance(speed_range, (str, bytes)) or len(speed_range) != 2:
+            raise ValueError(f"Supervisor.speed_range = {speed_range!r} [-]: (low, high)")
+        lo = check_value("Supervisor.speed_range[0]", speed_range[0], "-")
+        hi = check_value("Supervisor.speed_range[1]", speed_range[1], "-")
+        if not lo < 1.0 < hi:
+            raise ValueError(f"Supervisor.speed_range = {speed_range!r} [-] must bracket 1")
+        self.speed_range = (lo, hi)
+        self.phase_jump_deg = check_value("Supervisor.phase_jump_deg", phase_jump_deg, "deg")
+        self.decay_revolutions = check_value("Supervisor.decay_revolutions",
+                                             decay_revolutions, "rev")
+        self.max_bad_fraction = check_value("Supervisor.max_bad_fraction", max_bad_fraction,
+                                            "-", "unit_interval")
+
+
 class HarmonicControllerBase:
     """Shared machinery of FxLMS, HHC and QPAllocator (private).
 
@@ -366,7 +454,7 @@ class HarmonicControllerBase:
                  watchdog_patience: int = 4, watchdog_ratio: float = 2.0) -> None:
         from controllers.secondary_path import SecondaryPath
 
-        if offset not in ("fixed", "managed"):
+        if not isinstance(offset, str) or offset not in ("fixed", "managed"):
             raise ValueError(f"{type(self).__name__}.offset = {offset!r}: 'fixed' or 'managed'")
         self.offset_mode = offset
         self.offset_margin_nm = check_value(f"{type(self).__name__}.offset_margin_nm",
@@ -378,8 +466,10 @@ class HarmonicControllerBase:
         elif not isinstance(secondary_path, SecondaryPath):
             secondary_path = SecondaryPath(secondary_path)
         self.secondary_path = secondary_path
-        self.watchdog = DivergenceWatchdog(watchdog_patience, watchdog_ratio)
+        self.watchdog = DivergenceWatchdog(check_int(f"{type(self).__name__}.watchdog_patience",
+                                                     watchdog_patience, "-", 1), watchdog_ratio)
         self.info: ControllerInfo | None = None
+        self.supervisor = Supervisor()
 
     # -------------------------------------------------------------- contract
     def reset(self, info: ControllerInfo) -> None:
@@ -413,6 +503,7 @@ class HarmonicControllerBase:
         self.t = 0.0
         self._update_offset()
         self._reset_algorithm()
+        self._reset_supervision()
 
     def step(self, t: float, rotor_phase: float, rotor_speed: float,
              measurement: np.ndarray) -> np.ndarray:
@@ -421,7 +512,12 @@ class HarmonicControllerBase:
             raise RuntimeError(f"{type(self).__name__}.step called before reset(info)")
         y = check_measurement(measurement, self.n_s, t, type(self).__name__)
         self.t = t
+        good, rotor_speed = self._screen(t, rotor_phase, rotor_speed, y)
+        if not good:
+            return self._ride_through(t, rotor_phase)
         new_rev = self.clock.update(rotor_phase)
+        if self._sup_state != "engaged":
+            return self._supervise(t, rotor_phase, rotor_speed, y, new_rev)
         if self.n_s == 1:
             v = y[0]
             self._sum[0] += v
@@ -440,9 +536,12 @@ class HarmonicControllerBase:
             self._sum[:] = 0.0
             self._sum2[:] = 0.0
             self._count = 0
-            if not self.fallback:
+            rev_ok = self._rev_bad <= self.supervisor.max_bad_fraction * max(n, 1)
+            self._rev_bad = 0
+            if not self.fallback and rev_ok:
                 if self.clock.revolutions < self.start_revolutions + 1.0 - 1e-9:
                     self.watchdog.reference_residual(self.residual)
+                    self._note_reference(y)
                 elif self.watchdog.observe(self.residual, f"t = {t:.4f} s"):
                     self._enter_fallback(self.watchdog.reason)
                 if not self.fallback:
@@ -458,6 +557,261 @@ class HarmonicControllerBase:
         self.u[:] = 0.0
         self.offset[:] = self.info.offset_torque_nm
         self._on_fallback()
+        self._event("fallback", self.fallback_reason)
+        self._sup_state = "fallback"
+        self._healthy_revs = 0
+
+    # -------------------------------------------------------------- supervision
+    def _reset_supervision(self) -> None:
+        sup = self.supervisor
+        self._events: list[dict[str, Any]] = []
+        self._sup_state = "engaged"
+        self._healthy_revs = 0
+        self.n_reengagements = 0
+        self.bad_samples = 0
+        self._bad_run = 0  # consecutive bad samples
+        self._bad_kind = ""
+        self._rev_bad = 0  # bad samples in the current revolution
+        self._last_phase: float | None = None
+        self._last_speed = 2.0 * math.pi * self.info.nominal_frequency_hz
+        self._y_ref = np.full(self.n_s, math.inf)  # plausible |y - mean| per sensor
+        self._y_ref_seen = np.zeros(self.n_s)
+        self._decay = math.exp(-1.0 / (sup.decay_revolutions * self.fs
+                                       / self.info.nominal_frequency_hz))
+        self._ident: dict[str, Any] | None = None
+
+    def events(self) -> list[dict[str, Any]]:
+        """Fault detections, fallbacks, re-identifications and re-engagements since
+        ``reset``, each ``{"t": s, "event": name, "detail": text}`` in time order."""
+        return [dict(e) for e in self._events]
+
+    def _event(self, name: str, detail: str = "", **extra: Any) -> None:
+        self._events.append({"t": float(self.t), "event": name, "detail": detail, **extra})
+
+    def _note_reference(self, y: np.ndarray) -> None:
+        """End of a passive-start revolution: the plausible measurement excursion per
+        sensor is ``measurement_limit`` times the largest seen so far."""
+        self._y_ref = self.supervisor.measurement_limit * np.maximum(self._y_ref_seen, 1e-300)
+
+    def _screen(self, t: float, phase: float, speed: float, y: np.ndarray
+                ) -> tuple[bool, float]:
+        """Is this sample usable? Non-finite or implausible measurement, non-finite or
+        implausible speed (outside ``speed_range`` of nominal, e.g. 0), or a tachometer
+        phase jump are bad; returns ``(good, speed to use)``."""
+        sup = self.supervisor
+        w_nom = 2.0 * math.pi * self.info.nominal_frequency_hz
+        kind = ""
+        w = abs(speed) if math.isfinite(speed) else math.nan
+        if not (sup.speed_range[0] * w_nom <= w <= sup.speed_range[1] * w_nom):
+            kind = "speed"
+        elif not math.isfinite(phase):
+            kind = "phase"
+        if not kind:
+            last = self._last_phase
+            self._last_phase = phase
+            if last is not None:
+                expect = last + self._last_speed / self.fs
+                jump = (phase - expect + math.pi) % TWO_PI - math.pi
+                if abs(jump) > math.radians(sup.phase_jump_deg):
+                    self._absorb_phase_jump(jump)
+            self._last_speed = w
+        ok_y = math.isfinite(float(y.sum()))
+        if ok_y and self.last_mean is not None and kind == "":
+            dev = np.abs(y - self.last_mean)
+            if self.clock.revolutions < self.start_revolutions + 1.0 - 1e-9:
+                np.maximum(self._y_ref_seen, dev, out=self._y_ref_seen)
+            elif np.any(dev > self._y_ref):
+                ok_y = False
+                if self._bad_kind == "implausible measurement" and \
+                        self._bad_run > sup.accept_level_revolutions * self.fs * TWO_PI / w:
+                    # a lasting new level, not a glitch: accept it
+                    self._y_ref = sup.measurement_limit * dev
+                    self._event("measurement_level_accepted",
+                                f"|y - mean| = {dev.tolist()} for "
+                                f"{sup.accept_level_revolutions} revolutions")
+                    ok_y = True
+                else:
+                    kind = kind or "implausible measurement"
+        if not ok_y and not kind:
+            kind = "non-finite measurement"
+        if not kind:
+            if self._bad_run:
+                self._event("bad_samples_end", f"{self._bad_run} {self._bad_kind} sample(s)",
+                            samples=self._bad_run)
+                self._bad_run = 0
+                self._bad_kind = ""
+            return True, w
+        if self._bad_run == 0 or kind != self._bad_kind:
+            self._event("bad_samples_start", kind)
+        self._bad_run += 1
+        self._bad_kind = kind
+        self.bad_samples += 1
+        self._rev_bad += 1
+        return False, self._last_speed
+
+    def _absorb_phase_jump(self, jump: float) -> None:
+        """A tachometer phase step that the rotor cannot make (more than
+        ``phase_jump_deg`` away from the phase the last speed predicts): rotate the held
+        phasors into the new phase frame so the physical command is unchanged
+        (``u_k <- u_k e^{-i k jump}``) and restart the harmonic estimator."""
+        rot = np.exp(-1j * self.orders * jump)[:, None]
+        self.u *= rot
+        for name in ("u_ctrl",):
+            arr = getattr(self, name, None)
+            if isinstance(arr, np.ndarray) and arr.shape == self.u.shape:
+                arr *= rot
+        est = getattr(self, "estimator", None)
+        if est is not None and hasattr(est, "reset"):
+            est.reset(self.info)
+        self._event("tach_phase_jump", f"{math.degrees(jump):.1f} deg; phasors rotated",
+                    jump_deg=math.degrees(jump))
+
+    def _ride_through(self, t: float, phase: float) -> np.ndarray:
+        """A bad sample: nothing is learnt from it. With a bad speed/phase the harmonic
+        command decays toward the offset (time constant ``decay_revolutions``); with a bad
+        measurement it is held."""
+        if self._bad_kind in ("speed", "phase"):
+            self.u *= self._decay
+            if hasattr(self, "u_ctrl") and isinstance(self.u_ctrl, np.ndarray):
+                self.u_ctrl *= self._decay
+            self._last_phase = None  # no jump test on the first good sample after it
+            if not math.isfinite(phase):
+                phase = 0.0
+        elif self.clock.update(phase):  # keep counting revolutions; drop the partial one
+            self._sum[:] = 0.0
+            self._sum2[:] = 0.0
+            self._count = 0
+            self._rev_bad = 0
+        if self._ident is not None:
+            self._ident = None
+            self._sup_state = "fallback"
+            self._healthy_revs = 0
+            self.u[:] = 0.0
+            self._event("reidentification_aborted", "bad samples")
+        return self._command(phase)
+
+    def _supervise(self, t: float, phase: float, speed: float, y: np.ndarray,
+                   new_rev: bool) -> np.ndarray:
+        """Fallback and re-engagement (:class:`Supervisor`): offset-only command until
+        ``recover_revolutions`` healthy revolutions, then a probe identification of the
+        secondary path, then adaptation again on the identified path."""
+        sup = self.supervisor
+        if self.n_s == 1:
+            self._sum[0] += y[0]
+            self._sum2[0] += y[0] * y[0]
+        else:
+            self._sum += y
+            self._sum2 += y * y
+        self._count += 1
+        if self._ident is not None:
+            self._ident_accumulate(phase, y)
+        if new_rev:
+            n = max(self._count, 1)
+            var = self._sum2 / n - (self._sum / n) ** 2
+            self.residual = float(np.sum(np.maximum(var, 0.0)))
+            self.last_mean = self._sum / n
+            self.residual_history.append(self.residual)
+            self._sum[:] = 0.0
+            self._sum2[:] = 0.0
+            self._count = 0
+            clean = self._rev_bad == 0
+            self._rev_bad = 0
+            if self._ident is not None:
+                self._ident_revolution(t, speed)
+            elif self._sup_state == "fallback":
+                ref = self.watchdog.reference or math.inf
+                healthy = clean and self.residual <= self.watchdog.ratio * ref
+                self._healthy_revs = self._healthy_revs + 1 if healthy else 0
+                if (sup.reengage and self._healthy_revs >= sup.recover_revolutions):
+                    if self.n_reengagements >= sup.max_reengagements:
+                        self._sup_state = "abandoned"
+                        self._event("reengagement_abandoned",
+                                    f"{self.n_reengagements} re-engagements used")
+                    else:
+                        self._ident_begin(t)
+        return self._command(phase)
+
+    # identification by probe states: z_k = d_k + T_k u_k, least squares over revolutions
+    def _ident_begin(self, t: float) -> None:
+        sup = self.supervisor
+        rng = np.random.default_rng([0 if self.info.seed is None else self.info.seed,
+                                     self.n_reengagements + 1])
+        m, na = len(self.orders), self.n_a
+        states = [np.zeros((m, na), complex)]
+        for _ in range(na + 1):
+            ph = rng.uniform(0.0, TWO_PI, (m, na))
+            p, _ = project_to_limits(self.offset, sup.probe_nm * np.exp(1j * ph),
+                                     self.info.torque_limit_nm, self.info.rms_torque_limit_nm)
+            states.append(p)
+        self._ident = {"states": states, "j": 0, "rev": 0, "U": [], "Z": [],
+                       "acc": np.zeros((m, self.n_s), complex), "n": 0}
+        self._sup_state = "identifying"
+        self.u[:] = states[0]
+        self._event("reidentification_start", f"{len(states)} probe states of "
+                    f"{sup.probe_nm} N m per harmonic")
+
+    def _ident_accumulate(self, phase: float, y: np.ndarray) -> None:
+        idn = self._ident
+        idn["acc"] += np.exp(-1j * self.orders * phase)[:, None] * y[None, :]
+        idn["n"] += 1
+
+    def _ident_revolution(self, t: float, speed: float) -> None:
+        sup = self.supervisor
+        idn = self._ident
+        if idn["rev"] >= sup.settle_revolutions and idn["n"] > 0:
+            idn["U"].append(idn["states"][idn["j"]].copy())
+            idn["Z"].append(2.0 * idn["acc"] / idn["n"])  # c = (2/N) sum y e^{-ik phi}
+        idn["acc"][:] = 0.0
+        idn["n"] = 0
+        idn["rev"] += 1
+        if idn["rev"] < sup.settle_revolutions + sup.measure_revolutions:
+            return
+        idn["j"] += 1
+        idn["rev"] = 0
+        if idn["j"] < len(idn["states"]):
+            self.u[:] = idn["states"][idn["j"]]
+            return
+        U, Z = np.asarray(idn["U"]), np.asarray(idn["Z"])  # (r, m, na), (r, m, ns)
+        m, na, ns = len(self.orders), self.n_a, self.n_s
+        T = np.empty((m, ns, na), complex)
+        for k in range(m):
+            A = np.concatenate([U[:, k, :], np.ones((U.shape[0], 1))], axis=1)
+            theta, *_ = np.linalg.lstsq(A, Z[:, k, :], rcond=None)  # (na + 1, ns)
+            T[k] = theta[:na].T
+        old = self.model_matrix(speed)
+        self._ident = None
+        self.u[:] = 0.0
+        if not np.all(np.isfinite(T)) or np.any(np.abs(T).max(axis=(1, 2)) == 0):
+            self._sup_state = "fallback"
+            self._healthy_revs = 0
+            self._event("reidentification_failed", "non-finite or zero gain")
+            return
+        with np.errstate(all="ignore"):
+            dphi = np.degrees(np.angle(np.sum(T * np.conj(old), axis=(1, 2))))
+            gain = np.linalg.norm(T, axis=(1, 2)) / np.linalg.norm(old, axis=(1, 2))
+        self.secondary_path.install_measured(T)
+        self._event("secondary_path_reidentified",
+                    "estimate moved by " + ", ".join(
+                        f"h{int(h)}: {p:+.0f} deg x{g:.2f}"
+                        for h, p, g in zip(self.orders, dphi, gain)),
+                    phase_change_deg=[float(v) for v in dphi],
+                    gain_change=[float(v) for v in gain])
+        self._reengage(t)
+
+    def _reengage(self, t: float) -> None:
+        ref = self.watchdog.reference
+        self.u[:] = 0.0
+        self.offset[:] = self.info.offset_torque_nm
+        self._update_offset()
+        self._reset_algorithm()
+        self.watchdog.reset()
+        self.watchdog.reference = ref
+        self.fallback = False
+        self.fallback_reason = ""
+        self._sup_state = "engaged"
+        self.n_reengagements += 1
+        self._event("re_engaged", f"adaptation resumed on the re-identified path "
+                    f"(re-engagement {self.n_reengagements})")
 
     def _reset_estimator(self) -> None:
         """``self.estimator`` bound to ``info`` (a default one-revolution
@@ -544,7 +898,7 @@ class HarmonicControllerBase:
         model or array source), sensor units per N m, shape (m, n_s, n_a)."""
         sp = self.secondary_path
         T = sp.matrix(rotor_speed)
-        if sp.identify is None:
+        if sp.identify is None and not sp.measured:
             f = (abs(rotor_speed) / (2 * math.pi) if (rotor_speed and sp.track_speed)
                  else self.info.nominal_frequency_hz)
             T = T * zoh_factor(self.orders * f, self.fs)[:, None, None]
@@ -566,6 +920,11 @@ class HarmonicControllerBase:
             "residual": self.residual,
             "revolutions": self.clock.revolutions,
             "fallback": self.fallback,
+            "engaged": self._sup_state == "engaged",
+            "reidentifying": self._sup_state == "identifying",
+            "n_reengagements": self.n_reengagements,
+            "bad_samples": self.bad_samples,
+            "n_events": len(self._events),
             "limit_active": self.limit_active,
             "clip_count": self.clip_count,
         })

@@ -103,10 +103,17 @@ class SecondaryPath:
         self.harmonics: tuple[int, ...] = ()
         self.nominal_frequency_hz = math.nan
         self._theta: np.ndarray | None = None
+        self.measured = False  # True once install_measured() replaced the estimate
 
     # ------------------------------------------------------------------ set-up
     def reset(self, info: ControllerInfo) -> None:
-        """Bind to the harmonics, channel counts and nominal frequency of ``info``."""
+        """Bind to the harmonics, channel counts and nominal frequency of ``info`` (a
+        path installed by :meth:`install_measured` in the previous run is dropped: every
+        run starts from the configured source)."""
+        if self.measured:
+            (self._source, self.identify, self.gain_factor,
+             self.phase_offset_deg) = self._configured
+            self.measured = False
         self.harmonics = tuple(int(k) for k in info.harmonics)
         self.orders = np.asarray(self.harmonics, dtype=float)
         self.n_sensors, self.n_actuators = info.n_sensors, info.n_actuators
@@ -141,9 +148,37 @@ class SecondaryPath:
             self._z_var = 1.0
 
     def _frequency(self, rotor_speed: float | None) -> float:
-        if rotor_speed is None or not self.track_speed:
+        """Blade-passing frequency [Hz] for ``rotor_speed`` [rad/s]; a missing, zero or
+        non-finite speed (a tachometer fault) gives the nominal frequency, never 0 Hz."""
+        if rotor_speed is None or not self.track_speed or not math.isfinite(rotor_speed) \
+                or rotor_speed == 0.0:
             return self.nominal_frequency_hz
         return abs(rotor_speed) / (2.0 * math.pi)
+
+    def install_measured(self, T: np.ndarray) -> None:
+        """Replace the estimate by a measured sampled-data path ``T`` (shape (m, n_s, n_a),
+        sensor units per N m, hold and delay included, e.g. from the controllers'
+        re-identification after a fallback). From then on :meth:`matrix` returns it as
+        it is: no model re-evaluation, no online identification, and no deliberate
+        ``gain_factor`` / ``phase_offset_deg`` error (that corrupts a model, not a
+        measurement)."""
+        T = np.asarray(T, dtype=complex)
+        if not self.measured:  # what reset() restores for the next run
+            self._configured = (self._source, self.identify, self.gain_factor,
+                                self.phase_offset_deg)
+        m = len(self.harmonics)
+        if T.shape != (m, self.n_sensors, self.n_actuators) or not np.all(np.isfinite(T)):
+            raise ValueError(f"SecondaryPath.install_measured: T must be finite, shape "
+                             f"{(m, self.n_sensors, self.n_actuators)}, got {T.shape}")
+        self._array = T.copy()
+        self._model = None
+        self._source = self._array
+        self._theta = None
+        self.identify = None
+        self.has_prior = True
+        self.gain_factor = 1.0
+        self.phase_offset_deg = 0.0
+        self.measured = True
 
     def _nominal(self, f: float) -> np.ndarray:
         if self._model is not None:

@@ -5,7 +5,7 @@ import pytest
 
 from acsr.loop import simulate
 from acsr.scenarios import Scenario
-from controllers import FxLMS, SecondaryPath
+from controllers import FxLMS, SecondaryPath, Supervisor
 from controllers._harmonic import simulate_quasi_static
 from plants.linear import SingleDOF
 from plants.linear_plant import LinearPlant
@@ -54,6 +54,8 @@ def test_leakage_sets_the_residual_floor(leakage):
 def test_90_degree_boundary(phase, converges):
     # one harmonic, the classical (raw) FxLMS: averaged theory converges iff |error| < 90
     c = FxLMS(error="raw", offset="fixed", secondary_path=SecondaryPath(phase_offset_deg=phase))
+    if not converges:  # the watchdog's final fallback (no re-engagement)
+        c.supervisor = Supervisor(reengage=False)
     out = simulate_quasi_static(c, T5[:1], D5[:1], revolutions=60)
     cond = c.convergence_condition(c.T_hat / (np.exp(1j * np.radians(phase))))
     assert (cond[0] > 0) == converges
@@ -64,6 +66,20 @@ def test_90_degree_boundary(phase, converges):
         assert c.fallback and "divergence" in c.fallback_reason
         # safe fallback: offset only
         assert np.allclose(out["command"][-50:], -1.0)
+        assert [e["event"] for e in c.events()] == ["fallback"]
+
+
+def test_divergence_is_detected_then_the_path_reidentified_and_control_re_engaged():
+    # 100 deg phase error: diverges; the supervisor falls back, re-identifies T by probe
+    # states and adapts again on the measured path, to well below the passive level
+    c = FxLMS(error="raw", offset="fixed", secondary_path=SecondaryPath(phase_offset_deg=100.0))
+    out = simulate_quasi_static(c, T5[:1], D5[:1], revolutions=80)
+    ev = [e["event"] for e in c.events()]
+    assert ev[:4] == ["fallback", "reidentification_start", "secondary_path_reidentified",
+                      "re_engaged"]
+    moved = c.events()[2]["phase_change_deg"][0]
+    assert moved == pytest.approx(-100.0, abs=3.0)  # the identified path undoes the error
+    assert not c.fallback and _db(out["residual"], -1) < -15.0
 
 
 def test_torque_limits_never_exceeded_no_nan():

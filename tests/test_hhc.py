@@ -8,7 +8,7 @@ import pytest
 
 from acsr.loop import simulate
 from acsr.scenarios import Scenario
-from controllers import HHC, SecondaryPath
+from controllers import HHC, SecondaryPath, Supervisor
 from controllers._harmonic import simulate_quasi_static
 from plants.linear import SingleDOF
 from plants.linear_plant import LinearPlant
@@ -37,6 +37,7 @@ def test_90_degree_boundary_small_relaxation(phase, converges):
     # fixed offset: the law itself, before the (managed) torque limits bind and change it
     c = HHC(relaxation=0.2, update_revolutions=4, offset="fixed",
             secondary_path=SecondaryPath(phase_offset_deg=phase))
+    c.supervisor = Supervisor(reengage=False)  # the law's own boundary: no re-engagement
     out = simulate_quasi_static(c, T5, D5, revolutions=120)
     if converges:
         # |1 - 0.2 e^{i 80 deg}| = 0.985 per update, 29 updates: -3.8 dB
@@ -54,6 +55,7 @@ def test_relaxation_sets_the_phase_limit():
              secondary_path=SecondaryPath(phase_offset_deg=72.0))
     bad = HHC(update_revolutions=4, offset="fixed",
               secondary_path=SecondaryPath(phase_offset_deg=79.0))
+    bad.supervisor = Supervisor(reengage=False)
     r_ok = simulate_quasi_static(ok, T5, D5, revolutions=100)["residual"]
     simulate_quasi_static(bad, T5, D5, revolutions=100)
     assert r_ok[-1] < r_ok[0] and not ok.fallback
@@ -79,12 +81,26 @@ def test_identified_path_without_model():
 
 def test_divergence_detected_and_offset_only_fallback():
     c = HHC(offset="fixed", secondary_path=SecondaryPath(phase_offset_deg=150.0))
+    c.supervisor = Supervisor(reengage=False)
     out = simulate_quasi_static(c, T5, D5, revolutions=40)
     assert c.fallback
     d = c.diagnostics()
     assert d["fallback"] is True and d["u_abs_nm_h1_a0"] == 0.0
     assert np.allclose(out["command"][-100:], -1.0)
     assert np.all(np.isfinite(out["command"]))
+
+
+def test_divergence_then_reidentification_and_re_engagement():
+    # the same 150 deg error with the default supervisor: fallback, probe
+    # re-identification of all five harmonics, adaptation again, well below passive
+    c = HHC(offset="fixed", secondary_path=SecondaryPath(phase_offset_deg=150.0))
+    out = simulate_quasi_static(c, T5, D5, revolutions=60)
+    ev = [e["event"] for e in c.events()]
+    assert ev[:4] == ["fallback", "reidentification_start", "secondary_path_reidentified",
+                      "re_engaged"]
+    moved = np.asarray(c.events()[2]["phase_change_deg"])
+    np.testing.assert_allclose(moved, -150.0, atol=5.0)
+    assert not c.fallback and _db(out["residual"], -1) < -20.0
 
 
 def test_convergence_factor_exact_is_one_minus_a():
