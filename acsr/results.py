@@ -26,7 +26,7 @@ from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
-from acsr._io import pyplot, to_jsonable
+from acsr._io import atomic_path, pyplot, to_jsonable
 
 __all__ = ["Result", "Harmonics", "harmonic_analysis", "phase_fourier"]
 
@@ -248,6 +248,12 @@ class Result:
                 f"controller={self.metadata.get('controller', {}).get('name')!r})")
 
     @property
+    def failed(self) -> bool:
+        """True for the partial result of a run that failed (``metadata["failed"]``; the
+        error and its time are ``metadata["error"]`` and ``metadata["error_time_s"]``)."""
+        return bool(self.metadata.get("failed", False))
+
+    @property
     def sample_rate_hz(self) -> float:
         """Sample rate [Hz]."""
         if "sample_rate_hz" in self.metadata:
@@ -306,32 +312,61 @@ class Result:
 
     # ---- persistence -----------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Write ``path`` (``.npz`` appended if missing): arrays plus a JSON metadata
-        string; readable with ``allow_pickle=False``."""
+        """Write the result to ``path`` atomically and return ``path`` unchanged.
+
+        The format is ``.npz`` (arrays plus a JSON metadata string, readable with
+        ``allow_pickle=False``); a path without a suffix gets ``.npz`` appended, any other
+        suffix (``x.json``, ``x.h5``) is refused rather than silently renamed. The file is
+        written to a temporary file beside it and renamed over it (:func:`acsr._io.
+        atomic_path`): a reader sees the old complete file or the new one, never a
+        partial one. Object-dtype arrays (which only pickle could store) are refused.
+        """
         path = Path(path)
-        if path.suffix != ".npz":
+        if not path.name:
+            raise ValueError(f"Result.save: path = {str(path)!r} names no file")
+        if path.suffix == "":
             path = path.with_name(path.name + ".npz")
+        elif path.suffix != ".npz":
+            raise ValueError(f"Result.save: {str(path)!r} - only the .npz format is written "
+                             "(give a name ending in .npz, or none)")
         arrays: dict[str, np.ndarray] = {"time": self.time,
                                          "diagnostics_time": self.diagnostics_time}
         for k, v in self.signals.items():
             arrays[f"signal/{k}"] = v
         for k, v in self.diagnostics.items():
             arrays[f"diag/{k}"] = v
+        for k, v in arrays.items():
+            if np.asarray(v).dtype.kind not in "biufc":
+                raise ValueError(f"Result.save: array {k!r} has dtype {np.asarray(v).dtype}; "
+                                 "only numeric arrays are stored (no pickle)")
         arrays["metadata_json"] = np.array(json.dumps(to_jsonable(self.metadata, fallback=repr)))
-        np.savez_compressed(path, **arrays)
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, **arrays)
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> "Result":
-        """Read a file written by :meth:`save`."""
+        """Read a file written by :meth:`save`; every error names the file."""
         path = Path(path)
-        if not path.exists() and path.suffix != ".npz":
+        if not path.exists() and path.suffix == "":
             path = path.with_name(path.name + ".npz")
-        with np.load(path, allow_pickle=False) as data:
-            signals = {k[len("signal/"):]: data[k] for k in data.files if k.startswith("signal/")}
-            diags = {k[len("diag/"):]: data[k] for k in data.files if k.startswith("diag/")}
-            metadata = json.loads(str(data["metadata_json"]))
-            return cls(data["time"], signals, metadata, data["diagnostics_time"], diags)
+        if not path.exists():
+            raise FileNotFoundError(f"Result.load: no file {str(path)!r}")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                files = set(data.files)
+                missing = {"time", "diagnostics_time", "metadata_json"} - files
+                if missing:
+                    raise ValueError(f"not a Result file: missing {sorted(missing)}")
+                signals = {k[len("signal/"):]: data[k] for k in data.files
+                           if k.startswith("signal/")}
+                diags = {k[len("diag/"):]: data[k] for k in data.files if k.startswith("diag/")}
+                metadata = json.loads(str(data["metadata_json"]))
+                return cls(data["time"], signals, metadata, data["diagnostics_time"], diags)
+        except Exception as exc:  # zipfile.BadZipFile, EOFError, ValueError, KeyError ...
+            raise ValueError(f"Result.load: {str(path)!r} is not a readable Result file "
+                             f"({type(exc).__name__}: {exc})") from exc
 
     # ---- plotting --------------------------------------------------------------------
     def plot(self, signals: tuple[str, ...] | None = None, fig=None):

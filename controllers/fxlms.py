@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from acsr.params import check_value
+from acsr.params import check_int, check_value
 from controllers._harmonic import HarmonicControllerBase, _synthesise_into
 from controllers.kalman import KalmanHarmonicEstimator
 
@@ -136,14 +136,15 @@ class FxLMS(HarmonicControllerBase):
                  identify_revolutions: int = 8) -> None:
         self.step_size = check_value("FxLMS.step_size", step_size, "1/rev")
         self.leakage = check_value("FxLMS.leakage", leakage, "1/rev", "nonnegative")
-        if error not in ("kalman", "raw"):
+        if not isinstance(error, str) or error not in ("kalman", "raw"):
             raise ValueError(f"FxLMS.error = {error!r}: 'kalman' or 'raw'")
         self.error = error
+        if estimator is not None and not isinstance(estimator, KalmanHarmonicEstimator):
+            raise ValueError(f"FxLMS.estimator = {estimator!r}: a KalmanHarmonicEstimator or "
+                             "None")
         self.estimator = estimator
-        if int(identify_revolutions) != identify_revolutions or identify_revolutions < 0:
-            raise ValueError(f"FxLMS.identify_revolutions = {identify_revolutions!r} rev: "
-                             "integer >= 0")
-        self.identify_revolutions = int(identify_revolutions)
+        self.identify_revolutions = check_int("FxLMS.identify_revolutions",
+                                              identify_revolutions, "rev", 0)
         super().__init__(secondary_path, offset, offset_margin_nm, start_revolutions,
                          watchdog_patience, watchdog_ratio)
 

@@ -7,11 +7,33 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from acsr.params import check_value
+from acsr.params import check_int, check_value
 from controllers._harmonic import HarmonicControllerBase
 from controllers.kalman import KalmanHarmonicEstimator
 
 __all__ = ["HHC"]
+
+
+def _check_weights(who: str, sensor_weights: Any) -> np.ndarray | None:
+    """Sensor weights: None, or a 1-D sequence of finite numbers >= 0 with at least one
+    > 0 (all zero would make every update 0/0); booleans and strings refused."""
+    if sensor_weights is None:
+        return None
+    if isinstance(sensor_weights, (str, bytes, bool)) or not hasattr(sensor_weights, "__len__"):
+        raise ValueError(f"{who}.sensor_weights = {sensor_weights!r} [-]: a sequence of "
+                         "weights, one per sensor")
+    if any(isinstance(w, (bool, np.bool_)) or w is None for w in np.ravel(
+            np.asarray(sensor_weights, dtype=object))):
+        raise ValueError(f"{who}.sensor_weights = {sensor_weights!r} [-]: numbers only")
+    try:
+        w = np.asarray(sensor_weights, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{who}.sensor_weights = {sensor_weights!r} [-]: numbers only") from None
+    if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w < 0) \
+            or not np.any(w > 0):
+        raise ValueError(f"{who}.sensor_weights = {sensor_weights!r} [-]: a 1-D sequence, "
+                         "finite, >= 0, at least one > 0")
+    return w
 
 
 class HHC(HarmonicControllerBase):
@@ -67,15 +89,10 @@ class HHC(HarmonicControllerBase):
         self.relaxation = check_value("HHC.relaxation", relaxation, "-")
         if self.relaxation >= 2.0:
             raise ValueError(f"HHC.relaxation = {relaxation} [-] must be < 2")
-        if int(update_revolutions) != update_revolutions or update_revolutions < 1:
-            raise ValueError(f"HHC.update_revolutions = {update_revolutions!r} rev: integer >= 1")
-        self.update_revolutions = int(update_revolutions)
+        self.update_revolutions = check_int(f"{type(self).__name__}.update_revolutions",
+                                            update_revolutions, "rev", 1)
         self.effort_weight = check_value("HHC.effort_weight", effort_weight, "-", "nonnegative")
-        self.sensor_weights = None if sensor_weights is None else np.asarray(sensor_weights,
-                                                                             float)
-        if self.sensor_weights is not None and (np.any(self.sensor_weights < 0)
-                                                or not np.all(np.isfinite(self.sensor_weights))):
-            raise ValueError(f"HHC.sensor_weights = {sensor_weights!r} [-]: finite, >= 0")
+        self.sensor_weights = _check_weights(type(self).__name__, sensor_weights)
         self.estimator = estimator
         super().__init__(secondary_path, offset, offset_margin_nm, start_revolutions,
                          watchdog_patience, watchdog_ratio)

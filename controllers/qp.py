@@ -8,7 +8,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from acsr.params import check_value
+from acsr.params import check_bool, check_value
 from acsr.protocols import ControllerInfo
 from controllers._harmonic import zoh_factor
 from controllers.hhc import HHC
@@ -17,6 +17,18 @@ from controllers.kalman import KalmanHarmonicEstimator
 __all__ = ["QPAllocator"]
 
 _SHAFT_MODELS = ("auto", "model", "command")
+
+
+def _check_solver(solver: object) -> str:
+    """A cvxpy solver that is installed (checked at construction, not at the first
+    solve)."""
+    import cvxpy as cp
+
+    installed = cp.installed_solvers()
+    if not isinstance(solver, str) or solver.upper() not in installed:
+        raise ValueError(f"QPAllocator.solver = {solver!r}: not an installed cvxpy solver; "
+                         f"installed: {installed}")
+    return solver.upper()
 
 
 class QPAllocator(HHC):
@@ -99,17 +111,18 @@ class QPAllocator(HHC):
         super().__init__(relaxation, update_revolutions, effort_weight, sensor_weights,
                          estimator, secondary_path, "fixed", 0.0, start_revolutions,
                          watchdog_patience, watchdog_ratio)
-        if shaft_model not in _SHAFT_MODELS:
+        if not isinstance(shaft_model, str) or shaft_model not in _SHAFT_MODELS:
             raise ValueError(f"QPAllocator.shaft_model = {shaft_model!r}: one of {_SHAFT_MODELS}")
-        self.non_reversing = bool(non_reversing)
+        self.non_reversing = check_bool("QPAllocator.non_reversing", non_reversing)
         self.shaft_margin_nm = check_value("QPAllocator.shaft_margin_nm", shaft_margin_nm,
                                            "N m", "nonnegative")
         self.shaft_model = shaft_model
         self.change_limit_nm = check_value("QPAllocator.change_limit_nm", change_limit_nm, "N m")
         self.mean_change_limit_nm = check_value("QPAllocator.mean_change_limit_nm",
                                                 mean_change_limit_nm, "N m", "nonnegative")
-        self.solver = solver
+        self.solver = _check_solver(solver)
         self.offset_mode = "optimised" if self.non_reversing else "fixed"
+        self.max_solver_failures = 3  # consecutive failed solves before a fallback
 
     # -------------------------------------------------------------- set-up
     def reset(self, info: ControllerInfo) -> None:
@@ -138,7 +151,21 @@ class QPAllocator(HHC):
         self.predicted_shaft_margin_nm = 0.0  # 0 until the first update (n_updates)
         self.update_log: list[dict[str, Any]] = []
         self.tau0 = np.zeros_like(self.u)
+        self._consecutive_failures = 0
+        self._check_margin_reachable()
         self._build_problem()
+
+    def _check_margin_reachable(self) -> None:
+        """The non-reversing constraint needs a mean of at least ``shaft_margin_nm``
+        within the peak torque and the cavitation mean limit; a margin beyond them can
+        never be met (every solve would fail): refuse it before the run."""
+        if not self.non_reversing:
+            return
+        room = min(self.mean_limit, self.info.torque_limit_nm, self.info.rms_torque_limit_nm)
+        if self.shaft_margin_nm >= room:
+            raise ValueError(f"QPAllocator.shaft_margin_nm = {self.shaft_margin_nm} N m is "
+                             f"unreachable: the mean torque is bounded by {room:.4g} N m "
+                             "(min of the peak, RMS and cavitation mean limits)")
 
     def _build_problem(self) -> None:
         import cvxpy as cp
@@ -271,9 +298,16 @@ class QPAllocator(HHC):
         self.solver_ok = ok
         if not ok:  # fall back to the last feasible command, say so
             self.n_solver_failures += 1
+            self._consecutive_failures += 1
             self._apply_probe_and_limits()
             self._log(t, status, fallback=True)
+            self._event("solver_failure", f"status {status}; command held "
+                        f"({self._consecutive_failures} in a row)")
+            if self._consecutive_failures >= self.max_solver_failures:
+                self._enter_fallback(f"{self._consecutive_failures} consecutive solver "
+                                     f"failures (last status {status}) at t = {t:.4f} s")
             return
+        self._consecutive_failures = 0
         a = self.relaxation
         u_new = u_old + a * du
         m_star = np.asarray(mean.value, float)

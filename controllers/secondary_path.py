@@ -7,7 +7,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from acsr.params import check_value
+from acsr.params import check_bool, check_value
 from acsr.protocols import ControllerInfo
 
 __all__ = ["SecondaryPath"]
@@ -76,7 +76,7 @@ class SecondaryPath:
                  disturbance_noise: float = 1e-6,
                  track_speed: bool = True, gain_factor: float = 1.0,
                  phase_offset_deg: float = 0.0) -> None:
-        if identify not in _METHODS:
+        if not (identify is None or isinstance(identify, str)) or identify not in _METHODS:
             raise ValueError(f"SecondaryPath.identify = {identify!r}: one of {_METHODS}")
         self.probe_nm = check_value("SecondaryPath.probe_nm", probe_nm, "N m", "nonnegative")
         self.forgetting = check_value("SecondaryPath.forgetting", forgetting, "-")
@@ -90,7 +90,7 @@ class SecondaryPath:
         self.phase_offset_deg = check_value("SecondaryPath.phase_offset_deg", phase_offset_deg,
                                             "deg", "finite")
         self.identify = identify
-        self.track_speed = bool(track_speed)
+        self.track_speed = check_bool("SecondaryPath.track_speed", track_speed)
         self._source = source
         if source is not None and not callable(source):
             arr = np.asarray(source, dtype=complex)

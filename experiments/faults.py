@@ -1,0 +1,202 @@
+"""Faults that start and end, and a 36 deg path error over 15-25 Hz: ride-through and recovery.
+
+Part 1, the fault table: each adaptive controller (FxLMS, HHC, QPAllocator, defaults) on
+the proof-of-concept ResonantEHA (``compare_controllers.default_plant``) at 20 Hz, the
+default scenario, one fault of each kind (:data:`acsr.scenarios.FAULT_KINDS`) active from
+``FAULT_START_S`` to ``FAULT_END_S``. Per run: crashed (a ``SimulationError``), the
+attenuation of the F_net fundamental against the passive EHA [dB] during the fault
+(its revolutions) and at the end (last 10 revolutions), the no-fault run's attenuation
+over the same windows, when control re-engaged (the controller's last ``re_engaged``
+event), the revolutions after the fault's end until the per-revolution attenuation stays
+within 3 dB of the no-fault run's (target <= 30), the largest |command| during the fault
+against the torque limit and whether any output was non-finite.
+
+Part 2, robustness: the same controllers with a deliberate 36 deg (10 % of a cycle)
+secondary-path phase error (``SecondaryPath(phase_offset_deg=36)``) at 15, 20 and 25 Hz:
+converged without help, or detected the divergence, re-identified the path online and
+converged (attenuation over the last 10 revolutions), with the times of those events.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from experiments._common import ExperimentConfig, make_main
+
+__all__ = ["run", "main", "FAULTS", "fault_run", "robustness_run"]
+
+FAULT_START_S = 1.0
+FAULT_END_S = 2.0
+CONTROLLERS = ("fxlms", "hhc", "qp")
+
+#: (kind, value) of every fault in the table; values are representative of a rig fault
+#: (spike 10 kN against a ~1 kN passive force, saturation at 500 N, 5 ms latency = 36 deg
+#: at 20 Hz, a 90 deg tachometer slip, a speed reading 10 x too high, 0.5 N m bias).
+FAULTS: tuple[tuple[str, float | None], ...] = (
+    ("sensor_dropout", None), ("sensor_nan", None), ("sensor_stuck", None),
+    ("sensor_spikes", 1e4), ("sensor_saturation", 500.0), ("sensor_latency", 5e-3),
+    ("sensor_gain", 0.5), ("sensor_bias", 200.0), ("sensor_polarity", None),
+    ("tach_loss", None), ("tach_phase_slip", math.pi / 2), ("tach_zero_speed", None),
+    ("tach_implausible_speed", 10.0),
+    ("actuator_dead", None), ("actuator_free", None), ("actuator_bias", 0.5),
+    ("actuator_stuck", None), ("actuator_gain", 0.5), ("actuator_polarity", None),
+)
+QUICK_FAULTS = ("sensor_nan", "tach_phase_slip", "actuator_dead")
+
+
+def _controller(name: str, phase_deg: float = 0.0) -> Any:
+    import controllers as C
+
+    sp = C.SecondaryPath(phase_offset_deg=phase_deg) if phase_deg else None
+    cls = {"fxlms": C.FxLMS, "hhc": C.HHC, "qp": C.QPAllocator}[name]
+    return cls(secondary_path=sp)
+
+
+def _per_rev_db(res: Any, passive: Any) -> np.ndarray:
+    """Attenuation of the per-revolution F_net fundamental against passive [dB]."""
+    from acsr import metrics as M
+
+    f = M.fundamental_per_revolution(res)
+    fp = M.fundamental_per_revolution(passive)
+    n = min(len(f), len(fp))
+    return 20.0 * np.log10(np.mean(fp[2:n]) / np.maximum(f[:n], 1e-30))
+
+
+def _window_db(res: Any, passive: Any, t0: float, t1: float, f_hz: float) -> float:
+    a = _per_rev_db(res, passive)
+    r0, r1 = int(math.ceil(t0 * f_hz)), int(math.floor(t1 * f_hz))
+    seg = a[r0:max(r1, r0 + 1)]
+    return float(-20.0 * np.log10(np.mean(10 ** (-seg / 20.0)))) if seg.size else math.nan
+
+
+def fault_run(name: str, kind: str, value: float | None, duration_s: float,
+              seed: int = 0) -> dict[str, Any]:
+    """One controller through one fault (``kind`` None: the no-fault run)."""
+    from acsr import Scenario, SimulationError, simulate
+    from acsr.loop import run_open_loop
+    from acsr.scenarios import Fault
+    from experiments.compare_controllers import default_plant
+
+    f_hz = 20.0
+    plant = default_plant(f_hz)
+    faults = () if kind is None else (Fault(kind, FAULT_START_S, value, None, FAULT_END_S),)
+    sc = Scenario(duration_s=duration_s, seed=seed, faults=faults)
+    passive = run_open_loop(plant, Scenario(duration_s=duration_s, seed=seed))
+    ctl = _controller(name)
+    out: dict[str, Any] = {"controller": name, "fault": kind or "none", "value": value}
+    try:
+        res = simulate(plant, ctl, sc)
+        out["crashed"] = False
+    except SimulationError as exc:
+        out.update(crashed=True, error=str(exc)[:300])
+        res = exc.result
+        if res is None or res.time.size < 10:
+            return out
+    cmd = res["command"]
+    t = res.time
+    during = (t >= FAULT_START_S) & (t < FAULT_END_S)
+    lim = res.metadata["limits"]["torque_limit_nm"]
+    out["max_abs_command_during_nm"] = float(np.max(np.abs(cmd[during]))) if during.any() \
+        else math.nan
+    out["torque_limit_nm"] = lim
+    out["within_limits"] = bool(np.all(np.abs(cmd) <= lim * (1 + 1e-9)))
+    out["finite_outputs"] = bool(all(np.all(np.isfinite(res[s])) for s in ("command",
+                                                                        "F_net")))
+    out["attenuation_during_db"] = _window_db(res, passive, FAULT_START_S, FAULT_END_S, f_hz)
+    out["attenuation_end_db"] = _window_db(res, passive, duration_s - 10 / f_hz,
+                                           duration_s, f_hz)
+    out["per_revolution_db"] = _per_rev_db(res, passive).tolist()
+    ev = res.metadata.get("events", [])
+    out["events"] = [(round(e["t"], 4), e["event"]) for e in ev if e.get("source") != "scenario"]
+    re = [e["t"] for e in ev if e["event"] == "re_engaged" and e["t"] >= FAULT_START_S]
+    out["re_engaged_at_s"] = re[-1] if re else None
+    out["fallbacks"] = sum(1 for e in ev if e["event"] == "fallback")
+    return out
+
+
+def _recovery(run: dict[str, Any], ref: dict[str, Any], f_hz: float = 20.0) -> float | None:
+    """Revolutions after the fault's end until the per-revolution attenuation stays
+    within 3 dB of the no-fault run's (None: never within the run)."""
+    a, b = np.asarray(run.get("per_revolution_db", [])), np.asarray(ref["per_revolution_db"])
+    n = min(a.size, b.size)
+    r_end = int(round(FAULT_END_S * f_hz))
+    ok = a[:n] >= b[:n] - 3.0
+    for r in range(r_end, n):
+        if ok[r:n].all():
+            return float(r - r_end)
+    return None
+
+
+def robustness_run(name: str, frequency_hz: float, phase_deg: float, duration_s: float,
+                   seed: int = 0) -> dict[str, Any]:
+    """One controller with a ``phase_deg`` path error at ``frequency_hz``."""
+    from acsr import Scenario, simulate
+    from acsr.loop import run_open_loop
+    from experiments.compare_controllers import default_plant
+
+    plant = default_plant(frequency_hz)
+    sc = Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed)
+    passive = run_open_loop(plant, sc)
+    ctl = _controller(name, phase_deg)
+    res = simulate(plant, ctl, sc)
+    ev = res.metadata["events"]
+    times = {e["event"]: e["t"] for e in reversed(ev)}  # first occurrence of each
+    att = _window_db(res, passive, duration_s - 10 / frequency_hz, duration_s, frequency_hz)
+    return {"controller": name, "frequency_hz": frequency_hz, "phase_error_deg": phase_deg,
+            "attenuation_last_10_rev_db": att,
+            "divergence_detected_at_s": times.get("fallback"),
+            "reidentified_at_s": times.get("secondary_path_reidentified"),
+            "re_engaged_at_s": times.get("re_engaged"),
+            "fallback_at_end": bool(ctl.fallback),
+            "converged": bool(att >= 20.0 and not ctl.fallback)}
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """Fault table and robustness table (see module docstring)."""
+    from joblib import Parallel, delayed
+
+    duration = 3.0 if config.quick else FAULT_END_S + 30 / 20.0 + 0.5
+    kinds = [(k, v) for k, v in FAULTS if not config.quick or k in QUICK_FAULTS]
+    names = ("fxlms",) if config.quick else CONTROLLERS
+    jobs = [(n, None, None) for n in names] + [(n, k, v) for n in names for k, v in kinds]
+    runs = Parallel(n_jobs=2)(delayed(fault_run)(n, k, v, duration, config.seed)
+                              for n, k, v in jobs)
+    ref = {r["controller"]: r for r in runs if r["fault"] == "none"}
+    table = []
+    for r in runs:
+        if r["fault"] == "none":
+            continue
+        base = ref[r["controller"]]
+        row = {k: v for k, v in r.items() if k != "per_revolution_db"}
+        row["no_fault_attenuation_during_db"] = base.get("attenuation_during_db")
+        row["no_fault_attenuation_end_db"] = base.get("attenuation_end_db")
+        row["recovery_revolutions"] = _recovery(r, base) if not r["crashed"] else None
+        row["recovered_within_30_rev"] = (row["recovery_revolutions"] is not None
+                                          and row["recovery_revolutions"] <= 30)
+        table.append(row)
+    freqs = (25.0,) if config.quick else (15.0, 20.0, 25.0)
+    rob_dur = 3.0 if config.quick else 6.0
+    rob = Parallel(n_jobs=2)(delayed(robustness_run)(n, f, 36.0, rob_dur, config.seed)
+                             for n in names for f in freqs)
+    return {
+        "fault_window_s": [FAULT_START_S, FAULT_END_S],
+        "fault_table": table,
+        "no_fault": {k: {kk: vv for kk, vv in v.items() if kk != "per_revolution_db"}
+                     for k, v in ref.items()},
+        "crashes": sum(1 for r in table if r["crashed"]),
+        "runs_outside_limits": sum(1 for r in table if not r.get("within_limits", True)),
+        "runs_with_nonfinite_output": sum(1 for r in table
+                                          if not r.get("finite_outputs", True)),
+        "runs_not_recovered_within_30_rev": sum(1 for r in table
+                                                if not r["recovered_within_30_rev"]),
+        "robustness_36deg": rob,
+    }
+
+
+main = make_main(__name__, run)
+
+if __name__ == "__main__":
+    raise SystemExit(main())
