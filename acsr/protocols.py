@@ -109,17 +109,41 @@ class ControllerInfo:
     seed: int | None = None
 
     def __post_init__(self) -> None:
-        from acsr.params import check_value
+        from acsr.params import check_int, check_value
 
-        check_value("ControllerInfo.sample_rate_hz", self.sample_rate_hz, "Hz")
-        check_value("ControllerInfo.torque_limit_nm", self.torque_limit_nm, "N m")
-        check_value("ControllerInfo.rms_torque_limit_nm", self.rms_torque_limit_nm, "N m")
-        check_value("ControllerInfo.offset_torque_nm", self.offset_torque_nm, "N m", "finite")
-        check_value("ControllerInfo.nominal_frequency_hz", self.nominal_frequency_hz, "Hz")
-        if self.n_actuators < 1 or self.n_sensors < 1:
-            raise ValueError("ControllerInfo: n_actuators and n_sensors must be >= 1")
-        if not self.harmonics or any(int(h) != h or h < 1 for h in self.harmonics):
-            raise ValueError(f"ControllerInfo.harmonics = {self.harmonics!r}: positive integers")
+        for name, unit, check in (("sample_rate_hz", "Hz", "positive"),
+                                  ("torque_limit_nm", "N m", "positive"),
+                                  ("rms_torque_limit_nm", "N m", "positive"),
+                                  ("offset_torque_nm", "N m", "finite"),
+                                  ("nominal_frequency_hz", "Hz", "positive")):
+            object.__setattr__(self, name, check_value(f"ControllerInfo.{name}",
+                                                       getattr(self, name), unit, check))
+        for name in ("n_actuators", "n_sensors"):
+            object.__setattr__(self, name, check_int(f"ControllerInfo.{name}",
+                                                     getattr(self, name), "-", 1))
+        hs = self.harmonics
+        if isinstance(hs, (str, bytes)) or not hasattr(hs, "__iter__") or not tuple(hs):
+            raise ValueError(f"ControllerInfo.harmonics = {hs!r}: a non-empty sequence of "
+                             "integer orders >= 1 [-]")
+        hs = tuple(check_int("ControllerInfo.harmonics entry", h, "-", 1) for h in hs)
+        if len(set(hs)) != len(hs):
+            raise ValueError(f"ControllerInfo.harmonics = {self.harmonics!r}: repeated orders")
+        object.__setattr__(self, "harmonics", hs)
+        f_top = max(hs) * self.nominal_frequency_hz
+        if not f_top < self.sample_rate_hz / 2.0:
+            raise ValueError(f"ControllerInfo.harmonics = {hs}: order {max(hs)} at "
+                             f"{f_top} Hz is at or above the Nyquist frequency "
+                             f"{self.sample_rate_hz / 2.0} Hz")
+        if self.rms_torque_limit_nm > self.torque_limit_nm:
+            raise ValueError(f"ControllerInfo.rms_torque_limit_nm = {self.rms_torque_limit_nm} "
+                             f"N m exceeds torque_limit_nm = {self.torque_limit_nm} N m")
+        if self.secondary_path is not None and not callable(self.secondary_path):
+            raise ValueError(f"ControllerInfo.secondary_path = {self.secondary_path!r}: a "
+                             "callable f [Hz] -> (m, n_s, n_a) gains, or None")
+        if not isinstance(self.plant_data, Mapping):
+            raise ValueError(f"ControllerInfo.plant_data = {self.plant_data!r}: a mapping")
+        if self.seed is not None:
+            object.__setattr__(self, "seed", check_int("ControllerInfo.seed", self.seed, "-", 0))
         if abs(self.offset_torque_nm) > self.torque_limit_nm:
             raise ValueError(
                 f"ControllerInfo.offset_torque_nm = {self.offset_torque_nm} N m exceeds "

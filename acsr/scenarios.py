@@ -617,7 +617,12 @@ class Scenario:
     def to_toml(self) -> str:
         """TOML text (SI units) that :meth:`from_toml` / :meth:`load_toml` read back:
         top-level scalars, ``[rotor_speed]``, ``[[harmonics]]`` and ``[[faults]]``."""
-        from acsr.params import _toml_value
+        from acsr.params import _toml_value as _float_value
+
+        def _toml_value(v: Any) -> str:  # integers stay integers (channel, order, seed)
+            if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+                return str(int(v))
+            return _float_value(v)
 
         d = self.to_dict()
         lines = [f"{k} = {_toml_value(v)}" for k, v in d.items()

@@ -375,6 +375,18 @@ class Supervisor:
     ----------
     reengage : bool
         Re-engage after a fallback (False: the fallback is final, as before).
+    method : {"online", "probe"}
+        How the path is re-identified: ``"online"`` switches the controller's
+        :class:`SecondaryPath` to online identification (``online_method``, RLS by
+        default) with the estimate in use as the prior and adapts at once, so the path
+        is learnt at the operating point the control reaches (a nonlinear plant's
+        response to a probe around the passive point can differ from it: on the
+        proof-of-concept EHA at 25 Hz it does); ``"probe"`` measures it first from
+        probe states around the offset-only point (below) and adapts on that.
+    online_method : {"rls", "kalman"}
+        Identification method of the online re-identification.
+    online_probe_nm : float
+        Probe of the online re-identification when the path has none [N m].
     recover_revolutions : int
         Clean revolutions required before re-identifying [rev].
     probe_nm : float
@@ -399,13 +411,24 @@ class Supervisor:
         watchdog or the block update [-].
     """
 
-    def __init__(self, reengage: bool = True, recover_revolutions: int = 3,
+    def __init__(self, reengage: bool = True, method: str = "online",
+                 online_method: str = "rls", online_probe_nm: float = 0.01,
+                 recover_revolutions: int = 3,
                  probe_nm: float = 0.2, settle_revolutions: int = 1,
                  measure_revolutions: int = 1, max_reengagements: int = 5,
                  measurement_limit: float = 4.0, accept_level_revolutions: float = 2.0,
                  speed_range: tuple[float, float] = (0.3, 3.0), phase_jump_deg: float = 20.0,
                  decay_revolutions: float = 1.0, max_bad_fraction: float = 0.2) -> None:
         self.reengage = check_bool("Supervisor.reengage", reengage)
+        if not isinstance(method, str) or method not in ("online", "probe"):
+            raise ValueError(f"Supervisor.method = {method!r} - 'online' or 'probe'")
+        self.method = method
+        if not isinstance(online_method, str) or online_method not in ("rls", "kalman"):
+            raise ValueError(f"Supervisor.online_method = {online_method!r} - 'rls' or "
+                             "'kalman'")
+        self.online_method = online_method
+        self.online_probe_nm = check_value("Supervisor.online_probe_nm", online_probe_nm,
+                                           "N m")
         self.recover_revolutions = check_int("Supervisor.recover_revolutions",
                                              recover_revolutions, "rev", 1)
         self.probe_nm = check_value("Supervisor.probe_nm", probe_nm, "N m")
@@ -466,8 +489,10 @@ class HarmonicControllerBase:
         elif not isinstance(secondary_path, SecondaryPath):
             secondary_path = SecondaryPath(secondary_path)
         self.secondary_path = secondary_path
-        self.watchdog = DivergenceWatchdog(check_int(f"{type(self).__name__}.watchdog_patience",
-                                                     watchdog_patience, "-", 1), watchdog_ratio)
+        who = type(self).__name__
+        self.watchdog = DivergenceWatchdog(
+            check_int(f"{who}.watchdog_patience", watchdog_patience, "-", 1),
+            check_value(f"{who}.watchdog_ratio", watchdog_ratio, "-"))
         self.info: ControllerInfo | None = None
         self.supervisor = Supervisor()
 
@@ -727,9 +752,23 @@ class HarmonicControllerBase:
                         self._sup_state = "abandoned"
                         self._event("reengagement_abandoned",
                                     f"{self.n_reengagements} re-engagements used")
-                    else:
+                    elif sup.method == "probe":
                         self._ident_begin(t)
+                    else:
+                        self._online_begin(t, speed)
         return self._command(phase)
+
+    def _online_begin(self, t: float, speed: float) -> None:
+        """Re-engage with online identification (closed loop, at the operating point the
+        control reaches) from the estimate in use as the prior."""
+        sp = self.secondary_path
+        prior = self.model_matrix(speed)
+        sp.begin_online_identification(prior, self.info, self.supervisor.online_method)
+        if sp.probe_nm == 0.0:
+            sp.probe_nm = self.supervisor.online_probe_nm
+        self._event("reidentification_start", f"online ({sp.identify}, probe {sp.probe_nm} "
+                    "N m) from the estimate in use")
+        self._reengage(t)
 
     # identification by probe states: z_k = d_k + T_k u_k, least squares over revolutions
     def _ident_begin(self, t: float) -> None:

@@ -104,16 +104,20 @@ class SecondaryPath:
         self.nominal_frequency_hz = math.nan
         self._theta: np.ndarray | None = None
         self.measured = False  # True once install_measured() replaced the estimate
+        self.online = False  # True once begin_online_identification() switched it on
 
     # ------------------------------------------------------------------ set-up
     def reset(self, info: ControllerInfo) -> None:
         """Bind to the harmonics, channel counts and nominal frequency of ``info`` (a
         path installed by :meth:`install_measured` in the previous run is dropped: every
         run starts from the configured source)."""
-        if self.measured:
+        if self.measured or self.online:
             (self._source, self.identify, self.gain_factor,
              self.phase_offset_deg) = self._configured
-            self.measured = False
+            self.measured = self.online = False
+        self._bind(info)
+
+    def _bind(self, info: ControllerInfo) -> None:
         self.harmonics = tuple(int(k) for k in info.harmonics)
         self.orders = np.asarray(self.harmonics, dtype=float)
         self.n_sensors, self.n_actuators = info.n_sensors, info.n_actuators
@@ -155,6 +159,31 @@ class SecondaryPath:
             return self.nominal_frequency_hz
         return abs(rotor_speed) / (2.0 * math.pi)
 
+    def begin_online_identification(self, prior: np.ndarray, info: ControllerInfo,
+                                    method: str = "rls") -> None:
+        """Switch to online identification (``method``) from ``prior``, the sampled-data
+        estimate in use (shape (m, n_s, n_a), hold included), e.g. after a divergence
+        that may have come from a wrong path. The deliberate ``gain_factor`` /
+        ``phase_offset_deg`` error is part of ``prior`` and not applied again; the
+        identification (probe ``probe_nm``) then corrects it. :meth:`reset` restores the
+        configured source for the next run."""
+        if method not in ("rls", "kalman"):
+            raise ValueError(f"SecondaryPath.begin_online_identification: method = "
+                             f"{method!r} - 'rls' or 'kalman'")
+        prior = np.asarray(prior, dtype=complex)
+        if not np.all(np.isfinite(prior)):
+            raise ValueError("SecondaryPath.begin_online_identification: non-finite prior")
+        if not (self.measured or self.online):
+            self._configured = (self._source, self.identify, self.gain_factor,
+                                self.phase_offset_deg)
+        self._source = prior.copy()
+        self.identify = method
+        self.gain_factor = 1.0
+        self.phase_offset_deg = 0.0
+        self.measured = False
+        self.online = True
+        self._bind(info)
+
     def install_measured(self, T: np.ndarray) -> None:
         """Replace the estimate by a measured sampled-data path ``T`` (shape (m, n_s, n_a),
         sensor units per N m, hold and delay included, e.g. from the controllers'
@@ -163,7 +192,7 @@ class SecondaryPath:
         ``gain_factor`` / ``phase_offset_deg`` error (that corrupts a model, not a
         measurement)."""
         T = np.asarray(T, dtype=complex)
-        if not self.measured:  # what reset() restores for the next run
+        if not (self.measured or self.online):  # what reset() restores for the next run
             self._configured = (self._source, self.identify, self.gain_factor,
                                 self.phase_offset_deg)
         m = len(self.harmonics)
@@ -179,6 +208,7 @@ class SecondaryPath:
         self.gain_factor = 1.0
         self.phase_offset_deg = 0.0
         self.measured = True
+        self.online = False
 
     def _nominal(self, f: float) -> np.ndarray:
         if self._model is not None:

@@ -73,6 +73,7 @@ def test_divergence_is_detected_then_the_path_reidentified_and_control_re_engage
     # 100 deg phase error: diverges; the supervisor falls back, re-identifies T by probe
     # states and adapts again on the measured path, to well below the passive level
     c = FxLMS(error="raw", offset="fixed", secondary_path=SecondaryPath(phase_offset_deg=100.0))
+    c.supervisor = Supervisor(method="probe")
     out = simulate_quasi_static(c, T5[:1], D5[:1], revolutions=80)
     ev = [e["event"] for e in c.events()]
     assert ev[:4] == ["fallback", "reidentification_start", "secondary_path_reidentified",

@@ -94,6 +94,7 @@ def test_divergence_then_reidentification_and_re_engagement():
     # the same 150 deg error with the default supervisor: fallback, probe
     # re-identification of all five harmonics, adaptation again, well below passive
     c = HHC(offset="fixed", secondary_path=SecondaryPath(phase_offset_deg=150.0))
+    c.supervisor = Supervisor(method="probe")
     out = simulate_quasi_static(c, T5, D5, revolutions=60)
     ev = [e["event"] for e in c.events()]
     assert ev[:4] == ["fallback", "reidentification_start", "secondary_path_reidentified",
