@@ -387,6 +387,10 @@ class Supervisor:
         Identification method of the online re-identification.
     online_probe_nm : float
         Probe of the online re-identification when the path has none [N m].
+    reengage_gain_factor : float
+        Each online re-engagement multiplies the adaptation gain (FxLMS step, HHC/QP
+        relaxation) by this [-]: a slower adaptation leaves the identification time to
+        correct the path before the error grows again (and widens the phase margin).
     recover_revolutions : int
         Clean revolutions required before re-identifying [rev].
     probe_nm : float
@@ -413,6 +417,7 @@ class Supervisor:
 
     def __init__(self, reengage: bool = True, method: str = "online",
                  online_method: str = "rls", online_probe_nm: float = 0.01,
+                 reengage_gain_factor: float = 0.5,
                  recover_revolutions: int = 3,
                  probe_nm: float = 0.2, settle_revolutions: int = 1,
                  measure_revolutions: int = 1, max_reengagements: int = 5,
@@ -429,6 +434,8 @@ class Supervisor:
         self.online_method = online_method
         self.online_probe_nm = check_value("Supervisor.online_probe_nm", online_probe_nm,
                                            "N m")
+        self.reengage_gain_factor = check_value("Supervisor.reengage_gain_factor",
+                                                reengage_gain_factor, "-", "unit_interval")
         self.recover_revolutions = check_int("Supervisor.recover_revolutions",
                                              recover_revolutions, "rev", 1)
         self.probe_nm = check_value("Supervisor.probe_nm", probe_nm, "N m")
@@ -503,6 +510,7 @@ class HarmonicControllerBase:
             raise ValueError(f"{type(self).__name__}.reset: info must be an acsr.ControllerInfo, "
                              f"got {type(info).__name__}")
         self.info = info
+        self.gain_scale = 1.0  # adaptation gain factor (lowered by each re-engagement)
         self.orders = np.asarray(info.harmonics, dtype=float)
         m, na, ns = len(self.orders), info.n_actuators, info.n_sensors
         self.n_a, self.n_s = na, ns
@@ -585,6 +593,7 @@ class HarmonicControllerBase:
         self._event("fallback", self.fallback_reason)
         self._sup_state = "fallback"
         self._healthy_revs = 0
+        self._fallback_level = 0.0
 
     # -------------------------------------------------------------- supervision
     def _reset_supervision(self) -> None:
@@ -747,6 +756,8 @@ class HarmonicControllerBase:
                 ref = self.watchdog.reference or math.inf
                 healthy = clean and self.residual <= self.watchdog.ratio * ref
                 self._healthy_revs = self._healthy_revs + 1 if healthy else 0
+                self._fallback_level = (max(self._fallback_level, self.residual)
+                                        if healthy and self._healthy_revs > 1 else 0.0)
                 if (sup.reengage and self._healthy_revs >= sup.recover_revolutions):
                     if self.n_reengagements >= sup.max_reengagements:
                         self._sup_state = "abandoned"
@@ -766,8 +777,9 @@ class HarmonicControllerBase:
         sp.begin_online_identification(prior, self.info, self.supervisor.online_method)
         if sp.probe_nm == 0.0:
             sp.probe_nm = self.supervisor.online_probe_nm
+        self.gain_scale *= self.supervisor.reengage_gain_factor
         self._event("reidentification_start", f"online ({sp.identify}, probe {sp.probe_nm} "
-                    "N m) from the estimate in use")
+                    f"N m) from the estimate in use; adaptation gain x{self.gain_scale:.3g}")
         self._reengage(t)
 
     # identification by probe states: z_k = d_k + T_k u_k, least squares over revolutions
@@ -838,7 +850,10 @@ class HarmonicControllerBase:
         self._reengage(t)
 
     def _reengage(self, t: float) -> None:
-        ref = self.watchdog.reference
+        # the watchdog's reference: the offset-only level now (a nonlinear plant may not
+        # return to the passive state of the start after a divergence), at least the start's
+        ref = max(self.watchdog.reference or 0.0, getattr(self, "_fallback_level", 0.0)) \
+            or None
         self.u[:] = 0.0
         self.offset[:] = self.info.offset_torque_nm
         self._update_offset()

@@ -195,12 +195,12 @@ class FxLMS(HarmonicControllerBase):
         self._set_rate(rotor_speed)
         if self._identify:  # an identified harmonic with no gain yet is not adapted
             ok = np.isfinite(lam) & (lam > 0)
-            self.mu = np.where(ok, 2.0 * self.step_size
+            self.mu = np.where(ok, 2.0 * self.step_size * self.gain_scale
                                / (self.samples_per_rev * np.where(ok, lam, 1.0)), 0.0)
             return
         if np.any(lam <= 0):
             raise ValueError("FxLMS: secondary-path estimate has a zero gain at a harmonic")
-        self.mu = 2.0 * self.step_size / (self.samples_per_rev * lam)  # normalised step
+        self.mu = 2.0 * self.step_size * self.gain_scale / (self.samples_per_rev * lam)
 
     def _on_revolution(self, t: float, rotor_speed: float) -> None:
         sp = self.secondary_path

@@ -162,7 +162,7 @@ class HHC(HarmonicControllerBase):
     def _update(self, t: float, rotor_speed: float, z: np.ndarray) -> None:
         T = self._path(rotor_speed, z)
         if T is not None:
-            du = self.relaxation * self._newton_step(T, z)
+            du = self.relaxation * self.gain_scale * self._newton_step(T, z)
             self.u_ctrl = self.u_ctrl + du
             self.last_update_norm = float(np.linalg.norm(du))
         self._apply_probe_and_limits()

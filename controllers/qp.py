@@ -308,7 +308,7 @@ class QPAllocator(HHC):
                                      f"failures (last status {status}) at t = {t:.4f} s")
             return
         self._consecutive_failures = 0
-        a = self.relaxation
+        a = self.relaxation * self.gain_scale
         u_new = u_old + a * du
         m_star = np.asarray(mean.value, float)
         m_new = m_old + a * (m_star - m_old)
