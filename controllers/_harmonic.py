@@ -594,6 +594,7 @@ class HarmonicControllerBase:
         self._sup_state = "fallback"
         self._healthy_revs = 0
         self._fallback_level = 0.0
+        self._last_fallback_res = 0.0
 
     # -------------------------------------------------------------- supervision
     def _reset_supervision(self) -> None:
@@ -753,8 +754,13 @@ class HarmonicControllerBase:
             if self._ident is not None:
                 self._ident_revolution(t, speed)
             elif self._sup_state == "fallback":
-                ref = self.watchdog.reference or math.inf
+                # healthy: clean and not worse than the passive reference, or steady at
+                # the offset-only level (a nonlinear plant may settle in another state
+                # after a fault: the proof-of-concept EHA does after a dead motor)
+                ref = max(self.watchdog.reference or math.inf, self._last_fallback_res)
                 healthy = clean and self.residual <= self.watchdog.ratio * ref
+                self._last_fallback_res = self.residual if math.isfinite(self.residual) \
+                    else 0.0
                 self._healthy_revs = self._healthy_revs + 1 if healthy else 0
                 self._fallback_level = (max(self._fallback_level, self.residual)
                                         if healthy and self._healthy_revs > 1 else 0.0)

@@ -31,6 +31,7 @@ __all__ = ["run", "main", "FAULTS", "fault_run", "robustness_run"]
 FAULT_START_S = 1.0
 FAULT_END_S = 2.0
 CONTROLLERS = ("fxlms", "hhc", "qp")
+CAP_DB = 40.0
 
 #: (kind, value) of every fault in the table; values are representative of a rig fault
 #: (spike 10 kN against a ~1 kN passive force, saturation at 500 N, 5 ms latency = 36 deg
@@ -119,8 +120,11 @@ def fault_run(name: str, kind: str, value: float | None, duration_s: float,
 
 def _recovery(run: dict[str, Any], ref: dict[str, Any], f_hz: float = 20.0) -> float | None:
     """Revolutions after the fault's end until the per-revolution attenuation stays
-    within 3 dB of the no-fault run's (None: never within the run)."""
-    a, b = np.asarray(run.get("per_revolution_db", [])), np.asarray(ref["per_revolution_db"])
+    within 3 dB of the no-fault run's (None: never within the run). Both are capped at
+    ``CAP_DB``: beyond it the per-revolution amplitude is a numerical floor (HHC and the
+    QP reach 100 dB on this noise-free plant) and "within 3 dB of 109 dB" means nothing."""
+    a = np.minimum(np.asarray(run.get("per_revolution_db", [])), CAP_DB)
+    b = np.minimum(np.asarray(ref["per_revolution_db"]), CAP_DB)
     n = min(a.size, b.size)
     r_end = int(round(FAULT_END_S * f_hz))
     ok = a[:n] >= b[:n] - 3.0
