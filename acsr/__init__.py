@@ -16,7 +16,7 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "simulate": "loop",
-    "SimulationError": "loop",
+    "SimulationError": "errors",
     "Scenario": "scenarios",
     "Result": "results",
     "ControllerInfo": "protocols",

@@ -13,6 +13,23 @@ unwrapped blade-passing phase at ``time[k]`` and the rate held over the interval
 
 The measurement at ``t_0 = 0`` comes from the plant's optional ``outputs(state)`` method
 (outputs of a state, without integrating); a plant without it gives zeros at ``t_0``.
+
+Noise and faults act in one place, :class:`acsr._faults.FaultModel`, for the closed and
+the open loop alike: sensor faults on the measurement, tachometer faults on the phase and
+speed the controller reads, actuator faults on the torque that reaches the plant (the
+``command`` recorded is the controller's; ``applied_torque``, ``tach_phase`` and
+``tach_speed`` are recorded when such faults exist).
+
+Limits and baseline come from the plant (:func:`plant_limits`: its
+``controller_info_data()`` keys ``torque_limit_nm``, ``rms_torque_limit_nm``,
+``baseline_stiffness_n_per_m``, ``baseline_damping_n_s_per_m``; the Table 5.2 rig's for a
+plant that publishes none). A requested limit may lower the plant's, not exceed it.
+
+A run that fails (non-finite plant output, found at the sample where it appears; plant
+integrator failure; controller exception; bad command) keeps what it has: the
+:class:`SimulationError` carries ``result``, the signals of every completed sample with
+``metadata["failed"] = True``, the error and its time; ``on_error="return"`` returns that
+result instead of raising.
 """
 
 from __future__ import annotations
@@ -136,7 +153,8 @@ def _resolve_limits(plant: Any, torque_limit_nm: float | None,
         req = check_value("torque_limit_nm", torque_limit_nm, "N m")
         if req > peak * (1 + 1e-12):
             raise ValueError(f"torque_limit_nm = {req} N m exceeds the motor's peak torque of "
-                             f"{peak} N m ({_plant_name(plant)}, {lim['source']['torque_limit_nm']})")
+                             f"{peak} N m ({_plant_name(plant)}, "
+                             f"{lim['source']['torque_limit_nm']})")
         peak = req
     if rms_torque_limit_nm is not None:
         req = check_value("rms_torque_limit_nm", rms_torque_limit_nm, "N m")

@@ -24,7 +24,8 @@ from typing import Any, Callable
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from acsr import Result, Scenario
 from acsr import params as P

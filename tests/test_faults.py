@@ -8,7 +8,13 @@ import pytest
 
 from acsr import Scenario, SimulationError, simulate
 from acsr import metrics as M
-from acsr.loop import CommandError, RIG_LIMITS, controller_info, plant_limits, run_open_loop
+from acsr.loop import (
+    RIG_LIMITS,
+    CommandError,
+    controller_info,
+    plant_limits,
+    run_open_loop,
+)
 from acsr.scenarios import FAULT_KINDS, Fault
 from tests._toy import ConstantController, ToyPlant
 
@@ -75,7 +81,7 @@ def test_fault_values_act_as_documented():
     assert np.max(np.abs(r["measurement"][k0:k1 - 1])) <= 1.0
     r, _ = _run(Fault("sensor_stuck", 0.03, None, None, 0.06))
     held = r["measurement"][k0 - 1]  # the reading before the onset
-    np.testing.assert_array_equal(r["measurement"][k0:k1 - 1], np.broadcast_to(held, (k1 - 1 - k0, 1)))
+    np.testing.assert_array_equal(r["measurement"][k0:k1 - 1, 0], held[0])
     r, _ = _run(Fault("sensor_latency", 0.0, 5e-3))  # 10 samples
     np.testing.assert_array_equal(r["measurement"][20:, 0], r["F_net"][10:-10])
     r, _ = _run(Fault("sensor_polarity", 0.0))
