@@ -184,6 +184,7 @@ class KalmanHarmonicEstimator:
 
     def reset(self, info: ControllerInfo) -> None:
         """Configure from a :class:`acsr.ControllerInfo` (one channel per sensor)."""
+        self.n_skipped = 0
         self.configure(info.sample_rate_hz, info.nominal_frequency_hz, info.n_sensors)
 
     def _build(self) -> None:
@@ -285,12 +286,18 @@ class KalmanHarmonicEstimator:
         filterpy filter's own ``x`` and ``P`` (``x_prior`` is kept in a buffer of the
         estimator: copy it to keep it across samples).
         """
+        y = self._measurement(measurement)
+        if not (math.isfinite(float(y.sum())) and math.isfinite(phase)):
+            # a bad sample (NaN from a dropped-out sensor, a lost tachometer): time update
+            # only, the estimate is not corrupted; counted in ``n_skipped``
+            self.n_skipped = getattr(self, "n_skipped", 0) + 1
+            self.predict()
+            return self.kf.x
         if self.use_filterpy_update:
             self.predict()
-            return self.update(measurement, phase)
+            return self.update(y, phase)
         kf = self.kf
         x, P = self._state()
-        y = self._measurement(measurement)
         self._n_steps += 1
         _kalman_step(x, P, self._x_prior, self._row, self._ph, y, float(phase), self.orders,
                      self._i0, self._q, self._r, self._n_steps % 64 == 0)

@@ -15,6 +15,7 @@ from acsr.loop import (
     plant_limits,
     run_open_loop,
 )
+from acsr.protocols import ControllerInfo
 from acsr.scenarios import FAULT_KINDS, Fault
 from tests._toy import ConstantController, ToyPlant
 
@@ -178,7 +179,7 @@ def test_limits_and_baseline_follow_the_plant():
     lowered = controller_info(LimitedToy(), sc, FS, torque_limit_nm=10.0, rms_torque_limit_nm=5.0)
     assert lowered.torque_limit_nm == 10.0
     # the metrics' baseline strut is the plant's: ratio scales with sqrt(k^2 + (c w)^2)
-    sc2 = Scenario(duration_s=1.0, harmonics=())
+    sc2 = Scenario(duration_s=0.6, harmonics=())
     a = simulate(LimitedToy(), None, sc2)
     b = simulate(ToyPlant(), None, sc2)
     w = 2 * math.pi * 20.0
@@ -267,3 +268,17 @@ def test_scenario_with_faults_round_trips_through_a_toml_file(tmp_path):
     (tmp_path / "bad.toml").write_text("[[faults]]\nkind = 'sensor_nan'\n")
     with pytest.raises(ValueError, match="bad.toml.*time_s"):
         Scenario.load_toml(tmp_path / "bad.toml")
+
+
+def test_kalman_estimator_skips_a_non_finite_sample():
+    from controllers import KalmanHarmonicEstimator
+
+    est = KalmanHarmonicEstimator((1, 2))
+    est.reset(ControllerInfo(2000.0, harmonics=(1, 2)))
+    w = 2 * math.pi * 20.0
+    for k in range(400):
+        phi = w * k / FS
+        y = math.nan if k == 200 else 3.0 * math.cos(phi)
+        x = est.step(np.array([y]), phi % (2 * math.pi))
+    assert est.n_skipped == 1 and np.all(np.isfinite(x))
+    assert abs(est.phasors()[0, 0]) == pytest.approx(3.0, rel=0.05)
