@@ -387,6 +387,9 @@ class Supervisor:
         Identification method of the online re-identification.
     online_probe_nm : float
         Probe of the online re-identification when the path has none [N m].
+    online_forgetting : float
+        RLS forgetting factor per update of the online re-identification [-] (0.9: a
+        memory of about 10 revolutions, so a path changed by the fault is relearnt fast).
     reengage_gain_factor : float
         Each online re-engagement multiplies the adaptation gain (FxLMS step, HHC/QP
         relaxation) by this [-]: a slower adaptation leaves the identification time to
@@ -417,7 +420,7 @@ class Supervisor:
 
     def __init__(self, reengage: bool = True, method: str = "online",
                  online_method: str = "rls", online_probe_nm: float = 0.01,
-                 reengage_gain_factor: float = 0.5,
+                 reengage_gain_factor: float = 0.5, online_forgetting: float = 0.9,
                  recover_revolutions: int = 3,
                  probe_nm: float = 0.2, settle_revolutions: int = 1,
                  measure_revolutions: int = 1, max_reengagements: int = 5,
@@ -434,6 +437,8 @@ class Supervisor:
         self.online_method = online_method
         self.online_probe_nm = check_value("Supervisor.online_probe_nm", online_probe_nm,
                                            "N m")
+        self.online_forgetting = check_value("Supervisor.online_forgetting",
+                                             online_forgetting, "-", "unit_interval")
         self.reengage_gain_factor = check_value("Supervisor.reengage_gain_factor",
                                                 reengage_gain_factor, "-", "unit_interval")
         self.recover_revolutions = check_int("Supervisor.recover_revolutions",
@@ -578,6 +583,7 @@ class HarmonicControllerBase:
                 elif self.watchdog.observe(self.residual, f"t = {t:.4f} s"):
                     self._enter_fallback(self.watchdog.reason)
                 if not self.fallback:
+                    self._restore_gain()
                     self._on_revolution(t, rotor_speed)
         if not self.fallback and self.clock.revolutions >= self.start_revolutions:
             self._adapt(t, rotor_phase, rotor_speed, y)
@@ -781,6 +787,7 @@ class HarmonicControllerBase:
         sp = self.secondary_path
         prior = self.model_matrix(speed)
         sp.begin_online_identification(prior, self.info, self.supervisor.online_method)
+        sp.forgetting = min(sp.forgetting, self.supervisor.online_forgetting)
         if sp.probe_nm == 0.0:
             sp.probe_nm = self.supervisor.online_probe_nm
         self.gain_scale *= self.supervisor.reengage_gain_factor
@@ -854,6 +861,18 @@ class HarmonicControllerBase:
                     phase_change_deg=[float(v) for v in dphi],
                     gain_change=[float(v) for v in gain])
         self._reengage(t)
+
+    def _restore_gain(self) -> None:
+        """After a re-engagement the adaptation gain was lowered; once a revolution's
+        residual is back below half the watchdog's reference (the adaptation is working
+        on the re-identified path) it doubles back, revolution by revolution, to 1."""
+        if self.gain_scale < 1.0 and self.watchdog.reference is not None and \
+                self.residual < 0.5 * self.watchdog.reference:
+            self.gain_scale = min(1.0, 2.0 * self.gain_scale)
+            if self.gain_scale == 1.0:
+                self._event("adaptation_gain_restored", "residual below half the reference")
+            if hasattr(self, "_set_path") and getattr(self, "path_ready", False):
+                self._set_path(None)  # FxLMS: the step is normalised there
 
     def _reengage(self, t: float) -> None:
         # the watchdog's reference: the offset-only level now (a nonlinear plant may not

@@ -113,7 +113,7 @@ class SecondaryPath:
         run starts from the configured source)."""
         if self.measured or self.online:
             (self._source, self.identify, self.gain_factor,
-             self.phase_offset_deg) = self._configured
+             self.phase_offset_deg, self.forgetting) = self._configured
             self.measured = self.online = False
         self._bind(info)
 
@@ -175,7 +175,7 @@ class SecondaryPath:
             raise ValueError("SecondaryPath.begin_online_identification: non-finite prior")
         if not (self.measured or self.online):
             self._configured = (self._source, self.identify, self.gain_factor,
-                                self.phase_offset_deg)
+                                self.phase_offset_deg, self.forgetting)
         self._source = prior.copy()
         self.identify = method
         self.gain_factor = 1.0
@@ -194,7 +194,7 @@ class SecondaryPath:
         T = np.asarray(T, dtype=complex)
         if not (self.measured or self.online):  # what reset() restores for the next run
             self._configured = (self._source, self.identify, self.gain_factor,
-                                self.phase_offset_deg)
+                                self.phase_offset_deg, self.forgetting)
         m = len(self.harmonics)
         if T.shape != (m, self.n_sensors, self.n_actuators) or not np.all(np.isfinite(T)):
             raise ValueError(f"SecondaryPath.install_measured: T must be finite, shape "
