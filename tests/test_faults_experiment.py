@@ -1,0 +1,21 @@
+"""experiments.faults --quick: the fault table and the robustness rows are produced, with
+0 crashes and every command within its limits (the full table is the experiment's)."""
+
+import json
+
+import pytest
+
+
+@pytest.mark.slow
+def test_faults_quick(tmp_path):
+    from experiments import faults
+
+    assert faults.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    s = json.loads((tmp_path / "faults" / "summary.json").read_text())
+    assert {r["fault"] for r in s["fault_table"]} == set(faults.QUICK_FAULTS)
+    assert s["crashes"] == 0 and s["runs_outside_limits"] == 0
+    assert s["runs_with_nonfinite_output"] == 0
+    for row in s["fault_table"]:
+        assert row["max_abs_command_during_nm"] <= row["torque_limit_nm"]
+    rob = s["robustness_36deg"][0]
+    assert rob["frequency_hz"] == 25.0 and rob["divergence_detected_at_s"] is not None
