@@ -18,6 +18,7 @@ synthesise                command offset + sum_k Re{u_k e^{i k phi}} at one phas
 project_to_limits         worst-case peak / RMS projection of the harmonic phasors
 zoh_factor                zero-order-hold factor of the sampled command per frequency
 simulate_quasi_static     steady-state harmonic iteration z_k = d_k + T_k u_k (no plant)
+Supervisor                ride-through and re-engagement settings of FxLMS / HHC / QPAllocator
 """
 
 from acsr import lazy_exports
@@ -38,6 +39,7 @@ _EXPORTS = {
     "project_to_limits": "_harmonic",
     "zoh_factor": "_harmonic",
     "simulate_quasi_static": "_harmonic",
+    "Supervisor": "_harmonic",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

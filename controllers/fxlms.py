@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from acsr.params import check_value
+from acsr.params import check_int, check_value
 from controllers._harmonic import HarmonicControllerBase, _synthesise_into
 from controllers.kalman import KalmanHarmonicEstimator
 
@@ -131,14 +131,15 @@ class FxLMS(HarmonicControllerBase):
                  identify_revolutions: int = 8) -> None:
         self.step_size = check_value("FxLMS.step_size", step_size, "1/rev")
         self.leakage = check_value("FxLMS.leakage", leakage, "1/rev", "nonnegative")
-        if error not in ("kalman", "raw"):
+        if not isinstance(error, str) or error not in ("kalman", "raw"):
             raise ValueError(f"FxLMS.error = {error!r}: 'kalman' or 'raw'")
         self.error = error
+        if estimator is not None and not isinstance(estimator, KalmanHarmonicEstimator):
+            raise ValueError(f"FxLMS.estimator = {estimator!r}: a KalmanHarmonicEstimator or "
+                             "None")
         self.estimator = estimator
-        if int(identify_revolutions) != identify_revolutions or identify_revolutions < 0:
-            raise ValueError(f"FxLMS.identify_revolutions = {identify_revolutions!r} rev: "
-                             "integer >= 0")
-        self.identify_revolutions = int(identify_revolutions)
+        self.identify_revolutions = check_int("FxLMS.identify_revolutions",
+                                              identify_revolutions, "rev", 0)
         super().__init__(secondary_path, offset, offset_margin_nm, start_revolutions,
                          watchdog_patience, watchdog_ratio)
 
@@ -189,12 +190,12 @@ class FxLMS(HarmonicControllerBase):
         self._set_rate(rotor_speed)
         if self._identify:  # an identified harmonic with no gain yet is not adapted
             ok = np.isfinite(lam) & (lam > 0)
-            self.mu = np.where(ok, 2.0 * self.step_size
+            self.mu = np.where(ok, 2.0 * self.step_size * self.gain_scale
                                / (self.samples_per_rev * np.where(ok, lam, 1.0)), 0.0)
             return
         if np.any(lam <= 0):
             raise ValueError("FxLMS: secondary-path estimate has a zero gain at a harmonic")
-        self.mu = 2.0 * self.step_size / (self.samples_per_rev * lam)  # normalised step
+        self.mu = 2.0 * self.step_size * self.gain_scale / (self.samples_per_rev * lam)
 
     def _on_revolution(self, t: float, rotor_speed: float) -> None:
         sp = self.secondary_path

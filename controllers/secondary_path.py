@@ -7,7 +7,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from acsr.params import check_value
+from acsr.params import check_bool, check_value
 from acsr.protocols import ControllerInfo
 
 __all__ = ["SecondaryPath"]
@@ -73,7 +73,7 @@ class SecondaryPath:
                  disturbance_noise: float = 1e-6,
                  track_speed: bool = True, gain_factor: float = 1.0,
                  phase_offset_deg: float = 0.0) -> None:
-        if identify not in _METHODS:
+        if not (identify is None or isinstance(identify, str)) or identify not in _METHODS:
             raise ValueError(f"SecondaryPath.identify = {identify!r}: one of {_METHODS}")
         self.probe_nm = check_value("SecondaryPath.probe_nm", probe_nm, "N m", "nonnegative")
         self.forgetting = check_value("SecondaryPath.forgetting", forgetting, "-")
@@ -87,7 +87,7 @@ class SecondaryPath:
         self.phase_offset_deg = check_value("SecondaryPath.phase_offset_deg", phase_offset_deg,
                                             "deg", "finite")
         self.identify = identify
-        self.track_speed = bool(track_speed)
+        self.track_speed = check_bool("SecondaryPath.track_speed", track_speed)
         self._source = source
         if source is not None and not callable(source):
             arr = np.asarray(source, dtype=complex)
@@ -100,10 +100,21 @@ class SecondaryPath:
         self.harmonics: tuple[int, ...] = ()
         self.nominal_frequency_hz = math.nan
         self._theta: np.ndarray | None = None
+        self.measured = False  # True once install_measured() replaced the estimate
+        self.online = False  # True once begin_online_identification() switched it on
 
     # ------------------------------------------------------------------ set-up
     def reset(self, info: ControllerInfo) -> None:
-        """Bind to the harmonics, channel counts and nominal frequency of ``info``."""
+        """Bind to the harmonics, channel counts and nominal frequency of ``info`` (a
+        path installed by :meth:`install_measured` in the previous run is dropped: every
+        run starts from the configured source)."""
+        if self.measured or self.online:
+            (self._source, self.identify, self.gain_factor,
+             self.phase_offset_deg, self.forgetting) = self._configured
+            self.measured = self.online = False
+        self._bind(info)
+
+    def _bind(self, info: ControllerInfo) -> None:
         self.harmonics = tuple(int(k) for k in info.harmonics)
         self.orders = np.asarray(self.harmonics, dtype=float)
         self.n_sensors, self.n_actuators = info.n_sensors, info.n_actuators
@@ -138,9 +149,63 @@ class SecondaryPath:
             self._z_var = 1.0
 
     def _frequency(self, rotor_speed: float | None) -> float:
-        if rotor_speed is None or not self.track_speed:
+        """Blade-passing frequency [Hz] for ``rotor_speed`` [rad/s]; a missing, zero or
+        non-finite speed (a tachometer fault) gives the nominal frequency, never 0 Hz."""
+        if rotor_speed is None or not self.track_speed or not math.isfinite(rotor_speed) \
+                or rotor_speed == 0.0:
             return self.nominal_frequency_hz
         return abs(rotor_speed) / (2.0 * math.pi)
+
+    def begin_online_identification(self, prior: np.ndarray, info: ControllerInfo,
+                                    method: str = "rls") -> None:
+        """Switch to online identification (``method``) from ``prior``, the sampled-data
+        estimate in use (shape (m, n_s, n_a), hold included), e.g. after a divergence
+        that may have come from a wrong path. The deliberate ``gain_factor`` /
+        ``phase_offset_deg`` error is part of ``prior`` and not applied again; the
+        identification (probe ``probe_nm``) then corrects it. :meth:`reset` restores the
+        configured source for the next run."""
+        if method not in ("rls", "kalman"):
+            raise ValueError(f"SecondaryPath.begin_online_identification: method = "
+                             f"{method!r} - 'rls' or 'kalman'")
+        prior = np.asarray(prior, dtype=complex)
+        if not np.all(np.isfinite(prior)):
+            raise ValueError("SecondaryPath.begin_online_identification: non-finite prior")
+        if not (self.measured or self.online):
+            self._configured = (self._source, self.identify, self.gain_factor,
+                                self.phase_offset_deg, self.forgetting)
+        self._source = prior.copy()
+        self.identify = method
+        self.gain_factor = 1.0
+        self.phase_offset_deg = 0.0
+        self.measured = False
+        self.online = True
+        self._bind(info)
+
+    def install_measured(self, T: np.ndarray) -> None:
+        """Replace the estimate by a measured sampled-data path ``T`` (shape (m, n_s, n_a),
+        sensor units per N m, hold and delay included, e.g. from the controllers'
+        re-identification after a fallback). From then on :meth:`matrix` returns it as
+        it is: no model re-evaluation, no online identification, and no deliberate
+        ``gain_factor`` / ``phase_offset_deg`` error (that corrupts a model, not a
+        measurement)."""
+        T = np.asarray(T, dtype=complex)
+        if not (self.measured or self.online):  # what reset() restores for the next run
+            self._configured = (self._source, self.identify, self.gain_factor,
+                                self.phase_offset_deg, self.forgetting)
+        m = len(self.harmonics)
+        if T.shape != (m, self.n_sensors, self.n_actuators) or not np.all(np.isfinite(T)):
+            raise ValueError(f"SecondaryPath.install_measured: T must be finite, shape "
+                             f"{(m, self.n_sensors, self.n_actuators)}, got {T.shape}")
+        self._array = T.copy()
+        self._model = None
+        self._source = self._array
+        self._theta = None
+        self.identify = None
+        self.has_prior = True
+        self.gain_factor = 1.0
+        self.phase_offset_deg = 0.0
+        self.measured = True
+        self.online = False
 
     def _nominal(self, f: float) -> np.ndarray:
         if self._model is not None:
