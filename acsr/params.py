@@ -49,6 +49,7 @@ __all__ = [
     "PiezoPumpParams",
     "RotorcraftSize",
     "appendix_sizes",
+    "motor_rotor_inertia",
     "load_toml",
     "save_toml",
     "check_value",
@@ -356,6 +357,11 @@ class RefeedingParams(ParamsBase):
     valve: PoppetValveParams = field(default_factory=PoppetValveParams.table_4_2)
 
 
+#: Rotor share of the rig's combined 1.4 kg cm^2 (KBMS 17x01C rotor; assumed, range
+#: 0.8-1.2 kg cm^2: the rest is coupling, resolver and pump gears) [kg m^2].
+_RIG_ROTOR_INERTIA = 1.0e-4
+
+
 @dataclass(frozen=True)
 class EHAParams(ParamsBase):
     """All parameters of the nonlinear Resonant EHA (Chapter 4.4, Table 4.2 / 5.2).
@@ -454,6 +460,159 @@ class EHAParams(ParamsBase):
             ),
             refeeding=RefeedingParams(hose_volume=u.cm3(55.0), hose_bulk_modulus=u.mpa(180.0)),
         )
+
+    @classmethod
+    def from_rotorcraft_size(cls, name: str, pump: int = 1, bulk_modulus: float = 700e6,
+                             notch_hz: float | None = None,
+                             damping_ratio: float = 0.3) -> "EHAParams":
+        """A full-scale enclosed Resonant EHA for one Appendix C rotorcraft size.
+
+        Scaled from the proof-of-concept device (:meth:`table_5_2`, "rig") and the
+        Table 4.1 design case by the rules below; each rule says why. ``s_D = D / D_rig``
+        is the pump scale, ``s_d = d / d_rig`` the piston-bore scale.
+
+        * **Piston area** ``A = k x / P_max``: Appendix C's dynamic load ``k x`` (strut
+          stiffness times the 0.35 mm stroke) at its 150 bar maximum pressure.
+        * **Pump displacement** ``D``: Appendix C's option ``pump`` (1, 2 or 3).
+        * **Fluid volume** per side ``V = 8.9 cm^3 (A / 550 mm^2)^2 (20 kN/mm / k)``:
+          keeps Table 4.1's ratio of hydraulic stiffness ``k_h = 2 B A^2 / V`` (eq 4.9
+          referred to the piston) to strut stiffness at every size and bulk modulus, so
+          the single-DOF dynamics are similar. This is what Appendix C's unexplained
+          0.7 single-DOF mass factor assumes: the undamped single-DOF anti-resonance
+          needs ``m = k / w^2 * k_h / (k + k_h)`` and ``k_h / (k + k_h)`` is 0.704 for the
+          Table 4.1 geometry at 700 MPa (0.754 at 900 MPa; see
+          :mod:`experiments.scalability`), i.e. Appendix C's mass estimate is this
+          device at the rig's 700 MPa.
+        * **Inertia** (combined motor, coupling and pump, eq 4.3): without ``notch_hz``,
+          ``I = (D/A)^2 k / w_bp^2 * k_h / (k + k_h)``, the undamped single-DOF notch at
+          the blade-passing frequency -- Appendix C's "Maximum Inertia" (0.704 instead
+          of 0.7). With ``notch_hz`` [Hz], ``I`` is solved (bracketed root) so that the
+          passive minimum of ``SingleDOF`` built from :meth:`linear` lies at it.
+        * **Motor**: the rig's Kollmorgen KBMS 17x01C scaled in stack length by ``s_m``
+          (torque, torque and back-EMF constants, winding resistance and inductance,
+          rotor inertia and rotor-in-oil viscous loss all proportional to active length
+          at fixed diameter and winding, so ``K_t^2 / R`` grows as the motor volume).
+          ``s_m = max(1, T_need / 6 N m, T_need / (sqrt 2 * 2.1 N m))`` with ``T_need``
+          the eq 4.5 torque amplitude of a device resonant at the blade-passing
+          frequency, ``(D/A) k x |1 - r^2 + 2 j zeta r|``, at the -20 % rotor-speed
+          end (r = 0.8, Appendix A) with ``damping_ratio`` (0.3, §4.3): peak and
+          continuous (RMS) limits then both cover the worst steady sinusoid. The rig
+          rotor's share of the rig's 1.4 kg cm^2 is assumed to be 1.0 kg cm^2 (range
+          0.8-1.2; the rest is coupling, resolver and pump): :func:`motor_rotor_inertia`
+          gives the scaled rotor's, which exceeds the tuning inertia for pumps 2 and 3
+          of every size (Appendix C's small inertias are below any motor rotor that
+          delivers the torque), so only pump 1 is buildable as tuned.
+        * **Piston seal friction** ``F = 550 N * s_d`` and its crossover gradient
+          ``* s_d`` (same crossover velocity): seal friction per unit seal length kept.
+        * **Piston leakage** ``* s_d`` (leakage path circumference); **pump leakages**,
+          **pump Coulomb friction** ``* s_D`` (gear face and tip areas ~ displacement at
+          the same pressure); **pump gear inertia** ``* s_D^(5/3)`` (geometrically
+          similar gears, inertia ~ length^5, displacement ~ length^3); **shaft
+          stiffness** ``* s_D`` (assumed); free play angle, fluid, system and vapour
+          pressure unchanged (same pump type and circuit).
+        * **Strut**: Appendix C's strut stiffness in parallel.
+
+        Parameters
+        ----------
+        name : str
+            Appendix C size: "Light 1", "Light 2", "Intermediate 1", "Intermediate 2",
+            "Heavy".
+        pump : {1, 2, 3}
+            Appendix C pump option.
+        bulk_modulus : float
+            Fluid bulk modulus B [Pa] (700 MPa: the rig's passive fit, Table 6.1).
+        notch_hz : float | None
+            Passive-minimum frequency to tune the inertia to [Hz]; None = Appendix C.
+        damping_ratio : float
+            Damping ratio of the motor sizing torque [-] (§4.3: 0.3).
+
+        Returns
+        -------
+        EHAParams
+
+        Raises
+        ------
+        ValueError
+            Unknown size or pump, a bad value (naming field, value and unit), or an
+            unreachable ``notch_hz``.
+        """
+        sizes = {s.name: s for s in appendix_sizes()}
+        if name not in sizes:
+            raise ValueError(f"EHAParams.from_rotorcraft_size: name = {name!r}; expected one "
+                             f"of {sorted(sizes)}")
+        if isinstance(pump, bool) or pump not in (1, 2, 3):
+            raise ValueError(f"EHAParams.from_rotorcraft_size: pump = {pump!r}; expected 1, 2 "
+                             "or 3 (Appendix C pump options)")
+        b = check_value("bulk_modulus", bulk_modulus, "Pa")
+        zeta = check_value("damping_ratio", damping_ratio, "-", "ratio")
+        size = sizes[name]
+        rig = cls.table_5_2()
+        t41 = LinearEHAParams.table_4_1()
+        k = size.strut_stiffness
+        x = size.dynamic_stroke
+        w = 2.0 * math.pi * size.blade_passing_frequency
+        area = k * x / size.max_pressure  # Appendix C: dynamic load / 150 bar
+        disp = size.pump_displacements[pump - 1]
+        volume = t41.fluid_volume * (area / t41.piston_area) ** 2 * (
+            t41.strut_stiffness / k)  # keeps k_h / k of Table 4.1
+        k_h = 2.0 * b * area**2 / volume  # eq 4.9 at the piston
+        inertia = (disp / area) ** 2 * k / w**2 * k_h / (k + k_h)
+        s_d = math.sqrt(area / rig.cylinder.piston_area)  # bore scale (annulus ~ d^2)
+        s_p = disp / rig.pump.displacement
+        t_need = (disp / area) * k * x * abs(complex(1.0 - 0.8**2, 2.0 * zeta * 0.8))  # eq 4.5
+        m = rig.motor
+        s_m = max(1.0, t_need / m.peak_torque, t_need / (math.sqrt(2.0) * m.continuous_torque))
+        motor = MotorParams(
+            inertia=inertia, torque_constant=m.torque_constant * s_m,
+            back_emf_constant=m.back_emf_constant * s_m, resistance=m.resistance * s_m,
+            inductance=m.inductance * s_m, viscous_friction=m.viscous_friction * s_m,
+            peak_torque=m.peak_torque * s_m, continuous_torque=m.continuous_torque * s_m,
+            supply_voltage=m.supply_voltage,
+        )
+        pp = rig.pump
+        pump_p = dataclasses.replace(
+            pp, displacement=disp, internal_leakage_pos=pp.internal_leakage_pos * s_p,
+            internal_leakage_neg=pp.internal_leakage_neg * s_p,
+            external_leakage=pp.external_leakage * s_p,
+            coulomb_friction_pos=pp.coulomb_friction_pos * s_p,
+            coulomb_friction_neg=pp.coulomb_friction_neg * s_p,
+            gear_inertia=pp.gear_inertia * s_p ** (5.0 / 3.0),
+            shaft_stiffness=pp.shaft_stiffness * s_p,
+        )
+        c = rig.cylinder
+        cyl = CylinderParams(piston_area=area, friction_force=c.friction_force * s_d,
+                             friction_crossover_gradient=c.friction_crossover_gradient * s_d,
+                             piston_leakage=c.piston_leakage * s_d)
+        hyd = dataclasses.replace(rig.hydraulics, bulk_modulus=b, chamber_volume=volume)
+        out = cls(strut_stiffness=k, motor=motor, pump=pump_p, cylinder=cyl, hydraulics=hyd,
+                  refeeding=None)
+        if notch_hz is not None:
+            out = out._tuned_to(check_value("notch_hz", notch_hz, "Hz"))
+        return out
+
+    def _tuned_to(self, notch_hz: float) -> "EHAParams":
+        """A copy whose combined inertia puts the linear single-DOF passive minimum at
+        ``notch_hz`` [Hz] (bracketed root in log inertia)."""
+        from scipy.optimize import brentq
+
+        from plants import SingleDOF
+
+        def miss(log_i: float) -> float:
+            lin = dataclasses.replace(self.linear(), inertia=math.exp(log_i))
+            try:
+                f = SingleDOF.from_params(lin).passive_min_frequency_hz(f_max_hz=20 * notch_hz)
+            except ValueError:
+                f = 20 * notch_hz
+            return math.log(f / notch_hz)
+
+        i0 = math.log(self.motor.inertia)
+        lo, hi = i0 - 4.0, i0 + 4.0
+        if miss(lo) * miss(hi) > 0:
+            raise ValueError(f"notch_hz = {notch_hz} Hz cannot be reached by the inertia of "
+                             f"this device (searched {math.exp(lo):.3g}..{math.exp(hi):.3g} "
+                             "kg m^2)")
+        inertia = math.exp(brentq(miss, lo, hi, xtol=1e-12))
+        return dataclasses.replace(self, motor=dataclasses.replace(self.motor, inertia=inertia))
 
     @classmethod
     def table_4_2(cls) -> "EHAParams":
@@ -566,6 +725,13 @@ _SIZES = (
     ("Intermediate 2", 7000, 70, 24, 0.7, 30, (4.65, 2.3, 1.15), 56),
     ("Heavy", 10000, 100, 18, 1.0, 30, (3.46, 1.8, 0.9), 56),
 )
+
+
+def motor_rotor_inertia(params: "EHAParams") -> float:
+    """Inertia of the scaled KBMS 17x01C rotor alone [kg m^2]: the assumed rig rotor share
+    (1.0 kg cm^2) times the stack-length scale ``peak_torque / 6 N m`` (see
+    :meth:`EHAParams.from_rotorcraft_size`); compare with ``params.motor.inertia``."""
+    return _RIG_ROTOR_INERTIA * params.motor.peak_torque / 6.0
 
 
 def appendix_sizes() -> list[RotorcraftSize]:

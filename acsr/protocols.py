@@ -51,6 +51,11 @@ class Drive(NamedTuple):
         Phase of each order [rad], shape (n,).
     force_amplitudes : np.ndarray | None
         Optional gearbox force input per order [N] (force-driven plants), shape (n,).
+    hub_loads : np.ndarray | None
+        Optional rotor-hub load vector per order for airframe plants, complex, shape
+        (n, 6): forces F_x, F_y, F_z [N] and moments M_x, M_y, M_z [N m]; component j of
+        order k is ``Im(hub_loads[k, j] * exp(1j * orders[k] * phi(t)))``, i.e.
+        ``|H| sin(orders[k] phi + angle(H))`` like the displacement series.
     """
 
     phase0: float
@@ -59,6 +64,7 @@ class Drive(NamedTuple):
     amplitudes: np.ndarray
     phases: np.ndarray
     force_amplitudes: np.ndarray | None = None
+    hub_loads: np.ndarray | None = None
 
 
 #: frequencies [Hz], shape (m,) -> complex gains, shape (m, n_sensors, n_actuators),

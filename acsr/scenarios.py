@@ -291,6 +291,12 @@ class Scenario:
         harmonics scale it by the same ratios. 0 = displacement input only.
     faults : tuple[Fault, ...]
         Sensor / actuator faults.
+    hub_loads : tuple
+        Optional rotor-hub loads for airframe plants: empty, or one row per order of
+        :attr:`orders` (fundamental first), each six complex amplitudes (F_x, F_y, F_z
+        [N], M_x, M_y, M_z [N m]) in the sine convention of
+        :class:`~acsr.protocols.Drive` (``|H| sin(order phi + angle(H))``). Single-strut
+        plants ignore it. :attr:`hub_load_array` gives the (n, 6) complex array.
     """
 
     frequency_hz: float = 20.0
@@ -303,6 +309,7 @@ class Scenario:
     seed: int = 0
     force_amplitude_n: float = 0.0
     faults: tuple[Fault, ...] = ()
+    hub_loads: tuple = ()
 
     def __post_init__(self) -> None:
         for name, unit, check in (("frequency_hz", "Hz", "positive"),
@@ -326,6 +333,8 @@ class Scenario:
         object.__setattr__(self, "seed", int(self.seed))
         faults = tuple(f if isinstance(f, Fault) else Fault(**f) for f in self.faults)
         object.__setattr__(self, "faults", faults)
+        object.__setattr__(self, "hub_loads", _check_hub_loads(self.hub_loads,
+                                                               1 + len(harmonics)))
 
     # ---- harmonic content -----------------------------------------------------------
     @property
@@ -349,6 +358,13 @@ class Scenario:
         if self.force_amplitude_n == 0.0:
             return None
         return self.force_amplitude_n * np.array([1.0] + [h.ratio for h in self.harmonics])
+
+    @property
+    def hub_load_array(self) -> np.ndarray | None:
+        """Hub loads per order, complex, shape (n_orders, 6) [N, N m], or None."""
+        if not self.hub_loads:
+            return None
+        return np.array(self.hub_loads, dtype=complex)
 
     # ---- time base -------------------------------------------------------------------
     def n_samples(self, sample_rate_hz: float) -> int:
@@ -375,8 +391,9 @@ class Scenario:
         smp = self.samples(sample_rate_hz)
         orders, amps, phases, force = (self.orders, self.amplitudes, self.phases,
                                        self.force_amplitudes)
+        hub = self.hub_load_array
         for phi, w in zip(smp.phase, smp.omega):
-            yield Drive(float(phi), float(w), orders, amps, phases, force)
+            yield Drive(float(phi), float(w), orders, amps, phases, force, hub)
 
     def phase(self, t: np.ndarray | float) -> np.ndarray:
         """Unwrapped blade-passing phase phi(t) [rad] at times ``t`` [s]."""
@@ -399,7 +416,7 @@ class Scenario:
         """The :class:`~acsr.protocols.Drive` of one interval starting at ``phase0`` [rad]
         with rate ``omega`` [rad/s]."""
         return Drive(float(phase0), float(omega), self.orders, self.amplitudes, self.phases,
-                     self.force_amplitudes)
+                     self.force_amplitudes, self.hub_load_array)
 
     def displacement(self, t: np.ndarray | float) -> np.ndarray:
         """Gearbox displacement x(t) [m] at times ``t`` [s] (for plots and checks)."""
@@ -441,6 +458,7 @@ class Scenario:
             "seed": self.seed,
             "force_amplitude_n": self.force_amplitude_n,
             "faults": [asdict(f) for f in self.faults],
+            "hub_loads": [[[c.real, c.imag] for c in row] for row in self.hub_loads],
         }
 
     @classmethod
@@ -455,4 +473,26 @@ class Scenario:
         data["rotor_speed"] = _SCHEDULES[kind](**speed)
         data["harmonics"] = tuple(Harmonic(**h) for h in data.get("harmonics", ()))
         data["faults"] = tuple(Fault(**f) for f in data.get("faults", ()))
+        data["hub_loads"] = tuple(tuple(complex(re, im) for re, im in row)
+                                  for row in data.get("hub_loads", ()))
         return cls(**data)
+
+
+def _check_hub_loads(hub_loads: Any, n_orders: int) -> tuple:
+    """Validate ``Scenario.hub_loads``: empty, or (n_orders, 6) finite complex [N, N m]."""
+    if hub_loads is None or (not isinstance(hub_loads, np.ndarray) and len(hub_loads) == 0):
+        return ()
+    try:
+        arr = np.array(hub_loads, dtype=complex)
+    except (TypeError, ValueError):
+        raise ValueError(f"Scenario.hub_loads = {hub_loads!r}: expected (n_orders, 6) complex "
+                         "[N, N m]") from None
+    if arr.size == 0:
+        return ()
+    if arr.shape != (n_orders, 6):
+        raise ValueError(f"Scenario.hub_loads has shape {arr.shape}; expected ({n_orders}, 6) "
+                         "complex [N, N m]: one row per order (fundamental first), columns "
+                         "F_x, F_y, F_z, M_x, M_y, M_z")
+    if not np.isfinite(arr).all():
+        raise ValueError("Scenario.hub_loads must be finite [N, N m]")
+    return tuple(tuple(complex(c) for c in row) for row in arr)

@@ -8,6 +8,9 @@ PlantDivergedError          raised by ResonantEHA when a run diverges (names tim
 simulate_batch              N parameter-varied ResonantEHA plants in one compiled call
 PoppetValve                 passive poppet check valve (eq 3.11-3.19), shared component
 PiezoPump                   the Chapter 3 piezo pump
+GearboxAirframe             four Resonant EHA struts under a rigid gearbox on a modal fuselage
+FuselageModes, OtherPath    its elastic-mode data and other-path (aerodynamic) disturbance
+hub_load_scenario           a Scenario carrying hub loads per order (force-input form)
 """
 
 from acsr._lazy import lazy_exports
@@ -22,6 +25,10 @@ _EXPORTS = {
     "simulate_batch": "eha",
     "PoppetValve": "poppet",
     "PiezoPump": "piezo_pump",
+    "GearboxAirframe": "airframe",
+    "FuselageModes": "airframe",
+    "OtherPath": "airframe",
+    "hub_load_scenario": "airframe",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -1,0 +1,1039 @@
+"""Four Resonant EHA struts between a rigid main gearbox and a flexible fuselage (issue 13).
+
+Beyond the thesis: its suggested next model (§4.1) and its design case (§1.1, Appendix A):
+a rigid gearbox and rotor (6 DOF) on four inclined pin-jointed struts, each strut its
+spring in parallel with one actuator, on a fuselage described by its rigid-body modes plus
+a few elastic modes, with M accelerometers as in ACSR (§2.2).
+
+Model (SI, right-handed axes x forward, y left, z up)
+----------------------------------------------------
+Generalised coordinates ``q = (u_g, phi_g, u_f, phi_f, eta)``: gearbox translation [m]
+and small rotation [rad] about its centre of gravity, fuselage rigid translation and
+rotation about its centre of gravity, elastic modal coordinates ``eta`` [-]. A point ``r``
+of the gearbox moves by ``u_g + phi_g x (r - c_g)``; a fuselage point by ``u_f + phi_f x
+(r - c_f) + sum_k eta_k psi_k(r)`` with ``psi_k`` the mode shape there (data). Elastic
+shapes are taken mass-orthogonal to the rigid-body modes (modal model: ``m_k (eta'' +
+2 zeta_k w_k eta' + w_k^2 eta) = psi_k . f``).
+
+Strut i joins gearbox point ``G_i`` to fuselage point ``P_i``; its unit vector ``e_i`` points
+from ``P_i`` to ``G_i``; its extension is ``delta_i = b_i . q`` (pin-jointed: axial only)
+and its tension ``F_i`` pulls the gearbox by ``-F_i e_i`` and the fuselage by ``+F_i e_i``.
+The strut law is that of its actuator (sign conventions of :mod:`plants.linear`: ``x`` ->
+``delta``, ``F_net`` -> ``F_i``, positive T adds ``+(A/D) T``):
+
+``"rigid"``
+    the strut alone, ``F = k delta + c_b delta'`` (``k`` Appendix A's 100 kN/mm, ``c_b``
+    the baseline damping, eq 6.1); its command is ignored.
+``"force"``
+    an ideal force actuator in parallel (the hydraulic ACSR reference): ``F = k delta +
+    c_b delta' + g T`` with ``g = A/D`` of the strut's EHA [N/(N m)], so commands of every
+    kind are torques [N m] (35 kN = ``35e3 / g`` N m).
+``"isolator"``
+    an ideal, undamped zero-DOF DAVI tuned to the blade-passing frequency: ``F = k delta +
+    m_eq delta'' + g T`` with ``m_eq = k / w_bp^2`` (eq 4.3-4.4, 4.7; an inerter).
+``"linear"``
+    the single-DOF Resonant EHA (eq 4.8-4.10, :meth:`plants.SingleDOF.state_space`),
+    rotor states ``theta_i, omega_i``.
+``ResonantEHA`` instance / ``"linearised"``
+    the nonlinear device's linearisation (:meth:`plants.ResonantEHA.linearise`, with the
+    Coulomb frictions by their describing functions at the design stroke), for
+    ``linear_model()`` and the sampled-data plant.
+
+Hub loads (3 forces, 3 moments at the hub point) act on the gearbox; an optional other-path
+(aerodynamic) force acts directly on the fuselage at ``OtherPath.point``, per order
+``gain * exp(1j phase) * H_z`` (``H_z`` the vertical hub force of that order), so that
+nulling strut forces and minimising accelerations differ. A gearbox restraint (a
+diaphragm / anti-torque plate, as every four-strut gearbox mounting needs: four axial struts
+cannot hold six DOF) joins gearbox and fuselage at ``restraint_point`` with six springs.
+
+Sampled-data integration is exact: the held torque by ZOH (``Phi = expm(A dt)``,
+``Gamma``), each hub-load order by its steady-state particular solution ``p(t) =
+Im(P e^{j o phi(t)})``, ``P = (j o omega I - A)^-1 B H`` (exact for a constant rate over the
+interval; ``x1 = Phi x0 + Gamma u + p(t1) - Phi p(t0)``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import control as ct
+import numba
+import numpy as np
+from scipy.linalg import expm
+
+from acsr.params import EHAParams, check_value
+from acsr.protocols import Drive
+
+__all__ = ["GearboxAirframe", "FuselageModes", "OtherPath", "ACTUATOR_KINDS",
+           "hub_load_scenario", "free_free_beam_shape"]
+
+ACTUATOR_KINDS = ("rigid", "force", "isolator", "linear", "linearised")
+HUB_INPUTS = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
+_G = 9.80665
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    x, y, z = v
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def _vec(name: str, v: Any, shape: tuple[int, ...], unit: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != shape or not np.isfinite(a).all():
+        raise ValueError(f"GearboxAirframe.{name}: expected finite shape {shape} [{unit}], got "
+                         f"{np.asarray(v).tolist()!r}")
+    return a
+
+
+def free_free_beam_shape(n: int, xi: np.ndarray) -> np.ndarray:
+    """Mode shape n (1, 2, 3) of a uniform free-free beam at ``xi`` = x / L in [0, 1],
+    normalised so its mean square over the beam is 1 (Blevins, Formulas for Natural
+    Frequency and Mode Shape, Table 8-1: beta L = 4.730, 7.853, 10.996)."""
+    bl = {1: (4.73004074, 0.982502215), 2: (7.85320462, 1.000777312),
+          3: (10.9956078, 0.999966450)}
+    if n not in bl:
+        raise ValueError(f"free_free_beam_shape: n = {n!r}; expected 1, 2 or 3")
+    b, s = bl[n]
+    z = b * np.asarray(xi, dtype=float)
+    return np.cosh(z) + np.cos(z) - s * (np.sinh(z) + np.sin(z))
+
+
+@dataclass(frozen=True)
+class FuselageModes:
+    """Elastic fuselage modes as data.
+
+    Attributes
+    ----------
+    names : tuple[str, ...]
+        One name per mode.
+    frequencies_hz : np.ndarray
+        Natural frequencies [Hz], shape (n,).
+    damping_ratios : np.ndarray
+        Modal damping ratios [-], shape (n,).
+    modal_masses : np.ndarray
+        Generalised masses [kg] (shapes dimensionless), shape (n,).
+    at_struts : np.ndarray
+        Displacement of each strut foot per unit modal coordinate [m], shape (n, 4, 3).
+    at_sensors : np.ndarray
+        Displacement at each accelerometer [m], shape (n, M, 3).
+    at_restraint : np.ndarray
+        Displacement at the gearbox restraint point [m], shape (n, 3).
+    at_other : np.ndarray
+        Displacement at the other-path load point [m], shape (n, 3).
+    """
+
+    names: tuple[str, ...]
+    frequencies_hz: np.ndarray
+    damping_ratios: np.ndarray
+    modal_masses: np.ndarray
+    at_struts: np.ndarray
+    at_sensors: np.ndarray
+    at_restraint: np.ndarray
+    at_other: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = len(self.names)
+        for name, unit, shape in (("frequencies_hz", "Hz", (n,)),
+                                  ("damping_ratios", "-", (n,)),
+                                  ("modal_masses", "kg", (n,)),
+                                  ("at_restraint", "m", (n, 3)),
+                                  ("at_other", "m", (n, 3))):
+            a = np.asarray(getattr(self, name), dtype=float)
+            if a.shape != shape or not np.isfinite(a).all():
+                raise ValueError(f"FuselageModes.{name}: expected finite shape {shape} [{unit}]")
+            object.__setattr__(self, name, a)
+        for name in ("at_struts", "at_sensors"):
+            a = np.asarray(getattr(self, name), dtype=float)
+            if a.ndim != 3 or a.shape[0] != n or a.shape[2] != 3 or not np.isfinite(a).all():
+                raise ValueError(f"FuselageModes.{name}: expected finite shape (n, m, 3) [m]")
+            object.__setattr__(self, name, a)
+        if np.any(self.frequencies_hz <= 0) or np.any(self.modal_masses <= 0) or np.any(
+                self.damping_ratios < 0):
+            raise ValueError("FuselageModes: frequencies_hz [Hz] and modal_masses [kg] must be "
+                             "> 0, damping_ratios [-] >= 0")
+
+
+@dataclass(frozen=True)
+class OtherPath:
+    """A disturbance reaching the fuselage by another path than the struts (aerodynamic).
+
+    Per order the force along ``direction`` at ``point`` is ``gain * exp(1j phase_rad) *
+    H_z`` with ``H_z`` the complex vertical hub force of that order.
+
+    Attributes
+    ----------
+    point : tuple[float, float, float]
+        Fuselage point where it acts [m].
+    direction : tuple[float, float, float]
+        Direction (normalised here) [-].
+    gain : float
+        Magnitude relative to the vertical hub force [-].
+    phase_rad : float
+        Phase relative to the vertical hub force [rad].
+    """
+
+    point: tuple[float, float, float]
+    direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    gain: float = 0.1
+    phase_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        _vec("OtherPath.point", self.point, (3,), "m")
+        d = _vec("OtherPath.direction", self.direction, (3,), "-")
+        if np.linalg.norm(d) == 0:
+            raise ValueError("OtherPath.direction must be non-zero")
+        check_value("OtherPath.gain", self.gain, "-", "nonnegative")
+        check_value("OtherPath.phase_rad", self.phase_rad, "rad", "finite")
+
+
+def hub_load_scenario(hub_loads: np.ndarray, orders: Sequence[int] = (1,), *,
+                      frequency_hz: float = 18.0, duration_s: float = 2.0,
+                      offset_torque_nm: float = 0.0, **kwargs: Any):
+    """A :class:`acsr.Scenario` carrying hub loads (no gearbox displacement input).
+
+    Parameters
+    ----------
+    hub_loads : np.ndarray
+        Complex hub loads, shape (len(orders), 6): F_x, F_y, F_z [N], M_x, M_y, M_z [N m]
+        per order (sine convention of :class:`acsr.protocols.Drive`).
+    orders : sequence of int
+        Orders, the first 1 (the fundamental), then harmonics >= 2.
+    frequency_hz, duration_s, offset_torque_nm
+        As :class:`acsr.Scenario` [Hz, s, N m].
+    **kwargs
+        Further :class:`acsr.Scenario` fields (rotor_speed, noise, seed, faults).
+    """
+    from acsr.scenarios import Harmonic, Scenario
+
+    orders = [int(o) for o in orders]
+    if not orders or orders[0] != 1:
+        raise ValueError(f"hub_load_scenario: orders = {orders}; the first must be 1")
+    harmonics = tuple(Harmonic(o, 0.0) for o in orders[1:])
+    return Scenario(frequency_hz=frequency_hz, amplitude_m=0.0, duration_s=duration_s,
+                    harmonics=harmonics, offset_torque_nm=offset_torque_nm,
+                    hub_loads=np.asarray(hub_loads, dtype=complex), **kwargs)
+
+
+class GearboxAirframe:
+    """Rigid gearbox on four Resonant EHA struts over a modal fuselage (a MIMO Plant).
+
+    See the module docstring for the model. ``GearboxAirframe.aw101_scale()`` is the preset;
+    the constructor takes everything as data.
+
+    Parameters
+    ----------
+    gearbox_mass : float
+        Gearbox and rotor mass [kg].
+    gearbox_inertia : array (3, 3)
+        Gearbox and rotor inertia tensor about ``gearbox_cg`` [kg m^2].
+    gearbox_cg : array (3,)
+        Gearbox centre of gravity [m].
+    hub_point : array (3,)
+        Rotor hub centre where the hub loads act [m].
+    strut_gearbox_points, strut_fuselage_points : array (4, 3)
+        Strut pin joints on the gearbox and on the fuselage [m].
+    eha : EHAParams
+        Parameters of every strut's EHA (strut stiffness included); Appendix C Heavy in
+        the preset.
+    actuators : sequence of 4
+        Per strut: one of :data:`ACTUATOR_KINDS` or a :class:`plants.ResonantEHA` (its
+        linearisation is used).
+    fuselage_mass : float
+        Fuselage mass [kg].
+    fuselage_inertia : array (3, 3)
+        Fuselage inertia tensor about ``fuselage_cg`` [kg m^2].
+    fuselage_cg : array (3,)
+        Fuselage centre of gravity [m].
+    modes : FuselageModes
+        Elastic modes.
+    sensor_points, sensor_directions : array (M, 3)
+        Accelerometer locations [m] and measuring directions [-].
+    restraint_point : array (3,)
+        Where the gearbox restraint (diaphragm) acts [m].
+    restraint_stiffness : array (6,)
+        Restraint stiffness in x, y, z [N/m] and about x, y, z [N m/rad] between gearbox and
+        fuselage (rigid-body part) at ``restraint_point``.
+    baseline_damping : float
+        Strut damping c_b of the rigid / force struts [N s/m] (eq 6.1 baseline).
+    eha_linear_damping : float
+        Linear damping c1 across the strut of the ``"linear"`` single-DOF EHA [N s/m].
+    blade_passing_frequency_hz : float
+        Design blade-passing frequency [Hz] (isolator tuning, sizing).
+    other_path : OtherPath | None
+        Optional other-path disturbance.
+    eha_describing_amplitude_m : float
+        Stroke amplitude [m] for the describing-function linearisation of a
+        ``ResonantEHA`` actuator.
+    name : str
+        Name in results.
+    """
+
+    state_names: tuple[str, ...]
+
+    def __init__(self, *, gearbox_mass: float, gearbox_inertia: Any, gearbox_cg: Any,
+                 hub_point: Any, strut_gearbox_points: Any, strut_fuselage_points: Any,
+                 eha: EHAParams, actuators: Sequence[Any], fuselage_mass: float,
+                 fuselage_inertia: Any, fuselage_cg: Any, modes: FuselageModes,
+                 sensor_points: Any, sensor_directions: Any, restraint_point: Any,
+                 restraint_stiffness: Any, baseline_damping: float,
+                 eha_linear_damping: float, blade_passing_frequency_hz: float = 18.0,
+                 other_path: OtherPath | None = None,
+                 eha_describing_amplitude_m: float = 0.35e-3,
+                 name: str = "gearbox_airframe") -> None:
+        self.gearbox_mass = check_value("GearboxAirframe.gearbox_mass", gearbox_mass, "kg")
+        self.gearbox_inertia = _vec("gearbox_inertia", gearbox_inertia, (3, 3), "kg m^2")
+        self.gearbox_cg = _vec("gearbox_cg", gearbox_cg, (3,), "m")
+        self.hub_point = _vec("hub_point", hub_point, (3,), "m")
+        self.strut_gearbox_points = _vec("strut_gearbox_points", strut_gearbox_points, (4, 3),
+                                         "m")
+        self.strut_fuselage_points = _vec("strut_fuselage_points", strut_fuselage_points,
+                                          (4, 3), "m")
+        if not isinstance(eha, EHAParams):
+            raise ValueError(f"GearboxAirframe.eha must be an EHAParams, got {type(eha).__name__}")
+        self.eha = eha
+        if len(actuators) != 4:
+            raise ValueError(f"GearboxAirframe.actuators: expected 4 entries, got {len(actuators)}")
+        acts = []
+        for i, a in enumerate(actuators):
+            if isinstance(a, str):
+                if a not in ACTUATOR_KINDS:
+                    raise ValueError(f"GearboxAirframe.actuators[{i}] = {a!r}; expected one of "
+                                     f"{ACTUATOR_KINDS} or a plants.ResonantEHA")
+            elif type(a).__name__ != "ResonantEHA":
+                raise ValueError(f"GearboxAirframe.actuators[{i}]: {type(a).__name__} is not an "
+                                 "actuator kind")
+            acts.append(a)
+        self.actuators = tuple(acts)
+        self.fuselage_mass = check_value("GearboxAirframe.fuselage_mass", fuselage_mass, "kg")
+        self.fuselage_inertia = _vec("fuselage_inertia", fuselage_inertia, (3, 3), "kg m^2")
+        self.fuselage_cg = _vec("fuselage_cg", fuselage_cg, (3,), "m")
+        if not isinstance(modes, FuselageModes):
+            raise ValueError("GearboxAirframe.modes must be a FuselageModes")
+        self.modes = modes
+        sp = np.asarray(sensor_points, dtype=float)
+        if sp.ndim != 2 or sp.shape[1] != 3 or len(sp) < 1:
+            raise ValueError("GearboxAirframe.sensor_points: expected shape (M, 3) [m]")
+        self.sensor_points = _vec("sensor_points", sp, sp.shape, "m")
+        sd = _vec("sensor_directions", sensor_directions, sp.shape, "-")
+        self.sensor_directions = sd / np.linalg.norm(sd, axis=1, keepdims=True)
+        if modes.at_struts.shape[1] != 4 or modes.at_sensors.shape[1] != len(sp):
+            raise ValueError("GearboxAirframe.modes: at_struts must have 4 points and "
+                             f"at_sensors {len(sp)} (one per accelerometer)")
+        self.restraint_point = _vec("restraint_point", restraint_point, (3,), "m")
+        self.restraint_stiffness = _vec("restraint_stiffness", restraint_stiffness, (6,),
+                                        "N/m, N m/rad")
+        if np.any(self.restraint_stiffness < 0):
+            raise ValueError("GearboxAirframe.restraint_stiffness must be >= 0 [N/m, N m/rad]")
+        self.baseline_damping = check_value("GearboxAirframe.baseline_damping",
+                                            baseline_damping, "N s/m", "nonnegative")
+        self.eha_linear_damping = check_value("GearboxAirframe.eha_linear_damping",
+                                              eha_linear_damping, "N s/m", "nonnegative")
+        self.blade_passing_frequency_hz = check_value(
+            "GearboxAirframe.blade_passing_frequency_hz", blade_passing_frequency_hz, "Hz")
+        self.other_path = other_path
+        self.eha_describing_amplitude_m = check_value(
+            "GearboxAirframe.eha_describing_amplitude_m", eha_describing_amplitude_m, "m")
+        self.name = name
+        self.n_sensors = len(sp)
+        self.sensor_names = tuple(f"a_{j + 1}" for j in range(self.n_sensors))
+        self.input_names = tuple(f"T_{i + 1}" for i in range(4))
+        self._out_linear = (self.sensor_names + tuple(f"F_strut_{i + 1}" for i in range(4))
+                            + tuple(f"stroke_{i + 1}" for i in range(4))
+                            + tuple(f"omega_m_{i + 1}" for i in range(4)))
+        self.output_names = self._out_linear + tuple(f"power_{i + 1}" for i in range(4))
+        self._build()
+        self.start_steady = True
+        self._hub: np.ndarray | None = None
+        self._orders: np.ndarray | None = None
+        self._cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+    # ---------------------------------------------------------------------------------
+    # presets
+    # ---------------------------------------------------------------------------------
+    @classmethod
+    def aw101_scale(cls, actuators: str | Sequence[Any] = "linear", *, n_sensors: int = 8,
+                    other_path: bool = True, pump: int = 1, bulk_modulus: float = 700e6,
+                    **overrides: Any) -> "GearboxAirframe":
+        """The 15 t (AW101-scale) airframe of Appendix A with Appendix C Heavy EHAs.
+
+        Values, each with its source ("assumed" with its range otherwise; the README's
+        airframe table lists the same):
+
+        ======================  ======================  ========================================
+        quantity                value                   source
+        ======================  ======================  ========================================
+        take-off mass           15 600 kg               AW101 MTOW (published, Leonardo)
+        strut stiffness         100 kN/mm               Appendix A / Appendix C Heavy
+        strut length            1.006 m                 Appendix A (pin-jointed)
+        EHA                     Heavy, pump 1           Appendix C via from_rotorcraft_size
+        blade-passing freq.     18 Hz                   Appendix A (5 blades x ~3.6 Hz)
+        gearbox + rotor mass    1 600 kg                assumed, ~10 % of MTOW (1 200-2 500)
+        gearbox inertia         diag(900, 900, 1 400)   assumed (x0.5-2), kg m^2
+        gearbox CG              (0, 0, 1.8) m           assumed, 1.5-2.5 m above fuselage CG
+        hub above gearbox CG    1.4 m                   assumed (1.0-2.0 m)
+        strut inclination       30 deg from vertical    assumed (15-45 deg), splayed at 45 deg
+                                                        azimuth, gearbox pins at +-0.4 m
+        restraint (diaphragm)   x, y 50 kN/mm;          assumed: a torque plate stiff in its
+                                z 1 kN/mm; yaw          plane, soft out of it (x0.2-5)
+                                5e7 N m/rad; roll,
+                                pitch 1e6 N m/rad
+        fuselage mass           14 000 kg               MTOW - gearbox
+        fuselage inertia        diag(2.5e4, 1.2e5,      assumed: UH-60-class values scaled
+                                1.1e5) kg m^2           by mass and length (x0.5-2)
+        fuselage length         19 m                    assumed (AW101 fuselage ~19-20 m)
+        elastic modes           1st vertical bending    assumed near N/rev, where ACSR is
+                                8 Hz, 1st lateral 10,   needed (typical 6-25 Hz); shapes:
+                                torsion 13, 2nd         uniform free-free beam (Blevins) and
+                                vertical 16.5 Hz        uniform rod; modal masses from the
+                                                        uniform-mass distribution
+        modal damping           2 %                     assumed (1-4 %, typical airframe)
+        baseline strut damping  see from EHAParams      eq 6.1's 40 kN s/m at 14.6 kN/mm,
+                                                        same loss factor c w / k at f_bp
+        EHA linear damping c1   Table 6.1's 24 kN s/m   same loss factor c1 w / k (assumed)
+                                scaled
+        accelerometers          8: cockpit, cabin       assumed layout (ACSR uses ~8-12)
+                                fwd/mid/aft, tail;
+                                vertical + 2 lateral
+        other path              10 % of H_z at the      assumed (0-30 %), rotor wake on the
+                                tail boom, 90 deg       tail boom
+        hub loads               see hub_loads_aw101     scaled so the rigid-strut cabin RMS
+                                                        vibration is 0.1-0.15 g (published
+                                                        level for this class)
+        ======================  ======================  ========================================
+
+        Parameters
+        ----------
+        actuators : str or sequence of 4
+            One kind for all four struts, or one per strut (see module docstring).
+        n_sensors : int
+            Number of accelerometers (1-8, taken from the layout in order).
+        other_path : bool
+            Include the other-path disturbance.
+        pump, bulk_modulus
+            Passed to :meth:`acsr.params.EHAParams.from_rotorcraft_size` [-, Pa].
+        **overrides
+            Constructor arguments to replace.
+        """
+        eha = EHAParams.from_rotorcraft_size("Heavy", pump=pump, bulk_modulus=bulk_modulus)
+        f_bp = 18.0
+        w_bp = 2.0 * math.pi * f_bp
+        k = eha.strut_stiffness
+        # eq 6.1 baseline: 40 kN s/m at 14.6 kN/mm (rig), same loss factor at f_bp (20 Hz rig)
+        loss_rig = 40e3 * 2.0 * math.pi * 20.0 / 14.6e6
+        c_b = loss_rig * k / w_bp
+        loss_c1 = 2.4e4 * 2.0 * math.pi * 20.0 / 14.6e6  # Table 6.1 c1
+        c1 = loss_c1 * k / w_bp
+        gearbox_cg = np.array([0.0, 0.0, 1.8])
+        L = 1.006
+        incl = math.radians(30.0)
+        pins, feet = [], []
+        for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            g = gearbox_cg + np.array([0.4 * sx, 0.4 * sy, -0.5])
+            outward = np.array([sx, sy, 0.0]) / math.sqrt(2.0)
+            e = -(math.cos(incl) * np.array([0.0, 0.0, 1.0])) + math.sin(incl) * outward
+            pins.append(g)
+            feet.append(g + L * e)
+        feet_a = np.array(feet)
+        layout = np.array([
+            [6.5, 0.6, -0.6], [6.5, -0.6, -0.6],  # cockpit floor, left/right
+            [3.0, 0.0, -0.9], [0.0, 0.8, -0.9], [-3.0, -0.8, -0.9],  # cabin fwd/mid/aft
+            [-8.0, 0.0, 0.3],  # tail boom
+            [6.5, 0.0, -0.6], [-3.0, 0.0, -0.9],  # lateral, cockpit and aft cabin
+        ])
+        dirs = np.array([[0, 0, 1]] * 6 + [[0, 1, 0]] * 2, dtype=float)
+        if not 1 <= int(n_sensors) <= len(layout):
+            raise ValueError(f"aw101_scale: n_sensors = {n_sensors}; expected 1-{len(layout)}")
+        sensors, sdirs = layout[:n_sensors], dirs[:n_sensors]
+        restraint = gearbox_cg + np.array([0.0, 0.0, -0.5])
+        other = OtherPath(point=(-8.0, 0.0, 0.3), direction=(0.0, 0.0, 1.0), gain=0.1,
+                          phase_rad=math.pi / 2) if other_path else None
+        m_f = 14_000.0
+        j_f = np.diag([2.5e4, 1.2e5, 1.1e5])
+        modes = _beam_modes(m_f, j_f[0, 0], 19.0, feet_a, sensors, restraint,
+                            np.array(other.point if other else (0.0, 0.0, 0.0)))
+        if isinstance(actuators, str) or type(actuators).__name__ == "ResonantEHA":
+            actuators = [actuators] * 4
+        kwargs = dict(
+            gearbox_mass=1600.0, gearbox_inertia=np.diag([900.0, 900.0, 1400.0]),
+            gearbox_cg=gearbox_cg, hub_point=gearbox_cg + np.array([0.0, 0.0, 1.4]),
+            strut_gearbox_points=np.array(pins), strut_fuselage_points=feet_a, eha=eha,
+            actuators=list(actuators), fuselage_mass=m_f, fuselage_inertia=j_f,
+            fuselage_cg=np.zeros(3), modes=modes, sensor_points=sensors,
+            sensor_directions=sdirs, restraint_point=restraint,
+            restraint_stiffness=np.array([50e6, 50e6, 1e6, 1e6, 1e6, 5e7]),
+            baseline_damping=c_b, eha_linear_damping=c1, blade_passing_frequency_hz=f_bp,
+            other_path=other, name="aw101_scale",
+        )
+        kwargs.update(overrides)
+        return cls(**kwargs)
+
+    def hub_loads_aw101(self, orders: Sequence[int] = (1,), target_g: float = 0.12
+                        ) -> np.ndarray:
+        """Representative hub loads per order, complex (len(orders), 6) [N, N m].
+
+        Shape (assumed, typical of a 5-bladed rotor in forward flight, N/rev): vertical
+        force 1, in-plane forces 0.5 and 0.4 at 90 and 45 deg, pitch and roll moments 1.2 m
+        and 0.8 m times the vertical force, yaw moment 0.1 m; harmonics 2 and 3 at 30 % and
+        15 % with phases 40 and 110 deg. Scaled so that, with rigid struts, the RMS over the
+        vertical accelerometers of the fundamental is ``target_g`` (0.1-0.15 g published
+        for this class; default 0.12 g), i.e. hub loads are assumed, the vibration level
+        is the published figure.
+        """
+        check_value("target_g", target_g, "-")
+        shape = np.array([0.5j, 0.4 * np.exp(0.25j * math.pi), 1.0, 0.8, 1.2 * np.exp(0.5j),
+                          0.1])
+        ratios = {1: (1.0, 0.0), 2: (0.3, math.radians(40)), 3: (0.15, math.radians(110))}
+        rigid = self.with_actuators(["rigid"] * 4)
+        a = rigid.hub_response(self.blade_passing_frequency_hz)[0] @ shape  # per unit
+        vert = np.abs(self.sensor_directions[:, 2]) > 0.5
+        rms_g = math.sqrt(np.mean(np.abs(a[vert]) ** 2) / 2.0) / _G
+        scale = target_g / rms_g
+        rows = []
+        for o in orders:
+            r, ph = ratios.get(int(o), (0.05, 0.0))
+            rows.append(scale * r * np.exp(1j * ph) * shape)
+        return np.array(rows)
+
+    def with_actuators(self, actuators: str | Sequence[Any]) -> "GearboxAirframe":
+        """A copy with other actuators (one kind for all, or four)."""
+        if isinstance(actuators, str):
+            actuators = [actuators] * 4
+        kw = self._kwargs()
+        kw["actuators"] = list(actuators)
+        return type(self)(**kw)
+
+    def _kwargs(self) -> dict[str, Any]:
+        return dict(gearbox_mass=self.gearbox_mass, gearbox_inertia=self.gearbox_inertia,
+                    gearbox_cg=self.gearbox_cg, hub_point=self.hub_point,
+                    strut_gearbox_points=self.strut_gearbox_points,
+                    strut_fuselage_points=self.strut_fuselage_points, eha=self.eha,
+                    actuators=list(self.actuators), fuselage_mass=self.fuselage_mass,
+                    fuselage_inertia=self.fuselage_inertia, fuselage_cg=self.fuselage_cg,
+                    modes=self.modes, sensor_points=self.sensor_points,
+                    sensor_directions=self.sensor_directions,
+                    restraint_point=self.restraint_point,
+                    restraint_stiffness=self.restraint_stiffness,
+                    baseline_damping=self.baseline_damping,
+                    eha_linear_damping=self.eha_linear_damping,
+                    blade_passing_frequency_hz=self.blade_passing_frequency_hz,
+                    other_path=self.other_path,
+                    eha_describing_amplitude_m=self.eha_describing_amplitude_m, name=self.name)
+
+    # ---------------------------------------------------------------------------------
+    # assembly
+    # ---------------------------------------------------------------------------------
+    @property
+    def gear_ratio(self) -> float:
+        """A/D of the struts' EHA [rad/m] = force per N m of an ideal actuator [N/(N m)]."""
+        return self.eha.cylinder.piston_area / self.eha.pump.displacement
+
+    def _fuselage_row(self, point: np.ndarray, direction: np.ndarray,
+                      shapes: np.ndarray) -> np.ndarray:
+        """Row mapping q to the fuselage displacement at ``point`` along ``direction``."""
+        row = np.zeros(self._nq)
+        row[6:9] = direction
+        row[9:12] = -direction @ _skew(point - self.fuselage_cg)
+        row[12:] = shapes @ direction
+        return row
+
+    def _gearbox_row(self, point: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        row = np.zeros(self._nq)
+        row[0:3] = direction
+        row[3:6] = -direction @ _skew(point - self.gearbox_cg)
+        return row
+
+    def _elements(self) -> list[dict[str, Any]]:
+        """Per strut: stiffness, damping, inertance, torque gain and internal states."""
+        k = self.eha.strut_stiffness
+        g = self.gear_ratio
+        out = []
+        for a in self.actuators:
+            el: dict[str, Any] = dict(k=k, c=self.baseline_damping, m=0.0, g=0.0,
+                                      A=np.zeros((0, 0)), B=np.zeros((0, 3)),
+                                      C=np.zeros(0), omega_row=np.zeros(0), kind=a)
+            if a == "force":
+                el["g"] = g
+            elif a == "isolator":
+                el.update(c=0.0, m=k / (2.0 * math.pi * self.blade_passing_frequency_hz) ** 2,
+                          g=g)
+            elif a == "linear":
+                from plants.linear import SingleDOF
+
+                lin = self.eha.linear()
+                sd = SingleDOF(k, lin.piston_area, lin.pump_displacement, lin.inertia,
+                               self.eha_linear_damping, lin.rotary_damping, lin.bulk_modulus,
+                               lin.fluid_volume)
+                ss = sd.state_space()
+                el.update(k=float(ss.D[0, 0]), c=float(ss.D[0, 1]), g=float(ss.D[0, 2]),
+                          A=np.asarray(ss.A), B=np.asarray(ss.B), C=np.asarray(ss.C)[0],
+                          omega_row=np.array([0.0, 1.0]), kind="linear")
+            elif a == "linearised" or not isinstance(a, str):
+                el.update(self._linearised(a))
+            out.append(el)
+        return out
+
+    def _linearised(self, a: Any) -> dict[str, Any]:
+        """Strut element from :meth:`plants.ResonantEHA.linearise` (describing friction at
+        ``eha_describing_amplitude_m`` and f_bp), its x, x_dot states moved to inputs."""
+        if isinstance(a, str):
+            from plants.eha import ResonantEHA
+
+            a = ResonantEHA(self.eha, free_play=False)
+        sys = a.linearise(0.0, amplitude_m=self.eha_describing_amplitude_m,
+                          frequency_hz=self.blade_passing_frequency_hz)
+        A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
+        nx = A.shape[0] - 2
+        names = list(sys.state_labels)
+        w_idx = names.index("omega_m")
+        orow = np.zeros(nx)
+        orow[w_idx] = 1.0
+        return dict(k=float(C[0, nx]), c=float(C[0, nx + 1]), g=float(D[0, 1]), m=0.0,
+                    A=A[:nx, :nx], B=np.column_stack([A[:nx, nx], A[:nx, nx + 1], B[:nx, 1]]),
+                    C=C[0, :nx], omega_row=orow, kind="linearised")
+
+    def _build(self) -> None:
+        nm = len(self.modes.names)
+        self._nq = nq = 12 + nm
+        M = np.zeros((nq, nq))
+        K = np.zeros((nq, nq))
+        Cd = np.zeros((nq, nq))
+        M[0:3, 0:3] = self.gearbox_mass * np.eye(3)
+        M[3:6, 3:6] = self.gearbox_inertia
+        M[6:9, 6:9] = self.fuselage_mass * np.eye(3)
+        M[9:12, 9:12] = self.fuselage_inertia
+        md = self.modes
+        w = 2.0 * math.pi * md.frequencies_hz
+        M[12:, 12:] = np.diag(md.modal_masses)
+        K[12:, 12:] = np.diag(md.modal_masses * w**2)
+        Cd[12:, 12:] = np.diag(2.0 * md.damping_ratios * w * md.modal_masses)
+        # struts
+        self._b = np.zeros((4, nq))
+        for i in range(4):
+            gp, fp = self.strut_gearbox_points[i], self.strut_fuselage_points[i]
+            e = gp - fp
+            length = np.linalg.norm(e)
+            if length <= 0:
+                raise ValueError(f"GearboxAirframe: strut {i + 1} has zero length")
+            e = e / length
+            self._b[i] = self._gearbox_row(gp, e) - self._fuselage_row(fp, e, md.at_struts[:, i])
+        self.strut_lengths = np.linalg.norm(self.strut_gearbox_points
+                                            - self.strut_fuselage_points, axis=1)
+        # restraint: three translations at the point, three relative rotations (rigid)
+        for j in range(3):
+            e = np.eye(3)[j]
+            b = (self._gearbox_row(self.restraint_point, e)
+                 - self._fuselage_row(self.restraint_point, e, md.at_restraint))
+            K += self.restraint_stiffness[j] * np.outer(b, b)
+            b = np.zeros(nq)
+            b[3 + j] = 1.0
+            b[9 + j] = -1.0
+            K += self.restraint_stiffness[3 + j] * np.outer(b, b)
+        els = self._elements()
+        self._els = els
+        nz = [el["A"].shape[0] for el in els]
+        self._z0 = np.concatenate([[0], np.cumsum(nz)]).astype(int)
+        ntot = 2 * nq + int(self._z0[-1])
+        self._nx = ntot
+        for i, el in enumerate(els):
+            bb = np.outer(self._b[i], self._b[i])
+            K += el["k"] * bb
+            Cd += el["c"] * bb
+            M += el["m"] * bb
+        Minv = np.linalg.inv(M)
+        A = np.zeros((ntot, ntot))
+        A[:nq, nq:2 * nq] = np.eye(nq)
+        A[nq:2 * nq, :nq] = -Minv @ K
+        A[nq:2 * nq, nq:2 * nq] = -Minv @ Cd
+        # inputs: hub (6), other-path force (1), torques (4)
+        Bh = np.zeros((nq, 7))
+        Bh[0:3, 0:3] = np.eye(3)
+        Bh[3:6, 0:3] = _skew(self.hub_point - self.gearbox_cg)
+        Bh[3:6, 3:6] = np.eye(3)
+        if self.other_path is not None:
+            op = self.other_path
+            d = np.asarray(op.direction, float)
+            d = d / np.linalg.norm(d)
+            Bh[:, 6] = self._fuselage_row(np.asarray(op.point, float), d, md.at_other)
+        Bt = np.zeros((nq, 4))
+        B = np.zeros((ntot, 11))
+        for i, el in enumerate(els):
+            Bt[:, i] = -self._b[i] * el["g"]
+            s0, s1 = 2 * nq + self._z0[i], 2 * nq + self._z0[i + 1]
+            if s1 > s0:
+                # force term of the internal states on the structure
+                A[nq:2 * nq, s0:s1] = -Minv @ np.outer(self._b[i], el["C"])
+                A[s0:s1, s0:s1] = el["A"]
+                A[s0:s1, :nq] = np.outer(el["B"][:, 0], self._b[i])
+                A[s0:s1, nq:2 * nq] = np.outer(el["B"][:, 1], self._b[i])
+                B[s0:s1, 7 + i] = el["B"][:, 2]
+        B[nq:2 * nq, :7] = Minv @ Bh
+        B[nq:2 * nq, 7:] = Minv @ Bt
+        # outputs: accelerations, strut forces, strokes, rotor speeds
+        ms = self.n_sensors
+        Cs = np.array([self._fuselage_row(self.sensor_points[j], self.sensor_directions[j],
+                                          md.at_sensors[:, j]) for j in range(ms)])
+        ny = ms + 12
+        Cy = np.zeros((ny, ntot))
+        Dy = np.zeros((ny, 11))
+        Cy[:ms] = Cs @ A[nq:2 * nq]
+        Dy[:ms] = Cs @ B[nq:2 * nq]
+        for i, el in enumerate(els):
+            r = ms + i
+            b = self._b[i]
+            Cy[r, :nq] = el["k"] * b
+            Cy[r, nq:2 * nq] = el["c"] * b
+            s0, s1 = 2 * nq + self._z0[i], 2 * nq + self._z0[i + 1]
+            Cy[r, s0:s1] = el["C"]
+            Dy[r, 7 + i] = el["g"]
+            if el["m"]:
+                Cy[r] += el["m"] * b @ A[nq:2 * nq]
+                Dy[r] += el["m"] * b @ B[nq:2 * nq]
+            Cy[ms + 4 + i, :nq] = b
+            Cy[ms + 8 + i, s0:s1] = el["omega_row"]
+        self._A, self._B, self._C, self._D = A, B, Cy, Dy
+        self._Cs = Cs
+        self.state_names = (tuple(f"q_{j}" for j in range(nq)) + tuple(f"v_{j}" for j in range(nq))
+                            + tuple(f"z_{j}" for j in range(int(self._z0[-1]))))
+        self._Phi: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    # ---------------------------------------------------------------------------------
+    # linear model and frequency responses
+    # ---------------------------------------------------------------------------------
+    def linear_model(self, include_other_path: bool = False) -> ct.StateSpace:
+        """The MIMO state-space model.
+
+        Inputs ``F_x, F_y, F_z`` [N], ``M_x, M_y, M_z`` [N m] (hub), ``T_1..T_4`` [N m]
+        (and ``F_other`` [N], the other-path force, when ``include_other_path``); outputs
+        ``a_1..a_M`` [m/s^2], ``F_strut_1..4`` [N] (tension), ``stroke_1..4`` [m] (strut
+        extension = EHA piston stroke), ``omega_m_1..4`` [rad/s] (EHA rotor speed, 0 for
+        rigid / force / isolator struts).
+        """
+        cols = list(range(6)) + list(range(7, 11)) + ([6] if include_other_path else [])
+        names = list(HUB_INPUTS) + list(self.input_names) + (
+            ["F_other"] if include_other_path else [])
+        return ct.ss(self._A, self._B[:, cols], self._C, self._D[:, cols], inputs=names,
+                     outputs=list(self._out_linear), states=list(self.state_names),
+                     name=self.name)
+
+    def _freq(self, frequency_hz: Any) -> np.ndarray:
+        f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
+        if not np.isfinite(f).all() or np.any(f <= 0):
+            raise ValueError(f"frequency_hz must be finite and > 0 [Hz], got {frequency_hz!r}")
+        return f
+
+    def frequency_response(self, frequency_hz: Any) -> np.ndarray:
+        """Complex responses of all linear outputs to all 11 inputs (hub 6, other-path force,
+        torques 4), shape (m, n_out_linear, 11)."""
+        f = self._freq(frequency_hz)
+        n = self._nx
+        out = np.empty((f.size, self._C.shape[0], 11), complex)
+        for j, fj in enumerate(f):
+            s = 2j * math.pi * fj
+            out[j] = self._C @ np.linalg.solve(s * np.eye(n) - self._A, self._B) + self._D
+        return out
+
+    def secondary_path(self, frequency_hz: Any) -> np.ndarray:
+        """T-matrix: accelerations per N m of each torque, complex (m, M, 4)
+        [m/s^2 / (N m)], from :meth:`linear_model`."""
+        return self.frequency_response(frequency_hz)[:, :self.n_sensors, 7:]
+
+    def hub_response(self, frequency_hz: Any, include_other_path: bool = True) -> np.ndarray:
+        """Accelerations per unit hub load, complex (m, M, 6) [m/s^2 per N or N m]; with
+        ``include_other_path`` the other-path force (proportional to F_z) is added to the
+        F_z column."""
+        g = self.frequency_response(frequency_hz)[:, :self.n_sensors]
+        h = g[:, :, :6].copy()
+        if include_other_path and self.other_path is not None:
+            op = self.other_path
+            h[:, :, 2] += g[:, :, 6] * op.gain * np.exp(1j * op.phase_rad)
+        return h
+
+    def strut_force_path(self, frequency_hz: Any) -> np.ndarray:
+        """Strut tensions per N m of each torque, complex (m, 4, 4) [N/(N m)]."""
+        return self.frequency_response(frequency_hz)[:, self.n_sensors:self.n_sensors + 4, 7:]
+
+    def disturbance_response(self, frequency_hz: Any, hub_loads: np.ndarray,
+                             include_other_path: bool = True) -> np.ndarray:
+        """Linear outputs (accelerations, strut forces, strokes, rotor speeds) for hub load
+        vectors ``hub_loads`` (m, 6) complex at ``frequency_hz`` (m,), complex (m, n_out)."""
+        f = self._freq(frequency_hz)
+        h = np.asarray(hub_loads, dtype=complex).reshape(f.size, 6)
+        g = self.frequency_response(f)
+        out = np.einsum("mij,mj->mi", g[:, :, :6], h)
+        if include_other_path and self.other_path is not None:
+            op = self.other_path
+            out += g[:, :, 6] * (op.gain * np.exp(1j * op.phase_rad) * h[:, 2])[:, None]
+        return out
+
+    # ---------------------------------------------------------------------------------
+    # controller information
+    # ---------------------------------------------------------------------------------
+    def torque_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-actuator peak and RMS command limits [N m]: the EHA motor's (from
+        ``eha.motor``) for EHA kinds; for ideal force actuators and isolators Appendix A's
+        35 kN dynamic load as ``35e3 / (A/D)`` (both); rigid struts: the motor's (their
+        command has no effect)."""
+        m = self.eha.motor
+        peak, rms = [], []
+        for el in self._els:
+            if el["kind"] in ("force", "isolator"):
+                lim = 35e3 / self.gear_ratio
+                peak.append(lim)
+                rms.append(lim / math.sqrt(2.0))
+            else:
+                peak.append(m.peak_torque)
+                rms.append(m.continuous_torque)
+        return np.array(peak), np.array(rms)
+
+    def controller_info_data(self) -> dict[str, Any]:
+        """Model knowledge for controllers (see /work/wt/_brief/AIRFRAME_API.md).
+
+        Keys: ``secondary_path`` (T-matrix, :meth:`secondary_path`, from the linear model),
+        ``hub_response`` (:meth:`hub_response`), ``strut_force_path``,
+        ``torque_limit_nm`` / ``rms_torque_limit_nm`` (smallest per-actuator peak / RMS
+        limit [N m]), ``torque_limits_nm`` / ``rms_torque_limits_nm`` (per actuator),
+        ``baseline_stiffness_n_per_m`` (strut, 100 kN/mm), ``baseline_damping_n_s_per_m``,
+        ``power_limit_w`` (750 W per strut, Appendix A), ``stroke_limit_m`` (0.35 mm
+        amplitude, Appendix A), ``actuator_kinds``, ``force_per_torque`` (A/D [N/(N m)]),
+        ``motor_inertia`` [kg m^2], ``torque_constant`` [N m/A], ``back_emf_constant``
+        [V s/rad], ``resistance`` [ohm], ``sensor_weights`` (ones, M), ``sensor_names``,
+        ``input_names``, ``linear_model`` (the callable :meth:`linear_model`).
+        """
+        peak, rms = self.torque_limits()
+        m = self.eha.motor
+        return {
+            "secondary_path": self.secondary_path,
+            "hub_response": self.hub_response,
+            "strut_force_path": self.strut_force_path,
+            "torque_limit_nm": float(peak.min()),
+            "rms_torque_limit_nm": float(rms.min()),
+            "torque_limits_nm": tuple(float(v) for v in peak),
+            "rms_torque_limits_nm": tuple(float(v) for v in rms),
+            "baseline_stiffness_n_per_m": self.eha.strut_stiffness,
+            "baseline_damping_n_s_per_m": self.baseline_damping,
+            "power_limit_w": 750.0,
+            "stroke_limit_m": 0.35e-3,
+            "actuator_kinds": tuple(el["kind"] for el in self._els),
+            "force_per_torque": self.gear_ratio,
+            "motor_inertia": m.inertia,
+            "torque_constant": m.torque_constant,
+            "back_emf_constant": m.back_emf_constant,
+            "resistance": m.resistance,
+            "sensor_weights": tuple([1.0] * self.n_sensors),
+            "sensor_names": self.sensor_names,
+            "input_names": self.input_names,
+            "linear_model": self.linear_model,
+        }
+
+    # ---------------------------------------------------------------------------------
+    # Plant protocol
+    # ---------------------------------------------------------------------------------
+    def reset(self, scenario: Any = None) -> np.ndarray:
+        """Initial state; stores the scenario's hub loads (used when a Drive carries none).
+
+        With ``start_steady`` (default True) the state is the periodic steady response to
+        the scenario's hub loads at its initial rotor speed (torque zero), so a run starts
+        in the rigid-to-passive vibration instead of ringing up lightly damped fuselage
+        modes; otherwise zero."""
+        self._cache.clear()
+        x0 = np.zeros(self._nx)
+        if scenario is not None and getattr(scenario, "hub_load_array", None) is not None:
+            self._hub = scenario.hub_load_array
+            self._orders = scenario.orders
+            if self.start_steady:
+                w0 = float(scenario.omega(0.0))
+                P, _ = self._particular(w0, 1.0, self._orders, self._hub)
+                x0 = np.exp(1j * self._orders * float(scenario.phase(0.0))) @ P
+                x0 = x0.imag
+        else:
+            self._hub, self._orders = None, None
+        return x0
+
+    def outputs(self, state: np.ndarray) -> np.ndarray:
+        """Outputs of a state with zero inputs (used for the measurement at t_0)."""
+        y = self._C @ np.asarray(state, float)
+        return np.concatenate([y, np.zeros(4)])
+
+    def _discrete(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        hit = self._Phi.get(dt)
+        if hit is None:
+            n, nu = self._nx, 4
+            big = np.zeros((n + nu, n + nu))
+            big[:n, :n] = self._A * dt
+            big[:n, n:] = self._B[:, 7:] * dt
+            e = expm(big)
+            hit = (e[:n, :n].copy(), e[:n, n:].copy())
+            self._Phi[dt] = hit
+        return hit
+
+    def _loads7(self, hub: np.ndarray) -> np.ndarray:
+        """(n_orders, 7): hub loads plus the other-path force per order."""
+        h7 = np.zeros((hub.shape[0], 7), complex)
+        h7[:, :6] = hub
+        if self.other_path is not None:
+            op = self.other_path
+            h7[:, 6] = op.gain * np.exp(1j * op.phase_rad) * hub[:, 2]
+        return h7
+
+    def _particular(self, omega: float, dt: float, orders: np.ndarray, hub: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per order: state amplitude P (n,) and output feedthrough amplitude (ny,),
+        complex, of the steady response to the loads at rate ``omega``."""
+        omega = round(omega, 7)  # rates equal to 1e-7 rad/s share one solution (exactness
+        # of the phase advance is kept: it uses the unrounded rate)
+        key = (omega, dt, orders.tobytes(), hub.tobytes())
+        hit = self._cache.get(key)
+        if hit is None:
+            h7 = self._loads7(hub)
+            n = self._nx
+            P = np.empty((orders.size, n), complex)
+            for j, o in enumerate(orders):
+                s = 1j * o * omega
+                P[j] = np.linalg.solve(s * np.eye(n) - self._A, self._B[:, :7] @ h7[j])
+            Dh = h7 @ self._D[:, :7].T  # (n_orders, ny)
+            hit = (P, Dh)
+            if len(self._cache) > 4096:
+                self._cache.clear()
+            self._cache[key] = hit
+        return hit
+
+    def _drive_loads(self, drive: Drive | None) -> tuple[np.ndarray, np.ndarray]:
+        hub = getattr(drive, "hub_loads", None) if drive is not None else None
+        if hub is not None:
+            return np.asarray(drive.orders, float), np.asarray(hub, complex)
+        if self._hub is None:
+            raise ValueError("GearboxAirframe: no hub loads - give the Scenario hub_loads "
+                             "(plants.hub_load_scenario) or a Drive with hub_loads")
+        return self._orders, self._hub
+
+    def _power(self, torque: np.ndarray, omega_m: np.ndarray) -> np.ndarray:
+        m = self.eha.motor
+        i = torque / m.torque_constant
+        return m.resistance * i * i - m.back_emf_constant * omega_m * i
+
+    def advance(self, state: np.ndarray, t0: float, dt: float, command: np.ndarray,
+                drive: Drive) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate one sample exactly (module docstring); outputs at ``t0 + dt``."""
+        x = np.asarray(state, dtype=float)
+        u = np.asarray(command, dtype=float).reshape(-1)
+        if u.shape != (4,) or not np.isfinite(u).all():
+            raise ValueError(f"command must be 4 finite torques [N m], got {command!r}")
+        dt = check_value("dt", dt, "s")
+        orders, hub = self._drive_loads(drive)
+        phi_m, gam = self._discrete(dt)
+        P, Dh = self._particular(float(drive.omega), dt, orders, hub)
+        e0 = np.exp(1j * orders * drive.phase0)
+        e1 = np.exp(1j * orders * (drive.phase0 + drive.omega * dt))
+        p0 = (e0 @ P).imag
+        p1 = (e1 @ P).imag
+        x1 = phi_m @ (x - p0) + gam @ u + p1
+        y = self._C @ x1 + self._D[:, 7:] @ u + (e1 @ Dh).imag
+        out = np.concatenate([y, self._power(u, y[-4:])])
+        if not np.isfinite(out).all():
+            from acsr.loop import SimulationError
+
+            raise SimulationError(f"{self.name}: non-finite outputs at t = {t0 + dt:.6g} s",
+                                  t0 + dt)
+        return x1, out
+
+    def advance_many(self, state: np.ndarray, t0: float, dt: float, commands: np.ndarray,
+                     phase0: np.ndarray, omega: np.ndarray, orders: np.ndarray,
+                     amplitudes: np.ndarray, phases: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Run n samples open loop (acsr.protocols); hub loads from the last reset."""
+        if self._hub is None:
+            raise ValueError("GearboxAirframe.advance_many: reset(scenario) with hub_loads "
+                             "first")
+        x = np.asarray(state, dtype=float)
+        cmds = np.asarray(commands, dtype=float).reshape(-1, 4)
+        ph0 = np.asarray(phase0, float).reshape(-1)
+        om = np.asarray(omega, float).reshape(-1)
+        n = cmds.shape[0]
+        dt = check_value("dt", dt, "s")
+        orders_h, hub = self._orders, self._hub
+        phi_m, gam = self._discrete(dt)
+        ny = self._C.shape[0]
+        # per sample: x_{k+1} = Phi (x_k - p0_k) + Gamma u_k + p1_k
+        g = cmds @ gam.T
+        feed = cmds @ self._D[:, 7:].T
+        p0 = np.empty((n, self._nx))
+        p1 = np.empty((n, self._nx))
+        uniq, inv = np.unique(np.round(om, 7), return_inverse=True)
+        for j, w in enumerate(uniq):
+            sel = inv == j
+            P, Dh = self._particular(float(w), dt, orders_h, hub)
+            e0 = np.exp(1j * np.outer(ph0[sel], orders_h))
+            e1 = np.exp(1j * np.outer(ph0[sel] + om[sel] * dt, orders_h))
+            p0[sel] = (e0 @ P).imag
+            p1[sel] = (e1 @ P).imag
+            feed[sel] += (e1 @ Dh).imag
+        g += p1 - p0 @ phi_m.T
+        xs = _recurrence(phi_m, x, g)
+        y = xs @ self._C.T + feed
+        out = np.concatenate([y, self._power(cmds, y[:, ny - 4:])], axis=1)
+        if not np.isfinite(out).all():
+            from acsr.loop import SimulationError
+
+            k = int(np.argmax(~np.isfinite(out).all(axis=1)))
+            raise SimulationError(f"{self.name}: non-finite outputs at t = {t0 + (k + 1) * dt:.6g}"
+                                  " s", t0 + (k + 1) * dt)
+        return xs[-1].copy(), out
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description."""
+        return {"class": type(self).__name__, "name": self.name,
+                "actuators": [el["kind"] for el in self._els],
+                "n_sensors": self.n_sensors, "gearbox_mass": self.gearbox_mass,
+                "fuselage_mass": self.fuselage_mass,
+                "modes_hz": self.modes.frequencies_hz.tolist(),
+                "strut_stiffness": self.eha.strut_stiffness}
+
+
+def _recurrence(phi: np.ndarray, x0: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """States after each sample of ``x_{k+1} = Phi x_k + g_k``, shape (n, nx) (compiled)."""
+    return _rec(np.ascontiguousarray(phi), np.ascontiguousarray(x0), np.ascontiguousarray(g))
+
+
+@numba.njit(cache=True)
+def _rec(phi, x0, g):  # pragma: no cover - compiled
+    n, m = g.shape
+    out = np.empty((n, m))
+    x = x0.copy()
+    for k in range(n):
+        for i in range(m):
+            s = g[k, i]
+            for j in range(m):
+                s += phi[i, j] * x[j]
+            out[k, i] = s
+        x = out[k].copy()
+    return out
+
+
+def _beam_modes(m_f: float, ixx: float, length: float, feet: np.ndarray, sensors: np.ndarray,
+                restraint: np.ndarray, other: np.ndarray) -> FuselageModes:
+    """The preset's four elastic modes: 1st vertical and lateral bending, 1st torsion, 2nd
+    vertical bending of a uniform free-free beam / rod of ``length`` [m] centred on the
+    fuselage CG, uniform mass ``m_f`` [kg] (modal mass = m_f for mean-square-1 shapes) and
+    roll inertia ``ixx`` [kg m^2] (torsion modal inertia ixx for a mean-square-1 shape)."""
+    names = ("vertical_bending_1", "lateral_bending_1", "torsion_1", "vertical_bending_2")
+    freqs = np.array([8.0, 10.0, 13.0, 16.5])
+    zeta = np.full(4, 0.02)
+    masses = np.array([m_f, m_f, ixx, m_f])
+
+    def shape(points: np.ndarray) -> np.ndarray:
+        pts = np.atleast_2d(points)
+        xi = np.clip(pts[:, 0] / length + 0.5, 0.0, 1.0)
+        out = np.zeros((4, len(pts), 3))
+        out[0, :, 2] = free_free_beam_shape(1, xi)
+        out[1, :, 1] = free_free_beam_shape(1, xi)
+        tw = math.sqrt(2.0) * np.cos(math.pi * xi)  # free-free rod, mean square 1
+        out[2, :, 1] = -tw * pts[:, 2]  # rotation about x: u = theta x r
+        out[2, :, 2] = tw * pts[:, 1]
+        out[3, :, 2] = free_free_beam_shape(2, xi)
+        return out
+
+    return FuselageModes(names=names, frequencies_hz=freqs, damping_ratios=zeta,
+                         modal_masses=masses, at_struts=shape(feet), at_sensors=shape(sensors),
+                         at_restraint=shape(restraint)[:, 0], at_other=shape(other)[:, 0])
