@@ -11,6 +11,7 @@ PiezoPump                   the Chapter 3 piezo pump
 GearboxAirframe             four Resonant EHA struts under a rigid gearbox on a modal fuselage
 FuselageModes, OtherPath    its elastic-mode data and other-path (aerodynamic) disturbance
 hub_load_scenario           a Scenario carrying hub loads per order (force-input form)
+TwoMassStrut                one strut + EHA between quarter gearbox and fuselage masses (§4.1)
 """
 
 from acsr._lazy import lazy_exports
@@ -29,6 +30,7 @@ _EXPORTS = {
     "FuselageModes": "airframe",
     "OtherPath": "airframe",
     "hub_load_scenario": "airframe",
+    "TwoMassStrut": "two_mass",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

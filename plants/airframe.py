@@ -55,8 +55,9 @@ interval; ``x1 = Phi x0 + Gamma u + p(t1) - Phi p(t0)``).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import control as ct
 import numba
@@ -66,8 +67,14 @@ from scipy.linalg import expm
 from acsr.params import EHAParams, check_value
 from acsr.protocols import Drive
 
-__all__ = ["GearboxAirframe", "FuselageModes", "OtherPath", "ACTUATOR_KINDS",
-           "hub_load_scenario", "free_free_beam_shape"]
+__all__ = [
+    "ACTUATOR_KINDS",
+    "FuselageModes",
+    "GearboxAirframe",
+    "OtherPath",
+    "free_free_beam_shape",
+    "hub_load_scenario",
+]
 
 ACTUATOR_KINDS = ("rigid", "force", "isolator", "linear", "linearised")
 HUB_INPUTS = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
@@ -355,7 +362,7 @@ class GearboxAirframe:
     @classmethod
     def aw101_scale(cls, actuators: str | Sequence[Any] = "linear", *, n_sensors: int = 8,
                     other_path: bool = True, pump: int = 1, bulk_modulus: float = 700e6,
-                    **overrides: Any) -> "GearboxAirframe":
+                    **overrides: Any) -> GearboxAirframe:
         """The 15 t (AW101-scale) airframe of Appendix A with Appendix C Heavy EHAs.
 
         Values, each with its source ("assumed" with its range otherwise; the README's
@@ -455,17 +462,17 @@ class GearboxAirframe:
                             np.array(other.point if other else (0.0, 0.0, 0.0)))
         if isinstance(actuators, str) or type(actuators).__name__ == "ResonantEHA":
             actuators = [actuators] * 4
-        kwargs = dict(
-            gearbox_mass=1600.0, gearbox_inertia=np.diag([900.0, 900.0, 1400.0]),
-            gearbox_cg=gearbox_cg, hub_point=gearbox_cg + np.array([0.0, 0.0, 1.4]),
-            strut_gearbox_points=np.array(pins), strut_fuselage_points=feet_a, eha=eha,
-            actuators=list(actuators), fuselage_mass=m_f, fuselage_inertia=j_f,
-            fuselage_cg=np.zeros(3), modes=modes, sensor_points=sensors,
-            sensor_directions=sdirs, restraint_point=restraint,
-            restraint_stiffness=np.array([50e6, 50e6, 1e6, 1e6, 1e6, 5e7]),
-            baseline_damping=c_b, eha_linear_damping=c1, blade_passing_frequency_hz=f_bp,
-            other_path=other, name="aw101_scale",
-        )
+        kwargs = {
+            "gearbox_mass": 1600.0, "gearbox_inertia": np.diag([900.0, 900.0, 1400.0]),
+            "gearbox_cg": gearbox_cg, "hub_point": gearbox_cg + np.array([0.0, 0.0, 1.4]),
+            "strut_gearbox_points": np.array(pins), "strut_fuselage_points": feet_a, "eha": eha,
+            "actuators": list(actuators), "fuselage_mass": m_f, "fuselage_inertia": j_f,
+            "fuselage_cg": np.zeros(3), "modes": modes, "sensor_points": sensors,
+            "sensor_directions": sdirs, "restraint_point": restraint,
+            "restraint_stiffness": np.array([50e6, 50e6, 1e6, 1e6, 1e6, 5e7]),
+            "baseline_damping": c_b, "eha_linear_damping": c1, "blade_passing_frequency_hz": f_bp,
+            "other_path": other, "name": "aw101_scale",
+        }
         kwargs.update(overrides)
         return cls(**kwargs)
 
@@ -496,7 +503,7 @@ class GearboxAirframe:
             rows.append(scale * r * np.exp(1j * ph) * shape)
         return np.array(rows)
 
-    def with_actuators(self, actuators: str | Sequence[Any]) -> "GearboxAirframe":
+    def with_actuators(self, actuators: str | Sequence[Any]) -> GearboxAirframe:
         """A copy with other actuators (one kind for all, or four)."""
         if isinstance(actuators, str):
             actuators = [actuators] * 4
@@ -505,21 +512,21 @@ class GearboxAirframe:
         return type(self)(**kw)
 
     def _kwargs(self) -> dict[str, Any]:
-        return dict(gearbox_mass=self.gearbox_mass, gearbox_inertia=self.gearbox_inertia,
-                    gearbox_cg=self.gearbox_cg, hub_point=self.hub_point,
-                    strut_gearbox_points=self.strut_gearbox_points,
-                    strut_fuselage_points=self.strut_fuselage_points, eha=self.eha,
-                    actuators=list(self.actuators), fuselage_mass=self.fuselage_mass,
-                    fuselage_inertia=self.fuselage_inertia, fuselage_cg=self.fuselage_cg,
-                    modes=self.modes, sensor_points=self.sensor_points,
-                    sensor_directions=self.sensor_directions,
-                    restraint_point=self.restraint_point,
-                    restraint_stiffness=self.restraint_stiffness,
-                    baseline_damping=self.baseline_damping,
-                    eha_linear_damping=self.eha_linear_damping,
-                    blade_passing_frequency_hz=self.blade_passing_frequency_hz,
-                    other_path=self.other_path,
-                    eha_describing_amplitude_m=self.eha_describing_amplitude_m, name=self.name)
+        return {"gearbox_mass": self.gearbox_mass, "gearbox_inertia": self.gearbox_inertia,
+                    "gearbox_cg": self.gearbox_cg, "hub_point": self.hub_point,
+                    "strut_gearbox_points": self.strut_gearbox_points,
+                    "strut_fuselage_points": self.strut_fuselage_points, "eha": self.eha,
+                    "actuators": list(self.actuators), "fuselage_mass": self.fuselage_mass,
+                    "fuselage_inertia": self.fuselage_inertia, "fuselage_cg": self.fuselage_cg,
+                    "modes": self.modes, "sensor_points": self.sensor_points,
+                    "sensor_directions": self.sensor_directions,
+                    "restraint_point": self.restraint_point,
+                    "restraint_stiffness": self.restraint_stiffness,
+                    "baseline_damping": self.baseline_damping,
+                    "eha_linear_damping": self.eha_linear_damping,
+                    "blade_passing_frequency_hz": self.blade_passing_frequency_hz,
+                    "other_path": self.other_path,
+                    "eha_describing_amplitude_m": self.eha_describing_amplitude_m, "name": self.name}
 
     # ---------------------------------------------------------------------------------
     # assembly
@@ -550,9 +557,9 @@ class GearboxAirframe:
         g = self.gear_ratio
         out = []
         for a in self.actuators:
-            el: dict[str, Any] = dict(k=k, c=self.baseline_damping, m=0.0, g=0.0,
-                                      A=np.zeros((0, 0)), B=np.zeros((0, 3)),
-                                      C=np.zeros(0), omega_row=np.zeros(0), kind=a)
+            el: dict[str, Any] = {"k": k, "c": self.baseline_damping, "m": 0.0, "g": 0.0,
+                                      "A": np.zeros((0, 0)), "B": np.zeros((0, 3)),
+                                      "C": np.zeros(0), "omega_row": np.zeros(0), "kind": a}
             if a == "force":
                 el["g"] = g
             elif a == "isolator":
@@ -589,9 +596,9 @@ class GearboxAirframe:
         w_idx = names.index("omega_m")
         orow = np.zeros(nx)
         orow[w_idx] = 1.0
-        return dict(k=float(C[0, nx]), c=float(C[0, nx + 1]), g=float(D[0, 1]), m=0.0,
-                    A=A[:nx, :nx], B=np.column_stack([A[:nx, nx], A[:nx, nx + 1], B[:nx, 1]]),
-                    C=C[0, :nx], omega_row=orow, kind="linearised")
+        return {"k": float(C[0, nx]), "c": float(C[0, nx + 1]), "g": float(D[0, 1]), "m": 0.0,
+                    "A": A[:nx, :nx], "B": np.column_stack([A[:nx, nx], A[:nx, nx + 1], B[:nx, 1]]),
+                    "C": C[0, :nx], "omega_row": orow, "kind": "linearised"}
 
     def _build(self) -> None:
         nm = len(self.modes.names)
@@ -728,11 +735,10 @@ class GearboxAirframe:
         torques 4), shape (m, n_out_linear, 11)."""
         f = self._freq(frequency_hz)
         n = self._nx
-        out = np.empty((f.size, self._C.shape[0], 11), complex)
-        for j, fj in enumerate(f):
-            s = 2j * math.pi * fj
-            out[j] = self._C @ np.linalg.solve(s * np.eye(n) - self._A, self._B) + self._D
-        return out
+        s = (2j * math.pi * f)[:, None, None]
+        x = np.linalg.solve(s * np.eye(n) - self._A,
+                            np.broadcast_to(self._B, (f.size,) + self._B.shape))
+        return self._C @ x + self._D
 
     def secondary_path(self, frequency_hz: Any) -> np.ndarray:
         """T-matrix: accelerations per N m of each torque, complex (m, M, 4)
@@ -864,7 +870,7 @@ class GearboxAirframe:
             big[:n, :n] = self._A * dt
             big[:n, n:] = self._B[:, 7:] * dt
             e = expm(big)
-            hit = (e[:n, :n].copy(), e[:n, n:].copy())
+            hit = (np.ascontiguousarray(e[:n, :n]), np.ascontiguousarray(e[:n, n:]))
             self._Phi[dt] = hit
         return hit
 
@@ -913,25 +919,44 @@ class GearboxAirframe:
         i = torque / m.torque_constant
         return m.resistance * i * i - m.back_emf_constant * omega_m * i
 
+    def _step_terms(self, omega: float, dt: float, orders: np.ndarray, hub: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per (rate, dt, loads): ``W`` (n_orders, nx + ny) complex with ``Im(e0 @ W)`` the
+        load terms of state and outputs for a sample starting at phase phi0 (``e0 =
+        exp(1j orders phi0)``), and ``Cy`` = [C Phi, C Gamma + D_T] stacked for speed."""
+        key = ("step", round(omega, 7), dt, orders.tobytes(), hub.tobytes())
+        hit = self._cache.get(key)
+        if hit is None:
+            phi_m, gam = self._discrete(dt)
+            P, Dh = self._particular(omega, dt, orders, hub)
+            rot = np.exp(1j * orders * omega * dt)[:, None]
+            wx = rot * P - P @ phi_m.T
+            # y1 = C x1 + D u + Im(e1 Dh) with x1 = Phi x0 + Gamma u + Im(e0 wx)
+            wy = wx @ self._C.T + rot * Dh
+            hit = (np.ascontiguousarray(np.concatenate([wx, wy], axis=1)),
+                   np.ascontiguousarray(self._C @ phi_m),
+                   np.ascontiguousarray(self._C @ gam + self._D[:, 7:]))
+            self._cache[key] = hit
+        return hit
+
     def advance(self, state: np.ndarray, t0: float, dt: float, command: np.ndarray,
                 drive: Drive) -> tuple[np.ndarray, np.ndarray]:
         """Integrate one sample exactly (module docstring); outputs at ``t0 + dt``."""
         x = np.asarray(state, dtype=float)
         u = np.asarray(command, dtype=float).reshape(-1)
-        if u.shape != (4,) or not np.isfinite(u).all():
-            raise ValueError(f"command must be 4 finite torques [N m], got {command!r}")
-        dt = check_value("dt", dt, "s")
+        if u.shape != (4,) or not (np.isfinite(u).all() and np.isfinite(x).all()):
+            raise ValueError(f"command must be 4 finite torques [N m] and the state finite, "
+                             f"got {command!r}")
+        if not (isinstance(dt, float) and dt > 0.0):
+            dt = check_value("dt", dt, "s")
         orders, hub = self._drive_loads(drive)
         phi_m, gam = self._discrete(dt)
-        P, Dh = self._particular(float(drive.omega), dt, orders, hub)
-        e0 = np.exp(1j * orders * drive.phase0)
-        e1 = np.exp(1j * orders * (drive.phase0 + drive.omega * dt))
-        p0 = (e0 @ P).imag
-        p1 = (e1 @ P).imag
-        x1 = phi_m @ (x - p0) + gam @ u + p1
-        y = self._C @ x1 + self._D[:, 7:] @ u + (e1 @ Dh).imag
-        out = np.concatenate([y, self._power(u, y[-4:])])
-        if not np.isfinite(out).all():
+        w_load, c_phi, c_u = self._step_terms(float(drive.omega), dt, orders, hub)
+        m = self.eha.motor
+        x1, out = _step(phi_m, gam, c_phi, c_u, w_load,
+                        orders, float(drive.phase0), x, u, m.resistance / m.torque_constant**2,
+                        m.back_emf_constant / m.torque_constant)
+        if not math.isfinite(out.sum()):
             from acsr.loop import SimulationError
 
             raise SimulationError(f"{self.name}: non-finite outputs at t = {t0 + dt:.6g} s",
@@ -989,6 +1014,28 @@ class GearboxAirframe:
                 "fuselage_mass": self.fuselage_mass,
                 "modes_hz": self.modes.frequencies_hz.tolist(),
                 "strut_stiffness": self.eha.strut_stiffness}
+
+
+@numba.njit(cache=True)
+def _step(phi, gam, c_phi, c_u, w_load, orders, phase0, x, u, r_over_kt2, ke_over_kt
+          ):  # pragma: no cover - compiled
+    """One exact sample: state and outputs (``GearboxAirframe.advance``)."""
+    nx = x.shape[0]
+    ny = c_phi.shape[0]
+    no = orders.shape[0]
+    f = np.zeros(nx + ny)
+    for k in range(no):
+        a = orders[k] * phase0
+        c, s = np.cos(a), np.sin(a)
+        for j in range(nx + ny):
+            w = w_load[k, j]
+            f[j] += c * w.imag + s * w.real  # Im(e^{ia} w)
+    x1 = phi @ x + gam @ u + f[:nx]
+    out = np.empty(ny + 4)
+    out[:ny] = c_phi @ x + c_u @ u + f[nx:]
+    for i in range(4):
+        out[ny + i] = r_over_kt2 * u[i] * u[i] - ke_over_kt * out[ny - 4 + i] * u[i]
+    return x1, out
 
 
 def _recurrence(phi: np.ndarray, x0: np.ndarray, g: np.ndarray) -> np.ndarray:
