@@ -76,7 +76,7 @@ __all__ = [
     "hub_load_scenario",
 ]
 
-ACTUATOR_KINDS = ("rigid", "force", "isolator", "linear", "linearised")
+ACTUATOR_KINDS = ("rigid", "force", "isolator", "linear", "linearised", "nonlinear")
 HUB_INPUTS = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
 _G = 9.80665
 
@@ -262,6 +262,9 @@ class GearboxAirframe:
     restraint_stiffness : array (6,)
         Restraint stiffness in x, y, z [N/m] and about x, y, z [N m/rad] between gearbox and
         fuselage (rigid-body part) at ``restraint_point``.
+    restraint_loss_factor : float
+        Structural loss factor of the restraint [-]: its dampers are ``eta k / w_bp``
+        (equal to the loss factor at the blade-passing frequency).
     baseline_damping : float
         Strut damping c_b of the rigid / force struts [N s/m] (eq 6.1 baseline).
     eha_linear_damping : float
@@ -285,6 +288,7 @@ class GearboxAirframe:
                  fuselage_inertia: Any, fuselage_cg: Any, modes: FuselageModes,
                  sensor_points: Any, sensor_directions: Any, restraint_point: Any,
                  restraint_stiffness: Any, baseline_damping: float,
+                 restraint_loss_factor: float = 0.04,
                  eha_linear_damping: float, blade_passing_frequency_hz: float = 18.0,
                  other_path: OtherPath | None = None,
                  eha_describing_amplitude_m: float = 0.35e-3,
@@ -333,6 +337,8 @@ class GearboxAirframe:
                                         "N/m, N m/rad")
         if np.any(self.restraint_stiffness < 0):
             raise ValueError("GearboxAirframe.restraint_stiffness must be >= 0 [N/m, N m/rad]")
+        self.restraint_loss_factor = check_value("GearboxAirframe.restraint_loss_factor",
+                                                 restraint_loss_factor, "-", "nonnegative")
         self.baseline_damping = check_value("GearboxAirframe.baseline_damping",
                                             baseline_damping, "N s/m", "nonnegative")
         self.eha_linear_damping = check_value("GearboxAirframe.eha_linear_damping",
@@ -383,7 +389,8 @@ class GearboxAirframe:
         strut inclination       30 deg from vertical    assumed (15-45 deg), splayed at 45 deg
                                                         azimuth, gearbox pins at +-0.4 m
         restraint (diaphragm)   x, y 50 kN/mm;          assumed: a torque plate stiff in its
-                                z 1 kN/mm; yaw          plane, soft out of it (x0.2-5)
+                                z 1 kN/mm; yaw          plane, soft out of it (x0.2-5);
+                                loss factor 0.04        (0.02-0.1)
                                 5e7 N m/rad; roll,
                                 pitch 1e6 N m/rad
         fuselage mass           14 000 kg               MTOW - gearbox
@@ -522,6 +529,7 @@ class GearboxAirframe:
                     "sensor_directions": self.sensor_directions,
                     "restraint_point": self.restraint_point,
                     "restraint_stiffness": self.restraint_stiffness,
+                    "restraint_loss_factor": self.restraint_loss_factor,
                     "baseline_damping": self.baseline_damping,
                     "eha_linear_damping": self.eha_linear_damping,
                     "blade_passing_frequency_hz": self.blade_passing_frequency_hz,
@@ -576,18 +584,28 @@ class GearboxAirframe:
                 el.update(k=float(ss.D[0, 0]), c=float(ss.D[0, 1]), g=float(ss.D[0, 2]),
                           A=np.asarray(ss.A), B=np.asarray(ss.B), C=np.asarray(ss.C)[0],
                           omega_row=np.array([0.0, 1.0]), kind="linear")
-            elif a == "linearised" or not isinstance(a, str):
-                el.update(self._linearised(a))
+            elif a in ("linearised", "nonlinear") or not isinstance(a, str):
+                eha = self._resonant_eha(a)
+                el.update(self._linearised(eha))
+                if a != "linearised":
+                    el.update(kind="nonlinear", nonlinear=eha)
             out.append(el)
         return out
 
-    def _linearised(self, a: Any) -> dict[str, Any]:
-        """Strut element from :meth:`plants.ResonantEHA.linearise` (describing friction at
-        ``eha_describing_amplitude_m`` and f_bp), its x, x_dot states moved to inputs."""
-        if isinstance(a, str):
-            from plants.eha import ResonantEHA
+    def _resonant_eha(self, a: Any) -> Any:
+        """The ResonantEHA of an actuator entry: the instance itself, or for "nonlinear"
+        the full model of ``eha`` (free play, friction, leakage, cavitation on); for
+        "linearised" the same without free play (it has no linearisation)."""
+        if not isinstance(a, str):
+            return a
+        from plants.eha import ResonantEHA
 
-            a = ResonantEHA(self.eha, free_play=False)
+        return ResonantEHA(self.eha, free_play=(a == "nonlinear"))
+
+    def _linearised(self, a: Any) -> dict[str, Any]:
+        """Strut element from :meth:`plants.ResonantEHA.linearise` about zero torque
+        (describing friction at ``eha_describing_amplitude_m`` and f_bp), its x, x_dot
+        states moved to inputs."""
         sys = a.linearise(0.0, amplitude_m=self.eha_describing_amplitude_m,
                           frequency_hz=self.blade_passing_frequency_hz)
         A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
@@ -597,8 +615,8 @@ class GearboxAirframe:
         orow = np.zeros(nx)
         orow[w_idx] = 1.0
         return {"k": float(C[0, nx]), "c": float(C[0, nx + 1]), "g": float(D[0, 1]), "m": 0.0,
-                    "A": A[:nx, :nx], "B": np.column_stack([A[:nx, nx], A[:nx, nx + 1], B[:nx, 1]]),
-                    "C": C[0, :nx], "omega_row": orow, "kind": "linearised"}
+                "A": A[:nx, :nx], "B": np.column_stack([A[:nx, nx], A[:nx, nx + 1], B[:nx, 1]]),
+                "C": C[0, :nx], "omega_row": orow, "kind": "linearised", "states": names[:nx]}
 
     def _build(self) -> None:
         nm = len(self.modes.names)
@@ -628,17 +646,23 @@ class GearboxAirframe:
         self.strut_lengths = np.linalg.norm(self.strut_gearbox_points
                                             - self.strut_fuselage_points, axis=1)
         # restraint: three translations at the point, three relative rotations (rigid)
+        c_r = self.restraint_loss_factor / (2.0 * math.pi * self.blade_passing_frequency_hz)
         for j in range(3):
             e = np.eye(3)[j]
             b = (self._gearbox_row(self.restraint_point, e)
                  - self._fuselage_row(self.restraint_point, e, md.at_restraint))
             K += self.restraint_stiffness[j] * np.outer(b, b)
+            Cd += c_r * self.restraint_stiffness[j] * np.outer(b, b)
             b = np.zeros(nq)
             b[3 + j] = 1.0
             b[9 + j] = -1.0
             K += self.restraint_stiffness[3 + j] * np.outer(b, b)
+            Cd += c_r * self.restraint_stiffness[3 + j] * np.outer(b, b)
         els = self._elements()
         self._els = els
+        self._nonlinear = any("nonlinear" in el for el in els)
+        if self._nonlinear:
+            self._build_kernel(M.copy(), K.copy(), Cd.copy(), els)
         nz = [el["A"].shape[0] for el in els]
         self._z0 = np.concatenate([[0], np.cumsum(nz)]).astype(int)
         ntot = 2 * nq + int(self._z0[-1])
@@ -675,6 +699,7 @@ class GearboxAirframe:
                 A[s0:s1, :nq] = np.outer(el["B"][:, 0], self._b[i])
                 A[s0:s1, nq:2 * nq] = np.outer(el["B"][:, 1], self._b[i])
                 B[s0:s1, 7 + i] = el["B"][:, 2]
+        self._bh = Bh
         B[nq:2 * nq, :7] = Minv @ Bh
         B[nq:2 * nq, 7:] = Minv @ Bt
         # outputs: accelerations, strut forces, strokes, rotor speeds
@@ -703,7 +728,76 @@ class GearboxAirframe:
         self._Cs = Cs
         self.state_names = (tuple(f"q_{j}" for j in range(nq)) + tuple(f"v_{j}" for j in range(nq))
                             + tuple(f"z_{j}" for j in range(int(self._z0[-1]))))
+        if self._nonlinear:
+            from plants import _airframe_kernel as AK
+            from plants.eha import STATE_NAMES
+
+            eha_names = tuple(f"eha{i + 1}_{n}" for i, el in enumerate(self._els)
+                              if "nonlinear" in el for n in STATE_NAMES[:AK.NE])
+            self.state_names = (tuple(f"q_{j}" for j in range(nq))
+                                + tuple(f"v_{j}" for j in range(nq)) + eha_names
+                                + ("step_size",))
         self._Phi: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _build_kernel(self, M: np.ndarray, K: np.ndarray, Cd: np.ndarray,
+                      els: list[dict[str, Any]]) -> None:
+        """Matrices of the compiled nonlinear integrator: the structure with the rigid /
+        force / isolator struts assembled in, the nonlinear EHA struts left to their own
+        right-hand side (their F_net includes the strut spring)."""
+        from plants import _airframe_kernel as AK
+        from plants import _eha_kernel as EK
+
+        nq = self._nq
+        is_eha = np.zeros(4, dtype=np.bool_)
+        tgain = np.zeros(4)
+        k_el, c_el, m_el = np.zeros(4), np.zeros(4), np.zeros(4)
+        works, scales, angles, ehas = [], [], [], []
+        for i, el in enumerate(els):
+            if "nonlinear" in el:
+                eha = el["nonlinear"]
+                if eha.circuit != "enclosed" or eha.motor_mode != "torque" or eha.energy:
+                    raise ValueError(f"GearboxAirframe.actuators[{i}]: the nonlinear airframe "
+                                     "takes enclosed-circuit, torque-mode ResonantEHAs without "
+                                     "energy bookkeeping")
+                p = eha.parameter_vector
+                if int(p[EK.P_NINT]) != AK.NE:
+                    raise ValueError(f"GearboxAirframe.actuators[{i}]: {int(p[EK.P_NINT])} "
+                                     f"integrated EHA states, the kernel takes {AK.NE}")
+                w = np.zeros((EK.N_ROWS, EK.N_WIDTH))
+                w[EK.R_P, :EK.N_PARAM] = p
+                w[EK.R_Y, :EK.N_STATE] = eha.equilibrium(0.0)
+                works.append(w)
+                scales.append(np.asarray(eha._scale, float)[:AK.NE])
+                ang = np.zeros(AK.NE, dtype=np.bool_)
+                ang[[EK.S_THM, EK.S_THP]] = True
+                angles.append(ang)
+                ehas.append(eha)
+                is_eha[i] = True
+                continue
+            if el["A"].shape[0]:
+                raise ValueError("GearboxAirframe: a nonlinear airframe mixes ResonantEHA "
+                                 "struts only with 'rigid', 'force' and 'isolator' struts, "
+                                 f"not {el['kind']!r}")
+            bb = np.outer(self._b[i], self._b[i])
+            K += el["k"] * bb
+            Cd += el["c"] * bb
+            M += el["m"] * bb
+            tgain[i] = el["g"]
+            k_el[i], c_el[i], m_el[i] = el["k"], el["c"], el["m"]
+        work = np.zeros((4, EK.N_ROWS, EK.N_WIDTH))
+        for j, w in enumerate(works):
+            work[j] = w
+        n_e = len(works)
+        scale = np.concatenate([np.full(nq, 1e-5), np.full(nq, 1e-3)]
+                               + scales + [np.zeros(1)])
+        angle = np.concatenate([np.zeros(2 * nq, dtype=np.bool_)] + angles
+                               + [np.zeros(1, dtype=np.bool_)])
+        self._kern = {
+            "minv": np.linalg.inv(M), "ks": K, "cs": Cd, "is_eha": is_eha, "tgain": tgain,
+            "k_el": k_el, "c_el": c_el, "m_el": m_el, "work": work, "scale": scale,
+            "angle": angle, "n_y": 2 * nq + AK.NE * n_e + 1, "ehas": ehas,
+            "rtol": min(e.rtol for e in ehas), "max_steps": 200_000,
+        }
 
     # ---------------------------------------------------------------------------------
     # linear model and frequency responses
@@ -855,10 +949,38 @@ class GearboxAirframe:
                 x0 = x0.imag
         else:
             self._hub, self._orders = None, None
+        if self._nonlinear:
+            return self._nonlinear_state(x0)
         return x0
+
+    def _nonlinear_state(self, x_lin: np.ndarray) -> np.ndarray:
+        """Kernel state from a linear-model state: structure as is, each EHA at its
+        zero-torque equilibrium plus the linearised model's state deviations."""
+        from plants import _airframe_kernel as AK
+        from plants.eha import STATE_NAMES
+
+        nq = self._nq
+        y = np.zeros(self._kern["n_y"])
+        y[:2 * nq] = x_lin[:2 * nq]
+        off = 2 * nq
+        for i, el in enumerate(self._els):
+            if "nonlinear" not in el:
+                continue
+            eq = el["nonlinear"].equilibrium(0.0)[:AK.NE].copy()
+            z = x_lin[2 * nq + self._z0[i]:2 * nq + self._z0[i + 1]]
+            for name, dz in zip(el["states"], z):
+                eq[STATE_NAMES.index(name)] += dz
+            y[off:off + AK.NE] = eq
+            off += AK.NE
+        return y
 
     def outputs(self, state: np.ndarray) -> np.ndarray:
         """Outputs of a state with zero inputs (used for the measurement at t_0)."""
+        if self._nonlinear:
+            out = np.zeros(len(self.output_names))
+            if self._hub is not None:
+                self._kernel_outputs(np.array(state, float), 0.0, 0.0, 0.0, np.zeros(4), out)
+            return out
         y = self._C @ np.asarray(state, float)
         return np.concatenate([y, np.zeros(4)])
 
@@ -950,6 +1072,10 @@ class GearboxAirframe:
         if not (isinstance(dt, float) and dt > 0.0):
             dt = check_value("dt", dt, "s")
         orders, hub = self._drive_loads(drive)
+        if self._nonlinear:
+            return self._kernel_advance(x, float(t0), dt, u[None, :],
+                                        np.array([float(drive.phase0)]),
+                                        np.array([float(drive.omega)]), orders, hub)
         phi_m, gam = self._discrete(dt)
         w_load, c_phi, c_u = self._step_terms(float(drive.omega), dt, orders, hub)
         m = self.eha.motor
@@ -978,6 +1104,9 @@ class GearboxAirframe:
         n = cmds.shape[0]
         dt = check_value("dt", dt, "s")
         orders_h, hub = self._orders, self._hub
+        if self._nonlinear:
+            return self._kernel_advance(x, float(t0), dt, cmds, ph0, om, orders_h, hub,
+                                        many=True)
         phi_m, gam = self._discrete(dt)
         ny = self._C.shape[0]
         # per sample: x_{k+1} = Phi (x_k - p0_k) + Gamma u_k + p1_k
@@ -1005,6 +1134,45 @@ class GearboxAirframe:
             raise SimulationError(f"{self.name}: non-finite outputs at t = {t0 + (k + 1) * dt:.6g}"
                                   " s", t0 + (k + 1) * dt)
         return xs[-1].copy(), out
+
+    def _kernel_args(self, orders: np.ndarray, hub: np.ndarray) -> tuple:
+        h7 = self._loads7(np.asarray(hub, complex))
+        kn = self._kern
+        return (np.asarray(orders, float), np.ascontiguousarray(h7.real),
+                np.ascontiguousarray(h7.imag), kn["minv"], kn["ks"], kn["cs"], self._bh,
+                self._b, kn["is_eha"], kn["tgain"])
+
+    def _kernel_outputs(self, y, t, phase0, omega, cmd, out) -> None:
+        from plants import _airframe_kernel as AK
+
+        kn = self._kern
+        orders, hre, him, minv, ks, cs, bh, bmat, is_eha, tgain = self._kernel_args(
+            self._orders, self._hub)
+        AK.outputs(y, t, t, phase0, omega, orders, hre, him, minv, ks, cs, bh, bmat, is_eha,
+                   tgain, cmd, kn["work"], self._nq, self._Cs, kn["k_el"], kn["c_el"],
+                   kn["m_el"], out)
+
+    def _kernel_advance(self, x, t0, dt, cmds, ph0, om, orders, hub, many=False):
+        from plants import _airframe_kernel as AK
+
+        kn = self._kern
+        y = np.array(x, dtype=float)
+        if y.shape != (kn["n_y"],) or not np.isfinite(y).all():
+            raise ValueError(f"state must be finite, shape ({kn['n_y']},); got {np.shape(x)}")
+        orders, hre, him, minv, ks, cs, bh, bmat, is_eha, tgain = self._kernel_args(orders, hub)
+        outs = np.zeros((cmds.shape[0], len(self.output_names)))
+        status, k, t = AK.advance_many(
+            y, t0, dt, np.ascontiguousarray(cmds, float), ph0, om, orders, hre, him, minv, ks,
+            cs, bh, bmat, is_eha, tgain, kn["work"], self._nq, kn["rtol"], kn["scale"],
+            kn["angle"], kn["max_steps"], self._Cs, kn["k_el"], kn["c_el"], kn["m_el"], outs)
+        if status != 0:
+            from acsr.loop import SimulationError
+
+            reason = {1: "non-finite state", 3: "step-size underflow",
+                      4: "too many steps"}.get(status, "failure")
+            raise SimulationError(f"{self.name}: nonlinear airframe integrator failed at "
+                                  f"t = {t:.9g} s ({reason})", t)
+        return y, (outs if many else outs[0])
 
     def describe(self) -> dict[str, Any]:
         """JSON-able description."""
