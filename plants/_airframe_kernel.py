@@ -231,4 +231,57 @@ def advance_many(y, t0, dt, commands, phase0, omega, orders, h_re, h_im, minv, k
     return 0, commands.shape[0], t0 + commands.shape[0] * dt
 
 
-__all__ = ["NE", "rhs", "integrate_interval", "outputs", "advance_many", "S_THM", "S_THP"]
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def linear_step(phi, gam, c_phi, c_u, w_load, orders, phase0, x, u, r_over_kt2, ke_over_kt):
+    """One exact sample of the linear airframe (``GearboxAirframe.advance``): state
+    ``phi x + gam u + Im(e0 w)`` and outputs ``c_phi x + c_u u + Im(e0 w)`` plus the
+    electrical powers ``R i^2 - K_e w i`` (``i = u / K_t``)."""
+    nx = x.shape[0]
+    ny = c_phi.shape[0]
+    nu = u.shape[0]
+    f = np.zeros(nx + ny)
+    for k in range(orders.shape[0]):
+        a = orders[k] * phase0
+        c, s = math.cos(a), math.sin(a)
+        for j in range(nx + ny):
+            w = w_load[k, j]
+            f[j] += c * w.imag + s * w.real  # Im(e^{ia} w)
+    x1 = np.empty(nx)
+    for i in range(nx):
+        acc = f[i]
+        for j in range(nx):
+            acc += phi[i, j] * x[j]
+        for j in range(nu):
+            acc += gam[i, j] * u[j]
+        x1[i] = acc
+    out = np.empty(ny + nu)
+    for i in range(ny):
+        acc = f[nx + i]
+        for j in range(nx):
+            acc += c_phi[i, j] * x[j]
+        for j in range(nu):
+            acc += c_u[i, j] * u[j]
+        out[i] = acc
+    for i in range(nu):
+        out[ny + i] = r_over_kt2 * u[i] * u[i] - ke_over_kt * out[ny - nu + i] * u[i]
+    return x1, out
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def linear_recurrence(phi, x0, g):
+    """``x_{k+1} = phi x_k + g_k`` for every row of ``g``: the states (n, nx)."""
+    n, m = g.shape
+    out = np.empty((n, m))
+    x = x0.copy()
+    for k in range(n):
+        for i in range(m):
+            s = g[k, i]
+            for j in range(m):
+                s += phi[i, j] * x[j]
+            out[k, i] = s
+        for i in range(m):
+            x[i] = out[k, i]
+    return out
+
+
+__all__ = ["NE", "linear_step", "linear_recurrence", "rhs", "integrate_interval", "outputs", "advance_many", "S_THM", "S_THP"]

@@ -60,7 +60,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import control as ct
-import numba
 import numpy as np
 from scipy.linalg import expm
 
@@ -673,6 +672,7 @@ class GearboxAirframe:
             Cd += el["c"] * bb
             M += el["m"] * bb
         Minv = np.linalg.inv(M)
+        self._Minv = Minv
         A = np.zeros((ntot, ntot))
         A[:nq, nq:2 * nq] = np.eye(nq)
         A[nq:2 * nq, :nq] = -Minv @ K
@@ -866,6 +866,70 @@ class GearboxAirframe:
             op = self.other_path
             out += g[:, :, 6] * (op.gain * np.exp(1j * op.phase_rad) * h[:, 2])[:, None]
         return out
+
+    def cosimulation_error(self, sample_rate_hz: float = 2000.0,
+                           frequency_hz: float | None = None) -> dict[str, float]:
+        """Why the struts and structure are integrated together: the error of a
+        sample-delayed co-simulation of this (linear) plant.
+
+        Co-simulation: over each sample the structure integrates with the strut tensions
+        held at their start-of-sample values, and each EHA with its strut's extension and
+        rate held likewise (both exactly, ZOH); the monolithic reference discretises the
+        whole system exactly with the same ZOH hub load. Returns the spectral radius of the
+        co-simulation's transition matrix (``spectral_radius``; > 1 is unstable) and, at
+        ``frequency_hz`` (default the blade-passing frequency), the largest relative error
+        of the accelerometers (``acceleration_error``, relative to their RMS) and of the
+        strut forces (``strut_force_error``).
+        """
+        fs = check_value("sample_rate_hz", sample_rate_hz, "Hz")
+        f = self.blade_passing_frequency_hz if frequency_hz is None else check_value(
+            "frequency_hz", frequency_hz, "Hz")
+        if self._nonlinear:
+            raise ValueError("cosimulation_error: for the linear model (linear kinds) only")
+        dt = 1.0 / fs
+        nq, A, minv = self._nq, self._A, self._Minv
+        n, m = A.shape[0], 2 * nq
+        ass = A[:m, :m].copy()
+        f_rows = np.zeros((4, n))
+        for i, el in enumerate(self._els):
+            b = self._b[i]
+            ass[nq:, :nq] += minv @ np.outer(b, b) * el["k"]  # strut forces leave the
+            ass[nq:, nq:] += minv @ np.outer(b, b) * el["c"]  # structure: held instead
+            f_rows[i, :nq] = el["k"] * b
+            f_rows[i, nq:m] = el["c"] * b
+            f_rows[i, m + self._z0[i]:m + self._z0[i + 1]] = el["C"]
+        big = np.zeros((m + nq, m + nq))
+        big[:m, :m] = ass * dt
+        big[nq:m, m:] = minv * dt
+        e = expm(big)
+        gs = e[:m, m:]
+        D = np.zeros((n, n))
+        D[:m, :m] = e[:m, :m]
+        D[:m] += gs @ (-(self._b.T) @ f_rows)
+        G = np.zeros((n, 7))
+        G[:m] = gs @ self._bh
+        nz = n - m
+        if nz:
+            bz = np.zeros((n, n))
+            bz[:nz, :nz] = A[m:, m:] * dt
+            bz[:nz, nz:] = A[m:, :m] * dt
+            ez = expm(bz)
+            D[m:, m:] = ez[:nz, :nz]
+            D[m:, :m] = ez[:nz, nz:]
+        bm = np.zeros((n + 7, n + 7))
+        bm[:n, :n] = A * dt
+        bm[:n, n:] = self._B[:, :7] * dt
+        em = expm(bm)
+        h7 = self._loads7(self.hub_loads_aw101((1,)))[0]
+        z = np.exp(2j * math.pi * f * dt)
+        yc = self._C @ np.linalg.solve(z * np.eye(n) - D, G @ h7)
+        ym = self._C @ np.linalg.solve(z * np.eye(n) - em[:n, :n], em[:n, n:] @ h7)
+        ms = self.n_sensors
+        ref = math.sqrt(float(np.mean(np.abs(ym[:ms]) ** 2)))
+        return {"spectral_radius": float(np.max(np.abs(np.linalg.eigvals(D)))),
+                "acceleration_error": float(np.max(np.abs(yc[:ms] - ym[:ms])) / ref),
+                "strut_force_error": float(np.max(np.abs(yc[ms:ms + 4] - ym[ms:ms + 4])
+                                                  / np.abs(ym[ms:ms + 4])))}
 
     # ---------------------------------------------------------------------------------
     # controller information
@@ -1079,7 +1143,9 @@ class GearboxAirframe:
         phi_m, gam = self._discrete(dt)
         w_load, c_phi, c_u = self._step_terms(float(drive.omega), dt, orders, hub)
         m = self.eha.motor
-        x1, out = _step(phi_m, gam, c_phi, c_u, w_load,
+        from plants._airframe_kernel import linear_step
+
+        x1, out = linear_step(phi_m, gam, c_phi, c_u, w_load,
                         orders, float(drive.phase0), x, u, m.resistance / m.torque_constant**2,
                         m.back_emf_constant / m.torque_constant)
         if not math.isfinite(out.sum()):
@@ -1184,46 +1250,12 @@ class GearboxAirframe:
                 "strut_stiffness": self.eha.strut_stiffness}
 
 
-@numba.njit(cache=True)
-def _step(phi, gam, c_phi, c_u, w_load, orders, phase0, x, u, r_over_kt2, ke_over_kt
-          ):  # pragma: no cover - compiled
-    """One exact sample: state and outputs (``GearboxAirframe.advance``)."""
-    nx = x.shape[0]
-    ny = c_phi.shape[0]
-    no = orders.shape[0]
-    f = np.zeros(nx + ny)
-    for k in range(no):
-        a = orders[k] * phase0
-        c, s = np.cos(a), np.sin(a)
-        for j in range(nx + ny):
-            w = w_load[k, j]
-            f[j] += c * w.imag + s * w.real  # Im(e^{ia} w)
-    x1 = phi @ x + gam @ u + f[:nx]
-    out = np.empty(ny + 4)
-    out[:ny] = c_phi @ x + c_u @ u + f[nx:]
-    for i in range(4):
-        out[ny + i] = r_over_kt2 * u[i] * u[i] - ke_over_kt * out[ny - 4 + i] * u[i]
-    return x1, out
-
-
 def _recurrence(phi: np.ndarray, x0: np.ndarray, g: np.ndarray) -> np.ndarray:
     """States after each sample of ``x_{k+1} = Phi x_k + g_k``, shape (n, nx) (compiled)."""
-    return _rec(np.ascontiguousarray(phi), np.ascontiguousarray(x0), np.ascontiguousarray(g))
+    from plants._airframe_kernel import linear_recurrence
 
-
-@numba.njit(cache=True)
-def _rec(phi, x0, g):  # pragma: no cover - compiled
-    n, m = g.shape
-    out = np.empty((n, m))
-    x = x0.copy()
-    for k in range(n):
-        for i in range(m):
-            s = g[k, i]
-            for j in range(m):
-                s += phi[i, j] * x[j]
-            out[k, i] = s
-        x = out[k].copy()
-    return out
+    return linear_recurrence(np.ascontiguousarray(phi), np.ascontiguousarray(x0),
+                             np.ascontiguousarray(g))
 
 
 def _beam_modes(m_f: float, ixx: float, length: float, feet: np.ndarray, sensors: np.ndarray,
