@@ -40,8 +40,12 @@ NE = 7
 def rhs(t, y, dy, t0, phase0, omega, orders, h_re, h_im, minv, ks, cs, bh, bmat, is_eha,
         tgain, cmd, work, nq, forces, hv, f):
     """Derivative ``dy`` of ``y`` at time ``t`` [s]; fills ``forces`` (4,) with the strut
-    tensions [N] of the EHA struts (0 for the others, whose spring is in ``ks``); ``hv``
-    (n_loads,) and ``f`` (nq,) are scratch."""
+    tensions [N] of the EHA struts (``tgain T`` for the others, whose spring is in ``ks``);
+    ``hv`` (n_loads,) and ``f`` (nq,) are scratch.
+
+    The structure enters premultiplied by the inverse mass matrix: ``ks = M^-1 K``,
+    ``cs = M^-1 C``, ``bh = M^-1 B_h``, ``minv = M^-1 b^T`` (nq, 4), ``bmat`` the strut
+    rows ``b_i`` (4, nq): ``q'' = bh h(t) - ks q - cs v - minv F``."""
     phi = phase0 + omega * (t - t0)
     nl = bh.shape[1]
     hv[:] = 0.0
@@ -50,6 +54,8 @@ def rhs(t, y, dy, t0, phase0, omega, orders, h_re, h_im, minv, ks, cs, bh, bmat,
         c = math.cos(orders[k] * phi)
         for j in range(nl):
             hv[j] += h_re[k, j] * s + h_im[k, j] * c  # Im(H e^{i o phi})
+    # minv, ks, cs arrive premultiplied: ks = Minv K, cs = Minv C, bh = Minv B_h, and
+    # minv holds Minv b_i^T (nq, 4): dv = bh hv - ks q - cs v - minv F
     for r in range(nq):
         acc = 0.0
         for j in range(nl):
@@ -77,13 +83,10 @@ def rhs(t, y, dy, t0, phase0, omega, orders, h_re, h_im, minv, ks, cs, bh, bmat,
             fi = tgain[i] * cmd[i]
         forces[i] = fi
         for j in range(nq):
-            f[j] -= bmat[i, j] * fi
+            f[j] -= minv[j, i] * fi
     for r in range(nq):
         dy[r] = y[nq + r]
-        acc = 0.0
-        for j in range(nq):
-            acc += minv[r, j] * f[j]
-        dy[nq + r] = acc
+        dy[nq + r] = f[r]
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)

@@ -357,6 +357,8 @@ class GearboxAirframe:
         self.output_names = self._out_linear + tuple(f"power_{i + 1}" for i in range(4))
         self._build()
         self.start_steady = True
+        self._kargs: dict = {}
+        self._ny_state = self._kern["n_y"] if self._nonlinear else self._nx
         self._hub: np.ndarray | None = None
         self._orders: np.ndarray | None = None
         self._cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
@@ -792,8 +794,10 @@ class GearboxAirframe:
                                + scales + [np.zeros(1)])
         angle = np.concatenate([np.zeros(2 * nq, dtype=np.bool_)] + angles
                                + [np.zeros(1, dtype=np.bool_)])
+        minv = np.linalg.inv(M)
         self._kern = {
-            "minv": np.linalg.inv(M), "ks": K, "cs": Cd, "is_eha": is_eha, "tgain": tgain,
+            "minv": np.ascontiguousarray(minv @ self._b.T), "ks": minv @ K, "cs": minv @ Cd,
+            "minv_full": minv, "is_eha": is_eha, "tgain": tgain,
             "k_el": k_el, "c_el": c_el, "m_el": m_el, "work": work, "scale": scale,
             "angle": angle, "n_y": 2 * nq + AK.NE * n_e + 1, "ehas": ehas,
             "rtol": min(e.rtol for e in ehas), "max_steps": 200_000,
@@ -1130,9 +1134,9 @@ class GearboxAirframe:
         """Integrate one sample exactly (module docstring); outputs at ``t0 + dt``."""
         x = np.asarray(state, dtype=float)
         u = np.asarray(command, dtype=float).reshape(-1)
-        if u.shape != (4,) or not (np.isfinite(u).all() and np.isfinite(x).all()):
-            raise ValueError(f"command must be 4 finite torques [N m] and the state finite, "
-                             f"got {command!r}")
+        if u.shape != (4,) or not math.isfinite(u.sum()) or x.shape != (self._ny_state,):
+            raise ValueError(f"command must be 4 finite torques [N m] and the state of shape "
+                             f"({self._ny_state},); got {command!r}, {np.shape(state)}")
         if not (isinstance(dt, float) and dt > 0.0):
             dt = check_value("dt", dt, "s")
         orders, hub = self._drive_loads(drive)
@@ -1202,11 +1206,18 @@ class GearboxAirframe:
         return xs[-1].copy(), out
 
     def _kernel_args(self, orders: np.ndarray, hub: np.ndarray) -> tuple:
+        key = (id(orders), id(hub))
+        hit = self._kargs.get(key)
+        if hit is not None and hit[0] is orders and hit[1] is hub:
+            return hit[2]
         h7 = self._loads7(np.asarray(hub, complex))
         kn = self._kern
-        return (np.asarray(orders, float), np.ascontiguousarray(h7.real),
-                np.ascontiguousarray(h7.imag), kn["minv"], kn["ks"], kn["cs"], self._bh,
-                self._b, kn["is_eha"], kn["tgain"])
+        args = (np.asarray(orders, float), np.ascontiguousarray(h7.real),
+                np.ascontiguousarray(h7.imag), kn["minv"], kn["ks"], kn["cs"],
+                np.ascontiguousarray(kn["minv_full"] @ self._bh), self._b, kn["is_eha"],
+                kn["tgain"])
+        self._kargs = {key: (orders, hub, args)}  # keep the objects: ids stay theirs
+        return args
 
     def _kernel_outputs(self, y, t, phase0, omega, cmd, out) -> None:
         from plants import _airframe_kernel as AK
@@ -1223,7 +1234,7 @@ class GearboxAirframe:
 
         kn = self._kern
         y = np.array(x, dtype=float)
-        if y.shape != (kn["n_y"],) or not np.isfinite(y).all():
+        if y.shape != (kn["n_y"],) or not math.isfinite(y.sum()):
             raise ValueError(f"state must be finite, shape ({kn['n_y']},); got {np.shape(x)}")
         orders, hre, him, minv, ks, cs, bh, bmat, is_eha, tgain = self._kernel_args(orders, hub)
         outs = np.zeros((cmds.shape[0], len(self.output_names)))

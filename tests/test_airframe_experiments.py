@@ -1,0 +1,53 @@
+"""The airframe experiments' quick runs: summary keys (issue 13 contract) and physics."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+from numpy.testing import assert_allclose
+
+from experiments import airframe_passive, two_mass_strut
+
+
+def _summary(tmp_path, module):
+    assert module.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    name = module.__name__.rsplit(".", 1)[-1]
+    return json.loads((tmp_path / name / "summary.json").read_text())
+
+
+def test_two_mass_strut_quick(tmp_path):
+    s = _summary(tmp_path, two_mass_strut)
+    for key in ("null_frequency_hz_undamped", "antiresonance_hz", "relative_difference",
+                "null_frequency_hz", "single_strut_minimum_hz", "mass_ratio_sweep"):
+        assert key in s
+    # undamped: the fuselage null is the single strut's anti-resonance (eq 4.13), any masses
+    assert abs(s["relative_difference"]) < 0.01
+    assert s["undamped_max_relative_difference"] < 0.01
+    assert_allclose(s["antiresonance_hz"], s["antiresonance_hz_eq_4_13"], rtol=1e-6)
+    # damped: the two minima part, the fuselage null above the strut minimum
+    assert s["null_frequency_hz"] > 1.2 * s["single_strut_minimum_hz"]
+    z = s["zero_dof_zeta_0_3"]
+    assert_allclose(z["single_strut_minimum_hz"], z["single_strut_minimum_theory_hz"], rtol=1e-4)
+    heavy = z["by_mass_scale"][-1]
+    assert_allclose(heavy["relative_difference"], z["heavy_mass_limit_relative_difference"],
+                    atol=0.01)
+    sweep = s["mass_ratio_sweep"]
+    assert len(sweep) >= 4 and all(r["null_frequency_hz"] > s["single_strut_minimum_hz"]
+                                   for r in sweep)
+
+
+def test_airframe_passive_quick(tmp_path):
+    s = _summary(tmp_path, airframe_passive)
+    f = np.array(s["frequencies_hz"])
+    assert f.min() == 14.0 and f.max() == 22.0 and np.any(np.isclose(f, 18.0))
+    rms = s["rms_acceleration_g"]
+    assert set(rms) >= {"rigid", "passive_eha", "ideal_isolator"}
+    i = int(np.argmin(np.abs(f - 18.0)))
+    assert_allclose(rms["rigid"][i], 0.12, rtol=1e-9)  # hub loads scaled to 0.12 g
+    db = s["passive_isolation_db_at_bpf"]
+    assert_allclose(db, 20 * math.log10(rms["rigid"][i] / rms["passive_eha"][i]), rtol=1e-12)
+    assert db > 0.0 and s["ideal_isolation_db_at_bpf"] > db
+    for check in s["time_domain_check"].values():
+        assert abs(check["relative_difference"]) < 1e-6
