@@ -1,20 +1,22 @@
-"""Compiled integrator of the nonlinear four-strut airframe (:class:`plants.GearboxAirframe`).
+"""Compiled integrators of the four-strut airframe (:class:`plants.GearboxAirframe`).
 
-One Dormand-Prince 5(4) integrator advances the structure (gearbox and fuselage
-generalised coordinates and velocities) and the internal states of the four nonlinear
-Resonant EHAs together, because the 100 kN/mm struts couple them far too stiffly for a
-sample-delayed co-simulation (``tests/test_airframe.py`` shows the delayed coupling
-unstable). Each EHA's right-hand side is the single strut's own
-(:func:`plants._eha_kernel._rhs_rows`, called on that EHA's work array with its strut
-extension and extension rate as the piston motion) -- called, never copied. The stepper
-uses the single strut's Dormand-Prince 5(4) tableau and PI step-size factor
-(:func:`plants._eha_kernel._pi_factor`), imported from the same module.
+Nonlinear: one Dormand-Prince 5(4) integrator advances the structure (gearbox and
+fuselage generalised coordinates and velocities) and the internal states of the four
+nonlinear Resonant EHAs together, because the 100 kN/mm struts couple them too stiffly for
+a sample-delayed co-simulation (:meth:`plants.GearboxAirframe.cosimulation_error`: ~39 %
+acceleration error at 18 Hz with a 2 kHz exchange). It is composed from the shared
+kernels (``/work/wt/_brief/KERNEL_API.md``): each EHA's right-hand side is the single
+strut's own :func:`plants._eha_rhs.eha_rhs_rows`, called on that EHA's slice of the state
+with its strut extension and extension rate as the piston motion, and the time loop is
+:func:`plants._dp5.dp5_interval` with the EHAs' kinks (:func:`plants._eha_rhs.
+eha_kink_fraction`) -- called, never copied.
 
-State layout ``Y``: ``q`` (nq), ``v`` (nq), then ``NE`` leading states of each EHA strut
-(:data:`plants._eha_kernel` ``S_THM .. S_SAC``: torque-mode enclosed circuit), then the
-last accepted step size [s].
+Work array columns: ``q`` (0 .. nq-1), ``v`` (nq .. 2nq-1), then ``NE`` states per EHA
+strut, then the carried step size. User rows: ``R_HV`` hub-load vector and structure
+scratch, ``R_OUT`` the EHA outputs (19 per strut, written at step ends), ``R_F`` the
+strut tensions of the last evaluation.
 
-Status: 0 ok, 1 non-finite state, 3 step-size underflow, 4 too many steps.
+Linear: :func:`linear_step` (one exact sample) and :func:`linear_recurrence` (n samples).
 """
 
 from __future__ import annotations
@@ -25,212 +27,168 @@ import numpy as np
 from numba import njit
 
 from plants._components import _FAST
-from plants._eha_kernel import (
-    A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65,
-    B1, B3, B4, B5, B6, C2, C3, C4, C5, E1, E3, E4, E5, E6, E7,
-    PI_SAFETY, Q32_FLOOR, Q128_FLOOR, R_K1, R_OUT, R_Y, S_THM, S_THP, S_WM,
-    _pi_factor, _rhs_rows,
+from plants._dp5 import (
+    NORM_ABS, NORM_REL, R_BOUND, R_K1, R_NORM, R_SCALE, R_USER, R_Y, dp5_interval,
 )
+from plants._eha_layout import N_EHA_TORQUE, N_OUT, N_PARAM, S_THM, S_THP, S_WM
+from plants._eha_rhs import eha_kink_fraction, eha_rhs_rows
 
 #: EHA states integrated per strut (torque-mode enclosed circuit: S_THM .. S_SAC)
-NE = 7
+NE = N_EHA_TORQUE
+R_HV = R_USER
+R_OUT = R_USER + 1
+R_F = R_USER + 2
+N_ROWS = R_USER + 3
+P_ELEC = 11  # electrical_power in OUTPUT_NAMES
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def rhs(t, y, dy, t0, phase0, omega, orders, h_re, h_im, minv, ks, cs, bh, bmat, is_eha,
-        tgain, cmd, work, nq, forces, hv, f):
-    """Derivative ``dy`` of ``y`` at time ``t`` [s]; fills ``forces`` (4,) with the strut
-    tensions [N] of the EHA struts (``tgain T`` for the others, whose spring is in ``ks``);
-    ``hv`` (n_loads,) and ``f`` (nq,) are scratch.
+def work_width(n_state: int, nq: int) -> int:
+    """Columns the work array needs for ``n_state`` states (step size included)."""
+    return max(n_state + 1, 4 * N_OUT, 8 + nq)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _rhs(ctx, W, ry, rdy, s, t):
+    """f(t, W[ry]) into W[rdy]: hub loads, structure, the four struts (module docstring).
 
     The structure enters premultiplied by the inverse mass matrix: ``ks = M^-1 K``,
-    ``cs = M^-1 C``, ``bh = M^-1 B_h``, ``minv = M^-1 b^T`` (nq, 4), ``bmat`` the strut
-    rows ``b_i`` (4, nq): ``q'' = bh h(t) - ks q - cs v - minv F``."""
+    ``cs = M^-1 C``, ``bh = M^-1 B_h``, ``mb = M^-1 b^T`` (nq, 4), ``bmat`` the strut rows
+    ``b_i`` (4, nq): ``q'' = bh h(t) - ks q - cs v - mb F``; non-EHA struts (their spring
+    in ``ks``) add ``tgain T``."""
+    (P, t0, phase0, omega, orders, h_re, h_im, mb, ks, cs, bh, bmat, is_eha, tgain, cmd,
+     nq, yo) = ctx
     phi = phase0 + omega * (t - t0)
     nl = bh.shape[1]
-    hv[:] = 0.0
+    for j in range(nl):
+        W[R_HV, j] = 0.0
     for k in range(orders.shape[0]):
-        s = math.sin(orders[k] * phi)
-        c = math.cos(orders[k] * phi)
+        sn = math.sin(orders[k] * phi)
+        cn = math.cos(orders[k] * phi)
         for j in range(nl):
-            hv[j] += h_re[k, j] * s + h_im[k, j] * c  # Im(H e^{i o phi})
-    # minv, ks, cs arrive premultiplied: ks = Minv K, cs = Minv C, bh = Minv B_h, and
-    # minv holds Minv b_i^T (nq, 4): dv = bh hv - ks q - cs v - minv F
+            W[R_HV, j] += h_re[k, j] * sn + h_im[k, j] * cn  # Im(H e^{i o phi})
     for r in range(nq):
         acc = 0.0
         for j in range(nl):
-            acc += bh[r, j] * hv[j]
+            acc += bh[r, j] * W[R_HV, j]
         for j in range(nq):
-            acc -= ks[r, j] * y[j] + cs[r, j] * y[nq + j]
-        f[r] = acc
-    off = 2 * nq
+            acc -= ks[r, j] * W[ry, j] + cs[r, j] * W[ry, nq + j]
+        W[R_HV, 8 + r] = acc
+    ro = R_OUT if s == 7 else -1
     for i in range(4):
         d = 0.0
         dd = 0.0
         for j in range(nq):
-            d += bmat[i, j] * y[j]
-            dd += bmat[i, j] * y[nq + j]
+            d += bmat[i, j] * W[ry, j]
+            dd += bmat[i, j] * W[ry, nq + j]
         if is_eha[i]:
-            W = work[i]
-            for j in range(NE):
-                W[R_Y, j] = y[off + j]
-            _rhs_rows(W, R_Y, R_K1, cmd[i], d, dd)  # the single strut's rhs
-            for j in range(NE):
-                dy[off + j] = W[R_K1, j]
-            fi = W[R_OUT, 0]
-            off += NE
+            fi = eha_rhs_rows(W, ry, rdy, yo[i], P, i * N_PARAM, cmd[i], d, dd, ro,
+                              i * N_OUT)[0]  # the single strut's rhs
         else:
             fi = tgain[i] * cmd[i]
-        forces[i] = fi
+        W[R_F, i] = fi
         for j in range(nq):
-            f[j] -= minv[j, i] * fi
+            W[R_HV, 8 + j] -= mb[j, i] * fi
     for r in range(nq):
-        dy[r] = y[nq + r]
-        dy[nq + r] = f[r]
+        W[rdy, r] = W[ry, nq + r]
+        W[rdy, nq + r] = W[R_HV, 8 + r]
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _begin(ctx, W, t, h, last):
+    return None
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _kinks(ctx, W, h):
+    P = ctx[0]
+    is_eha = ctx[12]
+    yo = ctx[16]
+    th = 2.0
+    for i in range(4):
+        if is_eha[i]:
+            th = min(th, eha_kink_fraction(W, yo[i], P, i * N_PARAM, h))
+    return th
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def integrate_interval(y, t0, dt, phase0, omega, orders, h_re, h_im, minv, ks, cs, bh, bmat,
-                       is_eha, tgain, cmd, work, nq, rtol, scale, angle, max_steps):
-    """Advance ``y`` in place over [t0, t0 + dt] [s] with the command held (DP5(4), PI
-    control, error norm RMS of ``err / (rtol (scale + |y|))``, angles ``rtol scale``).
-    Returns (status, steps, t)."""
+def make_work(y, scale, bound, angle, nq):
+    """The work array for state ``y`` (step size last) with error scales, bounds and norm
+    kinds (``angle``: absolute weights)."""
     n = y.shape[0] - 1
-    forces = np.zeros(4)
-    k1 = np.empty(n + 1)
-    k2 = np.empty(n + 1)
-    k3 = np.empty(n + 1)
-    k4 = np.empty(n + 1)
-    k5 = np.empty(n + 1)
-    k6 = np.empty(n + 1)
-    k7 = np.empty(n + 1)
-    yt = np.empty(n + 1)
-    yn = np.empty(n + 1)
-    t = t0
-    t_end = t0 + dt
-    h = y[n]
-    if not (h > 0.0) or h > dt:
-        h = min(dt, 1e-5)
-    h_min = 1e-14 * max(1.0, abs(t_end))
-    q32, q128 = Q32_FLOOR, Q128_FLOOR
-    args = (t0, phase0, omega, orders, h_re, h_im, minv, ks, cs, bh, bmat, is_eha, tgain,
-            cmd, work, nq, forces, np.zeros(bh.shape[1]), np.zeros(nq))
-    rhs(t, y, k1, *args)
-    steps = 0
-    while t < t_end:
-        if steps >= max_steps:
-            return 4, steps, t
-        last = False
-        h_try = h
-        if t + h_try >= t_end * (1.0 - 1e-15) or t + 1.01 * h_try > t_end:
-            h_try = t_end - t
-            last = True
-        for j in range(n):
-            yt[j] = y[j] + h_try * A21 * k1[j]
-        rhs(t + C2 * h_try, yt, k2, *args)
-        for j in range(n):
-            yt[j] = y[j] + h_try * (A31 * k1[j] + A32 * k2[j])
-        rhs(t + C3 * h_try, yt, k3, *args)
-        for j in range(n):
-            yt[j] = y[j] + h_try * (A41 * k1[j] + A42 * k2[j] + A43 * k3[j])
-        rhs(t + C4 * h_try, yt, k4, *args)
-        for j in range(n):
-            yt[j] = y[j] + h_try * (A51 * k1[j] + A52 * k2[j] + A53 * k3[j] + A54 * k4[j])
-        rhs(t + C5 * h_try, yt, k5, *args)
-        for j in range(n):
-            yt[j] = y[j] + h_try * (A61 * k1[j] + A62 * k2[j] + A63 * k3[j] + A64 * k4[j]
-                                    + A65 * k5[j])
-        rhs(t + h_try, yt, k6, *args)
-        for j in range(n):
-            yn[j] = y[j] + h_try * (B1 * k1[j] + B3 * k3[j] + B4 * k4[j] + B5 * k5[j]
-                                    + B6 * k6[j])
-        rhs(t + h_try, yn, k7, *args)
-        acc = 0.0
-        for j in range(n):
-            e = h_try * (E1 * k1[j] + E3 * k3[j] + E4 * k4[j] + E5 * k5[j] + E6 * k6[j]
-                         + E7 * k7[j])
-            if angle[j]:
-                w = rtol * scale[j]
-            else:
-                w = rtol * (scale[j] + max(abs(y[j]), abs(yn[j])))
-            r = e / w
-            acc += r * r
-        err = math.sqrt(acc / n)
-        steps += 1
-        if not math.isfinite(err):
-            if h_try <= h_min:
-                return 1, steps, t
-            h = h_try * 0.1
-            continue
-        if err <= 1.0:
-            t = t_end if last else t + h_try
-            for j in range(n):
-                y[j] = yn[j]
-                k1[j] = k7[j]
-            fac, q32, q128 = _pi_factor(err, q32, q128)
-            h_new = h_try * fac
-            h = max(h, h_new) if last else h_new
-            y[n] = h
-        else:
-            h = h_try * max(0.2, PI_SAFETY * err ** (-0.2))
-            if h < h_min:
-                return 3, steps, t
-    return 0, steps, t
+    W = np.zeros((N_ROWS, max(n + 1, 4 * N_OUT, 8 + nq)))
+    W[R_Y, :n + 1] = y
+    W[R_SCALE, :n] = scale[:n]
+    W[R_BOUND, :n] = bound[:n]
+    for j in range(n):
+        W[R_NORM, j] = NORM_ABS if angle[j] else NORM_REL
+    return W
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def outputs(y, t, t0, phase0, omega, orders, h_re, h_im, minv, ks, cs, bh, bmat, is_eha,
-            tgain, cmd, work, nq, cs_sens, k_el, c_el, m_el, out):
-    """Outputs at state ``y``, time ``t``: accelerations (M), strut tensions (4), strokes
-    (4), EHA rotor speeds (4), electrical powers (4) (the EHA rhs's)."""
-    n = y.shape[0] - 1
-    dy = np.empty(n + 1)
-    forces = np.zeros(4)
-    rhs(t, y, dy, t0, phase0, omega, orders, h_re, h_im, minv, ks, cs, bh, bmat, is_eha,
-        tgain, cmd, work, nq, forces, np.zeros(bh.shape[1]), np.zeros(nq))
+def _fill_outputs(ctx, W, t, cs_sens, k_el, c_el, m_el, o):
+    """Outputs of the state in row R_Y at time ``t`` (one step-end evaluation into R_K1)."""
+    bmat, is_eha, nq, yo = ctx[11], ctx[12], ctx[15], ctx[16]
+    _rhs(ctx, W, R_Y, R_K1, 7, t)
     m = cs_sens.shape[0]
-    for s in range(m):
+    for sidx in range(m):
         acc = 0.0
         for j in range(nq):
-            acc += cs_sens[s, j] * dy[nq + j]
-        out[s] = acc
-    off = 2 * nq
+            acc += cs_sens[sidx, j] * W[R_K1, nq + j]
+        o[sidx] = acc
     for i in range(4):
         d = 0.0
         dd = 0.0
         ddd = 0.0
         for j in range(nq):
-            d += bmat[i, j] * y[j]
-            dd += bmat[i, j] * y[nq + j]
-            ddd += bmat[i, j] * dy[nq + j]
+            d += bmat[i, j] * W[R_Y, j]
+            dd += bmat[i, j] * W[R_Y, nq + j]
+            ddd += bmat[i, j] * W[R_K1, nq + j]
         if is_eha[i]:
-            out[m + i] = forces[i]
-            out[m + 12 + i] = work[i][R_OUT, 11]
-            out[m + 8 + i] = y[off + S_WM]
-            off += NE
+            o[m + i] = W[R_F, i]
+            o[m + 8 + i] = W[R_Y, yo[i] + S_WM]
+            o[m + 12 + i] = W[R_OUT, i * N_OUT + P_ELEC]
         else:
-            out[m + i] = k_el[i] * d + c_el[i] * dd + m_el[i] * ddd + forces[i]
-            out[m + 12 + i] = 0.0
-            out[m + 8 + i] = 0.0
-        out[m + 4 + i] = d
+            o[m + i] = k_el[i] * d + c_el[i] * dd + m_el[i] * ddd + W[R_F, i]
+            o[m + 8 + i] = 0.0
+            o[m + 12 + i] = 0.0
+        o[m + 4 + i] = d
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def advance_many(y, t0, dt, commands, phase0, omega, orders, h_re, h_im, minv, ks, cs, bh,
-                 bmat, is_eha, tgain, work, nq, rtol, scale, angle, max_steps, cs_sens, k_el,
-                 c_el, m_el, outs):
-    """``n`` samples: ``commands`` (n, 4), ``phase0``, ``omega`` (n,); fills ``outs``
-    (n, n_out) at each sample end. Returns (status, sample index, t)."""
+def outputs_at(y, t, phase0, omega, orders, h_re, h_im, P, mb, ks, cs, bh, bmat, is_eha,
+               tgain, cmd, yo, nq, scale, bound, angle, cs_sens, k_el, c_el, m_el, o):
+    """Outputs (as :func:`advance_many`) of state ``y`` at time ``t`` [s]."""
+    W = make_work(y, scale, bound, angle, nq)
+    ctx = (P, t, phase0, omega, orders, h_re, h_im, mb, ks, cs, bh, bmat, is_eha, tgain,
+           cmd, nq, yo)
+    _fill_outputs(ctx, W, t, cs_sens, k_el, c_el, m_el, o)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def advance_many(y, t0, dt, commands, phase0, omega, orders, h_re, h_im, P, mb, ks, cs, bh,
+                 bmat, is_eha, tgain, yo, nq, rtol, scale, bound, angle, locate, max_steps,
+                 cs_sens, k_el, c_el, m_el, outs):
+    """``n`` samples with the commands (n, 4) held, ``phase0``, ``omega`` (n,); ``y``
+    (state, step size last) advanced in place; ``outs`` (n, M + 16): accelerations,
+    strut tensions, strokes, EHA rotor speeds, electrical powers at each sample end.
+    Returns (status, sample index, t)."""
+    n = y.shape[0] - 1
+    W = make_work(y, scale, bound, angle, nq)
     for k in range(commands.shape[0]):
         tk = t0 + k * dt
         cmd = commands[k].copy()
-        status, steps, t = integrate_interval(
-            y, tk, dt, phase0[k], omega[k], orders, h_re, h_im, minv, ks, cs, bh, bmat, is_eha,
-            tgain, cmd, work, nq, rtol, scale, angle, max_steps)
+        h = W[R_Y, n]
+        if not (h > 0.0) or h > dt:
+            h = min(dt, 1e-5)
+        ctx = (P, tk, phase0[k], omega[k], orders, h_re, h_im, mb, ks, cs, bh, bmat, is_eha,
+               tgain, cmd, nq, yo)
+        status, steps, t = dp5_interval(_rhs, _begin, _kinks, ctx, W, n, n, n, tk, tk + dt,
+                                        h, n, rtol, locate, max_steps, False, None)
         if status != 0:
+            y[:] = W[R_Y, :n + 1]
             return status, k, t
-        outputs(y, tk + dt, tk, phase0[k], omega[k], orders, h_re, h_im, minv, ks, cs, bh,
-                bmat, is_eha, tgain, cmd, work, nq, cs_sens, k_el, c_el, m_el, outs[k])
+        _fill_outputs(ctx, W, tk + dt, cs_sens, k_el, c_el, m_el, outs[k])
+    y[:] = W[R_Y, :n + 1]
     return 0, commands.shape[0], t0 + commands.shape[0] * dt
 
 
@@ -287,4 +245,5 @@ def linear_recurrence(phi, x0, g):
     return out
 
 
-__all__ = ["NE", "linear_step", "linear_recurrence", "rhs", "integrate_interval", "outputs", "advance_many", "S_THM", "S_THP"]
+__all__ = ["NE", "advance_many", "outputs_at", "linear_recurrence", "linear_step", "make_work",
+           "work_width", "S_THM", "S_THP"]

@@ -747,13 +747,15 @@ class GearboxAirframe:
         force / isolator struts assembled in, the nonlinear EHA struts left to their own
         right-hand side (their F_net includes the strut spring)."""
         from plants import _airframe_kernel as AK
-        from plants import _eha_kernel as EK
+        from plants import _eha_layout as EL
 
         nq = self._nq
         is_eha = np.zeros(4, dtype=np.bool_)
         tgain = np.zeros(4)
         k_el, c_el, m_el = np.zeros(4), np.zeros(4), np.zeros(4)
-        works, scales, angles, ehas = [], [], [], []
+        params = np.zeros(4 * EL.N_PARAM)
+        yo = np.zeros(4, dtype=np.int64)
+        scales, bounds, angles, ehas = [], [], [], []
         for i, el in enumerate(els):
             if "nonlinear" in el:
                 eha = el["nonlinear"]
@@ -762,16 +764,15 @@ class GearboxAirframe:
                                      "takes enclosed-circuit, torque-mode ResonantEHAs without "
                                      "energy bookkeeping")
                 p = eha.parameter_vector
-                if int(p[EK.P_NINT]) != AK.NE:
-                    raise ValueError(f"GearboxAirframe.actuators[{i}]: {int(p[EK.P_NINT])} "
+                if int(p[EL.P_NINT]) != AK.NE:
+                    raise ValueError(f"GearboxAirframe.actuators[{i}]: {int(p[EL.P_NINT])} "
                                      f"integrated EHA states, the kernel takes {AK.NE}")
-                w = np.zeros((EK.N_ROWS, EK.N_WIDTH))
-                w[EK.R_P, :EK.N_PARAM] = p
-                w[EK.R_Y, :EK.N_STATE] = eha.equilibrium(0.0)
-                works.append(w)
+                params[i * EL.N_PARAM:(i + 1) * EL.N_PARAM] = p
+                yo[i] = 2 * nq + AK.NE * len(ehas)
                 scales.append(np.asarray(eha._scale, float)[:AK.NE])
+                bounds.append(np.asarray(eha._bound, float)[:AK.NE])
                 ang = np.zeros(AK.NE, dtype=np.bool_)
-                ang[[EK.S_THM, EK.S_THP]] = True
+                ang[[EL.S_THM, EL.S_THP]] = True
                 angles.append(ang)
                 ehas.append(eha)
                 is_eha[i] = True
@@ -786,20 +787,20 @@ class GearboxAirframe:
             M += el["m"] * bb
             tgain[i] = el["g"]
             k_el[i], c_el[i], m_el[i] = el["k"], el["c"], el["m"]
-        work = np.zeros((4, EK.N_ROWS, EK.N_WIDTH))
-        for j, w in enumerate(works):
-            work[j] = w
-        n_e = len(works)
+        n_e = len(ehas)
         scale = np.concatenate([np.full(nq, 1e-5), np.full(nq, 1e-3)]
                                + scales + [np.zeros(1)])
+        bound = np.concatenate([np.full(2 * nq, 1e6)] + bounds + [np.full(1, 1e300)])
         angle = np.concatenate([np.zeros(2 * nq, dtype=np.bool_)] + angles
                                + [np.zeros(1, dtype=np.bool_)])
         minv = np.linalg.inv(M)
         self._kern = {
             "minv": np.ascontiguousarray(minv @ self._b.T), "ks": minv @ K, "cs": minv @ Cd,
             "minv_full": minv, "is_eha": is_eha, "tgain": tgain,
-            "k_el": k_el, "c_el": c_el, "m_el": m_el, "work": work, "scale": scale,
-            "angle": angle, "n_y": 2 * nq + AK.NE * n_e + 1, "ehas": ehas,
+            "k_el": k_el, "c_el": c_el, "m_el": m_el, "params": params, "yo": yo,
+            "scale": scale, "bound": bound, "angle": angle,
+            "n_y": 2 * nq + AK.NE * n_e + 1, "ehas": ehas,
+            "locate": all(e.locate_kinks for e in ehas),
             "rtol": min(e.rtol for e in ehas), "max_steps": 200_000,
         }
 
@@ -1223,11 +1224,11 @@ class GearboxAirframe:
         from plants import _airframe_kernel as AK
 
         kn = self._kern
-        orders, hre, him, minv, ks, cs, bh, bmat, is_eha, tgain = self._kernel_args(
+        orders, hre, him, mb, ks, cs, bh, bmat, is_eha, tgain = self._kernel_args(
             self._orders, self._hub)
-        AK.outputs(y, t, t, phase0, omega, orders, hre, him, minv, ks, cs, bh, bmat, is_eha,
-                   tgain, cmd, kn["work"], self._nq, self._Cs, kn["k_el"], kn["c_el"],
-                   kn["m_el"], out)
+        AK.outputs_at(y, t, phase0, omega, orders, hre, him, kn["params"], mb, ks, cs, bh,
+                      bmat, is_eha, tgain, cmd, kn["yo"], self._nq, kn["scale"], kn["bound"],
+                      kn["angle"], self._Cs, kn["k_el"], kn["c_el"], kn["m_el"], out)
 
     def _kernel_advance(self, x, t0, dt, cmds, ph0, om, orders, hub, many=False):
         from plants import _airframe_kernel as AK
@@ -1239,14 +1240,15 @@ class GearboxAirframe:
         orders, hre, him, minv, ks, cs, bh, bmat, is_eha, tgain = self._kernel_args(orders, hub)
         outs = np.zeros((cmds.shape[0], len(self.output_names)))
         status, k, t = AK.advance_many(
-            y, t0, dt, np.ascontiguousarray(cmds, float), ph0, om, orders, hre, him, minv, ks,
-            cs, bh, bmat, is_eha, tgain, kn["work"], self._nq, kn["rtol"], kn["scale"],
-            kn["angle"], kn["max_steps"], self._Cs, kn["k_el"], kn["c_el"], kn["m_el"], outs)
+            y, t0, dt, np.ascontiguousarray(cmds, float), ph0, om, orders, hre, him,
+            kn["params"], minv, ks, cs, bh, bmat, is_eha, tgain, kn["yo"], self._nq,
+            kn["rtol"], kn["scale"], kn["bound"], kn["angle"], kn["locate"], kn["max_steps"],
+            self._Cs, kn["k_el"], kn["c_el"], kn["m_el"], outs)
         if status != 0:
             from acsr.loop import SimulationError
 
-            reason = {1: "non-finite state", 3: "step-size underflow",
-                      4: "too many steps"}.get(status, "failure")
+            reason = {1: "non-finite state", 2: "a state beyond its divergence bound",
+                      3: "step-size underflow", 4: "too many steps"}.get(status, "failure")
             raise SimulationError(f"{self.name}: nonlinear airframe integrator failed at "
                                   f"t = {t:.9g} s ({reason})", t)
         return y, (outs if many else outs[0])
