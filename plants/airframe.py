@@ -404,10 +404,10 @@ class GearboxAirframe:
                                 vertical 16.5 Hz        uniform rod; modal masses from the
                                                         uniform-mass distribution
         modal damping           2 %                     assumed (1-4 %, typical airframe)
-        baseline strut damping  see from EHAParams      eq 6.1's 40 kN s/m at 14.6 kN/mm,
-                                                        same loss factor c w / k at f_bp
-        EHA linear damping c1   Table 6.1's 24 kN s/m   same loss factor c1 w / k (assumed)
-                                scaled
+        baseline strut damping  274 kN s/m              eq 6.1's 40 kN s/m at 14.6 kN/mm,
+                                                        same c / k (assumed)
+        EHA linear damping c1   164 kN s/m              Table 6.1's 24 kN s/m, same c / k
+                                                        (assumed)
         accelerometers          8: cockpit, cabin       assumed layout (ACSR uses ~8-12)
                                 fwd/mid/aft, tail;
                                 vertical + 2 lateral
@@ -433,13 +433,12 @@ class GearboxAirframe:
         """
         eha = EHAParams.from_rotorcraft_size("Heavy", pump=pump, bulk_modulus=bulk_modulus)
         f_bp = 18.0
-        w_bp = 2.0 * math.pi * f_bp
         k = eha.strut_stiffness
-        # eq 6.1 baseline: 40 kN s/m at 14.6 kN/mm (rig), same loss factor at f_bp (20 Hz rig)
-        loss_rig = 40e3 * 2.0 * math.pi * 20.0 / 14.6e6
-        c_b = loss_rig * k / w_bp
-        loss_c1 = 2.4e4 * 2.0 * math.pi * 20.0 / 14.6e6  # Table 6.1 c1
-        c1 = loss_c1 * k / w_bp
+        # eq 6.1 baseline 40 kN s/m and Table 6.1's c1 = 24 kN s/m at the rig's 14.6 kN/mm,
+        # scaled with the strut stiffness (same c / k, i.e. the same loss factor at a given
+        # frequency; assumed)
+        c_b = 40e3 * k / 14.6e6
+        c1 = 2.4e4 * k / 14.6e6
         gearbox_cg = np.array([0.0, 0.0, 1.8])
         L = 1.006
         incl = math.radians(30.0)

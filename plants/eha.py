@@ -613,7 +613,10 @@ class ResonantEHA:
         ``combined_inertia`` [kg m^2], ``pump_displacement`` [m^3/rad], ``piston_area``
         [m^2], ``strut_stiffness`` [N/m], ``system_pressure`` [Pa abs],
         ``vapour_pressure`` [Pa abs], ``free_play_angle`` [rad], ``torque_constant``
-        [N m/A], ``peak_torque`` [N m], ``continuous_torque`` [N m],
+        [N m/A], ``peak_torque`` [N m], ``continuous_torque`` [N m], ``torque_limit_nm`` /
+        ``rms_torque_limit_nm`` (the motor's peak / continuous torque [N m]),
+        ``baseline_stiffness_n_per_m`` (the strut) and ``baseline_damping_n_s_per_m``
+        (eq 6.1's 40 kN s/m scaled by strut stiffness / 14.6 kN/mm) of eq 6.1's baseline,
         ``shaft_torque_model`` (:meth:`shaft_torque_model`, for the scenario of the last
         :meth:`reset`).
         """
@@ -633,6 +636,12 @@ class ResonantEHA:
             "torque_constant": pr.motor.torque_constant,
             "peak_torque": pr.motor.peak_torque,
             "continuous_torque": pr.motor.continuous_torque,
+            # limits and baseline strut of THIS device (issue 13): the motor's ratings and
+            # eq 6.1's 40 kN s/m at 14.6 kN/mm scaled with the strut stiffness (same c / k)
+            "torque_limit_nm": pr.motor.peak_torque,
+            "rms_torque_limit_nm": pr.motor.continuous_torque,
+            "baseline_stiffness_n_per_m": pr.strut_stiffness,
+            "baseline_damping_n_s_per_m": 40e3 * pr.strut_stiffness / 14.6e6,
             "shaft_torque_model": self.shaft_torque_model,
         }
 
