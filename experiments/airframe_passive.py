@@ -73,7 +73,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                                duration_s=0.5 if config.quick else 2.0)
         res = run_open_loop(p, sc, sample_rate_hz=2000.0)
         vert = [s for s, d in zip(p.sensor_names, p.sensor_directions) if abs(d[2]) > 0.5]
-        n = int(round(2000.0 / BPF_HZ * 4))  # four cycles
+        n = round(2000.0 / BPF_HZ * 4)  # four cycles
         ph = sc.phase(res.time[-n:])
         basis = np.column_stack([np.sin(ph), np.cos(ph)])
         amps = [np.hypot(*np.linalg.lstsq(basis, res.signals[s][-n:], rcond=None)[0])

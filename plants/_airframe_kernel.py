@@ -3,8 +3,8 @@
 Nonlinear: one Dormand-Prince 5(4) integrator advances the structure (gearbox and
 fuselage generalised coordinates and velocities) and the internal states of the four
 nonlinear Resonant EHAs together, because the 100 kN/mm struts couple them too stiffly for
-a sample-delayed co-simulation (:meth:`plants.GearboxAirframe.cosimulation_error`: ~39 %
-acceleration error at 18 Hz with a 2 kHz exchange). It is composed from the shared
+a sample-delayed co-simulation (:meth:`plants.GearboxAirframe.cosimulation_error`
+quantifies its error; ``tests/test_airframe.py`` requires it to be large at 2 kHz). It is composed from the shared
 kernels (``/work/wt/_brief/KERNEL_API.md``): each EHA's right-hand side is the single
 strut's own :func:`plants._eha_rhs.eha_rhs_rows`, called on that EHA's slice of the state
 with its strut extension and extension rate as the piston motion, and the time loop is
@@ -28,7 +28,15 @@ from numba import njit
 
 from plants._components import _FAST
 from plants._dp5 import (
-    NORM_ABS, NORM_REL, R_BOUND, R_K1, R_NORM, R_SCALE, R_USER, R_Y, dp5_interval,
+    NORM_ABS,
+    NORM_REL,
+    R_BOUND,
+    R_K1,
+    R_NORM,
+    R_SCALE,
+    R_USER,
+    R_Y,
+    dp5_interval,
 )
 from plants._eha_layout import N_EHA_TORQUE, N_OUT, N_PARAM, S_THM, S_THP, S_WM
 from plants._eha_rhs import eha_kink_fraction, eha_rhs_rows
@@ -182,7 +190,7 @@ def advance_many(y, t0, dt, commands, phase0, omega, orders, h_re, h_im, P, mb, 
             h = min(dt, 1e-5)
         ctx = (P, tk, phase0[k], omega[k], orders, h_re, h_im, mb, ks, cs, bh, bmat, is_eha,
                tgain, cmd, nq, yo)
-        status, steps, t = dp5_interval(_rhs, _begin, _kinks, ctx, W, n, n, n, tk, tk + dt,
+        status, _, t = dp5_interval(_rhs, _begin, _kinks, ctx, W, n, n, n, tk, tk + dt,
                                         h, n, rtol, locate, max_steps, False, None)
         if status != 0:
             y[:] = W[R_Y, :n + 1]
@@ -245,5 +253,14 @@ def linear_recurrence(phi, x0, g):
     return out
 
 
-__all__ = ["NE", "advance_many", "outputs_at", "linear_recurrence", "linear_step", "make_work",
-           "work_width", "S_THM", "S_THP"]
+__all__ = [
+    "NE",
+    "S_THM",
+    "S_THP",
+    "advance_many",
+    "linear_recurrence",
+    "linear_step",
+    "make_work",
+    "outputs_at",
+    "work_width",
+]

@@ -1238,7 +1238,7 @@ class GearboxAirframe:
             raise ValueError(f"state must be finite, shape ({kn['n_y']},); got {np.shape(x)}")
         orders, hre, him, minv, ks, cs, bh, bmat, is_eha, tgain = self._kernel_args(orders, hub)
         outs = np.zeros((cmds.shape[0], len(self.output_names)))
-        status, k, t = AK.advance_many(
+        status, _, t = AK.advance_many(
             y, t0, dt, np.ascontiguousarray(cmds, float), ph0, om, orders, hre, him,
             kn["params"], minv, ks, cs, bh, bmat, is_eha, tgain, kn["yo"], self._nq,
             kn["rtol"], kn["scale"], kn["bound"], kn["angle"], kn["locate"], kn["max_steps"],

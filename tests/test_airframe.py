@@ -12,10 +12,15 @@ from numpy.testing import assert_allclose
 from acsr import units as u
 from acsr.loop import run_open_loop, simulate
 from acsr.params import EHAParams, LinearEHAParams, appendix_sizes, motor_rotor_inertia
-from acsr.protocols import Drive
 from acsr.scenarios import Scenario
-from plants import GearboxAirframe, ResonantEHA, SingleDOF, TwoMassStrut, ZeroDOF, \
-    hub_load_scenario
+from plants import (
+    GearboxAirframe,
+    ResonantEHA,
+    SingleDOF,
+    TwoMassStrut,
+    ZeroDOF,
+    hub_load_scenario,
+)
 
 G = 9.80665
 
