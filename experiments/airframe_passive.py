@@ -16,6 +16,12 @@ Appendix A and above). Cases, all four struts alike:
 ``rms_acceleration_g``: per case, the RMS over the vertical accelerometers of the
 fundamental [g] (frequency domain, exact for the linear model). The sampled-data plant is
 checked against it at 18 Hz by a time-domain run (``time_domain_check``).
+
+``control_bound``: what any controller of the four linear EHAs can reach per order at
+nominal, -10 % and -20 % rotor speed: the unconstrained least-squares torques minimising
+the sum of squared accelerations (4 actuators, M accelerometers, the other path on), with
+the reduction [dB], torque amplitudes [N m], mean electrical power [W] and strokes [m]
+they need, and the reduction of strut-force nulling (4 x 4 solve) for comparison.
 """
 
 from __future__ import annotations
@@ -41,6 +47,43 @@ def vertical_rms_g(plant: GearboxAirframe, frequency_hz: np.ndarray, hub: np.nda
     vert = np.abs(plant.sensor_directions[:, 2]) > 0.5
     a = y[:, :plant.n_sensors][:, vert]
     return np.sqrt(np.mean(np.abs(a) ** 2, axis=1) / 2.0) / G
+
+
+def control_bound(plant: GearboxAirframe, hub: np.ndarray,
+                  speeds: tuple[float, ...] = (1.0, 0.9, 0.8)) -> dict[str, Any]:
+    """Least-squares torque optimum per order and rotor speed (module docstring)."""
+    m = plant.eha.motor
+    ms = plant.n_sensors
+    out: dict[str, Any] = {}
+    for speed in speeds:
+        rows = {}
+        for o in range(1, hub.shape[0] + 1):
+            f = np.array([BPF_HZ * speed * o])
+            g = plant.frequency_response(f)[0]
+            d = plant.disturbance_response(f, hub[o - 1:o])[0]
+            t_opt = np.linalg.lstsq(g[:ms, 7:], -d[:ms], rcond=None)[0]
+            y = d + g[:, 7:] @ t_opt
+            t_null = np.linalg.solve(g[ms:ms + 4, 7:], -d[ms:ms + 4])
+            y_null = d + g[:, 7:] @ t_null
+            cur = t_opt / m.torque_constant
+            w = y[ms + 8:ms + 12]
+            power = (m.resistance * np.abs(cur) ** 2
+                     - m.back_emf_constant * np.real(w * np.conj(cur))) / 2.0
+            rows[f"order_{o}"] = {
+                "reduction_db": 20 * math.log10(np.linalg.norm(d[:ms]) / np.linalg.norm(y[:ms])),
+                "strut_force_nulling_reduction_db": 20 * math.log10(
+                    np.linalg.norm(d[:ms]) / np.linalg.norm(y_null[:ms])),
+                "torque_amplitude_nm": np.abs(t_opt).tolist(),
+                "mean_electrical_power_w": power.tolist(),
+                "stroke_amplitude_m": np.abs(y[ms + 4:ms + 8]).tolist(),
+            }
+        amps = np.array([r["torque_amplitude_nm"] for r in rows.values()])
+        rows["peak_torque_sum_of_orders_nm"] = amps.sum(axis=0).max()
+        rows["rms_torque_nm"] = float(np.sqrt((amps**2 / 2).sum(axis=0)).max())
+        out[f"speed_{speed:g}"] = rows
+    out["limits"] = {"peak_torque_nm": m.peak_torque, "rms_torque_nm": m.continuous_torque,
+                     "power_w": 750.0, "stroke_m": 0.35e-3}
+    return out
 
 
 def run(config: ExperimentConfig) -> dict[str, Any]:
@@ -81,7 +124,9 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         td = math.sqrt(np.mean(np.square(amps)) / 2.0) / G
         checks[name] = {"time_domain_rms_g": td, "frequency_domain_rms_g": at_bp[name],
                         "relative_difference": td / at_bp[name] - 1.0}
+    bound = control_bound(base, base.hub_loads_aw101((1, 2, 3)))
     summary: dict[str, Any] = {
+        "control_bound": bound,
         "frequencies_hz": freqs.tolist(),
         "rms_acceleration_g": {name: v.tolist() for name, v in rms.items()},
         "rms_acceleration_g_at_bpf": at_bp,

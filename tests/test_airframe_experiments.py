@@ -51,3 +51,12 @@ def test_airframe_passive_quick(tmp_path):
     assert db > 0.0 and s["ideal_isolation_db_at_bpf"] > db
     for check in s["time_domain_check"].values():
         assert abs(check["relative_difference"]) < 1e-6
+    # the least-squares torques minimise the acceleration sum: never worse than nulling the
+    # strut forces, and within the Heavy motor's ratings at this vibration level
+    bound = s["control_bound"]
+    for speed in ("speed_1", "speed_0.9", "speed_0.8"):
+        for o in (1, 2, 3):
+            row = bound[speed][f"order_{o}"]
+            assert row["reduction_db"] >= row["strut_force_nulling_reduction_db"] - 1e-9
+            assert row["reduction_db"] > 0
+        assert bound[speed]["rms_torque_nm"] < bound["limits"]["rms_torque_nm"]
