@@ -9,6 +9,10 @@ simulate_batch              N parameter-varied ResonantEHA plants in one compile
 freqresp                    C (sI - A)^-1 B + D of a state-space model at frequencies [Hz]
 PoppetValve                 passive poppet check valve (eq 3.11-3.19), shared component
 PiezoPump                   the Chapter 3 piezo pump
+GearboxAirframe             four Resonant EHA struts under a rigid gearbox on a modal fuselage
+FuselageModes, OtherPath    its elastic-mode data and other-path (aerodynamic) disturbance
+hub_load_scenario           a Scenario carrying hub loads per order (force-input form)
+TwoMassStrut                one strut + EHA between quarter gearbox and fuselage masses (§4.1)
 
 Studies that settle the thesis's open questions by simulation (:mod:`plants.studies`):
 
@@ -24,7 +28,9 @@ Modules: ``eha`` (the model; STATE_NAMES, OUTPUT_NAMES, TYPICAL_MAGNITUDE), ``ba
 ``studies``, ``linear``, ``linear_plant``, ``poppet``, ``piezo_pump``. The private
 modules behind them: ``_eha_layout`` (parameter packing, state names and scales),
 ``_eha_linear`` (linearisation, secondary path, shaft-torque model), the compiled kernels
-``_eha_kernel``, ``_eha_lanes``, ``_piezo_kernel`` and their components ``_components``.
+``_eha_kernel``, ``_eha_lanes``, ``_piezo_kernel``, ``_airframe_kernel``, built from one
+EHA right-hand side ``_eha_rhs``, one tableau ``_tableau`` and one stepper ``_dp5``
+(``_components`` the physics, ``_nbcache`` the source-keyed numba cache).
 """
 
 from acsr import lazy_exports
@@ -47,6 +53,11 @@ _EXPORTS = {
     "identify_shaft_torque_model": "studies",
     "ShaftModelPlant": "studies",
     "default_plant": "studies",
+    "GearboxAirframe": "airframe",
+    "FuselageModes": "airframe",
+    "OtherPath": "airframe",
+    "hub_load_scenario": "airframe",
+    "TwoMassStrut": "two_mass",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

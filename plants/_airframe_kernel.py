@@ -1,0 +1,266 @@
+"""Compiled integrators of the four-strut airframe (:class:`plants.GearboxAirframe`).
+
+Nonlinear: one Dormand-Prince 5(4) integrator advances the structure (gearbox and
+fuselage generalised coordinates and velocities) and the internal states of the four
+nonlinear Resonant EHAs together, because the 100 kN/mm struts couple them too stiffly for
+a sample-delayed co-simulation (:meth:`plants.GearboxAirframe.cosimulation_error`
+quantifies its error; ``tests/test_airframe.py`` requires it to be large at 2 kHz). It is composed from the shared
+kernels (``/work/wt/_brief/KERNEL_API.md``): each EHA's right-hand side is the single
+strut's own :func:`plants._eha_rhs.eha_rhs_rows`, called on that EHA's slice of the state
+with its strut extension and extension rate as the piston motion, and the time loop is
+:func:`plants._dp5.dp5_interval` with the EHAs' kinks (:func:`plants._eha_rhs.
+eha_kink_fraction`) -- called, never copied.
+
+Work array columns: ``q`` (0 .. nq-1), ``v`` (nq .. 2nq-1), then ``NE`` states per EHA
+strut, then the carried step size. User rows: ``R_HV`` hub-load vector and structure
+scratch, ``R_OUT`` the EHA outputs (19 per strut, written at step ends), ``R_F`` the
+strut tensions of the last evaluation.
+
+Linear: :func:`linear_step` (one exact sample) and :func:`linear_recurrence` (n samples).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from plants._components import _FAST
+from plants._dp5 import (
+    NORM_ABS,
+    NORM_REL,
+    R_BOUND,
+    R_K1,
+    R_NORM,
+    R_SCALE,
+    R_USER,
+    R_Y,
+    dp5_interval,
+)
+from plants._eha_layout import N_EHA_TORQUE, N_OUT, N_PARAM, S_THM, S_THP, S_WM
+from plants._eha_rhs import eha_kink_fraction, eha_rhs_rows
+
+#: EHA states integrated per strut (torque-mode enclosed circuit: S_THM .. S_SAC)
+NE = N_EHA_TORQUE
+R_HV = R_USER
+R_OUT = R_USER + 1
+R_F = R_USER + 2
+N_ROWS = R_USER + 3
+P_ELEC = 11  # electrical_power in OUTPUT_NAMES
+
+
+def work_width(n_state: int, nq: int) -> int:
+    """Columns the work array needs for ``n_state`` states (step size included)."""
+    return max(n_state + 1, 4 * N_OUT, 8 + nq)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _rhs(ctx, W, ry, rdy, s, t):
+    """f(t, W[ry]) into W[rdy]: hub loads, structure, the four struts (module docstring).
+
+    The structure enters premultiplied by the inverse mass matrix: ``ks = M^-1 K``,
+    ``cs = M^-1 C``, ``bh = M^-1 B_h``, ``mb = M^-1 b^T`` (nq, 4), ``bmat`` the strut rows
+    ``b_i`` (4, nq): ``q'' = bh h(t) - ks q - cs v - mb F``; non-EHA struts (their spring
+    in ``ks``) add ``tgain T``."""
+    (P, t0, phase0, omega, orders, h_re, h_im, mb, ks, cs, bh, bmat, is_eha, tgain, cmd,
+     nq, yo) = ctx
+    phi = phase0 + omega * (t - t0)
+    nl = bh.shape[1]
+    for j in range(nl):
+        W[R_HV, j] = 0.0
+    for k in range(orders.shape[0]):
+        sn = math.sin(orders[k] * phi)
+        cn = math.cos(orders[k] * phi)
+        for j in range(nl):
+            W[R_HV, j] += h_re[k, j] * sn + h_im[k, j] * cn  # Im(H e^{i o phi})
+    for r in range(nq):
+        acc = 0.0
+        for j in range(nl):
+            acc += bh[r, j] * W[R_HV, j]
+        for j in range(nq):
+            acc -= ks[r, j] * W[ry, j] + cs[r, j] * W[ry, nq + j]
+        W[R_HV, 8 + r] = acc
+    ro = R_OUT if s == 7 else -1
+    for i in range(4):
+        d = 0.0
+        dd = 0.0
+        for j in range(nq):
+            d += bmat[i, j] * W[ry, j]
+            dd += bmat[i, j] * W[ry, nq + j]
+        if is_eha[i]:
+            fi = eha_rhs_rows(W, ry, rdy, yo[i], P, i * N_PARAM, cmd[i], d, dd, ro,
+                              i * N_OUT)[0]  # the single strut's rhs
+        else:
+            fi = tgain[i] * cmd[i]
+        W[R_F, i] = fi
+        for j in range(nq):
+            W[R_HV, 8 + j] -= mb[j, i] * fi
+    for r in range(nq):
+        W[rdy, r] = W[ry, nq + r]
+        W[rdy, nq + r] = W[R_HV, 8 + r]
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _begin(ctx, W, t, h, last):
+    return None
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _kinks(ctx, W, h):
+    P = ctx[0]
+    is_eha = ctx[12]
+    yo = ctx[16]
+    th = 2.0
+    for i in range(4):
+        if is_eha[i]:
+            th = min(th, eha_kink_fraction(W, yo[i], P, i * N_PARAM, h))
+    return th
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def make_work(y, scale, bound, angle, nq):
+    """The work array for state ``y`` (step size last) with error scales, bounds and norm
+    kinds (``angle``: absolute weights)."""
+    n = y.shape[0] - 1
+    W = np.zeros((N_ROWS, max(n + 1, 4 * N_OUT, 8 + nq)))
+    W[R_Y, :n + 1] = y
+    W[R_SCALE, :n] = scale[:n]
+    W[R_BOUND, :n] = bound[:n]
+    for j in range(n):
+        W[R_NORM, j] = NORM_ABS if angle[j] else NORM_REL
+    return W
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _fill_outputs(ctx, W, t, cs_sens, k_el, c_el, m_el, o):
+    """Outputs of the state in row R_Y at time ``t`` (one step-end evaluation into R_K1)."""
+    bmat, is_eha, nq, yo = ctx[11], ctx[12], ctx[15], ctx[16]
+    _rhs(ctx, W, R_Y, R_K1, 7, t)
+    m = cs_sens.shape[0]
+    for sidx in range(m):
+        acc = 0.0
+        for j in range(nq):
+            acc += cs_sens[sidx, j] * W[R_K1, nq + j]
+        o[sidx] = acc
+    for i in range(4):
+        d = 0.0
+        dd = 0.0
+        ddd = 0.0
+        for j in range(nq):
+            d += bmat[i, j] * W[R_Y, j]
+            dd += bmat[i, j] * W[R_Y, nq + j]
+            ddd += bmat[i, j] * W[R_K1, nq + j]
+        if is_eha[i]:
+            o[m + i] = W[R_F, i]
+            o[m + 8 + i] = W[R_Y, yo[i] + S_WM]
+            o[m + 12 + i] = W[R_OUT, i * N_OUT + P_ELEC]
+        else:
+            o[m + i] = k_el[i] * d + c_el[i] * dd + m_el[i] * ddd + W[R_F, i]
+            o[m + 8 + i] = 0.0
+            o[m + 12 + i] = 0.0
+        o[m + 4 + i] = d
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def outputs_at(y, t, phase0, omega, orders, h_re, h_im, P, mb, ks, cs, bh, bmat, is_eha,
+               tgain, cmd, yo, nq, scale, bound, angle, cs_sens, k_el, c_el, m_el, o):
+    """Outputs (as :func:`advance_many`) of state ``y`` at time ``t`` [s]."""
+    W = make_work(y, scale, bound, angle, nq)
+    ctx = (P, t, phase0, omega, orders, h_re, h_im, mb, ks, cs, bh, bmat, is_eha, tgain,
+           cmd, nq, yo)
+    _fill_outputs(ctx, W, t, cs_sens, k_el, c_el, m_el, o)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def advance_many(y, t0, dt, commands, phase0, omega, orders, h_re, h_im, P, mb, ks, cs, bh,
+                 bmat, is_eha, tgain, yo, nq, rtol, scale, bound, angle, locate, max_steps,
+                 cs_sens, k_el, c_el, m_el, outs):
+    """``n`` samples with the commands (n, 4) held, ``phase0``, ``omega`` (n,); ``y``
+    (state, step size last) advanced in place; ``outs`` (n, M + 16): accelerations,
+    strut tensions, strokes, EHA rotor speeds, electrical powers at each sample end.
+    Returns (status, sample index, t)."""
+    n = y.shape[0] - 1
+    W = make_work(y, scale, bound, angle, nq)
+    for k in range(commands.shape[0]):
+        tk = t0 + k * dt
+        cmd = commands[k].copy()
+        h = W[R_Y, n]
+        if not (h > 0.0) or h > dt:
+            h = min(dt, 1e-5)
+        ctx = (P, tk, phase0[k], omega[k], orders, h_re, h_im, mb, ks, cs, bh, bmat, is_eha,
+               tgain, cmd, nq, yo)
+        status, _, t = dp5_interval(_rhs, _begin, _kinks, ctx, W, n, n, n, tk, tk + dt,
+                                        h, n, rtol, locate, max_steps, False, None)
+        if status != 0:
+            y[:] = W[R_Y, :n + 1]
+            return status, k, t
+        _fill_outputs(ctx, W, tk + dt, cs_sens, k_el, c_el, m_el, outs[k])
+    y[:] = W[R_Y, :n + 1]
+    return 0, commands.shape[0], t0 + commands.shape[0] * dt
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def linear_step(phi, gam, c_phi, c_u, w_load, orders, phase0, x, u, r_over_kt2, ke_over_kt):
+    """One exact sample of the linear airframe (``GearboxAirframe.advance``): state
+    ``phi x + gam u + Im(e0 w)`` and outputs ``c_phi x + c_u u + Im(e0 w)`` plus the
+    electrical powers ``R i^2 - K_e w i`` (``i = u / K_t``)."""
+    nx = x.shape[0]
+    ny = c_phi.shape[0]
+    nu = u.shape[0]
+    f = np.zeros(nx + ny)
+    for k in range(orders.shape[0]):
+        a = orders[k] * phase0
+        c, s = math.cos(a), math.sin(a)
+        for j in range(nx + ny):
+            w = w_load[k, j]
+            f[j] += c * w.imag + s * w.real  # Im(e^{ia} w)
+    x1 = np.empty(nx)
+    for i in range(nx):
+        acc = f[i]
+        for j in range(nx):
+            acc += phi[i, j] * x[j]
+        for j in range(nu):
+            acc += gam[i, j] * u[j]
+        x1[i] = acc
+    out = np.empty(ny + nu)
+    for i in range(ny):
+        acc = f[nx + i]
+        for j in range(nx):
+            acc += c_phi[i, j] * x[j]
+        for j in range(nu):
+            acc += c_u[i, j] * u[j]
+        out[i] = acc
+    for i in range(nu):
+        out[ny + i] = r_over_kt2 * u[i] * u[i] - ke_over_kt * out[ny - nu + i] * u[i]
+    return x1, out
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def linear_recurrence(phi, x0, g):
+    """``x_{k+1} = phi x_k + g_k`` for every row of ``g``: the states (n, nx)."""
+    n, m = g.shape
+    out = np.empty((n, m))
+    x = x0.copy()
+    for k in range(n):
+        for i in range(m):
+            s = g[k, i]
+            for j in range(m):
+                s += phi[i, j] * x[j]
+            out[k, i] = s
+        for i in range(m):
+            x[i] = out[k, i]
+    return out
+
+
+__all__ = [
+    "NE",
+    "S_THM",
+    "S_THP",
+    "advance_many",
+    "linear_recurrence",
+    "linear_step",
+    "make_work",
+    "outputs_at",
+    "work_width",
+]
