@@ -4,12 +4,13 @@ Nonlinear: one Dormand-Prince 5(4) integrator advances the structure (gearbox an
 fuselage generalised coordinates and velocities) and the internal states of the four
 nonlinear Resonant EHAs together, because the 100 kN/mm struts couple them too stiffly for
 a sample-delayed co-simulation (:meth:`plants.GearboxAirframe.cosimulation_error`
-quantifies its error; ``tests/test_airframe.py`` requires it to be large at 2 kHz). It is composed from the shared
-kernels (``/work/wt/_brief/KERNEL_API.md``): each EHA's right-hand side is the single
-strut's own :func:`plants._eha_rhs.eha_rhs_rows`, called on that EHA's slice of the state
-with its strut extension and extension rate as the piston motion, and the time loop is
-:func:`plants._dp5.dp5_interval` with the EHAs' kinks (:func:`plants._eha_rhs.
-eha_kink_fraction`) -- called, never copied.
+quantifies its error; ``tests/test_airframe.py`` requires it to be large at 2 kHz). It
+is composed from the shared kernels (``docs/kernels.md``): each EHA's right-hand side is
+the single strut's own :func:`plants._eha_rhs.eha_rhs_rows`, called on that EHA's slice
+of the state with its strut extension and extension rate as the piston motion, and the
+time loop is the one stepper of :mod:`plants._dp5`, bound to this kernel's rhs by
+:func:`plants._dp5.make_stepper`, with the EHAs' kinks
+(:func:`plants._eha_rhs.eha_kink_fraction`) -- called, never copied.
 
 Work array columns: ``q`` (0 .. nq-1), ``v`` (nq .. 2nq-1), then ``NE`` states per EHA
 strut, then the carried step size. User rows: ``R_HV`` hub-load vector and structure
@@ -36,7 +37,7 @@ from plants._dp5 import (
     R_SCALE,
     R_USER,
     R_Y,
-    dp5_interval,
+    make_stepper,
 )
 from plants._eha_layout import N_EHA_TORQUE, N_OUT, N_PARAM, S_THM, S_THP, S_WM
 from plants._eha_rhs import eha_kink_fraction, eha_rhs_rows
@@ -118,6 +119,10 @@ def _kinks(ctx, W, h):
     return th
 
 
+#: the one DP5(4) stepper of plants._dp5, compiled with this kernel's rhs and hooks bound
+_air_trial, _air_interval = make_stepper(__name__, _rhs, _begin, _kinks, name="_air_dp5")
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def make_work(y, scale, bound, angle, nq):
     """The work array for state ``y`` (step size last) with error scales, bounds and norm
@@ -190,8 +195,8 @@ def advance_many(y, t0, dt, commands, phase0, omega, orders, h_re, h_im, P, mb, 
             h = min(dt, 1e-5)
         ctx = (P, tk, phase0[k], omega[k], orders, h_re, h_im, mb, ks, cs, bh, bmat, is_eha,
                tgain, cmd, nq, yo)
-        status, _, t = dp5_interval(_rhs, _begin, _kinks, ctx, W, n, n, n, tk, tk + dt,
-                                        h, n, rtol, locate, max_steps, False, None)
+        status, _, t = _air_interval(ctx, W, n, n, n, tk, tk + dt, h, n, rtol, locate,
+                                     max_steps, False, None)
         if status != 0:
             y[:] = W[R_Y, :n + 1]
             return status, k, t

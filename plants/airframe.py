@@ -956,7 +956,7 @@ class GearboxAirframe:
         return np.array(peak), np.array(rms)
 
     def controller_info_data(self) -> dict[str, Any]:
-        """Model knowledge for controllers (see /work/wt/_brief/AIRFRAME_API.md).
+        """Model knowledge for controllers (see docs/airframe.md).
 
         Keys: ``secondary_path`` (T-matrix, :meth:`secondary_path`, from the linear model),
         ``hub_response`` (:meth:`hub_response`), ``strut_force_path``,
