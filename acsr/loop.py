@@ -214,6 +214,10 @@ class _Setup:
             raise ValueError(f"Scenario.force_amplitude_n = {scenario.force_amplitude_n} N but "
                              f"plant {_plant_name(plant)} is displacement-driven (it declares "
                              "no accepts_force_input): the force would be ignored")
+        if len(scenario.hub_loads) and not getattr(plant, "accepts_hub_loads", False):
+            raise ValueError(f"Scenario.hub_loads given ({len(scenario.hub_loads)} orders) but "
+                             f"plant {_plant_name(plant)} takes no hub loads (it declares no "
+                             "accepts_hub_loads): they would be ignored")
         _check_nyquist("Scenario.harmonics", float(np.max(scenario.orders)), scenario, self.fs)
         self.output_names = tuple(plant.output_names)
         self.sensor_names = tuple(plant.sensor_names)

@@ -279,6 +279,10 @@ class GearboxAirframe:
         Name in results.
     """
 
+    #: driven by the hub loads ``Scenario.hub_loads`` (acsr.loop refuses hub loads for plants
+    #: that do not declare this, since they would be ignored)
+    accepts_hub_loads = True
+
     state_names: tuple[str, ...]
 
     def __init__(self, *, gearbox_mass: float, gearbox_inertia: Any, gearbox_cg: Any,

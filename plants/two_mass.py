@@ -71,6 +71,9 @@ class TwoMassStrut:
     """
 
     input_names = ("T",)
+    #: driven by the gearbox force ``Scenario.force_amplitude_n`` (acsr.loop refuses a force
+    #: for plants that do not declare this)
+    accepts_force_input = True
     output_names = ("a_fuselage", "F_strut", "x_gearbox", "x_fuselage")
     sensor_names = ("a_fuselage",)
 
