@@ -124,6 +124,21 @@ class FxLMS(HarmonicControllerBase):
         With online identification and no prior (model or array): identification
         updates (revolutions of probing) before the adaptation starts [rev] (see above);
         with a prior the adaptation starts on it at ``start_revolutions``.
+    sensor_weights : sequence of float or None
+        Diagonal ``W`` per sensor [-]: the gradient is that of ``e^T W e / 2`` (the ACSR
+        objective, a weighted sum of squared accelerations), ``T_hat_k^H W z_k``, and the
+        step is normalised by ``lambda_max(T_hat_k^H W T_hat_k)``. None:
+        ``plant_data["sensor_weights"]`` if the plant publishes them, else ones.
+    power_limit_w : float, "plant" or None
+        Mean electrical power limit per actuator [W], as the RMS torque bound of
+        :func:`controllers._mimo.power_limited_rms_torque` with the motor-speed bound at
+        the nominal rotor speed (set once at reset; see :class:`HHC`).
+
+    ``offset_margin_nm=None`` (default) is 1/20 of the plant's peak torque (0.3 N m for
+    the 6 N m proof-of-concept motor). FxLMS has no failure detector of its own: a lost
+    actuator's weights stop mattering, and the gradient keeps moving the working ones
+    (they take over its share by themselves; the lost one's weights are bounded by the
+    projection and the leakage).
     """
 
     name = "fxlms"
@@ -131,9 +146,22 @@ class FxLMS(HarmonicControllerBase):
     def __init__(self, step_size: float = 0.25, leakage: float = 2e-3,
                  error: str = "kalman", estimator: KalmanHarmonicEstimator | None = None,
                  secondary_path: Any = None, offset: str = "managed",
-                 offset_margin_nm: float = 0.3, start_revolutions: float = 2.0,
+                 offset_margin_nm: float | None = None, start_revolutions: float = 2.0,
                  watchdog_patience: int = 4, watchdog_ratio: float = 2.0,
-                 identify_revolutions: int = 8) -> None:
+                 identify_revolutions: int = 8,
+                 sensor_weights: Any = None,
+                 power_limit_w: float | str | None = "plant") -> None:
+        self.sensor_weights = None if sensor_weights is None else np.asarray(sensor_weights,
+                                                                             float)
+        if self.sensor_weights is not None and (np.any(self.sensor_weights < 0)
+                                                or not np.all(np.isfinite(self.sensor_weights))):
+            raise ValueError(f"FxLMS.sensor_weights = {sensor_weights!r} [-]: finite, >= 0")
+        if not (power_limit_w is None or power_limit_w == "plant"):
+            power_limit_w = check_value("FxLMS.power_limit_w", power_limit_w, "W")
+        self.power_limit_w = power_limit_w
+        self._offset_margin_given = offset_margin_nm
+        if offset_margin_nm is None:
+            offset_margin_nm = 0.3
         self.step_size = check_value("FxLMS.step_size", step_size, "1/rev")
         self.leakage = check_value("FxLMS.leakage", leakage, "1/rev", "nonnegative")
         if error not in ("kalman", "raw"):
@@ -147,7 +175,48 @@ class FxLMS(HarmonicControllerBase):
         super().__init__(secondary_path, offset, offset_margin_nm, start_revolutions,
                          watchdog_patience, watchdog_ratio)
 
+    def reset(self, info: Any) -> None:
+        """Bind to ``info``; the margin that defaults to a fraction of the motor's peak
+        torque and the power bound are resolved here."""
+        if self._offset_margin_given is None and hasattr(info, "torque_limit_nm"):
+            self.offset_margin_nm = info.torque_limit_nm / 20.0
+        if hasattr(info, "plant_data"):
+            info = self._power_limited_info(info)
+        super().reset(info)
+
+    def _power_limited_info(self, info: Any) -> Any:
+        """``info`` with the RMS limit lowered to the power bound, when there is one."""
+        from dataclasses import replace
+
+        from controllers._mimo import motor_speed_rms_bound, power_rms_limits
+
+        pd = info.plant_data or {}
+        plim = pd.get("power_limit_w") if self.power_limit_w == "plant" else self.power_limit_w
+        self.power_rms_limit_nm = math.inf
+        if plim is None or not all(k in pd for k in ("winding_resistance", "torque_constant")):
+            if plim is not None and self.power_limit_w != "plant":
+                raise ValueError(f"FxLMS.power_limit_w = {plim} W needs plant_data keys "
+                                 "winding_resistance [ohm] and torque_constant [N m/A]")
+            return info
+        om = motor_speed_rms_bound(pd, np.asarray(info.harmonics, float),
+                                   2 * math.pi * info.nominal_frequency_hz, info.n_actuators)
+        self.power_rms_limit_nm = float(power_rms_limits(pd, float(plim), om).min())
+        if self.power_rms_limit_nm < info.rms_torque_limit_nm:
+            info = replace(info, rms_torque_limit_nm=self.power_rms_limit_nm)
+        return info
+
+    def _weights(self) -> np.ndarray:
+        w = self.sensor_weights
+        if w is None:
+            pw = (self.info.plant_data or {}).get("sensor_weights")
+            w = np.ones(self.n_s) if pw is None else np.asarray(pw, float)
+        if w.shape != (self.n_s,):
+            raise ValueError(f"FxLMS.sensor_weights has shape {w.shape}, expected "
+                             f"(n_sensors,) = ({self.n_s},)")
+        return w
+
     def _reset_algorithm(self) -> None:
+        self._w = self._weights()
         self._identify = self.secondary_path.identify is not None
         if self.error == "kalman" or self._identify:
             self._reset_estimator()
@@ -189,8 +258,10 @@ class FxLMS(HarmonicControllerBase):
     def _set_path(self, rotor_speed: float | None) -> None:
         T = self.model_matrix(rotor_speed)
         self.T_hat = T
-        self._TH = np.conj(np.transpose(T, (0, 2, 1)))  # (m, n_a, n_s)
-        lam = np.array([np.linalg.eigvalsh(Tk.conj().T @ Tk).max() for Tk in T])
+        w = self._w
+        # T_hat^H W (m, n_a, n_s): the weighted gradient
+        self._TH = np.ascontiguousarray(np.conj(np.transpose(T, (0, 2, 1))) * w[None, None, :])
+        lam = np.array([np.linalg.eigvalsh(Tk.conj().T @ (w[:, None] * Tk)).max() for Tk in T])
         self._set_rate(rotor_speed)
         if self._identify:  # an identified harmonic with no gain yet is not adapted
             ok = np.isfinite(lam) & (lam > 0)

@@ -9,9 +9,13 @@ import numpy as np
 
 from acsr.params import check_value
 from controllers._harmonic import HarmonicControllerBase
+from controllers._mimo import (ActuatorFailureDetector, clipped_phasors,
+                               motor_speed_rms_bound, power_rms_limits, uniform_scale)
 from controllers.kalman import KalmanHarmonicEstimator
 
 __all__ = ["HHC"]
+
+_SATURATION = ("project", "scale", "clip")
 
 
 class HHC(HarmonicControllerBase):
@@ -47,13 +51,44 @@ class HHC(HarmonicControllerBase):
     effort_weight : float
         Relative damping ``R`` [-] (0: pure Newton step).
     sensor_weights : sequence of float or None
-        Diagonal ``W`` per sensor [-] (None: ones).
+        Diagonal ``W`` per sensor [-] (the ACSR objective: a weighted sum of squared
+        accelerations). None: ``plant_data["sensor_weights"]`` if the plant publishes
+        them, else ones.
     estimator : KalmanHarmonicEstimator or None
         Estimator of the sensor phasors (default: one-revolution time constant).
     secondary_path : SecondaryPath, array, callable or None
         T-matrix source; None: the plant's model.
     offset, offset_margin_nm, start_revolutions, watchdog_patience, watchdog_ratio
         As for :class:`FxLMS` (default ``offset="managed"``, for the reason given there).
+        ``offset_margin_nm=None`` is 1/20 of the plant's peak torque (0.3 N m for the
+        6 N m proof-of-concept motor), so that the default scales with the motor.
+    saturation : {"project", "scale", "clip"}
+        What happens when the command would exceed a limit. ``"project"`` (default):
+        each actuator's harmonics are scaled down to its peak/RMS limit (anti-windup,
+        :func:`controllers._harmonic.project_to_limits`). ``"scale"``: HHC "scaled to the
+        limit" -- the unconstrained optimum ``u* = -G (z - T u)`` (``G`` the weighted
+        least-squares gain) is scaled by one factor for all actuators and harmonics so
+        that the most loaded one meets its limit, the command direction kept.
+        ``"clip"``: the unconstrained optimum is commanded and the amplifier clips it in
+        the time domain at the peak torque; the controller accounts for the harmonic
+        content the clipped waveform actually has (:func:`_mimo.clipped_phasors`) when it
+        estimates the disturbance. These two are the references of the saturation study
+        (Padthe, Friedmann and Bernstein's comparison for individual blade control, where
+        constrained optimisation beats both); :class:`QPAllocator` is the constrained one.
+        With ``"scale"`` / ``"clip"`` the update is ``u <- u + a (u* - u)``, whose fixed
+        point with an exact ``T`` is ``u*`` whatever the limit does.
+    power_limit_w : float, "plant" or None
+        Mean electrical power limit per actuator [W], enforced as an RMS torque bound
+        (:func:`_mimo.power_limited_rms_torque`, with the motor's ``K_t`` and ``R``
+        from ``plant_data`` and the motor-speed bound of :meth:`motor_speed_rms_bound`,
+        re-evaluated at the rotor speed of every update).
+        ``"plant"`` (default): ``plant_data["power_limit_w"]`` when the plant publishes
+        it (and the motor constants), else no power limit; None: none.
+    failure_detector : ActuatorFailureDetector, "auto" or None
+        Detection of a lost actuator from the measurements (see
+        :class:`_mimo.ActuatorFailureDetector`); a lost actuator's column is removed from
+        the update (the others take over its share) and its command set to zero.
+        ``"auto"`` (default): a default detector when there is more than one actuator.
     """
 
     name = "hhc"
@@ -62,8 +97,26 @@ class HHC(HarmonicControllerBase):
                  effort_weight: float = 0.0, sensor_weights: Sequence[float] | None = None,
                  estimator: KalmanHarmonicEstimator | None = None,
                  secondary_path: Any = None, offset: str = "managed",
-                 offset_margin_nm: float = 0.3, start_revolutions: float = 2.0,
-                 watchdog_patience: int = 4, watchdog_ratio: float = 2.0) -> None:
+                 offset_margin_nm: float | None = None, start_revolutions: float = 2.0,
+                 watchdog_patience: int = 4, watchdog_ratio: float = 2.0,
+                 saturation: str = "project", power_limit_w: float | str | None = "plant",
+                 failure_detector: ActuatorFailureDetector | str | None = "auto") -> None:
+        if saturation not in _SATURATION:
+            raise ValueError(f"{type(self).__name__}.saturation = {saturation!r}: one of "
+                             f"{_SATURATION}")
+        self.saturation = saturation
+        if not (power_limit_w is None or power_limit_w == "plant"):
+            power_limit_w = check_value(f"{type(self).__name__}.power_limit_w", power_limit_w,
+                                        "W")
+        self.power_limit_w = power_limit_w
+        if not (failure_detector is None or failure_detector == "auto"
+                or isinstance(failure_detector, ActuatorFailureDetector)):
+            raise ValueError(f"{type(self).__name__}.failure_detector = {failure_detector!r}: "
+                             "an ActuatorFailureDetector, 'auto' or None")
+        self.failure_detector = failure_detector
+        self._offset_margin_given = offset_margin_nm
+        if offset_margin_nm is None:
+            offset_margin_nm = 0.3
         self.relaxation = check_value("HHC.relaxation", relaxation, "-")
         if self.relaxation >= 2.0:
             raise ValueError(f"HHC.relaxation = {relaxation} [-] must be < 2")
@@ -81,9 +134,22 @@ class HHC(HarmonicControllerBase):
                          watchdog_patience, watchdog_ratio)
 
     # -------------------------------------------------------------- contract
+    def reset(self, info: Any) -> None:
+        """Bind to ``info``; limits that default to a fraction of the motor's peak torque
+        are resolved here."""
+        if self._offset_margin_given is None and info is not None \
+                and hasattr(info, "torque_limit_nm"):
+            self.offset_margin_nm = info.torque_limit_nm / 20.0
+        self.alive = None  # health of the previous run must not shape this reset's offset
+        super().reset(info)
+
     def _reset_algorithm(self) -> None:
+        self._reset_mimo()
         self._reset_estimator()
-        w = np.ones(self.n_s) if self.sensor_weights is None else self.sensor_weights
+        w = self.sensor_weights
+        if w is None:  # the plant's default weights (e.g. accelerometers 1, strokes 0)
+            pw = (self.info.plant_data or {}).get("sensor_weights")
+            w = np.ones(self.n_s) if pw is None else np.asarray(pw, float)
         if w.shape != (self.n_s,):
             raise ValueError(f"{type(self).__name__}.sensor_weights has shape {w.shape}, "
                              f"expected (n_sensors,) = ({self.n_s},)")
@@ -117,6 +183,8 @@ class HHC(HarmonicControllerBase):
         self._revs_since = 0
         self.z = z_rev
         self._z_snapshot = self.estimator.phasors()
+        self._check_actuators(t, rotor_speed, self.z)
+        self._update_limits(rotor_speed, self.z)
         self._update(t, rotor_speed, self.z)
         self.n_updates += 1
 
@@ -132,7 +200,17 @@ class HHC(HarmonicControllerBase):
         return self.model_matrix(rotor_speed)
 
     def _gain(self, T_k: np.ndarray) -> np.ndarray:
-        """``(T_k^H W T_k + R_k)^-1 T_k^H W``, N m per sensor unit, shape (n_a, n_s)."""
+        """``(T_k^H W T_k + R_k)^-1 T_k^H W``, N m per sensor unit, shape (n_a, n_s)
+        (rows of lost actuators zero: the working ones share the update)."""
+        alive = getattr(self, "alive", None)
+        if alive is not None and not alive.all():
+            G = np.zeros((self.n_a, T_k.shape[0]), complex)
+            Ta = T_k[:, alive]
+            A = Ta.conj().T @ self.W @ Ta
+            lam = float(np.linalg.eigvalsh(A).max())
+            G[alive] = np.linalg.solve(A + self.effort_weight * lam * np.eye(Ta.shape[1]),
+                                       Ta.conj().T @ self.W)
+            return G
         A = T_k.conj().T @ self.W @ T_k
         lam = float(np.linalg.eigvalsh(A).max())
         return np.linalg.solve(A + self.effort_weight * lam * np.eye(self.n_a),
@@ -145,13 +223,31 @@ class HHC(HarmonicControllerBase):
     def _update(self, t: float, rotor_speed: float, z: np.ndarray) -> None:
         T = self._path(rotor_speed, z)
         if T is not None:
-            du = self.relaxation * self._newton_step(T, z)
+            T = self._alive_path(T)
+            if self.saturation == "project":
+                du = self.relaxation * self._newton_step(T, z)
+            else:
+                du = self.relaxation * (self._unconstrained_optimum(T, z) - self.u_ctrl)
             self.u_ctrl = self.u_ctrl + du
             self.last_update_norm = float(np.linalg.norm(du))
         self._apply_probe_and_limits()
 
     def _apply_probe_and_limits(self) -> None:
+        self.u_ctrl[:, ~self.alive] = 0.0
         self.u = self.u_ctrl.copy()
+        if self.saturation == "scale":
+            self._update_offset()
+            s = uniform_scale(self.offset, self.u, self._peak_limits, self._rms_limits,
+                              self.orders)
+            self.u *= s
+            self._update_offset()
+            self.limit_active = s < 1.0
+            self.scale_factor = s
+            return  # the state u_ctrl keeps the unconstrained optimum (u* - u converges)
+        if self.saturation == "clip":
+            self._update_offset()
+            self.limit_active = False
+            return  # unconstrained; the amplifier clips (_command)
         self._limit()
         self.u_ctrl = self.u.copy()  # anti-windup: the controller state is the limited one
         if self.secondary_path.identify is not None:
@@ -160,6 +256,108 @@ class HHC(HarmonicControllerBase):
 
     def _on_fallback(self) -> None:
         self.u_ctrl = np.zeros_like(self.u)
+
+    # -------------------------------------------------------------- MIMO (4 EHAs)
+    def _reset_mimo(self) -> None:
+        """Actuator health, per-actuator limits, power bound (reset time)."""
+        info = self.info
+        det = self.failure_detector
+        if det == "auto":
+            det = ActuatorFailureDetector() if self.n_a > 1 else None
+        self._detector = det
+        if det is not None:
+            det.reset(self.n_a)
+        self.alive = np.ones(self.n_a, bool)
+        self.failure_time_s = np.full(self.n_a, math.nan)
+        self.scale_factor = 1.0
+        self._peak_limits = np.full(self.n_a, info.torque_limit_nm)
+        self._rms_limits = np.full(self.n_a, info.rms_torque_limit_nm)
+        self._rms_limit_info = info.rms_torque_limit_nm
+        pd = info.plant_data or {}
+        plim = self.power_limit_w
+        if plim == "plant":
+            plim = pd.get("power_limit_w")
+        have_motor = all(k in pd for k in ("winding_resistance", "torque_constant"))
+        self._power_limit = float(plim) if (plim is not None and have_motor) else None
+        if self.power_limit_w not in (None, "plant") and not have_motor:
+            raise ValueError(f"{type(self).__name__}.power_limit_w = {self.power_limit_w} W "
+                             "needs plant_data keys winding_resistance [ohm] and "
+                             "torque_constant [N m/A]")
+        self.power_rms_limit_nm = math.inf
+        self._held_u = np.zeros_like(self.u)
+
+    def motor_speed_rms_bound(self, rotor_speed: float | None) -> np.ndarray:
+        """Upper bound on each motor's RMS speed [rad/s], shape (n_a,), for the power
+        bound (:func:`_mimo.motor_speed_rms_bound` at ``rotor_speed`` [rad/s], None:
+        nominal)."""
+        w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
+        return motor_speed_rms_bound(self.info.plant_data, self.orders, w, self.n_a)
+
+    def _update_limits(self, rotor_speed: float, z: np.ndarray) -> None:
+        """Per-actuator peak and RMS limits for this update: the motor's, the RMS one
+        lowered to the power bound; zero for a lost actuator."""
+        info = self.info
+        rms = np.full(self.n_a, info.rms_torque_limit_nm)
+        if self._power_limit is not None:
+            tp = power_rms_limits(info.plant_data, self._power_limit,
+                                  self.motor_speed_rms_bound(rotor_speed))
+            self.power_rms_limit_nm = float(tp.min())
+            rms = np.minimum(rms, tp)
+        self._peak_limits = np.where(self.alive, info.torque_limit_nm, 0.0)
+        self._rms_limits = np.where(self.alive, rms, 0.0)
+        r = float(rms[self.alive].min()) if self.alive.any() else info.rms_torque_limit_nm
+        if r != self.info.rms_torque_limit_nm and r > 0:
+            # the base-class projection reads the scalar limit: the tightest working one
+            from dataclasses import replace
+            self.info = replace(self.info, rms_torque_limit_nm=min(r, self._rms_limit_info))
+
+    def _check_actuators(self, t: float, rotor_speed: float, z: np.ndarray) -> None:
+        """Feed the failure detector the phasors of the block just ended and the command
+        held during it; on a loss, zero that actuator and record the time."""
+        det = self._detector
+        if det is None or self.n_updates == 0:
+            return
+        T = self.model_matrix(rotor_speed)
+        w = np.diag(self.W)
+        lost = det.observe(t, z, self._applied_phasors(), T, w)
+        if lost is not None:
+            self.alive[lost] = False
+            self.failure_time_s[lost] = det.failure_time_s[lost]
+            self.u_ctrl[:, lost] = 0.0
+            self.u[:, lost] = 0.0
+            self.offset[lost] = 0.0
+            self._on_actuator_lost(lost)
+
+    def _on_actuator_lost(self, a: int) -> None:
+        """Hook: a subclass drops its state of actuator ``a``."""
+
+    def _update_offset(self) -> None:
+        super()._update_offset()
+        alive = getattr(self, "alive", None)
+        if alive is not None and not alive.all():
+            self.offset[~alive] = 0.0  # an unpowered motor gets no command
+
+    def _alive_path(self, T: np.ndarray) -> np.ndarray:
+        """``T`` with the columns of lost actuators zeroed."""
+        if self.alive.all():
+            return T
+        T = T.copy()
+        T[:, :, ~self.alive] = 0.0
+        return T
+
+    def _applied_phasors(self) -> np.ndarray:
+        """Harmonic content of the command held during the block [N m], (m, n_a)."""
+        if self.saturation == "clip":
+            return clipped_phasors(self.offset, self.u, self.orders, self.info.torque_limit_nm)
+        return self.u
+
+    def _unconstrained_optimum(self, T: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """``u* = -G (z - T u_eff)`` per harmonic [N m], (m, n_a): the weighted
+        least-squares command for the disturbance ``d = z - T u_eff`` estimated from the
+        command actually applied (``u_eff``: the scaled command, or the harmonic content
+        of the clipped waveform)."""
+        d = z - np.einsum("ksa,ka->ks", T, self._applied_phasors())
+        return np.stack([-self._gain(T[k]) @ d[k] for k in range(T.shape[0])])
 
     # -------------------------------------------------------------- analysis
     @property
@@ -197,6 +395,15 @@ class HHC(HarmonicControllerBase):
                 out[f"z_abs_h{k}_s{s}"] = float(abs(self.z[j, s]))
         out["n_updates"] = self.n_updates
         out["last_update_norm_nm"] = self.last_update_norm
+        if self.n_a > 1 or self._detector is not None:
+            for a in range(self.n_a):
+                out[f"actuator_alive_a{a}"] = bool(self.alive[a])
+                out[f"actuator_failure_time_s_a{a}"] = float(self.failure_time_s[a])
+            out["n_actuators_lost"] = int((~self.alive).sum())
+        if self._power_limit is not None:
+            out["power_rms_limit_nm"] = self.power_rms_limit_nm
+        if self.saturation == "scale":
+            out["scale_factor"] = self.scale_factor
         out["relaxation"] = self.relaxation
         out["stability_phase_limit_deg"] = self.stability_phase_limit_deg
         return out
@@ -205,6 +412,9 @@ class HHC(HarmonicControllerBase):
         """Settings for result metadata."""
         sp = self.secondary_path
         return {"relaxation": self.relaxation, "update_revolutions": self.update_revolutions,
+                "saturation": self.saturation,
+                "power_limit_w": (getattr(self, "_power_limit", None)
+                                  if self.power_limit_w == "plant" else self.power_limit_w),
                 "effort_weight": self.effort_weight, "offset": self.offset_mode,
                 "start_revolutions": self.start_revolutions,
                 "secondary_path_identify": sp.identify or "none",

@@ -11,6 +11,7 @@ import numpy as np
 from acsr.params import check_value
 from acsr.protocols import ControllerInfo
 from controllers._harmonic import zoh_factor
+from controllers._mimo import ActuatorFailureDetector
 from controllers.hhc import HHC
 from controllers.kalman import KalmanHarmonicEstimator
 
@@ -84,6 +85,46 @@ class QPAllocator(HHC):
         Largest change of the mean torque per update [N m].
     solver : str
         cvxpy solver name (default CLARABEL).
+    power_limit_w, failure_detector
+        As for :class:`HHC`: the mean electrical power limit per actuator, as the RMS
+        bound of :func:`_mimo.power_limited_rms_torque` (a per-actuator parameter of the
+        RMS cone), and the lost-actuator detection (a lost actuator's peak and RMS
+        limits become 0, so the problem redistributes over the working ones).
+    stroke_sensors : sequence of int or str, "auto" or None
+        Measured EHA strokes [m], one per actuator in actuator order (indices into the
+        measurement, or sensor names); ``"auto"``: the sensors whose names start with
+        ``"stroke"`` (``plant_data["sensor_names"]``). With a ``stroke_limit_m`` the
+        problem bounds each actuator's worst-case stroke amplitude::
+
+            sum_k |s_k + Ts_k Du_k| <= stroke_limit        (+ slack, penalised)
+
+        with ``s_k`` the measured stroke phasors and ``Ts`` their rows of the T-matrix
+        (the mean stroke is not constrained: the mean torque's static deflection is
+        taken up by the strut's spring and the EHA's leakage).
+    stroke_limit_m : float, "plant" or None
+        Stroke amplitude limit [m]; ``"plant"``: ``plant_data["stroke_limit_m"]``.
+    peak_constraint : {"auto", "worst_case", "sampled"}
+        ``"worst_case"``: ``|m| + sum_k |u_k| <= peak`` (the harmonics' phases aligned,
+        conservative by the amount their peaks do not coincide). ``"sampled"``: the
+        command at ``N = 16 k_max`` equispaced phases of the revolution,
+        ``|m + sum_k Re{u_k e^{i k phi_j}}| <= peak cos(pi k_max / N)`` (linear
+        constraints); a trigonometric polynomial of degree ``k_max`` exceeds its largest
+        sample on ``N > 2 k_max`` equispaced points by at most ``sec(pi k_max / N)``
+        (Ehlich & Zeller 1964; checked in the tests), so the true peak stays within the
+        limit while the allocator uses the torque the worst-case form wastes (2 % below
+        the limit at most). ``"auto"`` (default): ``"sampled"`` with several actuators,
+        ``"worst_case"`` with one (the proof-of-concept results were computed with it).
+
+    The per-update limits in N m (``change_limit_nm``, ``mean_change_limit_nm``,
+    ``shaft_margin_nm``) default to None: 1/12, 1/6 and 1/30 of the plant's peak torque
+    (0.5, 1.0 and 0.2 N m for the 6 N m proof-of-concept motor), so that the defaults
+    scale with the motor (the Appendix C Heavy size's is several times larger).
+
+    MIMO shaft model: ``plant_data["shaft_torque_model"]`` may return ``A`` of shape
+    (m, n_a, n_s) and ``B`` of shape (m, n_a, n_a) (pump-shaft torque phasors of every
+    actuator from all sensor and command phasors); the prediction is then
+    ``tau0_k = A_k z_k + B_k zoh_k u_k`` and ``P_k = A_k T_k + B_k zoh_k`` (n_a x n_a).
+    The one-actuator forms above are its diagonal case.
     """
 
     name = "qp"
@@ -92,34 +133,97 @@ class QPAllocator(HHC):
                  effort_weight: float = 0.0, sensor_weights: Sequence[float] | None = None,
                  estimator: KalmanHarmonicEstimator | None = None,
                  secondary_path: Any = None, non_reversing: bool = True,
-                 shaft_margin_nm: float = 0.2, shaft_model: str = "auto",
-                 change_limit_nm: float = 0.5, mean_change_limit_nm: float = 1.0,
+                 shaft_margin_nm: float | None = None, shaft_model: str = "auto",
+                 change_limit_nm: float | None = None,
+                 mean_change_limit_nm: float | None = None,
                  start_revolutions: float = 2.0, watchdog_patience: int = 4,
-                 watchdog_ratio: float = 2.0, solver: str = "CLARABEL") -> None:
+                 watchdog_ratio: float = 2.0, solver: str = "CLARABEL",
+                 power_limit_w: float | str | None = "plant",
+                 failure_detector: ActuatorFailureDetector | str | None = "auto",
+                 stroke_sensors: Sequence[int | str] | str | None = "auto",
+                 stroke_limit_m: float | str | None = "plant",
+                 peak_constraint: str = "auto") -> None:
+        if peak_constraint not in ("auto", "worst_case", "sampled"):
+            raise ValueError(f"QPAllocator.peak_constraint = {peak_constraint!r}: 'auto', "
+                             "'worst_case' or 'sampled'")
+        self.peak_constraint = peak_constraint
         super().__init__(relaxation, update_revolutions, effort_weight, sensor_weights,
                          estimator, secondary_path, "fixed", 0.0, start_revolutions,
-                         watchdog_patience, watchdog_ratio)
+                         watchdog_patience, watchdog_ratio, "project", power_limit_w,
+                         failure_detector)
         if shaft_model not in _SHAFT_MODELS:
             raise ValueError(f"QPAllocator.shaft_model = {shaft_model!r}: one of {_SHAFT_MODELS}")
         self.non_reversing = bool(non_reversing)
-        self.shaft_margin_nm = check_value("QPAllocator.shaft_margin_nm", shaft_margin_nm,
-                                           "N m", "nonnegative")
+        self._given = {"shaft_margin_nm": shaft_margin_nm, "change_limit_nm": change_limit_nm,
+                       "mean_change_limit_nm": mean_change_limit_nm}
+        for key, v in self._given.items():
+            if v is not None:
+                check_value(f"QPAllocator.{key}", v, "N m",
+                            "positive" if key == "change_limit_nm" else "nonnegative")
+        self.shaft_margin_nm = 0.2 if shaft_margin_nm is None else float(shaft_margin_nm)
+        self.change_limit_nm = 0.5 if change_limit_nm is None else float(change_limit_nm)
+        self.mean_change_limit_nm = (1.0 if mean_change_limit_nm is None
+                                     else float(mean_change_limit_nm))
         self.shaft_model = shaft_model
-        self.change_limit_nm = check_value("QPAllocator.change_limit_nm", change_limit_nm, "N m")
-        self.mean_change_limit_nm = check_value("QPAllocator.mean_change_limit_nm",
-                                                mean_change_limit_nm, "N m", "nonnegative")
         self.solver = solver
+        if not (stroke_sensors is None or stroke_sensors == "auto"
+                or (not isinstance(stroke_sensors, str)
+                    and all(isinstance(v, (int, str)) for v in stroke_sensors))):
+            raise ValueError(f"QPAllocator.stroke_sensors = {stroke_sensors!r}: indices, "
+                             "names, 'auto' or None")
+        self.stroke_sensors = stroke_sensors
+        if not (stroke_limit_m is None or stroke_limit_m == "plant"):
+            stroke_limit_m = check_value("QPAllocator.stroke_limit_m", stroke_limit_m, "m")
+        self.stroke_limit_m = stroke_limit_m
         self.offset_mode = "optimised" if self.non_reversing else "fixed"
 
     # -------------------------------------------------------------- set-up
     def reset(self, info: ControllerInfo) -> None:
         """Bind to ``info``; build the cvxpy problem once (DPP)."""
+        if isinstance(info, ControllerInfo):
+            fractions = {"shaft_margin_nm": 30.0, "change_limit_nm": 12.0,
+                         "mean_change_limit_nm": 6.0}
+            for key, frac in fractions.items():
+                if self._given[key] is None:
+                    setattr(self, key, info.torque_limit_nm / frac)
         super().reset(info)
+
+    def _resolve_strokes(self) -> None:
+        """Stroke sensor indices (one per actuator) and the limit, or none."""
+        pd = self.info.plant_data or {}
+        names = list(pd.get("sensor_names", ()))
+        spec = self.stroke_sensors
+        if spec == "auto":
+            idx = [i for i, n in enumerate(names) if str(n).startswith("stroke")]
+        elif spec is None:
+            idx = []
+        else:
+            idx = []
+            for v in spec:
+                if isinstance(v, str):
+                    if v not in names:
+                        raise ValueError(f"QPAllocator.stroke_sensors: {v!r} is not a sensor "
+                                         f"({names})")
+                    idx.append(names.index(v))
+                else:
+                    if not 0 <= int(v) < self.n_s:
+                        raise ValueError(f"QPAllocator.stroke_sensors: index {v} outside "
+                                         f"0..{self.n_s - 1}")
+                    idx.append(int(v))
+        lim = self.stroke_limit_m
+        if lim == "plant":
+            lim = pd.get("stroke_limit_m")
+        if idx and lim is not None and len(idx) != self.n_a:
+            raise ValueError(f"QPAllocator.stroke_sensors: {len(idx)} stroke sensors for "
+                             f"{self.n_a} actuators (one each, in actuator order)")
+        self._stroke_idx = np.asarray(idx if lim is not None else [], int)
+        self._stroke_lim = float(lim) if (lim is not None and idx) else math.inf
 
     def _reset_algorithm(self) -> None:
         super()._reset_algorithm()
         pd = self.info.plant_data or {}
         have = ("shaft_torque_model" in pd) or (
+            self.n_a == 1 and self.n_s == 1 and
             all(k in pd for k in ("motor_inertia", "gear_ratio", "hydraulic_stiffness",
                                   "passive_force")) and self.info.secondary_path is not None
             and math.isfinite(float(pd["hydraulic_stiffness"])))
@@ -138,14 +242,16 @@ class QPAllocator(HHC):
         self.predicted_shaft_margin_nm = 0.0  # 0 until the first update (n_updates)
         self.update_log: list[dict[str, Any]] = []
         self.tau0 = np.zeros_like(self.u)
+        self.stroke_slack_m = 0.0
+        self._resolve_strokes()
         self._build_problem()
 
     def _build_problem(self) -> None:
         import cvxpy as cp
 
         m, na, ns = len(self.orders), self.n_a, self.n_s
-        info = self.info
         s = self.sign
+        nst = len(self._stroke_idx)
         p = {
             "zr": cp.Parameter((m, ns)), "zi": cp.Parameter((m, ns)),
             "Tr": [cp.Parameter((ns, na)) for _ in range(m)],
@@ -153,9 +259,19 @@ class QPAllocator(HHC):
             "uor": cp.Parameter((m, na)), "uoi": cp.Parameter((m, na)),
             "mold": cp.Parameter(na),
             "t0r": cp.Parameter((m, na)), "t0i": cp.Parameter((m, na)),
-            "Pr": cp.Parameter((m, na)), "Pi": cp.Parameter((m, na)),
+            "Pr": [cp.Parameter((na, na)) for _ in range(m)],
+            "Pi": [cp.Parameter((na, na)) for _ in range(m)],
             "rho": cp.Parameter(nonneg=True),
+            # per-actuator limits (0 for a lost actuator) and shaft margins [N m]
+            "peak": cp.Parameter(na, nonneg=True), "rms": cp.Parameter(na, nonneg=True),
+            "margin": cp.Parameter(na, nonneg=True),
+            "mlim": cp.Parameter(na, nonneg=True),
+            "mfix": cp.Parameter(na),  # fixed mean (non_reversing=False) [N m]
         }
+        if nst:  # stroke phasors and their T rows, normalised by the limit [-]
+            p["s0r"], p["s0i"] = cp.Parameter((m, nst)), cp.Parameter((m, nst))
+            p["Sr"] = [cp.Parameter((nst, na)) for _ in range(m)]
+            p["Si"] = [cp.Parameter((nst, na)) for _ in range(m)]
         dr, di = cp.Variable((m, na)), cp.Variable((m, na))
         mean, slack = cp.Variable(na), cp.Variable(na, nonneg=True)
         ur, ui = p["uor"] + dr, p["uoi"] + di
@@ -166,35 +282,74 @@ class QPAllocator(HHC):
             obj = obj + cp.sum_squares(er) + cp.sum_squares(ei)
         obj = obj + p["rho"] * (cp.sum_squares(dr) + cp.sum_squares(di))
         cons = []
+        sampled = self.peak_constraint == "sampled" or (self.peak_constraint == "auto"
+                                                        and na > 1)
+        self.peak_constraint_used = "sampled" if sampled else "worst_case"
+        if sampled:
+            kmax = float(self.orders.max())
+            n_ph = int(16 * kmax)
+            ph = 2 * math.pi * np.arange(n_ph) / n_ph
+            C = np.cos(np.outer(ph, self.orders))
+            S = np.sin(np.outer(ph, self.orders))
+            shrink = math.cos(math.pi * kmax / n_ph)
         for a in range(na):
             mag = cp.norm(cp.vstack([ur[:, a], ui[:, a]]), 2, axis=0)  # |u_k|, (m,)
-            cons.append(cp.abs(mean[a]) + cp.sum(mag) <= info.torque_limit_nm)  # peak
+            if sampled:  # Re{u e^{i k phi}} = Re u cos - Im u sin
+                cons.append(cp.abs(mean[a] + C @ ur[:, a] - S @ ui[:, a])
+                            <= shrink * p["peak"][a])
+            else:
+                cons.append(cp.abs(mean[a]) + cp.sum(mag) <= p["peak"][a])  # peak
             cons.append(cp.norm(cp.hstack([mean[a], ur[:, a] / math.sqrt(2.0),
                                            ui[:, a] / math.sqrt(2.0)]), 2)
-                        <= info.rms_torque_limit_nm)  # RMS (thermal)
+                        <= p["rms"][a])  # RMS (thermal, and the power bound)
             cons.append(cp.norm(cp.vstack([dr[:, a], di[:, a]]), 2, axis=0)
                         <= self.change_limit_nm)  # slew per update
             cons.append(cp.abs(mean[a] - p["mold"][a]) <= self.mean_change_limit_nm)
         if self.non_reversing:
-            tr = p["t0r"] + cp.multiply(p["Pr"], dr) - cp.multiply(p["Pi"], di)
-            ti = p["t0i"] + cp.multiply(p["Pr"], di) + cp.multiply(p["Pi"], dr)
+            tr = cp.vstack([p["t0r"][k] + p["Pr"][k] @ dr[k] - p["Pi"][k] @ di[k]
+                            for k in range(m)])
+            ti = cp.vstack([p["t0i"][k] + p["Pr"][k] @ di[k] + p["Pi"][k] @ dr[k]
+                            for k in range(m)])
             for a in range(na):
                 tmag = cp.norm(cp.vstack([tr[:, a], ti[:, a]]), 2, axis=0)
-                cons.append(s * mean[a] - cp.sum(tmag) + slack[a] >= self.shaft_margin_nm)
-                cons.append(s * mean[a] >= self.shaft_margin_nm)
-                cons.append(s * mean[a] <= self.mean_limit)
+                cons.append(s * mean[a] - cp.sum(tmag) + slack[a] >= p["margin"][a])
+                cons.append(s * mean[a] >= p["margin"][a])
+                cons.append(s * mean[a] <= p["mlim"][a])
             obj = obj + 1e-8 * cp.sum(s * mean) + 1e4 * cp.sum(slack)
         else:
-            cons.append(mean == self.offset)
+            cons.append(mean == p["mfix"])
             cons.append(slack == 0)
+        sslack = None
+        if nst:
+            sslack = cp.Variable(nst, nonneg=True)
+            sr = cp.vstack([p["s0r"][k] + p["Sr"][k] @ dr[k] - p["Si"][k] @ di[k]
+                            for k in range(m)])
+            si = cp.vstack([p["s0i"][k] + p["Sr"][k] @ di[k] + p["Si"][k] @ dr[k]
+                            for k in range(m)])
+            for j in range(nst):
+                smag = cp.norm(cp.vstack([sr[:, j], si[:, j]]), 2, axis=0)
+                cons.append(cp.sum(smag) <= 1.0 + sslack[j])  # worst-case stroke / limit
+            obj = obj + 1e4 * cp.sum(sslack)
         prob = cp.Problem(cp.Minimize(obj), cons)
         assert prob.is_dpp(), "QPAllocator problem must be DPP"
         self._prob, self._p = prob, p
         self._vars = (dr, di, mean, slack)
+        self._stroke_slack = sslack
         p["rho"].value = self.effort_weight
         for k in range(m):
             p["Tr"][k].value = np.zeros((ns, na))
             p["Ti"][k].value = np.zeros((ns, na))
+        self._set_limit_parameters()
+
+    def _set_limit_parameters(self) -> None:
+        """Per-actuator limit parameters from the working set and the power bound."""
+        p = self._p
+        alive = self.alive
+        p["peak"].value = np.where(alive, self._peak_limits, 0.0)
+        p["rms"].value = np.where(alive, self._rms_limits, 0.0)
+        p["margin"].value = np.where(alive, self.shaft_margin_nm, 0.0)
+        p["mlim"].value = np.where(alive, max(self.mean_limit, self.shaft_margin_nm), 0.0)
+        p["mfix"].value = np.where(alive, self.info.offset_torque_nm, 0.0)
 
     # -------------------------------------------------------------- update
     def _shaft_coefficients(self, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -222,15 +377,30 @@ class QPAllocator(HHC):
         With ``tau_k = A_k z_k + B_k zoh_k u_k`` and ``z`` moving by ``T_hat Du``:
         ``tau0 = A z + B zoh u_old`` and ``P = A T_hat + B zoh``.
         """
+        m, na = u_old.shape
+        eye = np.broadcast_to(np.eye(na), (m, na, na)).astype(complex)
         if self.shaft_model_used == "command":
-            return u_old.copy(), np.ones_like(u_old)
+            return u_old.copy(), eye.copy()
         w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
         f = self.orders * w / (2 * math.pi)
-        A, B = self._shaft_coefficients(f)
         zoh = zoh_factor(f, self.fs)
-        T = self.model_matrix(rotor_speed)[:, 0, :]  # (m, n_a), sensor 0
+        T = self.model_matrix(rotor_speed)  # (m, n_s, n_a)
+        pd = self.info.plant_data
+        if "shaft_torque_model" in pd:
+            A, B = pd["shaft_torque_model"](f)
+            A, B = np.asarray(A, complex), np.asarray(B, complex)
+            if A.ndim == 3:  # MIMO: A (m, n_a, n_s), B (m, n_a, n_a)
+                Bz = B * zoh[:, None, None]
+                tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
+                P = np.einsum("kas,ksb->kab", A, T) + Bz
+                return tau0, P
+        A, B = self._shaft_coefficients(f)
+        T0 = T[:, 0, :]  # (m, n_a), sensor 0
         tau0 = A[:, None] * z[:, :1] + (B * zoh)[:, None] * u_old
-        P = A[:, None] * T + (B * zoh)[:, None]
+        P = A[:, None, None] * T0[:, None, :] * np.ones((1, na, 1)) \
+            + (B * zoh)[:, None, None] * eye
+        if na > 1:  # one-channel form: each actuator's own column only
+            P = P * eye
         return tau0, P
 
     def _update(self, t: float, rotor_speed: float, z: np.ndarray) -> None:
@@ -238,7 +408,9 @@ class QPAllocator(HHC):
         if T is None:
             self._apply_probe_and_limits()
             return
+        T = self._alive_path(T)
         p = self._p
+        self._set_limit_parameters()
         if self.z_ref is None:
             self.z_ref = max(float(np.sqrt(np.sum(np.abs(z) ** 2))), 1e-12)
         sw = np.sqrt(np.diag(self.W))
@@ -251,9 +423,19 @@ class QPAllocator(HHC):
         p["uor"].value, p["uoi"].value = u_old.real, u_old.imag
         p["mold"].value = m_old
         tau0, P = self._shaft_prediction(rotor_speed, z, u_old)
+        tau0 = np.where(self.alive[None, :], tau0, 0.0)  # a lost motor's shaft runs free
+        P = P * self.alive[None, :, None]
         self.tau0 = tau0
         p["t0r"].value, p["t0i"].value = tau0.real, tau0.imag
-        p["Pr"].value, p["Pi"].value = P.real, P.imag
+        for k in range(P.shape[0]):
+            p["Pr"][k].value, p["Pi"][k].value = P[k].real, P[k].imag
+        if len(self._stroke_idx):
+            si = self._stroke_idx
+            s0 = z[:, si] / self._stroke_lim
+            p["s0r"].value, p["s0i"].value = s0.real, s0.imag
+            for k in range(T.shape[0]):
+                Sk = T[k][si] / self._stroke_lim
+                p["Sr"][k].value, p["Si"][k].value = Sk.real, Sk.imag
         t0 = time.perf_counter()
         try:
             self._prob.solve(solver=self.solver, warm_start=True)
@@ -278,24 +460,67 @@ class QPAllocator(HHC):
         u_new = u_old + a * du
         m_star = np.asarray(mean.value, float)
         m_new = m_old + a * (m_star - m_old)
+        if self._stroke_slack is not None and self._stroke_slack.value is not None:
+            self.stroke_slack_m = float(np.max(self._stroke_slack.value)) * self._stroke_lim
         if self.non_reversing:
             # smallest mean keeping the predicted shaft loaded at the relaxed command,
             # if the peak/RMS limits allow it
-            tau_new = tau0 + a * P * du
+            tau_new = tau0 + a * np.einsum("kab,kb->ka", P, du)
             need = self.shaft_margin_nm + np.abs(tau_new).sum(axis=0)
             cand = self.sign * np.minimum(np.maximum(self.sign * m_new, need), self.mean_limit)
-            peak_ok = np.abs(cand) + np.abs(u_new).sum(axis=0) <= self.info.torque_limit_nm
+            peak_ok = self._peak_of(cand, u_new) <= self._p["peak"].value
             rms_ok = cand ** 2 + 0.5 * (np.abs(u_new) ** 2).sum(axis=0) \
-                <= self.info.rms_torque_limit_nm ** 2
-            m_new = np.where(peak_ok & rms_ok, cand, m_new)
+                <= self._p["rms"].value ** 2
+            m_new = np.where(peak_ok & rms_ok & self.alive, cand, m_new)
+            m_new = np.where(self.alive, m_new, 0.0)
             self.shaft_slack_nm = float(np.max(slack.value))
-            self.predicted_shaft_margin_nm = float(np.min(self.sign * m_new
-                                                          - np.abs(tau_new).sum(axis=0)))
+            margins = self.sign * m_new - np.abs(tau_new).sum(axis=0)
+            self.predicted_shaft_margin_nm = float(np.min(margins[self.alive])) \
+                if self.alive.any() else 0.0
         self.u_ctrl = u_new
         self.offset = m_new
         self.last_update_norm = float(np.linalg.norm(a * du))
         self._apply_probe_and_limits()
         self._log(t, status, fallback=False)
+
+    def _peak_of(self, mean: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Peak per actuator [N m] in the form the problem constrains (worst case, or
+        the largest sample scaled by sec(pi k_max / N))."""
+        if self.peak_constraint_used == "worst_case":
+            return np.abs(mean) + np.abs(u).sum(axis=0)
+        kmax = float(self.orders.max())
+        n_ph = int(16 * kmax)
+        ph = 2 * math.pi * np.arange(n_ph) / n_ph
+        y = mean[None, :] + np.real(np.exp(1j * np.outer(ph, self.orders)) @ u)
+        return np.abs(y).max(axis=0) / math.cos(math.pi * kmax / n_ph)
+
+    def _limit(self) -> None:
+        """The base projection for the worst-case form; for the sampled peak the
+        solution is feasible already, so only a solver-tolerance excess is scaled away
+        (by convexity of ``s -> max_j |m + s h_j|`` the scaled peak is at most
+        ``(1 - s) |m| + s P``)."""
+        if self.peak_constraint_used == "worst_case":
+            super()._limit()
+            return
+        peak_lim = self._p["peak"].value if self._p["peak"].value is not None \
+            else np.full(self.n_a, self.info.torque_limit_nm)
+        rms_lim = self._p["rms"].value if self._p["rms"].value is not None \
+            else np.full(self.n_a, self.info.rms_torque_limit_nm)
+        P = self._peak_of(self.offset, self.u)
+        m0 = np.abs(self.offset)
+        dyn = np.sqrt(0.5 * (np.abs(self.u) ** 2).sum(axis=0))
+        active = False
+        for a in range(self.n_a):
+            s = 1.0
+            if P[a] > peak_lim[a]:
+                s = min(s, max(peak_lim[a] - m0[a], 0.0) / max(P[a] - m0[a], 1e-300))
+            room = math.sqrt(max(rms_lim[a] ** 2 - self.offset[a] ** 2, 0.0))
+            if dyn[a] > room:
+                s = min(s, room / dyn[a])
+            if s < 1.0:
+                self.u[:, a] *= s * (1.0 - 1e-12)
+                active = True
+        self.limit_active = active
 
     def _update_offset(self) -> None:  # the mean is a decision variable, not a rule
         pass
@@ -305,11 +530,14 @@ class QPAllocator(HHC):
         self.update_log.append({
             "t": t, "status": status, "fallback": fallback,
             "mean_nm": self.offset.copy(), "u": self.u.copy(),
-            "peak_nm": np.abs(self.offset) + mag.sum(axis=0),
+            "peak_nm": self._peak_of(self.offset, self.u),
+            "worst_case_peak_nm": np.abs(self.offset) + mag.sum(axis=0),
             "rms_nm": np.sqrt(self.offset ** 2 + 0.5 * (mag ** 2).sum(axis=0)),
             "shaft_slack_nm": self.shaft_slack_nm,
             "predicted_shaft_margin_nm": self.predicted_shaft_margin_nm,
             "solve_ms": self.solve_times_ms[-1] if self.solve_times_ms else 0.0,
+            "alive": self.alive.copy(), "rms_limit_nm": self._p["rms"].value.copy(),
+            "stroke_slack_m": self.stroke_slack_m,
         })
 
     def _on_fallback(self) -> None:
@@ -326,6 +554,8 @@ class QPAllocator(HHC):
         out["solve_time_ms"] = self.solve_times_ms[-1] if self.solve_times_ms else 0.0
         out["shaft_slack_nm"] = self.shaft_slack_nm
         out["predicted_shaft_margin_nm"] = self.predicted_shaft_margin_nm
+        if len(self._stroke_idx):
+            out["stroke_slack_m"] = self.stroke_slack_m
         return out
 
     def describe(self) -> dict[str, Any]:
@@ -334,5 +564,7 @@ class QPAllocator(HHC):
         out.update({"non_reversing": self.non_reversing, "shaft_margin_nm": self.shaft_margin_nm,
                     "shaft_model": getattr(self, "shaft_model_used", self.shaft_model),
                     "change_limit_nm": self.change_limit_nm,
-                    "mean_change_limit_nm": self.mean_change_limit_nm, "solver": self.solver})
+                    "mean_change_limit_nm": self.mean_change_limit_nm, "solver": self.solver,
+                    "peak_constraint": getattr(self, "peak_constraint_used",
+                                               self.peak_constraint)})
         return out

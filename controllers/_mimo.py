@@ -1,0 +1,315 @@
+"""Private helpers of the multi-actuator harmonic controllers (four EHAs, M sensors).
+
+* :func:`power_limited_rms_torque` -- the RMS torque bound per actuator that keeps the
+  mean electrical power of a torque-controlled BLDC motor below a supply limit (the
+  thesis's 750 W per strut, Appendix A).
+* :func:`uniform_scale` -- one factor for every actuator and harmonic (HHC "scaled to the
+  limit", the command direction kept).
+* :func:`clipped_phasors` -- the harmonic content of a command clipped in the time domain
+  (HHC "clipped": the amplifier saturates).
+* :class:`ActuatorFailureDetector` -- a lost actuator (power failure, the thesis's "runs
+  free": zero torque, the motor free to turn) found from the block-to-block innovation of
+  the sensor phasors, isolated to one column of the T-matrix.
+
+Phasor convention of :mod:`controllers`: a real signal ``Re{c e^{i k phi}}``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["power_limited_rms_torque", "uniform_scale", "clipped_phasors",
+           "ActuatorFailureDetector", "command_peak_rms", "motor_speed_rms_bound",
+           "power_rms_limits"]
+
+
+def motor_speed_rms_bound(plant_data: Any, orders: np.ndarray, omega: float,
+                          n_actuators: int) -> np.ndarray:
+    """Upper bound on each motor's RMS speed [rad/s], shape (n_actuators,).
+
+    From ``plant_data``: ``motor_speed_rms_bound`` [rad/s] (a number, an array per
+    actuator, or a callable of the blade-passing frequency [Hz]) if published; else from
+    the stroke limit: the pump turns the motor by ``A/D`` rad per metre of piston stroke
+    (flow continuity with leakage and compressibility neglected, eq 4.1), so with the
+    stroke within ``+-X`` [m] and its content at orders up to ``k_max`` of the
+    blade-passing rate ``w``, ``omega_rms <= (A/D) k_max w X / sqrt(2)`` (keys
+    ``gear_ratio`` [rad/m], ``stroke_limit_m`` [m]); ``inf`` without either.
+
+    Parameters
+    ----------
+    plant_data : mapping
+        ``ControllerInfo.plant_data``.
+    orders : np.ndarray
+        Controlled harmonic orders [-].
+    omega : float
+        Blade-passing rate [rad/s].
+    n_actuators : int
+        Number of actuators.
+    """
+    pd = plant_data or {}
+    b = pd.get("motor_speed_rms_bound")
+    if b is not None:
+        v = b(omega / (2 * math.pi)) if callable(b) else b
+        return np.broadcast_to(np.asarray(v, float), (n_actuators,)).copy()
+    if "gear_ratio" in pd and "stroke_limit_m" in pd:
+        v = (float(pd["gear_ratio"]) * float(np.max(orders)) * omega
+             * float(pd["stroke_limit_m"]) / math.sqrt(2.0))
+        return np.full(n_actuators, v)
+    return np.full(n_actuators, math.inf)
+
+
+def power_rms_limits(plant_data: Any, power_limit_w: float, speed_rms: np.ndarray
+                     ) -> np.ndarray:
+    """:func:`power_limited_rms_torque` per actuator [N m] with the motor constants of
+    ``plant_data`` (``winding_resistance`` [ohm], ``torque_constant`` [N m/A], optional
+    ``back_emf_constant`` [V s/rad]) and the speed bounds ``speed_rms`` [rad/s]."""
+    pd = plant_data
+    return np.array([power_limited_rms_torque(
+        power_limit_w, float(pd["winding_resistance"]), float(pd["torque_constant"]),
+        float(o), pd.get("back_emf_constant")) for o in np.atleast_1d(speed_rms)])
+
+
+def power_limited_rms_torque(power_limit_w: float, resistance_ohm: float,
+                             torque_constant: float, speed_rms: float,
+                             back_emf_constant: float | None = None) -> float:
+    """Largest RMS torque [N m] whose mean electrical power fits ``power_limit_w``.
+
+    Derivation. In torque mode the current follows the command, ``i = T / K_t``
+    (eq 4.17), and the winding voltage is ``V = K_e omega + L di/dt + R i`` (eq 4.16), so
+    the electrical power is ``V i = R T^2 / K_t^2 + (K_e / K_t) omega T + L i di/dt``.
+    Over a whole period the inductive term averages to zero, so the mean power is::
+
+        P = (R / K_t^2) T_rms^2 + (K_e / K_t) mean(omega T)
+          <= (R / K_t^2) T_rms^2 + (K_e / K_t) omega_rms T_rms      (Cauchy-Schwarz)
+
+    (copper loss plus the mechanical power the motor delivers; no credit is taken for
+    regeneration). ``P <= P_max`` therefore holds whenever ``T_rms <= tau_P`` with
+    ``tau_P`` the positive root of ``a tau^2 + b tau - P_max = 0``, ``a = R / K_t^2``,
+    ``b = (K_e / K_t) omega_rms``. The bound is a convex constraint on the command (a
+    second-order cone on the torque phasors, the same form as the thermal RMS limit),
+    linear in nothing but ``T_rms``; its only data is an upper bound on the motor-speed
+    RMS ``omega_rms``.
+
+    Parameters
+    ----------
+    power_limit_w : float
+        Mean electrical power limit per actuator [W].
+    resistance_ohm : float
+        Winding resistance R [ohm].
+    torque_constant : float
+        K_t [N m/A].
+    speed_rms : float
+        Upper bound on the RMS motor speed [rad/s] (>= 0).
+    back_emf_constant : float or None
+        K_e [V s/rad]; None: equal to K_t (SI motor constants).
+    """
+    a = resistance_ohm / torque_constant ** 2
+    ke = torque_constant if back_emf_constant is None else back_emf_constant
+    b = ke / torque_constant * max(float(speed_rms), 0.0)
+    if a <= 0:
+        return power_limit_w / b if b > 0 else math.inf
+    return (-b + math.sqrt(b * b + 4.0 * a * power_limit_w)) / (2.0 * a)
+
+
+def command_peak_rms(offset: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Worst-case peak ``|offset| + sum_k |u_k|`` and RMS ``sqrt(offset^2 +
+    sum_k |u_k|^2 / 2)`` per actuator [N m], each shape (n_a,)."""
+    mag = np.abs(np.asarray(u, complex))
+    off = np.asarray(offset, float)
+    return np.abs(off) + mag.sum(axis=0), np.sqrt(off ** 2 + 0.5 * (mag ** 2).sum(axis=0))
+
+
+def uniform_scale(offset: np.ndarray, u: np.ndarray, peak: np.ndarray,
+                  rms: np.ndarray, orders: np.ndarray | None = None) -> float:
+    """Largest factor ``s <= 1`` such that ``offset + s u`` meets every actuator's peak
+    and RMS limit [-] (one factor for all actuators and harmonics).
+
+    The RMS is exact (Parseval). The peak is the worst case ``|offset| + s sum_k |u_k|``
+    without ``orders``; with them, the waveform's own peak over 64 k_max phases of the
+    revolution, found by bisection on ``s`` (``max_j |m + s h_j|`` is convex in ``s``).
+
+    Parameters
+    ----------
+    offset : np.ndarray
+        Mean torque per actuator [N m], shape (n_a,) (kept).
+    u : np.ndarray
+        Harmonic phasors [N m], shape (m, n_a).
+    peak, rms : np.ndarray
+        Limits per actuator [N m], shape (n_a,) (or scalars).
+    orders : np.ndarray or None
+        Harmonic orders of ``u`` [-], for the waveform's peak.
+    """
+    u = np.asarray(u, complex)
+    mag = np.abs(u)
+    off = np.asarray(offset, float)
+    S = mag.sum(axis=0)
+    Q = 0.5 * (mag ** 2).sum(axis=0)
+    peak = np.broadcast_to(np.asarray(peak, float), S.shape)
+    rms = np.broadcast_to(np.asarray(rms, float), S.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sp = np.where(S > 0, np.maximum(peak - np.abs(off), 0.0) / S, np.inf)
+        sr = np.where(Q > 0, np.sqrt(np.maximum(rms ** 2 - off ** 2, 0.0) / Q), np.inf)
+    s_rms = min(1.0, float(np.min(sr)))
+    if orders is None:
+        s = min(s_rms, float(np.min(sp)))
+    else:
+        o = np.asarray(orders, float)
+        n_ph = int(64 * o.max())
+        ph = 2 * math.pi * np.arange(n_ph) / n_ph
+        h = np.real(np.exp(1j * np.outer(ph, o)) @ u)  # (N, n_a)
+
+        def fits(x: float) -> bool:
+            return bool(np.all(np.abs(off[None, :] + x * h).max(axis=0) <= peak))
+
+        if fits(s_rms):
+            s = s_rms
+        else:
+            lo, hi = 0.0, s_rms
+            for _ in range(50):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+            s = lo
+    return max(s, 0.0) * (1.0 - 1e-12) if s < 1.0 else 1.0
+
+
+def clipped_phasors(offset: np.ndarray, u: np.ndarray, orders: np.ndarray, limit: float,
+                    n_points: int = 256) -> np.ndarray:
+    """Harmonic phasors of ``clip(offset + sum_k Re{u_k e^{i k phi}}, -limit, limit)``
+    at the orders ``orders`` [N m], shape (m, n_a) (one revolution, ``n_points`` samples).
+
+    The clipped waveform is periodic in the revolution, so its Fourier coefficients at
+    order ``k`` are exact up to aliasing of orders above ``n_points / 2``.
+    """
+    u = np.asarray(u, complex)
+    orders = np.asarray(orders, float)
+    phi = 2.0 * math.pi * np.arange(n_points) / n_points
+    E = np.exp(1j * orders[:, None] * phi[None, :])  # (m, N)
+    y = np.asarray(offset, float)[:, None] + np.real(u.T @ E)  # (n_a, N)
+    y = np.clip(y, -limit, limit)
+    # c_k = (2 / N) sum y e^{-i k phi}  (Re{c e^{i k phi}} convention)
+    return (2.0 / n_points) * (np.conj(E) @ y.T)
+
+
+class ActuatorFailureDetector:
+    """Detects and isolates a lost actuator from the block-rate sensor phasors.
+
+    At each block update the harmonic controller knows the sensor phasors ``z_n`` (all
+    orders and sensors), those of the previous update ``z_{n-1}``, the commands held in
+    the two blocks ``u_{n-1}, u_n`` and the T-matrix. With every actuator working the
+    steady-state model ``z = d + T u`` predicts ``z_n = z_{n-1} + T (u_n - u_{n-1})``; the
+    innovation ``r = z_n - z_{n-1} - T (u_n - u_{n-1})`` is small (estimator lag, model
+    error). When actuator ``a`` stops delivering torque during the block its
+    contribution vanishes: ``r = -T_a u_{n,a}`` (or the part ``-T_a (u_{n,a} -
+    beta u_{n-1,a})`` of it for a loss part-way through, ``0 <= beta <= 1``). The test,
+    a least-squares fit of ``r`` onto each single-actuator hypothesis ``h_a = -T_a
+    u_{n,a}`` (weighted, all orders and sensors), declares actuator ``a`` lost when
+
+    * the innovation is large: ``|r| > innovation_ratio |T u_n|`` (a fraction of the
+      actuators' whole contribution is unexplained);
+    * one hypothesis explains it: fitted coefficient ``c_a`` in ``[c_min, 1.5]`` and
+      explained fraction ``1 - |r - c_a h_a|^2 / |r|^2 >= explained_min``;
+
+    accumulated over consecutive flagged updates of the same ``a`` until the fitted
+    coefficients sum to ``c_declare`` (a loss part-way through a block shows part of
+    ``u_a`` in one update and the rest in the next, through the estimator's lag). Lost
+    actuators are reported with the time of the first flagged update; they are not
+    restored (a power failure needs a service). With M sensors and m orders the test
+    compares vectors of ``m M`` complex entries, so a change of the disturbance (rotor
+    speed, flight condition) does not look like one column of ``T`` by chance.
+
+    Parameters
+    ----------
+    innovation_ratio : float
+        Unexplained fraction of ``|T u|`` that counts as a jump [-].
+    explained_min : float
+        Fraction of ``|r|^2`` one column must explain [-].
+    c_min : float
+        Smallest fitted coefficient of a flagged update [-] (1 = the whole command of
+        the actuator lost).
+    c_declare : float
+        Sum of the coefficients over consecutive flagged updates that declares the
+        loss [-].
+    min_updates : int
+        Updates before the test starts (the first blocks of adaptation move every
+        command a lot while the estimator lags) [-].
+    """
+
+    def __init__(self, innovation_ratio: float = 0.05, explained_min: float = 0.9,
+                 c_min: float = 0.2, c_declare: float = 0.6, min_updates: int = 3) -> None:
+        for name, v in (("innovation_ratio", innovation_ratio),
+                        ("explained_min", explained_min), ("c_min", c_min),
+                        ("c_declare", c_declare)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"ActuatorFailureDetector.{name} = {v!r} [-]: finite, > 0")
+        if int(min_updates) != min_updates or min_updates < 0:
+            raise ValueError(f"ActuatorFailureDetector.min_updates = {min_updates!r} [-]: "
+                             "integer >= 0")
+        self.innovation_ratio = float(innovation_ratio)
+        self.explained_min = float(explained_min)
+        self.c_min = float(c_min)
+        self.c_declare = float(c_declare)
+        self.min_updates = int(min_updates)
+        self.reset(1)
+
+    def reset(self, n_actuators: int) -> None:
+        """Forget everything; all ``n_actuators`` working."""
+        self.alive = np.ones(int(n_actuators), bool)
+        self.failure_time_s = np.full(int(n_actuators), math.nan)
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None
+        self._candidate = -1
+        self._cum = 0.0
+        self._first_t = math.nan
+        self.n_checks = 0
+        self.last: dict[str, Any] = {"innovation_ratio": 0.0, "candidate": -1,
+                                     "coefficient": 0.0, "explained": 0.0}
+
+    def observe(self, t: float, z: np.ndarray, u: np.ndarray, T: np.ndarray,
+                weights: np.ndarray) -> int | None:
+        """One update: sensor phasors ``z`` (m, n_s), the command phasors ``u`` (m, n_a)
+        held while ``z`` was measured, the sampled T-matrix (m, n_s, n_a) and the sensor
+        weights (n_s,). Returns the index of an actuator declared lost now, else None."""
+        z = np.asarray(z, complex)
+        u = np.asarray(u, complex)
+        prev, self._prev = self._prev, (z.copy(), u.copy())
+        self.n_checks += 1
+        if prev is None or self.n_checks <= self.min_updates:
+            return None
+        z0, u0 = prev
+        sw = np.sqrt(np.asarray(weights, float))[None, :]
+        pred = np.einsum("ksa,ka->ks", T, (u - u0) * self.alive[None, :])
+        r = ((z - z0 - pred) * sw).ravel()
+        total = (np.einsum("ksa,ka->ks", T, u * self.alive[None, :]) * sw).ravel()
+        rn, tn = float(np.vdot(r, r).real), float(np.vdot(total, total).real)
+        ratio = math.sqrt(rn / tn) if tn > 0 else 0.0
+        best, best_c, best_q = -1, 0.0, 0.0
+        if rn > 0:
+            for a in np.flatnonzero(self.alive):
+                h = (-(T[:, :, a] * u[:, a][:, None]) * sw).ravel()
+                hh = float(np.vdot(h, h).real)
+                if hh <= 0:
+                    continue
+                c = float(np.vdot(h, r).real) / hh
+                q = 1.0 - float(np.linalg.norm(r - c * h) ** 2) / rn
+                if q > best_q:
+                    best, best_c, best_q = int(a), c, q
+        self.last = {"innovation_ratio": ratio, "candidate": best, "coefficient": best_c,
+                     "explained": best_q}
+        flagged = (ratio > self.innovation_ratio and best >= 0 and best_q >= self.explained_min
+                   and self.c_min <= best_c <= 1.5)
+        if not flagged:
+            self._candidate, self._cum = -1, 0.0
+            return None
+        if best != self._candidate:
+            self._candidate, self._cum, self._first_t = best, 0.0, t
+        self._cum += best_c
+        if self._cum < self.c_declare or int(self.alive.sum()) <= 1:
+            return None
+        self.alive[best] = False
+        self.failure_time_s[best] = self._first_t
+        self._candidate, self._cum = -1, 0.0
+        self._prev = None  # the next block starts a new reference
+        self.n_checks = 0
+        return best
