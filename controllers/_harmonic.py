@@ -406,6 +406,11 @@ class HarmonicControllerBase:
         self.clip_count = 0
         self._sum = np.zeros(ns)
         self._sum2 = np.zeros(ns)
+        # per-sensor weights of the residual (the objective's, MIMO: sensors that only
+        # enter constraints, e.g. strokes in metres beside accelerations, weigh 0)
+        pw = (info.plant_data or {}).get("sensor_weights")
+        self.residual_weights = (np.ones(ns) if pw is None or len(pw) != ns
+                                 else np.asarray(pw, float))
         self._count = 0
         self.residual = 0.0  # 0 until the first whole revolution (see residual_history)
         self.last_mean: np.ndarray | None = None
@@ -434,7 +439,7 @@ class HarmonicControllerBase:
         if new_rev:
             n = max(self._count, 1)
             var = self._sum2 / n - (self._sum / n) ** 2
-            self.residual = float(np.sum(np.maximum(var, 0.0)))
+            self.residual = float(np.sum(np.maximum(var, 0.0) * self.residual_weights))
             self.last_mean = self._sum / n
             self.residual_history.append(self.residual)
             self._sum[:] = 0.0

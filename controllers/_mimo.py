@@ -23,7 +23,7 @@ import numpy as np
 
 __all__ = ["power_limited_rms_torque", "uniform_scale", "clipped_phasors",
            "ActuatorFailureDetector", "command_peak_rms", "motor_speed_rms_bound",
-           "power_rms_limits"]
+           "power_rms_limits", "has_motor_constants"]
 
 
 def motor_speed_rms_bound(plant_data: Any, orders: np.ndarray, omega: float,
@@ -61,15 +61,25 @@ def motor_speed_rms_bound(plant_data: Any, orders: np.ndarray, omega: float,
     return np.full(n_actuators, math.inf)
 
 
+def has_motor_constants(plant_data: Any) -> bool:
+    """Whether ``plant_data`` has the winding resistance (``winding_resistance`` or
+    ``resistance`` [ohm]) and ``torque_constant`` [N m/A]."""
+    pd = plant_data or {}
+    return "torque_constant" in pd and ("winding_resistance" in pd or "resistance" in pd)
+
+
 def power_rms_limits(plant_data: Any, power_limit_w: float, speed_rms: np.ndarray
                      ) -> np.ndarray:
     """:func:`power_limited_rms_torque` per actuator [N m] with the motor constants of
-    ``plant_data`` (``winding_resistance`` [ohm], ``torque_constant`` [N m/A], optional
-    ``back_emf_constant`` [V s/rad]) and the speed bounds ``speed_rms`` [rad/s]."""
+    ``plant_data`` (``winding_resistance`` or ``resistance`` [ohm], ``torque_constant``
+    [N m/A], optional ``back_emf_constant`` [V s/rad]) and the speed bounds
+    ``speed_rms`` [rad/s]."""
     pd = plant_data
+    r = float(pd["winding_resistance"] if "winding_resistance" in pd else pd["resistance"])
+    ke = pd.get("back_emf_constant")
     return np.array([power_limited_rms_torque(
-        power_limit_w, float(pd["winding_resistance"]), float(pd["torque_constant"]),
-        float(o), pd.get("back_emf_constant")) for o in np.atleast_1d(speed_rms)])
+        power_limit_w, r, float(pd["torque_constant"]), float(o),
+        None if ke is None else float(ke)) for o in np.atleast_1d(speed_rms)])
 
 
 def power_limited_rms_torque(power_limit_w: float, resistance_ohm: float,

@@ -188,12 +188,13 @@ class FxLMS(HarmonicControllerBase):
         """``info`` with the RMS limit lowered to the power bound, when there is one."""
         from dataclasses import replace
 
-        from controllers._mimo import motor_speed_rms_bound, power_rms_limits
+        from controllers._mimo import (has_motor_constants, motor_speed_rms_bound,
+                                       power_rms_limits)
 
         pd = info.plant_data or {}
         plim = pd.get("power_limit_w") if self.power_limit_w == "plant" else self.power_limit_w
         self.power_rms_limit_nm = math.inf
-        if plim is None or not all(k in pd for k in ("winding_resistance", "torque_constant")):
+        if plim is None or not has_motor_constants(pd):
             if plim is not None and self.power_limit_w != "plant":
                 raise ValueError(f"FxLMS.power_limit_w = {plim} W needs plant_data keys "
                                  "winding_resistance [ohm] and torque_constant [N m/A]")
@@ -217,6 +218,7 @@ class FxLMS(HarmonicControllerBase):
 
     def _reset_algorithm(self) -> None:
         self._w = self._weights()
+        self.residual_weights = self._w
         self._identify = self.secondary_path.identify is not None
         if self.error == "kalman" or self._identify:
             self._reset_estimator()

@@ -10,7 +10,8 @@ import numpy as np
 from acsr.params import check_value
 from controllers._harmonic import HarmonicControllerBase
 from controllers._mimo import (ActuatorFailureDetector, clipped_phasors,
-                               motor_speed_rms_bound, power_rms_limits, uniform_scale)
+                               has_motor_constants, motor_speed_rms_bound,
+                               power_rms_limits, uniform_scale)
 from controllers.kalman import KalmanHarmonicEstimator
 
 __all__ = ["HHC"]
@@ -150,6 +151,7 @@ class HHC(HarmonicControllerBase):
         if w is None:  # the plant's default weights (e.g. accelerometers 1, strokes 0)
             pw = (self.info.plant_data or {}).get("sensor_weights")
             w = np.ones(self.n_s) if pw is None else np.asarray(pw, float)
+        self.residual_weights = np.asarray(w, float)
         if w.shape != (self.n_s,):
             raise ValueError(f"{type(self).__name__}.sensor_weights has shape {w.shape}, "
                              f"expected (n_sensors,) = ({self.n_s},)")
@@ -277,19 +279,31 @@ class HHC(HarmonicControllerBase):
         plim = self.power_limit_w
         if plim == "plant":
             plim = pd.get("power_limit_w")
-        have_motor = all(k in pd for k in ("winding_resistance", "torque_constant"))
+        have_motor = has_motor_constants(pd)
         self._power_limit = float(plim) if (plim is not None and have_motor) else None
         if self.power_limit_w not in (None, "plant") and not have_motor:
             raise ValueError(f"{type(self).__name__}.power_limit_w = {self.power_limit_w} W "
                              "needs plant_data keys winding_resistance [ohm] and "
                              "torque_constant [N m/A]")
         self.power_rms_limit_nm = math.inf
-        self._held_u = np.zeros_like(self.u)
+        names = list(pd.get("sensor_names", ()))
+        want = [f"omega_m_{a + 1}" for a in range(self.n_a)]
+        self._speed_idx = (np.array([names.index(n) for n in want])
+                           if all(n in names for n in want) else None)
 
-    def motor_speed_rms_bound(self, rotor_speed: float | None) -> np.ndarray:
+    def motor_speed_rms_bound(self, rotor_speed: float | None,
+                              z: np.ndarray | None = None) -> np.ndarray:
         """Upper bound on each motor's RMS speed [rad/s], shape (n_a,), for the power
-        bound (:func:`_mimo.motor_speed_rms_bound` at ``rotor_speed`` [rad/s], None:
+        bound. When the measurement carries the motor speeds (sensors named
+        ``omega_m_1 .. omega_m_<n_a>`` in ``plant_data["sensor_names"]``, as a BLDC's
+        commutation sensor gives them) and ``z`` is given: their measured RMS over the
+        controlled orders, ``sqrt(sum_k |z_k|^2 / 2)``, times 1.25 (room for the change
+        this update makes; the change per update is bounded). Otherwise the a-priori
+        bound of :func:`_mimo.motor_speed_rms_bound` at ``rotor_speed`` [rad/s] (None:
         nominal)."""
+        if z is not None and self._speed_idx is not None:
+            meas = np.sqrt(0.5 * (np.abs(z[:, self._speed_idx]) ** 2).sum(axis=0))
+            return 1.25 * meas
         w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
         return motor_speed_rms_bound(self.info.plant_data, self.orders, w, self.n_a)
 
@@ -300,7 +314,7 @@ class HHC(HarmonicControllerBase):
         rms = np.full(self.n_a, info.rms_torque_limit_nm)
         if self._power_limit is not None:
             tp = power_rms_limits(info.plant_data, self._power_limit,
-                                  self.motor_speed_rms_bound(rotor_speed))
+                                  self.motor_speed_rms_bound(rotor_speed, z))
             self.power_rms_limit_nm = float(tp.min())
             rms = np.minimum(rms, tp)
         self._peak_limits = np.where(self.alive, info.torque_limit_nm, 0.0)

@@ -17,7 +17,7 @@ from controllers.kalman import KalmanHarmonicEstimator
 
 __all__ = ["QPAllocator"]
 
-_SHAFT_MODELS = ("auto", "model", "command")
+_SHAFT_MODELS = ("auto", "model", "speed", "command")
 
 
 class QPAllocator(HHC):
@@ -77,8 +77,15 @@ class QPAllocator(HHC):
         the scenario's fixed offset and only peak/RMS/change limits apply.
     shaft_margin_nm : float
         ``margin`` [N m]: smallest |pump-shaft torque| allowed.
-    shaft_model : {"auto", "model", "command"}
-        Shaft-torque prediction (see above).
+    shaft_model : {"auto", "model", "speed", "command"}
+        Shaft-torque prediction (see above). ``"speed"``: from measured motor speeds
+        (sensors ``omega_m_1 .. omega_m_<n_a>``, one per actuator, with their rows of the
+        T-matrix) and ``plant_data["motor_inertia"]`` [kg m^2]: ``tau_k = zoh_k u_k + I
+        (i k w) Omega_k`` with ``Omega_k`` the motor-speed phasor (``tau = T + I
+        theta''``), i.e. ``A[k, a, omega_a] = I i k w``, ``B = I`` in the MIMO form
+        below; affine in ``Du`` through the T rows of the speeds. ``"auto"``: ``"model"``
+        when its keys exist, else ``"speed"`` when the speeds are measured, else
+        ``"command"``.
     change_limit_nm : float
         Largest change of a harmonic phasor per update [N m].
     mean_change_limit_nm : float
@@ -231,8 +238,19 @@ class QPAllocator(HHC):
             raise ValueError("QPAllocator.shaft_model = 'model' needs plant_data keys "
                              "motor_inertia [kg m^2], gear_ratio [rad/m], hydraulic_stiffness "
                              "[N m/rad], passive_force and a secondary_path model")
-        self.shaft_model_used = "model" if (self.shaft_model in ("auto", "model") and have) \
-            else "command"
+        names = list(pd.get("sensor_names", ()))
+        want = [f"omega_m_{a + 1}" for a in range(self.n_a)]
+        have_speed = "motor_inertia" in pd and all(n in names for n in want)
+        if self.shaft_model == "speed" and not have_speed:
+            raise ValueError("QPAllocator.shaft_model = 'speed' needs sensors "
+                             f"{want} and plant_data key motor_inertia [kg m^2]")
+        if self.shaft_model in ("auto", "model") and have:
+            self.shaft_model_used = "model"
+        elif self.shaft_model in ("auto", "speed") and have_speed:
+            self.shaft_model_used = "speed"
+            self._omega_idx = np.array([names.index(n) for n in want])
+        else:
+            self.shaft_model_used = "command"
         self.z_ref = None
         self.solver_status = "not run"
         self.solver_ok = True
@@ -356,6 +374,15 @@ class QPAllocator(HHC):
         """``(A, B)`` with ``tau_k = A_k z_k + B_k T_k`` (continuous-time phasors), each
         (m,) complex, from ``plant_data["shaft_torque_model"]`` or the linear-model keys."""
         pd = self.info.plant_data
+        if self.shaft_model_used == "speed":  # tau = T + I theta'', theta' measured
+            inertia = float(pd["motor_inertia"])
+            A = np.zeros((m, na, self.n_s), complex)
+            for a in range(na):
+                A[:, a, self._omega_idx[a]] = inertia * 1j * self.orders * w
+            Bz = eye * zoh[:, None, None]
+            tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
+            P = np.einsum("kas,ksb->kab", A, T) + Bz
+            return tau0, P
         if "shaft_torque_model" in pd:
             A, B = pd["shaft_torque_model"](f)
             return np.asarray(A, complex).reshape(-1), np.asarray(B, complex).reshape(-1)
@@ -386,6 +413,15 @@ class QPAllocator(HHC):
         zoh = zoh_factor(f, self.fs)
         T = self.model_matrix(rotor_speed)  # (m, n_s, n_a)
         pd = self.info.plant_data
+        if self.shaft_model_used == "speed":  # tau = T + I theta'', theta' measured
+            inertia = float(pd["motor_inertia"])
+            A = np.zeros((m, na, self.n_s), complex)
+            for a in range(na):
+                A[:, a, self._omega_idx[a]] = inertia * 1j * self.orders * w
+            Bz = eye * zoh[:, None, None]
+            tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
+            P = np.einsum("kas,ksb->kab", A, T) + Bz
+            return tau0, P
         if "shaft_torque_model" in pd:
             A, B = pd["shaft_torque_model"](f)
             A, B = np.asarray(A, complex), np.asarray(B, complex)
@@ -411,9 +447,9 @@ class QPAllocator(HHC):
         T = self._alive_path(T)
         p = self._p
         self._set_limit_parameters()
-        if self.z_ref is None:
-            self.z_ref = max(float(np.sqrt(np.sum(np.abs(z) ** 2))), 1e-12)
         sw = np.sqrt(np.diag(self.W))
+        if self.z_ref is None:  # the weighted size of the first error (objective ~ 1)
+            self.z_ref = max(float(np.sqrt(np.sum(np.abs(z * sw[None, :]) ** 2))), 1e-12)
         zs = z * sw[None, :] / self.z_ref
         p["zr"].value, p["zi"].value = zs.real, zs.imag
         for k in range(T.shape[0]):

@@ -1,0 +1,360 @@
+"""Four Resonant EHAs on the AW101-scale airframe: FxLMS, HHC and QP on the weighted accelerometer sum (issue 13)."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+from acsr import simulate
+from acsr.results import phase_fourier
+from acsr.scenarios import ConstantSpeed, Fault
+from controllers import HHC, FxLMS, QPAllocator
+from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
+
+__all__ = ["SensedAirframe", "airframe_scenario", "measure", "run", "main",
+           "PLANT_MODEL"]
+
+#: Actuator model the experiments run (the nonlinear EHAs are not in the airframe yet).
+PLANT_MODEL = "linear"
+G = 9.80665  # [m/s^2]
+ORDERS = (1, 2, 3)
+
+
+class SensedAirframe:
+    """A :class:`plants.GearboxAirframe` whose measurement adds the strut forces, EHA
+    strokes and motor speeds to the accelerometers (the EHA's LVDT and the BLDC's
+    commutation sensor measure the last two on a real strut).
+
+    The controllers' objective keeps the plant's accelerometer weights; the added channels
+    get weight 0 (``sensor_weights``), so they enter only the constraints (stroke, power)
+    or a strut-force-nulling objective (``weights="strut_force"``). Their rows of the
+    T-matrix come from the plant's ``frequency_response`` (the same linear model as the
+    accelerometers'). Everything else is the plant's own.
+
+    Parameters
+    ----------
+    plant : GearboxAirframe
+        The airframe.
+    weights : {"acceleration", "strut_force"}
+        Objective: the accelerometers (ACSR) or the four strut forces (the isolator's
+        strut-force nulling, what a single-strut controller does).
+    """
+
+    _EXTRA = ("F_strut", "stroke", "omega_m")
+
+    def __init__(self, plant: Any, weights: str = "acceleration") -> None:
+        if weights not in ("acceleration", "strut_force"):
+            raise ValueError(f"SensedAirframe.weights = {weights!r}: 'acceleration' or "
+                             "'strut_force'")
+        self.plant = plant
+        self.weights = weights
+        base = tuple(plant.sensor_names)
+        extra = tuple(n for n in plant.output_names
+                      if any(n.startswith(p + "_") for p in self._EXTRA))
+        self.sensor_names = base + extra
+        self.input_names = tuple(plant.input_names)
+        self.output_names = tuple(plant.output_names)
+        self.state_names = tuple(getattr(plant, "state_names", ()))
+        self.n_accelerometers = len(base)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.__dict__["plant"], name)
+
+    def reset(self, scenario: Any = None) -> np.ndarray:
+        return self.plant.reset(scenario)
+
+    def advance(self, state, t0, dt, command, drive):
+        return self.plant.advance(state, t0, dt, command, drive)
+
+    def outputs(self, state: np.ndarray) -> np.ndarray:
+        return self.plant.outputs(state)
+
+    def controller_info_data(self) -> dict[str, Any]:
+        """The plant's data with the T-matrix and weights over the extended sensors."""
+        d = dict(self.plant.controller_info_data())
+        lin = list(self.output_names[:len(self.output_names) - 4])  # no power rows
+        idx = np.array([lin.index(n) for n in self.sensor_names])
+        fr = self.plant.frequency_response
+
+        def secondary_path(f: np.ndarray) -> np.ndarray:
+            return fr(f)[:, idx, 7:]
+
+        w = np.zeros(len(self.sensor_names))
+        if self.weights == "acceleration":
+            w[:self.n_accelerometers] = np.asarray(d.get("sensor_weights",
+                                                         np.ones(self.n_accelerometers)))
+        else:
+            w[[self.sensor_names.index(f"F_strut_{i + 1}") for i in range(4)]] = 1.0
+        d["secondary_path"] = secondary_path
+        d["sensor_weights"] = tuple(float(v) for v in w)
+        d["sensor_names"] = self.sensor_names
+        return d
+
+
+def airframe_scenario(plant: Any, speed_ratio: float = 1.0, revolutions: float = 60.0,
+                      load_factor: float = 1.0, faults: Sequence[Fault] = (),
+                      offset_nm: float | None = None, frequency_hz: float = 18.0,
+                      seed: int = 0):
+    """The hub-load scenario of ``aw101_scale()`` (orders 1-3, rigid-strut 0.12 g) times
+    ``load_factor``, at ``speed_ratio`` of the nominal 18 Hz, for ``revolutions`` of the
+    actual rotor speed; the offset torque is 1/6 of the motor's peak (the thesis's -1 N m
+    of 6 N m) unless given."""
+    from plants import hub_load_scenario
+
+    H = plant.hub_loads_aw101(orders=ORDERS) * load_factor
+    peak = float(plant.controller_info_data()["torque_limit_nm"])
+    off = -peak / 6.0 if offset_nm is None else offset_nm
+    dur = revolutions / (frequency_hz * speed_ratio)
+    sc = hub_load_scenario(H, ORDERS, frequency_hz=frequency_hz, duration_s=dur,
+                           rotor_speed=ConstantSpeed(speed_ratio), faults=tuple(faults),
+                           seed=seed)
+    from dataclasses import replace
+    return replace(sc, offset_torque_nm=off)
+
+
+def _limits(plant: Any) -> dict[str, float]:
+    d = plant.controller_info_data()
+    return {"torque_limit_nm": float(d["torque_limit_nm"]),
+            "rms_torque_limit_nm": float(d["rms_torque_limit_nm"])}
+
+
+def run_loop(plant: Any, controller: Any, scenario: Any, fs: float,
+             limits: dict[str, float] | None = None):
+    """``acsr.simulate`` with the plant's torque limits and orders 1-3."""
+    lim = _limits(plant) if limits is None else limits
+    return simulate(plant, controller, scenario, sample_rate_hz=fs, harmonics=ORDERS,
+                    torque_limit_nm=lim["torque_limit_nm"],
+                    rms_torque_limit_nm=lim["rms_torque_limit_nm"])
+
+
+def _accelerations(result: Any, n_acc: int) -> np.ndarray:
+    return np.column_stack([result[f"a_{i + 1}"] for i in range(n_acc)])
+
+
+def weighted_harmonics(result: Any, weights: np.ndarray, start_rev: float | None = None,
+                       end_rev: float | None = None, n_last: float = 10.0) -> np.ndarray:
+    """Weighted sum of squared accelerometer amplitudes per order 1-3 [(m/s^2)^2] over
+    whole revolutions ``[start_rev, end_rev)`` of the record (default the last
+    ``n_last``)."""
+    a = _accelerations(result, len(weights))
+    ph = result["rotor_phase"] - result["rotor_phase"][0]
+    total = ph[-1] / (2 * math.pi)
+    end = math.floor(total + 1e-9) if end_rev is None else end_rev
+    start = end - n_last if start_rev is None else start_rev
+    edges = 2 * math.pi * np.array([start, end])
+    c, _ = phase_fourier(a, ph, edges, 3)  # (1, 3, M)
+    return (np.abs(c[0]) ** 2 * weights[None, :]).sum(axis=1)
+
+
+def per_revolution_fundamental(result: Any, weights: np.ndarray) -> np.ndarray:
+    """Weighted sum of squared accelerometer fundamentals of every whole revolution."""
+    a = _accelerations(result, len(weights))
+    ph = result["rotor_phase"] - result["rotor_phase"][0]
+    n = int(math.floor(ph[-1] / (2 * math.pi) + 1e-9))
+    edges = 2 * math.pi * np.arange(n + 1)
+    c, _ = phase_fourier(a, ph, edges, 1)  # (n, 1, M)
+    return (np.abs(c[:, 0]) ** 2 * weights[None, :]).sum(axis=1)
+
+
+def shaft_torque(result: Any, inertia: float, fs: float) -> np.ndarray:
+    """Pump-shaft torque per actuator [N m], (n, 4): ``tau = T + I theta''`` (the QP's
+    convention, eq 5.5-5.6 with the rotor on the motor side), ``theta''`` from the
+    recorded rotor speeds by central differences."""
+    cmd = result["command"]
+    om = np.column_stack([result[f"omega_m_{i + 1}"] for i in range(cmd.shape[1])])
+    return cmd + inertia * np.gradient(om, 1.0 / fs, axis=0)
+
+
+def measure(result: Any, passive_h: np.ndarray, passive_rev: float, weights: np.ndarray,
+            plant_data: dict[str, Any], fs: float, n_last: float = 10.0) -> dict[str, Any]:
+    """The summary figures of one closed-loop run (see the module's ``run``)."""
+    from acsr.metrics import torque_reversals
+
+    h = weighted_harmonics(result, weights, n_last=n_last)
+    red = 10 * np.log10(passive_h / h)
+    per_rev = per_revolution_fundamental(result, weights)
+    above = np.flatnonzero(10 * np.log10(passive_rev / per_rev) < 30.0)
+    conv = (math.inf if above.size and above[-1] == per_rev.size - 1
+            else float(above[-1] + 1 if above.size else 0))
+    ph = result["rotor_phase"]
+    i0 = int(np.searchsorted(ph, ph[-1] - 2 * math.pi * n_last))
+    a = _accelerations(result, len(weights))[i0:]
+    cmd = result["command"]
+    win = cmd[i0:]
+    pw = np.column_stack([result[f"power_{i + 1}"] for i in range(cmd.shape[1])])[i0:]
+    tau = shaft_torque(result, float(plant_data["motor_inertia"]), fs)[i0:]
+    strokes = np.column_stack([result[f"stroke_{i + 1}"] for i in range(cmd.shape[1])])[i0:]
+    return {
+        "acceleration_reduction_db": float(red[0]),
+        "harmonic_reduction_db": {f"h{k}": float(v) for k, v in zip(ORDERS, red)},
+        "max_acceleration_g": float(np.max(np.abs(a - a.mean(axis=0))) / G),
+        "peak_torque_nm": float(np.max(np.abs(cmd))),
+        "rms_torque_nm": float(np.max(np.sqrt(np.mean(win ** 2, axis=0)))),
+        "max_power_w": float(np.max(pw.mean(axis=0))),
+        "shaft_torque_reversals": int(sum(torque_reversals(tau[:, j]) for j in range(4))),
+        "command_reversals": int(sum(torque_reversals(win[:, j]) for j in range(4))),
+        "convergence_revolutions_30db": conv,
+        "max_stroke_m": float(np.max(np.abs(strokes - strokes.mean(axis=0)))),
+        "weighted_cost_h1_m2_s4": float(h[0]),
+    }
+
+
+CONTROLLERS = {"fxlms": FxLMS, "hhc": HHC, "qp": QPAllocator}
+
+
+def saturation_study(af: Any, fs: float, revolutions: float, load_factor: float,
+                     plant_data: dict[str, Any]) -> dict[str, Any]:
+    """QP against HHC clipped and HHC scaled when the hub loads need more than the peak
+    torque: the comparison of Padthe, Friedmann & Bernstein (one amplitude limit for all
+    three -- clipping enforces nothing else -- so the RMS and power limits are set to the
+    peak, the same fixed offset, no shaft constraint). Cost: weighted sum of squared
+    accelerometer amplitudes over orders 1-3 in the last 10 revolutions."""
+    plant = SensedAirframe(af)
+    sc = airframe_scenario(af, 1.0, revolutions, load_factor)
+    lim = _limits(af)
+    lim = {"torque_limit_nm": lim["torque_limit_nm"], "rms_torque_limit_nm": lim["torque_limit_nm"]}
+    w = np.asarray(plant.controller_info_data()["sensor_weights"])[:plant.n_accelerometers]
+    passive = run_loop(plant, None, sc, fs, lim)
+    p_cost = float(weighted_harmonics(passive, w).sum())
+    out: dict[str, Any] = {"passive": p_cost, "load_factor": load_factor,
+                           "unit": "(m/s^2)^2, weighted sum over orders 1-3",
+                           "limit": "peak torque only (RMS and power set to the peak)"}
+    ctrls = {"qp": QPAllocator(non_reversing=False, power_limit_w=None, stroke_sensors=None),
+             "hhc_clipped": HHC(saturation="clip", offset="fixed", power_limit_w=None),
+             "hhc_scaled": HHC(saturation="scale", offset="fixed", power_limit_w=None)}
+    for name, c in ctrls.items():
+        r = run_loop(plant, c, sc, fs, lim)
+        cost = float(weighted_harmonics(r, w).sum())
+        out[name] = cost
+        out[f"{name}_reduction_db"] = 10 * math.log10(p_cost / cost)
+        out[f"{name}_peak_torque_nm"] = float(np.max(np.abs(r["command"])))
+    out["qp_below_both"] = bool(out["qp"] < out["hhc_clipped"] and out["qp"] < out["hhc_scaled"])
+    return out
+
+
+def least_squares_floor_db(af: Any, plant_data: dict[str, Any], speed_ratio: float = 1.0
+                           ) -> list[float]:
+    """Reduction [dB] per order of the unconstrained weighted least-squares command (the
+    best any controller can do with four actuators on M accelerometers, linear model)."""
+    H = af.hub_loads_aw101(orders=ORDERS)
+    f = np.asarray(ORDERS, float) * 18.0 * speed_ratio
+    n = af.n_sensors
+    d = af.disturbance_response(f, H)[:, :n]
+    T = plant_data["secondary_path"](f)[:, :n]
+    w = np.sqrt(np.asarray(plant_data["sensor_weights"], float)[:n])
+    out = []
+    for k in range(len(ORDERS)):
+        A, b = w[:, None] * T[k], w * d[k]
+        x, *_ = np.linalg.lstsq(A, -b, rcond=None)
+        out.append(float(20 * math.log10(np.linalg.norm(b) / np.linalg.norm(A @ x + b))))
+    return out
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """Controllers on ``aw101_scale()`` (orders 1-3, nominal, -10 % and -20 % rotor speed,
+    other-path disturbance on), strut-force nulling against acceleration minimisation, and
+    the saturation study. ``--quick``: nominal speed only, fewer revolutions."""
+    from plants import GearboxAirframe
+
+    t0 = time.perf_counter()
+    af = GearboxAirframe.aw101_scale(PLANT_MODEL, other_path=True)
+    plant = SensedAirframe(af)
+    pdata = plant.controller_info_data()
+    w = np.asarray(pdata["sensor_weights"])[:plant.n_accelerometers]
+    fs = 1000.0
+    revs = 24.0 if config.quick else 60.0
+    speeds = {"nominal": 1.0} if config.quick else {"nominal": 1.0, "minus_10_percent": 0.9,
+                                                    "minus_20_percent": 0.8}
+    cases: dict[str, Any] = {}
+    results = {}
+    for case, ratio in speeds.items():
+        sc = airframe_scenario(af, ratio, revs)
+        passive = run_loop(plant, None, sc, fs)
+        ph = weighted_harmonics(passive, w)
+        prev = float(per_revolution_fundamental(passive, w).mean())
+        cases[case] = {"speed_ratio": ratio,
+                       "passive_weighted_cost_m2_s4": ph.tolist(),
+                       "passive_max_acceleration_g": float(np.max(np.abs(
+                           _accelerations(passive, len(w))[-int(10 * fs / 18):]))) / G,
+                       "least_squares_floor_db": least_squares_floor_db(af, pdata, ratio),
+                       "controllers": {}}
+        for name, cls in CONTROLLERS.items():
+            r = run_loop(plant, cls(), sc, fs)
+            m = measure(r, ph, prev, w, pdata, fs)
+            diag = r.diagnostics if hasattr(r, "diagnostics") else {}
+            cases[case]["controllers"][name] = m
+            results[(case, name)] = (r, diag)
+    controllers = cases["nominal"]["controllers"]
+    # strut-force nulling (what a single-strut controller would do) vs accelerations
+    sc = airframe_scenario(af, 1.0, revs)
+    passive = run_loop(plant, None, sc, fs)
+    ph = weighted_harmonics(passive, w)
+    prev = float(per_revolution_fundamental(passive, w).mean())
+    r_sf = run_loop(SensedAirframe(af, "strut_force"), QPAllocator(), sc, fs)
+    m_sf = measure(r_sf, ph, prev, w, pdata, fs)
+    gain = controllers["qp"]["acceleration_reduction_db"] - m_sf["acceleration_reduction_db"]
+    sat = saturation_study(af, fs, revs, 4.0, pdata)
+    best = max(controllers, key=lambda k: controllers[k]["acceleration_reduction_db"])
+    floor = cases["nominal"]["least_squares_floor_db"]
+    summary = {
+        "plant_model": PLANT_MODEL,
+        "plant_model_note": ("linear single-DOF Resonant EHAs (eq 4.8-4.10, Appendix C "
+                             "Heavy pump 1); the nonlinear EHAs were not in the airframe"),
+        "controllers": controllers,
+        "speed_cases": cases,
+        "strut_force_nulling_vs_acceleration_db": gain,
+        "strut_force_nulling": m_sf,
+        "saturation": sat,
+        "best_controller": best,
+        "least_squares_floor_db": floor,
+        "targets": {
+            "fundamental_20db": controllers[best]["acceleration_reduction_db"] >= 20.0,
+            "orders_2_3_10db": all(controllers[best]["harmonic_reduction_db"][f"h{k}"] >= 10.0
+                                   for k in (2, 3)),
+            "qp_zero_shaft_reversals": controllers["qp"]["shaft_torque_reversals"] == 0,
+            "qp_within_limits": (
+                controllers["qp"]["peak_torque_nm"] <= pdata["torque_limit_nm"] + 1e-9
+                and controllers["qp"]["rms_torque_nm"] <= pdata["rms_torque_limit_nm"] * 1.02
+                and controllers["qp"]["max_power_w"] <= pdata["power_limit_w"]
+                and controllers["qp"]["max_stroke_m"] <= pdata["stroke_limit_m"]),
+            "saturation_qp_below_both": sat["qp_below_both"],
+            "bound": ("the unconstrained weighted least-squares command of four actuators on "
+                      f"{len(w)} accelerometers reaches {floor[0]:.1f} / {floor[1]:.1f} / "
+                      f"{floor[2]:.1f} dB at orders 1 / 2 / 3 (linear model): no controller "
+                      "can do better on this airframe"),
+        },
+        "sample_rate_hz": fs,
+        "revolutions": revs,
+        "limits": {"torque_limit_nm": pdata["torque_limit_nm"],
+                   "rms_torque_limit_nm": pdata["rms_torque_limit_nm"],
+                   "power_limit_w": pdata["power_limit_w"],
+                   "stroke_limit_m": pdata["stroke_limit_m"]},
+        "run_time_s": time.perf_counter() - t0,
+    }
+    _figure(config, cases, w, results)
+    return summary
+
+
+def _figure(config: ExperimentConfig, cases: dict[str, Any], w: np.ndarray,
+            results: dict) -> None:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for (case, name), (r, _) in results.items():
+        if case != "nominal":
+            continue
+        pr = per_revolution_fundamental(r, w)
+        ax.plot(np.arange(pr.size), 10 * np.log10(pr / pr[0]), label=name)
+    ax.set_xlabel("revolution")
+    ax.set_ylabel("weighted fundamental vs start [dB]")
+    ax.legend()
+    ax.grid(True, alpha=0.3)
+    save_figure(fig, config.directory, "convergence")
+
+
+main = make_main(__name__, run)
+
+if __name__ == "__main__":
+    raise SystemExit(main())
