@@ -163,11 +163,31 @@ class HHC(HarmonicControllerBase):
         self.z = np.zeros((len(self.orders), self.n_s), complex)
         self._xsum = np.zeros_like(self.estimator.kf.x)  # estimator states summed over the rev
         self._zcount = 0
+        if self._detector is not None:
+            # the held command's harmonic part through an identical filter, so that the
+            # detector compares command and sensor phasors with the same lag
+            est = self.estimator
+            self._u_est = KalmanHarmonicEstimator(
+                est.harmonics, q_over_r=est.q_over_r, measurement_std=est.measurement_std,
+                include_mean=est.include_mean, n_channels=self.n_a,
+                initial_std=est.initial_std)
+            self._u_est.reset(self.info)
+            self._u_est.configure(self.fs, self.info.nominal_frequency_hz, self.n_a)
+            self._yu = np.zeros(self.n_a)
+            self._zero_off = np.zeros(self.n_a)
+            self._usum = np.zeros_like(self._u_est.kf.x)
 
     def _observe(self, phase: float, y: np.ndarray) -> None:
         x = self.estimator.step(y, phase)
         np.add(self._xsum, x, out=self._xsum)  # phasors are linear in the state: sum x
         self._zcount += 1
+        if self._detector is not None:
+            from controllers._harmonic import _synthesise_into
+
+            u = self._applied_phasors()
+            _synthesise_into(self._yu, self._zero_off, u, phase, self.orders, math.inf)
+            xu = self._u_est.step(self._yu, phase)
+            np.add(self._usum, xu, out=self._usum)
 
     def _on_revolution(self, t: float, rotor_speed: float) -> None:
         # the estimate averaged over the revolution just completed: harmonics the
@@ -175,6 +195,9 @@ class HHC(HarmonicControllerBase):
         # at whole multiples of the revolution rate, phase-locked to the tachometer, so a
         # once-per-revolution snapshot would carry a constant bias; the average has none
         z_rev = self.estimator.phasors(self._xsum / max(self._zcount, 1))
+        if self._detector is not None:
+            self._u_rev = self._u_est.phasors(self._usum / max(self._zcount, 1))
+            self._usum[:] = 0.0
         self._xsum[:] = 0.0
         self._zcount = 0
         if self.clock.completed < self.start_revolutions:
@@ -333,7 +356,7 @@ class HHC(HarmonicControllerBase):
             return
         T = self.model_matrix(rotor_speed)
         w = np.diag(self.W)
-        lost = det.observe(t, z, self._applied_phasors(), T, w)
+        lost = det.observe(t, z, self._u_rev, T, w)
         if lost is not None:
             self.alive[lost] = False
             self.failure_time_s[lost] = det.failure_time_s[lost]

@@ -461,6 +461,13 @@ class QPAllocator(HHC):
         tau0, P = self._shaft_prediction(rotor_speed, z, u_old)
         tau0 = np.where(self.alive[None, :], tau0, 0.0)  # a lost motor's shaft runs free
         P = P * self.alive[None, :, None]
+        if self.shaft_model_used == "speed":
+            # margin for the prediction error of the measured-speed model (the phasors
+            # are estimates; measured on the aw101_scale airframe: ~5 % of the shaft
+            # torque amplitude), at least the fixed margin
+            amp = np.abs(tau0).sum(axis=0)
+            p["margin"].value = np.where(self.alive, np.maximum(self.shaft_margin_nm,
+                                                                0.1 * amp), 0.0)
         self.tau0 = tau0
         p["t0r"].value, p["t0i"].value = tau0.real, tau0.imag
         for k in range(P.shape[0]):
@@ -502,7 +509,7 @@ class QPAllocator(HHC):
             # smallest mean keeping the predicted shaft loaded at the relaxed command,
             # if the peak/RMS limits allow it
             tau_new = tau0 + a * np.einsum("kab,kb->ka", P, du)
-            need = self.shaft_margin_nm + np.abs(tau_new).sum(axis=0)
+            need = self._p["margin"].value + np.abs(tau_new).sum(axis=0)
             cand = self.sign * np.minimum(np.maximum(self.sign * m_new, need), self.mean_limit)
             peak_ok = self._peak_of(cand, u_new) <= self._p["peak"].value
             rms_ok = cand ** 2 + 0.5 * (np.abs(u_new) ** 2).sum(axis=0) \

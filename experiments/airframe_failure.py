@@ -1,0 +1,90 @@
+"""One of the four EHAs loses power mid-run (the thesis's "runs free"): detection and reallocation over the other three (issue 13)."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from acsr.scenarios import Fault
+from controllers import HHC, QPAllocator
+from experiments._common import ExperimentConfig, make_main
+from experiments.airframe_control import (PLANT_MODEL, SensedAirframe, airframe_scenario,
+                                          per_revolution_fundamental, run_loop,
+                                          weighted_harmonics)
+
+__all__ = ["run", "main"]
+
+
+def run(config: ExperimentConfig) -> dict[str, Any]:
+    """QP (and HHC) on ``aw101_scale()`` at 18 Hz, orders 1-3, other path on; actuator
+    ``failed_actuator`` gets no torque from mid-run on (``Fault("actuator_gain", value=0)``:
+    the motor unpowered, its rotor free on the fluid spring). Reductions of the weighted
+    accelerometer sum at the fundamental over the 10 revolutions before the failure and
+    the last 10 of the run, against the passive airframe (all EHAs passive)."""
+    from plants import GearboxAirframe
+
+    t0 = time.perf_counter()
+    af = GearboxAirframe.aw101_scale(PLANT_MODEL, other_path=True)
+    plant = SensedAirframe(af)
+    w = np.asarray(plant.controller_info_data()["sensor_weights"])[:plant.n_accelerometers]
+    fs = 1000.0
+    revs = 40.0 if config.quick else 80.0
+    fail_rev = revs / 2
+    failed = 1
+    f0 = 18.0
+    t_fail = fail_rev / f0
+    sc = airframe_scenario(af, 1.0, revs, faults=(Fault("actuator_gain", t_fail, 0.0, failed),))
+    passive = run_loop(plant, None, airframe_scenario(af, 1.0, revs), fs)
+    p_h = weighted_harmonics(passive, w)
+    out: dict[str, Any] = {}
+    for name, c in (("qp", QPAllocator()), ("hhc", HHC())):
+        r = run_loop(plant, c, sc, fs)
+        before = weighted_harmonics(r, w, start_rev=fail_rev - 10, end_rev=fail_rev)
+        after = weighted_harmonics(r, w)
+        t_det = float(c.failure_time_s[failed])
+        cmd = r["command"]
+        k_end = cmd.shape[0]
+        i_f = int(t_fail * fs)
+        # commands of the working three before and after (RMS over 10 revolutions)
+        n10 = int(10 * fs / f0)
+        rms_b = np.sqrt(np.mean(cmd[i_f - n10:i_f] ** 2, axis=0))
+        rms_a = np.sqrt(np.mean(cmd[k_end - n10:] ** 2, axis=0))
+        others = [a for a in range(4) if a != failed]
+        out[name] = {
+            "reduction_db_before": float(10 * math.log10(p_h[0] / before[0])),
+            "reduction_db_after": float(10 * math.log10(p_h[0] / after[0])),
+            "harmonic_reduction_db_after": [float(10 * math.log10(p_h[k] / after[k]))
+                                            for k in range(3)],
+            "reallocated": bool((not c.alive[failed]) and c.alive[others].all()),
+            "detected_actuator": [int(a) for a in np.flatnonzero(~c.alive)],
+            "detection_time_s": t_det,
+            "detection_delay_revolutions": (t_det - t_fail) * f0 if math.isfinite(t_det)
+            else math.inf,
+            "rms_command_before_nm": rms_b.tolist(),
+            "rms_command_after_nm": rms_a.tolist(),
+            "per_revolution_fundamental_db": (10 * np.log10(
+                p_h[0] / per_revolution_fundamental(r, w))).tolist(),
+        }
+    q = out["qp"]
+    return {
+        "plant_model": PLANT_MODEL,
+        "failed_actuator": failed,
+        "failure_time_s": t_fail,
+        "reduction_db_before": q["reduction_db_before"],
+        "reduction_db_after": q["reduction_db_after"],
+        "reallocated": q["reallocated"],
+        "controllers": out,
+        "target_10db_with_three": q["reduction_db_after"] >= 10.0,
+        "revolutions": revs,
+        "sample_rate_hz": fs,
+        "run_time_s": time.perf_counter() - t0,
+    }
+
+
+main = make_main(__name__, run)
+
+if __name__ == "__main__":
+    raise SystemExit(main())
