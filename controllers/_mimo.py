@@ -23,7 +23,8 @@ import numpy as np
 
 __all__ = ["power_limited_rms_torque", "uniform_scale", "clipped_phasors",
            "ActuatorFailureDetector", "command_peak_rms", "motor_speed_rms_bound",
-           "power_rms_limits", "has_motor_constants"]
+           "power_rms_limits", "has_motor_constants", "CommandResponseModel",
+           "ModelFailureDetector"]
 
 
 def motor_speed_rms_bound(plant_data: Any, orders: np.ndarray, omega: float,
@@ -323,3 +324,215 @@ class ActuatorFailureDetector:
         self._prev = None  # the next block starts a new reference
         self.n_checks = 0
         return best
+
+
+class CommandResponseModel:
+    """The sensors' response to the controller's own commands, run beside the plant (the
+    internal model of IMC), so that the controller can subtract it from the measurement.
+
+    With a linear plant ``y = y_d + y_c``, ``y_c`` the response to the held command
+    history and ``y_d`` that to the disturbance (hub loads, other path). The zero-order
+    hold discretisation of the torque-to-sensor part of the plant's linear model,
+    ``x_{k+1} = Phi x_k + Gamma u_k``, ``y_c,k = C x_k + D u_{k-1}`` (``Phi = e^{A dt}``,
+    ``Gamma = int_0^dt e^{A s} ds B``), gives ``y_c`` at every sample exactly for the
+    linear plant. The remainder ``y - y_c`` carries the disturbance alone: periodic, with
+    none of the transients the controller's own updates excite. A block-rate controller
+    estimates its phasors ``z_d`` and uses the steady-state error of its current command,
+    ``z = z_d + T u``, instead of a measurement that, on a structure with lightly damped
+    modes near the controlled orders (settling times of many revolutions), has not
+    settled by the next update; the quasi-static update then no longer needs the plant to
+    settle between updates. A change of the plant that the model does not know (a lost
+    actuator, model error) shows in ``z_d``.
+
+    Parameters
+    ----------
+    system : control.StateSpace
+        Linear model with named inputs and outputs (``input_labels``,
+        ``output_labels``), e.g. ``plant_data["linear_model"]()``.
+    inputs, outputs : sequence of str
+        The command inputs (actuator order) and the sensor outputs (measurement order).
+    sample_rate_hz : float
+        Hold rate [Hz].
+    """
+
+    def __init__(self, system: Any, inputs: Any, outputs: Any, sample_rate_hz: float) -> None:
+        from scipy.linalg import expm
+
+        ins, outs = list(system.input_labels), list(system.output_labels)
+        missing = [n for n in inputs if n not in ins] + [n for n in outputs if n not in outs]
+        if missing:
+            raise ValueError(f"CommandResponseModel: signals {missing} not in the model "
+                             f"(inputs {ins}, outputs {outs})")
+        ii = [ins.index(n) for n in inputs]
+        oo = [outs.index(n) for n in outputs]
+        A = np.asarray(system.A, float)
+        B = np.asarray(system.B, float)[:, ii]
+        self.C = np.ascontiguousarray(np.asarray(system.C, float)[oo])
+        self.D = np.ascontiguousarray(np.asarray(system.D, float)[np.ix_(oo, ii)])
+        n, m = A.shape[0], B.shape[1]
+        dt = 1.0 / float(sample_rate_hz)
+        big = np.zeros((n + m, n + m))
+        big[:n, :n], big[:n, n:] = A * dt, B * dt
+        E = expm(big)
+        self.Phi = np.ascontiguousarray(E[:n, :n])
+        self.Gamma = np.ascontiguousarray(E[:n, n:])
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero state and command."""
+        self.x = np.zeros(self.Phi.shape[0])
+        self.u_prev = np.zeros(self.Gamma.shape[1])
+
+    def output(self) -> np.ndarray:
+        """``y_c`` at the current sample (before the new command)."""
+        return self.C @ self.x + self.D @ self.u_prev
+
+    def hold(self, u: np.ndarray) -> None:
+        """The command ``u`` is held over the next interval: advance one sample."""
+        self.x = self.Phi @ self.x + self.Gamma @ u
+        self.u_prev = np.array(u, dtype=float)
+
+
+class ModelFailureDetector:
+    """Lost-actuator test in the time domain, on the residual of a
+    :class:`CommandResponseModel` (used by the harmonic controllers when they run one).
+
+    With the internal model the signal ``e = y - y_c`` is the disturbance response alone:
+    periodic in the rotor phase. If actuator ``a`` stops delivering torque at ``tau``,
+    ``e`` gains ``-r_a^tau``, the model's response to ``a``'s commands from ``tau`` on --
+    including the transient of losing its mean torque and the ringing of every lightly
+    damped mode, which no harmonic-phasor test can attribute. Over a window of the last
+    ``window_revolutions`` revolutions the test removes the periodic part (least squares
+    on the mean and orders 1-3 per sensor, the disturbance) from ``e`` and from each
+    hypothesis ``r_a^tau`` (``tau`` at each revolution start in the window, ``a`` each
+    working actuator), fits ``e_perp ~ -c r_perp`` and declares ``a`` lost when
+
+    * ``c`` lies in ``[0.5, 1.5]`` (the whole torque lost, not part of it) and
+    * the hypothesis explains ``explained_min`` of ``|e_perp|^2``, and
+    * ``|e_perp|`` is at least ``significance`` of ``|r_a^tau|`` (a loss that matters).
+
+    A linear plant matching the model gives ``e_perp = 0`` before a loss; unmodelled
+    orders (> 3) and noise give an ``e_perp`` no single column explains. On detection the
+    model's state is corrected by ``-x_a^tau`` (the plant never received those commands),
+    so the residual returns to the disturbance alone.
+
+    Parameters
+    ----------
+    model : CommandResponseModel
+        The controller's internal model (its state is corrected on detection).
+    weights : np.ndarray
+        Sensor weights (n_s,); sensors with weight 0 are left out of the test.
+    orders : np.ndarray
+        Harmonic orders of the periodic part [-].
+    window_revolutions : int
+        Revolutions in the test window [rev].
+    explained_min, significance : float
+        Thresholds [-] (see above).
+    """
+
+    def __init__(self, model: CommandResponseModel, weights: np.ndarray, orders: np.ndarray,
+                 window_revolutions: int = 4, explained_min: float = 0.9,
+                 significance: float = 0.1) -> None:
+        self.model = model
+        w = np.asarray(weights, float)
+        self._sel = np.flatnonzero(w > 0)
+        self._sw = np.sqrt(w[self._sel])
+        self.orders = np.asarray(orders, float)
+        self.n_win = int(window_revolutions)
+        self.explained_min = float(explained_min)
+        self.significance = float(significance)
+        n_a = model.Gamma.shape[1]
+        self.alive = np.ones(n_a, bool)
+        self.failure_time_s = np.full(n_a, math.nan)
+        n = model.Phi.shape[0]
+        # per (candidate start, actuator): the model state driven by that actuator's
+        # commands since the candidate's start
+        self._X = np.zeros((self.n_win, n_a, n))
+        self._t_start = np.full(self.n_win, math.nan)
+        self._rows: list[list[np.ndarray]] = [[] for _ in range(self.n_win)]
+        self._e: list[np.ndarray] = []
+        self._phi: list[float] = []
+        self._rev_len: list[int] = []
+        self.last: dict[str, Any] = {"candidate": -1, "coefficient": 0.0, "explained": 0.0,
+                                     "significance": 0.0}
+
+    def sample(self, phase: float, e: np.ndarray) -> None:
+        """Record the residual ``e = y - y_c`` (n_s,) at the rotor phase [rad] of this
+        sample, and every hypothesis' response at this sample."""
+        m = self.model
+        self._e.append(e[self._sel] * self._sw)
+        self._phi.append(phase)
+        C = m.C[self._sel]
+        for j in range(self.n_win):
+            if math.isfinite(self._t_start[j]):
+                self._rows[j].append((self._X[j] @ C.T) * self._sw[None, :])  # (n_a, S)
+
+    def hold(self, u: np.ndarray) -> None:
+        """The command ``u`` is held over the next interval (after the model's hold)."""
+        Phi, Gam = self.model.Phi, self.model.Gamma
+        for j in range(self.n_win):
+            if math.isfinite(self._t_start[j]):
+                # x_a <- Phi x_a + Gamma[:, a] u_a  for every actuator a
+                self._X[j] = self._X[j] @ Phi.T + (Gam * u[None, :]).T
+
+    def revolution(self, t: float) -> None:
+        """A revolution starts at ``t`` [s]: a new candidate fault time; the window keeps
+        the last ``window_revolutions`` revolutions."""
+        self._rev_len.append(len(self._e))
+        if len(self._rev_len) > self.n_win:
+            drop = self._rev_len[0]
+            self._e = self._e[drop:]
+            self._phi = self._phi[drop:]
+            self._rev_len = [v - drop for v in self._rev_len[1:]]
+        # the oldest candidate is replaced by one starting now
+        j = int(np.argmin(np.where(np.isfinite(self._t_start), self._t_start, -np.inf)))
+        self._X[j] = 0.0
+        self._t_start[j] = t
+        self._rows[j] = []
+
+    def test(self) -> int | None:
+        """Run the test over the window; returns the actuator declared lost, or None."""
+        if len(self._rev_len) < self.n_win or not self.alive.any():
+            return None
+        E = np.asarray(self._e)  # (N, S)
+        N = E.shape[0]
+        ph = np.asarray(self._phi)
+        cols = [np.ones(N)]
+        for k in self.orders:
+            cols += [np.cos(k * ph), np.sin(k * ph)]
+        P = np.column_stack(cols)
+        Q, _ = np.linalg.qr(P)
+
+        def perp(Y: np.ndarray) -> np.ndarray:
+            return Y - Q @ (Q.T @ Y)
+
+        Ep = perp(E)
+        ee = float(np.sum(Ep ** 2))
+        best = (-1, 0.0, 0.0, 0.0, -1)
+        if ee > 0:
+            for j in range(self.n_win):
+                rows = self._rows[j]
+                if not rows or not math.isfinite(self._t_start[j]):
+                    continue
+                R = np.zeros((N,) + rows[0].shape)  # (N, n_a, S), zero before the start
+                R[N - len(rows):] = np.asarray(rows[-N:]) if len(rows) >= N \
+                    else np.asarray(rows)
+                for a in np.flatnonzero(self.alive):
+                    Rp = perp(R[:, a, :])
+                    rr = float(np.sum(Rp ** 2))
+                    if rr <= 0:
+                        continue
+                    c = -float(np.sum(Rp * Ep)) / rr
+                    q = 1.0 - float(np.sum((Ep + c * Rp) ** 2)) / ee
+                    sig = math.sqrt(ee / float(np.sum(R[:, a, :] ** 2)))
+                    if q > best[2]:
+                        best = (int(a), c, q, sig, j)
+        a, c, q, sig, j = best
+        self.last = {"candidate": a, "coefficient": c, "explained": q, "significance": sig}
+        if a < 0 or not (0.5 <= c <= 1.5 and q >= self.explained_min
+                         and sig >= self.significance) or int(self.alive.sum()) <= 1:
+            return None
+        self.alive[a] = False
+        self.failure_time_s[a] = self._t_start[j]
+        self.model.x = self.model.x - self._X[j, a]  # the plant never got those commands
+        return a

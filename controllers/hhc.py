@@ -9,7 +9,8 @@ import numpy as np
 
 from acsr.params import check_value
 from controllers._harmonic import HarmonicControllerBase
-from controllers._mimo import (ActuatorFailureDetector, clipped_phasors,
+from controllers._mimo import (ActuatorFailureDetector, CommandResponseModel,
+                               ModelFailureDetector, clipped_phasors,
                                has_motor_constants, motor_speed_rms_bound,
                                power_rms_limits, uniform_scale)
 from controllers.kalman import KalmanHarmonicEstimator
@@ -90,6 +91,15 @@ class HHC(HarmonicControllerBase):
         :class:`_mimo.ActuatorFailureDetector`); a lost actuator's column is removed from
         the update (the others take over its share) and its command set to zero.
         ``"auto"`` (default): a default detector when there is more than one actuator.
+    command_model : "auto", None or CommandResponseModel
+        Internal model of the response to the controller's own commands
+        (:class:`_mimo.CommandResponseModel`): the estimator then sees the measurement
+        minus that response (the disturbance alone) and the update uses the steady-state
+        error ``z = z_d + T u`` of the current command. ``"auto"`` (default): built from
+        ``plant_data["linear_model"]`` (a callable returning a python-control StateSpace
+        with the plant's input and sensor names) when the plant publishes it and there
+        is more than one actuator; None: the measured phasors (quasi-static update, the
+        plant must settle within ``update_revolutions``).
     """
 
     name = "hhc"
@@ -101,7 +111,13 @@ class HHC(HarmonicControllerBase):
                  offset_margin_nm: float | None = None, start_revolutions: float = 2.0,
                  watchdog_patience: int = 4, watchdog_ratio: float = 2.0,
                  saturation: str = "project", power_limit_w: float | str | None = "plant",
-                 failure_detector: ActuatorFailureDetector | str | None = "auto") -> None:
+                 failure_detector: ActuatorFailureDetector | str | None = "auto",
+                 command_model: Any = "auto") -> None:
+        if not (command_model is None or command_model == "auto"
+                or isinstance(command_model, CommandResponseModel)):
+            raise ValueError(f"{type(self).__name__}.command_model = {command_model!r}: "
+                             "'auto', None or a CommandResponseModel")
+        self.command_model = command_model
         if saturation not in _SATURATION:
             raise ValueError(f"{type(self).__name__}.saturation = {saturation!r}: one of "
                              f"{_SATURATION}")
@@ -163,7 +179,7 @@ class HHC(HarmonicControllerBase):
         self.z = np.zeros((len(self.orders), self.n_s), complex)
         self._xsum = np.zeros_like(self.estimator.kf.x)  # estimator states summed over the rev
         self._zcount = 0
-        if self._detector is not None:
+        if self._detector is not None and self._cmodel is None:
             # the held command's harmonic part through an identical filter, so that the
             # detector compares command and sensor phasors with the same lag
             est = self.estimator
@@ -178,10 +194,15 @@ class HHC(HarmonicControllerBase):
             self._usum = np.zeros_like(self._u_est.kf.x)
 
     def _observe(self, phase: float, y: np.ndarray) -> None:
+        cm = self._cmodel
+        if cm is not None:  # the disturbance alone: y minus the response to our commands
+            y = y - cm.output()
+            if self._mdet is not None:
+                self._mdet.sample(phase, y)
         x = self.estimator.step(y, phase)
         np.add(self._xsum, x, out=self._xsum)  # phasors are linear in the state: sum x
         self._zcount += 1
-        if self._detector is not None:
+        if self._detector is not None and self._cmodel is None:
             from controllers._harmonic import _synthesise_into
 
             u = self._applied_phasors()
@@ -190,12 +211,20 @@ class HHC(HarmonicControllerBase):
             np.add(self._usum, xu, out=self._usum)
 
     def _on_revolution(self, t: float, rotor_speed: float) -> None:
+        if self._mdet is not None:
+            lost = self._mdet.test() if self.n_updates > 0 else None
+            self._mdet.revolution(t)
+            if lost is not None:
+                self._actuator_lost(lost, float(self._mdet.failure_time_s[lost]))
+        self._on_revolution_harmonic(t, rotor_speed)
+
+    def _on_revolution_harmonic(self, t: float, rotor_speed: float) -> None:
         # the estimate averaged over the revolution just completed: harmonics the
         # estimator does not model (orders > 5 of the nonlinear plant) ripple its states
         # at whole multiples of the revolution rate, phase-locked to the tachometer, so a
         # once-per-revolution snapshot would carry a constant bias; the average has none
         z_rev = self.estimator.phasors(self._xsum / max(self._zcount, 1))
-        if self._detector is not None:
+        if self._detector is not None and self._cmodel is None:
             self._u_rev = self._u_est.phasors(self._usum / max(self._zcount, 1))
             self._usum[:] = 0.0
         self._xsum[:] = 0.0
@@ -206,6 +235,10 @@ class HHC(HarmonicControllerBase):
         if self._revs_since < self.update_revolutions and self.n_updates > 0:
             return
         self._revs_since = 0
+        if self._cmodel is not None:  # steady-state error of the current command
+            self.z_disturbance = z_rev
+            z_rev = z_rev + np.einsum("ksa,ka->ks", self.model_matrix(rotor_speed),
+                                      self._applied_phasors())
         self.z = z_rev
         self._z_snapshot = self.estimator.phasors()
         self._check_actuators(t, rotor_speed, self.z)
@@ -293,7 +326,8 @@ class HHC(HarmonicControllerBase):
         if det is not None:
             det.reset(self.n_a)
         self.alive = np.ones(self.n_a, bool)
-        self.failure_time_s = np.full(self.n_a, math.nan)
+        self.failure_time_s = np.full(self.n_a, math.nan)  # estimated onset [s]
+        self.failure_declared_s = np.full(self.n_a, math.nan)  # when it was declared [s]
         self.scale_factor = 1.0
         self._peak_limits = np.full(self.n_a, info.torque_limit_nm)
         self._rms_limits = np.full(self.n_a, info.rms_torque_limit_nm)
@@ -309,6 +343,26 @@ class HHC(HarmonicControllerBase):
                              "needs plant_data keys winding_resistance [ohm] and "
                              "torque_constant [N m/A]")
         self.power_rms_limit_nm = math.inf
+        self._cmodel = None
+        cm = self.command_model
+        if cm == "auto" and self.n_a > 1 and callable(pd.get("linear_model")) \
+                and "input_names" in pd and "sensor_names" in pd:
+            cm = CommandResponseModel(pd["linear_model"](), pd["input_names"],
+                                      pd["sensor_names"], self.fs)
+        if isinstance(cm, CommandResponseModel):
+            cm.reset()
+            self._cmodel = cm
+        self._mdet = None
+        if self._cmodel is not None and self.failure_detector == "auto" and self.n_a > 1:
+            # with the internal model the loss is tested in the time domain (the
+            # transient of the lost mean torque included); the phasor test is not used
+            w = self.sensor_weights
+            if w is None:
+                pw = pd.get("sensor_weights")
+                w = np.ones(self.n_s) if pw is None else np.asarray(pw, float)
+            self._mdet = ModelFailureDetector(self._cmodel, w, self.orders)
+            self._detector = None
+        self._last_cmd = np.full(self.n_a, info.offset_torque_nm)
         names = list(pd.get("sensor_names", ()))
         want = [f"omega_m_{a + 1}" for a in range(self.n_a)]
         self._speed_idx = (np.array([names.index(n) for n in want])
@@ -356,14 +410,20 @@ class HHC(HarmonicControllerBase):
             return
         T = self.model_matrix(rotor_speed)
         w = np.diag(self.W)
-        lost = det.observe(t, z, self._u_rev, T, w)
+        u = self._applied_phasors() if self._cmodel is not None else self._u_rev
+        lost = det.observe(t, z, u, T, w)
         if lost is not None:
-            self.alive[lost] = False
-            self.failure_time_s[lost] = det.failure_time_s[lost]
-            self.u_ctrl[:, lost] = 0.0
-            self.u[:, lost] = 0.0
-            self.offset[lost] = 0.0
-            self._on_actuator_lost(lost)
+            self._actuator_lost(lost, float(det.failure_time_s[lost]))
+
+    def _actuator_lost(self, a: int, t_fail: float) -> None:
+        """Drop actuator ``a`` (lost since ``t_fail`` [s]): zero command, column removed."""
+        self.alive[a] = False
+        self.failure_time_s[a] = t_fail
+        self.failure_declared_s[a] = self.t
+        self.u_ctrl[:, a] = 0.0
+        self.u[:, a] = 0.0
+        self.offset[a] = 0.0
+        self._on_actuator_lost(a)
 
     def _on_actuator_lost(self, a: int) -> None:
         """Hook: a subclass drops its state of actuator ``a``."""
@@ -373,6 +433,14 @@ class HHC(HarmonicControllerBase):
         alive = getattr(self, "alive", None)
         if alive is not None and not alive.all():
             self.offset[~alive] = 0.0  # an unpowered motor gets no command
+
+    def _command(self, phase: float) -> np.ndarray:
+        cmd = super()._command(phase)
+        if self._cmodel is not None:
+            self._cmodel.hold(cmd)
+            if self._mdet is not None:
+                self._mdet.hold(cmd)
+        return cmd
 
     def _alive_path(self, T: np.ndarray) -> np.ndarray:
         """``T`` with the columns of lost actuators zeroed."""
@@ -436,6 +504,7 @@ class HHC(HarmonicControllerBase):
             for a in range(self.n_a):
                 out[f"actuator_alive_a{a}"] = bool(self.alive[a])
                 out[f"actuator_failure_time_s_a{a}"] = float(self.failure_time_s[a])
+                out[f"actuator_failure_declared_s_a{a}"] = float(self.failure_declared_s[a])
             out["n_actuators_lost"] = int((~self.alive).sum())
         if self._power_limit is not None:
             out["power_rms_limit_nm"] = self.power_rms_limit_nm

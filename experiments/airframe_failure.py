@@ -61,6 +61,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             "reallocated": bool((not c.alive[failed]) and c.alive[others].all()),
             "detected_actuator": [int(a) for a in np.flatnonzero(~c.alive)],
             "detection_time_s": t_det,
+            "declared_time_s": float(c.failure_declared_s[failed]),
+            "declared_after_revolutions": (float(c.failure_declared_s[failed]) - t_fail) * f0,
             "detection_delay_revolutions": (t_det - t_fail) * f0 if math.isfinite(t_det)
             else math.inf,
             "rms_command_before_nm": rms_b.tolist(),
