@@ -7,6 +7,12 @@ FxLMS                     filtered-x LMS on harmonic references
 HHC                       frequency-domain higher-harmonic control
 QPAllocator               HHC update as a constrained convex problem (cvxpy)
 Passive                   offset torque only
+ActuatorFailureDetector   lost actuator from the block-rate innovation of the sensor phasors
+ModelFailureDetector      lost actuator from the residual of the internal model (time domain)
+CommandResponseModel      internal model: the sensors' response to the controller's commands
+power_limited_rms_torque  RMS torque bound from a mean electrical power limit (BLDC, eq 4.16-4.17)
+uniform_scale, clipped_phasors
+                          HHC "scaled to the limit" / the harmonic content of a clipped command
 """
 
 from acsr._lazy import lazy_exports
@@ -19,6 +25,12 @@ _EXPORTS = {
     "HHC": "hhc",
     "QPAllocator": "qp",
     "Passive": "passive",
+    "ActuatorFailureDetector": "_mimo",
+    "ModelFailureDetector": "_mimo",
+    "CommandResponseModel": "_mimo",
+    "power_limited_rms_torque": "_mimo",
+    "uniform_scale": "_mimo",
+    "clipped_phasors": "_mimo",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -248,7 +248,7 @@ class ActuatorFailureDetector:
         command a lot while the estimator lags) [-].
     """
 
-    def __init__(self, innovation_ratio: float = 0.05, explained_min: float = 0.9,
+    def __init__(self, innovation_ratio: float = 0.05, explained_min: float = 0.8,
                  c_min: float = 0.2, c_declare: float = 0.6, min_updates: int = 3) -> None:
         for name, v in (("innovation_ratio", innovation_ratio),
                         ("explained_min", explained_min), ("c_min", c_min),
@@ -448,6 +448,8 @@ class ModelFailureDetector:
         # per (candidate start, actuator): the model state driven by that actuator's
         # commands since the candidate's start
         self._X = np.zeros((self.n_win, n_a, n))
+        self._PhiT = np.ascontiguousarray(model.Phi.T)
+        self._Cs = np.ascontiguousarray(model.C[self._sel])
         self._t_start = np.full(self.n_win, math.nan)
         self._rows: list[list[np.ndarray]] = [[] for _ in range(self.n_win)]
         self._e: list[np.ndarray] = []
@@ -459,21 +461,21 @@ class ModelFailureDetector:
     def sample(self, phase: float, e: np.ndarray) -> None:
         """Record the residual ``e = y - y_c`` (n_s,) at the rotor phase [rad] of this
         sample, and every hypothesis' response at this sample."""
-        m = self.model
         self._e.append(e[self._sel] * self._sw)
         self._phi.append(phase)
-        C = m.C[self._sel]
+        R = (self._X @ self._Cs.T) * self._sw  # (n_win, n_a, S), one product
         for j in range(self.n_win):
             if math.isfinite(self._t_start[j]):
-                self._rows[j].append((self._X[j] @ C.T) * self._sw[None, :])  # (n_a, S)
+                self._rows[j].append(R[j])
 
     def hold(self, u: np.ndarray) -> None:
         """The command ``u`` is held over the next interval (after the model's hold)."""
-        Phi, Gam = self.model.Phi, self.model.Gamma
-        for j in range(self.n_win):
-            if math.isfinite(self._t_start[j]):
-                # x_a <- Phi x_a + Gamma[:, a] u_a  for every actuator a
-                self._X[j] = self._X[j] @ Phi.T + (Gam * u[None, :]).T
+        # x_a <- Phi x_a + Gamma[:, a] u_a for every candidate and actuator (one product;
+        # a candidate not yet started is zeroed when it starts)
+        self._X = self._X @ self._PhiT + self._GuT(u)
+
+    def _GuT(self, u: np.ndarray) -> np.ndarray:
+        return (self.model.Gamma * np.asarray(u, float)[None, :]).T[None, :, :]
 
     def revolution(self, t: float) -> None:
         """A revolution starts at ``t`` [s]: a new candidate fault time; the window keeps

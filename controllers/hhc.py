@@ -361,7 +361,9 @@ class HHC(HarmonicControllerBase):
                 pw = pd.get("sensor_weights")
                 w = np.ones(self.n_s) if pw is None else np.asarray(pw, float)
             self._mdet = ModelFailureDetector(self._cmodel, w, self.orders)
-            self._detector = None
+            # the phasor test stays on beside it: the time-domain test is exact for a
+            # plant that matches the model, the phasor one tolerates the broadband
+            # residual of a nonlinear plant (free play, friction) the model lacks
         self._last_cmd = np.full(self.n_a, info.offset_torque_nm)
         names = list(pd.get("sensor_names", ()))
         want = [f"omega_m_{a + 1}" for a in range(self.n_a)]

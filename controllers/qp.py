@@ -374,15 +374,6 @@ class QPAllocator(HHC):
         """``(A, B)`` with ``tau_k = A_k z_k + B_k T_k`` (continuous-time phasors), each
         (m,) complex, from ``plant_data["shaft_torque_model"]`` or the linear-model keys."""
         pd = self.info.plant_data
-        if self.shaft_model_used == "speed":  # tau = T + I theta'', theta' measured
-            inertia = float(pd["motor_inertia"])
-            A = np.zeros((m, na, self.n_s), complex)
-            for a in range(na):
-                A[:, a, self._omega_idx[a]] = inertia * 1j * self.orders * w
-            Bz = eye * zoh[:, None, None]
-            tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
-            P = np.einsum("kas,ksb->kab", A, T) + Bz
-            return tau0, P
         if "shaft_torque_model" in pd:
             A, B = pd["shaft_torque_model"](f)
             return np.asarray(A, complex).reshape(-1), np.asarray(B, complex).reshape(-1)

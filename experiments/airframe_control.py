@@ -15,10 +15,10 @@ from controllers import HHC, FxLMS, QPAllocator
 from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
 
 __all__ = ["SensedAirframe", "airframe_scenario", "measure", "run", "main",
-           "PLANT_MODEL"]
+           "PLANT_MODEL", "make_airframe"]
 
-#: Actuator model the experiments run (the nonlinear EHAs are not in the airframe yet).
-PLANT_MODEL = "linear"
+#: Actuator model of the full runs (``--quick``: "linear", the single-DOF EHAs, seconds).
+PLANT_MODEL = "nonlinear"
 G = 9.80665  # [m/s^2]
 ORDERS = (1, 2, 3)
 
@@ -41,15 +41,21 @@ class SensedAirframe:
     weights : {"acceleration", "strut_force"}
         Objective: the accelerometers (ACSR) or the four strut forces (the isolator's
         strut-force nulling, what a single-strut controller does).
+    model : GearboxAirframe or None
+        The airframe whose linear model the controllers get (T-matrix, ``linear_model``);
+        None: ``plant`` itself. For nonlinear EHAs: the same airframe with
+        ``"linearised"`` EHAs (the nonlinear device's linearisation with describing-
+        function friction).
     """
 
     _EXTRA = ("F_strut", "stroke", "omega_m")
 
-    def __init__(self, plant: Any, weights: str = "acceleration") -> None:
+    def __init__(self, plant: Any, weights: str = "acceleration", model: Any = None) -> None:
         if weights not in ("acceleration", "strut_force"):
             raise ValueError(f"SensedAirframe.weights = {weights!r}: 'acceleration' or "
                              "'strut_force'")
         self.plant = plant
+        self.model = plant if model is None else model
         self.weights = weights
         base = tuple(plant.sensor_names)
         extra = tuple(n for n in plant.output_names
@@ -77,7 +83,7 @@ class SensedAirframe:
         d = dict(self.plant.controller_info_data())
         lin = list(self.output_names[:len(self.output_names) - 4])  # no power rows
         idx = np.array([lin.index(n) for n in self.sensor_names])
-        fr = self.plant.frequency_response
+        fr = self.model.frequency_response
 
         def secondary_path(f: np.ndarray) -> np.ndarray:
             return fr(f)[:, idx, 7:]
@@ -91,7 +97,20 @@ class SensedAirframe:
         d["secondary_path"] = secondary_path
         d["sensor_weights"] = tuple(float(v) for v in w)
         d["sensor_names"] = self.sensor_names
+        d["linear_model"] = self.model.linear_model
         return d
+
+
+def make_airframe(plant_model: str, weights: str = "acceleration") -> tuple[Any, Any]:
+    """``(af, plant)``: ``aw101_scale(plant_model)`` with the other path on, and the
+    :class:`SensedAirframe` the controllers see (for nonlinear EHAs their model is the
+    ``"linearised"`` airframe)."""
+    from plants import GearboxAirframe
+
+    af = GearboxAirframe.aw101_scale(plant_model, other_path=True)
+    model = (GearboxAirframe.aw101_scale("linearised", other_path=True)
+             if plant_model == "nonlinear" else None)
+    return af, SensedAirframe(af, weights, model)
 
 
 def airframe_scenario(plant: Any, speed_ratio: float = 1.0, revolutions: float = 60.0,
@@ -205,14 +224,13 @@ def measure(result: Any, passive_h: np.ndarray, passive_rev: float, weights: np.
 CONTROLLERS = {"fxlms": FxLMS, "hhc": HHC, "qp": QPAllocator}
 
 
-def saturation_study(af: Any, fs: float, revolutions: float, load_factor: float,
-                     plant_data: dict[str, Any]) -> dict[str, Any]:
+def saturation_study(af: Any, plant: Any, fs: float, revolutions: float,
+                     load_factor: float) -> dict[str, Any]:
     """QP against HHC clipped and HHC scaled when the hub loads need more than the peak
     torque: the comparison of Padthe, Friedmann & Bernstein (one amplitude limit for all
     three -- clipping enforces nothing else -- so the RMS and power limits are set to the
     peak, the same fixed offset, no shaft constraint). Cost: weighted sum of squared
     accelerometer amplitudes over orders 1-3 in the last 10 revolutions."""
-    plant = SensedAirframe(af)
     sc = airframe_scenario(af, 1.0, revolutions, load_factor)
     lim = _limits(af)
     lim = {"torque_limit_nm": lim["torque_limit_nm"], "rms_torque_limit_nm": lim["torque_limit_nm"]}
@@ -256,16 +274,15 @@ def least_squares_floor_db(af: Any, plant_data: dict[str, Any], speed_ratio: flo
 def run(config: ExperimentConfig) -> dict[str, Any]:
     """Controllers on ``aw101_scale()`` (orders 1-3, nominal, -10 % and -20 % rotor speed,
     other-path disturbance on), strut-force nulling against acceleration minimisation, and
-    the saturation study. ``--quick``: nominal speed only, fewer revolutions."""
-    from plants import GearboxAirframe
-
+    the saturation study. ``--quick``: nominal speed only, fewer revolutions, linear
+    EHAs."""
     t0 = time.perf_counter()
-    af = GearboxAirframe.aw101_scale(PLANT_MODEL, other_path=True)
-    plant = SensedAirframe(af)
+    plant_model = "linear" if config.quick else PLANT_MODEL
+    af, plant = make_airframe(plant_model)
     pdata = plant.controller_info_data()
     w = np.asarray(pdata["sensor_weights"])[:plant.n_accelerometers]
     fs = 1000.0
-    revs = 24.0 if config.quick else 60.0
+    revs = 16.0 if config.quick else 60.0
     speeds = {"nominal": 1.0} if config.quick else {"nominal": 1.0, "minus_10_percent": 0.9,
                                                     "minus_20_percent": 0.8}
     cases: dict[str, Any] = {}
@@ -282,8 +299,12 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                        "least_squares_floor_db": least_squares_floor_db(af, pdata, ratio),
                        "controllers": {}}
         for name, cls in CONTROLLERS.items():
-            r = run_loop(plant, cls(), sc, fs)
+            c = cls()
+            r = run_loop(plant, c, sc, fs)
             m = measure(r, ph, prev, w, pdata, fs)
+            m["actuators_lost"] = int((~c.alive).sum()) if hasattr(c, "alive") else 0
+            if hasattr(c, "solve_times_ms") and c.solve_times_ms:
+                m["solve_time_ms_median"] = float(np.median(c.solve_times_ms))
             diag = r.diagnostics if hasattr(r, "diagnostics") else {}
             cases[case]["controllers"][name] = m
             results[(case, name)] = (r, diag)
@@ -293,16 +314,19 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     passive = run_loop(plant, None, sc, fs)
     ph = weighted_harmonics(passive, w)
     prev = float(per_revolution_fundamental(passive, w).mean())
-    r_sf = run_loop(SensedAirframe(af, "strut_force"), QPAllocator(), sc, fs)
+    r_sf = run_loop(SensedAirframe(af, "strut_force", plant.model), QPAllocator(), sc, fs)
     m_sf = measure(r_sf, ph, prev, w, pdata, fs)
     gain = controllers["qp"]["acceleration_reduction_db"] - m_sf["acceleration_reduction_db"]
-    sat = saturation_study(af, fs, revs, 4.0, pdata)
+    sat = saturation_study(af, plant, fs, revs, 4.0)
     best = max(controllers, key=lambda k: controllers[k]["acceleration_reduction_db"])
     floor = cases["nominal"]["least_squares_floor_db"]
     summary = {
-        "plant_model": PLANT_MODEL,
-        "plant_model_note": ("linear single-DOF Resonant EHAs (eq 4.8-4.10, Appendix C "
-                             "Heavy pump 1); the nonlinear EHAs were not in the airframe"),
+        "plant_model": plant_model,
+        "plant_model_note": (
+            "nonlinear ResonantEHA struts (Appendix C Heavy pump 1, free play and Coulomb "
+            "friction) in the airframe's compiled integrator; the controllers' model (T-matrix, "
+            "internal model) is the 'linearised' airframe" if plant_model == "nonlinear" else
+            "linear single-DOF Resonant EHAs (eq 4.8-4.10, Appendix C Heavy pump 1)"),
         "controllers": controllers,
         "speed_cases": cases,
         "strut_force_nulling_vs_acceleration_db": gain,
@@ -323,8 +347,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             "saturation_qp_below_both": sat["qp_below_both"],
             "bound": ("the unconstrained weighted least-squares command of four actuators on "
                       f"{len(w)} accelerometers reaches {floor[0]:.1f} / {floor[1]:.1f} / "
-                      f"{floor[2]:.1f} dB at orders 1 / 2 / 3 (linear model): no controller "
-                      "can do better on this airframe"),
+                      f"{floor[2]:.1f} dB at orders 1 / 2 / 3 (linear model, nominal speed): "
+                      "no controller can do better on this airframe"),
         },
         "sample_rate_hz": fs,
         "revolutions": revs,

@@ -11,7 +11,7 @@ import numpy as np
 from acsr.scenarios import Fault
 from controllers import HHC, QPAllocator
 from experiments._common import ExperimentConfig, make_main
-from experiments.airframe_control import (PLANT_MODEL, SensedAirframe, airframe_scenario,
+from experiments.airframe_control import (PLANT_MODEL, airframe_scenario, make_airframe,
                                           per_revolution_fundamental, run_loop,
                                           weighted_harmonics)
 
@@ -23,15 +23,14 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     ``failed_actuator`` gets no torque from mid-run on (``Fault("actuator_gain", value=0)``:
     the motor unpowered, its rotor free on the fluid spring). Reductions of the weighted
     accelerometer sum at the fundamental over the 10 revolutions before the failure and
-    the last 10 of the run, against the passive airframe (all EHAs passive)."""
-    from plants import GearboxAirframe
-
+    the last 10 of the run, against the passive airframe (all EHAs passive).
+    ``--quick``: linear EHAs, 40 revolutions."""
     t0 = time.perf_counter()
-    af = GearboxAirframe.aw101_scale(PLANT_MODEL, other_path=True)
-    plant = SensedAirframe(af)
+    plant_model = "linear" if config.quick else PLANT_MODEL
+    af, plant = make_airframe(plant_model)
     w = np.asarray(plant.controller_info_data()["sensor_weights"])[:plant.n_accelerometers]
     fs = 1000.0
-    revs = 40.0 if config.quick else 80.0
+    revs = 32.0 if config.quick else 80.0
     fail_rev = revs / 2
     failed = 1
     f0 = 18.0
@@ -72,7 +71,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         }
     q = out["qp"]
     return {
-        "plant_model": PLANT_MODEL,
+        "plant_model": plant_model,
         "failed_actuator": failed,
         "failure_time_s": t_fail,
         "reduction_db_before": q["reduction_db_before"],

@@ -17,7 +17,7 @@ CONTROLLER_KEYS = {"acceleration_reduction_db", "harmonic_reduction_db", "max_ac
 def test_airframe_control_quick(tmp_path):
     assert airframe_control.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
     s = json.loads((tmp_path / "airframe_control" / "summary.json").read_text())
-    assert s["plant_model"] == "linear"
+    assert s["plant_model"] == "linear"  # --quick: linear EHAs
     lim = s["limits"]
     floor = s["least_squares_floor_db"]
     for name in ("fxlms", "hhc", "qp"):
@@ -42,3 +42,8 @@ def test_airframe_failure_quick(tmp_path):
     assert {"reduction_db_before", "reduction_db_after", "reallocated"} <= set(s)
     assert isinstance(s["reallocated"], bool)
     assert s["reduction_db_before"] > 3.0
+    # linear EHAs (quick): the loss is found and the three keep >= 10 dB (HHC)
+    h = s["controllers"]["hhc"]
+    assert h["reallocated"] and h["detected_actuator"] == [s["failed_actuator"]]
+    assert h["reduction_db_after"] >= 10.0
+    assert h["rms_command_after_nm"][s["failed_actuator"]] == 0.0

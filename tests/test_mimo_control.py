@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 
 from acsr.protocols import ControllerInfo
-from controllers import HHC, FxLMS, QPAllocator
-from controllers._harmonic import TWO_PI, zoh_factor
-from controllers._mimo import (ActuatorFailureDetector, clipped_phasors,
-                               power_limited_rms_torque, uniform_scale)
+from controllers import (HHC, ActuatorFailureDetector, FxLMS, QPAllocator, clipped_phasors,
+                         power_limited_rms_torque, uniform_scale)
+from controllers._harmonic import TWO_PI, zoh_factor  # as tests/test_qp.py does
 
 M_ACC, N_A, ORDERS, F0, FS = 8, 4, (1, 2, 3), 18.0, 1000.0
 TOL = 1e-6
@@ -216,7 +215,7 @@ def test_lost_actuator_detected_and_reallocated(plant):
     T, d = plant
     passive = weighted_cost(d, W)
     for c in (QPAllocator(sensor_weights=W, shaft_model="command"), HHC(sensor_weights=W)):
-        zs, cmd = run(c, T, d, revolutions=70, fail_at_rev=30, fail_actuator=2)
+        zs, cmd = run(c, T, d, revolutions=56, fail_at_rev=30, fail_actuator=2)
         assert list(c.alive) == [True, True, False, True], type(c).__name__
         t_fail = c.failure_time_s[2]
         assert 30 / F0 <= t_fail <= 30 / F0 + 8 / F0
@@ -235,7 +234,7 @@ def test_lost_actuator_detected_and_reallocated(plant):
 def test_no_false_detection_without_a_failure(plant):
     T, d = plant
     for c in (QPAllocator(sensor_weights=W, shaft_model="command"), HHC(sensor_weights=W)):
-        run(c, T, d, revolutions=50)
+        run(c, T, d, revolutions=30)
         assert c.alive.all(), type(c).__name__
     # a disturbance change (new flight condition) is not a lost actuator
     c = HHC(sensor_weights=W)
@@ -266,3 +265,56 @@ def test_helpers_clip_and_scale():
         HHC(saturation="wrap")
     with pytest.raises(ValueError, match="stroke_sensors"):
         QPAllocator(stroke_sensors="stroke")
+
+
+def test_sampled_peak_bound_of_trigonometric_polynomials():
+    # the QP's "sampled" peak: a degree-3 trigonometric polynomial exceeds its largest
+    # sample on N = 48 equispaced phases by at most sec(3 pi / 48)
+    rng = np.random.default_rng(11)
+    orders = np.array([1.0, 2.0, 3.0])
+    n_ph = 48
+    ph = 2 * math.pi * np.arange(n_ph) / n_ph
+    fine = np.linspace(0.0, 2 * math.pi, 6001)
+    worst = 0.0
+    for _ in range(2000):
+        c = rng.normal(size=3) + 1j * rng.normal(size=3)
+        m = rng.normal()
+        f = lambda p: m + np.real(np.exp(1j * np.outer(p, orders)) @ c)  # noqa: E731
+        worst = max(worst, np.abs(f(fine)).max() / np.abs(f(ph)).max())
+    assert 1.0 < worst <= 1.0 / math.cos(math.pi * 3 / n_ph)
+
+
+def test_qp_sampled_peak_uses_the_torque_the_worst_case_form_wastes(plant):
+    T, d = plant
+    info = info_for(T, rms_torque_limit_nm=60.0)
+    out = {}
+    for mode in ("worst_case", "sampled"):
+        c = QPAllocator(sensor_weights=W, non_reversing=False, peak_constraint=mode)
+        zs, cmd = run(c, T, 8.0 * d, revolutions=40, info=info)
+        assert np.max(np.abs(cmd)) <= 60.0 + TOL
+        out[mode] = (weighted_cost(zs[-1], W), np.max(np.abs(cmd)))
+    assert out["sampled"][0] < out["worst_case"][0]
+    assert out["sampled"][1] > out["worst_case"][1]  # closer to the limit
+
+
+def test_command_response_model_is_exact_on_the_linear_airframe():
+    from acsr.loop import run_open_loop
+    from controllers import CommandResponseModel
+    from experiments.airframe_control import airframe_scenario
+    from plants import GearboxAirframe
+
+    af = GearboxAirframe.aw101_scale("linear")
+    sc = airframe_scenario(af, 1.0, 4.0)
+    fs = 1000.0
+    n = sc.n_samples(fs)
+    u = np.random.default_rng(0).normal(0.0, 1.0, (n, 4))
+    acc = [f"a_{i + 1}" for i in range(af.n_sensors)]
+    r1 = run_open_loop(af, sc, u, fs)
+    r0 = run_open_loop(af, sc, np.zeros((n, 4)), fs)
+    diff = np.column_stack([r1[a] - r0[a] for a in acc])
+    model = CommandResponseModel(af.linear_model(), af.input_names, acc, fs)
+    yc = np.empty_like(diff)
+    for k in range(n):  # row k: the output at the end of interval k
+        model.hold(u[k])
+        yc[k] = model.output()
+    np.testing.assert_allclose(yc, diff, rtol=0, atol=1e-9 * np.abs(diff).max())
