@@ -37,7 +37,8 @@ def motor_speed_rms_bound(plant_data: Any, orders: np.ndarray, omega: float,
     (flow continuity with leakage and compressibility neglected, eq 4.1), so with the
     stroke within ``+-X`` [m] and its content at orders up to ``k_max`` of the
     blade-passing rate ``w``, ``omega_rms <= (A/D) k_max w X / sqrt(2)`` (keys
-    ``gear_ratio`` [rad/m], ``stroke_limit_m`` [m]); ``inf`` without either.
+    ``gear_ratio`` or ``force_per_torque`` [rad/m], ``stroke_limit_m`` [m]); ``inf``
+    without either.
 
     Parameters
     ----------
@@ -55,8 +56,9 @@ def motor_speed_rms_bound(plant_data: Any, orders: np.ndarray, omega: float,
     if b is not None:
         v = b(omega / (2 * math.pi)) if callable(b) else b
         return np.broadcast_to(np.asarray(v, float), (n_actuators,)).copy()
-    if "gear_ratio" in pd and "stroke_limit_m" in pd:
-        v = (float(pd["gear_ratio"]) * float(np.max(orders)) * omega
+    ratio = pd.get("gear_ratio", pd.get("force_per_torque"))  # A/D [rad/m] = [N/(N m)]
+    if ratio is not None and "stroke_limit_m" in pd:
+        v = (float(ratio) * float(np.max(orders)) * omega
              * float(pd["stroke_limit_m"]) / math.sqrt(2.0))
         return np.full(n_actuators, v)
     return np.full(n_actuators, math.inf)
@@ -113,13 +115,18 @@ def power_limited_rms_torque(power_limit_w: float, resistance_ohm: float,
     torque_constant : float
         K_t [N m/A].
     speed_rms : float
-        Upper bound on the RMS motor speed [rad/s] (>= 0).
+        Upper bound on the RMS motor speed [rad/s] (>= 0); ``inf`` (unknown) gives
+        ``inf``.
     back_emf_constant : float or None
         K_e [V s/rad]; None: equal to K_t (SI motor constants).
     """
     a = resistance_ohm / torque_constant ** 2
     ke = torque_constant if back_emf_constant is None else back_emf_constant
     b = ke / torque_constant * max(float(speed_rms), 0.0)
+    if not math.isfinite(b):
+        # no bound on the speed: the power limit gives no torque bound (inf; the
+        # controllers then enforce the thermal RMS limit only and report it)
+        return math.inf
     if a <= 0:
         return power_limit_w / b if b > 0 else math.inf
     return (-b + math.sqrt(b * b + 4.0 * a * power_limit_w)) / (2.0 * a)

@@ -1,4 +1,8 @@
-"""Four Resonant EHAs on the AW101-scale airframe: FxLMS, HHC and QP on the weighted accelerometer sum (issue 13)."""
+"""AW101-scale airframe, four Resonant EHAs: FxLMS, HHC and QP on the weighted accelerations.
+
+Issue 13: orders 1-3 at 18 Hz, -10 % / -20 % rotor speed, other path on; strut-force
+nulling against acceleration minimisation; QP against clipped / scaled HHC in saturation.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""One of the four EHAs loses power mid-run (the thesis's "runs free"): detection and reallocation over the other three (issue 13)."""
+"""AW101-scale airframe: one EHA loses power mid-run ("runs free"); detection, reallocation.
+
+Issue 13: the controllers find the lost actuator from their measurements and redistribute
+over the other three.
+"""
 
 from __future__ import annotations
 
