@@ -19,6 +19,12 @@ project_to_limits         worst-case peak / RMS projection of the harmonic phaso
 zoh_factor                zero-order-hold factor of the sampled command per frequency
 simulate_quasi_static     steady-state harmonic iteration z_k = d_k + T_k u_k (no plant)
 Supervisor                ride-through and re-engagement settings of FxLMS / HHC / QPAllocator
+ActuatorFailureDetector   lost actuator from the block-rate innovation of the sensor phasors
+ModelFailureDetector      lost actuator from the residual of the internal model (time domain)
+CommandResponseModel      internal model: the sensors' response to the controller's commands
+power_limited_rms_torque  RMS torque bound from a mean electrical power limit (BLDC, eq 4.16-4.17)
+uniform_scale, clipped_phasors
+                          HHC "scaled to the limit" / the harmonic content of a clipped command
 """
 
 from acsr import lazy_exports
@@ -40,6 +46,12 @@ _EXPORTS = {
     "zoh_factor": "_harmonic",
     "simulate_quasi_static": "_harmonic",
     "Supervisor": "_harmonic",
+    "ActuatorFailureDetector": "_mimo",
+    "ModelFailureDetector": "_mimo",
+    "CommandResponseModel": "_mimo",
+    "power_limited_rms_torque": "_mimo",
+    "uniform_scale": "_mimo",
+    "clipped_phasors": "_mimo",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
