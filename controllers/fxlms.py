@@ -184,8 +184,7 @@ class FxLMS(HarmonicControllerBase):
         """``info`` with the RMS limit lowered to the power bound, when there is one."""
         from dataclasses import replace
 
-        from controllers._mimo import (has_motor_constants, motor_speed_rms_bound,
-                                       power_rms_limits)
+        from controllers._mimo import has_motor_constants, motor_speed_rms_bound, power_rms_limits
 
         pd = info.plant_data or {}
         plim = pd.get("power_limit_w") if self.power_limit_w == "plant" else self.power_limit_w

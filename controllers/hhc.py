@@ -9,10 +9,16 @@ import numpy as np
 
 from acsr.params import check_int, check_value
 from controllers._harmonic import HarmonicControllerBase
-from controllers._mimo import (ActuatorFailureDetector, CommandResponseModel,
-                               ModelFailureDetector, clipped_phasors,
-                               has_motor_constants, motor_speed_rms_bound,
-                               power_rms_limits, uniform_scale)
+from controllers._mimo import (
+    ActuatorFailureDetector,
+    CommandResponseModel,
+    ModelFailureDetector,
+    clipped_phasors,
+    has_motor_constants,
+    motor_speed_rms_bound,
+    power_rms_limits,
+    uniform_scale,
+)
 from controllers.kalman import KalmanHarmonicEstimator
 
 __all__ = ["HHC"]

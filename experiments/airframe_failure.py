@@ -15,9 +15,14 @@ import numpy as np
 from acsr.scenarios import Fault
 from controllers import HHC, QPAllocator
 from experiments._common import ExperimentConfig, make_main
-from experiments.airframe_control import (PLANT_MODEL, airframe_scenario, make_airframe,
-                                          per_revolution_fundamental, run_loop,
-                                          weighted_harmonics)
+from experiments.airframe_control import (
+    PLANT_MODEL,
+    airframe_scenario,
+    make_airframe,
+    per_revolution_fundamental,
+    run_loop,
+    weighted_harmonics,
+)
 
 __all__ = ["run", "main"]
 

@@ -538,7 +538,8 @@ class GearboxAirframe:
                     "eha_linear_damping": self.eha_linear_damping,
                     "blade_passing_frequency_hz": self.blade_passing_frequency_hz,
                     "other_path": self.other_path,
-                    "eha_describing_amplitude_m": self.eha_describing_amplitude_m, "name": self.name}
+                    "eha_describing_amplitude_m": self.eha_describing_amplitude_m,
+                    "name": self.name}
 
     # ---------------------------------------------------------------------------------
     # assembly

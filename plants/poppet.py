@@ -74,9 +74,8 @@ import math
 import numpy as np
 from numba import njit
 
-from plants import _nbcache  # noqa: F401  (before the first @njit: cache keyed on all sources)
-
 from acsr.params import PoppetValveParams, check_value
+from plants import _nbcache  # noqa: F401  (before the first @njit: cache keyed on all sources)
 
 __all__ = [
     "PoppetValve",

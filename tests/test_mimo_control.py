@@ -9,8 +9,15 @@ import numpy as np
 import pytest
 
 from acsr.protocols import ControllerInfo
-from controllers import (HHC, ActuatorFailureDetector, FxLMS, QPAllocator, clipped_phasors,
-                         power_limited_rms_torque, uniform_scale)
+from controllers import (
+    HHC,
+    ActuatorFailureDetector,
+    FxLMS,
+    QPAllocator,
+    clipped_phasors,
+    power_limited_rms_torque,
+    uniform_scale,
+)
 from controllers._harmonic import TWO_PI, zoh_factor  # as tests/test_qp.py does
 
 M_ACC, N_A, ORDERS, F0, FS = 8, 4, (1, 2, 3), 18.0, 1000.0
