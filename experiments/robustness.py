@@ -65,7 +65,11 @@ def _controller(name: str, phase_deg: float, gain: float, offset: str = "managed
 
     sp = C.SecondaryPath(phase_offset_deg=phase_deg, gain_factor=gain)
     cls = {"fxlms": C.FxLMS, "hhc": C.HHC}[name]
-    return cls(secondary_path=sp, offset=offset)
+    ctl = cls(secondary_path=sp, offset=offset)
+    # the boundary of the adaptation law itself: a fallback is final here (the default
+    # supervisor would re-identify the path and re-engage, which hides the boundary)
+    ctl.supervisor = C.Supervisor(reengage=False)
+    return ctl
 
 
 def evaluate(name: str, phase_deg: float, gain: float, duration_s: float,
