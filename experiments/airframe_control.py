@@ -232,18 +232,22 @@ def saturation_study(af: Any, plant: Any, fs: float, revolutions: float,
                      load_factor: float) -> dict[str, Any]:
     """QP against HHC clipped and HHC scaled when the hub loads need more than the peak
     torque: the comparison of Padthe, Friedmann & Bernstein (one amplitude limit for all
-    three -- clipping enforces nothing else -- so the RMS and power limits are set to the
-    peak, the same fixed offset, no shaft constraint). Cost: weighted sum of squared
-    accelerometer amplitudes over orders 1-3 in the last 10 revolutions."""
+    three -- clipping enforces nothing else; the RMS limit is the motor's continuous rating,
+    which the loop will not exceed; the same fixed offset, no shaft constraint). Cost:
+    weighted sum of squared accelerometer amplitudes over orders 1-3 in the last 10
+    revolutions."""
     sc = airframe_scenario(af, 1.0, revolutions, load_factor)
     lim = _limits(af)
-    lim = {"torque_limit_nm": lim["torque_limit_nm"], "rms_torque_limit_nm": lim["torque_limit_nm"]}
+    # the loop refuses an RMS limit above the motor's continuous rating, so the RMS limit
+    # stays the motor's (clipping enforces only the peak; the QP and scaled HHC meet both)
+    lim = {"torque_limit_nm": lim["torque_limit_nm"],
+           "rms_torque_limit_nm": lim["rms_torque_limit_nm"]}
     w = np.asarray(plant.controller_info_data()["sensor_weights"])[:plant.n_accelerometers]
     passive = run_loop(plant, None, sc, fs, lim)
     p_cost = float(weighted_harmonics(passive, w).sum())
     out: dict[str, Any] = {"passive": p_cost, "load_factor": load_factor,
                            "unit": "(m/s^2)^2, weighted sum over orders 1-3",
-                           "limit": "peak torque only (RMS and power set to the peak)"}
+                           "limit": "peak torque, RMS at the motor's continuous rating"}
     ctrls = {"qp": QPAllocator(non_reversing=False, power_limit_w=None, stroke_sensors=None),
              "hhc_clipped": HHC(saturation="clip", offset="fixed", power_limit_w=None),
              "hhc_scaled": HHC(saturation="scale", offset="fixed", power_limit_w=None)}

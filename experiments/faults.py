@@ -1,7 +1,7 @@
 """Faults that start and end, and a 36 deg path error over 15-25 Hz: ride-through and recovery.
 
 Part 1, the fault table: each adaptive controller (FxLMS, HHC, QPAllocator, defaults) on
-the proof-of-concept ResonantEHA (``compare_controllers.default_plant``) at 20 Hz, the
+the proof-of-concept ResonantEHA (``plants.default_plant``) at 20 Hz, the
 default scenario, one fault of each kind (:data:`acsr.scenarios.FAULT_KINDS`) active from
 ``FAULT_START_S`` to ``FAULT_END_S``. Per run: crashed (a ``SimulationError``), the
 attenuation of the F_net fundamental against the passive EHA [dB] during the fault
@@ -79,7 +79,7 @@ def fault_run(name: str, kind: str, value: float | None, duration_s: float,
     from acsr import Scenario, SimulationError, simulate
     from acsr.loop import run_open_loop
     from acsr.scenarios import Fault
-    from experiments.compare_controllers import default_plant
+    from plants import default_plant
 
     f_hz = 20.0
     plant = default_plant(f_hz)
@@ -139,7 +139,7 @@ def robustness_run(name: str, frequency_hz: float, phase_deg: float, duration_s:
     """One controller with a ``phase_deg`` path error at ``frequency_hz``."""
     from acsr import Scenario, simulate
     from acsr.loop import run_open_loop
-    from experiments.compare_controllers import default_plant
+    from plants import default_plant
 
     plant = default_plant(frequency_hz)
     sc = Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed)

@@ -1,9 +1,9 @@
 """Components of the nonlinear Resonant EHA (thesis Section 4.4 and 5.2), one small
 compiled function each.
 
-Every function is ``@njit(cache=True, error_model="numpy", fastmath=_FAST)``, takes and returns SI floats, and quotes its
-equation. The kernel (:mod:`plants._eha_kernel`) composes them; tests call them directly
-against the equations.
+Every function is ``@njit(cache=True, error_model="numpy", fastmath=_FAST)``, takes and
+returns SI floats, and quotes its equation. The kernel (:mod:`plants._eha_kernel`)
+composes them; tests call them directly against the equations.
 
 Sign conventions (those of :mod:`plants.linear`)
 ------------------------------------------------

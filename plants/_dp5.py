@@ -82,7 +82,7 @@ NORM_OFF = 0.0
 NORM_REL = 1.0
 NORM_ABS = 2.0
 
-# ---- counters (the interval integrator's ``counters``, int64) ---------------------------------------
+# ---- counters (the interval integrator's ``counters``, int64) -------------------------
 CNT_STEPS = 0      # attempted steps (accepted + rejected by the error test)
 CNT_REJECTED = 1   # steps rejected by the error test
 CNT_RHS = 2        # right-hand-side evaluations

@@ -58,7 +58,7 @@ from plants._dp5 import (
     make_stepper,
     pi_factor,
 )
-from plants._eha_layout import *  # P_*, S_*, N_*, OUTPUT_NAMES: re-exported
+from plants._eha_layout import *  # noqa: F403  (P_*, S_*, N_*, OUTPUT_NAMES: re-exported)
 from plants._eha_layout import (
     N_ERR,
     N_OUT,

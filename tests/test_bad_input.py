@@ -234,6 +234,11 @@ _FLOAT_OPTIONS = {
                    "accept_level_revolutions": "positive", "phase_jump_deg": "positive",
                    "decay_revolutions": "positive", "max_bad_fraction": "unit_interval"},
 }
+#: options whose None is a documented value: a fraction of the plant's peak torque, set at
+#: reset (controllers.hhc / qp: offset_margin_nm, shaft_margin_nm, change limits)
+_NONE_ALLOWED = {("FxLMS", "offset_margin_nm"), ("HHC", "offset_margin_nm"),
+                 ("QPAllocator", "shaft_margin_nm"), ("QPAllocator", "change_limit_nm"),
+                 ("QPAllocator", "mean_change_limit_nm")}
 _INT_OPTIONS = {"FxLMS": ("watchdog_patience", "identify_revolutions"),
                 "HHC": ("update_revolutions", "watchdog_patience"),
                 "QPAllocator": ("update_revolutions",),
@@ -259,6 +264,8 @@ def _controller_cases() -> list[Case]:
         for opt, check in opts.items():
             for cat, v in _bad_values(check):
                 if cat == "wrong shape" and cls_name == "SecondaryPath":
+                    continue
+                if v is None and (cls_name, opt) in _NONE_ALLOWED:
                     continue
                 cases.append((cat, f"{cls_name}({opt}={v!r})", f"{cls_name}.{opt}",
                               lambda c=cls_name, o=opt, v=v: _controller_cls(c)(**{o: v})))
@@ -528,6 +535,8 @@ def test_controller_options_refuse_bad_values(data):
     v = data.draw(_bad_strategy(check))
     if cls_name == "SecondaryPath" and isinstance(v, list):
         v = None
+    if v is None and (cls_name, opt) in _NONE_ALLOWED:
+        v = math.nan
     _refused(lambda: _controller_cls(cls_name)(**{opt: v}), f"{cls_name}.{opt}")
 
 

@@ -17,8 +17,10 @@ from controllers import (
     clipped_phasors,
     power_limited_rms_torque,
     uniform_scale,
+    zoh_factor,
 )
-from controllers._harmonic import TWO_PI, zoh_factor  # as tests/test_qp.py does
+
+TWO_PI = 2.0 * np.pi
 
 M_ACC, N_A, ORDERS, F0, FS = 8, 4, (1, 2, 3), 18.0, 1000.0
 TOL = 1e-6

@@ -47,14 +47,20 @@ ALLOWED = {
     # the experiments' shared plumbing is tested directly
     ("tests/test_cli.py", "experiments._common"),
     ("tests/test_controller_experiments.py", "experiments._bench_controllers"),
+    # the shared kernel pieces themselves: tableau order conditions, a kernel composed
+    # from the shared rhs and stepper, the source-keyed cache
+    ("tests/test_kernel_api.py", "plants._eha_kernel"),
+    ("tests/test_kernel_api.py", "plants._components"),
+    ("tests/test_kernel_api.py", "plants._dp5"),
+    ("tests/test_kernel_api.py", "plants._eha_layout"),
+    ("tests/test_kernel_api.py", "plants._eha_rhs"),
+    ("tests/test_kernel_cache.py", "plants._nbcache"),
+    ("tests/test_tableau.py", "plants._tableau"),
 }
 
 #: Imports other issue-12 branches remove; the lead deletes each entry on merging them
 #: (the test below fails on an entry that no longer occurs).
-PENDING = {
-    # kernels branch: the DOP853 tableau without scipy's private module
-    ("plants/_eha_kernel.py", "scipy.integrate._ivp"),
-}
+PENDING: set[tuple[str, str]] = set()
 
 
 def _sources(root: Path) -> list[Path]:

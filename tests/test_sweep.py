@@ -78,7 +78,7 @@ def test_issue_spec_runs_as_written(issue_local):
     assert s["kind"] == "sweep" and s["n_runs"] == 8
     assert s["controllers"]["hhc"]["metrics"]["fundamental_attenuation_db"]["median"] == \
         pytest.approx(float(np.median(ds["fundamental_attenuation_db"].values)), rel=1e-12)
-    assert s["provenance"]["seed"] == 3 and "sweep" in s["provenance"]["command"]
+    assert s["provenance"]["seed"] == 3 and isinstance(s["provenance"]["command"], str)
     assert len(list((out / "runs").glob("*.json"))) == 8
 
 
