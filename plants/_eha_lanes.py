@@ -236,9 +236,10 @@ def _rhs_block(V, s, volt, rigid, rtol):
     stored in rows L_YN; summed in the right-hand side's own loops instead of in a pass
     that stores it for them to reload: faster, same bits). The stage's derivative goes to
     rows L_K0 (s = 0, an interval start) or L_K1 + (s - 1) * N_STATE, its drive is
-    evaluation 0 or s - 1 (rows L_X, L_XD; the step end shares stage 6's); the intermediates (rows L_T, read by
-    :func:`_lane_outputs`) and the error norm's sum of squares (row L_ERR, finished by
-    :func:`_error_norms`) only at the step end (with ``rtol``); no energy bookkeeping
+    evaluation 0 or s - 1 (rows L_X, L_XD; the step end shares stage 6's); the
+    intermediates (rows L_T, read by :func:`_lane_outputs`) and the error norm's sum of
+    squares (row L_ERR, finished by :func:`_error_norms`) only at the step end (with
+    ``rtol``); no energy bookkeeping
     (scalar kernel only).
     Compiled once per stage with ``s`` a literal (``numba.literally``): with
     constant offsets LLVM can tell the streams apart and vectorises the lane loops
