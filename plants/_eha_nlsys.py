@@ -5,8 +5,8 @@
 ``outfcn(t, x, u, params)`` with named signals, so that the plant can be wired to other
 systems with ``ct.interconnect`` and simulated with ``ct.input_output_response`` (which
 integrates it with ``scipy.integrate.solve_ivp``). The plant's own integrator stays the
-fast path (Dormand-Prince with kink location, ~150x real time against ~5x for any
-``solve_ivp`` over this right-hand side, see :mod:`plants.eha`); this one is for
+fast path (compiled Dormand-Prince with kink location, two orders of magnitude faster
+than any ``solve_ivp`` over this right-hand side: docs/performance.md); this one is for
 composition and for checking.
 
 States: the plant's first 24 state entries (``STATE_NAMES[:24]``: mechanics, chambers,

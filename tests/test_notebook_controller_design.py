@@ -3,35 +3,21 @@
 import re
 from pathlib import Path
 
-import nbformat
 import pytest
+
+from tests.test_notebook import assert_stored_without_outputs, execute_notebook
 
 NOTEBOOK = (Path(__file__).resolve().parents[1] / "experiments" / "notebooks"
             / "controller_design.ipynb")
-ROOT = NOTEBOOK.parents[2]
 
 
 def test_notebook_is_stored_without_outputs():
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    nbformat.validate(nb)
-    for cell in nb.cells:
-        if cell.cell_type == "code":
-            assert cell.outputs == [] and cell.execution_count is None
+    assert_stored_without_outputs(NOTEBOOK)
 
 
 @pytest.mark.slow
 def test_notebook_executes():
-    nbclient = pytest.importorskip("nbclient", reason="nbclient not installed (test extra)")
-    from jupyter_client.kernelspec import KernelSpecManager
-
-    if "python3" not in KernelSpecManager().find_kernel_specs():
-        pytest.skip("no 'python3' Jupyter kernel installed (pip install ipykernel)")
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
-                                     resources={"metadata": {"path": str(ROOT)}})
-    client.execute()
-    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
-                   for o in c.outputs if o.output_type == "stream")
+    text = execute_notebook(NOTEBOOK, timeout=300)
     # the phase margin of each loop brackets the grid point where its factor reaches 1
     for name in ("hhc", "fxlms"):
         m = re.search(rf"{name}: phase margin ([\d.]+) deg; factor < 1 for \|D\| <= (\d+) deg",
