@@ -54,6 +54,7 @@ import numpy as np
 
 from acsr.params import EHAParams
 from acsr.scenarios import Scenario
+from experiments._bench_airframe import airframe_section
 from experiments._bench_sweep import sweep_section
 from experiments._common import ExperimentConfig, Option, make_main, names, save_text
 from plants import ResonantEHA, simulate_batch
@@ -452,6 +453,7 @@ SECTIONS: list[Section] = [
     Section("controller_timings", _controller_timings),
 ]
 SECTIONS.append(Section("sweep_throughput", sweep_section))
+SECTIONS.append(Section("airframe", airframe_section))
 
 TARGETS = {"plant_realtime_factor": 150.0, "plant_relative_error": 1e-4,
            "batch_plant_seconds_per_second": 1000.0, "closed_loop_realtime_factor": 20.0}

@@ -11,7 +11,11 @@ from experiments import benchmark
 
 @pytest.mark.slow
 def test_benchmark_quick_writes_keys(tmp_path):
-    assert benchmark.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    # every section but the airframe's (its kernels' first compile takes minutes; they are
+    # tested in tests/test_airframe.py)
+    sections = ",".join(s.name for s in benchmark.SECTIONS if s.name != "airframe")
+    assert benchmark.main(["--quick", "--out", str(tmp_path), "--no-progress",
+                           "--sections", sections]) == 0
     s = json.loads((tmp_path / "benchmark" / "summary.json").read_text())
     for key in ("plant_realtime_factor", "plant_relative_error", "batch_plant_seconds_per_second",
                 "closed_loop_realtime_factor", "solve_ivp_realtime_factor"):
