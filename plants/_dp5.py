@@ -231,27 +231,42 @@ def _trial_template(ctx, W, n, t, h):
     ``W[R_K1] = f(t, y)`` given: stages 2-6 (state in R_YT, derivatives R_K2..R_K6), the
     fifth-order solution in R_YN and its derivative (FSAL) in R_K7. States ``0 .. n-1``;
     the error estimate is :func:`plants._tableau.dp5_error` of the stage rows. Six
-    right-hand-side calls (``rhs``: the bound right-hand side, :func:`make_stepper`)."""
-    for j in range(n):
-        W[R_YT, j] = dp5_stage2(W[R_Y, j], h, W[R_K1, j])
-    rhs(ctx, W, R_YT, R_K2, 2, t + DP5_C2 * h)  # noqa: F821  (bound by make_stepper)
-    for j in range(n):
-        W[R_YT, j] = dp5_stage3(W[R_Y, j], h, W[R_K1, j], W[R_K2, j])
-    rhs(ctx, W, R_YT, R_K3, 3, t + DP5_C3 * h)  # noqa: F821  (bound by make_stepper)
-    for j in range(n):
-        W[R_YT, j] = dp5_stage4(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j])
-    rhs(ctx, W, R_YT, R_K4, 4, t + DP5_C4 * h)  # noqa: F821  (bound by make_stepper)
-    for j in range(n):
-        W[R_YT, j] = dp5_stage5(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j], W[R_K4, j])
-    rhs(ctx, W, R_YT, R_K5, 5, t + DP5_C5 * h)  # noqa: F821  (bound by make_stepper)
-    for j in range(n):
-        W[R_YT, j] = dp5_stage6(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j], W[R_K4, j],
-                                W[R_K5, j])
-    rhs(ctx, W, R_YT, R_K6, 6, t + h)  # noqa: F821  (bound by make_stepper)
-    for j in range(n):
-        W[R_YN, j] = dp5_solution(W[R_Y, j], h, W[R_K1, j], W[R_K3, j], W[R_K4, j],
-                                  W[R_K5, j], W[R_K6, j])
-    rhs(ctx, W, R_YN, R_K7, 7, t + h)  # noqa: F821  (bound by make_stepper)
+    right-hand-side calls (``rhs``: the bound right-hand side, :func:`make_stepper`).
+
+    The six evaluations are one call site in a loop over the stages, not six: ``rhs`` is
+    inlined at numba's level (``inline="always"``), so every call site is typed and
+    compiled anew, and one site instead of six cuts a kernel's first compilation several
+    times over (the airframe's rhs holds four EHAs). The arithmetic is the same."""
+    for s in range(2, 8):
+        if s == 2:
+            for j in range(n):
+                W[R_YT, j] = dp5_stage2(W[R_Y, j], h, W[R_K1, j])
+            ts = t + DP5_C2 * h
+        elif s == 3:
+            for j in range(n):
+                W[R_YT, j] = dp5_stage3(W[R_Y, j], h, W[R_K1, j], W[R_K2, j])
+            ts = t + DP5_C3 * h
+        elif s == 4:
+            for j in range(n):
+                W[R_YT, j] = dp5_stage4(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j])
+            ts = t + DP5_C4 * h
+        elif s == 5:
+            for j in range(n):
+                W[R_YT, j] = dp5_stage5(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j],
+                                        W[R_K4, j])
+            ts = t + DP5_C5 * h
+        elif s == 6:
+            for j in range(n):
+                W[R_YT, j] = dp5_stage6(W[R_Y, j], h, W[R_K1, j], W[R_K2, j], W[R_K3, j],
+                                        W[R_K4, j], W[R_K5, j])
+            ts = t + h
+        else:
+            for j in range(n):
+                W[R_YN, j] = dp5_solution(W[R_Y, j], h, W[R_K1, j], W[R_K3, j], W[R_K4, j],
+                                          W[R_K5, j], W[R_K6, j])
+            ts = t + h
+        # stage s: state row R_YT (R_YN for the step end), derivative row R_K1 + s - 1
+        rhs(ctx, W, R_YN if s == 7 else R_YT, R_K1 + s - 1, s, ts)  # noqa: F821  (bound)
 
 
 def _interval_template(ctx, W, n, n_err, n_check, t0, t_end, h, jh, rtol, locate, max_steps,
@@ -455,6 +470,11 @@ def make_stepper(module: str, rhs, begin=no_begin, kinks=no_kinks, name: str = "
     trial = njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")(
         ns[trial_name])
     ns[trial_name] = trial
-    interval = njit(cache=True, error_model="numpy", fastmath=_FAST)(ns[interval_name])
+    # no reference counting in the step loop (``_nrt=False``): it allocates nothing, and
+    # every array it touches is its caller's; with it, numba's incref/decref pairs on the
+    # work array and on the arrays in ``ctx`` survive at every inlined call site (atomic
+    # operations in the innermost loop), which the refcount pruning does not remove
+    interval = njit(cache=True, error_model="numpy", fastmath=_FAST, _nrt=False)(
+        ns[interval_name])
     ns[interval_name] = interval
     return trial, interval

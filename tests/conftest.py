@@ -12,3 +12,23 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 def rng():
     """A seeded generator; every random test uses it."""
     return np.random.default_rng(12345)
+
+
+#: test files that compile the same large numba kernel on first use: under pytest-xdist
+#: (``-n``, the default in pyproject.toml) each group runs in one worker, so that the
+#: kernel is compiled once, not once per worker (a cold compile takes minutes; the other
+#: workers find it in the cache or never need it)
+XDIST_GROUPS = {
+    "lanes": ("test_eha_lanes.py", "test_benchmark_quick.py"),
+    "airframe": ("test_airframe.py", "test_mimo_control.py", "test_airframe_experiments.py",
+                 "test_airframe_control_experiments.py"),
+    "piezo": ("test_piezo_pump.py", "test_piezo_experiments.py"),
+}
+_GROUP_OF = {f: g for g, files in XDIST_GROUPS.items() for f in files}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        group = _GROUP_OF.get(item.path.name)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
