@@ -476,7 +476,8 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
              sample_rate_hz: float = 2000.0, progress: bool = False,
              record: str | Sequence[str] = "all", harmonics: tuple[int, ...] = (1, 2, 3, 4, 5),
              torque_limit_nm: float | None = None, rms_torque_limit_nm: float | None = None,
-             diagnostics_every: int | None = None, on_error: str = "raise") -> Result:
+             diagnostics_every: int | None = None, on_error: str = "raise",
+             block_stepping: bool = True) -> Result:
     """Run ``controller`` on ``plant`` through ``scenario``; return the :class:`Result`.
 
     Parameters
@@ -512,6 +513,19 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
         On a failure, raise :class:`SimulationError` (its ``result`` attribute holds the
         run up to the failure) or return that failed :class:`Result`
         (``metadata["failed"]`` True, ``error``, ``error_time_s``).
+    block_stepping : bool
+        Use the block-stepped loop where it applies (default): a controller whose
+        ``block_stepper()`` returns a stepper (HHC, QPAllocator: the command between
+        revolution updates is a fixed synthesis, :mod:`controllers.blockstep`) on a plant
+        with ``block_advance`` (``advance_many(..., first_index=k)`` reproducing
+        ``advance`` bit for bit), in a scenario without faults or gearbox force. Between
+        revolutions the plant then runs a block at a time (one compiled call) and the
+        controller consumes the block's measurements in one compiled call; the sample
+        that completes a revolution, and any sample the stepper does not call regular
+        (a non-finite or implausible measurement, a tachometer jump), go through
+        ``controller.step`` as in the per-sample loop. The result equals the per-sample
+        loop's bit for bit (``tests/test_block_loop.py``); ``metadata["loop"]`` says
+        which ran (``"block"`` or ``"per_sample"``). False: per sample throughout.
 
     Returns
     -------
@@ -534,6 +548,8 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
         raise ValueError(f"on_error = {on_error!r} - 'raise' or 'return'")
     if not isinstance(progress, (bool, np.bool_)):
         raise ValueError(f"progress = {progress!r} - True or False")
+    if not isinstance(block_stepping, (bool, np.bool_)):
+        raise ValueError(f"block_stepping = {block_stepping!r} - True or False")
     for attr in ("reset", "step", "diagnostics"):
         if controller is not None and not callable(getattr(controller, attr, None)):
             raise ValueError(f"controller {type(controller).__name__} lacks {attr}(); see "
@@ -595,6 +611,21 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
     diag_rows: list[dict[str, Any]] = []
     diag_t: list[float] = []
     isfinite = math.isfinite
+    # block-stepped loop (see block_stepping): the stepper, and the block whose plant
+    # outputs run ahead of the controller (samples pend_k .. pend_end - 1 still for step)
+    stepper = None
+    if block_stepping and step is not None and not fm.windows and setup.force is None \
+            and getattr(plant, "block_advance", False) \
+            and callable(getattr(controller, "block_stepper", None)):
+        stepper = controller.block_stepper()
+    loop_kind = "per_sample" if stepper is None else "block"
+    if stepper is not None:
+        wrapped = np.mod(tach_phase, two_pi)  # the phase step() is given, as below
+        advance_many = plant.advance_many
+        t_run0 = float(t_start[0]) if n else 0.0
+    pend_end = 0
+    blk_k0 = 0
+    blk_state0 = blk_state1 = blk_cmds = None
 
     bar = None
     if progress:
@@ -604,7 +635,45 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
     wall0 = _time.perf_counter()
     k = 0
     try:
-        for k in range(n):
+        while k < n:
+            if stepper is not None and k >= pend_end and stepper.ready():
+                kb = min(n, k + _MAX_BLOCK)
+                nb, bcmds = stepper.plan(wrapped[k:kb], tach_speed[k:kb])
+                if nb > 0:
+                    kend = k + nb
+                    try:
+                        st1, out = advance_many(state, t_run0, dt, bcmds,
+                                                phase_start[k:kend], omega_arr[k:kend],
+                                                orders, amps, phs, first_index=k)
+                        ok = bool(np.isfinite(out).all())
+                    except (RuntimeError, ArithmeticError, ValueError):
+                        ok = False
+                    if not ok:  # the per-sample loop finds the failure at its sample
+                        stepper = None
+                    else:
+                        outputs[k:kend] = out
+                        hist[k + 1:kend + 1] = out[:, sidx]
+                        mb = fm.measure(k, kend, hist)
+                        meas[k:kend] = mb
+                        nc, revs, clips = stepper.consume(t_start[k:kend], wrapped[k:kend],
+                                                          tach_speed[k:kend], mb)
+                        commands[k:k + nc] = bcmds[:nc]
+                        base = None
+                        for j in range(nc):
+                            if (k + j) % diag_every == 0:
+                                if base is None:
+                                    base = controller.diagnostics()
+                                diag_t.append(t_start[k + j])
+                                diag_rows.append(stepper.diagnostics(revs[j], clips[j], base))
+                        if nc < nb:  # sample k + nc is for step(); its plant output is known
+                            blk_k0, blk_state0, blk_state1 = k, state, st1
+                            blk_cmds = np.array(bcmds[:nb])
+                            pend_end = kend
+                        state = st1 if nc == nb else state
+                        if bar is not None:
+                            bar.update((k + nc) // 256 * 256 - k // 256 * 256)
+                        k += nc
+                        continue
             m = measure_one(k, hist)
             meas[k] = m
             t = t_start[k]
@@ -640,6 +709,26 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
                 applied[k] = ua
             else:
                 ua = u
+            if k < pend_end:
+                # the block ran the plant ahead with the planned command; keep its output
+                # if step() returned that command, else rerun the block up to here
+                if np.array_equal(np.asarray(ua, dtype=float), blk_cmds[k - blk_k0]):
+                    if k == pend_end - 1:
+                        state = blk_state1
+                    hist[k + 1] = outputs[k, sidx]
+                    if step is not None and k % diag_every == 0:
+                        diag_t.append(t)
+                        diag_rows.append(controller.diagnostics())
+                    if bar is not None and (k + 1) % 256 == 0:
+                        bar.update(256)
+                    k += 1
+                    continue
+                state = blk_state0
+                if k > blk_k0:
+                    state, _ = advance_many(state, t_run0, dt, blk_cmds[:k - blk_k0],
+                                            phase_start[blk_k0:k], omega_arr[blk_k0:k],
+                                            orders, amps, phs, first_index=blk_k0)
+                pend_end = 0
             drive = Drive(phase_start[k], omega_arr[k], orders, amps, phs, force)
             try:
                 state, y = advance(state, t, dt, ua, drive)
@@ -661,6 +750,7 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
                 diag_rows.append(controller.diagnostics())
             if bar is not None and (k + 1) % 256 == 0:
                 bar.update(256)
+            k += 1
     except SimulationError as exc:
         # row k was not completed (its output is missing or non-finite)
         extra = {"limits": limits_meta, "controller_info": _info_meta(info),
@@ -688,6 +778,7 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
     meta["wall_time_s"] = wall
     meta["final_state"] = np.asarray(state, dtype=float).tolist()
     meta["failed"] = False
+    meta["loop"] = loop_kind
     meta["events"] = _events(setup, controller)
     diag_time, diags = _collect_diagnostics(diag_t, diag_rows)
     return Result(t_start + dt, signals, meta, diag_time, diags)
@@ -721,6 +812,10 @@ def _events(setup: _Setup, controller: Any, upto: float = math.inf) -> list[dict
             out.append(e)
     out.sort(key=lambda e: e["t"])
     return out
+
+
+#: longest block of the block-stepped loop [samples] (a block ends at a revolution anyway)
+_MAX_BLOCK = 8192
 
 
 class _BadCommand(Exception):

@@ -570,3 +570,14 @@ class HHC(HarmonicControllerBase):
         """``adaptation_loop(...).open_loop``: the loop broken at the command, a discrete
         ``control.StateSpace`` sampled per update (``dt = update_revolutions / f`` [s])."""
         return self.adaptation_loop(harmonic, plant, frequency_hz, true_plant).open_loop
+
+    # -------------------------------------------------------------- block stepping
+    def block_stepper(self) -> Any:
+        """A :class:`controllers.blockstep.HarmonicBlockStepper` for this controller (the
+        compiled per-block path of ``step`` between revolution updates, used by
+        ``acsr.simulate``'s block-stepped loop), or None when this configuration is
+        stepped per sample only. Call after ``reset(info)``."""
+        from controllers.blockstep import HarmonicBlockStepper
+
+        s = HarmonicBlockStepper(self)
+        return s if s.supported() else None

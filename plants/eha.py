@@ -177,12 +177,17 @@ class ResonantEHA(EHALinearModels):
         ``("F_net",)``.
     state_names : tuple[str, ...]
         :data:`STATE_NAMES`.
+    block_advance : bool
+        True: :meth:`advance_many` takes ``first_index`` and then reproduces
+        :meth:`advance` sample by sample bit for bit (``acsr.simulate``'s block-stepped
+        closed loop uses it).
     """
 
     input_names = ("T",)
     output_names = OUTPUT_NAMES
     sensor_names = ("F_net",)
     state_names = STATE_NAMES
+    block_advance = True
 
     def __init__(self, params: EHAParams, circuit: str = "enclosed", free_play: bool = True,
                  motor_mode: str = "torque", *, coulomb_friction: bool = True,
@@ -461,7 +466,7 @@ class ResonantEHA(EHALinearModels):
 
     def advance_many(self, state: np.ndarray, t0: float, dt: float, commands: np.ndarray,
                      phase0: np.ndarray, omega: np.ndarray, orders: np.ndarray,
-                     amplitudes: np.ndarray, phases: np.ndarray
+                     amplitudes: np.ndarray, phases: np.ndarray, first_index: int = 0
                      ) -> tuple[np.ndarray, np.ndarray]:
         """Run ``n`` samples open loop in one compiled call.
 
@@ -477,6 +482,12 @@ class ResonantEHA(EHALinearModels):
             Fundamental phase at each sample start [rad] and rate over it [rad/s], (n,).
         orders, amplitudes, phases : np.ndarray
             Drive harmonics: orders [-], amplitudes [m], phases [rad].
+        first_index : int
+            The block's first sample within a run that starts at ``t0`` [-]: sample ``k``
+            starts at ``t0 + (first_index + k) dt``, the time :meth:`advance` is given
+            for it in a per-sample loop over the run (``acsr.simulate``), so a run
+            advanced block by block gives the per-sample run's bits (block-stepped
+            closed loop). 0: a run of its own.
 
         Returns
         -------
@@ -505,9 +516,19 @@ class ResonantEHA(EHALinearModels):
         if not (o.shape == a.shape == f.shape):
             raise ValueError("orders, amplitudes and phases must have the same length")
         outputs = np.empty((n, K.N_OUT))
-        status, k, t, _ = K.advance_many_kernel(y, t0, dt, cmds, ph, om, o, a, f, self._p,
-                                                self.rtol, self._scale, self._bound,
-                                                self.max_steps, outputs)
+        if isinstance(first_index, (bool, np.bool_)) or not isinstance(
+                first_index, (int, np.integer)) or first_index < 0:
+            raise ValueError(f"first_index = {first_index!r} - integer sample index >= 0 [-]")
+        if first_index:
+            from plants._eha_block import advance_block_kernel
+
+            status, k, t, _ = advance_block_kernel(y, t0, int(first_index), dt, cmds, ph, om,
+                                                   o, a, f, self._p, self.rtol, self._scale,
+                                                   self._bound, self.max_steps, outputs)
+        else:
+            status, k, t, _ = K.advance_many_kernel(y, t0, dt, cmds, ph, om, o, a, f,
+                                                    self._p, self.rtol, self._scale,
+                                                    self._bound, self.max_steps, outputs)
         if status != 0:
             self._raise(status, t, y)
         return y, outputs

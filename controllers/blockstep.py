@@ -1,0 +1,316 @@
+"""Block stepping of the revolution-rate harmonic controllers (HHC, QPAllocator).
+
+Between two revolution updates an engaged HHC commands a fixed synthesis: ``offset +
+sum_k Re{u_k e^{i k phi}}`` with ``u`` and ``offset`` held, so the commands of the
+samples up to the next revolution are known before the plant runs, and the per-sample
+work left is the estimation (the Kalman step of :mod:`controllers.kalman`, the
+revolution sums) and the bad-sample screen. :class:`HarmonicBlockStepper` does exactly
+that work of :meth:`controllers._harmonic.HarmonicControllerBase.step` in two compiled
+calls per block, so that a loop (``acsr.simulate``) can advance the plant a block at a
+time and call Python once per revolution:
+
+* :meth:`HarmonicBlockStepper.plan` -- from the tachometer phases and speeds of the
+  coming samples: how many of them are regular (speed plausible, no tachometer phase
+  jump, no revolution completed: the sample that completes one is left to ``step``, which
+  runs the update) and their commands (the synthesis and its clip, as ``_command``);
+* :meth:`HarmonicBlockStepper.consume` -- the measurements of those samples, in order,
+  with the state updates ``step`` makes (screen: the phase and speed kept for the jump
+  test, the passive-start excursions; the revolution clock; the revolution sums; the
+  estimator step and its revolution sum; the clip count), stopping before the first
+  sample ``step`` would treat otherwise (non-finite or implausible measurement), which
+  the loop then gives to ``step``.
+
+The arithmetic is the per-sample path's, operation for operation, so a block-stepped run
+equals the per-sample one bit for bit (``tests/test_block_loop.py``). It applies only
+in the state and configuration where that path is the one described (:meth:`ready`):
+engaged, no fallback, no bad-sample run pending, no internal command model or failure
+detector (multi-actuator HHC), the compiled Kalman update, and the class's own
+``step`` / ``_screen`` / ``_observe`` / ``_adapt`` / ``_command`` (a subclass that
+overrides one of them is stepped per sample). Anything else -- faults, fallback,
+re-identification -- runs through ``step`` as before.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from controllers._harmonic import TWO_PI, HarmonicControllerBase, PhaseClock, _synthesise_into
+from controllers.kalman import KalmanHarmonicEstimator, _kalman_step
+
+__all__ = ["HarmonicBlockStepper"]
+
+# slots of the scalar state vector shared by plan and consume
+_LAST_PHASE, _HAS_LAST_PHASE, _LAST_SPEED, _CLOCK_LAST, _HAS_CLOCK_LAST, _REVS, \
+    _COMPLETED, _COUNT, _NSTEPS, _ZCOUNT, _N_SLOTS = range(11)
+
+
+@njit(cache=True, error_model="numpy")
+def _plan_kernel(phases, speeds, S, lo, hi, fs, jump_lim, offset, u, orders, limit, cmds,
+                 clipped):
+    """Regular samples from the start of ``phases``: returns their number ``nb``; fills
+    ``cmds[:nb]`` [N m] and ``clipped[:nb]`` (the command exceeded the limit and was
+    clipped). ``S`` (the state slots) is read, not changed."""
+    last_phase = S[_LAST_PHASE]
+    has_last = S[_HAS_LAST_PHASE] > 0.5
+    last_speed = S[_LAST_SPEED]
+    clock_last = S[_CLOCK_LAST]
+    has_clock = S[_HAS_CLOCK_LAST] > 0.5
+    revs = S[_REVS]
+    completed = S[_COMPLETED]
+    na = offset.shape[0]
+    out = np.empty(na)
+    for j in range(phases.shape[0]):
+        phase = phases[j]
+        speed = speeds[j]
+        w = abs(speed) if math.isfinite(speed) else math.nan
+        if not (lo <= w <= hi) or not math.isfinite(phase):
+            return j
+        if has_last:
+            expect = last_phase + last_speed / fs
+            jump = (phase - expect + math.pi) % TWO_PI - math.pi
+            if abs(jump) > jump_lim:
+                return j
+        if has_clock:
+            d = (phase - clock_last + math.pi) % TWO_PI - math.pi
+            r = revs + d / TWO_PI
+            if math.floor(r + 1e-12) > completed:
+                return j  # this sample completes a revolution: step() runs the update
+            revs = r
+        clock_last = phase
+        has_clock = True
+        last_phase = phase
+        has_last = True
+        last_speed = w
+        ok = _synthesise_into(out, offset, u, phase, orders, limit)
+        if not ok:
+            for a in range(na):
+                if not math.isfinite(out[a]):
+                    return j  # step() enters the fallback
+            for a in range(na):
+                if out[a] > limit:
+                    out[a] = limit
+                elif out[a] < -limit:
+                    out[a] = -limit
+        clipped[j] = not ok
+        for a in range(na):
+            cmds[j, a] = out[a]
+    return phases.shape[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _consume_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr, has_mean,
+                    last_mean, y_ref, y_ref_seen, sums, sums2, x, P, x_prior, row, ph, orders,
+                    i0, q, r, xsum, revs_out):
+    """The state updates of ``step`` for the regular samples ``meas`` (rows in order);
+    returns how many were consumed (it stops before a sample that is not regular).
+    ``revs_out[j]``: the clock's revolutions after sample ``j``."""
+    ns = meas.shape[1]
+    for j in range(meas.shape[0]):
+        phase = phases[j]
+        speed = speeds[j]
+        # --- _screen (every test first; the state changes only for a regular sample)
+        w = abs(speed) if math.isfinite(speed) else math.nan
+        if not (lo <= w <= hi) or not math.isfinite(phase):
+            return j
+        has_last = S[_HAS_LAST_PHASE] > 0.5
+        if has_last:
+            expect = S[_LAST_PHASE] + S[_LAST_SPEED] / fs
+            jump = (phase - expect + math.pi) % TWO_PI - math.pi
+            if abs(jump) > jump_lim:
+                return j
+        tot = 0.0
+        for i in range(ns):
+            tot += meas[j, i]
+        if not math.isfinite(tot):
+            return j
+        passive_start = S[_REVS] < start_thr
+        if has_mean and not passive_start:
+            for i in range(ns):
+                if abs(meas[j, i] - last_mean[i]) > y_ref[i]:
+                    return j
+        # --- clock
+        if S[_HAS_CLOCK_LAST] > 0.5:
+            d = (phase - S[_CLOCK_LAST] + math.pi) % TWO_PI - math.pi
+            rv = S[_REVS] + d / TWO_PI
+            if math.floor(rv + 1e-12) > S[_COMPLETED]:
+                return j
+        else:
+            rv = S[_REVS]
+        # --- commit: screen state
+        if has_mean and passive_start:
+            for i in range(ns):
+                dev = abs(meas[j, i] - last_mean[i])
+                if dev > y_ref_seen[i]:
+                    y_ref_seen[i] = dev
+        S[_LAST_PHASE] = phase
+        S[_HAS_LAST_PHASE] = 1.0
+        S[_LAST_SPEED] = w
+        S[_CLOCK_LAST] = phase
+        S[_HAS_CLOCK_LAST] = 1.0
+        S[_REVS] = rv
+        revs_out[j] = rv
+        # --- revolution sums
+        for i in range(ns):
+            v = meas[j, i]
+            sums[i] += v
+            sums2[i] += v * v
+        S[_COUNT] += 1.0
+        # --- _observe: the estimator step and its revolution sum
+        n_steps = S[_NSTEPS] + 1.0
+        S[_NSTEPS] = n_steps
+        _kalman_step(x, P, x_prior, row, ph, meas[j], phase, orders, i0, q, r,
+                     int(n_steps) % 64 == 0)
+        for i in range(x.shape[0]):
+            xsum[i] += x[i]
+        S[_ZCOUNT] += 1.0
+    return meas.shape[0]
+
+
+def _same(obj: Any, name: str, owner: type) -> bool:
+    return getattr(type(obj), name, None) is getattr(owner, name)
+
+
+class HarmonicBlockStepper:
+    """Block-stepping companion of an HHC or QPAllocator (see the module docstring).
+
+    Parameters
+    ----------
+    controller : HHC | QPAllocator
+        The controller, reset (``controller.reset(info)``) before :meth:`plan`.
+    """
+
+    def __init__(self, controller: Any) -> None:
+        from controllers.hhc import HHC
+
+        if not isinstance(controller, HHC):
+            raise ValueError(f"HarmonicBlockStepper: controller must be an HHC or "
+                             f"QPAllocator, got {type(controller).__name__}")
+        self.c = controller
+        self._hhc = HHC
+        self._S = np.zeros(_N_SLOTS)
+        self._cmds = np.empty((0, 0))
+        self._clipped = np.zeros(0, dtype=np.bool_)
+
+    # ---------------------------------------------------------------- eligibility
+    def supported(self) -> bool:
+        """The controller's configuration allows block stepping at all (its class keeps
+        the per-sample methods this module reproduces, one estimator of the compiled
+        kind, no internal command model or failure detector)."""
+        c = self.c
+        if c.info is None:
+            return False
+        base, hhc = HarmonicControllerBase, self._hhc
+        for name in ("step", "_screen", "_adapt"):
+            if not _same(c, name, base):
+                return False
+        if not (_same(c, "_observe", hhc) and _same(c, "_command", hhc)):
+            return False
+        est = c.estimator
+        return (type(est) is KalmanHarmonicEstimator and not est.use_filterpy_update
+                and type(c.clock) is PhaseClock and c._cmodel is None
+                and c._detector is None and c._mdet is None)
+
+    def ready(self) -> bool:
+        """The state is one where ``step``'s regular path applies (engaged, no fallback,
+        no bad-sample run or re-identification pending, the estimator's filter of the
+        expected shape)."""
+        c = self.c
+        if c._sup_state != "engaged" or c.fallback or c._bad_run or c._ident is not None:
+            return False
+        kf = c.estimator.kf
+        x, P = kf.x, kf.P
+        return (x.ndim == 1 and x.dtype == np.float64 and x.flags.c_contiguous
+                and P.dtype == np.float64 and P.flags.c_contiguous
+                and c.u.dtype == np.complex128 and c.u.flags.c_contiguous
+                and c.offset.dtype == np.float64)
+
+    # ---------------------------------------------------------------- state slots
+    def _load(self) -> np.ndarray:
+        c, S = self.c, self._S
+        S[_HAS_LAST_PHASE] = c._last_phase is not None
+        S[_LAST_PHASE] = c._last_phase if c._last_phase is not None else 0.0
+        S[_LAST_SPEED] = c._last_speed
+        clk = c.clock
+        S[_HAS_CLOCK_LAST] = clk._last is not None
+        S[_CLOCK_LAST] = clk._last if clk._last is not None else 0.0
+        S[_REVS] = clk.revolutions
+        S[_COMPLETED] = clk.completed
+        S[_COUNT] = c._count
+        S[_NSTEPS] = c.estimator._n_steps
+        S[_ZCOUNT] = c._zcount
+        return S
+
+    def _limits(self) -> tuple[float, float, float, float]:
+        c = self.c
+        sup = c.supervisor
+        w_nom = 2.0 * math.pi * c.info.nominal_frequency_hz
+        return (sup.speed_range[0] * w_nom, sup.speed_range[1] * w_nom, float(c.fs),
+                math.radians(sup.phase_jump_deg))
+
+    # ---------------------------------------------------------------- block
+    def plan(self, phases: np.ndarray, speeds: np.ndarray) -> tuple[int, np.ndarray]:
+        """The regular samples at the start of ``phases`` (the wrapped tachometer phases
+        [rad] the controller will read) and ``speeds`` [rad/s]: ``(nb, commands)``,
+        ``commands`` shape (nb, n_a) [N m] as ``step`` will return them."""
+        c = self.c
+        n = phases.shape[0]
+        if self._cmds.shape[0] < n or self._cmds.shape[1] != c.n_a:
+            self._cmds = np.empty((max(n, 256), c.n_a))
+            self._clipped = np.zeros(max(n, 256), dtype=np.bool_)
+        lo, hi, fs, jl = self._limits()
+        nb = _plan_kernel(phases, speeds, self._load(), lo, hi, fs, jl, c.offset, c.u,
+                          c.orders, float(c.info.torque_limit_nm), self._cmds, self._clipped)
+        return int(nb), self._cmds[:nb]
+
+    def consume(self, t: np.ndarray, phases: np.ndarray, speeds: np.ndarray,
+                meas: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+        """Process the planned samples' measurements ``meas`` (n, n_s) read at times
+        ``t`` [s]; returns ``(nc, revolutions, clip_count)`` -- how many were consumed
+        (``nc < n``: sample ``nc`` is for ``step``) and, per consumed sample, the
+        clock's revolutions and the clip count after it (for the diagnostics)."""
+        c = self.c
+        est = c.estimator
+        x, P = est._state()
+        S = self._load()
+        lo, hi, fs, jl = self._limits()
+        n = meas.shape[0]
+        revs = np.empty(n)
+        has_mean = c.last_mean is not None
+        last_mean = c.last_mean if has_mean else c._sum
+        nc = int(_consume_kernel(phases, speeds, meas, S, lo, hi, fs, jl,
+                                 c.start_revolutions + 1.0 - 1e-9, has_mean,
+                                 np.asarray(last_mean, dtype=float), c._y_ref, c._y_ref_seen,
+                                 c._sum, c._sum2, x, P, est._x_prior, est._row, est._ph,
+                                 est.orders, est._i0, est._q, est._r, c._xsum, revs))
+        clips = c.clip_count + np.cumsum(self._clipped[:nc], dtype=np.int64)
+        if nc:
+            c.t = t[nc - 1]
+            c._last_phase = float(S[_LAST_PHASE])
+            c._last_speed = float(S[_LAST_SPEED])
+            c.clock._last = float(S[_CLOCK_LAST])
+            c.clock.revolutions = float(S[_REVS])
+            c._count = int(S[_COUNT])
+            est._n_steps = int(S[_NSTEPS])
+            c._zcount = int(S[_ZCOUNT])
+            c.clip_count = int(clips[-1])
+            kf = est.kf
+            kf.x_prior = est._x_prior
+            kf.P_prior = P
+            kf.x_post = x
+            kf.P_post = P
+        return nc, revs[:nc], clips
+
+    def diagnostics(self, revolutions: float, clip_count: int,
+                    base: dict[str, Any] | None = None) -> dict[str, Any]:
+        """``controller.diagnostics()`` as it reads after a regular sample whose clock
+        and clip count were ``revolutions`` and ``clip_count``: within a block only these
+        two change (``base``: the dict of :meth:`controller.diagnostics` at the block's
+        end, reused)."""
+        out = dict(self.c.diagnostics() if base is None else base)
+        out["revolutions"] = float(revolutions)
+        out["clip_count"] = int(clip_count)
+        return out
