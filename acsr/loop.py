@@ -842,12 +842,21 @@ def _collect_diagnostics(times: list[float], rows: list[dict[str, Any]]
     if not rows:
         return np.zeros(0), {}
     keys = [k for k, v in rows[0].items() if _is_scalar(v)]
-    out = {k: np.empty(len(rows)) for k in keys}
-    for i, row in enumerate(rows):
-        for k in keys:
-            v = row.get(k)
-            out[k][i] = float(v) if _is_scalar(v) else (out[k][i - 1] if i else math.nan)
+    out: dict[str, np.ndarray] = {}
+    for k in keys:
+        col = [row.get(k) for row in rows]
+        if all(type(v) in _PLAIN_SCALARS for v in col):  # the common case, one conversion
+            out[k] = np.array(col, dtype=float)
+            continue
+        arr = out[k] = np.empty(len(rows))
+        for i, v in enumerate(col):
+            arr[i] = float(v) if _is_scalar(v) else (arr[i - 1] if i else math.nan)
     return np.asarray(times), out
+
+
+#: exact types whose ``float(v)`` is what ``np.array([...], dtype=float)`` gives
+_PLAIN_SCALARS = frozenset({float, int, bool, np.float64, np.float32, np.int64, np.int32,
+                            np.bool_})
 
 
 def _is_scalar(v: Any) -> bool:
