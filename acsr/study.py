@@ -84,7 +84,7 @@ METRICS: dict[str, tuple[str, str]] = {
 }
 
 _SIMULATE_OPTIONS = ("sample_rate_hz", "harmonics", "torque_limit_nm", "rms_torque_limit_nm",
-                     "record", "diagnostics_every")
+                     "record", "diagnostics_every", "block_stepping")
 
 
 def metric_names(n_harmonics: int = 5) -> tuple[str, ...]:
@@ -347,7 +347,7 @@ def evaluate(plant: Any, controller: Any, scenario: Scenario | None = None,
         of raising. Bad arguments (``ValueError``) always raise.
     **simulate_options
         ``sample_rate_hz``, ``harmonics``, ``torque_limit_nm``, ``rms_torque_limit_nm``,
-        ``record``, ``diagnostics_every`` for :func:`acsr.simulate`.
+        ``record``, ``diagnostics_every``, ``block_stepping`` for :func:`acsr.simulate`.
 
     Returns
     -------

@@ -676,21 +676,26 @@ def run_one(spec_raw: Mapping[str, Any], index: int) -> dict[str, Any]:
     """Evaluate run ``index`` of a spec (module-level: sent to worker processes).
 
     Returns a JSON-able record: ``index``, ``values`` (coordinates), ``metrics`` (the
-    kept ones, with ``failed`` and ``error``), ``plant_seconds`` [s], ``wall_time_s`` [s].
-    Any exception of the run itself is recorded, not raised.
+    kept ones, with ``failed`` and ``error``), ``plant_seconds`` [s], ``wall_time_s`` [s],
+    ``cpu_time_s`` [s] (the worker's CPU time for the run: the throughput an idle machine
+    would give, ``plant_seconds / cpu_time_s`` per core, whatever else shares it).
+    Any exception of the run itself is recorded, not raised. The controller's
+    diagnostics are not recorded (``diagnostics_every`` of a whole run: the metrics do
+    not read them).
     """
     from acsr.study import evaluate, failed_metrics
 
     spec = load_spec(spec_raw) if not isinstance(spec_raw, SweepSpec) else spec_raw
     values = spec.run_values(index)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     sc = None
     try:
         plant = _true_plant(spec, values)
         sc, phase, gain = _scenario(spec, values, values["sample"])
         ctl = _controller(spec, values["controller"], phase, gain)
         res = evaluate(plant, ctl, sc, model_plant=_nominal_plant(spec),
-                       n_harmonics=spec.n_harmonics)
+                       n_harmonics=spec.n_harmonics, diagnostics_every=_NO_DIAGNOSTICS)
         metrics = res.metrics
     except Exception as exc:  # noqa: BLE001 - a failing run is data, not a crash
         metrics = failed_metrics(f"{type(exc).__name__}: {exc}", spec.n_harmonics)
@@ -699,7 +704,12 @@ def run_one(spec_raw: Mapping[str, Any], index: int) -> dict[str, Any]:
     keep["error"] = str(metrics.get("error", ""))
     return _jsonable({"index": int(index), "values": values, "metrics": keep,
                       "plant_seconds": float(sc.duration_s) if sc is not None else 0.0,
-                      "wall_time_s": time.perf_counter() - t0, "pid": os.getpid()})
+                      "wall_time_s": time.perf_counter() - t0,
+                      "cpu_time_s": time.process_time() - c0, "pid": os.getpid()})
+
+
+#: ``diagnostics_every`` of a sweep run [samples]: one row at t = 0 only
+_NO_DIAGNOSTICS = 1 << 40
 
 
 # ------------------------------------------------------------------ persistence
@@ -864,6 +874,7 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
     computed = [done[i] for i in todo if i in done]
     plant_s = sum(r["plant_seconds"] for r in computed)
     throughput = plant_s / wall if computed and wall > 0 else math.nan
+    cpu_s = sum(float(r.get("cpu_time_s", math.nan)) for r in computed)
     ds = to_dataset(spec, done)
     paths = _write_outputs(spec, directory, ds, done, figures)
     summary = summarise(spec, ds)
@@ -871,7 +882,10 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
                             "runs_reused": spec.n_runs - len(todo),
                             "cluster_setup_s": setup_s, "wall_time_s": wall,
                             "plant_seconds": plant_s,
-                            "throughput_plant_s_per_s": throughput}
+                            "throughput_plant_s_per_s": throughput,
+                            "cpu_time_s": cpu_s,
+                            "cpu_plant_s_per_s_per_core": (plant_s / cpu_s if computed
+                                                           and cpu_s > 0 else math.nan)}
     summary["provenance"] = _provenance(spec, command)
     from acsr._io import atomic_write_text, to_jsonable
 
