@@ -47,7 +47,8 @@ from acsr.protocols import ControllerInfo, Drive
 from acsr.results import Result
 from acsr.scenarios import Scenario
 
-__all__ = ["simulate", "run_open_loop", "controller_info", "plant_limits", "RIG_LIMITS",
+__all__ = ["simulate", "run_open_loop", "passive_result", "controller_info", "plant_limits",
+           "RIG_LIMITS",
            "SimulationError", "CommandError",
            "describe"]
 
@@ -428,6 +429,35 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
     meta["failed"] = False
     if controller_name is not None:
         meta["controller"] = {"name": controller_name}
+    return Result(setup.t_start + setup.dt, signals, meta)
+
+
+def passive_result(plant: Any, scenario: Scenario, outputs: np.ndarray,
+                   final_state: np.ndarray, sample_rate_hz: float = 2000.0,
+                   record: str | Sequence[str] = "all") -> Result | None:
+    """The :class:`Result` :func:`run_open_loop` returns for the passive run (the
+    scenario's offset torque throughout, ``initial_state`` and ``t0`` not given) of
+    ``plant``, from that run's plant ``outputs`` (n, n_outputs) and ``final_state``
+    computed elsewhere (e.g. ``plants.simulate_batch`` for many plants at once; the same
+    compiled integration, so the same bits). None when the outputs are not finite or the
+    scenario has faults or a gearbox force (:func:`run_open_loop` handles those, and
+    raises as it does)."""
+    setup = _Setup(plant, scenario, sample_rate_hz, record)
+    n = setup.n
+    out = np.asarray(outputs, dtype=float)
+    if setup.faults.windows or setup.force is not None or out.shape != (n, setup.n_out) \
+            or not np.isfinite(out).all():
+        return None
+    cmd = np.full((n, setup.n_act), scenario.offset_torque_nm)
+    state0 = np.asarray(plant.reset(scenario), dtype=float)
+    hist = np.empty((n + 1, setup.n_sen))
+    hist[0] = _initial_outputs(plant, state0, setup.n_out)[setup.sensor_idx]
+    hist[1:] = out[:, setup.sensor_idx]
+    meas = setup.faults.measure(0, n + 1, hist)
+    signals = setup.signals(out, meas, cmd, cmd, n)
+    meta = setup.metadata(plant, None, scenario)
+    meta["final_state"] = np.asarray(final_state, dtype=float).tolist()
+    meta["failed"] = False
     return Result(setup.t_start + setup.dt, signals, meta)
 
 

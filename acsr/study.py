@@ -36,7 +36,8 @@ from acsr.results import Result
 from acsr.scenarios import Scenario
 
 __all__ = ["CONTROLLERS", "METRICS", "ModelPlant", "StudyResult", "default_plant", "evaluate",
-           "failed_metrics", "legacy_layout", "make_controller", "measure", "metric_names"]
+           "failed_metrics", "legacy_layout", "make_controller", "measure", "metric_names",
+           "passive_references"]
 
 #: Controller names :func:`make_controller` knows -> class in ``controllers`` (None:
 #: passive, the scenario's offset torque only).
@@ -208,6 +209,47 @@ def _preset_plant(frequency_hz: float, params: Any) -> Any:
         raise ValueError(f"default_plant: params must be an EHAParams, got "
                          f"{type(params).__name__}")
     return ShaftModelPlant(ResonantEHA(params), frequency_hz=frequency_hz)
+
+
+def passive_references(plants: list[Any], scenario: Scenario, sample_rate_hz: float = 2000.0,
+                       record: Any = "all", backend: str = "auto",
+                       scenarios: list[Scenario] | None = None) -> list[Result | None]:
+    """The passive reference runs of many plants on one scenario, in one batch.
+
+    ``plants.simulate_batch`` runs them together (the lane kernel for a batch that fills
+    three quarters of a lane block: about three times the scalar kernel's speed per
+    core, bit for bit the same; ``backend`` as there) and :func:`acsr.loop.passive_result`
+    makes each the :class:`Result` :func:`acsr.loop.run_open_loop` would return, to be
+    given to :func:`evaluate` as ``passive``. An entry is None where the batch does not
+    apply (a scenario with faults or a gearbox force, a plant the batch does not take, a
+    plant that diverges): :func:`evaluate` then runs that reference itself, as before.
+    ``scenarios`` (one per plant): the scenario each Result is of, ``scenario`` but for
+    its ``seed`` (which acts on the measurement noise only, not on the plant).
+    """
+    from acsr.loop import passive_result
+    from plants import simulate_batch
+
+    if not plants:
+        return []
+    if scenarios is None:
+        scenarios = [scenario] * len(plants)
+    if len(scenarios) != len(plants):
+        raise ValueError(f"passive_references: {len(scenarios)} scenarios for "
+                         f"{len(plants)} plants")
+    ref = {**scenario.to_dict(), "seed": None}
+    for i, sc in enumerate(scenarios):
+        if {**sc.to_dict(), "seed": None} != ref:
+            raise ValueError(f"passive_references: scenarios[{i}] differs from scenario in "
+                             "more than its seed (one batch runs one drive)")
+    if scenario.faults or scenario.force_amplitude_n > 0.0:
+        return [None] * len(plants)
+    try:
+        states, outputs = simulate_batch(list(plants), scenario, sample_rate_hz,
+                                         backend=backend)
+    except (RuntimeError, ArithmeticError, ValueError, AttributeError, TypeError):
+        return [None] * len(plants)
+    return [passive_result(p, scenarios[i], outputs[i], states[i], sample_rate_hz, record)
+            for i, p in enumerate(plants)]
 
 
 def make_controller(name: str, **options: Any) -> Any:

@@ -672,14 +672,16 @@ def _unjson(v: Any) -> Any:
     return v
 
 
-def run_one(spec_raw: Mapping[str, Any], index: int) -> dict[str, Any]:
+def run_one(spec_raw: Mapping[str, Any], index: int, passive: Any = None) -> dict[str, Any]:
     """Evaluate run ``index`` of a spec (module-level: sent to worker processes).
 
     Returns a JSON-able record: ``index``, ``values`` (coordinates), ``metrics`` (the
     kept ones, with ``failed`` and ``error``), ``plant_seconds`` [s], ``wall_time_s`` [s],
     ``cpu_time_s`` [s] (the worker's CPU time for the run: the throughput an idle machine
     would give, ``plant_seconds / cpu_time_s`` per core, whatever else shares it).
-    Any exception of the run itself is recorded, not raised. The controller's
+    ``passive``: the run's passive reference computed beforehand (:func:`_passives`),
+    or None (evaluated here). Any exception of the run itself is recorded, not raised.
+    The controller's
     diagnostics are not recorded (``diagnostics_every`` of a whole run: the metrics do
     not read them).
     """
@@ -694,7 +696,7 @@ def run_one(spec_raw: Mapping[str, Any], index: int) -> dict[str, Any]:
         plant = _true_plant(spec, values)
         sc, phase, gain = _scenario(spec, values, values["sample"])
         ctl = _controller(spec, values["controller"], phase, gain)
-        res = evaluate(plant, ctl, sc, model_plant=_nominal_plant(spec),
+        res = evaluate(plant, ctl, sc, model_plant=_nominal_plant(spec), passive=passive,
                        n_harmonics=spec.n_harmonics, diagnostics_every=_NO_DIAGNOSTICS)
         metrics = res.metrics
     except Exception as exc:  # noqa: BLE001 - a failing run is data, not a crash
@@ -710,6 +712,46 @@ def run_one(spec_raw: Mapping[str, Any], index: int) -> dict[str, Any]:
 
 #: ``diagnostics_every`` of a sweep run [samples]: one row at t = 0 only
 _NO_DIAGNOSTICS = 1 << 40
+
+#: runs whose passive references are computed in one go (memory: F_net, measurement,
+#: command and phase of each, about 40 B per sample)
+_PASSIVE_CHUNK = 128
+#: smallest group batched: three quarters of a 16-plant lane block, where
+#: ``plants.simulate_batch`` takes the lane kernel (below it the scalar kernel, no faster
+#: than the workers computing the references in parallel)
+_PASSIVE_MIN_BATCH = 12
+
+
+def _passives(spec: SweepSpec, indices: list[int]) -> dict[int, Any]:
+    """The passive references of runs ``indices``: the true plants of runs with the same
+    drive (scenario but for its seed), at least ``_PASSIVE_MIN_BATCH`` of them, in one
+    :func:`acsr.study.passive_references` batch (the lane kernel), in this process. A
+    run whose plant or scenario cannot be built, or whose batch does not apply, gets None
+    (``run_one`` computes its reference, or records its error, as it would alone). Only
+    ``F_net`` is recorded (all the metrics read of the reference)."""
+    from acsr.study import passive_references
+
+    groups: dict[str, list[tuple[int, Any, Any]]] = {}
+    for i in indices:
+        values = spec.run_values(i)
+        try:
+            plant = _true_plant(spec, values)
+            sc, _, _ = _scenario(spec, values, values["sample"])
+        except Exception:  # noqa: BLE001 - run_one records it
+            continue
+        key = json.dumps(_jsonable({**sc.to_dict(), "seed": None}), sort_keys=True,
+                         default=repr)
+        groups.setdefault(key, []).append((i, plant, sc))
+    out: dict[int, Any] = {}
+    for members in groups.values():
+        if len(members) < _PASSIVE_MIN_BATCH:
+            continue  # the workers compute small groups' references, in parallel
+        refs = passive_references([m[1] for m in members], members[0][2], record=("F_net",),
+                                  scenarios=[m[2] for m in members])
+        for (i, _, _), r in zip(members, refs):
+            if r is not None:
+                out[i] = r
+    return out
 
 
 # ------------------------------------------------------------------ persistence
@@ -795,8 +837,8 @@ class SweepResult:
 
 def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None = None, *,
         n_jobs: int | None = None, cluster: str | None = None, scheduler: str | None = None,
-        progress: bool = True, figures: bool = True, command: str | None = None
-        ) -> SweepResult:
+        progress: bool = True, figures: bool = True, command: str | None = None,
+        batch_passive: bool = True) -> SweepResult:
     """Run a sweep (module docstring) and write its results under ``out``.
 
     Parameters
@@ -818,6 +860,13 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
         Write the figures.
     command : str or None
         Command line recorded in the summary.
+    batch_passive : bool
+        Compute the runs' passive references here, in batches of the runs that share a
+        drive (:func:`_passives`: ``plants.simulate_batch``, bit for bit the references
+        each run would compute, several times faster per plant on the lane kernel), and
+        send each to its run; False: each run computes its own. Runs of
+        ``_PASSIVE_CHUNK`` at a time (the map waits for each chunk's batch). Their time
+        is in the map's wall time (``throughput``), not in the runs' ``cpu_time_s``.
     """
     from acsr.parallel import parallel_map
 
@@ -830,7 +879,11 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
     _claim_directory(spec, directory)
     done = _read_records(directory, spec.n_runs)
     todo = [i for i in range(spec.n_runs) if i not in done]
-    jobs = [{"spec_raw": spec.raw, "index": i} for i in todo]
+    chunks = [todo[j:j + _PASSIVE_CHUNK] for j in range(0, len(todo), _PASSIVE_CHUNK)]
+
+    def jobs_of(chunk: list[int]) -> list[dict[str, Any]]:
+        ref = _passives(spec, chunk) if batch_passive else {}
+        return [{"spec_raw": spec.raw, "index": i, "passive": ref.get(i)} for i in chunk]
 
     def keep(i: int, record: Any) -> None:
         _write_record(directory, record)
@@ -839,11 +892,12 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
     backend_info: dict[str, Any] = {"backend": "local processes (joblib)"}
     setup_s = 0.0
     wall = 0.0
-    if jobs:
+    if todo:
         if cluster is None and scheduler is None:
             t0 = time.perf_counter()
-            parallel_map(run_one, jobs, n_jobs=n_jobs, progress=progress,
-                         desc=f"sweep {spec.name}", on_result=keep)
+            for chunk in chunks:
+                parallel_map(run_one, jobs_of(chunk), n_jobs=n_jobs, progress=progress,
+                             desc=f"sweep {spec.name}", on_result=keep)
             wall = time.perf_counter() - t0
         else:
             from distributed import Client, LocalCluster
@@ -864,8 +918,10 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
             setup_s = time.perf_counter() - ts
             try:
                 t0 = time.perf_counter()
-                parallel_map(run_one, jobs, progress=progress, desc=f"sweep {spec.name}",
-                             on_result=keep, backend="dask", client=client)
+                for chunk in chunks:
+                    parallel_map(run_one, jobs_of(chunk), progress=progress,
+                                 desc=f"sweep {spec.name}", on_result=keep, backend="dask",
+                                 client=client)
                 wall = time.perf_counter() - t0
             finally:
                 client.close()

@@ -6,7 +6,7 @@ per-sample loop runs where the fast path does not apply (faults, FxLMS)."""
 import numpy as np
 import pytest
 
-from acsr import Scenario, simulate
+from acsr import Scenario, simulate, sweep
 from acsr.protocols import Drive
 from acsr.scenarios import Fault
 from acsr.study import default_plant
@@ -143,3 +143,56 @@ def test_per_sample_where_the_block_loop_does_not_apply(plant):
     assert simulate(plant, FxLMS(), clean).metadata["loop"] == "per_sample"
     with pytest.raises(ValueError, match="block_stepping"):
         simulate(plant, HHC(), clean, block_stepping="yes")
+
+
+def test_batched_passive_references_equal_run_open_loop():
+    # 12 plants fill three quarters of a lane block: the lane kernel runs them
+    from acsr.loop import run_open_loop
+    from acsr.study import passive_references
+    from plants import ResonantEHA
+
+    base = ResonantEHA.proof_of_concept()
+    beta = np.random.default_rng(3).uniform(500e6, 900e6, 12)
+    ps = [base.with_options(params=sweep.set_field(base.params, "hydraulics.bulk_modulus",
+                                                   float(b))) for b in beta]
+    sc = Scenario(duration_s=0.25, frequency_hz=20.0, noise=5.0)
+    scs = [Scenario.from_dict({**sc.to_dict(), "seed": i}) for i in range(12)]
+    refs = passive_references(ps, sc, record=("F_net",), scenarios=scs)
+    for p, s, r in zip(ps, scs, refs):
+        one = run_open_loop(p, s, record=("F_net",))
+        assert r.signals.keys() == one.signals.keys()
+        for k in one.signals:
+            assert np.array_equal(r[k], one[k]), k
+        assert r.metadata == one.metadata
+    with pytest.raises(ValueError, match="more than its seed"):
+        passive_references(ps[:1], sc, scenarios=[Scenario(duration_s=0.3)])
+    faulty = Scenario(duration_s=0.25, faults=(Fault("sensor_bias", 0.1, 1.0),))
+    assert passive_references(ps[:2], faulty) == [None, None]
+
+
+def test_sweep_with_batched_passive_references_equals_per_run(tmp_path, monkeypatch):
+    import acsr.study
+
+    made = []
+    real = acsr.study.passive_references
+
+    def counting(*args, **kwargs):
+        out = real(*args, **kwargs)
+        made.extend(r for r in out if r is not None)
+        return out
+
+    monkeypatch.setattr(acsr.study, "passive_references", counting)
+    # 12 runs of one drive: one batch (on the lane kernel)
+    spec = {"sweep": {"name": "bp", "seed": 3, "samples": 12},
+            "parameters": {"bulk_modulus": {"distribution": "uniform", "low": "500 MPa",
+                                            "high": "900 MPa"}},
+            "scenario": {"frequency_hz": 20.0, "duration_s": 0.6},
+            "controllers": {"names": ["hhc"]}}
+    a = sweep.run(spec, tmp_path / "a", n_jobs=1, progress=False, figures=False)
+    b = sweep.run(spec, tmp_path / "b", n_jobs=1, progress=False, figures=False,
+                  batch_passive=False)
+    for name in ("fundamental_attenuation_db", "rms_ratio_vs_passive", "attenuation_db_h2"):
+        assert np.array_equal(a.dataset[name].values, b.dataset[name].values), name
+    assert len(made) == 12  # the batch gave every run its reference
+    assert int(a.dataset["failed"].sum()) == 0
+    assert a.summary["execution"]["cpu_plant_s_per_s_per_core"] > 0
