@@ -80,6 +80,20 @@ def test_qp_block_loop_equals_per_sample(plant):
     _assert_same(fast, slow, skip_diag=("solve_time_ms",))  # a wall-clock time
 
 
+def test_fallback_and_reengagement_switch_between_the_loops(plant):
+    # a 110 deg phase error diverges: the watchdog falls back (per sample while not
+    # engaged), the path is re-identified online and the block loop resumes
+    from controllers import SecondaryPath
+
+    def make():
+        return HHC(secondary_path=SecondaryPath(phase_offset_deg=110.0))
+
+    fast, slow = _pair(plant, make, Scenario(duration_s=3.0, frequency_hz=20.0))
+    _assert_same(fast, slow)
+    events = [e["event"] for e in fast.metadata["events"]]
+    assert "fallback" in events and "re_engaged" in events
+
+
 def test_rejected_samples_go_to_step_mid_block(plant):
     # a tight plausibility limit: after the passive start the screen rejects samples,
     # which the block hands to step() (and the block resumes after the bad run)
