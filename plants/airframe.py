@@ -732,8 +732,12 @@ class GearboxAirframe:
             Cy[ms + 8 + i, s0:s1] = el["omega_row"]
         self._A, self._B, self._C, self._D = A, B, Cy, Dy
         self._Cs = Cs
-        self.state_names = (tuple(f"q_{j}" for j in range(nq)) + tuple(f"v_{j}" for j in range(nq))
-                            + tuple(f"z_{j}" for j in range(int(self._z0[-1]))))
+        #: states of linear_model() (for a nonlinear airframe its linearisation's, not the
+        #: compiled integrator's ``state_names``)
+        self.linear_state_names = (tuple(f"q_{j}" for j in range(nq))
+                                   + tuple(f"v_{j}" for j in range(nq))
+                                   + tuple(f"z_{j}" for j in range(int(self._z0[-1]))))
+        self.state_names = self.linear_state_names
         if self._nonlinear:
             from plants import _airframe_kernel as AK
             from plants.eha import STATE_NAMES
@@ -743,7 +747,8 @@ class GearboxAirframe:
             self.state_names = (tuple(f"q_{j}" for j in range(nq))
                                 + tuple(f"v_{j}" for j in range(nq)) + eha_names
                                 + ("step_size",))
-        self._Phi: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._Phi: dict[Any, Any] = {}
+        self._modal: tuple[np.ndarray, np.ndarray, list[int]] | None = None
 
     def _build_kernel(self, M: np.ndarray, K: np.ndarray, Cd: np.ndarray,
                       els: list[dict[str, Any]]) -> None:
@@ -824,7 +829,7 @@ class GearboxAirframe:
         names = list(HUB_INPUTS) + list(self.input_names) + (
             ["F_other"] if include_other_path else [])
         return ct.ss(self._A, self._B[:, cols], self._C, self._D[:, cols], inputs=names,
-                     outputs=list(self._out_linear), states=list(self.state_names),
+                     outputs=list(self._out_linear), states=list(self.linear_state_names),
                      name=self.name)
 
     def _freq(self, frequency_hz: Any) -> np.ndarray:
@@ -1009,15 +1014,15 @@ class GearboxAirframe:
         With ``start_steady`` (default True) the state is the periodic steady response to
         the scenario's hub loads at its initial rotor speed (torque zero), so a run starts
         in the rigid-to-passive vibration instead of ringing up lightly damped fuselage
-        modes; otherwise zero."""
-        self._cache.clear()
+        modes; otherwise zero. (The particular-solution cache is keyed on rate, orders and
+        loads, so it is kept across resets.)"""
         x0 = np.zeros(self._nx)
         if scenario is not None and getattr(scenario, "hub_load_array", None) is not None:
             self._hub = scenario.hub_load_array
             self._orders = scenario.orders
             if self.start_steady:
                 w0 = float(scenario.omega(0.0))
-                P, _ = self._particular(w0, 1.0, self._orders, self._hub)
+                P, _ = self._particular(w0, self._orders, self._hub)
                 x0 = np.exp(1j * self._orders * float(scenario.phase(0.0))) @ P
                 x0 = x0.imag
         else:
@@ -1058,14 +1063,22 @@ class GearboxAirframe:
         return np.concatenate([y, np.zeros(4)])
 
     def _discrete(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Dense ZOH ``(Phi, Gamma)`` of the torque inputs over ``dt``, computed on the
+        balanced matrix (``D^-1 A D``, :func:`scipy.linalg.matrix_balance`): the states
+        span metres to pascals, and ``expm`` of the unbalanced matrix is ~1e-8 off for the
+        linearised EHAs (the block-diagonal path agrees with the balanced one to 1e-13)."""
         hit = self._Phi.get(dt)
         if hit is None:
+            from scipy.linalg import matrix_balance
+
             n, nu = self._nx, 4
+            _, (sc, _) = matrix_balance(self._A, permute=False, separate=True)
             big = np.zeros((n + nu, n + nu))
-            big[:n, :n] = self._A * dt
-            big[:n, n:] = self._B[:, 7:] * dt
+            big[:n, :n] = self._A / sc[:, None] * sc[None, :] * dt
+            big[:n, n:] = self._B[:, 7:] / sc[:, None] * dt
             e = expm(big)
-            hit = (np.ascontiguousarray(e[:n, :n]), np.ascontiguousarray(e[:n, n:]))
+            hit = (np.ascontiguousarray(sc[:, None] * e[:n, :n] / sc[None, :]),
+                   np.ascontiguousarray(sc[:, None] * e[:n, n:]))
             self._Phi[dt] = hit
         return hit
 
@@ -1078,13 +1091,13 @@ class GearboxAirframe:
             h7[:, 6] = op.gain * np.exp(1j * op.phase_rad) * hub[:, 2]
         return h7
 
-    def _particular(self, omega: float, dt: float, orders: np.ndarray, hub: np.ndarray
+    def _particular(self, omega: float, orders: np.ndarray, hub: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
         """Per order: state amplitude P (n,) and output feedthrough amplitude (ny,),
         complex, of the steady response to the loads at rate ``omega``."""
         omega = round(omega, 7)  # rates equal to 1e-7 rad/s share one solution (exactness
         # of the phase advance is kept: it uses the unrounded rate)
-        key = (omega, dt, orders.tobytes(), hub.tobytes())
+        key = (omega, orders.tobytes(), hub.tobytes())
         hit = self._cache.get(key)
         if hit is None:
             h7 = self._loads7(hub)
@@ -1123,7 +1136,7 @@ class GearboxAirframe:
         hit = self._cache.get(key)
         if hit is None:
             phi_m, gam = self._discrete(dt)
-            P, Dh = self._particular(omega, dt, orders, hub)
+            P, Dh = self._particular(omega, orders, hub)
             rot = np.exp(1j * orders * omega * dt)[:, None]
             wx = rot * P - P @ phi_m.T
             # y1 = C x1 + D u + Im(e1 Dh) with x1 = Phi x0 + Gamma u + Im(e0 wx)
@@ -1182,33 +1195,143 @@ class GearboxAirframe:
         if self._nonlinear:
             return self._kernel_advance(x, float(t0), dt, cmds, ph0, om, orders_h, hub,
                                         many=True)
-        phi_m, gam = self._discrete(dt)
-        ny = self._C.shape[0]
-        # per sample: x_{k+1} = Phi (x_k - p0_k) + Gamma u_k + p1_k
-        g = cmds @ gam.T
-        feed = cmds @ self._D[:, 7:].T
-        p0 = np.empty((n, self._nx))
-        p1 = np.empty((n, self._nx))
-        uniq, inv = np.unique(np.round(om, 7), return_inverse=True)
+        md = self._modal_discrete(dt)
+        n_x, ny = self._nx, self._C.shape[0]
+        if n == 0:
+            return x.copy(), np.empty((0, ny + 4))
+        om_r = np.round(om, 7)
+        if om_r.min() == om_r.max():  # constant rotor speed: one rate
+            uniq, inv = om_r[:1], np.zeros(n, dtype=np.int64)
+        else:
+            uniq, inv = np.unique(om_r, return_inverse=True)
+        pm = np.empty((uniq.size, orders_h.size, n_x), complex)
+        yp = np.empty((uniq.size, orders_h.size, ny), complex)
         for j, w in enumerate(uniq):
-            sel = inv == j
-            P, Dh = self._particular(float(w), dt, orders_h, hub)
-            e0 = np.exp(1j * np.outer(ph0[sel], orders_h))
-            e1 = np.exp(1j * np.outer(ph0[sel] + om[sel] * dt, orders_h))
-            p0[sel] = (e0 @ P).imag
-            p1[sel] = (e1 @ P).imag
-            feed[sel] += (e1 @ Dh).imag
-        g += p1 - p0 @ phi_m.T
-        xs = _recurrence(phi_m, x, g)
-        y = xs @ self._C.T + feed
-        out = np.concatenate([y, self._power(cmds, y[:, ny - 4:])], axis=1)
-        if not np.isfinite(out).all():
+            P, Dh = self._particular(float(w), orders_h, hub)
+            pm[j] = P @ md["T_inv"].T  # particular solutions in modal coordinates
+            yp[j] = P @ self._C.T + Dh  # and their outputs
+        rate = np.ascontiguousarray(inv.reshape(-1), dtype=np.int64)
+        e0 = np.exp(1j * orders_h * ph0[0])
+        xt = md["T_inv"] @ x - (e0 @ pm[rate[0]]).imag
+        int_orders = bool(np.all(orders_h == np.round(orders_h)) and orders_h.min() >= 0
+                          and orders_h.max() <= 64)
+        out = np.empty((n, ny + 4))
+        x_end = np.empty(n_x)
+        m = self.eha.motor
+        from plants._airframe_kernel import modal_run
+
+        bad = modal_run(md["phi"], md["blk"], md["forced"], md["pairs"], md["nd"],
+                        md["gam_t"], md["g_lo"], md["c_t"], md["c_lo"], md["d_t"],
+                        np.ascontiguousarray(pm.real), np.ascontiguousarray(pm.imag),
+                        np.ascontiguousarray(yp.real), np.ascontiguousarray(yp.imag), rate,
+                        np.ascontiguousarray(ph0), np.ascontiguousarray(om), dt,
+                        np.ascontiguousarray(orders_h, dtype=float), int_orders, xt,
+                        np.ascontiguousarray(cmds), m.resistance / m.torque_constant**2,
+                        m.back_emf_constant / m.torque_constant, out, x_end)
+        if bad >= 0:
             from acsr.loop import SimulationError
 
-            k = int(np.argmax(~np.isfinite(out).all(axis=1)))
-            raise SimulationError(f"{self.name}: non-finite outputs at t = {t0 + (k + 1) * dt:.6g}"
-                                  " s", t0 + (k + 1) * dt)
-        return xs[-1].copy(), out
+            t_bad = t0 + (bad + 1) * dt
+            raise SimulationError(f"{self.name}: non-finite outputs at t = {t_bad:.6g} s",
+                                  t_bad)
+        return md["T"] @ x_end, out
+
+    def _modal_discrete(self, dt: float) -> dict[str, Any]:
+        """Exact ZOH discretisation of the torque inputs over ``dt`` in the block-diagonal
+        coordinates ``x = T x_m`` of :func:`plants._modal.block_diagonal_form` (each block
+        by its own ``expm([[A_i, B_i], [0, 0]] dt)``), for
+        :func:`plants._airframe_kernel.modal_run`: output matrices transposed; entries of
+        ``Gamma`` rows and ``C`` columns below 1e-12 of the largest in that column of
+        ``C`` / over ``Gamma`` dropped (rounding residue: the rigid-body modes feel no
+        torque and show in no output). The result must reproduce the dense balanced
+        discretisation (:meth:`_blocks_agree`); where it does not, or the form is refused,
+        the dense matrix is stepped as one block."""
+        key = ("modal", dt)
+        hit = self._Phi.get(key)
+        if hit is not None:
+            return hit
+        from plants._modal import block_diagonal_form, block_ranges
+
+        n, nu = self._nx, 4
+        if self._modal is None:
+            form = block_diagonal_form(self._A)
+            self._modal = form if form is not None else (np.eye(n), np.eye(n), [n])
+        phi_d, gam_d = self._discrete(dt)
+        T, T_inv, sizes = self._modal
+        Am = T_inv @ self._A @ T
+        Bm = T_inv @ self._B[:, 7:]
+        phi = np.zeros((n, n))
+        gam = np.zeros((n, nu))
+        for a, b in block_ranges(sizes):
+            k = b - a
+            big = np.zeros((k + nu, k + nu))
+            big[:k, :k] = Am[a:b, a:b] * dt
+            big[:k, k:] = Bm[a:b] * dt
+            e = expm(big)
+            phi[a:b, a:b] = e[:k, :k]
+            gam[a:b] = e[:k, k:]
+        cm = self._C @ T
+        cmax = np.max(np.abs(cm), axis=1, keepdims=True)
+        cm[np.abs(cm) <= 1e-12 * cmax] = 0.0
+        gam[np.abs(gam) <= 1e-12 * np.max(np.abs(gam))] = 0.0
+        if len(sizes) > 1 and not self._blocks_agree(phi @ T_inv, gam, cm, T, phi_d, gam_d):
+            T, T_inv, sizes = np.eye(n), np.eye(n), [n]
+            phi, gam, cm = phi_d.copy(), gam_d.copy(), self._C.copy()
+        # order the coordinates for the kernel: blocks larger than 2 (and a lone 1x1)
+        # first, those no torque reaches and no output sees leading, then the 2x2 blocks
+        # (1x1 blocks paired as diagonal 2x2 ones) as first components, second components
+        ranges = block_ranges(sizes)
+        ones = [r for r in ranges if r[1] - r[0] == 1]
+        twos = [(a, a + 1) for a, b in ranges if b - a == 2]
+        twos += [(ones[2 * i][0], ones[2 * i + 1][0]) for i in range(len(ones) // 2)]
+        dense = [r for r in ranges if r[1] - r[0] > 2] + ones[2 * (len(ones) // 2):]
+        dense.sort(key=lambda r: bool(np.any(gam[r[0]:r[1]]) or np.any(cm[:, r[0]:r[1]])))
+        perm = [i for a, b in dense for i in range(a, b)]
+        nd = len(perm)
+        perm += [p[0] for p in twos] + [p[1] for p in twos]
+        perm = np.array(perm, dtype=np.int64)
+        T, T_inv = T[:, perm], T_inv[perm]
+        phi, gam, cm = phi[np.ix_(perm, perm)], gam[perm], cm[:, perm]
+        blk = np.zeros((len(dense), 2), dtype=np.int64)
+        lo = 0
+        for b, (a0, b0) in enumerate(dense):
+            blk[b] = (lo, lo + b0 - a0)
+            lo += b0 - a0
+        m = len(twos)
+        i0, i1 = nd + np.arange(m), nd + m + np.arange(m)
+        pairs = np.ascontiguousarray(np.array([phi[i0, i0], phi[i0, i1], phi[i1, i0],
+                                               phi[i1, i1]]).reshape(4, m))
+        rows = np.flatnonzero(np.any(gam != 0.0, axis=1))
+        cols = np.flatnonzero(np.any(cm != 0.0, axis=0))
+        hit = {"T": T, "T_inv": T_inv, "phi": phi, "blk": blk,
+               "forced": np.array([np.any(gam[a:b] != 0.0) for a, b in blk], dtype=np.bool_),
+               "pairs": pairs, "nd": nd, "gam_t": np.ascontiguousarray(gam.T),
+               "g_lo": int(rows[0]) if rows.size else n, "c_t": np.ascontiguousarray(cm.T),
+               "c_lo": int(cols[0]) if cols.size else n,
+               "d_t": np.ascontiguousarray(self._D[:, 7:].T), "sizes": tuple(sizes)}
+        self._Phi[key] = hit
+        return hit
+
+    def _blocks_agree(self, phi_ti: np.ndarray, gam: np.ndarray, cm: np.ndarray,
+                      T: np.ndarray, phi_d: np.ndarray, gam_d: np.ndarray,
+                      tol: float = 1e-11) -> bool:
+        """Whether the block-diagonal step (``phi_ti`` = Phi_m T^-1, ``gam`` = Gamma_m,
+        ``cm`` = C T as stepped) equals the dense one to ``tol``: in each output row
+        (``C Phi``, ``C Gamma + D``) relative to that row, and in the balanced state
+        (``D^-1 Phi D``, ``D^-1 Gamma``) relative to its largest entry."""
+        from scipy.linalg import matrix_balance
+
+        _, (sc, _) = matrix_balance(self._A, permute=False, separate=True)
+        C, D = self._C, self._D[:, 7:]
+        for a, b in ((cm @ phi_ti, C @ phi_d), (cm @ gam + D, C @ gam_d + D)):
+            if np.any(np.max(np.abs(a - b), axis=1) > tol * np.max(np.abs(b), axis=1)):
+                return False
+        phi, g = T @ phi_ti, T @ gam
+        for a, b in ((phi / sc[:, None] * sc[None, :], phi_d / sc[:, None] * sc[None, :]),
+                     (g / sc[:, None], gam_d / sc[:, None])):
+            if np.max(np.abs(a - b)) > tol * np.max(np.abs(b)):
+                return False
+        return True
 
     def _kernel_args(self, orders: np.ndarray, hub: np.ndarray) -> tuple:
         key = (id(orders), id(hub))
@@ -1265,14 +1388,6 @@ class GearboxAirframe:
                 "fuselage_mass": self.fuselage_mass,
                 "modes_hz": self.modes.frequencies_hz.tolist(),
                 "strut_stiffness": self.eha.strut_stiffness}
-
-
-def _recurrence(phi: np.ndarray, x0: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """States after each sample of ``x_{k+1} = Phi x_k + g_k``, shape (n, nx) (compiled)."""
-    from plants._airframe_kernel import linear_recurrence
-
-    return linear_recurrence(np.ascontiguousarray(phi), np.ascontiguousarray(x0),
-                             np.ascontiguousarray(g))
 
 
 def _beam_modes(m_f: float, ixx: float, length: float, feet: np.ndarray, sensors: np.ndarray,

@@ -291,6 +291,39 @@ def test_airframe_plant_is_exact_and_loop_consistent(aw101):
                         atol=1e-9 * np.max(np.abs(open_.signals[name])))
 
 
+@pytest.mark.parametrize("kind", ["linear", "linearised"])
+def test_block_diagonal_stepping_equals_the_dense_step(aw101, kind):
+    """advance_many steps the airframe in block-diagonal (modal) coordinates, one compiled
+    loop; advance takes one dense exact step per call. With random torques, a rotor-speed
+    ramp and a step (the hub loads' particular solution re-based every sample) both agree
+    to 1e-9 of each signal (the linearised EHAs fall back to the dense matrix as one
+    block: their 20 near-zero eigenvalues include Jordan chains that the blocks would
+    reproduce to ~1e-9 only)."""
+    from acsr.scenarios import SpeedRamp, SpeedStep
+
+    plant = aw101 if kind == "linear" else aw101.with_actuators(kind)
+    hub = aw101.hub_loads_aw101((1, 2, 3))
+    cmds = np.random.default_rng(3).normal(0.0, 1.0, (300, 4))
+    for speed in (SpeedRamp(change=-0.1, start_s=0.02, duration_s=0.05),
+                  SpeedStep(change=0.05, time_s=0.1)):
+        sc = hub_load_scenario(hub, (1, 2, 3), duration_s=0.15, rotor_speed=speed)
+        many = run_open_loop(plant, sc, commands=cmds, sample_rate_hz=2000.0)
+        x = plant.reset(sc)
+        dt = 1.0 / 2000.0
+        ys = []
+        for k, drive in enumerate(sc.drives(2000.0)):
+            x, y = plant.advance(x, k * dt, dt, cmds[k], drive)
+            ys.append(y)
+        for j, name in enumerate(plant.output_names):
+            ref = np.max(np.abs(many.signals[name]))
+            assert_allclose(np.array(ys)[:, j], many.signals[name], rtol=0, atol=1e-9 * ref,
+                            err_msg=name)
+        assert_allclose(many.metadata["final_state"], x, rtol=1e-9,
+                        atol=1e-9 * np.max(np.abs(x)))
+    sizes = plant._modal_discrete(dt)["sizes"]
+    assert (sizes[0], len(sizes)) == ((12, 15) if kind == "linear" else (60, 1))
+
+
 def test_actuator_runs_free_with_a_fault(aw101):
     from acsr.scenarios import Fault
 
@@ -329,6 +362,31 @@ def test_airframe_bad_input(aw101):
 # --------------------------------------------------------------------------------------
 # Nonlinear four-strut airframe
 # --------------------------------------------------------------------------------------
+def test_nonlinear_airframe_linear_model():
+    """linear_model() of the nonlinear airframe is its EHAs' linearisation (60 states:
+    the compiled integrator's 61 hold the full EHA states and the step size), with the
+    same named signals as every other kind, and what frequency_response, the T-matrix and
+    the slow agreement test below use."""
+    nl = GearboxAirframe.aw101_scale("nonlinear")
+    ss = nl.linear_model()
+    assert list(ss.input_labels) == ["F_x", "F_y", "F_z", "M_x", "M_y", "M_z",
+                                     "T_1", "T_2", "T_3", "T_4"]
+    assert list(ss.output_labels) == ([f"a_{j}" for j in range(1, 9)]
+                                      + [f"F_strut_{i}" for i in range(1, 5)]
+                                      + [f"stroke_{i}" for i in range(1, 5)]
+                                      + [f"omega_m_{i}" for i in range(1, 5)])
+    assert ss.nstates == len(nl.linear_state_names) == 2 * 16 + 4 * 7
+    assert len(nl.state_names) == ss.nstates + 1  # the integrator's state differs
+    f = np.array([18.0, 36.0, 54.0])
+    g = np.moveaxis(np.asarray(ss(2j * np.pi * f)), 2, 0)  # (m, out, in)
+    assert_allclose(g, nl.frequency_response(f)[:, :, [0, 1, 2, 3, 4, 5, 7, 8, 9, 10]],
+                    rtol=1e-9, atol=1e-12 * np.max(np.abs(g)))
+    assert_allclose(nl.controller_info_data()["secondary_path"](f), g[:, :8, 6:],
+                    rtol=1e-9)
+    with_other = nl.linear_model(include_other_path=True)
+    assert list(with_other.input_labels)[-1] == "F_other"
+
+
 def _harmonic_errors(plant, hub, duration, orders=(1, 2, 3)):
     sc = hub_load_scenario(hub, (1, 2, 3), duration_s=duration)
     res = run_open_loop(plant, sc, sample_rate_hz=2000.0)
@@ -337,9 +395,15 @@ def _harmonic_errors(plant, hub, duration, orders=(1, 2, 3)):
     basis = np.column_stack([f(o * ph) for o in (1, 2, 3) for f in (np.sin, np.cos)]
                             + [np.ones(n), res.time[-n:]])
     names = plant.output_names[:20]
+    # the reference is the plant's own linear_model() (with the other-path input)
+    ss = plant.linear_model(include_other_path=True)
+    assert list(ss.output_labels) == list(names)
+    op = plant.other_path
     worst = {}
     for o in orders:
-        expect = plant.disturbance_response(np.array([18.0 * o]), hub[o - 1:o])[0]
+        g = np.asarray(ss(2j * np.pi * 18.0 * o))  # (20, 11): hub 6, T 4, F_other
+        h = hub[o - 1]
+        expect = g[:, :6] @ h + g[:, 10] * op.gain * np.exp(1j * op.phase_rad) * h[2]
         errs = []
         for j, name in enumerate(names):
             c = np.linalg.lstsq(basis, res.signals[name][-n:], rcond=None)[0]
@@ -351,7 +415,7 @@ def _harmonic_errors(plant, hub, duration, orders=(1, 2, 3)):
 @pytest.mark.slow
 def test_nonlinear_airframe_agrees_with_linear_model(aw101):
     """Friction and free play off: the compiled four-EHA integrator against its own
-    linear_model (the EHAs' linearisation) within 2 % in every channel, orders 1-3."""
+    linear_model() (the EHAs' linearisation) within 2 % in every channel, orders 1-3."""
     hub = aw101.hub_loads_aw101((1, 2, 3)) * 0.2
     eha = ResonantEHA(aw101.eha, free_play=False, coulomb_friction=False, leakage=False)
     nl = aw101.with_actuators([eha] * 4)
