@@ -39,9 +39,10 @@ class _SineEach:
     def reset(self, info) -> None:
         self.bias = info.offset_torque_nm
         self.n = info.n_actuators
+        self._shift = 0.5 * np.arange(self.n)
 
     def step(self, t, rotor_phase, rotor_speed, measurement):
-        return self.bias + self.amplitude * np.sin(rotor_phase + 0.5 * np.arange(self.n))
+        return self.bias + self.amplitude * np.sin(rotor_phase + self._shift)
 
     def diagnostics(self) -> dict:
         return {}

@@ -61,46 +61,55 @@ def work_width(n_state: int, nq: int) -> int:
 def _rhs(ctx, W, ry, rdy, s, t):
     """f(t, W[ry]) into W[rdy]: hub loads, structure, the four struts (module docstring).
 
-    The structure enters premultiplied by the inverse mass matrix: ``ks = M^-1 K``,
-    ``cs = M^-1 C``, ``bh = M^-1 B_h``, ``mb = M^-1 b^T`` (nq, 4), ``bmat`` the strut rows
-    ``b_i`` (4, nq): ``q'' = bh h(t) - ks q - cs v - mb F``; non-EHA struts (their spring
-    in ``ks``) add ``tgain T``."""
-    (P, t0, phase0, omega, orders, h_re, h_im, mb, ks, cs, bh, bmat, is_eha, tgain, cmd,
-     nq, yo) = ctx
+    The structure enters premultiplied by the inverse mass matrix, as transposed dense
+    matrices (so that every product is a sum of contiguous columns, which vectorises
+    without fast-math; the dot-product form was 60 % of an evaluation): ``kct = [M^-1 K,
+    M^-1 C]^T`` (2 nq, nq), ``bht = (M^-1 B_h)^T`` (7, nq), ``mbt = (M^-1 b^T)^T`` (4, nq),
+    ``bt`` the strut rows ``b_i`` as columns (nq, 4): ``q'' = bh h(t) - ks q - cs v - mb
+    F``; non-EHA struts (their spring in ``ks``) add ``tgain T``. ``acc`` (nq), ``dv``
+    (8) and ``hv`` (7) are scratch."""
+    (P, t0, phase0, omega, orders, h_re, h_im, mbt, kct, bt, bht, bmat, is_eha, tgain, cmd,
+     nq, yo, acc, dv, hv) = ctx
     phi = phase0 + omega * (t - t0)
-    nl = bh.shape[1]
+    nl = bht.shape[0]
     for j in range(nl):
-        W[R_HV, j] = 0.0
+        hv[j] = 0.0
     for k in range(orders.shape[0]):
         sn = math.sin(orders[k] * phi)
         cn = math.cos(orders[k] * phi)
         for j in range(nl):
-            W[R_HV, j] += h_re[k, j] * sn + h_im[k, j] * cn  # Im(H e^{i o phi})
+            hv[j] += h_re[k, j] * sn + h_im[k, j] * cn  # Im(H e^{i o phi})
     for r in range(nq):
-        acc = 0.0
-        for j in range(nl):
-            acc += bh[r, j] * W[R_HV, j]
-        for j in range(nq):
-            acc -= ks[r, j] * W[ry, j] + cs[r, j] * W[ry, nq + j]
-        W[R_HV, 8 + r] = acc
+        acc[r] = 0.0
+    for j in range(nl):
+        hj = hv[j]
+        for r in range(nq):
+            acc[r] += bht[j, r] * hj
+    for j in range(2 * nq):
+        yj = W[ry, j]
+        for r in range(nq):
+            acc[r] -= kct[j, r] * yj
+    for i in range(8):
+        dv[i] = 0.0
+    for j in range(nq):
+        qj = W[ry, j]
+        vj = W[ry, nq + j]
+        for i in range(4):
+            dv[i] += bt[j, i] * qj
+            dv[4 + i] += bt[j, i] * vj
     ro = R_OUT if s == 7 else -1
     for i in range(4):
-        d = 0.0
-        dd = 0.0
-        for j in range(nq):
-            d += bmat[i, j] * W[ry, j]
-            dd += bmat[i, j] * W[ry, nq + j]
         if is_eha[i]:
-            fi = eha_rhs_rows(W, ry, rdy, yo[i], P, i * N_PARAM, cmd[i], d, dd, ro,
-                              i * N_OUT)[0]  # the single strut's rhs
+            fi = eha_rhs_rows(W, ry, rdy, yo[i], P, i * N_PARAM, cmd[i], dv[i], dv[4 + i],
+                              ro, i * N_OUT)[0]  # the single strut's rhs
         else:
             fi = tgain[i] * cmd[i]
         W[R_F, i] = fi
-        for j in range(nq):
-            W[R_HV, 8 + j] -= mb[j, i] * fi
+        for r in range(nq):
+            acc[r] -= mbt[i, r] * fi
     for r in range(nq):
         W[rdy, r] = W[ry, nq + r]
-        W[rdy, nq + r] = W[R_HV, 8 + r]
+        W[rdy, nq + r] = acc[r]
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
@@ -169,33 +178,34 @@ def _fill_outputs(ctx, W, t, cs_sens, k_el, c_el, m_el, o):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def outputs_at(y, t, phase0, omega, orders, h_re, h_im, P, mb, ks, cs, bh, bmat, is_eha,
+def outputs_at(y, t, phase0, omega, orders, h_re, h_im, P, mbt, kct, bt, bht, bmat, is_eha,
                tgain, cmd, yo, nq, scale, bound, angle, cs_sens, k_el, c_el, m_el, o):
     """Outputs (as :func:`advance_many`) of state ``y`` at time ``t`` [s]."""
     W = make_work(y, scale, bound, angle, nq)
-    ctx = (P, t, phase0, omega, orders, h_re, h_im, mb, ks, cs, bh, bmat, is_eha, tgain,
-           cmd, nq, yo)
+    ctx = (P, t, phase0, omega, orders, h_re, h_im, mbt, kct, bt, bht, bmat, is_eha, tgain,
+           cmd, nq, yo, np.empty(nq), np.empty(8), np.empty(max(bht.shape[0], 1)))
     _fill_outputs(ctx, W, t, cs_sens, k_el, c_el, m_el, o)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def advance_many(y, t0, dt, commands, phase0, omega, orders, h_re, h_im, P, mb, ks, cs, bh,
-                 bmat, is_eha, tgain, yo, nq, rtol, scale, bound, angle, locate, max_steps,
-                 cs_sens, k_el, c_el, m_el, outs):
+def advance_many(y, t0, dt, commands, phase0, omega, orders, h_re, h_im, P, mbt, kct, bt,
+                 bht, bmat, is_eha, tgain, yo, nq, rtol, scale, bound, angle, locate,
+                 max_steps, cs_sens, k_el, c_el, m_el, outs):
     """``n`` samples with the commands (n, 4) held, ``phase0``, ``omega`` (n,); ``y``
     (state, step size last) advanced in place; ``outs`` (n, M + 16): accelerations,
     strut tensions, strokes, EHA rotor speeds, electrical powers at each sample end.
-    Returns (status, sample index, t)."""
+    Structure matrices as :func:`_rhs` takes them. Returns (status, sample index, t)."""
     n = y.shape[0] - 1
     W = make_work(y, scale, bound, angle, nq)
+    acc, dv, hv = np.empty(nq), np.empty(8), np.empty(max(bht.shape[0], 1))
     for k in range(commands.shape[0]):
         tk = t0 + k * dt
         cmd = commands[k].copy()
         h = W[R_Y, n]
         if not (h > 0.0) or h > dt:
             h = min(dt, 1e-5)
-        ctx = (P, tk, phase0[k], omega[k], orders, h_re, h_im, mb, ks, cs, bh, bmat, is_eha,
-               tgain, cmd, nq, yo)
+        ctx = (P, tk, phase0[k], omega[k], orders, h_re, h_im, mbt, kct, bt, bht, bmat,
+               is_eha, tgain, cmd, nq, yo, acc, dv, hv)
         status, _, t = _air_interval(ctx, W, n, n, n, tk, tk + dt, h, n, rtol, locate,
                                      max_steps, False, None)
         if status != 0:

@@ -359,6 +359,7 @@ class GearboxAirframe:
                             + tuple(f"stroke_{i + 1}" for i in range(4))
                             + tuple(f"omega_m_{i + 1}" for i in range(4)))
         self.output_names = self._out_linear + tuple(f"power_{i + 1}" for i in range(4))
+        self._n_out = len(self.output_names)
         self._build()
         self.start_steady = True
         self._kargs: dict = {}
@@ -1152,14 +1153,17 @@ class GearboxAirframe:
         """Integrate one sample exactly (module docstring); outputs at ``t0 + dt``."""
         x = np.asarray(state, dtype=float)
         u = np.asarray(command, dtype=float).reshape(-1)
-        if u.shape != (4,) or not math.isfinite(u.sum()) or x.shape != (self._ny_state,):
+        # (the finiteness checks sum python floats: numpy's sum of a 4-vector costs more
+        # than the nonlinear airframe's whole per-sample bookkeeping should)
+        if u.shape != (4,) or not math.isfinite(sum(u.tolist())) or x.shape != (
+                self._ny_state,):
             raise ValueError(f"command must be 4 finite torques [N m] and the state of shape "
                              f"({self._ny_state},); got {command!r}, {np.shape(state)}")
         if not (isinstance(dt, float) and dt > 0.0):
             dt = check_value("dt", dt, "s")
         orders, hub = self._drive_loads(drive)
         if self._nonlinear:
-            return self._kernel_advance(x, float(t0), dt, u[None, :],
+            return self._kernel_advance(x, float(t0), dt, u.reshape(1, 4),
                                         np.array([float(drive.phase0)]),
                                         np.array([float(drive.omega)]), orders, hub)
         phi_m, gam = self._discrete(dt)
@@ -1340,9 +1344,12 @@ class GearboxAirframe:
             return hit[2]
         h7 = self._loads7(np.asarray(hub, complex))
         kn = self._kern
+        # the structure as the kernel's _rhs takes it: transposed, contiguous columns
         args = (np.asarray(orders, float), np.ascontiguousarray(h7.real),
-                np.ascontiguousarray(h7.imag), kn["minv"], kn["ks"], kn["cs"],
-                np.ascontiguousarray(kn["minv_full"] @ self._bh), self._b, kn["is_eha"],
+                np.ascontiguousarray(h7.imag), np.ascontiguousarray(kn["minv"].T),
+                np.ascontiguousarray(np.hstack([kn["ks"], kn["cs"]]).T),
+                np.ascontiguousarray(self._b.T),
+                np.ascontiguousarray((kn["minv_full"] @ self._bh).T), self._b, kn["is_eha"],
                 kn["tgain"])
         self._kargs = {key: (orders, hub, args)}  # keep the objects: ids stay theirs
         return args
@@ -1351,9 +1358,9 @@ class GearboxAirframe:
         from plants import _airframe_kernel as AK
 
         kn = self._kern
-        orders, hre, him, mb, ks, cs, bh, bmat, is_eha, tgain = self._kernel_args(
+        orders, hre, him, mbt, kct, bt, bht, bmat, is_eha, tgain = self._kernel_args(
             self._orders, self._hub)
-        AK.outputs_at(y, t, phase0, omega, orders, hre, him, kn["params"], mb, ks, cs, bh,
+        AK.outputs_at(y, t, phase0, omega, orders, hre, him, kn["params"], mbt, kct, bt, bht,
                       bmat, is_eha, tgain, cmd, kn["yo"], self._nq, kn["scale"], kn["bound"],
                       kn["angle"], self._Cs, kn["k_el"], kn["c_el"], kn["m_el"], out)
 
@@ -1362,13 +1369,14 @@ class GearboxAirframe:
 
         kn = self._kern
         y = np.array(x, dtype=float)
-        if y.shape != (kn["n_y"],) or not math.isfinite(y.sum()):
+        if y.shape != (kn["n_y"],) or not math.isfinite(sum(y.tolist())):
             raise ValueError(f"state must be finite, shape ({kn['n_y']},); got {np.shape(x)}")
-        orders, hre, him, minv, ks, cs, bh, bmat, is_eha, tgain = self._kernel_args(orders, hub)
-        outs = np.zeros((cmds.shape[0], len(self.output_names)))
+        orders, hre, him, mbt, kct, bt, bht, bmat, is_eha, tgain = self._kernel_args(orders,
+                                                                                    hub)
+        outs = np.zeros((cmds.shape[0], self._n_out))
         status, _, t = AK.advance_many(
             y, t0, dt, np.ascontiguousarray(cmds, float), ph0, om, orders, hre, him,
-            kn["params"], minv, ks, cs, bh, bmat, is_eha, tgain, kn["yo"], self._nq,
+            kn["params"], mbt, kct, bt, bht, bmat, is_eha, tgain, kn["yo"], self._nq,
             kn["rtol"], kn["scale"], kn["bound"], kn["angle"], kn["locate"], kn["max_steps"],
             self._Cs, kn["k_el"], kn["c_el"], kn["m_el"], outs)
         if status != 0:
