@@ -6,7 +6,8 @@
   friction, leakage, cavitation) with hub loads at orders 1-3; simulated seconds per wall
   second, best of repeats (target >= 20).
 * ``airframe_linear_realtime_factor``: the linear airframe (single-DOF EHAs) open loop
-  through ``advance_many`` (one exact recurrence), 2 kHz (target >= 1000);
+  through ``run_open_loop`` / ``advance_many`` (the exact ZOH stepped in block-diagonal
+  coordinates, one compiled loop), 4 s at 2 kHz (target >= 1000);
   ``airframe_linear_closed_loop_realtime_factor``: the same plant in ``acsr.simulate``
   with the Python controller (the loop's per-sample cost dominates).
 * ``airframe_nonlinear_open_loop_realtime_factor``: the nonlinear plant via

@@ -30,7 +30,8 @@ modules behind them: ``_eha_layout`` (parameter packing, state names and scales)
 ``_eha_linear`` (linearisation, secondary path, shaft-torque model), the compiled kernels
 ``_eha_kernel``, ``_eha_lanes``, ``_piezo_kernel``, ``_airframe_kernel``, built from one
 EHA right-hand side ``_eha_rhs``, one tableau ``_tableau`` and one stepper ``_dp5``
-(``_components`` the physics, ``_nbcache`` the source-keyed numba cache).
+(``_components`` the physics, ``_nbcache`` the source-keyed numba cache); ``_modal``
+(the real block-diagonal form in which the linear airframe is stepped).
 """
 
 from acsr import lazy_exports

@@ -58,6 +58,26 @@ def work_width(n_state: int, nq: int) -> int:
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _harmonics(phi, orders, int_orders, c, s):
+    """``c[k] + 1j s[k] = exp(1j orders[k] phi)``; for integer orders by powers of
+    ``exp(1j phi)`` (two transcendental calls instead of two per order)."""
+    if int_orders:
+        c1, s1 = math.cos(phi), math.sin(phi)
+        pc, ps, m = 1.0, 0.0, 0
+        for k in range(orders.shape[0]):
+            o = int(orders[k])
+            while m < o:
+                pc, ps = pc * c1 - ps * s1, pc * s1 + ps * c1
+                m += 1
+            c[k] = pc
+            s[k] = ps
+    else:
+        for k in range(orders.shape[0]):
+            c[k] = math.cos(orders[k] * phi)
+            s[k] = math.sin(orders[k] * phi)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _rhs(ctx, W, ry, rdy, s, t):
     """f(t, W[ry]) into W[rdy]: hub loads, structure, the four struts (module docstring).
 
@@ -67,16 +87,18 @@ def _rhs(ctx, W, ry, rdy, s, t):
     M^-1 C]^T`` (2 nq, nq), ``bht = (M^-1 B_h)^T`` (7, nq), ``mbt = (M^-1 b^T)^T`` (4, nq),
     ``bt`` the strut rows ``b_i`` as columns (nq, 4): ``q'' = bh h(t) - ks q - cs v - mb
     F``; non-EHA struts (their spring in ``ks``) add ``tgain T``. ``acc`` (nq), ``dv``
-    (8) and ``hv`` (7) are scratch."""
+    (8), ``hv`` (7), ``hc`` and ``hs`` (n_orders) are scratch; ``int_orders``: the
+    harmonics by powers of ``exp(1j phi)`` (:func:`_harmonics`)."""
     (P, t0, phase0, omega, orders, h_re, h_im, mbt, kct, bt, bht, bmat, is_eha, tgain, cmd,
-     nq, yo, acc, dv, hv) = ctx
+     nq, yo, acc, dv, hv, int_orders, hc, hs) = ctx
     phi = phase0 + omega * (t - t0)
     nl = bht.shape[0]
     for j in range(nl):
         hv[j] = 0.0
+    _harmonics(phi, orders, int_orders, hc, hs)  # cos, sin of each orders * phi
     for k in range(orders.shape[0]):
-        sn = math.sin(orders[k] * phi)
-        cn = math.cos(orders[k] * phi)
+        sn = hs[k]
+        cn = hc[k]
         for j in range(nl):
             hv[j] += h_re[k, j] * sn + h_im[k, j] * cn  # Im(H e^{i o phi})
     for r in range(nq):
@@ -178,18 +200,21 @@ def _fill_outputs(ctx, W, t, cs_sens, k_el, c_el, m_el, o):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def outputs_at(y, t, phase0, omega, orders, h_re, h_im, P, mbt, kct, bt, bht, bmat, is_eha,
-               tgain, cmd, yo, nq, scale, bound, angle, cs_sens, k_el, c_el, m_el, o):
+def outputs_at(y, t, phase0, omega, orders, int_orders, h_re, h_im, P, mbt, kct, bt, bht,
+               bmat, is_eha, tgain, cmd, yo, nq, scale, bound, angle, cs_sens, k_el, c_el,
+               m_el, o):
     """Outputs (as :func:`advance_many`) of state ``y`` at time ``t`` [s]."""
     W = make_work(y, scale, bound, angle, nq)
+    no = orders.shape[0]
     ctx = (P, t, phase0, omega, orders, h_re, h_im, mbt, kct, bt, bht, bmat, is_eha, tgain,
-           cmd, nq, yo, np.empty(nq), np.empty(8), np.empty(max(bht.shape[0], 1)))
+           cmd, nq, yo, np.empty(nq), np.empty(8), np.empty(max(bht.shape[0], 1)),
+           int_orders, np.empty(no), np.empty(no))
     _fill_outputs(ctx, W, t, cs_sens, k_el, c_el, m_el, o)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def advance_many(y, t0, dt, commands, phase0, omega, orders, h_re, h_im, P, mbt, kct, bt,
-                 bht, bmat, is_eha, tgain, yo, nq, rtol, scale, bound, angle, locate,
+def advance_many(y, t0, dt, commands, phase0, omega, orders, int_orders, h_re, h_im, P, mbt,
+                 kct, bt, bht, bmat, is_eha, tgain, yo, nq, rtol, scale, bound, angle, locate,
                  max_steps, cs_sens, k_el, c_el, m_el, outs):
     """``n`` samples with the commands (n, 4) held, ``phase0``, ``omega`` (n,); ``y``
     (state, step size last) advanced in place; ``outs`` (n, M + 16): accelerations,
@@ -198,6 +223,7 @@ def advance_many(y, t0, dt, commands, phase0, omega, orders, h_re, h_im, P, mbt,
     n = y.shape[0] - 1
     W = make_work(y, scale, bound, angle, nq)
     acc, dv, hv = np.empty(nq), np.empty(8), np.empty(max(bht.shape[0], 1))
+    hc, hs = np.empty(orders.shape[0]), np.empty(orders.shape[0])
     for k in range(commands.shape[0]):
         tk = t0 + k * dt
         cmd = commands[k].copy()
@@ -205,7 +231,7 @@ def advance_many(y, t0, dt, commands, phase0, omega, orders, h_re, h_im, P, mbt,
         if not (h > 0.0) or h > dt:
             h = min(dt, 1e-5)
         ctx = (P, tk, phase0[k], omega[k], orders, h_re, h_im, mbt, kct, bt, bht, bmat,
-               is_eha, tgain, cmd, nq, yo, acc, dv, hv)
+               is_eha, tgain, cmd, nq, yo, acc, dv, hv, int_orders, hc, hs)
         status, _, t = _air_interval(ctx, W, n, n, n, tk, tk + dt, h, n, rtol, locate,
                                      max_steps, False, None)
         if status != 0:
@@ -250,43 +276,6 @@ def linear_step(phi, gam, c_phi, c_u, w_load, orders, phase0, x, u, r_over_kt2, 
     for i in range(nu):
         out[ny + i] = r_over_kt2 * u[i] * u[i] - ke_over_kt * out[ny - nu + i] * u[i]
     return x1, out
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def linear_recurrence(phi, x0, g):
-    """``x_{k+1} = phi x_k + g_k`` for every row of ``g``: the states (n, nx)."""
-    n, m = g.shape
-    out = np.empty((n, m))
-    x = x0.copy()
-    for k in range(n):
-        for i in range(m):
-            s = g[k, i]
-            for j in range(m):
-                s += phi[i, j] * x[j]
-            out[k, i] = s
-        for i in range(m):
-            x[i] = out[k, i]
-    return out
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _harmonics(phi, orders, int_orders, c, s):
-    """``c[k] + 1j s[k] = exp(1j orders[k] phi)``; for integer orders by powers of
-    ``exp(1j phi)`` (two transcendental calls instead of two per order)."""
-    if int_orders:
-        c1, s1 = math.cos(phi), math.sin(phi)
-        pc, ps, m = 1.0, 0.0, 0
-        for k in range(orders.shape[0]):
-            o = int(orders[k])
-            while m < o:
-                pc, ps = pc * c1 - ps * s1, pc * s1 + ps * c1
-                m += 1
-            c[k] = pc
-            s[k] = ps
-    else:
-        for k in range(orders.shape[0]):
-            c[k] = math.cos(orders[k] * phi)
-            s[k] = math.sin(orders[k] * phi)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -416,7 +405,6 @@ __all__ = [
     "S_THM",
     "S_THP",
     "advance_many",
-    "linear_recurrence",
     "linear_step",
     "make_work",
     "modal_run",

@@ -1217,8 +1217,7 @@ class GearboxAirframe:
         rate = np.ascontiguousarray(inv.reshape(-1), dtype=np.int64)
         e0 = np.exp(1j * orders_h * ph0[0])
         xt = md["T_inv"] @ x - (e0 @ pm[rate[0]]).imag
-        int_orders = bool(np.all(orders_h == np.round(orders_h)) and orders_h.min() >= 0
-                          and orders_h.max() <= 64)
+        int_orders = _integer_orders(orders_h)
         out = np.empty((n, ny + 4))
         x_end = np.empty(n_x)
         m = self.eha.motor
@@ -1350,7 +1349,7 @@ class GearboxAirframe:
                 np.ascontiguousarray(np.hstack([kn["ks"], kn["cs"]]).T),
                 np.ascontiguousarray(self._b.T),
                 np.ascontiguousarray((kn["minv_full"] @ self._bh).T), self._b, kn["is_eha"],
-                kn["tgain"])
+                kn["tgain"], _integer_orders(orders))
         self._kargs = {key: (orders, hub, args)}  # keep the objects: ids stay theirs
         return args
 
@@ -1358,10 +1357,11 @@ class GearboxAirframe:
         from plants import _airframe_kernel as AK
 
         kn = self._kern
-        orders, hre, him, mbt, kct, bt, bht, bmat, is_eha, tgain = self._kernel_args(
+        orders, hre, him, mbt, kct, bt, bht, bmat, is_eha, tgain, int_o = self._kernel_args(
             self._orders, self._hub)
-        AK.outputs_at(y, t, phase0, omega, orders, hre, him, kn["params"], mbt, kct, bt, bht,
-                      bmat, is_eha, tgain, cmd, kn["yo"], self._nq, kn["scale"], kn["bound"],
+        AK.outputs_at(y, t, phase0, omega, orders, int_o, hre, him, kn["params"], mbt, kct,
+                      bt, bht, bmat, is_eha, tgain, cmd, kn["yo"], self._nq, kn["scale"],
+                      kn["bound"],
                       kn["angle"], self._Cs, kn["k_el"], kn["c_el"], kn["m_el"], out)
 
     def _kernel_advance(self, x, t0, dt, cmds, ph0, om, orders, hub, many=False):
@@ -1371,11 +1371,11 @@ class GearboxAirframe:
         y = np.array(x, dtype=float)
         if y.shape != (kn["n_y"],) or not math.isfinite(sum(y.tolist())):
             raise ValueError(f"state must be finite, shape ({kn['n_y']},); got {np.shape(x)}")
-        orders, hre, him, mbt, kct, bt, bht, bmat, is_eha, tgain = self._kernel_args(orders,
-                                                                                    hub)
+        orders, hre, him, mbt, kct, bt, bht, bmat, is_eha, tgain, int_o = self._kernel_args(
+            orders, hub)
         outs = np.zeros((cmds.shape[0], self._n_out))
         status, _, t = AK.advance_many(
-            y, t0, dt, np.ascontiguousarray(cmds, float), ph0, om, orders, hre, him,
+            y, t0, dt, np.ascontiguousarray(cmds, float), ph0, om, orders, int_o, hre, him,
             kn["params"], mbt, kct, bt, bht, bmat, is_eha, tgain, kn["yo"], self._nq,
             kn["rtol"], kn["scale"], kn["bound"], kn["angle"], kn["locate"], kn["max_steps"],
             self._Cs, kn["k_el"], kn["c_el"], kn["m_el"], outs)
@@ -1396,6 +1396,12 @@ class GearboxAirframe:
                 "fuselage_mass": self.fuselage_mass,
                 "modes_hz": self.modes.frequencies_hz.tolist(),
                 "strut_stiffness": self.eha.strut_stiffness}
+
+
+def _integer_orders(orders: np.ndarray) -> bool:
+    """Whether every order is an integer in 0..64 (harmonics by powers of exp(1j phi))."""
+    o = np.asarray(orders, float)
+    return bool(o.size and np.all(o == np.round(o)) and o.min() >= 0 and o.max() <= 64)
 
 
 def _beam_modes(m_f: float, ixx: float, length: float, feet: np.ndarray, sensors: np.ndarray,
