@@ -6,7 +6,8 @@
   friction, leakage, cavitation) with hub loads at orders 1-3; simulated seconds per wall
   second, best of repeats (target >= 20).
 * ``airframe_linear_realtime_factor``: the linear airframe (single-DOF EHAs) open loop
-  through ``advance_many`` (one exact recurrence), 2 kHz (target >= 1000);
+  through ``run_open_loop`` / ``advance_many`` (the exact ZOH stepped in block-diagonal
+  coordinates, one compiled loop), 4 s at 2 kHz (target >= 1000);
   ``airframe_linear_closed_loop_realtime_factor``: the same plant in ``acsr.simulate``
   with the Python controller (the loop's per-sample cost dominates).
 * ``airframe_nonlinear_open_loop_realtime_factor``: the nonlinear plant via
@@ -39,9 +40,10 @@ class _SineEach:
     def reset(self, info) -> None:
         self.bias = info.offset_torque_nm
         self.n = info.n_actuators
+        self._shift = 0.5 * np.arange(self.n)
 
     def step(self, t, rotor_phase, rotor_speed, measurement):
-        return self.bias + self.amplitude * np.sin(rotor_phase + 0.5 * np.arange(self.n))
+        return self.bias + self.amplitude * np.sin(rotor_phase + self._shift)
 
     def diagnostics(self) -> dict:
         return {}
