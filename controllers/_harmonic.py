@@ -371,6 +371,22 @@ class Supervisor:
     ``d_k`` from the per-revolution Fourier phasors: the sampled path, hold and delay
     included) and adapts again on it, at most ``max_reengagements`` times.
 
+    The last good states: whenever the engaged loop's residual is below
+    ``converged_ratio`` times the passive start's, the controller keeps the path estimate
+    it uses and its command phasors (the best of the recent revolutions, one entry per
+    distinct path, the ``max_candidates`` most recent). After a fallback with such a
+    state kept (``recheck``), the path is measured by probe states first, whatever
+    ``method``: a measurement within ``match_phase_deg`` and a gain factor
+    ``match_gain`` of a kept path at every harmonic re-engages on that path, warm-started
+    from its command (a fault that has ended, e.g. a motor that works again or a sensor
+    whose polarity is right again, is found by the measurement, not by its kind); a
+    measurement that matches none re-engages per ``method`` from the measured path (a
+    path the fault has changed and that stays changed); a path that responds with less
+    than ``1 / (10 match_gain)`` of every kept one at every harmonic (a motor that does
+    not respond) is not engaged on: the fallback continues and the check is repeated.
+    A re-engagement is counted against ``max_reengagements`` until the loop converges
+    again (then the count restarts).
+
     Parameters
     ----------
     reengage : bool
@@ -402,7 +418,20 @@ class Supervisor:
         Per probe state: revolutions discarded while the plant settles, then averaged
         [rev].
     max_reengagements : int
-        Re-engagements allowed per run [-].
+        Re-engagements allowed without the loop converging in between [-].
+    recheck : bool
+        Keep the last good states and re-check them first after a fallback (above).
+    converged_ratio : float
+        Residual, as a fraction of the passive start's, below which the loop counts as
+        converged and its state is kept [-] (power ratio; 0.1 = -10 dB).
+    match_phase_deg, match_gain : float
+        A measured path matches a kept one when at every harmonic the phase of
+        ``sum T_meas conj(T_kept)`` is within ``match_phase_deg`` [deg] and the norm
+        ratio within ``[1 / match_gain, match_gain]`` [-]. 45 deg is half the gradient
+        laws' 90 deg bound, so a matched kept path is stable with margin where the
+        measurement is right.
+    max_candidates : int
+        Distinct kept paths [-].
     measurement_limit : float
         Plausible excursion as a multiple of the passive start's largest [-].
     accept_level_revolutions : float
@@ -426,7 +455,11 @@ class Supervisor:
                  measure_revolutions: int = 1, max_reengagements: int = 5,
                  measurement_limit: float = 4.0, accept_level_revolutions: float = 2.0,
                  speed_range: tuple[float, float] = (0.3, 3.0), phase_jump_deg: float = 20.0,
-                 decay_revolutions: float = 1.0, max_bad_fraction: float = 0.2) -> None:
+                 decay_revolutions: float = 1.0, max_bad_fraction: float = 0.2,
+                 recheck: bool = True, converged_ratio: float = 0.1,
+                 match_phase_deg: float = 45.0, match_gain: float = 2.0,
+                 max_candidates: int = 3, trial_revolutions: int = 6,
+                 trial_ratio: float = 0.5, max_trials: int = 3) -> None:
         self.reengage = check_bool("Supervisor.reengage", reengage)
         if not isinstance(method, str) or method not in ("online", "probe"):
             raise ValueError(f"Supervisor.method = {method!r} - 'online' or 'probe'")
@@ -469,6 +502,23 @@ class Supervisor:
                                              decay_revolutions, "rev")
         self.max_bad_fraction = check_value("Supervisor.max_bad_fraction", max_bad_fraction,
                                             "-", "unit_interval")
+        self.recheck = check_bool("Supervisor.recheck", recheck)
+        self.converged_ratio = check_value("Supervisor.converged_ratio", converged_ratio,
+                                           "-", "unit_interval")
+        self.match_phase_deg = check_value("Supervisor.match_phase_deg", match_phase_deg,
+                                           "deg")
+        if self.match_phase_deg >= 90.0:
+            raise ValueError(f"Supervisor.match_phase_deg = {match_phase_deg} [deg] must be "
+                             "< 90 (the gradient laws' stability bound)")
+        self.match_gain = check_value("Supervisor.match_gain", match_gain, "-")
+        if self.match_gain <= 1.0:
+            raise ValueError(f"Supervisor.match_gain = {match_gain} [-] must be > 1")
+        self.max_candidates = check_int("Supervisor.max_candidates", max_candidates, "-", 1)
+        self.trial_revolutions = check_int("Supervisor.trial_revolutions", trial_revolutions,
+                                           "rev", 1)
+        self.trial_ratio = check_value("Supervisor.trial_ratio", trial_ratio, "-",
+                                       "unit_interval")
+        self.max_trials = check_int("Supervisor.max_trials", max_trials, "-", 0)
 
 
 class HarmonicControllerBase:
@@ -584,11 +634,16 @@ class HarmonicControllerBase:
             if not self.fallback and rev_ok:
                 if self.clock.revolutions < self.start_revolutions + 1.0 - 1e-9:
                     self.watchdog.reference_residual(self.residual)
+                    self._start_reference = self.watchdog.reference
                     self._note_reference(y)
                 elif self.watchdog.observe(self.residual, f"t = {t:.4f} s"):
                     self._enter_fallback(self.watchdog.reason)
                 if not self.fallback:
                     self._restore_gain()
+                    self._trial_revolution()
+                if not self.fallback:
+                    self._recheck_online_path(rotor_speed)
+                    self._note_good_state(rotor_speed)
                     self._on_revolution(t, rotor_speed)
         if not self.fallback and self.clock.revolutions >= self.start_revolutions:
             self._adapt(t, rotor_phase, rotor_speed, y)
@@ -596,6 +651,7 @@ class HarmonicControllerBase:
 
     # -------------------------------------------------------------- helpers
     def _enter_fallback(self, reason: str) -> None:
+        self._trial = None
         self.fallback = True
         self.fallback_reason = f"divergence detected, offset-only fallback: {reason}"
         self.u[:] = 0.0
@@ -625,6 +681,71 @@ class HarmonicControllerBase:
         self._decay = math.exp(-1.0 / (sup.decay_revolutions * self.fs
                                        / self.info.nominal_frequency_hz))
         self._ident: dict[str, Any] | None = None
+        self._start_reference: float | None = None
+        self._candidates: list[dict[str, Any]] = []  # last good states, newest first
+        self._attempts = 0  # re-engagements since the loop last converged
+        self._trial: dict[str, Any] | None = None  # re-check of a kept state under way
+        self._failed_trials = 0  # consecutive failed re-checks
+
+    # -------------------------------------------------------------- last good states
+    def _control_phasors(self) -> np.ndarray:
+        """The command phasors without an identification probe [N m], (m, n_a)."""
+        return np.array(getattr(self, "u_ctrl", self.u), dtype=complex, copy=True)
+
+    def _path_of(self, state: dict[str, Any], rotor_speed: float | None) -> np.ndarray:
+        """``model_matrix`` of a kept path state (see :meth:`SecondaryPath.state`)."""
+        sp = self.secondary_path
+        now = sp.state()
+        try:
+            sp.restore(state)
+            return self.model_matrix(rotor_speed)
+        finally:
+            sp.restore(now)
+
+    def _compare_paths(self, T: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per harmonic: phase of ``sum T conj(ref)`` [deg] and ``|T| / |ref|`` (Frobenius
+        norms) [-] of two paths of shape (m, n_s, n_a)."""
+        with np.errstate(all="ignore"):
+            dphi = np.degrees(np.angle(np.sum(T * np.conj(ref), axis=(1, 2))))
+            gain = np.linalg.norm(T, axis=(1, 2)) / np.linalg.norm(ref, axis=(1, 2))
+        return dphi, gain
+
+    def _matches(self, T: np.ndarray, ref: np.ndarray) -> bool:
+        sup = self.supervisor
+        dphi, gain = self._compare_paths(T, ref)
+        return bool(np.all(np.abs(dphi) <= sup.match_phase_deg)
+                    and np.all((gain >= 1.0 / sup.match_gain) & (gain <= sup.match_gain)))
+
+    def _note_good_state(self, rotor_speed: float) -> None:
+        """An engaged revolution: if the residual is below ``converged_ratio`` of the
+        passive start's, keep (path, command) as a last good state. One entry per
+        distinct path (the newest first); an entry is replaced by a later revolution of
+        the same path whose residual is within 3 dB of the entry's, the entry's residual
+        aged by 5 % per revolution (so the kept command follows a slow drift, but not a
+        divergence, which grows faster)."""
+        sup = self.supervisor
+        for c in self._candidates:
+            c["residual"] *= 1.05
+        ref = self._start_reference
+        if not sup.recheck or ref is None or not self.residual < sup.converged_ratio * ref:
+            return
+        self._attempts = 0
+        T = self.model_matrix(rotor_speed)
+        new = {"path": self.secondary_path.state(), "T": T, "u": self._control_phasors(),
+               "offset": self.offset.copy(), "residual": self.residual,
+               "gain_scale": self.gain_scale, "t": self.t}
+        for i, c in enumerate(self._candidates):
+            if self._matches(T, c["T"]):
+                if self.residual <= 2.0 * c["residual"]:
+                    self._candidates[i] = new
+                if i:
+                    self._candidates.insert(0, self._candidates.pop(i))
+                return
+        self._candidates.insert(0, new)
+        del self._candidates[sup.max_candidates:]
+        self._event("good_state_kept", f"residual {self.residual:.4g} below "
+                    f"{sup.converged_ratio} x the passive start's; {len(self._candidates)} "
+                    "path(s) kept")
 
     def events(self) -> list[dict[str, Any]]:
         """Fault detections, fallbacks, re-identifications and re-engagements since
@@ -776,15 +897,51 @@ class HarmonicControllerBase:
                 self._fallback_level = (max(self._fallback_level, self.residual)
                                         if healthy and self._healthy_revs > 1 else 0.0)
                 if (sup.reengage and self._healthy_revs >= sup.recover_revolutions):
-                    if self.n_reengagements >= sup.max_reengagements:
+                    if self._attempts >= sup.max_reengagements:
                         self._sup_state = "abandoned"
                         self._event("reengagement_abandoned",
-                                    f"{self.n_reengagements} re-engagements used")
+                                    f"{self._attempts} re-engagements without converging")
+                    elif sup.recheck and self._candidates and \
+                            self._failed_trials < sup.max_trials:
+                        self._trial_begin(t, self._candidates[0])
                     elif sup.method == "probe":
                         self._ident_begin(t)
                     else:
                         self._online_begin(t, speed)
         return self._command(phase)
+
+    def _trial_begin(self, t: float, cand: dict[str, Any]) -> None:
+        """Re-check a kept good state: re-engage on its path (no identification),
+        warm-started from its command; :meth:`_trial_revolution` judges it."""
+        self.secondary_path.restore(cand["path"])
+        self.gain_scale = cand["gain_scale"]
+        self._reengage(t, f"on the path kept at t = {cand['t']:.3f} s, warm-started from "
+                          "its command (re-check)")
+        self._set_command(cand["u"], cand["offset"])
+        self._trial = {"revs": 0, "t": cand["t"]}
+
+    def _trial_revolution(self) -> None:
+        """One engaged revolution of a re-check: passed once a revolution after the
+        first (the switching transient) has a residual below ``trial_ratio`` times the
+        watchdog's reference; failed (fallback) if none of ``trial_revolutions`` has."""
+        tr = self._trial
+        if tr is None:
+            return
+        sup = self.supervisor
+        tr["revs"] += 1
+        ref = self.watchdog.reference or math.inf
+        if tr["revs"] >= 2 and self.residual < sup.trial_ratio * ref:
+            self._trial = None
+            self._failed_trials = 0
+            self._event("secondary_path_rechecked", f"the path kept at t = {tr['t']:.3f} s "
+                        f"holds: residual {self.residual:.4g} below {sup.trial_ratio} x the "
+                        f"reference {ref:.4g} after {tr['revs']} revolutions")
+        elif tr["revs"] >= 1 + sup.trial_revolutions:
+            self._failed_trials += 1
+            self._enter_fallback(f"re-check of the path kept at t = {tr['t']:.3f} s failed: "
+                                 f"residual {self.residual:.4g} not below {sup.trial_ratio} "
+                                 f"x the reference {ref:.4g} within {sup.trial_revolutions} "
+                                 "revolutions")
 
     def _online_begin(self, t: float, speed: float) -> None:
         """Re-engage with online identification (closed loop, at the operating point the
@@ -799,6 +956,45 @@ class HarmonicControllerBase:
         self._event("reidentification_start", f"online ({sp.identify}, probe {sp.probe_nm} "
                     f"N m) from the estimate in use; adaptation gain x{self.gain_scale:.3g}")
         self._reengage(t)
+
+    def _set_command(self, u: np.ndarray, offset: np.ndarray) -> None:
+        """Command phasors and mean from a kept state, within the limits."""
+        self.u[:] = u
+        if hasattr(self, "u_ctrl"):
+            self.u_ctrl = self.u.copy()
+        self.offset[:] = offset
+        self._enforce_limits()
+        if hasattr(self, "u_ctrl"):
+            self.u_ctrl = self.u.copy()
+
+    def _recheck_online_path(self, rotor_speed: float) -> None:
+        """Engaged with online identification and converged: if the identified path
+        matches a kept one, return to that one (its estimate, without the probe and its
+        residual floor), keeping the command; the fault that changed the path has ended."""
+        sp = self.secondary_path
+        if not (sp.online and self._candidates and self.supervisor.recheck):
+            return
+        ref = self._start_reference
+        if ref is None or not self.residual < self.supervisor.converged_ratio * ref:
+            return
+        T = self.model_matrix(rotor_speed)
+        for c in self._candidates:
+            if c["path"]["online"]:
+                continue
+            Tc = self._path_of(c["path"], rotor_speed)
+            if self._matches(T, Tc):
+                dphi, gain = self._compare_paths(T, Tc)
+                u, off = self._control_phasors(), self.offset.copy()
+                sp.restore(c["path"])
+                self._reset_algorithm()
+                self._set_command(u, off)
+                self._event("secondary_path_rechecked", "online estimate matches the path "
+                            f"kept at t = {c['t']:.3f} s; back on it: " + ", ".join(
+                                f"h{int(h)}: {p:+.0f} deg x{g:.2f}"
+                                for h, p, g in zip(self.orders, dphi, gain)),
+                            phase_change_deg=[float(v) for v in dphi],
+                            gain_change=[float(v) for v in gain])
+                return
 
     # identification by probe states: z_k = d_k + T_k u_k, least squares over revolutions
     def _ident_begin(self, t: float) -> None:
@@ -855,9 +1051,7 @@ class HarmonicControllerBase:
             self._healthy_revs = 0
             self._event("reidentification_failed", "non-finite or zero gain")
             return
-        with np.errstate(all="ignore"):
-            dphi = np.degrees(np.angle(np.sum(T * np.conj(old), axis=(1, 2))))
-            gain = np.linalg.norm(T, axis=(1, 2)) / np.linalg.norm(old, axis=(1, 2))
+        dphi, gain = self._compare_paths(T, old)
         self.secondary_path.install_measured(T)
         self._event("secondary_path_reidentified",
                     "estimate moved by " + ", ".join(
@@ -879,7 +1073,7 @@ class HarmonicControllerBase:
             if hasattr(self, "_set_path") and getattr(self, "path_ready", False):
                 self._set_path(None)  # FxLMS: the step is normalised there
 
-    def _reengage(self, t: float) -> None:
+    def _reengage(self, t: float, how: str = "on the re-identified path") -> None:
         # the watchdog's reference: the offset-only level now (a nonlinear plant may not
         # return to the passive state of the start after a divergence), at least the start's
         ref = max(self.watchdog.reference or 0.0, getattr(self, "_fallback_level", 0.0)) \
@@ -894,7 +1088,8 @@ class HarmonicControllerBase:
         self.fallback_reason = ""
         self._sup_state = "engaged"
         self.n_reengagements += 1
-        self._event("re_engaged", f"adaptation resumed on the re-identified path "
+        self._attempts += 1
+        self._event("re_engaged", f"adaptation resumed {how} "
                     f"(re-engagement {self.n_reengagements})")
 
     def _reset_estimator(self) -> None:

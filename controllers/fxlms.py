@@ -313,6 +313,10 @@ class FxLMS(HarmonicControllerBase):
             np.add(self._xu_sum, xu, out=self._xu_sum)
             self._x_count += 1
 
+    def _control_phasors(self) -> np.ndarray:
+        """The weights without the identification probe [N m], (m, n_a)."""
+        return self.u - self._probe if self._identify else self.u.copy()
+
     def _on_fallback(self) -> None:
         if self._identify:
             self._probe[:] = 0.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any, Callable
 
@@ -206,6 +207,22 @@ class SecondaryPath:
         self.phase_offset_deg = 0.0
         self.measured = True
         self.online = False
+
+    def state(self) -> dict[str, Any]:
+        """A copy of the estimate's whole state (source, identification state and its
+        covariance, flags), for :meth:`restore`: the controllers keep the path a
+        converged loop used, to re-check it after a fault. Arrays and the probe's random
+        generator are copied; a model callable is shared (it is not modified)."""
+        return {k: (copy.deepcopy(v) if isinstance(v, (np.ndarray, np.random.Generator))
+                    else v) for k, v in self.__dict__.items()}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Return to a :meth:`state` taken in this run (the same harmonics and channels)."""
+        if tuple(state.get("harmonics", ())) != tuple(self.harmonics):
+            raise ValueError("SecondaryPath.restore: the state is for harmonics "
+                             f"{state.get('harmonics')}, this path has {self.harmonics}")
+        self.__dict__.update({k: (copy.deepcopy(v) if isinstance(
+            v, (np.ndarray, np.random.Generator)) else v) for k, v in state.items()})
 
     def _nominal(self, f: float) -> np.ndarray:
         if self._model is not None:
