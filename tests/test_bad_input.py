@@ -232,7 +232,9 @@ _FLOAT_OPTIONS = {
                       "gain_factor": "positive", "phase_offset_deg": "finite"},
     "Supervisor": {"probe_nm": "positive", "measurement_limit": "positive",
                    "accept_level_revolutions": "positive", "phase_jump_deg": "positive",
-                   "decay_revolutions": "positive", "max_bad_fraction": "unit_interval"},
+                   "decay_revolutions": "positive", "max_bad_fraction": "unit_interval",
+                   "converged_ratio": "unit_interval", "match_phase_deg": "positive",
+                   "match_gain": "positive", "trial_ratio": "unit_interval"},
 }
 #: options whose None is a documented value: a fraction of the plant's peak torque, set at
 #: reset (controllers.hhc / qp: offset_margin_nm, shaft_margin_nm, change limits)
@@ -243,13 +245,14 @@ _INT_OPTIONS = {"FxLMS": ("watchdog_patience", "identify_revolutions"),
                 "HHC": ("update_revolutions", "watchdog_patience"),
                 "QPAllocator": ("update_revolutions",),
                 "Supervisor": ("recover_revolutions", "settle_revolutions",
-                               "measure_revolutions", "max_reengagements")}
+                               "measure_revolutions", "max_reengagements",
+                               "max_candidates", "trial_revolutions", "max_trials")}
 _CHOICE_OPTIONS = {"FxLMS": {"error": ("nope", None, 1), "offset": ("nope", None)},
                    "HHC": {"offset": ("nope", 0)},
                    "QPAllocator": {"solver": ("NOPE", None, 3), "shaft_model": ("nope", None)},
                    "SecondaryPath": {"identify": ("lms", True)}}
 _BOOL_OPTIONS = {"QPAllocator": ("non_reversing",), "SecondaryPath": ("track_speed",),
-                 "Supervisor": ("reengage",)}
+                 "Supervisor": ("reengage", "recheck")}
 
 
 def _controller_cls(name: str) -> Any:
@@ -302,6 +305,10 @@ def _controller_cases() -> list[Case]:
                lambda: _controller_cls("SecondaryPath")(np.array([[math.nan]]))),
               ("out of range", "Supervisor(measurement_limit=1)", "Supervisor.measurement_limit",
                lambda: _controller_cls("Supervisor")(measurement_limit=1.0)),
+              ("out of range", "Supervisor(match_phase_deg=90)", "Supervisor.match_phase_deg",
+               lambda: _controller_cls("Supervisor")(match_phase_deg=90.0)),
+              ("out of range", "Supervisor(match_gain=1)", "Supervisor.match_gain",
+               lambda: _controller_cls("Supervisor")(match_gain=1.0)),
               ("wrong shape", "Supervisor(speed_range=(0.5,))", "Supervisor.speed_range",
                lambda: _controller_cls("Supervisor")(speed_range=(0.5,))),
               ("out of range", "Supervisor(speed_range=(1.2, 2))", "Supervisor.speed_range",

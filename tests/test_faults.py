@@ -282,3 +282,50 @@ def test_kalman_estimator_skips_a_non_finite_sample():
         x = est.step(np.array([y]), phi % (2 * math.pi))
     assert est.n_skipped == 1 and np.all(np.isfinite(x))
     assert abs(est.phasors()[0, 0]) == pytest.approx(3.0, rel=0.05)
+
+
+# ------------------------------------------- recovery after a path-changing fault (EHA)
+def _per_rev_db(res, passive):
+    f = M.fundamental_per_revolution(res)
+    fp = M.fundamental_per_revolution(passive)
+    n = min(len(f), len(fp))
+    return np.minimum(20 * np.log10(np.mean(fp[2:n]) / np.maximum(f[:n], 1e-30)), 40.0)
+
+
+@pytest.fixture(scope="module")
+def eha_reference():
+    """The proof-of-concept EHA at 20 Hz and its passive run (3 s)."""
+    from plants import default_plant
+
+    plant = default_plant(20.0)
+    return plant, run_open_loop(plant, Scenario(duration_s=3.0))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, kind", [("FxLMS", "sensor_polarity"),
+                                        ("HHC", "actuator_dead"),
+                                        ("QPAllocator", "actuator_polarity")])
+def test_after_a_path_changing_fault_ends_the_kept_path_is_rechecked(eha_reference, name,
+                                                                      kind):
+    # the watchdog trips during the fault; the supervisor re-engages on the path it kept
+    # before the fault, warm-started from the command it had then; once the fault has
+    # ended that re-check holds and the strut is back within 3 dB of the no-fault run
+    # (both capped at 40 dB) within 30 revolutions of the fault's end (issue 15)
+    import controllers as C
+
+    plant, passive = eha_reference
+    sc = Scenario(duration_s=3.0, faults=(Fault(kind, 1.0, None, None, 1.5),))
+    ref = _per_rev_db(simulate(plant, getattr(C, name)(), Scenario(duration_s=3.0)), passive)
+    res = simulate(plant, getattr(C, name)(), sc)
+    a = _per_rev_db(res, passive)
+    ev = [e for e in res.metadata["events"] if e.get("source") != "scenario"]
+    names = [e["event"] for e in ev]
+    assert "fallback" in names and "good_state_kept" in names
+    last = [e for e in ev if e["event"] == "secondary_path_rechecked"]
+    assert last and 1.5 <= last[-1]["t"] <= 1.5 + 30 / 20
+    r_end = int(1.5 * 20)
+    n = min(a.size, ref.size)
+    # from 30 revolutions after the end on, every revolution within 3 dB of no-fault
+    assert np.all(a[r_end + 30:n] >= ref[r_end + 30:n] - 3.0), (a[r_end:], ref[r_end:])
+    assert not res.failed and np.max(np.abs(res["command"])) <= \
+        res.metadata["limits"]["torque_limit_nm"]
