@@ -369,23 +369,33 @@ class Supervisor:
     secondary path (``n_a + 2`` probe states of ``probe_nm`` per harmonic, each held for
     ``settle_revolutions`` + ``measure_revolutions``, least squares for ``T_k`` and
     ``d_k`` from the per-revolution Fourier phasors: the sampled path, hold and delay
-    included) and adapts again on it, at most ``max_reengagements`` times.
+    included) and adapts again on it, at most ``max_reengagements`` times without the
+    loop converging in between (or, ``method="online"``, adapts at once while it
+    identifies the path).
 
-    The last good states: whenever the engaged loop's residual is below
+    The last good states (``recheck``): whenever the engaged loop's residual is below
     ``converged_ratio`` times the passive start's, the controller keeps the path estimate
-    it uses and its command phasors (the best of the recent revolutions, one entry per
-    distinct path, the ``max_candidates`` most recent). After a fallback with such a
-    state kept (``recheck``), the path is measured by probe states first, whatever
-    ``method``: a measurement within ``match_phase_deg`` and a gain factor
-    ``match_gain`` of a kept path at every harmonic re-engages on that path, warm-started
-    from its command (a fault that has ended, e.g. a motor that works again or a sensor
-    whose polarity is right again, is found by the measurement, not by its kind); a
-    measurement that matches none re-engages per ``method`` from the measured path (a
-    path the fault has changed and that stays changed); a path that responds with less
-    than ``1 / (10 match_gain)`` of every kept one at every harmonic (a motor that does
-    not respond) is not engaged on: the fallback continues and the check is repeated.
-    A re-engagement is counted against ``max_reengagements`` until the loop converges
-    again (then the count restarts).
+    it uses and its command phasors (one entry per distinct path, the ``max_candidates``
+    most recent; within a path the entry follows the best recent revolution: a later one
+    replaces it when its residual is within 3 dB of the entry's, aged by 5 % per
+    revolution, so a slow drift is followed and a divergence, which grows faster, is not).
+    After a fallback with such a state kept, the first re-engagement is a **re-check**: on
+    the kept path, without identification, warm-started from the kept command. It holds
+    when a revolution after the first (the switching transient) has a residual below
+    ``trial_ratio`` times the watchdog's reference, and fails (a fallback) when none of
+    ``trial_revolutions`` has; after ``max_trials`` failed re-checks in a row the next
+    re-engagement re-identifies per ``method``. So a fault that ends -- a motor that
+    works again, a sensor or actuator whose polarity is right again -- is found by the
+    loop's own health once it has ended, not by the fault's kind (which a rig does not
+    know), and a fault that lasts leads to a re-identified path. A probe measurement of
+    the path around the offset-only point cannot serve as the check on the
+    proof-of-concept EHA: at some harmonics it differs from the path at the controlled
+    point by more than the gradient laws' 90 deg bound (the plant is not locally linear
+    about the passive state), so the check is made at the operating point. With
+    ``method="online"``, an identified estimate that matches a kept path (within
+    ``match_phase_deg`` and a gain factor ``match_gain`` at every harmonic) once the loop
+    has converged returns to that path, so the probe and its residual floor go away.
+    A re-engagement counts against ``max_reengagements`` until the loop converges again.
 
     Parameters
     ----------
@@ -432,6 +442,16 @@ class Supervisor:
         measurement is right.
     max_candidates : int
         Distinct kept paths [-].
+    trial_revolutions : int
+        Revolutions a re-check is given to bring the residual below ``trial_ratio``
+        times the reference [rev] (after the first, which holds the switching
+        transient). 6: FxLMS at its default step removes about 1 - e^-1.5 of the error
+        in 6 revolutions, so a re-check that straddles the end of a fault can still pass.
+    trial_ratio : float
+        Residual, as a fraction of the watchdog's reference, that a re-check must reach
+        [-] (power ratio; 0.5 = -3 dB).
+    max_trials : int
+        Failed re-checks in a row before the path is re-identified [-].
     measurement_limit : float
         Plausible excursion as a multiple of the passive start's largest [-].
     accept_level_revolutions : float
@@ -684,6 +704,7 @@ class HarmonicControllerBase:
         self._start_reference: float | None = None
         self._candidates: list[dict[str, Any]] = []  # last good states, newest first
         self._attempts = 0  # re-engagements since the loop last converged
+        self._path_epoch = 0  # incremented whenever the path estimate is replaced
         self._trial: dict[str, Any] | None = None  # re-check of a kept state under way
         self._failed_trials = 0  # consecutive failed re-checks
 
@@ -730,10 +751,20 @@ class HarmonicControllerBase:
         if not sup.recheck or ref is None or not self.residual < sup.converged_ratio * ref:
             return
         self._attempts = 0
-        T = self.model_matrix(rotor_speed)
+        c0 = self._candidates[0] if self._candidates else None
+        if c0 is not None and c0["epoch"] == self._path_epoch \
+                and self.residual > 2.0 * c0["residual"]:
+            return  # the same path as the newest entry, and no better than it
+        same = c0 is not None and c0["epoch"] == self._path_epoch
+        # the same fixed path needs no new evaluation (it is only compared with others)
+        T = c0["T"] if same and not self.secondary_path.online else \
+            self.model_matrix(rotor_speed)
         new = {"path": self.secondary_path.state(), "T": T, "u": self._control_phasors(),
                "offset": self.offset.copy(), "residual": self.residual,
-               "gain_scale": self.gain_scale, "t": self.t}
+               "gain_scale": self.gain_scale, "t": self.t, "epoch": self._path_epoch}
+        if same:
+            self._candidates[0] = new
+            return
         for i, c in enumerate(self._candidates):
             if self._matches(T, c["T"]):
                 if self.residual <= 2.0 * c["residual"]:
@@ -860,8 +891,9 @@ class HarmonicControllerBase:
     def _supervise(self, t: float, phase: float, speed: float, y: np.ndarray,
                    new_rev: bool) -> np.ndarray:
         """Fallback and re-engagement (:class:`Supervisor`): offset-only command until
-        ``recover_revolutions`` healthy revolutions, then a probe identification of the
-        secondary path, then adaptation again on the identified path."""
+        ``recover_revolutions`` healthy revolutions, then a re-check of the last good
+        state (when one is kept), else a re-identification of the secondary path (probe
+        states, or online) and adaptation again on it."""
         sup = self.supervisor
         if self.n_s == 1:
             self._sum[0] += y[0]
@@ -986,6 +1018,7 @@ class HarmonicControllerBase:
                 dphi, gain = self._compare_paths(T, Tc)
                 u, off = self._control_phasors(), self.offset.copy()
                 sp.restore(c["path"])
+                self._path_epoch += 1
                 self._reset_algorithm()
                 self._set_command(u, off)
                 self._event("secondary_path_rechecked", "online estimate matches the path "
@@ -1089,6 +1122,7 @@ class HarmonicControllerBase:
         self._sup_state = "engaged"
         self.n_reengagements += 1
         self._attempts += 1
+        self._path_epoch += 1
         self._event("re_engaged", f"adaptation resumed {how} "
                     f"(re-engagement {self.n_reengagements})")
 
