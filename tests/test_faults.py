@@ -294,11 +294,11 @@ def _per_rev_db(res, passive):
 
 @pytest.fixture(scope="module")
 def eha_reference():
-    """The proof-of-concept EHA at 20 Hz and its passive run (3 s)."""
+    """The proof-of-concept EHA at 20 Hz and its passive run (3.5 s)."""
     from plants import default_plant
 
     plant = default_plant(20.0)
-    return plant, run_open_loop(plant, Scenario(duration_s=3.0))
+    return plant, run_open_loop(plant, Scenario(duration_s=3.5))
 
 
 @pytest.mark.slow
@@ -314,8 +314,8 @@ def test_after_a_path_changing_fault_ends_the_kept_path_is_rechecked(eha_referen
     import controllers as C
 
     plant, passive = eha_reference
-    sc = Scenario(duration_s=3.0, faults=(Fault(kind, 1.0, None, None, 1.5),))
-    ref = _per_rev_db(simulate(plant, getattr(C, name)(), Scenario(duration_s=3.0)), passive)
+    sc = Scenario(duration_s=3.5, faults=(Fault(kind, 1.0, None, None, 1.5),))
+    ref = _per_rev_db(simulate(plant, getattr(C, name)(), Scenario(duration_s=3.5)), passive)
     res = simulate(plant, getattr(C, name)(), sc)
     a = _per_rev_db(res, passive)
     ev = [e for e in res.metadata["events"] if e.get("source") != "scenario"]
@@ -325,6 +325,7 @@ def test_after_a_path_changing_fault_ends_the_kept_path_is_rechecked(eha_referen
     assert last and 1.5 <= last[-1]["t"] <= 1.5 + 30 / 20
     r_end = int(1.5 * 20)
     n = min(a.size, ref.size)
+    assert n - (r_end + 30) >= 8  # the revolutions judged below
     # from 30 revolutions after the end on, every revolution within 3 dB of no-fault
     assert np.all(a[r_end + 30:n] >= ref[r_end + 30:n] - 3.0), (a[r_end:], ref[r_end:])
     assert not res.failed and np.max(np.abs(res["command"])) <= \
