@@ -256,6 +256,88 @@ def _managed_offset(offset: np.ndarray, u: np.ndarray, sign: float, m0: float, m
         offset[a] = sign * need
 
 
+@njit(cache=True, error_model="numpy")
+def _shaft_need(u: np.ndarray, c: np.ndarray, P: np.ndarray, scale: float, margin: float,
+                a: int) -> float:
+    """``margin + sum_k |c_k + P_k s u_k|`` of actuator ``a`` [N m]: the mean torque that
+    keeps the predicted pump-shaft torque ``tau_k = c_k + P_k u_k`` from reversing with
+    the harmonics scaled by ``s``."""
+    need = margin
+    for k in range(u.shape[0]):
+        need += abs(c[k, a] + P[k, a] * (scale * u[k, a]))
+    return need
+
+
+@njit(cache=True, error_model="numpy")
+def _shaft_offset(offset: np.ndarray, u: np.ndarray, c: np.ndarray, P: np.ndarray,
+                  sign: float, margin: float, mean_limit: float, clamp: bool, peak: float,
+                  rms: float) -> None:
+    """In place: ``offset[a] = sign min(margin + sum_k |c_k + P_k u_k|, mean_limit)``
+    [N m] (the shaft-torque rule of ``HarmonicControllerBase._update_offset``); with
+    ``clamp`` also at most the room the peak and RMS limits leave beside the harmonics
+    (only bites when :func:`_scale_shaft` found no scale that loads the shaft)."""
+    for a in range(u.shape[1]):
+        need = _shaft_need(u, c, P, 1.0, margin, a)
+        if need > mean_limit:
+            need = mean_limit
+        if clamp:  # the largest mean the peak and RMS limits leave beside the harmonics
+            S, Q = _magnitudes(u, a)
+            room = min(peak - S, math.sqrt(max(rms * rms - 0.5 * Q, 0.0)))
+            if need > room:
+                need = max(room, 0.0)
+        offset[a] = sign * need
+
+
+@njit(cache=True, error_model="numpy")
+def _shaft_fits(u: np.ndarray, c: np.ndarray, P: np.ndarray, scale: float, margin: float,
+                mean_limit: float, peak: float, rms: float, a: int, S: float,
+                Q: float) -> bool:
+    """Whether actuator ``a``'s harmonics scaled by ``s`` and the shaft-rule mean
+    ``m(s) = margin + sum_k |c_k + s P_k u_k|`` fit the cavitation, worst-case peak and
+    RMS limits: ``m <= mean_limit``, ``m + s S <= peak``, ``m^2 + s^2 Q / 2 <= rms^2``."""
+    m = _shaft_need(u, c, P, scale, margin, a)
+    return m <= mean_limit and m + scale * S <= peak and \
+        m * m + scale * scale * 0.5 * Q <= rms * rms
+
+
+@njit(cache=True, error_model="numpy")
+def _scale_shaft(u: np.ndarray, c: np.ndarray, P: np.ndarray, margin: float,
+                 mean_limit: float, peak: float, rms: float) -> int:
+    """In place: the largest uniform scale ``s`` in [0, 1] of each actuator's harmonics
+    with which the shaft-rule mean keeps the predicted shaft loaded within the limits
+    (:func:`_shaft_fits`). ``m(s)`` is convex in ``s`` but not monotone (the command
+    cancels part of the rotor's inertial torque, so smaller harmonics can need a larger
+    mean), so the feasible ``s`` need not include 0: ``s`` is searched from 1 down on a
+    1/32 grid, then refined by bisection (50 halvings) above the first feasible point.
+    Returns 0 (fits unscaled), 1 (scaled) or -1 (no ``s`` fits: the shaft cannot be
+    kept loaded within the limits; ``u`` unchanged)."""
+    status = 0
+    for a in range(u.shape[1]):
+        S, Q = _magnitudes(u, a)
+        if _shaft_fits(u, c, P, 1.0, margin, mean_limit, peak, rms, a, S, Q):
+            continue
+        lo = -1.0
+        for j in range(1, 33):
+            sj = 1.0 - j / 32.0
+            if _shaft_fits(u, c, P, sj, margin, mean_limit, peak, rms, a, S, Q):
+                lo = sj
+                break
+        if lo < 0.0:
+            return -1
+        hi = lo + 1.0 / 32.0
+        for _ in range(50):
+            sm = 0.5 * (lo + hi)
+            if _shaft_fits(u, c, P, sm, margin, mean_limit, peak, rms, a, S, Q):
+                lo = sm
+            else:
+                hi = sm
+        if lo < 1.0:
+            for k in range(u.shape[0]):
+                u[k, a] *= lo
+            status = 1
+    return status
+
+
 def project_to_limits(offset: np.ndarray, u: np.ndarray, peak: float,
                       rms: float) -> tuple[np.ndarray, bool]:
     """Scale the harmonic phasors so that the worst-case peak and the RMS fit the limits.
@@ -559,8 +641,9 @@ class HarmonicControllerBase:
                  watchdog_patience: int = 4, watchdog_ratio: float = 2.0) -> None:
         from controllers.secondary_path import SecondaryPath
 
-        if not isinstance(offset, str) or offset not in ("fixed", "managed"):
-            raise ValueError(f"{type(self).__name__}.offset = {offset!r}: 'fixed' or 'managed'")
+        if not isinstance(offset, str) or offset not in ("fixed", "managed", "shaft"):
+            raise ValueError(f"{type(self).__name__}.offset = {offset!r}: 'fixed', 'managed' "
+                             "or 'shaft'")
         self.offset_mode = offset
         self.offset_margin_nm = check_value(f"{type(self).__name__}.offset_margin_nm",
                                             offset_margin_nm, "N m", "nonnegative")
@@ -595,6 +678,7 @@ class HarmonicControllerBase:
         self.mean_limit = float(min(cavitation_mean_torque_limit(info.plant_data),
                                     info.torque_limit_nm))
         self.offset = np.full(na, info.offset_torque_nm, dtype=float)
+        self._reset_shaft_rule()
         self.secondary_path.reset(info)
         self.watchdog.reset()
         self.clock = PhaseClock()
@@ -664,6 +748,7 @@ class HarmonicControllerBase:
                 if not self.fallback:
                     self._recheck_online_path(rotor_speed)
                     self._note_good_state(rotor_speed)
+                    self._update_shaft_prediction(rotor_speed)
                     self._on_revolution(t, rotor_speed)
         if not self.fallback and self.clock.revolutions >= self.start_revolutions:
             self._adapt(t, rotor_phase, rotor_speed, y)
@@ -676,6 +761,7 @@ class HarmonicControllerBase:
         self.fallback_reason = f"divergence detected, offset-only fallback: {reason}"
         self.u[:] = 0.0
         self.offset[:] = self.info.offset_torque_nm
+        self._shaft_c = self._shaft_P = None  # the command rule until a new prediction
         self._on_fallback()
         self._event("fallback", self.fallback_reason)
         self._sup_state = "fallback"
@@ -1113,6 +1199,7 @@ class HarmonicControllerBase:
             or None
         self.u[:] = 0.0
         self.offset[:] = self.info.offset_torque_nm
+        self._shaft_c = self._shaft_P = None  # the command rule until a new prediction
         self._update_offset()
         self._reset_algorithm()
         self.watchdog.reset()
@@ -1151,20 +1238,120 @@ class HarmonicControllerBase:
                y: np.ndarray) -> None:  # pragma: no cover - hook
         pass
 
+    # -------------------------------------------------------------- offset rules
+    def _reset_shaft_rule(self) -> None:
+        """The shaft-torque offset rule's model (``offset="shaft"``): the plant's
+        ``plant_data["shaft_torque_model"]`` (``f [Hz] -> (A, B)``, ``tau_k = A_k z_k +
+        B_k T_k``, one actuator); None (the command rule) otherwise."""
+        self._shaft_c = self._shaft_P = None
+        self._shaft_ok = False  # the last limit check found a loading mean within limits
+        fn = (self.info.plant_data or {}).get("shaft_torque_model")
+        self._shaft_fn = fn if (self.offset_mode == "shaft" and callable(fn)
+                                and self.n_a == 1) else None
+        self.offset_rule = "shaft" if self._shaft_fn is not None else (
+            "command" if self.offset_mode in ("managed", "shaft") else "fixed")
+
+    def _shaft_sensor_phasors(self) -> np.ndarray | None:  # pragma: no cover - hook
+        """Harmonic phasors of sensor 0 (the force the shaft model takes), (m,) complex,
+        or None when the controller has no harmonic estimate."""
+        return None
+
+    def _update_shaft_prediction(self, rotor_speed: float) -> None:
+        """Once per revolution (adapting, from ``start_revolutions`` on): the affine
+        pump-shaft torque prediction ``tau_k(u) = c_k + P_k u_k`` of the shaft rule.
+
+        As :class:`QPAllocator` predicts it (eq 5.5-5.6: ``tau = T + I theta''``, the
+        plant's linearisation for the scenario): with ``z_k`` the estimated sensor
+        phasor at the present command ``u0``, a command ``u`` moves it by
+        ``T_hat_k (u - u0)`` (the secondary-path estimate, ZOH included), so
+        ``tau_k = A_k (z_k + T_hat_k (u_k - u0_k)) + B_k zoh_k u_k``: ``P_k = A_k T_hat_k
+        + B_k zoh_k`` and ``c_k = A_k z_k - A_k T_hat_k u0_k``. An estimate that is not
+        finite leaves the previous prediction (or the command rule) in place."""
+        if self._shaft_fn is None or self.clock.revolutions < self.start_revolutions:
+            return
+        z = self._shaft_sensor_phasors()
+        if z is None:
+            return
+        w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
+        f = self.orders * w / (2 * math.pi)
+        A, B = self._shaft_fn(f)
+        A = np.asarray(A, complex).reshape(-1)
+        B = np.asarray(B, complex).reshape(-1)
+        if A.shape != (len(f),) or B.shape != (len(f),):
+            self._shaft_fn = None  # a MIMO model: the command rule (see _reset_shaft_rule)
+            self.offset_rule = "command"
+            return
+        T = np.asarray(self.model_matrix(rotor_speed), complex)[:, 0, 0]
+        u0 = self.u[:, 0]
+        P = A * T + B * zoh_factor(f, self.fs)
+        c = A * np.asarray(z, complex).reshape(-1) - A * T * u0
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(c))):
+            return
+        self._shaft_c = np.ascontiguousarray(c.reshape(-1, 1))
+        self._shaft_P = np.ascontiguousarray(P.reshape(-1, 1))
+
+    def predicted_shaft_torque_phasors(self) -> np.ndarray | None:
+        """Pump-shaft torque harmonics the shaft rule predicts at the present command
+        [N m], (m, n_a) complex; None while the command rule is in use."""
+        if self._shaft_c is None:
+            return None
+        return self._shaft_c + self._shaft_P * self.u
+
     def _update_offset(self) -> None:
-        """Managed offset: the scenario's offset, raised to just enough mean torque to keep
-        the command from reversing (``|mean| = max(|offset|, margin + sum_k |u_k|)``),
-        bounded by the cavitation limit. The command-based rule knows nothing of the
-        rotor's inertial torque, so it never goes below the scenario's offset (which
-        carries the passive motion); :class:`QPAllocator` bounds the shaft torque itself."""
-        if self.offset_mode == "managed":
+        """Mean torque (``offset``), the reason being the gear pump's free play (thesis
+        ch. 5): the pump shaft must stay loaded, i.e. the shaft torque must not reverse.
+
+        - ``"shaft"`` with a shaft prediction (:meth:`_update_shaft_prediction`): the
+          smallest mean that keeps the predicted pump-shaft torque from reversing,
+          ``|mean| = margin + sum_k |c_k + P_k u_k|`` (the constraint
+          :class:`QPAllocator` imposes), bounded by the cavitation limit and by the room
+          the peak and RMS limits leave. The rotor's inertial torque takes part of the
+          command at high frequency, so this mean can be well below the command rule's.
+        - ``"managed"`` (and ``"shaft"`` before the first prediction, after a fallback or
+          without a shaft model): the scenario's offset, raised to just enough mean
+          torque to keep the command from reversing (``|mean| = max(|offset|, margin +
+          sum_k |u_k|)``), bounded by the cavitation limit. The command rule knows
+          nothing of the inertial torque, so it never goes below the scenario's offset
+          (which carries the passive motion).
+        - ``"fixed"``: the scenario's offset."""
+        if self._shaft_c is not None and self._shaft_ok:
+            info = self.info
+            _shaft_offset(self.offset, self.u, self._shaft_c, self._shaft_P, self.sign,
+                          self.offset_margin_nm, self.mean_limit, True,
+                          info.torque_limit_nm, info.rms_torque_limit_nm)
+        elif self.offset_mode in ("managed", "shaft"):
             _managed_offset(self.offset, self.u, self.sign, abs(self.info.offset_torque_nm),
                             self.offset_margin_nm, self.mean_limit)
+
+    def _limit_shaft(self) -> None:
+        """Shaft rule: the largest uniform scale of each actuator's harmonics with which
+        the shaft-rule mean keeps the predicted shaft loaded within the limits
+        (:func:`_scale_shaft`), then that mean. Where no scale does (the passive
+        inertial torque alone needs more mean than the limits allow, e.g. at the start
+        at 25 Hz), the command rule applies to this sample (``offset_rule_active``)."""
+        info = self.info
+        status = _scale_shaft(self.u, self._shaft_c, self._shaft_P, self.offset_margin_nm,
+                              self.mean_limit, info.torque_limit_nm,
+                              info.rms_torque_limit_nm)
+        self._shaft_ok = status >= 0
+        if self._shaft_ok:
+            self._update_offset()
+            self.limit_active = status == 1
+            return
+        self._update_offset()  # the command rule (``_shaft_ok`` False)
+        if _limits_exceeded(self.u, self.offset, info.torque_limit_nm,
+                            info.rms_torque_limit_nm):
+            self._limit_managed()
+        else:
+            self.limit_active = False
 
     def _enforce_limits(self) -> None:
         """Per-sample limit check after an adaptation step: managed offset, then the
         projection (``_limit``) only when the worst-case peak or the RMS is exceeded."""
         info = self.info
+        if self._shaft_c is not None:
+            self._limit_shaft()
+            return
         self._update_offset()
         if _limits_exceeded(self.u, self.offset, info.torque_limit_nm,
                             info.rms_torque_limit_nm):
@@ -1174,7 +1361,10 @@ class HarmonicControllerBase:
 
     def _limit(self) -> None:
         info = self.info
-        if self.offset_mode == "managed":
+        if self._shaft_c is not None:
+            self._limit_shaft()
+            return
+        if self.offset_mode in ("managed", "shaft"):
             self._limit_managed()
             return
         self._update_offset()

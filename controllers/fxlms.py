@@ -100,16 +100,26 @@ class FxLMS(HarmonicControllerBase):
         Estimator for ``error="kalman"`` (default: one-revolution time constant).
     secondary_path : SecondaryPath, array, callable or None
         Secondary-path estimate; None: the plant's model (``ControllerInfo.secondary_path``).
-    offset : {"managed", "fixed"}
-        Mean torque: at least the scenario's offset, raised to ``margin + sum |W_k|``
-        when the harmonics need it so that the command does not reverse (default); or
-        the scenario's fixed offset (the thesis's -1 N m). On the proof-of-concept EHA
-        (``experiments.compare_controllers``, case ``fixed_offset``) the fixed offset
-        leaves the pump shaft unloaded in the gear-pump free play for part of each
-        revolution and the adaptation diverges at low frequencies, so the default is the
-        managed offset.
+    offset : {"shaft", "managed", "fixed"}
+        Mean torque, chosen so that the pump shaft stays loaded (the gear pump's free
+        play, thesis ch. 5). ``"shaft"`` (default): the smallest mean that keeps the
+        *predicted pump-shaft torque* from reversing, ``margin + sum_k |tau_k|`` with
+        ``tau_k = A_k z_k + B_k T_k`` from the plant's ``plant_data["shaft_torque_model"]``
+        and the estimated sensor phasors (the constraint :class:`QPAllocator` imposes;
+        see ``HarmonicControllerBase._update_offset``); it applies from
+        ``start_revolutions`` on, with one actuator and an estimator (``error="kalman"``),
+        wherever a mean within the limits can load the shaft, and is the command rule
+        below otherwise. ``"managed"`` (the command rule): at least the scenario's offset,
+        raised to ``margin + sum |W_k|`` when the harmonics need it so that the command
+        does not reverse. ``"fixed"``: the scenario's fixed offset (the thesis's -1 N m).
+        On the proof-of-concept EHA (``experiments.compare_controllers``, case
+        ``fixed_offset``) the fixed offset leaves the pump shaft unloaded in the gear-pump
+        free play for part of each revolution and the adaptation diverges at low
+        frequencies. At 25 Hz the rotor's inertial torque takes part of the command, so
+        the shaft needs less mean than the command rule gives, and the RMS limit leaves
+        the harmonics more room.
     offset_margin_nm : float
-        Margin of the managed offset [N m].
+        Margin of the shaft and managed offsets [N m].
     start_revolutions : float
         Revolutions of passive running before adaptation starts [rev] (the first
         residuals are the watchdog's reference).
@@ -140,7 +150,7 @@ class FxLMS(HarmonicControllerBase):
 
     def __init__(self, step_size: float = 0.25, leakage: float = 2e-3,
                  error: str = "kalman", estimator: KalmanHarmonicEstimator | None = None,
-                 secondary_path: Any = None, offset: str = "managed",
+                 secondary_path: Any = None, offset: str = "shaft",
                  offset_margin_nm: float | None = None, start_revolutions: float = 2.0,
                  watchdog_patience: int = 4, watchdog_ratio: float = 2.0,
                  identify_revolutions: int = 8,
@@ -312,6 +322,13 @@ class FxLMS(HarmonicControllerBase):
             np.add(self._xz_sum, xz, out=self._xz_sum)
             np.add(self._xu_sum, xu, out=self._xu_sum)
             self._x_count += 1
+
+    def _shaft_sensor_phasors(self) -> np.ndarray | None:
+        """The estimator's current sensor-0 phasors (``error="kalman"`` or online
+        identification), else None (the command rule of the offset)."""
+        if self.error == "kalman" or self._identify:
+            return self.estimator.phasors()[:, 0]
+        return None
 
     def _control_phasors(self) -> np.ndarray:
         """The weights without the identification probe [N m], (m, n_a)."""

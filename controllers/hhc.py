@@ -8,7 +8,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from acsr.params import check_int, check_value
-from controllers._harmonic import HarmonicControllerBase
+from controllers._harmonic import HarmonicControllerBase, _limits_exceeded
 from controllers._mimo import (
     ActuatorFailureDetector,
     CommandResponseModel,
@@ -89,7 +89,7 @@ class HHC(HarmonicControllerBase):
     secondary_path : SecondaryPath, array, callable or None
         T-matrix source; None: the plant's model.
     offset, offset_margin_nm, start_revolutions, watchdog_patience, watchdog_ratio
-        As for :class:`FxLMS` (default ``offset="managed"``, for the reason given there).
+        As for :class:`FxLMS` (default ``offset="shaft"``, for the reason given there).
         ``offset_margin_nm=None`` is 1/20 of the plant's peak torque (0.3 N m for the
         6 N m proof-of-concept motor), so that the default scales with the motor.
     saturation : {"project", "scale", "clip"}
@@ -135,7 +135,7 @@ class HHC(HarmonicControllerBase):
     def __init__(self, relaxation: float = 0.5, update_revolutions: int = 2,
                  effort_weight: float = 0.0, sensor_weights: Sequence[float] | None = None,
                  estimator: KalmanHarmonicEstimator | None = None,
-                 secondary_path: Any = None, offset: str = "managed",
+                 secondary_path: Any = None, offset: str = "shaft",
                  offset_margin_nm: float | None = None, start_revolutions: float = 2.0,
                  watchdog_patience: int = 4, watchdog_ratio: float = 2.0,
                  saturation: str = "project", power_limit_w: float | str | None = "plant",
@@ -324,6 +324,11 @@ class HHC(HarmonicControllerBase):
             self.u *= s
             self._update_offset()
             self.limit_active = s < 1.0
+            if self._shaft_c is not None and _limits_exceeded(
+                    self.u, self.offset, self.info.torque_limit_nm,
+                    self.info.rms_torque_limit_nm):
+                self._limit_shaft()  # the shaft-rule mean may grow as the harmonics shrink
+                self.limit_active = True
             self.scale_factor = s
             return  # the state u_ctrl keeps the unconstrained optimum (u* - u converges)
         if self.saturation == "clip":
@@ -335,6 +340,10 @@ class HHC(HarmonicControllerBase):
         if self.secondary_path.identify is not None:
             self.u = self.u + self.secondary_path.probe()
             self._limit()
+
+    def _shaft_sensor_phasors(self) -> np.ndarray | None:
+        """The estimator's current sensor-0 phasors (for the shaft rule of the offset)."""
+        return self.estimator.phasors()[:, 0]
 
     def _on_fallback(self) -> None:
         self.u_ctrl = np.zeros_like(self.u)

@@ -1,8 +1,8 @@
 """Secondary-path phase (-120..120 deg) and gain (x0.5..x2) errors: where FxLMS and HHC converge.
 
 Each run is the default scenario at 20 Hz on the proof-of-concept ResonantEHA with the
-controller's defaults and the managed offset (so that the gear-pump free play does not
-confound the adaptation question), its secondary-path estimate deliberately corrupted:
+controller's defaults, among them the shaft-torque offset (so that the gear-pump free play
+does not confound the adaptation question), its secondary-path estimate deliberately corrupted:
 ``T_hat = g e^{i D} T`` (:class:`controllers.SecondaryPath` ``gain_factor``,
 ``phase_offset_deg``). A run is **stable** when the divergence watchdog did not trip,
 the mean per-revolution fundamental over the last 10 revolutions is at least 10 dB below
@@ -60,7 +60,7 @@ def theory() -> dict[str, float]:
             "hhc_relaxation_0p5_deg": math.degrees(math.acos(0.25))}
 
 
-def _controller(name: str, phase_deg: float, gain: float, offset: str = "managed") -> Any:
+def _controller(name: str, phase_deg: float, gain: float, offset: str = "shaft") -> Any:
     import controllers as C
 
     sp = C.SecondaryPath(phase_offset_deg=phase_deg, gain_factor=gain)
