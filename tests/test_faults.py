@@ -302,7 +302,10 @@ def eha_reference():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, kind", [("FxLMS", "sensor_polarity"),
+# (FxLMS with a 0.5 s sensor-polarity fault no longer trips the watchdog since the
+# shaft-rule offset: the strut falls to -2.8 dB, within the watchdog's ratio, and the
+# law recovers unaided 16 revolutions after the end; the actuator's polarity trips it)
+@pytest.mark.parametrize("name, kind", [("FxLMS", "actuator_polarity"),
                                         ("HHC", "actuator_dead"),
                                         ("QPAllocator", "actuator_polarity")])
 def test_after_a_path_changing_fault_ends_the_kept_path_is_rechecked(eha_reference, name,
