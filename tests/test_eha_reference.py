@@ -124,15 +124,15 @@ def test_secondary_path_matches_small_signal_simulation():
 def test_secondary_path_orders_1_to_5_in_the_controlled_state():
     """Orders 1..5 at 20 Hz, all nonlinearities on, default scenario, in the state the
     controllers work in: the command of a converged FxLMS run (the command-rule offset
-    ``offset="managed"``, about -2 N m, orders 1..5 cancelled) replayed open loop, with a 0.02 N m probe per order,
-    gives the true F/T. The published path (linearised at rest) matches it within 5 % and
-    12 deg (measured 2 % / 10 deg). The describing-function linearisation (frictions for
-    the passive 0.18 mm motion) is 25 % low at 40 Hz, next to the 40 Hz hydraulic
-    resonance whose damping the friction sets -- why the secondary path stays the at-rest
-    one (the shaft-torque model uses the other). The 2nd order depends on that state: with
-    an uncancelled fundamental the same probe gives a 2nd-order F/T 30 % lower (and with
-    the default shaft-rule offset, about -1.6 N m, the published 2nd-order gain is 35 %
-    above the true one, its phase within 2 deg)."""
+    ``offset="managed"``, about -2 N m, orders 1..5 cancelled) replayed open loop, with a
+    0.02 N m probe per order, gives the true F/T. The published path (linearised at rest)
+    matches it within 5 % and 12 deg (measured 2 % / 10 deg). The describing-function
+    linearisation (frictions for the passive 0.18 mm motion) is 25 % low at 40 Hz, next
+    to the 40 Hz hydraulic resonance whose damping the friction sets -- why the secondary
+    path stays the at-rest one (the shaft-torque model uses the other). The 2nd order
+    depends on that state: with an uncancelled fundamental the same probe gives a
+    2nd-order F/T 30 % lower (and with the default shaft-rule offset, about -1.6 N m,
+    the published 2nd-order gain is 35 % above the true one, its phase within 2 deg)."""
     from acsr.loop import run_open_loop, simulate
     from controllers import FxLMS
     from plants import freqresp
