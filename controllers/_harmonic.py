@@ -256,6 +256,88 @@ def _managed_offset(offset: np.ndarray, u: np.ndarray, sign: float, m0: float, m
         offset[a] = sign * need
 
 
+@njit(cache=True, error_model="numpy")
+def _shaft_need(u: np.ndarray, c: np.ndarray, P: np.ndarray, scale: float, margin: float,
+                a: int) -> float:
+    """``margin + sum_k |c_k + P_k s u_k|`` of actuator ``a`` [N m]: the mean torque that
+    keeps the predicted pump-shaft torque ``tau_k = c_k + P_k u_k`` from reversing with
+    the harmonics scaled by ``s``."""
+    need = margin
+    for k in range(u.shape[0]):
+        need += abs(c[k, a] + P[k, a] * (scale * u[k, a]))
+    return need
+
+
+@njit(cache=True, error_model="numpy")
+def _shaft_offset(offset: np.ndarray, u: np.ndarray, c: np.ndarray, P: np.ndarray,
+                  sign: float, margin: float, mean_limit: float, clamp: bool, peak: float,
+                  rms: float) -> None:
+    """In place: ``offset[a] = sign min(margin + sum_k |c_k + P_k u_k|, mean_limit)``
+    [N m] (the shaft-torque rule of ``HarmonicControllerBase._update_offset``); with
+    ``clamp`` also at most the room the peak and RMS limits leave beside the harmonics
+    (only bites when :func:`_scale_shaft` found no scale that loads the shaft)."""
+    for a in range(u.shape[1]):
+        need = _shaft_need(u, c, P, 1.0, margin, a)
+        if need > mean_limit:
+            need = mean_limit
+        if clamp:  # the largest mean the peak and RMS limits leave beside the harmonics
+            S, Q = _magnitudes(u, a)
+            room = min(peak - S, math.sqrt(max(rms * rms - 0.5 * Q, 0.0)))
+            if need > room:
+                need = max(room, 0.0)
+        offset[a] = sign * need
+
+
+@njit(cache=True, error_model="numpy")
+def _shaft_fits(u: np.ndarray, c: np.ndarray, P: np.ndarray, scale: float, margin: float,
+                mean_limit: float, peak: float, rms: float, a: int, S: float,
+                Q: float) -> bool:
+    """Whether actuator ``a``'s harmonics scaled by ``s`` and the shaft-rule mean
+    ``m(s) = margin + sum_k |c_k + s P_k u_k|`` fit the cavitation, worst-case peak and
+    RMS limits: ``m <= mean_limit``, ``m + s S <= peak``, ``m^2 + s^2 Q / 2 <= rms^2``."""
+    m = _shaft_need(u, c, P, scale, margin, a)
+    return m <= mean_limit and m + scale * S <= peak and \
+        m * m + scale * scale * 0.5 * Q <= rms * rms
+
+
+@njit(cache=True, error_model="numpy")
+def _scale_shaft(u: np.ndarray, c: np.ndarray, P: np.ndarray, margin: float,
+                 mean_limit: float, peak: float, rms: float) -> int:
+    """In place: the largest uniform scale ``s`` in [0, 1] of each actuator's harmonics
+    with which the shaft-rule mean keeps the predicted shaft loaded within the limits
+    (:func:`_shaft_fits`). ``m(s)`` is convex in ``s`` but not monotone (the command
+    cancels part of the rotor's inertial torque, so smaller harmonics can need a larger
+    mean), so the feasible ``s`` need not include 0: ``s`` is searched from 1 down on a
+    1/32 grid, then refined by bisection (50 halvings) above the first feasible point.
+    Returns 0 (fits unscaled), 1 (scaled) or -1 (no ``s`` fits: the shaft cannot be
+    kept loaded within the limits; ``u`` unchanged)."""
+    status = 0
+    for a in range(u.shape[1]):
+        S, Q = _magnitudes(u, a)
+        if _shaft_fits(u, c, P, 1.0, margin, mean_limit, peak, rms, a, S, Q):
+            continue
+        lo = -1.0
+        for j in range(1, 33):
+            sj = 1.0 - j / 32.0
+            if _shaft_fits(u, c, P, sj, margin, mean_limit, peak, rms, a, S, Q):
+                lo = sj
+                break
+        if lo < 0.0:
+            return -1
+        hi = lo + 1.0 / 32.0
+        for _ in range(50):
+            sm = 0.5 * (lo + hi)
+            if _shaft_fits(u, c, P, sm, margin, mean_limit, peak, rms, a, S, Q):
+                lo = sm
+            else:
+                hi = sm
+        if lo < 1.0:
+            for k in range(u.shape[0]):
+                u[k, a] *= lo
+            status = 1
+    return status
+
+
 def project_to_limits(offset: np.ndarray, u: np.ndarray, peak: float,
                       rms: float) -> tuple[np.ndarray, bool]:
     """Scale the harmonic phasors so that the worst-case peak and the RMS fit the limits.
@@ -369,7 +451,33 @@ class Supervisor:
     secondary path (``n_a + 2`` probe states of ``probe_nm`` per harmonic, each held for
     ``settle_revolutions`` + ``measure_revolutions``, least squares for ``T_k`` and
     ``d_k`` from the per-revolution Fourier phasors: the sampled path, hold and delay
-    included) and adapts again on it, at most ``max_reengagements`` times.
+    included) and adapts again on it, at most ``max_reengagements`` times without the
+    loop converging in between (or, ``method="online"``, adapts at once while it
+    identifies the path).
+
+    The last good states (``recheck``): whenever the engaged loop's residual is below
+    ``converged_ratio`` times the passive start's, the controller keeps the path estimate
+    it uses and its command phasors (one entry per distinct path, the ``max_candidates``
+    most recent; within a path the entry follows the best recent revolution: a later one
+    replaces it when its residual is within 3 dB of the entry's, aged by 5 % per
+    revolution, so a slow drift is followed and a divergence, which grows faster, is not).
+    After a fallback with such a state kept, the first re-engagement is a **re-check**: on
+    the kept path, without identification, warm-started from the kept command. It holds
+    when a revolution after the first (the switching transient) has a residual below
+    ``trial_ratio`` times the watchdog's reference, and fails (a fallback) when none of
+    ``trial_revolutions`` has; after ``max_trials`` failed re-checks in a row the next
+    re-engagement re-identifies per ``method``. So a fault that ends -- a motor that
+    works again, a sensor or actuator whose polarity is right again -- is found by the
+    loop's own health once it has ended, not by the fault's kind (which a rig does not
+    know), and a fault that lasts leads to a re-identified path. A probe measurement of
+    the path around the offset-only point cannot serve as the check on the
+    proof-of-concept EHA: at some harmonics it differs from the path at the controlled
+    point by more than the gradient laws' 90 deg bound (the plant is not locally linear
+    about the passive state), so the check is made at the operating point. With
+    ``method="online"``, an identified estimate that matches a kept path (within
+    ``match_phase_deg`` and a gain factor ``match_gain`` at every harmonic) once the loop
+    has converged returns to that path, so the probe and its residual floor go away.
+    A re-engagement counts against ``max_reengagements`` until the loop converges again.
 
     Parameters
     ----------
@@ -402,7 +510,30 @@ class Supervisor:
         Per probe state: revolutions discarded while the plant settles, then averaged
         [rev].
     max_reengagements : int
-        Re-engagements allowed per run [-].
+        Re-engagements allowed without the loop converging in between [-].
+    recheck : bool
+        Keep the last good states and re-check them first after a fallback (above).
+    converged_ratio : float
+        Residual, as a fraction of the passive start's, below which the loop counts as
+        converged and its state is kept [-] (power ratio; 0.1 = -10 dB).
+    match_phase_deg, match_gain : float
+        A measured path matches a kept one when at every harmonic the phase of
+        ``sum T_meas conj(T_kept)`` is within ``match_phase_deg`` [deg] and the norm
+        ratio within ``[1 / match_gain, match_gain]`` [-]. 45 deg is half the gradient
+        laws' 90 deg bound, so a matched kept path is stable with margin where the
+        measurement is right.
+    max_candidates : int
+        Distinct kept paths [-].
+    trial_revolutions : int
+        Revolutions a re-check is given to bring the residual below ``trial_ratio``
+        times the reference [rev] (after the first, which holds the switching
+        transient). 6: FxLMS at its default step removes about 1 - e^-1.5 of the error
+        in 6 revolutions, so a re-check that straddles the end of a fault can still pass.
+    trial_ratio : float
+        Residual, as a fraction of the watchdog's reference, that a re-check must reach
+        [-] (power ratio; 0.5 = -3 dB).
+    max_trials : int
+        Failed re-checks in a row before the path is re-identified [-].
     measurement_limit : float
         Plausible excursion as a multiple of the passive start's largest [-].
     accept_level_revolutions : float
@@ -426,7 +557,11 @@ class Supervisor:
                  measure_revolutions: int = 1, max_reengagements: int = 5,
                  measurement_limit: float = 4.0, accept_level_revolutions: float = 2.0,
                  speed_range: tuple[float, float] = (0.3, 3.0), phase_jump_deg: float = 20.0,
-                 decay_revolutions: float = 1.0, max_bad_fraction: float = 0.2) -> None:
+                 decay_revolutions: float = 1.0, max_bad_fraction: float = 0.2,
+                 recheck: bool = True, converged_ratio: float = 0.1,
+                 match_phase_deg: float = 45.0, match_gain: float = 2.0,
+                 max_candidates: int = 3, trial_revolutions: int = 6,
+                 trial_ratio: float = 0.5, max_trials: int = 3) -> None:
         self.reengage = check_bool("Supervisor.reengage", reengage)
         if not isinstance(method, str) or method not in ("online", "probe"):
             raise ValueError(f"Supervisor.method = {method!r} - 'online' or 'probe'")
@@ -469,6 +604,23 @@ class Supervisor:
                                              decay_revolutions, "rev")
         self.max_bad_fraction = check_value("Supervisor.max_bad_fraction", max_bad_fraction,
                                             "-", "unit_interval")
+        self.recheck = check_bool("Supervisor.recheck", recheck)
+        self.converged_ratio = check_value("Supervisor.converged_ratio", converged_ratio,
+                                           "-", "unit_interval")
+        self.match_phase_deg = check_value("Supervisor.match_phase_deg", match_phase_deg,
+                                           "deg")
+        if self.match_phase_deg >= 90.0:
+            raise ValueError(f"Supervisor.match_phase_deg = {match_phase_deg} [deg] must be "
+                             "< 90 (the gradient laws' stability bound)")
+        self.match_gain = check_value("Supervisor.match_gain", match_gain, "-")
+        if self.match_gain <= 1.0:
+            raise ValueError(f"Supervisor.match_gain = {match_gain} [-] must be > 1")
+        self.max_candidates = check_int("Supervisor.max_candidates", max_candidates, "-", 1)
+        self.trial_revolutions = check_int("Supervisor.trial_revolutions", trial_revolutions,
+                                           "rev", 1)
+        self.trial_ratio = check_value("Supervisor.trial_ratio", trial_ratio, "-",
+                                       "unit_interval")
+        self.max_trials = check_int("Supervisor.max_trials", max_trials, "-", 0)
 
 
 class HarmonicControllerBase:
@@ -489,8 +641,9 @@ class HarmonicControllerBase:
                  watchdog_patience: int = 4, watchdog_ratio: float = 2.0) -> None:
         from controllers.secondary_path import SecondaryPath
 
-        if not isinstance(offset, str) or offset not in ("fixed", "managed"):
-            raise ValueError(f"{type(self).__name__}.offset = {offset!r}: 'fixed' or 'managed'")
+        if not isinstance(offset, str) or offset not in ("fixed", "managed", "shaft"):
+            raise ValueError(f"{type(self).__name__}.offset = {offset!r}: 'fixed', 'managed' "
+                             "or 'shaft'")
         self.offset_mode = offset
         self.offset_margin_nm = check_value(f"{type(self).__name__}.offset_margin_nm",
                                             offset_margin_nm, "N m", "nonnegative")
@@ -525,6 +678,7 @@ class HarmonicControllerBase:
         self.mean_limit = float(min(cavitation_mean_torque_limit(info.plant_data),
                                     info.torque_limit_nm))
         self.offset = np.full(na, info.offset_torque_nm, dtype=float)
+        self._reset_shaft_rule()
         self.secondary_path.reset(info)
         self.watchdog.reset()
         self.clock = PhaseClock()
@@ -584,11 +738,17 @@ class HarmonicControllerBase:
             if not self.fallback and rev_ok:
                 if self.clock.revolutions < self.start_revolutions + 1.0 - 1e-9:
                     self.watchdog.reference_residual(self.residual)
+                    self._start_reference = self.watchdog.reference
                     self._note_reference(y)
                 elif self.watchdog.observe(self.residual, f"t = {t:.4f} s"):
                     self._enter_fallback(self.watchdog.reason)
                 if not self.fallback:
                     self._restore_gain()
+                    self._trial_revolution()
+                if not self.fallback:
+                    self._recheck_online_path(rotor_speed)
+                    self._note_good_state(rotor_speed)
+                    self._update_shaft_prediction(rotor_speed)
                     self._on_revolution(t, rotor_speed)
         if not self.fallback and self.clock.revolutions >= self.start_revolutions:
             self._adapt(t, rotor_phase, rotor_speed, y)
@@ -596,10 +756,12 @@ class HarmonicControllerBase:
 
     # -------------------------------------------------------------- helpers
     def _enter_fallback(self, reason: str) -> None:
+        self._trial = None
         self.fallback = True
         self.fallback_reason = f"divergence detected, offset-only fallback: {reason}"
         self.u[:] = 0.0
         self.offset[:] = self.info.offset_torque_nm
+        self._shaft_c = self._shaft_P = None  # the command rule until a new prediction
         self._on_fallback()
         self._event("fallback", self.fallback_reason)
         self._sup_state = "fallback"
@@ -625,6 +787,82 @@ class HarmonicControllerBase:
         self._decay = math.exp(-1.0 / (sup.decay_revolutions * self.fs
                                        / self.info.nominal_frequency_hz))
         self._ident: dict[str, Any] | None = None
+        self._start_reference: float | None = None
+        self._candidates: list[dict[str, Any]] = []  # last good states, newest first
+        self._attempts = 0  # re-engagements since the loop last converged
+        self._path_epoch = 0  # incremented whenever the path estimate is replaced
+        self._trial: dict[str, Any] | None = None  # re-check of a kept state under way
+        self._failed_trials = 0  # consecutive failed re-checks
+
+    # -------------------------------------------------------------- last good states
+    def _control_phasors(self) -> np.ndarray:
+        """The command phasors without an identification probe [N m], (m, n_a)."""
+        return np.array(getattr(self, "u_ctrl", self.u), dtype=complex, copy=True)
+
+    def _path_of(self, state: dict[str, Any], rotor_speed: float | None) -> np.ndarray:
+        """``model_matrix`` of a kept path state (see :meth:`SecondaryPath.state`)."""
+        sp = self.secondary_path
+        now = sp.state()
+        try:
+            sp.restore(state)
+            return self.model_matrix(rotor_speed)
+        finally:
+            sp.restore(now)
+
+    def _compare_paths(self, T: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per harmonic: phase of ``sum T conj(ref)`` [deg] and ``|T| / |ref|`` (Frobenius
+        norms) [-] of two paths of shape (m, n_s, n_a)."""
+        with np.errstate(all="ignore"):
+            dphi = np.degrees(np.angle(np.sum(T * np.conj(ref), axis=(1, 2))))
+            gain = np.linalg.norm(T, axis=(1, 2)) / np.linalg.norm(ref, axis=(1, 2))
+        return dphi, gain
+
+    def _matches(self, T: np.ndarray, ref: np.ndarray) -> bool:
+        sup = self.supervisor
+        dphi, gain = self._compare_paths(T, ref)
+        return bool(np.all(np.abs(dphi) <= sup.match_phase_deg)
+                    and np.all((gain >= 1.0 / sup.match_gain) & (gain <= sup.match_gain)))
+
+    def _note_good_state(self, rotor_speed: float) -> None:
+        """An engaged revolution: if the residual is below ``converged_ratio`` of the
+        passive start's, keep (path, command) as a last good state. One entry per
+        distinct path (the newest first); an entry is replaced by a later revolution of
+        the same path whose residual is within 3 dB of the entry's, the entry's residual
+        aged by 5 % per revolution (so the kept command follows a slow drift, but not a
+        divergence, which grows faster)."""
+        sup = self.supervisor
+        for c in self._candidates:
+            c["residual"] *= 1.05
+        ref = self._start_reference
+        if not sup.recheck or ref is None or not self.residual < sup.converged_ratio * ref:
+            return
+        self._attempts = 0
+        c0 = self._candidates[0] if self._candidates else None
+        if c0 is not None and c0["epoch"] == self._path_epoch \
+                and self.residual > 2.0 * c0["residual"]:
+            return  # the same path as the newest entry, and no better than it
+        same = c0 is not None and c0["epoch"] == self._path_epoch
+        # the same fixed path needs no new evaluation (it is only compared with others)
+        T = c0["T"] if same and not self.secondary_path.online else \
+            self.model_matrix(rotor_speed)
+        new = {"path": self.secondary_path.state(), "T": T, "u": self._control_phasors(),
+               "offset": self.offset.copy(), "residual": self.residual,
+               "gain_scale": self.gain_scale, "t": self.t, "epoch": self._path_epoch}
+        if same:
+            self._candidates[0] = new
+            return
+        for i, c in enumerate(self._candidates):
+            if self._matches(T, c["T"]):
+                if self.residual <= 2.0 * c["residual"]:
+                    self._candidates[i] = new
+                if i:
+                    self._candidates.insert(0, self._candidates.pop(i))
+                return
+        self._candidates.insert(0, new)
+        del self._candidates[sup.max_candidates:]
+        self._event("good_state_kept", f"residual {self.residual:.4g} below "
+                    f"{sup.converged_ratio} x the passive start's; {len(self._candidates)} "
+                    "path(s) kept")
 
     def events(self) -> list[dict[str, Any]]:
         """Fault detections, fallbacks, re-identifications and re-engagements since
@@ -739,8 +977,9 @@ class HarmonicControllerBase:
     def _supervise(self, t: float, phase: float, speed: float, y: np.ndarray,
                    new_rev: bool) -> np.ndarray:
         """Fallback and re-engagement (:class:`Supervisor`): offset-only command until
-        ``recover_revolutions`` healthy revolutions, then a probe identification of the
-        secondary path, then adaptation again on the identified path."""
+        ``recover_revolutions`` healthy revolutions, then a re-check of the last good
+        state (when one is kept), else a re-identification of the secondary path (probe
+        states, or online) and adaptation again on it."""
         sup = self.supervisor
         if self.n_s == 1:
             self._sum[0] += y[0]
@@ -776,15 +1015,51 @@ class HarmonicControllerBase:
                 self._fallback_level = (max(self._fallback_level, self.residual)
                                         if healthy and self._healthy_revs > 1 else 0.0)
                 if (sup.reengage and self._healthy_revs >= sup.recover_revolutions):
-                    if self.n_reengagements >= sup.max_reengagements:
+                    if self._attempts >= sup.max_reengagements:
                         self._sup_state = "abandoned"
                         self._event("reengagement_abandoned",
-                                    f"{self.n_reengagements} re-engagements used")
+                                    f"{self._attempts} re-engagements without converging")
+                    elif sup.recheck and self._candidates and \
+                            self._failed_trials < sup.max_trials:
+                        self._trial_begin(t, self._candidates[0])
                     elif sup.method == "probe":
                         self._ident_begin(t)
                     else:
                         self._online_begin(t, speed)
         return self._command(phase)
+
+    def _trial_begin(self, t: float, cand: dict[str, Any]) -> None:
+        """Re-check a kept good state: re-engage on its path (no identification),
+        warm-started from its command; :meth:`_trial_revolution` judges it."""
+        self.secondary_path.restore(cand["path"])
+        self.gain_scale = cand["gain_scale"]
+        self._reengage(t, f"on the path kept at t = {cand['t']:.3f} s, warm-started from "
+                          "its command (re-check)")
+        self._set_command(cand["u"], cand["offset"])
+        self._trial = {"revs": 0, "t": cand["t"]}
+
+    def _trial_revolution(self) -> None:
+        """One engaged revolution of a re-check: passed once a revolution after the
+        first (the switching transient) has a residual below ``trial_ratio`` times the
+        watchdog's reference; failed (fallback) if none of ``trial_revolutions`` has."""
+        tr = self._trial
+        if tr is None:
+            return
+        sup = self.supervisor
+        tr["revs"] += 1
+        ref = self.watchdog.reference or math.inf
+        if tr["revs"] >= 2 and self.residual < sup.trial_ratio * ref:
+            self._trial = None
+            self._failed_trials = 0
+            self._event("secondary_path_rechecked", f"the path kept at t = {tr['t']:.3f} s "
+                        f"holds: residual {self.residual:.4g} below {sup.trial_ratio} x the "
+                        f"reference {ref:.4g} after {tr['revs']} revolutions")
+        elif tr["revs"] >= 1 + sup.trial_revolutions:
+            self._failed_trials += 1
+            self._enter_fallback(f"re-check of the path kept at t = {tr['t']:.3f} s failed: "
+                                 f"residual {self.residual:.4g} not below {sup.trial_ratio} "
+                                 f"x the reference {ref:.4g} within {sup.trial_revolutions} "
+                                 "revolutions")
 
     def _online_begin(self, t: float, speed: float) -> None:
         """Re-engage with online identification (closed loop, at the operating point the
@@ -799,6 +1074,46 @@ class HarmonicControllerBase:
         self._event("reidentification_start", f"online ({sp.identify}, probe {sp.probe_nm} "
                     f"N m) from the estimate in use; adaptation gain x{self.gain_scale:.3g}")
         self._reengage(t)
+
+    def _set_command(self, u: np.ndarray, offset: np.ndarray) -> None:
+        """Command phasors and mean from a kept state, within the limits."""
+        self.u[:] = u
+        if hasattr(self, "u_ctrl"):
+            self.u_ctrl = self.u.copy()
+        self.offset[:] = offset
+        self._enforce_limits()
+        if hasattr(self, "u_ctrl"):
+            self.u_ctrl = self.u.copy()
+
+    def _recheck_online_path(self, rotor_speed: float) -> None:
+        """Engaged with online identification and converged: if the identified path
+        matches a kept one, return to that one (its estimate, without the probe and its
+        residual floor), keeping the command; the fault that changed the path has ended."""
+        sp = self.secondary_path
+        if not (sp.online and self._candidates and self.supervisor.recheck):
+            return
+        ref = self._start_reference
+        if ref is None or not self.residual < self.supervisor.converged_ratio * ref:
+            return
+        T = self.model_matrix(rotor_speed)
+        for c in self._candidates:
+            if c["path"]["online"]:
+                continue
+            Tc = self._path_of(c["path"], rotor_speed)
+            if self._matches(T, Tc):
+                dphi, gain = self._compare_paths(T, Tc)
+                u, off = self._control_phasors(), self.offset.copy()
+                sp.restore(c["path"])
+                self._path_epoch += 1
+                self._reset_algorithm()
+                self._set_command(u, off)
+                self._event("secondary_path_rechecked", "online estimate matches the path "
+                            f"kept at t = {c['t']:.3f} s; back on it: " + ", ".join(
+                                f"h{int(h)}: {p:+.0f} deg x{g:.2f}"
+                                for h, p, g in zip(self.orders, dphi, gain)),
+                            phase_change_deg=[float(v) for v in dphi],
+                            gain_change=[float(v) for v in gain])
+                return
 
     # identification by probe states: z_k = d_k + T_k u_k, least squares over revolutions
     def _ident_begin(self, t: float) -> None:
@@ -855,9 +1170,7 @@ class HarmonicControllerBase:
             self._healthy_revs = 0
             self._event("reidentification_failed", "non-finite or zero gain")
             return
-        with np.errstate(all="ignore"):
-            dphi = np.degrees(np.angle(np.sum(T * np.conj(old), axis=(1, 2))))
-            gain = np.linalg.norm(T, axis=(1, 2)) / np.linalg.norm(old, axis=(1, 2))
+        dphi, gain = self._compare_paths(T, old)
         self.secondary_path.install_measured(T)
         self._event("secondary_path_reidentified",
                     "estimate moved by " + ", ".join(
@@ -879,13 +1192,14 @@ class HarmonicControllerBase:
             if hasattr(self, "_set_path") and getattr(self, "path_ready", False):
                 self._set_path(None)  # FxLMS: the step is normalised there
 
-    def _reengage(self, t: float) -> None:
+    def _reengage(self, t: float, how: str = "on the re-identified path") -> None:
         # the watchdog's reference: the offset-only level now (a nonlinear plant may not
         # return to the passive state of the start after a divergence), at least the start's
         ref = max(self.watchdog.reference or 0.0, getattr(self, "_fallback_level", 0.0)) \
             or None
         self.u[:] = 0.0
         self.offset[:] = self.info.offset_torque_nm
+        self._shaft_c = self._shaft_P = None  # the command rule until a new prediction
         self._update_offset()
         self._reset_algorithm()
         self.watchdog.reset()
@@ -894,7 +1208,9 @@ class HarmonicControllerBase:
         self.fallback_reason = ""
         self._sup_state = "engaged"
         self.n_reengagements += 1
-        self._event("re_engaged", f"adaptation resumed on the re-identified path "
+        self._attempts += 1
+        self._path_epoch += 1
+        self._event("re_engaged", f"adaptation resumed {how} "
                     f"(re-engagement {self.n_reengagements})")
 
     def _reset_estimator(self) -> None:
@@ -922,20 +1238,120 @@ class HarmonicControllerBase:
                y: np.ndarray) -> None:  # pragma: no cover - hook
         pass
 
+    # -------------------------------------------------------------- offset rules
+    def _reset_shaft_rule(self) -> None:
+        """The shaft-torque offset rule's model (``offset="shaft"``): the plant's
+        ``plant_data["shaft_torque_model"]`` (``f [Hz] -> (A, B)``, ``tau_k = A_k z_k +
+        B_k T_k``, one actuator); None (the command rule) otherwise."""
+        self._shaft_c = self._shaft_P = None
+        self._shaft_ok = False  # the last limit check found a loading mean within limits
+        fn = (self.info.plant_data or {}).get("shaft_torque_model")
+        self._shaft_fn = fn if (self.offset_mode == "shaft" and callable(fn)
+                                and self.n_a == 1) else None
+        self.offset_rule = "shaft" if self._shaft_fn is not None else (
+            "command" if self.offset_mode in ("managed", "shaft") else "fixed")
+
+    def _shaft_sensor_phasors(self) -> np.ndarray | None:  # pragma: no cover - hook
+        """Harmonic phasors of sensor 0 (the force the shaft model takes), (m,) complex,
+        or None when the controller has no harmonic estimate."""
+        return None
+
+    def _update_shaft_prediction(self, rotor_speed: float) -> None:
+        """Once per revolution (adapting, from ``start_revolutions`` on): the affine
+        pump-shaft torque prediction ``tau_k(u) = c_k + P_k u_k`` of the shaft rule.
+
+        As :class:`QPAllocator` predicts it (eq 5.5-5.6: ``tau = T + I theta''``, the
+        plant's linearisation for the scenario): with ``z_k`` the estimated sensor
+        phasor at the present command ``u0``, a command ``u`` moves it by
+        ``T_hat_k (u - u0)`` (the secondary-path estimate, ZOH included), so
+        ``tau_k = A_k (z_k + T_hat_k (u_k - u0_k)) + B_k zoh_k u_k``: ``P_k = A_k T_hat_k
+        + B_k zoh_k`` and ``c_k = A_k z_k - A_k T_hat_k u0_k``. An estimate that is not
+        finite leaves the previous prediction (or the command rule) in place."""
+        if self._shaft_fn is None or self.clock.revolutions < self.start_revolutions:
+            return
+        z = self._shaft_sensor_phasors()
+        if z is None:
+            return
+        w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
+        f = self.orders * w / (2 * math.pi)
+        A, B = self._shaft_fn(f)
+        A = np.asarray(A, complex).reshape(-1)
+        B = np.asarray(B, complex).reshape(-1)
+        if A.shape != (len(f),) or B.shape != (len(f),):
+            self._shaft_fn = None  # a MIMO model: the command rule (see _reset_shaft_rule)
+            self.offset_rule = "command"
+            return
+        T = np.asarray(self.model_matrix(rotor_speed), complex)[:, 0, 0]
+        u0 = self.u[:, 0]
+        P = A * T + B * zoh_factor(f, self.fs)
+        c = A * np.asarray(z, complex).reshape(-1) - A * T * u0
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(c))):
+            return
+        self._shaft_c = np.ascontiguousarray(c.reshape(-1, 1))
+        self._shaft_P = np.ascontiguousarray(P.reshape(-1, 1))
+
+    def predicted_shaft_torque_phasors(self) -> np.ndarray | None:
+        """Pump-shaft torque harmonics the shaft rule predicts at the present command
+        [N m], (m, n_a) complex; None while the command rule is in use."""
+        if self._shaft_c is None:
+            return None
+        return self._shaft_c + self._shaft_P * self.u
+
     def _update_offset(self) -> None:
-        """Managed offset: the scenario's offset, raised to just enough mean torque to keep
-        the command from reversing (``|mean| = max(|offset|, margin + sum_k |u_k|)``),
-        bounded by the cavitation limit. The command-based rule knows nothing of the
-        rotor's inertial torque, so it never goes below the scenario's offset (which
-        carries the passive motion); :class:`QPAllocator` bounds the shaft torque itself."""
-        if self.offset_mode == "managed":
+        """Mean torque (``offset``), the reason being the gear pump's free play (thesis
+        ch. 5): the pump shaft must stay loaded, i.e. the shaft torque must not reverse.
+
+        - ``"shaft"`` with a shaft prediction (:meth:`_update_shaft_prediction`): the
+          smallest mean that keeps the predicted pump-shaft torque from reversing,
+          ``|mean| = margin + sum_k |c_k + P_k u_k|`` (the constraint
+          :class:`QPAllocator` imposes), bounded by the cavitation limit and by the room
+          the peak and RMS limits leave. The rotor's inertial torque takes part of the
+          command at high frequency, so this mean can be well below the command rule's.
+        - ``"managed"`` (and ``"shaft"`` before the first prediction, after a fallback or
+          without a shaft model): the scenario's offset, raised to just enough mean
+          torque to keep the command from reversing (``|mean| = max(|offset|, margin +
+          sum_k |u_k|)``), bounded by the cavitation limit. The command rule knows
+          nothing of the inertial torque, so it never goes below the scenario's offset
+          (which carries the passive motion).
+        - ``"fixed"``: the scenario's offset."""
+        if self._shaft_c is not None and self._shaft_ok:
+            info = self.info
+            _shaft_offset(self.offset, self.u, self._shaft_c, self._shaft_P, self.sign,
+                          self.offset_margin_nm, self.mean_limit, True,
+                          info.torque_limit_nm, info.rms_torque_limit_nm)
+        elif self.offset_mode in ("managed", "shaft"):
             _managed_offset(self.offset, self.u, self.sign, abs(self.info.offset_torque_nm),
                             self.offset_margin_nm, self.mean_limit)
+
+    def _limit_shaft(self) -> None:
+        """Shaft rule: the largest uniform scale of each actuator's harmonics with which
+        the shaft-rule mean keeps the predicted shaft loaded within the limits
+        (:func:`_scale_shaft`), then that mean. Where no scale does (the passive
+        inertial torque alone needs more mean than the limits allow, e.g. at the start
+        at 25 Hz), the command rule applies to this sample (``offset_rule_active``)."""
+        info = self.info
+        status = _scale_shaft(self.u, self._shaft_c, self._shaft_P, self.offset_margin_nm,
+                              self.mean_limit, info.torque_limit_nm,
+                              info.rms_torque_limit_nm)
+        self._shaft_ok = status >= 0
+        if self._shaft_ok:
+            self._update_offset()
+            self.limit_active = status == 1
+            return
+        self._update_offset()  # the command rule (``_shaft_ok`` False)
+        if _limits_exceeded(self.u, self.offset, info.torque_limit_nm,
+                            info.rms_torque_limit_nm):
+            self._limit_managed()
+        else:
+            self.limit_active = False
 
     def _enforce_limits(self) -> None:
         """Per-sample limit check after an adaptation step: managed offset, then the
         projection (``_limit``) only when the worst-case peak or the RMS is exceeded."""
         info = self.info
+        if self._shaft_c is not None:
+            self._limit_shaft()
+            return
         self._update_offset()
         if _limits_exceeded(self.u, self.offset, info.torque_limit_nm,
                             info.rms_torque_limit_nm):
@@ -945,7 +1361,10 @@ class HarmonicControllerBase:
 
     def _limit(self) -> None:
         info = self.info
-        if self.offset_mode == "managed":
+        if self._shaft_c is not None:
+            self._limit_shaft()
+            return
+        if self.offset_mode in ("managed", "shaft"):
             self._limit_managed()
             return
         self._update_offset()
