@@ -810,8 +810,16 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def advance_many_counted(y, t0, dt, commands, phase0, omega, orders, amplitudes, phases, p,
-                         rtol, scale, bound, max_steps, outputs, counters, fsal=False):
+                         rtol, scale, bound, max_steps, outputs, counters, fsal=False,
+                         first_index=0):
     """Run ``n = commands.shape[0]`` samples; outputs (n, N_OUT) at each sample's end.
+
+    ``first_index`` ``k0``: the samples are samples ``k0 .. k0 + n - 1`` of a run started at
+    ``t0`` (sample ``k`` starts at ``t0 + (k0 + k) dt``, as the run's own time base computes
+    it: the step ends depend on the absolute times, so a block started at ``t0 + k0 dt``
+    would differ in the last bits); ``commands``, ``phase0``, ``omega`` and ``outputs``
+    hold the block's rows only. The block-stepped closed loop (``acsr.simulate``) runs its
+    blocks so and equals the per-sample loop bit for bit.
 
     The step size always continues across samples. With ``fsal`` the derivative at a
     sample end is reused at the next sample's start when the command is unchanged and the
@@ -828,7 +836,7 @@ def advance_many_counted(y, t0, dt, commands, phase0, omega, orders, amplitudes,
     W = _work_array(p, scale, bound)  # one work array and drive table for the whole run
     use_int, dc = _drive_table(orders, amplitudes, phases)
     for k in range(commands.shape[0]):
-        tk = t0 + k * dt
+        tk = t0 + (first_index + k) * dt
         if k > 0:
             ph_prev = phase0[k - 1] + omega[k - 1] * dt
             valid = (valid and commands[k] == commands[k - 1] and omega[k] == omega[k - 1]
@@ -859,7 +867,7 @@ def advance_many_counted(y, t0, dt, commands, phase0, omega, orders, amplitudes,
         y[S_XD] = xde
         for j in range(N_OUT):
             outputs[k, j] = out[j]
-    return 0, commands.shape[0], t0 + commands.shape[0] * dt, total
+    return 0, commands.shape[0], t0 + (first_index + commands.shape[0]) * dt, total
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)

@@ -520,11 +520,10 @@ class ResonantEHA(EHALinearModels):
                 first_index, (int, np.integer)) or first_index < 0:
             raise ValueError(f"first_index = {first_index!r} - integer sample index >= 0 [-]")
         if first_index:
-            from plants._eha_block import advance_block_kernel
-
-            status, k, t, _ = advance_block_kernel(y, t0, int(first_index), dt, cmds, ph, om,
-                                                   o, a, f, self._p, self.rtol, self._scale,
-                                                   self._bound, self.max_steps, outputs)
+            status, k, t, _ = K.advance_many_counted(y, t0, dt, cmds, ph, om, o, a, f, self._p,
+                                                     self.rtol, self._scale, self._bound,
+                                                     self.max_steps, outputs, None, False,
+                                                     int(first_index))
         else:
             status, k, t, _ = K.advance_many_kernel(y, t0, dt, cmds, ph, om, o, a, f,
                                                     self._p, self.rtol, self._scale,
