@@ -235,8 +235,9 @@ def _trial_template(ctx, W, n, t, h):
 
     The six evaluations are one call site in a loop over the stages, not six: ``rhs`` is
     inlined at numba's level (``inline="always"``), so every call site is typed and
-    compiled anew, and one site instead of six cuts a kernel's first compilation several
-    times over (the airframe's rhs holds four EHAs). The arithmetic is the same."""
+    compiled anew, and one site instead of six about halves a kernel's first compilation
+    (more where the rhs is larger: the airframe's holds four EHAs). The arithmetic is the
+    same."""
     for s in range(2, 8):
         if s == 2:
             for j in range(n):
