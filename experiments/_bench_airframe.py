@@ -21,11 +21,11 @@
 
 from __future__ import annotations
 
-import math
-import time
 from typing import Any
 
 import numpy as np
+
+from experiments._common import best_time
 
 FS = 2000.0
 
@@ -49,15 +49,6 @@ class _SineEach:
         return {}
 
 
-def _best(fn, repeats: int) -> float:
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
 def airframe_timings(quick: bool = False) -> dict[str, Any]:
     """Time the airframe plants (see module docstring); returns the summary keys."""
     from acsr.loop import run_open_loop, simulate
@@ -78,16 +69,16 @@ def airframe_timings(quick: bool = False) -> dict[str, Any]:
     simulate(nl, _SineEach(), warm, sample_rate_hz=FS, torque_limit_nm=limit)
     run_open_loop(lin, warm, sample_rate_hz=FS)
     simulate(lin, _SineEach(), warm, sample_rate_hz=FS, torque_limit_nm=limit)
-    t_nl = _best(lambda: simulate(nl, _SineEach(), sc_nl, sample_rate_hz=FS,
+    t_nl = best_time(lambda: simulate(nl, _SineEach(), sc_nl, sample_rate_hz=FS,
                                   torque_limit_nm=limit), reps)
-    t_nl_open = _best(lambda: run_open_loop(nl, sc_nl, sample_rate_hz=FS), reps)
-    t_lin = _best(lambda: run_open_loop(lin, sc_lin, sample_rate_hz=FS), reps)
-    t_lin_cl = _best(lambda: simulate(lin, _SineEach(), sc_nl, sample_rate_hz=FS,
+    t_nl_open = best_time(lambda: run_open_loop(nl, sc_nl, sample_rate_hz=FS), reps)
+    t_lin = best_time(lambda: run_open_loop(lin, sc_lin, sample_rate_hz=FS), reps)
+    t_lin_cl = best_time(lambda: simulate(lin, _SineEach(), sc_nl, sample_rate_hz=FS,
                                       torque_limit_nm=limit), reps)
     single = ResonantEHA.proof_of_concept()
     sc1 = Scenario(duration_s=dur_nl)
     run_open_loop(single, Scenario(duration_s=0.01), sample_rate_hz=FS)
-    t_single = _best(lambda: run_open_loop(single, sc1, sample_rate_hz=FS), reps)
+    t_single = best_time(lambda: run_open_loop(single, sc1, sample_rate_hz=FS), reps)
     out = {
         "airframe_nonlinear_realtime_factor": dur_nl / t_nl,
         "airframe_nonlinear_open_loop_realtime_factor": dur_nl / t_nl_open,

@@ -50,6 +50,7 @@ from typing import Any, Callable, Iterable, Sequence
 from acsr import atomic_path, atomic_write_text, pyplot, to_jsonable
 
 __all__ = [
+    "best_time",
     "ExperimentConfig",
     "Option",
     "floats",
@@ -231,6 +232,17 @@ class ExperimentConfig:
 # --------------------------------------------------------------------------------------
 # files
 # --------------------------------------------------------------------------------------
+def best_time(fn: Callable[[], Any], repeats: int) -> float:
+    """The shortest wall time [s] of ``repeats`` calls of ``fn`` (timeit's best of
+    repeats: what the code can do, without the interference of a shared machine)."""
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def write_summary(directory: Path, summary: dict[str, Any]) -> Path:
     """Write ``summary.json`` atomically (sorted keys, 2-space indent); return its path."""
     path = Path(directory) / "summary.json"

@@ -56,7 +56,14 @@ from acsr.params import EHAParams
 from acsr.scenarios import Scenario
 from experiments._bench_airframe import airframe_section
 from experiments._bench_sweep import sweep_section
-from experiments._common import ExperimentConfig, Option, make_main, names, save_text
+from experiments._common import (
+    ExperimentConfig,
+    Option,
+    best_time,
+    make_main,
+    names,
+    save_text,
+)
 from plants import ResonantEHA, simulate_batch
 from plants import _eha_kernel as K
 from plants import _eha_lanes as LANES
@@ -80,15 +87,6 @@ class _PythonSine:
 
     def diagnostics(self) -> dict:
         return {}
-
-
-def _best(fn, repeats: int) -> float:
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def _plant_run(plant: ResonantEHA, sc: Scenario):
@@ -259,7 +257,7 @@ def _headline(b: Bench) -> None:
     # the headline timing in three rounds spread over the benchmark (here, after the
     # sweep, after the batch): the machine's speed drifts over seconds, and one round of
     # 15 can fall wholly into a slow spell
-    rounds = [_best(go, repeats)]
+    rounds = [best_time(go, repeats)]
     _, out = go()
     work = _counted(plant, sc)
     ref, ref_wall = _reference(plant, sc, t_end, y0)
@@ -296,7 +294,7 @@ def _headline(b: Bench) -> None:
 
 def _headline_round(b: Bench) -> None:
     """Another round of the headline timing (rounds are spread over the run)."""
-    b.state["rounds"].append(_best(b.state["go"], b.state["repeats"]))
+    b.state["rounds"].append(best_time(b.state["go"], b.state["repeats"]))
 
 
 def _tolerance_sweep(b: Bench) -> None:
@@ -316,7 +314,7 @@ def _tolerance_sweep(b: Bench) -> None:
         else:
             g2, _, _ = _plant_run(p2, st["sc"])
             g2()
-            w2 = _best(g2, repeats)
+            w2 = best_time(g2, repeats)
             _, o2 = g2()
             c2 = _counted(p2, st["sc"])
         e_sine = st["rel_sine"](p2)
@@ -342,7 +340,7 @@ def _variants(b: Bench) -> None:
         pv = ResonantEHA.proof_of_concept(**opts)
         g3, _, _ = _plant_run(pv, sc)
         g3()
-        variants[name] = {"realtime_factor": dur / _best(g3, b.state["repeats"]),
+        variants[name] = {"realtime_factor": dur / best_time(g3, b.state["repeats"]),
                           "steps_per_s": _counted(pv, sc)["steps_per_s"]}
     b.summary["variants"] = variants
 
@@ -371,7 +369,7 @@ def _batch_pass(b: Bench) -> None:
     plants, batch, b_dur = b.state["batch_plants"], b.state["batch"], b.state["batch_duration"]
     bsc = Scenario(duration_s=b_dur)
     for backend in _BACKENDS:
-        w = _best(lambda: simulate_batch(plants, bsc, backend=backend), 3)
+        w = best_time(lambda: simulate_batch(plants, bsc, backend=backend), 3)
         batch[backend] = max(batch.get(backend, 0.0), len(plants) * b_dur / w)
 
 
@@ -392,7 +390,7 @@ def _closed_loop(b: Bench) -> None:
     plant = b.state["plant"]
     csc = Scenario(duration_s=0.2 if b.quick else 2.0)
     simulate(plant, _PythonSine(), Scenario(duration_s=0.01), sample_rate_hz=FS)
-    w = _best(lambda: simulate(plant, _PythonSine(), csc, sample_rate_hz=FS), 1)
+    w = best_time(lambda: simulate(plant, _PythonSine(), csc, sample_rate_hz=FS), 1)
     b.summary["closed_loop_realtime_factor"] = csc.duration_s / w
     b.summary["closed_loop_note"] = "acsr.loop.simulate, Python sinusoid controller, 2 kHz"
 
