@@ -1,8 +1,11 @@
 """The Dormand-Prince 5(4) stepper of the compiled kernels, on a caller-supplied
-right-hand side: one trial step (``_trial_template``), the step-size control
-(:func:`pi_factor`, :func:`reject_factor`, :func:`trial_size`) and an adaptive
-integrator over one interval with kink location (``_interval_template``), compiled for
-each kernel with its functions bound in by :func:`make_stepper`.
+right-hand side: one trial step (``_trial_template``), the step-control decisions (trial
+size, error norm, kink cut, accepted / rejected / non-finite step, state check, PI
+factor: one function each, below) and an adaptive integrator over one interval with kink
+location (``_interval_template``), compiled for each kernel with its functions bound in
+by :func:`make_stepper`. The lane (SIMD) kernel (:mod:`plants._eha_lanes`) arranges the
+same trial stages and calls the same decision functions over 16 plants at once, so a
+rule changed here changes both (``tests/test_eha_lanes.py``: lane = scalar, bit for bit).
 
 Tableau and stage sums: :mod:`plants._tableau` (Hairer, Norsett & Wanner, *Solving ODEs
 I*, Table II.5.2). Step control: Hairer & Wanner II.4, PI controller (below).
@@ -136,18 +139,132 @@ def reject_factor(err):
     return max(0.2, PI_SAFETY * err ** (-0.2))
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+# ---- the step-control decisions ------------------------------------------------------
+# Each decision of the adaptive stepper is one function here, called by the scalar
+# interval (``_interval_template``) and by the lane (SIMD) kernel (plants._eha_lanes),
+# which arranges the same decisions over 16 plants at once: a change to a rule is made
+# here once and reaches both. They are written as selects (no branches, no ``max``, whose
+# NaN handling is a branch), so that inlined into a loop over the lanes they vectorise;
+# for finite values a select and ``max`` give the same bits.
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def start_size(h, dt):
+    """The step to start an interval of ``dt`` [s] with: the carried size ``h`` when it is
+    positive and no longer than the interval, else ``min(dt, 1e-5)``."""
+    ok = (h > 0.0) & (h <= dt)
+    return h if ok else (dt if dt < 1e-5 else 1e-5)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def min_step(t_end):
+    """The smallest step [s] of an interval ending at ``t_end``: ``1e-14 max(1, |t_end|)``
+    (a rejected step below it is an underflow, status 3; a non-finite trial at it status
+    1)."""
+    a = abs(t_end)
+    return 1e-14 * (a if a > 1.0 else 1.0)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def end_tolerance(t_end):
+    """How close [s] a carried step may end before ``t_end`` and still be stretched to end
+    on it: ``1e-15 max(1, |t_end|)`` (:func:`trial_size`)."""
+    a = abs(t_end)
+    return 1e-15 * (a if a > 1.0 else 1.0)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def trial_size(t, h, t_end, tol_end):
     """The next trial step from ``t`` with the carried size ``h`` towards ``t_end``:
     ``(h_try, last)``; the rest of the interval when the carried step reaches it (within
     ``tol_end``: ``last`` = True, the step ends exactly on ``t_end``), half of the rest
     when two carried steps would (two equal steps instead of a full one and a sliver),
     else ``h``."""
-    if t + h >= t_end - tol_end:
-        return t_end - t, True
-    if t + 2.0 * h >= t_end - tol_end:
-        return 0.5 * (t_end - t), False
-    return h, False
+    ends = t + h >= t_end - tol_end
+    two = t + 2.0 * h >= t_end - tol_end
+    rest = t_end - t
+    return (rest if ends else (0.5 * rest if two else h)), ends
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def error_ratio_sq(kind, e, rtol, scale, y0, y1):
+    """The squared ratio of one state's local error estimate ``e`` to its weight: ``rtol
+    scale`` for :data:`NORM_ABS` states, ``rtol (scale + max(|y0|, |y1|))`` otherwise
+    (``y0``, ``y1``: the state at the step's start and end). The error norm is the RMS of
+    these over the states whose kind is not :data:`NORM_OFF`."""
+    a = abs(y0)
+    b = abs(y1)
+    w = rtol * scale if kind == NORM_ABS else rtol * (scale + (b if b > a else a))
+    r = e / w
+    return r * r
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def error_norm(sum_sq, n_act):
+    """The RMS error norm from the sum of :func:`error_ratio_sq` over the ``n_act``
+    states in the norm (:func:`n_norm_states`)."""
+    return math.sqrt(sum_sq / n_act)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def step_accepted(err):
+    """Whether a trial with error norm ``err`` is accepted: ``err <= 1`` (False for a
+    non-finite norm, which :func:`nonfinite_step` handles)."""
+    return err <= 1.0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def kink_cut(th, h_try, h_min):
+    """Whether a trial step of ``h_try`` that crosses a kink at fraction ``th`` (2.0: none)
+    is abandoned and redone to end on it: ``KINK_MIN_FRACTION < th < 1`` and the cut step
+    no shorter than 1e3 minimum steps (:func:`min_step`)."""
+    return (th > KINK_MIN_FRACTION) & (th < 1.0) & (th * h_try > 1e3 * h_min)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def accepted_step(t, t_end, last, h, h_try, fac, shortened):
+    """Time reached and step carried on after an accepted trial of ``h_try`` from ``t``:
+    ``t_end`` exactly when the trial was the interval's ``last``; the next size ``h_try
+    fac`` (``fac``: :func:`pi_factor`), or the longer of that and the carried ``h`` when
+    the trial was ``shortened`` to meet the interval end or a kink."""
+    h_new = h_try * fac
+    h_next = (h if h > h_new else h_new) if shortened else h_new
+    return (t_end if last else t + h_try), h_next
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def rejected_step(h_try, err, h_min):
+    """Step after a trial of ``h_try`` rejected with the finite error norm ``err > 1``:
+    ``(h_next, underflow)``, ``h_try`` :func:`reject_factor` and whether that is below
+    ``h_min`` (status 3)."""
+    h_next = h_try * reject_factor(err)
+    return h_next, h_next < h_min
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def nonfinite_step(h_try, h_min):
+    """Step after a trial of ``h_try`` whose error norm is not finite: ``(h_next,
+    failed)``, a tenth of it, or failed (status 1) when the trial was already at
+    ``h_min``. The trial is not counted as a step."""
+    return h_try * 0.1, h_try <= h_min
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def state_ok(v, bound):
+    """Whether an accepted state value is finite and within its divergence ``bound``
+    (a select, for the lane kernel's vector loop; :func:`state_status` gives the code)."""
+    a = abs(v)
+    return (a <= bound) & (a < math.inf)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def state_status(v, bound):
+    """Status code of an accepted state value: 1 not finite, 2 beyond its divergence
+    ``bound``, else 0 (0 exactly where :func:`state_ok`)."""
+    if not math.isfinite(v):
+        return 1
+    if abs(v) > bound:
+        return 2
+    return 0
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
@@ -215,14 +332,13 @@ def n_norm_states(W, n_err):
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def check_rows(W, n_check):
-    """Status of the accepted state (row R_Y) over its first ``n_check`` states: 1 if one
-    is not finite, 2 if one is beyond its bound (row R_BOUND), else 0."""
+    """Status of the accepted state (row R_Y) over its first ``n_check`` states: the first
+    nonzero :func:`state_status` (1 not finite, 2 beyond its bound in row R_BOUND), else
+    0."""
     for k in range(n_check):
-        v = W[R_Y, k]
-        if not math.isfinite(v):
-            return 1
-        if abs(v) > W[R_BOUND, k]:
-            return 2
+        code = state_status(W[R_Y, k], W[R_BOUND, k])
+        if code != 0:
+            return code
     return 0
 
 
@@ -316,11 +432,14 @@ def _interval_template(ctx, W, n, n_err, n_check, t0, t_end, h, jh, rtol, locate
     (status, steps, t) : the status code, the trial steps counted against ``max_steps``
     and the time reached [s].
 
-    Step control: the PI controller :func:`pi_factor` after an accepted step (the
-    remembered error restarts at each call), :func:`reject_factor` after a rejected one,
-    ``h / 10`` after a non-finite trial (status 1 if that persists at the minimum step
-    ``1e-14 max(1, |t_end|)``); a step shortened to meet ``t_end`` or a kink keeps the
-    longer of the carried and the proposed size. Trial sizes: :func:`trial_size`.
+    Step control, each decision one function of this module (shared with the lane
+    kernel): trial sizes :func:`trial_size`; the error norm from :func:`error_ratio_sq`;
+    kink cuts :func:`kink_cut`; after an accepted step the PI controller
+    :func:`pi_factor` (the remembered error restarts at each call) and
+    :func:`accepted_step` (a step shortened to meet ``t_end`` or a kink keeps the longer
+    of the carried and the proposed size), then :func:`check_rows`; after a rejected one
+    :func:`rejected_step`; after a non-finite trial :func:`nonfinite_step` (status 1 if
+    it persists at :func:`min_step`).
     """
     n_act = n_norm_states(W, n_err)
     t = t0
@@ -336,10 +455,10 @@ def _interval_template(ctx, W, n, n_err, n_check, t0, t_end, h, jh, rtol, locate
     last = False
     shortened = False
     h_try = h
-    h_min = 1e-14 * max(1.0, abs(t_end))
+    h_min = min_step(t_end)
     q32_old = Q32_FLOOR
     q128_old = Q128_FLOOR
-    tol_end = 1e-15 * max(1.0, abs(t_end))
+    tol_end = end_tolerance(t_end)
     while t < t_end:
         if steps >= max_steps:
             return 4, steps, t
@@ -357,7 +476,7 @@ def _interval_template(ctx, W, n, n_err, n_check, t0, t_end, h, jh, rtol, locate
         # kink location: a step that crosses a kink of the rhs is redone to end on it
         if locate and not cut:
             th = kinks(ctx, W, h_try)  # noqa: F821
-            if KINK_MIN_FRACTION < th < 1.0 and th * h_try > 1e3 * h_min:
+            if kink_cut(th, h_try, h_min):
                 h_try = th * h_try
                 cut = True
                 cut_pending = True
@@ -374,49 +493,39 @@ def _interval_template(ctx, W, n, n_err, n_check, t0, t_end, h, jh, rtol, locate
                 continue
             e = dp5_error(h_try, W[R_K1, j], W[R_K3, j], W[R_K4, j], W[R_K5, j], W[R_K6, j],
                           W[R_K7, j])
-            if kind == NORM_ABS:
-                w = rtol * W[R_SCALE, j]
-            else:
-                w = rtol * (W[R_SCALE, j] + max(abs(W[R_Y, j]), abs(W[R_YN, j])))
-            r = e / w
-            r2 = r * r
+            r2 = error_ratio_sq(kind, e, rtol, W[R_SCALE, j], W[R_Y, j], W[R_YN, j])
             acc += r2
             if counters is not None and r2 > rmax:
                 rmax = r2
                 jmax = j
-        err = math.sqrt(acc / n_act)
+        err = error_norm(acc, n_act)
         if counters is not None:
             counters[CNT_STEPS] += 1
             counters[CNT_LIMIT + jmax] += 1
         if not math.isfinite(err):
             # a non-finite trial: shrink hard; report if it persists at the minimum step
-            if h_try <= h_min:
+            h, failed = nonfinite_step(h_try, h_min)
+            if failed:
                 for j in range(n):
                     W[R_Y, j] = W[R_YN, j]
                 return 1, steps, t
-            h = h_try * 0.1
             continue
         steps += 1
-        if err <= 1.0:
-            t = t_end if last else t + h_try
+        if step_accepted(err):
             for j in range(n):
                 W[R_Y, j] = W[R_YN, j]
                 W[R_K1, j] = W[R_K7, j]
+            fac, q32_old, q128_old = pi_factor(err, q32_old, q128_old)
+            t, h = accepted_step(t, t_end, last, h, h_try, fac, shortened)
             status = check_rows(W, n_check)
             if status != 0:
                 return status, steps, t
-            fac, q32_old, q128_old = pi_factor(err, q32_old, q128_old)
-            h_new = h_try * fac
-            if shortened:  # a step shortened to meet the interval end: keep the longer
-                h = max(h, h_new)
-            else:
-                h = h_new
             if jh >= 0:
                 W[R_Y, jh] = h
         else:
             rejected += 1
-            h = h_try * reject_factor(err)
-            if h < h_min:
+            h, underflow = rejected_step(h_try, err, h_min)
+            if underflow:
                 return 3, steps, t
     if counters is not None:
         counters[CNT_REJECTED] += rejected

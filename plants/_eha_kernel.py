@@ -55,8 +55,14 @@ from plants._dp5 import (
     R_Y,
     R_YN,
     R_YT,
+    end_tolerance,
+    error_ratio_sq,
     make_stepper,
+    min_step,
+    nonfinite_step,
     pi_factor,
+    start_size,
+    state_status,
 )
 from plants._eha_layout import *  # noqa: F403  (P_*, S_*, N_*, OUTPUT_NAMES: re-exported)
 from plants._eha_layout import (
@@ -309,23 +315,36 @@ def _rhs_drive_rows(W, p, t, y, dy, command, t0, phase0, omega, orders, amplitud
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _check(y, bound):
+    """:func:`plants._dp5.check_rows` on a state vector: the first nonzero
+    :func:`plants._dp5.state_status` of its error states."""
     for k in range(N_ERR):
-        v = y[k]
-        if not math.isfinite(v):
-            return 1
-        if abs(v) > bound[k]:
-            return 2
+        code = state_status(y[k], bound[k])
+        if code != 0:
+            return code
     return 0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def norm_kind(j, volt, refeed):
+    """Error-norm kind of state ``j`` (:data:`plants._dp5.NORM_OFF` / ``NORM_ABS`` /
+    ``NORM_REL``), the one rule of the scalar kernel, its work array and the lane kernel:
+    the winding current only in voltage mode and the check-valve states only in the
+    refeeding circuit are in the norm (the others are held constant and would only dilute
+    the RMS), the angles with an absolute weight (their value is irrelevant)."""
+    if (j == S_I and not volt) or (j >= S_XV1 and not refeed):
+        return NORM_OFF
+    if j == S_THM or j == S_THP:
+        return NORM_ABS
+    return NORM_REL
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _n_error_states(n_err, refeed, volt):
-    """Number of the first ``n_err`` states in the error norm: the winding current only in
-    voltage mode, the check-valve states only in the refeeding circuit (the others are
-    held constant and would only dilute the RMS)."""
+    """Number of the first ``n_err`` states in the error norm (:func:`norm_kind` not
+    ``NORM_OFF``; at least 1, the RMS divisor)."""
     k = 0
     for j in range(n_err):
-        if not ((j == S_I and not volt) or (j >= S_XV1 and not refeed)):
+        if norm_kind(j, volt, refeed) != NORM_OFF:
             k += 1
     return max(k, 1)
 
@@ -626,9 +645,7 @@ def integrate_interval(y, t0, dt, p, command, phase0, omega, orders, amplitudes,
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _work_array(p, scale, bound):
     """The integrator's work array with the parameter, scale, bound and error-norm rows
-    filled: the winding current only in voltage mode and the check-valve states only in
-    the refeeding circuit are in the norm (the others are held constant and would only
-    dilute the RMS), the angles with an absolute weight (their value is irrelevant)."""
+    filled (the norm kinds from :func:`norm_kind`)."""
     W = np.zeros((N_ROWS, N_WIDTH))
     for j in range(N_PARAM):
         W[R_P, j] = p[j]
@@ -637,12 +654,7 @@ def _work_array(p, scale, bound):
     for j in range(N_ERR):
         W[R_SCALE, j] = scale[j]
         W[R_BOUND, j] = bound[j]
-        if (j == S_I and not volt) or (j >= S_XV1 and not refeed):
-            W[R_NORM, j] = NORM_OFF
-        elif j == S_THM or j == S_THP:
-            W[R_NORM, j] = NORM_ABS
-        else:
-            W[R_NORM, j] = NORM_REL
+        W[R_NORM, j] = norm_kind(j, volt, refeed)
     return W
 
 
@@ -682,9 +694,7 @@ def _dp5_rows(W, use_int, dc, t0, dt, command, phase0, omega, rtol, max_steps, k
     p = W[R_P]
     n = int(p[P_NINT])
     n_err = min(n, N_ERR)
-    h = W[R_Y, S_H]
-    if not (h > 0.0) or h > dt:
-        h = min(dt, 1e-5)
+    h = start_size(W[R_Y, S_H], dt)
     deg = _drive_taylor(W, phase0, omega, dt, dc, use_int)
     s0 = 0.0
     c0 = 1.0
@@ -712,9 +722,7 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
     yn = y.copy()
     t = t0
     t_end = t0 + dt
-    h = y[S_H]
-    if not (h > 0.0) or h > dt:
-        h = min(dt, 1e-5)
+    h = start_size(y[S_H], dt)
     use_int, iorders, ca, sa, _ = _drive_coefficients(orders, amplitudes, phases)
     if use_int:
         for a_ in range(iorders.shape[0] - 1):
@@ -729,12 +737,13 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
         kk[0, j] = k0[j]
     ktmp = np.empty(N_STATE)
     steps = 0
-    h_min = 1e-14 * max(1.0, abs(t_end))
+    h_min = min_step(t_end)
+    tol_end = end_tolerance(t_end)
     while t < t_end:
         if steps >= max_steps:
             return 4, steps, t
         last = False
-        if t + h >= t_end - 1e-15 * max(1.0, abs(t_end)):
+        if t + h >= t_end - tol_end:  # (no half-step rule: dop853.f's interval end)
             h_try = t_end - t
             last = True
         else:
@@ -761,29 +770,26 @@ def integrate_interval_853(y, t0, dt, p, command, phase0, omega, orders, amplitu
         e5 = 0.0
         e3 = 0.0
         for j in range(n_err):
-            if (j == S_I and not volt) or (j >= S_XV1 and not refeed):
+            kind = norm_kind(j, volt, refeed)
+            if kind == NORM_OFF:
                 continue
             a5 = 0.0
             a3 = 0.0
             for r in range(ns + 1):
                 a5 += R8_E5[r] * kk[r, j]
                 a3 += R8_E3[r] * kk[r, j]
-            if j == S_THM or j == S_THP:
-                w = rtol * scale[j]
-            else:
-                w = rtol * (scale[j] + max(abs(y[j]), abs(yn[j])))
-            e5 += (a5 / w) ** 2
-            e3 += (a3 / w) ** 2
+            e5 += error_ratio_sq(kind, a5, rtol, scale[j], y[j], yn[j])
+            e3 += error_ratio_sq(kind, a3, rtol, scale[j], y[j], yn[j])
         if e5 == 0.0 and e3 == 0.0:
             err = 0.0
         else:
             err = h_try * e5 / math.sqrt((e5 + 0.01 * e3) * n_act)
         if not math.isfinite(err):
-            if h_try <= h_min:
+            h, failed = nonfinite_step(h_try, h_min)
+            if failed:
                 for j in range(n):
                     y[j] = yn[j]
                 return 1, steps, t
-            h = h_try * 0.1
             continue
         steps += 1
         if err <= 1.0:

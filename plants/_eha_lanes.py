@@ -14,11 +14,17 @@ One definition, the same numbers bit for bit
 --------------------------------------------
 The physics is :func:`plants._eha_rhs.eha_rates` (called per lane with the parameters read
 at stride :data:`NL`), the stage sums and the error combination are
-:mod:`plants._tableau`'s, the step control :mod:`plants._dp5`'s (``pi_factor``,
-``reject_factor``, the trial-size rule written as selects over the lanes) and the kink
-location :func:`plants._eha_rhs.eha_kink_core`. Each lane therefore performs exactly the
-scalar kernel's operations in the same order (strict IEEE, no fast-math; drive polynomials
-zero-padded to a common degree, which changes no bit of a Horner sum).
+:mod:`plants._tableau`'s, the kink location :func:`plants._eha_rhs.eha_kink_core`, the
+error-norm kinds :func:`plants._eha_kernel.norm_kind`, and every step-control decision is
+the scalar stepper's own function from :mod:`plants._dp5`: ``start_size``, ``min_step``,
+``end_tolerance``, ``trial_size``, ``error_ratio_sq``, ``error_norm``, ``kink_cut``,
+``step_accepted``, ``pi_factor``, ``accepted_step``, ``rejected_step``,
+``nonfinite_step``, ``state_ok`` / ``state_status`` (written as selects, so that
+inlined into a loop over the lanes they vectorise). A rule changed there changes both
+kernels; this module adds only the arrangement of those calls over the lanes. Each lane
+therefore performs exactly the scalar kernel's operations in the same order (strict
+IEEE, no fast-math; drive polynomials zero-padded to a common degree, which changes no
+bit of a Horner sum).
 ``tests/test_eha_lanes.py`` asserts that a lane batch equals
 :func:`plants._eha_kernel.advance_many_kernel` run per plant, bit for bit, in torque and
 voltage mode, split and rigid shaft, kinks located and straddled, on a speed ramp and
@@ -59,10 +65,26 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from plants._components import _FAST, smooth_floor
-from plants._dp5 import Q32_FLOOR, Q128_FLOOR, reject_factor
+from plants._dp5 import (
+    NORM_OFF,
+    Q32_FLOOR,
+    Q128_FLOOR,
+    accepted_step,
+    end_tolerance,
+    error_norm,
+    error_ratio_sq,
+    kink_cut,
+    min_step,
+    nonfinite_step,
+    rejected_step,
+    start_size,
+    state_ok,
+    state_status,
+    step_accepted,
+    trial_size,
+)
 from plants._eha_kernel import (
     DRIVE_MAX_DEGREE,
-    KINK_MIN_FRACTION,
     N_ERR,
     N_PARAM,
     N_ROWS,
@@ -97,6 +119,7 @@ from plants._eha_kernel import (
     _drive_taylor,
     _n_error_states,
     _pi_factor,
+    norm_kind,
 )
 from plants._eha_rhs import eha_kink_core, eha_rates
 from plants._tableau import DP5_C2 as C2
@@ -313,17 +336,13 @@ def _rhs_block(V, s, volt, rigid, rtol):
         h = V[L_H * NL + l]
         acc = 0.0
         for j in range(8 if volt else 7):
+            kind = norm_kind(j, volt, False)  # (every one of these is in the norm)
             e = dp5_error(h, V[(L_K1 + j) * NL + l], V[(L_K3 + j) * NL + l],
                           V[(L_K4 + j) * NL + l], V[(L_K5 + j) * NL + l],
                           V[(L_K6 + j) * NL + l], V[(L_K7 + j) * NL + l])
-            if j == S_THM or j == S_THP:
-                w = rtol * V[(L_SC + j) * NL + l]
-            else:
-                a = abs(V[(L_Y + j) * NL + l])
-                b = abs(V[(L_YN + j) * NL + l])
-                w = rtol * (V[(L_SC + j) * NL + l] + (b if b > a else a))  # max(a, b)
-            r = e / w
-            acc += r * r
+            r2 = error_ratio_sq(kind, e, rtol, V[(L_SC + j) * NL + l],
+                                V[(L_Y + j) * NL + l], V[(L_YN + j) * NL + l])
+            acc += 0.0 if kind == NORM_OFF else r2
         V[L_ERR * NL + l] = acc
 
 
@@ -475,7 +494,7 @@ def _error_norms(V, n_act):
     with the lane's remembered error; rows L_Q32N, L_Q128N what to remember if
     accepted)."""
     for l in range(NL):
-        err = math.sqrt(V[L_ERR * NL + l] / n_act)
+        err = error_norm(V[L_ERR * NL + l], n_act)
         V[L_ERR * NL + l] = err
         fac, q32, q128 = _pi_factor(err, V[L_Q32 * NL + l], V[L_Q128 * NL + l])
         V[L_FAC * NL + l] = fac
@@ -502,20 +521,16 @@ def _accept_advance(V, n):
             V[(L_K1 + j) * NL + l] = V[(L_K7 + j) * NL + l] if a else V[(L_K1 + j) * NL + l]
         bad = 0
         for k in range(N_ERR):
-            v = abs(V[(L_Y + k) * NL + l])
-            ok = (v <= V[(L_BD + k) * NL + l]) & (v < math.inf)
-            bad += 0 if ok else 1
+            bad += 0 if state_ok(V[(L_Y + k) * NL + l], V[(L_BD + k) * NL + l]) else 1
         failed = a & (bad > 0)
         V[L_BAD * NL + l] = 1.0 if failed else 0.0
         n_bad += 1 if failed else 0
         a = a & (bad == 0)
         V[L_ACPT * NL + l] = 1.0 if a else 0.0
-        h_try = V[L_H * NL + l]
-        last = V[L_LAST * NL + l] > 0.5
-        t = V[L_TEND * NL + l] if last else V[L_TT * NL + l] + h_try
-        h_new = h_try * V[L_FAC * NL + l]
         hh = V[L_HH * NL + l]
-        h = (hh if hh > h_new else h_new) if V[L_SHORT * NL + l] > 0.5 else h_new
+        t, h = accepted_step(V[L_TT * NL + l], V[L_TEND * NL + l], V[L_LAST * NL + l] > 0.5,
+                             hh, V[L_H * NL + l], V[L_FAC * NL + l],
+                             V[L_SHORT * NL + l] > 0.5)
         V[L_TT * NL + l] = t if a else V[L_TT * NL + l]
         V[L_Q32 * NL + l] = V[L_Q32N * NL + l] if a else V[L_Q32 * NL + l]
         V[L_Q128 * NL + l] = V[L_Q128N * NL + l] if a else V[L_Q128 * NL + l]
@@ -529,11 +544,9 @@ def _accept_advance(V, n):
 def _check_lane(V, l):
     """:func:`plants._eha_kernel._check_rows` for lane ``l`` (its status code)."""
     for k in range(N_ERR):
-        v = V[(L_Y + k) * NL + l]
-        if not math.isfinite(v):
-            return 1
-        if abs(v) > V[(L_BD + k) * NL + l]:
-            return 2
+        code = state_status(V[(L_Y + k) * NL + l], V[(L_BD + k) * NL + l])
+        if code != 0:
+            return code
     return 0
 
 
@@ -552,15 +565,12 @@ def _lane_start(V, l, m, k, t0, dt, commands, taylor, torque):
     # (_interval_rows also copies the state into its stage rows; here the stage sums write
     # every state the lane right-hand side reads -- the first n -- before it reads them)
     t_end = tk + dt
-    h = V[(L_Y + S_H) * NL + l]
-    if not (h > 0.0) or h > dt:
-        h = min(dt, 1e-5)
     V[L_TT * NL + l] = tk
     V[L_TK * NL + l] = tk
     V[L_TEND * NL + l] = t_end
-    V[L_HH * NL + l] = h
-    V[L_HMIN * NL + l] = 1e-14 * max(1.0, abs(t_end))
-    V[L_TOL * NL + l] = 1e-15 * max(1.0, abs(t_end))
+    V[L_HH * NL + l] = start_size(V[(L_Y + S_H) * NL + l], dt)
+    V[L_HMIN * NL + l] = min_step(t_end)
+    V[L_TOL * NL + l] = end_tolerance(t_end)
     V[L_Q32 * NL + l] = Q32_FLOOR
     V[L_Q128 * NL + l] = Q128_FLOOR
     V[L_CUT * NL + l] = 0.0
@@ -584,12 +594,7 @@ def _trials(V, half):
         pending = V[L_CUTP * NL + l] > 0.5
         t = V[L_TT * NL + l]
         h = V[L_HH * NL + l]
-        t_end = V[L_TEND * NL + l]
-        tol = V[L_TOL * NL + l]
-        rem = t_end - t
-        ends = t + h >= t_end - tol
-        two = t + 2.0 * h >= t_end - tol
-        h_new = rem if ends else (0.5 * rem if two else h)
+        h_new, ends = trial_size(t, h, V[L_TEND * NL + l], V[L_TOL * NL + l])
         h_try = V[L_H * NL + l] if pending else h_new
         h_try = 0.0 if done else h_try
         last = (not pending) & ends
@@ -614,8 +619,7 @@ def _verdicts(V):
     count = 0
     for l in range(NL):
         live = (V[L_DONE * NL + l] < 0.5) & (V[L_SKIP * NL + l] < 0.5)
-        err = V[L_ERR * NL + l]
-        ok = live & (err <= 1.0)
+        ok = live & step_accepted(V[L_ERR * NL + l])
         V[L_ACPT * NL + l] = 1.0 if ok else 0.0
         V[L_SKIP * NL + l] = 1.0 if (live & (not ok)) else 0.0
         V[L_STEPS * NL + l] += 1.0 if ok else 0.0
@@ -866,7 +870,7 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
                         and V[L_DONE * NL + l] < 0.5):
                     h_try = V[L_H * NL + l]
                     th = _lane_kink_fraction(V, l, h_try, rigid)
-                    if KINK_MIN_FRACTION < th < 1.0 and th * h_try > 1e3 * V[L_HMIN * NL + l]:
+                    if kink_cut(th, h_try, V[L_HMIN * NL + l]):
                         V[L_H * NL + l] = th * h_try
                         V[L_CUT * NL + l] = 1.0
                         V[L_CUTP * NL + l] = 1.0
@@ -879,16 +883,18 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
                 h_try = V[L_H * NL + l]
                 err = V[L_ERR * NL + l]
                 if not math.isfinite(err):
-                    if h_try <= V[L_HMIN * NL + l]:
+                    h_next, failed = nonfinite_step(h_try, V[L_HMIN * NL + l])
+                    if failed:
                         for j in range(n):
                             V[(L_Y + j) * NL + l] = V[(L_YN + j) * NL + l]
                         _lane_stop(V, l, plant[l], 1, kidx[l], y0, status)
                         continue
-                    V[L_HH * NL + l] = h_try * 0.1
+                    V[L_HH * NL + l] = h_next
                     continue
                 V[L_STEPS * NL + l] += 1.0
-                V[L_HH * NL + l] = h_try * reject_factor(err)
-                if V[L_HH * NL + l] < V[L_HMIN * NL + l]:
+                h_next, underflow = rejected_step(h_try, err, V[L_HMIN * NL + l])
+                V[L_HH * NL + l] = h_next
+                if underflow:
                     _lane_stop(V, l, plant[l], 3, kidx[l], y0, status)
         n_bad, n_end = _accept_advance(V, n)
         for l in range(NL if n_bad > 0 else 0):

@@ -33,7 +33,9 @@ from plants._dp5 import (
     R_USER,
     R_Y,
     R_YN,
+    accepted_step,
     make_stepper,
+    step_accepted,
 )
 from plants._tableau import dp5_error
 from plants.poppet import (
@@ -131,8 +133,10 @@ def _rhs_rows(ctx, W, ry, rdy, s, t):
         W[rdy, i] = d[i]
 
 
-#: the Dormand-Prince 5(4) trial step with the pump's right-hand side (its own step control
-#: below)
+#: the Dormand-Prince 5(4) trial step with the pump's right-hand side; the step control
+#: below keeps the pump's own error weights (``atol + rtol |y|``), elementary controller
+#: and ``h_max`` (its recorded results), with the stepper's accept rule and accepted-step
+#: update (plants._dp5)
 _piezo_trial, _ = make_stepper(__name__, _rhs_rows, name="_piezo_dp5")
 
 
@@ -200,18 +204,17 @@ def integrate(y0, t_out, p, cin, cout, rtol, atol, h_max, max_steps):
             err = math.sqrt(err / n)
             if not finite:
                 err = 1e10
-            if err <= 1.0:
-                t = t_end if last else t + h
+            if step_accepted(err):
                 for i in range(n):
                     W[R_Y, i] = W[R_YN, i]
                     W[R_K1, i] = W[R_K7, i]
                 n_acc += 1
                 fac = 0.9 * err ** -0.2 if err > 1e-10 else 5.0
-                h_new = h * min(5.0, max(0.2, fac))
-                if not last:
-                    h = min(h_new, h_max)
-                else:
-                    h = min(max(h_prop, h_new), h_max)
+                # the stepper's rule (a step shortened to the output time keeps the longer
+                # of the proposed and the carried size), then the pump's h_max
+                t, h_next = accepted_step(t, t_end, last, h_prop, h, min(5.0, max(0.2, fac)),
+                                          last)
+                h = min(h_next, h_max)
             else:
                 n_rej += 1
                 h = h * max(0.1, 0.9 * err ** -0.2)
