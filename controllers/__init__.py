@@ -27,7 +27,14 @@ uniform_scale, clipped_phasors
                           HHC "scaled to the limit" / the harmonic content of a clipped command
 """
 
+import os as _os
+
 from acsr import lazy_exports
+from acsr import nbcache as _nbcache
+
+# before any module of this package compiles: its numba cache keyed on every source a
+# kernel compiles in (acsr.nbcache)
+_nbcache.register_root(_os.path.dirname(_os.path.abspath(__file__)), __name__)
 
 _EXPORTS = {
     "ManualSearch": "manual_search",

@@ -6,7 +6,7 @@ three rounds of 15 (2 with ``--quick``) spread over the run
 (``plant_realtime_factor_rounds``; the best is the figure), every batch backend in three
 passes of 3 (two after the tolerance sweep, one at the end). The load-independent counts
 (steps, rejected steps, kink cuts and rhs evaluations per simulated second, from
-``plants._eha_kernel.advance_many_counted``) are reported beside them, with the in-situ
+``plants.instrumentation.work_counts``) are reported beside them, with the in-situ
 cost per rhs evaluation.
 
 * ``plant_realtime_factor``: 2 s of the proof-of-concept plant (Table 5.2, all
@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -65,9 +64,7 @@ from experiments._common import (
     save_text,
 )
 from plants import ResonantEHA, simulate_batch
-from plants import _eha_kernel as K
-from plants import _eha_lanes as LANES
-from plants.eha import TYPICAL_MAGNITUDE
+from plants.instrumentation import LANE_WIDTH, dp5_tableau, reference_force, work_counts
 
 FS = 2000.0
 
@@ -103,73 +100,10 @@ def _plant_run(plant: ResonantEHA, sc: Scenario):
     return go, t + dt, y0
 
 
-def _reference(plant: ResonantEHA, sc: Scenario, t_eval: np.ndarray, y0: np.ndarray
-               ) -> tuple[np.ndarray, float]:
-    from scipy.integrate import solve_ivp
-
-    p = plant.parameter_vector
-    dy = np.empty(K.N_STATE)
-    out = np.empty(K.N_OUT)
-    o, a, f = sc.orders, sc.amplitudes, sc.phases
-    om = float(sc.omega(0.0))
-    n_int = int(p[K.P_NINT])
-    cmd = sc.offset_torque_nm
-
-    def fun(t, y):
-        K.rhs(t, y, dy, p, cmd, 0.0, 0.0, om, o, a, f, out)
-        d = dy.copy()
-        d[n_int:] = 0.0
-        return d
-
-    rtol = 1e-10
-    atol = np.r_[TYPICAL_MAGNITUDE * rtol, np.full(K.N_STATE - K.N_ERR, 1.0)]
-    t0 = time.perf_counter()
-    sol = solve_ivp(fun, (0.0, t_eval[-1]), y0, method="DOP853", rtol=rtol, atol=atol,
-                    t_eval=t_eval)
-    wall = time.perf_counter() - t0
-    if not sol.success:
-        raise RuntimeError(f"solve_ivp reference failed: {sol.message}")
-    fnet = np.empty(t_eval.size)
-    for k in range(t_eval.size):
-        K.rhs(t_eval[k], sol.y[:, k], dy, p, cmd, 0.0, 0.0, om, o, a, f, out)
-        fnet[k] = out[0]
-    return fnet, wall
-
-
-def _counted(plant: ResonantEHA, sc: Scenario) -> dict:
-    """Load-independent work of one run: counters per simulated second."""
-    n = int(round(sc.duration_s * FS))
-    dt = 1.0 / FS
-    t = np.arange(n) * dt
-    y = plant.reset(sc)
-    out = np.empty((n, K.N_OUT))
-    c = np.zeros(K.N_COUNTERS, dtype=np.int64)
-    _, _, _, total = K.advance_many_counted(y, 0.0, dt, np.full(n, sc.offset_torque_nm),
-                                            sc.phase(t),
-                           sc.interval_rates(t, dt), sc.orders, sc.amplitudes, sc.phases,
-                           plant.parameter_vector, plant.rtol, plant.error_scale,
-                           plant.divergence_bound, plant.max_steps, out, c)
-    d = sc.duration_s
-    if plant.method == "dop853":  # its loop keeps no counters: steps only, 12 rhs each
-        c[K.CNT_STEPS] = total
-        c[K.CNT_RHS] = 12 * total + n
-    limit = {plant.state_names[j]: int(c[K.CNT_LIMIT + j]) for j in range(K.N_ERR)
-             if c[K.CNT_LIMIT + j]}
-    return {"steps_per_s": c[K.CNT_STEPS] / d, "rejected_per_s": c[K.CNT_REJECTED] / d,
-            "kink_cuts_per_s": c[K.CNT_KINK] / d, "rhs_per_s": c[K.CNT_RHS] / d,
-            "error_limiting_state_counts": limit}
-
-
 def _dp5_period_error(steps_per_period: int) -> float:
     """|R(i w h)^N - 1| of the Dormand-Prince 5 stability function over one period of an
     undamped oscillation with N steps per period (amplitude + phase error per period)."""
-    a = np.zeros((7, 7))
-    a[1, 0] = K.A21
-    a[2, :2] = (K.A31, K.A32)
-    a[3, :3] = (K.A41, K.A42, K.A43)
-    a[4, :4] = (K.A51, K.A52, K.A53, K.A54)
-    a[5, :5] = (K.A61, K.A62, K.A63, K.A64, K.A65)
-    b = np.array([K.B1, 0.0, K.B3, K.B4, K.B5, K.B6, 0.0])
+    a, b = dp5_tableau()
     z = 2j * math.pi / steps_per_period
     r = 1.0 + z * b @ np.linalg.solve(np.eye(7) - z * a, np.ones(7))
     return float(abs(r ** steps_per_period - 1.0))
@@ -259,8 +193,8 @@ def _headline(b: Bench) -> None:
     # 15 can fall wholly into a slow spell
     rounds = [best_time(go, repeats)]
     _, out = go()
-    work = _counted(plant, sc)
-    ref, ref_wall = _reference(plant, sc, t_end, y0)
+    work = work_counts(plant, sc)
+    ref, ref_wall = reference_force(plant, sc, t_end, y0)
     m = t_end >= 0.2
 
     def rel(o: np.ndarray) -> float:
@@ -269,7 +203,7 @@ def _headline(b: Bench) -> None:
     # the second accuracy case of the tests: the pure 20 Hz sine over 0.2-0.5 s
     sine = Scenario(harmonics=(), duration_s=0.5)
     _, t_sine, y_sine = _plant_run(plant, sine)
-    ref_sine, _ = _reference(plant, sine, t_sine, y_sine)
+    ref_sine, _ = reference_force(plant, sine, t_sine, y_sine)
     m_sine = t_sine >= 0.2
 
     def rel_sine(p2: ResonantEHA) -> float:
@@ -316,7 +250,7 @@ def _tolerance_sweep(b: Bench) -> None:
             g2()
             w2 = best_time(g2, repeats)
             _, o2 = g2()
-            c2 = _counted(p2, st["sc"])
+            c2 = work_counts(p2, st["sc"])
         e_sine = st["rel_sine"](p2)
         sweep.append({"method": method, "locate_kinks": locate, "rtol": rtol,
                       "realtime_factor": dur / w2, "relative_error": rel(o2),
@@ -341,7 +275,7 @@ def _variants(b: Bench) -> None:
         g3, _, _ = _plant_run(pv, sc)
         g3()
         variants[name] = {"realtime_factor": dur / best_time(g3, b.state["repeats"]),
-                          "steps_per_s": _counted(pv, sc)["steps_per_s"]}
+                          "steps_per_s": work_counts(pv, sc)["steps_per_s"]}
     b.summary["variants"] = variants
 
 
@@ -528,7 +462,7 @@ def _why(b: Bench) -> str:
         f"either (it must resolve its phase too); an exponential integrator that propagates "
         f"the piecewise-linear shaft exactly could, but the chamber volumes change with x "
         f"(eq 4.25, 1.1 % at 0.18 mm), so the system is not piecewise LTI. Batch: the lane "
-        f"kernel (plants._eha_lanes, same results bit for bit) integrates {LANES.NL} plants per "
+        f"kernel (plants._eha_lanes, same results bit for bit) integrates {LANE_WIDTH} plants per "
         f"vector lane block, {simd_gain:.2f}x the scalar kernel on one core "
         f"({batch['lanes_serial']:.0f} against {batch['serial']:.0f} plant-s/s); the blocks "
         f"run one per thread ({lane_scaling:.2f}x on this shared {cores}-core machine; the "

@@ -30,11 +30,18 @@ modules behind them: ``_eha_layout`` (parameter packing, state names and scales)
 ``_eha_linear`` (linearisation, secondary path, shaft-torque model), the compiled kernels
 ``_eha_kernel``, ``_eha_lanes``, ``_piezo_kernel``, ``_airframe_kernel``, built from one
 EHA right-hand side ``_eha_rhs``, one tableau ``_tableau`` and one stepper ``_dp5``
-(``_components`` the physics, ``_nbcache`` the source-keyed numba cache); ``_modal``
-(the real block-diagonal form in which the linear airframe is stepped).
+(``_components`` the physics); ``_modal`` (the real block-diagonal form in which the
+linear airframe is stepped). The numba cache is keyed on all sources (:mod:`acsr.nbcache`).
 """
 
+import os as _os
+
 from acsr import lazy_exports
+from acsr import nbcache as _nbcache
+
+# before any module of this package compiles: its numba cache keyed on every source a
+# kernel compiles in (acsr.nbcache)
+_nbcache.register_root(_os.path.dirname(_os.path.abspath(__file__)), __name__)
 
 _EXPORTS = {
     "ZeroDOF": "linear",

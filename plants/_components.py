@@ -23,15 +23,13 @@ import math
 
 from numba import njit
 
-from plants import _nbcache  # noqa: F401  (before the first @njit: cache keyed on all sources)
-
 #: LLVM fast-math flags of every compiled EHA function: none (strict IEEE). Fast-math
 #: would make results depend on the compilation: with reassociation the freshly compiled
 #: and the cache-loaded kernels round differently, and with contraction (fused
 #: multiply-adds, chosen per inlining context) ``advance`` no longer reproduces
 #: ``advance_many`` bit for bit, nor the lane kernel the scalar one. nnan/ninf are never
 #: allowed (non-finite states must stay detectable). The numba cache is keyed on this
-#: module's source too (:mod:`plants._nbcache`).
+#: module's source too (:mod:`acsr.nbcache`).
 _FAST = False
 
 __all__ = [

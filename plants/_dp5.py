@@ -566,7 +566,7 @@ def make_stepper(module: str, rhs, begin=no_begin, kinks=no_kinks, name: str = "
     source (this module) into ``module``'s namespace with the three names as globals, so
     that the calls are ordinary static calls (inlined like any other) and cached with the
     calling module (keyed on its sources, which include this module's:
-    :mod:`plants._nbcache`).
+    :mod:`acsr.nbcache`).
     """
     mod = sys.modules[module]
     src = "\n\n".join(textwrap.dedent(inspect.getsource(f)) for f in _TEMPLATES)

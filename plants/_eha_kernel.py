@@ -23,7 +23,7 @@ Status codes: 0 ok, 1 non-finite state, 2 state beyond its divergence bound,
 
 Compiled with the fast-math flags ``plants._components._FAST`` = False (strict IEEE).
 numba's on-disk cache is keyed on the sources of every module a kernel compiles in
-(:mod:`plants._nbcache`), so a change to any of them recompiles.
+(:mod:`acsr.nbcache`), so a change to any of them recompiles.
 """
 
 from __future__ import annotations
@@ -325,17 +325,24 @@ def _check(y, bound):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def angle_state(j):
+    """Whether state ``j`` is an angle (motor, pump): in the error norm with the absolute
+    weight ``rtol scale`` (:func:`norm_kind`), since its value, unlike its error, is
+    irrelevant."""
+    return j == S_THM or j == S_THP
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def norm_kind(j, volt, refeed):
     """Error-norm kind of state ``j`` (:data:`plants._dp5.NORM_OFF` / ``NORM_ABS`` /
     ``NORM_REL``), the one rule of the scalar kernel, its work array and the lane kernel:
     the winding current only in voltage mode and the check-valve states only in the
     refeeding circuit are in the norm (the others are held constant and would only dilute
-    the RMS), the angles with an absolute weight (their value is irrelevant)."""
+    the RMS), the angles (:func:`angle_state`) with an absolute weight (their value is
+    irrelevant)."""
     if (j == S_I and not volt) or (j >= S_XV1 and not refeed):
         return NORM_OFF
-    if j == S_THM or j == S_THP:
-        return NORM_ABS
-    return NORM_REL
+    return NORM_ABS if angle_state(j) else NORM_REL
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)

@@ -41,7 +41,7 @@ circuit, DOP853, energy accumulators, very fast drives) runs on the scalar kerne
 (:func:`lanes_supported` says which). The loop is compiled for the two state counts the
 scope has (7: torque mode, 8: voltage mode; seven right-hand-side specialisations each,
 a long first compilation), then cached (keyed on every source it compiles in:
-:mod:`plants._nbcache`).
+:mod:`acsr.nbcache`).
 
 Scheduling: the blocks' lanes share one pool of the batch's plants in segments of
 :data:`SEGMENT_SAMPLES` samples, a free lane claiming (atomically) the ready plant with the
@@ -66,7 +66,8 @@ from numba.extending import intrinsic
 
 from plants._components import _FAST, smooth_floor
 from plants._dp5 import (
-    NORM_OFF,
+    NORM_ABS,
+    NORM_REL,
     Q32_FLOOR,
     Q128_FLOOR,
     accepted_step,
@@ -119,7 +120,7 @@ from plants._eha_kernel import (
     _drive_taylor,
     _n_error_states,
     _pi_factor,
-    norm_kind,
+    angle_state,
 )
 from plants._eha_rhs import eha_kink_core, eha_rates
 from plants._tableau import DP5_C2 as C2
@@ -336,13 +337,18 @@ def _rhs_block(V, s, volt, rigid, rtol):
         h = V[L_H * NL + l]
         acc = 0.0
         for j in range(8 if volt else 7):
-            kind = norm_kind(j, volt, False)  # (every one of these is in the norm)
+            # the kind by norm_kind's rule: the loop runs over the integrated states
+            # only, and in the enclosed circuit every one of them is in the norm (the
+            # winding current is integrated only in voltage mode), so the kind is ABS for
+            # the angles (angle_state) and REL otherwise. (Calling norm_kind itself here,
+            # or reading a kind per lane, cost 5-15 % of the whole lane kernel:
+            # docs/performance.md.)
+            kind = NORM_ABS if angle_state(j) else NORM_REL
             e = dp5_error(h, V[(L_K1 + j) * NL + l], V[(L_K3 + j) * NL + l],
                           V[(L_K4 + j) * NL + l], V[(L_K5 + j) * NL + l],
                           V[(L_K6 + j) * NL + l], V[(L_K7 + j) * NL + l])
-            r2 = error_ratio_sq(kind, e, rtol, V[(L_SC + j) * NL + l],
-                                V[(L_Y + j) * NL + l], V[(L_YN + j) * NL + l])
-            acc += 0.0 if kind == NORM_OFF else r2
+            acc += error_ratio_sq(kind, e, rtol, V[(L_SC + j) * NL + l],
+                                  V[(L_Y + j) * NL + l], V[(L_YN + j) * NL + l])
         V[L_ERR * NL + l] = acc
 
 

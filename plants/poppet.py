@@ -75,7 +75,6 @@ import numpy as np
 from numba import njit
 
 from acsr.params import PoppetValveParams, check_value
-from plants import _nbcache  # noqa: F401  (before the first @njit: cache keyed on all sources)
 
 __all__ = [
     "PoppetValve",

@@ -8,37 +8,12 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from scipy.integrate import solve_ivp
 
 from acsr.params import EHAParams
 from acsr.scenarios import Scenario
 from plants import ResonantEHA, SingleDOF, piston_leakage_study
-from plants import _eha_kernel as K
-from plants.eha import STATE_NAMES, TYPICAL_MAGNITUDE
-
-
-def _reference_f_net(plant, y0, t_eval, omega, sc, rtol=1e-10):
-    """Same right-hand side (the compiled rhs called from Python), DOP853 at rtol."""
-    dy = np.empty(K.N_STATE)
-    out = np.empty(K.N_OUT)
-    o, a, f = sc.orders, sc.amplitudes, sc.phases
-    p = plant.parameter_vector
-
-    def fun(t, y):
-        K.rhs(t, y, dy, p, -1.0, 0.0, 0.0, omega, o, a, f, out)
-        d = dy.copy()
-        d[int(p[K.P_NINT]):] = 0.0  # only the integrated states move
-        return d
-
-    atol = np.r_[TYPICAL_MAGNITUDE * rtol, np.full(K.N_STATE - K.N_ERR, 1.0)]
-    sol = solve_ivp(fun, (0.0, t_eval[-1]), y0, method="DOP853", rtol=rtol, atol=atol,
-                    t_eval=t_eval)
-    assert sol.success
-    fnet = np.empty(t_eval.size)
-    for k in range(t_eval.size):
-        K.rhs(t_eval[k], sol.y[:, k], dy, p, -1.0, 0.0, 0.0, omega, o, a, f, out)
-        fnet[k] = out[0]
-    return fnet
+from plants.eha import STATE_NAMES
+from plants.instrumentation import reference_force
 
 
 def test_compiled_integrator_against_solve_ivp_dop853():
@@ -54,7 +29,8 @@ def test_compiled_integrator_against_solve_ivp_dop853():
     dt = 1.0 / fs
     t_eval = np.arange(1, n + 1) * dt
     om = 2 * math.pi * 20.0
-    ref = _reference_f_net(plant, y0, t_eval, om, sc)
+    assert sc.offset_torque_nm == -1.0 and sc.omega(0.0) == om
+    ref, _ = reference_force(plant, sc, t_eval, y0)
     _, out = plant.advance_many(y0, 0.0, dt, np.full(n, -1.0), om * (t_eval - dt),
                                 np.full(n, om), sc.orders, sc.amplitudes, sc.phases)
     m = t_eval >= 0.2

@@ -1,6 +1,6 @@
-"""plants._nbcache: a compiled kernel's on-disk cache is keyed on every source it compiles
+"""acsr.nbcache: a compiled kernel's on-disk cache is keyed on every source it compiles
 in, so editing a dependency recompiles (no manual purge), and an unchanged tree loads the
-cache."""
+cache; every cached function of ``plants`` and ``controllers`` is keyed that way."""
 
 from __future__ import annotations
 
@@ -11,10 +11,12 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
 from numba.core.registry import CPUDispatcher
 
+import controllers
 import plants
-from plants import _nbcache
+from acsr import nbcache
 
 _DEP = '''
 from numba import njit
@@ -34,8 +36,8 @@ def kernel():
 '''
 _INIT = '''
 import os
-from plants import _nbcache
-_nbcache.register_root(os.path.dirname(__file__), "pkgx")
+from acsr import nbcache
+nbcache.register_root(os.path.dirname(__file__), "pkgx")
 '''
 _RUN = ("import pkgx, pkgx.kern, numba.core.caching as c; "
         "print('VALUE', pkgx.kern.kernel())")
@@ -77,25 +79,27 @@ def test_dependencies_of_the_lane_kernel():
     """The lane kernel's stamp covers the modules it compiles in, transitively, and no
     module outside the package."""
     root = os.path.dirname(plants.__file__)
-    deps = {os.path.basename(p) for p in _nbcache.dependencies(
+    deps = {os.path.basename(p) for p in nbcache.dependencies(
         os.path.join(root, "_eha_lanes.py"))}
     assert {"_eha_lanes.py", "_eha_kernel.py", "_eha_rhs.py", "_eha_layout.py", "_dp5.py",
             "_tableau.py", "_components.py", "poppet.py"} <= deps
     assert all(os.path.dirname(p) == os.path.realpath(root)
-               for p in _nbcache.dependencies(os.path.join(root, "_eha_lanes.py")))
+               for p in nbcache.dependencies(os.path.join(root, "_eha_lanes.py")))
 
 
-def test_every_cached_plants_function_uses_the_dependency_stamp():
-    """Every ``cache=True`` function of every ``plants`` module is keyed by
-    :mod:`plants._nbcache` (a module that compiled before importing it would not be)."""
+@pytest.mark.parametrize("package", [plants, controllers], ids=["plants", "controllers"])
+def test_every_cached_function_uses_the_dependency_stamp(package):
+    """Every ``cache=True`` function of every ``plants`` and ``controllers`` module is keyed
+    by :mod:`acsr.nbcache` (a module that compiled before its package registered would not
+    be)."""
     checked = 0
-    for info in pkgutil.iter_modules(plants.__path__):
-        mod = importlib.import_module(f"plants.{info.name}")
+    for info in pkgutil.iter_modules(package.__path__):
+        mod = importlib.import_module(f"{package.__name__}.{info.name}")
         for obj in vars(mod).values():
             if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__ \
                     and type(obj._cache).__name__ != "NullCache":
                 assert isinstance(obj._cache._impl.locator, (
-                    _nbcache.DependencyInTreeLocator,
-                    _nbcache.DependencyUserProvidedLocator)), obj
+                    nbcache.DependencyInTreeLocator,
+                    nbcache.DependencyUserProvidedLocator)), obj
                 checked += 1
-    assert checked > 50
+    assert checked > (50 if package is plants else 10)

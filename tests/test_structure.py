@@ -38,23 +38,16 @@ ALLOWED = {
     # the lane kernel equals the scalar kernel bit for bit (both called directly)
     ("tests/test_eha_lanes.py", "plants._eha_kernel"),
     ("tests/test_eha_lanes.py", "plants._eha_lanes"),
-    # the solve_ivp reference integrates the kernel's raw right-hand side
-    ("tests/test_eha_reference.py", "plants._eha_kernel"),
-    # the benchmark times and counts the kernels themselves (counters, raw rhs, tableau,
-    # lane width)
-    ("experiments/benchmark.py", "plants._eha_kernel"),
-    ("experiments/benchmark.py", "plants._eha_lanes"),
     # the experiments' shared plumbing is tested directly
     ("tests/test_cli.py", "experiments._common"),
     ("tests/test_controller_experiments.py", "experiments._bench_controllers"),
     # the shared kernel pieces themselves: tableau order conditions, a kernel composed
-    # from the shared rhs and stepper, the source-keyed cache
+    # from the shared rhs and stepper
     ("tests/test_kernel_api.py", "plants._eha_kernel"),
     ("tests/test_kernel_api.py", "plants._components"),
     ("tests/test_kernel_api.py", "plants._dp5"),
     ("tests/test_kernel_api.py", "plants._eha_layout"),
     ("tests/test_kernel_api.py", "plants._eha_rhs"),
-    ("tests/test_kernel_cache.py", "plants._nbcache"),
     ("tests/test_tableau.py", "plants._tableau"),
 }
 

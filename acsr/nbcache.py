@@ -1,4 +1,6 @@
-"""numba's on-disk cache keyed on every source a kernel compiles in, not on its own file.
+"""numba's on-disk cache keyed on every source a kernel compiles in, not on its own file
+(for the compiled kernels of ``plants`` and ``controllers``, and of any package that
+registers itself).
 
 numba validates a cached function by a hash of the one source file that defines it
 (``numba.core.caching``: the index stores the stamp, a mismatch recompiles). The kernels
@@ -8,15 +10,22 @@ the old compiled code running until the cache was deleted by hand.
 
 This module registers two cache locators (numba's in-tree ``__pycache__`` one and the
 ``NUMBA_CACHE_DIR`` one, same directories and file names) for functions defined in a
-registered package directory (:func:`register_root`; this package registers itself on
-import). Their source stamp is the SHA-256 over the function's file and every module of a
-registered package it imports, transitively (read from the ``import`` statements, so a
-dependency counts whether it contributes a compiled function or a constant). Any change
-to one of them gives a new stamp, and numba recompiles and overwrites the stale entry.
+registered package directory (:func:`register_root`). Their source stamp is the SHA-256
+over the function's file and every module of a registered package it imports,
+transitively (read from the ``import`` statements, so a dependency counts whether it
+contributes a compiled function or a constant). Any change to one of them gives a new
+stamp, and numba recompiles and overwrites the stale entry.
 
-Every module of this package that compiles with ``cache=True`` imports this module before
-its first ``@njit`` (through :mod:`plants._components` or :mod:`plants.poppet`, which
-import it first; ``tests/test_kernel_cache.py`` checks every cached function).
+``plants`` and ``controllers`` register themselves in their ``__init__`` (which runs
+before any of their modules, hence before any ``@njit`` of theirs);
+``tests/test_kernel_cache.py`` checks every cached function of both. A package of your
+own with compiled kernels does the same::
+
+    import os
+    from acsr import nbcache
+    nbcache.register_root(os.path.dirname(__file__), __name__)
+
+Why it lives in ``acsr``: both kernel packages use it and neither may import the other.
 """
 
 from __future__ import annotations
@@ -135,5 +144,3 @@ def _install() -> None:
         if cls not in classes:
             classes.insert(0, cls)  # NUMBA_CACHE_DIR first, as numba's own order
 
-
-register_root(os.path.dirname(os.path.abspath(__file__)), __name__.split(".")[0])
