@@ -47,8 +47,8 @@ from acsr.protocols import ControllerInfo, Drive
 from acsr.results import Result
 from acsr.scenarios import Scenario
 
-__all__ = ["simulate", "run_open_loop", "passive_result", "controller_info", "plant_limits",
-           "RIG_LIMITS",
+__all__ = ["simulate", "simulate_many", "BlockRequest", "run_open_loop", "passive_result",
+           "controller_info", "plant_limits", "RIG_LIMITS",
            "SimulationError", "CommandError",
            "describe"]
 
@@ -573,6 +573,113 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
         integrator failure (re-raised with context), a controller exception, or a bad
         command (:class:`CommandError`).
     """
+    gen = _simulate_steps(plant, controller, scenario, sample_rate_hz, progress, record,
+                          harmonics, torque_limit_nm, rms_torque_limit_nm, diagnostics_every,
+                          on_error, block_stepping)
+    try:
+        request = next(gen)
+        while True:
+            request = gen.send(request.run())
+    except StopIteration as stop:
+        return stop.value
+
+
+class BlockRequest:
+    """One block of the block-stepped loop (:func:`simulate`), handed by the run to whoever
+    advances its plant: samples ``first .. stop - 1`` of the run from ``state`` with the
+    planned ``commands`` (stop - first, n_a) [N m], on the run's time base (``t0``, ``dt``
+    [s]) and drive (``phase0``, ``omega``: the whole run's sample-start phases [rad] and
+    rates [rad/s]; ``orders``, ``amplitudes``, ``phases``). The reply is what
+    :meth:`run` returns: ``(final_state, outputs (stop - first, n_outputs))``, or None
+    when the plant failed over the block (the run then takes those samples one at a
+    time and reports the failure at its sample). :func:`simulate_many` answers many runs'
+    requests in one batch; an answer must equal :meth:`run`'s."""
+
+    __slots__ = ("plant", "state", "t0", "dt", "commands", "first", "stop", "phase0",
+                 "omega", "orders", "amplitudes", "phases")
+
+    def __init__(self, plant: Any, state: np.ndarray, t0: float, dt: float,
+                 commands: np.ndarray, first: int, stop: int, phase0: np.ndarray,
+                 omega: np.ndarray, orders: np.ndarray, amplitudes: np.ndarray,
+                 phases: np.ndarray) -> None:
+        self.plant, self.state, self.t0, self.dt = plant, state, t0, dt
+        self.commands, self.first, self.stop = commands, first, stop
+        self.phase0, self.omega = phase0, omega
+        self.orders, self.amplitudes, self.phases = orders, amplitudes, phases
+
+    def run(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The block on the plant's own ``advance_many`` (``first_index = first``)."""
+        k, kend = self.first, self.stop
+        try:
+            st1, out = self.plant.advance_many(self.state, self.t0, self.dt, self.commands,
+                                               self.phase0[k:kend], self.omega[k:kend],
+                                               self.orders, self.amplitudes, self.phases,
+                                               first_index=k)
+        except (RuntimeError, ArithmeticError, ValueError):
+            return None
+        return st1, out
+
+
+def simulate_many(runs: Sequence[dict[str, Any]],
+                  advance_blocks: Any = None) -> list[Result | BaseException]:
+    """Many :func:`simulate` runs advanced side by side, their plant blocks in batches.
+
+    ``runs``: the keyword arguments of one :func:`simulate` call each (``plant``,
+    ``controller``, ``scenario`` and any options). Each run executes exactly as
+    :func:`simulate` (same code: its per-sample steps, controller updates and checks),
+    except that the blocks of its block-stepped loop are collected: when every live run
+    waits on a block, ``advance_blocks(requests)`` (a list of :class:`BlockRequest`)
+    returns the replies in order, each equal to ``request.run()`` (e.g. one lane-kernel
+    call for many runs' plants: ``acsr.study``); None: each request's own ``run()``.
+    Returns per run its :class:`Result` or the exception :func:`simulate` would have
+    raised (a :class:`SimulationError` carries ``result``).
+    """
+    gens = []
+    out: list[Any] = [None] * len(runs)
+    pending: dict[int, BlockRequest] = {}
+    for i, kw in enumerate(runs):
+        kw = dict(kw)
+        args = (kw.pop("plant"), kw.pop("controller"), kw.pop("scenario", None))
+        unknown = sorted(set(kw) - set(_SIMULATE_KW))
+        if unknown:
+            raise ValueError(f"simulate_many: runs[{i}] has unknown option(s) {unknown}; "
+                             f"simulate takes {list(_SIMULATE_KW)}")
+        opts = {**_SIMULATE_KW, **kw}
+        gens.append(_simulate_steps(*args, *(opts[k] for k in _SIMULATE_KW)))
+        _resume(gens, out, pending, i, None, first=True)
+    while pending:
+        idx = list(pending)
+        reqs = [pending.pop(i) for i in idx]
+        replies = [r.run() for r in reqs] if advance_blocks is None else advance_blocks(reqs)
+        for i, reply in zip(idx, replies):
+            _resume(gens, out, pending, i, reply)
+    return out
+
+
+#: simulate's options after (plant, controller, scenario), with their defaults, in order
+_SIMULATE_KW = {"sample_rate_hz": 2000.0, "progress": False, "record": "all",
+                "harmonics": (1, 2, 3, 4, 5), "torque_limit_nm": None,
+                "rms_torque_limit_nm": None, "diagnostics_every": None, "on_error": "raise",
+                "block_stepping": True}
+
+
+def _resume(gens: list[Any], out: list[Any], pending: dict[int, BlockRequest], i: int,
+            reply: Any, first: bool = False) -> None:
+    try:
+        pending[i] = next(gens[i]) if first else gens[i].send(reply)
+    except StopIteration as stop:
+        out[i] = stop.value
+    except Exception as exc:  # noqa: BLE001 - what simulate raises, for the caller
+        out[i] = exc
+
+
+def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
+                    sample_rate_hz: float, progress: bool, record: str | Sequence[str],
+                    harmonics: tuple[int, ...], torque_limit_nm: float | None,
+                    rms_torque_limit_nm: float | None, diagnostics_every: int | None,
+                    on_error: str, block_stepping: bool):
+    """:func:`simulate` as a generator: it yields a :class:`BlockRequest` for each block
+    of the block-stepped loop, is sent the reply, and returns the Result."""
     scenario = Scenario() if scenario is None else scenario
     if on_error not in ("raise", "return"):
         raise ValueError(f"on_error = {on_error!r} - 'raise' or 'return'")
@@ -671,13 +778,12 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
                 nb, bcmds = stepper.plan(wrapped[k:kb], tach_speed[k:kb])
                 if nb > 0:
                     kend = k + nb
-                    try:
-                        st1, out = advance_many(state, t_run0, dt, bcmds,
-                                                phase_start[k:kend], omega_arr[k:kend],
-                                                orders, amps, phs, first_index=k)
+                    reply = yield BlockRequest(plant, state, t_run0, dt, bcmds, k, kend,
+                                               phase_start, omega_arr, orders, amps, phs)
+                    ok = reply is not None
+                    if ok:
+                        st1, out = reply
                         ok = bool(np.isfinite(out).all())
-                    except (RuntimeError, ArithmeticError, ValueError):
-                        ok = False
                     if not ok:  # the per-sample loop finds the failure at its sample
                         stepper = None
                     else:

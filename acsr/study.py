@@ -36,8 +36,8 @@ from acsr.results import Result
 from acsr.scenarios import Scenario
 
 __all__ = ["CONTROLLERS", "METRICS", "ModelPlant", "StudyResult", "default_plant", "evaluate",
-           "failed_metrics", "legacy_layout", "make_controller", "measure", "metric_names",
-           "passive_references"]
+           "evaluate_many", "failed_metrics", "legacy_layout", "make_controller", "measure",
+           "metric_names", "passive_references"]
 
 #: Controller names :func:`make_controller` knows -> class in ``controllers`` (None:
 #: passive, the scenario's offset torque only).
@@ -395,7 +395,61 @@ def evaluate(plant: Any, controller: Any, scenario: Scenario | None = None,
     -------
     StudyResult
     """
-    from acsr.loop import SimulationError, describe, run_open_loop, simulate
+    prep = _prepare(plant, controller, scenario, model_plant, passive, n_harmonics,
+                    last_revolutions, channel, catch, simulate_options)
+    if isinstance(prep, StudyResult):
+        return prep
+    from acsr.loop import simulate
+
+    try:
+        res = simulate(prep.loop_plant, prep.controller, prep.scenario, **simulate_options)
+    except prep.catchable as exc:
+        return prep.finish(exc)
+    return prep.finish(res)
+
+
+class _Prepared:
+    """A closed-loop run of :func:`evaluate` up to its simulation, and its reduction."""
+
+    def __init__(self, loop_plant: Any, controller: Any, scenario: Scenario,
+                 passive: Result, desc: dict[str, Any], n_harmonics: int,
+                 last_revolutions: float, channel: int, catchable: tuple) -> None:
+        self.loop_plant, self.controller, self.scenario = loop_plant, controller, scenario
+        self.passive, self.desc, self.catchable = passive, desc, catchable
+        self.n_harmonics, self.last_revolutions, self.channel = (n_harmonics,
+                                                                 last_revolutions, channel)
+        self.simulate_kw: dict[str, Any] = {}
+
+    def finish(self, res: Any) -> "StudyResult":
+        """The StudyResult of the simulation's outcome ``res`` (a Result or the caught
+        exception)."""
+        passive, desc, n_harmonics = self.passive, self.desc, self.n_harmonics
+        if isinstance(res, BaseException):
+            msg, t = _failure(res)
+            return StudyResult(failed_metrics(msg, n_harmonics, t),
+                               getattr(res, "result", None), passive, np.zeros(0), desc)
+        if getattr(res, "failed", False) or res.metadata.get("failed", False):
+            msg = str(res.metadata.get("error", "the run was marked failed"))
+            t = float(res.metadata.get("error_time_s", res.metadata.get("failure_time_s",
+                                                                        math.nan)))
+            return StudyResult(failed_metrics(msg, n_harmonics, t), res, passive,
+                               np.zeros(0), desc)
+        metrics = measure(res, passive, self.scenario, n_harmonics, self.last_revolutions,
+                          self.channel)
+        diag = self.controller.diagnostics()
+        metrics["fallback"] = bool(diag.get("fallback", False))
+        reason = getattr(self.controller, "fallback_reason", None)
+        metrics["fallback_reason"] = "" if reason is None else str(reason)
+        return StudyResult(metrics, res, passive, _per_rev(res, self.channel), desc)
+
+
+def _prepare(plant: Any, controller: Any, scenario: Scenario | None, model_plant: Any,
+             passive: Result | None, n_harmonics: int, last_revolutions: float,
+             channel: int, catch: bool, simulate_options: dict[str, Any]
+             ) -> "_Prepared | StudyResult":
+    """:func:`evaluate` before its closed loop: the checks, the controller, the passive
+    reference; a StudyResult already for a passive controller."""
+    from acsr.loop import SimulationError, describe, run_open_loop
 
     unknown = sorted(set(simulate_options) - set(_SIMULATE_OPTIONS))
     if unknown:
@@ -418,24 +472,138 @@ def evaluate(plant: Any, controller: Any, scenario: Scenario | None = None,
         return StudyResult(metrics, passive, passive, _per_rev(passive, channel), desc)
     loop_plant = plant if model_plant is None else ModelPlant(plant, model_plant)
     catchable = (SimulationError, ArithmeticError, np.linalg.LinAlgError) if catch else ()
-    try:
-        res = simulate(loop_plant, controller, scenario, **simulate_options)
-    except catchable as exc:
-        msg, t = _failure(exc)
-        return StudyResult(failed_metrics(msg, n_harmonics, t), getattr(exc, "result", None),
-                           passive, np.zeros(0), desc)
-    if getattr(res, "failed", False) or res.metadata.get("failed", False):
-        msg = str(res.metadata.get("error", "the run was marked failed"))
-        t = float(res.metadata.get("error_time_s", res.metadata.get("failure_time_s",
-                                                                    math.nan)))
-        return StudyResult(failed_metrics(msg, n_harmonics, t), res, passive, np.zeros(0),
-                           desc)
-    metrics = measure(res, passive, scenario, n_harmonics, last_revolutions, channel)
-    diag = controller.diagnostics()
-    metrics["fallback"] = bool(diag.get("fallback", False))
-    reason = getattr(controller, "fallback_reason", None)
-    metrics["fallback_reason"] = "" if reason is None else str(reason)
-    return StudyResult(metrics, res, passive, _per_rev(res, channel), desc)
+    return _Prepared(loop_plant, controller, scenario, passive, desc, n_harmonics,
+                     last_revolutions, channel, catchable)
+
+
+#: fewest runs whose blocks :func:`evaluate_many` advances in one lane-kernel call (a lane
+#: block is 16 plants wide; fewer run on each plant's own scalar kernel; assumed from the
+#: lane kernel's 3.1x one-core gain at a full block, docs/performance.md)
+LANE_MIN_RUNS = 6
+
+
+def evaluate_many(runs: list[dict[str, Any]], lanes: bool = True
+                  ) -> list["StudyResult | BaseException"]:
+    """Many :func:`evaluate` calls, their closed loops advanced side by side.
+
+    ``runs``: the keyword arguments of one :func:`evaluate` call each (``plant``,
+    ``controller``, ``scenario``, ``model_plant``, ``passive``, ``n_harmonics``, ...,
+    simulate options). Every run executes :func:`evaluate`'s code (same checks, passive
+    reference, controller steps and metrics); only the plant blocks of the block-stepped
+    closed loops (``acsr.simulate``, HHC / QP) of runs that share a drive, sample rate and
+    block end are advanced together, at least :data:`LANE_MIN_RUNS` of them, in one
+    lane-kernel call (:class:`plants.LaneBlocks`, one core), which gives each run's
+    ``advance_many`` bits (the lane kernel equals the scalar one). ``lanes=False``: each
+    block on its own plant (the results are the same).
+
+    Returns per run its :class:`StudyResult`, or the exception :func:`evaluate` would
+    have raised for it (bad arguments: ``ValueError``; any error with ``catch=False``).
+    """
+    from acsr.loop import simulate_many
+
+    out: list[Any] = [None] * len(runs)
+    preps: dict[int, _Prepared] = {}
+    for i, kw in enumerate(runs):
+        kw = dict(kw)
+        try:
+            plant = kw.pop("plant")
+            controller = kw.pop("controller")
+            opts = {k: kw.pop(k) for k in ("scenario", "model_plant", "passive")
+                    if k in kw}
+            red = {k: kw.pop(k) for k in ("n_harmonics", "last_revolutions", "channel",
+                                          "catch") if k in kw}
+            red = {"n_harmonics": 5, "last_revolutions": 10, "channel": 0, "catch": True,
+                   **red}
+            prep = _prepare(plant, controller, opts.get("scenario"),
+                            opts.get("model_plant"), opts.get("passive"),
+                            red["n_harmonics"], red["last_revolutions"], red["channel"],
+                            red["catch"], kw)
+        except Exception as exc:  # noqa: BLE001 - what evaluate raises for this run
+            out[i] = exc
+            continue
+        if isinstance(prep, StudyResult):
+            out[i] = prep
+        else:
+            prep.simulate_kw = kw
+            preps[i] = prep
+    idx = list(preps)
+    sims = simulate_many([{"plant": preps[i].loop_plant, "controller": preps[i].controller,
+                           "scenario": preps[i].scenario, **preps[i].simulate_kw}
+                          for i in idx], _LaneBatcher() if lanes else None)
+    for i, res in zip(idx, sims):
+        prep = preps[i]
+        if isinstance(res, BaseException) and not isinstance(res, prep.catchable):
+            out[i] = res
+            continue
+        try:
+            out[i] = prep.finish(res)
+        except Exception as exc:  # noqa: BLE001 - as evaluate would raise it
+            out[i] = exc
+    return out
+
+
+class _LaneBatcher:
+    """``advance_blocks`` of :func:`acsr.loop.simulate_many` on :class:`plants.LaneBlocks`:
+    requests grouped by drive (content of the run's time base and drive arrays), block end
+    and lane compatibility; groups of fewer than :data:`LANE_MIN_RUNS` run on their own
+    plants (``request.run()``)."""
+
+    def __init__(self) -> None:
+        self._drive: dict[int, tuple[Any, str]] = {}  # id(phase0) -> (phase0, drive key)
+        self._lanes: dict[str, Any] = {}  # drive key -> LaneBlocks
+        self._why: dict[tuple[str, tuple[int, ...]], str] = {}
+
+    def _key(self, r: Any) -> str:
+        hit = self._drive.get(id(r.phase0))
+        if hit is not None and hit[0] is r.phase0:
+            return hit[1]
+        import hashlib
+
+        h = hashlib.sha256(np.array([r.t0, r.dt, float(r.phase0.shape[0])]).tobytes())
+        for a in (r.phase0, r.omega, r.orders, r.amplitudes, r.phases):
+            h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+        key = h.hexdigest()
+        self._drive[id(r.phase0)] = (r.phase0, key)
+        return key
+
+    def __call__(self, reqs: list[Any]) -> list[Any]:
+        from plants import LaneBlocks
+
+        replies: list[Any] = [None] * len(reqs)
+        groups: dict[tuple[str, int], list[int]] = {}
+        for j, r in enumerate(reqs):
+            groups.setdefault((self._key(r), r.stop), []).append(j)
+        for (key, stop), js in groups.items():
+            if len(js) < LANE_MIN_RUNS or any(reqs[j].commands.ndim != 2
+                                              or reqs[j].commands.shape[1] != 1
+                                              for j in js):
+                for j in js:
+                    replies[j] = reqs[j].run()
+                continue
+            r0 = reqs[js[0]]
+            lb = self._lanes.get(key)
+            if lb is None:
+                lb = self._lanes[key] = LaneBlocks(r0.t0, r0.dt, r0.phase0, r0.omega,
+                                                   r0.orders, r0.amplitudes, r0.phases)
+            plants = [reqs[j].plant for j in js]
+            wkey = (key, tuple(id(p) for p in plants))
+            if wkey not in self._why:
+                self._why[wkey] = lb.why_not(plants)
+            if self._why[wkey]:
+                for j in js:
+                    replies[j] = reqs[j].run()
+                continue
+            cmds = np.empty((len(js), stop))
+            for row, j in enumerate(js):
+                r = reqs[j]
+                cmds[row, r.first:stop] = r.commands[:, 0]
+            states, outputs, status = lb.advance(
+                plants, np.stack([reqs[j].state for j in js]),
+                np.array([reqs[j].first for j in js]), stop, cmds)
+            for row, j in enumerate(js):
+                if status[row, 0] == 0:
+                    replies[j] = (states[row], outputs[row, reqs[j].first:stop])
+        return replies
 
 
 def _per_rev(result: Result, channel: int) -> np.ndarray:

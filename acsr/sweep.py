@@ -53,9 +53,16 @@ then ``sample``; sampled values are coordinates along ``sample`` (the same draws
 grid point and controller: paired comparisons). Each scenario's noise seed is
 ``seed + sample``.
 
+Execution: runs that share a drive (scenario but for its seed), at least
+``_BATCH_MIN_RUNS`` of them, go to the workers in tasks of up to ``_BATCH_RUNS``
+(:func:`run_batch`: their passive references in one lane-kernel batch and their closed
+loops advanced together, :func:`acsr.study.evaluate_many`, with the results of
+:func:`run_one` bit for bit); every other run is a task of its own (:func:`run_one`).
+
 Persistence: every finished run is written at once to ``DIR/runs/NNNNNN.json``
 (atomically, :func:`acsr._io.atomic_path`); a restarted sweep reads them and runs only
-the missing ones, so a killed sweep loses at most the runs in flight. ``DIR/spec.json``
+the missing ones, so a killed sweep loses at most the runs in flight (the runs of a
+batched task finish together). ``DIR/spec.json``
 records the spec: a restart with a different spec in the same folder is refused. A run
 that raises records ``failed`` and its ``error`` and the sweep goes on. At the end:
 ``DIR/<name>.nc`` (netCDF4), ``DIR/<name>.csv`` (one row per run), ``DIR/summary.json``
@@ -679,8 +686,8 @@ def run_one(spec_raw: Mapping[str, Any], index: int, passive: Any = None) -> dic
     kept ones, with ``failed`` and ``error``), ``plant_seconds`` [s], ``wall_time_s`` [s],
     ``cpu_time_s`` [s] (the worker's CPU time for the run: the throughput an idle machine
     would give, ``plant_seconds / cpu_time_s`` per core, whatever else shares it).
-    ``passive``: the run's passive reference computed beforehand (:func:`_passives`),
-    or None (evaluated here). Any exception of the run itself is recorded, not raised.
+    ``passive``: the run's passive reference computed beforehand, or None (evaluated
+    here). Any exception of the run itself is recorded, not raised.
     The controller's
     diagnostics are not recorded (``diagnostics_every`` of a whole run: the metrics do
     not read them).
@@ -701,58 +708,147 @@ def run_one(spec_raw: Mapping[str, Any], index: int, passive: Any = None) -> dic
         metrics = res.metrics
     except Exception as exc:  # noqa: BLE001 - a failing run is data, not a crash
         metrics = failed_metrics(f"{type(exc).__name__}: {exc}", spec.n_harmonics)
-    keep = {m: metrics.get(m, math.nan) for m in spec.metrics}
-    keep["failed"] = bool(metrics.get("failed", False))
-    keep["error"] = str(metrics.get("error", ""))
-    return _jsonable({"index": int(index), "values": values, "metrics": keep,
-                      "plant_seconds": float(sc.duration_s) if sc is not None else 0.0,
-                      "wall_time_s": time.perf_counter() - t0,
-                      "cpu_time_s": time.process_time() - c0, "pid": os.getpid()})
+    return _record(spec, index, values, metrics, sc, time.perf_counter() - t0,
+                   time.process_time() - c0)
 
 
 #: ``diagnostics_every`` of a sweep run [samples]: one row at t = 0 only
 _NO_DIAGNOSTICS = 1 << 40
 
-#: runs whose passive references are computed in one go (memory: F_net, measurement,
-#: command and phase of each, about 40 B per sample)
-_PASSIVE_CHUNK = 128
-#: smallest group batched: three quarters of a 16-plant lane block, where
-#: ``plants.simulate_batch`` takes the lane kernel (below it the scalar kernel, no faster
-#: than the workers computing the references in parallel)
-_PASSIVE_MIN_BATCH = 12
+#: fewest runs of one drive that go to the workers as batched tasks (:func:`run_batch`)
+_BATCH_MIN_RUNS = 12
+#: most runs in one batched task: one 16-plant lane block (plants._eha_lanes.NL)
+_BATCH_RUNS = 16
+#: fewest runs a batched task is cut to when the tasks are spread over the workers
+#: (acsr.study.LANE_MIN_RUNS: below it a lane call is no faster than the scalar kernel)
+_BATCH_MIN_TASK = 6
 
 
-def _passives(spec: SweepSpec, indices: list[int]) -> dict[int, Any]:
-    """The passive references of runs ``indices``: the true plants of runs with the same
-    drive (scenario but for its seed), at least ``_PASSIVE_MIN_BATCH`` of them, in one
-    :func:`acsr.study.passive_references` batch (the lane kernel), in this process. A
-    run whose plant or scenario cannot be built, or whose batch does not apply, gets None
-    (``run_one`` computes its reference, or records its error, as it would alone). Only
-    ``F_net`` is recorded (all the metrics read of the reference)."""
-    from acsr.study import passive_references
+def _build(spec: SweepSpec, index: int) -> tuple[dict[str, Any], Any, Any, Any]:
+    """Run ``index``'s coordinates, true plant, scenario and controller."""
+    values = spec.run_values(index)
+    plant = _true_plant(spec, values)
+    sc, phase, gain = _scenario(spec, values, values["sample"])
+    return values, plant, sc, _controller(spec, values["controller"], phase, gain)
 
-    groups: dict[str, list[tuple[int, Any, Any]]] = {}
+
+def _record(spec: SweepSpec, index: int, values: Mapping[str, Any],
+            metrics: Mapping[str, Any], sc: Any, wall: float, cpu: float,
+            batch: int = 1) -> dict[str, Any]:
+    keep = {m: metrics.get(m, math.nan) for m in spec.metrics}
+    keep["failed"] = bool(metrics.get("failed", False))
+    keep["error"] = str(metrics.get("error", ""))
+    rec = {"index": int(index), "values": values, "metrics": keep,
+           "plant_seconds": float(sc.duration_s) if sc is not None else 0.0,
+           "wall_time_s": wall, "cpu_time_s": cpu, "pid": os.getpid()}
+    if batch > 1:
+        rec["batch_runs"] = int(batch)
+    return _jsonable(rec)
+
+
+def run_batch(spec_raw: Mapping[str, Any], indices: list[int], batch_passive: bool = True,
+              lanes: bool = True) -> list[dict[str, Any]]:
+    """Evaluate runs ``indices`` of a spec together (module-level: sent to workers): the
+    records :func:`run_one` gives for each, bit for bit (same plants, controllers,
+    scenarios and :func:`acsr.study.evaluate` code), computed faster: the passive
+    references of the runs that share a drive in one batch
+    (:func:`acsr.study.passive_references`, the lane kernel on this worker's core,
+    ``batch_passive``) and the closed loops side by side
+    (:func:`acsr.study.evaluate_many`, their blocks on the lane kernel, ``lanes``).
+    ``wall_time_s`` and ``cpu_time_s`` of each record are its share (the task's time over
+    its runs; ``batch_runs`` says how many shared it). A run that cannot be built or
+    fails is recorded as :func:`run_one` records it."""
+    from acsr import study
+
+    spec = load_spec(spec_raw) if not isinstance(spec_raw, SweepSpec) else spec_raw
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    built: dict[int, Any] = {}
+    failed: dict[int, Any] = {}
     for i in indices:
-        values = spec.run_values(i)
         try:
-            plant = _true_plant(spec, values)
-            sc, _, _ = _scenario(spec, values, values["sample"])
-        except Exception:  # noqa: BLE001 - run_one records it
-            continue
-        key = json.dumps(_jsonable({**sc.to_dict(), "seed": None}), sort_keys=True,
-                         default=repr)
-        groups.setdefault(key, []).append((i, plant, sc))
-    out: dict[int, Any] = {}
-    for members in groups.values():
-        if len(members) < _PASSIVE_MIN_BATCH:
-            continue  # the workers compute small groups' references, in parallel
-        refs = passive_references([m[1] for m in members], members[0][2], record=("F_net",),
-                                  scenarios=[m[2] for m in members])
-        for (i, _, _), r in zip(members, refs):
-            if r is not None:
-                out[i] = r
+            built[i] = _build(spec, i)
+        except Exception as exc:  # noqa: BLE001 - a failing run is data, not a crash
+            failed[i] = (spec.run_values(i), study.failed_metrics(
+                f"{type(exc).__name__}: {exc}", spec.n_harmonics), None)
+    refs: dict[int, Any] = {}
+    groups: dict[str, list[int]] = {}
+    for i, (_, _, sc, _) in built.items():
+        groups.setdefault(_drive_key(sc), []).append(i)
+    if batch_passive:
+        for members in groups.values():
+            if len(members) < _BATCH_MIN_TASK:
+                continue
+            got = study.passive_references(
+                [built[i][1] for i in members], built[members[0]][2], record=("F_net",),
+                backend="lanes_serial" if len(members) >= 12 else "serial",
+                scenarios=[built[i][2] for i in members])
+            refs.update({i: r for i, r in zip(members, got) if r is not None})
+    nominal = _nominal_plant(spec)
+    results: dict[int, Any] = {}
+    for members in groups.values():  # one drive at a time (a plant's reset sets its model)
+        runs = [{"plant": built[i][1], "controller": built[i][3], "scenario": built[i][2],
+                 "model_plant": nominal, "passive": refs.get(i),
+                 "n_harmonics": spec.n_harmonics, "diagnostics_every": _NO_DIAGNOSTICS}
+                for i in members]
+        results.update(zip(members, study.evaluate_many(runs, lanes=lanes)))
+    wall = (time.perf_counter() - t0) / max(len(indices), 1)
+    cpu = (time.process_time() - c0) / max(len(indices), 1)
+    out = []
+    for i in indices:
+        if i in failed:
+            values, metrics, sc = failed[i]
+        else:
+            values, _, sc, _ = built[i]
+            res = results[i]
+            metrics = res.metrics if not isinstance(res, BaseException) else \
+                study.failed_metrics(f"{type(res).__name__}: {res}", spec.n_harmonics)
+        out.append(_record(spec, i, values, metrics, sc, wall, cpu, len(indices)))
     return out
 
+
+def _task(fn: str, spec_raw: Mapping[str, Any], index: int | None = None,
+          indices: list[int] | None = None, batch_passive: bool = True) -> Any:
+    """One task of :func:`run` (module-level: sent to workers): :func:`run_one` for
+    ``fn="one"``, :func:`run_batch` (a list of records) for ``fn="batch"``."""
+    if fn == "one":
+        return run_one(spec_raw, int(index))
+    return run_batch(spec_raw, list(indices), batch_passive=batch_passive)
+
+
+def _drive_key(sc: Any) -> str:
+    return json.dumps(_jsonable({**sc.to_dict(), "seed": None}), sort_keys=True,
+                      default=repr)
+
+
+def _tasks(spec: SweepSpec, todo: list[int], n_workers: int, batch: bool
+           ) -> list[list[int]]:
+    """``todo`` cut into tasks: runs sharing a drive, at least ``_BATCH_MIN_RUNS`` of
+    them, in tasks of ``_BATCH_MIN_TASK`` .. ``_BATCH_RUNS`` runs (as many as the workers
+    when the group allows); every other run alone."""
+    groups: dict[str, list[int]] = {}
+    single: list[list[int]] = []
+    for i in todo:
+        if not batch:
+            single.append([i])
+            continue
+        try:
+            values = spec.run_values(i)
+            _true_plant(spec, values)
+            sc, _, _ = _scenario(spec, values, values["sample"])
+        except Exception:  # noqa: BLE001 - run_one records it
+            single.append([i])
+            continue
+        groups.setdefault(_drive_key(sc), []).append(i)
+    tasks: list[list[int]] = []
+    for members in groups.values():
+        if len(members) < _BATCH_MIN_RUNS:
+            single.extend([i] for i in members)
+            continue
+        n = max(-(-len(members) // _BATCH_RUNS),
+                min(max(1, n_workers), len(members) // _BATCH_MIN_TASK))
+        tasks.extend([int(i) for i in part] for part in np.array_split(members, n))
+    return sorted(tasks + single, key=lambda t: t[0])
 
 # ------------------------------------------------------------------ persistence
 def _run_path(directory: Path, index: int) -> Path:
@@ -838,7 +934,7 @@ class SweepResult:
 def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None = None, *,
         n_jobs: int | None = None, cluster: str | None = None, scheduler: str | None = None,
         progress: bool = True, figures: bool = True, command: str | None = None,
-        batch_passive: bool = True) -> SweepResult:
+        batch_passive: bool = True, batch: bool = True) -> SweepResult:
     """Run a sweep (module docstring) and write its results under ``out``.
 
     Parameters
@@ -861,12 +957,14 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
     command : str or None
         Command line recorded in the summary.
     batch_passive : bool
-        Compute the runs' passive references here, in batches of the runs that share a
-        drive (:func:`_passives`: ``plants.simulate_batch``, bit for bit the references
-        each run would compute, several times faster per plant on the lane kernel), and
-        send each to its run; False: each run computes its own. Runs of
-        ``_PASSIVE_CHUNK`` at a time (the map waits for each chunk's batch). Their time
-        is in the map's wall time (``throughput``), not in the runs' ``cpu_time_s``.
+        A batched task (``batch``) computes its runs' passive references in one batch
+        (``plants.simulate_batch`` on the lane kernel: bit for bit the references each
+        run would compute, several times faster per plant); False: each run its own.
+    batch : bool
+        Runs sharing a drive, at least ``_BATCH_MIN_RUNS`` of them, go to the workers as
+        tasks of up to ``_BATCH_RUNS`` runs (:func:`run_batch`: closed loops advanced
+        side by side on the lane kernel, the same results as :func:`run_one` bit for
+        bit); False: one task per run.
     """
     from acsr.parallel import parallel_map
 
@@ -879,25 +977,32 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
     _claim_directory(spec, directory)
     done = _read_records(directory, spec.n_runs)
     todo = [i for i in range(spec.n_runs) if i not in done]
-    chunks = [todo[j:j + _PASSIVE_CHUNK] for j in range(0, len(todo), _PASSIVE_CHUNK)]
 
-    def jobs_of(chunk: list[int]) -> list[dict[str, Any]]:
-        ref = _passives(spec, chunk) if batch_passive else {}
-        return [{"spec_raw": spec.raw, "index": i, "passive": ref.get(i)} for i in chunk]
+    def jobs_of(n_workers: int) -> list[dict[str, Any]]:
+        jobs: list[dict[str, Any]] = []
+        for task in _tasks(spec, todo, n_workers, batch):
+            if len(task) == 1:
+                jobs.append({"fn": "one", "spec_raw": spec.raw, "index": task[0]})
+            else:
+                jobs.append({"fn": "batch", "spec_raw": spec.raw, "indices": task,
+                             "batch_passive": batch_passive})
+        return jobs
 
     def keep(i: int, record: Any) -> None:
-        _write_record(directory, record)
-        done[int(record["index"])] = _unjson(record)
+        for r in (record if isinstance(record, list) else [record]):
+            _write_record(directory, r)
+            done[int(r["index"])] = _unjson(r)
 
     backend_info: dict[str, Any] = {"backend": "local processes (joblib)"}
     setup_s = 0.0
     wall = 0.0
     if todo:
         if cluster is None and scheduler is None:
+            from acsr.parallel import default_n_jobs
+
             t0 = time.perf_counter()
-            for chunk in chunks:
-                parallel_map(run_one, jobs_of(chunk), n_jobs=n_jobs, progress=progress,
-                             desc=f"sweep {spec.name}", on_result=keep)
+            parallel_map(_task, jobs_of(n_jobs or default_n_jobs()), n_jobs=n_jobs,
+                         progress=progress, desc=f"sweep {spec.name}", on_result=keep)
             wall = time.perf_counter() - t0
         else:
             from distributed import Client, LocalCluster
@@ -918,10 +1023,10 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
             setup_s = time.perf_counter() - ts
             try:
                 t0 = time.perf_counter()
-                for chunk in chunks:
-                    parallel_map(run_one, jobs_of(chunk), progress=progress,
-                                 desc=f"sweep {spec.name}", on_result=keep, backend="dask",
-                                 client=client)
+                n_workers = len(client.scheduler_info().get("workers", {})) or 1
+                parallel_map(_task, jobs_of(n_workers), progress=progress,
+                             desc=f"sweep {spec.name}", on_result=keep, backend="dask",
+                             client=client)
                 wall = time.perf_counter() - t0
             finally:
                 client.close()

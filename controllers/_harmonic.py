@@ -1244,6 +1244,7 @@ class HarmonicControllerBase:
         ``plant_data["shaft_torque_model"]`` (``f [Hz] -> (A, B)``, ``tau_k = A_k z_k +
         B_k T_k``, one actuator); None (the command rule) otherwise."""
         self._shaft_c = self._shaft_P = None
+        self._shaft_memo = None
         self._shaft_ok = False  # the last limit check found a loading mean within limits
         fn = (self.info.plant_data or {}).get("shaft_torque_model")
         self._shaft_fn = fn if (self.offset_mode == "shaft" and callable(fn)
@@ -1274,7 +1275,19 @@ class HarmonicControllerBase:
             return
         w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
         f = self.orders * w / (2 * math.pi)
-        A, B = self._shaft_fn(f)
+        # the model is a function of frequency alone: its evaluations are kept per
+        # frequency (a run at constant speed sees a few values, the measured rate's
+        # roundings) instead of re-evaluated every revolution
+        memo = self._shaft_memo
+        if memo is None or memo[0] is not self._shaft_fn:
+            memo = self._shaft_memo = (self._shaft_fn, {})
+        key = f.tobytes()
+        hit = memo[1].get(key)
+        if hit is None:
+            if len(memo[1]) >= 64:
+                memo[1].clear()
+            hit = memo[1][key] = self._shaft_fn(f)
+        A, B = hit
         A = np.asarray(A, complex).reshape(-1)
         B = np.asarray(B, complex).reshape(-1)
         if A.shape != (len(f),) or B.shape != (len(f),):

@@ -284,6 +284,21 @@ class HHC(HarmonicControllerBase):
         """``(T_k^H W T_k + R_k)^-1 T_k^H W``, N m per sensor unit, shape (n_a, n_s)
         (rows of lost actuators zero: the working ones share the update)."""
         alive = getattr(self, "alive", None)
+        # a function of T_k, W, the working actuators and effort_weight alone: the last
+        # results are reused (a constant-speed run with a model path solves once per order)
+        key = (T_k.shape, T_k.tobytes(), None if alive is None else alive.tobytes(),
+               self.W.tobytes(), self.effort_weight)
+        memo = self.__dict__.setdefault("_gain_memo", {})
+        hit = memo.get(key)
+        if hit is not None:
+            return hit.copy()
+        if len(memo) >= 64:
+            memo.clear()
+        G = self._gain_solve(T_k, alive)
+        memo[key] = G.copy()
+        return G
+
+    def _gain_solve(self, T_k: np.ndarray, alive: np.ndarray | None) -> np.ndarray:
         if alive is not None and not alive.all():
             G = np.zeros((self.n_a, T_k.shape[0]), complex)
             Ta = T_k[:, alive]

@@ -11,6 +11,23 @@ import numpy as np
 from acsr.params import check_bool, check_value
 from acsr.protocols import ControllerInfo
 
+
+def _copied(v: Any) -> Any:
+    """An independent copy of an array or random generator (the same values and stream),
+    anything else as it is. A generator is copied through its bit generator's state
+    (``copy.deepcopy`` pickles it: about ten times slower)."""
+    if isinstance(v, np.ndarray):
+        return v.copy()
+    if isinstance(v, np.random.Generator):
+        bg = v.bit_generator
+        if type(bg) in (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox,
+                        np.random.SFC64, np.random.MT19937):
+            new = type(bg)()
+            new.state = bg.state
+            return np.random.Generator(new)
+        return copy.deepcopy(v)
+    return v
+
 __all__ = ["SecondaryPath"]
 
 _METHODS = (None, "rls", "kalman")
@@ -213,23 +230,33 @@ class SecondaryPath:
         covariance, flags), for :meth:`restore`: the controllers keep the path a
         converged loop used, to re-check it after a fault. Arrays and the probe's random
         generator are copied; a model callable is shared (it is not modified)."""
-        return {k: (copy.deepcopy(v) if isinstance(v, (np.ndarray, np.random.Generator))
-                    else v) for k, v in self.__dict__.items()}
+        return {k: _copied(v) for k, v in self.__dict__.items()}
 
     def restore(self, state: dict[str, Any]) -> None:
         """Return to a :meth:`state` taken in this run (the same harmonics and channels)."""
         if tuple(state.get("harmonics", ())) != tuple(self.harmonics):
             raise ValueError("SecondaryPath.restore: the state is for harmonics "
                              f"{state.get('harmonics')}, this path has {self.harmonics}")
-        self.__dict__.update({k: (copy.deepcopy(v) if isinstance(
-            v, (np.ndarray, np.random.Generator)) else v) for k, v in state.items()})
+        self.__dict__.update({k: _copied(v) for k, v in state.items()})
 
     def _nominal(self, f: float) -> np.ndarray:
         if self._model is not None:
+            # the model is a function of frequency alone (a plant's linearised path): its
+            # evaluations are kept per frequency (a run at constant speed sees a few
+            # values, the measured rate's roundings) instead of re-evaluated per update
+            memo = self.__dict__.get("_memo")
+            if memo is None or memo[0] is not self._model:
+                memo = self._memo = (self._model, {})
+            hit = memo[1].get(f)
+            if hit is not None:
+                return hit.copy()
             T = np.asarray(self._model(self.orders * f), dtype=complex)
             T = T.reshape(len(self.orders), self.n_sensors, self.n_actuators)
             if not np.all(np.isfinite(T)):
                 raise ValueError(f"SecondaryPath: model returned non-finite gains at {f} Hz")
+            if len(memo[1]) >= 64:
+                memo[1].clear()
+            memo[1][f] = T.copy()
             return T
         return self._array.copy()
 

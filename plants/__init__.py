@@ -6,6 +6,7 @@ LinearPlant                 a linear model wrapped as a sampled-data Plant for t
 ResonantEHA                 the nonlinear physical EHA (Chapter 4.4, 5.2) and its linearisation
 PlantDivergedError          raised by ResonantEHA when a run diverges (names time and state)
 simulate_batch              N parameter-varied ResonantEHA plants in one compiled call
+LaneBlocks                  many runs' plant blocks on the lane kernel (batched closed loops)
 freqresp                    C (sI - A)^-1 B + D of a state-space model at frequencies [Hz]
 PoppetValve                 passive poppet check valve (eq 3.11-3.19), shared component
 PiezoPump                   the Chapter 3 piezo pump
@@ -44,6 +45,7 @@ _EXPORTS = {
     "ResonantEHA": "eha",
     "PlantDivergedError": "eha",
     "simulate_batch": "batch",
+    "LaneBlocks": "batch",
     "freqresp": "_eha_linear",
     "PoppetValve": "poppet",
     "PiezoPump": "piezo_pump",

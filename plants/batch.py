@@ -23,7 +23,7 @@ from plants import _eha_lanes as LANES
 if TYPE_CHECKING:
     from plants.eha import ResonantEHA
 
-__all__ = ["simulate_batch"]
+__all__ = ["LaneBlocks", "simulate_batch"]
 
 
 def simulate_batch(plants: list["ResonantEHA"], scenario: Any, sample_rate_hz: float = 2000.0,
@@ -150,3 +150,133 @@ def simulate_batch(plants: list["ResonantEHA"], scenario: Any, sample_rate_hz: f
         k = int(status[i, 1])
         raise plants[i].diverged_error(int(status[i, 0]), k * dt, y0[i])
     return y0, outputs
+
+
+class LaneBlocks:
+    """Blocks of many runs' plants advanced together on the lane kernel, each run on its
+    own time base: what a block-stepped closed loop (``acsr.simulate``) asks of
+    :meth:`ResonantEHA.advance_many` with ``first_index``, for many runs at once.
+
+    The runs share one drive (``phase0``, ``omega`` per sample of the run [rad, rad/s],
+    ``orders``, ``amplitudes`` [m], ``phases`` [rad]), ``dt`` [s] and ``t0`` [s]; the
+    drive's Taylor table (:func:`plants._eha_lanes.drive_taylor_table`) is built once for
+    the whole run here. :meth:`advance` takes, per plant, its state at its own first
+    sample ``first[j]`` and advances all of them to the common sample ``stop``
+    (:func:`_lanes_block_serial`: one lane block on one core; the lane loop equals the
+    scalar kernel bit for bit, ``tests/test_eha_lanes.py``, and here each plant starts at
+    its own sample on the run's time base, ``tests/test_lane_block.py``).
+    """
+
+    def __init__(self, t0: float, dt: float, phase0: np.ndarray, omega: np.ndarray,
+                 orders: np.ndarray, amplitudes: np.ndarray, phases: np.ndarray) -> None:
+        self.t0 = check_value("t0", t0, "s", "finite")
+        self.dt = check_value("dt", dt, "s")
+        ph = np.ascontiguousarray(np.asarray(phase0, dtype=float).reshape(-1))
+        om = np.ascontiguousarray(np.asarray(omega, dtype=float).reshape(-1))
+        if ph.shape != om.shape:
+            raise ValueError(f"LaneBlocks: phase0 {ph.shape} and omega {om.shape} differ "
+                             "in length [samples]")
+        o, a, f = (np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1))
+                   for v in (orders, amplitudes, phases))
+        self.n = ph.shape[0]
+        self.taylor, self.low_degree = LANES.drive_taylor_table(self.dt, ph, om, o, a, f)
+
+    def why_not(self, plants: list["ResonantEHA"]) -> str:
+        """'' when the lane kernel takes ``plants`` on this drive in one call, else why
+        not (the caller then advances them one by one)."""
+        try:
+            p0 = plants[0]
+            for i, p in enumerate(plants):
+                if p.rtol != p0.rtol or p.max_steps != p0.max_steps:
+                    return (f"plants[{i}] has rtol = {p.rtol}, max_steps = {p.max_steps}; "
+                            f"plants[0] {p0.rtol}, {p0.max_steps}")
+            params = np.stack([p.parameter_vector for p in plants])
+        except (AttributeError, TypeError, ValueError, IndexError) as exc:
+            return f"not a list of ResonantEHA plants ({type(exc).__name__}: {exc})"
+        return LANES.lanes_supported(params, np.array([self.low_degree]))
+
+    def advance(self, plants: list["ResonantEHA"], states: np.ndarray, first: np.ndarray,
+                stop: int, commands: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance ``plants[j]`` from sample ``first[j]`` (state ``states[j]``) to sample
+        ``stop`` with ``commands[j, k]`` [N m] held over sample ``k`` (shape
+        (len(plants), stop); columns before ``first[j]`` are not read). The caller checks
+        :meth:`why_not` first.
+
+        Returns ``(states, outputs, status)``: final states (m, N_STATE), outputs
+        (m, stop, N_OUT) with rows ``first[j] .. stop - 1`` written, and per plant
+        ``(code, sample)`` (code 0: reached ``stop``; else the kernel's failure code at
+        that sample, as :meth:`ResonantEHA.diverged_error` takes it)."""
+        m = len(plants)
+        if not 0 < stop <= self.n:
+            raise ValueError(f"stop = {stop}: expected 1 .. {self.n} [samples]")
+        y0 = np.array(states, dtype=float).reshape(m, K.N_STATE)
+        fi = np.ascontiguousarray(np.asarray(first, dtype=np.int64).reshape(m))
+        cmds = np.ascontiguousarray(np.asarray(commands, dtype=float))
+        if cmds.shape != (m, stop):
+            raise ValueError(f"commands has shape {cmds.shape}, expected ({m}, {stop}) [N m]")
+        p0 = plants[0]
+        params = np.ascontiguousarray(np.stack([p.parameter_vector for p in plants]))
+        scale = np.ascontiguousarray(np.stack([p.error_scale for p in plants]))
+        bound = np.ascontiguousarray(np.stack([p.divergence_bound for p in plants]))
+        outputs = np.empty((m, stop, K.N_OUT))
+        status = np.zeros((m, 2), dtype=np.int64)
+        _lanes_block_serial(y0, fi, self.t0, self.dt, cmds, self.taylor[:stop], params,
+                            float(p0.rtol), scale, bound, int(p0.max_steps), outputs, status)
+        return y0, outputs, status
+
+
+def _lanes_block_serial(y0: np.ndarray, first: np.ndarray, t0: float, dt: float,
+                        commands: np.ndarray, taylor: np.ndarray, params: np.ndarray,
+                        rtol: float, scale: np.ndarray, bound: np.ndarray, max_steps: int,
+                        outputs: np.ndarray, status: np.ndarray) -> None:
+    """:func:`plants._eha_lanes.lanes_batch_kernel_serial` with plant ``i`` starting at
+    sample ``first[i]`` of a run started at ``t0`` (sample ``k`` starts at ``t0 + k dt``,
+    the run's own time base, as ``advance_many(first_index=k)`` computes it: the step
+    ends depend on the absolute times) and running to ``commands.shape[1]``.
+
+    The lane loop (:func:`plants._eha_lanes._block_run`, unchanged) takes each plant's
+    next sample from its pool (``pk``), which the serial kernel starts at 0; here it
+    starts at ``first[i]`` (a plant with ``first[i] >= n`` is marked finished). Called
+    from Python, so that the lane loop's compiled specialisation (the one
+    ``lanes_batch_kernel_serial`` compiles, same argument types) is reused: an ``njit``
+    wrapper would link and optimise the whole lane loop again (minutes of compilation).
+    ``commands``, ``taylor`` and ``outputs`` are indexed by the run's sample (rows
+    before ``first[i]`` are neither read nor written); ``y0`` in: the states at the first
+    samples, out: the final (or failing) states; ``status[i]`` = (code, sample)."""
+    m = y0.shape[0]
+    n = commands.shape[1]
+    pk = np.ascontiguousarray(first, dtype=np.int64).copy()
+    spent = np.zeros(m)
+    st = np.where(pk >= n, 2, 0).astype(np.int64)
+    ready = np.array([int(np.sum(st == 0))], dtype=np.int64)
+    status[:, 0] = 0
+    status[:, 1] = pk
+    _block_run_entry()(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
+                       outputs, status, LANES.SEGMENT_SAMPLES, pk, spent, st, ready)
+
+
+_BLOCK_RUN: list[Any] = []
+
+
+def _block_run_entry() -> Any:
+    """The compiled :func:`plants._eha_lanes._block_run` for the argument types
+    ``lanes_batch_kernel_serial`` gives it (``seg`` the literal
+    :data:`plants._eha_lanes.SEGMENT_SAMPLES`, as the kernels' default compiles it): that
+    specialisation is in numba's cache once the lane kernel has been compiled, so no new
+    compilation is made (a call with an ordinary integer ``seg`` would compile the whole
+    lane loop again). ``seg`` only decides when a plant yields its lane; no result
+    depends on it."""
+    if not _BLOCK_RUN:
+        from numba import types
+
+        f2, f3 = types.float64[:, ::1], types.float64[:, :, ::1]
+        i1, i2 = types.int64[::1], types.int64[:, ::1]
+        sig = (f2, types.float64, types.float64, f2, f3, f2, types.float64, f2, f2,
+               types.int64, f3, i2, types.literal(LANES.SEGMENT_SAMPLES), i1,
+               types.float64[::1], i1, i1)
+        disp = LANES._block_run
+        if sig not in disp.overloads:
+            disp.compile(sig)
+        _BLOCK_RUN.append(disp.overloads[sig].entry_point)
+    return _BLOCK_RUN[0]
