@@ -777,13 +777,25 @@ def run_batch(spec_raw: Mapping[str, Any], indices: list[int], batch_passive: bo
         groups.setdefault(_drive_key(sc), []).append(i)
     if batch_passive:
         for members in groups.values():
-            if len(members) < _BATCH_MIN_TASK:
+            # one reference per distinct true plant (the runs of the controllers on one
+            # plant sample share it: the same computation; the metrics read its F_net)
+            first: dict[str, int] = {}
+            for i in members:
+                first.setdefault(_plant_key(spec, built[i][0]), i)
+            uniq = list(first.values())
+            if len(uniq) < _BATCH_MIN_TASK:
                 continue
             got = study.passive_references(
-                [built[i][1] for i in members], built[members[0]][2], record=("F_net",),
-                backend="lanes_serial" if len(members) >= 12 else "serial",
-                scenarios=[built[i][2] for i in members])
-            refs.update({i: r for i, r in zip(members, got) if r is not None})
+                [built[i][1] for i in uniq], built[uniq[0]][2], record=("F_net",),
+                backend="lanes_serial" if len(uniq) >= 12 else "serial",
+                scenarios=[built[i][2] for i in uniq])
+            by_plant = {k: r for k, r in zip(first, got)}
+            for i in members:
+                r = by_plant[_plant_key(spec, built[i][0])]
+                # (a passive controller's run is its own reference, with every output
+                # recorded: the F_net-only one would lose its power and shaft metrics)
+                if r is not None and built[i][3] is not None:
+                    refs[i] = r
     nominal = _nominal_plant(spec)
     results: dict[int, Any] = {}
     for members in groups.values():  # one drive at a time (a plant's reset sets its model)
@@ -816,6 +828,12 @@ def _task(fn: str, spec_raw: Mapping[str, Any], index: int | None = None,
     return run_batch(spec_raw, list(indices), batch_passive=batch_passive)
 
 
+def _plant_key(spec: SweepSpec, values: Mapping[str, Any]) -> str:
+    """What decides a run's true plant (:func:`_true_plant`): its parameter values."""
+    return json.dumps(_jsonable({q.name: values[q.name] for q in spec.quantities
+                                 if q.group == "parameter"}), sort_keys=True, default=repr)
+
+
 def _drive_key(sc: Any) -> str:
     return json.dumps(_jsonable({**sc.to_dict(), "seed": None}), sort_keys=True,
                       default=repr)
@@ -841,10 +859,13 @@ def _tasks(spec: SweepSpec, todo: list[int], n_workers: int, batch: bool
             continue
         groups.setdefault(_drive_key(sc), []).append(i)
     tasks: list[list[int]] = []
+    per_controller = spec.n_runs // max(len(spec.controllers), 1)
     for members in groups.values():
         if len(members) < _BATCH_MIN_RUNS:
             single.extend([i] for i in members)
             continue
+        # the controllers' runs on one plant sample side by side (one passive reference)
+        members.sort(key=lambda i: (i % per_controller, i))
         n = max(-(-len(members) // _BATCH_RUNS),
                 min(max(1, n_workers), len(members) // _BATCH_MIN_TASK))
         tasks.extend([int(i) for i in part] for part in np.array_split(members, n))

@@ -395,8 +395,19 @@ def zoh_factor(frequency_hz: np.ndarray, sample_rate_hz: float) -> np.ndarray:
     the plant (``force_per_torque()``) seen from the sampled controller is multiplied by
     this factor (measurement at the sample instant, command held after it).
     """
-    x = np.pi * np.asarray(frequency_hz, dtype=float) / sample_rate_hz  # w Ts / 2
-    return np.exp(-1j * x) * np.sinc(x / np.pi)
+    f = np.asarray(frequency_hz, dtype=float)
+    key = (f.shape, f.tobytes(), float(sample_rate_hz))
+    hit = _ZOH_MEMO.get(key)  # a loop asks for a few frequencies once per revolution
+    if hit is None:
+        x = np.pi * f / sample_rate_hz  # w Ts / 2
+        hit = np.exp(-1j * x) * np.sinc(x / np.pi)
+        if len(_ZOH_MEMO) >= 256:
+            _ZOH_MEMO.clear()
+        _ZOH_MEMO[key] = hit
+    return hit.copy()
+
+
+_ZOH_MEMO: dict[tuple, np.ndarray] = {}
 
 
 def drive_sign(offset_nm: float) -> float:

@@ -1,63 +1,89 @@
 """Benchmark section: closed-loop sweep throughput (acsr.sweep), local and LocalCluster.
 
 A Monte Carlo sweep of HHC on the proof-of-concept ResonantEHA over the bulk modulus
-(500-900 MPa) at 20 Hz, run twice on two workers: local processes (joblib) and a
-``distributed.LocalCluster`` (two processes, one thread each). Throughput = simulated
-plant-seconds (closed loop; each run also simulates its passive reference, not counted)
-per wall-second of the map; the workers' start-up and first-use loading of the compiled
-kernels are in it, the LocalCluster's own start is reported apart. A warm-up sweep first
-compiles / loads the kernels in this process. ``--quick`` times two short runs in this
-process only (no workers, no cluster).
+(500-900 MPa) at 20 Hz, 2 s per run: ``RUNS`` runs (large enough that the workers'
+start-up is not what is measured), on two workers: local processes (joblib) and a
+``distributed.LocalCluster`` (two processes, one thread each). Runs sharing a drive go to
+the workers as batched tasks (``acsr.sweep.run_batch``: their closed loops advanced
+together on the lane kernel, bit for bit the per-run results).
 
-Beside the wall figures, ``cpu_plant_s_per_s_per_core`` is the same plant time over the
-runs' summed CPU time (``acsr.sweep.run_one``'s ``cpu_time_s``), and
-``cpu_plant_s_per_s_2_cores`` twice that: what two idle cores would give, whatever else
-shares the machine while it is measured (worker start-up and the map's own overhead not
-included). The closed loop is the block-stepped one for HHC (``acsr.simulate``,
-``block_stepping``).
+Start-up is timed apart: a warm-up sweep on the same workers first (their process start,
+imports and first-use loading of the compiled kernels; joblib keeps its workers for the
+next map, the benchmark's LocalCluster serves both sweeps), reported as
+``*_startup_s``; the LocalCluster's own start as ``local_cluster_setup_s``. Throughput =
+simulated closed-loop plant-seconds (each run also simulates its passive reference, not
+counted) per wall-second of the measured map. Beside the wall figures,
+``cpu_plant_s_per_s_2_cores`` is the same plant time over the runs' summed CPU time
+(twice the per-core figure: what two idle cores would give, whatever else shares the
+machine), and ``open_loop_plant_s_per_s``: ``plants.simulate_batch`` of the same number
+of plants, 2 s, on both cores (the open-loop ceiling of the same plant work).
+
+QP and FxLMS: ``CONTROLLER_RUNS`` runs each of 2 s, local workers, wall and CPU figures
+likewise (FxLMS adapts every sample and runs the per-sample loop; QP solves a cvxpy
+problem per update). ``--quick`` times two short HHC runs in this process only (no
+workers, no cluster).
 """
 
 from __future__ import annotations
 
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
 TARGET = 100.0  # plant-seconds per wall-second on 2 cores (issue 14)
+RUNS = 96  # HHC runs of the measured sweep
+CONTROLLER_RUNS = {"qp": 16, "fxlms": 8}
+DURATION_S = 2.0
 
 
-def _spec(samples: int, duration_s: float, name: str) -> dict[str, Any]:
+def _spec(samples: int, duration_s: float, name: str, controller: str = "hhc"
+          ) -> dict[str, Any]:
     return {"sweep": {"name": name, "seed": 7, "samples": samples},
             "parameters": {"bulk_modulus": {"distribution": "uniform", "low": "500 MPa",
                                             "high": "900 MPa"}},
             "scenario": {"frequency_hz": 20.0, "duration_s": duration_s},
-            "controllers": {"names": ["hhc"]}}
+            "controllers": {"names": [controller]}}
 
 
-def _cpu(res: Any) -> dict[str, float]:
-    """CPU-time throughput of a sweep's computed runs [plant-s per CPU-s]: all runs
-    (the workers' first-use loading of the kernels in their first run included), and the
-    median run's (the steady state of a long sweep)."""
-    import json
+def _figures(res: Any, prefix: str) -> dict[str, float]:
+    """Wall and CPU throughput of a finished sweep [plant-s/s]."""
+    ex = res.summary["execution"]
+    per_core = float(ex["cpu_plant_s_per_s_per_core"])
+    return {f"{prefix}_plant_s_per_s": float(res.throughput),
+            f"{prefix}_wall_s": float(res.wall_time_s),
+            f"{prefix}_cpu_plant_s_per_s_2_cores": 2 * per_core}
+
+
+def _open_loop(n: int, duration_s: float) -> float:
+    """``simulate_batch`` of ``n`` parameter-varied plants, both cores [plant-s/s]."""
+    from dataclasses import replace
 
     import numpy as np
 
-    per_core = float(res.summary["execution"]["cpu_plant_s_per_s_per_core"])
-    runs = [json.loads(p.read_text()) for p in sorted((res.directory / "runs").glob("*.json"))]
-    rate = [r["plant_seconds"] / r["cpu_time_s"] for r in runs if r.get("cpu_time_s")]
-    med = float(np.median(rate)) if rate else float("nan")
-    return {"cpu_plant_s_per_s_per_core": per_core, "cpu_plant_s_per_s_2_cores": 2 * per_core,
-            "cpu_median_run_plant_s_per_s_per_core": med,
-            "cpu_median_run_plant_s_per_s_2_cores": 2 * med}
+    from acsr.scenarios import Scenario
+    from experiments._common import best_time
+    from plants import ResonantEHA, simulate_batch
+
+    base = ResonantEHA.proof_of_concept()
+    p = base.params
+    rng = np.random.default_rng(7)
+    plants = [base.with_options(params=replace(p, hydraulics=replace(p.hydraulics,
+                                                                     bulk_modulus=float(b))))
+              for b in rng.uniform(500e6, 900e6, n)]
+    sc = Scenario(frequency_hz=20.0, duration_s=duration_s)
+    simulate_batch(plants[:2], Scenario(duration_s=0.01), backend="lanes")
+    return n * duration_s / best_time(lambda: simulate_batch(plants, sc, backend="lanes"), 2)
 
 
 def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
     """Throughput of the same sweep locally and on a LocalCluster [plant-s/s]."""
+    import os
+
     from acsr import sweep
 
-    samples, dur = (2, 0.6) if quick else (16, 2.0)
-    out: dict[str, Any] = {"runs": samples, "run_duration_s": dur, "workers": n_jobs,
-                           "target_plant_s_per_s": TARGET}
+    out: dict[str, Any] = {"workers": n_jobs, "target_plant_s_per_s": TARGET,
+                           "load_average_1min": os.getloadavg()[0]}
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         sweep.run(_spec(1, 0.6, "warmup"), root / "w", n_jobs=1, progress=False,
@@ -65,26 +91,50 @@ def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
         if quick:
             # --quick (run by the tests): the path only, in this process; the LocalCluster
             # figure needs worker processes and a cluster start of several seconds
-            loc = sweep.run(_spec(samples, dur, "local"), root / "l", n_jobs=1,
-                            progress=False, figures=False)
-            out.update({"workers": 1, "local_plant_s_per_s": loc.throughput,
-                        "local_wall_s": loc.wall_time_s,
+            loc = sweep.run(_spec(2, 0.6, "local"), root / "l", n_jobs=1, progress=False,
+                            figures=False)
+            out.update({"workers": 1, "runs": 2, "run_duration_s": 0.6,
                         "local_cluster_plant_s_per_s": None})
-            out.update(_cpu(loc))
+            out.update(_figures(loc, "local"))
             return out
-        loc = sweep.run(_spec(samples, dur, "local"), root / "l", n_jobs=n_jobs,
+        out.update({"runs": RUNS, "run_duration_s": DURATION_S})
+        # local processes: a warm-up sweep on the same (reused) joblib workers, then the
+        # measured one
+        ts = time.perf_counter()
+        sweep.run(_spec(2 * n_jobs * sweep._BATCH_MIN_TASK, 0.2, "startup"), root / "s",
+                  n_jobs=n_jobs, progress=False, figures=False)
+        out["local_startup_s"] = time.perf_counter() - ts
+        loc = sweep.run(_spec(RUNS, DURATION_S, "local"), root / "l", n_jobs=n_jobs,
                         progress=False, figures=False)
-        out.update(_cpu(loc))
-        lc = sweep.run(_spec(samples, dur, "local"), root / "c", n_jobs=n_jobs,
-                       cluster="local", progress=False, figures=False)
-    out["local_plant_s_per_s"] = loc.throughput
-    out["local_wall_s"] = loc.wall_time_s
-    out["local_cluster_plant_s_per_s"] = lc.throughput
-    out["local_cluster_wall_s"] = lc.wall_time_s
-    out["local_cluster_setup_s"] = lc.summary["execution"]["cluster_setup_s"]
-    out["equal_results"] = bool(
-        (loc.dataset["fundamental_attenuation_db"] == lc.dataset["fundamental_attenuation_db"]
-         ).all())
+        out.update(_figures(loc, "local"))
+        for name, n in CONTROLLER_RUNS.items():
+            r = sweep.run(_spec(n, DURATION_S, name, name), root / name, n_jobs=n_jobs,
+                          progress=False, figures=False)
+            out.update(_figures(r, name))
+        # LocalCluster: its start, a warm-up sweep on its workers, the measured sweep
+        from distributed import Client, LocalCluster
+
+        ts = time.perf_counter()
+        lc = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True,
+                          dashboard_address=None)
+        client = Client(lc)
+        out["local_cluster_setup_s"] = time.perf_counter() - ts
+        try:
+            ts = time.perf_counter()
+            sweep.run(_spec(2 * n_jobs * sweep._BATCH_MIN_TASK, 0.2, "startup"),
+                      root / "cs", scheduler=lc.scheduler_address, progress=False,
+                      figures=False)
+            out["local_cluster_startup_s"] = time.perf_counter() - ts
+            lcr = sweep.run(_spec(RUNS, DURATION_S, "local"), root / "c",
+                            scheduler=lc.scheduler_address, progress=False, figures=False)
+        finally:
+            client.close()
+            lc.close()
+        out.update(_figures(lcr, "local_cluster"))
+        out["equal_results"] = bool(
+            (loc.dataset["fundamental_attenuation_db"]
+             == lcr.dataset["fundamental_attenuation_db"]).all())
+    out["open_loop_plant_s_per_s"] = _open_loop(RUNS, DURATION_S)
     return out
 
 
@@ -92,13 +142,30 @@ def sweep_section(b: Any) -> None:
     """``experiments.benchmark`` section ``sweep_throughput``."""
     r = sweep_throughput(b.quick)
     b.summary["sweep_throughput"] = r
-    for key, label in (("local_plant_s_per_s", "local processes"),
-                       ("local_cluster_plant_s_per_s", "dask LocalCluster"),
-                       ("cpu_plant_s_per_s_2_cores", "from the runs' CPU time, 2 idle cores"),
-                       ("cpu_median_run_plant_s_per_s_2_cores",
-                        "from the median run's CPU time, 2 idle cores")):
-        v = r[key]
+    runs = f"{r['runs']} runs x {r['run_duration_s']:g} s, {r['workers']} workers"
+    for key, label in (("local_plant_s_per_s", "HHC, local processes, wall"),
+                       ("local_cpu_plant_s_per_s_2_cores", "HHC, local, from CPU time"),
+                       ("local_cluster_plant_s_per_s", "HHC, dask LocalCluster, wall"),
+                       ("local_cluster_cpu_plant_s_per_s_2_cores",
+                        "HHC, LocalCluster, from CPU time")):
+        v = r.get(key)
         if v is None:
             continue
-        b.row(f"closed-loop sweep throughput, {label} ({r['workers']} workers)",
-              f"{v:.1f} plant-s/s", f">= {TARGET:.0f}", "met" if v >= TARGET else "missed")
+        b.row(f"closed-loop sweep throughput, {label} ({runs})", f"{v:.1f} plant-s/s",
+              f">= {TARGET:.0f}", "met" if v >= TARGET else "missed")
+    for name in CONTROLLER_RUNS:
+        if f"{name}_plant_s_per_s" in r:
+            b.row(f"closed-loop sweep throughput, {name.upper()} ({CONTROLLER_RUNS[name]} "
+                  f"runs), wall / from CPU time",
+                  f"{r[f'{name}_plant_s_per_s']:.1f} / "
+                  f"{r[f'{name}_cpu_plant_s_per_s_2_cores']:.1f} plant-s/s",
+                  f">= {TARGET:.0f}", "met" if r[f"{name}_plant_s_per_s"] >= TARGET
+                  else "missed")
+    for key, label in (("local_startup_s", "worker start-up (local processes)"),
+                       ("local_cluster_setup_s", "LocalCluster start"),
+                       ("local_cluster_startup_s", "worker start-up (LocalCluster)")):
+        if key in r:
+            b.row(f"sweep {label}, not in the throughput", f"{r[key]:.1f} s")
+    if "open_loop_plant_s_per_s" in r:
+        b.row(f"open-loop simulate_batch of the same {r['runs']} plants (lanes, 2 cores)",
+              f"{r['open_loop_plant_s_per_s']:.0f} plant-s/s")

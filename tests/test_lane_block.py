@@ -119,3 +119,25 @@ def test_evaluate_many_returns_what_evaluate_raises():
                                 "scenario": sc, "bogus_option": 1}])
     assert isinstance(out[0], ValueError) and "nope" in str(out[0])
     assert isinstance(out[1], ValueError) and "bogus_option" in str(out[1])
+
+
+def test_sweep_batch_task_equals_per_run_records():
+    """A sweep's batched task (two controllers on six plant samples: one passive reference
+    per plant, the HHC loops on the lanes) records what run_one records for each run."""
+    from acsr import sweep
+
+    spec = sweep.load_spec({
+        "sweep": {"name": "bt", "seed": 2, "samples": 6},
+        "parameters": {"bulk_modulus": {"distribution": "uniform", "low": "500 MPa",
+                                        "high": "900 MPa"}},
+        "scenario": {"frequency_hz": 20.0, "duration_s": 0.6},
+        "controllers": {"names": ["hhc", "passive"]}})
+    tasks = sweep._tasks(spec, list(range(spec.n_runs)), 1, True)
+    assert tasks == [[0, 6, 1, 7, 2, 8, 3, 9, 4, 10, 5, 11]]  # plant by plant
+    got = {r["index"]: r for r in sweep.run_batch(spec.raw, tasks[0])}
+    assert sorted(got) == list(range(12))
+    for i in range(spec.n_runs):
+        ref = sweep.run_one(spec.raw, i)
+        assert got[i]["values"] == ref["values"]
+        assert got[i]["metrics"] == ref["metrics"], i
+        assert got[i]["batch_runs"] == 12 and not ref["metrics"]["failed"]
