@@ -493,8 +493,10 @@ def evaluate_many(runs: list[dict[str, Any]], lanes: bool = True
     closed loops (``acsr.simulate``, HHC / QP) of runs that share a drive, sample rate and
     block end are advanced together, at least :data:`LANE_MIN_RUNS` of them, in one
     lane-kernel call (:class:`plants.LaneBlocks`, one core), which gives each run's
-    ``advance_many`` bits (the lane kernel equals the scalar one). ``lanes=False``: each
-    block on its own plant (the results are the same).
+    ``advance_many`` bits (the lane kernel equals the scalar one). Runs of different
+    drives (scenario but for its seed) or simulate options run one group after the other
+    (a plant's ``reset`` sets the operating point of the shaft-torque model it
+    publishes). ``lanes=False``: each block on its own plant (the results are the same).
 
     Returns per run its :class:`StudyResult`, or the exception :func:`evaluate` would
     have raised for it (bad arguments: ``ValueError``; any error with ``catch=False``).
@@ -526,11 +528,21 @@ def evaluate_many(runs: list[dict[str, Any]], lanes: bool = True
         else:
             prep.simulate_kw = kw
             preps[i] = prep
-    idx = list(preps)
-    sims = simulate_many([{"plant": preps[i].loop_plant, "controller": preps[i].controller,
-                           "scenario": preps[i].scenario, **preps[i].simulate_kw}
-                          for i in idx], _LaneBatcher() if lanes else None)
-    for i, res in zip(idx, sims):
+    # one drive at a time: a plant's reset(scenario) sets the operating point of the
+    # shaft-torque model it publishes, so runs sharing a plant object must not interleave
+    # across scenarios (within one drive every reset sets the same point)
+    waves: dict[str, list[int]] = {}
+    for i, prep in preps.items():
+        key = repr(({**prep.scenario.to_dict(), "seed": None},
+                    sorted(prep.simulate_kw.items(), key=lambda kv: kv[0])))
+        waves.setdefault(key, []).append(i)
+    sims: dict[int, Any] = {}
+    for idx in waves.values():
+        sims.update(zip(idx, simulate_many(
+            [{"plant": preps[i].loop_plant, "controller": preps[i].controller,
+              "scenario": preps[i].scenario, **preps[i].simulate_kw} for i in idx],
+            _LaneBatcher() if lanes else None)))
+    for i, res in sims.items():
         prep = preps[i]
         if isinstance(res, BaseException) and not isinstance(res, prep.catchable):
             out[i] = res

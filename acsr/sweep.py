@@ -852,7 +852,6 @@ def _tasks(spec: SweepSpec, todo: list[int], n_workers: int, batch: bool
             continue
         try:
             values = spec.run_values(i)
-            _true_plant(spec, values)
             sc, _, _ = _scenario(spec, values, values["sample"])
         except Exception:  # noqa: BLE001 - run_one records it
             single.append([i])

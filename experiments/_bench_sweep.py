@@ -55,8 +55,9 @@ def _figures(res: Any, prefix: str) -> dict[str, float]:
             f"{prefix}_cpu_plant_s_per_s_2_cores": 2 * per_core}
 
 
-def _open_loop(n: int, duration_s: float) -> float:
-    """``simulate_batch`` of ``n`` parameter-varied plants, both cores [plant-s/s]."""
+def _open_loop(n: int, duration_s: float) -> tuple[float, float]:
+    """``simulate_batch`` of ``n`` parameter-varied plants, both cores: wall and CPU-time
+    throughput (both numba threads' CPU counted) [plant-s/s]."""
     from dataclasses import replace
 
     import numpy as np
@@ -73,7 +74,10 @@ def _open_loop(n: int, duration_s: float) -> float:
               for b in rng.uniform(500e6, 900e6, n)]
     sc = Scenario(frequency_hz=20.0, duration_s=duration_s)
     simulate_batch(plants[:2], Scenario(duration_s=0.01), backend="lanes")
-    return n * duration_s / best_time(lambda: simulate_batch(plants, sc, backend="lanes"), 2)
+    c0 = time.process_time()
+    wall = best_time(lambda: simulate_batch(plants, sc, backend="lanes"), 2)
+    cpu = (time.process_time() - c0) / 2
+    return n * duration_s / wall, 2 * n * duration_s / cpu
 
 
 def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
@@ -107,6 +111,14 @@ def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
         loc = sweep.run(_spec(RUNS, DURATION_S, "local"), root / "l", n_jobs=n_jobs,
                         progress=False, figures=False)
         out.update(_figures(loc, "local"))
+        # the same sweep with one task per run (each closed loop on its own scalar kernel,
+        # each passive reference computed by its run: the loop before batching)
+        one = sweep.run(_spec(RUNS, DURATION_S, "local"), root / "u", n_jobs=n_jobs,
+                        progress=False, figures=False, batch=False)
+        out.update(_figures(one, "local_per_run_tasks"))
+        out["per_run_tasks_equal_results"] = bool(
+            (loc.dataset["fundamental_attenuation_db"]
+             == one.dataset["fundamental_attenuation_db"]).all())
         for name, n in CONTROLLER_RUNS.items():
             r = sweep.run(_spec(n, DURATION_S, name, name), root / name, n_jobs=n_jobs,
                           progress=False, figures=False)
@@ -134,7 +146,12 @@ def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
         out["equal_results"] = bool(
             (loc.dataset["fundamental_attenuation_db"]
              == lcr.dataset["fundamental_attenuation_db"]).all())
-    out["open_loop_plant_s_per_s"] = _open_loop(RUNS, DURATION_S)
+    out["open_loop_plant_s_per_s"], out["open_loop_cpu_plant_s_per_s_2_cores"] = \
+        _open_loop(RUNS, DURATION_S)
+    # the closed-loop sweep's CPU-time throughput over the open-loop batch's, measured
+    # on the same machine state: a ratio that the machine's load moves less than either
+    out["closed_over_open_loop_cpu"] = (out["local_cpu_plant_s_per_s_2_cores"]
+                                        / out["open_loop_cpu_plant_s_per_s_2_cores"])
     return out
 
 
@@ -166,6 +183,14 @@ def sweep_section(b: Any) -> None:
                        ("local_cluster_startup_s", "worker start-up (LocalCluster)")):
         if key in r:
             b.row(f"sweep {label}, not in the throughput", f"{r[key]:.1f} s")
+    if "local_per_run_tasks_plant_s_per_s" in r:
+        b.row("the same HHC sweep, one task per run (no batching), wall / from CPU time",
+              f"{r['local_per_run_tasks_plant_s_per_s']:.1f} / "
+              f"{r['local_per_run_tasks_cpu_plant_s_per_s_2_cores']:.1f} plant-s/s")
     if "open_loop_plant_s_per_s" in r:
-        b.row(f"open-loop simulate_batch of the same {r['runs']} plants (lanes, 2 cores)",
-              f"{r['open_loop_plant_s_per_s']:.0f} plant-s/s")
+        b.row(f"open-loop simulate_batch of the same {r['runs']} plants (lanes, 2 cores), "
+              "wall / from CPU time",
+              f"{r['open_loop_plant_s_per_s']:.0f} / "
+              f"{r['open_loop_cpu_plant_s_per_s_2_cores']:.0f} plant-s/s")
+        b.row("closed-loop sweep over open-loop batch, CPU time",
+              f"{r['closed_over_open_loop_cpu']:.3f}")
