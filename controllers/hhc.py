@@ -26,6 +26,10 @@ __all__ = ["HHC"]
 _SATURATION = ("project", "scale", "clip")
 
 
+#: HHC._gain's results by (T_k, alive, W, effort_weight) (a pure function of them)
+_GAIN_MEMO: dict[tuple, np.ndarray] = {}
+
+
 def _check_weights(who: str, sensor_weights: Any) -> np.ndarray | None:
     """Sensor weights: None, or a 1-D sequence of finite numbers >= 0 with at least one
     > 0 (all zero would make every update 0/0); booleans and strings refused."""
@@ -284,15 +288,16 @@ class HHC(HarmonicControllerBase):
         """``(T_k^H W T_k + R_k)^-1 T_k^H W``, N m per sensor unit, shape (n_a, n_s)
         (rows of lost actuators zero: the working ones share the update)."""
         alive = getattr(self, "alive", None)
-        # a function of T_k, W, the working actuators and effort_weight alone: the last
-        # results are reused (a constant-speed run with a model path solves once per order)
+        # a function of T_k, W, the working actuators and effort_weight alone: results are
+        # kept (process-wide: the runs of a sweep share the nominal path, and a
+        # constant-speed run sees a few T_k, the measured rotor rate's roundings)
         key = (T_k.shape, T_k.tobytes(), None if alive is None else alive.tobytes(),
-               self.W.tobytes(), self.effort_weight)
-        memo = self.__dict__.setdefault("_gain_memo", {})
+               self.W.shape, self.W.tobytes(), self.effort_weight)
+        memo = _GAIN_MEMO
         hit = memo.get(key)
         if hit is not None:
             return hit.copy()
-        if len(memo) >= 64:
+        if len(memo) >= 1024:
             memo.clear()
         G = self._gain_solve(T_k, alive)
         memo[key] = G.copy()

@@ -12,12 +12,46 @@ from acsr.params import check_bool, check_value
 from acsr.protocols import ControllerInfo
 
 
-def _copied(v: Any) -> Any:
-    """An independent copy of an array or random generator (the same values and stream),
-    anything else as it is. A generator is copied through its bit generator's state
-    (``copy.deepcopy`` pickles it: about ten times slower)."""
+class _GeneratorState:
+    """A random generator's stream position, kept by :meth:`SecondaryPath.state` (its bit
+    generator's class and state: reading it costs microseconds, building a generator
+    tens of them) and made a generator again by :meth:`SecondaryPath.restore`."""
+
+    __slots__ = ("kind", "state")
+
+    def __init__(self, g: np.random.Generator) -> None:
+        self.kind = type(g.bit_generator)
+        self.state = g.bit_generator.state
+
+    def generator(self) -> np.random.Generator:
+        bg = self.kind(0)
+        bg.state = self.state
+        return np.random.Generator(bg)
+
+
+def _kept(v: Any) -> Any:
+    """What :meth:`SecondaryPath.state` keeps of an attribute: a copy of an array, the
+    stream position of a generator of a known bit generator, anything else as it is."""
     if isinstance(v, np.ndarray):
         return v.copy()
+    if isinstance(v, np.random.Generator):
+        if type(v.bit_generator) in (np.random.PCG64, np.random.PCG64DXSM,
+                                     np.random.Philox, np.random.SFC64, np.random.MT19937):
+            return _GeneratorState(v)
+        return copy.deepcopy(v)
+    return v
+
+
+def _restored(v: Any) -> Any:
+    """An attribute of a kept state as :meth:`SecondaryPath.restore` installs it (an
+    independent copy: the same kept state can be restored again)."""
+    if isinstance(v, np.ndarray):
+        return v.copy()
+    if isinstance(v, _GeneratorState):
+        return v.generator()
+    if isinstance(v, np.random.Generator):
+        return copy.deepcopy(v)
+    return v.copy()
     if isinstance(v, np.random.Generator):
         bg = v.bit_generator
         if type(bg) in (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox,
@@ -228,16 +262,17 @@ class SecondaryPath:
     def state(self) -> dict[str, Any]:
         """A copy of the estimate's whole state (source, identification state and its
         covariance, flags), for :meth:`restore`: the controllers keep the path a
-        converged loop used, to re-check it after a fault. Arrays and the probe's random
-        generator are copied; a model callable is shared (it is not modified)."""
-        return {k: _copied(v) for k, v in self.__dict__.items()}
+        converged loop used, to re-check it after a fault. Arrays are copied, the probe's
+        random generator kept as its stream position (a generator again at
+        :meth:`restore`); a model callable is shared (it is not modified)."""
+        return {k: _kept(v) for k, v in self.__dict__.items()}
 
     def restore(self, state: dict[str, Any]) -> None:
         """Return to a :meth:`state` taken in this run (the same harmonics and channels)."""
         if tuple(state.get("harmonics", ())) != tuple(self.harmonics):
             raise ValueError("SecondaryPath.restore: the state is for harmonics "
                              f"{state.get('harmonics')}, this path has {self.harmonics}")
-        self.__dict__.update({k: _copied(v) for k, v in state.items()})
+        self.__dict__.update({k: _restored(v) for k, v in state.items()})
 
     def _nominal(self, f: float) -> np.ndarray:
         if self._model is not None:

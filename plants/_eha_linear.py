@@ -52,8 +52,17 @@ class EHALinearModels:
         f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
         if not np.all(np.isfinite(f)) or np.any(f < 0):
             raise ValueError("frequency_hz must be finite and >= 0 [Hz]")
-        g = freqresp(self._secondary_cache, f)
-        return g[:, 0, 1].reshape(-1, 1, 1)
+        # kept per frequency array: controllers ask once per revolution for the few
+        # frequencies a run's measured rotor rate takes (the model is fixed)
+        memo = self.__dict__.setdefault("_secondary_memo", {})
+        key = (f.shape, f.tobytes())
+        hit = memo.get(key)
+        if hit is None:
+            if len(memo) >= 256:
+                memo.clear()
+            g = freqresp(self._secondary_cache, f)
+            hit = memo[key] = g[:, 0, 1].reshape(-1, 1, 1)
+        return hit.copy()
 
     def shaft_torque_model(self, frequency_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(A, B)`` with the pump-shaft torque phasor ``tau = A z + B T`` per frequency
@@ -92,8 +101,21 @@ class EHALinearModels:
         n = a.shape[0]
         rigid = not self.split_shaft
 
+        memo: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
         def model(frequency: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            # kept per frequency array (a fixed linear model; controllers ask once per
+            # revolution for the few frequencies a run's measured rotor rate takes)
             f = np.atleast_1d(np.asarray(frequency, float))
+            key = (f.shape, f.tobytes())
+            hit = memo.get(key)
+            if hit is None:
+                if len(memo) >= 256:
+                    memo.clear()
+                hit = memo[key] = _solve(f)
+            return hit[0].copy(), hit[1].copy()
+
+        def _solve(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             A = np.empty(f.shape, complex)
             B = np.empty(f.shape, complex)
             for j, fj in enumerate(f):
