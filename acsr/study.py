@@ -564,6 +564,7 @@ class _LaneBatcher:
         self._drive: dict[int, tuple[Any, str]] = {}  # id(phase0) -> (phase0, drive key)
         self._lanes: dict[str, Any] = {}  # drive key -> LaneBlocks
         self._why: dict[tuple[str, tuple[int, ...]], str] = {}
+        self._cbuf = np.empty(0)
 
     def _key(self, r: Any) -> str:
         hit = self._drive.get(id(r.phase0))
@@ -605,7 +606,10 @@ class _LaneBatcher:
                 for j in js:
                     replies[j] = reqs[j].run()
                 continue
-            cmds = np.empty((len(js), stop))
+            size = len(js) * stop
+            if self._cbuf.size < size:
+                self._cbuf = np.empty(max(size, 2 * self._cbuf.size))
+            cmds = self._cbuf[:size].reshape(len(js), stop)  # C order, no allocation
             for row, j in enumerate(js):
                 r = reqs[j]
                 cmds[row, r.first:stop] = r.commands[:, 0]
@@ -614,7 +618,8 @@ class _LaneBatcher:
                 np.array([reqs[j].first for j in js]), stop, cmds)
             for row, j in enumerate(js):
                 if status[row, 0] == 0:
-                    replies[j] = (states[row], outputs[row, reqs[j].first:stop])
+                    # (a copy: the next group's call reuses the outputs buffer)
+                    replies[j] = (states[row], outputs[row, reqs[j].first:stop].copy())
         return replies
 
 

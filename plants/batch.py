@@ -180,6 +180,8 @@ class LaneBlocks:
                    for v in (orders, amplitudes, phases))
         self.n = ph.shape[0]
         self.taylor, self.low_degree = LANES.drive_taylor_table(self.dt, ph, om, o, a, f)
+        self._out = np.empty((0, self.n, K.N_OUT))
+        self._stacks: dict[tuple[int, ...], tuple] = {}
 
     def why_not(self, plants: list["ResonantEHA"]) -> str:
         """'' when the lane kernel takes ``plants`` on this drive in one call, else why
@@ -204,7 +206,8 @@ class LaneBlocks:
         :meth:`why_not` first.
 
         Returns ``(states, outputs, status)``: final states (m, N_STATE), outputs
-        (m, stop, N_OUT) with rows ``first[j] .. stop - 1`` written, and per plant
+        (m, stop, N_OUT) with rows ``first[j] .. stop - 1`` written (a view of a buffer
+        the next call overwrites), and per plant
         ``(code, sample)`` (code 0: reached ``stop``; else the kernel's failure code at
         that sample, as :meth:`ResonantEHA.diverged_error` takes it)."""
         m = len(plants)
@@ -216,14 +219,31 @@ class LaneBlocks:
         if cmds.shape != (m, stop):
             raise ValueError(f"commands has shape {cmds.shape}, expected ({m}, {stop}) [N m]")
         p0 = plants[0]
-        params = np.ascontiguousarray(np.stack([p.parameter_vector for p in plants]))
-        scale = np.ascontiguousarray(np.stack([p.error_scale for p in plants]))
-        bound = np.ascontiguousarray(np.stack([p.divergence_bound for p in plants]))
-        outputs = np.empty((m, stop, K.N_OUT))
+        params, scale, bound = self._rows(plants)
+        # outputs indexed by the run's sample: one buffer for the whole run, reused
+        # (rows first .. stop - 1 written; the caller copies them before the next call)
+        if self._out.shape[0] < m:
+            self._out = np.empty((m, self.n, K.N_OUT))
+        outputs = self._out[:m]
         status = np.zeros((m, 2), dtype=np.int64)
         _lanes_block_serial(y0, fi, self.t0, self.dt, cmds, self.taylor[:stop], params,
                             float(p0.rtol), scale, bound, int(p0.max_steps), outputs, status)
-        return y0, outputs, status
+        return y0, outputs[:, :stop], status
+
+    def _rows(self, plants: list["ResonantEHA"]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The stacked parameter vectors, error scales and bounds of ``plants`` (kept for
+        the last few plant lists: a closed loop asks for the same plants every block)."""
+        key = tuple(id(p) for p in plants)
+        hit = self._stacks.get(key)
+        if hit is None or any(a is not b for a, b in zip(hit[0], plants)):
+            if len(self._stacks) >= 16:
+                self._stacks.clear()
+            hit = self._stacks[key] = (
+                list(plants),
+                np.ascontiguousarray(np.stack([p.parameter_vector for p in plants])),
+                np.ascontiguousarray(np.stack([p.error_scale for p in plants])),
+                np.ascontiguousarray(np.stack([p.divergence_bound for p in plants])))
+        return hit[1], hit[2], hit[3]
 
 
 def _lanes_block_serial(y0: np.ndarray, first: np.ndarray, t0: float, dt: float,
