@@ -795,12 +795,12 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                                                           tach_speed[k:kend], mb)
                         commands[k:k + nc] = bcmds[:nc]
                         base = None
-                        for j in range(nc):
-                            if (k + j) % diag_every == 0:
-                                if base is None:
-                                    base = controller.diagnostics()
-                                diag_t.append(t_start[k + j])
-                                diag_rows.append(stepper.diagnostics(revs[j], clips[j], base))
+                        # the block's samples k + j with (k + j) % diag_every == 0
+                        for j in range((-k) % diag_every, nc, diag_every):
+                            if base is None:
+                                base = controller.diagnostics()
+                            diag_t.append(t_start[k + j])
+                            diag_rows.append(stepper.diagnostics(revs[j], clips[j], base))
                         if nc < nb:  # sample k + nc is for step(); its plant output is known
                             blk_k0, blk_state0, blk_state1 = k, state, st1
                             blk_cmds = np.array(bcmds[:nb])
