@@ -19,7 +19,8 @@ def rng():
 #: kernel is compiled once, not once per worker (a cold compile takes minutes; the other
 #: workers find it in the cache or never need it)
 XDIST_GROUPS = {
-    "lanes": ("test_eha_lanes.py", "test_benchmark_quick.py", "test_block_loop.py"),
+    "lanes": ("test_eha_lanes.py", "test_benchmark_quick.py", "test_block_loop.py",
+              "test_lane_block.py"),
     "airframe": ("test_airframe.py", "test_mimo_control.py", "test_airframe_experiments.py",
                  "test_airframe_control_experiments.py"),
     "piezo": ("test_piezo_pump.py", "test_piezo_experiments.py"),
