@@ -565,6 +565,7 @@ class _LaneBatcher:
         self._lanes: dict[str, Any] = {}  # drive key -> LaneBlocks
         self._why: dict[tuple[str, tuple[int, ...]], str] = {}
         self._cbuf = np.empty(0)
+        self.failure = ""  # why a lane call failed ('' if none did)
 
     def _key(self, r: Any) -> str:
         hit = self._drive.get(id(r.phase0))
@@ -613,9 +614,18 @@ class _LaneBatcher:
             for row, j in enumerate(js):
                 r = reqs[j]
                 cmds[row, r.first:stop] = r.commands[:, 0]
-            states, outputs, status = lb.advance(
-                plants, np.stack([reqs[j].state for j in js]),
-                np.array([reqs[j].first for j in js]), stop, cmds)
+            try:
+                states, outputs, status = lb.advance(
+                    plants, np.stack([reqs[j].state for j in js]),
+                    np.array([reqs[j].first for j in js]), stop, cmds)
+            except Exception as exc:  # noqa: BLE001 - the lane path is only a speed-up
+                # (e.g. a lane-kernel build whose internals changed): each run advances
+                # its own plant, the same results; the reason is kept for inspection
+                self.failure = f"{type(exc).__name__}: {exc}"
+                self._why[wkey] = self.failure
+                for j in js:
+                    replies[j] = reqs[j].run()
+                continue
             for row, j in enumerate(js):
                 if status[row, 0] == 0:
                     # (a copy: the next group's call reuses the outputs buffer)
