@@ -395,8 +395,19 @@ def zoh_factor(frequency_hz: np.ndarray, sample_rate_hz: float) -> np.ndarray:
     the plant (``force_per_torque()``) seen from the sampled controller is multiplied by
     this factor (measurement at the sample instant, command held after it).
     """
-    x = np.pi * np.asarray(frequency_hz, dtype=float) / sample_rate_hz  # w Ts / 2
-    return np.exp(-1j * x) * np.sinc(x / np.pi)
+    f = np.asarray(frequency_hz, dtype=float)
+    key = (f.shape, f.tobytes(), float(sample_rate_hz))
+    hit = _ZOH_MEMO.get(key)  # a loop asks for a few frequencies once per revolution
+    if hit is None:
+        x = np.pi * f / sample_rate_hz  # w Ts / 2
+        hit = np.exp(-1j * x) * np.sinc(x / np.pi)
+        if len(_ZOH_MEMO) >= 256:
+            _ZOH_MEMO.clear()
+        _ZOH_MEMO[key] = hit
+    return hit.copy()
+
+
+_ZOH_MEMO: dict[tuple, np.ndarray] = {}
 
 
 def drive_sign(offset_nm: float) -> float:
@@ -1244,6 +1255,7 @@ class HarmonicControllerBase:
         ``plant_data["shaft_torque_model"]`` (``f [Hz] -> (A, B)``, ``tau_k = A_k z_k +
         B_k T_k``, one actuator); None (the command rule) otherwise."""
         self._shaft_c = self._shaft_P = None
+        self._shaft_memo = None
         self._shaft_ok = False  # the last limit check found a loading mean within limits
         fn = (self.info.plant_data or {}).get("shaft_torque_model")
         self._shaft_fn = fn if (self.offset_mode == "shaft" and callable(fn)
@@ -1274,7 +1286,19 @@ class HarmonicControllerBase:
             return
         w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
         f = self.orders * w / (2 * math.pi)
-        A, B = self._shaft_fn(f)
+        # the model is a function of frequency alone: its evaluations are kept per
+        # frequency (a run at constant speed sees a few values, the measured rate's
+        # roundings) instead of re-evaluated every revolution
+        memo = self._shaft_memo
+        if memo is None or memo[0] is not self._shaft_fn:
+            memo = self._shaft_memo = (self._shaft_fn, {})
+        key = f.tobytes()
+        hit = memo[1].get(key)
+        if hit is None:
+            if len(memo[1]) >= 64:
+                memo[1].clear()
+            hit = memo[1][key] = self._shaft_fn(f)
+        A, B = hit
         A = np.asarray(A, complex).reshape(-1)
         B = np.asarray(B, complex).reshape(-1)
         if A.shape != (len(f),) or B.shape != (len(f),):
