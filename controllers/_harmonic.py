@@ -632,6 +632,20 @@ class HarmonicControllerBase:
     over the revolution) and the divergence watchdog with its offset-only fallback.
     Subclasses implement ``_adapt(t, phase, speed, y, x)`` (per sample) and
     ``_on_revolution(t, speed)``.
+
+    What the limits bound: the peak ``|command| <= torque_limit_nm`` at every sample
+    (the worst-case projection, then the clip in ``_command``); and the *phasor* RMS
+    ``sqrt(offset^2 + sum_k |u_k|^2 / 2) <= rms_torque_limit_nm`` at every sample. The
+    phasor RMS is the RMS of the commanded waveform over any whole number of revolutions
+    in which the phasors stand still (HHC and the QP hold them between updates). FxLMS
+    moves them at every sample, and a phasor that turns by ``nu`` cycles per revolution
+    is a component at order ``k + nu``: over a window shorter than the beat period of two
+    such components (``1 / |k + nu - j - nu'|`` revolutions) their cross term need not
+    average out, so the sampled RMS of the waveform over that window can exceed the
+    phasor RMS, and over longer windows the excess averages out (two different
+    frequencies have a zero-mean product). The RMS limit is the motor's continuous
+    (thermal) rating (:class:`acsr.ControllerInfo`), whose window is the winding's
+    thermal time constant (seconds or more, assumed), far longer than those beats.
     """
 
     name = "harmonic"

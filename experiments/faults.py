@@ -15,6 +15,16 @@ Part 2, robustness: the same controllers with a deliberate 36 deg (10 % of a cyc
 secondary-path phase error (``SecondaryPath(phase_offset_deg=36)``) at 15, 20 and 25 Hz:
 converged without help, or detected the divergence, re-identified the path online and
 converged (attenuation over the last 10 revolutions), with the times of those events.
+
+Part 3, what bounds part 2 at 25 Hz (``late_engagement``, not with ``--quick``): the
+passive EHA's per-revolution F_net variance over the run, as the ratio of its largest to
+its smallest after the first 5 revolutions (``passive_beat``: 1 for a periodic steady
+state; at 25 Hz the gear pump's shaft is not kept loaded by the -1 N m offset and the
+passive response beats), and FxLMS and HHC with an exact path (no phase error) whose
+adaptation starts after 2 revolutions (the default) or after 25 (``late_start``: the
+state a re-engagement after a fallback starts from, the passive response developed).
+A re-identified path can at best be the exact one, so a late start that does not
+converge bounds what any re-identification after a fallback can reach there.
 """
 
 from __future__ import annotations
@@ -26,7 +36,8 @@ import numpy as np
 
 from experiments._common import ExperimentConfig, make_main
 
-__all__ = ["run", "main", "FAULTS", "fault_run", "robustness_run"]
+__all__ = ["run", "main", "FAULTS", "fault_run", "robustness_run", "passive_beat",
+           "late_engagement_run"]
 
 FAULT_START_S = 1.0
 FAULT_END_S = 2.0
@@ -158,6 +169,42 @@ def robustness_run(name: str, frequency_hz: float, phase_deg: float, duration_s:
             "converged": bool(att >= 20.0 and not ctl.fallback)}
 
 
+def passive_beat(frequency_hz: float, duration_s: float, seed: int = 0) -> float:
+    """Largest over smallest per-revolution variance of the passive EHA's F_net after
+    the first 5 revolutions [-] (1: a periodic steady state)."""
+    from acsr import Scenario
+    from acsr.loop import run_open_loop
+    from plants import default_plant
+
+    r = run_open_loop(default_plant(frequency_hz),
+                      Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed))
+    y = np.asarray(r["F_net"], float)
+    n = int(round(r.time.size / (duration_s * frequency_hz)))  # samples per revolution
+    v = np.array([np.var(y[i * n:(i + 1) * n]) for i in range(5, y.size // n)])
+    return float(v.max() / v.min())
+
+
+def late_engagement_run(name: str, frequency_hz: float, start_revolutions: float,
+                        duration_s: float, seed: int = 0) -> dict[str, Any]:
+    """One controller with an exact path whose adaptation starts after
+    ``start_revolutions`` [rev] of passive running (module docstring, part 3)."""
+    import controllers as C
+    from acsr import Scenario, simulate
+    from acsr.loop import run_open_loop
+    from plants import default_plant
+
+    plant = default_plant(frequency_hz)
+    sc = Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed)
+    cls = {"fxlms": C.FxLMS, "hhc": C.HHC}[name]
+    ctl = cls(start_revolutions=start_revolutions)
+    res = simulate(plant, ctl, sc)
+    att = _window_db(res, run_open_loop(plant, sc), duration_s - 10 / frequency_hz,
+                     duration_s, frequency_hz)
+    return {"controller": name, "frequency_hz": frequency_hz,
+            "start_revolutions": start_revolutions, "attenuation_last_10_rev_db": att,
+            "fallback_at_end": bool(ctl.fallback)}
+
+
 def run(config: ExperimentConfig) -> dict[str, Any]:
     """Fault table and robustness table (see module docstring)."""
     from joblib import Parallel, delayed
@@ -185,6 +232,15 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     rob_dur = 3.0 if config.quick else 6.0
     rob = Parallel(n_jobs=2)(delayed(robustness_run)(n, f, 36.0, rob_dur, config.seed)
                              for n in names for f in freqs)
+    late: dict[str, Any] = {}
+    if not config.quick:
+        late_jobs = [(n, f, s) for n in ("fxlms", "hhc") for f in (20.0, 25.0)
+                     for s in (2.0, 25.0)]
+        late = {"passive_beat": {f"{f:g}": passive_beat(f, 4.0, config.seed)
+                                 for f in (15.0, 20.0, 25.0)},
+                "late_start": Parallel(n_jobs=2)(
+                    delayed(late_engagement_run)(n, f, s, 4.0, config.seed)
+                    for n, f, s in late_jobs)}
     return {
         "fault_window_s": [FAULT_START_S, FAULT_END_S],
         "fault_table": table,
@@ -197,6 +253,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "runs_not_recovered_within_30_rev": sum(1 for r in table
                                                 if not r["recovered_within_30_rev"]),
         "robustness_36deg": rob,
+        "late_engagement": late,
     }
 
 

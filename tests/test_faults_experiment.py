@@ -19,3 +19,14 @@ def test_faults_quick(tmp_path):
         assert row["max_abs_command_during_nm"] <= row["torque_limit_nm"]
     rob = s["robustness_36deg"][0]
     assert rob["frequency_hz"] == 25.0 and rob["divergence_detected_at_s"] is not None
+
+
+def test_passive_beat_25hz():
+    """The passive proof-of-concept EHA reaches a periodic steady state at 20 Hz but
+    beats at 25 Hz (per-revolution F_net variance over revolutions 5..80 spans a factor
+    of ~55 there against ~1.006 at 20 Hz): the regime a re-engagement after a fallback
+    starts from at 25 Hz (experiments.faults, part 3)."""
+    from experiments.faults import passive_beat
+
+    assert passive_beat(20.0, 4.0) < 1.05
+    assert passive_beat(25.0, 4.0) > 10.0
