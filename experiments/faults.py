@@ -21,7 +21,7 @@ passive EHA's per-revolution F_net variance over the run, as the ratio of its la
 its smallest after the first 5 revolutions (``passive_beat``: 1 for a periodic steady
 state; at 25 Hz the gear pump's shaft is not kept loaded by the -1 N m offset and the
 passive response beats), and FxLMS and HHC with an exact path (no phase error) whose
-adaptation starts after 2 revolutions (the default) or after 25 (``late_start``: the
+adaptation starts after 2 revolutions (the default), 3, or 25 (``late_start``: the
 state a re-engagement after a fallback starts from, the passive response developed).
 A re-identified path can at best be the exact one, so a late start that does not
 converge bounds what any re-identification after a fallback can reach there.
@@ -235,7 +235,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     late: dict[str, Any] = {}
     if not config.quick:
         late_jobs = [(n, f, s) for n in ("fxlms", "hhc") for f in (20.0, 25.0)
-                     for s in (2.0, 25.0)]
+                     for s in (2.0, 3.0, 25.0)]
         late = {"passive_beat": {f"{f:g}": passive_beat(f, 4.0, config.seed)
                                  for f in (15.0, 20.0, 25.0)},
                 "late_start": Parallel(n_jobs=2)(
