@@ -724,28 +724,42 @@ def _atomic_add(typingctx, arr, idx, val):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def _pool(m):
+def _pool(first, n_samples, status):
     """The plants' shared bookkeeping (see :func:`_block_run`), allocated outside the
     ``prange`` (an allocation in a parallel function becomes a parfor of its own, which
-    the blocks' atomic updates did not reach: measured)."""
-    return (np.zeros(m, dtype=np.int64), np.zeros(m), np.zeros(m, dtype=np.int64),
-            np.full(1, m, dtype=np.int64))
+    the blocks' atomic updates did not reach: measured). Plant ``i`` starts at sample
+    ``first[i]`` (``status[i]`` = (0, first[i]) until it runs; one at or beyond
+    ``n_samples`` has nothing to do and is finished)."""
+    m = first.shape[0]
+    pk = np.empty(m, dtype=np.int64)
+    st = np.zeros(m, dtype=np.int64)
+    ready = 0
+    for i in range(m):
+        pk[i] = first[i]
+        status[i, 0] = 0
+        status[i, 1] = first[i]
+        if first[i] >= n_samples:
+            st[i] = 2
+        else:
+            ready += 1
+    return pk, np.zeros(m), st, np.full(1, ready, dtype=np.int64)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def _pick(pk, spent, st, n_samples):
-    """The plant a free lane takes next (-1: none ready): a plant not started yet (batch
-    order), else the ready one with the most remaining work by its own record -- samples
-    left times the lane trials it has spent per sample so far (longest remaining work
-    first: the plants finish together instead of leaving a few lanes running the slowest
-    ones alone). ``pk``: next sample of each plant; ``spent``: its trials; ``st``: 0 ready,
-    1 in a lane, 2 finished or failed. The caller claims the plant (``_atomic_cas``)."""
+    """The plant a free lane takes next (-1: none ready): a plant not started yet (no
+    trials spent; batch order), else the ready one with the most remaining work by its
+    own record -- samples left times the lane trials it has spent per sample so far
+    (longest remaining work first: the plants finish together instead of leaving a few
+    lanes running the slowest ones alone). ``pk``: next sample of each plant; ``spent``:
+    its trials; ``st``: 0 ready, 1 in a lane, 2 finished or failed. The caller claims the
+    plant (``_atomic_cas``)."""
     best = -1
     best_est = -1.0
     for i in range(pk.shape[0]):
         if st[i] != 0:
             continue
-        est = math.inf if pk[i] == 0 else (n_samples - pk[i]) * (spent[i] / pk[i])
+        est = math.inf if spent[i] == 0.0 else (n_samples - pk[i]) * (spent[i] / pk[i])
         if est > best_est:
             best = i
             best_est = est
@@ -800,11 +814,6 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
     kidx = np.zeros(NL, dtype=np.int64)
     max_st = float(max_steps)
     start = np.zeros(NL, dtype=np.bool_)
-    if n_samples == 0:  # nothing to integrate: every plant ok at sample 0
-        for i in range(y0.shape[0]):
-            status[i, 0] = 0
-            status[i, 1] = 0
-        return
     parked = np.zeros(NL, dtype=np.bool_)  # the lane's plant yielded it at a segment end
     # trials of the lane's plant since it took the lane: added to the pool's record at the
     # release, not per trial (the blocks writing the pool's cache lines every trial is
@@ -957,27 +966,36 @@ def drive_taylor_table(dt, phase0, omega, orders, amplitudes, phases):
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
-def lanes_batch_kernel(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
-                       outputs, status, n_groups, seg=SEGMENT_SAMPLES):
+def lanes_batch_kernel(y0, first, t0, dt, commands, taylor, params, rtol, scale, bound,
+                       max_steps, outputs, status, n_groups, seg):
     """:func:`plants._eha_kernel.batch_kernel` on lane blocks of :data:`NL` plants: the
     ``n_groups`` lane blocks (one per thread is best) run in parallel (numba ``prange``),
     their lanes taking the plants from one shared pool (:func:`_block_run`; ``seg``:
-    samples a plant keeps a lane, 0 = to its end).
+    samples a plant keeps a lane, 0 = to its end; :data:`SEGMENT_SAMPLES` is the choice).
     Same results bit for bit. ``taylor`` from :func:`drive_taylor_table`; the caller
-    checks :func:`lanes_supported` first."""
+    checks :func:`lanes_supported` first.
+
+    Plant ``i`` starts at sample ``first[i]`` (int64; state ``y0[i]`` there; sample ``k``
+    spans ``t0 + k dt`` .. ``t0 + (k + 1) dt``, the run's own time base, so that a block
+    of a longer run gives the bits of the whole run, as
+    :meth:`plants.ResonantEHA.advance_many` with ``first_index``) and runs to
+    ``commands.shape[1]``; ``commands``, ``taylor`` and ``outputs`` are indexed by the
+    run's sample (rows before ``first[i]`` neither read nor written). ``seg`` and
+    ``n_groups`` are plain integers, never defaults or literals: each distinct type of
+    them would be another compilation of the whole lane loop."""
     m = y0.shape[0]
     g = max(1, min(n_groups, (m + NL - 1) // NL))  # no block with fewer than NL plants
-    pk, spent, st, ready = _pool(m)
+    pk, spent, st, ready = _pool(first, commands.shape[1], status)
     for b in prange(g):
         _block_run(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
                    outputs, status, seg, pk, spent, st, ready)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def lanes_batch_kernel_serial(y0, t0, dt, commands, taylor, params, rtol, scale, bound,
-                              max_steps, outputs, status, seg=SEGMENT_SAMPLES):
+def lanes_batch_kernel_serial(y0, first, t0, dt, commands, taylor, params, rtol, scale,
+                              bound, max_steps, outputs, status, seg):
     """Serial twin of :func:`lanes_batch_kernel`: one lane block through all plants (one
-    core: the SIMD gain alone)."""
-    pk, spent, st, ready = _pool(y0.shape[0])
+    core: the SIMD gain alone); the same arguments but ``n_groups``."""
+    pk, spent, st, ready = _pool(first, commands.shape[1], status)
     _block_run(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps, outputs,
                status, seg, pk, spent, st, ready)

@@ -114,12 +114,13 @@ def simulate_batch(plants: list["ResonantEHA"], scenario: Any, sample_rate_hz: f
         if why and backend != "auto":
             raise ValueError(f"backend = {backend!r} cannot run this batch: {why}")
         if not why:
-            args = (y0, 0.0, dt, cmds, taylor, params, rtol, scale, bound, max_steps,
-                    outputs, status)
+            args = (y0, np.zeros(m, dtype=np.int64), 0.0, dt, cmds, taylor, params, rtol,
+                    scale, bound, max_steps, outputs, status)
+            seg = int(LANES.SEGMENT_SAMPLES)
             if backend == "lanes_serial":
-                LANES.lanes_batch_kernel_serial(*args)
+                LANES.lanes_batch_kernel_serial(*args, seg)
             else:
-                LANES.lanes_batch_kernel(*args, numba.get_num_threads())
+                LANES.lanes_batch_kernel(*args, int(numba.get_num_threads()), seg)
         else:
             backend = "numba"
     if backend == "numba":
@@ -253,50 +254,11 @@ def _lanes_block_serial(y0: np.ndarray, first: np.ndarray, t0: float, dt: float,
     """:func:`plants._eha_lanes.lanes_batch_kernel_serial` with plant ``i`` starting at
     sample ``first[i]`` of a run started at ``t0`` (sample ``k`` starts at ``t0 + k dt``,
     the run's own time base, as ``advance_many(first_index=k)`` computes it: the step
-    ends depend on the absolute times) and running to ``commands.shape[1]``.
-
-    The lane loop (:func:`plants._eha_lanes._block_run`, unchanged) takes each plant's
-    next sample from its pool (``pk``), which the serial kernel starts at 0; here it
-    starts at ``first[i]`` (a plant with ``first[i] >= n`` is marked finished). Called
-    from Python, so that the lane loop's compiled specialisation (the one
-    ``lanes_batch_kernel_serial`` compiles, same argument types) is reused: an ``njit``
-    wrapper would link and optimise the whole lane loop again (minutes of compilation).
-    ``commands``, ``taylor`` and ``outputs`` are indexed by the run's sample (rows
-    before ``first[i]`` are neither read nor written); ``y0`` in: the states at the first
-    samples, out: the final (or failing) states; ``status[i]`` = (code, sample)."""
-    m = y0.shape[0]
-    n = commands.shape[1]
-    pk = np.ascontiguousarray(first, dtype=np.int64).copy()
-    spent = np.zeros(m)
-    st = np.where(pk >= n, 2, 0).astype(np.int64)
-    ready = np.array([int(np.sum(st == 0))], dtype=np.int64)
-    status[:, 0] = 0
-    status[:, 1] = pk
-    _block_run_entry()(y0, t0, dt, commands, taylor, params, rtol, scale, bound, max_steps,
-                       outputs, status, LANES.SEGMENT_SAMPLES, pk, spent, st, ready)
-
-
-_BLOCK_RUN: list[Any] = []
-
-
-def _block_run_entry() -> Any:
-    """The compiled :func:`plants._eha_lanes._block_run` for the argument types
-    ``lanes_batch_kernel_serial`` gives it (``seg`` the literal
-    :data:`plants._eha_lanes.SEGMENT_SAMPLES`, as the kernels' default compiles it): that
-    specialisation is in numba's cache once the lane kernel has been compiled, so no new
-    compilation is made (a call with an ordinary integer ``seg`` would compile the whole
-    lane loop again). ``seg`` only decides when a plant yields its lane; no result
-    depends on it."""
-    if not _BLOCK_RUN:
-        from numba import types
-
-        f2, f3 = types.float64[:, ::1], types.float64[:, :, ::1]
-        i1, i2 = types.int64[::1], types.int64[:, ::1]
-        sig = (f2, types.float64, types.float64, f2, f3, f2, types.float64, f2, f2,
-               types.int64, f3, i2, types.literal(LANES.SEGMENT_SAMPLES), i1,
-               types.float64[::1], i1, i1)
-        disp = LANES._block_run
-        if sig not in disp.overloads:
-            disp.compile(sig)
-        _BLOCK_RUN.append(disp.overloads[sig].entry_point)
-    return _BLOCK_RUN[0]
+    ends depend on the absolute times) and running to ``commands.shape[1]``; the same
+    compiled specialisation as :func:`simulate_batch`'s (no compilation of its own).
+    ``y0`` in: the states at the first samples, out: the final (or failing) states;
+    ``status[i]`` = (code, sample)."""
+    LANES.lanes_batch_kernel_serial(y0, np.ascontiguousarray(first, dtype=np.int64), float(t0),
+                                    float(dt), commands, taylor, params, float(rtol), scale,
+                                    bound, int(max_steps), outputs, status,
+                                    int(LANES.SEGMENT_SAMPLES))

@@ -163,8 +163,9 @@ def test_lanes_failures_mid_run_and_refill_like_the_scalar_kernel():
     taylor, _ = LANES.drive_taylor_table(dt, phase0, omega, *drive)
     for groups, seg in ((2, LANES.SEGMENT_SAMPLES), (1, LANES.SEGMENT_SAMPLES), (2, 3)):
         got = [y0.copy(), np.zeros((m_pl, n, K.N_OUT)), np.zeros((m_pl, 2), dtype=np.int64)]
-        LANES.lanes_batch_kernel(got[0], 0.0, dt, cmds, taylor, params, plants[0].rtol, scale,
-                                 bound, plants[0].max_steps, got[1], got[2], groups, seg)
+        LANES.lanes_batch_kernel(got[0], np.zeros(m_pl, dtype=np.int64), 0.0, dt, cmds, taylor,
+                                 params, plants[0].rtol, scale, bound, plants[0].max_steps,
+                                 got[1], got[2], groups, seg)
         assert_array_equal(got[2], ref[2])
         assert_array_equal(got[0], ref[0])
         for m in range(m_pl):
@@ -189,8 +190,9 @@ def test_lanes_shared_in_segments_keep_the_bits():
         for groups in (2, 1):
             y, out = y0.copy(), np.zeros((m_pl, n, K.N_OUT))
             status = np.full((m_pl, 2), -1, dtype=np.int64)
-            LANES.lanes_batch_kernel(y, 0.0, dt, cmds, taylor, params, plants[0].rtol, scale,
-                                     bound, plants[0].max_steps, out, status, groups, seg)
+            LANES.lanes_batch_kernel(y, np.zeros(m_pl, dtype=np.int64), 0.0, dt, cmds, taylor,
+                                     params, plants[0].rtol, scale, bound, plants[0].max_steps,
+                                     out, status, groups, seg)
             assert_array_equal(status, np.c_[np.zeros(m_pl, int), np.full(m_pl, n)])
             assert_array_equal(out, ref_outs, err_msg=f"seg {seg}, {groups} blocks")
             assert_array_equal(y, ref_states, err_msg=f"seg {seg}, {groups} blocks")
