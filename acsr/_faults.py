@@ -35,6 +35,19 @@ def _cols(f: Fault, n: int, what: str) -> slice:
     return slice(f.channel, f.channel + 1)
 
 
+class _LazyGenerator:
+    """``np.random.default_rng(seed)``, made on the first draw (spike faults only)."""
+
+    def __init__(self, seed: Any) -> None:
+        self._seed = seed
+        self._rng: np.random.Generator | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        if self._rng is None:
+            self._rng = np.random.default_rng(self._seed)
+        return getattr(self._rng, name)
+
+
 class FaultModel:
     """Noise and faults of one run (see module docstring).
 
@@ -64,10 +77,11 @@ class FaultModel:
         n1, n = len(t_meas), len(t_cmd)
         ns, na = n_sensors, n_actuators
         self._dt = float(dt)
-        rng = np.random.default_rng(scenario.seed)
-        # noise first, from the scenario's generator (same draws as before faults existed)
-        self.noise = rng.normal(0.0, scenario.noise, (n1, ns)) if scenario.noise > 0 else None
-        spike_rng = np.random.default_rng([scenario.seed, 1])
+        # noise first, from the scenario's generator (same draws as before faults existed);
+        # the generators are made only when drawn from (each costs ~30 us)
+        self.noise = (np.random.default_rng(scenario.seed).normal(0.0, scenario.noise, (n1, ns))
+                      if scenario.noise > 0 else None)
+        spike_rng = _LazyGenerator([scenario.seed, 1])
         self.gain = self.bias = self.lo = self.hi = self.delay = None
         self.stuck: list[tuple[int, int, slice]] = []  # (k_on, k_off, cols)
         self.a_gain = self.a_bias = None

@@ -228,6 +228,12 @@ class _Setup:
         if missing:
             raise ValueError(f"plant {_plant_name(plant)}: sensors {missing} not in outputs")
         self.sensor_idx = np.array([self.output_names.index(s) for s in self.sensor_names])
+        # the same columns as a slice where they are contiguous (a view, not a gather)
+        i0 = int(self.sensor_idx[0]) if self.sensor_idx.size else 0
+        self.sensor_cols = (slice(i0, i0 + self.sensor_idx.size)
+                            if np.array_equal(self.sensor_idx,
+                                              np.arange(i0, i0 + self.sensor_idx.size))
+                            else self.sensor_idx)
         self.n_sen = len(self.sensor_names)
         if isinstance(record, str):
             if record == "all":
@@ -383,12 +389,13 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
     else:
         state = np.array(initial_state, dtype=float)
     y0 = _initial_outputs(plant, state, setup.n_out)
-    outputs = np.full((n, setup.n_out), np.nan)
+    cols = setup.sensor_cols
     hist = np.empty((n + 1, setup.n_sen))
-    hist[0] = y0[setup.sensor_idx]
+    hist[0] = y0[cols]
     meas = np.full((n + 1, setup.n_sen), np.nan)
     meta_extra = {"final_state": None}
     done = 0
+    outputs = None
     try:
         if hasattr(plant, "advance_many") and setup.force is None:
             # (advance_many carries no gearbox force input: force scenarios use advance)
@@ -396,18 +403,21 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
                                             setup.phase_start,
                                             setup.omega, setup.orders, setup.amplitudes,
                                             setup.phases)
-            outputs[:] = out
+            outputs = np.asarray(out, dtype=float)  # (kept, not copied)
+            if outputs.shape != (n, setup.n_out):
+                raise ValueError(f"plant {_plant_name(plant)}.advance_many returned outputs "
+                                 f"of shape {np.shape(out)}; expected ({n}, {setup.n_out})")
             done = n
         else:
+            outputs = np.full((n, setup.n_out), np.nan)
             orders, amps, phs, force = setup.orders, setup.amplitudes, setup.phases, setup.force
             for k in range(n):
                 drive = Drive(setup.phase_start[k], setup.omega[k], orders, amps, phs, force)
                 state, outputs[k] = plant.advance(state, setup.t_start[k], setup.dt,
                                                   applied[k], drive)
                 done = k + 1
-        bad = ~np.isfinite(outputs[:done]).all(axis=1)
-        if bad.any():
-            done = int(np.argmax(bad))
+        if not np.isfinite(outputs[:done]).all():  # (one pass; the row only if needed)
+            done = int(np.argmax(~np.isfinite(outputs[:done]).all(axis=1)))
             raise _nonfinite_error(setup, outputs, done, plant)
     except (RuntimeError, ArithmeticError) as exc:
         if not isinstance(exc, SimulationError):
@@ -415,12 +425,14 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
                                   f"{scenario.duration_s} s: {exc}",
                                   float(getattr(exc, "time", math.nan)),
                                   _failure_state(plant, exc))
-        hist[1:done + 1] = outputs[:done, setup.sensor_idx]
+        if outputs is None:
+            outputs = np.full((n, setup.n_out), np.nan)
+        hist[1:done + 1] = outputs[:done, cols]
         meas[:done + 1] = fm.measure(0, done + 1, hist)
         exc.result = _failed_result(setup, plant, None, scenario, exc, outputs, meas, cmd,
                                     applied, done, {})
         raise exc from exc.__cause__ if exc.__cause__ else None
-    hist[1:] = outputs[:, setup.sensor_idx]
+    hist[1:] = outputs[:, cols]
     meas = fm.measure(0, n + 1, hist)
     signals = setup.signals(outputs, meas, cmd, applied, n)
     meta = setup.metadata(plant, None, scenario)

@@ -17,8 +17,10 @@ Plant
     use (e.g. the nominal secondary path). Optionally ``advance_many(state, t0, dt,
     commands, phase0, omega, orders, amplitudes, phases) -> (state, outputs)`` runs
     ``n`` samples open loop in one compiled call (``commands`` (n, n_act), ``phase0`` and
-    ``omega`` (n,), outputs (n, n_out) at the end of each sample); the loop uses it when
-    no controller has to run between samples (passive runs, batches, benchmarks).
+    ``omega`` (n,), outputs (n, n_out) at the end of each sample, a new array that the
+    caller keeps: :func:`acsr.loop.run_open_loop` records it without a copy); the loop
+    uses it when no controller has to run between samples (passive runs, batches,
+    benchmarks).
 Controller
     ``reset(info)`` once, ``step(t, rotor_phase, rotor_speed, measurement) -> command``
     each sample, ``diagnostics() -> dict`` of what is worth recording.

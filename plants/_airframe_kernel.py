@@ -17,8 +17,8 @@ strut, then the carried step size. User rows: ``R_HV`` hub-load vector and struc
 scratch, ``R_OUT`` the EHA outputs (19 per strut, written at step ends), ``R_F`` the
 strut tensions of the last evaluation.
 
-Linear: :func:`linear_step` (one exact sample, dense) and :func:`modal_run` (n samples
-in the block-diagonal coordinates of :mod:`plants._modal`).
+Linear: :func:`linear_step` (one exact sample, dense); n samples in the block-diagonal
+coordinates of :mod:`plants._modal` are :func:`plants._modal_kernel.modal_run`.
 """
 
 from __future__ import annotations
@@ -278,128 +278,6 @@ def linear_step(phi, gam, c_phi, c_u, w_load, orders, phase0, x, u, r_over_kt2, 
     return x1, out
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def modal_run(phi, blk, forced, pairs, nd, gam_t, g_lo, c_t, c_lo, d_t, pm_re, pm_im,
-              yp_re, yp_im, rate, phase0, omega, dt, orders, int_orders, xt, commands,
-              r_over_kt2, ke_over_kt, outs, x_end):
-    """n exact samples of the linear airframe in block-diagonal (modal) coordinates.
-
-    State ``xt`` is the modal state less the hub loads' particular solution at the start
-    of the sample, ``x~_k = x_k - Im(e0_k P)``; per sample ``x~' = Phi x~ + Gamma u``,
-    outputs ``y = C x~' + D u + Im(e1_k Y)`` with ``Y = P C^T + D_h`` (``e1_k = exp(1j
-    orders (phase0_k + omega_k dt))``), and the particular solution is re-based, ``x~ +=
-    Im(e1_k P_r) - Im(e0_{k+1} P_r')``, only where the rate table entry ``rate`` changes
-    or the phase jumps (more than 4 ulp; in exact arithmetic the two terms are equal
-    otherwise).
-
-    ``Phi`` is block diagonal: dense blocks ``blk[b, 0] .. blk[b, 1] - 1`` of ``phi`` in
-    states ``0 .. nd - 1`` (a block no torque reaches, ``forced[b]`` False, is skipped
-    while its state is exactly zero: the rigid-body modes of the steady start), then
-    ``m = pairs.shape[1]`` 2x2 blocks, pair p acting on states ``nd + p`` and ``nd + m +
-    p`` with entries ``pairs[:, p]`` = (a11, a12, a21, a22), so that the loop over pairs
-    runs over contiguous states. Gamma has no rows below ``g_lo`` and C no columns below
-    ``c_lo``. Matrices are stored transposed (``gam_t`` (4, n), ``c_t`` (n, ny), ``d_t``
-    (4, ny)) so that the inner loops run over contiguous outputs (they vectorise without
-    fast-math; the outputs are computed here rather than by one BLAS product afterwards,
-    which on this shared 2-core machine was no faster and depends on BLAS threading).
-    ``outs`` (n_samples, ny + 4) gets the outputs and the electrical powers ``R i^2 - K_e
-    w i``; ``x_end`` the modal state after the last sample (particular solution
-    included). Returns the first sample with a non-finite output, or -1."""
-    n = xt.shape[0]
-    ny = c_t.shape[1]
-    nu = commands.shape[1]
-    no = orders.shape[0]
-    ns = commands.shape[0]
-    nb = blk.shape[0]
-    m = pairs.shape[1]
-    a11, a12, a21, a22 = pairs[0], pairs[1], pairs[2], pairs[3]
-    x = xt.copy()
-    xn = np.zeros(n)
-    y = np.empty(ny)
-    c1 = np.empty(no)
-    s1 = np.empty(no)
-    c0 = np.empty(no)
-    s0 = np.empty(no)
-    # views from index 0, so that the inner loops have non-negative induction variables
-    # (no wrap-around checks: they vectorise)
-    x_a, x_b, xn_a, xn_b = x[nd:nd + m], x[nd + m:n], xn[nd:nd + m], xn[nd + m:n]
-    xn_g, gam_g = xn[g_lo:], gam_t[:, g_lo:]
-    xn_c, c_c = xn[c_lo:], c_t[c_lo:]
-    x_d, xn_d = x[nd:], xn[nd:]
-    ng, nc, nr = n - g_lo, n - c_lo, n - nd
-    live = np.zeros(nb, dtype=np.bool_)
-    for b in range(nb):
-        for i in range(blk[b, 0], blk[b, 1]):
-            if x[i] != 0.0:
-                live[b] = True
-    bad = -1
-    for k in range(ns):
-        r = rate[k]
-        ph1 = phase0[k] + omega[k] * dt
-        _harmonics(ph1, orders, int_orders, c1, s1)
-        for b in range(nb):
-            if live[b] or forced[b]:
-                for i in range(blk[b, 0], blk[b, 1]):
-                    acc = 0.0
-                    for j in range(blk[b, 0], blk[b, 1]):
-                        acc += phi[i, j] * x[j]
-                    xn[i] = acc
-        for p in range(m):
-            xn_a[p] = a11[p] * x_a[p] + a12[p] * x_b[p]
-            xn_b[p] = a21[p] * x_a[p] + a22[p] * x_b[p]
-        for q in range(nu):
-            uq = commands[k, q]
-            for i in range(ng):
-                xn_g[i] += gam_g[q, i] * uq
-        for i in range(ny):
-            y[i] = 0.0
-        for j in range(nc):
-            xj = xn_c[j]
-            for i in range(ny):
-                y[i] += c_c[j, i] * xj
-        for q in range(nu):
-            uq = commands[k, q]
-            for i in range(ny):
-                y[i] += d_t[q, i] * uq
-        for o in range(no):
-            co, so = c1[o], s1[o]
-            for i in range(ny):
-                y[i] += co * yp_im[r, o, i] + so * yp_re[r, o, i]  # Im(e1 Y)
-        ok = True
-        for i in range(ny):
-            outs[k, i] = y[i]
-            if not math.isfinite(y[i]):
-                ok = False
-        for q in range(nu):
-            uq = commands[k, q]
-            outs[k, ny + q] = r_over_kt2 * uq * uq - ke_over_kt * y[ny - nu + q] * uq
-        if not ok and bad < 0:
-            bad = k
-        if k + 1 < ns:
-            r2 = rate[k + 1]
-            if r2 != r or abs(phase0[k + 1] - ph1) > 8.9e-16 * abs(ph1):
-                _harmonics(phase0[k + 1], orders, int_orders, c0, s0)
-                for o in range(no):
-                    for i in range(n):
-                        xn[i] += (c1[o] * pm_im[r, o, i] + s1[o] * pm_re[r, o, i]
-                                  - c0[o] * pm_im[r2, o, i] - s0[o] * pm_re[r2, o, i])
-                for b in range(nb):
-                    live[b] = True
-        for b in range(nb):
-            if live[b] or forced[b]:
-                for i in range(blk[b, 0], blk[b, 1]):
-                    x[i] = xn[i]
-        for i in range(nr):
-            x_d[i] = xn_d[i]
-    r = rate[ns - 1]
-    for i in range(n):
-        acc = x[i]
-        for o in range(no):
-            acc += c1[o] * pm_im[r, o, i] + s1[o] * pm_re[r, o, i]
-        x_end[i] = acc
-    return bad
-
-
 __all__ = [
     "NE",
     "S_THM",
@@ -407,7 +285,6 @@ __all__ = [
     "advance_many",
     "linear_step",
     "make_work",
-    "modal_run",
     "outputs_at",
     "work_width",
 ]

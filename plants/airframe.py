@@ -1218,13 +1218,22 @@ class GearboxAirframe:
         e0 = np.exp(1j * orders_h * ph0[0])
         xt = md["T_inv"] @ x - (e0 @ pm[rate[0]]).imag
         int_orders = _integer_orders(orders_h)
+        # the output product's matrix: [C[:, c_lo:], D (if any), Im Y, Re Y]^T (Y of the
+        # one rate; zero with several, which the kernel adds per sample)
+        multi = uniq.size > 1
+        yrows = np.zeros((2, orders_h.size, ny)) if multi else np.stack([yp[0].imag,
+                                                                           yp[0].real])
+        use_d = bool(np.any(md["d_t"] != 0.0))
+        out_mat = np.concatenate([md["c_t"][md["c_lo"]:]]
+                                 + ([md["d_t"]] if use_d else [])
+                                 + [yrows.reshape(-1, ny)], axis=0)
         out = np.empty((n, ny + 4))
         x_end = np.empty(n_x)
         m = self.eha.motor
-        from plants._airframe_kernel import modal_run
+        from plants._modal_kernel import modal_run
 
-        bad = modal_run(md["phi"], md["blk"], md["forced"], md["pairs"], md["nd"],
-                        md["gam_t"], md["g_lo"], md["c_t"], md["c_lo"], md["d_t"],
+        bad = modal_run(md["phi"], md["blk"], md["forced"], md["seen"], md["pairs"], md["nd"],
+                        md["gam_t"], md["g_lo"], md["c_lo"], out_mat, use_d, multi,
                         np.ascontiguousarray(pm.real), np.ascontiguousarray(pm.imag),
                         np.ascontiguousarray(yp.real), np.ascontiguousarray(yp.imag), rate,
                         np.ascontiguousarray(ph0), np.ascontiguousarray(om), dt,
@@ -1243,7 +1252,7 @@ class GearboxAirframe:
         """Exact ZOH discretisation of the torque inputs over ``dt`` in the block-diagonal
         coordinates ``x = T x_m`` of :func:`plants._modal.block_diagonal_form` (each block
         by its own ``expm([[A_i, B_i], [0, 0]] dt)``), for
-        :func:`plants._airframe_kernel.modal_run`: output matrices transposed; entries of
+        :func:`plants._modal_kernel.modal_run`: output matrices transposed; entries of
         ``Gamma`` rows and ``C`` columns below 1e-12 of the largest in that column of
         ``C`` / over ``Gamma`` dropped (rounding residue: the rigid-body modes feel no
         torque and show in no output). The result must reproduce the dense balanced
@@ -1308,6 +1317,7 @@ class GearboxAirframe:
         cols = np.flatnonzero(np.any(cm != 0.0, axis=0))
         hit = {"T": T, "T_inv": T_inv, "phi": phi, "blk": blk,
                "forced": np.array([np.any(gam[a:b] != 0.0) for a, b in blk], dtype=np.bool_),
+               "seen": np.array([np.any(cm[:, a:b] != 0.0) for a, b in blk], dtype=np.bool_),
                "pairs": pairs, "nd": nd, "gam_t": np.ascontiguousarray(gam.T),
                "g_lo": int(rows[0]) if rows.size else n, "c_t": np.ascontiguousarray(cm.T),
                "c_lo": int(cols[0]) if cols.size else n,
