@@ -535,7 +535,11 @@ class Supervisor:
     max_trials : int
         Failed re-checks in a row before the path is re-identified [-].
     measurement_limit : float
-        Plausible excursion as a multiple of the passive start's largest [-].
+        Plausible excursion as a multiple of the passive start's largest [-], or of the
+        sensor's harmonic excursion at the controller's last update where that is larger
+        (``sum_k |z_k|`` of the measured phasors: with several actuators the weighted
+        optimum raises some sensors, e.g. an accelerometer near a node or a motor speed,
+        far above their passive level).
     accept_level_revolutions : float
         Implausible-but-finite samples lasting this long are accepted as a new level [rev].
     speed_range : tuple[float, float]
@@ -750,6 +754,8 @@ class HarmonicControllerBase:
                     self._note_good_state(rotor_speed)
                     self._update_shaft_prediction(rotor_speed)
                     self._on_revolution(t, rotor_speed)
+                    if self.n_a > 1:
+                        self._follow_reference()
         if not self.fallback and self.clock.revolutions >= self.start_revolutions:
             self._adapt(t, rotor_phase, rotor_speed, y)
         return self._command(rotor_phase)
@@ -783,6 +789,7 @@ class HarmonicControllerBase:
         self._last_phase: float | None = None
         self._last_speed = 2.0 * math.pi * self.info.nominal_frequency_hz
         self._y_ref = np.full(self.n_s, math.inf)  # plausible |y - mean| per sensor
+        self._y_ref_floor = self._y_ref.copy()  # its passive (or accepted) part
         self._y_ref_seen = np.zeros(self.n_s)
         self._decay = math.exp(-1.0 / (sup.decay_revolutions * self.fs
                                        / self.info.nominal_frequency_hz))
@@ -876,6 +883,23 @@ class HarmonicControllerBase:
         """End of a passive-start revolution: the plausible measurement excursion per
         sensor is ``measurement_limit`` times the largest seen so far."""
         self._y_ref = self.supervisor.measurement_limit * np.maximum(self._y_ref_seen, 1e-300)
+        self._y_ref_floor = self._y_ref.copy()
+
+    def _follow_reference(self) -> None:
+        """After an update: the plausible excursion per sensor is the larger of the
+        passive (or accepted) reference and ``measurement_limit`` times the sensor's
+        harmonic excursion ``sum_k |z_k|`` at this update (the level the controller's own
+        command has brought it to; it moves by at most the change limits per update).
+        A sensor the controller lowers keeps the passive reference, so a glitch is judged
+        as before."""
+        z = getattr(self, "z", None)
+        if not isinstance(z, np.ndarray) or z.ndim != 2 or z.shape[1] != self.n_s:
+            return
+        exc = np.abs(z).sum(axis=0)
+        if not np.isfinite(exc).all():
+            return
+        self._y_ref = np.maximum(self._y_ref_floor,
+                                 self.supervisor.measurement_limit * exc)
 
     def _screen(self, t: float, phase: float, speed: float, y: np.ndarray
                 ) -> tuple[bool, float]:
@@ -910,6 +934,7 @@ class HarmonicControllerBase:
                         self._bad_run > sup.accept_level_revolutions * self.fs * TWO_PI / w:
                     # a lasting new level, not a glitch: accept it
                     self._y_ref = sup.measurement_limit * dev
+                    self._y_ref_floor = np.maximum(self._y_ref_floor, self._y_ref)
                     self._event("measurement_level_accepted",
                                 f"|y - mean| = {dev.tolist()} for "
                                 f"{sup.accept_level_revolutions} revolutions")

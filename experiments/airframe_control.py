@@ -19,7 +19,7 @@ from controllers import HHC, FxLMS, QPAllocator
 from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
 
 __all__ = ["SensedAirframe", "airframe_scenario", "measure", "run", "main",
-           "PLANT_MODEL", "make_airframe"]
+           "PLANT_MODEL", "make_airframe", "constrained_optimum", "rms_torque_for_floor"]
 
 #: Actuator model of the full runs (``--quick``: "linear", the single-DOF EHAs, seconds).
 PLANT_MODEL = "nonlinear"
@@ -277,6 +277,191 @@ def least_squares_floor_db(af: Any, plant_data: dict[str, Any], speed_ratio: flo
         x, *_ = np.linalg.lstsq(A, -b, rcond=None)
         out.append(float(20 * math.log10(np.linalg.norm(b) / np.linalg.norm(A @ x + b))))
     return out
+
+
+def constrained_optimum(plant: Any, scenario: Any, fs: float, *, rms_scale: float = 1.0,
+                        shaft: bool = True, alive: Sequence[bool] | None = None
+                        ) -> dict[str, Any]:
+    """The steady state of the QP's own problem on the linear model: the best any
+    controller can do within every actuator limit (issue 13's bound table).
+
+    Over the command phasors ``u_k`` (orders 1-3, 4 actuators) and the mean torques
+    ``m``, minimise the weighted sum of squared sensor phasors ``sum_k |W^(1/2) (d_k +
+    T_k u_k)|^2`` (the :class:`controllers.QPAllocator` objective at convergence: no
+    change limits, no relaxation) subject to the QP's constraints with its defaults:
+    sampled peak ``|m + sum_k Re(u_k e^(i k phi))| <= cos(pi k_max / N) T_peak`` (N =
+    16 k_max phases), RMS ``sqrt(m^2 + sum_k |u_k|^2 / 2) <= T_rms`` with ``T_rms`` the
+    motor's continuous torque lowered to the 750 W bound of
+    :func:`controllers.power_limited_rms_torque` at the solution's motor-speed RMS, the
+    worst-case stroke ``sum_k |s_k| <= stroke_limit_m``, and the non-reversing pump shaft
+    ``s m - sum_k |tau_k| >= margin``, ``margin <= s m <= mean limit`` with ``tau_k =
+    zoh_k u_k + I i k w Omega_k`` (the QP's ``shaft_model="speed"``: ``Omega_k`` the
+    motor-speed phasors). ``d_k`` is the plant's linear response to the scenario's hub
+    loads (other path included), ``T_k`` the controllers' T-matrix
+    (``controller_info_data()["secondary_path"]``) times the ZOH factor at ``fs``.
+
+    ``rms_scale`` multiplies the continuous torque (the motor a larger Heavy size would
+    need); ``shaft=False`` drops the shaft constraint (the mean then stays the
+    scenario's offset); ``alive`` marks working actuators (a failed one gets no torque
+    and runs free, as ``Fault("actuator_gain", value=0)``).
+
+    Returns the reduction per order [dB] against the passive phasors at the
+    accelerometers (``reduction_db``), the unconstrained least-squares floor per order
+    (``floor_db``), the per-actuator mean, RMS, worst-case shaft sum, stroke and exact
+    mean electrical power at the optimum, the limits, and ``binding``: the limits met
+    with equality (within 0.1 %)."""
+    import cvxpy as cp
+
+    from acsr.loop import controller_info
+    from controllers import power_limited_rms_torque, zoh_factor
+
+    pdata = plant.controller_info_data()
+    info = controller_info(plant, scenario, fs, harmonics=ORDERS,
+                           torque_limit_nm=pdata["torque_limit_nm"],
+                           rms_torque_limit_nm=pdata["rms_torque_limit_nm"])
+    qp = QPAllocator()
+    qp.reset(info)  # its defaults: shaft margin, mean limit, drive sign
+    names = list(plant.sensor_names)
+    lin = list(plant.output_names[:len(plant.output_names) - 4])  # no power rows
+    idx = np.array([lin.index(n) for n in names])
+    w0 = 2 * math.pi * float(scenario.frequency_hz) * float(scenario.rotor_speed.ratio(0.0))
+    orders = np.asarray(ORDERS, float)
+    f = orders * w0 / (2 * math.pi)
+    zoh = zoh_factor(f, fs)
+    d = plant.disturbance_response(f, scenario.hub_load_array)[:, idx]  # (m, n_s)
+    T = pdata["secondary_path"](f) * zoh[:, None, None]  # (m, n_s, n_a), per command
+    W = np.asarray(pdata["sensor_weights"], float)
+    sw = np.sqrt(W)
+    m, na = len(ORDERS), T.shape[2]
+    n_acc = plant.n_accelerometers
+    live = np.ones(na, bool) if alive is None else np.asarray(alive, bool)
+    om_idx = [names.index(f"omega_m_{a + 1}") for a in range(na)]
+    st_idx = [names.index(f"stroke_{a + 1}") for a in range(na)]
+    inertia = float(pdata["motor_inertia"])
+    peak = float(info.torque_limit_nm)
+    rms_motor = float(info.rms_torque_limit_nm) * rms_scale
+    stroke_lim = float(pdata["stroke_limit_m"])
+    sgn, margin, mlim = qp.sign, qp.shaft_margin_nm, qp.mean_limit
+    kmax = float(orders.max())
+    n_ph = int(16 * kmax)
+    ph = 2 * math.pi * np.arange(n_ph) / n_ph
+    C, S = np.cos(np.outer(ph, orders)), np.sin(np.outer(ph, orders))
+    shrink = math.cos(math.pi * kmax / n_ph)
+    # shaft torque phasors tau_k = Ash_k u_k + c_k (affine)
+    Ash = [np.diag(np.full(na, zoh[k])) + inertia * 1j * orders[k] * w0 * T[k][om_idx]
+           for k in range(m)]
+    csh = [inertia * 1j * orders[k] * w0 * d[k][om_idx] for k in range(m)]
+
+    def solve(rms_lim: np.ndarray) -> tuple[np.ndarray, np.ndarray, str]:
+        ur, ui, mean = cp.Variable((m, na)), cp.Variable((m, na)), cp.Variable(na)
+        obj, cons, zr, zi, tr, ti = 0, [], [], [], [], []
+        for k in range(m):
+            er = d[k].real + T[k].real @ ur[k] - T[k].imag @ ui[k]
+            ei = d[k].imag + T[k].real @ ui[k] + T[k].imag @ ur[k]
+            obj = obj + cp.sum_squares(cp.multiply(sw, er)) + cp.sum_squares(
+                cp.multiply(sw, ei))
+            zr.append(er)
+            zi.append(ei)
+            tr.append(csh[k].real + Ash[k].real @ ur[k] - Ash[k].imag @ ui[k])
+            ti.append(csh[k].imag + Ash[k].real @ ui[k] + Ash[k].imag @ ur[k])
+        for a in range(na):
+            if not live[a]:
+                cons += [ur[:, a] == 0, ui[:, a] == 0, mean[a] == 0]
+                continue
+            cons.append(cp.abs(mean[a] + C @ ur[:, a] - S @ ui[:, a]) <= shrink * peak)
+            cons.append(cp.norm(cp.hstack([mean[a], ur[:, a] / math.sqrt(2.0),
+                                           ui[:, a] / math.sqrt(2.0)]), 2) <= rms_lim[a])
+            smag = [cp.norm(cp.hstack([zr[k][st_idx[a]], zi[k][st_idx[a]]]), 2)
+                    for k in range(m)]
+            cons.append(sum(smag) <= stroke_lim)
+            if shaft:
+                tmag = [cp.norm(cp.hstack([tr[k][a], ti[k][a]]), 2) for k in range(m)]
+                cons += [sgn * mean[a] - sum(tmag) >= margin, sgn * mean[a] >= margin,
+                         sgn * mean[a] <= mlim]
+            else:
+                cons.append(mean[a] == scenario.offset_torque_nm)
+        prob = cp.Problem(cp.Minimize(obj), cons)
+        prob.solve(solver="CLARABEL")
+        if ur.value is None:
+            return np.zeros((m, na), complex), np.zeros(na), str(prob.status)
+        return ur.value + 1j * ui.value, np.asarray(mean.value), str(prob.status)
+
+    r, kt = float(pdata["resistance"]), float(pdata["torque_constant"])
+    ke = float(pdata["back_emf_constant"])
+    rms_lim = np.full(na, rms_motor)
+    for _ in range(4):  # the power bound at the solution's motor-speed RMS (fixed point)
+        u, mean, status = solve(rms_lim)
+        z = d + np.einsum("ksa,ka->ks", T, u)
+        om = z[:, om_idx]
+        speed_rms = np.sqrt(0.5 * (np.abs(om) ** 2).sum(axis=0))
+        new = np.minimum(rms_motor, [power_limited_rms_torque(750.0, r, kt, float(v), ke)
+                                     for v in speed_rms])
+        if np.allclose(new, rms_lim, rtol=1e-6):
+            break
+        rms_lim = new
+    p_d = (np.abs(d[:, :n_acc]) ** 2 * W[None, :n_acc]).sum(axis=1)
+    p_z = (np.abs(z[:, :n_acc]) ** 2 * W[None, :n_acc]).sum(axis=1)
+    floor = []
+    for k in range(m):
+        A, b = sw[:n_acc, None] * T[k][:n_acc][:, live], sw[:n_acc] * d[k][:n_acc]
+        x, *_ = np.linalg.lstsq(A, -b, rcond=None)
+        floor.append(float(20 * math.log10(np.linalg.norm(b) / np.linalg.norm(A @ x + b))))
+    rms = np.sqrt(mean ** 2 + 0.5 * (np.abs(u) ** 2).sum(axis=0))
+    tau_sum = np.array([sum(abs(Ash[k][a] @ u[k] + csh[k][a]) for k in range(m))
+                        for a in range(na)])
+    strokes = np.abs(z[:, st_idx]).sum(axis=0)
+    # exact mean power of the harmonics: R/Kt^2 T_rms^2 + Ke/Kt mean(omega T)
+    power = r / kt ** 2 * rms ** 2 + ke / kt * 0.5 * (np.conj(om) * u).real.sum(axis=0)
+    tol = 1e-3
+    binding = []
+    if np.any(rms[live] >= rms_lim[live] * (1 - tol)):
+        binding.append("rms_torque" if np.all(rms_lim >= rms_motor * (1 - 1e-9))
+                       else "power (as its RMS bound)")
+    if shaft and np.any(sgn * mean[live] - tau_sum[live] <= margin * (1 + tol) + 1e-9):
+        binding.append("non_reversing_shaft")
+    if np.any(strokes[live] >= stroke_lim * (1 - tol)):
+        binding.append("stroke")
+    pk = np.abs(mean[None, :] + C @ u.real - S @ u.imag).max(axis=0)
+    if np.any(pk[live] >= shrink * peak * (1 - tol)):
+        binding.append("peak_torque")
+    return {
+        "status": status,
+        "reduction_db": [float(10 * math.log10(a / b)) for a, b in zip(p_d, p_z)],
+        "floor_db": floor,
+        "binding": binding,
+        "mean_torque_nm": mean.tolist(),
+        "rms_torque_nm": rms.tolist(),
+        "shaft_harmonic_sum_nm": tau_sum.tolist(),
+        "stroke_m": strokes.tolist(),
+        "peak_torque_nm": pk.tolist(),
+        "mean_power_w": power.tolist(),
+        "limits": {"peak_nm": peak, "rms_nm": rms_motor, "rms_power_bound_nm": rms_lim.tolist(),
+                   "stroke_m": stroke_lim, "shaft_margin_nm": margin, "mean_limit_nm": mlim,
+                   "power_w": 750.0},
+    }
+
+
+def rms_torque_for_floor(plant: Any, scenario: Any, fs: float, within_db: float = 0.1
+                         ) -> dict[str, Any]:
+    """The smallest continuous (RMS) torque, as a multiple of the motor's, at which the
+    constrained optimum's fundamental comes within ``within_db`` of the least-squares
+    floor (bisection on ``rms_scale`` of :func:`constrained_optimum`, 1-4x), with the
+    mean electrical power there."""
+    lo, hi = 1.0, 4.0
+    top = constrained_optimum(plant, scenario, fs, rms_scale=hi)
+    if top["floor_db"][0] - top["reduction_db"][0] > within_db:
+        return {"rms_scale": math.inf, "note": "not reached at 4x"}
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        r = constrained_optimum(plant, scenario, fs, rms_scale=mid)
+        if r["floor_db"][0] - r["reduction_db"][0] <= within_db:
+            hi, top = mid, r
+        else:
+            lo = mid
+    return {"rms_scale": hi, "rms_torque_nm": top["limits"]["rms_nm"],
+            "max_mean_power_w": float(max(top["mean_power_w"])),
+            "max_peak_torque_nm": float(max(top["peak_torque_nm"])),
+            "reduction_db": top["reduction_db"]}
 
 
 def run(config: ExperimentConfig) -> dict[str, Any]:
