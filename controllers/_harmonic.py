@@ -753,9 +753,10 @@ class HarmonicControllerBase:
                     self._recheck_online_path(rotor_speed)
                     self._note_good_state(rotor_speed)
                     self._update_shaft_prediction(rotor_speed)
+                    u_before, n_before = self.u.copy(), getattr(self, "n_updates", 0)
                     self._on_revolution(t, rotor_speed)
-                    if self.n_a > 1:
-                        self._follow_reference()
+                    if self.n_a > 1 and getattr(self, "n_updates", 0) > n_before:
+                        self._follow_reference(rotor_speed, u_before)
         if not self.fallback and self.clock.revolutions >= self.start_revolutions:
             self._adapt(t, rotor_phase, rotor_speed, y)
         return self._command(rotor_phase)
@@ -790,6 +791,7 @@ class HarmonicControllerBase:
         self._last_speed = 2.0 * math.pi * self.info.nominal_frequency_hz
         self._y_ref = np.full(self.n_s, math.inf)  # plausible |y - mean| per sensor
         self._y_ref_floor = self._y_ref.copy()  # its passive (or accepted) part
+        self._pred_level = np.zeros(self.n_s)  # predicted sum_k |z_k| at the last update
         self._y_ref_seen = np.zeros(self.n_s)
         self._decay = math.exp(-1.0 / (sup.decay_revolutions * self.fs
                                        / self.info.nominal_frequency_hz))
@@ -885,21 +887,29 @@ class HarmonicControllerBase:
         self._y_ref = self.supervisor.measurement_limit * np.maximum(self._y_ref_seen, 1e-300)
         self._y_ref_floor = self._y_ref.copy()
 
-    def _follow_reference(self) -> None:
-        """After an update: the plausible excursion per sensor is the larger of the
-        passive (or accepted) reference and ``measurement_limit`` times the sensor's
-        harmonic excursion ``sum_k |z_k|`` at this update (the level the controller's own
-        command has brought it to; it moves by at most the change limits per update).
-        A sensor the controller lowers keeps the passive reference, so a glitch is judged
-        as before."""
+    def _follow_reference(self, rotor_speed: float, u_before: np.ndarray) -> None:
+        """At an update: the plausible excursion per sensor until the next update is
+        the larger of the passive (or accepted) reference and ``measurement_limit``
+        times the sensor's harmonic excursion ``sum_k |z_k|``: measured at this update,
+        predicted for the new command (``z + T (u - u_before)``, the controller's own
+        model) and predicted at the previous update (the measured phasors lag the
+        command by the estimator's settling), whichever is largest. A sensor the
+        controller lowers keeps the passive reference, so a glitch is judged as before."""
         z = getattr(self, "z", None)
-        if not isinstance(z, np.ndarray) or z.ndim != 2 or z.shape[1] != self.n_s:
+        if not isinstance(z, np.ndarray) or z.shape != (len(self.orders), self.n_s):
             return
         exc = np.abs(z).sum(axis=0)
-        if not np.isfinite(exc).all():
+        pred = exc
+        if u_before.shape == self.u.shape:
+            T = self.model_matrix(rotor_speed)
+            if T.shape == (len(self.orders), self.n_s, self.n_a):
+                pred = np.abs(z + np.einsum("ksa,ka->ks", T, self.u - u_before)).sum(axis=0)
+        if not (np.isfinite(exc).all() and np.isfinite(pred).all()):
             return
+        level = np.maximum(np.maximum(exc, pred), self._pred_level)
+        self._pred_level = pred
         self._y_ref = np.maximum(self._y_ref_floor,
-                                 self.supervisor.measurement_limit * exc)
+                                 self.supervisor.measurement_limit * level)
 
     def _screen(self, t: float, phase: float, speed: float, y: np.ndarray
                 ) -> tuple[bool, float]:

@@ -513,6 +513,21 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     sat = saturation_study(af, plant, fs, revs, 4.0)
     best = max(controllers, key=lambda k: controllers[k]["acceleration_reduction_db"])
     floor = cases["nominal"]["least_squares_floor_db"]
+    # the bound table: the QP's own steady-state problem on the linear model
+    opt = {case: constrained_optimum(plant, airframe_scenario(af, c["speed_ratio"], revs), fs)
+           for case, c in cases.items()}
+    opt_free = constrained_optimum(plant, sc, fs, shaft=False)
+    need = rms_torque_for_floor(plant, sc, fs)
+    bound = {
+        "constrained_optimum_db": {case: o["reduction_db"] for case, o in opt.items()},
+        "binding": opt["nominal"]["binding"],
+        "nominal": opt["nominal"],
+        "without_shaft_constraint_db": opt_free["reduction_db"],
+        "rms_torque_for_floor": need,
+        "note": ("constrained optimum: the QP's problem at convergence (every limit, the "
+                 "non-reversing shaft) on the controllers' linear model; the least-squares "
+                 "floor bounds it; 20 dB needs a floor above 20 dB"),
+    }
     summary = {
         "plant_model": plant_model,
         "plant_model_note": (
@@ -527,6 +542,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "saturation": sat,
         "best_controller": best,
         "least_squares_floor_db": floor,
+        "bound": bound,
         "targets": {
             "fundamental_20db": controllers[best]["acceleration_reduction_db"] >= 20.0,
             "orders_2_3_10db": all(controllers[best]["harmonic_reduction_db"][f"h{k}"] >= 10.0
@@ -541,7 +557,10 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             "bound": ("the unconstrained weighted least-squares command of four actuators on "
                       f"{len(w)} accelerometers reaches {floor[0]:.1f} / {floor[1]:.1f} / "
                       f"{floor[2]:.1f} dB at orders 1 / 2 / 3 (linear model, nominal speed): "
-                      "no controller can do better on this airframe"),
+                      "no controller can do better on this airframe; within the limits "
+                      "(the QP's problem at convergence) "
+                      + " / ".join(f"{v:.1f}" for v in opt["nominal"]["reduction_db"])
+                      + " dB, bound by " + " + ".join(opt["nominal"]["binding"])),
         },
         "sample_rate_hz": fs,
         "revolutions": revs,

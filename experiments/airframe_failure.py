@@ -18,6 +18,7 @@ from experiments._common import ExperimentConfig, make_main
 from experiments.airframe_control import (
     PLANT_MODEL,
     airframe_scenario,
+    constrained_optimum,
     make_airframe,
     per_revolution_fundamental,
     run_loop,
@@ -79,7 +80,14 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                 p_h[0] / per_revolution_fundamental(r, w))).tolist(),
         }
     q = out["qp"]
+    alive = [a != failed for a in range(4)]
+    opt = constrained_optimum(plant, sc, fs, alive=alive)
+    opt4 = constrained_optimum(plant, sc, fs)
     return {
+        "constrained_optimum_db_before": opt4["reduction_db"][0],
+        "constrained_optimum_db_after": opt["reduction_db"][0],
+        "constrained_optimum_binding_after": opt["binding"],
+        "least_squares_floor_db_after": opt["floor_db"][0],
         "plant_model": plant_model,
         "failed_actuator": failed,
         "failure_time_s": t_fail,

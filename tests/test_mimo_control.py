@@ -326,3 +326,27 @@ def test_command_response_model_is_exact_on_the_linear_airframe():
         model.hold(u[k])
         yc[k] = model.output()
     np.testing.assert_allclose(yc, diff, rtol=0, atol=1e-9 * np.abs(diff).max())
+
+
+def test_screen_follows_a_sensor_the_control_raises(plant):
+    """With several actuators the weighted optimum can raise a sensor far above its
+    passive level (an unweighted motor-speed or stroke channel, an accelerometer near a
+    node). The measurement screen's plausible excursion follows the sensor's harmonic
+    level at each update, so those samples are not rejected as implausible (with the
+    passive-start reference alone they were: updates stalled, a lost actuator went
+    unseen); a sensor the control lowers keeps the passive reference."""
+    T, d = plant
+    rng = np.random.default_rng(7)
+    extra_T = 5.0 * rng.normal(size=(len(ORDERS), 1, N_A)) * np.abs(T).mean()
+    T9 = np.concatenate([T, extra_T], axis=1)
+    d9 = np.concatenate([d, 0.01 * np.abs(d).mean() * np.ones((len(ORDERS), 1))], axis=1)
+    w9 = np.r_[W, 0.0]  # constraint-only channel
+    passive_level = np.abs(d9[:, -1]).sum()
+    for c in (HHC(sensor_weights=w9), QPAllocator(sensor_weights=w9, shaft_model="command")):
+        zs, _ = run(c, T9, d9, revolutions=30, info=info_for(T9))
+        assert np.abs(zs[-1][:, -1]).sum() > 20 * passive_level  # the control raised it
+        assert c.bad_samples == 0, (type(c).__name__, c.bad_samples)
+        floor = ls_floor(T9 * zoh_factor(np.asarray(ORDERS) * F0, FS)[:, None, None], d9, w9)
+        assert weighted_cost(zs[-1], w9) <= floor * 1.05
+        # the weighted sensors the control lowered keep their passive-start reference
+        assert np.all(c._y_ref[:M_ACC] == c._y_ref_floor[:M_ACC])
