@@ -296,8 +296,10 @@ def constrained_optimum(plant: Any, scenario: Any, fs: float, *, rms_scale: floa
     worst-case stroke ``sum_k |s_k| <= stroke_limit_m``, and the non-reversing pump shaft
     ``s m - sum_k |tau_k| >= margin``, ``margin <= s m <= mean limit`` with ``tau_k =
     zoh_k u_k + I i k w Omega_k`` (the QP's ``shaft_model="speed"``: ``Omega_k`` the
-    motor-speed phasors). ``d_k`` is the plant's linear response to the scenario's hub
-    loads (other path included), ``T_k`` the controllers' T-matrix
+    motor-speed phasors). ``d_k`` is the linear response of the controllers' model
+    (``plant.model`` of a :class:`SensedAirframe`, else the plant) to the scenario's hub
+    loads (other path included; phasors ``x = Re(d e^(i k phi))`` as the controllers'),
+    ``T_k`` the controllers' T-matrix
     (``controller_info_data()["secondary_path"]``) times the ZOH factor at ``fs``.
 
     ``rms_scale`` multiplies the continuous torque (the motor a larger Heavy size would
@@ -328,7 +330,10 @@ def constrained_optimum(plant: Any, scenario: Any, fs: float, *, rms_scale: floa
     orders = np.asarray(ORDERS, float)
     f = orders * w0 / (2 * math.pi)
     zoh = zoh_factor(f, fs)
-    d = plant.disturbance_response(f, scenario.hub_load_array)[:, idx]  # (m, n_s)
+    # (the hub loads' sine-convention phasors, x = Im(X e^(i k phi)), as the controllers'
+    # x = Re(Z e^(i k phi)): Z = -i X; only the sampled peak depends on it)
+    model = getattr(plant, "model", plant)  # the controllers' linear model, as for T
+    d = -1j * model.disturbance_response(f, scenario.hub_load_array)[:, idx]  # (m, n_s)
     T = pdata["secondary_path"](f) * zoh[:, None, None]  # (m, n_s, n_a), per command
     W = np.asarray(pdata["sensor_weights"], float)
     sw = np.sqrt(W)

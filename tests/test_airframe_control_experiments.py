@@ -30,6 +30,11 @@ def test_airframe_control_quick(tmp_path):
         assert c["acceleration_reduction_db"] <= floor[0] + 0.5
         assert c["acceleration_reduction_db"] > 3.0  # it does reduce
     assert isinstance(s["strut_force_nulling_vs_acceleration_db"], float)
+    bound = s["bound"]
+    opt = bound["constrained_optimum_db"]["nominal"]
+    assert all(o <= f + 1e-6 for o, f in zip(opt, floor))
+    # the QP converges toward its own constrained optimum, not beyond it
+    assert s["controllers"]["qp"]["acceleration_reduction_db"] <= opt[0] + 0.5
     sat = s["saturation"]
     assert {"qp", "hhc_clipped", "hhc_scaled"} <= set(sat)
     assert all(math.isfinite(sat[k]) and sat[k] > 0 for k in ("qp", "hhc_clipped", "hhc_scaled"))
@@ -47,3 +52,37 @@ def test_airframe_failure_quick(tmp_path):
     assert h["reallocated"] and h["detected_actuator"] == [s["failed_actuator"]]
     assert h["reduction_db_after"] >= 10.0
     assert h["rms_command_after_nm"][s["failed_actuator"]] == 0.0
+    # the QP finds the loss too (its updates are not stalled by the measurement screen)
+    q = s["controllers"]["qp"]
+    assert q["reallocated"] and q["detected_actuator"] == [s["failed_actuator"]]
+    assert q["reduction_db_after"] <= s["constrained_optimum_db_after"] + 0.5
+
+
+def test_constrained_optimum_is_the_bound_within_the_limits():
+    """The QP's steady-state problem on the linear airframe (every limit, the
+    non-reversing shaft): at most the least-squares floor, which it equals without the
+    shaft constraint (the RMS/peak/stroke limits alone do not bind here); with it the
+    mean torque that keeps the shafts loaded takes the RMS budget (both bind)."""
+    af, plant = airframe_control.make_airframe("linear")
+    sc = airframe_control.airframe_scenario(af, 1.0, 16.0)
+    opt = airframe_control.constrained_optimum(plant, sc, 1000.0)
+    free = airframe_control.constrained_optimum(plant, sc, 1000.0, shaft=False)
+    assert opt["status"] == free["status"] == "optimal"
+    for k in range(3):
+        assert abs(free["reduction_db"][k] - free["floor_db"][k]) < 0.01
+        assert opt["reduction_db"][k] <= opt["floor_db"][k] + 1e-6
+    assert opt["floor_db"][0] < 20.0  # no controller reaches 20 dB on this airframe
+    assert set(opt["binding"]) == {"rms_torque", "non_reversing_shaft"}
+    lim = opt["limits"]
+    for a in range(4):
+        assert opt["rms_torque_nm"][a] <= lim["rms_nm"] * (1 + 1e-6)
+        assert opt["peak_torque_nm"][a] <= lim["peak_nm"]
+        assert opt["stroke_m"][a] <= lim["stroke_m"] * (1 + 1e-6)
+        assert opt["mean_power_w"][a] <= lim["power_w"]
+        # s m - sum_k |tau_k| >= margin (drive sign negative)
+        assert (-opt["mean_torque_nm"][a] - opt["shaft_harmonic_sum_nm"][a]
+                >= lim["shaft_margin_nm"] * (1 - 1e-6))
+    assert free["binding"] == []
+    # a larger continuous rating relaxes it
+    more = airframe_control.constrained_optimum(plant, sc, 1000.0, rms_scale=1.5)
+    assert more["reduction_db"][0] > opt["reduction_db"][0] + 1.0
