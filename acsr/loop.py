@@ -392,7 +392,6 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
     cols = setup.sensor_cols
     hist = np.empty((n + 1, setup.n_sen))
     hist[0] = y0[cols]
-    meas = np.full((n + 1, setup.n_sen), np.nan)
     meta_extra = {"final_state": None}
     done = 0
     outputs = None
@@ -428,12 +427,16 @@ def run_open_loop(plant: Any, scenario: Scenario, commands: np.ndarray | None = 
         if outputs is None:
             outputs = np.full((n, setup.n_out), np.nan)
         hist[1:done + 1] = outputs[:done, cols]
+        meas = np.full((n + 1, setup.n_sen), np.nan)
         meas[:done + 1] = fm.measure(0, done + 1, hist)
         exc.result = _failed_result(setup, plant, None, scenario, exc, outputs, meas, cmd,
                                     applied, done, {})
         raise exc from exc.__cause__ if exc.__cause__ else None
     hist[1:] = outputs[:, cols]
-    meas = fm.measure(0, n + 1, hist)
+    # no sensor faults or noise: the measurement is the sensor outputs (hist is not
+    # used again, so it is the record itself, as FaultModel.measure_one does per sample)
+    clean = not fm.has_sensor_faults and fm.noise is None
+    meas = hist if clean else fm.measure(0, n + 1, hist)
     signals = setup.signals(outputs, meas, cmd, applied, n)
     meta = setup.metadata(plant, None, scenario)
     meta_extra["final_state"] = np.asarray(state, dtype=float).tolist()
