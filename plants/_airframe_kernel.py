@@ -60,12 +60,15 @@ def work_width(n_state: int, nq: int) -> int:
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _harmonics(phi, orders, int_orders, c, s):
     """``c[k] + 1j s[k] = exp(1j orders[k] phi)``; for integer orders by powers of
-    ``exp(1j phi)`` (two transcendental calls instead of two per order)."""
+    ``exp(1j phi)`` (two transcendental calls instead of two per order; an order below
+    the previous one restarts the powers)."""
     if int_orders:
         c1, s1 = math.cos(phi), math.sin(phi)
         pc, ps, m = 1.0, 0.0, 0
         for k in range(orders.shape[0]):
             o = int(orders[k])
+            if o < m:
+                pc, ps, m = 1.0, 0.0, 0
             while m < o:
                 pc, ps = pc * c1 - ps * s1, pc * s1 + ps * c1
                 m += 1

@@ -432,3 +432,25 @@ def test_nonlinear_airframe_agrees_with_linear_model(aw101):
     info = nl.controller_info_data()
     assert info["actuator_kinds"] == ("nonlinear",) * 4
     assert info["torque_limit_nm"] == aw101.eha.motor.peak_torque
+
+
+def test_harmonic_orders_in_any_order(aw101):
+    """Hub-load orders need not ascend: with (1, 3, 2) and a rotor-speed ramp (the
+    particular solution re-based every sample) advance_many equals the per-sample dense
+    step (which takes cos/sin of each order directly) to 1e-9 of each signal."""
+    from acsr.scenarios import SpeedRamp
+
+    hub = aw101.hub_loads_aw101((1, 3, 2))
+    cmds = np.random.default_rng(5).normal(0.0, 1.0, (120, 4))
+    sc = hub_load_scenario(hub, (1, 3, 2), duration_s=0.06,
+                           rotor_speed=SpeedRamp(change=-0.1, start_s=0.01, duration_s=0.03))
+    many = run_open_loop(aw101, sc, commands=cmds, sample_rate_hz=2000.0)
+    x = aw101.reset(sc)
+    ys = []
+    for k, drive in enumerate(sc.drives(2000.0)):
+        x, y = aw101.advance(x, k * 5e-4, 5e-4, cmds[k], drive)
+        ys.append(y)
+    for j, name in enumerate(aw101.output_names):
+        ref = np.max(np.abs(many.signals[name]))
+        assert_allclose(np.array(ys)[:, j], many.signals[name], rtol=0, atol=1e-9 * ref,
+                        err_msg=name)
