@@ -450,13 +450,13 @@ def rms_torque_for_floor(plant: Any, scenario: Any, fs: float, within_db: float 
                          ) -> dict[str, Any]:
     """The smallest continuous (RMS) torque, as a multiple of the motor's, at which the
     constrained optimum's fundamental comes within ``within_db`` of the least-squares
-    floor (bisection on ``rms_scale`` of :func:`constrained_optimum`, 1-4x), with the
+    floor (bisection on ``rms_scale`` of :func:`constrained_optimum`, 1-4x, to 0.023), with the
     mean electrical power there."""
     lo, hi = 1.0, 4.0
     top = constrained_optimum(plant, scenario, fs, rms_scale=hi)
     if top["floor_db"][0] - top["reduction_db"][0] > within_db:
         return {"rms_scale": math.inf, "note": "not reached at 4x"}
-    for _ in range(12):
+    for _ in range(7):  # to 3/128 of the motor's rating
         mid = 0.5 * (lo + hi)
         r = constrained_optimum(plant, scenario, fs, rms_scale=mid)
         if r["floor_db"][0] - r["reduction_db"][0] <= within_db:
