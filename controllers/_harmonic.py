@@ -546,7 +546,11 @@ class Supervisor:
     max_trials : int
         Failed re-checks in a row before the path is re-identified [-].
     measurement_limit : float
-        Plausible excursion as a multiple of the passive start's largest [-].
+        Plausible excursion as a multiple of the passive start's largest [-], or of the
+        sensor's harmonic excursion at the controller's last update where that is larger
+        (``sum_k |z_k|`` of the measured phasors: with several actuators the weighted
+        optimum raises some sensors, e.g. an accelerometer near a node or a motor speed,
+        far above their passive level).
     accept_level_revolutions : float
         Implausible-but-finite samples lasting this long are accepted as a new level [rev].
     speed_range : tuple[float, float]
@@ -774,7 +778,10 @@ class HarmonicControllerBase:
                     self._recheck_online_path(rotor_speed)
                     self._note_good_state(rotor_speed)
                     self._update_shaft_prediction(rotor_speed)
+                    u_before, n_before = self.u.copy(), getattr(self, "n_updates", 0)
                     self._on_revolution(t, rotor_speed)
+                    if self.n_a > 1 and getattr(self, "n_updates", 0) > n_before:
+                        self._follow_reference(rotor_speed, u_before)
         if not self.fallback and self.clock.revolutions >= self.start_revolutions:
             self._adapt(t, rotor_phase, rotor_speed, y)
         return self._command(rotor_phase)
@@ -808,6 +815,8 @@ class HarmonicControllerBase:
         self._last_phase: float | None = None
         self._last_speed = 2.0 * math.pi * self.info.nominal_frequency_hz
         self._y_ref = np.full(self.n_s, math.inf)  # plausible |y - mean| per sensor
+        self._y_ref_floor = self._y_ref.copy()  # its passive (or accepted) part
+        self._pred_level = np.zeros(self.n_s)  # predicted sum_k |z_k| at the last update
         self._y_ref_seen = np.zeros(self.n_s)
         self._decay = math.exp(-1.0 / (sup.decay_revolutions * self.fs
                                        / self.info.nominal_frequency_hz))
@@ -901,6 +910,31 @@ class HarmonicControllerBase:
         """End of a passive-start revolution: the plausible measurement excursion per
         sensor is ``measurement_limit`` times the largest seen so far."""
         self._y_ref = self.supervisor.measurement_limit * np.maximum(self._y_ref_seen, 1e-300)
+        self._y_ref_floor = self._y_ref.copy()
+
+    def _follow_reference(self, rotor_speed: float, u_before: np.ndarray) -> None:
+        """At an update: the plausible excursion per sensor until the next update is
+        the larger of the passive (or accepted) reference and ``measurement_limit``
+        times the sensor's harmonic excursion ``sum_k |z_k|``: measured at this update,
+        predicted for the new command (``z + T (u - u_before)``, the controller's own
+        model) and predicted at the previous update (the measured phasors lag the
+        command by the estimator's settling), whichever is largest. A sensor the
+        controller lowers keeps the passive reference, so a glitch is judged as before."""
+        z = getattr(self, "z", None)
+        if not isinstance(z, np.ndarray) or z.shape != (len(self.orders), self.n_s):
+            return
+        exc = np.abs(z).sum(axis=0)
+        pred = exc
+        if u_before.shape == self.u.shape:
+            T = self.model_matrix(rotor_speed)
+            if T.shape == (len(self.orders), self.n_s, self.n_a):
+                pred = np.abs(z + np.einsum("ksa,ka->ks", T, self.u - u_before)).sum(axis=0)
+        if not (np.isfinite(exc).all() and np.isfinite(pred).all()):
+            return
+        level = np.maximum(np.maximum(exc, pred), self._pred_level)
+        self._pred_level = pred
+        self._y_ref = np.maximum(self._y_ref_floor,
+                                 self.supervisor.measurement_limit * level)
 
     def _screen(self, t: float, phase: float, speed: float, y: np.ndarray
                 ) -> tuple[bool, float]:
@@ -935,6 +969,7 @@ class HarmonicControllerBase:
                         self._bad_run > sup.accept_level_revolutions * self.fs * TWO_PI / w:
                     # a lasting new level, not a glitch: accept it
                     self._y_ref = sup.measurement_limit * dev
+                    self._y_ref_floor = np.maximum(self._y_ref_floor, self._y_ref)
                     self._event("measurement_level_accepted",
                                 f"|y - mean| = {dev.tolist()} for "
                                 f"{sup.accept_level_revolutions} revolutions")
