@@ -120,7 +120,6 @@ from plants._eha_kernel import (
     _drive_taylor,
     _n_error_states,
     _pi_factor,
-    angle_state,
 )
 from plants._eha_rhs import eha_kink_core, eha_rates
 from plants._tableau import DP5_C2 as C2
@@ -340,10 +339,12 @@ def _rhs_block(V, s, volt, rigid, rtol):
             # the kind by norm_kind's rule: the loop runs over the integrated states
             # only, and in the enclosed circuit every one of them is in the norm (the
             # winding current is integrated only in voltage mode), so the kind is ABS for
-            # the angles (angle_state) and REL otherwise. (Calling norm_kind itself here,
-            # or reading a kind per lane, cost 5-15 % of the whole lane kernel:
-            # docs/performance.md.)
-            kind = NORM_ABS if angle_state(j) else NORM_REL
+            # the two angle states (angle_state) and REL otherwise. Written out with the
+            # layout's constants rather than called: calling norm_kind or angle_state
+            # here, or reading a kind per lane, kept LLVM from folding it and cost this
+            # loop its vector form (A/B in docs/performance.md); tests/test_eha_lanes.py
+            # checks the rule agrees.
+            kind = NORM_ABS if (j == S_THM or j == S_THP) else NORM_REL
             e = dp5_error(h, V[(L_K1 + j) * NL + l], V[(L_K3 + j) * NL + l],
                           V[(L_K4 + j) * NL + l], V[(L_K5 + j) * NL + l],
                           V[(L_K6 + j) * NL + l], V[(L_K7 + j) * NL + l])

@@ -254,3 +254,19 @@ def test_drive_bucket_covers_every_interval_and_keeps_the_bits(frequency_hz):
     top = max(j for j in range(taylor.shape[2]) if np.any(taylor[:, :, j]))
     assert d == min(b for b in LANES.D_BUCKETS if b >= top)
     _check_equal(_varied(9), sc, backends=("lanes_serial",))
+
+
+def test_lane_error_norm_kinds_follow_norm_kind():
+    """The lane loop writes the error-norm kind of its integrated states out with the
+    layout's angle constants (``_rhs_block``); it must be ``norm_kind``'s rule for every
+    state it integrates, in torque (7 states) and voltage mode (8), enclosed circuit."""
+    import inspect
+
+    from plants._dp5 import NORM_ABS, NORM_OFF, NORM_REL
+
+    src = inspect.getsource(LANES._rhs_block.py_func)
+    assert "kind = NORM_ABS if (j == S_THM or j == S_THP) else NORM_REL" in src
+    for volt, n in ((False, 7), (True, 8)):
+        for j in range(n):
+            lane = NORM_ABS if j in (K.S_THM, K.S_THP) else NORM_REL
+            assert K.norm_kind(j, volt, False) == lane != NORM_OFF
