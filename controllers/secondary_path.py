@@ -51,15 +51,6 @@ def _restored(v: Any) -> Any:
         return v.generator()
     if isinstance(v, np.random.Generator):
         return copy.deepcopy(v)
-    return v.copy()
-    if isinstance(v, np.random.Generator):
-        bg = v.bit_generator
-        if type(bg) in (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox,
-                        np.random.SFC64, np.random.MT19937):
-            new = type(bg)()
-            new.state = bg.state
-            return np.random.Generator(new)
-        return copy.deepcopy(v)
     return v
 
 __all__ = ["SecondaryPath"]

@@ -58,22 +58,28 @@ def work_width(n_state: int, nq: int) -> int:
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _powers(c1, s1, orders, c, s):
+    """``c[k] + 1j s[k] = (c1 + 1j s1)^orders[k]`` for integer orders (ascending or not:
+    an order below the previous one restarts the powers)."""
+    pc, ps, m = 1.0, 0.0, 0
+    for k in range(orders.shape[0]):
+        o = int(orders[k])
+        if o < m:
+            pc, ps, m = 1.0, 0.0, 0
+        while m < o:
+            pc, ps = pc * c1 - ps * s1, pc * s1 + ps * c1
+            m += 1
+        c[k] = pc
+        s[k] = ps
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
 def _harmonics(phi, orders, int_orders, c, s):
     """``c[k] + 1j s[k] = exp(1j orders[k] phi)``; for integer orders by powers of
-    ``exp(1j phi)`` (two transcendental calls instead of two per order; an order below
-    the previous one restarts the powers)."""
+    ``exp(1j phi)`` (:func:`_powers`: two transcendental calls instead of two per
+    order)."""
     if int_orders:
-        c1, s1 = math.cos(phi), math.sin(phi)
-        pc, ps, m = 1.0, 0.0, 0
-        for k in range(orders.shape[0]):
-            o = int(orders[k])
-            if o < m:
-                pc, ps, m = 1.0, 0.0, 0
-            while m < o:
-                pc, ps = pc * c1 - ps * s1, pc * s1 + ps * c1
-                m += 1
-            c[k] = pc
-            s[k] = ps
+        _powers(math.cos(phi), math.sin(phi), orders, c, s)
     else:
         for k in range(orders.shape[0]):
             c[k] = math.cos(orders[k] * phi)

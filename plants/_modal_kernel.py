@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from plants._airframe_kernel import _harmonics
+from plants._airframe_kernel import _harmonics, _powers
 from plants._components import _FAST
 
 __all__ = ["MODAL_CHUNK", "ROTATE_EVERY", "modal_run"]
@@ -26,22 +26,6 @@ MODAL_CHUNK = 256
 #: samples between exact ``cos``/``sin`` of the phase in :func:`modal_run` (rotations in
 #: between)
 ROTATE_EVERY = 16
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
-def _powers(c1, s1, orders, c, s):
-    """``c[k] + 1j s[k] = (c1 + 1j s1)^orders[k]`` for integer orders (ascending or not),
-    the products in the order of :func:`plants._airframe_kernel._harmonics`."""
-    pc, ps, m = 1.0, 0.0, 0
-    for k in range(orders.shape[0]):
-        o = int(orders[k])
-        if o < m:
-            pc, ps, m = 1.0, 0.0, 0
-        while m < o:
-            pc, ps = pc * c1 - ps * s1, pc * s1 + ps * c1
-            m += 1
-        c[k] = pc
-        s[k] = ps
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)

@@ -262,8 +262,7 @@ def test_lane_error_norm_kinds_follow_norm_kind():
     state it integrates, in torque (7 states) and voltage mode (8), enclosed circuit."""
     import inspect
 
-    from plants._dp5 import NORM_ABS, NORM_OFF, NORM_REL
-
+    NORM_ABS, NORM_OFF, NORM_REL = K.NORM_ABS, K.NORM_OFF, K.NORM_REL
     src = inspect.getsource(LANES._rhs_block.py_func)
     assert "kind = NORM_ABS if (j == S_THM or j == S_THP) else NORM_REL" in src
     for volt, n in ((False, 7), (True, 8)):
