@@ -26,10 +26,12 @@ XDIST_GROUPS = {
     "piezo": ("test_piezo_pump.py", "test_piezo_experiments.py"),
 }
 _GROUP_OF = {f: g for g, files in XDIST_GROUPS.items() for f in files}
+#: tests of a grouped file that compile nothing of their group's and run better beside it
+XDIST_UNGROUPED = {"test_benchmark_quick_controller_timings"}
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
         group = _GROUP_OF.get(item.path.name)
-        if group is not None:
+        if group is not None and item.originalname not in XDIST_UNGROUPED:
             item.add_marker(pytest.mark.xdist_group(group))
