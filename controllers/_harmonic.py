@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from acsr.memo import Memo, array_key
 from acsr.params import check_bool, check_int, check_value
 from acsr.protocols import ControllerInfo
 
@@ -396,18 +397,16 @@ def zoh_factor(frequency_hz: np.ndarray, sample_rate_hz: float) -> np.ndarray:
     this factor (measurement at the sample instant, command held after it).
     """
     f = np.asarray(frequency_hz, dtype=float)
-    key = (f.shape, f.tobytes(), float(sample_rate_hz))
-    hit = _ZOH_MEMO.get(key)  # a loop asks for a few frequencies once per revolution
-    if hit is None:
+
+    def factor() -> np.ndarray:
         x = np.pi * f / sample_rate_hz  # w Ts / 2
-        hit = np.exp(-1j * x) * np.sinc(x / np.pi)
-        if len(_ZOH_MEMO) >= 256:
-            _ZOH_MEMO.clear()
-        _ZOH_MEMO[key] = hit
-    return hit.copy()
+        return np.exp(-1j * x) * np.sinc(x / np.pi)
+
+    # a loop asks for a few frequencies once per revolution
+    return _ZOH_MEMO.get(array_key(f, float(sample_rate_hz)), factor)
 
 
-_ZOH_MEMO: dict[tuple, np.ndarray] = {}
+_ZOH_MEMO = Memo(256)
 
 
 def drive_sign(offset_nm: float) -> float:
@@ -1304,7 +1303,7 @@ class HarmonicControllerBase:
         ``plant_data["shaft_torque_model"]`` (``f [Hz] -> (A, B)``, ``tau_k = A_k z_k +
         B_k T_k``, one actuator); None (the command rule) otherwise."""
         self._shaft_c = self._shaft_P = None
-        self._shaft_memo = None
+        self._shaft_memo = Memo(64)  # the model's (A, B) per frequency array
         self._shaft_ok = False  # the last limit check found a loading mean within limits
         fn = (self.info.plant_data or {}).get("shaft_torque_model")
         self._shaft_fn = fn if (self.offset_mode == "shaft" and callable(fn)
@@ -1338,16 +1337,8 @@ class HarmonicControllerBase:
         # the model is a function of frequency alone: its evaluations are kept per
         # frequency (a run at constant speed sees a few values, the measured rate's
         # roundings) instead of re-evaluated every revolution
-        memo = self._shaft_memo
-        if memo is None or memo[0] is not self._shaft_fn:
-            memo = self._shaft_memo = (self._shaft_fn, {})
-        key = f.tobytes()
-        hit = memo[1].get(key)
-        if hit is None:
-            if len(memo[1]) >= 64:
-                memo[1].clear()
-            hit = memo[1][key] = self._shaft_fn(f)
-        A, B = hit
+        fn = self._shaft_fn
+        A, B = self._shaft_memo.get(array_key(f), lambda: tuple(fn(f)))
         A = np.asarray(A, complex).reshape(-1)
         B = np.asarray(B, complex).reshape(-1)
         if A.shape != (len(f),) or B.shape != (len(f),):

@@ -7,6 +7,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from acsr.memo import Memo, array_key
 from acsr.params import check_int, check_value
 from controllers._harmonic import HarmonicControllerBase, _limits_exceeded
 from controllers._mimo import (
@@ -27,7 +28,7 @@ _SATURATION = ("project", "scale", "clip")
 
 
 #: HHC._gain's results by (T_k, alive, W, effort_weight) (a pure function of them)
-_GAIN_MEMO: dict[tuple, np.ndarray] = {}
+_GAIN_MEMO = Memo(1024)
 
 
 def _check_weights(who: str, sensor_weights: Any) -> np.ndarray | None:
@@ -291,17 +292,8 @@ class HHC(HarmonicControllerBase):
         # a function of T_k, W, the working actuators and effort_weight alone: results are
         # kept (process-wide: the runs of a sweep share the nominal path, and a
         # constant-speed run sees a few T_k, the measured rotor rate's roundings)
-        key = (T_k.shape, T_k.tobytes(), None if alive is None else alive.tobytes(),
-               self.W.shape, self.W.tobytes(), self.effort_weight)
-        memo = _GAIN_MEMO
-        hit = memo.get(key)
-        if hit is not None:
-            return hit.copy()
-        if len(memo) >= 1024:
-            memo.clear()
-        G = self._gain_solve(T_k, alive)
-        memo[key] = G.copy()
-        return G
+        key = array_key(T_k, alive, self.W, self.effort_weight)
+        return _GAIN_MEMO.get(key, lambda: self._gain_solve(T_k, alive))
 
     def _gain_solve(self, T_k: np.ndarray, alive: np.ndarray | None) -> np.ndarray:
         if alive is not None and not alive.all():

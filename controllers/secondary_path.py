@@ -8,6 +8,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from acsr.memo import Memo
 from acsr.params import check_bool, check_value
 from acsr.protocols import ControllerInfo
 
@@ -272,19 +273,16 @@ class SecondaryPath:
             # values, the measured rate's roundings) instead of re-evaluated per update
             memo = self.__dict__.get("_memo")
             if memo is None or memo[0] is not self._model:
-                memo = self._memo = (self._model, {})
-            hit = memo[1].get(f)
-            if hit is not None:
-                return hit.copy()
-            T = np.asarray(self._model(self.orders * f), dtype=complex)
-            T = T.reshape(len(self.orders), self.n_sensors, self.n_actuators)
-            if not np.all(np.isfinite(T)):
-                raise ValueError(f"SecondaryPath: model returned non-finite gains at {f} Hz")
-            if len(memo[1]) >= 64:
-                memo[1].clear()
-            memo[1][f] = T.copy()
-            return T
+                memo = self._memo = (self._model, Memo(64))
+            return memo[1].get(f, lambda: self._evaluate_model(f))
         return self._array.copy()
+
+    def _evaluate_model(self, f: float) -> np.ndarray:
+        T = np.asarray(self._model(self.orders * f), dtype=complex)
+        T = T.reshape(len(self.orders), self.n_sensors, self.n_actuators)
+        if not np.all(np.isfinite(T)):
+            raise ValueError(f"SecondaryPath: model returned non-finite gains at {f} Hz")
+        return T
 
     # ------------------------------------------------------------------ use
     @property

@@ -22,6 +22,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from acsr.memo import Memo, array_key
 from acsr.params import check_value
 from plants import _eha_kernel as K
 from plants._eha_layout import STATE_NAMES, TYPICAL_MAGNITUDE
@@ -54,15 +55,11 @@ class EHALinearModels:
             raise ValueError("frequency_hz must be finite and >= 0 [Hz]")
         # kept per frequency array: controllers ask once per revolution for the few
         # frequencies a run's measured rotor rate takes (the model is fixed)
-        memo = self.__dict__.setdefault("_secondary_memo", {})
-        key = (f.shape, f.tobytes())
-        hit = memo.get(key)
-        if hit is None:
-            if len(memo) >= 256:
-                memo.clear()
-            g = freqresp(self._secondary_cache, f)
-            hit = memo[key] = g[:, 0, 1].reshape(-1, 1, 1)
-        return hit.copy()
+        memo = self.__dict__.get("_secondary_memo")
+        if memo is None:
+            memo = self._secondary_memo = Memo(256)
+        return memo.get(array_key(f), lambda: freqresp(self._secondary_cache, f)[:, 0, 1]
+                        .reshape(-1, 1, 1))
 
     def shaft_torque_model(self, frequency_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(A, B)`` with the pump-shaft torque phasor ``tau = A z + B T`` per frequency
@@ -101,19 +98,13 @@ class EHALinearModels:
         n = a.shape[0]
         rigid = not self.split_shaft
 
-        memo: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        memo = Memo(256)
 
         def model(frequency: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             # kept per frequency array (a fixed linear model; controllers ask once per
             # revolution for the few frequencies a run's measured rotor rate takes)
             f = np.atleast_1d(np.asarray(frequency, float))
-            key = (f.shape, f.tobytes())
-            hit = memo.get(key)
-            if hit is None:
-                if len(memo) >= 256:
-                    memo.clear()
-                hit = memo[key] = _solve(f)
-            return hit[0].copy(), hit[1].copy()
+            return memo.get(array_key(f), lambda: _solve(f))
 
         def _solve(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             A = np.empty(f.shape, complex)
