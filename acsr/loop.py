@@ -34,6 +34,7 @@ result instead of raising.
 
 from __future__ import annotations
 
+import inspect
 import math
 import time as _time
 from typing import Any, Sequence
@@ -672,10 +673,9 @@ def simulate_many(runs: Sequence[dict[str, Any]],
 
 
 #: simulate's options after (plant, controller, scenario), with their defaults, in order
-_SIMULATE_KW = {"sample_rate_hz": 2000.0, "progress": False, "record": "all",
-                "harmonics": (1, 2, 3, 4, 5), "torque_limit_nm": None,
-                "rms_torque_limit_nm": None, "diagnostics_every": None, "on_error": "raise",
-                "block_stepping": True}
+#: (read from its signature, so that the two cannot drift apart)
+_SIMULATE_KW = {name: p.default
+                for name, p in list(inspect.signature(simulate).parameters.items())[3:]}
 
 
 def _resume(gens: list[Any], out: list[Any], pending: dict[int, BlockRequest], i: int,

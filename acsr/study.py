@@ -25,6 +25,7 @@ import it.
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -476,6 +477,10 @@ def _prepare(plant: Any, controller: Any, scenario: Scenario | None, model_plant
                      last_revolutions, channel, catchable)
 
 
+#: evaluate's reduction options and their defaults (from its signature)
+_REDUCTION_DEFAULTS = {k: inspect.signature(evaluate).parameters[k].default
+                       for k in ("n_harmonics", "last_revolutions", "channel", "catch")}
+
 #: fewest runs whose blocks :func:`evaluate_many` advances in one lane-kernel call (a lane
 #: block is 16 plants wide; fewer run on each plant's own scalar kernel; assumed from the
 #: lane kernel's 3.1x one-core gain at a full block, docs/performance.md)
@@ -514,8 +519,7 @@ def evaluate_many(runs: list[dict[str, Any]], lanes: bool = True
                     if k in kw}
             red = {k: kw.pop(k) for k in ("n_harmonics", "last_revolutions", "channel",
                                           "catch") if k in kw}
-            red = {"n_harmonics": 5, "last_revolutions": 10, "channel": 0, "catch": True,
-                   **red}
+            red = {**_REDUCTION_DEFAULTS, **red}
             prep = _prepare(plant, controller, opts.get("scenario"),
                             opts.get("model_plant"), opts.get("passive"),
                             red["n_harmonics"], red["last_revolutions"], red["channel"],
