@@ -86,6 +86,8 @@ from typing import Any
 
 import numpy as np
 
+from acsr.study import LANE_MIN_RUNS
+
 __all__ = [
     "DEFAULT_METRICS",
     "PLANT_PRESETS",
@@ -720,8 +722,8 @@ _BATCH_MIN_RUNS = 12
 #: most runs in one batched task: one 16-plant lane block (plants._eha_lanes.NL)
 _BATCH_RUNS = 16
 #: fewest runs a batched task is cut to when the tasks are spread over the workers
-#: (acsr.study.LANE_MIN_RUNS: below it a lane call is no faster than the scalar kernel)
-_BATCH_MIN_TASK = 6
+#: (below it a lane call is no faster than the scalar kernel)
+_BATCH_MIN_TASK = LANE_MIN_RUNS
 
 
 def _build(spec: SweepSpec, index: int) -> tuple[dict[str, Any], Any, Any, Any]:
