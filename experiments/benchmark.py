@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -417,8 +418,13 @@ OPTIONS = (Option("sections", lambda text: names(tuple(s.name for s in SECTIONS)
 def run(config: ExperimentConfig) -> dict:
     """Run the benchmark's sections; prints a table and returns the summary."""
     bench = Bench(quick=config.quick, seed=config.seed)
+    # each section's wall and CPU time, first compiles included (a cold run's cost is
+    # mostly numba compiling: this says where it goes)
+    spent = bench.summary["section_times_s"] = {}
     for sec in _select(config.opt("sections")):
+        w0, c0 = time.perf_counter(), time.process_time()
         sec.fn(bench)
+        spent[sec.name] = {"wall": time.perf_counter() - w0, "cpu": time.process_time() - c0}
     text = _table(bench)
     print(text, end="")
     save_text(config.directory / "benchmark_table.txt", text)

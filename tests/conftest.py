@@ -35,3 +35,32 @@ def pytest_collection_modifyitems(config, items):
         group = _GROUP_OF.get(item.path.name)
         if group is not None and item.originalname not in XDIST_UNGROUPED:
             item.add_marker(pytest.mark.xdist_group(group))
+
+
+def pytest_sessionstart(session):
+    """Before the xdist workers start: compile the package's kernels once, the groups
+    side by side (:mod:`acsr.precompile`), so that the workers load them from the cache
+    instead of each compiling the same kernels at the same time (a cold run is mostly
+    numba compiling). Only in the controlling process of a whole-suite run on several
+    workers (a run of chosen files compiles what it uses, as before), when the sources
+    changed since the last one; ``ACSR_PRECOMPILE=0`` skips it, ``=1`` forces it."""
+    config = session.config
+    if hasattr(config, "workerinput"):
+        return
+    force = os.environ.get("ACSR_PRECOMPILE")
+    if force == "0":
+        return
+    whole = not config.option.file_or_dir
+    workers = getattr(config.option, "numprocesses", None) or 0
+    workers = (os.cpu_count() or 1) if workers == "auto" else workers
+    if force != "1" and not (whole and isinstance(workers, int) and workers > 1):
+        return
+    import time
+
+    from acsr.precompile import precompile_if_stale
+
+    t0 = time.perf_counter()
+    times = precompile_if_stale()
+    if times is not None:
+        spent = ", ".join(f"{g} {t:.0f} s" for g, t in times.items())
+        print(f"\nacsr.precompile: {time.perf_counter() - t0:.0f} s ({spent})", flush=True)
