@@ -212,7 +212,8 @@ class HarmonicBlockStepper:
         est = c.estimator
         return (type(est) is KalmanHarmonicEstimator and not est.use_filterpy_update
                 and type(c.clock) is PhaseClock and c._cmodel is None
-                and c._detector is None and c._mdet is None)
+                and c._detector is None and c._mdet is None
+                and getattr(c, "t_identification", None) is None)
 
     def ready(self) -> bool:
         """The state is one where ``step``'s regular path applies (engaged, no fallback,

@@ -21,6 +21,7 @@ from controllers._mimo import (
     uniform_scale,
 )
 from controllers.kalman import KalmanHarmonicEstimator
+from controllers.tmatrix_id import TMatrixIdentifier
 
 __all__ = ["HHC"]
 
@@ -133,6 +134,15 @@ class HHC(HarmonicControllerBase):
         with the plant's input and sensor names) when the plant publishes it and there
         is more than one actuator; None: the measured phasors (quasi-static update, the
         plant must settle within ``update_revolutions``).
+    t_identification : None, "rls" or TMatrixIdentifier
+        Online refinement of the T-matrix from the controller's own command changes
+        (:mod:`controllers.tmatrix_id`: recursive least squares on the per-update
+        increments ``dz = T du``, starting from the model at the current rotor speed,
+        with excitation, outlier, validation and conditioning safeguards that fall back
+        to the model). ``"rls"``: a default :class:`TMatrixIdentifier`; None (default):
+        the model alone. Used for the update (and the QP's constraints); the internal
+        command model and the failure test keep the plant's linear model.
+        :attr:`t_matrix_used` says which one the last update used.
     """
 
     name = "hhc"
@@ -145,7 +155,13 @@ class HHC(HarmonicControllerBase):
                  watchdog_patience: int = 4, watchdog_ratio: float = 2.0,
                  saturation: str = "project", power_limit_w: float | str | None = "plant",
                  failure_detector: ActuatorFailureDetector | str | None = "auto",
-                 command_model: Any = "auto") -> None:
+                 command_model: Any = "auto", t_identification: Any = None) -> None:
+        if t_identification == "rls":
+            t_identification = TMatrixIdentifier()
+        if not (t_identification is None or isinstance(t_identification, TMatrixIdentifier)):
+            raise ValueError(f"{type(self).__name__}.t_identification = {t_identification!r}: "
+                             "None, 'rls' or a TMatrixIdentifier")
+        self.t_identification = t_identification
         if not (command_model is None or command_model == "auto"
                 or isinstance(command_model, CommandResponseModel)):
             raise ValueError(f"{type(self).__name__}.command_model = {command_model!r}: "
@@ -207,7 +223,7 @@ class HHC(HarmonicControllerBase):
         self.z = np.zeros((len(self.orders), self.n_s), complex)
         self._xsum = np.zeros_like(self.estimator.kf.x)  # estimator states summed over the rev
         self._zcount = 0
-        if self._detector is not None and self._cmodel is None:
+        if self._filters_command():
             # the held command's harmonic part through an identical filter, so that the
             # detector compares command and sensor phasors with the same lag
             est = self.estimator
@@ -221,6 +237,13 @@ class HHC(HarmonicControllerBase):
             self._zero_off = np.zeros(self.n_a)
             self._usum = np.zeros_like(self._u_est.kf.x)
 
+    def _filters_command(self) -> bool:
+        """The held command's harmonic part runs through a copy of the estimator (the
+        phasor failure test without an internal model; the T identification, whose
+        regressor must carry the estimator's lag as the measured phasors do)."""
+        return (self._detector is not None and self._cmodel is None) \
+            or self.t_identification is not None
+
     def _observe(self, phase: float, y: np.ndarray) -> None:
         cm = self._cmodel
         if cm is not None:  # the disturbance alone: y minus the response to our commands
@@ -230,7 +253,7 @@ class HHC(HarmonicControllerBase):
         x = self.estimator.step(y, phase)
         np.add(self._xsum, x, out=self._xsum)  # phasors are linear in the state: sum x
         self._zcount += 1
-        if self._detector is not None and self._cmodel is None:
+        if self._filters_command():
             from controllers._harmonic import _synthesise_into
 
             u = self._applied_phasors()
@@ -252,7 +275,7 @@ class HHC(HarmonicControllerBase):
         # at whole multiples of the revolution rate, phase-locked to the tachometer, so a
         # once-per-revolution snapshot would carry a constant bias; the average has none
         z_rev = self.estimator.phasors(self._xsum / max(self._zcount, 1))
-        if self._detector is not None and self._cmodel is None:
+        if self._filters_command():
             self._u_rev = self._u_est.phasors(self._usum / max(self._zcount, 1))
             self._usum[:] = 0.0
         self._xsum[:] = 0.0
@@ -283,7 +306,21 @@ class HHC(HarmonicControllerBase):
                 sp.observe(self.u, self._z_snapshot)
             if not sp.ready:
                 return None
-        return self.model_matrix(rotor_speed)
+        tid = self.t_identification
+        if tid is None:
+            return self.model_matrix(rotor_speed)
+        # refined from the increments of the controller's own commands (the command held
+        # during the block just ended, against its steady-state error z)
+        M = self._alive_path(self.model_matrix(rotor_speed))
+        # with the internal model z = z_d + M u: the model's part of an increment is
+        # M du (du exact), the correction's part passes the estimator (lagged du);
+        # without it the whole measured z carries the estimator's lag
+        u_lag = self._u_rev
+        u_mod = self._applied_phasors() if self._cmodel is not None else u_lag
+        tid.observe(M, u_mod, u_lag, z, self.alive)
+        T = tid.matrix(M, self.alive)
+        self.t_matrix_used = "identified" if tid.used.any() else "model"
+        return T
 
     def _gain(self, T_k: np.ndarray) -> np.ndarray:
         """``(T_k^H W T_k + R_k)^-1 T_k^H W``, N m per sensor unit, shape (n_a, n_s)
@@ -352,6 +389,9 @@ class HHC(HarmonicControllerBase):
         if self.secondary_path.identify is not None:
             self.u = self.u + self.secondary_path.probe()
             self._limit()
+        elif self.t_identification is not None and self.t_identification.probing:
+            self.u = self.u + self.t_identification.probe()  # dither within the limits
+            self._limit()
 
     def _shaft_sensor_phasors(self) -> np.ndarray | None:
         """The estimator's current sensor-0 phasors (for the shaft rule of the offset)."""
@@ -359,6 +399,8 @@ class HHC(HarmonicControllerBase):
 
     def _on_fallback(self) -> None:
         self.u_ctrl = np.zeros_like(self.u)
+        if self.t_identification is not None:
+            self.t_identification.forget_reference()
 
     # -------------------------------------------------------------- MIMO (4 EHAs)
     def _reset_mimo(self) -> None:
@@ -414,6 +456,14 @@ class HHC(HarmonicControllerBase):
         want = [f"omega_m_{a + 1}" for a in range(self.n_a)]
         self._speed_idx = (np.array([names.index(n) for n in want])
                            if all(n in names for n in want) else None)
+        self.t_matrix_used = "model"
+        if self.t_identification is not None:
+            w = self.sensor_weights
+            if w is None:
+                pw = pd.get("sensor_weights")
+                w = np.ones(self.n_s) if pw is None else np.asarray(pw, float)
+            self.t_identification.reset(len(self.orders), self.n_s, self.n_a, w,
+                                        info.torque_limit_nm, info.seed)
 
     def motor_speed_rms_bound(self, rotor_speed: float | None,
                               z: np.ndarray | None = None) -> np.ndarray:
@@ -470,6 +520,8 @@ class HHC(HarmonicControllerBase):
         self.u_ctrl[:, a] = 0.0
         self.u[:, a] = 0.0
         self.offset[a] = 0.0
+        if self.t_identification is not None:  # the step across the loss is not T du
+            self.t_identification.forget_reference()
         self._on_actuator_lost(a)
 
     def _on_actuator_lost(self, a: int) -> None:
@@ -557,6 +609,9 @@ class HHC(HarmonicControllerBase):
             out["power_rms_limit_nm"] = self.power_rms_limit_nm
         if self.saturation == "scale":
             out["scale_factor"] = self.scale_factor
+        if self.t_identification is not None:
+            out["t_matrix_identified"] = self.t_matrix_used == "identified"
+            out.update(self.t_identification.diagnostics())
         out["relaxation"] = self.relaxation
         out["stability_phase_limit_deg"] = self.stability_phase_limit_deg
         return out
@@ -564,7 +619,7 @@ class HHC(HarmonicControllerBase):
     def describe(self) -> dict[str, Any]:
         """Settings for result metadata."""
         sp = self.secondary_path
-        return {"relaxation": self.relaxation, "update_revolutions": self.update_revolutions,
+        out = {"relaxation": self.relaxation, "update_revolutions": self.update_revolutions,
                 "saturation": self.saturation,
                 "power_limit_w": (getattr(self, "_power_limit", None)
                                   if self.power_limit_w == "plant" else self.power_limit_w),
@@ -573,6 +628,9 @@ class HHC(HarmonicControllerBase):
                 "secondary_path_identify": sp.identify or "none",
                 "secondary_path_gain_factor": sp.gain_factor,
                 "secondary_path_phase_offset_deg": sp.phase_offset_deg}
+        if self.t_identification is not None:
+            out["t_identification"] = "rls"
+        return out
 
     # -------------------------------------------------------------- control objects
     def adaptation_loop(self, harmonic: int = 1, plant: Any = None,

@@ -133,6 +133,9 @@ class QPAllocator(HHC):
         limit while the allocator uses the torque the worst-case form wastes (2 % below
         the limit at most). ``"auto"`` (default): ``"sampled"`` with several actuators,
         ``"worst_case"`` with one (the proof-of-concept results were computed with it).
+    t_identification : None, "rls" or TMatrixIdentifier
+        Online T-matrix refinement, as for :class:`HHC` (the identified matrix enters the
+        objective, the shaft prediction and the stroke constraints).
 
     The per-update limits in N m (``change_limit_nm``, ``mean_change_limit_nm``,
     ``shaft_margin_nm``) default to None: 1/12, 1/6 and 1/30 of the plant's peak torque
@@ -161,7 +164,7 @@ class QPAllocator(HHC):
                  failure_detector: ActuatorFailureDetector | str | None = "auto",
                  stroke_sensors: Sequence[int | str] | str | None = "auto",
                  stroke_limit_m: float | str | None = "plant",
-                 peak_constraint: str = "auto") -> None:
+                 peak_constraint: str = "auto", t_identification: Any = None) -> None:
         if peak_constraint not in ("auto", "worst_case", "sampled"):
             raise ValueError(f"QPAllocator.peak_constraint = {peak_constraint!r}: 'auto', "
                              "'worst_case' or 'sampled'")
@@ -169,7 +172,7 @@ class QPAllocator(HHC):
         super().__init__(relaxation, update_revolutions, effort_weight, sensor_weights,
                          estimator, secondary_path, "fixed", 0.0, start_revolutions,
                          watchdog_patience, watchdog_ratio, "project", power_limit_w,
-                         failure_detector)
+                         failure_detector, t_identification=t_identification)
         if not isinstance(shaft_model, str) or shaft_model not in _SHAFT_MODELS:
             raise ValueError(f"QPAllocator.shaft_model = {shaft_model!r}: one of {_SHAFT_MODELS}")
         self.non_reversing = check_bool("QPAllocator.non_reversing", non_reversing)
