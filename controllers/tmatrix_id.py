@@ -147,6 +147,8 @@ class TMatrixIdentifier:
         self._e_model = np.zeros((m, ns))
         self._e_id = np.zeros((m, ns))
         self._e_tot = np.zeros(m)  # of the whole weighted-and-scaled error (outliers)
+        self._acc_model = np.zeros(m)
+        self._acc_id = np.zeros(m)
         self._ref_pair: tuple[np.ndarray, ...] | None = None
         self._pairs = 0
         self._probe_left = self.probe_updates
@@ -201,6 +203,9 @@ class TMatrixIdentifier:
                     self._e_tot[k], 1e-300) and tot > float(em.sum()):
                 self.n_rejected += 1
                 continue
+            if self.n_obs[k] >= self.min_observations:  # a-priori errors, weighted rows
+                self._acc_model[k] += float(np.sum(self._sw ** 2 * np.abs(r) ** 2))
+                self._acc_id[k] += float(np.sum(self._sw ** 2 * np.abs(e) ** 2))
             a = 0.3 if self.n_obs[k] > 0 else 1.0  # running means over ~3 updates
             self._e_model[k] += a * (em - self._e_model[k])
             self._e_id[k] += a * (ei - self._e_id[k])
@@ -281,6 +286,15 @@ class TMatrixIdentifier:
         num = np.linalg.norm((sw * (T - T_true))[:, :, live], axis=(1, 2))
         den = np.linalg.norm((sw * np.asarray(T_true))[:, :, live], axis=(1, 2))
         return num / den
+
+    @property
+    def prediction_error_ratio(self) -> np.ndarray:
+        """Per order, the weighted a-priori error of the identified matrix over that of
+        the model, ``sum |W^1/2 (dz - T_hat du)|^2 / sum |W^1/2 (dz - T_model du)|^2``,
+        summed over the updates after ``min_observations`` [-], shape (m,) (NaN before
+        any): below 1 the identified matrix predicts the measured increments better."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self._acc_model > 0, self._acc_id / self._acc_model, math.nan)
 
     def diagnostics(self) -> dict[str, Any]:
         """Scalars: updates per order, rejected/skipped increments, rows identified."""

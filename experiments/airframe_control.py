@@ -19,7 +19,8 @@ from controllers import HHC, FxLMS, QPAllocator
 from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
 
 __all__ = ["SensedAirframe", "airframe_scenario", "measure", "run", "main",
-           "PLANT_MODEL", "make_airframe", "constrained_optimum", "rms_torque_for_floor"]
+           "PLANT_MODEL", "make_airframe", "constrained_optimum", "rms_torque_for_floor",
+           "t_matrix_used", "t_identification_comparison", "IDENTIFIED"]
 
 #: Actuator model of the full runs (``--quick``: "linear", the single-DOF EHAs, seconds).
 PLANT_MODEL = "nonlinear"
@@ -226,6 +227,32 @@ def measure(result: Any, passive_h: np.ndarray, passive_rev: float, weights: np.
 
 
 CONTROLLERS = {"fxlms": FxLMS, "hhc": HHC, "qp": QPAllocator}
+#: controllers run with the online T-matrix refinement (controllers.tmatrix_id)
+IDENTIFIED = ("hhc", "qp")
+
+
+def t_matrix_used(c: Any) -> str:
+    """Which T-matrix the controller's last update used: ``"identified"`` (the model
+    refined online, :mod:`controllers.tmatrix_id`) or ``"model"`` (the plant's linear
+    model at the current rotor speed)."""
+    return str(getattr(c, "t_matrix_used", "model"))
+
+
+def t_identification_comparison(c: Any, m_model: dict[str, Any], m_id: dict[str, Any]
+                                ) -> dict[str, Any]:
+    """The same controller with the model's T and with the identified T: reductions
+    per order [dB], limits, and the identifier's weighted a-priori prediction error of
+    the measured per-update increments relative to the model's (< 1: the identified T
+    predicts the plant's response to the controller's own command changes better)."""
+    tid = c.t_identification
+    keys = ("acceleration_reduction_db", "harmonic_reduction_db", "peak_torque_nm",
+            "rms_torque_nm", "max_power_w", "max_stroke_m", "shaft_torque_reversals")
+    return {"model": {k: m_model[k] for k in keys},
+            "identified": {k: m_id[k] for k in keys},
+            "gain_db": m_id["acceleration_reduction_db"] - m_model["acceleration_reduction_db"],
+            "prediction_error_ratio": [float(v) for v in tid.prediction_error_ratio],
+            "rows_identified": [int(v) for v in tid.used.sum(axis=1)],
+            "updates_per_order": [int(v) for v in tid.n_obs]}
 
 
 def saturation_study(af: Any, plant: Any, fs: float, revolutions: float,
@@ -473,7 +500,10 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     """Controllers on ``aw101_scale()`` (orders 1-3, nominal, -10 % and -20 % rotor speed,
     other-path disturbance on), strut-force nulling against acceleration minimisation, and
     the saturation study. ``--quick``: nominal speed only, fewer revolutions, linear
-    EHAs."""
+    EHAs. HHC and QP refine their T-matrix online (``t_identification="rls"``; key
+    ``t_matrix`` per controller says which T the last update used); per speed case
+    ``t_identification`` compares each with the same controller on the model's T alone.
+    The saturation study and the strut-force-nulling QP keep the model's T."""
     t0 = time.perf_counter()
     plant_model = "linear" if config.quick else PLANT_MODEL
     af, plant = make_airframe(plant_model)
@@ -496,16 +526,22 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                            _accelerations(passive, len(w))[-int(10 * fs / 18):]))) / G,
                        "least_squares_floor_db": least_squares_floor_db(af, pdata, ratio),
                        "controllers": {}}
+        tid_cmp: dict[str, Any] = {}
         for name, cls in CONTROLLERS.items():
-            c = cls()
+            c = cls(t_identification="rls") if name in IDENTIFIED else cls()
             r = run_loop(plant, c, sc, fs)
             m = measure(r, ph, prev, w, pdata, fs)
             m["actuators_lost"] = int((~c.alive).sum()) if hasattr(c, "alive") else 0
             if hasattr(c, "solve_times_ms") and c.solve_times_ms:
                 m["solve_time_ms_median"] = float(np.median(c.solve_times_ms))
+            m["t_matrix"] = t_matrix_used(c)
             diag = r.diagnostics if hasattr(r, "diagnostics") else {}
             cases[case]["controllers"][name] = m
             results[(case, name)] = (r, diag)
+            if name in IDENTIFIED:  # the same controller on the model's T alone
+                m0 = measure(run_loop(plant, cls(), sc, fs), ph, prev, w, pdata, fs)
+                tid_cmp[name] = t_identification_comparison(c, m0, m)
+        cases[case]["t_identification"] = tid_cmp
     controllers = cases["nominal"]["controllers"]
     # strut-force nulling (what a single-strut controller would do) vs accelerations
     sc = airframe_scenario(af, 1.0, revs)
@@ -542,6 +578,9 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             "linear single-DOF Resonant EHAs (eq 4.8-4.10, Appendix C Heavy pump 1)"),
         "controllers": controllers,
         "speed_cases": cases,
+        "t_matrix": {name: (c_["t_matrix"] if "t_matrix" in c_ else "model")
+                     for name, c_ in controllers.items()},
+        "t_identification": {case: c["t_identification"] for case, c in cases.items()},
         "strut_force_nulling_vs_acceleration_db": gain,
         "strut_force_nulling": m_sf,
         "saturation": sat,

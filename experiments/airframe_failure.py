@@ -22,6 +22,7 @@ from experiments.airframe_control import (
     make_airframe,
     per_revolution_fundamental,
     run_loop,
+    t_matrix_used,
     weighted_harmonics,
 )
 
@@ -33,8 +34,10 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     ``failed_actuator`` gets no torque from mid-run on (``Fault("actuator_gain", value=0)``:
     the motor unpowered, its rotor free on the fluid spring). Reductions of the weighted
     accelerometer sum at the fundamental over the 10 revolutions before the failure and
-    the last 10 of the run, against the passive airframe (all EHAs passive).
-    ``--quick``: linear EHAs, 40 revolutions."""
+    the last 10 of the run, against the passive airframe (all EHAs passive). Both
+    refine their T-matrix online (``t_identification="rls"``, key ``t_matrix``); each
+    controller's ``model_t`` is the same run on the model's T alone.
+    ``--quick``: linear EHAs, 32 revolutions."""
     t0 = time.perf_counter()
     plant_model = "linear" if config.quick else PLANT_MODEL
     af, plant = make_airframe(plant_model)
@@ -49,7 +52,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     passive = run_loop(plant, None, airframe_scenario(af, 1.0, revs), fs)
     p_h = weighted_harmonics(passive, w)
     out: dict[str, Any] = {}
-    for name, c in (("qp", QPAllocator()), ("hhc", HHC())):
+    for name, c in (("qp", QPAllocator(t_identification="rls")),
+                    ("hhc", HHC(t_identification="rls"))):
         r = run_loop(plant, c, sc, fs)
         before = weighted_harmonics(r, w, start_rev=fail_rev - 10, end_rev=fail_rev)
         after = weighted_harmonics(r, w)
@@ -78,7 +82,19 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             "rms_command_after_nm": rms_a.tolist(),
             "per_revolution_fundamental_db": (10 * np.log10(
                 p_h[0] / per_revolution_fundamental(r, w))).tolist(),
+            "t_matrix": t_matrix_used(c),
+            "prediction_error_ratio": [float(v) for v in
+                                       c.t_identification.prediction_error_ratio],
         }
+        # the same controller on the model's T alone (before the identification)
+        c0 = QPAllocator() if name == "qp" else HHC()
+        r0 = run_loop(plant, c0, sc, fs)
+        a0 = weighted_harmonics(r0, w)
+        b0 = weighted_harmonics(r0, w, start_rev=fail_rev - 10, end_rev=fail_rev)
+        out[name]["model_t"] = {
+            "reduction_db_before": float(10 * math.log10(p_h[0] / b0[0])),
+            "reduction_db_after": float(10 * math.log10(p_h[0] / a0[0])),
+            "reallocated": bool((not c0.alive[failed]) and c0.alive[others].all())}
     q = out["qp"]
     alive = [a != failed for a in range(4)]
     opt = constrained_optimum(plant, sc, fs, alive=alive)
@@ -94,6 +110,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         "reduction_db_before": q["reduction_db_before"],
         "reduction_db_after": q["reduction_db_after"],
         "reallocated": q["reallocated"],
+        "t_matrix": q["t_matrix"],
         "controllers": out,
         "target_10db_with_three": q["reduction_db_after"] >= 10.0,
         "revolutions": revs,
