@@ -29,10 +29,13 @@ Safeguards:
 * **outliers**: an increment whose a-priori error is larger than ``outlier_ratio`` times
   its running RMS (after the first updates) is not used -- a lost actuator, a step of the
   disturbance, a fallback;
-* **validation, fall back to the model**: per order and sensor row the running mean
-  square of the a-priori prediction error of the model (``r``) and of the identified
-  matrix (``dz - T_hat du``) are kept; a row uses the identified correction only after
-  ``min_observations`` updates of its order and while its error is below the model's;
+* **validation, fall back to the model**: per order the running mean square of the
+  a-priori prediction error of the model (``r``) and of the identified matrix
+  (``dz - T_hat du``), each sensor row relative to its own size, are kept (exponential
+  memory of ``validation_memory`` updates); an order uses the identified matrix only
+  after ``min_observations`` updates and while its error is below
+  ``validation_margin`` times the model's (a correction that does not clearly predict
+  better is not trusted), else the model, for all its rows;
 * **conditioning**: an order's identified matrix is used only if the weighted matrix
   of the working actuators ``W^1/2 T_hat`` keeps a condition number within
   ``cond_factor`` of the model's and every column's weighted norm within
@@ -66,6 +69,11 @@ probe_nm : float
     Probe dither per order and actuator [N m] (>= 0).
 probe_updates : int
     Updates with the probe on after reset and after a lost actuator [-].
+validation_memory : float
+    Memory of the running prediction errors [updates], >= 1.
+validation_margin : float
+    Identified rows are used while their error is below this fraction of the
+    model's [-].
 warmup_updates : int
     Pairs after reset that only set the reference [-]: the estimator is still converging
     onto the disturbance (its error, ``|d| e^(-t / tau)`` for a time constant ``tau``,
@@ -94,7 +102,8 @@ class TMatrixIdentifier:
                  min_observations: int = 6, outlier_ratio: float = 6.0,
                  cond_factor: float = 10.0, gain_bound: float = 10.0,
                  probe_nm: float = 0.0, probe_updates: int = 12,
-                 warmup_updates: int = 2) -> None:
+                 warmup_updates: int = 2, validation_memory: float = 8.0,
+                 validation_margin: float = 0.8) -> None:
         self.forgetting = check_value("TMatrixIdentifier.forgetting", forgetting, "-")
         if self.forgetting > 1.0:
             raise ValueError(f"TMatrixIdentifier.forgetting = {forgetting} [-] must be <= 1")
@@ -115,6 +124,13 @@ class TMatrixIdentifier:
         self.probe_nm = check_value("TMatrixIdentifier.probe_nm", probe_nm, "N m",
                                     "nonnegative")
         self.probe_updates = check_int("TMatrixIdentifier.probe_updates", probe_updates, "-", 0)
+        self.validation_memory = check_value("TMatrixIdentifier.validation_memory",
+                                             validation_memory, "-")
+        if self.validation_memory < 1.0:
+            raise ValueError(f"TMatrixIdentifier.validation_memory = {validation_memory} [-] "
+                             "must be >= 1")
+        self.validation_margin = check_value("TMatrixIdentifier.validation_margin",
+                                             validation_margin, "-")
         self.warmup_updates = check_int("TMatrixIdentifier.warmup_updates", warmup_updates,
                                         "-", 0)
         self.n_orders = 0
@@ -157,9 +173,15 @@ class TMatrixIdentifier:
         self.order_ok = np.zeros(m, bool)
 
     def forget_reference(self, probe_again: bool = True) -> None:
-        """The next pair starts a new increment (a lost actuator, a fallback: the step
-        across it is not ``T du``); optionally the probe runs again."""
+        """The plant changed (a lost actuator, a fallback): the next pair starts a new
+        increment (the step across the change is not ``T du``), the covariance returns
+        to the prior's (the working actuators' columns may have changed with the
+        failed strut's impedance, so new increments must weigh as much as at the
+        start; the correction found so far is kept as the new starting point), and
+        optionally the probe runs again."""
         self._ref_pair = None
+        if self.n_orders:
+            self.P = np.repeat(self._P0[None], self.n_orders, axis=0)
         if probe_again:
             self._probe_left = self.probe_updates
 
@@ -206,7 +228,7 @@ class TMatrixIdentifier:
             if self.n_obs[k] >= self.min_observations:  # a-priori errors, weighted rows
                 self._acc_model[k] += float(np.sum(self._sw ** 2 * np.abs(r) ** 2))
                 self._acc_id[k] += float(np.sum(self._sw ** 2 * np.abs(e) ** 2))
-            a = 0.3 if self.n_obs[k] > 0 else 1.0  # running means over ~3 updates
+            a = 1.0 / self.validation_memory if self.n_obs[k] > 0 else 1.0
             self._e_model[k] += a * (em - self._e_model[k])
             self._e_id[k] += a * (ei - self._e_id[k])
             self._e_tot[k] += a * (tot - self._e_tot[k])
@@ -230,12 +252,16 @@ class TMatrixIdentifier:
         return 1.0 / np.maximum(n, floor)
 
     def matrix(self, T_model: np.ndarray, alive: np.ndarray | None = None) -> np.ndarray:
-        """``T_model + D`` on the rows and orders that pass the safeguards, the model
+        """``T_model + D`` on the orders that pass the safeguards, the model
         elsewhere, shape (m, n_s, n_a)."""
         T_model = np.asarray(T_model, complex)
         live = (np.ones(self.n_actuators, bool) if alive is None
                 else np.asarray(alive, bool))
-        used = (self.n_obs[:, None] >= self.min_observations) & (self._e_id < self._e_model)
+        # per order, one estimate for every row (mixing rows of two estimates would
+        # change the matrix's column space, and with it the update's fixed point)
+        better = self._e_id.sum(axis=1) < self.validation_margin * self._e_model.sum(axis=1)
+        used = np.repeat(((self.n_obs >= self.min_observations) & better)[:, None],
+                         self.n_sensors, axis=1)
         T = T_model + self.D * used[:, :, None]
         ok = np.zeros(self.n_orders, bool)
         for k in range(self.n_orders):

@@ -1,9 +1,10 @@
 """Online T-matrix identification (controllers.tmatrix_id) in HHC and QPAllocator, on the
 quasi-static harmonic plant of tests/test_mimo_control.py (``z_k = d_k + T_k u_k``, a
-seeded modal T-matrix, 4 actuators x 8 sensors): a deliberately wrong initial T (per
-actuator gain and phase errors of 0.5-1.6x and +-40 deg) is refined from the
-controllers' own command changes; the identified T approaches the true one, the
-attenuation recovers, and the commands stay within the torque limits."""
+seeded modal T-matrix, 4 actuators x 8 sensors): a deliberately wrong initial T (the
+true one plus a seeded random complex error of half its RMS entry, 38-46 % weighted
+relative error per order, enough to change the update's fixed point) is refined from
+the controllers' own command changes and a probe; the identified T approaches the true
+one, the attenuation recovers, and the commands stay within the torque limits."""
 
 import math
 
@@ -26,17 +27,15 @@ from tests.test_mimo_control import (
     weighted_cost,
 )
 
-#: per-actuator error of the initial T [-] (gain and phase; the true path times these)
-COLUMN_ERROR = np.array([0.5, 1.6 * np.exp(1j * math.radians(40.0)),
-                         0.8 * np.exp(-1j * math.radians(30.0)), 1.3])
-
 
 @pytest.fixture(scope="module")
 def wrong():
     T = modal_path(3)
     d = disturbance(3, T, 3.0)
+    rng = np.random.default_rng(11)
+    E = (rng.normal(size=T.shape) + 1j * rng.normal(size=T.shape)) / math.sqrt(2.0)
+    Tw = T + 0.5 * np.sqrt(np.mean(np.abs(T) ** 2, axis=(1, 2), keepdims=True)) * E
     zoh = zoh_factor(np.asarray(ORDERS, float) * F0, FS)[:, None, None]
-    Tw = T * COLUMN_ERROR[None, None, :]
     return T, d, T * zoh, Tw, Tw * zoh
 
 
@@ -53,42 +52,34 @@ def _db(passive, z):
 def test_identified_t_approaches_the_true_one_and_attenuation_recovers(wrong, cls):
     T, d, Ts, Tw, Tws = wrong
     passive = weighted_cost(d, W)
-    floor_db = 10 * math.log10(passive / ls_floor(Ts, d, W))
+    floor_db = 10 * math.log10(passive / ls_floor(Ts, d, W))  # 41.0 dB
     kw = {"shaft_model": "command"} if cls is QPAllocator else {}
     model_err = _rel(Tws, Ts)
-    assert np.all(model_err > 0.5)  # the initial T is far off (0.79 / 0.67 / 0.55)
-    tid = TMatrixIdentifier(probe_nm=1.0)  # 1/60 of the 60 N m peak torque
-    c = cls(sensor_weights=W, t_identification=tid, **kw)
-    zs, cmd = run(c, T, d, revolutions=60, info=info_for(T * COLUMN_ERROR[None, None, :]))
-    err = tid.relative_error(Ts, Tws)
-    # measured 0.30 / 0.25 / 0.21 (HHC), 0.35 / 0.23 / 0.17 (QP): at most 45 % of the
-    # initial error per order (the residual: the estimator's cross-order transient
-    # that a per-order regressor does not carry, a few % of |T du| per increment)
-    assert np.all(err <= 0.45 * model_err + 0.05), (err, model_err)
-    assert np.all(tid.used.sum(axis=1) >= 6)  # the identified rows are in use
-    assert c.t_matrix_used == "identified"
-    # the attenuation recovers to within 0.5 dB of the least-squares floor (41.0 dB)
-    final = _db(passive, zs[-1])
-    assert final >= floor_db - 0.5, (final, floor_db)
-    assert np.max(np.abs(cmd)) <= 60.0 + TOL
-    d_diag = c.diagnostics()
-    assert d_diag["t_matrix_identified"] is True
-    assert all(d_diag[f"tid_observations_o{k}"] >= 10 for k in range(len(ORDERS)))
-
-
-def test_qp_with_identification_beats_the_wrong_model_alone(wrong):
-    """The constrained allocator trusts its T for the objective and the constraints:
-    with the wrong T alone it ends 1.4 dB short of the floor (39.6 dB of 41.0), with
-    the identification within 0.5 dB."""
-    T, d, Ts, Tw, Tws = wrong
-    passive = weighted_cost(d, W)
-    info = info_for(T * COLUMN_ERROR[None, None, :])
+    assert np.all(model_err > 0.35)  # the initial T is far off (0.46 / 0.46 / 0.38)
     out = {}
     for key, tid in (("model", None), ("identified", TMatrixIdentifier(probe_nm=1.0))):
-        c = QPAllocator(sensor_weights=W, shaft_model="command", t_identification=tid)
-        zs, _ = run(c, T, d, revolutions=60, info=info)
+        # probe 1 N m: 1/60 of the 60 N m peak torque, on for the first 12 updates
+        c = cls(sensor_weights=W, t_identification=tid, **kw)
+        zs, cmd = run(c, T, d, revolutions=60, info=info_for(Tw))
         out[key] = _db(passive, zs[-1])
-    assert out["identified"] > out["model"] + 0.5, out
+        assert np.max(np.abs(cmd)) <= 60.0 + TOL
+        assert np.all(np.isfinite(cmd))
+    err = tid.relative_error(Ts, Tws)
+    # measured 0.17 / 0.21 / 0.12 (both controllers): within 0.25 of the true T per
+    # order (the residual: the estimator's cross-order transient, which a per-order
+    # regressor does not carry, a few % of |T du| per increment)
+    assert np.all(err <= 0.25), (err, model_err)
+    assert np.all(tid.used.all(axis=1))  # every order uses the identified matrix
+    assert c.t_matrix_used == "identified"
+    # the identified T predicts the measured increments better than the initial one
+    assert np.all(tid.prediction_error_ratio < 0.6), tid.prediction_error_ratio
+    # attenuation: the wrong T alone ends at 19.3 (HHC) / 22.6 dB (QP), the identified
+    # at 38.3 / 39.1 dB, the least-squares floor 41.0 dB
+    assert out["identified"] >= out["model"] + 10.0, out
+    assert out["identified"] >= floor_db - 3.5, (out, floor_db)
+    diag = c.diagnostics()
+    assert diag["t_matrix_identified"] is True
+    assert all(diag[f"tid_observations_o{k}"] >= 10 for k in range(len(ORDERS)))
 
 
 def test_exact_prior_stays_close_and_probe_respects_limits(wrong):
