@@ -317,7 +317,7 @@ class HHC(HarmonicControllerBase):
         # without it the whole measured z carries the estimator's lag
         u_lag = self._u_rev
         u_mod = self._applied_phasors() if self._cmodel is not None else u_lag
-        tid.observe(M, u_mod, u_lag, z, self.alive)
+        tid.observe(M, u_mod, u_lag, z, self.alive, self.offset)
         T = tid.matrix(M, self.alive)
         self.t_matrix_used = "identified" if tid.used.any() else "model"
         return T

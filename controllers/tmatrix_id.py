@@ -69,6 +69,14 @@ probe_nm : float
     Probe dither per order and actuator [N m] (>= 0).
 probe_updates : int
     Updates with the probe on after reset and after a lost actuator [-].
+mean_regressor : bool
+    Also regress the increments on the change of the mean torques ``dm`` (n_a real
+    columns per order, not used by the controller): on a nonlinear EHA the mean torque
+    moves the friction and free-play operating point and with it the harmonic response,
+    which a harmonic-only model would otherwise put into ``T``. Off by default: on the
+    aw101_scale airframe with nonlinear EHAs it did not make the increments better
+    explained (docs/airframe.md, 2026-12-17), and its extra unknowns slow the
+    identification where the mean does not matter.
 validation_memory : float
     Memory of the running prediction errors [updates], >= 1.
 validation_margin : float
@@ -89,7 +97,7 @@ from typing import Any
 
 import numpy as np
 
-from acsr.params import check_int, check_value
+from acsr.params import check_bool, check_int, check_value
 
 __all__ = ["TMatrixIdentifier"]
 
@@ -103,7 +111,7 @@ class TMatrixIdentifier:
                  cond_factor: float = 10.0, gain_bound: float = 10.0,
                  probe_nm: float = 0.0, probe_updates: int = 12,
                  warmup_updates: int = 2, validation_memory: float = 8.0,
-                 validation_margin: float = 0.8) -> None:
+                 validation_margin: float = 0.8, mean_regressor: bool = False) -> None:
         self.forgetting = check_value("TMatrixIdentifier.forgetting", forgetting, "-")
         if self.forgetting > 1.0:
             raise ValueError(f"TMatrixIdentifier.forgetting = {forgetting} [-] must be <= 1")
@@ -131,6 +139,7 @@ class TMatrixIdentifier:
                              "must be >= 1")
         self.validation_margin = check_value("TMatrixIdentifier.validation_margin",
                                              validation_margin, "-")
+        self.mean_regressor = check_bool("TMatrixIdentifier.mean_regressor", mean_regressor)
         self.warmup_updates = check_int("TMatrixIdentifier.warmup_updates", warmup_updates,
                                         "-", 0)
         self.n_orders = 0
@@ -152,9 +161,10 @@ class TMatrixIdentifier:
         self._ref = float(ref)
         self._min_step = (self.min_step_nm if self.min_step_nm is not None
                           else self._ref / 50.0)
-        self._P0 = np.eye(na, dtype=complex) / (self.prior_weight * self._ref ** 2)
+        nx = 2 * na if self.mean_regressor else na
+        self._P0 = np.eye(nx, dtype=complex) / (self.prior_weight * self._ref ** 2)
         self._p0_trace = float(np.trace(self._P0).real)
-        self.D = np.zeros((m, ns, na), complex)
+        self._Dx = np.zeros((m, ns, nx), complex)  # [D, sensitivity to the mean]
         self.P = np.repeat(self._P0[None], m, axis=0)
         self.n_obs = np.zeros(m, int)
         self.n_rejected = 0
@@ -186,38 +196,46 @@ class TMatrixIdentifier:
             self._probe_left = self.probe_updates
 
     # ------------------------------------------------------------------ use
+    @property
+    def D(self) -> np.ndarray:
+        """The identified correction ``T - T_model``, shape (m, n_s, n_a) (a view)."""
+        return self._Dx[:, :, :self.n_actuators]
+
     def observe(self, T_model: np.ndarray, u_model: np.ndarray, u: np.ndarray,
-                z: np.ndarray, alive: np.ndarray | None = None) -> None:
+                z: np.ndarray, alive: np.ndarray | None = None,
+                mean: np.ndarray | None = None) -> None:
         """One update from the sensor phasors ``z`` (m, n_s) measured at its end and the
         model ``T_model`` (m, n_s, n_a) at this update's rotor speed: the increment is
         ``dz = T_model du_model + D du`` with ``u_model`` (m, n_a) [N m] the command
         phasors the model's part of ``z`` responds to and ``u`` (m, n_a) [N m] the
         command phasors as the measurement sees them (passed through the controller's
-        estimator, so with its lag)."""
+        estimator, so with its lag); ``mean`` (n_a,) [N m] the mean torques held (see
+        ``mean_regressor``)."""
         u = np.asarray(u, complex)
+        mv = np.zeros(self.n_actuators) if mean is None else np.asarray(mean, float)
         um = np.asarray(u_model, complex)
         z = np.asarray(z, complex)
         if not (np.all(np.isfinite(u)) and np.all(np.isfinite(um))
-                and np.all(np.isfinite(z))):
+                and np.all(np.isfinite(z)) and np.all(np.isfinite(mv))):
             self._ref_pair = None  # a bad estimate: start again from the next pair
             return
-        prev, self._ref_pair = self._ref_pair, (um.copy(), u.copy(), z.copy())
+        prev, self._ref_pair = self._ref_pair, (um.copy(), u.copy(), z.copy(), mv.copy())
         self._pairs += 1
         if prev is None or self._pairs <= self.warmup_updates:
             return
-        dum, du, dz = um - prev[0], u - prev[1], z - prev[2]
+        dum, du, dz, dm = um - prev[0], u - prev[1], z - prev[2], mv - prev[3]
         if alive is not None:
-            live = np.asarray(alive, bool)[None, :]
-            du, dum = du * live, dum * live
+            live = np.asarray(alive, bool)
+            du, dum, dm = du * live[None, :], dum * live[None, :], dm * live
         scale = self._row_scale(T_model)
         lam = self.forgetting
         for k in range(self.n_orders):
-            x = du[k]
+            x = np.concatenate([du[k], dm]) if self.mean_regressor else du[k]
             if float(np.linalg.norm(x)) < self._min_step:
                 self.n_skipped += 1
                 continue
             r = dz[k] - T_model[k] @ dum[k]  # = D_k x for an exact increment
-            e = r - self.D[k] @ x  # a-priori error of the identified matrix
+            e = r - self._Dx[k] @ x  # a-priori error of the identified matrix
             em = (np.abs(r) * scale[k]) ** 2
             ei = (np.abs(e) * scale[k]) ** 2
             tot = float(ei.sum())
@@ -235,7 +253,7 @@ class TMatrixIdentifier:
             P = self.P[k]
             Px = P @ x
             g = Px / (lam + float(np.real(np.conj(x) @ Px)))
-            self.D[k] += np.outer(e, np.conj(g))
+            self._Dx[k] += np.outer(e, np.conj(g))
             P = (P - np.outer(g, np.conj(x) @ P)) / lam
             P = 0.5 * (P + P.conj().T)
             tr = float(np.trace(P).real)
