@@ -30,6 +30,15 @@ def test_airframe_control_quick(tmp_path):
         assert c["acceleration_reduction_db"] <= floor[0] + 0.5
         assert c["acceleration_reduction_db"] > 3.0  # it does reduce
     assert isinstance(s["strut_force_nulling_vs_acceleration_db"], float)
+    # which T each controller's last update used (HHC and QP refine it online)
+    assert s["t_matrix"]["fxlms"] == "model"
+    for name in ("hhc", "qp"):
+        assert s["controllers"][name]["t_matrix"] in ("identified", "model")
+        cmp_ = s["t_identification"]["nominal"][name]
+        assert {"model", "identified", "gain_db", "prediction_error_ratio"} <= set(cmp_)
+        # linear EHAs and the exact model: the identification has nothing to correct,
+        # the safeguard keeps the model and the result is the model's within 0.5 dB
+        assert abs(cmp_["gain_db"]) <= 0.5, cmp_
     bound = s["bound"]
     opt = bound["constrained_optimum_db"]["nominal"]
     assert all(o <= f + 1e-6 for o, f in zip(opt, floor))
@@ -56,6 +65,9 @@ def test_airframe_failure_quick(tmp_path):
     q = s["controllers"]["qp"]
     assert q["reallocated"] and q["detected_actuator"] == [s["failed_actuator"]]
     assert q["reduction_db_after"] <= s["constrained_optimum_db_after"] + 0.5
+    assert s["t_matrix"] in ("identified", "model")
+    for name in ("qp", "hhc"):
+        assert "model_t" in s["controllers"][name]
 
 
 def test_constrained_optimum_is_the_bound_within_the_limits():

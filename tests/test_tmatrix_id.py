@@ -134,3 +134,29 @@ def test_safeguards_fall_back_to_the_model():
         TMatrixIdentifier(probe_nm=-1.0)
     with pytest.raises(ValueError, match="t_identification"):
         HHC(t_identification="kalman")
+
+
+def test_mean_regressor_separates_the_mean_torque_sensitivity():
+    """Increments driven by both the harmonic commands and the mean torques (``dz = T du
+    + S dm``, as on an EHA whose friction operating point moves with the mean): with
+    ``mean_regressor=True`` the correction converges to ``T - T_model`` within 1e-6; a
+    harmonic-only fit puts part of ``S dm`` into ``T``."""
+    rng = np.random.default_rng(5)
+    m, ns, na = 1, 6, 3
+    cplx = rng.normal(size=(m, ns, na)) + 1j * rng.normal(size=(m, ns, na))
+    T_true = cplx
+    M = T_true * 0.7
+    S = 0.5 * (rng.normal(size=(m, ns, na)) + 1j * rng.normal(size=(m, ns, na)))
+    errs = {}
+    for flag in (True, False):
+        tid = TMatrixIdentifier(mean_regressor=flag, forgetting=1.0, prior_weight=1e-6,
+                                warmup_updates=0, min_observations=1)
+        tid.reset(m, ns, na, np.ones(ns), 6.0)
+        for _ in range(40):
+            u = rng.normal(size=(m, na)) + 1j * rng.normal(size=(m, na))
+            mean = rng.normal(size=na)
+            z = np.einsum("ksa,ka->ks", T_true, u) + np.einsum("ksa,a->ks", S, mean)
+            tid.observe(M, u, u, z, mean=mean)
+        errs[flag] = float(np.abs(tid.D - (T_true - M)).max() / np.abs(T_true).max())
+    assert errs[True] <= 1e-6, errs
+    assert errs[False] > 0.05, errs
