@@ -620,14 +620,14 @@ class HHC(HarmonicControllerBase):
         """Settings for result metadata."""
         sp = self.secondary_path
         out = {"relaxation": self.relaxation, "update_revolutions": self.update_revolutions,
-                "saturation": self.saturation,
-                "power_limit_w": (getattr(self, "_power_limit", None)
-                                  if self.power_limit_w == "plant" else self.power_limit_w),
-                "effort_weight": self.effort_weight, "offset": self.offset_mode,
-                "start_revolutions": self.start_revolutions,
-                "secondary_path_identify": sp.identify or "none",
-                "secondary_path_gain_factor": sp.gain_factor,
-                "secondary_path_phase_offset_deg": sp.phase_offset_deg}
+               "saturation": self.saturation,
+               "power_limit_w": (getattr(self, "_power_limit", None)
+                                 if self.power_limit_w == "plant" else self.power_limit_w),
+               "effort_weight": self.effort_weight, "offset": self.offset_mode,
+               "start_revolutions": self.start_revolutions,
+               "secondary_path_identify": sp.identify or "none",
+               "secondary_path_gain_factor": sp.gain_factor,
+               "secondary_path_phase_offset_deg": sp.phase_offset_deg}
         if self.t_identification is not None:
             out["t_identification"] = "rls"
         return out
