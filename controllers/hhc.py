@@ -506,6 +506,9 @@ class HHC(HarmonicControllerBase):
         if det is None or self.n_updates == 0:
             return
         T = self.model_matrix(rotor_speed)
+        tid = self.t_identification
+        if tid is not None:  # the refined matrix where it passed its safeguards
+            T = tid.matrix(T, self.alive)
         w = np.diag(self.W)
         u = self._applied_phasors() if self._cmodel is not None else self._u_rev
         lost = det.observe(t, z, u, T, w)

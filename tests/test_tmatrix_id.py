@@ -160,3 +160,26 @@ def test_mean_regressor_separates_the_mean_torque_sensitivity():
         errs[flag] = float(np.abs(tid.D - (T_true - M)).max() / np.abs(T_true).max())
     assert errs[True] <= 1e-6, errs
     assert errs[False] > 0.05, errs
+
+
+def test_lost_actuator_with_identification(wrong):
+    """The identification on, from the wrong T, probe on, actuator 3 lost at revolution
+    30: the phasor failure test, fed the identified T, finds the loss (with the wrong T
+    alone it does not: innovation ratio 0.024 / 0.010 against the 0.05 threshold, no
+    detection in 70 revolutions, measured), the step across it does not corrupt the
+    estimate, and the three reach the floor of the remaining columns within 5 %."""
+    T, d, Ts, Tw, Tws = wrong
+    for cls in (QPAllocator, HHC):
+        kw = {"shaft_model": "command"} if cls is QPAllocator else {}
+        tid = TMatrixIdentifier(probe_nm=1.0)
+        c = cls(sensor_weights=W, t_identification=tid, **kw)
+        zs, cmd = run(c, T, d, revolutions=70, fail_at_rev=30, fail_actuator=2,
+                      info=info_for(Tw))
+        assert list(c.alive) == [True, True, False, True], cls.__name__
+        assert 30 / F0 <= c.failure_time_s[2] <= 34 / F0  # measured: revolution 32
+        floor3 = ls_floor(Ts[:, :, [0, 1, 3]], d, W)
+        assert weighted_cost(zs[-1], W) <= floor3 * 1.05, cls.__name__
+        live = np.array([True, True, False, True])
+        err = tid.relative_error(Ts, Tws, live)
+        assert np.all(err <= 0.25), (cls.__name__, err)
+        assert np.max(np.abs(cmd)) <= 60.0 + TOL
