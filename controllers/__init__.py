@@ -59,6 +59,7 @@ _EXPORTS = {
     "power_limited_rms_torque": "_mimo",
     "uniform_scale": "_mimo",
     "clipped_phasors": "_mimo",
+    "TMatrixIdentifier": "tmatrix_id",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
