@@ -39,6 +39,7 @@ import numpy as np
 from numba import njit
 
 from controllers._harmonic import TWO_PI, HarmonicControllerBase, PhaseClock, _synthesise_into
+from controllers._mimo import CommandResponseModel, ModelFailureDetector
 from controllers.kalman import KalmanHarmonicEstimator, _kalman_step
 
 __all__ = ["HarmonicBlockStepper"]
@@ -102,12 +103,14 @@ def _plan_kernel(phases, speeds, S, lo, hi, fs, jump_lim, offset, u, orders, lim
 
 
 @njit(cache=True, error_model="numpy")
-def _consume_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr, has_mean,
+def _consume_kernel(phases, speeds, meas, obs, S, lo, hi, fs, jump_lim, start_thr, has_mean,
                     last_mean, y_ref, y_ref_seen, sums, sums2, x, P, x_prior, row, ph, orders,
                     i0, q, r, xsum, revs_out):
     """The state updates of ``step`` for the regular samples ``meas`` (rows in order);
     returns how many were consumed (it stops before a sample that is not regular).
-    ``revs_out[j]``: the clock's revolutions after sample ``j``."""
+    ``obs``: what the estimator is given for each sample (``meas`` itself, or the
+    measurement minus the command model's response); ``revs_out[j]``: the clock's
+    revolutions after sample ``j``."""
     ns = meas.shape[1]
     for j in range(meas.shape[0]):
         phase = phases[j]
@@ -162,7 +165,7 @@ def _consume_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr, ha
         # --- _observe: the estimator step and its revolution sum
         n_steps = S[_NSTEPS] + 1.0
         S[_NSTEPS] = n_steps
-        _kalman_step(x, P, x_prior, row, ph, meas[j], phase, orders, i0, q, r,
+        _kalman_step(x, P, x_prior, row, ph, obs[j], phase, orders, i0, q, r,
                      int(n_steps) % 64 == 0)
         for i in range(x.shape[0]):
             xsum[i] += x[i]
@@ -210,9 +213,16 @@ class HarmonicBlockStepper:
         if not (_same(c, "_observe", hhc) and _same(c, "_command", hhc)):
             return False
         est = c.estimator
+        cm, mdet = c._cmodel, c._mdet
+        # the command model and its time-domain failure test are stepped here sample by
+        # sample with step's own calls (_consume_models); the phasor failure test runs
+        # at the revolution update only, except without a command model (then step
+        # filters the held command per sample: not reproduced here)
         return (type(est) is KalmanHarmonicEstimator and not est.use_filterpy_update
-                and type(c.clock) is PhaseClock and c._cmodel is None
-                and c._detector is None and c._mdet is None)
+                and type(c.clock) is PhaseClock
+                and (cm is None or type(cm) is CommandResponseModel)
+                and (mdet is None or (type(mdet) is ModelFailureDetector and cm is not None))
+                and (c._detector is None or cm is not None))
 
     def ready(self) -> bool:
         """The state is one where ``step``'s regular path applies (engaged, no fallback,
@@ -281,12 +291,25 @@ class HarmonicBlockStepper:
         revs = np.empty(n)
         has_mean = c.last_mean is not None
         last_mean = c.last_mean if has_mean else c._sum
-        nc = int(_consume_kernel(phases, speeds, meas, S, lo, hi, fs, jl,
+        cm = c._cmodel
+        if cm is not None:
+            obs, snaps = self._model_residuals(cm, meas)
+        else:
+            obs = meas
+        nc = int(_consume_kernel(phases, speeds, meas, obs, S, lo, hi, fs, jl,
                                  c.start_revolutions + 1.0 - 1e-9, has_mean,
                                  np.asarray(last_mean, dtype=float), c._y_ref, c._y_ref_seen,
                                  c._sum, c._sum2, x, P, est._x_prior, est._row, est._ph,
                                  est.orders, est._i0, est._q, est._r, c._xsum, revs))
         clips = c.clip_count + np.cumsum(self._clipped[:nc], dtype=np.int64)
+        if cm is not None:
+            cm.x, cm.u_prev = snaps[nc]
+            mdet = c._mdet
+            if mdet is not None:
+                cmds = self._cmds
+                for j in range(nc):
+                    mdet.sample(phases[j], obs[j])
+                    mdet.hold(cmds[j])
         if nc:
             c.t = t[nc - 1]
             c._last_phase = float(S[_LAST_PHASE])
@@ -303,6 +326,23 @@ class HarmonicBlockStepper:
             kf.x_post = x
             kf.P_post = P
         return nc, revs[:nc], clips
+
+    def _model_residuals(self, cm: Any, meas: np.ndarray) -> tuple[np.ndarray, list]:
+        """What step's ``_observe`` gives the estimator with a command model: each
+        planned sample's measurement minus the model's response (``cm.output()``), the
+        model then advanced with the planned command (``cm.hold``, as ``_command`` does)
+        -- the same calls in the same order, so the same bits. Returns the residuals
+        (n, n_s) and the model's ``(x, u_prev)`` before each sample and after the last
+        (the loop keeps the state after the samples it consumes)."""
+        n = meas.shape[0]
+        obs = np.empty_like(meas)
+        cmds = self._cmds
+        snaps = [(cm.x, cm.u_prev)]
+        for j in range(n):
+            obs[j] = meas[j] - cm.output()
+            cm.hold(cmds[j])
+            snaps.append((cm.x, cm.u_prev))
+        return obs, snaps
 
     def diagnostics(self, revolutions: float, clip_count: int,
                     base: dict[str, Any] | None = None) -> dict[str, Any]:

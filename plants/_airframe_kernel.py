@@ -224,17 +224,21 @@ def outputs_at(y, t, phase0, omega, orders, int_orders, h_re, h_im, P, mbt, kct,
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def advance_many(y, t0, dt, commands, phase0, omega, orders, int_orders, h_re, h_im, P, mbt,
                  kct, bt, bht, bmat, is_eha, tgain, yo, nq, rtol, scale, bound, angle, locate,
-                 max_steps, cs_sens, k_el, c_el, m_el, outs):
+                 max_steps, cs_sens, k_el, c_el, m_el, outs, first_index):
     """``n`` samples with the commands (n, 4) held, ``phase0``, ``omega`` (n,); ``y``
     (state, step size last) advanced in place; ``outs`` (n, M + 16): accelerations,
     strut tensions, strokes, EHA rotor speeds, electrical powers at each sample end.
-    Structure matrices as :func:`_rhs` takes them. Returns (status, sample index, t)."""
+    Structure matrices as :func:`_rhs` takes them. Sample ``k`` starts at ``t0 +
+    (first_index + k) dt`` (``first_index``: the block's first sample within a run that
+    starts at ``t0``, so that a run advanced block by block, or sample by sample with
+    ``t0`` the sample's own start, sees the same times). Returns (status, sample index,
+    t)."""
     n = y.shape[0] - 1
     W = make_work(y, scale, bound, angle, nq)
     acc, dv, hv = np.empty(nq), np.empty(8), np.empty(max(bht.shape[0], 1))
     hc, hs = np.empty(orders.shape[0]), np.empty(orders.shape[0])
     for k in range(commands.shape[0]):
-        tk = t0 + k * dt
+        tk = t0 + (first_index + k) * dt
         cmd = commands[k].copy()
         h = W[R_Y, n]
         if not (h > 0.0) or h > dt:
@@ -248,7 +252,7 @@ def advance_many(y, t0, dt, commands, phase0, omega, orders, int_orders, h_re, h
             return status, k, t
         _fill_outputs(ctx, W, tk + dt, cs_sens, k_el, c_el, m_el, outs[k])
     y[:] = W[R_Y, :n + 1]
-    return 0, commands.shape[0], t0 + commands.shape[0] * dt
+    return 0, commands.shape[0], t0 + (first_index + commands.shape[0]) * dt
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)

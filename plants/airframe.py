@@ -285,6 +285,15 @@ class GearboxAirframe:
 
     state_names: tuple[str, ...]
 
+    @property
+    def block_advance(self) -> bool:
+        """True for the nonlinear airframe: :meth:`advance_many` takes ``first_index`` and
+        then reproduces :meth:`advance` sample by sample bit for bit (one compiled
+        integrator, the same sample times; ``acsr.simulate``'s block-stepped closed loop
+        uses it). The linear airframe steps blocks in block-diagonal coordinates and
+        single samples densely (equal to ~1e-13, not bit for bit): False."""
+        return self._nonlinear
+
     def __init__(self, *, gearbox_mass: float, gearbox_inertia: Any, gearbox_cg: Any,
                  hub_point: Any, strut_gearbox_points: Any, strut_fuselage_points: Any,
                  eha: EHAParams, actuators: Sequence[Any], fuselage_mass: float,
@@ -363,6 +372,8 @@ class GearboxAirframe:
         self._build()
         self.start_steady = True
         self._kargs: dict = {}
+        self._kfixed: tuple | None = None  # (orders, hub, fixed kernel arguments)
+        self._kbuf: tuple | None = None  # one-sample input buffers of advance
         self._ny_state = self._kern["n_y"] if self._nonlinear else self._nx
         self._hub: np.ndarray | None = None
         self._orders: np.ndarray | None = None
@@ -1163,9 +1174,8 @@ class GearboxAirframe:
             dt = check_value("dt", dt, "s")
         orders, hub = self._drive_loads(drive)
         if self._nonlinear:
-            return self._kernel_advance(x, float(t0), dt, u.reshape(1, 4),
-                                        np.array([float(drive.phase0)]),
-                                        np.array([float(drive.omega)]), orders, hub)
+            return self._kernel_step(x, float(t0), dt, u, float(drive.phase0),
+                                     float(drive.omega), orders, hub)
         phi_m, gam = self._discrete(dt)
         w_load, c_phi, c_u = self._step_terms(float(drive.omega), dt, orders, hub)
         m = self.eha.motor
@@ -1183,9 +1193,18 @@ class GearboxAirframe:
 
     def advance_many(self, state: np.ndarray, t0: float, dt: float, commands: np.ndarray,
                      phase0: np.ndarray, omega: np.ndarray, orders: np.ndarray,
-                     amplitudes: np.ndarray, phases: np.ndarray
+                     amplitudes: np.ndarray, phases: np.ndarray, first_index: int = 0
                      ) -> tuple[np.ndarray, np.ndarray]:
-        """Run n samples open loop (acsr.protocols); hub loads from the last reset."""
+        """Run n samples open loop (acsr.protocols); hub loads from the last reset.
+
+        ``first_index``: the block's first sample within a run that starts at ``t0`` [-]
+        (sample ``k`` starts at ``t0 + (first_index + k) dt``, the time :meth:`advance`
+        is given for it in a per-sample loop, so that the nonlinear airframe advanced
+        block by block gives the per-sample run's bits: :attr:`block_advance`). The
+        linear airframe's samples depend on the phases alone, not on ``t0``."""
+        if isinstance(first_index, (bool, np.bool_)) or not isinstance(
+                first_index, (int, np.integer)) or first_index < 0:
+            raise ValueError(f"first_index = {first_index!r} - integer sample index >= 0 [-]")
         if self._hub is None:
             raise ValueError("GearboxAirframe.advance_many: reset(scenario) with hub_loads "
                              "first")
@@ -1198,7 +1217,7 @@ class GearboxAirframe:
         orders_h, hub = self._orders, self._hub
         if self._nonlinear:
             return self._kernel_advance(x, float(t0), dt, cmds, ph0, om, orders_h, hub,
-                                        many=True)
+                                        many=True, first_index=int(first_index))
         md = self._modal_discrete(dt)
         n_x, ny = self._nx, self._C.shape[0]
         if n == 0:
@@ -1374,28 +1393,71 @@ class GearboxAirframe:
                       kn["bound"],
                       kn["angle"], self._Cs, kn["k_el"], kn["c_el"], kn["m_el"], out)
 
-    def _kernel_advance(self, x, t0, dt, cmds, ph0, om, orders, hub, many=False):
+    def _kernel_fixed(self, orders: np.ndarray, hub: np.ndarray) -> tuple:
+        """The arguments of ``AK.advance_many`` between ``omega`` and ``outs`` (the
+        structure, the EHAs, the tolerances: fixed per hub loads), as one tuple kept
+        with the loads it was built for (the per-sample :meth:`advance` passes it on
+        instead of assembling 24 arguments each sample)."""
+        hit = self._kfixed
+        if hit is not None and hit[0] is orders and hit[1] is hub:
+            return hit[2]
+        orders_a, hre, him, mbt, kct, bt, bht, bmat, is_eha, tgain, int_o = \
+            self._kernel_args(orders, hub)
+        kn = self._kern
+        fixed = (orders_a, int_o, hre, him, kn["params"], mbt, kct, bt, bht, bmat, is_eha,
+                 tgain, kn["yo"], self._nq, kn["rtol"], kn["scale"], kn["bound"], kn["angle"],
+                 kn["locate"], kn["max_steps"], self._Cs, kn["k_el"], kn["c_el"], kn["m_el"])
+        self._kfixed = (orders, hub, fixed)
+        return fixed
+
+    def _kernel_failed(self, status: int, t: float) -> None:
+        from acsr.loop import SimulationError
+
+        reason = {1: "non-finite state", 2: "a state beyond its divergence bound",
+                  3: "step-size underflow", 4: "too many steps"}.get(status, "failure")
+        raise SimulationError(f"{self.name}: nonlinear airframe integrator failed at "
+                              f"t = {t:.9g} s ({reason})", t)
+
+    def _kernel_step(self, x, t0, dt, u, phase0, omega, orders, hub):
+        """One sample of the nonlinear airframe (:meth:`advance`): the compiled
+        ``advance_many`` on one row, its fixed arguments from :meth:`_kernel_fixed` and
+        the one-row input buffers reused (the kernel reads them, it keeps none)."""
         from plants import _airframe_kernel as AK
 
-        kn = self._kern
         y = np.array(x, dtype=float)
-        if y.shape != (kn["n_y"],) or not math.isfinite(sum(y.tolist())):
-            raise ValueError(f"state must be finite, shape ({kn['n_y']},); got {np.shape(x)}")
-        orders, hre, him, mbt, kct, bt, bht, bmat, is_eha, tgain, int_o = self._kernel_args(
-            orders, hub)
-        outs = np.zeros((cmds.shape[0], self._n_out))
-        status, _, t = AK.advance_many(
-            y, t0, dt, np.ascontiguousarray(cmds, float), ph0, om, orders, int_o, hre, him,
-            kn["params"], mbt, kct, bt, bht, bmat, is_eha, tgain, kn["yo"], self._nq,
-            kn["rtol"], kn["scale"], kn["bound"], kn["angle"], kn["locate"], kn["max_steps"],
-            self._Cs, kn["k_el"], kn["c_el"], kn["m_el"], outs)
+        if y.shape != (self._ny_state,) or not math.isfinite(sum(y.tolist())):
+            raise ValueError(f"state must be finite, shape ({self._ny_state},); got "
+                             f"{np.shape(x)}")
+        fixed = self._kernel_fixed(orders, hub)
+        buf = self._kbuf
+        if buf is None:
+            buf = self._kbuf = (np.empty((1, 4)), np.empty(1), np.empty(1))
+        cmd, ph0, om = buf
+        cmd[0] = u
+        ph0[0] = phase0
+        om[0] = omega
+        outs = np.empty((1, self._n_out))
+        status, _, t = AK.advance_many(y, t0, dt, cmd, ph0, om, *fixed, outs, 0)
         if status != 0:
-            from acsr.loop import SimulationError
+            self._kernel_failed(status, t)
+        return y, outs[0]
 
-            reason = {1: "non-finite state", 2: "a state beyond its divergence bound",
-                      3: "step-size underflow", 4: "too many steps"}.get(status, "failure")
-            raise SimulationError(f"{self.name}: nonlinear airframe integrator failed at "
-                                  f"t = {t:.9g} s ({reason})", t)
+    def _kernel_advance(self, x, t0, dt, cmds, ph0, om, orders, hub, many=False,
+                        first_index=0):
+        from plants import _airframe_kernel as AK
+
+        y = np.array(x, dtype=float)
+        if y.shape != (self._ny_state,) or not math.isfinite(sum(y.tolist())):
+            raise ValueError(f"state must be finite, shape ({self._ny_state},); got "
+                             f"{np.shape(x)}")
+        fixed = self._kernel_fixed(orders, hub)
+        outs = np.zeros((cmds.shape[0], self._n_out))
+        status, _, t = AK.advance_many(y, t0, dt, np.ascontiguousarray(cmds, float),
+                                       np.ascontiguousarray(ph0, float),
+                                       np.ascontiguousarray(om, float), *fixed, outs,
+                                       first_index)
+        if status != 0:
+            self._kernel_failed(status, t)
         return y, (outs if many else outs[0])
 
     def describe(self) -> dict[str, Any]:

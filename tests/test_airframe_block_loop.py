@@ -1,0 +1,83 @@
+"""The block-stepped closed loop on the nonlinear four-strut airframe (issue 13) equals the
+per-sample loop bit for bit: the MIMO HHC and QPAllocator with their defaults (internal
+command model, time-domain and phasor failure tests) and without them, on
+``GearboxAirframe.aw101_scale("nonlinear")`` (four full ResonantEHAs) with hub loads at
+orders 1-3; configurations the stepper does not reproduce stay per sample."""
+
+import numpy as np
+import pytest
+
+from acsr import simulate
+from acsr.loop import controller_info
+from controllers import HHC, QPAllocator
+from plants import GearboxAirframe, hub_load_scenario
+
+FS = 1000.0
+ORDERS = (1, 2, 3)
+
+
+@pytest.fixture(scope="module")
+def airframe():
+    nl = GearboxAirframe.aw101_scale("nonlinear")
+    hub = nl.hub_loads_aw101(ORDERS)
+    peak = float(nl.controller_info_data()["torque_limit_nm"])
+    # 0.35 s at 18 Hz: 6.3 revolutions, two passive, then updates every two revolutions
+    # and the time-domain failure test over its four-revolution window
+    sc = hub_load_scenario(hub, ORDERS, duration_s=0.35, offset_torque_nm=-peak / 6.0)
+    return nl, sc
+
+
+def _run(plant, controller, scenario, block):
+    return simulate(plant, controller, scenario, sample_rate_hz=FS, harmonics=ORDERS,
+                    block_stepping=block)
+
+
+def _assert_same(a, b):
+    assert a.signals.keys() == b.signals.keys()
+    for k in a.signals:
+        assert np.array_equal(a[k], b[k], equal_nan=True), k
+    assert np.array_equal(a.time, b.time)
+    assert np.array_equal(a.diagnostics_time, b.diagnostics_time)
+    assert a.diagnostics.keys() == b.diagnostics.keys()
+    for k in a.diagnostics:
+        if k != "solve_time_ms":  # the QP's wall-clock solve time
+            assert np.array_equal(a.diagnostics[k], b.diagnostics[k], equal_nan=True), k
+    assert a.metadata["events"] == b.metadata["events"]
+    assert a.metadata["final_state"] == b.metadata["final_state"]
+
+
+@pytest.mark.parametrize("make", [
+    HHC,
+    QPAllocator,
+    lambda: HHC(command_model=None, failure_detector=None),
+    lambda: QPAllocator(failure_detector=None),
+], ids=["hhc", "qp", "hhc_no_model", "qp_model_no_detector"])
+def test_block_stepped_airframe_equals_per_sample(airframe, make):
+    nl, sc = airframe
+    fast = _run(nl, make(), sc, True)
+    slow = _run(nl, make(), sc, False)
+    assert fast.metadata["loop"] == "block"
+    assert slow.metadata["loop"] == "per_sample"
+    assert fast.diagnostics["n_updates"][-1] >= 2  # the revolution updates took place
+    assert np.abs(fast["command"]).max() > 0.0
+    _assert_same(fast, slow)
+
+
+def test_phasor_detector_without_command_model_stays_per_sample(airframe):
+    """Without the command model the phasor failure test filters the held command every
+    sample (a second estimator): not reproduced by the stepper, so stepped per sample."""
+    nl, sc = airframe
+    c = HHC(command_model=None)
+    c.reset(controller_info(nl, sc, FS, ORDERS))
+    assert c.block_stepper() is None
+
+
+def test_block_advance_only_for_the_nonlinear_airframe(airframe):
+    nl, _ = airframe
+    assert nl.block_advance is True
+    assert GearboxAirframe.aw101_scale("linear").block_advance is False
+    state = nl.reset(airframe[1])
+    with pytest.raises(ValueError, match="first_index"):
+        nl.advance_many(state, 0.0, 1.0 / FS, np.zeros((1, 4)), np.zeros(1),
+                        np.full(1, 2 * np.pi * 18.0), np.ones(1), np.zeros(1), np.zeros(1),
+                        first_index=-1)
