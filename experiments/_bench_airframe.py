@@ -5,6 +5,13 @@
   ``GearboxAirframe.aw101_scale("nonlinear")`` (four full ResonantEHAs: free play,
   friction, leakage, cavitation) with hub loads at orders 1-3; simulated seconds per wall
   second, best of repeats (target >= 20).
+* ``airframe_nonlinear_hhc_realtime_factor``: the same plant in ``acsr.simulate`` at
+  2 kHz with the package's MIMO HHC (defaults: internal command model, time-domain and
+  phasor failure tests; orders 1-3, the plant's torque limits) for 2 s at 18 Hz (the
+  updates start after two revolutions), block-stepped (``metadata["loop"] == "block"``:
+  the plant a block at a time between revolution updates, bit for bit the per-sample
+  loop's result); ``airframe_nonlinear_hhc_per_sample_realtime_factor``: the same run
+  with ``block_stepping=False``.
 * ``airframe_linear_realtime_factor``: the linear airframe (single-DOF EHAs) open loop
   through ``run_open_loop`` / ``advance_many`` (the exact ZOH stepped in block-diagonal
   coordinates, one compiled loop), 4 s at 2 kHz (target >= 1000);
@@ -53,6 +60,7 @@ def airframe_timings(quick: bool = False) -> dict[str, Any]:
     """Time the airframe plants (see module docstring); returns the summary keys."""
     from acsr.loop import run_open_loop, simulate
     from acsr.scenarios import Scenario
+    from controllers import HHC
     from plants import GearboxAirframe, ResonantEHA, hub_load_scenario
 
     lin = GearboxAirframe.aw101_scale("linear")
@@ -72,6 +80,18 @@ def airframe_timings(quick: bool = False) -> dict[str, Any]:
     t_nl = best_time(lambda: simulate(nl, _SineEach(), sc_nl, sample_rate_hz=FS,
                                   torque_limit_nm=limit), reps)
     t_nl_open = best_time(lambda: run_open_loop(nl, sc_nl, sample_rate_hz=FS), reps)
+    # the package's HHC on the nonlinear airframe, block-stepped and per sample
+    rms = lin.controller_info_data()["rms_torque_limit_nm"]
+    dur_hhc = 0.5 if quick else 2.0
+    sc_hhc = hub_load_scenario(hub, (1, 2, 3), duration_s=dur_hhc, offset_torque_nm=-limit / 6)
+
+    def hhc_run(block: bool) -> Any:
+        return simulate(nl, HHC(), sc_hhc, sample_rate_hz=FS, harmonics=(1, 2, 3),
+                        torque_limit_nm=limit, rms_torque_limit_nm=rms, block_stepping=block)
+
+    hhc_loop = hhc_run(True).metadata["loop"]  # (also the warm-up of the stepper's kernels)
+    t_hhc = best_time(lambda: hhc_run(True), reps)
+    t_hhc_ps = best_time(lambda: hhc_run(False), 1)
     t_lin = best_time(lambda: run_open_loop(lin, sc_lin, sample_rate_hz=FS), reps)
     t_lin_cl = best_time(lambda: simulate(lin, _SineEach(), sc_nl, sample_rate_hz=FS,
                                       torque_limit_nm=limit), reps)
@@ -82,6 +102,9 @@ def airframe_timings(quick: bool = False) -> dict[str, Any]:
     out = {
         "airframe_nonlinear_realtime_factor": dur_nl / t_nl,
         "airframe_nonlinear_open_loop_realtime_factor": dur_nl / t_nl_open,
+        "airframe_nonlinear_hhc_realtime_factor": dur_hhc / t_hhc,
+        "airframe_nonlinear_hhc_per_sample_realtime_factor": dur_hhc / t_hhc_ps,
+        "airframe_nonlinear_hhc_loop": hhc_loop,
         "airframe_linear_realtime_factor": dur_lin / t_lin,
         "airframe_linear_closed_loop_realtime_factor": dur_nl / t_lin_cl,
         "single_strut_realtime_factor_same_time": dur_nl / t_single,
@@ -91,6 +114,8 @@ def airframe_timings(quick: bool = False) -> dict[str, Any]:
         / out["single_strut_realtime_factor_same_time"])
     out["airframe_targets_met"] = {
         "airframe_nonlinear_realtime_factor": out["airframe_nonlinear_realtime_factor"] >= 20,
+        "airframe_nonlinear_hhc_realtime_factor":
+            out["airframe_nonlinear_hhc_realtime_factor"] >= 20,
         "airframe_linear_realtime_factor": out["airframe_linear_realtime_factor"] >= 1000,
     }
     return out
@@ -104,6 +129,10 @@ def airframe_section(bench) -> None:
     bench.row("airframe nonlinear closed loop (4 ResonantEHAs)",
               f"{res['airframe_nonlinear_realtime_factor']:.1f} x real time", ">= 20",
               "met" if met["airframe_nonlinear_realtime_factor"] else "missed")
+    bench.row("airframe nonlinear closed loop, HHC (block-stepped)",
+              f"{res['airframe_nonlinear_hhc_realtime_factor']:.1f} x real time "
+              f"({res['airframe_nonlinear_hhc_per_sample_realtime_factor']:.1f} per sample)",
+              ">= 20", "met" if res["airframe_nonlinear_hhc_realtime_factor"] >= 20 else "missed")
     bench.row("airframe linear open loop", f"{res['airframe_linear_realtime_factor']:.0f} x "
               "real time", ">= 1000",
               "met" if met["airframe_linear_realtime_factor"] else "missed")
