@@ -21,13 +21,18 @@ time and call Python once per revolution:
   the loop then gives to ``step``.
 
 The arithmetic is the per-sample path's, operation for operation, so a block-stepped run
-equals the per-sample one bit for bit (``tests/test_block_loop.py``). It applies only
-in the state and configuration where that path is the one described (:meth:`ready`):
-engaged, no fallback, no bad-sample run pending, no internal command model or failure
-detector (multi-actuator HHC), the compiled Kalman update, and the class's own
-``step`` / ``_screen`` / ``_observe`` / ``_adapt`` / ``_command`` (a subclass that
-overrides one of them is stepped per sample). Anything else -- faults, fallback,
-re-identification -- runs through ``step`` as before.
+equals the per-sample one bit for bit (``tests/test_block_loop.py``,
+``tests/test_airframe_block_loop.py``). It applies only in the state and configuration
+where that path is the one described (:meth:`ready`): engaged, no fallback, no
+bad-sample run pending, the compiled Kalman update, the multi-actuator HHC's internal
+command model and time-domain failure test only as their own classes (their per-sample
+calls, ``CommandResponseModel.output`` / ``hold`` and ``ModelFailureDetector.sample`` /
+``hold``, are made for each consumed sample in step's order; the estimator is given the
+measurement minus the model's response), the phasor failure test only beside a command
+model (it then acts at the revolution update alone), and the class's own ``step`` /
+``_screen`` / ``_observe`` / ``_adapt`` / ``_command`` (a subclass that overrides one of
+them is stepped per sample). Anything else -- faults, fallback, re-identification --
+runs through ``step`` as before.
 """
 
 from __future__ import annotations
@@ -202,7 +207,8 @@ class HarmonicBlockStepper:
     def supported(self) -> bool:
         """The controller's configuration allows block stepping at all (its class keeps
         the per-sample methods this module reproduces, one estimator of the compiled
-        kind, no internal command model or failure detector)."""
+        kind, a command model and failure tests only of the kinds described in the
+        module docstring)."""
         c = self.c
         if c.info is None:
             return False
@@ -214,10 +220,10 @@ class HarmonicBlockStepper:
             return False
         est = c.estimator
         cm, mdet = c._cmodel, c._mdet
-        # the command model and its time-domain failure test are stepped here sample by
-        # sample with step's own calls (_consume_models); the phasor failure test runs
-        # at the revolution update only, except without a command model (then step
-        # filters the held command per sample: not reproduced here)
+        # the command model and its time-domain failure test are stepped in consume
+        # sample by sample with step's own calls (_model_residuals); the phasor failure
+        # test runs at the revolution update only, except without a command model (then
+        # step filters the held command per sample: not reproduced here)
         return (type(est) is KalmanHarmonicEstimator and not est.use_filterpy_update
                 and type(c.clock) is PhaseClock
                 and (cm is None or type(cm) is CommandResponseModel)
