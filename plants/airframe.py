@@ -373,7 +373,6 @@ class GearboxAirframe:
         self.start_steady = True
         self._kargs: dict = {}
         self._kfixed: tuple | None = None  # (orders, hub, fixed kernel arguments)
-        self._kbuf: tuple | None = None  # one-sample input buffers of advance
         self._ny_state = self._kern["n_y"] if self._nonlinear else self._nx
         self._hub: np.ndarray | None = None
         self._orders: np.ndarray | None = None
@@ -1420,8 +1419,7 @@ class GearboxAirframe:
 
     def _kernel_step(self, x, t0, dt, u, phase0, omega, orders, hub):
         """One sample of the nonlinear airframe (:meth:`advance`): the compiled
-        ``advance_many`` on one row, its fixed arguments from :meth:`_kernel_fixed` and
-        the one-row input buffers reused (the kernel reads them, it keeps none)."""
+        ``advance_many`` on one row, its fixed arguments from :meth:`_kernel_fixed`."""
         from plants import _airframe_kernel as AK
 
         y = np.array(x, dtype=float)
@@ -1429,15 +1427,10 @@ class GearboxAirframe:
             raise ValueError(f"state must be finite, shape ({self._ny_state},); got "
                              f"{np.shape(x)}")
         fixed = self._kernel_fixed(orders, hub)
-        buf = self._kbuf
-        if buf is None:
-            buf = self._kbuf = (np.empty((1, 4)), np.empty(1), np.empty(1))
-        cmd, ph0, om = buf
-        cmd[0] = u
-        ph0[0] = phase0
-        om[0] = omega
         outs = np.empty((1, self._n_out))
-        status, _, t = AK.advance_many(y, t0, dt, cmd, ph0, om, *fixed, outs, 0)
+        # (the command as a one-row view: the kernel copies each row before use)
+        status, _, t = AK.advance_many(y, t0, dt, np.ascontiguousarray(u).reshape(1, 4),
+                                       np.array([phase0]), np.array([omega]), *fixed, outs, 0)
         if status != 0:
             self._kernel_failed(status, t)
         return y, outs[0]
