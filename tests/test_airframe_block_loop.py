@@ -2,7 +2,8 @@
 per-sample loop bit for bit: the MIMO HHC and QPAllocator with their defaults (internal
 command model, time-domain and phasor failure tests) and without them, on
 ``GearboxAirframe.aw101_scale("nonlinear")`` (four full ResonantEHAs) with hub loads at
-orders 1-3; configurations the stepper does not reproduce stay per sample."""
+orders 1-3, also when the screen rejects samples mid-block (4 of 7 blocks end early in
+that test); configurations the stepper does not reproduce stay per sample."""
 
 import numpy as np
 import pytest
@@ -81,3 +82,26 @@ def test_block_advance_only_for_the_nonlinear_airframe(airframe):
         nl.advance_many(state, 0.0, 1.0 / FS, np.zeros((1, 4)), np.zeros(1),
                         np.full(1, 2 * np.pi * 18.0), np.ones(1), np.zeros(1), np.zeros(1),
                         first_index=-1)
+
+
+def test_rejected_samples_mid_block_keep_the_command_model_in_step(airframe):
+    """A tight plausibility limit and sensor noise: after the passive start the screen
+    rejects samples mid-block; the block hands them to step() with the command model at
+    the state after the consumed samples, and the time-domain failure test fed those
+    samples alone."""
+    from controllers import Supervisor
+
+    nl, sc0 = airframe
+    sc = hub_load_scenario(nl.hub_loads_aw101(ORDERS), ORDERS, duration_s=sc0.duration_s,
+                           offset_torque_nm=sc0.offset_torque_nm, noise=0.05, seed=3)
+
+    def make():
+        c = HHC()
+        c.supervisor = Supervisor(measurement_limit=1.02)
+        return c
+
+    fast = _run(nl, make(), sc, True)
+    slow = _run(nl, make(), sc, False)
+    assert fast.metadata["loop"] == "block"
+    assert fast.diagnostics["bad_samples"][-1] > 0
+    _assert_same(fast, slow)
