@@ -22,7 +22,7 @@ XDIST_GROUPS = {
     "lanes": ("test_eha_lanes.py", "test_benchmark_quick.py", "test_block_loop.py",
               "test_lane_block.py"),
     "airframe": ("test_airframe.py", "test_mimo_control.py", "test_airframe_experiments.py",
-                 "test_airframe_control_experiments.py"),
+                 "test_airframe_control_experiments.py", "test_airframe_block_loop.py"),
     "piezo": ("test_piezo_pump.py", "test_piezo_experiments.py"),
 }
 _GROUP_OF = {f: g for g, files in XDIST_GROUPS.items() for f in files}
