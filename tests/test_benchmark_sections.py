@@ -28,6 +28,9 @@ def test_a_registered_section_writes_its_keys_and_rows(tmp_path, monkeypatch):
     sections.append(benchmark.Section("fake", fake))  # the one line a helper adds
     config = ExperimentConfig(name="benchmark", quick=True, out=tmp_path,
                               options={"sections": ("fake",)})
-    assert benchmark.run(config) == {"fake_realtime_factor": 2.5}
+    summary = benchmark.run(config)
+    spent = summary.pop("section_times_s")  # each section's own time, and only theirs
+    assert list(spent) == ["fake"] and 0.0 <= spent["fake"]["cpu"] and 0.0 < spent["fake"]["wall"]
+    assert summary == {"fake_realtime_factor": 2.5}
     table = (tmp_path / "benchmark" / "benchmark_table.txt").read_text()
     assert "fake plant" in table and "2.5 x real time" in table
