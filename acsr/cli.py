@@ -42,6 +42,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                          add_help=False)
     run.add_argument("name")
     run.add_argument("rest", nargs=argparse.REMAINDER)
+    pre = sub.add_parser("precompile", help="compile the numba kernels into the cache "
+                         "(acsr precompile --help)", add_help=False)
+    pre.add_argument("rest", nargs=argparse.REMAINDER)
     from acsr import report as _report
     from acsr import sweep as _sweep
 
@@ -50,6 +53,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command in ("sweep", "report"):
         return int(args.handler(args) or 0)
+    if args.command == "precompile":
+        from acsr import precompile
+
+        return precompile.main(list(args.rest))
     if args.command == "list":
         for name, desc in list_experiments().items():
             print(f"{name:28s} {desc}")

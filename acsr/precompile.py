@@ -11,8 +11,8 @@ afterwards every process loads them from the cache (:mod:`acsr.nbcache`).
 
 Command line::
 
-    python -m acsr.precompile            # every group, one process per core
-    python -m acsr.precompile --groups lanes,eha --jobs 1
+    acsr precompile                      # every group, one process per core
+    acsr precompile --groups lanes,eha --jobs 1   # or python -m acsr.precompile ...
 
 Groups (:data:`GROUPS`, longest compile first):
 
@@ -203,7 +203,7 @@ def precompile_if_stale(groups: Sequence[str] | None = None, jobs: int | None = 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m acsr.precompile",
+    parser = argparse.ArgumentParser(prog="acsr precompile",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("--groups", default=",".join(GROUPS),
                         help=f"comma-separated, any of {', '.join(GROUPS)} (default: all)")
