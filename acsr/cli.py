@@ -13,6 +13,7 @@ import argparse
 import ast
 import importlib
 import pkgutil
+import sys
 from pathlib import Path
 from typing import Sequence
 
@@ -42,21 +43,21 @@ def main(argv: Sequence[str] | None = None) -> int:
                          add_help=False)
     run.add_argument("name")
     run.add_argument("rest", nargs=argparse.REMAINDER)
-    pre = sub.add_parser("precompile", help="compile the numba kernels into the cache "
-                         "(acsr precompile --help)", add_help=False)
-    pre.add_argument("rest", nargs=argparse.REMAINDER)
+    sub.add_parser("precompile", help="compile the numba kernels into the cache "
+                   "(acsr precompile --help)", add_help=False)
     from acsr import report as _report
     from acsr import sweep as _sweep
 
     _sweep.add_subcommand(sub)
     _report.add_subcommand(sub)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["precompile"]:  # its own options (acsr.precompile.main)
+        from acsr import precompile
+
+        return precompile.main(argv[1:])
     args = parser.parse_args(argv)
     if args.command in ("sweep", "report"):
         return int(args.handler(args) or 0)
-    if args.command == "precompile":
-        from acsr import precompile
-
-        return precompile.main(list(args.rest))
     if args.command == "list":
         for name, desc in list_experiments().items():
             print(f"{name:28s} {desc}")
