@@ -1,4 +1,4 @@
-"""The HHC update as a constrained convex problem (cvxpy, DPP, warm-started re-solves)."""
+"""The HHC update as a constrained convex problem (Clarabel directly, or cvxpy DPP re-solves)."""
 
 from __future__ import annotations
 
@@ -104,6 +104,15 @@ class QPAllocator(HHC):
         Largest change of the mean torque per update [N m].
     solver : str
         cvxpy solver name (default CLARABEL).
+    backend : {"auto", "clarabel", "cvxpy"}
+        How each update is solved. ``"cvxpy"``: the DPP cvxpy problem above, built once
+        at ``reset`` and re-solved with new parameter values by ``solver``.
+        ``"clarabel"``: the same problem assembled in Clarabel's conic form with numpy
+        and solved by ``clarabel`` directly (:mod:`controllers._qp_conic`; the solution
+        equals cvxpy's to the solver tolerance, ``tests/test_qp_conic.py``), without
+        cvxpy's per-solve overhead and first-solve compile (about 8x less CPU time per
+        update on the proof-of-concept rig, docs/performance.md). ``"auto"``
+        (default): ``"clarabel"`` when ``solver`` is CLARABEL, else ``"cvxpy"``.
     power_limit_w, failure_detector
         As for :class:`HHC`: the mean electrical power limit per actuator, as the RMS
         bound of :func:`_mimo.power_limited_rms_torque` (a per-actuator parameter of the
@@ -161,7 +170,7 @@ class QPAllocator(HHC):
                  failure_detector: ActuatorFailureDetector | str | None = "auto",
                  stroke_sensors: Sequence[int | str] | str | None = "auto",
                  stroke_limit_m: float | str | None = "plant",
-                 peak_constraint: str = "auto") -> None:
+                 peak_constraint: str = "auto", backend: str = "auto") -> None:
         if peak_constraint not in ("auto", "worst_case", "sampled"):
             raise ValueError(f"QPAllocator.peak_constraint = {peak_constraint!r}: 'auto', "
                              "'worst_case' or 'sampled'")
@@ -185,6 +194,14 @@ class QPAllocator(HHC):
                                      else float(mean_change_limit_nm))
         self.shaft_model = shaft_model
         self.solver = _check_solver(solver)
+        if backend not in ("auto", "clarabel", "cvxpy"):
+            raise ValueError(f"QPAllocator.backend = {backend!r}: 'auto', 'clarabel' or "
+                             "'cvxpy'")
+        if backend == "clarabel" and self.solver != "CLARABEL":
+            raise ValueError(f"QPAllocator.backend = 'clarabel' solves with Clarabel, but "
+                             f"solver = {solver!r}")
+        self.backend = ("clarabel" if self.solver == "CLARABEL" else "cvxpy") \
+            if backend == "auto" else backend
         if not (stroke_sensors is None or stroke_sensors == "auto"
                 or (not isinstance(stroke_sensors, str)
                     and all(isinstance(v, (int, str)) for v in stroke_sensors))):
@@ -297,6 +314,9 @@ class QPAllocator(HHC):
         m, na, ns = len(self.orders), self.n_a, self.n_s
         s = self.sign
         nst = len(self._stroke_idx)
+        if self.backend == "clarabel":
+            self._build_conic()
+            return
         p = {
             "zr": cp.Parameter((m, ns)), "zi": cp.Parameter((m, ns)),
             "Tr": [cp.Parameter((ns, na)) for _ in range(m)],
@@ -327,16 +347,7 @@ class QPAllocator(HHC):
             obj = obj + cp.sum_squares(er) + cp.sum_squares(ei)
         obj = obj + p["rho"] * (cp.sum_squares(dr) + cp.sum_squares(di))
         cons = []
-        sampled = self.peak_constraint == "sampled" or (self.peak_constraint == "auto"
-                                                        and na > 1)
-        self.peak_constraint_used = "sampled" if sampled else "worst_case"
-        if sampled:
-            kmax = float(self.orders.max())
-            n_ph = int(16 * kmax)
-            ph = 2 * math.pi * np.arange(n_ph) / n_ph
-            C = np.cos(np.outer(ph, self.orders))
-            S = np.sin(np.outer(ph, self.orders))
-            shrink = math.cos(math.pi * kmax / n_ph)
+        sampled, C, S, shrink = self._peak_form()
         for a in range(na):
             mag = cp.norm(cp.vstack([ur[:, a], ui[:, a]]), 2, axis=0)  # |u_k|, (m,)
             if sampled:  # Re{u e^{i k phi}} = Re u cos - Im u sin
@@ -380,6 +391,40 @@ class QPAllocator(HHC):
         self._prob, self._p = prob, p
         self._vars = (dr, di, mean, slack)
         self._stroke_slack = sslack
+        p["rho"].value = self.effort_weight
+        for k in range(m):
+            p["Tr"][k].value = np.zeros((ns, na))
+            p["Ti"][k].value = np.zeros((ns, na))
+        self._set_limit_parameters()
+
+    def _peak_form(self) -> tuple[bool, Any, Any, float]:
+        """Sampled peak constraint or not, and its phase samples ``C``, ``S`` and
+        ``shrink`` (see ``peak_constraint``)."""
+        sampled = self.peak_constraint == "sampled" or (self.peak_constraint == "auto"
+                                                        and self.n_a > 1)
+        self.peak_constraint_used = "sampled" if sampled else "worst_case"
+        if not sampled:
+            return False, None, None, 1.0
+        kmax = float(self.orders.max())
+        n_ph = int(16 * kmax)
+        ph = 2 * math.pi * np.arange(n_ph) / n_ph
+        return (True, np.cos(np.outer(ph, self.orders)), np.sin(np.outer(ph, self.orders)),
+                math.cos(math.pi * kmax / n_ph))
+
+    def _build_conic(self) -> None:
+        """The same problem assembled for Clarabel directly (``backend="clarabel"``,
+        :mod:`controllers._qp_conic`)."""
+        from controllers._qp_conic import ConicUpdate
+
+        m, na, ns = len(self.orders), self.n_a, self.n_s
+        sampled, C, S, shrink = self._peak_form()
+        conic = ConicUpdate(m, na, ns, len(self._stroke_idx), self.sign, sampled,
+                            self.non_reversing, self.change_limit_nm,
+                            self.mean_change_limit_nm, C, S, shrink)
+        self._prob, self._p = conic, conic.p
+        self._vars = (conic.dr, conic.di, conic.mean, conic.slack)
+        self._stroke_slack = conic.stroke_slack
+        p = conic.p
         p["rho"].value = self.effort_weight
         for k in range(m):
             p["Tr"][k].value = np.zeros((ns, na))
@@ -499,8 +544,11 @@ class QPAllocator(HHC):
                 p["Sr"][k].value, p["Si"][k].value = Sk.real, Sk.imag
         t0 = time.perf_counter()
         try:
-            self._prob.solve(solver=self.solver, warm_start=True)
-            status = self._prob.status
+            if self.backend == "clarabel":
+                status = self._prob.solve()
+            else:
+                self._prob.solve(solver=self.solver, warm_start=True)
+                status = self._prob.status
         except Exception as exc:  # cvxpy.SolverError and numerical failures
             status = f"error: {type(exc).__name__}"
         self.solve_times_ms.append(1e3 * (time.perf_counter() - t0))
@@ -615,8 +663,10 @@ class QPAllocator(HHC):
     # -------------------------------------------------------------- reporting
     @property
     def problem(self) -> Any:
-        """The parametrised ``cvxpy.Problem`` solved at each update (DPP: declared once
-        at ``reset``, re-solved with new parameter values); None before ``reset``."""
+        """The problem solved at each update, declared once at ``reset`` and re-solved
+        with new parameter values: the DPP ``cvxpy.Problem`` (``backend="cvxpy"``) or the
+        :class:`controllers._qp_conic.ConicUpdate` (``"clarabel"``); None before
+        ``reset``."""
         return getattr(self, "_prob", None)
 
     def diagnostics(self) -> dict[str, Any]:
@@ -639,6 +689,7 @@ class QPAllocator(HHC):
                     "shaft_model": getattr(self, "shaft_model_used", self.shaft_model),
                     "change_limit_nm": self.change_limit_nm,
                     "mean_change_limit_nm": self.mean_change_limit_nm, "solver": self.solver,
+                    "backend": self.backend,
                     "peak_constraint": getattr(self, "peak_constraint_used",
                                                self.peak_constraint)})
         return out

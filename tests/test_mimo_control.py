@@ -143,7 +143,7 @@ def test_weighted_objective_converges_to_the_least_squares_floor(plant):
 
 def test_qp_problem_size_dpp_and_non_reversing_commands(plant):
     T, d = plant
-    c = QPAllocator(sensor_weights=W, shaft_model="command")
+    c = QPAllocator(sensor_weights=W, shaft_model="command", backend="cvxpy")
     zs, cmd = run(c, T, d, revolutions=30)
     assert c._prob.is_dpp()
     n_var = sum(v.size for v in c._prob.variables())

@@ -14,10 +14,12 @@ D5 = np.array([1500 + 200j, 2600j, 500.0, 280.0, 130.0])
 TOL = 1e-6  # interior-point solver tolerance on the constraints [N m]
 
 
-def test_problem_is_dpp_and_converges_quasi_static():
-    c = QPAllocator()
+@pytest.mark.parametrize("backend", ["cvxpy", "clarabel"])
+def test_problem_is_dpp_and_converges_quasi_static(backend):
+    c = QPAllocator(backend=backend)
     out = simulate_quasi_static(c, T5, D5, revolutions=40)
-    assert c.problem.is_dpp()
+    if backend == "cvxpy":
+        assert c.problem.is_dpp()
     res = out["residual"]
     assert 10 * np.log10(res[-1] / res[0]) < -60.0
     assert all(log["status"] == "optimal" for log in c.update_log)
@@ -53,10 +55,11 @@ def test_without_non_reversing_mean_is_the_fixed_offset():
     assert all(np.allclose(log["mean_nm"], -1.0) for log in c.update_log)
 
 
-def test_solver_failure_falls_back_to_last_command(monkeypatch):
+@pytest.mark.parametrize("backend", ["cvxpy", "clarabel"])
+def test_solver_failure_falls_back_to_last_command(monkeypatch, backend):
     import cvxpy as cp
 
-    c = QPAllocator()
+    c = QPAllocator(backend=backend)
     simulate_quasi_static(c, T5, D5, revolutions=12)
     u_before = c.u.copy()
 
