@@ -571,7 +571,11 @@ def simulate(plant: Any, controller: Any, scenario: Scenario | None = None,
         (a non-finite or implausible measurement, a tachometer jump), go through
         ``controller.step`` as in the per-sample loop. The result equals the per-sample
         loop's bit for bit (``tests/test_block_loop.py``); ``metadata["loop"]`` says
-        which ran (``"block"`` or ``"per_sample"``). False: per sample throughout.
+        which ran (``"block"`` or ``"per_sample"``). FxLMS (adapting every sample) on a
+        plant with a compiled one-sample advance (``sample_kernel()``, one actuator)
+        runs the loop between revolutions in one compiled call, controller and plant
+        (:mod:`controllers.fxlms_block`), equal to the per-sample loop bit for bit
+        (``tests/test_fxlms_block.py``; ``"compiled"``). False: per sample throughout.
 
     Returns
     -------
@@ -770,12 +774,22 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
             and getattr(plant, "block_advance", False) \
             and callable(getattr(controller, "block_stepper", None)):
         stepper = controller.block_stepper()
-    loop_kind = "per_sample" if stepper is None else "block"
+    # a stepper of an adapting controller (FxLMS) runs the loop itself, plant included,
+    # on the plant's compiled one-sample advance (controllers.fxlms_block)
+    fused = None
+    if stepper is not None and getattr(stepper, "fused", False):
+        sk = getattr(plant, "sample_kernel", None)
+        if callable(sk) and n_act == 1 and not act_faults and not fm.has_sensor_faults:
+            fused = sk()
+        else:
+            stepper = None
+    loop_kind = "per_sample" if stepper is None else ("compiled" if fused else "block")
     if stepper is not None:
         wrapped = np.mod(tach_phase, two_pi)  # the phase step() is given, as below
         advance_many = plant.advance_many
         t_run0 = float(t_start[0]) if n else 0.0
     pend_end = 0
+    pre_u = None  # a command the compiled loop computed for a sample it hands back
     blk_k0 = 0
     blk_state0 = blk_state1 = blk_cmds = None
 
@@ -788,7 +802,28 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
     k = 0
     try:
         while k < n:
-            if stepper is not None and k >= pend_end and stepper.ready():
+            if fused is not None and stepper.ready():
+                done, code, state, revs, clips = stepper.run(
+                    fused, state, k, min(n, k + _MAX_BLOCK), t_start, dt, phase_start,
+                    omega_arr, orders, amps, phs, wrapped, tach_speed, hist, fm.noise, sidx,
+                    outputs, meas)
+                if done:
+                    for j in range(done):
+                        commands[k + j] = stepper.command(j)
+                    base = None
+                    for j in range((-k) % diag_every, done, diag_every):
+                        if base is None:
+                            base = controller.diagnostics()
+                        diag_t.append(t_start[k + j])
+                        diag_rows.append(stepper.diagnostics_at(j, revs[j], clips[j], base))
+                    if bar is not None:
+                        bar.update((k + done) // 256 * 256 - k // 256 * 256)
+                    k += done
+                if code:  # the plant failed over sample k: advance() reruns it and raises
+                    pre_u = stepper.command(done)
+                elif done:
+                    continue
+            if fused is None and stepper is not None and k >= pend_end and stepper.ready():
                 kb = min(n, k + _MAX_BLOCK)
                 nb, bcmds = stepper.plan(wrapped[k:kb], tach_speed[k:kb])
                 if nb > 0:
@@ -830,6 +865,8 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
             t = t_start[k]
             if step is None:
                 u = offset_cmd
+            elif pre_u is not None:  # step() ran for this sample in the compiled loop
+                u, pre_u = pre_u, None
             else:
                 try:
                     u = step(t, tach_phase[k] % two_pi, tach_speed[k], m)

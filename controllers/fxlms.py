@@ -419,6 +419,18 @@ class FxLMS(HarmonicControllerBase):
                 "secondary_path_gain_factor": self.secondary_path.gain_factor,
                 "secondary_path_phase_offset_deg": self.secondary_path.phase_offset_deg}
 
+    # -------------------------------------------------------------- block stepping
+    def block_stepper(self) -> Any:
+        """A :class:`controllers.fxlms_block.FxLMSBlockStepper` for this controller
+        (the per-sample update of a block in one compiled call, iterated with the plant
+        block to the per-sample path's commands; used by ``acsr.simulate``'s
+        block-stepped loop), or None when this configuration is stepped per sample
+        only. Call after ``reset(info)``."""
+        from controllers.fxlms_block import FxLMSBlockStepper
+
+        s = FxLMSBlockStepper(self)
+        return s if s.supported() else None
+
     # -------------------------------------------------------------- control objects
     def adaptation_loop(self, harmonic: int = 1, plant: Any = None,
                         frequency_hz: float | None = None, true_plant: Any = None):

@@ -532,6 +532,17 @@ class ResonantEHA(EHALinearModels):
             self._raise(status, t, y)
         return y, outputs
 
+    def sample_kernel(self) -> tuple[Any, tuple]:
+        """The compiled one-sample advance :meth:`advance` calls and its trailing
+        arguments: ``(fn, (p, rtol, scale, bound, max_steps))`` with ``fn(y, t0, dt,
+        command, phase0, omega, orders, amplitudes, phases, p, rtol, scale, bound,
+        max_steps, out) -> (status, t)`` (``y`` advanced in place, ``out`` the outputs
+        at the interval's end, status 0 = success), so that a compiled closed loop
+        (``controllers.fxlms_block``) steps the plant as :meth:`advance` does, bit for
+        bit; a failure is re-run through :meth:`advance` to raise its error."""
+        return K.advance_one_kernel, (self._p, self.rtol, self._scale, self._bound,
+                                      self.max_steps)
+
     # -- model knowledge for controllers ---------------------------------------------------
     def controller_info_data(self) -> dict[str, Any]:
         """Model knowledge for controllers.

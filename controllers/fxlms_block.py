@@ -1,0 +1,428 @@
+"""Compiled closed loop of FxLMS: the per-sample filtered-x update and the plant's sample
+interval in one compiled loop between revolutions.
+
+FxLMS adapts its weights every sample, and the command of sample ``k`` depends on the
+measurement of sample ``k`` (the estimator and gradient steps come first), so, unlike HHC
+(:mod:`controllers.blockstep`), the commands of a block are not known before the plant
+runs: the plant cannot run a block ahead. What can run a block at a time is the loop
+itself. :meth:`FxLMSBlockStepper.run` steps, for ``k = k0 ..``, the controller's
+per-sample update (:func:`_fxlms_kernel`) and then the plant's compiled one-sample
+advance (the plant's :meth:`sample_kernel`, e.g. :meth:`plants.ResonantEHA.sample_kernel`:
+the function its ``advance`` calls, and its trailing arguments), in one compiled call:
+measurement ``hist[k]`` (+ the scenario's noise), command, plant interval, outputs. It
+returns to Python before the sample that completes a revolution (the per-revolution work:
+estimates, watchdog, path updates) and before any sample ``step`` would treat otherwise.
+
+The arithmetic is the per-sample path's operation for operation -- the screen, the
+revolution clock and sums, the Kalman step (:func:`controllers.kalman._kalman_step`), the
+gradient step (:func:`controllers.fxlms._kalman_gradient_step`), the limit enforcement (the
+shaft rule, the managed or fixed offset and their projections: the compiled functions of
+:mod:`controllers._harmonic`), the synthesis and clip; and the plant's own one-sample
+kernel with ``advance``'s arguments -- so a run equals the per-sample loop's bit for bit
+(``tests/test_fxlms_block.py``). It applies where that path is the one described
+(:meth:`FxLMSBlockStepper.ready`): engaged, no fallback, no bad-sample run,
+``error="kalman"``, no online identification, the secondary-path estimate in use, the
+compiled Kalman update, FxLMS's own methods (a subclass overriding one is stepped per
+sample), one actuator, and (``acsr.simulate``) no faults or gearbox force. A plant failure
+or a non-finite output at sample ``k`` returns with the controller's update of ``k`` done
+and the plant state before ``k``; the loop reruns that interval through ``advance`` to
+raise its error as the per-sample loop does.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from controllers._harmonic import (
+    TWO_PI,
+    HarmonicControllerBase,
+    PhaseClock,
+    _limits_exceeded,
+    _managed_offset,
+    _project_inplace,
+    _scale_managed,
+    _scale_shaft,
+    _shaft_offset,
+    _synthesise_into,
+)
+from controllers.fxlms import FxLMS, _kalman_gradient_step
+from controllers.kalman import KalmanHarmonicEstimator, _kalman_step
+
+__all__ = ["FxLMSBlockStepper"]
+
+# slots of the scalar state vector
+_LAST_PHASE, _HAS_LAST_PHASE, _LAST_SPEED, _CLOCK_LAST, _HAS_CLOCK_LAST, _REVS, \
+    _COMPLETED, _COUNT, _NSTEPS, _SHAFT_OK, _LIMIT_ACTIVE, _N_SLOTS = range(12)
+
+
+@njit(cache=True, error_model="numpy")
+def _fxlms_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr,
+                  has_mean, last_mean, y_ref, y_ref_seen, sums, sums2, x, P, x_prior, row,
+                  ph, orders, i0, nper, q, r, u, offset, TH, mu, leak, adapt_from,
+                  shaft_mode, managed, shaft_c, shaft_P, sign, m0, margin, mean_limit, peak,
+                  rms, limit, cmds, clipped, revs_out, u_hist, off_hist, la_hist):
+    """``step`` for the regular samples of ``meas`` in order (state in place); returns
+    how many it processed (it stops before a sample ``step`` would treat otherwise). Per
+    processed sample ``j``: ``cmds[j]`` the command [N m], ``clipped[j]``, ``revs_out[j]``
+    the clock's revolutions, ``u_hist[j]``, ``off_hist[j]``, ``la_hist[j]`` the weights, offset and
+    limit flag after it."""
+    ns = meas.shape[1]
+    na = offset.shape[0]
+    out = np.empty(na)
+    for j in range(phases.shape[0]):
+        phase = phases[j]
+        speed = speeds[j]
+        # --- _screen
+        w = abs(speed) if math.isfinite(speed) else math.nan
+        if not (lo <= w <= hi) or not math.isfinite(phase):
+            return j
+        has_last = S[_HAS_LAST_PHASE] > 0.5
+        if has_last:
+            expect = S[_LAST_PHASE] + S[_LAST_SPEED] / fs
+            jump = (phase - expect + math.pi) % TWO_PI - math.pi
+            if abs(jump) > jump_lim:
+                return j
+        tot = 0.0
+        for i in range(ns):
+            tot += meas[j, i]
+        if not math.isfinite(tot):
+            return j
+        passive_start = S[_REVS] < start_thr
+        if has_mean and not passive_start:
+            for i in range(ns):
+                if abs(meas[j, i] - last_mean[i]) > y_ref[i]:
+                    return j
+        # --- clock
+        if S[_HAS_CLOCK_LAST] > 0.5:
+            d = (phase - S[_CLOCK_LAST] + math.pi) % TWO_PI - math.pi
+            rv = S[_REVS] + d / TWO_PI
+            if math.floor(rv + 1e-12) > S[_COMPLETED]:
+                return j
+        else:
+            rv = S[_REVS]
+        # --- commit the screen and clock state
+        if has_mean and passive_start:
+            for i in range(ns):
+                dev = abs(meas[j, i] - last_mean[i])
+                if dev > y_ref_seen[i]:
+                    y_ref_seen[i] = dev
+        S[_LAST_PHASE] = phase
+        S[_HAS_LAST_PHASE] = 1.0
+        S[_LAST_SPEED] = w
+        S[_CLOCK_LAST] = phase
+        S[_HAS_CLOCK_LAST] = 1.0
+        S[_REVS] = rv
+        revs_out[j] = rv
+        # --- revolution sums
+        for i in range(ns):
+            v = meas[j, i]
+            sums[i] += v
+            sums2[i] += v * v
+        S[_COUNT] += 1.0
+        # --- _observe: the estimator step
+        n_steps = S[_NSTEPS] + 1.0
+        S[_NSTEPS] = n_steps
+        _kalman_step(x, P, x_prior, row, ph, meas[j], phase, orders, i0, q, r,
+                     int(n_steps) % 64 == 0)
+        # --- _adapt: the gradient step, then _enforce_limits
+        if rv >= adapt_from:
+            _kalman_gradient_step(u, x, TH, mu, leak, i0, nper)
+            if shaft_mode:
+                status = _scale_shaft(u, shaft_c, shaft_P, margin, mean_limit, peak, rms)
+                if status >= 0:
+                    S[_SHAFT_OK] = 1.0
+                    _shaft_offset(offset, u, shaft_c, shaft_P, sign, margin, mean_limit,
+                                  True, peak, rms)
+                    S[_LIMIT_ACTIVE] = 1.0 if status == 1 else 0.0
+                else:
+                    S[_SHAFT_OK] = 0.0
+                    _managed_offset(offset, u, sign, m0, margin, mean_limit)
+                    if _limits_exceeded(u, offset, peak, rms):
+                        act = _scale_managed(u, m0, min(margin, mean_limit), mean_limit,
+                                             peak, rms)
+                        _managed_offset(offset, u, sign, m0, margin, mean_limit)
+                        S[_LIMIT_ACTIVE] = 1.0 if act else 0.0
+                    else:
+                        S[_LIMIT_ACTIVE] = 0.0
+            else:
+                if managed:
+                    _managed_offset(offset, u, sign, m0, margin, mean_limit)
+                if _limits_exceeded(u, offset, peak, rms):
+                    if managed:
+                        act = _scale_managed(u, m0, min(margin, mean_limit), mean_limit,
+                                             peak, rms)
+                        _managed_offset(offset, u, sign, m0, margin, mean_limit)
+                    else:
+                        act = _project_inplace(offset, u, peak, rms)
+                    S[_LIMIT_ACTIVE] = 1.0 if act else 0.0
+                else:
+                    S[_LIMIT_ACTIVE] = 0.0
+        # --- _command
+        ok = _synthesise_into(out, offset, u, phase, orders, limit)
+        if not ok:
+            for a in range(na):
+                if not math.isfinite(out[a]):
+                    return j  # step() enters the fallback
+            for a in range(na):
+                if out[a] > limit:
+                    out[a] = limit
+                elif out[a] < -limit:
+                    out[a] = -limit
+        clipped[j] = not ok
+        for a in range(na):
+            cmds[j, a] = out[a]
+            off_hist[j, a] = offset[a]
+        for kk in range(u.shape[0]):
+            for a in range(na):
+                u_hist[j, kk, a] = u[kk, a]
+        la_hist[j] = S[_LIMIT_ACTIVE] > 0.5
+    return phases.shape[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _run_kernel(plant_fn, y, y_prev, t_start, dt, phase0, omega, o, a, f, p, rtol, scale,
+                bound, max_steps, k0, k1, hist, noise, has_noise, sidx, outputs, meas_out,
+                wrapped, speeds, S, lo, hi, fs, jump_lim, start_thr, has_mean, last_mean,
+                y_ref, y_ref_seen, sums, sums2, x, P, x_prior, row, ph, orders, i0, nper, q,
+                r, u, offset, TH, mu, leak, adapt_from, shaft_mode, managed, shaft_c,
+                shaft_P, sign, m0, margin, mean_limit, peak, rms, limit, cmds, clipped,
+                revs_out, u_hist, off_hist, la_hist):
+    """Samples ``k0 .. k1 - 1``: controller update, then ``plant_fn`` over the interval.
+    Returns ``(n, code)``: ``n`` samples done (rows ``0 .. n - 1`` of the per-sample
+    arrays); ``code`` 0: sample ``k0 + n`` is for ``step`` (or the end); 1: the plant
+    failed over sample ``k0 + n`` (its controller update done, ``cmds[n]``; ``y`` is the
+    state before it); 2: its outputs are not finite (written to ``outputs``)."""
+    ns = meas_out.shape[1]
+    meas = np.empty((1, ns))
+    out = np.empty(outputs.shape[1])
+    for k in range(k0, k1):
+        j = k - k0
+        for i in range(ns):
+            meas[0, i] = hist[k, i] + noise[k, i] if has_noise else hist[k, i]
+        done = _fxlms_kernel(wrapped[k:k + 1], speeds[k:k + 1], meas, S, lo, hi, fs,
+                             jump_lim, start_thr, has_mean, last_mean, y_ref, y_ref_seen,
+                             sums, sums2, x, P, x_prior, row, ph, orders, i0, nper, q, r, u,
+                             offset, TH, mu, leak, adapt_from, shaft_mode, managed, shaft_c,
+                             shaft_P, sign, m0, margin, mean_limit, peak, rms, limit,
+                             cmds[j:j + 1], clipped[j:j + 1], revs_out[j:j + 1],
+                             u_hist[j:j + 1], off_hist[j:j + 1], la_hist[j:j + 1])
+        if done == 0:
+            return j, 0
+        for i in range(ns):
+            meas_out[k, i] = meas[0, i]
+        for i in range(y.shape[0]):
+            y_prev[i] = y[i]
+        status, _ = plant_fn(y, t_start[k], dt, cmds[j, 0], phase0[k], omega[k], o, a, f,
+                             p, rtol, scale, bound, max_steps, out)
+        if status != 0:
+            for i in range(y.shape[0]):
+                y[i] = y_prev[i]
+            return j, 1
+        tot = 0.0
+        for i in range(out.shape[0]):
+            outputs[k, i] = out[i]
+            tot += out[i]
+        if not math.isfinite(tot):
+            return j, 2
+        for i in range(ns):
+            hist[k + 1, i] = out[sidx[i]]
+    return k1 - k0, 0
+
+
+def _same(obj: Any, name: str, owner: type) -> bool:
+    return getattr(type(obj), name, None) is getattr(owner, name)
+
+
+class FxLMSBlockStepper:
+    """Compiled-loop companion of an :class:`~controllers.fxlms.FxLMS` (module
+    docstring). ``fused = True`` tells ``acsr.simulate`` to call :meth:`run` with the
+    plant's sample kernel instead of the plan / consume protocol of
+    :class:`~controllers.blockstep.HarmonicBlockStepper`.
+
+    Parameters
+    ----------
+    controller : FxLMS
+        The controller, reset (``controller.reset(info)``) before :meth:`run`.
+    """
+
+    fused = True
+
+    def __init__(self, controller: Any) -> None:
+        if not isinstance(controller, FxLMS):
+            raise ValueError(f"FxLMSBlockStepper: controller must be an FxLMS, got "
+                             f"{type(controller).__name__}")
+        self.c = controller
+        self._S = np.zeros(_N_SLOTS)
+        self._n = 0
+        self._alloc(256)
+
+    def _alloc(self, n: int) -> None:
+        c = self.c
+        m, na = (len(c.orders), c.n_a) if c.info is not None else (1, 1)
+        self._n = n
+        self._cmds = np.empty((n, na))
+        self._clipped = np.zeros(n, dtype=np.bool_)
+        self._revs = np.empty(n)
+        self._u_hist = np.empty((n, m, na), complex)
+        self._off_hist = np.empty((n, na))
+        self._la_hist = np.zeros(n, dtype=np.bool_)
+
+    # ---------------------------------------------------------------- eligibility
+    def supported(self) -> bool:
+        """The configuration allows the compiled loop at all: FxLMS's own per-sample
+        methods, ``error="kalman"`` without online identification, the compiled Kalman
+        update, the phase clock, one actuator."""
+        c = self.c
+        if c.info is None or c.error != "kalman" or c._identify or c.n_a != 1:
+            return False
+        base = HarmonicControllerBase
+        for name in ("step", "_screen", "_command", "_enforce_limits", "_limit",
+                     "_limit_shaft", "_limit_managed", "_update_offset"):
+            if not _same(c, name, base):
+                return False
+        for name in ("_observe", "_adapt"):
+            if not _same(c, name, FxLMS):
+                return False
+        est = c.estimator
+        return (type(est) is KalmanHarmonicEstimator and not est.use_filterpy_update
+                and type(c.clock) is PhaseClock)
+
+    def ready(self) -> bool:
+        """The state is one where ``step``'s regular path applies (engaged, no
+        fallback, no bad-sample run or re-identification pending, the path estimate in
+        use, arrays of the kernel's types)."""
+        c = self.c
+        if c._sup_state != "engaged" or c.fallback or c._bad_run or c._ident is not None \
+                or not c.path_ready:
+            return False
+        kf = c.estimator.kf
+        x, P = kf.x, kf.P
+        ok = (x.ndim == 1 and x.dtype == np.float64 and x.flags.c_contiguous
+              and P.dtype == np.float64 and P.flags.c_contiguous
+              and c.u.dtype == np.complex128 and c.u.flags.c_contiguous
+              and c.offset.dtype == np.float64 and c.offset.flags.c_contiguous
+              and c._TH.dtype == np.complex128 and c._TH.flags.c_contiguous)
+        if ok and c._shaft_c is not None:
+            ok = (c._shaft_c.dtype == np.complex128 and c._shaft_P.dtype == np.complex128
+                  and c._shaft_c.flags.c_contiguous and c._shaft_P.flags.c_contiguous)
+        return ok
+
+    # ---------------------------------------------------------------- state
+    def _load(self) -> np.ndarray:
+        c, S = self.c, self._S
+        S[_HAS_LAST_PHASE] = c._last_phase is not None
+        S[_LAST_PHASE] = c._last_phase if c._last_phase is not None else 0.0
+        S[_LAST_SPEED] = c._last_speed
+        clk = c.clock
+        S[_HAS_CLOCK_LAST] = clk._last is not None
+        S[_CLOCK_LAST] = clk._last if clk._last is not None else 0.0
+        S[_REVS] = clk.revolutions
+        S[_COMPLETED] = clk.completed
+        S[_COUNT] = c._count
+        S[_NSTEPS] = c.estimator._n_steps
+        S[_SHAFT_OK] = float(c._shaft_ok)
+        S[_LIMIT_ACTIVE] = float(c.limit_active)
+        return S
+
+    def _store(self, n: int, t_last: float) -> np.ndarray:
+        """Write the scalar state back after ``n`` committed samples; their clip counts."""
+        c, S, est = self.c, self._S, self.c.estimator
+        clips = c.clip_count + np.cumsum(self._clipped[:n], dtype=np.int64)
+        if n:
+            c.t = t_last
+            c._last_phase = float(S[_LAST_PHASE])
+            c._last_speed = float(S[_LAST_SPEED])
+            c.clock._last = float(S[_CLOCK_LAST])
+            c.clock.revolutions = float(S[_REVS])
+            c._count = int(S[_COUNT])
+            est._n_steps = int(S[_NSTEPS])
+            c._shaft_ok = bool(S[_SHAFT_OK] > 0.5)
+            c.limit_active = bool(S[_LIMIT_ACTIVE] > 0.5)
+            c.clip_count = int(clips[-1])
+            kf = est.kf
+            x, P = est._state()
+            kf.x_prior = est._x_prior
+            kf.P_prior = P
+            kf.x_post = x
+            kf.P_post = P
+        return clips
+
+    # ---------------------------------------------------------------- run
+    def run(self, sample_kernel: tuple[Any, tuple], state: np.ndarray, k0: int, k1: int,
+            t_start: np.ndarray, dt: float, phase0: np.ndarray, omega: np.ndarray,
+            orders: np.ndarray, amplitudes: np.ndarray, phases: np.ndarray,
+            wrapped: np.ndarray, speeds: np.ndarray, hist: np.ndarray,
+            noise: np.ndarray | None, sidx: np.ndarray, outputs: np.ndarray,
+            meas: np.ndarray) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
+        """Samples ``k0 .. k1 - 1`` of ``acsr.simulate``'s loop in one compiled call
+        (module docstring): ``sample_kernel`` = ``(fn, (p, rtol, scale, bound,
+        max_steps))`` from the plant; the loop's arrays ``t_start`` [s], ``phase0``
+        [rad], ``omega`` [rad/s] (drive), ``wrapped`` [rad] and ``speeds`` [rad/s]
+        (tachometer), ``hist`` (true sensor outputs, rows written), ``noise`` (or None),
+        ``outputs``, ``meas`` (rows written). Returns ``(n, code, state, revolutions,
+        clip_count)``: samples done, the code of :func:`_run_kernel`, the plant state
+        after them, and per done sample the clock's revolutions and clip count."""
+        c = self.c
+        n = k1 - k0
+        if n > self._n or self._u_hist.shape[1:] != c.u.shape:
+            self._alloc(max(n, 256))
+        fn, (p, rtol, scale, bound, max_steps) = sample_kernel
+        est = c.estimator
+        x, P = est._state()
+        S = self._load()
+        sup = c.supervisor
+        w_nom = 2.0 * math.pi * c.info.nominal_frequency_hz
+        info = c.info
+        has_mean = c.last_mean is not None
+        last_mean = np.asarray(c.last_mean if has_mean else c._sum, dtype=float)
+        shaft_mode = c._shaft_c is not None
+        empty = np.zeros((1, 1), complex)
+        y = np.array(state, dtype=float)
+        has_noise = noise is not None
+        nz = noise if has_noise else np.zeros((1, 1))
+        done, code = _run_kernel(
+            fn, y, np.empty_like(y), t_start, float(dt), phase0, omega, orders, amplitudes,
+            phases, p, rtol, scale, bound, max_steps, int(k0), int(k1), hist, nz,
+            has_noise, sidx, outputs, meas, wrapped, speeds, S,
+            sup.speed_range[0] * w_nom, sup.speed_range[1] * w_nom, float(c.fs),
+            math.radians(sup.phase_jump_deg), c.start_revolutions + 1.0 - 1e-9, has_mean,
+            last_mean, c._y_ref, c._y_ref_seen, c._sum, c._sum2, x, P, est._x_prior,
+            est._row, est._ph, est.orders, est._i0, est.n_per_channel, est._q, est._r, c.u,
+            c.offset, c._TH, c.mu, float(c._leak), float(c.start_revolutions), shaft_mode,
+            c.offset_mode in ("managed", "shaft"), c._shaft_c if shaft_mode else empty,
+            c._shaft_P if shaft_mode else empty, float(c.sign),
+            abs(float(info.offset_torque_nm)), float(c.offset_margin_nm),
+            float(c.mean_limit), float(info.torque_limit_nm),
+            float(info.rms_torque_limit_nm), float(info.torque_limit_nm), self._cmds,
+            self._clipped, self._revs, self._u_hist, self._off_hist, self._la_hist)
+        done, code = int(done), int(code)
+        n_ctl = done + (1 if code else 0)  # samples whose controller update ran
+        clips = self._store(n_ctl, float(t_start[k0 + n_ctl - 1]) if n_ctl else 0.0)
+        return done, code, y, self._revs[:n_ctl].copy(), clips
+
+    def command(self, j: int) -> np.ndarray:
+        """The command [N m] of sample ``j`` of the last :meth:`run`, shape (n_a,)."""
+        return self._cmds[j].copy()
+
+    def diagnostics_at(self, j: int, revolutions: float, clip_count: int,
+                       base: dict[str, Any]) -> dict[str, Any]:
+        """``controller.diagnostics()`` as it read after sample ``j`` of the last
+        :meth:`run` (``base``: the dict at the call's end; the weights, offset, limit
+        flag, revolutions and clip count are the sample's)."""
+        c = self.c
+        out = dict(base)
+        u = self._u_hist[j]
+        for i, k in enumerate(c.orders.astype(int)):
+            for a in range(c.n_a):
+                out[f"u_abs_nm_h{k}_a{a}"] = float(abs(u[i, a]))
+                out[f"u_phase_deg_h{k}_a{a}"] = float(np.degrees(np.angle(u[i, a])))
+        for a in range(c.n_a):
+            out[f"offset_nm_a{a}"] = float(self._off_hist[j, a])
+        out["limit_active"] = bool(self._la_hist[j])
+        out["revolutions"] = float(revolutions)
+        out["clip_count"] = int(clip_count)
+        return out
