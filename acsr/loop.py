@@ -780,8 +780,12 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
     if stepper is not None and getattr(stepper, "fused", False):
         sk = getattr(plant, "sample_kernel", None)
         if callable(sk) and n_act == 1 and not act_faults and not fm.has_sensor_faults:
-            fused = sk()
-        else:
+            from acsr._fxlms_loop import loop_kernel_for
+
+            fn, plant_args = sk()
+            kern = loop_kernel_for(fn)
+            fused = None if kern is None else (kern, plant_args)
+        if fused is None:
             stepper = None
     loop_kind = "per_sample" if stepper is None else ("compiled" if fused else "block")
     if stepper is not None:
@@ -804,18 +808,16 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
         while k < n:
             if fused is not None and stepper.ready():
                 done, code, state, revs, clips = stepper.run(
-                    fused, state, k, min(n, k + _MAX_BLOCK), t_start, dt, phase_start,
+                    *fused, state, k, min(n, k + _MAX_BLOCK), t_start, dt, phase_start,
                     omega_arr, orders, amps, phs, wrapped, tach_speed, hist, fm.noise, sidx,
                     outputs, meas)
                 if done:
-                    for j in range(done):
-                        commands[k + j] = stepper.command(j)
-                    base = None
-                    for j in range((-k) % diag_every, done, diag_every):
-                        if base is None:
-                            base = controller.diagnostics()
-                        diag_t.append(t_start[k + j])
-                        diag_rows.append(stepper.diagnostics_at(j, revs[j], clips[j], base))
+                    commands[k:k + done] = stepper.commands(done)
+                    rows = list(range((-k) % diag_every, done, diag_every))
+                    if rows:
+                        diag_t.extend(t_start[k + j] for j in rows)
+                        diag_rows.extend(stepper.diagnostics_at(rows, revs, clips,
+                                                                controller.diagnostics()))
                     if bar is not None:
                         bar.update((k + done) // 256 * 256 - k // 256 * 256)
                     k += done

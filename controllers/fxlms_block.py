@@ -7,8 +7,10 @@ measurement of sample ``k`` (the estimator and gradient steps come first), so, u
 runs: the plant cannot run a block ahead. What can run a block at a time is the loop
 itself. :meth:`FxLMSBlockStepper.run` steps, for ``k = k0 ..``, the controller's
 per-sample update (:func:`_fxlms_kernel`) and then the plant's compiled one-sample
-advance (the plant's :meth:`sample_kernel`, e.g. :meth:`plants.ResonantEHA.sample_kernel`:
-the function its ``advance`` calls, and its trailing arguments), in one compiled call:
+advance (the plant's ``sample_kernel()``, e.g. :meth:`plants.ResonantEHA.sample_kernel`:
+the function its ``advance`` calls, and its trailing arguments), in one compiled call
+(:mod:`acsr._fxlms_loop`, which imports both kernels: ``plants`` and ``controllers`` do
+not import each other):
 measurement ``hist[k]`` (+ the scenario's noise), command, plant interval, outputs. It
 returns to Python before the sample that completes a revolution (the per-revolution work:
 estimates, watchdog, path updates) and before any sample ``step`` would treat otherwise.
@@ -183,56 +185,6 @@ def _fxlms_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr,
     return phases.shape[0]
 
 
-@njit(cache=True, error_model="numpy")
-def _run_kernel(plant_fn, y, y_prev, t_start, dt, phase0, omega, o, a, f, p, rtol, scale,
-                bound, max_steps, k0, k1, hist, noise, has_noise, sidx, outputs, meas_out,
-                wrapped, speeds, S, lo, hi, fs, jump_lim, start_thr, has_mean, last_mean,
-                y_ref, y_ref_seen, sums, sums2, x, P, x_prior, row, ph, orders, i0, nper, q,
-                r, u, offset, TH, mu, leak, adapt_from, shaft_mode, managed, shaft_c,
-                shaft_P, sign, m0, margin, mean_limit, peak, rms, limit, cmds, clipped,
-                revs_out, u_hist, off_hist, la_hist):
-    """Samples ``k0 .. k1 - 1``: controller update, then ``plant_fn`` over the interval.
-    Returns ``(n, code)``: ``n`` samples done (rows ``0 .. n - 1`` of the per-sample
-    arrays); ``code`` 0: sample ``k0 + n`` is for ``step`` (or the end); 1: the plant
-    failed over sample ``k0 + n`` (its controller update done, ``cmds[n]``; ``y`` is the
-    state before it); 2: its outputs are not finite (written to ``outputs``)."""
-    ns = meas_out.shape[1]
-    meas = np.empty((1, ns))
-    out = np.empty(outputs.shape[1])
-    for k in range(k0, k1):
-        j = k - k0
-        for i in range(ns):
-            meas[0, i] = hist[k, i] + noise[k, i] if has_noise else hist[k, i]
-        done = _fxlms_kernel(wrapped[k:k + 1], speeds[k:k + 1], meas, S, lo, hi, fs,
-                             jump_lim, start_thr, has_mean, last_mean, y_ref, y_ref_seen,
-                             sums, sums2, x, P, x_prior, row, ph, orders, i0, nper, q, r, u,
-                             offset, TH, mu, leak, adapt_from, shaft_mode, managed, shaft_c,
-                             shaft_P, sign, m0, margin, mean_limit, peak, rms, limit,
-                             cmds[j:j + 1], clipped[j:j + 1], revs_out[j:j + 1],
-                             u_hist[j:j + 1], off_hist[j:j + 1], la_hist[j:j + 1])
-        if done == 0:
-            return j, 0
-        for i in range(ns):
-            meas_out[k, i] = meas[0, i]
-        for i in range(y.shape[0]):
-            y_prev[i] = y[i]
-        status, _ = plant_fn(y, t_start[k], dt, cmds[j, 0], phase0[k], omega[k], o, a, f,
-                             p, rtol, scale, bound, max_steps, out)
-        if status != 0:
-            for i in range(y.shape[0]):
-                y[i] = y_prev[i]
-            return j, 1
-        tot = 0.0
-        for i in range(out.shape[0]):
-            outputs[k, i] = out[i]
-            tot += out[i]
-        if not math.isfinite(tot):
-            return j, 2
-        for i in range(ns):
-            hist[k + 1, i] = out[sidx[i]]
-    return k1 - k0, 0
-
-
 def _same(obj: Any, name: str, owner: type) -> bool:
     return getattr(type(obj), name, None) is getattr(owner, name)
 
@@ -352,25 +304,30 @@ class FxLMSBlockStepper:
         return clips
 
     # ---------------------------------------------------------------- run
-    def run(self, sample_kernel: tuple[Any, tuple], state: np.ndarray, k0: int, k1: int,
+    def run(self, loop_kernel: Any, plant_args: tuple, state: np.ndarray, k0: int, k1: int,
             t_start: np.ndarray, dt: float, phase0: np.ndarray, omega: np.ndarray,
             orders: np.ndarray, amplitudes: np.ndarray, phases: np.ndarray,
             wrapped: np.ndarray, speeds: np.ndarray, hist: np.ndarray,
             noise: np.ndarray | None, sidx: np.ndarray, outputs: np.ndarray,
             meas: np.ndarray) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
         """Samples ``k0 .. k1 - 1`` of ``acsr.simulate``'s loop in one compiled call
-        (module docstring): ``sample_kernel`` = ``(fn, (p, rtol, scale, bound,
-        max_steps))`` from the plant; the loop's arrays ``t_start`` [s], ``phase0``
-        [rad], ``omega`` [rad/s] (drive), ``wrapped`` [rad] and ``speeds`` [rad/s]
-        (tachometer), ``hist`` (true sensor outputs, rows written), ``noise`` (or None),
-        ``outputs``, ``meas`` (rows written). Returns ``(n, code, state, revolutions,
-        clip_count)``: samples done, the code of :func:`_run_kernel`, the plant state
-        after them, and per done sample the clock's revolutions and clip count."""
+        (module docstring).
+
+        ``loop_kernel``: the compiled loop for the plant's sample kernel
+        (:func:`acsr._fxlms_loop.loop_kernel_for`); ``plant_args``: ``(p, rtol, scale,
+        bound, max_steps)``, its trailing arguments. The loop's arrays: ``t_start``
+        [s], ``phase0`` [rad], ``omega`` [rad/s] (drive), ``wrapped`` [rad], ``speeds``
+        [rad/s] (tachometer), ``hist`` (true sensor outputs, rows written), ``noise``
+        (or None), ``outputs`` and ``meas`` (rows written).
+
+        Returns ``(n, code, state, revolutions, clip_count)``: the samples done, the
+        loop kernel's code, the plant state after them, and per sample whose update
+        ran the clock's revolutions and the clip count."""
         c = self.c
         n = k1 - k0
         if n > self._n or self._u_hist.shape[1:] != c.u.shape:
             self._alloc(max(n, 256))
-        fn, (p, rtol, scale, bound, max_steps) = sample_kernel
+        p, rtol, scale, bound, max_steps = plant_args
         est = c.estimator
         x, P = est._state()
         S = self._load()
@@ -384,8 +341,8 @@ class FxLMSBlockStepper:
         y = np.array(state, dtype=float)
         has_noise = noise is not None
         nz = noise if has_noise else np.zeros((1, 1))
-        done, code = _run_kernel(
-            fn, y, np.empty_like(y), t_start, float(dt), phase0, omega, orders, amplitudes,
+        done, code = loop_kernel(
+            y, np.empty_like(y), t_start, float(dt), phase0, omega, orders, amplitudes,
             phases, p, rtol, scale, bound, max_steps, int(k0), int(k1), hist, nz,
             has_noise, sidx, outputs, meas, wrapped, speeds, S,
             sup.speed_range[0] * w_nom, sup.speed_range[1] * w_nom, float(c.fs),
@@ -408,21 +365,31 @@ class FxLMSBlockStepper:
         """The command [N m] of sample ``j`` of the last :meth:`run`, shape (n_a,)."""
         return self._cmds[j].copy()
 
-    def diagnostics_at(self, j: int, revolutions: float, clip_count: int,
-                       base: dict[str, Any]) -> dict[str, Any]:
-        """``controller.diagnostics()`` as it read after sample ``j`` of the last
-        :meth:`run` (``base``: the dict at the call's end; the weights, offset, limit
-        flag, revolutions and clip count are the sample's)."""
+    def commands(self, n: int) -> np.ndarray:
+        """The commands [N m] of the first ``n`` samples of the last :meth:`run`, (n,
+        n_a) (a view, valid until the next call)."""
+        return self._cmds[:n]
+
+    def diagnostics_at(self, rows: list[int], revolutions: np.ndarray,
+                       clip_count: np.ndarray, base: dict[str, Any]) -> list[dict[str, Any]]:
+        """``controller.diagnostics()`` as it read after each sample ``j`` in ``rows`` of
+        the last :meth:`run` (``base``: the dict at the call's end; the weights, offset,
+        limit flag, revolutions and clip count are the sample's)."""
         c = self.c
-        out = dict(base)
-        u = self._u_hist[j]
-        for i, k in enumerate(c.orders.astype(int)):
+        u = self._u_hist[rows]
+        deg = np.degrees(np.angle(u))  # (abs: per element, as the scalar path rounds it)
+        names = [(i, a, f"u_abs_nm_h{k}_a{a}", f"u_phase_deg_h{k}_a{a}")
+                 for i, k in enumerate(c.orders.astype(int)) for a in range(c.n_a)]
+        out = []
+        for r, j in enumerate(rows):
+            d = dict(base)
+            for i, a, na, nd in names:
+                d[na] = float(abs(u[r, i, a]))
+                d[nd] = float(deg[r, i, a])
             for a in range(c.n_a):
-                out[f"u_abs_nm_h{k}_a{a}"] = float(abs(u[i, a]))
-                out[f"u_phase_deg_h{k}_a{a}"] = float(np.degrees(np.angle(u[i, a])))
-        for a in range(c.n_a):
-            out[f"offset_nm_a{a}"] = float(self._off_hist[j, a])
-        out["limit_active"] = bool(self._la_hist[j])
-        out["revolutions"] = float(revolutions)
-        out["clip_count"] = int(clip_count)
+                d[f"offset_nm_a{a}"] = float(self._off_hist[j, a])
+            d["limit_active"] = bool(self._la_hist[j])
+            d["revolutions"] = float(revolutions[j])
+            d["clip_count"] = int(clip_count[j])
+            out.append(d)
         return out
