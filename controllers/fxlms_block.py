@@ -249,7 +249,7 @@ class FxLMSBlockStepper:
         use, arrays of the kernel's types)."""
         c = self.c
         if c._sup_state != "engaged" or c.fallback or c._bad_run or c._ident is not None \
-                or not c.path_ready:
+                or not c.path_ready or c._identify or c.error != "kalman":
             return False
         kf = c.estimator.kf
         x, P = kf.x, kf.P

@@ -1,7 +1,8 @@
 """The block-stepped closed loop (acsr.simulate(block_stepping=True)) equals the per-sample
 loop bit for bit: HHC and QP on the proof-of-concept EHA, with noise, with samples the
 screen rejects (handed to step() mid-block), and when a block has to be rerun; the
-per-sample loop runs where the fast path does not apply (faults, FxLMS)."""
+per-sample loop runs where the fast path does not apply (faults; FxLMS has its own
+compiled loop, tests/test_fxlms_block.py)."""
 
 import numpy as np
 import pytest
@@ -154,7 +155,8 @@ def test_per_sample_where_the_block_loop_does_not_apply(plant):
                   faults=(Fault("sensor_bias", 0.1, 10.0, None, 0.2),))
     assert simulate(plant, HHC(), sc).metadata["loop"] == "per_sample"
     clean = Scenario(duration_s=0.3, frequency_hz=20.0)
-    assert simulate(plant, FxLMS(), clean).metadata["loop"] == "per_sample"
+    # FxLMS adapts every sample: its own compiled loop (tests/test_fxlms_block.py)
+    assert simulate(plant, FxLMS(), clean).metadata["loop"] == "compiled"
     with pytest.raises(ValueError, match="block_stepping"):
         simulate(plant, HHC(), clean, block_stepping="yes")
 

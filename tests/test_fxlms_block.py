@@ -1,0 +1,114 @@
+"""FxLMS's compiled closed loop (controllers.fxlms_block, acsr._fxlms_loop) equals the
+per-sample loop bit for bit: every signal, diagnostic, event and the final state, on the
+proof-of-concept EHA, clean and with noise, with each offset rule, with the torque
+limits binding, with samples the screen rejects, across a watchdog fallback, and when
+the plant fails mid-run; configurations it does not cover run per sample."""
+
+import numpy as np
+import pytest
+
+from acsr import Scenario, simulate
+from acsr.errors import SimulationError
+from acsr.scenarios import Fault
+from controllers import FxLMS, SecondaryPath, Supervisor
+from tests.test_block_loop import _assert_same
+
+
+@pytest.fixture(scope="module")
+def plant():
+    from acsr.study import default_plant
+
+    return default_plant(20.0)
+
+
+def _pair(plant, make, scenario, **kw):
+    fast = simulate(plant, make(), scenario, **kw)
+    slow = simulate(plant, make(), scenario, block_stepping=False, **kw)
+    assert fast.metadata["loop"] == "compiled"
+    assert slow.metadata["loop"] == "per_sample"
+    return fast, slow
+
+
+def test_equals_per_sample_clean_and_with_noise(plant):
+    for sc in (Scenario(duration_s=1.0, frequency_hz=20.0),
+               Scenario(duration_s=1.0, frequency_hz=20.0, noise=20.0, seed=4)):
+        fast, slow = _pair(plant, FxLMS, sc)
+        _assert_same(fast, slow)
+        # the weights adapted (and moved the command) in the compiled loop
+        assert fast.diagnostics["u_abs_nm_h1_a0"][-1] > 0.05
+        assert np.ptp(fast["command"]) > 0.1
+
+
+@pytest.mark.parametrize("offset", ["managed", "fixed"])
+def test_equals_per_sample_with_each_offset_rule(plant, offset):
+    fast, slow = _pair(plant, lambda: FxLMS(offset=offset),
+                       Scenario(duration_s=0.8, frequency_hz=20.0))
+    _assert_same(fast, slow)
+
+
+def test_equals_per_sample_with_the_limits_binding(plant):
+    # a 2 N m motor cannot cancel the disturbance: the projection and the clip act
+    fast, slow = _pair(plant, lambda: FxLMS(step_size=0.5),
+                       Scenario(duration_s=1.0, frequency_hz=20.0), torque_limit_nm=2.0,
+                       rms_torque_limit_nm=1.5)
+    _assert_same(fast, slow)
+    assert np.max(np.abs(fast["command"])) <= 2.0 + 1e-9
+    assert fast.diagnostics["limit_active"].any()
+
+
+def test_rejected_samples_and_fallback_go_through_step(plant):
+    # a tight plausibility limit: the screen rejects samples mid-block (step() takes
+    # them); a 110 deg phase error diverges into the watchdog's fallback (per sample
+    # until re-engaged)
+    def tight():
+        c = FxLMS()
+        c.supervisor = Supervisor(measurement_limit=1.02)
+        return c
+
+    fast, slow = _pair(plant, tight, Scenario(duration_s=0.8, frequency_hz=20.0, noise=50.0))
+    _assert_same(fast, slow)
+    assert fast.diagnostics["bad_samples"][-1] > 0
+
+    def wrong():
+        return FxLMS(secondary_path=SecondaryPath(phase_offset_deg=110.0), step_size=0.5)
+
+    fast, slow = _pair(plant, wrong, Scenario(duration_s=3.0, frequency_hz=20.0))
+    _assert_same(fast, slow)
+    assert "fallback" in [e["event"] for e in fast.metadata["events"]]
+
+
+def test_plant_failure_mid_run_is_reported_as_per_sample(plant):
+    # too few integrator steps allowed: the plant fails at some sample; the compiled
+    # loop hands it back and advance() raises the same error at the same sample
+    from plants import ResonantEHA
+
+    weak = ResonantEHA.proof_of_concept()  # a fresh instance (default_plant is shared)
+    assert weak is not plant and weak is not getattr(plant, "wrapped", None)
+    weak.max_steps = 40
+    sc = Scenario(duration_s=0.5, frequency_hz=20.0)
+    fast = simulate(weak, FxLMS(), sc, on_error="return")
+    slow = simulate(weak, FxLMS(), sc, on_error="return", block_stepping=False)
+    assert slow.metadata["failed"] and fast.metadata["failed"]
+    assert fast.metadata["error"] == slow.metadata["error"]
+    assert fast.metadata["error_time_s"] == slow.metadata["error_time_s"]
+    assert 0.2 < fast.metadata["error_time_s"] < 0.45  # mid-run, inside a compiled block
+    for k in slow.signals:
+        assert np.array_equal(fast[k], slow[k], equal_nan=True), k
+    with pytest.raises(SimulationError):
+        simulate(weak, FxLMS(), sc)
+
+
+def test_per_sample_where_it_does_not_apply(plant):
+    clean = Scenario(duration_s=0.3, frequency_hz=20.0)
+    assert simulate(plant, FxLMS(error="raw"), clean).metadata["loop"] == "per_sample"
+    assert simulate(plant, FxLMS(secondary_path=SecondaryPath(identify="rls")),
+                    clean).metadata["loop"] == "per_sample"
+    faulty = Scenario(duration_s=0.3, frequency_hz=20.0,
+                      faults=(Fault("sensor_bias", 0.1, 10.0, None, 0.2),))
+    assert simulate(plant, FxLMS(), faulty).metadata["loop"] == "per_sample"
+
+    class Custom(FxLMS):  # an overridden per-sample method: stepped per sample
+        def _adapt(self, t, phase, speed, y):
+            super()._adapt(t, phase, speed, y)
+
+    assert simulate(plant, Custom(), clean).metadata["loop"] == "per_sample"
