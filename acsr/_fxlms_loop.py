@@ -21,7 +21,11 @@ import numpy as np
 
 from acsr import nbcache
 
-nbcache.register_root(os.path.dirname(__file__), "acsr")
+# this file's kernel is keyed on its transitive imports in ``plants`` and ``controllers``
+# (registered by them): its directory is registered for the locator under a package
+# name that no import uses, so that the stamps of other kernels stay as they are (they
+# do not count ``acsr`` modules, and must not start to)
+nbcache.register_root(os.path.dirname(__file__), "_acsr_compiled_loops")
 
 from numba import njit  # noqa: E402  (after the cache locator is registered)
 
