@@ -3,12 +3,12 @@
 :class:`controllers.qp.QPAllocator` states its update as a cvxpy problem (DPP, built once
 and re-solved with new parameter values). cvxpy's per-solve work -- validating and
 applying some 30 parameters, the reduction chain's bookkeeping, unpacking -- costs
-several times the Clarabel solve itself on this small problem (~10 ms against ~1 ms per
-update on the proof-of-concept rig), and its first solve compiles the problem (~0.1 s,
-once per controller: every run of a sweep pays it). :class:`ConicUpdate` writes the
-same problem straight into Clarabel's form (``min x'Px/2 + q'x`` s.t. ``Ax + s = b``,
-``s`` in zero, non-negative and second-order cones) with numpy and solves it with
-``clarabel`` directly, the solver cvxpy calls by default.
+several times the Clarabel solve itself on this small problem (~5.5 ms of CPU per update
+against ~1.6 ms here, assembly included, on the proof-of-concept rig), and its first solve
+compiles the problem (55-130 ms, once per controller: every run of a sweep pays it).
+:class:`ConicUpdate` writes the same problem straight into Clarabel's form (``min x'Px/2
++ q'x`` s.t. ``Ax + s = b``, ``s`` in zero, non-negative and second-order cones) with numpy
+and solves it with ``clarabel`` directly, the solver cvxpy calls by default.
 
 It is the same optimisation problem: the objective is cvxpy's up to its constant term,
 and each sum of norms ``sum_k |v_k| <= c`` becomes ``sum_k t_k <= c`` with the

@@ -110,8 +110,9 @@ class QPAllocator(HHC):
         ``"clarabel"``: the same problem assembled in Clarabel's conic form with numpy
         and solved by ``clarabel`` directly (:mod:`controllers._qp_conic`; the solution
         equals cvxpy's to the solver tolerance, ``tests/test_qp_conic.py``), without
-        cvxpy's per-solve overhead and first-solve compile (about 8x less CPU time per
-        update on the proof-of-concept rig, docs/performance.md). ``"auto"``
+        cvxpy's per-solve overhead and first-solve compile (CPU per update 1.6 against
+        5.5 ms, the first 1.8 against 55-130 ms, on the proof-of-concept rig;
+        docs/performance.md). ``"auto"``
         (default): ``"clarabel"`` when ``solver`` is CLARABEL, else ``"cvxpy"``.
     power_limit_w, failure_detector
         As for :class:`HHC`: the mean electrical power limit per actuator, as the RMS
