@@ -779,7 +779,12 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
     fused = None
     if stepper is not None and getattr(stepper, "fused", False):
         sk = getattr(plant, "sample_kernel", None)
-        if callable(sk) and n_act == 1 and not act_faults and not fm.has_sensor_faults:
+        # the kernel must be that of the object whose advance() the loop calls (a wrapper
+        # that forwards sample_kernel but has an advance of its own is stepped per sample)
+        same = getattr(getattr(plant, "advance", None), "__self__", None) is \
+            getattr(sk, "__self__", False)
+        if callable(sk) and same and n_act == 1 and not act_faults \
+                and not fm.has_sensor_faults:
             from acsr._fxlms_loop import loop_kernel_for
 
             fn, plant_args = sk()

@@ -107,6 +107,18 @@ def test_per_sample_where_it_does_not_apply(plant):
                       faults=(Fault("sensor_bias", 0.1, 10.0, None, 0.2),))
     assert simulate(plant, FxLMS(), faulty).metadata["loop"] == "per_sample"
 
+    class Wrapper:  # forwards sample_kernel but advances the plant its own way
+        def __init__(self, inner):
+            self.inner = inner
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+        def advance(self, *a):
+            return self.inner.advance(*a)
+
+    assert simulate(Wrapper(plant), FxLMS(), clean).metadata["loop"] == "per_sample"
+
     class Custom(FxLMS):  # an overridden per-sample method: stepped per sample
         def _adapt(self, t, phase, speed, y):
             super()._adapt(t, phase, speed, y)
