@@ -19,9 +19,11 @@ machine), and ``open_loop_plant_s_per_s``: ``plants.simulate_batch`` of the same
 of plants, 2 s, on both cores (the open-loop ceiling of the same plant work).
 
 QP and FxLMS: ``CONTROLLER_RUNS`` runs each of 2 s, local workers, wall and CPU figures
-likewise (FxLMS adapts every sample and runs the per-sample loop; QP solves a cvxpy
-problem per update). ``--quick`` times two short HHC runs in this process only (no
-workers, no cluster).
+likewise, each after a short warm-up sweep of the same controller on the same workers
+(its first use there: imports, compiled-kernel loads; ``*_startup_s``). FxLMS adapts every
+sample and runs its compiled loop (``controllers.fxlms_block``); QP solves its conic
+problem per update (``controllers._qp_conic``). ``--quick`` times two short HHC runs in
+this process only (no workers, no cluster).
 """
 
 from __future__ import annotations
@@ -120,6 +122,12 @@ def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
             (loc.dataset["fundamental_attenuation_db"]
              == one.dataset["fundamental_attenuation_db"]).all())
         for name, n in CONTROLLER_RUNS.items():
+            # the controller's first use on each worker apart (imports -- cvxpy, clarabel
+            # --, loading its compiled kernels), as for HHC above
+            ts = time.perf_counter()
+            sweep.run(_spec(2 * n_jobs, 0.2, f"{name}_startup", name),
+                      root / f"{name}_startup", n_jobs=n_jobs, progress=False, figures=False)
+            out[f"{name}_startup_s"] = time.perf_counter() - ts
             r = sweep.run(_spec(n, DURATION_S, name, name), root / name, n_jobs=n_jobs,
                           progress=False, figures=False)
             out.update(_figures(r, name))
@@ -179,6 +187,8 @@ def sweep_section(b: Any) -> None:
                   f">= {TARGET:.0f}", "met" if r[f"{name}_plant_s_per_s"] >= TARGET
                   else "missed")
     for key, label in (("local_startup_s", "worker start-up (local processes)"),
+                       ("qp_startup_s", "QP warm-up (local processes)"),
+                       ("fxlms_startup_s", "FxLMS warm-up (local processes)"),
                        ("local_cluster_setup_s", "LocalCluster start"),
                        ("local_cluster_startup_s", "worker start-up (LocalCluster)")):
         if key in r:
