@@ -55,7 +55,7 @@ def controller_timings(quick: bool = False, seed: int = 0) -> dict[str, Any]:
         z = z0 * (1.0 + 0.05 * rng.normal()) * np.exp(0.05j * rng.normal())
         t0 = time.perf_counter()
         qp._update(0.0, w, z)
-        if i >= 3:  # the first solves include cvxpy's one-off canonicalisation
+        if i >= 3:  # the first solves (cvxpy backend: its one-off canonicalisation)
             qp_times.append(time.perf_counter() - t0)
 
     def per_step(ctl, n):
@@ -84,6 +84,7 @@ def controller_timings(quick: bool = False, seed: int = 0) -> dict[str, Any]:
         "qp_update_ms_median": 1e3 * float(np.median(qp_times)),
         "qp_update_ms_p90": 1e3 * float(np.percentile(qp_times, 90)),
         "qp_solver": qp.solver,
+        "qp_backend": qp.backend,  # "clarabel": the conic form solved directly
         "estimator_fxlms_step_us_median": 1e6 * float(np.median(fx)),
         "kalman_step_us_median": 1e6 * float(np.median(kt)),
         "hhc_step_us_median": 1e6 * float(np.median(hhc)),
