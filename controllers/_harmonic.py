@@ -339,6 +339,65 @@ def _scale_shaft(u: np.ndarray, c: np.ndarray, P: np.ndarray, margin: float,
     return status
 
 
+@njit(cache=True, error_model="numpy")
+def _shaft_room(S: float, Q: float, scale: float, mean_limit: float, peak: float,
+                rms: float) -> float:
+    """Largest mean [N m] the limits leave beside harmonics ``(S, Q)`` scaled by ``s``."""
+    room = min(mean_limit, peak - scale * S,
+               math.sqrt(max(rms * rms - scale * scale * 0.5 * Q, 0.0)))
+    return max(room, 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def _shaft_best_effort(offset: np.ndarray, u: np.ndarray, c: np.ndarray, P: np.ndarray,
+                       sign: float, margin: float, m0: float, mean_limit: float,
+                       peak: float, rms: float) -> bool:
+    """In place, when no scale of the harmonics lets the shaft rule's mean fit the
+    limits (:func:`_scale_shaft` returned -1): per actuator the scale ``s`` in [0, 1]
+    of the harmonics that leaves the predicted shaft least unloaded, i.e. minimises
+    ``v(s) = margin + sum_k |c_k + s P_k u_k| - room(s)`` with ``room(s)`` the largest
+    mean the cavitation, peak and RMS limits leave beside them (``v`` is convex: a sum
+    of norms minus a minimum of concave functions; ternary search, 60 steps, the
+    largest ``s`` within 1e-9 N m of the minimum), and the mean ``room(s)`` (at least
+    ``m0``; only where ``m0`` does not fit are the harmonics then projected onto the
+    limits at it). This is :class:`QPAllocator`'s exact penalty on its shaft
+    constraint's slack restricted to a scale of the command. Returns whether a limit
+    scaled the harmonics."""
+    active = False
+    for a in range(u.shape[1]):
+        S, Q = _magnitudes(u, a)
+        lo, hi = 0.0, 1.0
+        for _ in range(60):
+            s1 = lo + (hi - lo) / 3.0
+            s2 = hi - (hi - lo) / 3.0
+            v1 = _shaft_need(u, c, P, s1, margin, a) - _shaft_room(S, Q, s1, mean_limit,
+                                                                  peak, rms)
+            v2 = _shaft_need(u, c, P, s2, margin, a) - _shaft_room(S, Q, s2, mean_limit,
+                                                                  peak, rms)
+            if v1 < v2:
+                hi = s2
+            else:
+                lo = s1
+        sc = 0.5 * (lo + hi)
+        v1 = _shaft_need(u, c, P, 1.0, margin, a) - _shaft_room(S, Q, 1.0, mean_limit,
+                                                               peak, rms)
+        vs = _shaft_need(u, c, P, sc, margin, a) - _shaft_room(S, Q, sc, mean_limit,
+                                                              peak, rms)
+        if v1 <= vs + 1e-9:
+            sc = 1.0
+        if _scale_actuator(u, a, sc):
+            active = True
+        S, Q = _magnitudes(u, a)
+        # strictly inside after rounding, as _scale_actuator leaves the harmonics
+        mean = _shaft_room(S, Q, 1.0, mean_limit, peak, rms) * (1.0 - 1e-12)
+        if mean < m0:
+            mean = m0
+        offset[a] = sign * mean
+    if _project_inplace(offset, u, peak, rms):
+        active = True
+    return active
+
+
 def project_to_limits(offset: np.ndarray, u: np.ndarray, peak: float,
                       rms: float) -> tuple[np.ndarray, bool]:
     """Scale the harmonic phasors so that the worst-case peak and the RMS fit the limits.
@@ -1392,7 +1451,12 @@ class HarmonicControllerBase:
         the shaft-rule mean keeps the predicted shaft loaded within the limits
         (:func:`_scale_shaft`), then that mean. Where no scale does (the passive
         inertial torque alone needs more mean than the limits allow, e.g. at the start
-        at 25 Hz), the command rule applies to this sample (``offset_rule_active``)."""
+        at 25 Hz, or a re-engagement after a fallback there), the harmonics are kept and
+        the mean gets the room they leave (:func:`_shaft_best_effort`), as
+        :class:`QPAllocator` does with its shaft constraint's slack; the command rule
+        (mean ``margin + sum_k |u_k|``) would take the RMS room from the harmonics and
+        scale them all down, which stalls the adaptation there (docs/robustness.md,
+        2026-12-17)."""
         info = self.info
         status = _scale_shaft(self.u, self._shaft_c, self._shaft_P, self.offset_margin_nm,
                               self.mean_limit, info.torque_limit_nm,
@@ -1402,12 +1466,10 @@ class HarmonicControllerBase:
             self._update_offset()
             self.limit_active = status == 1
             return
-        self._update_offset()  # the command rule (``_shaft_ok`` False)
-        if _limits_exceeded(self.u, self.offset, info.torque_limit_nm,
-                            info.rms_torque_limit_nm):
-            self._limit_managed()
-        else:
-            self.limit_active = False
+        self.limit_active = _shaft_best_effort(
+            self.offset, self.u, self._shaft_c, self._shaft_P, self.sign,
+            self.offset_margin_nm, abs(info.offset_torque_nm), self.mean_limit,
+            info.torque_limit_nm, info.rms_torque_limit_nm)
 
     def _enforce_limits(self) -> None:
         """Per-sample limit check after an adaptation step: managed offset, then the

@@ -30,3 +30,22 @@ def test_passive_beat_25hz():
 
     assert passive_beat(20.0, 4.0) < 1.05
     assert passive_beat(25.0, 4.0) > 10.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["fxlms", "hhc"])
+def test_25hz_36deg_reidentifies_and_converges(name):
+    """Issue 15's last target: at 25 Hz with a +36 deg secondary-path phase error FxLMS
+    and HHC (defaults) diverge, fall back, re-identify the path online and converge.
+    Before the shaft rule kept the harmonics where no scale loads the shaft (it raised
+    the mean to 0.3 + sum_k |u_k| N m and scaled the harmonics under the 2.1 N m RMS
+    limit) both stayed near 1 dB after the re-engagement (measured over the last 10
+    revolutions of 3 s: FxLMS -0.3 dB, HHC 1.3 dB); with it 43 and 45 dB, as the
+    QPAllocator, whose shaft constraint has a slack, reaches (47.5 dB over 6 s)."""
+    from experiments.faults import robustness_run
+
+    r = robustness_run(name, 25.0, 36.0, 3.0, seed=0)
+    assert r["divergence_detected_at_s"] is not None, r
+    assert r["re_engaged_at_s"] is not None, r
+    assert not r["fallback_at_end"], r
+    assert r["attenuation_last_10_rev_db"] >= 30.0, r
