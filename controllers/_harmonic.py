@@ -500,6 +500,9 @@ def cavitation_mean_torque_limit(plant_data: Any) -> float:
     return lim if lim > 0 else math.inf
 
 
+_LEAST_UNLOADED = ("after_fallback", "always", "never")
+
+
 class Supervisor:
     """Settings of the ride-through and re-engagement logic of the harmonic controllers.
 
@@ -620,6 +623,21 @@ class Supervisor:
     max_bad_fraction : float
         A revolution with more bad samples than this fraction is not used by the
         watchdog or the block update [-].
+    least_unloaded : {"after_fallback", "always", "never"}
+        The shaft rule of FxLMS / HHC (``offset="shaft"``) where no scale of the
+        harmonics keeps the predicted pump shaft loaded within the limits: the command
+        rule (mean ``margin + sum_k |u_k|``, harmonics scaled to fit) or the scale that
+        leaves the shaft least unloaded, with the mean the room the limits leave beside
+        it (:func:`_shaft_best_effort`, :class:`QPAllocator`'s penalty on its shaft
+        constraint's slack restricted to a scale). ``"after_fallback"`` (default): the
+        latter from the first re-engagement on. Reason (proof-of-concept EHA, 25 Hz,
+        +36 deg path error, issue 15): after a fallback the free-play shaft chatters
+        and the command rule's mean takes the RMS room the harmonics need (the QP's
+        converged command has sum_k |u_k| = 2.9 N m beside a 1.7 N m mean; the command
+        rule allows 1.7 N m of harmonics at 2.0 N m), so both laws stayed near 1 dB
+        after re-engaging; with it they reach 45-47 dB. From a fresh start the command
+        rule converges to the periodic state (HHC 102 dB, exact path) and ``"always"``
+        to the ~47 dB one (docs/performance.md, 2026-12-17 night).
     """
 
     def __init__(self, reengage: bool = True, method: str = "online",
@@ -634,7 +652,8 @@ class Supervisor:
                  recheck: bool = True, converged_ratio: float = 0.1,
                  match_phase_deg: float = 45.0, match_gain: float = 2.0,
                  max_candidates: int = 3, trial_revolutions: int = 6,
-                 trial_ratio: float = 0.5, max_trials: int = 3) -> None:
+                 trial_ratio: float = 0.5, max_trials: int = 3,
+                 least_unloaded: str = "after_fallback") -> None:
         self.reengage = check_bool("Supervisor.reengage", reengage)
         if not isinstance(method, str) or method not in ("online", "probe"):
             raise ValueError(f"Supervisor.method = {method!r} - 'online' or 'probe'")
@@ -694,6 +713,10 @@ class Supervisor:
         self.trial_ratio = check_value("Supervisor.trial_ratio", trial_ratio, "-",
                                        "unit_interval")
         self.max_trials = check_int("Supervisor.max_trials", max_trials, "-", 0)
+        if not isinstance(least_unloaded, str) or least_unloaded not in _LEAST_UNLOADED:
+            raise ValueError(f"Supervisor.least_unloaded = {least_unloaded!r}: one of "
+                             f"{_LEAST_UNLOADED}")
+        self.least_unloaded = least_unloaded
 
 
 class HarmonicControllerBase:
@@ -885,6 +908,8 @@ class HarmonicControllerBase:
         self._path_epoch = 0  # incremented whenever the path estimate is replaced
         self._trial: dict[str, Any] | None = None  # re-check of a kept state under way
         self._failed_trials = 0  # consecutive failed re-checks
+        # the shaft rule's branch where no scale loads the shaft (Supervisor.least_unloaded)
+        self._least_unloaded = sup.least_unloaded == "always"
 
     # -------------------------------------------------------------- last good states
     def _control_phasors(self) -> np.ndarray:
@@ -1325,6 +1350,8 @@ class HarmonicControllerBase:
         self.fallback = False
         self.fallback_reason = ""
         self._sup_state = "engaged"
+        if self.supervisor.least_unloaded == "after_fallback":
+            self._least_unloaded = True
         self.n_reengagements += 1
         self._attempts += 1
         self._path_epoch += 1
@@ -1451,12 +1478,11 @@ class HarmonicControllerBase:
         the shaft-rule mean keeps the predicted shaft loaded within the limits
         (:func:`_scale_shaft`), then that mean. Where no scale does (the passive
         inertial torque alone needs more mean than the limits allow, e.g. at the start
-        at 25 Hz, or a re-engagement after a fallback there), the harmonics are kept and
-        the mean gets the room they leave (:func:`_shaft_best_effort`), as
-        :class:`QPAllocator` does with its shaft constraint's slack; the command rule
-        (mean ``margin + sum_k |u_k|``) would take the RMS room from the harmonics and
-        scale them all down, which stalls the adaptation there (docs/robustness.md,
-        2026-12-17)."""
+        at 25 Hz), the command rule applies to this sample (mean ``margin + sum_k
+        |u_k|``, the harmonics scaled to fit), or, once the supervisor has re-engaged
+        after a fallback (:attr:`Supervisor.least_unloaded`), the scale that leaves the
+        shaft least unloaded with the mean the room beside it
+        (:func:`_shaft_best_effort`)."""
         info = self.info
         status = _scale_shaft(self.u, self._shaft_c, self._shaft_P, self.offset_margin_nm,
                               self.mean_limit, info.torque_limit_nm,
@@ -1466,10 +1492,18 @@ class HarmonicControllerBase:
             self._update_offset()
             self.limit_active = status == 1
             return
-        self.limit_active = _shaft_best_effort(
-            self.offset, self.u, self._shaft_c, self._shaft_P, self.sign,
-            self.offset_margin_nm, abs(info.offset_torque_nm), self.mean_limit,
-            info.torque_limit_nm, info.rms_torque_limit_nm)
+        if self._least_unloaded:
+            self.limit_active = _shaft_best_effort(
+                self.offset, self.u, self._shaft_c, self._shaft_P, self.sign,
+                self.offset_margin_nm, abs(info.offset_torque_nm), self.mean_limit,
+                info.torque_limit_nm, info.rms_torque_limit_nm)
+            return
+        self._update_offset()  # the command rule (``_shaft_ok`` False)
+        if _limits_exceeded(self.u, self.offset, info.torque_limit_nm,
+                            info.rms_torque_limit_nm):
+            self._limit_managed()
+        else:
+            self.limit_active = False
 
     def _enforce_limits(self) -> None:
         """Per-sample limit check after an adaptation step: managed offset, then the

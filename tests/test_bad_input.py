@@ -250,7 +250,8 @@ _INT_OPTIONS = {"FxLMS": ("watchdog_patience", "identify_revolutions"),
 _CHOICE_OPTIONS = {"FxLMS": {"error": ("nope", None, 1), "offset": ("nope", None)},
                    "HHC": {"offset": ("nope", 0)},
                    "QPAllocator": {"solver": ("NOPE", None, 3), "shaft_model": ("nope", None)},
-                   "SecondaryPath": {"identify": ("lms", True)}}
+                   "SecondaryPath": {"identify": ("lms", True)},
+                   "Supervisor": {"least_unloaded": ("nope", None, True)}}
 _BOOL_OPTIONS = {"QPAllocator": ("non_reversing",), "SecondaryPath": ("track_speed",),
                  "Supervisor": ("reengage", "recheck")}
 

@@ -7,15 +7,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from acsr.protocols import ControllerInfo
-from controllers import HHC, FxLMS, SecondaryPath
+from controllers import HHC, FxLMS, SecondaryPath, Supervisor
 
 T5 = np.array([3000 - 300j, 1800 - 17000j, -1800 - 300j, -800 - 70j, -450 - 30j])
 
 
-def _bound(c_tau, P, mode="shaft"):
+def _bound(c_tau, P, mode="shaft", least_unloaded="after_fallback"):
     """An FxLMS bound to the proof-of-concept limits (6 N m peak, 2.1 N m RMS, -1 N m
-    offset) with the shaft prediction ``tau_k = c_k + P_k u_k`` [N m] set directly."""
+    offset) with the shaft prediction ``tau_k = c_k + P_k u_k`` [N m] set directly
+    (``least_unloaded``: :attr:`Supervisor.least_unloaded`; before any fallback the
+    default is the command rule)."""
     ctl = FxLMS(offset=mode, secondary_path=SecondaryPath(T5))
+    ctl.supervisor = Supervisor(least_unloaded=least_unloaded)
     ctl.reset(ControllerInfo(sample_rate_hz=2000.0,
                              plant_data={"shaft_torque_model": lambda f: (0 * f, 1 + 0 * f)}))
     if mode == "shaft":
@@ -49,9 +52,21 @@ def test_command_cancelling_the_inertial_torque_keeps_its_harmonics():
     assert man.offset[0] == pytest.approx(-1.808, abs=2e-3)
 
 
+def test_no_scale_loads_the_shaft_within_the_limits_falls_back_to_the_command_rule():
+    # 5 N m of inertial torque with no command: a loading mean (5.3 N m) is beyond the
+    # 2.1 N m RMS limit for every scale of the harmonics -> the command rule
+    ctl = _bound([5.0, 0, 0, 0, 0], np.ones(5))
+    ctl.u = np.array([0.5, 0, 0, 0, 0], complex)[:, None]
+    ctl._limit()
+    assert not ctl._shaft_ok
+    assert abs(ctl.offset[0]) == pytest.approx(1.0)  # max(|-1|, 0.3 + 0.5)
+    np.testing.assert_allclose(ctl.u[:, 0], [0.5, 0, 0, 0, 0])
+
+
 def _violation(c, P, u, margin=0.3, peak=6.0, rms=2.1):
     """Predicted shaft unloading [N m]: what the shaft needs minus the largest mean the
-    limits leave beside the harmonics ``u`` (the quantity the rule minimises)."""
+    limits leave beside the harmonics ``u`` (what the least-unloaded rule minimises),
+    and that mean."""
     need = margin + np.abs(c + P * u).sum()
     mag = np.abs(u)
     room = max(min(peak - mag.sum(), np.sqrt(max(rms ** 2 - 0.5 * np.sum(mag ** 2), 0.0))),
@@ -59,13 +74,11 @@ def _violation(c, P, u, margin=0.3, peak=6.0, rms=2.1):
     return need - room, room
 
 
-def test_no_scale_loads_the_shaft_harmonics_that_add_to_it_are_removed():
-    # 5 N m of inertial torque with a 0.5 N m command in phase with it: a loading mean
-    # (5.8 N m) is beyond the 2.1 N m RMS limit for every scale; every scale of the
-    # command adds to the shaft torque, so the least unloaded shaft is with none, the
-    # mean at the whole RMS limit (the command rule would have kept the 0.5 N m and a
-    # mean of max(1, 0.3 + 0.5) = 1 N m)
-    ctl = _bound([5.0, 0, 0, 0, 0], np.ones(5))
+def test_least_unloaded_removes_harmonics_that_add_to_the_shaft_torque():
+    # 5 N m of inertial torque with a 0.5 N m command in phase with it: every scale of
+    # the command adds to the shaft torque, so the least unloaded shaft is with none and
+    # the mean at the whole RMS limit
+    ctl = _bound([5.0, 0, 0, 0, 0], np.ones(5), least_unloaded="always")
     ctl.u = np.array([0.5, 0, 0, 0, 0], complex)[:, None]
     ctl._limit()
     assert not ctl._shaft_ok and ctl.limit_active
@@ -73,37 +86,48 @@ def test_no_scale_loads_the_shaft_harmonics_that_add_to_it_are_removed():
     assert ctl.offset[0] == pytest.approx(-2.1, abs=1e-8)
 
 
-def test_no_scale_loads_the_shaft_harmonics_that_cancel_it_are_kept():
-    # the same inertial torque with a 2 N m command against it (what the adaptation
-    # reaches at 25 Hz while the shaft chatters, issue 15): each N m of command removes
-    # one of shaft torque, more than it costs in room, so the harmonics are kept and the
-    # mean is the RMS room beside them, sqrt(2.1^2 - 2^2 / 2) = 1.5524 N m; the command
-    # rule demands 0.3 + sum_k |u_k| and scales the command by 0.754 ((0.3 + 2 s)^2 + 2 s^2
-    # = 2.1^2), which stalled FxLMS and HHC near 1 dB there
+def test_least_unloaded_keeps_harmonics_that_cancel_the_shaft_torque():
+    # the same inertial torque with a 2 N m command against it: each N m of command
+    # removes one of shaft torque, more than it costs in room, so the harmonics are kept
+    # and the mean is the RMS room beside them, sqrt(2.1^2 - 2^2 / 2) = 1.5524 N m; the
+    # command rule demands 0.3 + sum_k |u_k| and scales the command by 0.754
+    # ((0.3 + 2 s)^2 + 2 s^2 = 2.1^2)
     c = np.array([5.0, 0, 0, 0, 0], complex)
-    ctl = _bound(c, np.ones(5))
-    ctl.u = np.array([-2.0, 0, 0, 0, 0], complex)[:, None]
-    ctl._limit()
-    assert not ctl._shaft_ok and not ctl.limit_active
-    np.testing.assert_allclose(ctl.u[:, 0], [-2.0, 0, 0, 0, 0])
-    assert ctl.offset[0] == pytest.approx(-np.sqrt(2.1 ** 2 - 2.0), abs=1e-10)
-    man = _bound(c, np.ones(5), mode="managed")
-    man.u = np.array([-2.0, 0, 0, 0, 0], complex)[:, None]
-    man._limit()
-    assert abs(man.u[0, 0]) == pytest.approx(1.508, abs=2e-3)
+    for mode, mag, mean in (("always", 2.0, np.sqrt(2.1 ** 2 - 2.0)),
+                            ("never", 1.5088, 0.3 + 1.5088)):
+        ctl = _bound(c, np.ones(5), least_unloaded=mode)
+        ctl.u = np.array([-2.0, 0, 0, 0, 0], complex)[:, None]
+        ctl._limit()
+        assert not ctl._shaft_ok
+        assert abs(ctl.u[0, 0]) == pytest.approx(mag, abs=1e-3), mode
+        assert ctl.offset[0] == pytest.approx(-mean, abs=1e-3), mode
 
 
-def test_no_scale_loads_the_shaft_the_least_unloading_scale_between():
+def test_least_unloaded_scale_between():
     # 3 N m against 5 N m: full scale leaves no RMS room (sqrt(2.1^2 - 4.5) < 0); the
     # unloading 5.3 - 3 s - sqrt(2.1^2 - 4.5 s^2) is least at s = sqrt(39.69 / 60.75) =
     # 0.8083, with the mean sqrt(2.1^2 - 4.5 s^2) = 1.2124 N m
-    ctl = _bound([5.0, 0, 0, 0, 0], np.ones(5))
+    ctl = _bound([5.0, 0, 0, 0, 0], np.ones(5), least_unloaded="always")
     ctl.u = np.array([-3.0, 0, 0, 0, 0], complex)[:, None]
     ctl._limit()
     s = np.sqrt(39.69 / 60.75)
     assert not ctl._shaft_ok and ctl.limit_active
     assert ctl.u[0, 0].real == pytest.approx(-3.0 * s, abs=1e-6)
     assert ctl.offset[0] == pytest.approx(-np.sqrt(2.1 ** 2 - 4.5 * s * s), abs=1e-6)
+
+
+def test_least_unloaded_from_the_first_reengagement():
+    # Supervisor.least_unloaded="after_fallback" (default): the command rule until the
+    # supervisor re-engages after a fallback, the least-unloaded rule from then on
+    ctl = _bound([5.0, 0, 0, 0, 0], np.ones(5))
+    assert not ctl._least_unloaded
+    ctl._enter_fallback("test")
+    assert not ctl._least_unloaded
+    ctl._reengage(0.0)
+    assert ctl._least_unloaded
+    assert not _bound([5.0, 0, 0, 0, 0], np.ones(5), least_unloaded="never")._least_unloaded
+    with pytest.raises(ValueError, match="least_unloaded"):
+        Supervisor(least_unloaded="sometimes")
 
 
 @settings(max_examples=60, deadline=None)
@@ -131,18 +155,42 @@ def test_shaft_rule_within_limits_and_shaft_loaded(mags, phases, cm, cp, pm, pp)
         np.testing.assert_allclose(u, s * u0, atol=1e-12)
         tau = np.abs(c + P * u).sum()
         assert m < 0 and -m == pytest.approx(ctl.offset_margin_nm + tau, abs=1e-9)
-    else:  # no scale loads it: the harmonics scaled by the s in [0, 1] that leaves the
-        # shaft least unloaded, the mean the room they leave (at least 1 N m)
-        s = np.linalg.norm(u) / max(np.linalg.norm(u0), 1e-300)
-        assert s <= 1.0 + 1e-12
-        np.testing.assert_allclose(u, s * u0, atol=1e-9)
-        assert m < 0 and -m >= 1.0 - 1e-12
-        v, room = _violation(c, P, u, ctl.offset_margin_nm)
-        if -m > 1.0 + 1e-9:  # not at the floor: the mean is the room, v the least
-            assert -m == pytest.approx(room, abs=1e-9)
-            grid = [_violation(c, P, g * u0, ctl.offset_margin_nm)[0]
-                    for g in np.linspace(0.0, 1.0, 201)]
-            assert v <= min(grid) + 1e-6
+    else:  # the command rule: the command does not reverse
+        assert abs(m) >= mag.sum() + ctl.offset_margin_nm - 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.0, 5.0), min_size=5, max_size=5),
+       st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5),
+       st.lists(st.floats(0.0, 3.0), min_size=5, max_size=5),
+       st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5),
+       st.floats(0.2, 1.5), st.floats(-3.2, 3.2))
+def test_least_unloaded_within_limits(mags, phases, cm, cp, pm, pp):
+    # after a fallback (least_unloaded="always" here): the limits hold; where no scale
+    # loads the shaft the harmonics are scaled by the s in [0, 1] that leaves it least
+    # unloaded (checked against a 201-point grid) and the mean is the room beside them,
+    # at least the scenario's 1 N m
+    c, P = _cplx(cm, cp), np.full(5, pm * np.exp(1j * pp))
+    ctl = _bound(c, P, least_unloaded="always")
+    u0 = _cplx(mags, phases)
+    ctl.u = u0[:, None].copy()
+    ctl._limit()
+    u, m = ctl.u[:, 0], ctl.offset[0]
+    mag = np.abs(u)
+    assert abs(m) + mag.sum() <= 6.0 + 1e-9
+    assert np.sqrt(m ** 2 + 0.5 * np.sum(mag ** 2)) <= 2.1 + 1e-9
+    s = np.linalg.norm(u) / max(np.linalg.norm(u0), 1e-300)
+    assert s <= 1.0 + 1e-12
+    np.testing.assert_allclose(u, s * u0, atol=1e-9)
+    if ctl._shaft_ok:
+        return
+    assert m < 0 and -m >= 1.0 - 1e-12
+    v, room = _violation(c, P, u, ctl.offset_margin_nm)
+    if -m > 1.0 + 1e-9:  # not at the 1 N m floor: the mean is the room, v the least
+        assert -m == pytest.approx(room, abs=1e-9)
+        grid = [_violation(c, P, g * u0, ctl.offset_margin_nm)[0]
+                for g in np.linspace(0.0, 1.0, 201)]
+        assert v <= min(grid) + 1e-6
 
 
 @pytest.mark.slow
