@@ -37,14 +37,13 @@ def test_passive_beat_25hz():
 def test_25hz_36deg_reidentifies_and_converges(name):
     """Issue 15's last target: at 25 Hz with a +36 deg secondary-path phase error FxLMS
     and HHC (defaults) diverge, fall back, re-identify the path online and converge.
-    Before the shaft rule kept the harmonics where no scale loads the shaft (it raised
-    the mean to 0.3 + sum_k |u_k| N m and scaled the harmonics under the 2.1 N m RMS
-    limit) both stayed near 1 dB after the re-engagement (measured over the last 10
-    revolutions of 3 s: FxLMS -0.3 dB, HHC 1.3 dB); with it 43 and 45 dB, as the
-    QPAllocator, whose shaft constraint has a slack, reaches (47.5 dB over 6 s)."""
+    With the command rule after the re-engagement (``Supervisor(least_unloaded="never")``,
+    what main did) both stay near 1 dB: over the last 10 revolutions of 4.5 s FxLMS
+    1.3 dB, HHC 0.5 dB; with the least-unloaded shaft rule from the re-engagement on
+    (the default) 45.5 and 45.5 dB, near the QPAllocator's 47.5 dB (6 s)."""
     from experiments.faults import robustness_run
 
-    r = robustness_run(name, 25.0, 36.0, 3.0, seed=0)
+    r = robustness_run(name, 25.0, 36.0, 4.5, seed=0)
     assert r["divergence_detected_at_s"] is not None, r
     assert r["re_engaged_at_s"] is not None, r
     assert not r["fallback_at_end"], r
