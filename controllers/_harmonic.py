@@ -500,7 +500,7 @@ def cavitation_mean_torque_limit(plant_data: Any) -> float:
     return lim if lim > 0 else math.inf
 
 
-_LEAST_UNLOADED = ("after_fallback", "always", "never")
+_LEAST_UNLOADED = ("auto", "after_fallback", "always", "never")
 
 
 class Supervisor:
@@ -623,21 +623,26 @@ class Supervisor:
     max_bad_fraction : float
         A revolution with more bad samples than this fraction is not used by the
         watchdog or the block update [-].
-    least_unloaded : {"after_fallback", "always", "never"}
+    least_unloaded : {"auto", "after_fallback", "always", "never"}
         The shaft rule of FxLMS / HHC (``offset="shaft"``) where no scale of the
         harmonics keeps the predicted pump shaft loaded within the limits: the command
-        rule (mean ``margin + sum_k |u_k|``, harmonics scaled to fit) or the scale that
-        leaves the shaft least unloaded, with the mean the room the limits leave beside
-        it (:func:`_shaft_best_effort`, :class:`QPAllocator`'s penalty on its shaft
-        constraint's slack restricted to a scale). ``"after_fallback"`` (default): the
-        latter from the first re-engagement on. Reason (proof-of-concept EHA, 25 Hz,
-        +36 deg path error, issue 15): after a fallback the free-play shaft chatters
-        and the command rule's mean takes the RMS room the harmonics need (the QP's
-        converged command has sum_k |u_k| = 2.9 N m beside a 1.7 N m mean; the command
-        rule allows 1.7 N m of harmonics at 2.0 N m), so both laws stayed near 1 dB
-        after re-engaging; with it they reach 45-47 dB. From a fresh start the command
-        rule converges to the periodic state (HHC 102 dB, exact path) and ``"always"``
-        to the ~47 dB one (docs/performance.md, 2026-12-17 night).
+        rule (``"never"``: mean ``margin + sum_k |u_k|``, harmonics scaled to fit) or the
+        scale that leaves the shaft least unloaded, with the mean the room the limits
+        leave beside it (:func:`_shaft_best_effort`, :class:`QPAllocator`'s penalty on
+        its shaft constraint's slack restricted to a scale), from the start
+        (``"always"``) or from the first re-engagement after a fallback
+        (``"after_fallback"``). ``"auto"`` (default): the law's ``least_unloaded_auto``,
+        ``"always"`` for FxLMS, ``"after_fallback"`` for HHC. Reason (proof-of-concept
+        EHA at 25 Hz, issue 15; docs/performance.md, 2026-12-17 night): after a fallback
+        the free-play shaft chatters and the command rule's mean takes the RMS room the
+        harmonics need (the QP's converged command has sum_k |u_k| = 2.9 N m beside a
+        1.7 N m mean; the command rule allows 1.7 N m of harmonics at 2.0 N m), so FxLMS
+        and HHC stayed near 1 dB after re-engaging with a +36 deg path error; with the
+        least-unloaded rule 45-47 dB. FxLMS from a fresh start with -36 deg alternates
+        between the two branches every revolution under the command rule (17.9 dB) and
+        converges with the least-unloaded one (52.6 dB); HHC from a fresh start
+        converges to the plant's periodic state with the command rule (102 dB, exact
+        path) and to a ~47 dB non-periodic one with the least-unloaded rule.
     """
 
     def __init__(self, reengage: bool = True, method: str = "online",
@@ -653,7 +658,7 @@ class Supervisor:
                  match_phase_deg: float = 45.0, match_gain: float = 2.0,
                  max_candidates: int = 3, trial_revolutions: int = 6,
                  trial_ratio: float = 0.5, max_trials: int = 3,
-                 least_unloaded: str = "after_fallback") -> None:
+                 least_unloaded: str = "auto") -> None:
         self.reengage = check_bool("Supervisor.reengage", reengage)
         if not isinstance(method, str) or method not in ("online", "probe"):
             raise ValueError(f"Supervisor.method = {method!r} - 'online' or 'probe'")
@@ -745,6 +750,8 @@ class HarmonicControllerBase:
     """
 
     name = "harmonic"
+    #: what ``Supervisor(least_unloaded="auto")`` means for this law
+    least_unloaded_auto = "after_fallback"
 
     def __init__(self, secondary_path: Any = None, offset: str = "fixed",
                  offset_margin_nm: float = 0.3, start_revolutions: float = 2.0,
@@ -909,7 +916,9 @@ class HarmonicControllerBase:
         self._trial: dict[str, Any] | None = None  # re-check of a kept state under way
         self._failed_trials = 0  # consecutive failed re-checks
         # the shaft rule's branch where no scale loads the shaft (Supervisor.least_unloaded)
-        self._least_unloaded = sup.least_unloaded == "always"
+        self.least_unloaded_mode = (self.least_unloaded_auto if sup.least_unloaded == "auto"
+                                    else sup.least_unloaded)
+        self._least_unloaded = self.least_unloaded_mode == "always"
 
     # -------------------------------------------------------------- last good states
     def _control_phasors(self) -> np.ndarray:
@@ -1350,7 +1359,7 @@ class HarmonicControllerBase:
         self.fallback = False
         self.fallback_reason = ""
         self._sup_state = "engaged"
-        if self.supervisor.least_unloaded == "after_fallback":
+        if self.least_unloaded_mode == "after_fallback":
             self._least_unloaded = True
         self.n_reengagements += 1
         self._attempts += 1

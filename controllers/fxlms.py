@@ -147,6 +147,9 @@ class FxLMS(HarmonicControllerBase):
     """
 
     name = "fxlms"
+    #: Supervisor(least_unloaded="auto"): from the start (the command rule's branch
+    #: switch is a limit cycle of the per-sample law at 25 Hz, see Supervisor)
+    least_unloaded_auto = "always"
 
     def __init__(self, step_size: float = 0.25, leakage: float = 2e-3,
                  error: str = "kalman", estimator: KalmanHarmonicEstimator | None = None,

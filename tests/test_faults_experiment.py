@@ -37,14 +37,29 @@ def test_passive_beat_25hz():
 def test_25hz_36deg_reidentifies_and_converges(name):
     """Issue 15's last target: at 25 Hz with a +36 deg secondary-path phase error FxLMS
     and HHC (defaults) diverge, fall back, re-identify the path online and converge.
-    With the command rule after the re-engagement (``Supervisor(least_unloaded="never")``,
-    what main did) both stay near 1 dB: over the last 10 revolutions of 4.5 s FxLMS
-    1.3 dB, HHC 0.5 dB; with the least-unloaded shaft rule from the re-engagement on
-    (the default) 45.5 and 45.5 dB, near the QPAllocator's 47.5 dB (6 s)."""
+    With the command rule where no scale loads the shaft (``Supervisor(least_unloaded=
+    "never")``, what main did) both stay near 1 dB after re-engaging: over the last 10
+    revolutions of 4.5 s FxLMS 1.3 dB, HHC 0.5 dB; with the least-unloaded rule (the
+    default: FxLMS from the start, HHC from the re-engagement) 46.3 and 45.5 dB, near
+    the QPAllocator's 47.5 dB (6 s)."""
     from experiments.faults import robustness_run
 
     r = robustness_run(name, 25.0, 36.0, 4.5, seed=0)
     assert r["divergence_detected_at_s"] is not None, r
     assert r["re_engaged_at_s"] is not None, r
     assert not r["fallback_at_end"], r
+    assert r["attenuation_last_10_rev_db"] >= 30.0, r
+
+
+@pytest.mark.slow
+def test_fxlms_25hz_minus_36deg_converges():
+    """FxLMS at 25 Hz with a -36 deg path error: with the command rule it alternates every
+    revolution between the shaft rule (mean 1.82 N m, sum_k |u_k| 2.03 N m) and the
+    command rule (2.02 N m, harmonics scaled to 1.72 N m) and holds near 19 dB (19.1 dB
+    over the last 10 revolutions of 2 s on main, 17.9 dB of 6 s); with the least-unloaded
+    rule it converges without a fallback (54.1 dB)."""
+    from experiments.faults import robustness_run
+
+    r = robustness_run("fxlms", 25.0, -36.0, 2.0, seed=0)
+    assert r["divergence_detected_at_s"] is None and not r["fallback_at_end"], r
     assert r["attenuation_last_10_rev_db"] >= 30.0, r

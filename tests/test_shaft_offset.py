@@ -128,6 +128,14 @@ def test_least_unloaded_from_the_first_reengagement():
     assert not _bound([5.0, 0, 0, 0, 0], np.ones(5), least_unloaded="never")._least_unloaded
     with pytest.raises(ValueError, match="least_unloaded"):
         Supervisor(least_unloaded="sometimes")
+    # "auto" (the default): from the start for the per-sample FxLMS, after a fallback for
+    # the block-rate HHC (Supervisor docstring)
+    info = ControllerInfo(sample_rate_hz=2000.0)
+    for cls, mode in ((FxLMS, "always"), (HHC, "after_fallback")):
+        c = cls(secondary_path=SecondaryPath(T5))
+        c.reset(info)
+        assert c.supervisor.least_unloaded == "auto"
+        assert c.least_unloaded_mode == mode and c._least_unloaded == (mode == "always")
 
 
 @settings(max_examples=60, deadline=None)
