@@ -108,10 +108,12 @@ class FxLMS(HarmonicControllerBase):
         and the estimated sensor phasors (the constraint :class:`QPAllocator` imposes;
         see ``HarmonicControllerBase._update_offset``); it applies from
         ``start_revolutions`` on, with one actuator and an estimator (``error="kalman"``),
-        wherever a mean within the limits can load the shaft, and is the command rule
-        below otherwise. ``"managed"`` (the command rule): at least the scenario's offset,
-        raised to ``margin + sum |W_k|`` when the harmonics need it so that the command
-        does not reverse. ``"fixed"``: the scenario's fixed offset (the thesis's -1 N m).
+        wherever a mean within the limits can load the shaft; where none can, the
+        least-unloading scale of the harmonics with the mean the limits leave, or the
+        command rule below (:attr:`Supervisor.least_unloaded`). ``"managed"`` (the
+        command rule): at least the scenario's offset, raised to ``margin + sum |W_k|``
+        when the harmonics need it so that the command does not reverse. ``"fixed"``:
+        the scenario's fixed offset (the thesis's -1 N m).
         On the proof-of-concept EHA (``experiments.compare_controllers``, case
         ``fixed_offset``) the fixed offset leaves the pump shaft unloaded in the gear-pump
         free play for part of each revolution and the adaptation diverges at low
