@@ -353,20 +353,29 @@ def _shaft_best_effort(offset: np.ndarray, u: np.ndarray, c: np.ndarray, P: np.n
                        sign: float, margin: float, m0: float, mean_limit: float,
                        peak: float, rms: float) -> bool:
     """In place, when no scale of the harmonics lets the shaft rule's mean fit the
-    limits (:func:`_scale_shaft` returned -1): per actuator the scale ``s`` in [0, 1]
-    of the harmonics that leaves the predicted shaft least unloaded, i.e. minimises
+    limits (:func:`_scale_shaft` returned -1): per actuator the scale ``s`` of the
+    harmonics that leaves the predicted shaft least unloaded, i.e. minimises
     ``v(s) = margin + sum_k |c_k + s P_k u_k| - room(s)`` with ``room(s)`` the largest
-    mean the cavitation, peak and RMS limits leave beside them (``v`` is convex: a sum
-    of norms minus a minimum of concave functions; ternary search, 60 steps, the
-    largest ``s`` within 1e-9 N m of the minimum), and the mean ``room(s)`` (at least
-    ``m0``; only where ``m0`` does not fit are the harmonics then projected onto the
-    limits at it). This is :class:`QPAllocator`'s exact penalty on its shaft
-    constraint's slack restricted to a scale of the command. Returns whether a limit
-    scaled the harmonics."""
+    mean the cavitation, peak and RMS limits leave beside them, over the scales whose
+    room is at least ``m0`` (the scenario's offset): ``0 <= s <= min(1, (peak - m0) /
+    S, sqrt(2 (rms^2 - m0^2) / Q))``. There ``v`` is convex (a sum of norms minus a
+    minimum of concave functions); ternary search, 60 steps, and the upper end where
+    that is within 1e-9 N m of the minimum. The mean is ``room(s)``. Where not even
+    ``m0`` fits beside no harmonics, the harmonics are removed and the mean is ``m0``
+    (the projection onto the limits then applies). This is :class:`QPAllocator`'s exact
+    penalty on its shaft constraint's slack restricted to a scale of the command.
+    Returns whether the harmonics were scaled."""
     active = False
+    m0 = min(m0, mean_limit)
     for a in range(u.shape[1]):
         S, Q = _magnitudes(u, a)
-        lo, hi = 0.0, 1.0
+        top = 1.0
+        if S > 0.0:
+            top = min(top, (peak - m0) / S)
+        if Q > 0.0:
+            top = min(top, math.sqrt(max(2.0 * (rms * rms - m0 * m0), 0.0) / Q))
+        top = max(top, 0.0)
+        lo, hi = 0.0, top
         for _ in range(60):
             s1 = lo + (hi - lo) / 3.0
             s2 = hi - (hi - lo) / 3.0
@@ -379,12 +388,12 @@ def _shaft_best_effort(offset: np.ndarray, u: np.ndarray, c: np.ndarray, P: np.n
             else:
                 lo = s1
         sc = 0.5 * (lo + hi)
-        v1 = _shaft_need(u, c, P, 1.0, margin, a) - _shaft_room(S, Q, 1.0, mean_limit,
+        vt = _shaft_need(u, c, P, top, margin, a) - _shaft_room(S, Q, top, mean_limit,
                                                                peak, rms)
         vs = _shaft_need(u, c, P, sc, margin, a) - _shaft_room(S, Q, sc, mean_limit,
                                                               peak, rms)
-        if v1 <= vs + 1e-9:
-            sc = 1.0
+        if vt <= vs + 1e-9:
+            sc = top
         if _scale_actuator(u, a, sc):
             active = True
         S, Q = _magnitudes(u, a)
@@ -638,7 +647,7 @@ class Supervisor:
         harmonics need (the QP's converged command has sum_k |u_k| = 2.9 N m beside a
         1.7 N m mean; the command rule allows 1.7 N m of harmonics at 2.0 N m), so FxLMS
         and HHC stayed near 1 dB after re-engaging with a +36 deg path error; with the
-        least-unloaded rule 45-47 dB. FxLMS from a fresh start with -36 deg alternates
+        least-unloaded rule 43-47 dB. FxLMS from a fresh start with -36 deg alternates
         between the two branches every revolution under the command rule (17.9 dB) and
         converges with the least-unloaded one (52.6 dB); HHC from a fresh start
         converges to the plant's periodic state with the command rule (102 dB, exact
@@ -1488,10 +1497,10 @@ class HarmonicControllerBase:
         (:func:`_scale_shaft`), then that mean. Where no scale does (the passive
         inertial torque alone needs more mean than the limits allow, e.g. at the start
         at 25 Hz), the command rule applies to this sample (mean ``margin + sum_k
-        |u_k|``, the harmonics scaled to fit), or, once the supervisor has re-engaged
-        after a fallback (:attr:`Supervisor.least_unloaded`), the scale that leaves the
-        shaft least unloaded with the mean the room beside it
-        (:func:`_shaft_best_effort`)."""
+        |u_k|``, the harmonics scaled to fit), or, per :attr:`Supervisor.least_unloaded`
+        (by default FxLMS from the start, HHC once the supervisor has re-engaged after a
+        fallback), the scale that leaves the shaft least unloaded with the mean the room
+        beside it (:func:`_shaft_best_effort`)."""
         info = self.info
         status = _scale_shaft(self.u, self._shaft_c, self._shaft_P, self.offset_margin_nm,
                               self.mean_limit, info.torque_limit_nm,

@@ -36,15 +36,15 @@ def test_passive_beat_25hz():
 @pytest.mark.parametrize("name", ["fxlms", "hhc"])
 def test_25hz_36deg_reidentifies_and_converges(name):
     """Issue 15's last target: at 25 Hz with a +36 deg secondary-path phase error FxLMS
-    and HHC (defaults) diverge, fall back, re-identify the path online and converge.
-    With the command rule where no scale loads the shaft (``Supervisor(least_unloaded=
-    "never")``, what main did) both stay near 1 dB after re-engaging: over the last 10
-    revolutions of 4.5 s FxLMS 1.3 dB, HHC 0.5 dB; with the least-unloaded rule (the
-    default: FxLMS from the start, HHC from the re-engagement) 46.3 and 45.5 dB, near
-    the QPAllocator's 47.5 dB (6 s)."""
+    and HHC (defaults) diverge, fall back, re-identify the path online and converge
+    (the robustness cell of experiments.faults itself, 6 s). With the command rule where
+    no scale loads the shaft (``Supervisor(least_unloaded="never")``, what main did)
+    both stay near 1 dB after re-engaging: over the last 10 revolutions FxLMS 1.1 dB,
+    HHC 1.2 dB; with the least-unloaded rule (the default: FxLMS from the start, HHC
+    from the re-engagement) 46.8 and 42.8 dB, near the QPAllocator's 47.5 dB."""
     from experiments.faults import robustness_run
 
-    r = robustness_run(name, 25.0, 36.0, 4.5, seed=0)
+    r = robustness_run(name, 25.0, 36.0, 6.0, seed=0)
     assert r["divergence_detected_at_s"] is not None, r
     assert r["re_engaged_at_s"] is not None, r
     assert not r["fallback_at_end"], r

@@ -174,10 +174,10 @@ def test_shaft_rule_within_limits_and_shaft_loaded(mags, phases, cm, cp, pm, pp)
        st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5),
        st.floats(0.2, 1.5), st.floats(-3.2, 3.2))
 def test_least_unloaded_within_limits(mags, phases, cm, cp, pm, pp):
-    # after a fallback (least_unloaded="always" here): the limits hold; where no scale
-    # loads the shaft the harmonics are scaled by the s in [0, 1] that leaves it least
-    # unloaded (checked against a 201-point grid) and the mean is the room beside them,
-    # at least the scenario's 1 N m
+    # least_unloaded="always": the limits hold; where no scale loads the shaft the
+    # harmonics are scaled by the s that leaves it least unloaded among those whose room
+    # is at least the scenario's 1 N m (checked against a 201-point grid), the mean
+    # that room
     c, P = _cplx(cm, cp), np.full(5, pm * np.exp(1j * pp))
     ctl = _bound(c, P, least_unloaded="always")
     u0 = _cplx(mags, phases)
@@ -196,8 +196,12 @@ def test_least_unloaded_within_limits(mags, phases, cm, cp, pm, pp):
     v, room = _violation(c, P, u, ctl.offset_margin_nm)
     if -m > 1.0 + 1e-9:  # not at the 1 N m floor: the mean is the room, v the least
         assert -m == pytest.approx(room, abs=1e-9)
+        # over the scales whose room is at least the 1 N m offset (the search interval)
+        S0, Q0 = np.abs(u0).sum(), np.sum(np.abs(u0) ** 2)
+        top = min(1.0, 5.0 / S0 if S0 else 1.0,
+                  np.sqrt(2 * (2.1 ** 2 - 1.0) / Q0) if Q0 else 1.0)
         grid = [_violation(c, P, g * u0, ctl.offset_margin_nm)[0]
-                for g in np.linspace(0.0, 1.0, 201)]
+                for g in np.linspace(0.0, top, 201)]
         assert v <= min(grid) + 1e-6
 
 
