@@ -339,6 +339,74 @@ def _scale_shaft(u: np.ndarray, c: np.ndarray, P: np.ndarray, margin: float,
     return status
 
 
+@njit(cache=True, error_model="numpy")
+def _shaft_room(S: float, Q: float, scale: float, mean_limit: float, peak: float,
+                rms: float) -> float:
+    """Largest mean [N m] the limits leave beside harmonics ``(S, Q)`` scaled by ``s``."""
+    room = min(mean_limit, peak - scale * S,
+               math.sqrt(max(rms * rms - scale * scale * 0.5 * Q, 0.0)))
+    return max(room, 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def _shaft_best_effort(offset: np.ndarray, u: np.ndarray, c: np.ndarray, P: np.ndarray,
+                       sign: float, margin: float, m0: float, mean_limit: float,
+                       peak: float, rms: float) -> bool:
+    """In place, when no scale of the harmonics lets the shaft rule's mean fit the
+    limits (:func:`_scale_shaft` returned -1): per actuator the scale ``s`` of the
+    harmonics that leaves the predicted shaft least unloaded, i.e. minimises
+    ``v(s) = margin + sum_k |c_k + s P_k u_k| - room(s)`` with ``room(s)`` the largest
+    mean the cavitation, peak and RMS limits leave beside them, over the scales whose
+    room is at least ``m0`` (the scenario's offset): ``0 <= s <= min(1, (peak - m0) /
+    S, sqrt(2 (rms^2 - m0^2) / Q))``. There ``v`` is convex (a sum of norms minus a
+    minimum of concave functions); ternary search, 60 steps, and the upper end where
+    that is within 1e-9 N m of the minimum. The mean is ``room(s)``. Where not even
+    ``m0`` fits beside no harmonics, the harmonics are removed and the mean is ``m0``
+    (the projection onto the limits then applies). This is :class:`QPAllocator`'s exact
+    penalty on its shaft constraint's slack restricted to a scale of the command.
+    Returns whether the harmonics were scaled."""
+    active = False
+    m0 = min(m0, mean_limit)
+    for a in range(u.shape[1]):
+        S, Q = _magnitudes(u, a)
+        top = 1.0
+        if S > 0.0:
+            top = min(top, (peak - m0) / S)
+        if Q > 0.0:
+            top = min(top, math.sqrt(max(2.0 * (rms * rms - m0 * m0), 0.0) / Q))
+        top = max(top, 0.0)
+        lo, hi = 0.0, top
+        for _ in range(60):
+            s1 = lo + (hi - lo) / 3.0
+            s2 = hi - (hi - lo) / 3.0
+            v1 = _shaft_need(u, c, P, s1, margin, a) - _shaft_room(S, Q, s1, mean_limit,
+                                                                  peak, rms)
+            v2 = _shaft_need(u, c, P, s2, margin, a) - _shaft_room(S, Q, s2, mean_limit,
+                                                                  peak, rms)
+            if v1 < v2:
+                hi = s2
+            else:
+                lo = s1
+        sc = 0.5 * (lo + hi)
+        vt = _shaft_need(u, c, P, top, margin, a) - _shaft_room(S, Q, top, mean_limit,
+                                                               peak, rms)
+        vs = _shaft_need(u, c, P, sc, margin, a) - _shaft_room(S, Q, sc, mean_limit,
+                                                              peak, rms)
+        if vt <= vs + 1e-9:
+            sc = top
+        if _scale_actuator(u, a, sc):
+            active = True
+        S, Q = _magnitudes(u, a)
+        # strictly inside after rounding, as _scale_actuator leaves the harmonics
+        mean = _shaft_room(S, Q, 1.0, mean_limit, peak, rms) * (1.0 - 1e-12)
+        if mean < m0:
+            mean = m0
+        offset[a] = sign * mean
+    if _project_inplace(offset, u, peak, rms):
+        active = True
+    return active
+
+
 def project_to_limits(offset: np.ndarray, u: np.ndarray, peak: float,
                       rms: float) -> tuple[np.ndarray, bool]:
     """Scale the harmonic phasors so that the worst-case peak and the RMS fit the limits.
@@ -439,6 +507,9 @@ def cavitation_mean_torque_limit(plant_data: Any) -> float:
         return math.inf
     lim = 2.0 * d * (ps - pv)
     return lim if lim > 0 else math.inf
+
+
+_LEAST_UNLOADED = ("auto", "after_fallback", "always", "never")
 
 
 class Supervisor:
@@ -561,6 +632,26 @@ class Supervisor:
     max_bad_fraction : float
         A revolution with more bad samples than this fraction is not used by the
         watchdog or the block update [-].
+    least_unloaded : {"auto", "after_fallback", "always", "never"}
+        The shaft rule of FxLMS / HHC (``offset="shaft"``) where no scale of the
+        harmonics keeps the predicted pump shaft loaded within the limits: the command
+        rule (``"never"``: mean ``margin + sum_k |u_k|``, harmonics scaled to fit) or the
+        scale that leaves the shaft least unloaded, with the mean the room the limits
+        leave beside it (:func:`_shaft_best_effort`, :class:`QPAllocator`'s penalty on
+        its shaft constraint's slack restricted to a scale), from the start
+        (``"always"``) or from the first re-engagement after a fallback
+        (``"after_fallback"``). ``"auto"`` (default): the law's ``least_unloaded_auto``,
+        ``"always"`` for FxLMS, ``"after_fallback"`` for HHC. Reason (proof-of-concept
+        EHA at 25 Hz, issue 15; docs/performance.md, 2026-12-17 night): after a fallback
+        the free-play shaft chatters and the command rule's mean takes the RMS room the
+        harmonics need (the QP's converged command has sum_k |u_k| = 2.9 N m beside a
+        1.7 N m mean; the command rule allows 1.7 N m of harmonics at 2.0 N m), so FxLMS
+        and HHC stayed near 1 dB after re-engaging with a +36 deg path error; with the
+        least-unloaded rule 43-47 dB. FxLMS from a fresh start with -36 deg alternates
+        between the two branches every revolution under the command rule (17.9 dB) and
+        converges with the least-unloaded one (52.6 dB); HHC from a fresh start
+        converges to the plant's periodic state with the command rule (102 dB, exact
+        path) and to a ~47 dB non-periodic one with the least-unloaded rule.
     """
 
     def __init__(self, reengage: bool = True, method: str = "online",
@@ -575,7 +666,8 @@ class Supervisor:
                  recheck: bool = True, converged_ratio: float = 0.1,
                  match_phase_deg: float = 45.0, match_gain: float = 2.0,
                  max_candidates: int = 3, trial_revolutions: int = 6,
-                 trial_ratio: float = 0.5, max_trials: int = 3) -> None:
+                 trial_ratio: float = 0.5, max_trials: int = 3,
+                 least_unloaded: str = "auto") -> None:
         self.reengage = check_bool("Supervisor.reengage", reengage)
         if not isinstance(method, str) or method not in ("online", "probe"):
             raise ValueError(f"Supervisor.method = {method!r} - 'online' or 'probe'")
@@ -635,6 +727,10 @@ class Supervisor:
         self.trial_ratio = check_value("Supervisor.trial_ratio", trial_ratio, "-",
                                        "unit_interval")
         self.max_trials = check_int("Supervisor.max_trials", max_trials, "-", 0)
+        if not isinstance(least_unloaded, str) or least_unloaded not in _LEAST_UNLOADED:
+            raise ValueError(f"Supervisor.least_unloaded = {least_unloaded!r}: one of "
+                             f"{_LEAST_UNLOADED}")
+        self.least_unloaded = least_unloaded
 
 
 class HarmonicControllerBase:
@@ -663,6 +759,8 @@ class HarmonicControllerBase:
     """
 
     name = "harmonic"
+    #: what ``Supervisor(least_unloaded="auto")`` means for this law
+    least_unloaded_auto = "after_fallback"
 
     def __init__(self, secondary_path: Any = None, offset: str = "fixed",
                  offset_margin_nm: float = 0.3, start_revolutions: float = 2.0,
@@ -826,6 +924,10 @@ class HarmonicControllerBase:
         self._path_epoch = 0  # incremented whenever the path estimate is replaced
         self._trial: dict[str, Any] | None = None  # re-check of a kept state under way
         self._failed_trials = 0  # consecutive failed re-checks
+        # the shaft rule's branch where no scale loads the shaft (Supervisor.least_unloaded)
+        self.least_unloaded_mode = (self.least_unloaded_auto if sup.least_unloaded == "auto"
+                                    else sup.least_unloaded)
+        self._least_unloaded = self.least_unloaded_mode == "always"
 
     # -------------------------------------------------------------- last good states
     def _control_phasors(self) -> np.ndarray:
@@ -1266,6 +1368,8 @@ class HarmonicControllerBase:
         self.fallback = False
         self.fallback_reason = ""
         self._sup_state = "engaged"
+        if self.least_unloaded_mode == "after_fallback":
+            self._least_unloaded = True
         self.n_reengagements += 1
         self._attempts += 1
         self._path_epoch += 1
@@ -1392,7 +1496,11 @@ class HarmonicControllerBase:
         the shaft-rule mean keeps the predicted shaft loaded within the limits
         (:func:`_scale_shaft`), then that mean. Where no scale does (the passive
         inertial torque alone needs more mean than the limits allow, e.g. at the start
-        at 25 Hz), the command rule applies to this sample (``offset_rule_active``)."""
+        at 25 Hz), the command rule applies to this sample (mean ``margin + sum_k
+        |u_k|``, the harmonics scaled to fit), or, per :attr:`Supervisor.least_unloaded`
+        (by default FxLMS from the start, HHC once the supervisor has re-engaged after a
+        fallback), the scale that leaves the shaft least unloaded with the mean the room
+        beside it (:func:`_shaft_best_effort`)."""
         info = self.info
         status = _scale_shaft(self.u, self._shaft_c, self._shaft_P, self.offset_margin_nm,
                               self.mean_limit, info.torque_limit_nm,
@@ -1401,6 +1509,12 @@ class HarmonicControllerBase:
         if self._shaft_ok:
             self._update_offset()
             self.limit_active = status == 1
+            return
+        if self._least_unloaded:
+            self.limit_active = _shaft_best_effort(
+                self.offset, self.u, self._shaft_c, self._shaft_P, self.sign,
+                self.offset_margin_nm, abs(info.offset_torque_nm), self.mean_limit,
+                info.torque_limit_nm, info.rms_torque_limit_nm)
             return
         self._update_offset()  # the command rule (``_shaft_ok`` False)
         if _limits_exceeded(self.u, self.offset, info.torque_limit_nm,
