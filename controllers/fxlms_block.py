@@ -18,7 +18,8 @@ estimates, watchdog, path updates) and before any sample ``step`` would treat ot
 The arithmetic is the per-sample path's operation for operation -- the screen, the
 revolution clock and sums, the Kalman step (:func:`controllers.kalman._kalman_step`), the
 gradient step (:func:`controllers.fxlms._kalman_gradient_step`), the limit enforcement (the
-shaft rule, the managed or fixed offset and their projections: the compiled functions of
+shaft rule with either branch of ``Supervisor.least_unloaded``, the managed or fixed offset
+and their projections: the compiled functions of
 :mod:`controllers._harmonic`), the synthesis and clip; and the plant's own one-sample
 kernel with ``advance``'s arguments -- so a run equals the per-sample loop's bit for bit
 (``tests/test_fxlms_block.py``). It applies where that path is the one described
@@ -48,6 +49,7 @@ from controllers._harmonic import (
     _project_inplace,
     _scale_managed,
     _scale_shaft,
+    _shaft_best_effort,
     _shaft_offset,
     _synthesise_into,
 )
@@ -140,6 +142,11 @@ def _fxlms_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr,
                     _shaft_offset(offset, u, shaft_c, shaft_P, sign, margin, mean_limit,
                                   True, peak, rms)
                     S[_LIMIT_ACTIVE] = 1.0 if status == 1 else 0.0
+                elif shaft_mode == 2:  # Supervisor.least_unloaded in force
+                    S[_SHAFT_OK] = 0.0
+                    act = _shaft_best_effort(offset, u, shaft_c, shaft_P, sign, margin, m0,
+                                             mean_limit, peak, rms)
+                    S[_LIMIT_ACTIVE] = 1.0 if act else 0.0
                 else:
                     S[_SHAFT_OK] = 0.0
                     _managed_offset(offset, u, sign, m0, margin, mean_limit)
@@ -336,7 +343,9 @@ class FxLMSBlockStepper:
         info = c.info
         has_mean = c.last_mean is not None
         last_mean = np.asarray(c.last_mean if has_mean else c._sum, dtype=float)
-        shaft_mode = c._shaft_c is not None
+        # 0: no shaft rule; 1: the shaft rule with the command rule where no scale loads
+        # the shaft; 2: with the least-unloaded scale there (c._least_unloaded)
+        shaft_mode = 0 if c._shaft_c is None else (2 if c._least_unloaded else 1)
         empty = np.zeros((1, 1), complex)
         y = np.array(state, dtype=float)
         has_noise = noise is not None

@@ -21,6 +21,13 @@ def plant():
     return default_plant(20.0)
 
 
+def _fxlms(least_unloaded, **kw):
+    """FxLMS with ``Supervisor(least_unloaded=...)``."""
+    ctl = FxLMS(**kw)
+    ctl.supervisor = Supervisor(least_unloaded=least_unloaded)
+    return ctl
+
+
 def _pair(plant, make, scenario, **kw):
     fast = simulate(plant, make(), scenario, **kw)
     slow = simulate(plant, make(), scenario, block_stepping=False, **kw)
@@ -86,8 +93,10 @@ def test_plant_failure_mid_run_is_reported_as_per_sample(plant):
     assert weak is not plant and weak is not getattr(plant, "wrapped", None)
     weak.max_steps = 40
     sc = Scenario(duration_s=0.5, frequency_hz=20.0)
-    fast = simulate(weak, FxLMS(), sc, on_error="return")
-    slow = simulate(weak, FxLMS(), sc, on_error="return", block_stepping=False)
+    # the command rule's commands (Supervisor least_unloaded="never") drive this plant to
+    # more than 40 steps in a sample mid-run (FxLMS's default rule stays below it)
+    fast = simulate(weak, _fxlms("never"), sc, on_error="return")
+    slow = simulate(weak, _fxlms("never"), sc, on_error="return", block_stepping=False)
     assert slow.metadata["failed"] and fast.metadata["failed"]
     assert fast.metadata["error"] == slow.metadata["error"]
     assert fast.metadata["error_time_s"] == slow.metadata["error_time_s"]
@@ -95,7 +104,7 @@ def test_plant_failure_mid_run_is_reported_as_per_sample(plant):
     for k in slow.signals:
         assert np.array_equal(fast[k], slow[k], equal_nan=True), k
     with pytest.raises(SimulationError):
-        simulate(weak, FxLMS(), sc)
+        simulate(weak, _fxlms("never"), sc)
 
 
 def test_per_sample_where_it_does_not_apply(plant):
@@ -124,3 +133,19 @@ def test_per_sample_where_it_does_not_apply(plant):
             super()._adapt(t, phase, speed, y)
 
     assert simulate(plant, Custom(), clean).metadata["loop"] == "per_sample"
+
+
+def test_equals_per_sample_with_either_least_unloaded_branch():
+    """At 25 Hz no scale of the harmonics keeps the shaft loaded at the start: the
+    shaft rule's least-unloaded branch (FxLMS's default) and the command rule both run
+    in the compiled loop as in step(), and the two branches command differently."""
+    from acsr.study import default_plant
+
+    p25 = default_plant(25.0)
+    sc = Scenario(duration_s=1.0, frequency_hz=25.0)
+    cmds = {}
+    for mode in ("always", "never"):
+        fast, slow = _pair(p25, lambda: _fxlms(mode), sc)
+        _assert_same(fast, slow)
+        cmds[mode] = fast["command"]
+    assert np.max(np.abs(cmds["always"] - cmds["never"])) > 0.05
