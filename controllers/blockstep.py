@@ -54,6 +54,66 @@ _LAST_PHASE, _HAS_LAST_PHASE, _LAST_SPEED, _CLOCK_LAST, _HAS_CLOCK_LAST, _REVS, 
     _COMPLETED, _COUNT, _NSTEPS, _ZCOUNT, _N_SLOTS = range(11)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def regular_sample(meas, j, phase, speed, S, lo, hi, fs, jump_lim, start_thr, has_mean,
+                   last_mean, y_ref, y_ref_seen, sums, sums2):
+    """``step``'s screen, revolution clock and revolution sums for sample ``j`` of
+    ``meas`` (tachometer ``phase`` [rad], ``speed`` [rad/s]): every test first, and only
+    for a regular sample (speed plausible, no phase jump, finite and plausible
+    measurement, no revolution completed) the state changes -- the screen's kept phase,
+    speed and passive-start excursions, the clock, the sums and the sample count in
+    the slots ``S`` -- and True is returned; otherwise False, nothing changed. The one
+    definition of that per-sample path for both compiled steppers (this module's
+    consume, :mod:`controllers.fxlms_block`); the slots are this module's first
+    ``_NSTEPS + 1``."""
+    ns = meas.shape[1]
+    w = abs(speed) if math.isfinite(speed) else math.nan
+    if not (lo <= w <= hi) or not math.isfinite(phase):
+        return False
+    has_last = S[_HAS_LAST_PHASE] > 0.5
+    if has_last:
+        expect = S[_LAST_PHASE] + S[_LAST_SPEED] / fs
+        jump = (phase - expect + math.pi) % TWO_PI - math.pi
+        if abs(jump) > jump_lim:
+            return False
+    tot = 0.0
+    for i in range(ns):
+        tot += meas[j, i]
+    if not math.isfinite(tot):
+        return False
+    passive_start = S[_REVS] < start_thr
+    if has_mean and not passive_start:
+        for i in range(ns):
+            if abs(meas[j, i] - last_mean[i]) > y_ref[i]:
+                return False
+    # --- clock
+    if S[_HAS_CLOCK_LAST] > 0.5:
+        d = (phase - S[_CLOCK_LAST] + math.pi) % TWO_PI - math.pi
+        rv = S[_REVS] + d / TWO_PI
+        if math.floor(rv + 1e-12) > S[_COMPLETED]:
+            return False
+    else:
+        rv = S[_REVS]
+    # --- commit: screen state, clock, revolution sums
+    if has_mean and passive_start:
+        for i in range(ns):
+            dev = abs(meas[j, i] - last_mean[i])
+            if dev > y_ref_seen[i]:
+                y_ref_seen[i] = dev
+    S[_LAST_PHASE] = phase
+    S[_HAS_LAST_PHASE] = 1.0
+    S[_LAST_SPEED] = w
+    S[_CLOCK_LAST] = phase
+    S[_HAS_CLOCK_LAST] = 1.0
+    S[_REVS] = rv
+    for i in range(ns):
+        v = meas[j, i]
+        sums[i] += v
+        sums2[i] += v * v
+    S[_COUNT] += 1.0
+    return True
+
+
 @njit(cache=True, error_model="numpy")
 def _plan_kernel(phases, speeds, S, lo, hi, fs, jump_lim, offset, u, orders, limit, cmds,
                  clipped):
@@ -116,57 +176,13 @@ def _consume_kernel(phases, speeds, meas, obs, S, lo, hi, fs, jump_lim, start_th
     ``obs``: what the estimator is given for each sample (``meas`` itself, or the
     measurement minus the command model's response); ``revs_out[j]``: the clock's
     revolutions after sample ``j``."""
-    ns = meas.shape[1]
     for j in range(meas.shape[0]):
+        if not regular_sample(meas, j, phases[j], speeds[j], S, lo, hi, fs, jump_lim,
+                              start_thr, has_mean, last_mean, y_ref, y_ref_seen, sums,
+                              sums2):
+            return j
+        revs_out[j] = S[_REVS]
         phase = phases[j]
-        speed = speeds[j]
-        # --- _screen (every test first; the state changes only for a regular sample)
-        w = abs(speed) if math.isfinite(speed) else math.nan
-        if not (lo <= w <= hi) or not math.isfinite(phase):
-            return j
-        has_last = S[_HAS_LAST_PHASE] > 0.5
-        if has_last:
-            expect = S[_LAST_PHASE] + S[_LAST_SPEED] / fs
-            jump = (phase - expect + math.pi) % TWO_PI - math.pi
-            if abs(jump) > jump_lim:
-                return j
-        tot = 0.0
-        for i in range(ns):
-            tot += meas[j, i]
-        if not math.isfinite(tot):
-            return j
-        passive_start = S[_REVS] < start_thr
-        if has_mean and not passive_start:
-            for i in range(ns):
-                if abs(meas[j, i] - last_mean[i]) > y_ref[i]:
-                    return j
-        # --- clock
-        if S[_HAS_CLOCK_LAST] > 0.5:
-            d = (phase - S[_CLOCK_LAST] + math.pi) % TWO_PI - math.pi
-            rv = S[_REVS] + d / TWO_PI
-            if math.floor(rv + 1e-12) > S[_COMPLETED]:
-                return j
-        else:
-            rv = S[_REVS]
-        # --- commit: screen state
-        if has_mean and passive_start:
-            for i in range(ns):
-                dev = abs(meas[j, i] - last_mean[i])
-                if dev > y_ref_seen[i]:
-                    y_ref_seen[i] = dev
-        S[_LAST_PHASE] = phase
-        S[_HAS_LAST_PHASE] = 1.0
-        S[_LAST_SPEED] = w
-        S[_CLOCK_LAST] = phase
-        S[_HAS_CLOCK_LAST] = 1.0
-        S[_REVS] = rv
-        revs_out[j] = rv
-        # --- revolution sums
-        for i in range(ns):
-            v = meas[j, i]
-            sums[i] += v
-            sums2[i] += v * v
-        S[_COUNT] += 1.0
         # --- _observe: the estimator step and its revolution sum
         n_steps = S[_NSTEPS] + 1.0
         S[_NSTEPS] = n_steps

@@ -41,7 +41,6 @@ import numpy as np
 from numba import njit
 
 from controllers._harmonic import (
-    TWO_PI,
     HarmonicControllerBase,
     PhaseClock,
     _limits_exceeded,
@@ -53,14 +52,26 @@ from controllers._harmonic import (
     _shaft_offset,
     _synthesise_into,
 )
+from controllers.blockstep import (
+    _CLOCK_LAST,
+    _COMPLETED,
+    _COUNT,
+    _HAS_CLOCK_LAST,
+    _HAS_LAST_PHASE,
+    _LAST_PHASE,
+    _LAST_SPEED,
+    _NSTEPS,
+    _REVS,
+    regular_sample,
+)
 from controllers.fxlms import FxLMS, _kalman_gradient_step
 from controllers.kalman import KalmanHarmonicEstimator, _kalman_step
 
 __all__ = ["FxLMSBlockStepper"]
 
-# slots of the scalar state vector
-_LAST_PHASE, _HAS_LAST_PHASE, _LAST_SPEED, _CLOCK_LAST, _HAS_CLOCK_LAST, _REVS, \
-    _COMPLETED, _COUNT, _NSTEPS, _SHAFT_OK, _LIMIT_ACTIVE, _N_SLOTS = range(12)
+# slots of the scalar state vector: blockstep's (read and written by regular_sample),
+# then this stepper's own
+_SHAFT_OK, _LIMIT_ACTIVE, _N_SLOTS = _NSTEPS + 1, _NSTEPS + 2, _NSTEPS + 3
 
 
 @njit(cache=True, error_model="numpy")
@@ -74,59 +85,17 @@ def _fxlms_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr,
     processed sample ``j``: ``cmds[j]`` the command [N m], ``clipped[j]``, ``revs_out[j]``
     the clock's revolutions, ``u_hist[j]``, ``off_hist[j]``, ``la_hist[j]`` the weights, offset and
     limit flag after it."""
-    ns = meas.shape[1]
     na = offset.shape[0]
     out = np.empty(na)
     for j in range(phases.shape[0]):
-        phase = phases[j]
-        speed = speeds[j]
-        # --- _screen
-        w = abs(speed) if math.isfinite(speed) else math.nan
-        if not (lo <= w <= hi) or not math.isfinite(phase):
+        # --- _screen, the clock, the revolution sums (blockstep.regular_sample)
+        if not regular_sample(meas, j, phases[j], speeds[j], S, lo, hi, fs, jump_lim,
+                              start_thr, has_mean, last_mean, y_ref, y_ref_seen, sums,
+                              sums2):
             return j
-        has_last = S[_HAS_LAST_PHASE] > 0.5
-        if has_last:
-            expect = S[_LAST_PHASE] + S[_LAST_SPEED] / fs
-            jump = (phase - expect + math.pi) % TWO_PI - math.pi
-            if abs(jump) > jump_lim:
-                return j
-        tot = 0.0
-        for i in range(ns):
-            tot += meas[j, i]
-        if not math.isfinite(tot):
-            return j
-        passive_start = S[_REVS] < start_thr
-        if has_mean and not passive_start:
-            for i in range(ns):
-                if abs(meas[j, i] - last_mean[i]) > y_ref[i]:
-                    return j
-        # --- clock
-        if S[_HAS_CLOCK_LAST] > 0.5:
-            d = (phase - S[_CLOCK_LAST] + math.pi) % TWO_PI - math.pi
-            rv = S[_REVS] + d / TWO_PI
-            if math.floor(rv + 1e-12) > S[_COMPLETED]:
-                return j
-        else:
-            rv = S[_REVS]
-        # --- commit the screen and clock state
-        if has_mean and passive_start:
-            for i in range(ns):
-                dev = abs(meas[j, i] - last_mean[i])
-                if dev > y_ref_seen[i]:
-                    y_ref_seen[i] = dev
-        S[_LAST_PHASE] = phase
-        S[_HAS_LAST_PHASE] = 1.0
-        S[_LAST_SPEED] = w
-        S[_CLOCK_LAST] = phase
-        S[_HAS_CLOCK_LAST] = 1.0
-        S[_REVS] = rv
+        rv = S[_REVS]
         revs_out[j] = rv
-        # --- revolution sums
-        for i in range(ns):
-            v = meas[j, i]
-            sums[i] += v
-            sums2[i] += v * v
-        S[_COUNT] += 1.0
+        phase = phases[j]
         # --- _observe: the estimator step
         n_steps = S[_NSTEPS] + 1.0
         S[_NSTEPS] = n_steps
