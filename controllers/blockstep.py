@@ -55,6 +55,25 @@ _LAST_PHASE, _HAS_LAST_PHASE, _LAST_SPEED, _CLOCK_LAST, _HAS_CLOCK_LAST, _REVS, 
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def clipped_command(out, offset, u, phase, orders, limit):
+    """``step``'s command for one sample into ``out`` [N m]: the synthesis (offset plus
+    harmonics at tachometer ``phase``), clipped to +-``limit``; returns 0 (within the
+    limit), 1 (clipped) or -1 (non-finite: ``step`` enters the fallback). Both compiled
+    steppers' one definition of it."""
+    if _synthesise_into(out, offset, u, phase, orders, limit):
+        return 0
+    for a in range(out.shape[0]):
+        if not math.isfinite(out[a]):
+            return -1
+    for a in range(out.shape[0]):
+        if out[a] > limit:
+            out[a] = limit
+        elif out[a] < -limit:
+            out[a] = -limit
+    return 1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def regular_sample(meas, j, phase, speed, S, lo, hi, fs, jump_lim, start_thr, has_mean,
                    last_mean, y_ref, y_ref_seen, sums, sums2):
     """``step``'s screen, revolution clock and revolution sums for sample ``j`` of
@@ -151,17 +170,10 @@ def _plan_kernel(phases, speeds, S, lo, hi, fs, jump_lim, offset, u, orders, lim
         last_phase = phase
         has_last = True
         last_speed = w
-        ok = _synthesise_into(out, offset, u, phase, orders, limit)
-        if not ok:
-            for a in range(na):
-                if not math.isfinite(out[a]):
-                    return j  # step() enters the fallback
-            for a in range(na):
-                if out[a] > limit:
-                    out[a] = limit
-                elif out[a] < -limit:
-                    out[a] = -limit
-        clipped[j] = not ok
+        code = clipped_command(out, offset, u, phase, orders, limit)
+        if code < 0:
+            return j  # step() enters the fallback
+        clipped[j] = code == 1
         for a in range(na):
             cmds[j, a] = out[a]
     return phases.shape[0]

@@ -50,7 +50,6 @@ from controllers._harmonic import (
     _scale_shaft,
     _shaft_best_effort,
     _shaft_offset,
-    _synthesise_into,
 )
 from controllers.blockstep import (
     _CLOCK_LAST,
@@ -62,6 +61,7 @@ from controllers.blockstep import (
     _LAST_SPEED,
     _NSTEPS,
     _REVS,
+    clipped_command,
     regular_sample,
 )
 from controllers.fxlms import FxLMS, _kalman_gradient_step
@@ -140,17 +140,10 @@ def _fxlms_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr,
                 else:
                     S[_LIMIT_ACTIVE] = 0.0
         # --- _command
-        ok = _synthesise_into(out, offset, u, phase, orders, limit)
-        if not ok:
-            for a in range(na):
-                if not math.isfinite(out[a]):
-                    return j  # step() enters the fallback
-            for a in range(na):
-                if out[a] > limit:
-                    out[a] = limit
-                elif out[a] < -limit:
-                    out[a] = -limit
-        clipped[j] = not ok
+        code = clipped_command(out, offset, u, phase, orders, limit)
+        if code < 0:
+            return j  # step() enters the fallback
+        clipped[j] = code == 1
         for a in range(na):
             cmds[j, a] = out[a]
             off_hist[j, a] = offset[a]
