@@ -12,6 +12,7 @@ from acsr import simulate
 from acsr.loop import controller_info
 from controllers import HHC, QPAllocator
 from plants import GearboxAirframe, hub_load_scenario
+from tests.test_block_loop import _assert_same as _same_runs
 
 FS = 1000.0
 ORDERS = (1, 2, 3)
@@ -34,17 +35,7 @@ def _run(plant, controller, scenario, block):
 
 
 def _assert_same(a, b):
-    assert a.signals.keys() == b.signals.keys()
-    for k in a.signals:
-        assert np.array_equal(a[k], b[k], equal_nan=True), k
-    assert np.array_equal(a.time, b.time)
-    assert np.array_equal(a.diagnostics_time, b.diagnostics_time)
-    assert a.diagnostics.keys() == b.diagnostics.keys()
-    for k in a.diagnostics:
-        if k != "solve_time_ms":  # the QP's wall-clock solve time
-            assert np.array_equal(a.diagnostics[k], b.diagnostics[k], equal_nan=True), k
-    assert a.metadata["events"] == b.metadata["events"]
-    assert a.metadata["final_state"] == b.metadata["final_state"]
+    _same_runs(a, b, skip_diag=("solve_time_ms",))  # the QP's wall-clock solve time
 
 
 @pytest.mark.parametrize("make", [
