@@ -156,13 +156,14 @@ class HHC(HarmonicControllerBase):
                  saturation: str = "project", power_limit_w: float | str | None = "plant",
                  failure_detector: ActuatorFailureDetector | str | None = "auto",
                  command_model: Any = "auto", t_identification: Any = None) -> None:
-        if t_identification == "rls":
+        if isinstance(t_identification, str) and t_identification == "rls":
             t_identification = TMatrixIdentifier()
         if not (t_identification is None or isinstance(t_identification, TMatrixIdentifier)):
             raise ValueError(f"{type(self).__name__}.t_identification = {t_identification!r}: "
                              "None, 'rls' or a TMatrixIdentifier")
         self.t_identification = t_identification
-        if not (command_model is None or command_model == "auto"
+        if not (command_model is None or (isinstance(command_model, str)
+                                          and command_model == "auto")
                 or isinstance(command_model, CommandResponseModel)):
             raise ValueError(f"{type(self).__name__}.command_model = {command_model!r}: "
                              "'auto', None or a CommandResponseModel")

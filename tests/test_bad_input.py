@@ -235,6 +235,10 @@ _FLOAT_OPTIONS = {
                    "decay_revolutions": "positive", "max_bad_fraction": "unit_interval",
                    "converged_ratio": "unit_interval", "match_phase_deg": "positive",
                    "match_gain": "positive", "trial_ratio": "unit_interval"},
+    "TMatrixIdentifier": {"forgetting": "positive", "prior_weight": "positive",
+                          "outlier_ratio": "positive", "cond_factor": "positive",
+                          "gain_bound": "positive", "probe_nm": "nonnegative",
+                          "validation_memory": "positive"},
 }
 #: options whose None is a documented value: a fraction of the plant's peak torque, set at
 #: reset (controllers.hhc / qp: offset_margin_nm, shaft_margin_nm, change limits)
@@ -246,14 +250,19 @@ _INT_OPTIONS = {"FxLMS": ("watchdog_patience", "identify_revolutions"),
                 "QPAllocator": ("update_revolutions",),
                 "Supervisor": ("recover_revolutions", "settle_revolutions",
                                "measure_revolutions", "max_reengagements",
-                               "max_candidates", "trial_revolutions", "max_trials")}
+                               "max_candidates", "trial_revolutions", "max_trials"),
+                "TMatrixIdentifier": ("min_observations", "probe_updates", "warmup_updates")}
 _CHOICE_OPTIONS = {"FxLMS": {"error": ("nope", None, 1), "offset": ("nope", None)},
-                   "HHC": {"offset": ("nope", 0)},
-                   "QPAllocator": {"solver": ("NOPE", None, 3), "shaft_model": ("nope", None)},
+                   "HHC": {"offset": ("nope", 0), "t_identification": ("nope", 1, True),
+                           "command_model": ("nope", 1, True)},
+                   "QPAllocator": {"solver": ("NOPE", None, 3), "shaft_model": ("nope", None),
+                                   "backend": ("nope", None, 1),
+                                   "t_identification": ("lms", 2.0)},
                    "SecondaryPath": {"identify": ("lms", True)},
                    "Supervisor": {"least_unloaded": ("nope", None, True)}}
 _BOOL_OPTIONS = {"QPAllocator": ("non_reversing",), "SecondaryPath": ("track_speed",),
-                 "Supervisor": ("reengage", "recheck")}
+                 "Supervisor": ("reengage", "recheck"),
+                 "TMatrixIdentifier": ("mean_regressor",)}
 
 
 def _controller_cls(name: str) -> Any:
