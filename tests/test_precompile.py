@@ -31,3 +31,10 @@ def test_stamp_follows_the_sources_and_a_partial_run_writes_none(tmp_path, monke
 def test_command_line_rejects_an_unknown_group(capsys):
     assert pc.main(["--groups", "lanes,nope"]) == 2
     assert "nope" in capsys.readouterr().err
+
+
+def test_a_failing_group_is_reported_by_name_with_its_error():
+    # the group's process fails (no such workload): the error names it and carries the
+    # process's own traceback
+    with pytest.raises(RuntimeError, match=r"group 'no_such_group' failed[\s\S]*KeyError"):
+        pc._run_group("no_such_group")
