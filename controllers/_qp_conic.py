@@ -3,9 +3,9 @@
 :class:`controllers.qp.QPAllocator` states its update as a cvxpy problem (DPP, built once
 and re-solved with new parameter values). cvxpy's per-solve work -- validating and
 applying some 30 parameters, the reduction chain's bookkeeping, unpacking -- costs
-several times the Clarabel solve itself on this small problem (~5.5 ms of CPU per update
-against ~1.6 ms here, assembly included, on the proof-of-concept rig), and its first solve
-compiles the problem (55-130 ms, once per controller: every run of a sweep pays it).
+several times the Clarabel solve itself on this small problem, and its first solve
+compiles the problem (once per controller: every run of a sweep pays it; the measured
+figures are in docs/performance.md, "2026-12-17, night", issue 14).
 :class:`ConicUpdate` writes the same problem straight into Clarabel's form (``min x'Px/2
 + q'x`` s.t. ``Ax + s = b``, ``s`` in zero, non-negative and second-order cones) with numpy
 and solves it with ``clarabel`` directly, the solver cvxpy calls by default.

@@ -110,10 +110,11 @@ class QPAllocator(HHC):
         ``"clarabel"``: the same problem assembled in Clarabel's conic form with numpy
         and solved by ``clarabel`` directly (:mod:`controllers._qp_conic`; the solution
         equals cvxpy's to the solver tolerance, ``tests/test_qp_conic.py``), without
-        cvxpy's per-solve overhead and first-solve compile (CPU per update 1.6 against
-        5.5 ms, the first 1.8 against 55-130 ms, on the proof-of-concept rig;
-        docs/performance.md). ``"auto"``
-        (default): ``"clarabel"`` when ``solver`` is CLARABEL, else ``"cvxpy"``.
+        cvxpy's per-solve overhead and first-solve compile (several times less CPU per
+        update; measured in docs/performance.md). The two solve the same problem, but
+        where the plant's outcome is sensitive to solver rounding (the free-play EHA at
+        25 Hz) their runs can part. ``"auto"`` (default): ``"clarabel"`` when ``solver``
+        is CLARABEL, else ``"cvxpy"``.
     power_limit_w, failure_detector
         As for :class:`HHC`: the mean electrical power limit per actuator, as the RMS
         bound of :func:`_mimo.power_limited_rms_torque` (a per-actuator parameter of the
