@@ -60,7 +60,12 @@ def pytest_sessionstart(session):
     from acsr.precompile import precompile_if_stale
 
     t0 = time.perf_counter()
-    times = precompile_if_stale()
+    try:
+        times = precompile_if_stale()
+    except RuntimeError as exc:  # a workload failed: the tests that use it will say how
+        print(f"\nacsr.precompile failed, the workers compile on first use: {exc}",
+              flush=True)
+        return
     if times is not None:
         spent = ", ".join(f"{g} {t:.0f} s" for g, t in times.items())
         print(f"\nacsr.precompile: {time.perf_counter() - t0:.0f} s ({spent})", flush=True)
