@@ -194,11 +194,14 @@ def precompile_if_stale(groups: Sequence[str] | None = None, jobs: int | None = 
         pass
     times = precompile(groups, jobs)
     if groups is None or set(groups) >= set(GROUPS):
-        os.makedirs(os.path.dirname(path), exist_ok=True)
         tmp = f"{path}.{os.getpid()}.tmp"
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(stamp + "\n")
-        os.replace(tmp, path)
+        try:
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(stamp + "\n")
+            os.replace(tmp, path)
+        except OSError:  # a read-only install: the next call compiles-or-loads again
+            pass
     return times
 
 
