@@ -210,6 +210,43 @@ def _same(obj: Any, name: str, owner: type) -> bool:
     return getattr(type(obj), name, None) is getattr(owner, name)
 
 
+def load_slots(c: Any, S: np.ndarray) -> None:
+    """The controller ``c``'s per-sample state that :func:`regular_sample` reads and
+    writes, into the slots ``S`` (the screen's kept phase and speed, the clock, the
+    sample count, the estimator's step count)."""
+    S[_HAS_LAST_PHASE] = c._last_phase is not None
+    S[_LAST_PHASE] = c._last_phase if c._last_phase is not None else 0.0
+    S[_LAST_SPEED] = c._last_speed
+    clk = c.clock
+    S[_HAS_CLOCK_LAST] = clk._last is not None
+    S[_CLOCK_LAST] = clk._last if clk._last is not None else 0.0
+    S[_REVS] = clk.revolutions
+    S[_COMPLETED] = clk.completed
+    S[_COUNT] = c._count
+    S[_NSTEPS] = c.estimator._n_steps
+
+
+def store_slots(c: Any, S: np.ndarray, t_last: float, clip_count: int, x: np.ndarray,
+                P: np.ndarray) -> None:
+    """Back into ``c`` after committed samples (the last at ``t_last`` [s]): the slots
+    of :func:`load_slots`, the clip count and the Kalman filter's state ``x``, ``P`` (as
+    ``step`` leaves them: prior and posterior the same after the update)."""
+    est = c.estimator
+    c.t = t_last
+    c._last_phase = float(S[_LAST_PHASE])
+    c._last_speed = float(S[_LAST_SPEED])
+    c.clock._last = float(S[_CLOCK_LAST])
+    c.clock.revolutions = float(S[_REVS])
+    c._count = int(S[_COUNT])
+    est._n_steps = int(S[_NSTEPS])
+    c.clip_count = int(clip_count)
+    kf = est.kf
+    kf.x_prior = est._x_prior
+    kf.P_prior = P
+    kf.x_post = x
+    kf.P_post = P
+
+
 class HarmonicBlockStepper:
     """Block-stepping companion of an HHC or QPAllocator (see the module docstring).
 
@@ -277,16 +314,7 @@ class HarmonicBlockStepper:
     # ---------------------------------------------------------------- state slots
     def _load(self) -> np.ndarray:
         c, S = self.c, self._S
-        S[_HAS_LAST_PHASE] = c._last_phase is not None
-        S[_LAST_PHASE] = c._last_phase if c._last_phase is not None else 0.0
-        S[_LAST_SPEED] = c._last_speed
-        clk = c.clock
-        S[_HAS_CLOCK_LAST] = clk._last is not None
-        S[_CLOCK_LAST] = clk._last if clk._last is not None else 0.0
-        S[_REVS] = clk.revolutions
-        S[_COMPLETED] = clk.completed
-        S[_COUNT] = c._count
-        S[_NSTEPS] = c.estimator._n_steps
+        load_slots(c, S)
         S[_ZCOUNT] = c._zcount
         return S
 
@@ -347,20 +375,8 @@ class HarmonicBlockStepper:
                     mdet.sample(phases[j], obs[j])
                     mdet.hold(cmds[j])
         if nc:
-            c.t = t[nc - 1]
-            c._last_phase = float(S[_LAST_PHASE])
-            c._last_speed = float(S[_LAST_SPEED])
-            c.clock._last = float(S[_CLOCK_LAST])
-            c.clock.revolutions = float(S[_REVS])
-            c._count = int(S[_COUNT])
-            est._n_steps = int(S[_NSTEPS])
+            store_slots(c, S, t[nc - 1], clips[-1], x, P)
             c._zcount = int(S[_ZCOUNT])
-            c.clip_count = int(clips[-1])
-            kf = est.kf
-            kf.x_prior = est._x_prior
-            kf.P_prior = P
-            kf.x_post = x
-            kf.P_post = P
         return nc, revs[:nc], clips
 
     def _model_residuals(self, cm: Any, meas: np.ndarray) -> tuple[np.ndarray, list]:

@@ -52,17 +52,12 @@ from controllers._harmonic import (
     _shaft_offset,
 )
 from controllers.blockstep import (
-    _CLOCK_LAST,
-    _COMPLETED,
-    _COUNT,
-    _HAS_CLOCK_LAST,
-    _HAS_LAST_PHASE,
-    _LAST_PHASE,
-    _LAST_SPEED,
     _NSTEPS,
     _REVS,
     clipped_command,
+    load_slots,
     regular_sample,
+    store_slots,
 )
 from controllers.fxlms import FxLMS, _kalman_gradient_step
 from controllers.kalman import KalmanHarmonicEstimator, _kalman_step
@@ -235,41 +230,19 @@ class FxLMSBlockStepper:
     # ---------------------------------------------------------------- state
     def _load(self) -> np.ndarray:
         c, S = self.c, self._S
-        S[_HAS_LAST_PHASE] = c._last_phase is not None
-        S[_LAST_PHASE] = c._last_phase if c._last_phase is not None else 0.0
-        S[_LAST_SPEED] = c._last_speed
-        clk = c.clock
-        S[_HAS_CLOCK_LAST] = clk._last is not None
-        S[_CLOCK_LAST] = clk._last if clk._last is not None else 0.0
-        S[_REVS] = clk.revolutions
-        S[_COMPLETED] = clk.completed
-        S[_COUNT] = c._count
-        S[_NSTEPS] = c.estimator._n_steps
+        load_slots(c, S)
         S[_SHAFT_OK] = float(c._shaft_ok)
         S[_LIMIT_ACTIVE] = float(c.limit_active)
         return S
 
     def _store(self, n: int, t_last: float) -> np.ndarray:
         """Write the scalar state back after ``n`` committed samples; their clip counts."""
-        c, S, est = self.c, self._S, self.c.estimator
+        c, S = self.c, self._S
         clips = c.clip_count + np.cumsum(self._clipped[:n], dtype=np.int64)
         if n:
-            c.t = t_last
-            c._last_phase = float(S[_LAST_PHASE])
-            c._last_speed = float(S[_LAST_SPEED])
-            c.clock._last = float(S[_CLOCK_LAST])
-            c.clock.revolutions = float(S[_REVS])
-            c._count = int(S[_COUNT])
-            est._n_steps = int(S[_NSTEPS])
+            store_slots(c, S, t_last, clips[-1], *c.estimator._state())
             c._shaft_ok = bool(S[_SHAFT_OK] > 0.5)
             c.limit_active = bool(S[_LIMIT_ACTIVE] > 0.5)
-            c.clip_count = int(clips[-1])
-            kf = est.kf
-            x, P = est._state()
-            kf.x_prior = est._x_prior
-            kf.P_prior = P
-            kf.x_post = x
-            kf.P_post = P
         return clips
 
     # ---------------------------------------------------------------- run
