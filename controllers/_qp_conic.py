@@ -150,6 +150,18 @@ class ConicUpdate:
         def row() -> np.ndarray:
             return np.zeros(n)
 
+        def affine_cone(k: int, t_col: int, re: np.ndarray, im: np.ndarray, c_re: float,
+                        c_im: float) -> None:
+            """|c + (re + i im) Du_k| <= x[t_col]: the modulus of a complex affine
+            function of order k's command change, as a 3-row second-order cone."""
+            G = np.zeros((3, n))
+            G[0, t_col] = -1.0
+            G[1, self.i_dr[k]] = -re
+            G[1, self.i_di[k]] = im
+            G[2, self.i_di[k]] = -re
+            G[2, self.i_dr[k]] = -im
+            soc.append((G, np.array([0.0, c_re, c_im])))
+
         if not self.non_reversing:
             mfix = np.asarray(p["mfix"].value, float)
             for a in range(na):
@@ -231,14 +243,8 @@ class ConicUpdate:
                 lin_rows.append(r)
                 lin_b.append(mlim[a])
                 for k in range(m):  # |tau_k| <= g_k, tau_k = t0_k + P_k Du_k
-                    Pr, Pi = p["Pr"][k].value, p["Pi"][k].value
-                    G = np.zeros((3, n))
-                    G[0, self.i_g[k, a]] = -1.0
-                    G[1, self.i_dr[k]] = -Pr[a]
-                    G[1, self.i_di[k]] = Pi[a]
-                    G[2, self.i_di[k]] = -Pr[a]
-                    G[2, self.i_dr[k]] = -Pi[a]
-                    soc.append((G, np.array([0.0, t0r[k, a], t0i[k, a]])))
+                    affine_cone(k, self.i_g[k, a], p["Pr"][k].value[a],
+                                p["Pi"][k].value[a], t0r[k, a], t0i[k, a])
         if nst:
             s0r, s0i = np.asarray(p["s0r"].value, float), np.asarray(p["s0i"].value, float)
             for j in range(nst):
@@ -251,15 +257,9 @@ class ConicUpdate:
                 r[self.i_ss[j]] = -1.0
                 lin_rows.append(r)
                 lin_b.append(0.0)
-                for k in range(m):
-                    Sr, Si = p["Sr"][k].value, p["Si"][k].value
-                    G = np.zeros((3, n))
-                    G[0, self.i_h[k, j]] = -1.0
-                    G[1, self.i_dr[k]] = -Sr[j]
-                    G[1, self.i_di[k]] = Si[j]
-                    G[2, self.i_di[k]] = -Sr[j]
-                    G[2, self.i_dr[k]] = -Si[j]
-                    soc.append((G, np.array([0.0, s0r[k, j], s0i[k, j]])))
+                for k in range(m):  # |s_kj| <= h_kj, s_kj = s0_kj + S_k[j] Du_k
+                    affine_cone(k, self.i_h[k, j], p["Sr"][k].value[j],
+                                p["Si"][k].value[j], s0r[k, j], s0i[k, j])
         blocks = zero_rows + lin_rows
         A = np.vstack([np.array(blocks).reshape(-1, n)] + [G for G, _ in soc])
         b = np.concatenate([np.asarray(zero_b + lin_b, float)] + [h for _, h in soc])
