@@ -10,6 +10,17 @@ figures are in docs/performance.md, "2026-12-17, night", issue 14).
 + q'x`` s.t. ``Ax + s = b``, ``s`` in zero, non-negative and second-order cones) with numpy
 and solves it with ``clarabel`` directly, the solver cvxpy calls by default.
 
+The sparsity of ``P`` and ``A``, the cones and every constant entry are built once per
+controller (:meth:`ConicUpdate._build_structure`); each update writes only the numbers
+that change, vectorised, and drops the zero entries as ``scipy.sparse.csc_matrix`` of
+the dense matrices did, so that Clarabel receives bit for bit the matrices of the dense
+assembly this replaced (``tests/test_qp_conic.py`` checks it against that assembly) and
+returns the same solution. A new ``clarabel.DefaultSolver`` is made per update:
+``DefaultSolver.update`` (clarabel >= 0.6, with ``presolve_enable = False`` and the
+zeros kept) rescales the new data with the first problem's equilibration, a different
+computation -- measured on the 20 Hz proof-of-concept updates: 0.33 against 0.39 ms CPU
+per solve, solutions apart by up to 2.3e-5 in ``x`` (docs/performance.md, 2026-12-18).
+
 It is the same optimisation problem: the objective is cvxpy's up to its constant term,
 and each sum of norms ``sum_k |v_k| <= c`` becomes ``sum_k t_k <= c`` with the
 epigraph cones ``|v_k| <= t_k`` (``|mean| + sum <= peak`` as the two signs); the optimal
@@ -109,166 +120,292 @@ class ConicUpdate:
             n += m * nst
         self.n = n
         self._settings = None
+        self._build_structure()
 
-    # ------------------------------------------------------------------ assembly
-    def _objective(self) -> tuple[np.ndarray, np.ndarray]:
-        m, na, p = self.m, self.na, self.p
-        P = np.zeros((self.n, self.n))
-        q = np.zeros(self.n)
-        zr, zi = np.asarray(p["zr"].value, float), np.asarray(p["zi"].value, float)
-        for k in range(m):
-            Tr, Ti = p["Tr"][k].value, p["Ti"][k].value
-            M = np.block([[Tr, -Ti], [Ti, Tr]])  # [er; ei] = e0 + M [dr_k; di_k]
-            e0 = np.concatenate([zr[k], zi[k]])
-            cols = np.concatenate([self.i_dr[k], self.i_di[k]])
-            P[np.ix_(cols, cols)] += 2.0 * (M.T @ M)
-            q[cols] += 2.0 * (M.T @ e0)
-        rho = float(p["rho"].value)
-        du = np.arange(2 * m * na)
-        P[du, du] += 2.0 * rho
-        if self.non_reversing:
-            q[self.i_mean] += 1e-8 * self.sign
-            q[self.i_slack] += 1e4
-        if self.nst:
-            q[self.i_ss] += 1e4
-        return P, q
+    # ------------------------------------------------------------------ structure
+    def _build_structure(self) -> None:
+        """The problem's rows, cones and sparsity, once: every constant entry of ``A`` and
+        ``b`` written here, and the positions of the entries that change per update.
 
-    def _constraints(self) -> tuple[np.ndarray, np.ndarray, list[Any]]:
+        Rows in order: the zero cone (the fixed mean, ``non_reversing=False``), the
+        non-negative cone (peak, mean change, slack >= 0, shaft, stroke sums), then the
+        second-order cones in order (per actuator: the peak epigraphs ``|u_k + Du_k| <=
+        t_k`` (worst case), the RMS cone, the change limits; then the shaft cones
+        ``|tau_k| <= g_k`` and the stroke cones ``|s_kj| <= h_kj``). Entries are kept in
+        a *template* order (constants first, then each per-update group contiguous) and
+        mapped once to the CSC order of the matrix.
+        """
         import clarabel
 
-        m, na, nst, s, p = self.m, self.na, self.nst, self.sign, self.p
-        n = self.n
-        uor, uoi = np.asarray(p["uor"].value, float), np.asarray(p["uoi"].value, float)
-        peak, rms = np.asarray(p["peak"].value, float), np.asarray(p["rms"].value, float)
-        mold = np.asarray(p["mold"].value, float)
-        zero_rows: list[np.ndarray] = []
-        zero_b: list[float] = []
-        lin_rows: list[np.ndarray] = []
-        lin_b: list[float] = []
-        soc: list[tuple[np.ndarray, np.ndarray]] = []
+        m, na, nst, n, s = self.m, self.na, self.nst, self.n, self.sign
+        n_c = self.C.shape[0] if self.sampled else 0
+        n_zero = 0 if self.non_reversing else 2 * na
+        n_lin = na * ((2 * n_c if self.sampled else 2) + 3) \
+            + (3 * na if self.non_reversing else 0) + 2 * nst
+        rows: list[int] = []  # A entries in template order
+        cols: list[int] = []
+        vals: list[float] = []  # constant values (placeholders 0.0 for the groups)
+        b0: list[tuple[int, float]] = []  # constant entries of b (rows not listed: 0)
+        self._b_groups: dict[str, np.ndarray] = {}  # name -> rows of b, value order
 
-        def row() -> np.ndarray:
-            return np.zeros(n)
+        def const(r: int, c: Any, v: Any) -> None:
+            c = np.atleast_1d(c)
+            rows.extend([r] * c.size)
+            cols.extend(int(x) for x in c)
+            vals.extend(np.broadcast_to(np.asarray(v, float), c.shape).tolist())
 
-        def affine_cone(k: int, t_col: int, re: np.ndarray, im: np.ndarray, c_re: float,
-                        c_im: float) -> None:
-            """|c + (re + i im) Du_k| <= x[t_col]: the modulus of a complex affine
-            function of order k's command change, as a 3-row second-order cone."""
-            G = np.zeros((3, n))
-            G[0, t_col] = -1.0
-            G[1, self.i_dr[k]] = -re
-            G[1, self.i_di[k]] = im
-            G[2, self.i_di[k]] = -re
-            G[2, self.i_dr[k]] = -im
-            soc.append((G, np.array([0.0, c_re, c_im])))
-
+        zr = 0  # next zero-cone row
+        lr = n_zero  # next non-negative row
+        b_mfix, b_mold, b_margin, b_mlim = [], [], [], []
+        peak_rows = []
         if not self.non_reversing:
-            mfix = np.asarray(p["mfix"].value, float)
             for a in range(na):
-                r = row()
-                r[self.i_mean[a]] = 1.0
-                zero_rows.append(r)
-                zero_b.append(mfix[a])
-                r = row()
-                r[self.i_slack[a]] = 1.0
-                zero_rows.append(r)
-                zero_b.append(0.0)
+                const(zr, self.i_mean[a], 1.0)  # mean = mfix
+                b_mfix.append(zr)
+                const(zr + 1, self.i_slack[a], 1.0)  # slack = 0
+                zr += 2
         for a in range(na):
             if self.sampled:
                 C, S = self.C, self.S
-                base = C @ uor[:, a] - S @ uoi[:, a]  # the held command's samples
-                for j in range(C.shape[0]):
-                    for sg in (1.0, -1.0):
-                        r = row()
-                        r[self.i_mean[a]] = sg
-                        r[self.i_dr[:, a]] = sg * C[j]
-                        r[self.i_di[:, a]] = -sg * S[j]
-                        lin_rows.append(r)
-                        lin_b.append(self.shrink * peak[a] - sg * base[j])
+                for j in range(n_c):
+                    for sg in (1.0, -1.0):  # sg (mean + samples) <= shrink peak
+                        const(lr, self.i_mean[a], sg)
+                        const(lr, self.i_dr[:, a], sg * C[j])
+                        const(lr, self.i_di[:, a], -sg * S[j])
+                        peak_rows.append(lr)
+                        lr += 1
             else:
-                for sg in (1.0, -1.0):
-                    r = row()
-                    r[self.i_mean[a]] = sg
-                    r[self.i_t[:, a]] = 1.0
-                    lin_rows.append(r)
-                    lin_b.append(peak[a])
-                for k in range(m):  # |u_k + Du_k| <= t_k
-                    G = np.zeros((3, n))
-                    G[0, self.i_t[k, a]] = -1.0
-                    G[1, self.i_dr[k, a]] = -1.0
-                    G[2, self.i_di[k, a]] = -1.0
-                    soc.append((G, np.array([0.0, uor[k, a], uoi[k, a]])))
-            # RMS: |(mean, (u + Du) / sqrt 2)| <= rms
-            G = np.zeros((2 + 2 * m, n))
-            h = np.zeros(2 + 2 * m)
-            h[0] = rms[a]
-            G[1, self.i_mean[a]] = -1.0
-            r2 = 1.0 / math.sqrt(2.0)
-            G[2 + np.arange(m), self.i_dr[:, a]] = -r2
-            G[2 + m + np.arange(m), self.i_di[:, a]] = -r2
-            h[2:2 + m] = uor[:, a] * r2
-            h[2 + m:] = uoi[:, a] * r2
-            soc.append((G, h))
-            for k in range(m):  # |Du_k| <= change limit
-                G = np.zeros((3, n))
-                G[1, self.i_dr[k, a]] = -1.0
-                G[2, self.i_di[k, a]] = -1.0
-                soc.append((G, np.array([self.cl, 0.0, 0.0])))
+                for sg in (1.0, -1.0):  # sg mean + sum_k t_k <= peak
+                    const(lr, self.i_mean[a], sg)
+                    const(lr, self.i_t[:, a], 1.0)
+                    peak_rows.append(lr)
+                    lr += 1
             for sg in (1.0, -1.0):  # |mean - mean_old| <= mean change limit
-                r = row()
-                r[self.i_mean[a]] = sg
-                lin_rows.append(r)
-                lin_b.append(self.mcl + sg * mold[a])
-            r = row()  # slack >= 0
-            r[self.i_slack[a]] = -1.0
-            lin_rows.append(r)
-            lin_b.append(0.0)
+                const(lr, self.i_mean[a], sg)
+                b_mold.append(lr)
+                lr += 1
+            const(lr, self.i_slack[a], -1.0)  # slack >= 0
+            lr += 1
         if self.non_reversing:
-            t0r, t0i = np.asarray(p["t0r"].value, float), np.asarray(p["t0i"].value, float)
-            margin = np.asarray(p["margin"].value, float)
-            mlim = np.asarray(p["mlim"].value, float)
             for a in range(na):
-                r = row()  # s mean - sum_k g_k + slack >= margin
-                r[self.i_mean[a]] = -s
-                r[self.i_g[:, a]] = 1.0
-                r[self.i_slack[a]] = -1.0
-                lin_rows.append(r)
-                lin_b.append(-margin[a])
-                r = row()  # s mean >= margin
-                r[self.i_mean[a]] = -s
-                lin_rows.append(r)
-                lin_b.append(-margin[a])
-                r = row()  # s mean <= cavitation limit
-                r[self.i_mean[a]] = s
-                lin_rows.append(r)
-                lin_b.append(mlim[a])
-                for k in range(m):  # |tau_k| <= g_k, tau_k = t0_k + P_k Du_k
-                    affine_cone(k, self.i_g[k, a], p["Pr"][k].value[a],
-                                p["Pi"][k].value[a], t0r[k, a], t0i[k, a])
+                const(lr, self.i_mean[a], -s)  # s mean - sum_k g_k + slack >= margin
+                const(lr, self.i_g[:, a], 1.0)
+                const(lr, self.i_slack[a], -1.0)
+                const(lr + 1, self.i_mean[a], -s)  # s mean >= margin
+                b_margin.append((lr, lr + 1))
+                const(lr + 2, self.i_mean[a], s)  # s mean <= cavitation limit
+                b_mlim.append(lr + 2)
+                lr += 3
+        for j in range(nst):
+            const(lr, self.i_h[:, j], 1.0)  # sum_k h_k <= 1 + stroke slack
+            const(lr, self.i_ss[j], -1.0)
+            b0.append((lr, 1.0))
+            const(lr + 1, self.i_ss[j], -1.0)
+            lr += 2
+        assert zr == n_zero and lr == n_zero + n_lin
+        r = lr  # next second-order-cone row
+        soc: list[int] = []
+        b_t, b_rms0, b_rmsu, b_cl = [], [], [], []
+        r2 = 1.0 / math.sqrt(2.0)
+        for a in range(na):
+            if not self.sampled:
+                for k in range(m):  # |u_k + Du_k| <= t_k: b = (0, Re u_k, Im u_k)
+                    const(r, self.i_t[k, a], -1.0)
+                    const(r + 1, self.i_dr[k, a], -1.0)
+                    const(r + 2, self.i_di[k, a], -1.0)
+                    b_t.append((r + 1, r + 2))
+                    soc.append(3)
+                    r += 3
+            # RMS: |(mean, (u + Du) / sqrt 2)| <= rms
+            b_rms0.append(r)
+            const(r + 1, self.i_mean[a], -1.0)
+            for k in range(m):
+                const(r + 2 + k, self.i_dr[k, a], -r2)
+            for k in range(m):
+                const(r + 2 + m + k, self.i_di[k, a], -r2)
+            b_rmsu.append(r + 2 + np.arange(2 * m))
+            soc.append(2 + 2 * m)
+            r += 2 + 2 * m
+            for k in range(m):  # |Du_k| <= change limit
+                const(r + 1, self.i_dr[k, a], -1.0)
+                const(r + 2, self.i_di[k, a], -1.0)
+                b_cl.append(r)
+                soc.append(3)
+                r += 3
+
+        def affine(t_cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """Cones ``|c + (re + i im) Du_k| <= x[t_col]`` for each (row j, order k):
+            their constant entries and the rows of ``b`` for ``(Re c, Im c)``; the
+            changing entries (row 1: ``-re`` on ``dr_k``, ``im`` on ``di_k``; row 2:
+            ``-re`` on ``di_k``, ``-im`` on ``dr_k``) are appended in the order
+            (j, k, those four, actuator)."""
+            nonlocal r
+            first = r
+            cr = []
+            for j in range(t_cols.shape[1]):
+                for k in range(m):
+                    const(r, t_cols[k, j], -1.0)
+                    cr.append((r + 1, r + 2))
+                    soc.append(3)
+                    r += 3
+            r = first
+            for j in range(t_cols.shape[1]):
+                for k in range(m):
+                    for rr, cc in ((r + 1, self.i_dr[k]), (r + 1, self.i_di[k]),
+                                   (r + 2, self.i_di[k]), (r + 2, self.i_dr[k])):
+                        rows.extend([rr] * na)
+                        cols.extend(int(x) for x in cc)
+                        vals.extend([0.0] * na)
+                    r += 3
+            return np.asarray(cr, int).reshape(t_cols.shape[1], m, 2), \
+                np.arange(len(rows) - 4 * na * m * t_cols.shape[1], len(rows))
+
+        self._g_shaft = self._g_stroke = None
+        if self.non_reversing:
+            self._b_groups["shaft"], self._g_shaft = affine(self.i_g)
         if nst:
+            self._b_groups["stroke"], self._g_stroke = affine(self.i_h)
+        self.n_rows = r
+        grp = {"mfix": b_mfix, "peak": peak_rows, "mold": b_mold, "margin": b_margin,
+               "mlim": b_mlim, "t": b_t, "rms0": b_rms0, "rmsu": b_rmsu, "cl": b_cl}
+        for key, v in grp.items():
+            self._b_groups[key] = np.asarray(v, int)
+        self._b = np.zeros(r)
+        for rr, v in b0:
+            self._b[rr] = v
+        self._b[self._b_groups["cl"]] = self.cl
+        # A: template order -> CSC order (column-major, rows ascending)
+        rows_a, cols_a = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
+        order = np.lexsort((rows_a, cols_a))
+        self._a_order = order
+        self._a_tmpl = np.asarray(vals, float)
+        self._a_rows = rows_a[order].astype(np.int32)
+        self._a_cols = cols_a[order]
+        self._a_indptr = np.searchsorted(self._a_cols, np.arange(n + 1)).astype(np.int32)
+        assert len(set(zip(rows, cols))) == len(rows), "an entry of A written twice"
+        # P (upper triangle): per order k the block of (dr_k, di_k), rows <= cols
+        iu0, iu1 = np.triu_indices(2 * na)
+        blk = np.concatenate([self.i_dr, self.i_di], axis=1)  # (m, 2 na), ascending
+        pr, pc = blk[:, iu0].ravel(), blk[:, iu1].ravel()
+        self._p_iu = (iu0, iu1)
+        self._p_diag = np.tile(iu0 == iu1, m)
+        order = np.lexsort((pr, pc))
+        self._p_order = order
+        self._p_rows = pr[order].astype(np.int32)
+        self._p_cols = pc[order]
+        self._p_indptr = np.searchsorted(self._p_cols, np.arange(n + 1)).astype(np.int32)
+        self._q0 = np.zeros(n)
+        if self.non_reversing:
+            self._q0[self.i_mean] += 1e-8 * self.sign
+            self._q0[self.i_slack] += 1e4
+        if nst:
+            self._q0[self.i_ss] += 1e4
+        self._cols_k = blk
+        self._M = np.empty((m, 2 * self.ns, 2 * na))
+        self._mats: dict[str, sp.csc_matrix] = {}
+        self._cones: list[Any] = []
+        if n_zero:
+            self._cones.append(clarabel.ZeroConeT(n_zero))
+        self._cones.append(clarabel.NonnegativeConeT(n_lin))
+        self._cones.extend(clarabel.SecondOrderConeT(d) for d in soc)
+
+    # ------------------------------------------------------------------ assembly
+    def _csc(self, name: str, data: np.ndarray, rows: np.ndarray, colidx: np.ndarray,
+             indptr: np.ndarray, shape: tuple[int, int]) -> sp.csc_matrix:
+        """The CSC matrix of ``data`` on the pattern, its zero entries dropped (as
+        ``scipy.sparse.csc_matrix`` of the dense matrix drops them). One matrix object per
+        ``name``, its arrays replaced at each call (the solver copies them; the
+        constructor's checks cost more than the assembly): the indices are sorted and
+        unique by construction."""
+        keep = data != 0.0
+        if not keep.all():
+            data, rows = data[keep], rows[keep]
+            indptr = np.searchsorted(colidx[keep], np.arange(shape[1] + 1)).astype(np.int32)
+        mat = self._mats.get(name)
+        if mat is None:
+            mat = self._mats[name] = sp.csc_matrix((data, rows, indptr), shape=shape)
+            assert mat.has_canonical_format
+        else:
+            mat.data, mat.indices, mat.indptr = data, rows, indptr
+        return mat
+
+    def _objective(self) -> tuple[sp.csc_matrix, np.ndarray]:
+        """``P`` (upper triangle, CSC) and ``q``: sum_k |e0_k + M_k [dr_k; di_k]|^2 + rho
+        |Du|^2 = x'Px/2 + q'x + const, ``M_k = [[Tr, -Ti], [Ti, Tr]]``."""
+        na, ns, p = self.na, self.ns, self.p
+        M = self._M
+        Tr = np.array([h.value for h in p["Tr"]], float)  # (m, ns, na)
+        Ti = np.array([h.value for h in p["Ti"]], float)
+        M[:, :ns, :na] = Tr
+        M[:, :ns, na:] = -Ti
+        M[:, ns:, :na] = Ti
+        M[:, ns:, na:] = Tr
+        zr, zi = np.asarray(p["zr"].value, float), np.asarray(p["zi"].value, float)
+        e0 = np.concatenate([zr, zi], axis=1)  # (m, 2 ns)
+        Mt = M.transpose(0, 2, 1)
+        iu0, iu1 = self._p_iu
+        v = 2.0 * (Mt @ M)[:, iu0, iu1].ravel()
+        v[self._p_diag] += 2.0 * float(p["rho"].value)
+        q = self._q0.copy()
+        q[self._cols_k] += 2.0 * (Mt @ e0[:, :, None])[:, :, 0]
+        P = self._csc("P", v[self._p_order], self._p_rows, self._p_cols, self._p_indptr,
+                      (self.n, self.n))
+        return P, q
+
+    def _constraints(self) -> tuple[sp.csc_matrix, np.ndarray, list[Any]]:
+        """``A`` (CSC), ``b`` and the cones for the present parameter values."""
+        m, na, p, g = self.m, self.na, self.p, self._b_groups
+        b = self._b
+        uor, uoi = np.asarray(p["uor"].value, float), np.asarray(p["uoi"].value, float)
+        peak, rms = np.asarray(p["peak"].value, float), np.asarray(p["rms"].value, float)
+        mold = np.asarray(p["mold"].value, float)
+        if not self.non_reversing:
+            b[g["mfix"]] = np.asarray(p["mfix"].value, float)
+        if self.sampled:
+            C, S = self.C, self.S
+            n_c = C.shape[0]
+            pk = np.empty((na, n_c, 2))
+            for a in range(na):
+                base = C @ uor[:, a] - S @ uoi[:, a]  # the held command's samples
+                pk[a, :, 0] = self.shrink * peak[a] - base
+                pk[a, :, 1] = self.shrink * peak[a] + base
+            b[g["peak"]] = pk.ravel()
+        else:
+            b[g["peak"]] = np.repeat(peak, 2)
+            tb = g["t"].reshape(na, m, 2)
+            b[tb[:, :, 0]] = uor.T
+            b[tb[:, :, 1]] = uoi.T
+        b[g["mold"]] = (self.mcl + np.array([1.0, -1.0])[None, :] * mold[:, None]).ravel()
+        b[g["rms0"]] = rms
+        r2 = 1.0 / math.sqrt(2.0)
+        b[g["rmsu"]] = np.concatenate([uor * r2, uoi * r2], axis=0).T
+        data = self._a_tmpl.copy()
+        if self.non_reversing:
+            margin = np.asarray(p["margin"].value, float)
+            b[g["margin"]] = -margin[:, None]
+            b[g["mlim"]] = np.asarray(p["mlim"].value, float)
+            t0r, t0i = np.asarray(p["t0r"].value, float), np.asarray(p["t0i"].value, float)
+            sb = g["shaft"]  # (na, m, 2)
+            b[sb[:, :, 0]] = t0r.T
+            b[sb[:, :, 1]] = t0i.T
+            data[self._g_shaft] = self._affine_values(p["Pr"], p["Pi"])
+        if self.nst:
             s0r, s0i = np.asarray(p["s0r"].value, float), np.asarray(p["s0i"].value, float)
-            for j in range(nst):
-                r = row()  # sum_k h_k <= 1 + stroke slack
-                r[self.i_h[:, j]] = 1.0
-                r[self.i_ss[j]] = -1.0
-                lin_rows.append(r)
-                lin_b.append(1.0)
-                r = row()
-                r[self.i_ss[j]] = -1.0
-                lin_rows.append(r)
-                lin_b.append(0.0)
-                for k in range(m):  # |s_kj| <= h_kj, s_kj = s0_kj + S_k[j] Du_k
-                    affine_cone(k, self.i_h[k, j], p["Sr"][k].value[j],
-                                p["Si"][k].value[j], s0r[k, j], s0i[k, j])
-        blocks = zero_rows + lin_rows
-        A = np.vstack([np.array(blocks).reshape(-1, n)] + [G for G, _ in soc])
-        b = np.concatenate([np.asarray(zero_b + lin_b, float)] + [h for _, h in soc])
-        cones: list[Any] = []
-        if zero_rows:
-            cones.append(clarabel.ZeroConeT(len(zero_rows)))
-        cones.append(clarabel.NonnegativeConeT(len(lin_rows)))
-        cones.extend(clarabel.SecondOrderConeT(G.shape[0]) for G, _ in soc)
-        return A, b, cones
+            sb = g["stroke"]
+            b[sb[:, :, 0]] = s0r.T
+            b[sb[:, :, 1]] = s0i.T
+            data[self._g_stroke] = self._affine_values(p["Sr"], p["Si"])
+        A = self._csc("A", data[self._a_order], self._a_rows, self._a_cols, self._a_indptr,
+                      (self.n_rows, self.n))
+        return A, b, self._cones
+
+    def _affine_values(self, re_k: list[Holder], im_k: list[Holder]) -> np.ndarray:
+        """The changing entries of the affine cones (order of ``affine`` in
+        :meth:`_build_structure`): per row j, order k: ``-re``, ``im``, ``-re``, ``-im``
+        over the actuators, ``re = re_k[k].value[j]``."""
+        re = np.array([h.value for h in re_k], float).transpose(1, 0, 2)  # (j, k, a)
+        im = np.array([h.value for h in im_k], float).transpose(1, 0, 2)
+        return np.stack([-re, im, -re, -im], axis=2).ravel()
 
     # ------------------------------------------------------------------ solve
     def solve(self) -> str:
@@ -282,8 +419,7 @@ class ConicUpdate:
         if self._settings is None:
             self._settings = clarabel.DefaultSettings()
             self._settings.verbose = False
-        solver = clarabel.DefaultSolver(sp.csc_matrix(np.triu(P)), q, sp.csc_matrix(A), b,
-                                        cones, self._settings)
+        solver = clarabel.DefaultSolver(P, q, A, b, cones, self._settings)
         sol = solver.solve()
         name = str(sol.status).split(".")[-1]
         self.status = _STATUS.get(name, name.lower())
