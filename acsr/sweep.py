@@ -787,9 +787,12 @@ def run_batch(spec_raw: Mapping[str, Any], indices: list[int], batch_passive: bo
             uniq = list(first.values())
             if len(uniq) < _BATCH_MIN_TASK:
                 continue
+            # (on the lane kernel from LANE_MIN_RUNS plants: 8 proof-of-concept plants,
+            # 2 s at 20 Hz, 0.084 s CPU against 0.133 s one by one, 6: 0.074 / 0.096 s;
+            # the same references bit for bit)
             got = study.passive_references(
                 [built[i][1] for i in uniq], built[uniq[0]][2], record=("F_net",),
-                backend="lanes_serial" if len(uniq) >= 12 else "serial",
+                backend="lanes_serial" if len(uniq) >= LANE_MIN_RUNS else "serial",
                 scenarios=[built[i][2] for i in uniq])
             by_plant = {k: r for k, r in zip(first, got)}
             for i in members:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import Any, Sequence
@@ -20,12 +21,19 @@ __all__ = ["QPAllocator"]
 _SHAFT_MODELS = ("auto", "model", "speed", "command")
 
 
+@functools.lru_cache(maxsize=1)
+def _installed_solvers() -> tuple[str, ...]:
+    """``cvxpy.installed_solvers()``, once per process (it tries to import every solver
+    cvxpy knows, the missing ones on each call: ~6 ms, the set-up of a sweep run)."""
+    import cvxpy as cp
+
+    return tuple(cp.installed_solvers())
+
+
 def _check_solver(solver: object) -> str:
     """A cvxpy solver that is installed (checked at construction, not at the first
     solve)."""
-    import cvxpy as cp
-
-    installed = cp.installed_solvers()
+    installed = list(_installed_solvers())
     if not isinstance(solver, str) or solver.upper() not in installed:
         raise ValueError(f"QPAllocator.solver = {solver!r}: not an installed cvxpy solver; "
                          f"installed: {installed}")
