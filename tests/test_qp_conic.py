@@ -8,10 +8,18 @@ same solver (Clarabel, default tolerances 1e-8 on the gap and the feasibility); 
 differ by the formulations' rounding (epigraph variables for the sums of norms, cvxpy's
 own reformulation), measured here at ~1e-8 .. 1e-6 N m. Covered: one actuator with the
 shaft constraint (worst-case peak), the saturated case (limits binding), the fixed mean,
-four actuators with the sampled peak, and the stroke constraint."""
+four actuators with the sampled peak, and the stroke constraint.
+
+The direct form writes only the changing numbers into a sparsity fixed at construction;
+at every update here its ``P``, ``q``, ``A``, ``b`` and cones are also compared with the
+dense assembly it replaced (:func:`dense_reference`, numpy arrays converted as that code
+did): equal bit for bit, so Clarabel solves the same data as before."""
+
+import math
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from controllers import QPAllocator, simulate_quasi_static
 from controllers._qp_conic import ConicUpdate
@@ -28,6 +36,121 @@ TOL_OBJ = 1e-7  # objective of the direct solution in the cvxpy problem, relativ
 # ones where cvxpy reports "optimal_inaccurate")
 TOL_OBJ_MIMO = 1e-5
 OK = ("optimal", "optimal_inaccurate")
+
+
+def dense_reference(c: ConicUpdate):
+    """``(P, q, A, b, cone reprs)`` of ``c``'s present parameter values by the dense
+    assembly ``ConicUpdate`` used before its sparsity was built once (the statement row
+    by row, ``P`` and ``A`` as ``scipy.sparse.csc_matrix`` of the dense arrays)."""
+    m, na, nst, s, p, n = c.m, c.na, c.nst, c.sign, c.p, c.n
+    P, q = np.zeros((n, n)), np.zeros(n)
+    zr, zi = np.asarray(p["zr"].value, float), np.asarray(p["zi"].value, float)
+    for k in range(m):
+        Tr, Ti = p["Tr"][k].value, p["Ti"][k].value
+        M = np.block([[Tr, -Ti], [Ti, Tr]])
+        e0 = np.concatenate([zr[k], zi[k]])
+        cols = np.concatenate([c.i_dr[k], c.i_di[k]])
+        P[np.ix_(cols, cols)] += 2.0 * (M.T @ M)
+        q[cols] += 2.0 * (M.T @ e0)
+    du = np.arange(2 * m * na)
+    P[du, du] += 2.0 * float(p["rho"].value)
+    if c.non_reversing:
+        q[c.i_mean] += 1e-8 * c.sign
+        q[c.i_slack] += 1e4
+    if nst:
+        q[c.i_ss] += 1e4
+    uor, uoi = np.asarray(p["uor"].value, float), np.asarray(p["uoi"].value, float)
+    peak, rms = np.asarray(p["peak"].value, float), np.asarray(p["rms"].value, float)
+    mold = np.asarray(p["mold"].value, float)
+    zero, lin, soc = [], [], []  # (row, b)
+
+    def row(entries, b):
+        r = np.zeros(n)
+        for idx, v in entries:
+            r[idx] = v
+        return r, b
+
+    def affine(k, t_col, re, im, c_re, c_im):
+        G = np.zeros((3, n))
+        G[0, t_col] = -1.0
+        G[1, c.i_dr[k]] = -re
+        G[1, c.i_di[k]] = im
+        G[2, c.i_di[k]] = -re
+        G[2, c.i_dr[k]] = -im
+        soc.append((G, np.array([0.0, c_re, c_im])))
+
+    if not c.non_reversing:
+        mfix = np.asarray(p["mfix"].value, float)
+        for a in range(na):
+            zero.append(row([(c.i_mean[a], 1.0)], mfix[a]))
+            zero.append(row([(c.i_slack[a], 1.0)], 0.0))
+    for a in range(na):
+        if c.sampled:
+            base = c.C @ uor[:, a] - c.S @ uoi[:, a]
+            for j in range(c.C.shape[0]):
+                for sg in (1.0, -1.0):
+                    lin.append(row([(c.i_mean[a], sg), (c.i_dr[:, a], sg * c.C[j]),
+                                    (c.i_di[:, a], -sg * c.S[j])],
+                                   c.shrink * peak[a] - sg * base[j]))
+        else:
+            for sg in (1.0, -1.0):
+                lin.append(row([(c.i_mean[a], sg), (c.i_t[:, a], 1.0)], peak[a]))
+            for k in range(m):
+                G = np.zeros((3, n))
+                G[0, c.i_t[k, a]] = G[1, c.i_dr[k, a]] = G[2, c.i_di[k, a]] = -1.0
+                soc.append((G, np.array([0.0, uor[k, a], uoi[k, a]])))
+        G, h = np.zeros((2 + 2 * m, n)), np.zeros(2 + 2 * m)
+        h[0] = rms[a]
+        G[1, c.i_mean[a]] = -1.0
+        r2 = 1.0 / math.sqrt(2.0)
+        G[2 + np.arange(m), c.i_dr[:, a]] = -r2
+        G[2 + m + np.arange(m), c.i_di[:, a]] = -r2
+        h[2:2 + m], h[2 + m:] = uor[:, a] * r2, uoi[:, a] * r2
+        soc.append((G, h))
+        for k in range(m):
+            G = np.zeros((3, n))
+            G[1, c.i_dr[k, a]] = G[2, c.i_di[k, a]] = -1.0
+            soc.append((G, np.array([c.cl, 0.0, 0.0])))
+        for sg in (1.0, -1.0):
+            lin.append(row([(c.i_mean[a], sg)], c.mcl + sg * mold[a]))
+        lin.append(row([(c.i_slack[a], -1.0)], 0.0))
+    if c.non_reversing:
+        t0r, t0i = np.asarray(p["t0r"].value, float), np.asarray(p["t0i"].value, float)
+        margin, mlim = np.asarray(p["margin"].value, float), np.asarray(p["mlim"].value, float)
+        for a in range(na):
+            lin.append(row([(c.i_mean[a], -s), (c.i_g[:, a], 1.0), (c.i_slack[a], -1.0)],
+                           -margin[a]))
+            lin.append(row([(c.i_mean[a], -s)], -margin[a]))
+            lin.append(row([(c.i_mean[a], s)], mlim[a]))
+            for k in range(m):
+                affine(k, c.i_g[k, a], p["Pr"][k].value[a], p["Pi"][k].value[a],
+                       t0r[k, a], t0i[k, a])
+    if nst:
+        s0r, s0i = np.asarray(p["s0r"].value, float), np.asarray(p["s0i"].value, float)
+        for j in range(nst):
+            lin.append(row([(c.i_h[:, j], 1.0), (c.i_ss[j], -1.0)], 1.0))
+            lin.append(row([(c.i_ss[j], -1.0)], 0.0))
+            for k in range(m):
+                affine(k, c.i_h[k, j], p["Sr"][k].value[j], p["Si"][k].value[j],
+                       s0r[k, j], s0i[k, j])
+    A = np.vstack([np.array([r for r, _ in zero + lin]).reshape(-1, n)]
+                  + [G for G, _ in soc])
+    b = np.concatenate([np.asarray([v for _, v in zero + lin], float)] + [h for _, h in soc])
+    cones = ([f"ZeroConeT({len(zero)})"] if zero else []) + [f"NonnegativeConeT({len(lin)})"] \
+        + [f"SecondOrderConeT({G.shape[0]})" for G, _ in soc]
+    return sp.csc_matrix(np.triu(P)), q, sp.csc_matrix(A), b, cones
+
+
+def same_data(c: ConicUpdate) -> bool:
+    """``c``'s assembly equals :func:`dense_reference` bit for bit (sparsity included)."""
+    P0, q0, A0, b0, cones0 = dense_reference(c)
+    P1, q1 = c._objective()
+    A1, b1, cones1 = c._constraints()
+    return all(x.shape == y.shape and np.array_equal(x.indptr, y.indptr)
+               and np.array_equal(x.indices, y.indices) and np.array_equal(x.data, y.data)
+               for x, y in ((P0, P1), (A0, A1))) \
+        and np.array_equal(q0, q1) and np.array_equal(b0, b1) \
+        and cones0 == [repr(k) for k in cones1]
 
 
 class Paired(QPAllocator):
@@ -50,6 +173,7 @@ class Paired(QPAllocator):
                         h.value = np.array(q.value)
                 else:
                     conic.p[name].value = np.array(par.value)
+            bitwise = same_data(conic)
             status = conic.solve()
             mine = list(self._vars) + ([self._stroke_slack] if self._stroke_slack else [])
             theirs = [conic.dr, conic.di, conic.mean, conic.slack] + (
@@ -68,7 +192,8 @@ class Paired(QPAllocator):
                                + np.abs(di.value - conic.di.value).max(),
                                "slack": np.abs(slack.value - conic.slack.value).max(),
                                "mean": np.abs(mean.value - conic.mean.value).max(),
-                               "objective": (f1, f2), "violation": viol})
+                               "objective": (f1, f2), "violation": viol,
+                               "same_data": bitwise})
             return out
 
         self._prob.solve = both
@@ -80,6 +205,7 @@ def _check(pairs, n_min, unique=True):
     ill-conditioned problem, see the MIMO test) objectives within ``TOL_OBJ_MIMO``."""
     assert len(pairs) >= n_min
     for p in pairs:
+        assert p["same_data"], p  # the direct form's data = the dense assembly's
         assert p["status"][0] in OK and p["status"][1] in OK, p
         f1, f2 = p["objective"]
         assert p["violation"] <= TOL_NM, p
