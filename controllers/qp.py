@@ -306,6 +306,7 @@ class QPAllocator(HHC):
         self.tau0 = np.zeros_like(self.u)
         self._consecutive_failures = 0
         self.stroke_slack_m = 0.0
+        self._eye: np.ndarray | None = None  # (m, n_a, n_a) complex identity, read-only
         self._resolve_strokes()
         self._check_margin_reachable()
         self._build_problem()
@@ -482,7 +483,10 @@ class QPAllocator(HHC):
         ``tau0 = A z + B zoh u_old`` and ``P = A T_hat + B zoh``.
         """
         m, na = u_old.shape
-        eye = np.broadcast_to(np.eye(na), (m, na, na)).astype(complex)
+        eye = self._eye
+        if eye is None or eye.shape != (m, na, na):
+            eye = self._eye = np.broadcast_to(np.eye(na), (m, na, na)).astype(complex)
+            eye.flags.writeable = False  # shared by the updates (copied where returned)
         if self.shaft_model_used == "command":
             return u_old.copy(), eye.copy()
         w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
@@ -507,7 +511,9 @@ class QPAllocator(HHC):
                 tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
                 P = np.einsum("kas,ksb->kab", A, T) + Bz
                 return tau0, P
-        A, B = self._shaft_coefficients(f)
+            A, B = A.reshape(-1), B.reshape(-1)  # what _shaft_coefficients returns
+        else:
+            A, B = self._shaft_coefficients(f)
         T0 = T[:, 0, :]  # (m, n_a), sensor 0
         tau0 = A[:, None] * z[:, :1] + (B * zoh)[:, None] * u_old
         P = A[:, None, None] * T0[:, None, :] * np.ones((1, na, 1)) \
@@ -529,9 +535,9 @@ class QPAllocator(HHC):
             self.z_ref = max(float(np.sqrt(np.sum(np.abs(z * sw[None, :]) ** 2))), 1e-12)
         zs = z * sw[None, :] / self.z_ref
         p["zr"].value, p["zi"].value = zs.real, zs.imag
+        Ts = sw[None, :, None] * T / self.z_ref  # (m, n_s, n_a), weighted, normalised
         for k in range(T.shape[0]):
-            Ts = sw[:, None] * T[k] / self.z_ref
-            p["Tr"][k].value, p["Ti"][k].value = Ts.real, Ts.imag
+            p["Tr"][k].value, p["Ti"][k].value = Ts[k].real, Ts[k].imag
         u_old, m_old = self.u_ctrl.copy(), self.offset.copy()
         p["uor"].value, p["uoi"].value = u_old.real, u_old.imag
         p["mold"].value = m_old
