@@ -58,6 +58,14 @@ _STATUS = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate",
            "AlmostDualInfeasible": "unbounded_inaccurate"}
 
 
+#: what :meth:`ConicUpdate._build_structure` sets, shared by the instances of one
+#: structure (arrays read-only)
+_SHARED = ("_b_groups", "_g_shaft", "_g_stroke", "n_rows", "_b0", "_a_order", "_a_tmpl",
+           "_a_rows", "_a_cols", "_a_indptr", "_p_iu", "_p_diag", "_p_order", "_p_rows",
+           "_p_cols", "_p_indptr", "_q0", "_cols_k", "_cones")
+_STRUCTURES: dict[tuple[Any, ...], dict[str, Any]] = {}
+
+
 class ConicUpdate:
     """The update problem of a QPAllocator (see :class:`controllers.qp.QPAllocator` for
     its statement) for fixed sizes and constraint set.
@@ -120,7 +128,25 @@ class ConicUpdate:
             n += m * nst
         self.n = n
         self._settings = None
-        self._build_structure()
+        # the structure depends on the sizes and the constant data alone: built once per
+        # process for each (every run of a sweep builds the same one)
+        key = (m, na, ns, nst, self.sign, sampled, non_reversing, self.cl, self.mcl,
+               self.shrink, None if C is None else (C.shape, C.tobytes(), S.tobytes()))
+        shared = _STRUCTURES.get(key)
+        if shared is None:
+            self._build_structure()
+            shared = {k: getattr(self, k) for k in _SHARED}
+            for v in shared.values():
+                if isinstance(v, np.ndarray):
+                    v.flags.writeable = False
+            if len(_STRUCTURES) >= 32:
+                _STRUCTURES.clear()
+            _STRUCTURES[key] = shared
+        else:
+            self.__dict__.update(shared)
+        self._b = self._b0.copy()  # b: the constants, the changing rows written per update
+        self._M = np.empty((m, 2 * ns, 2 * na))
+        self._mats: dict[str, sp.csc_matrix] = {}
 
     # ------------------------------------------------------------------ structure
     def _build_structure(self) -> None:
@@ -270,10 +296,10 @@ class ConicUpdate:
                "mlim": b_mlim, "t": b_t, "rms0": b_rms0, "rmsu": b_rmsu, "cl": b_cl}
         for key, v in grp.items():
             self._b_groups[key] = np.asarray(v, int)
-        self._b = np.zeros(r)
+        self._b0 = np.zeros(r)
         for rr, v in b0:
-            self._b[rr] = v
-        self._b[self._b_groups["cl"]] = self.cl
+            self._b0[rr] = v
+        self._b0[self._b_groups["cl"]] = self.cl
         # A: template order -> CSC order (column-major, rows ascending)
         rows_a, cols_a = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
         order = np.lexsort((rows_a, cols_a))
@@ -301,8 +327,6 @@ class ConicUpdate:
         if nst:
             self._q0[self.i_ss] += 1e4
         self._cols_k = blk
-        self._M = np.empty((m, 2 * self.ns, 2 * na))
-        self._mats: dict[str, sp.csc_matrix] = {}
         self._cones: list[Any] = []
         if n_zero:
             self._cones.append(clarabel.ZeroConeT(n_zero))
