@@ -34,6 +34,7 @@ either in the same way.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -62,8 +63,31 @@ _STATUS = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate",
 #: structure (arrays read-only)
 _SHARED = ("_b_groups", "_g_shaft", "_g_stroke", "n_rows", "_b0", "_a_order", "_a_tmpl",
            "_a_rows", "_a_cols", "_a_indptr", "_p_iu", "_p_diag", "_p_order", "_p_rows",
-           "_p_cols", "_p_indptr", "_q0", "_cols_k", "_cones")
+           "_p_cols", "_p_indptr", "_q0", "_cols_k", "_cone_dims")
 _STRUCTURES: dict[tuple[Any, ...], dict[str, Any]] = {}
+
+
+@functools.lru_cache(maxsize=64)
+def _clarabel_cones(dims: tuple[tuple[str, int], ...]) -> list[Any]:
+    """The clarabel cone objects of ``dims`` (kind, size), made once per process: they
+    cannot be pickled or deep-copied, so a ConicUpdate (and a QPAllocator holding one)
+    keeps only the sizes."""
+    import clarabel
+
+    kinds = {"zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT,
+             "soc": clarabel.SecondOrderConeT}
+    return [kinds[k](d) for k, d in dims]
+
+
+@functools.lru_cache(maxsize=1)
+def _settings() -> Any:
+    """Clarabel's default settings, quiet (one object: each solver copies it; not
+    picklable either)."""
+    import clarabel
+
+    s = clarabel.DefaultSettings()
+    s.verbose = False
+    return s
 
 
 class ConicUpdate:
@@ -127,7 +151,6 @@ class ConicUpdate:
             self.i_h = n + np.arange(m * nst).reshape(m, nst)
             n += m * nst
         self.n = n
-        self._settings = None
         # the structure depends on the sizes and the constant data alone: built once per
         # process for each (every run of a sweep builds the same one)
         key = (m, na, ns, nst, self.sign, sampled, non_reversing, self.cl, self.mcl,
@@ -161,8 +184,6 @@ class ConicUpdate:
         a *template* order (constants first, then each per-update group contiguous) and
         mapped once to the CSC order of the matrix.
         """
-        import clarabel
-
         m, na, nst, n, s = self.m, self.na, self.nst, self.n, self.sign
         n_c = self.C.shape[0] if self.sampled else 0
         n_zero = 0 if self.non_reversing else 2 * na
@@ -327,11 +348,8 @@ class ConicUpdate:
         if nst:
             self._q0[self.i_ss] += 1e4
         self._cols_k = blk
-        self._cones: list[Any] = []
-        if n_zero:
-            self._cones.append(clarabel.ZeroConeT(n_zero))
-        self._cones.append(clarabel.NonnegativeConeT(n_lin))
-        self._cones.extend(clarabel.SecondOrderConeT(d) for d in soc)
+        self._cone_dims = ((("zero", n_zero),) if n_zero else ()) + (("nonneg", n_lin),) \
+            + tuple(("soc", d) for d in soc)
 
     # ------------------------------------------------------------------ assembly
     def _csc(self, name: str, data: np.ndarray, rows: np.ndarray, colidx: np.ndarray,
@@ -421,7 +439,7 @@ class ConicUpdate:
             data[self._g_stroke] = self._affine_values(p["Sr"], p["Si"])
         A = self._csc("A", data[self._a_order], self._a_rows, self._a_cols, self._a_indptr,
                       (self.n_rows, self.n))
-        return A, b, self._cones
+        return A, b, _clarabel_cones(self._cone_dims)
 
     def _affine_values(self, re_k: list[Holder], im_k: list[Holder]) -> np.ndarray:
         """The changing entries of the affine cones (order of ``affine`` in
@@ -440,10 +458,7 @@ class ConicUpdate:
 
         P, q = self._objective()
         A, b, cones = self._constraints()
-        if self._settings is None:
-            self._settings = clarabel.DefaultSettings()
-            self._settings.verbose = False
-        solver = clarabel.DefaultSolver(P, q, A, b, cones, self._settings)
+        solver = clarabel.DefaultSolver(P, q, A, b, cones, _settings())
         sol = solver.solve()
         name = str(sol.status).split(".")[-1]
         self.status = _STATUS.get(name, name.lower())

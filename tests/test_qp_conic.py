@@ -15,7 +15,9 @@ at every update here its ``P``, ``q``, ``A``, ``b`` and cones are also compared 
 dense assembly it replaced (:func:`dense_reference`, numpy arrays converted as that code
 did): equal bit for bit, so Clarabel solves the same data as before."""
 
+import copy
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -244,6 +246,21 @@ def test_four_actuators_sampled_peak_and_stroke_equal_cvxpy():
     run(c, T2, d2, revolutions=16, info=info)
     assert len(c._stroke_idx) == N_A
     _check(c.pairs, 6, unique=False)
+
+
+def test_a_solved_controller_copies_and_its_copy_solves_the_same():
+    # (controllers.adaptation_loop.bind deep-copies a reset controller; clarabel's cone
+    # and settings objects cannot be copied, so the direct form keeps none of them)
+    a = QPAllocator(backend="clarabel")
+    simulate_quasi_static(a, T5, D5, revolutions=8)
+    assert len(a.update_log) >= 2
+    b = copy.deepcopy(a)
+    conic = pickle.loads(pickle.dumps(a.problem))
+    for c in (a.problem, b.problem, conic):
+        assert c.solve() in OK
+    for v in ("dr", "di", "mean", "slack"):
+        assert np.array_equal(getattr(b.problem, v).value, getattr(a.problem, v).value)
+        assert np.array_equal(getattr(conic, v).value, getattr(a.problem, v).value)
 
 
 def test_backend_choice_and_bad_values():
