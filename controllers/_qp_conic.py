@@ -11,7 +11,8 @@ figures are in docs/performance.md, "2026-12-17, night", issue 14).
 and solves it with ``clarabel`` directly, the solver cvxpy calls by default.
 
 The sparsity of ``P`` and ``A``, the cones and every constant entry are built once per
-controller (:meth:`ConicUpdate._build_structure`); each update writes only the numbers
+process for each size and constraint set (:meth:`ConicUpdate._build_structure`, shared by
+the controllers of a sweep); each update writes only the numbers
 that change, vectorised, and drops the zero entries as ``scipy.sparse.csc_matrix`` of
 the dense matrices did, so that Clarabel receives bit for bit the matrices of the dense
 assembly this replaced (``tests/test_qp_conic.py`` checks it against that assembly) and
