@@ -54,6 +54,20 @@ def _check_weights(who: str, sensor_weights: Any) -> np.ndarray | None:
     return w
 
 
+def _harmonic_state(cm: CommandResponseModel, u: np.ndarray, orders: np.ndarray,
+                    phase: float, dphase: float) -> np.ndarray:
+    """Harmonic part of the state of the internal model ``cm`` in the periodic steady
+    state of the held command ``sum_k Re{u_k e^{i o_k phi}}`` sampled at ``phi_j = phase
+    + j dphase``, at the sample of ``phase`` (before its command is held):
+    ``sum_k Re{X_k e^{i o_k phase}}`` with ``(e^{i o_k dphase} I - Phi) X_k = Gamma u_k``
+    (so that ``x_{j+1} = Phi x_j + Gamma u_j`` holds)."""
+    eye = np.eye(cm.Phi.shape[0])
+    x = np.zeros(cm.Phi.shape[0])
+    for k, o in enumerate(np.asarray(orders, float)):
+        X = np.linalg.solve(np.exp(1j * o * dphase) * eye - cm.Phi, cm.Gamma @ u[k])
+        x = x + (X * np.exp(1j * o * phase)).real
+    return x
+
 class HHC(HarmonicControllerBase):
     """Block-rate higher-harmonic control with a T-matrix and a Kalman estimate of ``z``.
 
@@ -246,6 +260,7 @@ class HHC(HarmonicControllerBase):
             or self.t_identification is not None
 
     def _observe(self, phase: float, y: np.ndarray) -> None:
+        self._phase_now = phase
         cm = self._cmodel
         if cm is not None:  # the disturbance alone: y minus the response to our commands
             y = y - cm.output()
@@ -263,6 +278,7 @@ class HHC(HarmonicControllerBase):
             np.add(self._usum, xu, out=self._usum)
 
     def _on_revolution(self, t: float, rotor_speed: float) -> None:
+        self._speed_now = rotor_speed
         if self._mdet is not None:
             lost = self._mdet.test() if self.n_updates > 0 else None
             self._mdet.revolution(t)
@@ -416,6 +432,7 @@ class HHC(HarmonicControllerBase):
         self.alive = np.ones(self.n_a, bool)
         self.failure_time_s = np.full(self.n_a, math.nan)  # estimated onset [s]
         self.failure_declared_s = np.full(self.n_a, math.nan)  # when it was declared [s]
+        self.loss_model_used = False  # the plant's lost-actuator model in use
         self.scale_factor = 1.0
         self._peak_limits = np.full(self.n_a, info.torque_limit_nm)
         self._rms_limits = np.full(self.n_a, info.rms_torque_limit_nm)
@@ -526,7 +543,50 @@ class HHC(HarmonicControllerBase):
         self.offset[a] = 0.0
         if self.t_identification is not None:  # the step across the loss is not T du
             self.t_identification.forget_reference()
+        self._use_loss_model()
         self._on_actuator_lost(a)
+
+    def _use_loss_model(self) -> None:
+        """After a loss: the plant's model of the airframe without the lost actuators
+        (``plant_data["lost_actuator_model"]``, a callable of the lost indices returning
+        ``secondary_path`` and ``linear_model`` as the plant data's, e.g. the unpowered
+        EHA's rotor decoupled in its free play, :meth:`plants.GearboxAirframe.
+        with_lost_actuators`) for the T-matrix and the internal command model from now
+        on. The internal model starts in the periodic steady state of the held command
+        (the phasors' ZOH response at the current phase), the time-domain failure test
+        restarts on it, and the next update waits two revolutions for the sensor
+        phasors of the new model's residual. Without the key: nothing changes."""
+        fn = (self.info.plant_data or {}).get("lost_actuator_model")
+        if not callable(fn):
+            return
+        data = fn(tuple(int(i) for i in np.flatnonzero(~self.alive)))
+        if self.secondary_path.use_model(data.get("secondary_path")):
+            self.loss_model_used = True
+        lm = data.get("linear_model")
+        if self._cmodel is None or not callable(lm):
+            return
+        pd = self.info.plant_data
+        cm = CommandResponseModel(lm(), pd["input_names"], pd["sensor_names"], self.fs)
+        phase = float(getattr(self, "_phase_now", 0.0))
+        w = 2 * math.pi * self.info.nominal_frequency_hz
+        speed = float(getattr(self, "_speed_now", w)) or w
+        # the same states as the old model's (the lost strut's rotor decoupled, not
+        # removed): the old state with its harmonic steady state for the held command
+        # replaced by the new model's (the mean torques' slow part is kept)
+        old = self._cmodel
+        dph = speed / self.fs
+        cm.x = (old.x - _harmonic_state(old, self.u, self.orders, phase, dph)
+                + _harmonic_state(cm, self.u, self.orders, phase, dph))
+        cm.u_prev = old.u_prev.copy()
+        self._cmodel = cm
+        if self._mdet is not None:
+            old = self._mdet
+            self._mdet = ModelFailureDetector(cm, self.residual_weights, self.orders,
+                                              old.n_win, old.explained_min, old.significance)
+            self._mdet.alive[:] = old.alive
+            self._mdet.failure_time_s[:] = old.failure_time_s
+        self._revs_since = -2  # the estimator settles on the new residual
+        self.loss_model_used = True
 
     def _on_actuator_lost(self, a: int) -> None:
         """Hook: a subclass drops its state of actuator ``a``."""

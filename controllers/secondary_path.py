@@ -225,6 +225,18 @@ class SecondaryPath:
         self.online = True
         self._bind(info)
 
+    def use_model(self, model: Any) -> bool:
+        """Evaluate ``model`` (a callable ``freq_hz (m,) -> (m, n_s, n_a)``, as a model
+        source) instead of the configured model for the rest of this run (the plant
+        changed in a known way, e.g. a lost actuator's strut runs free); the next
+        :meth:`reset` returns to the configured source. Only a path evaluated from a
+        model (no identification, not measured) takes it: returns whether it did."""
+        if not callable(model) or self._model is None or self.identify is not None \
+                or self.measured:
+            return False
+        self._model = model
+        return True
+
     def install_measured(self, T: np.ndarray) -> None:
         """Replace the estimate by a measured sampled-data path ``T`` (shape (m, n_s, n_a),
         sensor units per N m, hold and delay included, e.g. from the controllers'

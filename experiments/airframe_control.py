@@ -103,6 +103,15 @@ class SensedAirframe:
         d["sensor_weights"] = tuple(float(v) for v in w)
         d["sensor_names"] = self.sensor_names
         d["linear_model"] = self.model.linear_model
+
+        def lost_actuator_model(lost: Sequence[int]) -> dict[str, Any]:
+            # the model airframe with the lost struts unpowered (an EHA with free play
+            # runs free: plants.GearboxAirframe.with_lost_actuators)
+            m = self.model.with_lost_actuators(lost)
+            return {"secondary_path": lambda f: m.frequency_response(f)[:, idx, 7:],
+                    "linear_model": m.linear_model}
+
+        d["lost_actuator_model"] = lost_actuator_model
         return d
 
 

@@ -38,6 +38,15 @@ The strut law is that of its actuator (sign conventions of :mod:`plants.linear`:
     the nonlinear device's linearisation (:meth:`plants.ResonantEHA.linearise`, with the
     Coulomb frictions by their describing functions at the design stroke), for
     ``linear_model()`` and the sampled-data plant.
+``"runs_free"``
+    an unpowered Resonant EHA whose gear-pump free play (eq 5.5) decouples the motor
+    rotor (thesis §1.1: "in case of power supply failure the actuator runs free"): the
+    linearisation of ``"linearised"`` about zero torque with the shaft in the middle of
+    its dead band, where the shaft carries no torque, so the pump gears alone turn with
+    the flow. The model of a lost actuator (:meth:`GearboxAirframe.with_lost_actuators`);
+    its command is ignored. Measured on ``aw101_scale("nonlinear")`` with strut 2
+    unpowered (docs/airframe.md, 2026-12-18): the motor's speed phasor at orders 1-3 is 0,
+    as this model's, where the ``"linearised"`` strut's turns at 33 rad/s.
 
 Hub loads (3 forces, 3 moments at the hub point) act on the gearbox; an optional other-path
 (aerodynamic) force acts directly on the fuselage at ``OtherPath.point``, per order
@@ -75,7 +84,8 @@ __all__ = [
     "hub_load_scenario",
 ]
 
-ACTUATOR_KINDS = ("rigid", "force", "isolator", "linear", "linearised", "nonlinear")
+ACTUATOR_KINDS = ("rigid", "force", "isolator", "linear", "linearised", "nonlinear",
+                  "runs_free")
 HUB_INPUTS = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
 _G = 9.80665
 
@@ -533,6 +543,31 @@ class GearboxAirframe:
         kw["actuators"] = list(actuators)
         return type(self)(**kw)
 
+    def with_lost_actuators(self, lost: Sequence[int]) -> GearboxAirframe:
+        """A copy in which the actuators ``lost`` (indices 0-3) are unpowered: a strut
+        whose EHA has gear-pump free play (``"linearised"``, ``"nonlinear"`` or a
+        ``ResonantEHA`` with ``free_play``) becomes ``"runs_free"`` (its rotor decoupled
+        in the dead band); any other keeps its kind (its command is zero anyway: a rigid
+        coupling has no free play to open). The copy is a linear model: the other
+        nonlinear struts become ``"linearised"`` (for a ``ResonantEHA`` instance: of the
+        airframe's ``eha`` parameters)."""
+        acts = list(self.actuators)
+        for i in lost:
+            if not 0 <= int(i) < 4:
+                raise ValueError(f"GearboxAirframe.with_lost_actuators: actuator {i} outside "
+                                 "0..3")
+            a = acts[int(i)]
+            fp = self.eha.pump.free_play_angle > 0.0 and (
+                a in ("linearised", "nonlinear")
+                or (not isinstance(a, str) and getattr(a, "free_play", False)))
+            if fp:
+                acts[int(i)] = "runs_free"
+        acts = ["linearised" if (a == "nonlinear" or not isinstance(a, str)) else a
+                for a in acts]
+        if acts == list(self.actuators):
+            return self
+        return self.with_actuators(acts)
+
     def _kwargs(self) -> dict[str, Any]:
         return {"gearbox_mass": self.gearbox_mass, "gearbox_inertia": self.gearbox_inertia,
                     "gearbox_cg": self.gearbox_cg, "hub_point": self.hub_point,
@@ -605,6 +640,13 @@ class GearboxAirframe:
                 el.update(self._linearised(eha))
                 if a != "linearised":
                     el.update(kind="nonlinear", nonlinear=eha)
+            elif a == "runs_free":
+                from plants.eha import ResonantEHA
+
+                el.update(self._linearised(ResonantEHA(self.eha, free_play=True),
+                                           centred=True), kind="runs_free", g=0.0)
+                el["B"] = el["B"].copy()
+                el["B"][:, 2] = 0.0  # unpowered: no torque reaches the rotor
             out.append(el)
         return out
 
@@ -618,11 +660,18 @@ class GearboxAirframe:
 
         return ResonantEHA(self.eha, free_play=(a == "nonlinear"))
 
-    def _linearised(self, a: Any) -> dict[str, Any]:
+    def _linearised(self, a: Any, centred: bool = False) -> dict[str, Any]:
         """Strut element from :meth:`plants.ResonantEHA.linearise` about zero torque
         (describing friction at ``eha_describing_amplitude_m`` and f_bp), its x, x_dot
-        states moved to inputs."""
-        sys = a.linearise(0.0, amplitude_m=self.eha_describing_amplitude_m,
+        states moved to inputs. ``centred``: about the zero-torque state with the shaft
+        twist in the middle of the free play (the rotor decoupled, ``"runs_free"``)."""
+        op: Any = 0.0
+        if centred:
+            from plants.eha import STATE_NAMES
+
+            op = a.equilibrium(0.0)
+            op[STATE_NAMES.index("theta_m")] = op[STATE_NAMES.index("theta_p")]
+        sys = a.linearise(op, amplitude_m=self.eha_describing_amplitude_m,
                           frequency_hz=self.blade_passing_frequency_hz)
         A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
         nx = A.shape[0] - 2
@@ -988,7 +1037,10 @@ class GearboxAirframe:
         amplitude, Appendix A), ``actuator_kinds``, ``force_per_torque`` (A/D [N/(N m)]),
         ``motor_inertia`` [kg m^2], ``torque_constant`` [N m/A], ``back_emf_constant``
         [V s/rad], ``resistance`` [ohm], ``sensor_weights`` (ones, M), ``sensor_names``,
-        ``input_names``, ``linear_model`` (the callable :meth:`linear_model`).
+        ``input_names``, ``linear_model`` (the callable :meth:`linear_model`),
+        ``lost_actuator_model`` (a callable of the lost actuators' indices returning
+        ``secondary_path`` and ``linear_model`` of :meth:`with_lost_actuators`: the
+        controllers' model once they find a loss).
         """
         peak, rms = self.torque_limits()
         m = self.eha.motor
@@ -1014,7 +1066,13 @@ class GearboxAirframe:
             "sensor_names": self.sensor_names,
             "input_names": self.input_names,
             "linear_model": self.linear_model,
+            "lost_actuator_model": self._lost_actuator_model,
         }
+
+    def _lost_actuator_model(self, lost: Sequence[int]) -> dict[str, Any]:
+        """``secondary_path`` and ``linear_model`` of :meth:`with_lost_actuators`."""
+        m = self.with_lost_actuators(lost)
+        return {"secondary_path": m.secondary_path, "linear_model": m.linear_model}
 
     # ---------------------------------------------------------------------------------
     # Plant protocol
