@@ -552,10 +552,12 @@ class HHC(HarmonicControllerBase):
         ``secondary_path`` and ``linear_model`` as the plant data's, e.g. the unpowered
         EHA's rotor decoupled in its free play, :meth:`plants.GearboxAirframe.
         with_lost_actuators`) for the T-matrix and the internal command model from now
-        on. The internal model starts in the periodic steady state of the held command
-        (the phasors' ZOH response at the current phase), the time-domain failure test
-        restarts on it, and the next update waits two revolutions for the sensor
-        phasors of the new model's residual. Without the key: nothing changes."""
+        on. The new internal model (the same states: the lost strut's rotor decoupled,
+        not removed) takes the old one's state with the harmonic steady state of the held
+        command exchanged for its own (:func:`_harmonic_state`), the time-domain failure
+        test restarts on it, and the next update waits two revolutions for the sensor
+        phasors of the new model's residual. Without the key (or an empty answer):
+        nothing changes."""
         fn = (self.info.plant_data or {}).get("lost_actuator_model")
         if not callable(fn):
             return

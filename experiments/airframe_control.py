@@ -108,6 +108,8 @@ class SensedAirframe:
             # the model airframe with the lost struts unpowered (an EHA with free play
             # runs free: plants.GearboxAirframe.with_lost_actuators)
             m = self.model.with_lost_actuators(lost)
+            if m is self.model:  # no free play to open: the model holds as it is
+                return {}
             return {"secondary_path": lambda f: m.frequency_response(f)[:, idx, 7:],
                     "linear_model": m.linear_model}
 
@@ -468,6 +470,8 @@ def constrained_optimum(plant: Any, scenario: Any, fs: float, *, rms_scale: floa
     return {
         "status": status,
         "reduction_db": [float(10 * math.log10(a / b)) for a, b in zip(p_d, p_z)],
+        "weighted_cost_m2_s4": p_z.tolist(),
+        "passive_weighted_cost_m2_s4": p_d.tolist(),
         "floor_db": floor,
         "binding": binding,
         "mean_torque_nm": mean.tolist(),

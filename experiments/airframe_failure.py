@@ -17,6 +17,7 @@ from controllers import HHC, QPAllocator
 from experiments._common import ExperimentConfig, make_main
 from experiments.airframe_control import (
     PLANT_MODEL,
+    SensedAirframe,
     airframe_scenario,
     constrained_optimum,
     make_airframe,
@@ -99,7 +100,19 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     alive = [a != failed for a in range(4)]
     opt = constrained_optimum(plant, sc, fs, alive=alive)
     opt4 = constrained_optimum(plant, sc, fs)
+    # the same bound on the controllers' post-failure model (the lost strut runs free:
+    # its rotor decoupled in the free play), against the intact model's passive cost
+    lost_model = plant.model.with_lost_actuators([failed])
+    opt_free = constrained_optimum(SensedAirframe(af, "acceleration", lost_model), sc, fs,
+                                   alive=alive)
+    p_model = np.asarray(opt4["passive_weighted_cost_m2_s4"])
+    free_db = [float(10 * math.log10(a / b))
+               for a, b in zip(p_model, opt_free["weighted_cost_m2_s4"])]
     return {
+        "constrained_optimum_db_after_runs_free": free_db,
+        "constrained_optimum_binding_after_runs_free": opt_free["binding"],
+        "model_passive_vs_plant_passive_db": [float(10 * math.log10(a / b))
+                                              for a, b in zip(p_h, p_model)],
         "constrained_optimum_db_before": opt4["reduction_db"][0],
         "constrained_optimum_db_after": opt["reduction_db"][0],
         "constrained_optimum_binding_after": opt["binding"],

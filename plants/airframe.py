@@ -1070,8 +1070,11 @@ class GearboxAirframe:
         }
 
     def _lost_actuator_model(self, lost: Sequence[int]) -> dict[str, Any]:
-        """``secondary_path`` and ``linear_model`` of :meth:`with_lost_actuators`."""
+        """``secondary_path`` and ``linear_model`` of :meth:`with_lost_actuators`
+        (empty when the copy is this airframe)."""
         m = self.with_lost_actuators(lost)
+        if m is self:  # no free play to open: the model holds as it is
+            return {}
         return {"secondary_path": m.secondary_path, "linear_model": m.linear_model}
 
     # ---------------------------------------------------------------------------------

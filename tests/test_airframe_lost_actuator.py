@@ -1,0 +1,98 @@
+"""A lost (unpowered) EHA's strut "runs free" (thesis §1.1): its model, and the
+controllers' switch to it at the loss (issue 13, airframe_failure)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers import SecondaryPath
+from controllers._harmonic import synthesise
+from controllers._mimo import CommandResponseModel
+from controllers.hhc import _harmonic_state
+from plants import GearboxAirframe
+
+F = np.array([18.0, 36.0, 54.0])
+
+
+@pytest.fixture(scope="module")
+def models():
+    intact = GearboxAirframe.aw101_scale("linearised", other_path=True)
+    return intact, intact.with_lost_actuators([1])
+
+
+def test_runs_free_decouples_the_lost_rotor(models):
+    intact, lost = models
+    assert lost.actuators == ("linearised", "runs_free", "linearised", "linearised")
+    H = intact.hub_loads_aw101(orders=(1, 2, 3))
+    i = list(intact.output_names).index("omega_m_2")
+    # the intact model's rotor turns with the strut (33 rad/s at 18 Hz); running free its
+    # motor is out of the shaft's dead band and does not turn (as measured on the
+    # nonlinear airframe with strut 2 unpowered: its speed phasors are 0)
+    assert abs(intact.disturbance_response(F, H)[0, i]) > 10.0
+    assert np.all(np.abs(lost.disturbance_response(F, H)[:, i]) < 1e-9)
+    # an unpowered motor: its command has no effect
+    T = lost.secondary_path(F)
+    assert np.all(np.abs(T[:, :, 1]) == 0.0)
+    # the working columns change with the lost strut's impedance (> 10 % each order)
+    T0 = intact.secondary_path(F)
+    live = [0, 2, 3]
+    for k in range(3):
+        rel = np.linalg.norm(T[k][:, live] - T0[k][:, live]) / np.linalg.norm(T0[k][:, live])
+        assert rel > 0.1
+
+
+def test_lost_actuator_model_without_free_play_is_the_model():
+    lin = GearboxAirframe.aw101_scale("linear")
+    assert lin.with_lost_actuators([2]) is lin
+    assert lin.controller_info_data()["lost_actuator_model"]((2,)) == {}
+    nl = GearboxAirframe.aw101_scale("nonlinear")
+    m = nl.with_lost_actuators([0])  # a linear model: the others linearised
+    assert m.actuators == ("runs_free", "linearised", "linearised", "linearised")
+    with pytest.raises(ValueError, match="actuator 4"):
+        lin.with_lost_actuators([4])
+
+
+def test_model_swap_keeps_the_internal_model_in_steady_state(models):
+    """The old internal model's state with its harmonic steady state exchanged for the
+    new model's is the new model's own steady state (same command, 1e-6)."""
+    intact, lost = models
+    pd = lost.controller_info_data()
+    cms = [CommandResponseModel(m.linear_model(), pd["input_names"], pd["sensor_names"],
+                                1000.0) for m in (intact, lost)]
+    orders = np.array([1.0, 2.0, 3.0])
+    rng = np.random.default_rng(3)
+    u = rng.normal(size=(3, 4)) + 1j * rng.normal(size=(3, 4))
+    u[:, 1] = 0.0
+    off = np.array([-3.0, 0.0, -3.2, -3.4])
+    dph = 2 * math.pi * 18.0 / 1000.0
+    n = 30000  # 30 s: the 2 % modes settled
+    for j in range(n):
+        c = synthesise(off, u, 0.3 + j * dph, orders)
+        for cm in cms:
+            cm.hold(c)
+    old, new = cms
+    phase = 0.3 + n * dph
+    x = old.x - _harmonic_state(old, u, orders, phase, dph) + _harmonic_state(new, u, orders,
+                                                                               phase, dph)
+    y, y_ref = new.C @ x, new.C @ new.x
+    assert np.max(np.abs(y - y_ref)) <= 1e-6 * np.max(np.abs(y_ref))
+
+
+def test_secondary_path_use_model_for_the_run():
+    from acsr.protocols import ControllerInfo
+
+    info = ControllerInfo(sample_rate_hz=2000.0, harmonics=(1, 2, 3),
+                          nominal_frequency_hz=20.0, seed=3)
+    sp = SecondaryPath(lambda f: np.full((len(f), 1, 1), 2.0 + 0j))
+    sp.reset(info)
+    assert sp.use_model(lambda f: np.full((len(f), 1, 1), 5.0 + 0j))
+    assert np.allclose(sp.true_matrix(None), 5.0)
+    sp.reset(info)  # the next run starts from the configured model
+    assert np.allclose(sp.true_matrix(None), 2.0)
+    arr = SecondaryPath(np.ones((3, 1, 1), complex))
+    arr.reset(info)
+    assert not arr.use_model(lambda f: np.ones((len(f), 1, 1), complex))
+    assert not sp.use_model(None)
