@@ -96,3 +96,18 @@ def test_secondary_path_use_model_for_the_run():
     arr.reset(info)
     assert not arr.use_model(lambda f: np.ones((len(f), 1, 1), complex))
     assert not sp.use_model(None)
+
+
+def test_probe_recovers_the_model_t_on_the_linear_plant():
+    """The post-failure T measurement (experiments._failure_t_probe) on the linearised
+    airframe, whose model is exact: one column, order 1, within 1 %; the responses to
+    ``delta`` and ``i delta`` agree (complex-linear) to 1e-3."""
+    from experiments._failure_t_probe import model_errors, probe
+
+    p = probe("linearised", 0.1, 120.0, actuators=[0], orders=[0])
+    acc = list(range(8))
+    T, M = p["T_re"][0][acc, 0], p["T_model"][0][acc, 0]
+    assert np.linalg.norm(T - M) <= 0.01 * np.linalg.norm(M)
+    e = model_errors(p)
+    assert e["widely_linear_ratio"][0] <= 1e-3
+    assert e["model"][0] <= 0.01
