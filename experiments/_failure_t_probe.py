@@ -19,7 +19,8 @@ complex-linear part, ``B = (T_re - T_im) / 2`` the part a T-matrix cannot hold).
 on ``A`` and the measured operating point (``d = z0 - A u0``).
 
 Run: ``python -m experiments._failure_t_probe [delta_nm] [revolutions]`` (JSON on
-stdout; ~20 closed-loop runs of the nonlinear airframe, about 2 minutes).
+stdout; ~20 closed-loop runs of the nonlinear airframe, about 2 minutes);
+``python -m experiments._failure_t_probe cause``: :func:`free_play_cause`.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from acsr.results import phase_fourier
 from acsr.scenarios import Fault
 from controllers import QPAllocator, zoh_factor
 
-__all__ = ["FrozenQP", "probe", "measured_bound"]
+__all__ = ["FrozenQP", "probe", "measured_bound", "model_errors", "free_play_cause"]
 
 F0 = 18.0
 FS = 1000.0
@@ -187,8 +188,54 @@ def measured_bound(p: dict[str, Any]) -> dict[str, Any]:
             "binding": opt["binding"], "status": opt["status"]}
 
 
+class _IntactModelQP(QPAllocator):
+    """The QP as before the post-failure model: the intact model's T after a loss."""
+
+    def _use_loss_model(self) -> None:
+        pass
+
+
+def free_play_cause(revolutions: float = 80.0) -> dict[str, Any]:
+    """The causal test: the ``airframe_failure`` QP run (actuator 2 unpowered at
+    revolution 40, the intact model's T after the loss) on nonlinear airframes whose
+    struts have the gear-pump free play (eq 5.5) or not, per strut. Reductions [dB] at
+    orders 1-3 over the last 10 revolutions against each airframe's passive run, and
+    whether the loss was found."""
+    from experiments.airframe_control import (
+        SensedAirframe,
+        airframe_scenario,
+        run_loop,
+        weighted_harmonics,
+    )
+    from plants import GearboxAirframe
+    from plants.eha import ResonantEHA
+
+    base = GearboxAirframe.aw101_scale("nonlinear", other_path=True)
+    model = GearboxAirframe.aw101_scale("linearised", other_path=True)
+    cases = {"free_play_all": [True] * 4, "no_free_play_on_failed": [True, False, True, True],
+             "free_play_on_failed_only": [False, True, False, False],
+             "no_free_play": [False] * 4}
+    out: dict[str, Any] = {}
+    for name, fp in cases.items():
+        af = base.with_actuators([ResonantEHA(base.eha, free_play=v) for v in fp])
+        plant = SensedAirframe(af, "acceleration", model)
+        w = np.asarray(plant.controller_info_data()["sensor_weights"])[:plant.n_accelerometers]
+        sc = airframe_scenario(af, 1.0, revolutions,
+                               faults=(Fault("actuator_gain", 40.0 / F0, 0.0, 1),))
+        p_h = weighted_harmonics(run_loop(plant, None, airframe_scenario(af, 1.0, revolutions),
+                                          FS), w)
+        c = _IntactModelQP()
+        h = weighted_harmonics(run_loop(plant, c, sc, FS), w)
+        out[name] = {"free_play": fp, "reduction_db_after": (10 * np.log10(p_h / h)).tolist(),
+                     "loss_found": bool(not c.alive[1])}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    if args and args[0] == "cause":
+        print(json.dumps(free_play_cause(), indent=1))
+        return 0
     delta = float(args[0]) if args else 0.2
     revs = float(args[1]) if len(args) > 1 else 140.0
     p = probe("nonlinear", delta, revs)

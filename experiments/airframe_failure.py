@@ -37,7 +37,13 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     accelerometer sum at the fundamental over the 10 revolutions before the failure and
     the last 10 of the run, against the passive airframe (all EHAs passive). Both
     refine their T-matrix online (``t_identification="rls"``, key ``t_matrix``); each
-    controller's ``model_t`` is the same run on the model's T alone.
+    controller's ``model_t`` is the same run on the model's T alone. Once a controller
+    finds the loss it takes the plant's post-failure model (``plant_data
+    ["lost_actuator_model"]``: the lost strut's EHA runs free, its rotor decoupled in the
+    gear-pump free play; key ``loss_model_used``). Bounds: ``constrained_optimum_db_after``
+    on the intact model with the lost column removed, ``..._after_runs_free`` on the
+    post-failure model (both against the intact model's passive cost;
+    ``model_passive_vs_plant_passive_db`` is the plant's passive cost over the model's).
     ``--quick``: linear EHAs, 32 revolutions."""
     t0 = time.perf_counter()
     plant_model = "linear" if config.quick else PLANT_MODEL
@@ -73,6 +79,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             "harmonic_reduction_db_after": [float(10 * math.log10(p_h[k] / after[k]))
                                             for k in range(3)],
             "reallocated": bool((not c.alive[failed]) and c.alive[others].all()),
+            "loss_model_used": bool(c.loss_model_used),
             "detected_actuator": [int(a) for a in np.flatnonzero(~c.alive)],
             "detection_time_s": t_det,
             "declared_time_s": float(c.failure_declared_s[failed]),
