@@ -65,6 +65,9 @@ def test_airframe_failure_quick(tmp_path):
     q = s["controllers"]["qp"]
     assert q["reallocated"] and q["detected_actuator"] == [s["failed_actuator"]]
     assert q["reduction_db_after"] <= s["constrained_optimum_db_after"] + 0.5
+    # linear EHAs have no free play: the model after the loss is the intact one
+    assert not q["loss_model_used"]
+    assert s["constrained_optimum_db_after_runs_free"][0] == s["constrained_optimum_db_after"]
     assert s["t_matrix"] in ("identified", "model")
     for name in ("qp", "hhc"):
         assert "model_t" in s["controllers"][name]

@@ -111,3 +111,45 @@ def test_probe_recovers_the_model_t_on_the_linear_plant():
     e = model_errors(p)
     assert e["widely_linear_ratio"][0] <= 1e-3
     assert e["model"][0] <= 0.01
+
+
+def test_qp_takes_the_runs_free_model_after_a_loss_on_the_nonlinear_airframe():
+    """aw101_scale("nonlinear"), strut 2 unpowered at revolution 24 of 60: the QP finds
+    the loss and switches to the post-failure model; over the last 10 revolutions it
+    keeps 9.3 dB at the fundamental (measured 9.28; with the intact model's T after the
+    loss 6.38 dB, the behaviour before the switch), within every limit and with no
+    shaft reversal (the intact model's T leaves the failed rotor rattling in its free
+    play)."""
+    from acsr.scenarios import Fault
+    from controllers import QPAllocator
+    from experiments._failure_t_probe import _IntactModelQP
+    from experiments.airframe_control import (
+        airframe_scenario,
+        make_airframe,
+        measure,
+        per_revolution_fundamental,
+        run_loop,
+        weighted_harmonics,
+    )
+
+    af, plant = make_airframe("nonlinear")
+    pdata = plant.controller_info_data()
+    w = np.asarray(pdata["sensor_weights"])[:plant.n_accelerometers]
+    revs, fs = 60.0, 1000.0
+    passive = run_loop(plant, None, airframe_scenario(af, 1.0, revs), fs)
+    p_h = weighted_harmonics(passive, w)
+    p_rev = float(per_revolution_fundamental(passive, w).mean())
+    sc = airframe_scenario(af, 1.0, revs, faults=(Fault("actuator_gain", 24 / 18.0, 0.0, 1),))
+    out = {}
+    for name, c in (("new", QPAllocator()), ("intact", _IntactModelQP())):
+        out[name] = (c, measure(run_loop(plant, c, sc, fs), p_h, p_rev, w, pdata, fs))
+    c, m = out["new"]
+    assert list(np.flatnonzero(~c.alive)) == [1] and c.loss_model_used
+    assert not out["intact"][0].loss_model_used
+    assert m["acceleration_reduction_db"] >= 8.5
+    assert m["acceleration_reduction_db"] >= out["intact"][1]["acceleration_reduction_db"] + 2.0
+    assert m["peak_torque_nm"] <= pdata["torque_limit_nm"]
+    assert m["rms_torque_nm"] <= 1.02 * pdata["rms_torque_limit_nm"]
+    assert m["max_power_w"] <= pdata["power_limit_w"]
+    assert m["max_stroke_m"] <= pdata["stroke_limit_m"]
+    assert m["shaft_torque_reversals"] == 0
