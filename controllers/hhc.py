@@ -555,9 +555,9 @@ class HHC(HarmonicControllerBase):
         on. The new internal model (the same states: the lost strut's rotor decoupled,
         not removed) takes the old one's state with the harmonic steady state of the held
         command exchanged for its own (:func:`_harmonic_state`), the time-domain failure
-        test restarts on it, and the next update waits two revolutions for the sensor
-        phasors of the new model's residual. Without the key (or an empty answer):
-        nothing changes."""
+        test restarts on it, and the next update comes two revolutions later than it
+        would (the estimator settles on the new model's residual). Without the key (or
+        an empty answer): nothing changes."""
         fn = (self.info.plant_data or {}).get("lost_actuator_model")
         if not callable(fn):
             return
@@ -587,7 +587,7 @@ class HHC(HarmonicControllerBase):
                                               old.n_win, old.explained_min, old.significance)
             self._mdet.alive[:] = old.alive
             self._mdet.failure_time_s[:] = old.failure_time_s
-        self._revs_since = -2  # the estimator settles on the new residual
+        self._revs_since = -2  # two more revolutions: the estimator settles on the residual
         self.loss_model_used = True
 
     def _on_actuator_lost(self, a: int) -> None:
