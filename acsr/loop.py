@@ -799,6 +799,7 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
         t_run0 = float(t_start[0]) if n else 0.0
     pend_end = 0
     pre_u = None  # a command the compiled loop computed for a sample it hands back
+    fused_stop = -1  # the sample the compiled loop last stopped before (step()'s)
     blk_k0 = 0
     blk_state0 = blk_state1 = blk_cmds = None
 
@@ -811,11 +812,16 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
     k = 0
     try:
         while k < n:
-            if fused is not None and stepper.ready():
+            if fused is not None and k != fused_stop and stepper.ready():
+                kf = min(n, k + _MAX_BLOCK)
                 done, code, state, revs, clips = stepper.run(
-                    *fused, state, k, min(n, k + _MAX_BLOCK), t_start, dt, phase_start,
+                    *fused, state, k, kf, t_start, dt, phase_start,
                     omega_arr, orders, amps, phs, wrapped, tach_speed, hist, fm.noise, sidx,
                     outputs, meas)
+                # the loop stopped before sample k + done (e.g. one completing a
+                # revolution): that sample is step()'s, a second call there would return
+                # at once having done nothing
+                fused_stop = k + done if code == 0 and k + done < kf else -1
                 if done:
                     commands[k:k + done] = stepper.commands(done)
                     rows = list(range((-k) % diag_every, done, diag_every))

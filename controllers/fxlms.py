@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from acsr.memo import Memo, array_key
 from acsr.params import check_int, check_value
 from controllers._harmonic import HarmonicControllerBase, _synthesise_into
 from controllers.kalman import KalmanHarmonicEstimator
@@ -30,6 +31,21 @@ def _kalman_gradient_step(u: np.ndarray, x: np.ndarray, TH: np.ndarray, mu: np.n
                 j = s * n + i0 + 2 * k
                 g += TH[k, a, s] * complex(x[j], -x[j + 1])
             u[k, a] = u[k, a] * leak - mu[k] * (0.5 * g)  # <conj(x) T^H e> = T^H z / 2
+
+
+def _weighted_path(T: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``T_hat^H W`` (m, n_a, n_s), the weighted gradient's matrix, and per harmonic
+    ``lambda_max(T_hat_k^H W T_hat_k)`` (sensor units^2 per N m^2), of a path estimate
+    ``T`` (m, n_s, n_a) and sensor weights ``w`` (n_s,)."""
+    TH = np.ascontiguousarray(np.conj(np.transpose(T, (0, 2, 1))) * w[None, None, :])
+    lam = np.array([np.linalg.eigvalsh(Tk.conj().T @ (w[:, None] * Tk)).max() for Tk in T])
+    return TH, lam
+
+
+#: :func:`_weighted_path` per (path estimate, weights): a loop that tracks the rotor speed
+#: asks once per revolution, and a constant-speed run sees a few values (the measured
+#: rate's roundings), the same in every run of a sweep on one nominal model
+_PATH_MEMO = Memo(256)
 
 
 class FxLMS(HarmonicControllerBase):
@@ -270,10 +286,7 @@ class FxLMS(HarmonicControllerBase):
     def _set_path(self, rotor_speed: float | None) -> None:
         T = self.model_matrix(rotor_speed)
         self.T_hat = T
-        w = self._w
-        # T_hat^H W (m, n_a, n_s): the weighted gradient
-        self._TH = np.ascontiguousarray(np.conj(np.transpose(T, (0, 2, 1))) * w[None, None, :])
-        lam = np.array([np.linalg.eigvalsh(Tk.conj().T @ (w[:, None] * Tk)).max() for Tk in T])
+        self._TH, lam = _PATH_MEMO.get(array_key(T, self._w), lambda: _weighted_path(T, self._w))
         self._set_rate(rotor_speed)
         if self._identify:  # an identified harmonic with no gain yet is not adapted
             ok = np.isfinite(lam) & (lam > 0)
