@@ -5,7 +5,10 @@ One compiled function per plant kernel, calling the controller's per-sample upda
 (``controllers.fxlms_block._fxlms_kernel``) and the plant's one-sample advance (for
 :class:`plants.ResonantEHA`: ``plants._eha_kernel.advance_one_kernel``, what its
 ``advance`` calls) by name, so that numba caches it like the other kernels (a function
-passed as an argument cannot be cached). It lives here because ``plants`` and
+passed as an argument cannot be cached). For the EHA's Dormand-Prince method the loop runs
+that kernel's statements itself with its set-up (work array, drive table, buffers) made
+once per call rather than once per sample, as ``advance_many`` does (:func:`_advance_one_dp5`:
+the same bits, about 1.5 us of the ~6 us per sample saved). It lives here because ``plants`` and
 ``controllers`` do not import each other; ``acsr.simulate`` imports it only when it runs
 such a loop. Its cache is keyed on this file and every module it imports
 (:mod:`acsr.nbcache`).
@@ -30,9 +33,47 @@ nbcache.register_root(os.path.dirname(__file__), "_acsr_compiled_loops")
 from numba import njit  # noqa: E402  (after the cache locator is registered)
 
 from controllers.fxlms_block import _fxlms_kernel  # noqa: E402
-from plants._eha_kernel import advance_one_kernel  # noqa: E402
+from plants._eha_kernel import (  # noqa: E402
+    N_COUNTERS,
+    N_STATE,
+    P_KT,
+    P_METHOD,
+    P_VOLTAGE,
+    S_I,
+    S_X,
+    S_XD,
+    _drive_table,
+    _interval_end_drive,
+    _interval_rows,
+    _work_array,
+    advance_one_kernel,
+)
 
 __all__ = ["loop_kernel_for"]
+
+
+@njit(cache=True, error_model="numpy")
+def _advance_one_dp5(y, t0, dt, command, phase0, omega, orders, amplitudes, phases, p, rtol,
+                     max_steps, out, W, use_int, dc, k1, counters):
+    """:func:`plants._eha_kernel.advance_one_kernel`'s Dormand-Prince branch, statement
+    for statement, on a work array ``W``, drive table ``(use_int, dc)`` and buffers
+    made once per call of :func:`_run_eha` instead of once per sample (the same bits:
+    ``tests/test_fxlms_block.py``). Returns its status."""
+    if not (math.isfinite(command) and math.isfinite(t0) and math.isfinite(phase0)
+            and math.isfinite(omega)):
+        return 5
+    for j in range(y.shape[0]):
+        if not math.isfinite(y[j]):
+            return 5
+    if p[P_VOLTAGE] < 0.5:
+        y[S_I] = command / p[P_KT]
+    status, steps, t = _interval_rows(W, use_int, dc, y, t0, dt, command, phase0, omega,
+                                      rtol, max_steps, out, k1, False, counters)
+    if status == 0:
+        xe, xde = _interval_end_drive(W, dt, phase0, omega, dc, orders, amplitudes, phases)
+        y[S_X] = xe
+        y[S_XD] = xde
+    return status
 
 
 @njit(cache=True, error_model="numpy")
@@ -51,6 +92,14 @@ def _run_eha(y, y_prev, t_start, dt, phase0, omega, o, a, f, p, rtol, scale,
     ns = meas_out.shape[1]
     meas = np.empty((1, ns))
     out = np.empty(outputs.shape[1])
+    # advance_one_kernel's set-up hoisted out of the samples, as advance_many_counted
+    # hoists it (its work array is reused across intervals: every row a step reads is
+    # written first, so reuse gives a fresh array's bits; the drive table is the run's)
+    dp5 = not (0.5 < p[P_METHOD] < 1.5)
+    W = _work_array(p, scale, bound)
+    use_int, dc = _drive_table(o, a, f)
+    k1v = np.empty(N_STATE)
+    counters = np.zeros(N_COUNTERS, dtype=np.int64)  # written by the step, never read
     for k in range(k0, k1):
         j = k - k0
         for i in range(ns):
@@ -68,8 +117,14 @@ def _run_eha(y, y_prev, t_start, dt, phase0, omega, o, a, f, p, rtol, scale,
             meas_out[k, i] = meas[0, i]
         for i in range(y.shape[0]):
             y_prev[i] = y[i]
-        status, _ = advance_one_kernel(y, t_start[k], dt, cmds[j, 0], phase0[k], omega[k], o, a, f,
-                             p, rtol, scale, bound, max_steps, out)
+        if dp5:
+            status = _advance_one_dp5(y, t_start[k], dt, cmds[j, 0], phase0[k], omega[k],
+                                      o, a, f, p, rtol, max_steps, out, W, use_int, dc, k1v,
+                                      counters)
+        else:
+            status, _ = advance_one_kernel(y, t_start[k], dt, cmds[j, 0], phase0[k],
+                                           omega[k], o, a, f, p, rtol, scale, bound,
+                                           max_steps, out)
         if status != 0:
             for i in range(y.shape[0]):
                 y[i] = y_prev[i]
