@@ -2,7 +2,7 @@
 :mod:`controllers.fxlms_block`).
 
 One compiled function per plant kernel, calling the controller's per-sample update
-(``controllers.fxlms_block._fxlms_kernel``) and the plant's one-sample advance (for
+(``controllers.fxlms_block._fxlms_sample``) and the plant's one-sample advance (for
 :class:`plants.ResonantEHA`: ``plants._eha_kernel.advance_one_kernel``, what its
 ``advance`` calls) by name, so that numba caches it like the other kernels (a function
 passed as an argument cannot be cached). For the EHA's Dormand-Prince method the loop runs
@@ -32,7 +32,7 @@ nbcache.register_root(os.path.dirname(__file__), "_acsr_compiled_loops")
 
 from numba import njit  # noqa: E402  (after the cache locator is registered)
 
-from controllers.fxlms_block import _fxlms_kernel  # noqa: E402
+from controllers.fxlms_block import _fxlms_sample  # noqa: E402
 from plants._eha_kernel import (  # noqa: E402
     N_COUNTERS,
     N_STATE,
@@ -92,6 +92,7 @@ def _run_eha(y, y_prev, t_start, dt, phase0, omega, o, a, f, p, rtol, scale,
     ns = meas_out.shape[1]
     meas = np.empty((1, ns))
     out = np.empty(outputs.shape[1])
+    cout = np.empty(offset.shape[0])  # the controller's command work space
     # advance_one_kernel's set-up hoisted out of the samples, as advance_many_counted
     # hoists it (its work array is reused across intervals: every row a step reads is
     # written first, so reuse gives a fresh array's bits; the drive table is the run's)
@@ -104,14 +105,12 @@ def _run_eha(y, y_prev, t_start, dt, phase0, omega, o, a, f, p, rtol, scale,
         j = k - k0
         for i in range(ns):
             meas[0, i] = hist[k, i] + noise[k, i] if has_noise else hist[k, i]
-        done = _fxlms_kernel(wrapped[k:k + 1], speeds[k:k + 1], meas, S, lo, hi, fs,
-                             jump_lim, start_thr, has_mean, last_mean, y_ref, y_ref_seen,
-                             sums, sums2, x, P, x_prior, row, ph, orders, i0, nper, q, r, u,
-                             offset, TH, mu, leak, adapt_from, shaft_mode, managed, shaft_c,
-                             shaft_P, sign, m0, margin, mean_limit, peak, rms, limit,
-                             cmds[j:j + 1], clipped[j:j + 1], revs_out[j:j + 1],
-                             u_hist[j:j + 1], off_hist[j:j + 1], la_hist[j:j + 1])
-        if done == 0:
+        if not _fxlms_sample(wrapped[k], speeds[k], meas, 0, S, lo, hi, fs, jump_lim,
+                             start_thr, has_mean, last_mean, y_ref, y_ref_seen, sums, sums2,
+                             x, P, x_prior, row, ph, orders, i0, nper, q, r, u, offset, TH,
+                             mu, leak, adapt_from, shaft_mode, managed, shaft_c, shaft_P,
+                             sign, m0, margin, mean_limit, peak, rms, limit, cmds, clipped,
+                             revs_out, u_hist, off_hist, la_hist, j, cout):
             return j, 0
         for i in range(ns):
             meas_out[k, i] = meas[0, i]

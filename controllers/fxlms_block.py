@@ -70,6 +70,85 @@ _SHAFT_OK, _LIMIT_ACTIVE, _N_SLOTS = _NSTEPS + 1, _NSTEPS + 2, _NSTEPS + 3
 
 
 @njit(cache=True, error_model="numpy")
+def _fxlms_sample(phase, speed, meas, jm, S, lo, hi, fs, jump_lim, start_thr, has_mean,
+                  last_mean, y_ref, y_ref_seen, sums, sums2, x, P, x_prior, row, ph, orders,
+                  i0, nper, q, r, u, offset, TH, mu, leak, adapt_from, shaft_mode, managed,
+                  shaft_c, shaft_P, sign, m0, margin, mean_limit, peak, rms, limit, cmds,
+                  clipped, revs_out, u_hist, off_hist, la_hist, jo, out):
+    """``step`` for one regular sample (state in place): tachometer ``phase`` [rad] and
+    ``speed`` [rad/s], measurement row ``meas[jm]``; its command, clip flag, revolutions,
+    weights, offset and limit flag into row ``jo`` of ``cmds`` .. ``la_hist`` (``out``:
+    work space (n_a,)). Returns False, nothing changed, for a sample ``step`` would
+    treat otherwise (or True once processed). :func:`_fxlms_kernel` and the compiled
+    closed loop (:mod:`acsr._fxlms_loop`) call it per sample with whole arrays and row
+    indices (no per-sample slices)."""
+    na = offset.shape[0]
+    # --- _screen, the clock, the revolution sums (blockstep.regular_sample)
+    if not regular_sample(meas, jm, phase, speed, S, lo, hi, fs, jump_lim,
+                          start_thr, has_mean, last_mean, y_ref, y_ref_seen, sums,
+                          sums2):
+        return False
+    rv = S[_REVS]
+    revs_out[jo] = rv
+    # --- _observe: the estimator step
+    n_steps = S[_NSTEPS] + 1.0
+    S[_NSTEPS] = n_steps
+    _kalman_step(x, P, x_prior, row, ph, meas[jm], phase, orders, i0, q, r,
+                 int(n_steps) % 64 == 0)
+    # --- _adapt: the gradient step, then _enforce_limits
+    if rv >= adapt_from:
+        _kalman_gradient_step(u, x, TH, mu, leak, i0, nper)
+        if shaft_mode:
+            status = _scale_shaft(u, shaft_c, shaft_P, margin, mean_limit, peak, rms)
+            if status >= 0:
+                S[_SHAFT_OK] = 1.0
+                _shaft_offset(offset, u, shaft_c, shaft_P, sign, margin, mean_limit,
+                              True, peak, rms)
+                S[_LIMIT_ACTIVE] = 1.0 if status == 1 else 0.0
+            elif shaft_mode == 2:  # Supervisor.least_unloaded in force
+                S[_SHAFT_OK] = 0.0
+                act = _shaft_best_effort(offset, u, shaft_c, shaft_P, sign, margin, m0,
+                                         mean_limit, peak, rms)
+                S[_LIMIT_ACTIVE] = 1.0 if act else 0.0
+            else:
+                S[_SHAFT_OK] = 0.0
+                _managed_offset(offset, u, sign, m0, margin, mean_limit)
+                if _limits_exceeded(u, offset, peak, rms):
+                    act = _scale_managed(u, m0, min(margin, mean_limit), mean_limit,
+                                         peak, rms)
+                    _managed_offset(offset, u, sign, m0, margin, mean_limit)
+                    S[_LIMIT_ACTIVE] = 1.0 if act else 0.0
+                else:
+                    S[_LIMIT_ACTIVE] = 0.0
+        else:
+            if managed:
+                _managed_offset(offset, u, sign, m0, margin, mean_limit)
+            if _limits_exceeded(u, offset, peak, rms):
+                if managed:
+                    act = _scale_managed(u, m0, min(margin, mean_limit), mean_limit,
+                                         peak, rms)
+                    _managed_offset(offset, u, sign, m0, margin, mean_limit)
+                else:
+                    act = _project_inplace(offset, u, peak, rms)
+                S[_LIMIT_ACTIVE] = 1.0 if act else 0.0
+            else:
+                S[_LIMIT_ACTIVE] = 0.0
+    # --- _command
+    code = clipped_command(out, offset, u, phase, orders, limit)
+    if code < 0:
+        return False  # step() enters the fallback
+    clipped[jo] = code == 1
+    for a in range(na):
+        cmds[jo, a] = out[a]
+        off_hist[jo, a] = offset[a]
+    for kk in range(u.shape[0]):
+        for a in range(na):
+            u_hist[jo, kk, a] = u[kk, a]
+    la_hist[jo] = S[_LIMIT_ACTIVE] > 0.5
+    return True
+
+
+@njit(cache=True, error_model="numpy")
 def _fxlms_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr,
                   has_mean, last_mean, y_ref, y_ref_seen, sums, sums2, x, P, x_prior, row,
                   ph, orders, i0, nper, q, r, u, offset, TH, mu, leak, adapt_from,
@@ -80,72 +159,15 @@ def _fxlms_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr,
     processed sample ``j``: ``cmds[j]`` the command [N m], ``clipped[j]``, ``revs_out[j]``
     the clock's revolutions, ``u_hist[j]``, ``off_hist[j]``, ``la_hist[j]`` the weights, offset and
     limit flag after it."""
-    na = offset.shape[0]
-    out = np.empty(na)
+    out = np.empty(offset.shape[0])
     for j in range(phases.shape[0]):
-        # --- _screen, the clock, the revolution sums (blockstep.regular_sample)
-        if not regular_sample(meas, j, phases[j], speeds[j], S, lo, hi, fs, jump_lim,
-                              start_thr, has_mean, last_mean, y_ref, y_ref_seen, sums,
-                              sums2):
+        if not _fxlms_sample(phases[j], speeds[j], meas, j, S, lo, hi, fs, jump_lim,
+                             start_thr, has_mean, last_mean, y_ref, y_ref_seen, sums, sums2,
+                             x, P, x_prior, row, ph, orders, i0, nper, q, r, u, offset, TH,
+                             mu, leak, adapt_from, shaft_mode, managed, shaft_c, shaft_P,
+                             sign, m0, margin, mean_limit, peak, rms, limit, cmds, clipped,
+                             revs_out, u_hist, off_hist, la_hist, j, out):
             return j
-        rv = S[_REVS]
-        revs_out[j] = rv
-        phase = phases[j]
-        # --- _observe: the estimator step
-        n_steps = S[_NSTEPS] + 1.0
-        S[_NSTEPS] = n_steps
-        _kalman_step(x, P, x_prior, row, ph, meas[j], phase, orders, i0, q, r,
-                     int(n_steps) % 64 == 0)
-        # --- _adapt: the gradient step, then _enforce_limits
-        if rv >= adapt_from:
-            _kalman_gradient_step(u, x, TH, mu, leak, i0, nper)
-            if shaft_mode:
-                status = _scale_shaft(u, shaft_c, shaft_P, margin, mean_limit, peak, rms)
-                if status >= 0:
-                    S[_SHAFT_OK] = 1.0
-                    _shaft_offset(offset, u, shaft_c, shaft_P, sign, margin, mean_limit,
-                                  True, peak, rms)
-                    S[_LIMIT_ACTIVE] = 1.0 if status == 1 else 0.0
-                elif shaft_mode == 2:  # Supervisor.least_unloaded in force
-                    S[_SHAFT_OK] = 0.0
-                    act = _shaft_best_effort(offset, u, shaft_c, shaft_P, sign, margin, m0,
-                                             mean_limit, peak, rms)
-                    S[_LIMIT_ACTIVE] = 1.0 if act else 0.0
-                else:
-                    S[_SHAFT_OK] = 0.0
-                    _managed_offset(offset, u, sign, m0, margin, mean_limit)
-                    if _limits_exceeded(u, offset, peak, rms):
-                        act = _scale_managed(u, m0, min(margin, mean_limit), mean_limit,
-                                             peak, rms)
-                        _managed_offset(offset, u, sign, m0, margin, mean_limit)
-                        S[_LIMIT_ACTIVE] = 1.0 if act else 0.0
-                    else:
-                        S[_LIMIT_ACTIVE] = 0.0
-            else:
-                if managed:
-                    _managed_offset(offset, u, sign, m0, margin, mean_limit)
-                if _limits_exceeded(u, offset, peak, rms):
-                    if managed:
-                        act = _scale_managed(u, m0, min(margin, mean_limit), mean_limit,
-                                             peak, rms)
-                        _managed_offset(offset, u, sign, m0, margin, mean_limit)
-                    else:
-                        act = _project_inplace(offset, u, peak, rms)
-                    S[_LIMIT_ACTIVE] = 1.0 if act else 0.0
-                else:
-                    S[_LIMIT_ACTIVE] = 0.0
-        # --- _command
-        code = clipped_command(out, offset, u, phase, orders, limit)
-        if code < 0:
-            return j  # step() enters the fallback
-        clipped[j] = code == 1
-        for a in range(na):
-            cmds[j, a] = out[a]
-            off_hist[j, a] = offset[a]
-        for kk in range(u.shape[0]):
-            for a in range(na):
-                u_hist[j, kk, a] = u[kk, a]
-        la_hist[j] = S[_LIMIT_ACTIVE] > 0.5
     return phases.shape[0]
 
 

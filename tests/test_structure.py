@@ -52,7 +52,7 @@ ALLOWED = {
     # FxLMS's compiled closed loop calls the controller's per-sample kernel and the
     # plant's one-sample kernel by name (numba cannot cache a function passed as an
     # argument; plants and controllers may not import each other, so it lives in acsr)
-    ("acsr/_fxlms_loop.py", "controllers.fxlms_block._fxlms_kernel"),
+    ("acsr/_fxlms_loop.py", "controllers.fxlms_block._fxlms_sample"),
     ("acsr/_fxlms_loop.py", "plants._eha_kernel"),
     # the direct conic form of the QP update against the cvxpy problem it restates
     ("tests/test_qp_conic.py", "controllers._qp_conic"),
