@@ -278,7 +278,12 @@ def convergence_revolutions(result: Result, signal: str = "F_net", tolerance_db:
     later revolution is within the band (0 = converged from the start); ``inf`` if the
     record never settles (the last revolution is outside the band).
     """
-    f = fundamental_per_revolution(result, signal, channel)
+    return _settling(fundamental_per_revolution(result, signal, channel), tolerance_db,
+                     final_revolutions)
+
+
+def _settling(f: np.ndarray, tolerance_db: float, final_revolutions: int) -> float:
+    """:func:`convergence_revolutions` of the per-revolution fundamental ``f``."""
     if f.size < final_revolutions + 1:
         raise ValueError(f"record has {f.size} revolutions; need more than "
                          f"final_revolutions = {final_revolutions}")

@@ -291,19 +291,28 @@ def measure(result: Result, passive: Result, scenario: Scenario, n_harmonics: in
     of a manual search's trials). The controller-side keys (``fallback``, ...) are left
     to :func:`evaluate`; here ``failed`` is False and ``error`` ''.
     """
+    return _measure(result, passive, scenario, n_harmonics, last_revolutions, channel,
+                    convergence_revolutions)[0]
+
+
+def _measure(result: Result, passive: Result, scenario: Scenario, n_harmonics: int,
+             last_revolutions: float, channel: int, convergence_revolutions: float | None
+             ) -> tuple[dict[str, Any], np.ndarray]:
+    """:func:`measure`, and the per-revolution fundamental of ``result`` it computed
+    (:func:`acsr.metrics.fundamental_per_revolution`: the StudyResult keeps it)."""
     n = int(n_harmonics)
     h = M.harmonic_amplitudes(result, "F_net", n, last_revolutions, channel)
     h0 = M.harmonic_amplitudes(passive, "F_net", n, last_revolutions, channel)
     base = M.baseline_strut_harmonics(scenario, n)
     phase = result["rotor_phase"]
     last = phase >= phase[-1] - last_revolutions * 2 * math.pi
+    # (computed once: the 1 dB and 30 dB settling measures and the StudyResult read it)
+    f_rev = M.fundamental_per_revolution(result, "F_net", channel)
     if convergence_revolutions is None:
         try:
-            convergence_revolutions = M.convergence_revolutions(result, "F_net",
-                                                                channel=channel)
+            convergence_revolutions = M._settling(f_rev, 1.0, 5)  # convergence_revolutions
         except ValueError:
             convergence_revolutions = math.inf
-    f_rev = M.fundamental_per_revolution(result, "F_net", channel)
     f_pas = float(np.mean(M.fundamental_per_revolution(passive, "F_net", channel)[-10:]))
     below = 20 * np.log10(f_pas / np.maximum(f_rev, 1e-300)) >= 30.0
     bad = np.flatnonzero(~below)
@@ -350,7 +359,7 @@ def measure(result: Result, passive: Result, scenario: Scenario, n_harmonics: in
                 "convergence_revolutions_30db": conv30,
                 "fundamental_spread_last_10_rev_db": float(spread),
                 "fallback": False, "fallback_reason": ""})
-    return out
+    return out, f_rev
 
 
 def _failure(exc: BaseException) -> tuple[str, float]:
@@ -435,13 +444,13 @@ class _Prepared:
                                                                         math.nan)))
             return StudyResult(failed_metrics(msg, n_harmonics, t), res, passive,
                                np.zeros(0), desc)
-        metrics = measure(res, passive, self.scenario, n_harmonics, self.last_revolutions,
-                          self.channel)
+        metrics, f_rev = _measure(res, passive, self.scenario, n_harmonics,
+                                  self.last_revolutions, self.channel, None)
         diag = self.controller.diagnostics()
         metrics["fallback"] = bool(diag.get("fallback", False))
         reason = getattr(self.controller, "fallback_reason", None)
         metrics["fallback_reason"] = "" if reason is None else str(reason)
-        return StudyResult(metrics, res, passive, _per_rev(res, self.channel), desc)
+        return StudyResult(metrics, res, passive, f_rev, desc)
 
 
 def _prepare(plant: Any, controller: Any, scenario: Scenario | None, model_plant: Any,

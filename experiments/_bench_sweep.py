@@ -35,7 +35,12 @@ from typing import Any
 
 TARGET = 100.0  # plant-seconds per wall-second on 2 cores (issue 14)
 RUNS = 96  # HHC runs of the measured sweep
-CONTROLLER_RUNS = {"qp": 16, "fxlms": 8}
+#: QP and FxLMS runs of their measured sweeps. FxLMS: 32 (two tasks of 16, one per worker,
+#: each a full lane block of passive references, as HHC's tasks are); with 8, each run was
+#: a task of its own (fewer than acsr.sweep._BATCH_MIN_RUNS share the drive), computing its
+#: passive reference on the scalar kernel, and the map lasted ~0.3 s, start-up as much as
+#: throughput
+CONTROLLER_RUNS = {"qp": 16, "fxlms": 32}
 DURATION_S = 2.0
 
 
@@ -125,7 +130,12 @@ def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
             # the controller's first use on each worker apart (imports -- cvxpy, clarabel
             # --, loading its compiled kernels), as for HHC above
             ts = time.perf_counter()
-            sweep.run(_spec(2 * n_jobs, 0.2, f"{name}_startup", name),
+            # (the measured sweep's task shape: batched tasks when its runs are batched,
+            # so that their kernels -- the lane kernel of the passive references -- are
+            # loaded here)
+            warm = 2 * n_jobs * sweep._BATCH_MIN_TASK if n >= sweep._BATCH_MIN_RUNS \
+                else 2 * n_jobs
+            sweep.run(_spec(warm, 0.2, f"{name}_startup", name),
                       root / f"{name}_startup", n_jobs=n_jobs, progress=False, figures=False)
             out[f"{name}_startup_s"] = time.perf_counter() - ts
             r = sweep.run(_spec(n, DURATION_S, name, name), root / name, n_jobs=n_jobs,
