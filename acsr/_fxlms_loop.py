@@ -2,7 +2,7 @@
 :mod:`controllers.fxlms_block`).
 
 One compiled function per plant kernel, calling the controller's per-sample update
-(``controllers.fxlms_block._fxlms_sample``) and the plant's one-sample advance (for
+(``controllers.fxlms_block._fxlms_sample``, inlined) and the plant's one-sample advance (for
 :class:`plants.ResonantEHA`: ``plants._eha_kernel.advance_one_kernel``, what its
 ``advance`` calls) by name, so that numba caches it like the other kernels (a function
 passed as an argument cannot be cached). For the EHA's Dormand-Prince method the loop runs
@@ -93,6 +93,12 @@ def _run_eha(y, y_prev, t_start, dt, phase0, omega, o, a, f, p, rtol, scale,
     meas = np.empty((1, ns))
     out = np.empty(outputs.shape[1])
     cout = np.empty(offset.shape[0])  # the controller's command work space
+    screen = (S, lo, hi, fs, jump_lim, start_thr, has_mean, last_mean, y_ref, y_ref_seen,
+              sums, sums2)
+    ctl = (x, P, x_prior, row, ph, orders, i0, nper, q, r, u, offset, TH, mu, leak,
+           adapt_from, shaft_mode, managed, shaft_c, shaft_P, sign, m0, margin, mean_limit,
+           peak, rms, limit)
+    rows = (cmds, clipped, revs_out, u_hist, off_hist, la_hist)
     # advance_one_kernel's set-up hoisted out of the samples, as advance_many_counted
     # hoists it (its work array is reused across intervals: every row a step reads is
     # written first, so reuse gives a fresh array's bits; the drive table is the run's)
@@ -105,12 +111,7 @@ def _run_eha(y, y_prev, t_start, dt, phase0, omega, o, a, f, p, rtol, scale,
         j = k - k0
         for i in range(ns):
             meas[0, i] = hist[k, i] + noise[k, i] if has_noise else hist[k, i]
-        if not _fxlms_sample(wrapped[k], speeds[k], meas, 0, S, lo, hi, fs, jump_lim,
-                             start_thr, has_mean, last_mean, y_ref, y_ref_seen, sums, sums2,
-                             x, P, x_prior, row, ph, orders, i0, nper, q, r, u, offset, TH,
-                             mu, leak, adapt_from, shaft_mode, managed, shaft_c, shaft_P,
-                             sign, m0, margin, mean_limit, peak, rms, limit, cmds, clipped,
-                             revs_out, u_hist, off_hist, la_hist, j, cout):
+        if not _fxlms_sample(wrapped[k], speeds[k], meas, 0, screen, ctl, rows, j, cout):
             return j, 0
         for i in range(ns):
             meas_out[k, i] = meas[0, i]

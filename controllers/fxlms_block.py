@@ -69,19 +69,23 @@ __all__ = ["FxLMSBlockStepper"]
 _SHAFT_OK, _LIMIT_ACTIVE, _N_SLOTS = _NSTEPS + 1, _NSTEPS + 2, _NSTEPS + 3
 
 
-@njit(cache=True, error_model="numpy")
-def _fxlms_sample(phase, speed, meas, jm, S, lo, hi, fs, jump_lim, start_thr, has_mean,
-                  last_mean, y_ref, y_ref_seen, sums, sums2, x, P, x_prior, row, ph, orders,
-                  i0, nper, q, r, u, offset, TH, mu, leak, adapt_from, shaft_mode, managed,
-                  shaft_c, shaft_P, sign, m0, margin, mean_limit, peak, rms, limit, cmds,
-                  clipped, revs_out, u_hist, off_hist, la_hist, jo, out):
+@njit(cache=True, error_model="numpy", inline="always")
+def _fxlms_sample(phase, speed, meas, jm, screen, ctl, rows, jo, out):
     """``step`` for one regular sample (state in place): tachometer ``phase`` [rad] and
     ``speed`` [rad/s], measurement row ``meas[jm]``; its command, clip flag, revolutions,
-    weights, offset and limit flag into row ``jo`` of ``cmds`` .. ``la_hist`` (``out``:
-    work space (n_a,)). Returns False, nothing changed, for a sample ``step`` would
-    treat otherwise (or True once processed). :func:`_fxlms_kernel` and the compiled
-    closed loop (:mod:`acsr._fxlms_loop`) call it per sample with whole arrays and row
-    indices (no per-sample slices)."""
+    weights, offset and limit flag into row ``jo`` of ``rows`` (``cmds``, ``clipped``,
+    ``revs_out``, ``u_hist``, ``off_hist``, ``la_hist``); ``out``: work space (n_a,).
+    ``screen`` and ``ctl``: :func:`_fxlms_kernel`'s arguments from ``S`` to ``sums2`` and
+    from ``x`` to ``limit`` (tuples: fewer than 30 call arguments, so that numba can
+    inline it). Returns False, nothing changed, for a sample ``step`` would treat
+    otherwise (or True once processed). Inlined into :func:`_fxlms_kernel` and the
+    compiled closed loop (:mod:`acsr._fxlms_loop`): no call per sample."""
+    (S, lo, hi, fs, jump_lim, start_thr, has_mean, last_mean, y_ref, y_ref_seen, sums,
+     sums2) = screen
+    (x, P, x_prior, row, ph, orders, i0, nper, q, r, u, offset, TH, mu, leak, adapt_from,
+     shaft_mode, managed, shaft_c, shaft_P, sign, m0, margin, mean_limit, peak, rms,
+     limit) = ctl
+    cmds, clipped, revs_out, u_hist, off_hist, la_hist = rows
     na = offset.shape[0]
     # --- _screen, the clock, the revolution sums (blockstep.regular_sample)
     if not regular_sample(meas, jm, phase, speed, S, lo, hi, fs, jump_lim,
@@ -160,13 +164,14 @@ def _fxlms_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr,
     the clock's revolutions, ``u_hist[j]``, ``off_hist[j]``, ``la_hist[j]`` the weights, offset and
     limit flag after it."""
     out = np.empty(offset.shape[0])
+    screen = (S, lo, hi, fs, jump_lim, start_thr, has_mean, last_mean, y_ref, y_ref_seen,
+              sums, sums2)
+    ctl = (x, P, x_prior, row, ph, orders, i0, nper, q, r, u, offset, TH, mu, leak,
+           adapt_from, shaft_mode, managed, shaft_c, shaft_P, sign, m0, margin, mean_limit,
+           peak, rms, limit)
+    rows = (cmds, clipped, revs_out, u_hist, off_hist, la_hist)
     for j in range(phases.shape[0]):
-        if not _fxlms_sample(phases[j], speeds[j], meas, j, S, lo, hi, fs, jump_lim,
-                             start_thr, has_mean, last_mean, y_ref, y_ref_seen, sums, sums2,
-                             x, P, x_prior, row, ph, orders, i0, nper, q, r, u, offset, TH,
-                             mu, leak, adapt_from, shaft_mode, managed, shaft_c, shaft_P,
-                             sign, m0, margin, mean_limit, peak, rms, limit, cmds, clipped,
-                             revs_out, u_hist, off_hist, la_hist, j, out):
+        if not _fxlms_sample(phases[j], speeds[j], meas, j, screen, ctl, rows, j, out):
             return j
     return phases.shape[0]
 
