@@ -1407,7 +1407,7 @@ class HarmonicControllerBase:
         ``plant_data["shaft_torque_model"]`` (``f [Hz] -> (A, B)``, ``tau_k = A_k z_k +
         B_k T_k``, one actuator); None (the command rule) otherwise."""
         self._shaft_c = self._shaft_P = None
-        self._shaft_memo = Memo(64)  # the model's (A, B) per frequency array
+        self._shaft_memo = Memo(64)  # the model's (A, B zoh) per frequency array
         self._shaft_ok = False  # the last limit check found a loading mean within limits
         fn = (self.info.plant_data or {}).get("shaft_torque_model")
         self._shaft_fn = fn if (self.offset_mode == "shaft" and callable(fn)
@@ -1442,18 +1442,28 @@ class HarmonicControllerBase:
         # frequency (a run at constant speed sees a few values, the measured rate's
         # roundings) instead of re-evaluated every revolution
         fn = self._shaft_fn
-        A, B = self._shaft_memo.get(array_key(f), lambda: tuple(fn(f)))
-        A = np.asarray(A, complex).reshape(-1)
-        B = np.asarray(B, complex).reshape(-1)
-        if A.shape != (len(f),) or B.shape != (len(f),):
+        fs = self.fs
+
+        def model() -> tuple[np.ndarray, np.ndarray]:
+            # (A, B zoh_k) (the product as the prediction formed it), or the model's
+            # (A, B) when they are not per-harmonic vectors
+            A, B = fn(f)
+            A = np.asarray(A, complex).reshape(-1)
+            B = np.asarray(B, complex).reshape(-1)
+            if A.shape != (len(f),) or B.shape != (len(f),):
+                return A, B
+            return A, B * zoh_factor(f, fs)
+
+        A, Bz = self._shaft_memo.get(array_key(f, fs), model)
+        if A.shape != (len(f),) or Bz.shape != (len(f),):
             self._shaft_fn = None  # a MIMO model: the command rule (see _reset_shaft_rule)
             self.offset_rule = "command"
             return
         T = np.asarray(self.model_matrix(rotor_speed), complex)[:, 0, 0]
         u0 = self.u[:, 0]
-        P = A * T + B * zoh_factor(f, self.fs)
+        P = A * T + Bz
         c = A * np.asarray(z, complex).reshape(-1) - A * T * u0
-        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(c))):
+        if not (np.isfinite(P).all() and np.isfinite(c).all()):
             return
         self._shaft_c = np.ascontiguousarray(c.reshape(-1, 1))
         self._shaft_P = np.ascontiguousarray(P.reshape(-1, 1))
