@@ -149,3 +149,65 @@ def test_equals_per_sample_with_either_least_unloaded_branch():
         _assert_same(fast, slow)
         cmds[mode] = fast["command"]
     assert np.max(np.abs(cmds["always"] - cmds["never"])) > 0.05
+
+
+def test_one_compiled_call_per_revolution(plant, monkeypatch):
+    """simulate calls the compiled loop once per stretch between revolution updates: the
+    sample it stopped before goes to step() at once (a second call there would return
+    having done nothing), and the run still equals the per-sample loop."""
+    from controllers.fxlms_block import FxLMSBlockStepper
+
+    calls = []
+    real = FxLMSBlockStepper.run
+
+    def counting(self, *args):
+        out = real(self, *args)
+        calls.append((out[0], out[1]))
+        return out
+
+    monkeypatch.setattr(FxLMSBlockStepper, "run", counting)
+    sc = Scenario(duration_s=1.0, frequency_hz=20.0)
+    fast, slow = _pair(plant, FxLMS, sc)
+    _assert_same(fast, slow)
+    revolutions = int(fast.diagnostics["revolutions"][-1] + 1e-9)
+    assert all(done > 0 and code == 0 for done, code in calls), calls
+    # one call per revolution stretch (20 revolutions in 1 s at 20 Hz), not two
+    assert revolutions >= 19 and len(calls) <= revolutions + 1, (len(calls), revolutions)
+
+
+def test_path_memo_changes_no_bit(plant, monkeypatch):
+    """FxLMS keeps T_hat^H W and its step normaliser per path estimate
+    (controllers.fxlms._PATH_MEMO, asked once per revolution): a run recomputing them at
+    every revolution gives the same bits."""
+    import controllers.fxlms as fx
+
+    sc = Scenario(duration_s=1.0, frequency_hz=20.0, noise=5.0, seed=3)
+    kept = simulate(plant, FxLMS(), sc)
+
+    class Never:  # a memo that keeps nothing
+        def get(self, key, compute):
+            return compute()
+
+    monkeypatch.setattr(fx, "_PATH_MEMO", Never())
+    fresh = simulate(plant, FxLMS(), sc)
+    _assert_same(kept, fresh)
+    assert kept.metadata["loop"] == fresh.metadata["loop"] == "compiled"
+
+
+def test_batched_sweep_task_equals_per_run_records():
+    """A sweep's batched FxLMS task (six plant samples: passive references on the lane
+    kernel, each closed loop compiled) records what run_one records for each run."""
+    from acsr import sweep
+
+    spec = sweep.load_spec({
+        "sweep": {"name": "fb", "seed": 5, "samples": 6},
+        "parameters": {"bulk_modulus": {"distribution": "uniform", "low": "500 MPa",
+                                        "high": "900 MPa"}},
+        "scenario": {"frequency_hz": 20.0, "duration_s": 0.6},
+        "controllers": {"names": ["fxlms"]}})
+    got = {r["index"]: r for r in sweep.run_batch(spec.raw, list(range(6)))}
+    for i in range(6):
+        ref = sweep.run_one(spec.raw, i)
+        assert got[i]["metrics"] == ref["metrics"], i
+        assert not ref["metrics"]["failed"]
+        assert got[i]["metrics"]["fundamental_attenuation_db"] > 5.0  # it adapted
