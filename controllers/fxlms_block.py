@@ -54,7 +54,6 @@ from controllers._harmonic import (
 from controllers.blockstep import (
     _NSTEPS,
     _REVS,
-    clipped_command,
     load_slots,
     regular_sample,
     store_slots,
@@ -67,6 +66,39 @@ __all__ = ["FxLMSBlockStepper"]
 # slots of the scalar state vector: blockstep's (read and written by regular_sample),
 # then this stepper's own
 _SHAFT_OK, _LIMIT_ACTIVE, _N_SLOTS = _NSTEPS + 1, _NSTEPS + 2, _NSTEPS + 3
+
+
+@njit(cache=True, error_model="numpy")
+def _row_command(out, offset, u, row, i0, orders, limit):
+    """:func:`controllers.blockstep.clipped_command` with the synthesis's ``cos(k phi)``,
+    ``sin(k phi)`` read from the Kalman measurement row (``row[i0 + 2 j]``,
+    ``row[i0 + 2 j + 1]``: :func:`controllers.kalman.fill_row` of the same phase and
+    ``orders``, the same values) instead of computed again. Returns 0 (within the limit),
+    1 (clipped) or -1 (non-finite)."""
+    na = out.shape[0]
+    for a in range(na):
+        out[a] = 0.0
+    for k in range(orders.shape[0]):  # _synthesise_into
+        c = row[i0 + 2 * k]
+        s = row[i0 + 2 * k + 1]
+        for a in range(na):
+            out[a] += u[k, a].real * c - u[k, a].imag * s
+    ok = True
+    for a in range(na):
+        out[a] += offset[a]
+        if not abs(out[a]) <= limit:
+            ok = False
+    if ok:
+        return 0
+    for a in range(na):
+        if not math.isfinite(out[a]):
+            return -1
+    for a in range(na):
+        if out[a] > limit:
+            out[a] = limit
+        elif out[a] < -limit:
+            out[a] = -limit
+    return 1
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -137,8 +169,9 @@ def _fxlms_sample(phase, speed, meas, jm, screen, ctl, rows, jo, out):
                 S[_LIMIT_ACTIVE] = 1.0 if act else 0.0
             else:
                 S[_LIMIT_ACTIVE] = 0.0
-    # --- _command
-    code = clipped_command(out, offset, u, phase, orders, limit)
+    # --- _command (the synthesis's cos / sin of each order's phase are the measurement
+    # row's, which _kalman_step has just filled from the same phase and orders)
+    code = _row_command(out, offset, u, row, i0, orders, limit)
     if code < 0:
         return False  # step() enters the fallback
     clipped[jo] = code == 1
