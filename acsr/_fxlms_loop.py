@@ -83,12 +83,15 @@ def _run_eha(y, y_prev, t_start, dt, phase0, omega, o, a, f, p, rtol, scale,
                 y_ref, y_ref_seen, sums, sums2, x, P, x_prior, row, ph, orders, i0, nper, q,
                 r, u, offset, TH, mu, leak, adapt_from, shaft_mode, managed, shaft_c,
                 shaft_P, sign, m0, margin, mean_limit, peak, rms, limit, cmds, clipped,
-                revs_out, u_hist, off_hist, la_hist):
+                revs_out, u_hist, off_hist, la_hist, resume):
     """Samples ``k0 .. k1 - 1``: controller update, then the plant over the interval.
     Returns ``(n, code)``: ``n`` samples done (rows ``0 .. n - 1`` of the per-sample
     arrays); ``code`` 0: sample ``k0 + n`` is for ``step`` (or the end); 1: the plant
     failed over sample ``k0 + n`` (its controller update done, ``cmds[n]``; ``y`` is the
-    state before it); 2: its outputs are not finite (written to ``outputs``)."""
+    state before it); 2: its outputs are not finite (written to ``outputs``); 3: sample
+    ``k0 + n`` completes a revolution, its controller update done up to the estimator
+    step (``meas_out`` row written): a call with ``resume`` after the revolution update
+    starts there (controllers.fxlms_block._fxlms_sample)."""
     ns = meas_out.shape[1]
     meas = np.empty((1, ns))
     out = np.empty(outputs.shape[1])
@@ -109,12 +112,19 @@ def _run_eha(y, y_prev, t_start, dt, phase0, omega, o, a, f, p, rtol, scale,
     counters = np.zeros(N_COUNTERS, dtype=np.int64)  # written by the step, never read
     for k in range(k0, k1):
         j = k - k0
-        for i in range(ns):
-            meas[0, i] = hist[k, i] + noise[k, i] if has_noise else hist[k, i]
-        if not _fxlms_sample(wrapped[k], speeds[k], meas, 0, screen, ctl, rows, j, cout):
+        res = resume and k == k0  # its first half done by the last call
+        if not res:
+            for i in range(ns):
+                meas[0, i] = hist[k, i] + noise[k, i] if has_noise else hist[k, i]
+        got = _fxlms_sample(wrapped[k], speeds[k], meas, 0, screen, ctl, rows, j, cout,
+                            res)
+        if got == 0:
             return j, 0
-        for i in range(ns):
-            meas_out[k, i] = meas[0, i]
+        if not res:
+            for i in range(ns):
+                meas_out[k, i] = meas[0, i]
+        if got == 2:  # a revolution: its update in Python, then a call with resume
+            return j, 3
         for i in range(y.shape[0]):
             y_prev[i] = y[i]
         if dp5:

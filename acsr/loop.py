@@ -800,6 +800,7 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
     pend_end = 0
     pre_u = None  # a command the compiled loop computed for a sample it hands back
     fused_stop = -1  # the sample the compiled loop last stopped before (step()'s)
+    fused_resume = -1  # a revolution sample the next compiled call resumes
     blk_k0 = 0
     blk_state0 = blk_state1 = blk_cmds = None
 
@@ -817,7 +818,8 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                 done, code, state, revs, clips = stepper.run(
                     *fused, state, k, kf, t_start, dt, phase_start,
                     omega_arr, orders, amps, phs, wrapped, tach_speed, hist, fm.noise, sidx,
-                    outputs, meas)
+                    outputs, meas, resume=k == fused_resume)
+                fused_resume = -1
                 # the loop stopped before sample k + done (e.g. one completing a
                 # revolution): that sample is step()'s, a second call there would return
                 # at once having done nothing
@@ -832,7 +834,28 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                     if bar is not None:
                         bar.update((k + done) // 256 * 256 - k // 256 * 256)
                     k += done
-                if code:  # the plant failed over sample k: advance() reruns it and raises
+                if code == 3:
+                    # sample k completes a revolution, its update done up to the estimator
+                    # step: step()'s revolution update, then the rest of the sample in the
+                    # next compiled call (or here, when the update left the regular path)
+                    t = t_start[k]
+                    m = meas[k]
+                    speed_k = abs(tach_speed[k])  # (step's _screen passed it)
+                    try:
+                        controller._revolution(t, speed_k, m)
+                        if stepper.ready():
+                            fused_resume = k
+                            continue
+                        pre_u = controller._finish_sample(t, tach_phase[k] % two_pi,
+                                                          speed_k, m)
+                    except SimulationError:
+                        raise
+                    except Exception as exc:  # as step() raising, below
+                        raise SimulationError(
+                            f"controller {cname} raised {type(exc).__name__} at t = "
+                            f"{t:.6f} s (measurement {np.asarray(m).tolist()}): {exc}",
+                            t) from exc
+                elif code:  # the plant failed over sample k: advance() reruns it and raises
                     pre_u = stepper.command(done)
                 elif done:
                     continue

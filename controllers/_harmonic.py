@@ -851,34 +851,46 @@ class HarmonicControllerBase:
         self._count += 1
         self._observe(rotor_phase, y)
         if new_rev:
-            n = max(self._count, 1)
-            var = self._sum2 / n - (self._sum / n) ** 2
-            self.residual = float(np.sum(np.maximum(var, 0.0) * self.residual_weights))
-            self.last_mean = self._sum / n
-            self.residual_history.append(self.residual)
-            self._sum[:] = 0.0
-            self._sum2[:] = 0.0
-            self._count = 0
-            rev_ok = self._rev_bad <= self.supervisor.max_bad_fraction * max(n, 1)
-            self._rev_bad = 0
-            if not self.fallback and rev_ok:
-                if self.clock.revolutions < self.start_revolutions + 1.0 - 1e-9:
-                    self.watchdog.reference_residual(self.residual)
-                    self._start_reference = self.watchdog.reference
-                    self._note_reference(y)
-                elif self.watchdog.observe(self.residual, f"t = {t:.4f} s"):
-                    self._enter_fallback(self.watchdog.reason)
-                if not self.fallback:
-                    self._restore_gain()
-                    self._trial_revolution()
-                if not self.fallback:
-                    self._recheck_online_path(rotor_speed)
-                    self._note_good_state(rotor_speed)
-                    self._update_shaft_prediction(rotor_speed)
-                    u_before, n_before = self.u.copy(), getattr(self, "n_updates", 0)
-                    self._on_revolution(t, rotor_speed)
-                    if self.n_a > 1 and getattr(self, "n_updates", 0) > n_before:
-                        self._follow_reference(rotor_speed, u_before)
+            self._revolution(t, rotor_speed, y)
+        return self._finish_sample(t, rotor_phase, rotor_speed, y)
+
+    def _revolution(self, t: float, rotor_speed: float, y: np.ndarray) -> None:
+        """:meth:`step` at a sample that completes a revolution, engaged, after the
+        estimator's step: the revolution's residual and mean, the watchdog, the
+        supervisor's checks and the controller's once-per-revolution update."""
+        n = max(self._count, 1)
+        var = self._sum2 / n - (self._sum / n) ** 2
+        self.residual = float(np.sum(np.maximum(var, 0.0) * self.residual_weights))
+        self.last_mean = self._sum / n
+        self.residual_history.append(self.residual)
+        self._sum[:] = 0.0
+        self._sum2[:] = 0.0
+        self._count = 0
+        rev_ok = self._rev_bad <= self.supervisor.max_bad_fraction * max(n, 1)
+        self._rev_bad = 0
+        if not self.fallback and rev_ok:
+            if self.clock.revolutions < self.start_revolutions + 1.0 - 1e-9:
+                self.watchdog.reference_residual(self.residual)
+                self._start_reference = self.watchdog.reference
+                self._note_reference(y)
+            elif self.watchdog.observe(self.residual, f"t = {t:.4f} s"):
+                self._enter_fallback(self.watchdog.reason)
+            if not self.fallback:
+                self._restore_gain()
+                self._trial_revolution()
+            if not self.fallback:
+                self._recheck_online_path(rotor_speed)
+                self._note_good_state(rotor_speed)
+                self._update_shaft_prediction(rotor_speed)
+                u_before, n_before = self.u.copy(), getattr(self, "n_updates", 0)
+                self._on_revolution(t, rotor_speed)
+                if self.n_a > 1 and getattr(self, "n_updates", 0) > n_before:
+                    self._follow_reference(rotor_speed, u_before)
+
+    def _finish_sample(self, t: float, rotor_phase: float, rotor_speed: float,
+                       y: np.ndarray) -> np.ndarray:
+        """:meth:`step`'s end for an engaged sample: the adaptation step (from
+        ``start_revolutions`` on, not in the fallback), then the command [N m]."""
         if not self.fallback and self.clock.revolutions >= self.start_revolutions:
             self._adapt(t, rotor_phase, rotor_speed, y)
         return self._command(rotor_phase)

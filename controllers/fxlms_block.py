@@ -6,14 +6,18 @@ measurement of sample ``k`` (the estimator and gradient steps come first), so, u
 (:mod:`controllers.blockstep`), the commands of a block are not known before the plant
 runs: the plant cannot run a block ahead. What can run a block at a time is the loop
 itself. :meth:`FxLMSBlockStepper.run` steps, for ``k = k0 ..``, the controller's
-per-sample update (:func:`_fxlms_kernel`) and then the plant's compiled one-sample
+per-sample update (:func:`_fxlms_sample`) and then the plant's compiled one-sample
 advance (the plant's ``sample_kernel()``, e.g. :meth:`plants.ResonantEHA.sample_kernel`:
 the function its ``advance`` calls, and its trailing arguments), in one compiled call
 (:mod:`acsr._fxlms_loop`, which imports both kernels: ``plants`` and ``controllers`` do
 not import each other):
-measurement ``hist[k]`` (+ the scenario's noise), command, plant interval, outputs. It
-returns to Python before the sample that completes a revolution (the per-revolution work:
-estimates, watchdog, path updates) and before any sample ``step`` would treat otherwise.
+measurement ``hist[k]`` (+ the scenario's noise), command, plant interval, outputs. At
+a sample that completes a revolution it returns after that sample's estimator step, for
+the per-revolution work in Python (``HarmonicControllerBase._revolution``: estimates,
+watchdog, path updates); the next call resumes that sample with its adaptation step and
+command (or, when the revolution update left the regular path, e.g. for the fallback,
+``_finish_sample`` does them in Python). It returns before any sample ``step`` would
+treat otherwise.
 
 The arithmetic is the per-sample path's operation for operation -- the screen, the
 revolution clock and sums, the Kalman step (:func:`controllers.kalman._kalman_step`), the
@@ -41,6 +45,7 @@ import numpy as np
 from numba import njit
 
 from controllers._harmonic import (
+    TWO_PI,
     HarmonicControllerBase,
     PhaseClock,
     _limits_exceeded,
@@ -52,10 +57,17 @@ from controllers._harmonic import (
     _shaft_offset,
 )
 from controllers.blockstep import (
+    _CLOCK_LAST,
+    _COMPLETED,
+    _COUNT,
+    _HAS_CLOCK_LAST,
+    _HAS_LAST_PHASE,
+    _LAST_PHASE,
+    _LAST_SPEED,
     _NSTEPS,
     _REVS,
+    clipped_command,
     load_slots,
-    regular_sample,
     store_slots,
 )
 from controllers.fxlms import FxLMS, _kalman_gradient_step
@@ -102,16 +114,82 @@ def _row_command(out, offset, u, row, i0, orders, limit):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _fxlms_sample(phase, speed, meas, jm, screen, ctl, rows, jo, out):
-    """``step`` for one regular sample (state in place): tachometer ``phase`` [rad] and
+def _screen_sample(meas, j, phase, speed, S, lo, hi, fs, jump_lim, start_thr, has_mean,
+                   last_mean, y_ref, y_ref_seen, sums, sums2):
+    """:func:`controllers.blockstep.regular_sample` that also takes a sample completing
+    a revolution: 0 for a sample ``step`` treats otherwise (nothing changed), 1 for a
+    regular one, 2 for one that completes a revolution (committed as ``step`` commits
+    it before its revolution update: the screen, ``PhaseClock.update`` with the
+    completed count in ``S[_COMPLETED]``, the revolution sums)."""
+    ns = meas.shape[1]
+    w = abs(speed) if math.isfinite(speed) else math.nan
+    if not (lo <= w <= hi) or not math.isfinite(phase):
+        return 0
+    has_last = S[_HAS_LAST_PHASE] > 0.5
+    if has_last:
+        expect = S[_LAST_PHASE] + S[_LAST_SPEED] / fs
+        jump = (phase - expect + math.pi) % TWO_PI - math.pi
+        if abs(jump) > jump_lim:
+            return 0
+    tot = 0.0
+    for i in range(ns):
+        tot += meas[j, i]
+    if not math.isfinite(tot):
+        return 0
+    passive_start = S[_REVS] < start_thr
+    if has_mean and not passive_start:
+        for i in range(ns):
+            if abs(meas[j, i] - last_mean[i]) > y_ref[i]:
+                return 0
+    # --- clock (PhaseClock.update)
+    code = 1
+    if S[_HAS_CLOCK_LAST] > 0.5:
+        d = (phase - S[_CLOCK_LAST] + math.pi) % TWO_PI - math.pi
+        rv = S[_REVS] + d / TWO_PI
+        nrev = math.floor(rv + 1e-12)
+        if nrev > S[_COMPLETED]:
+            S[_COMPLETED] = nrev
+            code = 2
+    else:
+        rv = S[_REVS]
+    # --- commit: screen state, clock, revolution sums
+    if has_mean and passive_start:
+        for i in range(ns):
+            dev = abs(meas[j, i] - last_mean[i])
+            if dev > y_ref_seen[i]:
+                y_ref_seen[i] = dev
+    S[_LAST_PHASE] = phase
+    S[_HAS_LAST_PHASE] = 1.0
+    S[_LAST_SPEED] = w
+    S[_CLOCK_LAST] = phase
+    S[_HAS_CLOCK_LAST] = 1.0
+    S[_REVS] = rv
+    for i in range(ns):
+        v = meas[j, i]
+        sums[i] += v
+        sums2[i] += v * v
+    S[_COUNT] += 1.0
+    return code
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fxlms_sample(phase, speed, meas, jm, screen, ctl, rows, jo, out, resume):
+    """``step`` for one engaged sample (state in place): tachometer ``phase`` [rad] and
     ``speed`` [rad/s], measurement row ``meas[jm]``; its command, clip flag, revolutions,
     weights, offset and limit flag into row ``jo`` of ``rows`` (``cmds``, ``clipped``,
     ``revs_out``, ``u_hist``, ``off_hist``, ``la_hist``); ``out``: work space (n_a,).
-    ``screen`` and ``ctl``: :func:`_fxlms_kernel`'s arguments from ``S`` to ``sums2`` and
-    from ``x`` to ``limit`` (tuples: fewer than 30 call arguments, so that numba can
-    inline it). Returns False, nothing changed, for a sample ``step`` would treat
-    otherwise (or True once processed). Inlined into :func:`_fxlms_kernel` and the
-    compiled closed loop (:mod:`acsr._fxlms_loop`): no call per sample."""
+    ``screen``: ``S, lo, hi, fs, jump_lim, start_thr, has_mean, last_mean, y_ref,
+    y_ref_seen, sums, sums2``; ``ctl``: the estimator's, the weights' and the limit rules'
+    state and settings (``x`` .. ``limit``, as :meth:`FxLMSBlockStepper.run` passes them);
+    tuples, so that the call has fewer than 30 arguments (numba's inliner needs it:
+    Python 3.11 compiles a longer call as ``f(*args)``).
+
+    Returns 0 for a sample ``step`` treats otherwise (nothing changed; or a non-finite
+    command: ``step`` enters the fallback), 1 once processed, 2 for a sample that
+    completes a revolution: its first half done -- the screen, the clock, the sums, the
+    estimator step, as ``step`` does them before its revolution update
+    (``HarmonicControllerBase._revolution``, Python) -- and the rest left for a call
+    with ``resume`` (the adaptation step, the limit rules, the command)."""
     (S, lo, hi, fs, jump_lim, start_thr, has_mean, last_mean, y_ref, y_ref_seen, sums,
      sums2) = screen
     (x, P, x_prior, row, ph, orders, i0, nper, q, r, u, offset, TH, mu, leak, adapt_from,
@@ -119,18 +197,24 @@ def _fxlms_sample(phase, speed, meas, jm, screen, ctl, rows, jo, out):
      limit) = ctl
     cmds, clipped, revs_out, u_hist, off_hist, la_hist = rows
     na = offset.shape[0]
-    # --- _screen, the clock, the revolution sums (blockstep.regular_sample)
-    if not regular_sample(meas, jm, phase, speed, S, lo, hi, fs, jump_lim,
-                          start_thr, has_mean, last_mean, y_ref, y_ref_seen, sums,
-                          sums2):
-        return False
     rv = S[_REVS]
+    if not resume:
+        # --- _screen, the clock, the revolution sums
+        kind = _screen_sample(meas, jm, phase, speed, S, lo, hi, fs, jump_lim, start_thr,
+                              has_mean, last_mean, y_ref, y_ref_seen, sums, sums2)
+        if kind == 0:
+            return 0
+        rv = S[_REVS]
+        # --- _observe: the estimator step
+        n_steps = S[_NSTEPS] + 1.0
+        S[_NSTEPS] = n_steps
+        _kalman_step(x, P, x_prior, row, ph, meas[jm], phase, orders, i0, q, r,
+                     int(n_steps) % 64 == 0)
+        if kind == 2:  # the revolution update comes next, in Python
+            revs_out[jo] = rv
+            clipped[jo] = False
+            return 2
     revs_out[jo] = rv
-    # --- _observe: the estimator step
-    n_steps = S[_NSTEPS] + 1.0
-    S[_NSTEPS] = n_steps
-    _kalman_step(x, P, x_prior, row, ph, meas[jm], phase, orders, i0, q, r,
-                 int(n_steps) % 64 == 0)
     # --- _adapt: the gradient step, then _enforce_limits
     if rv >= adapt_from:
         _kalman_gradient_step(u, x, TH, mu, leak, i0, nper)
@@ -170,10 +254,14 @@ def _fxlms_sample(phase, speed, meas, jm, screen, ctl, rows, jo, out):
             else:
                 S[_LIMIT_ACTIVE] = 0.0
     # --- _command (the synthesis's cos / sin of each order's phase are the measurement
-    # row's, which _kalman_step has just filled from the same phase and orders)
-    code = _row_command(out, offset, u, row, i0, orders, limit)
+    # row's, which _kalman_step has just filled from the same phase and orders; a resumed
+    # sample computes them, the same values)
+    if resume:
+        code = clipped_command(out, offset, u, phase, orders, limit)
+    else:
+        code = _row_command(out, offset, u, row, i0, orders, limit)
     if code < 0:
-        return False  # step() enters the fallback
+        return 0  # step() enters the fallback
     clipped[jo] = code == 1
     for a in range(na):
         cmds[jo, a] = out[a]
@@ -182,31 +270,7 @@ def _fxlms_sample(phase, speed, meas, jm, screen, ctl, rows, jo, out):
         for a in range(na):
             u_hist[jo, kk, a] = u[kk, a]
     la_hist[jo] = S[_LIMIT_ACTIVE] > 0.5
-    return True
-
-
-@njit(cache=True, error_model="numpy")
-def _fxlms_kernel(phases, speeds, meas, S, lo, hi, fs, jump_lim, start_thr,
-                  has_mean, last_mean, y_ref, y_ref_seen, sums, sums2, x, P, x_prior, row,
-                  ph, orders, i0, nper, q, r, u, offset, TH, mu, leak, adapt_from,
-                  shaft_mode, managed, shaft_c, shaft_P, sign, m0, margin, mean_limit, peak,
-                  rms, limit, cmds, clipped, revs_out, u_hist, off_hist, la_hist):
-    """``step`` for the regular samples of ``meas`` in order (state in place); returns
-    how many it processed (it stops before a sample ``step`` would treat otherwise). Per
-    processed sample ``j``: ``cmds[j]`` the command [N m], ``clipped[j]``, ``revs_out[j]``
-    the clock's revolutions, ``u_hist[j]``, ``off_hist[j]``, ``la_hist[j]`` the weights, offset and
-    limit flag after it."""
-    out = np.empty(offset.shape[0])
-    screen = (S, lo, hi, fs, jump_lim, start_thr, has_mean, last_mean, y_ref, y_ref_seen,
-              sums, sums2)
-    ctl = (x, P, x_prior, row, ph, orders, i0, nper, q, r, u, offset, TH, mu, leak,
-           adapt_from, shaft_mode, managed, shaft_c, shaft_P, sign, m0, margin, mean_limit,
-           peak, rms, limit)
-    rows = (cmds, clipped, revs_out, u_hist, off_hist, la_hist)
-    for j in range(phases.shape[0]):
-        if not _fxlms_sample(phases[j], speeds[j], meas, j, screen, ctl, rows, j, out):
-            return j
-    return phases.shape[0]
+    return 1
 
 
 def _same(obj: Any, name: str, owner: type) -> bool:
@@ -256,7 +320,8 @@ class FxLMSBlockStepper:
         if c.info is None or c.error != "kalman" or c._identify or c.n_a != 1:
             return False
         base = HarmonicControllerBase
-        for name in ("step", "_screen", "_command", "_enforce_limits", "_limit",
+        for name in ("step", "_revolution", "_finish_sample", "_screen", "_command",
+                     "_enforce_limits", "_limit",
                      "_limit_shaft", "_limit_managed", "_update_offset"):
             if not _same(c, name, base):
                 return False
@@ -301,6 +366,7 @@ class FxLMSBlockStepper:
         clips = c.clip_count + np.cumsum(self._clipped[:n], dtype=np.int64)
         if n:
             store_slots(c, S, t_last, clips[-1], *c.estimator._state())
+            c.clock.completed = int(S[_COMPLETED])  # (a revolution sample's first half)
             c._shaft_ok = bool(S[_SHAFT_OK] > 0.5)
             c.limit_active = bool(S[_LIMIT_ACTIVE] > 0.5)
         return clips
@@ -311,7 +377,8 @@ class FxLMSBlockStepper:
             orders: np.ndarray, amplitudes: np.ndarray, phases: np.ndarray,
             wrapped: np.ndarray, speeds: np.ndarray, hist: np.ndarray,
             noise: np.ndarray | None, sidx: np.ndarray, outputs: np.ndarray,
-            meas: np.ndarray) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
+            meas: np.ndarray, resume: bool = False
+            ) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
         """Samples ``k0 .. k1 - 1`` of ``acsr.simulate``'s loop in one compiled call
         (module docstring).
 
@@ -320,11 +387,14 @@ class FxLMSBlockStepper:
         bound, max_steps)``, its trailing arguments. The loop's arrays: ``t_start``
         [s], ``phase0`` [rad], ``omega`` [rad/s] (drive), ``wrapped`` [rad], ``speeds``
         [rad/s] (tachometer), ``hist`` (true sensor outputs, rows written), ``noise``
-        (or None), ``outputs`` and ``meas`` (rows written).
+        (or None), ``outputs`` and ``meas`` (rows written). ``resume``: sample ``k0``
+        is a revolution sample whose first half the last call did (code 3) and whose
+        revolution update has run since: it starts at its adaptation step.
 
         Returns ``(n, code, state, revolutions, clip_count)``: the samples done, the
-        loop kernel's code, the plant state after them, and per sample whose update
-        ran the clock's revolutions and the clip count."""
+        loop kernel's code (3: sample ``k0 + n`` completes a revolution, its first half
+        done, ``meas`` row written), the plant state after them, and per sample whose
+        update ran the clock's revolutions and the clip count."""
         c = self.c
         n = k1 - k0
         if n > self._n or self._u_hist.shape[1:] != c.u.shape:
@@ -359,7 +429,8 @@ class FxLMSBlockStepper:
             abs(float(info.offset_torque_nm)), float(c.offset_margin_nm),
             float(c.mean_limit), float(info.torque_limit_nm),
             float(info.rms_torque_limit_nm), float(info.torque_limit_nm), self._cmds,
-            self._clipped, self._revs, self._u_hist, self._off_hist, self._la_hist)
+            self._clipped, self._revs, self._u_hist, self._off_hist, self._la_hist,
+            bool(resume))
         done, code = int(done), int(code)
         n_ctl = done + (1 if code else 0)  # samples whose controller update ran
         clips = self._store(n_ctl, float(t_start[k0 + n_ctl - 1]) if n_ctl else 0.0)

@@ -152,27 +152,32 @@ def test_equals_per_sample_with_either_least_unloaded_branch():
 
 
 def test_one_compiled_call_per_revolution(plant, monkeypatch):
-    """simulate calls the compiled loop once per stretch between revolution updates: the
-    sample it stopped before goes to step() at once (a second call there would return
-    having done nothing), and the run still equals the per-sample loop."""
+    """simulate calls the compiled loop once per revolution: a call returns at a
+    revolution sample after its estimator step (code 3), the revolution update runs in
+    Python, and the next call resumes that sample; no sample of a clean run is left to
+    step(), and the run still equals the per-sample loop."""
     from controllers.fxlms_block import FxLMSBlockStepper
 
     calls = []
     real = FxLMSBlockStepper.run
 
-    def counting(self, *args):
-        out = real(self, *args)
-        calls.append((out[0], out[1]))
+    def counting(self, *args, **kwargs):
+        out = real(self, *args, **kwargs)
+        calls.append((out[0], out[1], kwargs.get("resume", False)))
         return out
 
     monkeypatch.setattr(FxLMSBlockStepper, "run", counting)
-    sc = Scenario(duration_s=1.0, frequency_hz=20.0)
-    fast, slow = _pair(plant, FxLMS, sc)
+    fast, slow = _pair(plant, FxLMS, Scenario(duration_s=1.0, frequency_hz=20.0))
     _assert_same(fast, slow)
     revolutions = int(fast.diagnostics["revolutions"][-1] + 1e-9)
-    assert all(done > 0 and code == 0 for done, code in calls), calls
-    # one call per revolution stretch (20 revolutions in 1 s at 20 Hz), not two
-    assert revolutions >= 19 and len(calls) <= revolutions + 1, (len(calls), revolutions)
+    assert revolutions >= 19  # 20 revolutions in 1 s at 20 Hz
+    # every call but the last stops at a revolution (code 3) after work done, the next
+    # one resumes it: one call per revolution, every sample done in the compiled loop
+    assert all(code == 3 and done > 0 for done, code, _ in calls[:-1]), calls
+    assert calls[-1][1] == 0 and not calls[0][2]
+    assert all(resume for _, _, resume in calls[1:])
+    assert len(calls) == revolutions + 1, (len(calls), revolutions)
+    assert sum(done for done, _, _ in calls) == len(fast["command"])
 
 
 def test_path_memo_changes_no_bit(plant, monkeypatch):
