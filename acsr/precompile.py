@@ -20,7 +20,7 @@ Groups (:data:`GROUPS`, longest compile first):
   (``simulate_batch(..., backend="lanes" | "lanes_serial")``, closed-loop
   ``plants.LaneBlocks``);
 * ``eha``: the scalar EHA kernel (``run_open_loop``, ``advance``, the block-stepped loop
-  with HHC), its batch kernels (``backend="numba" | "serial"``) and DOP853;
+  with HHC, FxLMS's compiled loop), its batch kernels (``backend="numba" | "serial"``) and DOP853;
 * ``airframe``: the four-strut airframe's nonlinear and modal kernels;
 * ``controllers``: the harmonic controllers' compiled updates (Kalman, block stepper,
   FxLMS) on the linear single-DOF plant;
@@ -57,13 +57,14 @@ def _lanes() -> None:
 def _eha() -> None:
     from acsr.loop import run_open_loop, simulate
     from acsr.scenarios import Scenario
-    from controllers import HHC
+    from controllers import HHC, FxLMS
     from plants import ResonantEHA, simulate_batch
 
     plant = ResonantEHA.proof_of_concept()
     sc = Scenario(duration_s=0.01)
     run_open_loop(plant, sc)
     simulate(plant, HHC(), Scenario(duration_s=0.15))
+    simulate(plant, FxLMS(), Scenario(duration_s=0.15))  # its compiled loop on the EHA
     simulate_batch([plant] * 2, sc, backend="numba")
     simulate_batch([plant] * 2, sc, backend="serial")
     run_open_loop(plant.with_options(method="dop853"), sc)
