@@ -149,3 +149,70 @@ def test_equals_per_sample_with_either_least_unloaded_branch():
         _assert_same(fast, slow)
         cmds[mode] = fast["command"]
     assert np.max(np.abs(cmds["always"] - cmds["never"])) > 0.05
+
+
+def test_one_compiled_call_per_revolution(plant, monkeypatch):
+    """simulate calls the compiled loop once per revolution: a call returns at a
+    revolution sample after its estimator step (code 3), the revolution update runs in
+    Python, and the next call resumes that sample; no sample of a clean run is left to
+    step(), and the run still equals the per-sample loop."""
+    from controllers.fxlms_block import FxLMSBlockStepper
+
+    calls = []
+    real = FxLMSBlockStepper.run
+
+    def counting(self, *args, **kwargs):
+        out = real(self, *args, **kwargs)
+        calls.append((out[0], out[1], kwargs.get("resume", False)))
+        return out
+
+    monkeypatch.setattr(FxLMSBlockStepper, "run", counting)
+    fast, slow = _pair(plant, FxLMS, Scenario(duration_s=1.0, frequency_hz=20.0))
+    _assert_same(fast, slow)
+    revolutions = int(fast.diagnostics["revolutions"][-1] + 1e-9)
+    assert revolutions >= 19  # 20 revolutions in 1 s at 20 Hz
+    # every call but the last stops at a revolution (code 3) after work done, the next
+    # one resumes it: one call per revolution, every sample done in the compiled loop
+    assert all(code == 3 and done > 0 for done, code, _ in calls[:-1]), calls
+    assert calls[-1][1] == 0 and not calls[0][2]
+    assert all(resume for _, _, resume in calls[1:])
+    assert len(calls) == revolutions + 1, (len(calls), revolutions)
+    assert sum(done for done, _, _ in calls) == len(fast["command"])
+
+
+def test_path_memo_changes_no_bit(plant, monkeypatch):
+    """FxLMS keeps T_hat^H W and its step normaliser per path estimate
+    (controllers.fxlms._PATH_MEMO, asked once per revolution): a run recomputing them at
+    every revolution gives the same bits."""
+    import controllers.fxlms as fx
+
+    sc = Scenario(duration_s=1.0, frequency_hz=20.0, noise=5.0, seed=3)
+    kept = simulate(plant, FxLMS(), sc)
+
+    class Never:  # a memo that keeps nothing
+        def get(self, key, compute):
+            return compute()
+
+    monkeypatch.setattr(fx, "_PATH_MEMO", Never())
+    fresh = simulate(plant, FxLMS(), sc)
+    _assert_same(kept, fresh)
+    assert kept.metadata["loop"] == fresh.metadata["loop"] == "compiled"
+
+
+def test_batched_sweep_task_equals_per_run_records():
+    """A sweep's batched FxLMS task (six plant samples: passive references on the lane
+    kernel, each closed loop compiled) records what run_one records for each run."""
+    from acsr import sweep
+
+    spec = sweep.load_spec({
+        "sweep": {"name": "fb", "seed": 5, "samples": 6},
+        "parameters": {"bulk_modulus": {"distribution": "uniform", "low": "500 MPa",
+                                        "high": "900 MPa"}},
+        "scenario": {"frequency_hz": 20.0, "duration_s": 0.6},
+        "controllers": {"names": ["fxlms"]}})
+    got = {r["index"]: r for r in sweep.run_batch(spec.raw, list(range(6)))}
+    for i in range(6):
+        ref = sweep.run_one(spec.raw, i)
+        assert got[i]["metrics"] == ref["metrics"], i
+        assert not ref["metrics"]["failed"]
+        assert got[i]["metrics"]["fundamental_attenuation_db"] > 5.0  # it adapted
