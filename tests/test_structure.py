@@ -56,6 +56,13 @@ ALLOWED = {
     ("acsr/_fxlms_loop.py", "plants._eha_kernel"),
     # the direct conic form of the QP update against the cvxpy problem it restates
     ("tests/test_qp_conic.py", "controllers._qp_conic"),
+    # the lost-actuator switch: the internal command model's state carried over exactly
+    # (the model, its harmonic state and synthesis are the controllers' internals), and
+    # the post-failure T measurement of the experiment's probe on the linear airframe
+    ("tests/test_airframe_lost_actuator.py", "controllers._harmonic"),
+    ("tests/test_airframe_lost_actuator.py", "controllers._mimo"),
+    ("tests/test_airframe_lost_actuator.py", "controllers.hhc._harmonic_state"),
+    ("tests/test_airframe_lost_actuator.py", "experiments._failure_t_probe"),
 }
 
 #: Imports other issue-12 branches remove; the lead deletes each entry on merging them
