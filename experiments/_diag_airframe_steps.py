@@ -70,10 +70,10 @@ _diag_trial, _diag_interval = make_stepper(__name__, _rhs, _begin, _kinks_counte
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def advance_counted(y, t0, dt, commands, phase0, omega, orders, int_orders, h_re, h_im, P,
-                    mbt, kct, bt, bht, bmat, is_eha, tgain, yo, nq, rtol, scale, bound, angle,
-                    locate, max_steps, cs_sens, k_el, c_el, m_el, outs, counters, kinkc,
-                    per_sample):
+def advance_counted(y, t0, dt, commands, phase0, omega, orders, int_orders, g_re, g_im, P,
+                    mbt, om2, bt, cdg, cu, cut, cw, bmat, is_eha, tgain, yo, nq, rtol, scale,
+                    bound, angle, locate, max_steps, cs_sens, k_el, c_el, m_el, outs,
+                    counters, kinkc, per_sample):
     """``advance_many`` with counters (``counters`` (CNT_LIMIT + n), ``kinkc`` (16)) and
     per-sample (steps, rhs, kink cuts, rejected) in ``per_sample`` (n, 4)."""
     n = y.shape[0] - 1
@@ -83,7 +83,7 @@ def advance_counted(y, t0, dt, commands, phase0, omega, orders, int_orders, h_re
     W[11, :n] = bound[:n]
     for j in range(n):
         W[12, j] = 2.0 if angle[j] else 1.0
-    acc, dv, hv = np.empty(nq), np.empty(8), np.empty(max(bht.shape[0], 1))
+    acc, dv, lr = np.empty(nq), np.empty(8), np.empty(max(cw.shape[0], 1))
     hc, hs = np.empty(orders.shape[0]), np.empty(orders.shape[0])
     for k in range(commands.shape[0]):
         tk = t0 + k * dt
@@ -91,8 +91,8 @@ def advance_counted(y, t0, dt, commands, phase0, omega, orders, int_orders, h_re
         h = W[R_Y, n]
         if not (h > 0.0) or h > dt:
             h = min(dt, 1e-5)
-        ctx = (P, tk, phase0[k], omega[k], orders, h_re, h_im, mbt, kct, bt, bht, bmat,
-               is_eha, tgain, cmd, nq, yo, acc, dv, hv, int_orders, hc, hs)
+        ctx = (P, tk, phase0[k], omega[k], orders, g_re, g_im, mbt, om2, bt, cdg, bmat,
+               is_eha, tgain, cmd, nq, yo, acc, dv, cut, int_orders, hc, hs, cu, cw, lr)
         c0, c1, c2, c3 = counters[0], counters[1], counters[2], counters[3]
         status, _, t = _diag_interval(ctx, W, n, n, n, tk, tk + dt, h, n, rtol, locate,
                                       max_steps, False, counters)

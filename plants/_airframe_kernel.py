@@ -12,9 +12,10 @@ time loop is the one stepper of :mod:`plants._dp5`, bound to this kernel's rhs b
 :func:`plants._dp5.make_stepper`, with the EHAs' kinks
 (:func:`plants._eha_rhs.eha_kink_fraction`) -- called, never copied.
 
-Work array columns: ``q`` (0 .. nq-1), ``v`` (nq .. 2nq-1), then ``NE`` states per EHA
-strut, then the carried step size. User rows: ``R_HV`` hub-load vector and structure
-scratch, ``R_OUT`` the EHA outputs (19 per strut, written at step ends), ``R_F`` the
+Work array columns: the structure's modal coordinates ``eta`` (0 .. nq-1) and their rates
+(nq .. 2nq-1; ``q = Phi eta`` in the undamped, mass-normalised modes, :func:`_rhs`), then
+``NE`` states per EHA strut, then the carried step size. User rows: ``R_HV`` (unused),
+``R_OUT`` the EHA outputs (19 per strut, written at step ends), ``R_F`` the
 strut tensions of the last evaluation.
 
 Linear: :func:`linear_step` (one exact sample, dense); n samples in the block-diagonal
@@ -90,44 +91,61 @@ def _harmonics(phi, orders, int_orders, c, s):
 def _rhs(ctx, W, ry, rdy, s, t):
     """f(t, W[ry]) into W[rdy]: hub loads, structure, the four struts (module docstring).
 
-    The structure enters premultiplied by the inverse mass matrix, as transposed dense
-    matrices (so that every product is a sum of contiguous columns, which vectorises
-    without fast-math; the dot-product form was 60 % of an evaluation): ``kct = [M^-1 K,
-    M^-1 C]^T`` (2 nq, nq), ``bht = (M^-1 B_h)^T`` (7, nq), ``mbt = (M^-1 b^T)^T`` (4, nq),
-    ``bt`` the strut rows ``b_i`` as columns (nq, 4): ``q'' = bh h(t) - ks q - cs v - mb
-    F``; non-EHA struts (their spring in ``ks``) add ``tgain T``. ``acc`` (nq), ``dv``
-    (8), ``hv`` (7), ``hc`` and ``hs`` (n_orders) are scratch; ``int_orders``: the
-    harmonics by powers of ``exp(1j phi)`` (:func:`_harmonics`)."""
-    (P, t0, phase0, omega, orders, h_re, h_im, mbt, kct, bt, bht, bmat, is_eha, tgain, cmd,
-     nq, yo, acc, dv, hv, int_orders, hc, hs) = ctx
+    The structure is integrated in its undamped modes (``q = Phi eta``, ``Phi^T M Phi =
+    I``, ``Phi^T K Phi = diag(om2)``: :meth:`plants.GearboxAirframe._build_kernel`), where
+    the stiffness is diagonal and the damping ``Phi^T C Phi = diag(cdg) + cu^T diag(cw)
+    cu`` a diagonal plus a low-rank part (exact: the restraint's damping is proportional
+    to its stiffness, the modal damping of the fuselage modes and the isolators' dampers
+    add the rank ``nr``): ``eta'' = sum_k (g_re[k] sin + g_im[k] cos)(o_k phi) - om2 eta
+    - cdg eta' - cu^T (cw * (cu eta')) - mbt^T F`` with ``g_re``, ``g_im`` (n_orders, nq)
+    the hub loads' modal forces per order, ``mbt`` (4, nq) ``= b Phi`` the strut rows in
+    modal coordinates, ``bt`` their transpose (the strut extensions ``b q = bt^T
+    eta``); non-EHA struts (their spring in ``om2``, ``cdg``, ``cu``) add ``tgain T``.
+    Every product is a sum of contiguous columns (it vectorises without fast-math).
+    ``nr`` (the rows of ``cu``, ``cw``) is a multiple of 4 (zero rows pad it); ``acc``
+    (nq), ``dv`` (8), ``lr`` (nr) are scratch, ``hc`` and ``hs`` (n_orders) the
+    harmonics; ``int_orders``: by powers of ``exp(1j phi)`` (:func:`_harmonics`)."""
+    (P, t0, phase0, omega, orders, g_re, g_im, mbt, om2, bt, cdg, bmat, is_eha, tgain, cmd,
+     nq, yo, acc, dv, cut, int_orders, hc, hs, cu, cw, lr) = ctx
     phi = phase0 + omega * (t - t0)
-    nl = bht.shape[0]
-    for j in range(nl):
-        hv[j] = 0.0
     _harmonics(phi, orders, int_orders, hc, hs)  # cos, sin of each orders * phi
+    for r in range(nq):
+        acc[r] = -(om2[r] * W[ry, r] + cdg[r] * W[ry, nq + r])
     for k in range(orders.shape[0]):
         sn = hs[k]
         cn = hc[k]
-        for j in range(nl):
-            hv[j] += h_re[k, j] * sn + h_im[k, j] * cn  # Im(H e^{i o phi})
-    for r in range(nq):
-        acc[r] = 0.0
-    for j in range(nl):
-        hj = hv[j]
         for r in range(nq):
-            acc[r] += bht[j, r] * hj
-    for j in range(2 * nq):
-        yj = W[ry, j]
-        for r in range(nq):
-            acc[r] -= kct[j, r] * yj
-    for i in range(8):
-        dv[i] = 0.0
+            acc[r] += g_re[k, r] * sn + g_im[k, r] * cn  # Im(G e^{i o phi})
+    # strut extensions and rates (dv) and the damping's low-rank projections (lr, in
+    # blocks of four rows: cu is padded with zero rows) in scalar accumulators
+    d0 = d1 = d2 = d3 = e0 = e1 = e2 = e3 = 0.0
     for j in range(nq):
         qj = W[ry, j]
         vj = W[ry, nq + j]
-        for i in range(4):
-            dv[i] += bt[j, i] * qj
-            dv[4 + i] += bt[j, i] * vj
+        d0 += bt[j, 0] * qj
+        d1 += bt[j, 1] * qj
+        d2 += bt[j, 2] * qj
+        d3 += bt[j, 3] * qj
+        e0 += bt[j, 0] * vj
+        e1 += bt[j, 1] * vj
+        e2 += bt[j, 2] * vj
+        e3 += bt[j, 3] * vj
+    dv[0], dv[1], dv[2], dv[3], dv[4], dv[5], dv[6], dv[7] = d0, d1, d2, d3, e0, e1, e2, e3
+    for b in range(cw.shape[0] // 4):
+        m = 4 * b
+        l0 = l1 = l2 = l3 = 0.0
+        for j in range(nq):
+            vj = W[ry, nq + j]
+            l0 += cut[j, m] * vj
+            l1 += cut[j, m + 1] * vj
+            l2 += cut[j, m + 2] * vj
+            l3 += cut[j, m + 3] * vj
+        lr[m], lr[m + 1], lr[m + 2], lr[m + 3] = (cw[m] * l0, cw[m + 1] * l1, cw[m + 2] * l2,
+                                                  cw[m + 3] * l3)
+    for m in range(cw.shape[0]):
+        cm = lr[m]
+        for r in range(nq):
+            acc[r] -= cu[m, r] * cm
     ro = R_OUT if s == 7 else -1
     for i in range(4):
         if is_eha[i]:
@@ -209,33 +227,34 @@ def _fill_outputs(ctx, W, t, cs_sens, k_el, c_el, m_el, o):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def outputs_at(y, t, phase0, omega, orders, int_orders, h_re, h_im, P, mbt, kct, bt, bht,
-               bmat, is_eha, tgain, cmd, yo, nq, scale, bound, angle, cs_sens, k_el, c_el,
-               m_el, o):
+def outputs_at(y, t, phase0, omega, orders, int_orders, g_re, g_im, P, mbt, om2, bt, cdg,
+               cu, cut, cw, bmat, is_eha, tgain, cmd, yo, nq, scale, bound, angle, cs_sens,
+               k_el, c_el, m_el, o):
     """Outputs (as :func:`advance_many`) of state ``y`` at time ``t`` [s]."""
     W = make_work(y, scale, bound, angle, nq)
     no = orders.shape[0]
-    ctx = (P, t, phase0, omega, orders, h_re, h_im, mbt, kct, bt, bht, bmat, is_eha, tgain,
-           cmd, nq, yo, np.empty(nq), np.empty(8), np.empty(max(bht.shape[0], 1)),
-           int_orders, np.empty(no), np.empty(no))
+    ctx = (P, t, phase0, omega, orders, g_re, g_im, mbt, om2, bt, cdg, bmat, is_eha, tgain,
+           cmd, nq, yo, np.empty(nq), np.empty(8), cut, int_orders, np.empty(no),
+           np.empty(no), cu, cw, np.empty(max(cw.shape[0], 1)))
     _fill_outputs(ctx, W, t, cs_sens, k_el, c_el, m_el, o)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def advance_many(y, t0, dt, commands, phase0, omega, orders, int_orders, h_re, h_im, P, mbt,
-                 kct, bt, bht, bmat, is_eha, tgain, yo, nq, rtol, scale, bound, angle, locate,
-                 max_steps, cs_sens, k_el, c_el, m_el, outs, first_index):
+def advance_many(y, t0, dt, commands, phase0, omega, orders, int_orders, g_re, g_im, P, mbt,
+                 om2, bt, cdg, cu, cut, cw, bmat, is_eha, tgain, yo, nq, rtol, scale, bound,
+                 angle, locate, max_steps, cs_sens, k_el, c_el, m_el, outs, first_index):
     """``n`` samples with the commands (n, 4) held, ``phase0``, ``omega`` (n,); ``y``
     (state, step size last) advanced in place; ``outs`` (n, M + 16): accelerations,
     strut tensions, strokes, EHA rotor speeds, electrical powers at each sample end.
-    Structure matrices as :func:`_rhs` takes them. Sample ``k`` starts at ``t0 +
+    Structure matrices as :func:`_rhs` takes them (``cut`` is ``cu`` transposed, ``bmat``
+    and ``cs_sens`` the strut and sensor rows in modal coordinates). Sample ``k`` starts at ``t0 +
     (first_index + k) dt`` (``first_index``: the block's first sample within a run that
     starts at ``t0``, so that a run advanced block by block, or sample by sample with
     ``t0`` the sample's own start, sees the same times). Returns (status, sample index,
     t)."""
     n = y.shape[0] - 1
     W = make_work(y, scale, bound, angle, nq)
-    acc, dv, hv = np.empty(nq), np.empty(8), np.empty(max(bht.shape[0], 1))
+    acc, dv, lr = np.empty(nq), np.empty(8), np.empty(max(cw.shape[0], 1))
     hc, hs = np.empty(orders.shape[0]), np.empty(orders.shape[0])
     for k in range(commands.shape[0]):
         tk = t0 + (first_index + k) * dt
@@ -243,8 +262,8 @@ def advance_many(y, t0, dt, commands, phase0, omega, orders, int_orders, h_re, h
         h = W[R_Y, n]
         if not (h > 0.0) or h > dt:
             h = min(dt, 1e-5)
-        ctx = (P, tk, phase0[k], omega[k], orders, h_re, h_im, mbt, kct, bt, bht, bmat,
-               is_eha, tgain, cmd, nq, yo, acc, dv, hv, int_orders, hc, hs)
+        ctx = (P, tk, phase0[k], omega[k], orders, g_re, g_im, mbt, om2, bt, cdg, bmat,
+               is_eha, tgain, cmd, nq, yo, acc, dv, cut, int_orders, hc, hs, cu, cw, lr)
         status, _, t = _air_interval(ctx, W, n, n, n, tk, tk + dt, h, n, rtol, locate,
                                      max_steps, False, None)
         if status != 0:

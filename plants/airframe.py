@@ -755,8 +755,9 @@ class GearboxAirframe:
 
             eha_names = tuple(f"eha{i + 1}_{n}" for i, el in enumerate(self._els)
                               if "nonlinear" in el for n in STATE_NAMES[:AK.NE])
-            self.state_names = (tuple(f"q_{j}" for j in range(nq))
-                                + tuple(f"v_{j}" for j in range(nq)) + eha_names
+            # the structure's modal coordinates (q = structure_modes @ eta)
+            self.state_names = (tuple(f"eta_{j}" for j in range(nq))
+                                + tuple(f"eta_dot_{j}" for j in range(nq)) + eha_names
                                 + ("step_size",))
         self._Phi: dict[Any, Any] = {}
         self._modal: tuple[np.ndarray, np.ndarray, list[int]] | None = None
@@ -808,21 +809,60 @@ class GearboxAirframe:
             tgain[i] = el["g"]
             k_el[i], c_el[i], m_el[i] = el["k"], el["c"], el["m"]
         n_e = len(ehas)
-        scale = np.concatenate([np.full(nq, 1e-5), np.full(nq, 1e-3)]
-                               + scales + [np.zeros(1)])
-        bound = np.concatenate([np.full(2 * nq, 1e6)] + bounds + [np.full(1, 1e300)])
+        modes = self._structure_modes(M, K, Cd)
+        # error scales and divergence bounds of the modal coordinates: the physical ones
+        # (1e-5 m and 1e-3 m/s, 1e6) through each mode's largest shape entry (an error
+        # of eta_j at its scale moves no physical coordinate by more than 1e-5 m)
+        peak = np.max(np.abs(modes["phi"]), axis=0)
+        scale = np.concatenate([1e-5 / peak, 1e-3 / peak] + scales + [np.zeros(1)])
+        bound = np.concatenate([1e6 / peak, 1e6 / peak] + bounds + [np.full(1, 1e300)])
         angle = np.concatenate([np.zeros(2 * nq, dtype=np.bool_)] + angles
                                + [np.zeros(1, dtype=np.bool_)])
-        minv = np.linalg.inv(M)
         self._kern = {
-            "minv": np.ascontiguousarray(minv @ self._b.T), "ks": minv @ K, "cs": minv @ Cd,
-            "minv_full": minv, "is_eha": is_eha, "tgain": tgain,
+            **modes, "is_eha": is_eha, "tgain": tgain,
             "k_el": k_el, "c_el": c_el, "m_el": m_el, "params": params, "yo": yo,
             "scale": scale, "bound": bound, "angle": angle,
             "n_y": 2 * nq + AK.NE * n_e + 1, "ehas": ehas,
             "locate": all(e.locate_kinks for e in ehas),
             "rtol": min(e.rtol for e in ehas), "max_steps": 200_000,
         }
+        #: the structure's undamped, mass-normalised modes: the nonlinear state's first
+        #: 2 nq entries are ``eta``, ``eta_dot`` with ``q = structure_modes @ eta``
+        self.structure_modes = modes["phi"]
+
+    def _structure_modes(self, M: np.ndarray, K: np.ndarray, Cd: np.ndarray
+                         ) -> dict[str, Any]:
+        """The structure of the compiled integrator in its undamped modes: ``Phi`` with
+        ``Phi^T M Phi = I``, ``Phi^T K Phi = diag(om2)`` (``scipy.linalg.eigh``; the
+        rigid-body eigenvalues, zero to rounding, |om2| < 1e-12 max, set to 0) and the
+        modal damping ``Phi^T C Phi = diag(cdg) + cu^T diag(cw) cu``: ``cdg = c_r om2``
+        with ``c_r`` the restraint's stiffness-proportional damping (``restraint_loss_factor
+        / (2 pi f_bp)``) and the rest, the fuselage modes' damping and any isolator damper,
+        by its eigenvectors with eigenvalues above 1e-12 of the largest (rank 4 for
+        ``aw101_scale()``; the rest is rounding), padded with zero rows to a multiple of
+        four. ``phi_inv = Phi^T M`` maps ``q`` to
+        ``eta``."""
+        from scipy.linalg import eigh
+
+        M = 0.5 * (M + M.T)
+        K = 0.5 * (K + K.T)
+        Cd = 0.5 * (Cd + Cd.T)
+        om2, phi = eigh(K, M)
+        om2[np.abs(om2) < 1e-12 * np.max(np.abs(om2))] = 0.0
+        cm = phi.T @ Cd @ phi
+        c_r = self.restraint_loss_factor / (2.0 * math.pi * self.blade_passing_frequency_hz)
+        cdg = c_r * om2
+        lam, vec = np.linalg.eigh(0.5 * (cm + cm.T) - np.diag(cdg))
+        big = np.max(np.abs(np.linalg.eigvalsh(cm)))
+        keep = np.abs(lam) > 1e-12 * big
+        nr = int(keep.sum())
+        npad = 4 * ((nr + 3) // 4)  # the kernel takes the rows four at a time
+        cu = np.zeros((npad, phi.shape[0]))
+        cw = np.zeros(npad)
+        cu[:nr] = vec[:, keep].T
+        cw[:nr] = lam[keep]
+        return {"phi": phi, "phi_inv": phi.T @ M, "om2": om2, "cdg": cdg, "cu": cu,
+                "cut": np.ascontiguousarray(cu.T), "cw": cw}
 
     # ---------------------------------------------------------------------------------
     # linear model and frequency responses
@@ -1050,7 +1090,9 @@ class GearboxAirframe:
 
         nq = self._nq
         y = np.zeros(self._kern["n_y"])
-        y[:2 * nq] = x_lin[:2 * nq]
+        pinv = self._kern["phi_inv"]  # the structure in its modes (_structure_modes)
+        y[:nq] = pinv @ x_lin[:nq]
+        y[nq:2 * nq] = pinv @ x_lin[nq:2 * nq]
         off = 2 * nq
         for i, el in enumerate(self._els):
             if "nonlinear" not in el:
@@ -1371,13 +1413,16 @@ class GearboxAirframe:
             return hit[2]
         h7 = self._loads7(np.asarray(hub, complex))
         kn = self._kern
-        # the structure as the kernel's _rhs takes it: transposed, contiguous columns
-        args = (np.asarray(orders, float), np.ascontiguousarray(h7.real),
-                np.ascontiguousarray(h7.imag), np.ascontiguousarray(kn["minv"].T),
-                np.ascontiguousarray(np.hstack([kn["ks"], kn["cs"]]).T),
-                np.ascontiguousarray(self._b.T),
-                np.ascontiguousarray((kn["minv_full"] @ self._bh).T), self._b, kn["is_eha"],
-                kn["tgain"], _integer_orders(orders))
+        # the structure as the kernel's _rhs takes it, in modal coordinates: the hub
+        # loads' modal forces per order, the strut rows b Phi (and transposed), the
+        # stiffness and damping (_structure_modes)
+        g7 = kn["phi"].T @ self._bh  # (nq, 7)
+        bphi = np.ascontiguousarray(self._b @ kn["phi"])
+        args = (np.asarray(orders, float), np.ascontiguousarray(h7.real @ g7.T),
+                np.ascontiguousarray(h7.imag @ g7.T), bphi, kn["om2"],
+                np.ascontiguousarray(bphi.T), kn["cdg"], kn["cu"], kn["cut"], kn["cw"], bphi,
+                kn["is_eha"], kn["tgain"], _integer_orders(orders),
+                np.ascontiguousarray(self._Cs @ kn["phi"]))
         self._kargs = {key: (orders, hub, args)}  # keep the objects: ids stay theirs
         return args
 
@@ -1385,12 +1430,12 @@ class GearboxAirframe:
         from plants import _airframe_kernel as AK
 
         kn = self._kern
-        orders, hre, him, mbt, kct, bt, bht, bmat, is_eha, tgain, int_o = self._kernel_args(
-            self._orders, self._hub)
-        AK.outputs_at(y, t, phase0, omega, orders, int_o, hre, him, kn["params"], mbt, kct,
-                      bt, bht, bmat, is_eha, tgain, cmd, kn["yo"], self._nq, kn["scale"],
-                      kn["bound"],
-                      kn["angle"], self._Cs, kn["k_el"], kn["c_el"], kn["m_el"], out)
+        (orders, gre, gim, mbt, om2, bt, cdg, cu, cut, cw, bmat, is_eha, tgain, int_o,
+         cs) = self._kernel_args(self._orders, self._hub)
+        AK.outputs_at(y, t, phase0, omega, orders, int_o, gre, gim, kn["params"], mbt, om2,
+                      bt, cdg, cu, cut, cw, bmat, is_eha, tgain, cmd, kn["yo"], self._nq,
+                      kn["scale"], kn["bound"], kn["angle"], cs, kn["k_el"], kn["c_el"],
+                      kn["m_el"], out)
 
     def _kernel_fixed(self, orders: np.ndarray, hub: np.ndarray) -> tuple:
         """The arguments of ``AK.advance_many`` between ``omega`` and ``outs`` (the
@@ -1400,12 +1445,13 @@ class GearboxAirframe:
         hit = self._kfixed
         if hit is not None and hit[0] is orders and hit[1] is hub:
             return hit[2]
-        orders_a, hre, him, mbt, kct, bt, bht, bmat, is_eha, tgain, int_o = \
-            self._kernel_args(orders, hub)
+        (orders_a, gre, gim, mbt, om2, bt, cdg, cu, cut, cw, bmat, is_eha, tgain, int_o,
+         cs) = self._kernel_args(orders, hub)
         kn = self._kern
-        fixed = (orders_a, int_o, hre, him, kn["params"], mbt, kct, bt, bht, bmat, is_eha,
-                 tgain, kn["yo"], self._nq, kn["rtol"], kn["scale"], kn["bound"], kn["angle"],
-                 kn["locate"], kn["max_steps"], self._Cs, kn["k_el"], kn["c_el"], kn["m_el"])
+        fixed = (orders_a, int_o, gre, gim, kn["params"], mbt, om2, bt, cdg, cu, cut, cw, bmat,
+                 is_eha, tgain, kn["yo"], self._nq, kn["rtol"], kn["scale"], kn["bound"],
+                 kn["angle"], kn["locate"], kn["max_steps"], cs, kn["k_el"], kn["c_el"],
+                 kn["m_el"])
         self._kfixed = (orders, hub, fixed)
         return fixed
 
