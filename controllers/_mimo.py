@@ -400,6 +400,15 @@ class CommandResponseModel:
         self.u_prev = np.array(u, dtype=float)
 
 
+def _flush(a: np.ndarray) -> np.ndarray:
+    """``a`` with its entries below 1e-150 in magnitude set to zero, in place: so that
+    neither they nor their products with the other factors (model states, gains: all
+    far above 1e-150) are subnormal numbers, each operation on which costs ~70x a normal
+    one. What is dropped is below 1e-150 absolute."""
+    a[np.abs(a) < 1e-150] = 0.0
+    return a
+
+
 class ModelFailureDetector:
     """Lost-actuator test in the time domain, on the residual of a
     :class:`CommandResponseModel` (used by the harmonic controllers when they run one).
@@ -453,40 +462,135 @@ class ModelFailureDetector:
         self.failure_time_s = np.full(n_a, math.nan)
         n = model.Phi.shape[0]
         # per (candidate start, actuator): the model state driven by that actuator's
-        # commands since the candidate's start
+        # commands since the candidate's start, as of the last catch-up (_catch_up)
         self._X = np.zeros((self.n_win, n_a, n))
-        self._PhiT = np.ascontiguousarray(model.Phi.T)
-        self._Cs = np.ascontiguousarray(model.C[self._sel])
+        self._Csw = np.ascontiguousarray(model.C[self._sel] * self._sw[:, None])
         self._t_start = np.full(self.n_win, math.nan)
         self._rows: list[list[np.ndarray]] = [[] for _ in range(self.n_win)]
         self._e: list[np.ndarray] = []
         self._phi: list[float] = []
         self._rev_len: list[int] = []
+        # the samples and held commands since the last catch-up, in call order: a row
+        # request (a sample) is the number of commands held before it
+        self._held: list[np.ndarray] = []
+        self._row_at: list[int] = []
+        # powers of Phi and their products with C and Gamma (_tables), grown on demand
+        self._pow = [np.eye(n)]
+        self._cpow = [self._Csw]
+        self._cp = self._Csw[None]  # the C_w Phi^k stacked
+        self._pgt = np.zeros((n_a, n, 0))  # Phi^k Gamma[:, a], k < len(self._pow) - 1
+        self._cg = np.zeros((0, len(self._sel), n_a))  # C_w Phi^k Gamma
         self.last: dict[str, Any] = {"candidate": -1, "coefficient": 0.0, "explained": 0.0,
                                      "significance": 0.0}
 
     def sample(self, phase: float, e: np.ndarray) -> None:
         """Record the residual ``e = y - y_c`` (n_s,) at the rotor phase [rad] of this
-        sample, and every hypothesis' response at this sample."""
+        sample; every hypothesis' response at this sample is computed at the next
+        revolution or test (:meth:`_catch_up`)."""
         self._e.append(e[self._sel] * self._sw)
         self._phi.append(phase)
-        R = (self._X @ self._Cs.T) * self._sw  # (n_win, n_a, S), one product
-        for j in range(self.n_win):
-            if math.isfinite(self._t_start[j]):
-                self._rows[j].append(R[j])
+        self._row_at.append(len(self._held))
 
     def hold(self, u: np.ndarray) -> None:
-        """The command ``u`` is held over the next interval (after the model's hold)."""
-        # x_a <- Phi x_a + Gamma[:, a] u_a for every candidate and actuator (one product;
-        # a candidate not yet started is zeroed when it starts)
-        self._X = self._X @ self._PhiT + self._GuT(u)
+        """The command ``u`` is held over the next interval (after the model's hold);
+        the hypotheses' states advance at the next revolution or test."""
+        self._held.append(np.array(u, dtype=float))
 
-    def _GuT(self, u: np.ndarray) -> np.ndarray:
-        return (self.model.Gamma * np.asarray(u, float)[None, :]).T[None, :, :]
+    def _tables(self, m: int) -> None:
+        """``Phi^k``, ``C_w Phi^k`` (``C_w`` the weighted selected sensor rows) and
+        ``Phi^k Gamma``, ``C_w Phi^k Gamma`` for ``k <= m``."""
+        phi, gam = self.model.Phi, self.model.Gamma
+        if len(self._pow) > m:
+            return
+        m = max(m, min(256, 2 * len(self._pow)))  # grown in doubling steps (<= 257)
+        while len(self._pow) <= m:
+            # (the fast modes of Phi^k decay below the normal range within tens of
+            # samples: flushed to zero, _flush)
+            self._pow.append(_flush(phi @ self._pow[-1]))
+            self._cpow.append(_flush(self._Csw @ self._pow[-1]))
+        self._cp = np.ascontiguousarray(np.asarray(self._cpow))  # (k, S, nx)
+        self._pgt = _flush(np.ascontiguousarray(  # (n_a, nx, k - 1): Phi^k Gamma[:, a]
+            np.asarray([p @ gam for p in self._pow[:-1]]).transpose(2, 1, 0)))
+        self._cg = _flush(np.asarray([c @ gam for c in self._cpow[:-1]]))  # (k - 1, S, n_a)
+
+    def _catch_up(self) -> None:
+        """Bring the hypotheses up to the last call: what ``sample`` / ``hold`` did per
+        sample in the recursive form (``x_a <- Phi x_a + Gamma[:, a] u_a`` for every
+        candidate and actuator, the response ``C_w x_a`` at each sample), here once per
+        revolution from the stored commands, in closed form: after ``m`` held commands
+        from ``X0``, ``x(m) = Phi^m x0 + sum_k Phi^(m-1-k) Gamma[:, a] u_a(k)``. The
+        candidates share the forced part (every candidate receives every command; one
+        not yet started is zeroed when it starts). Equal to the recursion to rounding
+        (~1e-13 relative; the recursion is the same sum in another order). Long stretches
+        go in chunks of at most 256 commands."""
+        held, rows_at = self._held, self._row_at
+        if not held and not rows_at:
+            return
+        self._held, self._row_at = [], []
+        U = np.asarray(held, dtype=float).reshape(-1, self._X.shape[1])
+        live = [j for j in range(self.n_win) if math.isfinite(self._t_start[j])]
+        ri = 0
+        k0 = 0
+        n_tot = U.shape[0]
+        while True:
+            k1 = min(n_tot, k0 + 256)
+            # the rows requested after k0 .. k1 holds (k1 included only at the very end)
+            lo = ri
+            while ri < len(rows_at) and (rows_at[ri] < k1 or (k1 == n_tot
+                                                             and rows_at[ri] == k1)):
+                ri += 1
+            self._segment(U[k0:k1], [r - k0 for r in rows_at[lo:ri]], live)
+            k0 = k1
+            if k0 >= n_tot:
+                break
+
+    def _segment(self, U: np.ndarray, ms: list[int], live: list[int]) -> None:
+        """Rows after ``ms`` of the commands ``U`` (n, n_a) held from the current
+        ``_X``, then ``_X`` advanced by all of them (:meth:`_catch_up`)."""
+        n, n_a = U.shape
+        top = max([n] + ms)
+        self._tables(top)
+        nw, _, nx = self._X.shape
+        X0 = self._X.reshape(nw * n_a, nx)
+        if ms and live:
+            # free responses C_w Phi^m x0, all rows in one product
+            # (32 rows per product: OpenBLAS runs a product above ~2.6e5 multiply-adds
+            # on threads, which on a shared two-core machine costs ~30x its arithmetic)
+            ns = self._Csw.shape[0]
+            mi = np.asarray(ms)
+            Rf = np.empty((len(ms), ns, nw * n_a))
+            for c0 in range(0, len(ms), 32):
+                sl = slice(c0, min(len(ms), c0 + 32))
+                Rf[sl] = (self._cp[mi[sl]] @ X0.T)
+            R = Rf.transpose(2, 0, 1).reshape(nw, n_a, len(ms), ns)
+            # forced responses (shared by the candidates): F(m) = sum_{k<m} C_w
+            # Phi^(m-1-k) Gamma[:, a] u_a(k), a causal convolution per sensor and actuator
+            mm = np.asarray(ms)
+            if n and mm.max() > 0:
+                # lower-triangular Toeplitz of the commands: row i, lag l -> u(m_i - 1 - l)
+                lag = np.arange(n)
+                src = mm[:, None] - 1 - lag[None, :]
+                ok = src >= 0
+                src = np.where(ok, src, 0)
+                for a in range(n_a):
+                    tu = np.where(ok, U[src, a], 0.0)  # (nr, n)
+                    R[:, a] += (tu @ self._cg[:n, :, a])[None]  # (nr, S)
+            for i in range(len(ms)):
+                for j in live:
+                    self._rows[j].append(R[j, :, i, :])
+        if n:
+            # x(n) = Phi^n x0 + sum_k Phi^(n-1-k) Gamma[:, a] u_a(k)
+            forced = np.empty((n_a, nx))
+            ur = U[::-1]
+            for a in range(n_a):
+                forced[a] = self._pgt[a, :, :n] @ ur[:, a]
+            Xn = X0 @ self._pow[n].T + np.tile(forced, (nw, 1))
+            self._X = _flush(Xn).reshape(nw, n_a, nx)
 
     def revolution(self, t: float) -> None:
         """A revolution starts at ``t`` [s]: a new candidate fault time; the window keeps
         the last ``window_revolutions`` revolutions."""
+        self._catch_up()
         self._rev_len.append(len(self._e))
         if len(self._rev_len) > self.n_win:
             drop = self._rev_len[0]
@@ -501,6 +605,7 @@ class ModelFailureDetector:
 
     def test(self) -> int | None:
         """Run the test over the window; returns the actuator declared lost, or None."""
+        self._catch_up()
         if len(self._rev_len) < self.n_win or not self.alive.any():
             return None
         E = np.asarray(self._e)  # (N, S)
