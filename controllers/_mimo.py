@@ -575,9 +575,8 @@ class ModelFailureDetector:
                 for a in range(n_a):
                     tu = np.where(ok, U[src, a], 0.0)  # (nr, n)
                     R[:, a] += (tu @ self._cg[:n, :, a])[None]  # (nr, S)
-            for i in range(len(ms)):
-                for j in live:
-                    self._rows[j].append(R[j, :, i, :])
+            for j in live:  # one block of rows (n_rows, n_a, S) per candidate
+                self._rows[j].append(R[j].transpose(1, 0, 2))
         if n:
             # x(n) = Phi^n x0 + sum_k Phi^(n-1-k) Gamma[:, a] u_a(k)
             forced = np.empty((n_a, nx))
@@ -624,23 +623,36 @@ class ModelFailureDetector:
         ee = float(np.sum(Ep ** 2))
         best = (-1, 0.0, 0.0, 0.0, -1)
         if ee > 0:
-            for j in range(self.n_win):
-                rows = self._rows[j]
-                if not rows or not math.isfinite(self._t_start[j]):
-                    continue
-                R = np.zeros((N,) + rows[0].shape)  # (N, n_a, S), zero before the start
-                R[N - len(rows):] = np.asarray(rows[-N:]) if len(rows) >= N \
-                    else np.asarray(rows)
-                for a in np.flatnonzero(self.alive):
-                    Rp = perp(R[:, a, :])
-                    rr = float(np.sum(Rp ** 2))
-                    if rr <= 0:
-                        continue
-                    c = -float(np.sum(Rp * Ep)) / rr
-                    q = 1.0 - float(np.sum((Ep + c * Rp) ** 2)) / ee
-                    sig = math.sqrt(ee / float(np.sum(R[:, a, :] ** 2)))
-                    if q > best[2]:
-                        best = (int(a), c, q, sig, j)
+            # every started candidate and live actuator at once (the first best in the
+            # order candidate, actuator, as a loop over them would find it)
+            alive = np.flatnonzero(self.alive)
+            cand = [j for j in range(self.n_win)
+                    if self._rows[j] and math.isfinite(self._t_start[j])]
+            if cand and alive.size:
+                S = Ep.shape[1]
+                na = alive.size
+                cs = np.zeros((len(cand), na))
+                qs = np.full((len(cand), na), -np.inf)
+                tot = np.ones((len(cand), na))
+                for i, j in enumerate(cand):
+                    rows = np.concatenate(self._rows[j])[:, alive]
+                    L = min(N, rows.shape[0])
+                    R = np.zeros((N, na, S))  # zero before the candidate's start
+                    R[N - L:] = rows[rows.shape[0] - L:]
+                    Y = R.reshape(N, na * S)  # (products below OpenBLAS's threading size)
+                    Rp = (Y - Q @ (Q.T @ Y)).reshape(N, na, S)
+                    rr = np.sum(Rp ** 2, axis=(0, 2))
+                    ok = rr > 0
+                    c = -np.sum(Rp * Ep[:, None, :], axis=(0, 2)) / np.where(ok, rr, 1.0)
+                    res = Ep[:, None, :] + c[None, :, None] * Rp
+                    qs[i] = np.where(ok, 1.0 - np.sum(res ** 2, axis=(0, 2)) / ee, -np.inf)
+                    cs[i] = c
+                    tot[i] = np.sum(R ** 2, axis=(0, 2))
+                k = int(np.argmax(qs))
+                ic, ia = divmod(k, na)
+                if qs[ic, ia] > 0.0:
+                    best = (int(alive[ia]), float(cs[ic, ia]), float(qs[ic, ia]),
+                            math.sqrt(ee / float(tot[ic, ia])), cand[ic])
         a, c, q, sig, j = best
         self.last = {"candidate": a, "coefficient": c, "explained": q, "significance": sig}
         if a < 0 or not (0.5 <= c <= 1.5 and q >= self.explained_min
