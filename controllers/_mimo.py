@@ -20,6 +20,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 __all__ = ["power_limited_rms_torque", "uniform_scale", "clipped_phasors",
            "ActuatorFailureDetector", "command_peak_rms", "motor_speed_rms_bound",
@@ -383,6 +384,12 @@ class CommandResponseModel:
         E = expm(big)
         self.Phi = np.ascontiguousarray(E[:n, :n])
         self.Gamma = np.ascontiguousarray(E[:n, n:])
+        # the products of output / hold / residuals, one compiled arithmetic for all
+        # three (so that a block of samples gives the per-sample calls' bits)
+        self._ct = np.ascontiguousarray(self.C.T)
+        self._dt = np.ascontiguousarray(self.D.T)
+        self._phit = np.ascontiguousarray(self.Phi.T)
+        self._gt = np.ascontiguousarray(self.Gamma.T)
         self.reset()
 
     def reset(self) -> None:
@@ -392,12 +399,66 @@ class CommandResponseModel:
 
     def output(self) -> np.ndarray:
         """``y_c`` at the current sample (before the new command)."""
-        return self.C @ self.x + self.D @ self.u_prev
+        y = np.empty(self._ct.shape[1])
+        _affine(self._ct, self._dt, self.x, self.u_prev, y)
+        return y
 
     def hold(self, u: np.ndarray) -> None:
         """The command ``u`` is held over the next interval: advance one sample."""
-        self.x = self.Phi @ self.x + self.Gamma @ u
-        self.u_prev = np.array(u, dtype=float)
+        u = np.array(u, dtype=float)
+        x = np.empty(self.x.shape[0])
+        _affine(self._phit, self._gt, self.x, u, x)
+        self.x = x
+        self.u_prev = u
+
+    def residuals(self, meas: np.ndarray, cmds: np.ndarray) -> tuple[np.ndarray, list]:
+        """What ``meas[k] - output()`` then ``hold(cmds[k])`` give for each sample of a
+        block (the same bits, one compiled call): the residuals (n, n_s) and the model's
+        ``(x, u_prev)`` before each sample and after the last; the model is left at the
+        end of the block."""
+        n = meas.shape[0]
+        obs = np.empty((n, self._ct.shape[1]))
+        xs = np.empty((n + 1, self.x.shape[0]))
+        us = np.empty((n + 1, self.u_prev.shape[0]))
+        _residuals(self._ct, self._dt, self._phit, self._gt, self.x, self.u_prev,
+                   np.ascontiguousarray(meas, float), np.ascontiguousarray(cmds, float),
+                   obs, xs, us)
+        snaps = [(self.x, self.u_prev)] + [(xs[k], us[k]) for k in range(1, n + 1)]
+        self.x, self.u_prev = snaps[-1]
+        return obs, snaps
+
+
+@njit(cache=True, error_model="numpy")
+def _affine(at, bt, x, u, out):
+    """``out = A x + B u`` from the transposed ``at`` (n_x, n_out), ``bt`` (n_u, n_out):
+    a sum of columns in a fixed order (strict IEEE, no fast-math)."""
+    m = out.shape[0]
+    for i in range(m):
+        out[i] = 0.0
+    for j in range(x.shape[0]):
+        xj = x[j]
+        for i in range(m):
+            out[i] += at[j, i] * xj
+    for j in range(u.shape[0]):
+        uj = u[j]
+        for i in range(m):
+            out[i] += bt[j, i] * uj
+
+
+@njit(cache=True, error_model="numpy")
+def _residuals(ct, dt, phit, gt, x0, u0, meas, cmds, obs, xs, us):
+    """:meth:`CommandResponseModel.residuals`: per sample ``obs[k] = meas[k] - (C x_k +
+    D u_{k-1})``, ``x_{k+1} = Phi x_k + Gamma u_k`` (``xs``, ``us`` the states and held
+    commands, row 0 the start)."""
+    xs[0] = x0
+    us[0] = u0
+    y = np.empty(ct.shape[1])
+    for k in range(meas.shape[0]):
+        _affine(ct, dt, xs[k], us[k], y)
+        for i in range(y.shape[0]):
+            obs[k, i] = meas[k, i] - y[i]
+        _affine(phit, gt, xs[k], cmds[k], xs[k + 1])
+        us[k + 1] = cmds[k]
 
 
 def _flush(a: np.ndarray) -> np.ndarray:

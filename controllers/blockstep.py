@@ -386,6 +386,8 @@ class HarmonicBlockStepper:
         -- the same calls in the same order, so the same bits. Returns the residuals
         (n, n_s) and the model's ``(x, u_prev)`` before each sample and after the last
         (the loop keeps the state after the samples it consumes)."""
+        if type(cm) is CommandResponseModel:  # one compiled call, the same bits
+            return cm.residuals(meas, self._cmds[:meas.shape[0]])
         n = meas.shape[0]
         obs = np.empty_like(meas)
         cmds = self._cmds
