@@ -702,13 +702,17 @@ class ModelFailureDetector:
                     R[N - L:] = rows[rows.shape[0] - L:]
                     Y = R.reshape(N, na * S)  # (products below OpenBLAS's threading size)
                     Rp = (Y - Q @ (Q.T @ Y)).reshape(N, na, S)
-                    rr = np.sum(Rp ** 2, axis=(0, 2))
+                    # one contiguous row (N S) per actuator: the sums run along rows
+                    Rpa = Rp.transpose(1, 0, 2).reshape(na, N * S)
+                    Ra = R.transpose(1, 0, 2).reshape(na, N * S)
+                    Epf = Ep.reshape(N * S)
+                    rr = np.sum(Rpa * Rpa, axis=1)
                     ok = rr > 0
-                    c = -np.sum(Rp * Ep[:, None, :], axis=(0, 2)) / np.where(ok, rr, 1.0)
-                    res = Ep[:, None, :] + c[None, :, None] * Rp
-                    qs[i] = np.where(ok, 1.0 - np.sum(res ** 2, axis=(0, 2)) / ee, -np.inf)
+                    c = -np.sum(Rpa * Epf[None, :], axis=1) / np.where(ok, rr, 1.0)
+                    res = Epf[None, :] + c[:, None] * Rpa
+                    qs[i] = np.where(ok, 1.0 - np.sum(res * res, axis=1) / ee, -np.inf)
                     cs[i] = c
-                    tot[i] = np.sum(R ** 2, axis=(0, 2))
+                    tot[i] = np.sum(Ra * Ra, axis=1)
                 k = int(np.argmax(qs))
                 ic, ia = divmod(k, na)
                 if qs[ic, ia] > 0.0:
