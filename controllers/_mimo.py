@@ -528,8 +528,10 @@ class ModelFailureDetector:
         self._Csw = np.ascontiguousarray(model.C[self._sel] * self._sw[:, None])
         self._t_start = np.full(self.n_win, math.nan)
         self._rows: list[list[np.ndarray]] = [[] for _ in range(self.n_win)]
-        self._e: list[np.ndarray] = []
-        self._phi: list[float] = []
+        # the window's residuals (weighted, selected sensors) and phases: rows 0 .. _ne-1
+        self._eb = np.empty((256, len(self._sel)))
+        self._phb = np.empty(256)
+        self._ne = 0
         self._rev_len: list[int] = []
         # the samples and held commands since the last catch-up, in call order: a row
         # request (a sample) is the number of commands held before it
@@ -548,8 +550,13 @@ class ModelFailureDetector:
         """Record the residual ``e = y - y_c`` (n_s,) at the rotor phase [rad] of this
         sample; every hypothesis' response at this sample is computed at the next
         revolution or test (:meth:`_catch_up`)."""
-        self._e.append(e[self._sel] * self._sw)
-        self._phi.append(phase)
+        k = self._ne
+        if k == self._eb.shape[0]:  # grow (doubling)
+            self._eb = np.concatenate([self._eb, np.empty_like(self._eb)])
+            self._phb = np.concatenate([self._phb, np.empty_like(self._phb)])
+        np.multiply(e[self._sel], self._sw, out=self._eb[k])
+        self._phb[k] = phase
+        self._ne = k + 1
         self._row_at.append(len(self._held))
 
     def hold(self, u: np.ndarray) -> None:
@@ -563,7 +570,7 @@ class ModelFailureDetector:
         phi, gam = self.model.Phi, self.model.Gamma
         if len(self._pow) > m:
             return
-        m = max(m, min(256, 2 * len(self._pow)))  # grown in doubling steps (<= 257)
+        m = min(256, m + 16)  # grown in steps of 16 (segments are about a revolution)
         while len(self._pow) <= m:
             # (the fast modes of Phi^k decay below the normal range within tens of
             # samples: flushed to zero, _flush)
@@ -622,19 +629,19 @@ class ModelFailureDetector:
             Rf = np.empty((len(ms), ns, nw * n_a))
             for c0 in range(0, len(ms), 32):
                 sl = slice(c0, min(len(ms), c0 + 32))
-                Rf[sl] = (self._cp[mi[sl]] @ X0.T)
+                blk = self._cp[mi[sl]]  # (rows, S, nx)
+                Rf[sl] = (blk.reshape(-1, nx) @ X0.T).reshape(blk.shape[0], ns, -1)
             R = Rf.transpose(2, 0, 1).reshape(nw, n_a, len(ms), ns)
             # forced responses (shared by the candidates): F(m) = sum_{k<m} C_w
             # Phi^(m-1-k) Gamma[:, a] u_a(k), a causal convolution per sensor and actuator
             mm = np.asarray(ms)
             if n and mm.max() > 0:
                 # lower-triangular Toeplitz of the commands: row i, lag l -> u(m_i - 1 - l)
-                lag = np.arange(n)
-                src = mm[:, None] - 1 - lag[None, :]
-                ok = src >= 0
-                src = np.where(ok, src, 0)
+                # (zero for m_i - 1 - l < 0: the commands padded with n zeros in front)
+                src = n + mm[:, None] - 1 - np.arange(n)[None, :]
+                zu = np.concatenate([np.zeros((n, n_a)), U]).T  # (n_a, 2n)
                 for a in range(n_a):
-                    tu = np.where(ok, U[src, a], 0.0)  # (nr, n)
+                    tu = zu[a][src]  # (nr, n)
                     R[:, a] += (tu @ self._cg[:n, :, a])[None]  # (nr, S)
             for j in live:  # one block of rows (n_rows, n_a, S) per candidate
                 self._rows[j].append(R[j].transpose(1, 0, 2))
@@ -651,11 +658,13 @@ class ModelFailureDetector:
         """A revolution starts at ``t`` [s]: a new candidate fault time; the window keeps
         the last ``window_revolutions`` revolutions."""
         self._catch_up()
-        self._rev_len.append(len(self._e))
+        self._rev_len.append(self._ne)
         if len(self._rev_len) > self.n_win:
             drop = self._rev_len[0]
-            self._e = self._e[drop:]
-            self._phi = self._phi[drop:]
+            keep = self._ne - drop
+            self._eb[:keep] = self._eb[drop:self._ne].copy()
+            self._phb[:keep] = self._phb[drop:self._ne].copy()
+            self._ne = keep
             self._rev_len = [v - drop for v in self._rev_len[1:]]
         # the oldest candidate is replaced by one starting now
         j = int(np.argmin(np.where(np.isfinite(self._t_start), self._t_start, -np.inf)))
@@ -668,9 +677,9 @@ class ModelFailureDetector:
         self._catch_up()
         if len(self._rev_len) < self.n_win or not self.alive.any():
             return None
-        E = np.asarray(self._e)  # (N, S)
+        E = self._eb[:self._ne]  # (N, S)
         N = E.shape[0]
-        ph = np.asarray(self._phi)
+        ph = self._phb[:self._ne]
         cols = [np.ones(N)]
         for k in self.orders:
             cols += [np.cos(k * ph), np.sin(k * ph)]
