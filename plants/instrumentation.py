@@ -9,11 +9,14 @@ work_counts        integrator work per simulated second (steps, rejections, kink
 reference_force    the strut force F_net from scipy's DOP853 on the kernel's own
                    right-hand side, tight tolerances (the accuracy reference)
 dp5_tableau        the Dormand-Prince 5(4) coefficients as arrays (a, b)
+airframe_work_counts  the same for the nonlinear four-strut airframe under a command
+                   sequence, per sample, with its kinks by EHA and edge
 LANE_WIDTH         plants the lane kernel integrates at once
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -23,7 +26,8 @@ from plants import _eha_kernel as K
 from plants._eha_lanes import NL as LANE_WIDTH
 from plants.eha import TYPICAL_MAGNITUDE, ResonantEHA
 
-__all__ = ["work_counts", "reference_force", "dp5_tableau", "LANE_WIDTH"]
+__all__ = ["work_counts", "reference_force", "dp5_tableau", "LANE_WIDTH",
+           "airframe_work_counts"]
 
 
 def _check_plant(plant) -> None:
@@ -136,3 +140,57 @@ def dp5_tableau() -> tuple[np.ndarray, np.ndarray]:
     b = np.array([K.B1, 0.0, K.B3, K.B4, K.B5, K.B6, 0.0])
     a[6, :6] = b[:6]
     return a, b
+
+
+def airframe_work_counts(plant, scenario, commands, sample_rate_hz: float = 2000.0
+                         ) -> dict:
+    """The integrator's work when the nonlinear :class:`plants.GearboxAirframe` runs the
+    command sequence ``commands`` (n, 4) [N m] open loop under ``scenario`` (hub loads;
+    a closed loop replayed with its recorded commands), per sample: the production
+    kernel's step sequence (``plants._airframe_diag``), counted.
+
+    Returns ``{"samples", "cpu_us_per_sample", "steps", "rejected", "rhs",
+    "kink_cuts"}`` (per sample; the CPU time includes the counting), ``"kinks_by_edge"``
+    (4, 4): trial steps that crossed a kink first at EHA ``i``'s edge +theta_Fp,
+    -theta_Fp, +F_c+/c, -F_c-/c of the friction band, per sample; ``"error_limited_by"``
+    the states that dominated the error norm of a step, fraction of steps, largest
+    first; ``"outputs"`` (n, n_out) as ``advance_many``; ``"per_sample"`` (n, 4) int:
+    steps, rhs, kink cuts, rejected of each sample."""
+    from plants import _airframe_diag as AD
+    from plants import _dp5
+
+    if not getattr(plant, "_nonlinear", False):
+        raise ValueError("plant must be a nonlinear GearboxAirframe (ResonantEHA struts)")
+    fs = check_value("sample_rate_hz", sample_rate_hz, "Hz")
+    cmds = np.ascontiguousarray(commands, dtype=float)
+    y = np.array(plant.reset(scenario), float)
+    n = cmds.shape[0]
+    if cmds.ndim != 2 or cmds.shape[1] != 4:
+        raise ValueError(f"commands has shape {np.shape(commands)}; expected (n, 4) [N m]")
+    # the sample-start phases and rates as acsr.run_open_loop takes them
+    dt = 1.0 / fs
+    t = np.arange(n) * dt
+    phase0 = np.ascontiguousarray(scenario.phase(t), dtype=float)
+    omega = np.ascontiguousarray((scenario.phase(t + dt) - phase0) / dt, dtype=float)
+    fixed = plant._kernel_fixed(plant._orders, plant._hub)
+    outs = np.zeros((n, plant._n_out))
+    counters = np.zeros(_dp5.CNT_LIMIT + y.shape[0], np.int64)
+    kinkc = np.zeros(16)
+    per = np.zeros((n, 4), np.int64)
+    t = time.process_time()
+    st = AD.advance_counted(y, 0.0, dt, cmds, phase0, omega, *fixed, outs, counters,
+                            kinkc, per)
+    cpu = time.process_time() - t
+    if st != 0:
+        plant._kernel_failed(int(st), math.nan)
+    names = plant.state_names
+    lim = counters[_dp5.CNT_LIMIT:]
+    steps = max(int(counters[_dp5.CNT_STEPS]), 1)
+    top = sorted(((int(lim[j]), names[j]) for j in range(len(names) - 1) if lim[j]),
+                 reverse=True)
+    return {"samples": n, "cpu_us_per_sample": 1e6 * cpu / max(n, 1),
+            "steps": counters[_dp5.CNT_STEPS] / n, "rejected": counters[_dp5.CNT_REJECTED] / n,
+            "rhs": counters[_dp5.CNT_RHS] / n, "kink_cuts": counters[_dp5.CNT_KINK] / n,
+            "kinks_by_edge": kinkc.reshape(4, 4) / n,
+            "error_limited_by": [(nm, c / steps) for c, nm in top],
+            "outputs": outs, "per_sample": per}

@@ -63,3 +63,27 @@ def test_nonlinear_state_is_modal_and_maps_back():
         got = phi @ y[part]
         assert_allclose(got, ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
     assert nl.state_names[0] == "eta_0" and nl.state_names[nq] == "eta_dot_0"
+
+
+def test_airframe_work_counts_replays_the_kernel():
+    """plants.instrumentation.airframe_work_counts runs the production step sequence: its
+    outputs equal run_open_loop's bit for bit, and its counts are consistent (one start
+    evaluation per sample plus six per trial, error-tested or abandoned at a kink; every
+    cut is a classified kink crossing)."""
+    from acsr.loop import run_open_loop
+    from plants.instrumentation import airframe_work_counts
+
+    nl = GearboxAirframe.aw101_scale("nonlinear")
+    hub = nl.hub_loads_aw101((1, 2, 3))
+    sc = hub_load_scenario(hub, (1, 2, 3), duration_s=0.03, offset_torque_nm=-1.0)
+    n = 60
+    cmds = -1.0 + 0.5 * np.sin(np.arange(n)[:, None] * 0.06 + np.arange(4)[None, :])
+    ref = run_open_loop(nl, sc, commands=cmds, sample_rate_hz=2000.0)
+    d = airframe_work_counts(nl, sc, cmds, 2000.0)
+    for j, name in enumerate(nl.output_names):
+        assert np.array_equal(d["outputs"][:, j], ref.signals[name]), name
+    per = d["per_sample"]
+    assert np.all(per[:, 0] >= 1)
+    assert np.array_equal(per[:, 1], 1 + 6 * (per[:, 0] + per[:, 2]))
+    assert d["kinks_by_edge"].sum() * n >= per[:, 2].sum() - 1e-9
+    assert abs(sum(f for _, f in d["error_limited_by"]) - 1.0) < 1e-12
