@@ -20,6 +20,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 __all__ = ["power_limited_rms_torque", "uniform_scale", "clipped_phasors",
            "ActuatorFailureDetector", "command_peak_rms", "motor_speed_rms_bound",
@@ -383,6 +384,12 @@ class CommandResponseModel:
         E = expm(big)
         self.Phi = np.ascontiguousarray(E[:n, :n])
         self.Gamma = np.ascontiguousarray(E[:n, n:])
+        # the products of output / hold / residuals, one compiled arithmetic for all
+        # three (so that a block of samples gives the per-sample calls' bits)
+        self._ct = np.ascontiguousarray(self.C.T)
+        self._dt = np.ascontiguousarray(self.D.T)
+        self._phit = np.ascontiguousarray(self.Phi.T)
+        self._gt = np.ascontiguousarray(self.Gamma.T)
         self.reset()
 
     def reset(self) -> None:
@@ -392,12 +399,75 @@ class CommandResponseModel:
 
     def output(self) -> np.ndarray:
         """``y_c`` at the current sample (before the new command)."""
-        return self.C @ self.x + self.D @ self.u_prev
+        y = np.empty(self._ct.shape[1])
+        _affine(self._ct, self._dt, self.x, self.u_prev, y)
+        return y
 
     def hold(self, u: np.ndarray) -> None:
         """The command ``u`` is held over the next interval: advance one sample."""
-        self.x = self.Phi @ self.x + self.Gamma @ u
-        self.u_prev = np.array(u, dtype=float)
+        u = np.array(u, dtype=float)
+        x = np.empty(self.x.shape[0])
+        _affine(self._phit, self._gt, self.x, u, x)
+        self.x = x
+        self.u_prev = u
+
+    def residuals(self, meas: np.ndarray, cmds: np.ndarray) -> tuple[np.ndarray, list]:
+        """What ``meas[k] - output()`` then ``hold(cmds[k])`` give for each sample of a
+        block (the same bits, one compiled call): the residuals (n, n_s) and the model's
+        ``(x, u_prev)`` before each sample and after the last; the model is left at the
+        end of the block."""
+        n = meas.shape[0]
+        obs = np.empty((n, self._ct.shape[1]))
+        xs = np.empty((n + 1, self.x.shape[0]))
+        us = np.empty((n + 1, self.u_prev.shape[0]))
+        _residuals(self._ct, self._dt, self._phit, self._gt, self.x, self.u_prev,
+                   np.ascontiguousarray(meas, float), np.ascontiguousarray(cmds, float),
+                   obs, xs, us)
+        snaps = [(self.x, self.u_prev)] + [(xs[k], us[k]) for k in range(1, n + 1)]
+        self.x, self.u_prev = snaps[-1]
+        return obs, snaps
+
+
+@njit(cache=True, error_model="numpy")
+def _affine(at, bt, x, u, out):
+    """``out = A x + B u`` from the transposed ``at`` (n_x, n_out), ``bt`` (n_u, n_out):
+    a sum of columns in a fixed order (strict IEEE, no fast-math)."""
+    m = out.shape[0]
+    for i in range(m):
+        out[i] = 0.0
+    for j in range(x.shape[0]):
+        xj = x[j]
+        for i in range(m):
+            out[i] += at[j, i] * xj
+    for j in range(u.shape[0]):
+        uj = u[j]
+        for i in range(m):
+            out[i] += bt[j, i] * uj
+
+
+@njit(cache=True, error_model="numpy")
+def _residuals(ct, dt, phit, gt, x0, u0, meas, cmds, obs, xs, us):
+    """:meth:`CommandResponseModel.residuals`: per sample ``obs[k] = meas[k] - (C x_k +
+    D u_{k-1})``, ``x_{k+1} = Phi x_k + Gamma u_k`` (``xs``, ``us`` the states and held
+    commands, row 0 the start)."""
+    xs[0] = x0
+    us[0] = u0
+    y = np.empty(ct.shape[1])
+    for k in range(meas.shape[0]):
+        _affine(ct, dt, xs[k], us[k], y)
+        for i in range(y.shape[0]):
+            obs[k, i] = meas[k, i] - y[i]
+        _affine(phit, gt, xs[k], cmds[k], xs[k + 1])
+        us[k + 1] = cmds[k]
+
+
+def _flush(a: np.ndarray) -> np.ndarray:
+    """``a`` with its entries below 1e-150 in magnitude set to zero, in place: so that
+    neither they nor their products with the other factors (model states, gains: all
+    far above 1e-150) are subnormal numbers, each operation on which costs ~70x a normal
+    one. What is dropped is below 1e-150 absolute."""
+    a[np.abs(a) < 1e-150] = 0.0
+    return a
 
 
 class ModelFailureDetector:
@@ -453,45 +523,148 @@ class ModelFailureDetector:
         self.failure_time_s = np.full(n_a, math.nan)
         n = model.Phi.shape[0]
         # per (candidate start, actuator): the model state driven by that actuator's
-        # commands since the candidate's start
+        # commands since the candidate's start, as of the last catch-up (_catch_up)
         self._X = np.zeros((self.n_win, n_a, n))
-        self._PhiT = np.ascontiguousarray(model.Phi.T)
-        self._Cs = np.ascontiguousarray(model.C[self._sel])
+        self._Csw = np.ascontiguousarray(model.C[self._sel] * self._sw[:, None])
         self._t_start = np.full(self.n_win, math.nan)
         self._rows: list[list[np.ndarray]] = [[] for _ in range(self.n_win)]
-        self._e: list[np.ndarray] = []
-        self._phi: list[float] = []
+        # the window's residuals (weighted, selected sensors) and phases: rows 0 .. _ne-1
+        self._eb = np.empty((256, len(self._sel)))
+        self._phb = np.empty(256)
+        self._ne = 0
         self._rev_len: list[int] = []
+        # the samples and held commands since the last catch-up, in call order: a row
+        # request (a sample) is the number of commands held before it
+        self._held: list[np.ndarray] = []
+        self._row_at: list[int] = []
+        # powers of Phi and their products with C and Gamma (_tables), grown on demand
+        self._pow = [np.eye(n)]
+        self._cpow = [self._Csw]
+        self._cp = self._Csw[None]  # the C_w Phi^k stacked
+        self._pgt = np.zeros((n_a, n, 0))  # Phi^k Gamma[:, a], k < len(self._pow) - 1
+        self._cg = np.zeros((0, len(self._sel), n_a))  # C_w Phi^k Gamma
         self.last: dict[str, Any] = {"candidate": -1, "coefficient": 0.0, "explained": 0.0,
                                      "significance": 0.0}
 
     def sample(self, phase: float, e: np.ndarray) -> None:
         """Record the residual ``e = y - y_c`` (n_s,) at the rotor phase [rad] of this
-        sample, and every hypothesis' response at this sample."""
-        self._e.append(e[self._sel] * self._sw)
-        self._phi.append(phase)
-        R = (self._X @ self._Cs.T) * self._sw  # (n_win, n_a, S), one product
-        for j in range(self.n_win):
-            if math.isfinite(self._t_start[j]):
-                self._rows[j].append(R[j])
+        sample; every hypothesis' response at this sample is computed at the next
+        revolution or test (:meth:`_catch_up`)."""
+        k = self._ne
+        if k == self._eb.shape[0]:  # grow (doubling)
+            self._eb = np.concatenate([self._eb, np.empty_like(self._eb)])
+            self._phb = np.concatenate([self._phb, np.empty_like(self._phb)])
+        np.multiply(e[self._sel], self._sw, out=self._eb[k])
+        self._phb[k] = phase
+        self._ne = k + 1
+        self._row_at.append(len(self._held))
 
     def hold(self, u: np.ndarray) -> None:
-        """The command ``u`` is held over the next interval (after the model's hold)."""
-        # x_a <- Phi x_a + Gamma[:, a] u_a for every candidate and actuator (one product;
-        # a candidate not yet started is zeroed when it starts)
-        self._X = self._X @ self._PhiT + self._GuT(u)
+        """The command ``u`` is held over the next interval (after the model's hold);
+        the hypotheses' states advance at the next revolution or test."""
+        self._held.append(np.array(u, dtype=float))
 
-    def _GuT(self, u: np.ndarray) -> np.ndarray:
-        return (self.model.Gamma * np.asarray(u, float)[None, :]).T[None, :, :]
+    def _tables(self, m: int) -> None:
+        """``Phi^k``, ``C_w Phi^k`` (``C_w`` the weighted selected sensor rows) and
+        ``Phi^k Gamma``, ``C_w Phi^k Gamma`` for ``k <= m``."""
+        phi, gam = self.model.Phi, self.model.Gamma
+        if len(self._pow) > m:
+            return
+        m = min(256, m + 16)  # grown in steps of 16 (segments are about a revolution)
+        while len(self._pow) <= m:
+            # (the fast modes of Phi^k decay below the normal range within tens of
+            # samples: flushed to zero, _flush)
+            self._pow.append(_flush(phi @ self._pow[-1]))
+            self._cpow.append(_flush(self._Csw @ self._pow[-1]))
+        self._cp = np.ascontiguousarray(np.asarray(self._cpow))  # (k, S, nx)
+        self._pgt = _flush(np.ascontiguousarray(  # (n_a, nx, k - 1): Phi^k Gamma[:, a]
+            np.asarray([p @ gam for p in self._pow[:-1]]).transpose(2, 1, 0)))
+        self._cg = _flush(np.asarray([c @ gam for c in self._cpow[:-1]]))  # (k - 1, S, n_a)
+
+    def _catch_up(self) -> None:
+        """Bring the hypotheses up to the last call: what ``sample`` / ``hold`` did per
+        sample in the recursive form (``x_a <- Phi x_a + Gamma[:, a] u_a`` for every
+        candidate and actuator, the response ``C_w x_a`` at each sample), here once per
+        revolution from the stored commands, in closed form: after ``m`` held commands
+        from ``X0``, ``x(m) = Phi^m x0 + sum_k Phi^(m-1-k) Gamma[:, a] u_a(k)``. The
+        candidates share the forced part (every candidate receives every command; one
+        not yet started is zeroed when it starts). Equal to the recursion to rounding
+        (~1e-13 relative; the recursion is the same sum in another order). Long stretches
+        go in chunks of at most 256 commands."""
+        held, rows_at = self._held, self._row_at
+        if not held and not rows_at:
+            return
+        self._held, self._row_at = [], []
+        U = np.asarray(held, dtype=float).reshape(-1, self._X.shape[1])
+        live = [j for j in range(self.n_win) if math.isfinite(self._t_start[j])]
+        ri = 0
+        k0 = 0
+        n_tot = U.shape[0]
+        while True:
+            k1 = min(n_tot, k0 + 256)
+            # the rows requested after k0 .. k1 holds (k1 included only at the very end)
+            lo = ri
+            while ri < len(rows_at) and (rows_at[ri] < k1 or (k1 == n_tot
+                                                             and rows_at[ri] == k1)):
+                ri += 1
+            self._segment(U[k0:k1], [r - k0 for r in rows_at[lo:ri]], live)
+            k0 = k1
+            if k0 >= n_tot:
+                break
+
+    def _segment(self, U: np.ndarray, ms: list[int], live: list[int]) -> None:
+        """Rows after ``ms`` of the commands ``U`` (n, n_a) held from the current
+        ``_X``, then ``_X`` advanced by all of them (:meth:`_catch_up`)."""
+        n, n_a = U.shape
+        top = max([n] + ms)
+        self._tables(top)
+        nw, _, nx = self._X.shape
+        X0 = self._X.reshape(nw * n_a, nx)
+        if ms and live:
+            # free responses C_w Phi^m x0, all rows in one product
+            # (32 rows per product: OpenBLAS runs a product above ~2.6e5 multiply-adds
+            # on threads, which on a shared two-core machine costs ~30x its arithmetic)
+            ns = self._Csw.shape[0]
+            mi = np.asarray(ms)
+            Rf = np.empty((len(ms), ns, nw * n_a))
+            for c0 in range(0, len(ms), 32):
+                sl = slice(c0, min(len(ms), c0 + 32))
+                blk = self._cp[mi[sl]]  # (rows, S, nx)
+                Rf[sl] = (blk.reshape(-1, nx) @ X0.T).reshape(blk.shape[0], ns, -1)
+            R = Rf.transpose(2, 0, 1).reshape(nw, n_a, len(ms), ns)
+            # forced responses (shared by the candidates): F(m) = sum_{k<m} C_w
+            # Phi^(m-1-k) Gamma[:, a] u_a(k), a causal convolution per sensor and actuator
+            mm = np.asarray(ms)
+            if n and mm.max() > 0:
+                # lower-triangular Toeplitz of the commands: row i, lag l -> u(m_i - 1 - l)
+                # (zero for m_i - 1 - l < 0: the commands padded with n zeros in front)
+                src = n + mm[:, None] - 1 - np.arange(n)[None, :]
+                zu = np.concatenate([np.zeros((n, n_a)), U]).T  # (n_a, 2n)
+                for a in range(n_a):
+                    tu = zu[a][src]  # (nr, n)
+                    R[:, a] += (tu @ self._cg[:n, :, a])[None]  # (nr, S)
+            for j in live:  # one block of rows (n_rows, n_a, S) per candidate
+                self._rows[j].append(R[j].transpose(1, 0, 2))
+        if n:
+            # x(n) = Phi^n x0 + sum_k Phi^(n-1-k) Gamma[:, a] u_a(k)
+            forced = np.empty((n_a, nx))
+            ur = U[::-1]
+            for a in range(n_a):
+                forced[a] = self._pgt[a, :, :n] @ ur[:, a]
+            Xn = X0 @ self._pow[n].T + np.tile(forced, (nw, 1))
+            self._X = _flush(Xn).reshape(nw, n_a, nx)
 
     def revolution(self, t: float) -> None:
         """A revolution starts at ``t`` [s]: a new candidate fault time; the window keeps
         the last ``window_revolutions`` revolutions."""
-        self._rev_len.append(len(self._e))
+        self._catch_up()
+        self._rev_len.append(self._ne)
         if len(self._rev_len) > self.n_win:
             drop = self._rev_len[0]
-            self._e = self._e[drop:]
-            self._phi = self._phi[drop:]
+            keep = self._ne - drop
+            self._eb[:keep] = self._eb[drop:self._ne].copy()
+            self._phb[:keep] = self._phb[drop:self._ne].copy()
+            self._ne = keep
             self._rev_len = [v - drop for v in self._rev_len[1:]]
         # the oldest candidate is replaced by one starting now
         j = int(np.argmin(np.where(np.isfinite(self._t_start), self._t_start, -np.inf)))
@@ -501,11 +674,12 @@ class ModelFailureDetector:
 
     def test(self) -> int | None:
         """Run the test over the window; returns the actuator declared lost, or None."""
+        self._catch_up()
         if len(self._rev_len) < self.n_win or not self.alive.any():
             return None
-        E = np.asarray(self._e)  # (N, S)
+        E = self._eb[:self._ne]  # (N, S)
         N = E.shape[0]
-        ph = np.asarray(self._phi)
+        ph = self._phb[:self._ne]
         cols = [np.ones(N)]
         for k in self.orders:
             cols += [np.cos(k * ph), np.sin(k * ph)]
@@ -519,23 +693,40 @@ class ModelFailureDetector:
         ee = float(np.sum(Ep ** 2))
         best = (-1, 0.0, 0.0, 0.0, -1)
         if ee > 0:
-            for j in range(self.n_win):
-                rows = self._rows[j]
-                if not rows or not math.isfinite(self._t_start[j]):
-                    continue
-                R = np.zeros((N,) + rows[0].shape)  # (N, n_a, S), zero before the start
-                R[N - len(rows):] = np.asarray(rows[-N:]) if len(rows) >= N \
-                    else np.asarray(rows)
-                for a in np.flatnonzero(self.alive):
-                    Rp = perp(R[:, a, :])
-                    rr = float(np.sum(Rp ** 2))
-                    if rr <= 0:
-                        continue
-                    c = -float(np.sum(Rp * Ep)) / rr
-                    q = 1.0 - float(np.sum((Ep + c * Rp) ** 2)) / ee
-                    sig = math.sqrt(ee / float(np.sum(R[:, a, :] ** 2)))
-                    if q > best[2]:
-                        best = (int(a), c, q, sig, j)
+            # every started candidate and live actuator at once (the first best in the
+            # order candidate, actuator, as a loop over them would find it)
+            alive = np.flatnonzero(self.alive)
+            cand = [j for j in range(self.n_win)
+                    if self._rows[j] and math.isfinite(self._t_start[j])]
+            if cand and alive.size:
+                S = Ep.shape[1]
+                na = alive.size
+                cs = np.zeros((len(cand), na))
+                qs = np.full((len(cand), na), -np.inf)
+                tot = np.ones((len(cand), na))
+                for i, j in enumerate(cand):
+                    rows = np.concatenate(self._rows[j])[:, alive]
+                    L = min(N, rows.shape[0])
+                    R = np.zeros((N, na, S))  # zero before the candidate's start
+                    R[N - L:] = rows[rows.shape[0] - L:]
+                    Y = R.reshape(N, na * S)  # (products below OpenBLAS's threading size)
+                    Rp = (Y - Q @ (Q.T @ Y)).reshape(N, na, S)
+                    # one contiguous row (N S) per actuator: the sums run along rows
+                    Rpa = Rp.transpose(1, 0, 2).reshape(na, N * S)
+                    Ra = R.transpose(1, 0, 2).reshape(na, N * S)
+                    Epf = Ep.reshape(N * S)
+                    rr = np.sum(Rpa * Rpa, axis=1)
+                    ok = rr > 0
+                    c = -np.sum(Rpa * Epf[None, :], axis=1) / np.where(ok, rr, 1.0)
+                    res = Epf[None, :] + c[:, None] * Rpa
+                    qs[i] = np.where(ok, 1.0 - np.sum(res * res, axis=1) / ee, -np.inf)
+                    cs[i] = c
+                    tot[i] = np.sum(Ra * Ra, axis=1)
+                k = int(np.argmax(qs))
+                ic, ia = divmod(k, na)
+                if qs[ic, ia] > 0.0:
+                    best = (int(alive[ia]), float(cs[ic, ia]), float(qs[ic, ia]),
+                            math.sqrt(ee / float(tot[ic, ia])), cand[ic])
         a, c, q, sig, j = best
         self.last = {"candidate": a, "coefficient": c, "explained": q, "significance": sig}
         if a < 0 or not (0.5 <= c <= 1.5 and q >= self.explained_min
