@@ -21,7 +21,8 @@ Groups (:data:`GROUPS`, longest compile first):
   ``plants.LaneBlocks``);
 * ``eha``: the scalar EHA kernel (``run_open_loop``, ``advance``, the block-stepped loop
   with HHC, FxLMS's compiled loop), its batch kernels (``backend="numba" | "serial"``) and DOP853;
-* ``airframe``: the four-strut airframe's nonlinear and modal kernels;
+* ``airframe``: the four-strut airframe's nonlinear and modal kernels, the block-stepped
+  MIMO HHC on it and the counted replay (``plants.instrumentation.airframe_work_counts``);
 * ``controllers``: the harmonic controllers' compiled updates (Kalman, block stepper,
   FxLMS) on the linear single-DOF plant;
 * ``piezo``: the piezo pump of Chapter 3.
@@ -83,6 +84,12 @@ def _airframe() -> None:
     run_open_loop(nl, sc)
     simulate(nl, HHC(), hub_load_scenario(hub, (1, 2, 3), duration_s=0.15,
                                           offset_torque_nm=-1.0))
+    # the counted replay of the same kernel (plants.instrumentation, a diagnostic)
+    import numpy as np
+
+    from plants.instrumentation import airframe_work_counts
+
+    airframe_work_counts(nl, sc, np.full((20, 4), -1.0))
 
 
 def _controllers() -> None:
