@@ -852,8 +852,15 @@ class HarmonicControllerBase:
         self._observe(rotor_phase, y)
         if new_rev:
             n = max(self._count, 1)
-            var = self._sum2 / n - (self._sum / n) ** 2
-            self.residual = float(np.sum(np.maximum(var, 0.0) * self.residual_weights))
+            if self.n_s == 1:  # the same arithmetic on scalars (the same bits)
+                m0 = float(self._sum[0]) / n
+                v0 = float(self._sum2[0]) / n - m0 * m0
+                # (np.maximum(v, 0.0): NaN kept, -0.0 -> 0.0)
+                self.residual = (v0 if v0 > 0.0 or v0 != v0 else 0.0) \
+                    * float(self.residual_weights[0])
+            else:
+                var = self._sum2 / n - (self._sum / n) ** 2
+                self.residual = float(np.sum(np.maximum(var, 0.0) * self.residual_weights))
             self.last_mean = self._sum / n
             self.residual_history.append(self.residual)
             self._sum[:] = 0.0
@@ -1059,12 +1066,22 @@ class HarmonicControllerBase:
                 if abs(jump) > math.radians(sup.phase_jump_deg):
                     self._absorb_phase_jump(jump)
             self._last_speed = w
-        ok_y = math.isfinite(float(y.sum()))
+        one = y.shape[0] == 1  # one sensor: the same tests on scalars (the same bits)
+        ok_y = math.isfinite(float(y[0]) if one else float(y.sum()))
         if ok_y and self.last_mean is not None and kind == "":
-            dev = np.abs(y - self.last_mean)
+            if one:
+                d0 = abs(float(y[0]) - float(self.last_mean[0]))
+                dev = None
+            else:
+                dev = np.abs(y - self.last_mean)
             if self.clock.revolutions < self.start_revolutions + 1.0 - 1e-9:
-                np.maximum(self._y_ref_seen, dev, out=self._y_ref_seen)
-            elif np.any(dev > self._y_ref):
+                if dev is not None:
+                    np.maximum(self._y_ref_seen, dev, out=self._y_ref_seen)
+                elif d0 > self._y_ref_seen[0] or d0 != d0:  # np.maximum's (NaN kept)
+                    self._y_ref_seen[0] = d0
+            elif (d0 > self._y_ref[0]) if dev is None else np.any(dev > self._y_ref):
+                if dev is None:
+                    dev = np.abs(y - self.last_mean)
                 ok_y = False
                 if self._bad_kind == "implausible measurement" and \
                         self._bad_run > sup.accept_level_revolutions * self.fs * TWO_PI / w:

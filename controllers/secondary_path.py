@@ -43,6 +43,10 @@ def _kept(v: Any) -> Any:
     return v
 
 
+#: exact types :func:`_kept` returns as they are (neither arrays nor generators)
+_AS_IS = frozenset({float, int, bool, str, tuple, type(None)})
+
+
 def _restored(v: Any) -> Any:
     """An attribute of a kept state as :meth:`SecondaryPath.restore` installs it (an
     independent copy: the same kept state can be restored again)."""
@@ -269,7 +273,9 @@ class SecondaryPath:
         converged loop used, to re-check it after a fault. Arrays are copied, the probe's
         random generator kept as its stream position (a generator again at
         :meth:`restore`); a model callable is shared (it is not modified)."""
-        return {k: _kept(v) for k, v in self.__dict__.items()}
+        # (the plain attributes, most of them, taken as they are without a call: the
+        # controllers keep a state per revolution once converged)
+        return {k: v if type(v) in _AS_IS else _kept(v) for k, v in self.__dict__.items()}
 
     def restore(self, state: dict[str, Any]) -> None:
         """Return to a :meth:`state` taken in this run (the same harmonics and channels)."""
