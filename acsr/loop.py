@@ -799,6 +799,9 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
         t_run0 = float(t_start[0]) if n else 0.0
     pend_end = 0
     pre_u = None  # a command the compiled loop computed for a sample it hands back
+    # the command step() returned for sample k - 1 (a revolution update) whose plant
+    # sample is left to open the next block (None: none pending, see below)
+    head = None
     blk_k0 = 0
     blk_state0 = blk_state1 = blk_cmds = None
 
@@ -835,7 +838,10 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                 nb, bcmds = stepper.plan(wrapped[k:kb], tach_speed[k:kb])
                 if nb > 0:
                     kend = k + nb
-                    reply = yield BlockRequest(plant, state, t_run0, dt, bcmds, k, kend,
+                    # the plant block opens with the pending update sample's (k0 = k - 1)
+                    k0 = k if head is None else k - 1
+                    pcmds = bcmds if head is None else np.concatenate((head[None, :], bcmds))
+                    reply = yield BlockRequest(plant, state, t_run0, dt, pcmds, k0, kend,
                                                phase_start, omega_arr, orders, amps, phs)
                     ok = reply is not None
                     if ok:
@@ -844,8 +850,13 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                     if not ok:  # the per-sample loop finds the failure at its sample
                         stepper = None
                     else:
-                        outputs[k:kend] = out
-                        hist[k + 1:kend + 1] = out[:, sidx]
+                        if head is not None:  # the update sample k0, as per sample
+                            head = None
+                            if k0 % diag_every == 0:
+                                diag_t.append(t_start[k0])
+                                diag_rows.append(controller.diagnostics())
+                        outputs[k0:kend] = out
+                        hist[k0 + 1:kend + 1] = out[:, sidx]
                         mb = fm.measure(k, kend, hist)
                         meas[k:kend] = mb
                         nc, revs, clips = stepper.consume(t_start[k:kend], wrapped[k:kend],
@@ -859,14 +870,18 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                             diag_t.append(t_start[k + j])
                             diag_rows.append(stepper.diagnostics(revs[j], clips[j], base))
                         if nc < nb:  # sample k + nc is for step(); its plant output is known
-                            blk_k0, blk_state0, blk_state1 = k, state, st1
-                            blk_cmds = np.array(bcmds[:nb])
+                            blk_k0, blk_state0, blk_state1 = k0, state, st1
+                            blk_cmds = np.array(pcmds)
                             pend_end = kend
                         state = st1 if nc == nb else state
                         if bar is not None:
-                            bar.update((k + nc) // 256 * 256 - k // 256 * 256)
+                            bar.update((k + nc) // 256 * 256 - k0 // 256 * 256)
                         k += nc
                         continue
+            flush = head is not None
+            if flush:  # no block after all: the update sample's plant step on its own
+                k -= 1
+                pre_u, head = head, None
             m = measure_one(k, hist)
             meas[k] = m
             t = t_start[k]
@@ -924,6 +939,13 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                                             phase_start[blk_k0:k], omega_arr[blk_k0:k],
                                             orders, amps, phs, first_index=blk_k0)
                 pend_end = 0
+            if not flush and stepper is not None and fused is None and not act_faults \
+                    and k + 1 < n and stepper.ready():
+                # step() ran for sample k (a revolution update): its plant sample opens
+                # the block planned from k + 1, one plant call for both (see head)
+                head = commands[k]
+                k += 1
+                continue
             drive = Drive(phase_start[k], omega_arr[k], orders, amps, phs, force)
             try:
                 state, y = advance(state, t, dt, ua, drive)
