@@ -802,6 +802,9 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
     # the command step() returned for sample k - 1 (a revolution update) whose plant
     # sample is left to open the next block (None: none pending, see below)
     head = None
+    # a sample the last plan stopped before (not regular, e.g. the revolution's update)
+    # once the block up to it was consumed whole: the plan from it would be empty
+    irregular = -1
     blk_k0 = 0
     blk_state0 = blk_state1 = blk_cmds = None
 
@@ -833,7 +836,8 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                     pre_u = stepper.command(done)
                 elif done:
                     continue
-            if fused is None and stepper is not None and k >= pend_end and stepper.ready():
+            if fused is None and stepper is not None and k >= pend_end and k != irregular \
+                    and (head is not None or stepper.ready()):  # (head: ready just now)
                 kb = min(n, k + _MAX_BLOCK)
                 nb, bcmds = stepper.plan(wrapped[k:kb], tach_speed[k:kb])
                 if nb > 0:
@@ -874,6 +878,7 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                             blk_cmds = np.array(pcmds)
                             pend_end = kend
                         state = st1 if nc == nb else state
+                        irregular = kend if nc == nb and kend < kb else -1
                         if bar is not None:
                             bar.update((k + nc) // 256 * 256 - k0 // 256 * 256)
                         k += nc
