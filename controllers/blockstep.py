@@ -365,7 +365,10 @@ class HarmonicBlockStepper:
                                  np.asarray(last_mean, dtype=float), c._y_ref, c._y_ref_seen,
                                  c._sum, c._sum2, x, P, est._x_prior, est._row, est._ph,
                                  est.orders, est._i0, est._q, est._r, c._xsum, revs))
-        clips = c.clip_count + np.cumsum(self._clipped[:nc], dtype=np.int64)
+        clipped = self._clipped[:nc]
+        # (no clip in the block, the common case: the count as it is, without the cumsum)
+        clips = (np.full(nc, c.clip_count, dtype=np.int64) if not np.count_nonzero(clipped)
+                 else c.clip_count + np.cumsum(clipped, dtype=np.int64))
         if cm is not None:
             cm.x, cm.u_prev = snaps[nc]
             mdet = c._mdet
