@@ -799,14 +799,14 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
         t_run0 = float(t_start[0]) if n else 0.0
     pend_end = 0
     pre_u = None  # a command the compiled loop computed for a sample it hands back
+    blk_k0 = 0
+    blk_state0 = blk_state1 = blk_cmds = None
     # the command step() returned for sample k - 1 (a revolution update) whose plant
     # sample is left to open the next block (None: none pending, see below)
     head = None
     # a sample the last plan stopped before (not regular, e.g. the revolution's update)
     # once the block up to it was consumed whole: the plan from it would be empty
     irregular = -1
-    blk_k0 = 0
-    blk_state0 = blk_state1 = blk_cmds = None
 
     bar = None
     if progress:
