@@ -1588,12 +1588,32 @@ class HarmonicControllerBase:
         """Secondary-path estimate seen by the sampled controller (ZOH included for a
         model or array source), sensor units per N m, shape (m, n_s, n_a)."""
         sp = self.secondary_path
-        T = sp.matrix(rotor_speed)
-        if sp.identify is None and not sp.measured:
-            f = (abs(rotor_speed) / (2 * math.pi) if (rotor_speed and sp.track_speed)
-                 else self.info.nominal_frequency_hz)
-            T = T * zoh_factor(self.orders * f, self.fs)[:, None, None]
-        return T
+        if sp.identify is not None or sp.measured:
+            return sp.matrix(rotor_speed)
+        f = (abs(rotor_speed) / (2 * math.pi) if (rotor_speed and sp.track_speed)
+             else self.info.nominal_frequency_hz)
+        model = sp.__dict__.get("_model")
+        if model is not None and sp.__dict__.get("_theta") is None:
+            # a model of frequency alone (see SecondaryPath): the product is kept per
+            # (model, frequencies, deliberate error, layout), asked for a few times per
+            # revolution at the same measured rate; a copy of the same bits
+            key = (model, sp._frequency(rotor_speed), f, self.fs, sp.gain_factor,
+                   sp.phase_offset_deg, sp.harmonics, sp.n_sensors, sp.n_actuators,
+                   self.orders.tobytes())
+            try:
+                hash(key)
+            except TypeError:  # a model that cannot be a key: evaluated each time
+                return self._model_matrix(rotor_speed, f)
+            memo = self.__dict__.get("_model_memo")
+            if memo is None:
+                memo = self._model_memo = Memo(64)
+            return memo.get(key, lambda: self._model_matrix(rotor_speed, f))
+        return self._model_matrix(rotor_speed, f)
+
+    def _model_matrix(self, rotor_speed: float | None, f: float) -> np.ndarray:
+        """:meth:`model_matrix` of a model or array source, the ZOH at ``f`` [Hz]."""
+        T = self.secondary_path.matrix(rotor_speed)
+        return T * zoh_factor(self.orders * f, self.fs)[:, None, None]
 
     def _base_diagnostics(self) -> dict[str, Any]:
         """Scalar diagnostics (the loop records scalars): per harmonic ``k`` and actuator
