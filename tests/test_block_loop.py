@@ -150,6 +150,42 @@ def test_a_mismatched_block_is_rerun(plant):
     _assert_same(fast, simulate(plant, HHC(), sc, block_stepping=False))
 
 
+def test_one_plant_call_per_revolution(plant, monkeypatch):
+    # the sample of each revolution update (step()'s) is advanced in the block that
+    # follows it: one plant call per revolution, no single-sample advance, and no second
+    # plan at the update sample; the results those of the per-sample loop
+    from acsr.loop import simulate_many
+    from controllers.blockstep import HarmonicBlockStepper
+
+    sc = Scenario(duration_s=0.5, frequency_hz=20.0)  # 10 revolutions
+    counts = {"advance": 0, "plan": 0, "blocks": 0}
+    advance, plan = plant.advance, HarmonicBlockStepper.plan
+
+    def one(*a, **k):
+        counts["advance"] += 1
+        return advance(*a, **k)
+
+    def counted_plan(self, *a):
+        counts["plan"] += 1
+        return plan(self, *a)
+
+    def blocks(reqs):
+        counts["blocks"] += len(reqs)
+        return [r.run() for r in reqs]
+
+    monkeypatch.setattr(plant, "advance", one)
+    monkeypatch.setattr(HarmonicBlockStepper, "plan", counted_plan)
+    fast, = simulate_many([{"plant": plant, "controller": QPAllocator(), "scenario": sc}],
+                          advance_blocks=blocks)
+    revs = fast.diagnostics["revolutions"][-1]
+    monkeypatch.undo()
+    assert fast.metadata["loop"] == "block" and 9.0 < revs < 10.5
+    assert counts["advance"] == 0
+    assert counts["blocks"] == counts["plan"] == 10  # one block per revolution (and the first)
+    _assert_same(fast, simulate(plant, QPAllocator(), sc, block_stepping=False),
+                 skip_diag=("solve_time_ms",))
+
+
 def test_per_sample_where_the_block_loop_does_not_apply(plant):
     sc = Scenario(duration_s=0.3, frequency_hz=20.0,
                   faults=(Fault("sensor_bias", 0.1, 10.0, None, 0.2),))
