@@ -848,7 +848,8 @@ def _tasks(spec: SweepSpec, todo: list[int], n_workers: int, batch: bool
            ) -> list[list[int]]:
     """``todo`` cut into tasks: runs sharing a drive, at least ``_BATCH_MIN_RUNS`` of
     them, in tasks of ``_BATCH_MIN_TASK`` .. ``_BATCH_RUNS`` runs (as many as the workers
-    when the group allows); every other run alone."""
+    when the group allows; beyond one round, a whole number of rounds of the workers when
+    the group allows); every other run alone."""
     groups: dict[str, list[int]] = {}
     single: list[list[int]] = []
     for i in todo:
@@ -872,6 +873,9 @@ def _tasks(spec: SweepSpec, todo: list[int], n_workers: int, batch: bool
         members.sort(key=lambda i: (i % per_controller, i))
         n = max(-(-len(members) // _BATCH_RUNS),
                 min(max(1, n_workers), len(members) // _BATCH_MIN_TASK))
+        w = max(1, n_workers)
+        if n > w:  # whole rounds of the workers: none idle while the last tasks run
+            n = max(n, min(-(-n // w) * w, len(members) // _BATCH_MIN_TASK))
         tasks.extend([int(i) for i in part] for part in np.array_split(members, n))
     return sorted(tasks + single, key=lambda t: t[0])
 
