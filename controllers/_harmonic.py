@@ -859,8 +859,15 @@ class HarmonicControllerBase:
         estimator's step: the revolution's residual and mean, the watchdog, the
         supervisor's checks and the controller's once-per-revolution update."""
         n = max(self._count, 1)
-        var = self._sum2 / n - (self._sum / n) ** 2
-        self.residual = float(np.sum(np.maximum(var, 0.0) * self.residual_weights))
+        if self.n_s == 1:  # the same arithmetic on scalars (the same bits)
+            m0 = float(self._sum[0]) / n
+            v0 = float(self._sum2[0]) / n - m0 * m0
+            # (as np.maximum(v, 0.0): NaN kept, -0.0 -> 0.0)
+            self.residual = (v0 if v0 > 0.0 or v0 != v0 else 0.0) \
+                * float(self.residual_weights[0])
+        else:
+            var = self._sum2 / n - (self._sum / n) ** 2
+            self.residual = float(np.sum(np.maximum(var, 0.0) * self.residual_weights))
         self.last_mean = self._sum / n
         self.residual_history.append(self.residual)
         self._sum[:] = 0.0
