@@ -803,6 +803,12 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
     fused_resume = -1  # a revolution sample the next compiled call resumes
     blk_k0 = 0
     blk_state0 = blk_state1 = blk_cmds = None
+    # the command step() returned for sample k - 1 (a revolution update) whose plant
+    # sample is left to open the next block (None: none pending, see below)
+    head = None
+    # a sample the last plan stopped before (not regular, e.g. the revolution's update)
+    # once the block up to it was consumed whole: the plan from it would be empty
+    irregular = -1
 
     bar = None
     if progress:
@@ -859,12 +865,16 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                     pre_u = stepper.command(done)
                 elif done:
                     continue
-            if fused is None and stepper is not None and k >= pend_end and stepper.ready():
+            if fused is None and stepper is not None and k >= pend_end and k != irregular \
+                    and (head is not None or stepper.ready()):  # (head: ready just now)
                 kb = min(n, k + _MAX_BLOCK)
                 nb, bcmds = stepper.plan(wrapped[k:kb], tach_speed[k:kb])
                 if nb > 0:
                     kend = k + nb
-                    reply = yield BlockRequest(plant, state, t_run0, dt, bcmds, k, kend,
+                    # the plant block opens with the pending update sample's (k0 = k - 1)
+                    k0 = k if head is None else k - 1
+                    pcmds = bcmds if head is None else np.concatenate((head[None, :], bcmds))
+                    reply = yield BlockRequest(plant, state, t_run0, dt, pcmds, k0, kend,
                                                phase_start, omega_arr, orders, amps, phs)
                     ok = reply is not None
                     if ok:
@@ -873,8 +883,13 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                     if not ok:  # the per-sample loop finds the failure at its sample
                         stepper = None
                     else:
-                        outputs[k:kend] = out
-                        hist[k + 1:kend + 1] = out[:, sidx]
+                        if head is not None:  # the update sample k0, as per sample
+                            head = None
+                            if k0 % diag_every == 0:
+                                diag_t.append(t_start[k0])
+                                diag_rows.append(controller.diagnostics())
+                        outputs[k0:kend] = out
+                        hist[k0 + 1:kend + 1] = out[:, sidx]
                         mb = fm.measure(k, kend, hist)
                         meas[k:kend] = mb
                         nc, revs, clips = stepper.consume(t_start[k:kend], wrapped[k:kend],
@@ -888,14 +903,19 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                             diag_t.append(t_start[k + j])
                             diag_rows.append(stepper.diagnostics(revs[j], clips[j], base))
                         if nc < nb:  # sample k + nc is for step(); its plant output is known
-                            blk_k0, blk_state0, blk_state1 = k, state, st1
-                            blk_cmds = np.array(bcmds[:nb])
+                            blk_k0, blk_state0, blk_state1 = k0, state, st1
+                            blk_cmds = np.array(pcmds)
                             pend_end = kend
                         state = st1 if nc == nb else state
+                        irregular = kend if nc == nb and kend < kb else -1
                         if bar is not None:
-                            bar.update((k + nc) // 256 * 256 - k // 256 * 256)
+                            bar.update((k + nc) // 256 * 256 - k0 // 256 * 256)
                         k += nc
                         continue
+            flush = head is not None
+            if flush:  # no block after all: the update sample's plant step on its own
+                k -= 1
+                pre_u, head = head, None
             m = measure_one(k, hist)
             meas[k] = m
             t = t_start[k]
@@ -953,6 +973,13 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                                             phase_start[blk_k0:k], omega_arr[blk_k0:k],
                                             orders, amps, phs, first_index=blk_k0)
                 pend_end = 0
+            if not flush and stepper is not None and fused is None and not act_faults \
+                    and k + 1 < n and stepper.ready():
+                # step() ran for sample k (a revolution update): its plant sample opens
+                # the block planned from k + 1, one plant call for both (see head)
+                head = commands[k]
+                k += 1
+                continue
             drive = Drive(phase_start[k], omega_arr[k], orders, amps, phs, force)
             try:
                 state, y = advance(state, t, dt, ua, drive)

@@ -859,8 +859,15 @@ class HarmonicControllerBase:
         estimator's step: the revolution's residual and mean, the watchdog, the
         supervisor's checks and the controller's once-per-revolution update."""
         n = max(self._count, 1)
-        var = self._sum2 / n - (self._sum / n) ** 2
-        self.residual = float(np.sum(np.maximum(var, 0.0) * self.residual_weights))
+        if self.n_s == 1:  # the same arithmetic on scalars (the same bits)
+            m0 = float(self._sum[0]) / n
+            v0 = float(self._sum2[0]) / n - m0 * m0
+            # (as np.maximum(v, 0.0): NaN kept, -0.0 -> 0.0)
+            self.residual = (v0 if v0 > 0.0 or v0 != v0 else 0.0) \
+                * float(self.residual_weights[0])
+        else:
+            var = self._sum2 / n - (self._sum / n) ** 2
+            self.residual = float(np.sum(np.maximum(var, 0.0) * self.residual_weights))
         self.last_mean = self._sum / n
         self.residual_history.append(self.residual)
         self._sum[:] = 0.0
@@ -1071,12 +1078,22 @@ class HarmonicControllerBase:
                 if abs(jump) > math.radians(sup.phase_jump_deg):
                     self._absorb_phase_jump(jump)
             self._last_speed = w
-        ok_y = math.isfinite(float(y.sum()))
+        one = y.shape[0] == 1  # one sensor: the same tests on scalars (the same bits)
+        ok_y = math.isfinite(float(y[0]) if one else float(y.sum()))
         if ok_y and self.last_mean is not None and kind == "":
-            dev = np.abs(y - self.last_mean)
+            if one:
+                d0 = abs(float(y[0]) - float(self.last_mean[0]))
+                dev = None
+            else:
+                dev = np.abs(y - self.last_mean)
             if self.clock.revolutions < self.start_revolutions + 1.0 - 1e-9:
-                np.maximum(self._y_ref_seen, dev, out=self._y_ref_seen)
-            elif np.any(dev > self._y_ref):
+                if dev is not None:
+                    np.maximum(self._y_ref_seen, dev, out=self._y_ref_seen)
+                elif d0 > self._y_ref_seen[0] or d0 != d0:  # np.maximum's (NaN kept)
+                    self._y_ref_seen[0] = d0
+            elif (d0 > self._y_ref[0]) if dev is None else np.any(dev > self._y_ref):
+                if dev is None:
+                    dev = np.abs(y - self.last_mean)
                 ok_y = False
                 if self._bad_kind == "implausible measurement" and \
                         self._bad_run > sup.accept_level_revolutions * self.fs * TWO_PI / w:
@@ -1600,12 +1617,32 @@ class HarmonicControllerBase:
         """Secondary-path estimate seen by the sampled controller (ZOH included for a
         model or array source), sensor units per N m, shape (m, n_s, n_a)."""
         sp = self.secondary_path
-        T = sp.matrix(rotor_speed)
-        if sp.identify is None and not sp.measured:
-            f = (abs(rotor_speed) / (2 * math.pi) if (rotor_speed and sp.track_speed)
-                 else self.info.nominal_frequency_hz)
-            T = T * zoh_factor(self.orders * f, self.fs)[:, None, None]
-        return T
+        if sp.identify is not None or sp.measured:
+            return sp.matrix(rotor_speed)
+        f = (abs(rotor_speed) / (2 * math.pi) if (rotor_speed and sp.track_speed)
+             else self.info.nominal_frequency_hz)
+        model = sp.__dict__.get("_model")
+        if model is not None and sp.__dict__.get("_theta") is None:
+            # a model of frequency alone (see SecondaryPath): the product is kept per
+            # (model, frequencies, deliberate error, layout), asked for a few times per
+            # revolution at the same measured rate; a copy of the same bits
+            key = (model, sp._frequency(rotor_speed), f, self.fs, sp.gain_factor,
+                   sp.phase_offset_deg, sp.harmonics, sp.n_sensors, sp.n_actuators,
+                   self.orders.tobytes())
+            try:
+                hash(key)
+            except TypeError:  # a model that cannot be a key: evaluated each time
+                return self._model_matrix(rotor_speed, f)
+            memo = self.__dict__.get("_model_memo")
+            if memo is None:
+                memo = self._model_memo = Memo(64)
+            return memo.get(key, lambda: self._model_matrix(rotor_speed, f))
+        return self._model_matrix(rotor_speed, f)
+
+    def _model_matrix(self, rotor_speed: float | None, f: float) -> np.ndarray:
+        """:meth:`model_matrix` of a model or array source, the ZOH at ``f`` [Hz]."""
+        T = self.secondary_path.matrix(rotor_speed)
+        return T * zoh_factor(self.orders * f, self.fs)[:, None, None]
 
     def _base_diagnostics(self) -> dict[str, Any]:
         """Scalar diagnostics (the loop records scalars): per harmonic ``k`` and actuator

@@ -35,12 +35,14 @@ from typing import Any
 
 TARGET = 100.0  # plant-seconds per wall-second on 2 cores (issue 14)
 RUNS = 96  # HHC runs of the measured sweep
-#: QP and FxLMS runs of their measured sweeps. FxLMS: 32 (two tasks of 16, one per worker,
-#: each a full lane block of passive references, as HHC's tasks are); with 8, each run was
-#: a task of its own (fewer than acsr.sweep._BATCH_MIN_RUNS share the drive), computing its
-#: passive reference on the scalar kernel, and the map lasted ~0.3 s, start-up as much as
-#: throughput
-CONTROLLER_RUNS = {"qp": 16, "fxlms": 32}
+#: QP and FxLMS runs of their measured sweeps: HHC's 96 (six tasks of 16, three per
+#: worker, each a full lane block of closed loops and of passive references, as HHC's
+#: tasks are). Smaller rows measured start-up and packing as much as throughput: QP with
+#: 16 runs was two tasks of 8 (half the lanes) and a 0.4-0.5 s map, 63-73 against 79-88
+#: plant-s/s wall with 96 (rev5, 2026-12-18); FxLMS with 8 ran each run as its own task
+#: (fewer than acsr.sweep._BATCH_MIN_RUNS share the drive), its passive reference on the
+#: scalar kernel, in a ~0.3 s map (fx5)
+CONTROLLER_RUNS = {"qp": 96, "fxlms": 96}
 DURATION_S = 2.0
 
 
