@@ -205,23 +205,44 @@ def _linear_analysis(plant: Any, f0: float, orders: Sequence[int]) -> tuple[list
     figs = [_Figure("secondary_path", "Secondary path F_net/T of the linearised "
                     "ResonantEHA (-1 N m operating point); dots: the controlled harmonics.",
                     _png(fig))]
+    # the passive response at the motion the device is tested with: linearised per
+    # frequency with the Coulomb frictions' describing functions for that motion
+    # (ResonantEHA.linearise, eq 4.28 / Section 5.2.4); the linearisation at rest, where
+    # the frictions' crossover slopes act as enormous dampers and hold the rotor (no
+    # notch), is drawn beside it for what the controllers' secondary-path model assumes
+    from acsr.scenarios import Scenario
+
+    amp = Scenario().amplitude_m  # the thesis's test amplitude (Section 6.1.1)
+    fd = np.geomspace(5.0, 200.0, 100)
+    sd_ = 2j * np.pi * fd
+    pf_df = np.array([abs(np.asarray(plant.linearise(-1.0, amplitude_m=amp,
+                                                     frequency_hz=fk)(s_))[0, 0] * s_ ** 2)
+                      for fk, s_ in zip(fd, sd_)])
     pf = np.abs(plant.frequency_response(f)[0])
     sd = SingleDOF.from_params(plant.params.linear())
     k = plant.params.strut_stiffness
     base = baseline_strut_force(k)
     fig, ax = plt.subplots(figsize=(6.5, 3.6))
-    ax.loglog(f, pf / k, label="ResonantEHA, linearised")
-    ax.loglog(f, np.abs(sd.passive_force_response(f)) / k, "--",
+    ax.loglog(fd, pf_df / k, color="C0",
+              label=f"ResonantEHA, linearised at {fmt(amp * 1e3)} mm (describing-function "
+                    "friction)")
+    ax.loglog(f, pf / k, color="0.6", lw=0.9,
+              label="ResonantEHA, linearised at rest (friction crossover slopes)")
+    ax.loglog(f, np.abs(sd.passive_force_response(f)) / k, "--", color="C1",
               label="single-DOF model (eq 4.8-4.13)")
-    ax.loglog(f, np.abs(np.asarray(base(2j * np.pi * f)).reshape(-1)) / k, ":",
+    ax.loglog(f, np.abs(np.asarray(base(2j * np.pi * f)).reshape(-1)) / k, ":", color="C2",
               label="baseline strut (eq 6.1)")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("|F_net / X| / k [-]")
     ax.set_title("passive transmissibility (force per displacement over the strut stiffness)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
+    i_min = int(np.argmin(np.where(fd < 35.0, pf_df, np.inf)))
     figs.append(_Figure("passive_transmissibility", "Passive F_net/X over the strut "
-                        "stiffness k: the Resonant EHA's notch against the rigid baseline.",
+                        f"stiffness k: the Resonant EHA's notch (linearised at the "
+                        f"{fmt(amp * 1e3)} mm test amplitude: minimum {fmt(pf_df[i_min] / k)} "
+                        f"at {fmt(fd[i_min])} Hz) against the rigid baseline; at rest the "
+                        "frictions' crossover slopes hold the rotor and the notch is gone.",
                         _png(fig)))
     return figs, rows
 

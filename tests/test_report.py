@@ -96,6 +96,26 @@ def test_numbers_equal_the_summaries(results):
     assert "Table 5.2" in md and "hydraulics.bulk_modulus" in md
 
 
+def test_passive_transmissibility_shows_the_notch_at_the_test_amplitude(results):
+    """The linear-analysis figure draws the ResonantEHA linearised with describing-function
+    friction at the 0.18 mm test amplitude: its minimum lies where the nonlinear plant's
+    passive minimum is (18.96 Hz, passive_response; thesis 20 Hz, Section 6.1.1) and below
+    the rigid baseline (1), which the linearisation at rest (crossover slopes) does not."""
+    _, out = results
+    md = out.with_suffix(".md").read_text()
+    m = re.search(r"test amplitude: minimum ([0-9.e+-]+) at ([0-9.e+-]+) Hz", md)
+    assert m, "transmissibility caption without its minimum"
+    depth, f_min = float(m.group(1)), float(m.group(2))
+    assert 18.0 <= f_min <= 20.5
+    assert depth < 0.8
+    from plants import ResonantEHA
+
+    p = ResonantEHA.proof_of_concept()
+    f = np.geomspace(5.0, 35.0, 60)
+    rest = np.abs(p.frequency_response(f)[0]) / p.params.strut_stiffness
+    assert rest.min() > 1.0  # no notch at rest: the caption's contrast is real
+
+
 def test_html_is_self_contained(results):
     _, out = results
     html = out.read_text()
