@@ -66,6 +66,8 @@ _SHARED = ("_b_groups", "_g_shaft", "_g_stroke", "n_rows", "_b0", "_a_order", "_
            "_a_rows", "_a_cols", "_a_indptr", "_p_iu", "_p_diag", "_p_order", "_p_rows",
            "_p_cols", "_p_indptr", "_q0", "_cols_k", "_cone_dims")
 _STRUCTURES: dict[tuple[Any, ...], dict[str, Any]] = {}
+_PM = np.array([1.0, -1.0])  # the two signs of the mean-change rows
+_PM.flags.writeable = False
 
 
 @functools.lru_cache(maxsize=64)
@@ -418,7 +420,7 @@ class ConicUpdate:
             tb = g["t"].reshape(na, m, 2)
             b[tb[:, :, 0]] = uor.T
             b[tb[:, :, 1]] = uoi.T
-        b[g["mold"]] = (self.mcl + np.array([1.0, -1.0])[None, :] * mold[:, None]).ravel()
+        b[g["mold"]] = (self.mcl + _PM[None, :] * mold[:, None]).ravel()
         b[g["rms0"]] = rms
         r2 = 1.0 / math.sqrt(2.0)
         b[g["rmsu"]] = np.concatenate([uor * r2, uoi * r2], axis=0).T
@@ -446,9 +448,16 @@ class ConicUpdate:
         """The changing entries of the affine cones (order of ``affine`` in
         :meth:`_build_structure`): per row j, order k: ``-re``, ``im``, ``-re``, ``-im``
         over the actuators, ``re = re_k[k].value[j]``."""
-        re = np.array([h.value for h in re_k], float).transpose(1, 0, 2)  # (j, k, a)
-        im = np.array([h.value for h in im_k], float).transpose(1, 0, 2)
-        return np.stack([-re, im, -re, -im], axis=2).ravel()
+        re = np.array([h.value for h in re_k], float)  # (k, j, a)
+        im = np.array([h.value for h in im_k], float)
+        m, nj, na = re.shape
+        out = np.empty((nj, m, 4, na))  # written through its (k, j, 4, a) view
+        ov = out.transpose(1, 0, 2, 3)
+        np.negative(re, out=ov[:, :, 0])
+        ov[:, :, 1] = im
+        ov[:, :, 2] = ov[:, :, 0]
+        np.negative(im, out=ov[:, :, 3])
+        return out.ravel()
 
     # ------------------------------------------------------------------ solve
     def solve(self) -> str:
