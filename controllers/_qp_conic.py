@@ -93,6 +93,22 @@ def _settings() -> Any:
     return s
 
 
+class _CscLists:
+    """A CSC matrix as the attributes ``clarabel.DefaultSolver`` reads, held as Python
+    lists: the solver copies each array element by element, which from lists costs
+    about a third of what it costs from numpy arrays (measured with clarabel 0.11.1 on
+    the 20 Hz proof-of-concept update, 85 + 15 entries: 90 against 59 us per solver
+    construction; docs/performance.md, 2026-12-18, q6). The same numbers, so the same
+    solve."""
+
+    __slots__ = ("data", "indices", "indptr", "shape", "has_canonical_format")
+
+    def __init__(self, data: list[float], indices: list[int], indptr: list[int],
+                 shape: tuple[int, int]) -> None:
+        self.data, self.indices, self.indptr, self.shape = data, indices, indptr, shape
+        self.has_canonical_format = True
+
+
 class ConicUpdate:
     """The update problem of a QPAllocator (see :class:`controllers.qp.QPAllocator` for
     its statement) for fixed sizes and constraint set.
@@ -173,6 +189,8 @@ class ConicUpdate:
         self._b = self._b0.copy()  # b: the constants, the changing rows written per update
         self._M = np.empty((m, 2 * ns, 2 * na))
         self._mats: dict[str, sp.csc_matrix] = {}
+        # name -> (indices, indptr) of the full pattern and the same as lists
+        self._pattern_lists: dict[str, tuple[np.ndarray, np.ndarray, list[int], list[int]]] = {}
 
     # ------------------------------------------------------------------ structure
     def _build_structure(self) -> None:
@@ -374,6 +392,16 @@ class ConicUpdate:
             mat.data, mat.indices, mat.indptr = data, rows, indptr
         return mat
 
+    def _lists(self, name: str, mat: sp.csc_matrix) -> _CscLists:
+        """``mat`` (made by :meth:`_csc` as ``name``) as lists for the solver; the
+        pattern's lists kept while no entry is dropped (the pattern is then the
+        structure's)."""
+        pat = self._pattern_lists.get(name)
+        if pat is None or mat.indices is not pat[0] or mat.indptr is not pat[1]:
+            pat = (mat.indices, mat.indptr, mat.indices.tolist(), mat.indptr.tolist())
+            self._pattern_lists[name] = pat
+        return _CscLists(mat.data.tolist(), pat[2], pat[3], mat.shape)
+
     def _objective(self) -> tuple[sp.csc_matrix, np.ndarray]:
         """``P`` (upper triangle, CSC) and ``q``: sum_k |e0_k + M_k [dr_k; di_k]|^2 + rho
         |Du|^2 = x'Px/2 + q'x + const, ``M_k = [[Tr, -Ti], [Ti, Tr]]``."""
@@ -468,7 +496,8 @@ class ConicUpdate:
 
         P, q = self._objective()
         A, b, cones = self._constraints()
-        solver = clarabel.DefaultSolver(P, q, A, b, cones, _settings())
+        solver = clarabel.DefaultSolver(self._lists("P", P), q.tolist(), self._lists("A", A),
+                                        b.tolist(), cones, _settings())
         sol = solver.solve()
         name = str(sol.status).split(".")[-1]
         self.status = _STATUS.get(name, name.lower())
