@@ -444,7 +444,7 @@ class ConicUpdate:
                 pk[a, :, 1] = self.shrink * peak[a] + base
             b[g["peak"]] = pk.ravel()
         else:
-            b[g["peak"]] = np.repeat(peak, 2)
+            b[g["peak"]] = peak.repeat(2)
             tb = g["t"].reshape(na, m, 2)
             b[tb[:, :, 0]] = uor.T
             b[tb[:, :, 1]] = uoi.T

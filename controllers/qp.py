@@ -307,6 +307,8 @@ class QPAllocator(HHC):
         self._consecutive_failures = 0
         self.stroke_slack_m = 0.0
         self._eye: np.ndarray | None = None  # (m, n_a, n_a) complex identity, read-only
+        # (w, fs) -> (f, zoh) of the last update: a run's updates see a few rotor rates
+        self._zoh_last: tuple[tuple[float, float], np.ndarray, np.ndarray] | None = None
         self._resolve_strokes()
         self._check_margin_reachable()
         self._build_problem()
@@ -490,8 +492,13 @@ class QPAllocator(HHC):
         if self.shaft_model_used == "command":
             return u_old.copy(), eye.copy()
         w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
-        f = self.orders * w / (2 * math.pi)
-        zoh = zoh_factor(f, self.fs)
+        last = self._zoh_last
+        if last is not None and last[0] == (w, self.fs):
+            f, zoh = last[1], last[2]
+        else:
+            f = self.orders * w / (2 * math.pi)
+            zoh = zoh_factor(f, self.fs)
+            self._zoh_last = ((w, self.fs), f, zoh)
         T = self.model_matrix(rotor_speed)  # (m, n_s, n_a)
         pd = self.info.plant_data
         if self.shaft_model_used == "speed":  # tau = T + I theta'', theta' measured
@@ -577,7 +584,7 @@ class QPAllocator(HHC):
         ok = status in ("optimal", "optimal_inaccurate") and dr.value is not None
         if ok:
             du = dr.value + 1j * di.value
-            if not np.all(np.isfinite(du)) or not np.all(np.isfinite(mean.value)):
+            if not np.isfinite(du).all() or not np.isfinite(mean.value).all():
                 ok = False
         self.solver_ok = ok
         if not ok:  # fall back to the last feasible command, say so
@@ -609,13 +616,14 @@ class QPAllocator(HHC):
                 <= self._p["rms"].value ** 2
             m_new = np.where(peak_ok & rms_ok & self.alive, cand, m_new)
             m_new = np.where(self.alive, m_new, 0.0)
-            self.shaft_slack_nm = float(np.max(slack.value))
+            self.shaft_slack_nm = float(slack.value.max())
             margins = self.sign * m_new - np.abs(tau_new).sum(axis=0)
-            self.predicted_shaft_margin_nm = float(np.min(margins[self.alive])) \
+            self.predicted_shaft_margin_nm = float(margins[self.alive].min()) \
                 if self.alive.any() else 0.0
         self.u_ctrl = u_new
         self.offset = m_new
-        self.last_update_norm = float(np.linalg.norm(a * du))
+        step = (a * du).ravel()  # its 2-norm as np.linalg.norm computes it (same bits)
+        self.last_update_norm = math.sqrt(step.real.dot(step.real) + step.imag.dot(step.imag))
         self._apply_probe_and_limits()
         self._log(t, status, fallback=False)
 
