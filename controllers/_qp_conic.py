@@ -410,7 +410,7 @@ class ConicUpdate:
         Tr = np.array([h.value for h in p["Tr"]], float)  # (m, ns, na)
         Ti = np.array([h.value for h in p["Ti"]], float)
         M[:, :ns, :na] = Tr
-        M[:, :ns, na:] = -Ti
+        np.negative(Ti, out=M[:, :ns, na:])
         M[:, ns:, :na] = Ti
         M[:, ns:, na:] = Tr
         zr, zi = np.asarray(p["zr"].value, float), np.asarray(p["zi"].value, float)

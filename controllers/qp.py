@@ -671,11 +671,13 @@ class QPAllocator(HHC):
 
     def _log(self, t: float, status: str, fallback: bool) -> None:
         mag = np.abs(self.u)
+        worst = np.abs(self.offset) + mag.sum(axis=0)  # = _peak_of's worst-case form
         self.update_log.append({
             "t": t, "status": status, "fallback": fallback,
             "mean_nm": self.offset.copy(), "u": self.u.copy(),
-            "peak_nm": self._peak_of(self.offset, self.u),
-            "worst_case_peak_nm": np.abs(self.offset) + mag.sum(axis=0),
+            "peak_nm": worst.copy() if self.peak_constraint_used == "worst_case"
+            else self._peak_of(self.offset, self.u),
+            "worst_case_peak_nm": worst,
             "rms_nm": np.sqrt(self.offset ** 2 + 0.5 * (mag ** 2).sum(axis=0)),
             "shaft_slack_nm": self.shaft_slack_nm,
             "predicted_shaft_margin_nm": self.predicted_shaft_margin_nm,
