@@ -476,10 +476,12 @@ class QPAllocator(HHC):
         acc = inertia * s ** 2  # tau = T + I theta''
         return acc * g_tx / Pf, 1.0 + acc * (g_tt - g_tx * G / Pf)
 
-    def _shaft_prediction(self, rotor_speed: float, z: np.ndarray, u_old: np.ndarray
-                          ) -> tuple[np.ndarray, np.ndarray]:
+    def _shaft_prediction(self, rotor_speed: float, z: np.ndarray, u_old: np.ndarray,
+                          T: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(tau0, P)``: predicted pump-shaft torque phasors at the current command and
-        their sensitivity to it, (m, n_a) complex each (see class docstring).
+        their sensitivity to it, (m, n_a) complex each (see class docstring). ``T``: the
+        update's ``model_matrix(rotor_speed)`` when the caller has it (read only), else
+        evaluated here.
 
         With ``tau_k = A_k z_k + B_k zoh_k u_k`` and ``z`` moving by ``T_hat Du``:
         ``tau0 = A z + B zoh u_old`` and ``P = A T_hat + B zoh``.
@@ -499,7 +501,8 @@ class QPAllocator(HHC):
             f = self.orders * w / (2 * math.pi)
             zoh = zoh_factor(f, self.fs)
             self._zoh_last = ((w, self.fs), f, zoh)
-        T = self.model_matrix(rotor_speed)  # (m, n_s, n_a)
+        if T is None:
+            T = self.model_matrix(rotor_speed)  # (m, n_s, n_a)
         pd = self.info.plant_data
         if self.shaft_model_used == "speed":  # tau = T + I theta'', theta' measured
             inertia = float(pd["motor_inertia"])
@@ -534,6 +537,10 @@ class QPAllocator(HHC):
         if T is None:
             self._apply_probe_and_limits()
             return
+        # without identification _path returned model_matrix(rotor_speed) itself: the
+        # shaft prediction reads it rather than evaluating it again (not written to)
+        T_model = T if (self.t_identification is None
+                        and self.secondary_path.identify is None) else None
         T = self._alive_path(T)
         p = self._p
         self._set_limit_parameters()
@@ -548,7 +555,7 @@ class QPAllocator(HHC):
         u_old, m_old = self.u_ctrl.copy(), self.offset.copy()
         p["uor"].value, p["uoi"].value = u_old.real, u_old.imag
         p["mold"].value = m_old
-        tau0, P = self._shaft_prediction(rotor_speed, z, u_old)
+        tau0, P = self._shaft_prediction(rotor_speed, z, u_old, T_model)
         tau0 = np.where(self.alive[None, :], tau0, 0.0)  # a lost motor's shaft runs free
         P = P * self.alive[None, :, None]
         if self.shaft_model_used == "speed":
