@@ -66,6 +66,8 @@ _SHARED = ("_b_groups", "_g_shaft", "_g_stroke", "n_rows", "_b0", "_a_order", "_
            "_a_rows", "_a_cols", "_a_indptr", "_p_iu", "_p_diag", "_p_order", "_p_rows",
            "_p_cols", "_p_indptr", "_q0", "_cols_k", "_cone_dims")
 _STRUCTURES: dict[tuple[Any, ...], dict[str, Any]] = {}
+_PM = np.array([1.0, -1.0])  # the two signs of the mean-change rows
+_PM.flags.writeable = False
 
 
 @functools.lru_cache(maxsize=64)
@@ -89,6 +91,22 @@ def _settings() -> Any:
     s = clarabel.DefaultSettings()
     s.verbose = False
     return s
+
+
+class _CscLists:
+    """A CSC matrix as the attributes ``clarabel.DefaultSolver`` reads, held as Python
+    lists: the solver copies each array element by element, which from lists costs
+    about a third of what it costs from numpy arrays (measured with clarabel 0.11.1 on
+    the 20 Hz proof-of-concept update, 85 + 15 entries: 90 against 59 us per solver
+    construction; docs/performance.md, 2026-12-18, q6). The same numbers, so the same
+    solve."""
+
+    __slots__ = ("data", "indices", "indptr", "shape", "has_canonical_format")
+
+    def __init__(self, data: list[float], indices: list[int], indptr: list[int],
+                 shape: tuple[int, int]) -> None:
+        self.data, self.indices, self.indptr, self.shape = data, indices, indptr, shape
+        self.has_canonical_format = True
 
 
 class ConicUpdate:
@@ -171,6 +189,8 @@ class ConicUpdate:
         self._b = self._b0.copy()  # b: the constants, the changing rows written per update
         self._M = np.empty((m, 2 * ns, 2 * na))
         self._mats: dict[str, sp.csc_matrix] = {}
+        # name -> (indices, indptr) of the full pattern and the same as lists
+        self._pattern_lists: dict[str, tuple[np.ndarray, np.ndarray, list[int], list[int]]] = {}
 
     # ------------------------------------------------------------------ structure
     def _build_structure(self) -> None:
@@ -372,6 +392,16 @@ class ConicUpdate:
             mat.data, mat.indices, mat.indptr = data, rows, indptr
         return mat
 
+    def _lists(self, name: str, mat: sp.csc_matrix) -> _CscLists:
+        """``mat`` (made by :meth:`_csc` as ``name``) as lists for the solver; the
+        pattern's lists kept while no entry is dropped (the pattern is then the
+        structure's)."""
+        pat = self._pattern_lists.get(name)
+        if pat is None or mat.indices is not pat[0] or mat.indptr is not pat[1]:
+            pat = (mat.indices, mat.indptr, mat.indices.tolist(), mat.indptr.tolist())
+            self._pattern_lists[name] = pat
+        return _CscLists(mat.data.tolist(), pat[2], pat[3], mat.shape)
+
     def _objective(self) -> tuple[sp.csc_matrix, np.ndarray]:
         """``P`` (upper triangle, CSC) and ``q``: sum_k |e0_k + M_k [dr_k; di_k]|^2 + rho
         |Du|^2 = x'Px/2 + q'x + const, ``M_k = [[Tr, -Ti], [Ti, Tr]]``."""
@@ -380,7 +410,7 @@ class ConicUpdate:
         Tr = np.array([h.value for h in p["Tr"]], float)  # (m, ns, na)
         Ti = np.array([h.value for h in p["Ti"]], float)
         M[:, :ns, :na] = Tr
-        M[:, :ns, na:] = -Ti
+        np.negative(Ti, out=M[:, :ns, na:])
         M[:, ns:, :na] = Ti
         M[:, ns:, na:] = Tr
         zr, zi = np.asarray(p["zr"].value, float), np.asarray(p["zi"].value, float)
@@ -414,11 +444,11 @@ class ConicUpdate:
                 pk[a, :, 1] = self.shrink * peak[a] + base
             b[g["peak"]] = pk.ravel()
         else:
-            b[g["peak"]] = np.repeat(peak, 2)
+            b[g["peak"]] = peak.repeat(2)
             tb = g["t"].reshape(na, m, 2)
             b[tb[:, :, 0]] = uor.T
             b[tb[:, :, 1]] = uoi.T
-        b[g["mold"]] = (self.mcl + np.array([1.0, -1.0])[None, :] * mold[:, None]).ravel()
+        b[g["mold"]] = (self.mcl + _PM[None, :] * mold[:, None]).ravel()
         b[g["rms0"]] = rms
         r2 = 1.0 / math.sqrt(2.0)
         b[g["rmsu"]] = np.concatenate([uor * r2, uoi * r2], axis=0).T
@@ -446,9 +476,16 @@ class ConicUpdate:
         """The changing entries of the affine cones (order of ``affine`` in
         :meth:`_build_structure`): per row j, order k: ``-re``, ``im``, ``-re``, ``-im``
         over the actuators, ``re = re_k[k].value[j]``."""
-        re = np.array([h.value for h in re_k], float).transpose(1, 0, 2)  # (j, k, a)
-        im = np.array([h.value for h in im_k], float).transpose(1, 0, 2)
-        return np.stack([-re, im, -re, -im], axis=2).ravel()
+        re = np.array([h.value for h in re_k], float)  # (k, j, a)
+        im = np.array([h.value for h in im_k], float)
+        m, nj, na = re.shape
+        out = np.empty((nj, m, 4, na))  # written through its (k, j, 4, a) view
+        ov = out.transpose(1, 0, 2, 3)
+        np.negative(re, out=ov[:, :, 0])
+        ov[:, :, 1] = im
+        ov[:, :, 2] = ov[:, :, 0]
+        np.negative(im, out=ov[:, :, 3])
+        return out.ravel()
 
     # ------------------------------------------------------------------ solve
     def solve(self) -> str:
@@ -459,7 +496,8 @@ class ConicUpdate:
 
         P, q = self._objective()
         A, b, cones = self._constraints()
-        solver = clarabel.DefaultSolver(P, q, A, b, cones, _settings())
+        solver = clarabel.DefaultSolver(self._lists("P", P), q.tolist(), self._lists("A", A),
+                                        b.tolist(), cones, _settings())
         sol = solver.solve()
         name = str(sol.status).split(".")[-1]
         self.status = _STATUS.get(name, name.lower())

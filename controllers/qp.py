@@ -307,6 +307,8 @@ class QPAllocator(HHC):
         self._consecutive_failures = 0
         self.stroke_slack_m = 0.0
         self._eye: np.ndarray | None = None  # (m, n_a, n_a) complex identity, read-only
+        # (w, fs) -> (f, zoh) of the last update: a run's updates see a few rotor rates
+        self._zoh_last: tuple[tuple[float, float], np.ndarray, np.ndarray] | None = None
         self._resolve_strokes()
         self._check_margin_reachable()
         self._build_problem()
@@ -474,10 +476,12 @@ class QPAllocator(HHC):
         acc = inertia * s ** 2  # tau = T + I theta''
         return acc * g_tx / Pf, 1.0 + acc * (g_tt - g_tx * G / Pf)
 
-    def _shaft_prediction(self, rotor_speed: float, z: np.ndarray, u_old: np.ndarray
-                          ) -> tuple[np.ndarray, np.ndarray]:
+    def _shaft_prediction(self, rotor_speed: float, z: np.ndarray, u_old: np.ndarray,
+                          T: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(tau0, P)``: predicted pump-shaft torque phasors at the current command and
-        their sensitivity to it, (m, n_a) complex each (see class docstring).
+        their sensitivity to it, (m, n_a) complex each (see class docstring). ``T``: the
+        update's ``model_matrix(rotor_speed)`` when the caller has it (read only), else
+        evaluated here.
 
         With ``tau_k = A_k z_k + B_k zoh_k u_k`` and ``z`` moving by ``T_hat Du``:
         ``tau0 = A z + B zoh u_old`` and ``P = A T_hat + B zoh``.
@@ -490,9 +494,15 @@ class QPAllocator(HHC):
         if self.shaft_model_used == "command":
             return u_old.copy(), eye.copy()
         w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
-        f = self.orders * w / (2 * math.pi)
-        zoh = zoh_factor(f, self.fs)
-        T = self.model_matrix(rotor_speed)  # (m, n_s, n_a)
+        last = self._zoh_last
+        if last is not None and last[0] == (w, self.fs):
+            f, zoh = last[1], last[2]
+        else:
+            f = self.orders * w / (2 * math.pi)
+            zoh = zoh_factor(f, self.fs)
+            self._zoh_last = ((w, self.fs), f, zoh)
+        if T is None:
+            T = self.model_matrix(rotor_speed)  # (m, n_s, n_a)
         pd = self.info.plant_data
         if self.shaft_model_used == "speed":  # tau = T + I theta'', theta' measured
             inertia = float(pd["motor_inertia"])
@@ -527,6 +537,10 @@ class QPAllocator(HHC):
         if T is None:
             self._apply_probe_and_limits()
             return
+        # without identification _path returned model_matrix(rotor_speed) itself: the
+        # shaft prediction reads it rather than evaluating it again (not written to)
+        T_model = T if (self.t_identification is None
+                        and self.secondary_path.identify is None) else None
         T = self._alive_path(T)
         p = self._p
         self._set_limit_parameters()
@@ -541,7 +555,7 @@ class QPAllocator(HHC):
         u_old, m_old = self.u_ctrl.copy(), self.offset.copy()
         p["uor"].value, p["uoi"].value = u_old.real, u_old.imag
         p["mold"].value = m_old
-        tau0, P = self._shaft_prediction(rotor_speed, z, u_old)
+        tau0, P = self._shaft_prediction(rotor_speed, z, u_old, T_model)
         tau0 = np.where(self.alive[None, :], tau0, 0.0)  # a lost motor's shaft runs free
         P = P * self.alive[None, :, None]
         if self.shaft_model_used == "speed":
@@ -577,7 +591,7 @@ class QPAllocator(HHC):
         ok = status in ("optimal", "optimal_inaccurate") and dr.value is not None
         if ok:
             du = dr.value + 1j * di.value
-            if not np.all(np.isfinite(du)) or not np.all(np.isfinite(mean.value)):
+            if not np.isfinite(du).all() or not np.isfinite(mean.value).all():
                 ok = False
         self.solver_ok = ok
         if not ok:  # fall back to the last feasible command, say so
@@ -609,13 +623,14 @@ class QPAllocator(HHC):
                 <= self._p["rms"].value ** 2
             m_new = np.where(peak_ok & rms_ok & self.alive, cand, m_new)
             m_new = np.where(self.alive, m_new, 0.0)
-            self.shaft_slack_nm = float(np.max(slack.value))
+            self.shaft_slack_nm = float(slack.value.max())
             margins = self.sign * m_new - np.abs(tau_new).sum(axis=0)
-            self.predicted_shaft_margin_nm = float(np.min(margins[self.alive])) \
+            self.predicted_shaft_margin_nm = float(margins[self.alive].min()) \
                 if self.alive.any() else 0.0
         self.u_ctrl = u_new
         self.offset = m_new
-        self.last_update_norm = float(np.linalg.norm(a * du))
+        step = (a * du).ravel()  # its 2-norm as np.linalg.norm computes it (same bits)
+        self.last_update_norm = math.sqrt(step.real.dot(step.real) + step.imag.dot(step.imag))
         self._apply_probe_and_limits()
         self._log(t, status, fallback=False)
 
@@ -663,11 +678,13 @@ class QPAllocator(HHC):
 
     def _log(self, t: float, status: str, fallback: bool) -> None:
         mag = np.abs(self.u)
+        worst = np.abs(self.offset) + mag.sum(axis=0)  # = _peak_of's worst-case form
         self.update_log.append({
             "t": t, "status": status, "fallback": fallback,
             "mean_nm": self.offset.copy(), "u": self.u.copy(),
-            "peak_nm": self._peak_of(self.offset, self.u),
-            "worst_case_peak_nm": np.abs(self.offset) + mag.sum(axis=0),
+            "peak_nm": worst.copy() if self.peak_constraint_used == "worst_case"
+            else self._peak_of(self.offset, self.u),
+            "worst_case_peak_nm": worst,
             "rms_nm": np.sqrt(self.offset ** 2 + 0.5 * (mag ** 2).sum(axis=0)),
             "shaft_slack_nm": self.shaft_slack_nm,
             "predicted_shaft_margin_nm": self.predicted_shaft_margin_nm,
