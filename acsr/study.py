@@ -301,25 +301,31 @@ def _measure(result: Result, passive: Result, scenario: Scenario, n_harmonics: i
     """:func:`measure`, and the per-revolution fundamental of ``result`` it computed
     (:func:`acsr.metrics.fundamental_per_revolution`: the StudyResult keeps it)."""
     n = int(n_harmonics)
-    h = M.harmonic_amplitudes(result, "F_net", n, last_revolutions, channel)
-    h0 = M.harmonic_amplitudes(passive, "F_net", n, last_revolutions, channel)
+    shared = _shared_pass(result, passive, n, last_revolutions, channel)
+    if shared is None:
+        h = M.harmonic_amplitudes(result, "F_net", n, last_revolutions, channel)
+        h0 = M.harmonic_amplitudes(passive, "F_net", n, last_revolutions, channel)
+        tq = M.torque_harmonics(result, "command", n, last_revolutions)
+        power = _optional(M.mean_electrical_power, result, last_revolutions=last_revolutions)
+        # (computed once: the 1 dB and 30 dB settling measures and the StudyResult read it)
+        f_rev = M.fundamental_per_revolution(result, "F_net", channel)
+        f_rev_pas = M.fundamental_per_revolution(passive, "F_net", channel)
+    else:
+        h, h0, tq, power, f_rev, f_rev_pas = shared
     base = M.baseline_strut_harmonics(scenario, n)
     phase = result["rotor_phase"]
     last = phase >= phase[-1] - last_revolutions * 2 * math.pi
-    # (computed once: the 1 dB and 30 dB settling measures and the StudyResult read it)
-    f_rev = M.fundamental_per_revolution(result, "F_net", channel)
     if convergence_revolutions is None:
         try:
             convergence_revolutions = M._settling(f_rev, 1.0, 5)  # convergence_revolutions
         except ValueError:
             convergence_revolutions = math.inf
-    f_pas = float(np.mean(M.fundamental_per_revolution(passive, "F_net", channel)[-10:]))
+    f_pas = float(np.mean(f_rev_pas[-10:]))
     below = 20 * np.log10(f_pas / np.maximum(f_rev, 1e-300)) >= 30.0
     bad = np.flatnonzero(~below)
     conv30 = 0.0 if bad.size == 0 else (math.inf if bad[-1] == f_rev.size - 1
                                         else float(bad[-1] + 1))
     spread = 20 * np.log10(np.max(f_rev[-10:]) / max(np.min(f_rev[-10:]), 1e-300))
-    tq = M.torque_harmonics(result, "command", n, last_revolutions)
     rms = M.rms(result, "F_net", last_revolutions, channel)
     out: dict[str, Any] = {"failed": False, "error": "", "failure_time_s": math.nan,
                            "fundamental_attenuation_db": M.attenuation_db(h[0], h0[0])}
@@ -341,8 +347,7 @@ def _measure(result: Result, passive: Result, scenario: Scenario, n_harmonics: i
     })
     for k in range(1, n + 1):
         out[f"torque_nm_h{k}"] = float(tq[k - 1])
-    out["mean_electrical_power_w"] = _optional(M.mean_electrical_power, result,
-                                               last_revolutions=last_revolutions)
+    out["mean_electrical_power_w"] = power
     if "shaft_torque" in result:
         shaft = result.channel("shaft_torque")
         out.update({
@@ -361,6 +366,59 @@ def _measure(result: Result, passive: Result, scenario: Scenario, n_harmonics: i
                 "fallback": False, "fallback_reason": ""})
     return out, f_rev
 
+
+
+def _shared_pass(result: Result, passive: Result, n: int, last_revolutions: float,
+                 channel: int) -> tuple | None:
+    """The Fourier sums of :func:`_measure` in two passes instead of six: the window
+    harmonics of the result's F_net and command, the mean of its electrical power and the
+    passive F_net's harmonics as columns of one :func:`acsr.results.harmonic_analysis`,
+    and both F_net's per-revolution fundamentals as columns of one
+    :func:`acsr.results.phase_fourier`. Each column's arithmetic is the one-signal call's
+    (the sums run per column, element by element), so the numbers are the same bits as
+    :func:`acsr.metrics.harmonic_amplitudes`, :func:`~acsr.metrics.torque_harmonics`,
+    :func:`~acsr.metrics.mean_electrical_power` and
+    :func:`~acsr.metrics.fundamental_per_revolution`. None (the caller makes those calls)
+    unless both records have the same phase samples and the signals are plain arrays.
+
+    Returns ``(h, h0, tq, power, f_rev, f_rev_passive)``.
+    """
+    from acsr.results import harmonic_analysis, phase_fourier
+
+    try:
+        phase = result.signals["rotor_phase"]
+        if not np.array_equal(phase, passive.signals["rotor_phase"]):
+            return None
+        y = M._signal(result, "F_net", channel)
+        y0 = M._signal(passive, "F_net", channel)
+        cmd = result.signals["command"]
+    except (KeyError, AttributeError, IndexError):
+        return None
+    cmd = cmd if cmd.ndim == 1 else cmd[:, 0]
+    cols = [y, cmd, y0]
+    pw = result.signals.get("electrical_power")
+    if pw is None and "electrical_power" in result.diagnostics:  # (the long way)
+        return None
+    if pw is not None:
+        if pw.ndim != 1:
+            return None
+        cols.append(pw)
+    m = phase.shape[0]
+    if any(c.ndim != 1 or c.shape[0] != m for c in cols):
+        return None
+    hs, means = harmonic_analysis(np.stack(cols, axis=1), phase, n, last_revolutions)
+    amp = hs.amplitude  # (n, columns)
+    power = float(means[3]) if pw is not None else math.nan
+    n_rev = int(math.floor((phase[-1] - phase[0]) / (2.0 * math.pi) + 1e-9))
+    if n_rev < 1:
+        f_rev = f_rev0 = np.zeros(0)
+    else:
+        edges = phase[0] + 2.0 * math.pi * np.arange(n_rev + 1)
+        edges[-1] = min(edges[-1], phase[-1])
+        c, _ = phase_fourier(np.stack([y, y0], axis=1), phase, edges, 1)
+        f = np.abs(c[:, 0, :])
+        f_rev, f_rev0 = f[:, 0].copy(), f[:, 1].copy()
+    return amp[:, 0].copy(), amp[:, 2].copy(), amp[:, 1].copy(), power, f_rev, f_rev0
 
 def _failure(exc: BaseException) -> tuple[str, float]:
     return f"{type(exc).__name__}: {exc}", float(getattr(exc, "time", math.nan))
