@@ -160,19 +160,35 @@ def phase_fourier(y: np.ndarray, phase: np.ndarray, edges: np.ndarray, n: int
     edges = np.asarray(edges, dtype=float)
     pos = np.searchsorted(phase, edges)
     ye = np.stack([np.interp(edges, phase, y2[:, j]) for j in range(y2.shape[1])], axis=1)
-    ph = np.insert(phase, pos, edges)
-    yy = np.insert(y2, pos, ye, axis=0)
     loc = pos + np.arange(edges.size)  # where the edges sit in the merged arrays
+    # the samples with the edges inserted before ``pos`` (np.insert's result, without
+    # its general-purpose set-up)
+    kept = np.ones(phase.shape[0] + edges.size, dtype=bool)
+    kept[loc] = False
+    ph = np.empty(kept.shape[0])
+    ph[loc] = edges
+    ph[kept] = phase
+    yy = np.empty((kept.shape[0], y2.shape[1]))
+    yy[loc] = ye
+    yy[kept] = y2
     orders = np.arange(0, int(n) + 1)
     e = np.exp(-1j * np.outer(ph, orders))  # (M, n + 1); order 0 = 1
     dph = np.diff(ph)
-    trap_e = 0.5 * (e[1:] + e[:-1]) * dph[:, None]  # int of e alone, per interval
+    # the interval integrals 0.5 (a[1:] + a[:-1]) dph, in place (the same operations in
+    # the same order), summed into arrays whose first row is the zero before the first
+    trap_e = e[1:] + e[:-1]  # int of e alone, per interval
+    trap_e *= 0.5
+    trap_e *= dph[:, None]
     g = e[:, :, None] * yy[:, None, :]
-    trap_g = 0.5 * (g[1:] + g[:-1]) * dph[:, None, None]
-    zero_e = np.zeros((1,) + trap_e.shape[1:], complex)
-    zero_g = np.zeros((1,) + trap_g.shape[1:], complex)
-    cum_e = np.concatenate([zero_e, np.cumsum(trap_e, axis=0)])
-    cum_g = np.concatenate([zero_g, np.cumsum(trap_g, axis=0)])
+    trap_g = g[1:] + g[:-1]
+    trap_g *= 0.5
+    trap_g *= dph[:, None, None]
+    cum_e = np.empty((trap_e.shape[0] + 1,) + trap_e.shape[1:], complex)
+    cum_e[0] = 0.0
+    np.cumsum(trap_e, axis=0, out=cum_e[1:])
+    cum_g = np.empty((trap_g.shape[0] + 1,) + trap_g.shape[1:], complex)
+    cum_g[0] = 0.0
+    np.cumsum(trap_g, axis=0, out=cum_g[1:])
     ie = cum_e[loc[1:]] - cum_e[loc[:-1]]  # (E - 1, n + 1)
     ig = cum_g[loc[1:]] - cum_g[loc[:-1]]  # (E - 1, n + 1, k)
     span = np.diff(edges)
