@@ -363,7 +363,11 @@ class FxLMSBlockStepper:
     def _store(self, n: int, t_last: float) -> np.ndarray:
         """Write the scalar state back after ``n`` committed samples; their clip counts."""
         c, S = self.c, self._S
-        clips = c.clip_count + np.cumsum(self._clipped[:n], dtype=np.int64)
+        clipped = self._clipped[:n]
+        # (no clip in the call, the common case: the count as it is, without the cumsum,
+        # as HarmonicBlockStepper.consume does)
+        clips = (np.full(n, c.clip_count, dtype=np.int64) if not np.count_nonzero(clipped)
+                 else c.clip_count + np.cumsum(clipped, dtype=np.int64))
         if n:
             store_slots(c, S, t_last, clips[-1], *c.estimator._state())
             c.clock.completed = int(S[_COMPLETED])  # (a revolution sample's first half)
