@@ -74,43 +74,51 @@ def clipped_command(out, offset, u, phase, orders, limit):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def regular_sample(meas, j, phase, speed, S, lo, hi, fs, jump_lim, start_thr, has_mean,
-                   last_mean, y_ref, y_ref_seen, sums, sums2):
+def screen_sample(meas, j, phase, speed, S, lo, hi, fs, jump_lim, start_thr, has_mean,
+                  last_mean, y_ref, y_ref_seen, sums, sums2, take_revolution):
     """``step``'s screen, revolution clock and revolution sums for sample ``j`` of
     ``meas`` (tachometer ``phase`` [rad], ``speed`` [rad/s]): every test first, and only
-    for a regular sample (speed plausible, no phase jump, finite and plausible
-    measurement, no revolution completed) the state changes -- the screen's kept phase,
-    speed and passive-start excursions, the clock, the sums and the sample count in
-    the slots ``S`` -- and True is returned; otherwise False, nothing changed. The one
+    for a sample that passes (speed plausible, no phase jump, finite and plausible
+    measurement; with ``take_revolution`` False also no revolution completed) the state
+    changes -- the screen's kept phase, speed and passive-start excursions, the clock
+    (with the completed count in ``S[_COMPLETED]``), the sums and the sample count in the
+    slots ``S``. Returns 0 for a sample ``step`` treats otherwise (nothing changed), 1
+    for a regular one, 2 for one that completes a revolution (committed as ``step``
+    commits it before its revolution update; only with ``take_revolution``). The one
     definition of that per-sample path for both compiled steppers (this module's
-    consume, :mod:`controllers.fxlms_block`); the slots are this module's first
-    ``_NSTEPS + 1``."""
+    consume through :func:`regular_sample`, :mod:`controllers.fxlms_block`); the slots
+    are this module's first ``_NSTEPS + 1``."""
     ns = meas.shape[1]
     w = abs(speed) if math.isfinite(speed) else math.nan
     if not (lo <= w <= hi) or not math.isfinite(phase):
-        return False
+        return 0
     has_last = S[_HAS_LAST_PHASE] > 0.5
     if has_last:
         expect = S[_LAST_PHASE] + S[_LAST_SPEED] / fs
         jump = (phase - expect + math.pi) % TWO_PI - math.pi
         if abs(jump) > jump_lim:
-            return False
+            return 0
     tot = 0.0
     for i in range(ns):
         tot += meas[j, i]
     if not math.isfinite(tot):
-        return False
+        return 0
     passive_start = S[_REVS] < start_thr
     if has_mean and not passive_start:
         for i in range(ns):
             if abs(meas[j, i] - last_mean[i]) > y_ref[i]:
-                return False
+                return 0
     # --- clock
+    code = 1
     if S[_HAS_CLOCK_LAST] > 0.5:
         d = (phase - S[_CLOCK_LAST] + math.pi) % TWO_PI - math.pi
         rv = S[_REVS] + d / TWO_PI
-        if math.floor(rv + 1e-12) > S[_COMPLETED]:
-            return False
+        nrev = math.floor(rv + 1e-12)
+        if nrev > S[_COMPLETED]:
+            if not take_revolution:
+                return 0
+            S[_COMPLETED] = nrev
+            code = 2
     else:
         rv = S[_REVS]
     # --- commit: screen state, clock, revolution sums
@@ -130,7 +138,16 @@ def regular_sample(meas, j, phase, speed, S, lo, hi, fs, jump_lim, start_thr, ha
         sums[i] += v
         sums2[i] += v * v
     S[_COUNT] += 1.0
-    return True
+    return code
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def regular_sample(meas, j, phase, speed, S, lo, hi, fs, jump_lim, start_thr, has_mean,
+                   last_mean, y_ref, y_ref_seen, sums, sums2):
+    """:func:`screen_sample` of a sample that must not complete a revolution: True for
+    a regular sample (committed), False otherwise (nothing changed)."""
+    return screen_sample(meas, j, phase, speed, S, lo, hi, fs, jump_lim, start_thr,
+                         has_mean, last_mean, y_ref, y_ref_seen, sums, sums2, False) == 1
 
 
 @njit(cache=True, error_model="numpy")

@@ -45,7 +45,6 @@ import numpy as np
 from numba import njit
 
 from controllers._harmonic import (
-    TWO_PI,
     HarmonicControllerBase,
     PhaseClock,
     _limits_exceeded,
@@ -57,17 +56,12 @@ from controllers._harmonic import (
     _shaft_offset,
 )
 from controllers.blockstep import (
-    _CLOCK_LAST,
     _COMPLETED,
-    _COUNT,
-    _HAS_CLOCK_LAST,
-    _HAS_LAST_PHASE,
-    _LAST_PHASE,
-    _LAST_SPEED,
     _NSTEPS,
     _REVS,
     clipped_command,
     load_slots,
+    screen_sample,
     store_slots,
 )
 from controllers.fxlms import FxLMS, _kalman_gradient_step
@@ -75,7 +69,7 @@ from controllers.kalman import KalmanHarmonicEstimator, _kalman_step
 
 __all__ = ["FxLMSBlockStepper"]
 
-# slots of the scalar state vector: blockstep's (read and written by regular_sample),
+# slots of the scalar state vector: blockstep's (read and written by screen_sample),
 # then this stepper's own
 _SHAFT_OK, _LIMIT_ACTIVE, _N_SLOTS = _NSTEPS + 1, _NSTEPS + 2, _NSTEPS + 3
 
@@ -114,65 +108,6 @@ def _row_command(out, offset, u, row, i0, orders, limit):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _screen_sample(meas, j, phase, speed, S, lo, hi, fs, jump_lim, start_thr, has_mean,
-                   last_mean, y_ref, y_ref_seen, sums, sums2):
-    """:func:`controllers.blockstep.regular_sample` that also takes a sample completing
-    a revolution: 0 for a sample ``step`` treats otherwise (nothing changed), 1 for a
-    regular one, 2 for one that completes a revolution (committed as ``step`` commits
-    it before its revolution update: the screen, ``PhaseClock.update`` with the
-    completed count in ``S[_COMPLETED]``, the revolution sums)."""
-    ns = meas.shape[1]
-    w = abs(speed) if math.isfinite(speed) else math.nan
-    if not (lo <= w <= hi) or not math.isfinite(phase):
-        return 0
-    has_last = S[_HAS_LAST_PHASE] > 0.5
-    if has_last:
-        expect = S[_LAST_PHASE] + S[_LAST_SPEED] / fs
-        jump = (phase - expect + math.pi) % TWO_PI - math.pi
-        if abs(jump) > jump_lim:
-            return 0
-    tot = 0.0
-    for i in range(ns):
-        tot += meas[j, i]
-    if not math.isfinite(tot):
-        return 0
-    passive_start = S[_REVS] < start_thr
-    if has_mean and not passive_start:
-        for i in range(ns):
-            if abs(meas[j, i] - last_mean[i]) > y_ref[i]:
-                return 0
-    # --- clock (PhaseClock.update)
-    code = 1
-    if S[_HAS_CLOCK_LAST] > 0.5:
-        d = (phase - S[_CLOCK_LAST] + math.pi) % TWO_PI - math.pi
-        rv = S[_REVS] + d / TWO_PI
-        nrev = math.floor(rv + 1e-12)
-        if nrev > S[_COMPLETED]:
-            S[_COMPLETED] = nrev
-            code = 2
-    else:
-        rv = S[_REVS]
-    # --- commit: screen state, clock, revolution sums
-    if has_mean and passive_start:
-        for i in range(ns):
-            dev = abs(meas[j, i] - last_mean[i])
-            if dev > y_ref_seen[i]:
-                y_ref_seen[i] = dev
-    S[_LAST_PHASE] = phase
-    S[_HAS_LAST_PHASE] = 1.0
-    S[_LAST_SPEED] = w
-    S[_CLOCK_LAST] = phase
-    S[_HAS_CLOCK_LAST] = 1.0
-    S[_REVS] = rv
-    for i in range(ns):
-        v = meas[j, i]
-        sums[i] += v
-        sums2[i] += v * v
-    S[_COUNT] += 1.0
-    return code
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def _fxlms_sample(phase, speed, meas, jm, screen, ctl, rows, jo, out, resume):
     """``step`` for one engaged sample (state in place): tachometer ``phase`` [rad] and
     ``speed`` [rad/s], measurement row ``meas[jm]``; its command, clip flag, revolutions,
@@ -200,8 +135,8 @@ def _fxlms_sample(phase, speed, meas, jm, screen, ctl, rows, jo, out, resume):
     rv = S[_REVS]
     if not resume:
         # --- _screen, the clock, the revolution sums
-        kind = _screen_sample(meas, jm, phase, speed, S, lo, hi, fs, jump_lim, start_thr,
-                              has_mean, last_mean, y_ref, y_ref_seen, sums, sums2)
+        kind = screen_sample(meas, jm, phase, speed, S, lo, hi, fs, jump_lim, start_thr,
+                             has_mean, last_mean, y_ref, y_ref_seen, sums, sums2, True)
         if kind == 0:
             return 0
         rv = S[_REVS]
