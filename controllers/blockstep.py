@@ -62,6 +62,14 @@ def clipped_command(out, offset, u, phase, orders, limit):
     steppers' one definition of it."""
     if _synthesise_into(out, offset, u, phase, orders, limit):
         return 0
+    return clip_to_limit(out, limit)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def clip_to_limit(out, limit):
+    """A synthesised command ``out`` [N m] that is not within +-``limit``: -1 if any
+    entry is non-finite (``step`` enters the fallback), else each entry clipped to
+    +-``limit`` in place and 1 (the command was clipped)."""
     for a in range(out.shape[0]):
         if not math.isfinite(out[a]):
             return -1

@@ -59,6 +59,7 @@ from controllers.blockstep import (
     _COMPLETED,
     _NSTEPS,
     _REVS,
+    clip_to_limit,
     clipped_command,
     load_slots,
     screen_sample,
@@ -96,15 +97,7 @@ def _row_command(out, offset, u, row, i0, orders, limit):
             ok = False
     if ok:
         return 0
-    for a in range(na):
-        if not math.isfinite(out[a]):
-            return -1
-    for a in range(na):
-        if out[a] > limit:
-            out[a] = limit
-        elif out[a] < -limit:
-            out[a] = -limit
-    return 1
+    return clip_to_limit(out, limit)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
