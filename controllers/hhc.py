@@ -68,6 +68,7 @@ def _harmonic_state(cm: CommandResponseModel, u: np.ndarray, orders: np.ndarray,
         x = x + (X * np.exp(1j * o * phase)).real
     return x
 
+
 class HHC(HarmonicControllerBase):
     """Block-rate higher-harmonic control with a T-matrix and a Kalman estimate of ``z``.
 
