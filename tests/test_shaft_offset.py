@@ -31,6 +31,34 @@ def _cplx(mags, phases):
     return np.array(mags) * np.exp(1j * np.array(phases))
 
 
+def _shaft_cases(test):
+    """Hypothesis over the shaft rule's cases: random weights ``u0`` (magnitudes,
+    phases) and shaft predictions ``c + P u`` (c's magnitudes and phases, P's magnitude
+    and phase)."""
+    return settings(max_examples=60, deadline=None)(given(
+        st.lists(st.floats(0.0, 5.0), min_size=5, max_size=5),
+        st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5),
+        st.lists(st.floats(0.0, 3.0), min_size=5, max_size=5),
+        st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5),
+        st.floats(0.2, 1.5), st.floats(-3.2, 3.2))(test))
+
+
+def _limited_case(mags, phases, cm, cp, pm, pp, **kw):
+    """One property-test case through ``_limit``: ``(c, P, u0, ctl, u, m)`` with the
+    weights and mean it left, after checking the peak (6 N m) and RMS (2.1 N m) limits
+    hold whatever the case."""
+    c, P = _cplx(cm, cp), np.full(5, pm * np.exp(1j * pp))
+    ctl = _bound(c, P, **kw)
+    u0 = _cplx(mags, phases)
+    ctl.u = u0[:, None].copy()
+    ctl._limit()
+    u, m = ctl.u[:, 0], ctl.offset[0]
+    mag = np.abs(u)
+    assert abs(m) + mag.sum() <= 6.0 + 1e-9
+    assert np.sqrt(m ** 2 + 0.5 * np.sum(mag ** 2)) <= 2.1 + 1e-9
+    return c, P, u0, ctl, u, m
+
+
 def test_command_cancelling_the_inertial_torque_keeps_its_harmonics():
     # the rotor's inertial torque (2 N m at order 1) cancelled by a 2 N m command: the
     # shaft carries no harmonic, so a mean of the margin (0.3 N m) keeps it loaded; the
@@ -138,25 +166,13 @@ def test_least_unloaded_from_the_first_reengagement():
         assert c.least_unloaded_mode == mode and c._least_unloaded == (mode == "always")
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(0.0, 5.0), min_size=5, max_size=5),
-       st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5),
-       st.lists(st.floats(0.0, 3.0), min_size=5, max_size=5),
-       st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5),
-       st.floats(0.2, 1.5), st.floats(-3.2, 3.2))
+@_shaft_cases
 def test_shaft_rule_within_limits_and_shaft_loaded(mags, phases, cm, cp, pm, pp):
     # whatever the weights and the prediction: the peak and RMS limits hold; where the
     # rule applies, the harmonics are only scaled (uniformly, by s <= 1) and the mean is
     # exactly the smallest that keeps the predicted shaft torque from reversing
-    c, P = _cplx(cm, cp), np.full(5, pm * np.exp(1j * pp))
-    ctl = _bound(c, P)
-    u0 = _cplx(mags, phases)
-    ctl.u = u0[:, None].copy()
-    ctl._limit()
-    u, m = ctl.u[:, 0], ctl.offset[0]
+    c, P, u0, ctl, u, m = _limited_case(mags, phases, cm, cp, pm, pp)
     mag = np.abs(u)
-    assert abs(m) + mag.sum() <= 6.0 + 1e-9
-    assert np.sqrt(m ** 2 + 0.5 * np.sum(mag ** 2)) <= 2.1 + 1e-9
     if ctl._shaft_ok:
         s = np.linalg.norm(u) / max(np.linalg.norm(u0), 1e-300)
         assert s <= 1.0 + 1e-12
@@ -167,26 +183,14 @@ def test_shaft_rule_within_limits_and_shaft_loaded(mags, phases, cm, cp, pm, pp)
         assert abs(m) >= mag.sum() + ctl.offset_margin_nm - 1e-9
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(0.0, 5.0), min_size=5, max_size=5),
-       st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5),
-       st.lists(st.floats(0.0, 3.0), min_size=5, max_size=5),
-       st.lists(st.floats(-3.2, 3.2), min_size=5, max_size=5),
-       st.floats(0.2, 1.5), st.floats(-3.2, 3.2))
+@_shaft_cases
 def test_least_unloaded_within_limits(mags, phases, cm, cp, pm, pp):
     # least_unloaded="always": the limits hold; where no scale loads the shaft the
     # harmonics are scaled by the s that leaves it least unloaded among those whose room
     # is at least the scenario's 1 N m (checked against a 201-point grid), the mean
     # that room
-    c, P = _cplx(cm, cp), np.full(5, pm * np.exp(1j * pp))
-    ctl = _bound(c, P, least_unloaded="always")
-    u0 = _cplx(mags, phases)
-    ctl.u = u0[:, None].copy()
-    ctl._limit()
-    u, m = ctl.u[:, 0], ctl.offset[0]
-    mag = np.abs(u)
-    assert abs(m) + mag.sum() <= 6.0 + 1e-9
-    assert np.sqrt(m ** 2 + 0.5 * np.sum(mag ** 2)) <= 2.1 + 1e-9
+    c, P, u0, ctl, u, m = _limited_case(mags, phases, cm, cp, pm, pp,
+                                        least_unloaded="always")
     s = np.linalg.norm(u) / max(np.linalg.norm(u0), 1e-300)
     assert s <= 1.0 + 1e-12
     np.testing.assert_allclose(u, s * u0, atol=1e-9)
