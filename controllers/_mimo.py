@@ -532,10 +532,16 @@ class ModelFailureDetector:
         self._eb = np.empty((256, len(self._sel)))
         self._phb = np.empty(256)
         self._ne = 0
+        # the periodic part's regressors (1, cos k phi, sin k phi) of rows 0 .. _np - 1,
+        # computed once per sample at the first test that needs them (_regressors)
+        self._pb = np.empty((256, 1 + 2 * len(self.orders)))
+        self._np = 0
         self._rev_len: list[int] = []
         # the samples and held commands since the last catch-up, in call order: a row
-        # request (a sample) is the number of commands held before it
+        # request (a sample) is the number of commands held before it; the commands are
+        # kept as blocks of rows (n, n_a), _n_held of them in all
         self._held: list[np.ndarray] = []
+        self._n_held = 0
         self._row_at: list[int] = []
         # powers of Phi and their products with C and Gamma (_tables), grown on demand
         self._pow = [np.eye(n)]
@@ -551,18 +557,53 @@ class ModelFailureDetector:
         sample; every hypothesis' response at this sample is computed at the next
         revolution or test (:meth:`_catch_up`)."""
         k = self._ne
-        if k == self._eb.shape[0]:  # grow (doubling)
-            self._eb = np.concatenate([self._eb, np.empty_like(self._eb)])
-            self._phb = np.concatenate([self._phb, np.empty_like(self._phb)])
+        self._room(1)
         np.multiply(e[self._sel], self._sw, out=self._eb[k])
         self._phb[k] = phase
         self._ne = k + 1
-        self._row_at.append(len(self._held))
+        self._row_at.append(self._n_held)
 
     def hold(self, u: np.ndarray) -> None:
         """The command ``u`` is held over the next interval (after the model's hold);
         the hypotheses' states advance at the next revolution or test."""
-        self._held.append(np.array(u, dtype=float))
+        self._held.append(np.array(u, dtype=float).reshape(1, -1))
+        self._n_held += 1
+
+    def samples(self, phases: np.ndarray, es: np.ndarray, us: np.ndarray) -> None:
+        """``sample(phases[j], es[j])`` then ``hold(us[j])`` for each row ``j`` of a
+        block (n,), (n, n_s), (n, n_a), the same state (the block stepper's samples)."""
+        n = int(phases.shape[0])
+        if n == 0:
+            return
+        k = self._ne
+        self._room(n)
+        np.multiply(es[:, self._sel], self._sw[None, :], out=self._eb[k:k + n])
+        self._phb[k:k + n] = phases
+        self._ne = k + n
+        self._row_at.extend(range(self._n_held, self._n_held + n))
+        self._held.append(np.array(us, dtype=float).reshape(n, -1))
+        self._n_held += n
+
+    def _room(self, n: int) -> None:
+        """Grow the window's buffers (doubling) so that ``n`` more rows fit."""
+        while self._ne + n > self._eb.shape[0]:
+            self._eb = np.concatenate([self._eb, np.empty_like(self._eb)])
+            self._phb = np.concatenate([self._phb, np.empty_like(self._phb)])
+            self._pb = np.concatenate([self._pb, np.empty_like(self._pb)])
+
+    def _regressors(self) -> np.ndarray:
+        """The window's periodic regressors (N, 1 + 2 m): rows ``1, cos k phi, sin k phi``
+        per sample (each row computed once, at the first test after its sample)."""
+        lo, hi = self._np, self._ne
+        if hi > lo:
+            ph = self._phb[lo:hi]
+            pb = self._pb
+            pb[lo:hi, 0] = 1.0
+            for i, k in enumerate(self.orders):
+                pb[lo:hi, 1 + 2 * i] = np.cos(k * ph)
+                pb[lo:hi, 2 + 2 * i] = np.sin(k * ph)
+            self._np = hi
+        return self._pb[:hi]
 
     def _tables(self, m: int) -> None:
         """``Phi^k``, ``C_w Phi^k`` (``C_w`` the weighted selected sensor rows) and
@@ -594,8 +635,8 @@ class ModelFailureDetector:
         held, rows_at = self._held, self._row_at
         if not held and not rows_at:
             return
-        self._held, self._row_at = [], []
-        U = np.asarray(held, dtype=float).reshape(-1, self._X.shape[1])
+        self._held, self._row_at, self._n_held = [], [], 0
+        U = (np.concatenate(held) if held else np.zeros((0, self._X.shape[1])))
         live = [j for j in range(self.n_win) if math.isfinite(self._t_start[j])]
         ri = 0
         k0 = 0
@@ -664,6 +705,9 @@ class ModelFailureDetector:
             keep = self._ne - drop
             self._eb[:keep] = self._eb[drop:self._ne].copy()
             self._phb[:keep] = self._phb[drop:self._ne].copy()
+            done = max(0, self._np - drop)  # regressor rows already computed
+            self._pb[:done] = self._pb[drop:drop + done].copy()
+            self._np = done
             self._ne = keep
             self._rev_len = [v - drop for v in self._rev_len[1:]]
         # the oldest candidate is replaced by one starting now
@@ -679,11 +723,7 @@ class ModelFailureDetector:
             return None
         E = self._eb[:self._ne]  # (N, S)
         N = E.shape[0]
-        ph = self._phb[:self._ne]
-        cols = [np.ones(N)]
-        for k in self.orders:
-            cols += [np.cos(k * ph), np.sin(k * ph)]
-        P = np.column_stack(cols)
+        P = self._regressors()
         Q, _ = np.linalg.qr(P)
 
         def perp(Y: np.ndarray) -> np.ndarray:
@@ -703,17 +743,23 @@ class ModelFailureDetector:
                 na = alive.size
                 cs = np.zeros((len(cand), na))
                 qs = np.full((len(cand), na), -np.inf)
-                tot = np.ones((len(cand), na))
+                every = na == self.alive.size
+                Rs = []
                 for i, j in enumerate(cand):
-                    rows = np.concatenate(self._rows[j])[:, alive]
-                    L = min(N, rows.shape[0])
                     R = np.zeros((N, na, S))  # zero before the candidate's start
-                    R[N - L:] = rows[rows.shape[0] - L:]
+                    end = N  # the candidate's rows, newest last, into R's last rows
+                    for blk in reversed(self._rows[j]):
+                        take = min(end, blk.shape[0])
+                        part = blk[blk.shape[0] - take:]
+                        R[end - take:end] = part if every else part[:, alive]
+                        end -= take
+                        if end == 0:
+                            break
+                    Rs.append(R)
                     Y = R.reshape(N, na * S)  # (products below OpenBLAS's threading size)
                     Rp = (Y - Q @ (Q.T @ Y)).reshape(N, na, S)
                     # one contiguous row (N S) per actuator: the sums run along rows
                     Rpa = Rp.transpose(1, 0, 2).reshape(na, N * S)
-                    Ra = R.transpose(1, 0, 2).reshape(na, N * S)
                     Epf = Ep.reshape(N * S)
                     rr = np.sum(Rpa * Rpa, axis=1)
                     ok = rr > 0
@@ -721,12 +767,14 @@ class ModelFailureDetector:
                     res = Epf[None, :] + c[:, None] * Rpa
                     qs[i] = np.where(ok, 1.0 - np.sum(res * res, axis=1) / ee, -np.inf)
                     cs[i] = c
-                    tot[i] = np.sum(Ra * Ra, axis=1)
                 k = int(np.argmax(qs))
                 ic, ia = divmod(k, na)
                 if qs[ic, ia] > 0.0:
+                    # |r_a^tau|^2 of the best hypothesis alone (the row sum as over all)
+                    ra = np.ascontiguousarray(Rs[ic][:, ia, :]).reshape(1, N * S)
+                    tot = float(np.sum(ra * ra, axis=1)[0])
                     best = (int(alive[ia]), float(cs[ic, ia]), float(qs[ic, ia]),
-                            math.sqrt(ee / float(tot[ic, ia])), cand[ic])
+                            math.sqrt(ee / tot), cand[ic])
         a, c, q, sig, j = best
         self.last = {"candidate": a, "coefficient": c, "explained": q, "significance": sig}
         if a < 0 or not (0.5 <= c <= 1.5 and q >= self.explained_min

@@ -399,9 +399,7 @@ class HarmonicBlockStepper:
             mdet = c._mdet
             if mdet is not None:
                 cmds = self._cmds
-                for j in range(nc):
-                    mdet.sample(phases[j], obs[j])
-                    mdet.hold(cmds[j])
+                mdet.samples(phases[:nc], obs[:nc], cmds[:nc])  # sample, hold per row
         if nc:
             store_slots(c, S, t[nc - 1], clips[-1], x, P)
             c._zcount = int(S[_ZCOUNT])
