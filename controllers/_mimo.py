@@ -22,6 +22,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from acsr.memo import Memo, array_key
+
 __all__ = ["power_limited_rms_torque", "uniform_scale", "clipped_phasors",
            "ActuatorFailureDetector", "command_peak_rms", "motor_speed_rms_bound",
            "power_rms_limits", "has_motor_constants", "CommandResponseModel",
@@ -379,11 +381,14 @@ class CommandResponseModel:
         self.D = np.ascontiguousarray(np.asarray(system.D, float)[np.ix_(oo, ii)])
         n, m = A.shape[0], B.shape[1]
         dt = 1.0 / float(sample_rate_hz)
-        big = np.zeros((n + m, n + m))
-        big[:n, :n], big[:n, n:] = A * dt, B * dt
-        E = expm(big)
-        self.Phi = np.ascontiguousarray(E[:n, :n])
-        self.Gamma = np.ascontiguousarray(E[:n, n:])
+
+        def zoh() -> tuple[np.ndarray, np.ndarray]:
+            big = np.zeros((n + m, n + m))
+            big[:n, :n], big[:n, n:] = A * dt, B * dt
+            E = expm(big)
+            return np.ascontiguousarray(E[:n, :n]), np.ascontiguousarray(E[:n, n:])
+
+        self.Phi, self.Gamma = _ZOH_MEMO.get(array_key(A, B, dt), zoh)
         # the products of output / hold / residuals, one compiled arithmetic for all
         # three (so that a block of samples gives the per-sample calls' bits)
         self._ct = np.ascontiguousarray(self.C.T)
@@ -459,6 +464,15 @@ def _residuals(ct, dt, phit, gt, x0, u0, meas, cmds, obs, xs, us):
             obs[k, i] = meas[k, i] - y[i]
         _affine(phit, gt, xs[k], cmds[k], xs[k + 1])
         us[k + 1] = cmds[k]
+
+
+#: CommandResponseModel's (Phi, Gamma) by (A, B, dt): a pure function of them; the runs of
+#: a sweep or an experiment build the same model once per run
+_ZOH_MEMO = Memo(16)
+#: ModelFailureDetector._tables' results by (Phi, Gamma, C_w, size) (a pure function of
+#: them; read-only arrays shared by the detectors of the same model; a few MB each)
+_TABLES_MEMO: dict[tuple, tuple] = {}
+_TABLES_MEMO_SIZE = 4
 
 
 def _flush(a: np.ndarray) -> np.ndarray:
@@ -612,6 +626,14 @@ class ModelFailureDetector:
         if len(self._pow) > m:
             return
         m = min(256, m + 16)  # grown in steps of 16 (segments are about a revolution)
+        # (the tables are those of the recursion from Phi^0 whatever the detector grew
+        # before: kept by model and size for the next detector of the same model)
+        key = array_key(phi, gam, self._Csw, m)
+        hit = _TABLES_MEMO.get(key)
+        if hit is not None:
+            self._pow, self._cpow = list(hit[0]), list(hit[1])
+            self._cp, self._pgt, self._cg = hit[2:]
+            return
         while len(self._pow) <= m:
             # (the fast modes of Phi^k decay below the normal range within tens of
             # samples: flushed to zero, _flush)
@@ -621,6 +643,12 @@ class ModelFailureDetector:
         self._pgt = _flush(np.ascontiguousarray(  # (n_a, nx, k - 1): Phi^k Gamma[:, a]
             np.asarray([p @ gam for p in self._pow[:-1]]).transpose(2, 1, 0)))
         self._cg = _flush(np.asarray([c @ gam for c in self._cpow[:-1]]))  # (k - 1, S, n_a)
+        for a in self._pow + self._cpow + [self._cp, self._pgt, self._cg]:
+            a.flags.writeable = False  # shared through the memo
+        if len(_TABLES_MEMO) >= _TABLES_MEMO_SIZE:
+            _TABLES_MEMO.clear()
+        _TABLES_MEMO[key] = (tuple(self._pow), tuple(self._cpow), self._cp, self._pgt,
+                             self._cg)
 
     def _catch_up(self) -> None:
         """Bring the hypotheses up to the last call: what ``sample`` / ``hold`` did per
