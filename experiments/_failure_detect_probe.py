@@ -36,8 +36,7 @@ from typing import Any
 import numpy as np
 
 from acsr.scenarios import Fault
-from controllers import HHC, QPAllocator
-from controllers._mimo import ActuatorFailureDetector
+from controllers import HHC, ActuatorFailureDetector, QPAllocator
 
 __all__ = ["record", "statistic", "probe"]
 
