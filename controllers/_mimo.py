@@ -416,7 +416,7 @@ class CommandResponseModel:
         self.x = x
         self.u_prev = u
 
-    def residuals(self, meas: np.ndarray, cmds: np.ndarray) -> tuple[np.ndarray, list]:
+    def residuals(self, meas: np.ndarray, cmds: np.ndarray) -> tuple[np.ndarray, Any]:
         """What ``meas[k] - output()`` then ``hold(cmds[k])`` give for each sample of a
         block (the same bits, one compiled call): the residuals (n, n_s) and the model's
         ``(x, u_prev)`` before each sample and after the last; the model is left at the
@@ -428,9 +428,34 @@ class CommandResponseModel:
         _residuals(self._ct, self._dt, self._phit, self._gt, self.x, self.u_prev,
                    np.ascontiguousarray(meas, float), np.ascontiguousarray(cmds, float),
                    obs, xs, us)
-        snaps = [(self.x, self.u_prev)] + [(xs[k], us[k]) for k in range(1, n + 1)]
-        self.x, self.u_prev = snaps[-1]
+        snaps = _Snapshots(self.x, self.u_prev, xs, us)
+        self.x, self.u_prev = snaps[n]
         return obs, snaps
+
+
+class _Snapshots:
+    """The model's ``(x, u_prev)`` before sample ``k`` of a block, ``k = 0 .. n``
+    (:meth:`CommandResponseModel.residuals`): ``[k]`` gives the start's own arrays for 0,
+    else rows of the compiled call's ``xs``, ``us`` (made on request, not per sample)."""
+
+    __slots__ = ("_x0", "_u0", "_xs", "_us")
+
+    def __init__(self, x0: np.ndarray, u0: np.ndarray, xs: np.ndarray, us: np.ndarray
+                 ) -> None:
+        self._x0, self._u0, self._xs, self._us = x0, u0, xs, us
+
+    def __len__(self) -> int:
+        return self._xs.shape[0]
+
+    def __getitem__(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        n = self._xs.shape[0]
+        if k < 0:
+            k += n
+        if not 0 <= k < n:
+            raise IndexError(f"snapshot {k} of {n}")
+        if k == 0:
+            return self._x0, self._u0
+        return self._xs[k], self._us[k]
 
 
 @njit(cache=True, error_model="numpy")
@@ -563,6 +588,7 @@ class ModelFailureDetector:
         self._cp = self._Csw[None]  # the C_w Phi^k stacked
         self._pgt = np.zeros((n_a, n, 0))  # Phi^k Gamma[:, a], k < len(self._pow) - 1
         self._cg = np.zeros((0, len(self._sel), n_a))  # C_w Phi^k Gamma
+        self._src: tuple[Any, Any] = (None, None)  # the last Toeplitz index (_segment)
         self.last: dict[str, Any] = {"candidate": -1, "coefficient": 0.0, "explained": 0.0,
                                      "significance": 0.0}
 
@@ -696,9 +722,12 @@ class ModelFailureDetector:
             ns = self._Csw.shape[0]
             mi = np.asarray(ms)
             Rf = np.empty((len(ms), ns, nw * n_a))
+            # (the rows of a revolution are consecutive: a slice of the table, no copy)
+            run = bool(mi[-1] - mi[0] == len(ms) - 1 and np.all(np.diff(mi) == 1))
             for c0 in range(0, len(ms), 32):
                 sl = slice(c0, min(len(ms), c0 + 32))
-                blk = self._cp[mi[sl]]  # (rows, S, nx)
+                blk = (self._cp[mi[c0]:mi[sl.stop - 1] + 1] if run
+                       else self._cp[mi[sl]])  # (rows, S, nx)
                 Rf[sl] = (blk.reshape(-1, nx) @ X0.T).reshape(blk.shape[0], ns, -1)
             R = Rf.transpose(2, 0, 1).reshape(nw, n_a, len(ms), ns)
             # forced responses (shared by the candidates): F(m) = sum_{k<m} C_w
@@ -707,7 +736,10 @@ class ModelFailureDetector:
             if n and mm.max() > 0:
                 # lower-triangular Toeplitz of the commands: row i, lag l -> u(m_i - 1 - l)
                 # (zero for m_i - 1 - l < 0: the commands padded with n zeros in front)
-                src = n + mm[:, None] - 1 - np.arange(n)[None, :]
+                key = (n, mm.tobytes())
+                if self._src[0] != key:
+                    self._src = (key, n + mm[:, None] - 1 - np.arange(n)[None, :])
+                src = self._src[1]
                 zu = np.concatenate([np.zeros((n, n_a)), U]).T  # (n_a, 2n)
                 for a in range(n_a):
                     tu = zu[a][src]  # (nr, n)
