@@ -11,11 +11,7 @@ import control
 import numpy as np
 import pytest
 
-from controllers._mimo import (
-    _TABLES_MEMO,
-    CommandResponseModel,
-    ModelFailureDetector,
-)
+from controllers import CommandResponseModel, ModelFailureDetector
 
 FS = 1000.0
 SAMPLES_PER_REV = 50  # 20 Hz rotor at 1 kHz
@@ -112,22 +108,38 @@ def test_no_loss_no_detection():
     assert det.last["significance"] < 1e-6
 
 
-def test_kept_tables_equal_a_fresh_computation_and_are_read_only():
+def _flushed(a: np.ndarray) -> np.ndarray:
+    a = a.copy()
+    a[np.abs(a) < 1e-150] = 0.0
+    return a
+
+
+def test_kept_tables_equal_the_recursion_and_are_read_only():
+    """The second detector of the same model takes the first's tables (the memo); both
+    equal the recursion Phi^k = Phi Phi^(k-1) (entries below 1e-150 flushed) computed
+    here."""
     d1 = ModelFailureDetector(_model(), np.ones(3), ORDERS)
     d1._tables(60)
-    _TABLES_MEMO.clear()
     d2 = ModelFailureDetector(_model(), np.ones(3), ORDERS)
-    d2._tables(60)  # computed again
-    d3 = ModelFailureDetector(_model(), np.ones(3), ORDERS)
-    d3._tables(60)  # from the memo
-    for d in (d1, d3):
-        assert len(d._pow) == len(d2._pow) == 77
-        assert np.array_equal(d._cp, d2._cp)
-        assert np.array_equal(d._pgt, d2._pgt)
-        assert np.array_equal(d._cg, d2._cg)
-        assert all(np.array_equal(p, q) for p, q in zip(d._pow, d2._pow))
+    d2._tables(60)
+    phi, gam, csw = d1.model.Phi, d1.model.Gamma, d1._Csw
+    pows = [np.eye(phi.shape[0])]
+    cpows = [csw]
+    while len(pows) < 77:  # grown to the request + 16
+        pows.append(_flushed(phi @ pows[-1]))
+        cpows.append(_flushed(csw @ pows[-1]))
+    cp = np.asarray(cpows)
+    pgt = _flushed(np.asarray([p @ gam for p in pows[:-1]]).transpose(2, 1, 0))
+    cg = _flushed(np.asarray([c @ gam for c in cpows[:-1]]))
+    for d in (d1, d2):
+        assert len(d._pow) == 77
+        assert np.array_equal(d._cp, cp)
+        assert np.array_equal(d._pgt, pgt)
+        assert np.array_equal(d._cg, cg)
+        assert all(np.array_equal(p, q) for p, q in zip(d._pow, pows))
+    assert d2._cp is d1._cp  # shared, hence read-only
     with pytest.raises(ValueError):
-        d3._cp[0, 0, 0] = 1.0
+        d2._cp[0, 0, 0] = 1.0
 
 
 def test_block_residual_snapshots_are_the_per_sample_states():
