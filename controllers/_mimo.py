@@ -801,11 +801,9 @@ class ModelFailureDetector:
             if cand and alive.size:
                 S = Ep.shape[1]
                 na = alive.size
+                cs = np.zeros((len(cand), na))
+                qs = np.full((len(cand), na), -np.inf)
                 every = na == self.alive.size
-                nc = len(cand)
-                # every hypothesis' projected rows, one contiguous row (N S) per
-                # (candidate, actuator): the sums below run along rows, all at once
-                Rall = np.empty((nc, na, N * S))
                 Rs = []
                 for i, j in enumerate(cand):
                     R = np.zeros((N, na, S))  # zero before the candidate's start
@@ -820,16 +818,15 @@ class ModelFailureDetector:
                     Rs.append(R)
                     Y = R.reshape(N, na * S)  # (products below OpenBLAS's threading size)
                     Rp = (Y - Q @ (Q.T @ Y)).reshape(N, na, S)
-                    Rall[i].reshape(na, N, S)[...] = Rp.transpose(1, 0, 2)
-                Rpa = Rall.reshape(nc * na, N * S)
-                Epf = Ep.reshape(N * S)
-                rr = np.sum(Rpa * Rpa, axis=1)
-                ok = rr > 0
-                cc = -np.sum(Rpa * Epf[None, :], axis=1) / np.where(ok, rr, 1.0)
-                res = Epf[None, :] + cc[:, None] * Rpa
-                qs = np.where(ok, 1.0 - np.sum(res * res, axis=1) / ee,
-                              -np.inf).reshape(nc, na)
-                cs = cc.reshape(nc, na)
+                    # one contiguous row (N S) per actuator: the sums run along rows
+                    Rpa = Rp.transpose(1, 0, 2).reshape(na, N * S)
+                    Epf = Ep.reshape(N * S)
+                    rr = np.sum(Rpa * Rpa, axis=1)
+                    ok = rr > 0
+                    c = -np.sum(Rpa * Epf[None, :], axis=1) / np.where(ok, rr, 1.0)
+                    res = Epf[None, :] + c[:, None] * Rpa
+                    qs[i] = np.where(ok, 1.0 - np.sum(res * res, axis=1) / ee, -np.inf)
+                    cs[i] = c
                 k = int(np.argmax(qs))
                 ic, ia = divmod(k, na)
                 if qs[ic, ia] > 0.0:
