@@ -84,10 +84,29 @@ def _umask() -> int:
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (see :func:`atomic_path`); return ``path``."""
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
-    return Path(path)
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_path`); return ``path``.
+
+    :func:`atomic_path`'s steps on the one descriptor ``mkstemp`` opens (write, ``fsync``,
+    mode, close, rename) instead of three opens of the temporary file: a sweep writes one
+    such file per finished run while its workers compute."""
+    path = Path(path)
+    if not path.name:
+        raise ValueError(f"atomic_write_bytes: path = {str(path)!r} names no file")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}",
+                               dir=path.parent)
+    try:
+        with open(fd, "wb", closefd=True) as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+            os.fchmod(fh.fileno(), 0o666 & ~_umask())  # mkstemp's 0600 -> what open() gives
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return path
 
 
 def atomic_write_text(path: str | Path, text: str, encoding: str = "utf-8") -> Path:

@@ -141,6 +141,9 @@ def check_choice(name: str, value: Any, choices: tuple[Any, ...]) -> Any:
     return value
 
 
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+
+
 class ParamsBase:
     """Mixin: validation of every ``param`` field, conversion to and from dicts."""
 
@@ -165,13 +168,18 @@ class ParamsBase:
         """Cross-field checks; override in subclasses."""
 
     def to_dict(self) -> dict[str, Any]:
+        # (the field names kept per class: a plant's description is written into every
+        # run's metadata, and ``fields`` costs more than the rest)
+        names = _FIELD_NAMES.get(type(self))
+        if names is None:
+            names = _FIELD_NAMES[type(self)] = tuple(f.name for f in fields(self))
         out: dict[str, Any] = {}
-        for f in fields(self):  # type: ignore[arg-type]
-            value = getattr(self, f.name)
+        for name in names:
+            value = getattr(self, name)
             if dataclasses.is_dataclass(value):
-                out[f.name] = value.to_dict()
+                out[name] = value.to_dict()
             elif value is not None:
-                out[f.name] = value
+                out[name] = value
         return out
 
     @classmethod

@@ -125,6 +125,22 @@ def harmonic_analysis(y: np.ndarray, phase: np.ndarray, n: int = 5,
     return Harmonics(np.abs(phasor), np.angle(phasor)), mean
 
 
+def _exp_orders(ph: np.ndarray, n: int) -> np.ndarray:
+    """``np.exp(-1j * np.outer(ph, orders))`` for orders 0..n, shape (M, n + 1), the same
+    bits with less work: the product ``-1j * x`` of a real ``x`` is ``0 - x j`` (real part
+    +0: ``-0 x + 0``), so the argument is built from ``-(h ph)`` directly, and order 0's
+    ``exp(-(0 ph) j)`` is ``1 - (0 ph) j`` (``cos 0``, ``sin(+-0)``) without an exp."""
+    e = np.empty((ph.shape[0], n + 1), complex)
+    e[:, 0].real = 1.0
+    np.multiply(ph, -0.0, out=e[:, 0].imag)  # -(0 ph)
+    if n:
+        arg = np.zeros((ph.shape[0], n), complex)
+        np.multiply(ph[:, None], np.arange(1, n + 1, dtype=float), out=arg.imag)
+        np.negative(arg.imag, out=arg.imag)
+        np.exp(arg, out=e[:, 1:])
+    return e
+
+
 def phase_fourier(y: np.ndarray, phase: np.ndarray, edges: np.ndarray, n: int
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Fourier phasors of ``y`` over consecutive phase segments (cosine convention).
@@ -171,8 +187,7 @@ def phase_fourier(y: np.ndarray, phase: np.ndarray, edges: np.ndarray, n: int
     yy = np.empty((kept.shape[0], y2.shape[1]))
     yy[loc] = ye
     yy[kept] = y2
-    orders = np.arange(0, int(n) + 1)
-    e = np.exp(-1j * np.outer(ph, orders))  # (M, n + 1); order 0 = 1
+    e = _exp_orders(ph, int(n))  # (M, n + 1); order 0 = 1
     dph = np.diff(ph)
     # the interval integrals 0.5 (a[1:] + a[:-1]) dph, in place (the same operations in
     # the same order), summed into arrays whose first row is the zero before the first

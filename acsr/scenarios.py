@@ -56,6 +56,25 @@ def _is_integer(v: Any) -> bool:
     return math.isfinite(float(v)) and float(v) == int(v)
 
 
+#: exact value types :func:`_fields_dict` takes as they are (what ``asdict`` would give
+#: back unchanged: its deep copy of an atomic value is the value itself)
+_ATOMIC = frozenset({float, int, bool, str, type(None)})
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+
+
+def _fields_dict(obj: Any) -> dict[str, Any]:
+    """``dataclasses.asdict(obj)`` of a flat dataclass, without its recursion (a
+    scenario's parts are written several times per run): the fields by name; any value
+    that is not a plain scalar goes through ``asdict`` as before."""
+    names = _FIELD_NAMES.get(type(obj))
+    if names is None:
+        names = _FIELD_NAMES[type(obj)] = tuple(f.name for f in fields(obj))
+    out = {k: getattr(obj, k) for k in names}
+    if any(type(v) not in _ATOMIC for v in out.values()):
+        return asdict(obj)
+    return out
+
+
 # --------------------------------------------------------------------------------------
 # Rotor speed schedules
 # --------------------------------------------------------------------------------------
@@ -84,7 +103,7 @@ class ConstantSpeed:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form, ``{"kind": "constant", ...}``."""
-        return {"kind": "constant", **asdict(self)}
+        return {"kind": "constant", **_fields_dict(self)}
 
 
 @dataclass(frozen=True)
@@ -126,7 +145,7 @@ class SpeedRamp:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form, ``{"kind": "ramp", ...}``."""
-        return {"kind": "ramp", **asdict(self)}
+        return {"kind": "ramp", **_fields_dict(self)}
 
 
 @dataclass(frozen=True)
@@ -161,7 +180,7 @@ class SpeedStep:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form, ``{"kind": "step", ...}``."""
-        return {"kind": "step", **asdict(self)}
+        return {"kind": "step", **_fields_dict(self)}
 
 
 #: Any rotor-speed schedule: ``ratio(t)`` [-] and ``integral(t)`` [s], vectorised.
@@ -332,7 +351,7 @@ class Fault:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (None entries omitted) that ``Fault(**d)`` reads back."""
-        return {k: v for k, v in asdict(self).items() if v is not None}
+        return {k: v for k, v in _fields_dict(self).items() if v is not None}
 
 
 def _harmonic_from_dict(h: dict[str, Any]) -> Harmonic:
@@ -592,7 +611,7 @@ class Scenario:
             "frequency_hz": self.frequency_hz,
             "amplitude_m": self.amplitude_m,
             "duration_s": self.duration_s,
-            "harmonics": [asdict(h) for h in self.harmonics],
+            "harmonics": [_fields_dict(h) for h in self.harmonics],
             "offset_torque_nm": self.offset_torque_nm,
             "rotor_speed": self.rotor_speed.to_dict(),
             "noise": self.noise,

@@ -408,7 +408,13 @@ class SweepSpec:
             out[q.name] = q.values[i]
         s = int(idx[-1])
         out["sample"] = s
-        for name, vals in self.draws().items():
+        # (the draws computed once per spec: every run's coordinates read them; the spec
+        # is frozen, so they cannot change)
+        draws = self.__dict__.get("_draws")
+        if draws is None:
+            draws = self.draws()
+            object.__setattr__(self, "_draws", draws)
+        for name, vals in draws.items():
             out[name] = float(vals[s])
         return out
 
@@ -626,7 +632,7 @@ def _scenario(spec: SweepSpec, values: Mapping[str, Any], sample: int):
     phase = float(d.pop("phase_error_deg", 0.0))
     gain = float(d.pop("gain_error", 1.0))
     d["seed"] = spec.seed + int(sample)
-    base = Scenario().to_dict()
+    base = _default_scenario_dict()
     for k, v in d.items():
         base[k] = v
     if "rotor_speed" in d:
@@ -640,6 +646,21 @@ def _scenario(spec: SweepSpec, values: Mapping[str, Any], sample: int):
                              for h in d["harmonics"]]
     sc = Scenario.from_dict(base)
     return sc, phase, gain
+
+
+_DEFAULT_SCENARIO: list[dict[str, Any]] = []
+
+
+def _default_scenario_dict() -> dict[str, Any]:
+    """``Scenario().to_dict()``, built once (a fresh copy of its tables each call)."""
+    if not _DEFAULT_SCENARIO:
+        from acsr.scenarios import Scenario
+
+        _DEFAULT_SCENARIO.append(Scenario().to_dict())
+    d = _DEFAULT_SCENARIO[0]
+    return {k: ([dict(x) if isinstance(x, dict) else list(x) for x in v]
+                if isinstance(v, list) else dict(v) if isinstance(v, dict) else v)
+            for k, v in d.items()}
 
 
 def _controller(spec: SweepSpec, name: str, phase_deg: float, gain: float) -> Any:
@@ -659,6 +680,11 @@ def _controller(spec: SweepSpec, name: str, phase_deg: float, gain: float) -> An
 
 
 def _jsonable(v: Any) -> Any:
+    t = type(v)
+    if t is float:
+        return v if math.isfinite(v) else {"float": repr(v)}
+    if t is int or t is str or t is bool or v is None:
+        return v
     if isinstance(v, (np.floating, float)):
         f = float(v)
         return f if math.isfinite(f) else {"float": repr(f)}
@@ -674,11 +700,16 @@ def _jsonable(v: Any) -> Any:
 
 
 def _unjson(v: Any) -> Any:
+    if type(v) in _JSON_SCALARS:  # (most of a record: the abstract Mapping check is slow)
+        return v
     if isinstance(v, Mapping) and set(v) == {"float"}:
         return float(v["float"])
     if isinstance(v, Mapping):
         return {k: _unjson(x) for k, x in v.items()}
     return v
+
+
+_JSON_SCALARS = frozenset({float, int, str, bool, type(None), list})
 
 
 def run_one(spec_raw: Mapping[str, Any], index: int, passive: Any = None) -> dict[str, Any]:
@@ -852,17 +883,32 @@ def _tasks(spec: SweepSpec, todo: list[int], n_workers: int, batch: bool
     the group allows); every other run alone."""
     groups: dict[str, list[int]] = {}
     single: list[list[int]] = []
+    # a run's drive key depends on its scenario quantities only (its seed, from the
+    # sample, is not in the key, and phase_error_deg / gain_error, parsed numbers, are the
+    # controllers'): it is computed once per distinct set of their values (None: the
+    # scenario cannot be built)
+    keys: dict[str, str | None] = {}
+    scenario_q = [q.name for q in spec.quantities
+                  if q.group == "scenario" and q.name not in _CONTROLLER_SCENARIO]
     for i in todo:
         if not batch:
             single.append([i])
             continue
         try:
             values = spec.run_values(i)
-            sc, _, _ = _scenario(spec, values, values["sample"])
+            memo = json.dumps([values.get(n) for n in scenario_q], default=repr)
+            if memo not in keys:
+                try:
+                    keys[memo] = _drive_key(_scenario(spec, values, values["sample"])[0])
+                except Exception:  # noqa: BLE001 - run_one records it
+                    keys[memo] = None
+            key = keys[memo]
         except Exception:  # noqa: BLE001 - run_one records it
+            key = None
+        if key is None:
             single.append([i])
             continue
-        groups.setdefault(_drive_key(sc), []).append(i)
+        groups.setdefault(key, []).append(i)
     tasks: list[list[int]] = []
     per_controller = spec.n_runs // max(len(spec.controllers), 1)
     for members in groups.values():

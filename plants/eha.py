@@ -324,9 +324,28 @@ class ResonantEHA(EHALinearModels):
         np.ndarray
             State vector, shape (N_STATE,).
         """
+        t0 = check_value("offset_torque_nm", offset_torque_nm, "N m", "finite")
+        # (kept per plant and operating point: a sweep run resets its plant three times --
+        # passive batch, passive Result, closed loop -- and the root search is Python;
+        # the plant's parameters are fixed at construction)
+        memo = self.__dict__.setdefault("_equilibria", {})
+        try:
+            hit = memo.get((t0, x, x_dot))
+        except TypeError:  # (an unhashable x or x_dot: computed every time)
+            hit = None
+            memo = None
+        if hit is None:
+            hit = self._equilibrium(t0, x_dot)
+            if memo is not None:
+                if len(memo) >= 16:
+                    memo.clear()
+                memo[(t0, x, x_dot)] = hit
+        return hit.copy()
+
+    def _equilibrium(self, t0: float, x_dot: float) -> np.ndarray:
+        """:meth:`equilibrium` computed (``t0``: the checked torque [N m])."""
         from scipy.optimize import brentq
 
-        t0 = check_value("offset_torque_nm", offset_torque_nm, "N m", "finite")
         p = self._p
         d = p[K.P_D]
         a = p[K.P_A]
