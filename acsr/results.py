@@ -126,18 +126,18 @@ def harmonic_analysis(y: np.ndarray, phase: np.ndarray, n: int = 5,
 
 
 def _exp_orders(ph: np.ndarray, n: int) -> np.ndarray:
-    """``np.exp(-1j * np.outer(ph, orders))`` for orders 0..n, shape (M, n + 1), the same
-    bits with less work: the product ``-1j * x`` of a real ``x`` is ``0 - x j`` (real part
-    +0: ``-0 x + 0``), so the argument is built from ``-(h ph)`` directly, and order 0's
-    ``exp(-(0 ph) j)`` is ``1 - (0 ph) j`` (``cos 0``, ``sin(+-0)``) without an exp."""
-    e = np.empty((ph.shape[0], n + 1), complex)
-    e[:, 0].real = 1.0
-    np.multiply(ph, -0.0, out=e[:, 0].imag)  # -(0 ph)
+    """``np.exp(-1j * np.outer(ph, orders)).T`` for orders 0..n, shape (n + 1, M), the
+    same bits with less work: the product ``-1j * x`` of a real ``x`` is ``0 - x j`` (real
+    part +0: ``-0 x + 0``), so the argument is built from ``-(h ph)`` directly, and order
+    0's ``exp(-(0 ph) j)`` is ``1 - (0 ph) j`` (``cos 0``, ``sin(+-0)``) without an exp."""
+    e = np.empty((n + 1, ph.shape[0]), complex)
+    e[0].real = 1.0
+    np.multiply(ph, -0.0, out=e[0].imag)  # -(0 ph)
     if n:
-        arg = np.zeros((ph.shape[0], n), complex)
-        np.multiply(ph[:, None], np.arange(1, n + 1, dtype=float), out=arg.imag)
+        arg = np.zeros((n, ph.shape[0]), complex)
+        np.multiply(np.arange(1, n + 1, dtype=float)[:, None], ph, out=arg.imag)
         np.negative(arg.imag, out=arg.imag)
-        np.exp(arg, out=e[:, 1:])
+        np.exp(arg, out=e[1:])
     return e
 
 
@@ -175,37 +175,39 @@ def phase_fourier(y: np.ndarray, phase: np.ndarray, edges: np.ndarray, n: int
     phase = np.asarray(phase, dtype=float)
     edges = np.asarray(edges, dtype=float)
     pos = np.searchsorted(phase, edges)
-    ye = np.stack([np.interp(edges, phase, y2[:, j]) for j in range(y2.shape[1])], axis=1)
     loc = pos + np.arange(edges.size)  # where the edges sit in the merged arrays
     # the samples with the edges inserted before ``pos`` (np.insert's result, without
-    # its general-purpose set-up)
+    # its general-purpose set-up); the sums run along time in the last axis (rows of
+    # orders and columns: long inner loops, the same operations on every element as
+    # time-first arrays)
     kept = np.ones(phase.shape[0] + edges.size, dtype=bool)
     kept[loc] = False
     ph = np.empty(kept.shape[0])
     ph[loc] = edges
     ph[kept] = phase
-    yy = np.empty((kept.shape[0], y2.shape[1]))
-    yy[loc] = ye
-    yy[kept] = y2
-    e = _exp_orders(ph, int(n))  # (M, n + 1); order 0 = 1
+    yy = np.empty((y2.shape[1], kept.shape[0]))  # (k, M)
+    for j in range(y2.shape[1]):
+        yy[j, loc] = np.interp(edges, phase, y2[:, j])
+        yy[j, kept] = y2[:, j]
+    e = _exp_orders(ph, int(n))  # (n + 1, M); order 0 = 1
     dph = np.diff(ph)
     # the interval integrals 0.5 (a[1:] + a[:-1]) dph, in place (the same operations in
-    # the same order), summed into arrays whose first row is the zero before the first
-    trap_e = e[1:] + e[:-1]  # int of e alone, per interval
+    # the same order), summed into arrays whose first entry is the zero before the first
+    trap_e = e[:, 1:] + e[:, :-1]  # int of e alone, per interval
     trap_e *= 0.5
-    trap_e *= dph[:, None]
-    g = e[:, :, None] * yy[:, None, :]
-    trap_g = g[1:] + g[:-1]
+    trap_e *= dph
+    g = e[:, None, :] * yy[None, :, :]  # (n + 1, k, M)
+    trap_g = g[..., 1:] + g[..., :-1]
     trap_g *= 0.5
-    trap_g *= dph[:, None, None]
-    cum_e = np.empty((trap_e.shape[0] + 1,) + trap_e.shape[1:], complex)
-    cum_e[0] = 0.0
-    np.cumsum(trap_e, axis=0, out=cum_e[1:])
-    cum_g = np.empty((trap_g.shape[0] + 1,) + trap_g.shape[1:], complex)
-    cum_g[0] = 0.0
-    np.cumsum(trap_g, axis=0, out=cum_g[1:])
-    ie = cum_e[loc[1:]] - cum_e[loc[:-1]]  # (E - 1, n + 1)
-    ig = cum_g[loc[1:]] - cum_g[loc[:-1]]  # (E - 1, n + 1, k)
+    trap_g *= dph
+    cum_e = np.empty(trap_e.shape[:-1] + (trap_e.shape[-1] + 1,), complex)
+    cum_e[:, 0] = 0.0
+    np.cumsum(trap_e, axis=-1, out=cum_e[:, 1:])
+    cum_g = np.empty(trap_g.shape[:-1] + (trap_g.shape[-1] + 1,), complex)
+    cum_g[..., 0] = 0.0
+    np.cumsum(trap_g, axis=-1, out=cum_g[..., 1:])
+    ie = (cum_e[:, loc[1:]] - cum_e[:, loc[:-1]]).T  # (E - 1, n + 1)
+    ig = (cum_g[..., loc[1:]] - cum_g[..., loc[:-1]]).transpose(2, 0, 1)  # (E - 1, n + 1, k)
     span = np.diff(edges)
     mean = ig[:, 0, :].real / span[:, None]
     c = (ig[:, 1:, :] - mean[:, None, :] * ie[:, 1:, None]) / (span[:, None, None] / 2.0)
