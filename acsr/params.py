@@ -176,7 +176,9 @@ class ParamsBase:
         out: dict[str, Any] = {}
         for name in names:
             value = getattr(self, name)
-            if dataclasses.is_dataclass(value):
+            # (dataclasses.is_dataclass(value), inline)
+            if hasattr(value if isinstance(value, type) else type(value),
+                       "__dataclass_fields__"):
                 out[name] = value.to_dict()
             elif value is not None:
                 out[name] = value
