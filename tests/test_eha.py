@@ -501,3 +501,17 @@ def test_kink_location_counts_and_same_rhs():
                                      sc.interval_rates(t, dt), sc.orders, sc.amplitudes,
                                      sc.phases)
         assert_allclose(out2, out, rtol=0, atol=0)  # the counters do not change the result
+
+
+def test_equilibrium_kept_per_operating_point_is_an_independent_copy():
+    # the root search runs once per plant and operating point; every call gets its own
+    # array (reset writes into it), equal to a fresh plant's
+    plant = ResonantEHA.proof_of_concept()
+    y1 = plant.equilibrium(-1.0, 0.0, 0.02)
+    y1[:] = np.nan
+    y2 = plant.equilibrium(-1.0, 0.0, 0.02)
+    fresh = ResonantEHA.proof_of_concept().equilibrium(-1.0, 0.0, 0.02)
+    assert np.array_equal(y2, fresh) and np.all(np.isfinite(y2))
+    assert not np.array_equal(plant.equilibrium(-0.5, 0.0, 0.02), fresh)
+    with pytest.raises(ValueError, match="offset_torque_nm"):
+        plant.equilibrium(math.nan)

@@ -137,3 +137,65 @@ def test_matches_numpy_fft_on_periodic_data(rng):
     np.testing.assert_allclose(np.exp(1j * h.phase), np.exp(1j * (np.angle(z) + math.pi / 2)),
                                atol=1e-9)
     assert math.isclose(mean, seg.mean(), rel_tol=1e-10)
+
+
+def _phase_fourier_reference(y, phase, edges, n):
+    """phase_fourier as written before its time-last layout (time-first arrays,
+    ``np.exp(-1j * np.outer(...))``, ``np.insert``): the bits it must keep."""
+    y2 = np.asarray(y, float).reshape(len(phase), -1)
+    pos = np.searchsorted(phase, edges)
+    ye = np.stack([np.interp(edges, phase, y2[:, j]) for j in range(y2.shape[1])], axis=1)
+    ph = np.insert(phase, pos, edges)
+    yy = np.insert(y2, pos, ye, axis=0)
+    loc = pos + np.arange(edges.size)
+    e = np.exp(-1j * np.outer(ph, np.arange(0, n + 1)))
+    dph = np.diff(ph)
+    trap_e = e[1:] + e[:-1]
+    trap_e *= 0.5
+    trap_e *= dph[:, None]
+    g = e[:, :, None] * yy[:, None, :]
+    trap_g = g[1:] + g[:-1]
+    trap_g *= 0.5
+    trap_g *= dph[:, None, None]
+    cum_e = np.concatenate([np.zeros((1,) + trap_e.shape[1:], complex),
+                            np.cumsum(trap_e, axis=0)])
+    cum_g = np.concatenate([np.zeros((1,) + trap_g.shape[1:], complex),
+                            np.cumsum(trap_g, axis=0)])
+    ie = cum_e[loc[1:]] - cum_e[loc[:-1]]
+    ig = cum_g[loc[1:]] - cum_g[loc[:-1]]
+    span = np.diff(edges)
+    mean = ig[:, 0, :].real / span[:, None]
+    c = (ig[:, 1:, :] - mean[:, None, :] * ie[:, 1:, None]) / (span[:, None, None] / 2.0)
+    return (c[:, :, 0], mean[:, 0]) if np.ndim(y) == 1 else (c, mean)
+
+
+@pytest.mark.parametrize("case", range(12))
+def test_phase_fourier_keeps_the_bits_of_the_time_first_sums(case):
+    # per-revolution edges and two-edge windows, phases crossing zero, one and several
+    # columns, a zero column: the same bits as the plain formula (every element's
+    # operations are unchanged; only the array layout and the exp's set-up differ)
+    from acsr.results import phase_fourier
+
+    rng = np.random.default_rng(100 + case)
+    m = int(rng.integers(50, 3000))
+    start = -1.0 if case % 3 == 0 else 0.0
+    phase = np.unique(np.sort(rng.uniform(start, 300.0, m))) if case % 2 else \
+        start + np.arange(m) * (2 * math.pi / 100)
+    k = 1 + case % 4
+    y = rng.standard_normal((phase.size, k)) * 10.0 ** (case % 5 - 2)
+    if case % 4 == 3:
+        y[:, 0] = 0.0
+    if case % 2:
+        a, b = np.sort(rng.uniform(phase[0], phase[-1], 2))
+        edges = np.array([a, b])
+    else:
+        n_rev = int(math.floor((phase[-1] - phase[0]) / (2 * math.pi)))
+        edges = phase[0] + 2 * math.pi * np.arange(n_rev + 1)
+    n = 1 + case % 6
+    yy = y[:, 0] if case % 5 == 0 else y
+    c, mean = phase_fourier(yy, phase, edges, n)
+    c0, mean0 = _phase_fourier_reference(yy, phase, edges, n)
+    assert c.shape == c0.shape and np.shape(mean) == np.shape(mean0)
+    assert np.array_equal(c.view(np.uint64), np.ascontiguousarray(c0).view(np.uint64))
+    assert np.array_equal(np.asarray(mean).view(np.uint64),
+                          np.ascontiguousarray(mean0).view(np.uint64))

@@ -111,3 +111,20 @@ def test_samples_and_drives_per_interval():
     for a, b in zip(drives[:-1], drives[1:]):
         assert math.isclose(a.phase0 + a.omega / 2000.0, b.phase0, rel_tol=1e-12)
     assert math.isclose(drives[-1].omega, 2 * math.pi * 21.0)
+
+
+def test_to_dict_is_the_dataclass_fields():
+    # (written without dataclasses.asdict per call: the same dict, the same types)
+    from dataclasses import asdict
+
+    s = Scenario(rotor_speed=SpeedStep(0.05, 0.5), noise=2.0, seed=7,
+                 harmonics=[(2, 0.04, 0.3), (3, 0.01)],
+                 faults=[Fault("sensor_gain", 0.5, 0.5), Fault("tach_loss", 0.2, end_s=0.4)])
+    d = s.to_dict()
+    assert d["harmonics"] == [asdict(h) for h in s.harmonics]
+    assert d["rotor_speed"] == {"kind": "step", **asdict(s.rotor_speed)}
+    assert d["faults"] == [{k: v for k, v in asdict(f).items() if v is not None}
+                           for f in s.faults]
+    assert [type(v) for v in d["harmonics"][0].values()] == [int, float, float]
+    d["harmonics"][0]["order"] = 9  # a copy: the scenario is unchanged
+    assert s.harmonics[0].order == 2
