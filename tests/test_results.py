@@ -171,9 +171,10 @@ def _phase_fourier_reference(y, phase, edges, n):
 
 @pytest.mark.parametrize("case", range(12))
 def test_phase_fourier_keeps_the_bits_of_the_time_first_sums(case):
-    # per-revolution edges and two-edge windows, phases crossing zero, one and several
-    # columns, a zero column: the same bits as the plain formula (every element's
-    # operations are unchanged; only the array layout and the exp's set-up differ)
+    # per-revolution edges and two-edge windows, edges on samples and repeated, phases
+    # crossing zero, one and several columns, a zero column: the same bits as the plain
+    # formula (every element's operations are unchanged; only the array layout and the
+    # exp's set-up differ)
     from acsr.results import phase_fourier
 
     rng = np.random.default_rng(100 + case)
@@ -191,10 +192,13 @@ def test_phase_fourier_keeps_the_bits_of_the_time_first_sums(case):
     else:
         n_rev = int(math.floor((phase[-1] - phase[0]) / (2 * math.pi)))
         edges = phase[0] + 2 * math.pi * np.arange(n_rev + 1)
+    if case % 4 == 1:  # edges on samples, one repeated (a zero-width segment: NaN)
+        edges = np.sort(np.concatenate([edges, phase[[10, 10, 20]]]))
     n = 1 + case % 6
     yy = y[:, 0] if case % 5 == 0 else y
-    c, mean = phase_fourier(yy, phase, edges, n)
-    c0, mean0 = _phase_fourier_reference(yy, phase, edges, n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c, mean = phase_fourier(yy, phase, edges, n)
+        c0, mean0 = _phase_fourier_reference(yy, phase, edges, n)
     assert c.shape == c0.shape and np.shape(mean) == np.shape(mean0)
     assert np.array_equal(c.view(np.uint64), np.ascontiguousarray(c0).view(np.uint64))
     assert np.array_equal(np.asarray(mean).view(np.uint64),
