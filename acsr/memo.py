@@ -19,11 +19,14 @@ __all__ = ["Memo", "array_key"]
 def array_key(*parts: Any) -> tuple:
     """A hashable key of arrays and hashable values: an array by its dtype, shape and
     bytes (two arrays of equal values give the same key)."""
-    return tuple((p.dtype.str, p.shape, p.tobytes()) if isinstance(p, np.ndarray) else p
-                 for p in parts)
+    # (a list, not a generator: the loops build a few keys per revolution)
+    return tuple([(p.dtype.str, p.shape, p.tobytes()) if isinstance(p, np.ndarray) else p
+                  for p in parts])
 
 
 def _copy(value: Any) -> Any:
+    if type(value) is tuple:  # (the kept results are mostly tuples of arrays)
+        return tuple([_copy(v) for v in value])
     if isinstance(value, np.ndarray):
         return value.copy()
     if isinstance(value, tuple):
