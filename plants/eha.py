@@ -329,6 +329,9 @@ class ResonantEHA(EHALinearModels):
         # passive batch, passive Result, closed loop -- and the root search is Python;
         # the plant's parameters are fixed at construction)
         memo = self.__dict__.setdefault("_equilibria", {})
+        if memo.get("params") is not self.params:  # (params replaced: start again)
+            memo.clear()
+            memo["params"] = self.params
         try:
             hit = memo.get((t0, x, x_dot))
         except TypeError:  # (an unhashable x or x_dot: computed every time)
@@ -337,8 +340,9 @@ class ResonantEHA(EHALinearModels):
         if hit is None:
             hit = self._equilibrium(t0, x_dot)
             if memo is not None:
-                if len(memo) >= 16:
+                if len(memo) > 16:
                     memo.clear()
+                    memo["params"] = self.params
                 memo[(t0, x, x_dot)] = hit
         return hit.copy()
 
