@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
 __all__ = ["ConicUpdate", "Holder"]
 
@@ -64,10 +65,110 @@ _STATUS = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate",
 #: structure (arrays read-only)
 _SHARED = ("_b_groups", "_g_shaft", "_g_stroke", "n_rows", "_b0", "_a_order", "_a_tmpl",
            "_a_rows", "_a_cols", "_a_indptr", "_p_iu", "_p_diag", "_p_order", "_p_rows",
-           "_p_cols", "_p_indptr", "_q0", "_cols_k", "_cone_dims")
+           "_p_cols", "_p_indptr", "_q0", "_cols_k", "_cone_dims", "_kern")
 _STRUCTURES: dict[tuple[Any, ...], dict[str, Any]] = {}
-_PM = np.array([1.0, -1.0])  # the two signs of the mean-change rows
-_PM.flags.writeable = False
+_EMPTY1, _EMPTY2 = np.zeros(0), np.zeros((0, 0))
+
+
+@njit(cache=True, error_model="numpy")
+def _compact(vals, idx, ptr, ncol, data_out, idx_out, ptr_out):
+    """The CSC entries ``vals`` (pattern ``idx``, ``ptr``) without their zeros, as
+    ``scipy.sparse.csc_matrix`` of the dense matrix drops them (``v != 0``: -0.0 goes,
+    NaN stays), into the ``*_out`` buffers; returns the number kept."""
+    n = 0
+    ptr_out[0] = 0
+    for c in range(ncol):
+        for i in range(ptr[c], ptr[c + 1]):
+            v = vals[i]
+            if v != 0.0:
+                data_out[n] = v
+                idx_out[n] = idx[i]
+                n += 1
+        ptr_out[c + 1] = n
+    return n
+
+
+@njit(cache=True, error_model="numpy")
+def _assemble(G, g, rho2, q0, cols_k, p_k, p_r, p_c, p_dg, q, p_vals,
+              b, uor, uoi, peak, rms, mold, mfix, margin, mlim, t0r, t0i, Pr, Pi,
+              s0r, s0i, Sr, Si, base, shrink, mcl, sampled, non_reversing,
+              g_mfix, g_peak, g_t, g_mold, g_rms0, g_rmsu, g_margin, g_mlim, g_shaft,
+              g_stroke, a_const, a_shaft, a_stroke, a_vals):
+    """One update's numbers of the problem, the same operations as the numpy assembly
+    they replace (:meth:`ConicUpdate._objective_numpy`, ``_constraints_numpy``), entry by
+    entry: ``P``'s entries in CSC order (``p_vals``, zeros kept) and ``q`` from the
+    normal matrices ``G = M_k' M_k`` and ``g = M_k' e0_k`` (numpy's products, passed
+    in); ``b``'s changing rows in place; ``A``'s entries in CSC order (``a_vals``, zeros
+    kept). ``base`` (sampled peak): the held command's samples per actuator."""
+    # objective: v = 2 G[k, i, j] (+ 2 rho on the diagonal), q = q0 + 2 g at cols_k
+    for i in range(p_vals.shape[0]):
+        v = 2.0 * G[p_k[i], p_r[i], p_c[i]]
+        if p_dg[i]:
+            v = v + rho2
+        p_vals[i] = v
+    for i in range(q0.shape[0]):
+        q[i] = q0[i]
+    m, n2 = cols_k.shape
+    for k in range(m):
+        for i in range(n2):
+            c = cols_k[k, i]
+            q[c] = q0[c] + 2.0 * g[k, i, 0]
+    # constraints: b
+    na = peak.shape[0]
+    if not non_reversing:
+        for a in range(na):
+            b[g_mfix[a]] = mfix[a]
+    if sampled:
+        n_c = base.shape[1]
+        for a in range(na):
+            sp_ = shrink * peak[a]
+            for j in range(n_c):
+                b[g_peak[2 * (a * n_c + j)]] = sp_ - base[a, j]
+                b[g_peak[2 * (a * n_c + j) + 1]] = sp_ + base[a, j]
+    else:
+        for a in range(na):
+            b[g_peak[2 * a]] = peak[a]
+            b[g_peak[2 * a + 1]] = peak[a]
+            for k in range(m):
+                b[g_t[a, k, 0]] = uor[k, a]
+                b[g_t[a, k, 1]] = uoi[k, a]
+    r2 = 1.0 / math.sqrt(2.0)
+    for a in range(na):
+        b[g_mold[2 * a]] = mcl + 1.0 * mold[a]
+        b[g_mold[2 * a + 1]] = mcl + -1.0 * mold[a]
+        b[g_rms0[a]] = rms[a]
+        for k in range(m):
+            b[g_rmsu[a, k]] = uor[k, a] * r2
+            b[g_rmsu[a, m + k]] = uoi[k, a] * r2
+    for i in range(a_const.shape[0]):
+        a_vals[i] = a_const[i]
+    if non_reversing:
+        for a in range(na):
+            b[g_margin[a, 0]] = -margin[a]
+            b[g_margin[a, 1]] = -margin[a]
+            b[g_mlim[a]] = mlim[a]
+        _affine_into(b, g_shaft, t0r, t0i, Pr, Pi, a_shaft, a_vals)
+    if s0r.shape[1]:
+        _affine_into(b, g_stroke, s0r, s0i, Sr, Si, a_stroke, a_vals)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _affine_into(b, rows, c_re, c_im, re, im, pos, a_vals):
+    """The affine cones ``|c + (re + i im) Du_k|`` of ``affine`` in
+    :meth:`ConicUpdate._build_structure`: ``b`` rows (j, k) = (Re c, Im c), the ``A``
+    entries (j, k, [-re, im, -re, -im], actuator) at their CSC positions ``pos``."""
+    m, nj, na = re.shape
+    n = 0
+    for j in range(nj):
+        for k in range(m):
+            b[rows[j, k, 0]] = c_re[k, j]
+            b[rows[j, k, 1]] = c_im[k, j]
+            for a in range(na):
+                a_vals[pos[n + a]] = -re[k, j, a]
+                a_vals[pos[n + na + a]] = im[k, j, a]
+                a_vals[pos[n + 2 * na + a]] = -re[k, j, a]
+                a_vals[pos[n + 3 * na + a]] = -im[k, j, a]
+            n += 4 * na
 
 
 @functools.lru_cache(maxsize=64)
@@ -188,6 +289,12 @@ class ConicUpdate:
             self.__dict__.update(shared)
         self._b = self._b0.copy()  # b: the constants, the changing rows written per update
         self._M = np.empty((m, 2 * ns, 2 * na))
+        # per-update values of the compiled assembly (:meth:`_fill`) and the buffers of
+        # the matrices without their zeros (:meth:`_dropped`)
+        n_p, n_a = self._p_rows.shape[0], self._a_rows.shape[0]
+        self._qv, self._pv, self._av = np.empty(n), np.empty(n_p), np.empty(n_a)
+        self._pbuf = (np.empty(n_p), np.empty(n_p, np.int32), np.empty(n + 1, np.int32))
+        self._abuf = (np.empty(n_a), np.empty(n_a, np.int32), np.empty(n + 1, np.int32))
         self._mats: dict[str, sp.csc_matrix] = {}
         # name -> (indices, indptr) of the full pattern and the same as lists
         self._pattern_lists: dict[str, tuple[np.ndarray, np.ndarray, list[int], list[int]]] = {}
@@ -371,19 +478,123 @@ class ConicUpdate:
         self._cols_k = blk
         self._cone_dims = ((("zero", n_zero),) if n_zero else ()) + (("nonneg", n_lin),) \
             + tuple(("soc", d) for d in soc)
+        # the compiled assembly's constant arrays (:func:`_assemble`): P's entries in CSC
+        # order as (order k, row, column, diagonal) of the normal matrices; A's constant
+        # entries in CSC order and the CSC positions of the per-update ones
+        ntri = iu0.shape[0]
+        a_inv = np.empty_like(self._a_order)
+        a_inv[self._a_order] = np.arange(self._a_order.shape[0])
+        t = self._p_order % ntri
+        g = self._b_groups
+        i64 = np.int64
+
+        def rows3(key: str) -> np.ndarray:
+            v = g.get(key)
+            return np.zeros((0, m, 2), i64) if v is None or not v.size \
+                else np.ascontiguousarray(v, i64)
+
+        self._kern = {
+            "p_k": (self._p_order // ntri).astype(i64), "p_r": iu0[t].astype(i64),
+            "p_c": iu1[t].astype(i64), "p_dg": (iu0 == iu1)[t],
+            "cols_k": np.ascontiguousarray(blk, i64),
+            "g_mfix": g["mfix"].astype(i64), "g_peak": g["peak"].astype(i64).ravel(),
+            "g_t": g["t"].astype(i64).reshape(na, m, 2) if g["t"].size
+            else np.zeros((0, 0, 2), i64),
+            "g_mold": g["mold"].astype(i64).ravel(), "g_rms0": g["rms0"].astype(i64),
+            "g_rmsu": g["rmsu"].astype(i64).reshape(na, 2 * m),
+            "g_margin": g["margin"].astype(i64).reshape(-1, 2),
+            "g_mlim": g["mlim"].astype(i64), "g_shaft": rows3("shaft"),
+            "g_stroke": rows3("stroke"),
+            "a_const": self._a_tmpl[self._a_order],
+            "a_shaft": (a_inv[self._g_shaft] if self._g_shaft is not None
+                        else np.zeros(0, np.int64)).astype(i64),
+            "a_stroke": (a_inv[self._g_stroke] if self._g_stroke is not None
+                         else np.zeros(0, np.int64)).astype(i64),
+            # (own copies: these stay writeable in every instance, copied or not, so the
+            # kernels see one argument type)
+            "q0": self._q0.copy(), "p_rows": self._p_rows.copy(),
+            "p_ptr": self._p_indptr.copy(), "a_rows": self._a_rows.copy(),
+            "a_ptr": self._a_indptr.copy(),
+        }
 
     # ------------------------------------------------------------------ assembly
-    def _csc(self, name: str, data: np.ndarray, rows: np.ndarray, colidx: np.ndarray,
-             indptr: np.ndarray, shape: tuple[int, int]) -> sp.csc_matrix:
-        """The CSC matrix of ``data`` on the pattern, its zero entries dropped (as
-        ``scipy.sparse.csc_matrix`` of the dense matrix drops them). One matrix object per
-        ``name``, its arrays replaced at each call (the solver copies them; the
-        constructor's checks cost more than the assembly): the indices are sorted and
-        unique by construction."""
-        keep = data != 0.0
-        if not keep.all():
-            data, rows = data[keep], rows[keep]
-            indptr = np.searchsorted(colidx[keep], np.arange(shape[1] + 1)).astype(np.int32)
+    def _fill(self) -> None:
+        """The present parameter values into ``P``'s and ``A``'s entries in CSC order
+        (``self._pv``, ``self._av``, zeros kept), ``q`` (``self._qv``) and ``b``
+        (``self._b``): :func:`_assemble`, the numpy assembly's operations entry by entry;
+        the products ``M_k' M_k`` and ``M_k' e0_k`` and the sampled peak's samples of
+        the held command stay numpy's (the same bits as before by construction)."""
+        m, na, ns, nst, p, K = self.m, self.na, self.ns, self.nst, self.p, self._kern
+        M = self._M
+        Tr = np.array([h.value for h in p["Tr"]], float)  # (m, ns, na)
+        Ti = np.array([h.value for h in p["Ti"]], float)
+        M[:, :ns, :na] = Tr
+        np.negative(Ti, out=M[:, :ns, na:])
+        M[:, ns:, :na] = Ti
+        M[:, ns:, na:] = Tr
+        e0 = np.concatenate([p["zr"].value, p["zi"].value], axis=1)  # (m, 2 ns)
+        Mt = M.transpose(0, 2, 1)
+        G = Mt @ M
+        gv = Mt @ e0[:, :, None]
+
+        def f(name: str) -> np.ndarray:
+            return np.ascontiguousarray(p[name].value, float)
+
+        uor, uoi = f("uor"), f("uoi")
+        if self.sampled:
+            C, S = self.C, self.S
+            base = np.empty((na, C.shape[0]))
+            for a in range(na):
+                base[a] = C @ uor[:, a] - S @ uoi[:, a]  # the held command's samples
+        else:
+            base = _EMPTY2
+        z2, z3 = np.zeros((m, 0)), np.zeros((m, 0, na))
+        if self.non_reversing:
+            t0r, t0i = f("t0r"), f("t0i")
+            Pr = np.array([h.value for h in p["Pr"]], float)
+            Pi = np.array([h.value for h in p["Pi"]], float)
+            margin, mlim = f("margin"), f("mlim")
+        else:
+            t0r = t0i = z2
+            Pr = Pi = z3
+            margin = mlim = _EMPTY1
+        if nst:
+            s0r, s0i = f("s0r"), f("s0i")
+            Sr = np.array([h.value for h in p["Sr"]], float)
+            Si = np.array([h.value for h in p["Si"]], float)
+        else:
+            s0r = s0i = z2
+            Sr = Si = z3
+        mfix = f("mfix") if not self.non_reversing else _EMPTY1
+        _assemble(G, gv, 2.0 * float(p["rho"].value), K["q0"], K["cols_k"], K["p_k"],
+                  K["p_r"], K["p_c"], K["p_dg"], self._qv, self._pv, self._b, uor, uoi,
+                  f("peak"), f("rms"), f("mold"), mfix, margin, mlim, t0r, t0i, Pr, Pi,
+                  s0r, s0i, Sr, Si, base, self.shrink, self.mcl, self.sampled,
+                  self.non_reversing, K["g_mfix"], K["g_peak"], K["g_t"], K["g_mold"],
+                  K["g_rms0"], K["g_rmsu"], K["g_margin"], K["g_mlim"], K["g_shaft"],
+                  K["g_stroke"], K["a_const"], K["a_shaft"], K["a_stroke"], self._av)
+
+    def _dropped(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``P``'s or ``A``'s ``(data, indices, indptr)`` after :meth:`_fill` with the
+        zero entries dropped as ``scipy.sparse.csc_matrix`` of the dense matrix drops
+        them; the indices and pointers are the structure's own arrays while nothing is
+        dropped (the lists of the pattern are then kept, :meth:`_lists`)."""
+        K = self._kern
+        if name == "P":
+            vals, rows, ptr, buf = self._pv, K["p_rows"], K["p_ptr"], self._pbuf
+        else:
+            vals, rows, ptr, buf = self._av, K["a_rows"], K["a_ptr"], self._abuf
+        data, idx, ptr_out = buf
+        nk = _compact(vals, rows, ptr, ptr.shape[0] - 1, data, idx, ptr_out)
+        if nk == vals.shape[0]:
+            return data, rows, ptr
+        return data[:nk], idx[:nk], ptr_out
+
+    def _csc(self, name: str, shape: tuple[int, int]) -> sp.csc_matrix:
+        """:meth:`_dropped` as a CSC matrix. One matrix object per ``name``, its arrays
+        replaced at each call (the constructor's checks cost more than the assembly): the
+        indices are sorted and unique by construction."""
+        data, rows, indptr = (v.copy() for v in self._dropped(name))
         mat = self._mats.get(name)
         if mat is None:
             mat = self._mats[name] = sp.csc_matrix((data, rows, indptr), shape=shape)
@@ -392,100 +603,31 @@ class ConicUpdate:
             mat.data, mat.indices, mat.indptr = data, rows, indptr
         return mat
 
-    def _lists(self, name: str, mat: sp.csc_matrix) -> _CscLists:
-        """``mat`` (made by :meth:`_csc` as ``name``) as lists for the solver; the
-        pattern's lists kept while no entry is dropped (the pattern is then the
-        structure's)."""
+    def _lists(self, name: str, shape: tuple[int, int]) -> _CscLists:
+        """:meth:`_dropped` as lists for the solver; the pattern's lists kept while no
+        entry is dropped (the pattern is then the structure's)."""
+        data, idx, ptr = self._dropped(name)
         pat = self._pattern_lists.get(name)
-        if pat is None or mat.indices is not pat[0] or mat.indptr is not pat[1]:
-            pat = (mat.indices, mat.indptr, mat.indices.tolist(), mat.indptr.tolist())
-            self._pattern_lists[name] = pat
-        return _CscLists(mat.data.tolist(), pat[2], pat[3], mat.shape)
+        if pat is None:
+            K = self._kern
+            full = (K["p_rows"], K["p_ptr"]) if name == "P" else (K["a_rows"], K["a_ptr"])
+            pat = self._pattern_lists[name] = (full[0], full[1], full[0].tolist(),
+                                               full[1].tolist())
+        if idx is pat[0]:
+            return _CscLists(data.tolist(), pat[2], pat[3], shape)
+        return _CscLists(data.tolist(), idx.tolist(), ptr.tolist(), shape)
 
     def _objective(self) -> tuple[sp.csc_matrix, np.ndarray]:
         """``P`` (upper triangle, CSC) and ``q``: sum_k |e0_k + M_k [dr_k; di_k]|^2 + rho
         |Du|^2 = x'Px/2 + q'x + const, ``M_k = [[Tr, -Ti], [Ti, Tr]]``."""
-        na, ns, p = self.na, self.ns, self.p
-        M = self._M
-        Tr = np.array([h.value for h in p["Tr"]], float)  # (m, ns, na)
-        Ti = np.array([h.value for h in p["Ti"]], float)
-        M[:, :ns, :na] = Tr
-        np.negative(Ti, out=M[:, :ns, na:])
-        M[:, ns:, :na] = Ti
-        M[:, ns:, na:] = Tr
-        zr, zi = np.asarray(p["zr"].value, float), np.asarray(p["zi"].value, float)
-        e0 = np.concatenate([zr, zi], axis=1)  # (m, 2 ns)
-        Mt = M.transpose(0, 2, 1)
-        iu0, iu1 = self._p_iu
-        v = 2.0 * (Mt @ M)[:, iu0, iu1].ravel()
-        v[self._p_diag] += 2.0 * float(p["rho"].value)
-        q = self._q0.copy()
-        q[self._cols_k] += 2.0 * (Mt @ e0[:, :, None])[:, :, 0]
-        P = self._csc("P", v[self._p_order], self._p_rows, self._p_cols, self._p_indptr,
-                      (self.n, self.n))
-        return P, q
+        self._fill()
+        return self._csc("P", (self.n, self.n)), self._qv.copy()
 
     def _constraints(self) -> tuple[sp.csc_matrix, np.ndarray, list[Any]]:
         """``A`` (CSC), ``b`` and the cones for the present parameter values."""
-        m, na, p, g = self.m, self.na, self.p, self._b_groups
-        b = self._b
-        uor, uoi = np.asarray(p["uor"].value, float), np.asarray(p["uoi"].value, float)
-        peak, rms = np.asarray(p["peak"].value, float), np.asarray(p["rms"].value, float)
-        mold = np.asarray(p["mold"].value, float)
-        if not self.non_reversing:
-            b[g["mfix"]] = np.asarray(p["mfix"].value, float)
-        if self.sampled:
-            C, S = self.C, self.S
-            n_c = C.shape[0]
-            pk = np.empty((na, n_c, 2))
-            for a in range(na):
-                base = C @ uor[:, a] - S @ uoi[:, a]  # the held command's samples
-                pk[a, :, 0] = self.shrink * peak[a] - base
-                pk[a, :, 1] = self.shrink * peak[a] + base
-            b[g["peak"]] = pk.ravel()
-        else:
-            b[g["peak"]] = peak.repeat(2)
-            tb = g["t"].reshape(na, m, 2)
-            b[tb[:, :, 0]] = uor.T
-            b[tb[:, :, 1]] = uoi.T
-        b[g["mold"]] = (self.mcl + _PM[None, :] * mold[:, None]).ravel()
-        b[g["rms0"]] = rms
-        r2 = 1.0 / math.sqrt(2.0)
-        b[g["rmsu"]] = np.concatenate([uor * r2, uoi * r2], axis=0).T
-        data = self._a_tmpl.copy()
-        if self.non_reversing:
-            margin = np.asarray(p["margin"].value, float)
-            b[g["margin"]] = -margin[:, None]
-            b[g["mlim"]] = np.asarray(p["mlim"].value, float)
-            t0r, t0i = np.asarray(p["t0r"].value, float), np.asarray(p["t0i"].value, float)
-            sb = g["shaft"]  # (na, m, 2)
-            b[sb[:, :, 0]] = t0r.T
-            b[sb[:, :, 1]] = t0i.T
-            data[self._g_shaft] = self._affine_values(p["Pr"], p["Pi"])
-        if self.nst:
-            s0r, s0i = np.asarray(p["s0r"].value, float), np.asarray(p["s0i"].value, float)
-            sb = g["stroke"]
-            b[sb[:, :, 0]] = s0r.T
-            b[sb[:, :, 1]] = s0i.T
-            data[self._g_stroke] = self._affine_values(p["Sr"], p["Si"])
-        A = self._csc("A", data[self._a_order], self._a_rows, self._a_cols, self._a_indptr,
-                      (self.n_rows, self.n))
-        return A, b, _clarabel_cones(self._cone_dims)
-
-    def _affine_values(self, re_k: list[Holder], im_k: list[Holder]) -> np.ndarray:
-        """The changing entries of the affine cones (order of ``affine`` in
-        :meth:`_build_structure`): per row j, order k: ``-re``, ``im``, ``-re``, ``-im``
-        over the actuators, ``re = re_k[k].value[j]``."""
-        re = np.array([h.value for h in re_k], float)  # (k, j, a)
-        im = np.array([h.value for h in im_k], float)
-        m, nj, na = re.shape
-        out = np.empty((nj, m, 4, na))  # written through its (k, j, 4, a) view
-        ov = out.transpose(1, 0, 2, 3)
-        np.negative(re, out=ov[:, :, 0])
-        ov[:, :, 1] = im
-        ov[:, :, 2] = ov[:, :, 0]
-        np.negative(im, out=ov[:, :, 3])
-        return out.ravel()
+        self._fill()
+        return self._csc("A", (self.n_rows, self.n)), self._b, \
+            _clarabel_cones(self._cone_dims)
 
     # ------------------------------------------------------------------ solve
     def solve(self) -> str:
@@ -494,10 +636,11 @@ class ConicUpdate:
         ``"optimal"``, ``"optimal_inaccurate"``, ``"infeasible"`` ...)."""
         import clarabel
 
-        P, q = self._objective()
-        A, b, cones = self._constraints()
-        solver = clarabel.DefaultSolver(self._lists("P", P), q.tolist(), self._lists("A", A),
-                                        b.tolist(), cones, _settings())
+        self._fill()
+        solver = clarabel.DefaultSolver(self._lists("P", (self.n, self.n)), self._qv.tolist(),
+                                        self._lists("A", (self.n_rows, self.n)),
+                                        self._b.tolist(), _clarabel_cones(self._cone_dims),
+                                        _settings())
         sol = solver.solve()
         name = str(sol.status).split(".")[-1]
         self.status = _STATUS.get(name, name.lower())
