@@ -43,7 +43,7 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
-__all__ = ["ConicUpdate", "Holder"]
+__all__ = ["ConicUpdate", "Holder", "Stack"]
 
 
 class Holder:
@@ -53,6 +53,54 @@ class Holder:
 
     def __init__(self, value: Any = None) -> None:
         self.value = value
+
+
+class _Item(Holder):
+    """Holder ``k`` of a :class:`Stack`: its value is ``stack.whole[k]`` while the stack
+    holds a whole array; setting it drops the whole array (the items then hold their own
+    values)."""
+
+    __slots__ = ("_stack", "_k", "_v")
+
+    def __init__(self, stack: "Stack", k: int) -> None:
+        self._stack, self._k, self._v = stack, k, None
+
+    def __getstate__(self) -> tuple[Any, int, Any]:  # (copies and pickles: not ``value``)
+        return self._stack, self._k, self._v
+
+    def __setstate__(self, state: tuple[Any, int, Any]) -> None:
+        self._stack, self._k, self._v = state
+
+    @property  # type: ignore[override]
+    def value(self) -> Any:
+        w = self._stack.whole
+        return self._v if w is None else w[self._k]
+
+    @value.setter
+    def value(self, v: Any) -> None:
+        st = self._stack
+        if st.whole is not None:  # the other items keep their slices of it
+            for i, item in enumerate(st):
+                item._v = st.whole[i]
+            st.whole = None
+        self._v = v
+
+
+class Stack(list):
+    """The per-order parameters ``p[name][k].value`` (cvxpy: one Parameter each) as
+    holders that may also be given all at once: ``whole`` (shape (m, ...)), read by the
+    assembly without stacking the holders' values."""
+
+    whole: Any = None
+
+    def __init__(self, m: int) -> None:
+        super().__init__(_Item(self, k) for k in range(m))
+
+    def stacked(self) -> np.ndarray:
+        """The values as one float array (m, ...)."""
+        if self.whole is not None:
+            return np.asarray(self.whole, float)
+        return np.array([h.value for h in self], float)
 
 
 _STATUS = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate",
@@ -240,11 +288,11 @@ class ConicUpdate:
             name: Holder() for name in ("zr", "zi", "uor", "uoi", "mold", "t0r", "t0i",
                                         "rho", "peak", "rms", "margin", "mlim", "mfix")}
         for name in ("Tr", "Ti", "Pr", "Pi"):
-            self.p[name] = [Holder() for _ in range(m)]
+            self.p[name] = Stack(m)
         if nst:
             self.p["s0r"], self.p["s0i"] = Holder(), Holder()
-            self.p["Sr"] = [Holder() for _ in range(m)]
-            self.p["Si"] = [Holder() for _ in range(m)]
+            self.p["Sr"] = Stack(m)
+            self.p["Si"] = Stack(m)
         self.dr, self.di, self.mean, self.slack = Holder(), Holder(), Holder(), Holder()
         self.stroke_slack = Holder() if nst else None
         self.status = "not run"
@@ -526,8 +574,8 @@ class ConicUpdate:
         the held command stay numpy's (the same bits as before by construction)."""
         m, na, ns, nst, p, K = self.m, self.na, self.ns, self.nst, self.p, self._kern
         M = self._M
-        Tr = np.array([h.value for h in p["Tr"]], float)  # (m, ns, na)
-        Ti = np.array([h.value for h in p["Ti"]], float)
+        Tr = p["Tr"].stacked()  # (m, ns, na)
+        Ti = p["Ti"].stacked()
         M[:, :ns, :na] = Tr
         np.negative(Ti, out=M[:, :ns, na:])
         M[:, ns:, :na] = Ti
@@ -551,8 +599,8 @@ class ConicUpdate:
         z2, z3 = np.zeros((m, 0)), np.zeros((m, 0, na))
         if self.non_reversing:
             t0r, t0i = f("t0r"), f("t0i")
-            Pr = np.array([h.value for h in p["Pr"]], float)
-            Pi = np.array([h.value for h in p["Pi"]], float)
+            Pr = np.ascontiguousarray(p["Pr"].stacked())
+            Pi = np.ascontiguousarray(p["Pi"].stacked())
             margin, mlim = f("margin"), f("mlim")
         else:
             t0r = t0i = z2
@@ -560,8 +608,8 @@ class ConicUpdate:
             margin = mlim = _EMPTY1
         if nst:
             s0r, s0i = f("s0r"), f("s0i")
-            Sr = np.array([h.value for h in p["Sr"]], float)
-            Si = np.array([h.value for h in p["Si"]], float)
+            Sr = np.ascontiguousarray(p["Sr"].stacked())
+            Si = np.ascontiguousarray(p["Si"].stacked())
         else:
             s0r = s0i = z2
             Sr = Si = z3

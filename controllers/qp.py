@@ -309,6 +309,9 @@ class QPAllocator(HHC):
         self._eye: np.ndarray | None = None  # (m, n_a, n_a) complex identity, read-only
         # (w, fs) -> (f, zoh) of the last update: a run's updates see a few rotor rates
         self._zoh_last: tuple[tuple[float, float], np.ndarray, np.ndarray] | None = None
+        # (w, fs, model) -> the one-channel shaft coefficients at that rate (_shaft_prediction)
+        self._shaft_last: tuple[tuple[Any, ...], tuple[np.ndarray, ...]] | None = None
+        self._sw: tuple[np.ndarray, np.ndarray] | None = None  # (W, sqrt(diag(W)))
         self._resolve_strokes()
         self._check_margin_reachable()
         self._build_problem()
@@ -452,6 +455,14 @@ class QPAllocator(HHC):
         """Per-actuator limit parameters from the working set and the power bound."""
         p = self._p
         alive = self.alive
+        if alive.all():  # np.where's values with every actuator working, as copies
+            na = alive.shape[0]
+            p["peak"].value = np.array(self._peak_limits, float)
+            p["rms"].value = np.array(self._rms_limits, float)
+            p["margin"].value = np.full(na, float(self.shaft_margin_nm))
+            p["mlim"].value = np.full(na, float(max(self.mean_limit, self.shaft_margin_nm)))
+            p["mfix"].value = np.full(na, float(self.info.offset_torque_nm))
+            return
         p["peak"].value = np.where(alive, self._peak_limits, 0.0)
         p["rms"].value = np.where(alive, self._rms_limits, 0.0)
         p["margin"].value = np.where(alive, self.shaft_margin_nm, 0.0)
@@ -513,21 +524,34 @@ class QPAllocator(HHC):
             tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
             P = np.einsum("kas,ksb->kab", A, T) + Bz
             return tau0, P
-        if "shaft_torque_model" in pd:
-            A, B = pd["shaft_torque_model"](f)
-            A, B = np.asarray(A, complex), np.asarray(B, complex)
-            if A.ndim == 3:  # MIMO: A (m, n_a, n_s), B (m, n_a, n_a)
-                Bz = B * zoh[:, None, None]
-                tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
-                P = np.einsum("kas,ksb->kab", A, T) + Bz
-                return tau0, P
-            A, B = A.reshape(-1), B.reshape(-1)  # what _shaft_coefficients returns
+        model = pd.get("shaft_torque_model")
+        # the one-channel coefficients at this rate, kept while the rate is the same (the
+        # plant's model and the linear-model keys are fixed between resets): the same
+        # numbers as evaluating them again
+        key = (w, self.fs, model)
+        kept = self._shaft_last
+        if kept is not None and kept[0] == key:
+            A1, Bz1, A3, BzI, ones = kept[1]
         else:
-            A, B = self._shaft_coefficients(f)
+            if model is not None:
+                A, B = model(f)
+                A, B = np.asarray(A, complex), np.asarray(B, complex)
+                if A.ndim == 3:  # MIMO: A (m, n_a, n_s), B (m, n_a, n_a)
+                    Bz = B * zoh[:, None, None]
+                    tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
+                    P = np.einsum("kas,ksb->kab", A, T) + Bz
+                    return tau0, P
+                A, B = A.reshape(-1), B.reshape(-1)  # what _shaft_coefficients returns
+            else:
+                A, B = self._shaft_coefficients(f)
+            Bz = B * zoh
+            A1, Bz1, A3, BzI = A[:, None], Bz[:, None], A[:, None, None], \
+                Bz[:, None, None] * eye
+            ones = np.ones((1, na, 1))
+            self._shaft_last = (key, (A1, Bz1, A3, BzI, ones))
         T0 = T[:, 0, :]  # (m, n_a), sensor 0
-        tau0 = A[:, None] * z[:, :1] + (B * zoh)[:, None] * u_old
-        P = A[:, None, None] * T0[:, None, :] * np.ones((1, na, 1)) \
-            + (B * zoh)[:, None, None] * eye
+        tau0 = A1 * z[:, :1] + Bz1 * u_old
+        P = A3 * T0[:, None, :] * ones + BzI
         if na > 1:  # one-channel form: each actuator's own column only
             P = P * eye
         return tau0, P
@@ -544,14 +568,20 @@ class QPAllocator(HHC):
         T = self._alive_path(T)
         p = self._p
         self._set_limit_parameters()
-        sw = np.sqrt(np.diag(self.W))
+        W = self.W
+        if self._sw is None or self._sw[0] is not W:  # sqrt of the weights, per W
+            self._sw = (W, np.sqrt(np.diag(W)))
+        sw = self._sw[1]
         if self.z_ref is None:  # the weighted size of the first error (objective ~ 1)
             self.z_ref = max(float(np.sqrt(np.sum(np.abs(z * sw[None, :]) ** 2))), 1e-12)
         zs = z * sw[None, :] / self.z_ref
         p["zr"].value, p["zi"].value = zs.real, zs.imag
         Ts = sw[None, :, None] * T / self.z_ref  # (m, n_s, n_a), weighted, normalised
-        for k in range(T.shape[0]):
-            p["Tr"][k].value, p["Ti"][k].value = Ts[k].real, Ts[k].imag
+        if self.backend == "clarabel":  # the per-order holders given at once
+            p["Tr"].whole, p["Ti"].whole = Ts.real, Ts.imag
+        else:
+            for k in range(T.shape[0]):
+                p["Tr"][k].value, p["Ti"][k].value = Ts[k].real, Ts[k].imag
         u_old, m_old = self.u_ctrl.copy(), self.offset.copy()
         p["uor"].value, p["uoi"].value = u_old.real, u_old.imag
         p["mold"].value = m_old
@@ -567,15 +597,22 @@ class QPAllocator(HHC):
                                                                 0.1 * amp), 0.0)
         self.tau0 = tau0
         p["t0r"].value, p["t0i"].value = tau0.real, tau0.imag
-        for k in range(P.shape[0]):
-            p["Pr"][k].value, p["Pi"][k].value = P[k].real, P[k].imag
+        if self.backend == "clarabel":
+            p["Pr"].whole, p["Pi"].whole = P.real, P.imag
+        else:
+            for k in range(P.shape[0]):
+                p["Pr"][k].value, p["Pi"][k].value = P[k].real, P[k].imag
         if len(self._stroke_idx):
             si = self._stroke_idx
             s0 = z[:, si] / self._stroke_lim
             p["s0r"].value, p["s0i"].value = s0.real, s0.imag
-            for k in range(T.shape[0]):
-                Sk = T[k][si] / self._stroke_lim
-                p["Sr"][k].value, p["Si"][k].value = Sk.real, Sk.imag
+            if self.backend == "clarabel":
+                Sa = T[:, si] / self._stroke_lim  # (m, n_stroke, n_a): each T[k][si]
+                p["Sr"].whole, p["Si"].whole = Sa.real, Sa.imag
+            else:
+                for k in range(T.shape[0]):
+                    Sk = T[k][si] / self._stroke_lim
+                    p["Sr"][k].value, p["Si"][k].value = Sk.real, Sk.imag
         t0 = time.perf_counter()
         try:
             if self.backend == "clarabel":
