@@ -653,17 +653,23 @@ class QPAllocator(HHC):
             # smallest mean keeping the predicted shaft loaded at the relaxed command,
             # if the peak/RMS limits allow it
             tau_new = tau0 + a * np.einsum("kab,kb->ka", P, du)
-            need = self._p["margin"].value + np.abs(tau_new).sum(axis=0)
+            tau_sum = np.abs(tau_new).sum(axis=0)
+            need = self._p["margin"].value + tau_sum
             cand = self.sign * np.minimum(np.maximum(self.sign * m_new, need), self.mean_limit)
-            peak_ok = self._peak_of(cand, u_new) <= self._p["peak"].value
-            rms_ok = cand ** 2 + 0.5 * (np.abs(u_new) ** 2).sum(axis=0) \
+            u_mag = np.abs(u_new)
+            peak = np.abs(cand) + u_mag.sum(axis=0) \
+                if self.peak_constraint_used == "worst_case" else self._peak_of(cand, u_new)
+            peak_ok = peak <= self._p["peak"].value
+            rms_ok = cand ** 2 + 0.5 * (u_mag ** 2).sum(axis=0) \
                 <= self._p["rms"].value ** 2
+            all_alive = bool(self.alive.all())
             m_new = np.where(peak_ok & rms_ok & self.alive, cand, m_new)
-            m_new = np.where(self.alive, m_new, 0.0)
+            if not all_alive:
+                m_new = np.where(self.alive, m_new, 0.0)
             self.shaft_slack_nm = float(slack.value.max())
-            margins = self.sign * m_new - np.abs(tau_new).sum(axis=0)
-            self.predicted_shaft_margin_nm = float(margins[self.alive].min()) \
-                if self.alive.any() else 0.0
+            margins = self.sign * m_new - tau_sum
+            self.predicted_shaft_margin_nm = float(margins.min()) if all_alive else (
+                float(margins[self.alive].min()) if self.alive.any() else 0.0)
         self.u_ctrl = u_new
         self.offset = m_new
         step = (a * du).ravel()  # its 2-norm as np.linalg.norm computes it (same bits)
