@@ -382,7 +382,8 @@ class HHC(HarmonicControllerBase):
         self._apply_probe_and_limits()
 
     def _apply_probe_and_limits(self) -> None:
-        self.u_ctrl[:, ~self.alive] = 0.0
+        if not self.alive.all():
+            self.u_ctrl[:, ~self.alive] = 0.0
         self.u = self.u_ctrl.copy()
         if self.saturation == "scale":
             self._update_offset()
@@ -504,6 +505,11 @@ class HHC(HarmonicControllerBase):
         """Per-actuator peak and RMS limits for this update: the motor's, the RMS one
         lowered to the power bound; zero for a lost actuator."""
         info = self.info
+        if self._power_limit is None and self.alive.all():
+            # np.where's values with every actuator working (the same numbers, fewer calls)
+            self._peak_limits = np.full(self.n_a, float(info.torque_limit_nm))
+            self._rms_limits = np.full(self.n_a, float(info.rms_torque_limit_nm))
+            return  # (the tightest working RMS limit is the scalar one: nothing to replace)
         rms = np.full(self.n_a, info.rms_torque_limit_nm)
         if self._power_limit is not None:
             tp = power_rms_limits(info.plant_data, self._power_limit,

@@ -307,11 +307,10 @@ class QPAllocator(HHC):
         self._consecutive_failures = 0
         self.stroke_slack_m = 0.0
         self._eye: np.ndarray | None = None  # (m, n_a, n_a) complex identity, read-only
-        # (w, fs) -> (f, zoh) of the last update: a run's updates see a few rotor rates
-        self._zoh_last: tuple[tuple[float, float], np.ndarray, np.ndarray] | None = None
-        # (w, fs, model) -> the one-channel shaft coefficients at that rate (_shaft_prediction)
-        self._shaft_last: tuple[tuple[Any, ...], tuple[np.ndarray, ...]] | None = None
+        # (w, fs, shaft model) -> [f, zoh, one-channel shaft coefficients] (_shaft_prediction)
+        self._shaft_memo: dict[tuple[Any, ...], list[Any]] = {}
         self._sw: tuple[np.ndarray, np.ndarray] | None = None  # (W, sqrt(diag(W)))
+        self._limit_arrays: tuple[tuple[Any, ...], tuple[np.ndarray, ...]] | None = None
         self._resolve_strokes()
         self._check_margin_reachable()
         self._build_problem()
@@ -456,12 +455,17 @@ class QPAllocator(HHC):
         p = self._p
         alive = self.alive
         if alive.all():  # np.where's values with every actuator working, as copies
-            na = alive.shape[0]
             p["peak"].value = np.array(self._peak_limits, float)
             p["rms"].value = np.array(self._rms_limits, float)
-            p["margin"].value = np.full(na, float(self.shaft_margin_nm))
-            p["mlim"].value = np.full(na, float(max(self.mean_limit, self.shaft_margin_nm)))
-            p["mfix"].value = np.full(na, float(self.info.offset_torque_nm))
+            # the scalar limits' arrays, kept while the limits are the same (read only:
+            # the "speed" shaft model replaces the margin's array, never writes into it)
+            key = (alive.shape[0], float(self.shaft_margin_nm),
+                   float(max(self.mean_limit, self.shaft_margin_nm)),
+                   float(self.info.offset_torque_nm))
+            kept = self._limit_arrays
+            if kept is None or kept[0] != key:
+                kept = self._limit_arrays = (key, tuple(np.full(key[0], v) for v in key[1:]))
+            p["margin"].value, p["mlim"].value, p["mfix"].value = kept[1]
             return
         p["peak"].value = np.where(alive, self._peak_limits, 0.0)
         p["rms"].value = np.where(alive, self._rms_limits, 0.0)
@@ -505,16 +509,23 @@ class QPAllocator(HHC):
         if self.shaft_model_used == "command":
             return u_old.copy(), eye.copy()
         w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
-        last = self._zoh_last
-        if last is not None and last[0] == (w, self.fs):
-            f, zoh = last[1], last[2]
-        else:
+        pd = self.info.plant_data
+        model = pd.get("shaft_torque_model")
+        # per rotor rate (a run's updates see a few measured rates, apart in the last
+        # bits): the frequencies, the ZOH factor and the one-channel shaft coefficients
+        # (the plant's model and the linear-model keys are fixed between resets), the
+        # same numbers as evaluating them again
+        key = (w, self.fs, model)
+        kept = self._shaft_memo.get(key)
+        if kept is None:
             f = self.orders * w / (2 * math.pi)
-            zoh = zoh_factor(f, self.fs)
-            self._zoh_last = ((w, self.fs), f, zoh)
+            kept = [f, zoh_factor(f, self.fs), None]
+            if len(self._shaft_memo) >= 32:
+                self._shaft_memo.clear()
+            self._shaft_memo[key] = kept
+        f, zoh = kept[0], kept[1]
         if T is None:
             T = self.model_matrix(rotor_speed)  # (m, n_s, n_a)
-        pd = self.info.plant_data
         if self.shaft_model_used == "speed":  # tau = T + I theta'', theta' measured
             inertia = float(pd["motor_inertia"])
             A = np.zeros((m, na, self.n_s), complex)
@@ -524,14 +535,8 @@ class QPAllocator(HHC):
             tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
             P = np.einsum("kas,ksb->kab", A, T) + Bz
             return tau0, P
-        model = pd.get("shaft_torque_model")
-        # the one-channel coefficients at this rate, kept while the rate is the same (the
-        # plant's model and the linear-model keys are fixed between resets): the same
-        # numbers as evaluating them again
-        key = (w, self.fs, model)
-        kept = self._shaft_last
-        if kept is not None and kept[0] == key:
-            A1, Bz1, A3, BzI, ones = kept[1]
+        if kept[2] is not None:
+            A1, Bz1, A3, BzI, ones = kept[2]
         else:
             if model is not None:
                 A, B = model(f)
@@ -548,7 +553,7 @@ class QPAllocator(HHC):
             A1, Bz1, A3, BzI = A[:, None], Bz[:, None], A[:, None, None], \
                 Bz[:, None, None] * eye
             ones = np.ones((1, na, 1))
-            self._shaft_last = (key, (A1, Bz1, A3, BzI, ones))
+            kept[2] = (A1, Bz1, A3, BzI, ones)
         T0 = T[:, 0, :]  # (m, n_a), sensor 0
         tau0 = A1 * z[:, :1] + Bz1 * u_old
         P = A3 * T0[:, None, :] * ones + BzI
@@ -586,7 +591,8 @@ class QPAllocator(HHC):
         p["uor"].value, p["uoi"].value = u_old.real, u_old.imag
         p["mold"].value = m_old
         tau0, P = self._shaft_prediction(rotor_speed, z, u_old, T_model)
-        tau0 = np.where(self.alive[None, :], tau0, 0.0)  # a lost motor's shaft runs free
+        if not self.alive.all():
+            tau0 = np.where(self.alive[None, :], tau0, 0.0)  # a lost motor's shaft runs free
         P = P * self.alive[None, :, None]
         if self.shaft_model_used == "speed":
             # margin for the prediction error of the measured-speed model (the phasors
