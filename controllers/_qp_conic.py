@@ -137,6 +137,23 @@ def _compact(vals, idx, ptr, ncol, data_out, idx_out, ptr_out):
 
 
 @njit(cache=True, error_model="numpy")
+def _normal_inputs(Tr, Ti, zr, zi, M, e0):
+    """``M_k = [[Tr_k, -Ti_k], [Ti_k, Tr_k]]`` into ``M`` (m, 2 ns, 2 na) and ``e0_k =
+    [zr_k, zi_k]`` into ``e0`` (m, 2 ns): the copies and negations of the numpy blocks
+    they replace."""
+    m, ns, na = Tr.shape
+    for k in range(m):
+        for s in range(ns):
+            for a in range(na):
+                M[k, s, a] = Tr[k, s, a]
+                M[k, s, na + a] = -Ti[k, s, a]
+                M[k, ns + s, a] = Ti[k, s, a]
+                M[k, ns + s, na + a] = Tr[k, s, a]
+            e0[k, s] = zr[k, s]
+            e0[k, ns + s] = zi[k, s]
+
+
+@njit(cache=True, error_model="numpy")
 def _assemble(G, g, rho2, q0, cols_k, p_k, p_r, p_c, p_dg, q, p_vals,
               b, uor, uoi, peak, rms, mold, mfix, margin, mlim, t0r, t0i, Pr, Pi,
               s0r, s0i, Sr, Si, base, shrink, mcl, sampled, non_reversing,
@@ -229,6 +246,14 @@ def _clarabel_cones(dims: tuple[tuple[str, int], ...]) -> list[Any]:
     kinds = {"zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT,
              "soc": clarabel.SecondOrderConeT}
     return [kinds[k](d) for k, d in dims]
+
+
+@functools.lru_cache(maxsize=1)
+def _clarabel() -> Any:
+    """The clarabel module (imported at the first solve, not with this module)."""
+    import clarabel
+
+    return clarabel
 
 
 @functools.lru_cache(maxsize=1)
@@ -337,12 +362,14 @@ class ConicUpdate:
             self.__dict__.update(shared)
         self._b = self._b0.copy()  # b: the constants, the changing rows written per update
         self._M = np.empty((m, 2 * ns, 2 * na))
+        self._e0 = np.empty((m, 2 * ns))
         # per-update values of the compiled assembly (:meth:`_fill`) and the buffers of
         # the matrices without their zeros (:meth:`_dropped`)
         n_p, n_a = self._p_rows.shape[0], self._a_rows.shape[0]
         self._qv, self._pv, self._av = np.empty(n), np.empty(n_p), np.empty(n_a)
         self._pbuf = (np.empty(n_p), np.empty(n_p, np.int32), np.empty(n + 1, np.int32))
         self._abuf = (np.empty(n_a), np.empty(n_a, np.int32), np.empty(n + 1, np.int32))
+        self._z2, self._z3 = np.zeros((m, 0)), np.zeros((m, 0, na))  # absent parts
         self._mats: dict[str, sp.csc_matrix] = {}
         # name -> (indices, indptr) of the full pattern and the same as lists
         self._pattern_lists: dict[str, tuple[np.ndarray, np.ndarray, list[int], list[int]]] = {}
@@ -572,15 +599,10 @@ class ConicUpdate:
         (``self._b``): :func:`_assemble`, the numpy assembly's operations entry by entry;
         the products ``M_k' M_k`` and ``M_k' e0_k`` and the sampled peak's samples of
         the held command stay numpy's (the same bits as before by construction)."""
-        m, na, ns, nst, p, K = self.m, self.na, self.ns, self.nst, self.p, self._kern
-        M = self._M
-        Tr = p["Tr"].stacked()  # (m, ns, na)
-        Ti = p["Ti"].stacked()
-        M[:, :ns, :na] = Tr
-        np.negative(Ti, out=M[:, :ns, na:])
-        M[:, ns:, :na] = Ti
-        M[:, ns:, na:] = Tr
-        e0 = np.concatenate([p["zr"].value, p["zi"].value], axis=1)  # (m, 2 ns)
+        na, nst, p, K = self.na, self.nst, self.p, self._kern
+        M, e0 = self._M, self._e0
+        _normal_inputs(p["Tr"].stacked(), p["Ti"].stacked(), np.asarray(p["zr"].value, float),
+                       np.asarray(p["zi"].value, float), M, e0)
         Mt = M.transpose(0, 2, 1)
         G = Mt @ M
         gv = Mt @ e0[:, :, None]
@@ -596,7 +618,7 @@ class ConicUpdate:
                 base[a] = C @ uor[:, a] - S @ uoi[:, a]  # the held command's samples
         else:
             base = _EMPTY2
-        z2, z3 = np.zeros((m, 0)), np.zeros((m, 0, na))
+        z2, z3 = self._z2, self._z3
         if self.non_reversing:
             t0r, t0i = f("t0r"), f("t0i")
             Pr = np.ascontiguousarray(p["Pr"].stacked())
@@ -682,10 +704,8 @@ class ConicUpdate:
         """Solve with the present parameter values; sets the variable holders (None when
         the solver returns no solution) and returns the status (cvxpy's names:
         ``"optimal"``, ``"optimal_inaccurate"``, ``"infeasible"`` ...)."""
-        import clarabel
-
         self._fill()
-        solver = clarabel.DefaultSolver(self._lists("P", (self.n, self.n)), self._qv.tolist(),
+        solver = _clarabel().DefaultSolver(self._lists("P", (self.n, self.n)), self._qv.tolist(),
                                         self._lists("A", (self.n_rows, self.n)),
                                         self._b.tolist(), _clarabel_cones(self._cone_dims),
                                         _settings())
@@ -695,12 +715,15 @@ class ConicUpdate:
         m, na = self.m, self.na
         if self.status in ("optimal", "optimal_inaccurate"):
             x = np.asarray(sol.x, float)
-            self.dr.value = x[self.i_dr].reshape(m, na)
-            self.di.value = x[self.i_di].reshape(m, na)
-            self.mean.value = x[self.i_mean]
-            self.slack.value = x[self.i_slack]
+            # the variables are contiguous ranges of x (see the layout in __init__):
+            # slices of this solve's x, the values x[self.i_dr] etc. would copy
+            mn = m * na
+            self.dr.value = x[:mn].reshape(m, na)
+            self.di.value = x[mn:2 * mn].reshape(m, na)
+            self.mean.value = x[2 * mn:2 * mn + na]
+            self.slack.value = x[2 * mn + na:2 * mn + 2 * na]
             if self.stroke_slack is not None:
-                self.stroke_slack.value = x[self.i_ss]
+                self.stroke_slack.value = x[2 * mn + 2 * na:2 * mn + 2 * na + self.nst]
         else:
             for v in (self.dr, self.di, self.mean, self.slack, self.stroke_slack):
                 if v is not None:
