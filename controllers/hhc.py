@@ -292,16 +292,18 @@ class HHC(HarmonicControllerBase):
         # estimator does not model (orders > 5 of the nonlinear plant) ripple its states
         # at whole multiples of the revolution rate, phase-locked to the tachometer, so a
         # once-per-revolution snapshot would carry a constant bias; the average has none
-        z_rev = self.estimator.phasors(self._xsum / max(self._zcount, 1))
+        # (evaluated only at the revolutions that update: the others do not read it)
+        update = self.clock.completed >= self.start_revolutions
+        if update:
+            self._revs_since += 1
+            update = not (self._revs_since < self.update_revolutions and self.n_updates > 0)
+        z_rev = self.estimator.phasors(self._xsum / max(self._zcount, 1)) if update else None
         if self._filters_command():
             self._u_rev = self._u_est.phasors(self._usum / max(self._zcount, 1))
             self._usum[:] = 0.0
         self._xsum[:] = 0.0
         self._zcount = 0
-        if self.clock.completed < self.start_revolutions:
-            return
-        self._revs_since += 1
-        if self._revs_since < self.update_revolutions and self.n_updates > 0:
+        if not update:
             return
         self._revs_since = 0
         if self._cmodel is not None:  # steady-state error of the current command
