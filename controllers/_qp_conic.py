@@ -718,6 +718,7 @@ class ConicUpdate:
             # the variables are contiguous ranges of x (see the layout in __init__):
             # slices of this solve's x, the values x[self.i_dr] etc. would copy
             mn = m * na
+            self._x_main = x[:2 * mn + na]  # (dr, di, mean), for solution_finite
             self.dr.value = x[:mn].reshape(m, na)
             self.di.value = x[mn:2 * mn].reshape(m, na)
             self.mean.value = x[2 * mn:2 * mn + na]
@@ -725,7 +726,14 @@ class ConicUpdate:
             if self.stroke_slack is not None:
                 self.stroke_slack.value = x[2 * mn + 2 * na:2 * mn + 2 * na + self.nst]
         else:
+            self._x_main = None
             for v in (self.dr, self.di, self.mean, self.slack, self.stroke_slack):
                 if v is not None:
                     v.value = None
         return self.status
+
+    def solution_finite(self) -> bool:
+        """The last solve's ``dr``, ``di`` and ``mean`` are all finite (False without a
+        solution)."""
+        x = getattr(self, "_x_main", None)
+        return x is not None and bool(np.isfinite(x).all())

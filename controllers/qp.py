@@ -634,7 +634,11 @@ class QPAllocator(HHC):
         ok = status in ("optimal", "optimal_inaccurate") and dr.value is not None
         if ok:
             du = dr.value + 1j * di.value
-            if not np.isfinite(du).all() or not np.isfinite(mean.value).all():
+            # (du is finite exactly where dr and di are: the conic form checks its
+            # solution's (dr, di, mean) at once)
+            finite = self._prob.solution_finite() if self.backend == "clarabel" else (
+                np.isfinite(du).all() and np.isfinite(mean.value).all())
+            if not finite:
                 ok = False
         self.solver_ok = ok
         if not ok:  # fall back to the last feasible command, say so
@@ -650,7 +654,8 @@ class QPAllocator(HHC):
             return
         self._consecutive_failures = 0
         a = self.relaxation * self.gain_scale
-        u_new = u_old + a * du
+        a_du = a * du
+        u_new = u_old + a_du
         m_star = np.asarray(mean.value, float)
         m_new = m_old + a * (m_star - m_old)
         if self._stroke_slack is not None and self._stroke_slack.value is not None:
@@ -678,7 +683,7 @@ class QPAllocator(HHC):
                 float(margins[self.alive].min()) if self.alive.any() else 0.0)
         self.u_ctrl = u_new
         self.offset = m_new
-        step = (a * du).ravel()  # its 2-norm as np.linalg.norm computes it (same bits)
+        step = a_du.ravel()  # its 2-norm as np.linalg.norm computes it (same bits)
         self.last_update_norm = math.sqrt(step.real.dot(step.real) + step.imag.dot(step.imag))
         self._apply_probe_and_limits()
         self._log(t, status, fallback=False)
