@@ -107,6 +107,7 @@ _STATUS = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate",
            "PrimalInfeasible": "infeasible", "DualInfeasible": "unbounded",
            "AlmostPrimalInfeasible": "infeasible_inaccurate",
            "AlmostDualInfeasible": "unbounded_inaccurate"}
+_STATUS_OF: dict[Any, str] = {}  # clarabel status value -> the name above
 
 
 #: what :meth:`ConicUpdate._build_structure` sets, shared by the instances of one
@@ -710,8 +711,15 @@ class ConicUpdate:
                                         self._b.tolist(), _clarabel_cones(self._cone_dims),
                                         _settings())
         sol = solver.solve()
-        name = str(sol.status).split(".")[-1]
-        self.status = _STATUS.get(name, name.lower())
+        st = sol.status
+        status = _STATUS_OF.get(st)  # (clarabel's status values hash by their kind)
+        if status is None:
+            name = str(st).split(".")[-1]
+            status = _STATUS.get(name, name.lower())
+            if len(_STATUS_OF) >= 32:
+                _STATUS_OF.clear()
+            _STATUS_OF[st] = status
+        self.status = status
         m, na = self.m, self.na
         if self.status in ("optimal", "optimal_inaccurate"):
             x = np.asarray(sol.x, float)
