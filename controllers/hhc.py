@@ -292,16 +292,18 @@ class HHC(HarmonicControllerBase):
         # estimator does not model (orders > 5 of the nonlinear plant) ripple its states
         # at whole multiples of the revolution rate, phase-locked to the tachometer, so a
         # once-per-revolution snapshot would carry a constant bias; the average has none
-        z_rev = self.estimator.phasors(self._xsum / max(self._zcount, 1))
+        # (evaluated only at the revolutions that update: the others do not read it)
+        update = self.clock.completed >= self.start_revolutions
+        if update:
+            self._revs_since += 1
+            update = not (self._revs_since < self.update_revolutions and self.n_updates > 0)
+        z_rev = self.estimator.phasors(self._xsum / max(self._zcount, 1)) if update else None
         if self._filters_command():
             self._u_rev = self._u_est.phasors(self._usum / max(self._zcount, 1))
             self._usum[:] = 0.0
         self._xsum[:] = 0.0
         self._zcount = 0
-        if self.clock.completed < self.start_revolutions:
-            return
-        self._revs_since += 1
-        if self._revs_since < self.update_revolutions and self.n_updates > 0:
+        if not update:
             return
         self._revs_since = 0
         if self._cmodel is not None:  # steady-state error of the current command
@@ -382,7 +384,8 @@ class HHC(HarmonicControllerBase):
         self._apply_probe_and_limits()
 
     def _apply_probe_and_limits(self) -> None:
-        self.u_ctrl[:, ~self.alive] = 0.0
+        if not self.alive.all():
+            self.u_ctrl[:, ~self.alive] = 0.0
         self.u = self.u_ctrl.copy()
         if self.saturation == "scale":
             self._update_offset()
@@ -504,6 +507,11 @@ class HHC(HarmonicControllerBase):
         """Per-actuator peak and RMS limits for this update: the motor's, the RMS one
         lowered to the power bound; zero for a lost actuator."""
         info = self.info
+        if self._power_limit is None and self.alive.all():
+            # np.where's values with every actuator working (the same numbers, fewer calls)
+            self._peak_limits = np.full(self.n_a, float(info.torque_limit_nm))
+            self._rms_limits = np.full(self.n_a, float(info.rms_torque_limit_nm))
+            return  # (the tightest working RMS limit is the scalar one: nothing to replace)
         rms = np.full(self.n_a, info.rms_torque_limit_nm)
         if self._power_limit is not None:
             tp = power_rms_limits(info.plant_data, self._power_limit,

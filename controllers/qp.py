@@ -307,8 +307,10 @@ class QPAllocator(HHC):
         self._consecutive_failures = 0
         self.stroke_slack_m = 0.0
         self._eye: np.ndarray | None = None  # (m, n_a, n_a) complex identity, read-only
-        # (w, fs) -> (f, zoh) of the last update: a run's updates see a few rotor rates
-        self._zoh_last: tuple[tuple[float, float], np.ndarray, np.ndarray] | None = None
+        # (w, fs, shaft model) -> [f, zoh, one-channel shaft coefficients] (_shaft_prediction)
+        self._shaft_memo: dict[tuple[Any, ...], list[Any]] = {}
+        self._sw: tuple[np.ndarray, np.ndarray] | None = None  # (W, sqrt(diag(W)))
+        self._limit_arrays: tuple[tuple[Any, ...], tuple[np.ndarray, ...]] | None = None
         self._resolve_strokes()
         self._check_margin_reachable()
         self._build_problem()
@@ -452,6 +454,19 @@ class QPAllocator(HHC):
         """Per-actuator limit parameters from the working set and the power bound."""
         p = self._p
         alive = self.alive
+        if alive.all():  # np.where's values with every actuator working, as copies
+            p["peak"].value = np.array(self._peak_limits, float)
+            p["rms"].value = np.array(self._rms_limits, float)
+            # the scalar limits' arrays, kept while the limits are the same (read only:
+            # the "speed" shaft model replaces the margin's array, never writes into it)
+            key = (alive.shape[0], float(self.shaft_margin_nm),
+                   float(max(self.mean_limit, self.shaft_margin_nm)),
+                   float(self.info.offset_torque_nm))
+            kept = self._limit_arrays
+            if kept is None or kept[0] != key:
+                kept = self._limit_arrays = (key, tuple(np.full(key[0], v) for v in key[1:]))
+            p["margin"].value, p["mlim"].value, p["mfix"].value = kept[1]
+            return
         p["peak"].value = np.where(alive, self._peak_limits, 0.0)
         p["rms"].value = np.where(alive, self._rms_limits, 0.0)
         p["margin"].value = np.where(alive, self.shaft_margin_nm, 0.0)
@@ -494,16 +509,23 @@ class QPAllocator(HHC):
         if self.shaft_model_used == "command":
             return u_old.copy(), eye.copy()
         w = abs(rotor_speed) if rotor_speed else 2 * math.pi * self.info.nominal_frequency_hz
-        last = self._zoh_last
-        if last is not None and last[0] == (w, self.fs):
-            f, zoh = last[1], last[2]
-        else:
+        pd = self.info.plant_data
+        model = pd.get("shaft_torque_model")
+        # per rotor rate (a run's updates see a few measured rates, apart in the last
+        # bits): the frequencies, the ZOH factor and the one-channel shaft coefficients
+        # (the plant's model and the linear-model keys are fixed between resets), the
+        # same numbers as evaluating them again
+        key = (w, self.fs, model)
+        kept = self._shaft_memo.get(key)
+        if kept is None:
             f = self.orders * w / (2 * math.pi)
-            zoh = zoh_factor(f, self.fs)
-            self._zoh_last = ((w, self.fs), f, zoh)
+            kept = [f, zoh_factor(f, self.fs), None]
+            if len(self._shaft_memo) >= 32:
+                self._shaft_memo.clear()
+            self._shaft_memo[key] = kept
+        f, zoh = kept[0], kept[1]
         if T is None:
             T = self.model_matrix(rotor_speed)  # (m, n_s, n_a)
-        pd = self.info.plant_data
         if self.shaft_model_used == "speed":  # tau = T + I theta'', theta' measured
             inertia = float(pd["motor_inertia"])
             A = np.zeros((m, na, self.n_s), complex)
@@ -513,21 +535,28 @@ class QPAllocator(HHC):
             tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
             P = np.einsum("kas,ksb->kab", A, T) + Bz
             return tau0, P
-        if "shaft_torque_model" in pd:
-            A, B = pd["shaft_torque_model"](f)
-            A, B = np.asarray(A, complex), np.asarray(B, complex)
-            if A.ndim == 3:  # MIMO: A (m, n_a, n_s), B (m, n_a, n_a)
-                Bz = B * zoh[:, None, None]
-                tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
-                P = np.einsum("kas,ksb->kab", A, T) + Bz
-                return tau0, P
-            A, B = A.reshape(-1), B.reshape(-1)  # what _shaft_coefficients returns
+        if kept[2] is not None:
+            A1, Bz1, A3, BzI, ones = kept[2]
         else:
-            A, B = self._shaft_coefficients(f)
+            if model is not None:
+                A, B = model(f)
+                A, B = np.asarray(A, complex), np.asarray(B, complex)
+                if A.ndim == 3:  # MIMO: A (m, n_a, n_s), B (m, n_a, n_a)
+                    Bz = B * zoh[:, None, None]
+                    tau0 = np.einsum("kas,ks->ka", A, z) + np.einsum("kab,kb->ka", Bz, u_old)
+                    P = np.einsum("kas,ksb->kab", A, T) + Bz
+                    return tau0, P
+                A, B = A.reshape(-1), B.reshape(-1)  # what _shaft_coefficients returns
+            else:
+                A, B = self._shaft_coefficients(f)
+            Bz = B * zoh
+            A1, Bz1, A3, BzI = A[:, None], Bz[:, None], A[:, None, None], \
+                Bz[:, None, None] * eye
+            ones = np.ones((1, na, 1))
+            kept[2] = (A1, Bz1, A3, BzI, ones)
         T0 = T[:, 0, :]  # (m, n_a), sensor 0
-        tau0 = A[:, None] * z[:, :1] + (B * zoh)[:, None] * u_old
-        P = A[:, None, None] * T0[:, None, :] * np.ones((1, na, 1)) \
-            + (B * zoh)[:, None, None] * eye
+        tau0 = A1 * z[:, :1] + Bz1 * u_old
+        P = A3 * T0[:, None, :] * ones + BzI
         if na > 1:  # one-channel form: each actuator's own column only
             P = P * eye
         return tau0, P
@@ -544,19 +573,26 @@ class QPAllocator(HHC):
         T = self._alive_path(T)
         p = self._p
         self._set_limit_parameters()
-        sw = np.sqrt(np.diag(self.W))
+        W = self.W
+        if self._sw is None or self._sw[0] is not W:  # sqrt of the weights, per W
+            self._sw = (W, np.sqrt(np.diag(W)))
+        sw = self._sw[1]
         if self.z_ref is None:  # the weighted size of the first error (objective ~ 1)
             self.z_ref = max(float(np.sqrt(np.sum(np.abs(z * sw[None, :]) ** 2))), 1e-12)
         zs = z * sw[None, :] / self.z_ref
         p["zr"].value, p["zi"].value = zs.real, zs.imag
         Ts = sw[None, :, None] * T / self.z_ref  # (m, n_s, n_a), weighted, normalised
-        for k in range(T.shape[0]):
-            p["Tr"][k].value, p["Ti"][k].value = Ts[k].real, Ts[k].imag
+        if self.backend == "clarabel":  # the per-order holders given at once
+            p["Tr"].whole, p["Ti"].whole = Ts.real, Ts.imag
+        else:
+            for k in range(T.shape[0]):
+                p["Tr"][k].value, p["Ti"][k].value = Ts[k].real, Ts[k].imag
         u_old, m_old = self.u_ctrl.copy(), self.offset.copy()
         p["uor"].value, p["uoi"].value = u_old.real, u_old.imag
         p["mold"].value = m_old
         tau0, P = self._shaft_prediction(rotor_speed, z, u_old, T_model)
-        tau0 = np.where(self.alive[None, :], tau0, 0.0)  # a lost motor's shaft runs free
+        if not self.alive.all():
+            tau0 = np.where(self.alive[None, :], tau0, 0.0)  # a lost motor's shaft runs free
         P = P * self.alive[None, :, None]
         if self.shaft_model_used == "speed":
             # margin for the prediction error of the measured-speed model (the phasors
@@ -567,15 +603,22 @@ class QPAllocator(HHC):
                                                                 0.1 * amp), 0.0)
         self.tau0 = tau0
         p["t0r"].value, p["t0i"].value = tau0.real, tau0.imag
-        for k in range(P.shape[0]):
-            p["Pr"][k].value, p["Pi"][k].value = P[k].real, P[k].imag
+        if self.backend == "clarabel":
+            p["Pr"].whole, p["Pi"].whole = P.real, P.imag
+        else:
+            for k in range(P.shape[0]):
+                p["Pr"][k].value, p["Pi"][k].value = P[k].real, P[k].imag
         if len(self._stroke_idx):
             si = self._stroke_idx
             s0 = z[:, si] / self._stroke_lim
             p["s0r"].value, p["s0i"].value = s0.real, s0.imag
-            for k in range(T.shape[0]):
-                Sk = T[k][si] / self._stroke_lim
-                p["Sr"][k].value, p["Si"][k].value = Sk.real, Sk.imag
+            if self.backend == "clarabel":
+                Sa = T[:, si] / self._stroke_lim  # (m, n_stroke, n_a): each T[k][si]
+                p["Sr"].whole, p["Si"].whole = Sa.real, Sa.imag
+            else:
+                for k in range(T.shape[0]):
+                    Sk = T[k][si] / self._stroke_lim
+                    p["Sr"][k].value, p["Si"][k].value = Sk.real, Sk.imag
         t0 = time.perf_counter()
         try:
             if self.backend == "clarabel":
@@ -591,7 +634,11 @@ class QPAllocator(HHC):
         ok = status in ("optimal", "optimal_inaccurate") and dr.value is not None
         if ok:
             du = dr.value + 1j * di.value
-            if not np.isfinite(du).all() or not np.isfinite(mean.value).all():
+            # (du is finite exactly where dr and di are: the conic form checks its
+            # solution's (dr, di, mean) at once)
+            finite = self._prob.solution_finite() if self.backend == "clarabel" else (
+                np.isfinite(du).all() and np.isfinite(mean.value).all())
+            if not finite:
                 ok = False
         self.solver_ok = ok
         if not ok:  # fall back to the last feasible command, say so
@@ -607,7 +654,8 @@ class QPAllocator(HHC):
             return
         self._consecutive_failures = 0
         a = self.relaxation * self.gain_scale
-        u_new = u_old + a * du
+        a_du = a * du
+        u_new = u_old + a_du
         m_star = np.asarray(mean.value, float)
         m_new = m_old + a * (m_star - m_old)
         if self._stroke_slack is not None and self._stroke_slack.value is not None:
@@ -616,20 +664,26 @@ class QPAllocator(HHC):
             # smallest mean keeping the predicted shaft loaded at the relaxed command,
             # if the peak/RMS limits allow it
             tau_new = tau0 + a * np.einsum("kab,kb->ka", P, du)
-            need = self._p["margin"].value + np.abs(tau_new).sum(axis=0)
+            tau_sum = np.abs(tau_new).sum(axis=0)
+            need = self._p["margin"].value + tau_sum
             cand = self.sign * np.minimum(np.maximum(self.sign * m_new, need), self.mean_limit)
-            peak_ok = self._peak_of(cand, u_new) <= self._p["peak"].value
-            rms_ok = cand ** 2 + 0.5 * (np.abs(u_new) ** 2).sum(axis=0) \
+            u_mag = np.abs(u_new)
+            peak = np.abs(cand) + u_mag.sum(axis=0) \
+                if self.peak_constraint_used == "worst_case" else self._peak_of(cand, u_new)
+            peak_ok = peak <= self._p["peak"].value
+            rms_ok = cand ** 2 + 0.5 * (u_mag ** 2).sum(axis=0) \
                 <= self._p["rms"].value ** 2
+            all_alive = bool(self.alive.all())
             m_new = np.where(peak_ok & rms_ok & self.alive, cand, m_new)
-            m_new = np.where(self.alive, m_new, 0.0)
+            if not all_alive:
+                m_new = np.where(self.alive, m_new, 0.0)
             self.shaft_slack_nm = float(slack.value.max())
-            margins = self.sign * m_new - np.abs(tau_new).sum(axis=0)
-            self.predicted_shaft_margin_nm = float(margins[self.alive].min()) \
-                if self.alive.any() else 0.0
+            margins = self.sign * m_new - tau_sum
+            self.predicted_shaft_margin_nm = float(margins.min()) if all_alive else (
+                float(margins[self.alive].min()) if self.alive.any() else 0.0)
         self.u_ctrl = u_new
         self.offset = m_new
-        step = (a * du).ravel()  # its 2-norm as np.linalg.norm computes it (same bits)
+        step = a_du.ravel()  # its 2-norm as np.linalg.norm computes it (same bits)
         self.last_update_norm = math.sqrt(step.real.dot(step.real) + step.imag.dot(step.imag))
         self._apply_probe_and_limits()
         self._log(t, status, fallback=False)
