@@ -640,6 +640,49 @@ class BlockRequest:
         return st1, out
 
 
+class FusedRequest:
+    """One call of FxLMS's compiled closed loop (:meth:`controllers.fxlms_block.
+    FxLMSBlockStepper.run`: samples ``k0`` .. at most ``k1 - 1``, controller and plant),
+    handed by the run to whoever runs it: :meth:`run` (what :func:`simulate` does), or
+    :func:`simulate_many`'s ``advance_blocks``, which may run many runs' calls side by
+    side (:class:`acsr._fxlms_lanes.FxLMSLanes`: their plants on the lane kernel) and
+    must reply what :meth:`run` returns, ``(done, code, state, revolutions,
+    clip_count)`` -- or code 4 with nothing done for sample ``k0 + done`` (paused: the
+    run asks again from there) -- or the exception :meth:`run` raised."""
+
+    __slots__ = ("stepper", "fused", "state", "k0", "k1", "t_start", "dt", "phase0",
+                 "omega", "orders", "amplitudes", "phases", "wrapped", "speeds", "hist",
+                 "noise", "sidx", "outputs", "meas", "resume")
+
+    def __init__(self, stepper: Any, fused: tuple, state: np.ndarray, k0: int, k1: int,
+                 t_start: np.ndarray, dt: float, phase0: np.ndarray, omega: np.ndarray,
+                 orders: np.ndarray, amplitudes: np.ndarray, phases: np.ndarray,
+                 wrapped: np.ndarray, speeds: np.ndarray, hist: np.ndarray,
+                 noise: np.ndarray | None, sidx: np.ndarray, outputs: np.ndarray,
+                 meas: np.ndarray, resume: bool) -> None:
+        self.stepper, self.fused, self.state, self.k0, self.k1 = stepper, fused, state, k0, k1
+        self.t_start, self.dt, self.phase0, self.omega = t_start, dt, phase0, omega
+        self.orders, self.amplitudes, self.phases = orders, amplitudes, phases
+        self.wrapped, self.speeds, self.hist, self.noise = wrapped, speeds, hist, noise
+        self.sidx, self.outputs, self.meas, self.resume = sidx, outputs, meas, resume
+
+    def lane_inputs(self) -> tuple:
+        """The arguments of ``stepper.lane_args`` (the run's side of a lane)."""
+        return (self.k0, self.k1, self.wrapped, self.speeds, self.hist, self.noise,
+                self.sidx, self.outputs, self.meas, self.resume)
+
+    def run(self) -> Any:
+        """The call on the run's own compiled loop (its exception as the reply)."""
+        try:
+            return self.stepper.run(*self.fused, self.state, self.k0, self.k1, self.t_start,
+                                    self.dt, self.phase0, self.omega, self.orders,
+                                    self.amplitudes, self.phases, self.wrapped, self.speeds,
+                                    self.hist, self.noise, self.sidx, self.outputs,
+                                    self.meas, resume=self.resume)
+        except Exception as exc:  # noqa: BLE001 - raised in the run, as before
+            return exc
+
+
 def simulate_many(runs: Sequence[dict[str, Any]],
                   advance_blocks: Any = None) -> list[Result | BaseException]:
     """Many :func:`simulate` runs advanced side by side, their plant blocks in batches.
@@ -821,10 +864,13 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
         while k < n:
             if fused is not None and k != fused_stop and stepper.ready():
                 kf = min(n, k + _MAX_BLOCK)
-                done, code, state, revs, clips = stepper.run(
-                    *fused, state, k, kf, t_start, dt, phase_start,
-                    omega_arr, orders, amps, phs, wrapped, tach_speed, hist, fm.noise, sidx,
-                    outputs, meas, resume=k == fused_resume)
+                reply = yield FusedRequest(stepper, fused, state, k, kf, t_start, dt,
+                                           phase_start, omega_arr, orders, amps, phs,
+                                           wrapped, tach_speed, hist, fm.noise, sidx,
+                                           outputs, meas, k == fused_resume)
+                if isinstance(reply, BaseException):  # raised by stepper.run, as before
+                    raise reply
+                done, code, state, revs, clips = reply
                 fused_resume = -1
                 # the loop stopped before sample k + done (e.g. one completing a
                 # revolution): that sample is step()'s, a second call there would return
@@ -840,6 +886,8 @@ def _simulate_steps(plant: Any, controller: Any, scenario: Scenario | None,
                     if bar is not None:
                         bar.update((k + done) // 256 * 256 - k // 256 * 256)
                     k += done
+                if code == 4:  # paused by a batch (simulate_many) before sample k: again
+                    continue
                 if code == 3:
                     # sample k completes a revolution, its update done up to the estimator
                     # step: step()'s revolution update, then the rest of the sample in the

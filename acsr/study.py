@@ -637,6 +637,7 @@ class _LaneBatcher:
         self._why: dict[tuple[str, tuple[int, ...]], str] = {}
         self._cbuf = np.empty(0)
         self.failure = ""  # why a lane call failed ('' if none did)
+        self.fxlms: Any = None  # FxLMS's compiled-loop calls (acsr._fxlms_lanes.FxLMSLanes)
 
     def _key(self, r: Any) -> str:
         hit = self._drive.get(id(r.phase0))
@@ -652,12 +653,23 @@ class _LaneBatcher:
         return key
 
     def __call__(self, reqs: list[Any]) -> list[Any]:
+        from acsr.loop import FusedRequest
         from plants import LaneBlocks
 
         replies: list[Any] = [None] * len(reqs)
+        # FxLMS's compiled-loop calls: side by side on the lane kernel where they can be
+        fx = [j for j, r in enumerate(reqs) if isinstance(r, FusedRequest)]
+        if fx:
+            if self.fxlms is None:
+                from acsr._fxlms_lanes import FxLMSLanes
+
+                self.fxlms = FxLMSLanes()
+            for j, rep in zip(fx, self.fxlms([reqs[j] for j in fx])):
+                replies[j] = rep
         groups: dict[tuple[str, int], list[int]] = {}
         for j, r in enumerate(reqs):
-            groups.setdefault((self._key(r), r.stop), []).append(j)
+            if not isinstance(r, FusedRequest):
+                groups.setdefault((self._key(r), r.stop), []).append(j)
         for (key, stop), js in groups.items():
             if len(js) < LANE_MIN_RUNS or any(reqs[j].commands.ndim != 2
                                               or reqs[j].commands.shape[1] != 1

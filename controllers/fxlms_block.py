@@ -303,6 +303,64 @@ class FxLMSBlockStepper:
             c.limit_active = bool(S[_LIMIT_ACTIVE] > 0.5)
         return clips
 
+    def _kernel_state(self, n: int) -> tuple[tuple, tuple, tuple]:
+        """The compiled loop's state and settings for a call of ``n`` samples, as
+        :func:`_fxlms_sample` takes them: ``(screen, ctl, rows)`` (scalar slots loaded
+        from the controller, row buffers of at least ``n`` rows)."""
+        c = self.c
+        if n > self._n or self._u_hist.shape[1:] != c.u.shape:
+            self._alloc(max(n, 256))
+        est = c.estimator
+        x, P = est._state()
+        S = self._load()
+        sup = c.supervisor
+        w_nom = 2.0 * math.pi * c.info.nominal_frequency_hz
+        info = c.info
+        has_mean = c.last_mean is not None
+        last_mean = np.asarray(c.last_mean if has_mean else c._sum, dtype=float)
+        # 0: no shaft rule; 1: the shaft rule with the command rule where no scale loads
+        # the shaft; 2: with the least-unloaded scale there (c._least_unloaded)
+        shaft_mode = 0 if c._shaft_c is None else (2 if c._least_unloaded else 1)
+        empty = np.zeros((1, 1), complex)
+        screen = (S, sup.speed_range[0] * w_nom, sup.speed_range[1] * w_nom, float(c.fs),
+                  math.radians(sup.phase_jump_deg), c.start_revolutions + 1.0 - 1e-9,
+                  has_mean, last_mean, c._y_ref, c._y_ref_seen, c._sum, c._sum2)
+        ctl = (x, P, est._x_prior, est._row, est._ph, est.orders, est._i0,
+               est.n_per_channel, est._q, est._r, c.u, c.offset, c._TH, c.mu,
+               float(c._leak), float(c.start_revolutions), shaft_mode,
+               c.offset_mode in ("managed", "shaft"), c._shaft_c if shaft_mode else empty,
+               c._shaft_P if shaft_mode else empty, float(c.sign),
+               abs(float(info.offset_torque_nm)), float(c.offset_margin_nm),
+               float(c.mean_limit), float(info.torque_limit_nm),
+               float(info.rms_torque_limit_nm), float(info.torque_limit_nm))
+        rows = (self._cmds, self._clipped, self._revs, self._u_hist, self._off_hist,
+                self._la_hist)
+        return screen, ctl, rows
+
+    def lane_args(self, k0: int, k1: int, wrapped: np.ndarray, speeds: np.ndarray,
+                  hist: np.ndarray, noise: np.ndarray | None, sidx: np.ndarray,
+                  outputs: np.ndarray, meas: np.ndarray, resume: bool) -> tuple:
+        """This run's tuple for one lane of :func:`acsr._fxlms_lanes.lanes_loop`, which
+        runs samples ``k0 ..`` (at most ``k1 - 1``) of it as :meth:`run` would (the same
+        arrays; the plant's state and arguments go to the lane block); then
+        :meth:`lane_finish`."""
+        screen, ctl, rows = self._kernel_state(k1 - k0)
+        has_noise = noise is not None
+        nz = noise if has_noise else np.zeros((1, 1))
+        return (hist, nz, has_noise, sidx, outputs, meas, wrapped, speeds, screen, ctl,
+                rows, np.empty(self.c.offset.shape[0]), np.empty((1, meas.shape[1])),
+                bool(resume))
+
+    def lane_finish(self, done: int, code: int, t_start: np.ndarray, k0: int
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """After a lane call of ``done`` samples from ``k0`` that left with ``code``
+        (:meth:`run`'s codes; 4: paused before sample ``k0 + done``, nothing done for
+        it): the scalar state written back, as :meth:`run` does; per sample whose update
+        ran the clock's revolutions and the clip count."""
+        n_ctl = done + (1 if code in (1, 2, 3) else 0)
+        clips = self._store(n_ctl, float(t_start[k0 + n_ctl - 1]) if n_ctl else 0.0)
+        return self._revs[:n_ctl].copy(), clips
+
     # ---------------------------------------------------------------- run
     def run(self, loop_kernel: Any, plant_args: tuple, state: np.ndarray, k0: int, k1: int,
             t_start: np.ndarray, dt: float, phase0: np.ndarray, omega: np.ndarray,
@@ -327,41 +385,16 @@ class FxLMSBlockStepper:
         loop kernel's code (3: sample ``k0 + n`` completes a revolution, its first half
         done, ``meas`` row written), the plant state after them, and per sample whose
         update ran the clock's revolutions and the clip count."""
-        c = self.c
         n = k1 - k0
-        if n > self._n or self._u_hist.shape[1:] != c.u.shape:
-            self._alloc(max(n, 256))
         p, rtol, scale, bound, max_steps = plant_args
-        est = c.estimator
-        x, P = est._state()
-        S = self._load()
-        sup = c.supervisor
-        w_nom = 2.0 * math.pi * c.info.nominal_frequency_hz
-        info = c.info
-        has_mean = c.last_mean is not None
-        last_mean = np.asarray(c.last_mean if has_mean else c._sum, dtype=float)
-        # 0: no shaft rule; 1: the shaft rule with the command rule where no scale loads
-        # the shaft; 2: with the least-unloaded scale there (c._least_unloaded)
-        shaft_mode = 0 if c._shaft_c is None else (2 if c._least_unloaded else 1)
-        empty = np.zeros((1, 1), complex)
+        screen, ctl, rows = self._kernel_state(n)
         y = np.array(state, dtype=float)
         has_noise = noise is not None
         nz = noise if has_noise else np.zeros((1, 1))
         done, code = loop_kernel(
             y, np.empty_like(y), t_start, float(dt), phase0, omega, orders, amplitudes,
             phases, p, rtol, scale, bound, max_steps, int(k0), int(k1), hist, nz,
-            has_noise, sidx, outputs, meas, wrapped, speeds, S,
-            sup.speed_range[0] * w_nom, sup.speed_range[1] * w_nom, float(c.fs),
-            math.radians(sup.phase_jump_deg), c.start_revolutions + 1.0 - 1e-9, has_mean,
-            last_mean, c._y_ref, c._y_ref_seen, c._sum, c._sum2, x, P, est._x_prior,
-            est._row, est._ph, est.orders, est._i0, est.n_per_channel, est._q, est._r, c.u,
-            c.offset, c._TH, c.mu, float(c._leak), float(c.start_revolutions), shaft_mode,
-            c.offset_mode in ("managed", "shaft"), c._shaft_c if shaft_mode else empty,
-            c._shaft_P if shaft_mode else empty, float(c.sign),
-            abs(float(info.offset_torque_nm)), float(c.offset_margin_nm),
-            float(c.mean_limit), float(info.torque_limit_nm),
-            float(info.rms_torque_limit_nm), float(info.torque_limit_nm), self._cmds,
-            self._clipped, self._revs, self._u_hist, self._off_hist, self._la_hist,
+            has_noise, sidx, outputs, meas, wrapped, speeds, *screen, *ctl, *rows,
             bool(resume))
         done, code = int(done), int(code)
         n_ctl = done + (1 if code else 0)  # samples whose controller update ran

@@ -1,0 +1,501 @@
+# ruff: noqa: E741  (``l`` is the lane index of every loop, as in plants._eha_lanes)
+"""FxLMS closed loops of many runs side by side on the lane kernel (:mod:`plants._eha_lanes`).
+
+Why
+---
+FxLMS adapts every sample, so its plant cannot run a block ahead of the controller
+(:mod:`controllers.fxlms_block`): per run, the compiled loop (:mod:`acsr._fxlms_loop`)
+alternates the controller's per-sample update with the scalar plant's one-sample
+Dormand-Prince advance (~3.6 us a sample, most of the loop). The lane kernel does the same
+plant work for :data:`~plants._eha_lanes.NL` plants at once (~1.75 us a plant-sample in
+HHC's block runs). Here the runs of a sweep batch that share a drive (so one drive Taylor
+table serves them all: :func:`plants._eha_lanes.drive_taylor_table`) advance their plants
+together, lane ``l`` = run ``l``, one sample at a time: each live lane's controller update
+(:func:`controllers.fxlms_block._fxlms_sample`, inlined, the per-run loop's code) gives
+its command, every live lane starts that sample interval
+(:func:`plants._eha_lanes._lane_start`) and the step loop (the trial steps, stages, kink
+location, verdicts and accepts of :func:`plants._eha_lanes._block_steps`, the same
+functions in the same order, without its pool: a lane keeps its run) runs until every
+lane has finished the interval; then the outputs go to each run's arrays and the next
+sample begins. Lanes finishing an interval early wait for the slowest (the sync loss,
+counted in ``counts``).
+
+A lane leaves the loop where the per-run loop would return (:func:`acsr._fxlms_loop._run_eha`'s
+codes, with the same state): 0 a sample ``step`` treats otherwise (or its end sample),
+1 the plant failed over the sample (state before it), 2 non-finite outputs, 3 a
+revolution sample whose first half is done. The call returns when every lane has left,
+or -- when fewer than ``keep`` lanes are left after a sample (runs whose revolutions fall
+on different samples) -- with the rest paused (code 4: nothing done for their next
+sample; the run asks again). The per-lane arithmetic is the per-run loop's: the
+controller code is the same function, the lane integrator equals the scalar one bit for
+bit (``tests/test_eha_lanes.py``), so each run's result equals its own compiled loop's
+and the per-sample loop's (``tests/test_fxlms_lanes.py``).
+
+:class:`FxLMSLanes` is the dispatcher (``acsr.study``'s lane batcher hands it the
+:class:`acsr.loop.FusedRequest` of a ``simulate_many`` round); runs the lanes cannot take
+(fewer than :data:`MIN_LANES` sharing a drive, a plant outside
+:func:`plants._eha_lanes.lanes_supported`, another plant kernel, controller state of other
+types) run their own compiled loop (``request.run()``), as before.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from acsr import nbcache
+
+# keyed on its transitive imports, as acsr._fxlms_loop (same registration)
+nbcache.register_root(os.path.dirname(__file__), "_acsr_compiled_loops")
+
+from numba import literally, njit  # noqa: E402  (after the cache locator is registered)
+
+from controllers.fxlms_block import _fxlms_sample  # noqa: E402
+from plants._dp5 import kink_cut, nonfinite_step, rejected_step  # noqa: E402
+from plants._eha_kernel import (  # noqa: E402
+    N_ERR,
+    N_OUT,
+    N_PARAM,
+    N_STATE,
+    P_METHOD,
+    P_RIGID,
+    P_VOLTAGE,
+    S_X,
+    S_XD,
+    _n_error_states,
+)
+from plants._eha_lanes import (  # noqa: E402
+    L_ACPT,
+    L_BAD,
+    L_CUT,
+    L_CUTP,
+    L_DONE,
+    L_ERR,
+    L_H,
+    L_HH,
+    L_HMIN,
+    L_K0,
+    L_K1,
+    L_KINK,
+    L_LAST,
+    L_SKIP,
+    L_STEPS,
+    L_TEND,
+    L_TT,
+    L_U,
+    L_X,
+    L_XD,
+    L_Y,
+    N_LROWS,
+    NL,
+    _accept_advance,
+    _check_lane,
+    _drive_eval,
+    _error_norms,
+    _kink_candidates,
+    _lane_drive,
+    _lane_kink_fraction,
+    _lane_load,
+    _lane_outputs,
+    _lane_start,
+    _rhs_block,
+    _trials,
+    _verdicts,
+)
+
+__all__ = ["FxLMSLanes", "MIN_LANES", "lanes_loop"]
+
+#: fewest runs sharing a drive that go to the lanes (fewer: each its own compiled loop;
+#: acsr.study.LANE_MIN_RUNS's figure for HHC's blocks)
+MIN_LANES = 6
+
+
+@njit(cache=True, error_model="numpy")
+def _interval(V, fail, max_st, dpad, half, rtol, rigid, locate, n_act, n, volt, counts,
+              out1):
+    """Every lane with ``L_DONE`` 0 (its interval started, :func:`_lane_start`) through
+    its sample interval: :func:`plants._eha_lanes._block_steps`' step loop, the same
+    calls in the same order, minus the pool. A lane that completes its interval is set
+    done (state, carried step size and interval-end drive in rows L_Y, outputs from the
+    last right-hand side left in V for :func:`_lane_outputs`); a failing lane is set done
+    with ``fail[l]`` its code. ``counts[0]`` += lane-trials of live lanes,
+    ``counts[1]`` += lane slots of the lanes in the interval."""
+    literally(n)
+    literally(volt)
+    n_in = 0
+    for l in range(NL):
+        if V[L_DONE * NL + l] < 0.5:
+            n_in += 1
+    # derivative at the interval start (all lanes' rows; the started ones copy theirs)
+    for l in range(NL):
+        V[L_U * NL + l] = -half
+    _drive_eval(V, dpad, False)
+    _rhs_block(V, 0, volt, rigid, rtol)
+    for l in range(NL):
+        if V[L_DONE * NL + l] < 0.5:
+            for j in range(n):
+                V[(L_K1 + j) * NL + l] = V[(L_K0 + j) * NL + l]
+    while True:
+        active = 0
+        for l in range(NL):
+            if V[L_DONE * NL + l] < 0.5 and V[L_STEPS * NL + l] >= max_st:
+                fail[l] = 4
+                V[L_DONE * NL + l] = 1.0
+            if V[L_DONE * NL + l] < 0.5:
+                active += 1
+        if active == 0:
+            return
+        counts[0] += active
+        counts[1] += n_in
+        _trials(V, half)
+        _drive_eval(V, dpad, True)
+        _rhs_block(V, 2, volt, rigid, rtol)
+        _rhs_block(V, 3, volt, rigid, rtol)
+        _rhs_block(V, 4, volt, rigid, rtol)
+        _rhs_block(V, 5, volt, rigid, rtol)
+        _rhs_block(V, 6, volt, rigid, rtol)
+        _rhs_block(V, 7, volt, rigid, rtol)
+        _error_norms(V, n_act)
+        for l in range(NL):
+            V[L_SKIP * NL + l] = 0.0
+        if locate and _kink_candidates(V, rigid) > 0:
+            for l in range(NL):
+                if (V[L_KINK * NL + l] > 0.0 and V[L_CUT * NL + l] < 0.5
+                        and V[L_DONE * NL + l] < 0.5):
+                    h_try = V[L_H * NL + l]
+                    th = _lane_kink_fraction(V, l, h_try, rigid)
+                    if kink_cut(th, h_try, V[L_HMIN * NL + l]):
+                        V[L_H * NL + l] = th * h_try
+                        V[L_CUT * NL + l] = 1.0
+                        V[L_CUTP * NL + l] = 1.0
+                        V[L_SKIP * NL + l] = 1.0
+                        V[L_STEPS * NL + l] += 1.0
+        n_care = _verdicts(V)
+        for l in range(NL if n_care > 0 else 0):
+            if V[L_SKIP * NL + l] > 0.5 and V[L_CUTP * NL + l] < 0.5:
+                h_try = V[L_H * NL + l]
+                err = V[L_ERR * NL + l]
+                if not math.isfinite(err):
+                    h_next, failed = nonfinite_step(h_try, V[L_HMIN * NL + l])
+                    if failed:
+                        fail[l] = 1
+                        V[L_DONE * NL + l] = 1.0
+                        continue
+                    V[L_HH * NL + l] = h_next
+                    continue
+                V[L_STEPS * NL + l] += 1.0
+                h_next, underflow = rejected_step(h_try, err, V[L_HMIN * NL + l])
+                V[L_HH * NL + l] = h_next
+                if underflow:
+                    fail[l] = 3
+                    V[L_DONE * NL + l] = 1.0
+        n_bad, n_end = _accept_advance(V, n)
+        for l in range(NL if n_bad > 0 else 0):
+            if V[L_BAD * NL + l] > 0.0:
+                fail[l] = max(1, _check_lane(V, l))
+                V[L_DONE * NL + l] = 1.0
+        for l in range(NL if n_end > 0 else 0):
+            if V[L_ACPT * NL + l] > 0.5 and not (V[L_TT * NL + l] < V[L_TEND * NL + l]):
+                _lane_outputs(V, l, out1, l, 0)
+                # the interval-end drive, as _block_steps sets it
+                if V[L_LAST * NL + l] > 0.5:
+                    V[(L_Y + S_X) * NL + l] = V[(L_X + 5) * NL + l]
+                    V[(L_Y + S_XD) * NL + l] = V[(L_XD + 5) * NL + l]
+                else:
+                    xe, xde = _lane_drive(V, l, half, dpad)
+                    V[(L_Y + S_X) * NL + l] = xe
+                    V[(L_Y + S_XD) * NL + l] = xde
+                V[L_STEPS * NL + l] = 0.0
+                V[L_DONE * NL + l] = 1.0
+
+
+@njit(cache=True, error_model="numpy")
+def _lane_leave(V, l, Y, live, done, code, j, c):
+    """Lane ``l`` leaves the loop after ``j`` samples with code ``c``; its state (rows
+    L_Y) to ``Y[l]``."""
+    live[l] = False
+    done[l] = j
+    code[l] = c
+    V[L_DONE * NL + l] = 1.0
+    for i in range(N_STATE):
+        Y[l, i] = V[(L_Y + i) * NL + l]
+
+
+@njit(cache=True, error_model="numpy")
+def lanes_loop(lanes, n_lanes, k0, k1, t0, dt, phase0, omega, taylor, dpad, Y, P2, SC2, BD2,
+               rtol, max_steps, keep, commands, done, code, counts):
+    """Runs ``0 .. n_lanes - 1`` of ``lanes`` (a tuple of :data:`NL` per-run tuples,
+    :meth:`controllers.fxlms_block.FxLMSBlockStepper.lane_args`; padded with copies of the
+    first, never touched) from their samples ``k0[l]`` towards ``k1[l]`` (module
+    docstring). ``Y`` (NL, N_STATE): states in / out; ``P2``, ``SC2``, ``BD2``: the plants'
+    parameter vectors, error scales and bounds (NL rows, ``sample_kernel()``'s); the run's
+    time base ``t0 + k dt`` [s], drive ``phase0``, ``omega`` [rad, rad/s] per sample and
+    its Taylor table ``taylor`` at degree ``dpad`` (:func:`plants._eha_lanes._drive_bucket`);
+    ``commands`` (NL, >= max k1): work space. Out: per lane ``done[l]`` samples done and
+    ``code[l]``; ``counts`` += (lane-trials, lane slots of the intervals, samples)."""
+    V = np.zeros(N_LROWS * NL)
+    for l in range(NL):
+        _lane_load(V, l, l if l < n_lanes else 0, Y, P2, SC2, BD2)
+        V[L_DONE * NL + l] = 1.0
+    if P2[0, P_VOLTAGE] > 0.5:
+        _lanes_samples(V, lanes, n_lanes, k0, k1, t0, dt, phase0, omega, taylor, dpad, Y,
+                       P2, rtol, max_steps, keep, commands, done, code, counts, 8, 8, True)
+    else:
+        _lanes_samples(V, lanes, n_lanes, k0, k1, t0, dt, phase0, omega, taylor, dpad, Y,
+                       P2, rtol, max_steps, keep, commands, done, code, counts, 7, 7, False)
+
+
+@njit(cache=True, error_model="numpy")
+def _lanes_samples(V, lanes, n_lanes, k0, k1, t0, dt, phase0, omega, taylor, dpad, Y, P2,
+                   rtol, max_steps, keep, commands, done, code, counts, n, n_err, volt):
+    """The sample loop of :func:`lanes_loop`, specialised on the state count and motor
+    mode (compile-time literals, as ``_block_steps``)."""
+    literally(n)
+    literally(n_err)
+    literally(volt)
+    rigid = P2[0, P_RIGID] > 0.5
+    locate = P2[0, P_METHOD] < 0.5
+    n_act = _n_error_states(n_err, False, volt)
+    half = 0.5 * dt
+    max_st = float(max_steps)
+    live = np.zeros(NL, dtype=np.bool_)
+    kk = np.zeros(NL, dtype=np.int64)
+    fail = np.zeros(NL, dtype=np.int64)
+    y_prev = np.empty((NL, N_STATE))
+    out1 = np.empty((NL, 1, N_OUT))
+    n_live = 0
+    for l in range(n_lanes):
+        kk[l] = k0[l]
+        done[l] = 0
+        code[l] = 0
+        if k0[l] < k1[l]:
+            live[l] = True
+            n_live += 1
+    first = True
+    while n_live > 0:
+        if not first and n_live < keep:  # the rest pause (their next sample not begun)
+            for l in range(n_lanes):
+                if live[l]:
+                    _lane_leave(V, l, Y, live, done, code, kk[l] - k0[l], 4)
+            return
+        first = False
+        # -- each live lane's controller update of its sample, then its interval start
+        started = 0
+        for l in range(n_lanes):
+            if not live[l]:
+                continue
+            (hist, noise, has_noise, sidx, outputs, meas_out, wrapped, speeds, screen, ctl,
+             rows, cout, meas, resume) = lanes[l]
+            k = kk[l]
+            j = k - k0[l]
+            res = resume and k == k0[l]
+            ns = meas_out.shape[1]
+            if not res:
+                for i in range(ns):
+                    meas[0, i] = hist[k, i] + noise[k, i] if has_noise else hist[k, i]
+            got = _fxlms_sample(wrapped[k], speeds[k], meas, 0, screen, ctl, rows, j, cout,
+                                res)
+            if got == 0:
+                _lane_leave(V, l, Y, live, done, code, j, 0)
+                n_live -= 1
+                continue
+            if not res:
+                for i in range(ns):
+                    meas_out[k, i] = meas[0, i]
+            if got == 2:
+                _lane_leave(V, l, Y, live, done, code, j, 3)
+                n_live -= 1
+                continue
+            cmd = rows[0][j, 0]
+            ok = (math.isfinite(cmd) and math.isfinite(t0 + k * dt)
+                  and math.isfinite(phase0[k]) and math.isfinite(omega[k]))
+            for i in range(N_STATE):
+                v = V[(L_Y + i) * NL + l]
+                y_prev[l, i] = v
+                ok = ok and math.isfinite(v)
+            if not ok:  # advance_one_kernel's status 5: the run reruns it to raise
+                _lane_leave(V, l, Y, live, done, code, j, 1)
+                n_live -= 1
+                continue
+            commands[l, k] = cmd
+            _lane_start(V, l, l, k, t0, dt, commands, taylor, not volt)
+            V[L_DONE * NL + l] = 0.0
+            fail[l] = 0
+            started += 1
+        if started == 0:
+            continue
+        counts[2] += started
+        _interval(V, fail, max_st, dpad, half, rtol, rigid, locate, n_act, n, volt, counts,
+                  out1)
+        # -- the interval's end: outputs and the next sample's measurement, or the failure
+        for l in range(n_lanes):
+            if not live[l]:
+                continue
+            k = kk[l]
+            j = k - k0[l]
+            if fail[l] != 0:  # state before the sample; the run reruns it to raise
+                for i in range(N_STATE):
+                    V[(L_Y + i) * NL + l] = y_prev[l, i]
+                _lane_leave(V, l, Y, live, done, code, j, 1)
+                n_live -= 1
+                continue
+            hist, sidx, outputs = lanes[l][0], lanes[l][3], lanes[l][4]
+            tot = 0.0
+            for i in range(outputs.shape[1]):
+                outputs[k, i] = out1[l, 0, i]
+                tot += out1[l, 0, i]
+            if not math.isfinite(tot):
+                _lane_leave(V, l, Y, live, done, code, j, 2)
+                n_live -= 1
+                continue
+            for i in range(sidx.shape[0]):
+                hist[k + 1, i] = out1[l, 0, sidx[i]]
+            kk[l] = k + 1
+            if k + 1 >= k1[l]:
+                _lane_leave(V, l, Y, live, done, code, j + 1, 0)
+                n_live -= 1
+
+
+def _drive_key(r: Any) -> str:
+    h = hashlib.sha256(np.array([r.t_start[0] if r.t_start.shape[0] else 0.0, r.dt,
+                                 float(r.phase0.shape[0])]).tobytes())
+    for a in (r.t_start, r.phase0, r.omega, r.orders, r.amplitudes, r.phases):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+def _signature(v: Any) -> Any:
+    """What numba types ``v`` by, enough to tell whether two lanes' tuples compile alike."""
+    if isinstance(v, np.ndarray):
+        return (v.dtype.str, v.ndim, v.flags.c_contiguous, v.flags.f_contiguous)
+    if isinstance(v, tuple):
+        return tuple(_signature(x) for x in v)
+    return type(v)
+
+
+class FxLMSLanes:
+    """Dispatcher of :class:`acsr.loop.FusedRequest` rounds onto :func:`lanes_loop`
+    (module docstring). ``counts``: lane-trials, lane slots and lane-samples so far (the
+    sync loss is ``1 - counts[0] / counts[1]``); ``failure``: why a lane call failed ('' if
+    none did)."""
+
+    def __init__(self) -> None:
+        self._drive: dict[int, tuple[Any, str]] = {}  # id(phase0) -> (phase0, key)
+        self._tables: dict[str, tuple[np.ndarray, int, int]] = {}
+        self._cbuf = np.empty((NL, 0))
+        self.counts = np.zeros(3)
+        self.calls = 0
+        self.failure = ""
+
+    def _key(self, r: Any) -> str:
+        hit = self._drive.get(id(r.phase0))
+        if hit is not None and hit[0] is r.phase0:
+            return hit[1]
+        key = _drive_key(r)
+        self._drive[id(r.phase0)] = (r.phase0, key)
+        return key
+
+    def _table(self, key: str, r: Any) -> tuple[np.ndarray, int, int]:
+        from plants._eha_lanes import _drive_bucket, drive_taylor_table
+
+        tab = self._tables.get(key)
+        if tab is None:
+            o, a, f = (np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1))
+                       for v in (r.orders, r.amplitudes, r.phases))
+            taylor, low = drive_taylor_table(float(r.dt), np.ascontiguousarray(r.phase0),
+                                             np.ascontiguousarray(r.omega), o, a, f)
+            tab = self._tables[key] = (taylor, int(low), int(_drive_bucket(taylor)))
+        return tab
+
+    def __call__(self, reqs: list[Any]) -> list[Any]:
+        from acsr._fxlms_loop import _run_eha
+        from plants._eha_lanes import lanes_supported
+
+        replies: list[Any] = [None] * len(reqs)
+        groups: dict[tuple, list[int]] = {}
+        for j, r in enumerate(reqs):
+            kern, (p, rtol, scale, bound, max_steps) = r.fused
+            if kern is not _run_eha or not r.stepper.ready():
+                replies[j] = r.run()
+                continue
+            groups.setdefault((self._key(r), float(rtol), int(max_steps)), []).append(j)
+        for (key, rtol, max_steps), js in groups.items():
+            r0 = reqs[js[0]]
+            taylor, low, dpad = self._table(key, r0)
+            why = "" if len(js) >= MIN_LANES else "too few"
+            if not why:
+                why = lanes_supported(np.stack([reqs[j].fused[1][0] for j in js]),
+                                      np.array([low]))
+            if why:
+                for j in js:
+                    replies[j] = reqs[j].run()
+                continue
+            n_chunks = -(-len(js) // NL)
+            size = -(-len(js) // n_chunks)
+            for c in range(n_chunks):
+                part = js[c * size:(c + 1) * size]
+                if len(part) < MIN_LANES:
+                    for j in part:
+                        replies[j] = reqs[j].run()
+                    continue
+                self._run(reqs, part, replies, taylor, dpad, rtol, max_steps)
+        return replies
+
+    def _run(self, reqs: list[Any], js: list[int], replies: list[Any], taylor: np.ndarray,
+             dpad: int, rtol: float, max_steps: int) -> None:
+        args = [reqs[j].stepper.lane_args(*reqs[j].lane_inputs()) for j in js]
+        sig0 = _signature(args[0])
+        use = [i for i, a in enumerate(args) if _signature(a) == sig0]
+        if len(use) < MIN_LANES:
+            use = []
+        for i in range(len(js)):
+            if i not in use:
+                replies[js[i]] = reqs[js[i]].run()
+        if not use:
+            return
+        js = [js[i] for i in use]
+        args = [args[i] for i in use]
+        m = len(js)
+        r0 = reqs[js[0]]
+        Y = np.zeros((NL, N_STATE))
+        P2 = np.empty((NL, N_PARAM))
+        SC2 = np.empty((NL, N_ERR))
+        BD2 = np.empty((NL, N_ERR))
+        for row in range(NL):
+            r = reqs[js[row if row < m else 0]]
+            p, _, scale, bound, _ = r.fused[1]
+            P2[row] = p
+            SC2[row] = scale
+            BD2[row] = bound
+            Y[row] = r.state
+        k0 = np.zeros(NL, dtype=np.int64)
+        k1 = np.zeros(NL, dtype=np.int64)
+        for row, j in enumerate(js):
+            k0[row] = reqs[j].k0
+            k1[row] = reqs[j].k1
+        n = int(k1.max())
+        if self._cbuf.shape[1] < n:
+            self._cbuf = np.empty((NL, max(n, 2 * self._cbuf.shape[1])))
+        lanes = tuple(args) + (args[0],) * (NL - m)
+        done = np.zeros(NL, dtype=np.int64)
+        code = np.zeros(NL, dtype=np.int64)
+        try:
+            lanes_loop(lanes, m, k0, k1, float(r0.t_start[0]), float(r0.dt), r0.phase0,
+                       r0.omega, taylor, dpad, Y, P2, SC2, BD2, rtol, max_steps,
+                       max(1, (m + 1) // 2), self._cbuf, done, code, self.counts)
+        except Exception as exc:  # noqa: BLE001 - the lanes are only a speed-up (e.g. a
+            # build whose typing fails before any lane ran): each run its own loop
+            self.failure = f"{type(exc).__name__}: {exc}"
+            for j in js:
+                replies[j] = reqs[j].run()
+            return
+        self.calls += 1
+        for row, j in enumerate(js):
+            r = reqs[j]
+            d, c = int(done[row]), int(code[row])
+            revs, clips = r.stepper.lane_finish(d, c, r.t_start, r.k0)
+            replies[j] = (d, c, Y[row].copy(), revs, clips)
