@@ -31,19 +31,14 @@ controller code is the same function, the lane integrator equals the scalar one 
 bit (``tests/test_eha_lanes.py``), so each run's result equals its own compiled loop's
 and the per-sample loop's (``tests/test_fxlms_lanes.py``).
 
-:class:`FxLMSLanes` is the dispatcher (``acsr.study``'s lane batcher hands it the
-:class:`acsr.loop.FusedRequest` of a ``simulate_many`` round); runs the lanes cannot take
-(fewer than :data:`MIN_LANES` sharing a drive, a plant outside
-:func:`plants._eha_lanes.lanes_supported`, another plant kernel, controller state of other
-types) run their own compiled loop (``request.run()``), as before.
+The dispatcher is :class:`acsr._fxlms_batch.FxLMSLanes` (in a module of its own, so
+that an edit there does not recompile this one's kernels).
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
 import os
-from typing import Any
 
 import numpy as np
 
@@ -57,9 +52,7 @@ from numba import literally, njit  # noqa: E402  (after the cache locator is reg
 from controllers.fxlms_block import _fxlms_sample  # noqa: E402
 from plants._dp5 import kink_cut, nonfinite_step, rejected_step  # noqa: E402
 from plants._eha_kernel import (  # noqa: E402
-    N_ERR,
     N_OUT,
-    N_PARAM,
     N_STATE,
     P_METHOD,
     P_RIGID,
@@ -107,11 +100,7 @@ from plants._eha_lanes import (  # noqa: E402
     _verdicts,
 )
 
-__all__ = ["FxLMSLanes", "MIN_LANES", "lanes_loop"]
-
-#: fewest runs sharing a drive that go to the lanes (fewer: each its own compiled loop;
-#: acsr.study.LANE_MIN_RUNS's figure for HHC's blocks)
-MIN_LANES = 6
+__all__ = ["lanes_loop"]
 
 
 @njit(cache=True, error_model="numpy")
@@ -358,144 +347,3 @@ def _lanes_samples(V, lanes, n_lanes, k0, k1, t0, dt, phase0, omega, taylor, dpa
             if k + 1 >= k1[l]:
                 _lane_leave(V, l, Y, live, done, code, j + 1, 0)
                 n_live -= 1
-
-
-def _drive_key(r: Any) -> str:
-    h = hashlib.sha256(np.array([r.t_start[0] if r.t_start.shape[0] else 0.0, r.dt,
-                                 float(r.phase0.shape[0])]).tobytes())
-    for a in (r.t_start, r.phase0, r.omega, r.orders, r.amplitudes, r.phases):
-        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-    return h.hexdigest()
-
-
-def _signature(v: Any) -> Any:
-    """What numba types ``v`` by, enough to tell whether two lanes' tuples compile alike."""
-    if isinstance(v, np.ndarray):
-        return (v.dtype.str, v.ndim, v.flags.c_contiguous, v.flags.f_contiguous)
-    if isinstance(v, tuple):
-        return tuple(_signature(x) for x in v)
-    return type(v)
-
-
-class FxLMSLanes:
-    """Dispatcher of :class:`acsr.loop.FusedRequest` rounds onto :func:`lanes_loop`
-    (module docstring). ``counts``: lane-trials, lane slots and lane-samples so far (the
-    sync loss is ``1 - counts[0] / counts[1]``); ``failure``: why a lane call failed ('' if
-    none did)."""
-
-    def __init__(self) -> None:
-        self._drive: dict[int, tuple[Any, str]] = {}  # id(phase0) -> (phase0, key)
-        self._tables: dict[str, tuple[np.ndarray, int, int]] = {}
-        self._cbuf = np.empty((NL, 0))
-        self.counts = np.zeros(3)
-        self.calls = 0
-        self.failure = ""
-
-    def _key(self, r: Any) -> str:
-        hit = self._drive.get(id(r.phase0))
-        if hit is not None and hit[0] is r.phase0:
-            return hit[1]
-        key = _drive_key(r)
-        self._drive[id(r.phase0)] = (r.phase0, key)
-        return key
-
-    def _table(self, key: str, r: Any) -> tuple[np.ndarray, int, int]:
-        from plants._eha_lanes import _drive_bucket, drive_taylor_table
-
-        tab = self._tables.get(key)
-        if tab is None:
-            o, a, f = (np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1))
-                       for v in (r.orders, r.amplitudes, r.phases))
-            taylor, low = drive_taylor_table(float(r.dt), np.ascontiguousarray(r.phase0),
-                                             np.ascontiguousarray(r.omega), o, a, f)
-            tab = self._tables[key] = (taylor, int(low), int(_drive_bucket(taylor)))
-        return tab
-
-    def __call__(self, reqs: list[Any]) -> list[Any]:
-        from acsr._fxlms_loop import _run_eha
-        from plants._eha_lanes import lanes_supported
-
-        replies: list[Any] = [None] * len(reqs)
-        groups: dict[tuple, list[int]] = {}
-        for j, r in enumerate(reqs):
-            kern, (p, rtol, scale, bound, max_steps) = r.fused
-            if kern is not _run_eha or not r.stepper.ready():
-                replies[j] = r.run()
-                continue
-            groups.setdefault((self._key(r), float(rtol), int(max_steps)), []).append(j)
-        for (key, rtol, max_steps), js in groups.items():
-            r0 = reqs[js[0]]
-            taylor, low, dpad = self._table(key, r0)
-            why = "" if len(js) >= MIN_LANES else "too few"
-            if not why:
-                why = lanes_supported(np.stack([reqs[j].fused[1][0] for j in js]),
-                                      np.array([low]))
-            if why:
-                for j in js:
-                    replies[j] = reqs[j].run()
-                continue
-            n_chunks = -(-len(js) // NL)
-            size = -(-len(js) // n_chunks)
-            for c in range(n_chunks):
-                part = js[c * size:(c + 1) * size]
-                if len(part) < MIN_LANES:
-                    for j in part:
-                        replies[j] = reqs[j].run()
-                    continue
-                self._run(reqs, part, replies, taylor, dpad, rtol, max_steps)
-        return replies
-
-    def _run(self, reqs: list[Any], js: list[int], replies: list[Any], taylor: np.ndarray,
-             dpad: int, rtol: float, max_steps: int) -> None:
-        args = [reqs[j].stepper.lane_args(*reqs[j].lane_inputs()) for j in js]
-        sig0 = _signature(args[0])
-        use = [i for i, a in enumerate(args) if _signature(a) == sig0]
-        if len(use) < MIN_LANES:
-            use = []
-        for i in range(len(js)):
-            if i not in use:
-                replies[js[i]] = reqs[js[i]].run()
-        if not use:
-            return
-        js = [js[i] for i in use]
-        args = [args[i] for i in use]
-        m = len(js)
-        r0 = reqs[js[0]]
-        Y = np.zeros((NL, N_STATE))
-        P2 = np.empty((NL, N_PARAM))
-        SC2 = np.empty((NL, N_ERR))
-        BD2 = np.empty((NL, N_ERR))
-        for row in range(NL):
-            r = reqs[js[row if row < m else 0]]
-            p, _, scale, bound, _ = r.fused[1]
-            P2[row] = p
-            SC2[row] = scale
-            BD2[row] = bound
-            Y[row] = r.state
-        k0 = np.zeros(NL, dtype=np.int64)
-        k1 = np.zeros(NL, dtype=np.int64)
-        for row, j in enumerate(js):
-            k0[row] = reqs[j].k0
-            k1[row] = reqs[j].k1
-        n = int(k1.max())
-        if self._cbuf.shape[1] < n:
-            self._cbuf = np.empty((NL, max(n, 2 * self._cbuf.shape[1])))
-        lanes = tuple(args) + (args[0],) * (NL - m)
-        done = np.zeros(NL, dtype=np.int64)
-        code = np.zeros(NL, dtype=np.int64)
-        try:
-            lanes_loop(lanes, m, k0, k1, float(r0.t_start[0]), float(r0.dt), r0.phase0,
-                       r0.omega, taylor, dpad, Y, P2, SC2, BD2, rtol, max_steps,
-                       max(1, (m + 1) // 2), self._cbuf, done, code, self.counts)
-        except Exception as exc:  # noqa: BLE001 - the lanes are only a speed-up (e.g. a
-            # build whose typing fails before any lane ran): each run its own loop
-            self.failure = f"{type(exc).__name__}: {exc}"
-            for j in js:
-                replies[j] = reqs[j].run()
-            return
-        self.calls += 1
-        for row, j in enumerate(js):
-            r = reqs[j]
-            d, c = int(done[row]), int(code[row])
-            revs, clips = r.stepper.lane_finish(d, c, r.t_start, r.k0)
-            replies[j] = (d, c, Y[row].copy(), revs, clips)

@@ -645,7 +645,7 @@ class FusedRequest:
     FxLMSBlockStepper.run`: samples ``k0`` .. at most ``k1 - 1``, controller and plant),
     handed by the run to whoever runs it: :meth:`run` (what :func:`simulate` does), or
     :func:`simulate_many`'s ``advance_blocks``, which may run many runs' calls side by
-    side (:class:`acsr._fxlms_lanes.FxLMSLanes`: their plants on the lane kernel) and
+    side (:class:`acsr._fxlms_batch.FxLMSLanes`: their plants on the lane kernel) and
     must reply what :meth:`run` returns, ``(done, code, state, revolutions,
     clip_count)`` -- or code 4 with nothing done for sample ``k0 + done`` (paused: the
     run asks again from there) -- or the exception :meth:`run` raised."""

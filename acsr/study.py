@@ -637,7 +637,7 @@ class _LaneBatcher:
         self._why: dict[tuple[str, tuple[int, ...]], str] = {}
         self._cbuf = np.empty(0)
         self.failure = ""  # why a lane call failed ('' if none did)
-        self.fxlms: Any = None  # FxLMS's compiled-loop calls (acsr._fxlms_lanes.FxLMSLanes)
+        self.fxlms: Any = None  # FxLMS's compiled-loop calls (acsr._fxlms_batch.FxLMSLanes)
 
     def _key(self, r: Any) -> str:
         hit = self._drive.get(id(r.phase0))
@@ -661,7 +661,7 @@ class _LaneBatcher:
         fx = [j for j, r in enumerate(reqs) if isinstance(r, FusedRequest)]
         if fx:
             if self.fxlms is None:
-                from acsr._fxlms_lanes import FxLMSLanes
+                from acsr._fxlms_batch import FxLMSLanes
 
                 self.fxlms = FxLMSLanes()
             for j, rep in zip(fx, self.fxlms([reqs[j] for j in fx])):

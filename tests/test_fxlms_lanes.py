@@ -14,7 +14,6 @@ from acsr import Scenario, simulate
 from acsr.loop import simulate_many
 from acsr.study import _LaneBatcher
 from controllers import FxLMS, SecondaryPath, Supervisor
-from tests.test_block_loop import _assert_same
 
 
 def _plant(bulk_modulus_pa, max_steps=None):
@@ -37,6 +36,21 @@ def _never():
     return c
 
 
+def _assert_same(a, b):
+    """Every signal, time, diagnostic, event and the final state (when the run has one:
+    a failed run's Result does not) bit for bit."""
+    assert a.signals.keys() == b.signals.keys()
+    for k in a.signals:
+        assert np.array_equal(a[k], b[k], equal_nan=True), k
+    assert np.array_equal(a.time, b.time)
+    assert np.array_equal(a.diagnostics_time, b.diagnostics_time)
+    assert a.diagnostics.keys() == b.diagnostics.keys()
+    for k in a.diagnostics:
+        assert np.array_equal(a.diagnostics[k], b.diagnostics[k], equal_nan=True), k
+    assert a.metadata.get("events") == b.metadata.get("events")
+    assert a.metadata.get("final_state") == b.metadata.get("final_state")
+
+
 def _compare(runs):
     """Each run of ``runs`` (simulate_many kwargs but a controller factory ``make``)
     through simulate_many with the lane batcher, and alone through simulate; returns the
@@ -48,7 +62,9 @@ def _compare(runs):
                       controller=r["make"]()) for r in runs]
     for i, (a, b) in enumerate(zip(batched, alone)):
         assert not isinstance(a, BaseException), (i, a)
-        assert a.metadata["loop"] == b.metadata["loop"] == "compiled", i
+        # (a failed run's Result has no "loop" entry)
+        assert a.metadata.get("loop") == b.metadata.get("loop"), i
+        assert a.metadata.get("loop", "compiled") == "compiled", i
         _assert_same(a, b)
         for key in ("failed", "error", "error_time_s"):
             assert a.metadata.get(key) == b.metadata.get(key), (i, key)
