@@ -2,8 +2,9 @@
 acsr.study's lane batcher in simulate_many) equal each run's own compiled loop bit for
 bit -- which equals the per-sample loop (tests/test_fxlms_block.py): runs of different
 plant parameters, noise, secondary-path phase errors, offset rules and torque limits; a
-run that leaves the regular path mid-run (the watchdog's fallback); plants that fail
-mid-run; a run of another length beside the batch; and a batch too small for the lanes."""
+run that leaves the regular path mid-run (the watchdog's fallback) or
+for single samples (rejected by the screen); plants that fail mid-run; a run of another
+length beside the batch; and a batch too small for the lanes."""
 
 from dataclasses import replace
 
@@ -51,6 +52,12 @@ def _assert_same(a, b):
     assert a.metadata.get("final_state") == b.metadata.get("final_state")
 
 
+def _tight():
+    c = FxLMS()
+    c.supervisor = Supervisor(measurement_limit=1.02)
+    return c
+
+
 def _compare(runs):
     """Each run of ``runs`` (simulate_many kwargs but a controller factory ``make``)
     through simulate_many with the lane batcher, and alone through simulate; returns the
@@ -89,6 +96,11 @@ def test_batch_on_lanes_equals_each_run_alone():
         {"plant": _plant(moduli[7]), "scenario": sc, "torque_limit_nm": 2.0,
          "rms_torque_limit_nm": 1.5, "make": lambda: FxLMS(step_size=0.5)},
         {"plant": _plant(moduli[8]), "scenario": sc, "make": lambda: FxLMS(offset="fixed")},
+        # a tight plausibility limit on a noisy measurement: the screen rejects samples
+        # mid-call (step() takes them, the run's next lane call starts at another sample
+        # than the others')
+        {"plant": _plant(moduli[1]), "make": _tight,
+         "scenario": Scenario(duration_s=3.0, frequency_hz=20.0, noise=50.0, seed=2)},
         # another length (another drive): its own compiled loop beside the batch
         {"plant": _plant(moduli[0]), "make": FxLMS,
          "scenario": Scenario(duration_s=0.7, frequency_hz=20.0)},
@@ -96,12 +108,14 @@ def test_batch_on_lanes_equals_each_run_alone():
     batched, _, lb = _compare(runs)
     fx = lb.fxlms
     assert fx is not None and fx.failure == "" and fx.calls >= 60  # ~1 per revolution
-    # the nine 3 s runs went through the lanes: 6000 samples each but the fallback's
+    # the ten 3 s runs went through the lanes: 6000 samples each but the fallback's and
+    # the rejected samples
     assert fx.counts[2] > 8 * 6000
     assert 0.0 <= 1.0 - fx.counts[0] / fx.counts[1] < 0.5  # the sync loss
     assert "fallback" in [e["event"] for e in batched[6].metadata["events"]]
     assert batched[7].diagnostics["limit_active"].any()
     assert np.max(np.abs(batched[7]["command"])) <= 2.0 + 1e-9
+    assert batched[9].diagnostics["bad_samples"][-1] > 0
     for r in batched[:4]:  # they adapted on the lanes
         assert r.diagnostics["u_abs_nm_h1_a0"][-1] > 0.05
 
