@@ -691,9 +691,11 @@ def simulate_many(runs: Sequence[dict[str, Any]],
     ``controller``, ``scenario`` and any options). Each run executes exactly as
     :func:`simulate` (same code: its per-sample steps, controller updates and checks),
     except that the blocks of its block-stepped loop are collected: when every live run
-    waits on a block, ``advance_blocks(requests)`` (a list of :class:`BlockRequest`)
-    returns the replies in order, each equal to ``request.run()`` (e.g. one lane-kernel
-    call for many runs' plants: ``acsr.study``); None: each request's own ``run()``.
+    waits on a block, ``advance_blocks(requests)`` (a list of :class:`BlockRequest` and,
+    for FxLMS's compiled loop, :class:`FusedRequest`) returns the replies in order, each
+    equal to ``request.run()`` (e.g. one lane-kernel call for many runs' plants:
+    ``acsr.study``'s batcher, which hands the FxLMS calls to
+    :class:`acsr._fxlms_batch.FxLMSLanes`); None: each request's own ``run()``.
     Returns per run its :class:`Result` or the exception :func:`simulate` would have
     raised (a :class:`SimulationError` carries ``result``).
     """
