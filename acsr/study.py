@@ -565,10 +565,13 @@ def evaluate_many(runs: list[dict[str, Any]], lanes: bool = True
     closed loops (``acsr.simulate``, HHC / QP) of runs that share a drive, sample rate and
     block end are advanced together, at least :data:`LANE_MIN_RUNS` of them, in one
     lane-kernel call (:class:`plants.LaneBlocks`, one core), which gives each run's
-    ``advance_many`` bits (the lane kernel equals the scalar one). Runs of different
+    ``advance_many`` bits (the lane kernel equals the scalar one); likewise FxLMS's
+    compiled closed loops, sample by sample, controller updates between the lanes'
+    intervals (:class:`acsr._fxlms_batch.FxLMSLanes`). Runs of different
     drives (scenario but for its seed) or simulate options run one group after the other
     (a plant's ``reset`` sets the operating point of the shaft-torque model it
-    publishes). ``lanes=False``: each block on its own plant (the results are the same).
+    publishes). ``lanes=False``: each block (and FxLMS loop) on its own plant (the results are the
+    same).
 
     Returns per run its :class:`StudyResult`, or the exception :func:`evaluate` would
     have raised for it (bad arguments: ``ValueError``; any error with ``catch=False``).
