@@ -16,6 +16,9 @@ Command line::
 
 Groups (:data:`GROUPS`, longest compile first):
 
+* ``fxlms_lanes``: FxLMS's closed loops side by side on the lane kernel
+  (``acsr._fxlms_lanes``: ``acsr.study.evaluate_many`` / ``acsr.sweep.run_batch`` of FxLMS
+  runs sharing a drive);
 * ``lanes``: the lane (SIMD) batch kernel, its parallel and serial entries
   (``simulate_batch(..., backend="lanes" | "lanes_serial")``, closed-loop
   ``plants.LaneBlocks``);
@@ -53,6 +56,20 @@ def _lanes() -> None:
     sc = Scenario(duration_s=0.01)
     simulate_batch(plants, sc, backend="lanes")
     simulate_batch(plants, sc, backend="lanes_serial")
+
+
+def _fxlms_lanes() -> None:
+    from acsr.loop import simulate_many
+    from acsr.scenarios import Scenario
+    from acsr.study import _LaneBatcher
+    from controllers import FxLMS
+    from plants import ResonantEHA
+
+    # six FxLMS runs sharing a drive: their loops side by side on the lane kernel
+    # (acsr._fxlms_lanes; both motor modes compile in its first call)
+    sc = Scenario(duration_s=0.15)
+    simulate_many([{"plant": ResonantEHA.proof_of_concept(), "controller": FxLMS(),
+                    "scenario": sc} for _ in range(6)], _LaneBatcher())
 
 
 def _eha() -> None:
@@ -112,6 +129,7 @@ def _piezo() -> None:
 
 #: name -> workload, longest compile first (the order :func:`precompile` starts them in)
 GROUPS: dict[str, Callable[[], None]] = {
+    "fxlms_lanes": _fxlms_lanes,
     "lanes": _lanes,
     "eha": _eha,
     "airframe": _airframe,
