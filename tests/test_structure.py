@@ -54,6 +54,18 @@ ALLOWED = {
     # argument; plants and controllers may not import each other, so it lives in acsr)
     ("acsr/_fxlms_loop.py", "controllers.fxlms_block._fxlms_sample"),
     ("acsr/_fxlms_loop.py", "plants._eha_kernel"),
+    # ... and the runs of a batch side by side: the same controller kernel between the
+    # lane kernel's intervals, composed from the lane kernel's pieces and the stepper's
+    # rules by name (one compiled loop), and its dispatcher (the lane block's layout
+    # sizes, drive table and scope check); the test drives simulate_many with the study's
+    # lane batcher to compare whole results
+    ("acsr/_fxlms_lanes.py", "controllers.fxlms_block._fxlms_sample"),
+    ("acsr/_fxlms_lanes.py", "plants._dp5"),
+    ("acsr/_fxlms_lanes.py", "plants._eha_kernel"),
+    ("acsr/_fxlms_lanes.py", "plants._eha_lanes"),
+    ("acsr/_fxlms_batch.py", "plants._eha_kernel"),
+    ("acsr/_fxlms_batch.py", "plants._eha_lanes"),
+    ("tests/test_fxlms_lanes.py", "acsr.study._LaneBatcher"),
     # the direct conic form of the QP update against the cvxpy problem it restates
     ("tests/test_qp_conic.py", "controllers._qp_conic"),
     # the lost-actuator switch: the internal command model's state carried over exactly
