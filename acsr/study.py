@@ -565,10 +565,13 @@ def evaluate_many(runs: list[dict[str, Any]], lanes: bool = True
     closed loops (``acsr.simulate``, HHC / QP) of runs that share a drive, sample rate and
     block end are advanced together, at least :data:`LANE_MIN_RUNS` of them, in one
     lane-kernel call (:class:`plants.LaneBlocks`, one core), which gives each run's
-    ``advance_many`` bits (the lane kernel equals the scalar one). Runs of different
+    ``advance_many`` bits (the lane kernel equals the scalar one); likewise FxLMS's
+    compiled closed loops, sample by sample, controller updates between the lanes'
+    intervals (:class:`acsr._fxlms_batch.FxLMSLanes`). Runs of different
     drives (scenario but for its seed) or simulate options run one group after the other
     (a plant's ``reset`` sets the operating point of the shaft-torque model it
-    publishes). ``lanes=False``: each block on its own plant (the results are the same).
+    publishes). ``lanes=False``: each block (and FxLMS loop) on its own plant (the results are the
+    same).
 
     Returns per run its :class:`StudyResult`, or the exception :func:`evaluate` would
     have raised for it (bad arguments: ``ValueError``; any error with ``catch=False``).
@@ -637,6 +640,7 @@ class _LaneBatcher:
         self._why: dict[tuple[str, tuple[int, ...]], str] = {}
         self._cbuf = np.empty(0)
         self.failure = ""  # why a lane call failed ('' if none did)
+        self.fxlms: Any = None  # FxLMS's compiled-loop calls (acsr._fxlms_batch.FxLMSLanes)
 
     def _key(self, r: Any) -> str:
         hit = self._drive.get(id(r.phase0))
@@ -652,12 +656,23 @@ class _LaneBatcher:
         return key
 
     def __call__(self, reqs: list[Any]) -> list[Any]:
+        from acsr.loop import FusedRequest
         from plants import LaneBlocks
 
         replies: list[Any] = [None] * len(reqs)
+        # FxLMS's compiled-loop calls: side by side on the lane kernel where they can be
+        fx = [j for j, r in enumerate(reqs) if isinstance(r, FusedRequest)]
+        if fx:
+            if self.fxlms is None:
+                from acsr._fxlms_batch import FxLMSLanes
+
+                self.fxlms = FxLMSLanes()
+            for j, rep in zip(fx, self.fxlms([reqs[j] for j in fx])):
+                replies[j] = rep
         groups: dict[tuple[str, int], list[int]] = {}
         for j, r in enumerate(reqs):
-            groups.setdefault((self._key(r), r.stop), []).append(j)
+            if not isinstance(r, FusedRequest):
+                groups.setdefault((self._key(r), r.stop), []).append(j)
         for (key, stop), js in groups.items():
             if len(js) < LANE_MIN_RUNS or any(reqs[j].commands.ndim != 2
                                               or reqs[j].commands.shape[1] != 1
