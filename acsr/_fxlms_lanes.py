@@ -1,4 +1,3 @@
-# ruff: noqa: E741  (``l`` is the lane index of every loop, as in plants._eha_lanes)
 """FxLMS closed loops of many runs side by side on the lane kernel (:mod:`plants._eha_lanes`).
 
 Why
@@ -13,10 +12,10 @@ table serves them all: :func:`plants._eha_lanes.drive_taylor_table`) advance the
 together, lane ``l`` = run ``l``, one sample at a time: each live lane's controller update
 (:func:`controllers.fxlms_block._fxlms_sample`, inlined, the per-run loop's code) gives
 its command, every live lane starts that sample interval
-(:func:`plants._eha_lanes._lane_start`) and the step loop (the trial steps, stages, kink
-location, verdicts and accepts of :func:`plants._eha_lanes._block_steps`, the same
-functions in the same order, without its pool: a lane keeps its run) runs until every
-lane has finished the interval; then the outputs go to each run's arrays and the next
+(:func:`plants._eha_lanes._lane_start`) and the step loop (the trial step of
+:func:`plants._eha_lanes._block_steps`, :func:`plants._eha_lanes._trial_round`: the same
+function, without the pool: a lane keeps its run) runs until every lane has finished
+the interval; then the outputs go to each run's arrays and the next
 sample begins. Lanes finishing an interval early wait for the slowest (the sync loss,
 counted in ``counts``).
 
@@ -50,54 +49,33 @@ nbcache.register_root(os.path.dirname(__file__), "_acsr_compiled_loops")
 from numba import literally, njit  # noqa: E402  (after the cache locator is registered)
 
 from controllers.fxlms_block import _fxlms_sample  # noqa: E402
-from plants._dp5 import kink_cut, nonfinite_step, rejected_step  # noqa: E402
 from plants._eha_kernel import (  # noqa: E402
     N_OUT,
     N_STATE,
     P_METHOD,
     P_RIGID,
     P_VOLTAGE,
-    S_X,
-    S_XD,
     _n_error_states,
 )
 from plants._eha_lanes import (  # noqa: E402
     L_ACPT,
-    L_BAD,
-    L_CUT,
-    L_CUTP,
     L_DONE,
-    L_ERR,
-    L_H,
-    L_HH,
-    L_HMIN,
     L_K0,
     L_K1,
-    L_KINK,
-    L_LAST,
-    L_SKIP,
     L_STEPS,
     L_TEND,
     L_TT,
     L_U,
-    L_X,
-    L_XD,
     L_Y,
     N_LROWS,
     NL,
-    _accept_advance,
-    _check_lane,
     _drive_eval,
-    _error_norms,
-    _kink_candidates,
-    _lane_drive,
-    _lane_kink_fraction,
+    _lane_end_drive,
     _lane_load,
     _lane_outputs,
     _lane_start,
     _rhs_block,
-    _trials,
-    _verdicts,
+    _trial_round,
 )
 
 __all__ = ["lanes_loop"]
@@ -107,12 +85,13 @@ __all__ = ["lanes_loop"]
 def _interval(V, fail, max_st, dpad, half, rtol, rigid, locate, n_act, n, volt, counts,
               out1):
     """Every lane with ``L_DONE`` 0 (its interval started, :func:`_lane_start`) through
-    its sample interval: :func:`plants._eha_lanes._block_steps`' step loop, the same
-    calls in the same order, minus the pool. A lane that completes its interval is set
-    done (state, carried step size and interval-end drive in rows L_Y, outputs from the
-    last right-hand side left in V for :func:`_lane_outputs`); a failing lane is set done
-    with ``fail[l]`` its code. ``counts[0]`` += lane-trials of live lanes,
-    ``counts[1]`` += lane slots of the lanes in the interval."""
+    its sample interval: :func:`plants._eha_lanes._block_steps`' step loop (its trial
+    step :func:`plants._eha_lanes._trial_round`, the same function), minus the pool. A
+    lane that completes its interval is set done (state, carried step size and
+    interval-end drive in rows L_Y, outputs from the last right-hand side left in V for
+    :func:`_lane_outputs`); a failing lane is set done with ``fail[l]`` its code.
+    ``counts[0]`` += lane-trials of live lanes, ``counts[1]`` += lane slots of the lanes
+    in the interval."""
     literally(n)
     literally(volt)
     n_in = 0
@@ -140,64 +119,11 @@ def _interval(V, fail, max_st, dpad, half, rtol, rigid, locate, n_act, n, volt, 
             return
         counts[0] += active
         counts[1] += n_in
-        _trials(V, half)
-        _drive_eval(V, dpad, True)
-        _rhs_block(V, 2, volt, rigid, rtol)
-        _rhs_block(V, 3, volt, rigid, rtol)
-        _rhs_block(V, 4, volt, rigid, rtol)
-        _rhs_block(V, 5, volt, rigid, rtol)
-        _rhs_block(V, 6, volt, rigid, rtol)
-        _rhs_block(V, 7, volt, rigid, rtol)
-        _error_norms(V, n_act)
-        for l in range(NL):
-            V[L_SKIP * NL + l] = 0.0
-        if locate and _kink_candidates(V, rigid) > 0:
-            for l in range(NL):
-                if (V[L_KINK * NL + l] > 0.0 and V[L_CUT * NL + l] < 0.5
-                        and V[L_DONE * NL + l] < 0.5):
-                    h_try = V[L_H * NL + l]
-                    th = _lane_kink_fraction(V, l, h_try, rigid)
-                    if kink_cut(th, h_try, V[L_HMIN * NL + l]):
-                        V[L_H * NL + l] = th * h_try
-                        V[L_CUT * NL + l] = 1.0
-                        V[L_CUTP * NL + l] = 1.0
-                        V[L_SKIP * NL + l] = 1.0
-                        V[L_STEPS * NL + l] += 1.0
-        n_care = _verdicts(V)
-        for l in range(NL if n_care > 0 else 0):
-            if V[L_SKIP * NL + l] > 0.5 and V[L_CUTP * NL + l] < 0.5:
-                h_try = V[L_H * NL + l]
-                err = V[L_ERR * NL + l]
-                if not math.isfinite(err):
-                    h_next, failed = nonfinite_step(h_try, V[L_HMIN * NL + l])
-                    if failed:
-                        fail[l] = 1
-                        V[L_DONE * NL + l] = 1.0
-                        continue
-                    V[L_HH * NL + l] = h_next
-                    continue
-                V[L_STEPS * NL + l] += 1.0
-                h_next, underflow = rejected_step(h_try, err, V[L_HMIN * NL + l])
-                V[L_HH * NL + l] = h_next
-                if underflow:
-                    fail[l] = 3
-                    V[L_DONE * NL + l] = 1.0
-        n_bad, n_end = _accept_advance(V, n)
-        for l in range(NL if n_bad > 0 else 0):
-            if V[L_BAD * NL + l] > 0.0:
-                fail[l] = max(1, _check_lane(V, l))
-                V[L_DONE * NL + l] = 1.0
+        n_end, _ = _trial_round(V, fail, half, dpad, rigid, rtol, locate, n_act, n, volt)
         for l in range(NL if n_end > 0 else 0):
             if V[L_ACPT * NL + l] > 0.5 and not (V[L_TT * NL + l] < V[L_TEND * NL + l]):
                 _lane_outputs(V, l, out1, l, 0)
-                # the interval-end drive, as _block_steps sets it
-                if V[L_LAST * NL + l] > 0.5:
-                    V[(L_Y + S_X) * NL + l] = V[(L_X + 5) * NL + l]
-                    V[(L_Y + S_XD) * NL + l] = V[(L_XD + 5) * NL + l]
-                else:
-                    xe, xde = _lane_drive(V, l, half, dpad)
-                    V[(L_Y + S_X) * NL + l] = xe
-                    V[(L_Y + S_XD) * NL + l] = xde
+                _lane_end_drive(V, l, half, dpad)
                 V[L_STEPS * NL + l] = 0.0
                 V[L_DONE * NL + l] = 1.0
 

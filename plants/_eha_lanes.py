@@ -683,6 +683,93 @@ def _lane_load(V, l, m, y0, params, scale, bound):
     V[L_DONE * NL + l] = 0.0
 
 
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _trial_round(V, fail, half, dpad, rigid, rtol, locate, n_act, n, volt):
+    """One trial step of every live lane, all lanes at once: ``_dp5_rows``' loop body
+    (trial size, the six stages, error norm, kink cut, verdict, accept), shared by the
+    lane loops (:func:`_block_steps`; :mod:`acsr._fxlms_lanes`' one-sample loop), so that a
+    step rule changed here changes both. Lanes with ``L_DONE`` set take part with a zero
+    step and are left as they are. A lane that fails is set done with its code in
+    ``fail[l]`` (1: non-finite error norm at the smallest step, its state the step end's,
+    as the scalar kernel leaves it; 3: step-size underflow; an accepted state that fails
+    ``_check_rows``: :func:`_check_lane`'s code, at least 1); the caller stops it and clears
+    ``fail[l]``. Returns (lanes that completed their sample interval: row L_ACPT set and
+    time at the interval end; lanes that failed)."""
+    literally(n)
+    literally(volt)
+    _trials(V, half)
+    _drive_eval(V, dpad, True)
+    _rhs_block(V, 2, volt, rigid, rtol)
+    _rhs_block(V, 3, volt, rigid, rtol)
+    _rhs_block(V, 4, volt, rigid, rtol)
+    _rhs_block(V, 5, volt, rigid, rtol)
+    _rhs_block(V, 6, volt, rigid, rtol)
+    _rhs_block(V, 7, volt, rigid, rtol)
+    _error_norms(V, n_act)
+    # -- kink location: a trial that crosses a kink is abandoned, redone to end on it ------
+    for l in range(NL):
+        V[L_SKIP * NL + l] = 0.0
+    if locate and _kink_candidates(V, rigid) > 0:
+        for l in range(NL):
+            if (V[L_KINK * NL + l] > 0.0 and V[L_CUT * NL + l] < 0.5
+                    and V[L_DONE * NL + l] < 0.5):
+                h_try = V[L_H * NL + l]
+                th = _lane_kink_fraction(V, l, h_try, rigid)
+                if kink_cut(th, h_try, V[L_HMIN * NL + l]):
+                    V[L_H * NL + l] = th * h_try
+                    V[L_CUT * NL + l] = 1.0
+                    V[L_CUTP * NL + l] = 1.0
+                    V[L_SKIP * NL + l] = 1.0
+                    V[L_STEPS * NL + l] += 1.0
+    # -- verdicts: accepted lanes in bulk, rejected / non-finite ones one by one ------------
+    n_fail = 0
+    n_care = _verdicts(V)
+    for l in range(NL if n_care > 0 else 0):
+        if V[L_SKIP * NL + l] > 0.5 and V[L_CUTP * NL + l] < 0.5:
+            h_try = V[L_H * NL + l]
+            err = V[L_ERR * NL + l]
+            if not math.isfinite(err):
+                h_next, failed = nonfinite_step(h_try, V[L_HMIN * NL + l])
+                if failed:
+                    for j in range(n):
+                        V[(L_Y + j) * NL + l] = V[(L_YN + j) * NL + l]
+                    V[L_DONE * NL + l] = 1.0
+                    fail[l] = 1
+                    n_fail += 1
+                    continue
+                V[L_HH * NL + l] = h_next
+                continue
+            V[L_STEPS * NL + l] += 1.0
+            h_next, underflow = rejected_step(h_try, err, V[L_HMIN * NL + l])
+            V[L_HH * NL + l] = h_next
+            if underflow:
+                V[L_DONE * NL + l] = 1.0
+                fail[l] = 3
+                n_fail += 1
+    n_bad, n_end = _accept_advance(V, n)
+    for l in range(NL if n_bad > 0 else 0):
+        if V[L_BAD * NL + l] > 0.0:
+            V[L_DONE * NL + l] = 1.0
+            fail[l] = max(1, _check_lane(V, l))
+            n_fail += 1
+    return n_end, n_fail
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST, inline="always")
+def _lane_end_drive(V, l, half, dpad):
+    """Lane ``l``'s drive state at its interval end into rows L_Y (``_interval_end_drive``:
+    the polynomial at +dt/2), which is the last stage's when its argument was dt/2
+    exactly (same Horner sum); a kink-cut redo that rounds onto the interval end was not
+    flagged last."""
+    if V[L_LAST * NL + l] > 0.5:
+        V[(L_Y + S_X) * NL + l] = V[(L_X + 5) * NL + l]
+        V[(L_Y + S_XD) * NL + l] = V[(L_XD + 5) * NL + l]
+    else:
+        xe, xde = _lane_drive(V, l, half, dpad)
+        V[(L_Y + S_X) * NL + l] = xe
+        V[(L_Y + S_XD) * NL + l] = xde
+
+
 @intrinsic
 def _atomic_cas(typingctx, arr, idx, expected, new):
     """``arr[idx] = new`` if ``arr[idx] == expected``, in one atomic step (int64 1-D
@@ -820,6 +907,7 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
     # release, not per trial (the blocks writing the pool's cache lines every trial is
     # slower)
     trials = np.zeros(NL)
+    fail = np.zeros(NL, dtype=np.int64)  # a lane's failure code in this trial (_trial_round)
     while True:
         # -- free lanes take the next plant, derivative at the start of new intervals ------
         any_start = False
@@ -867,71 +955,20 @@ def _block_steps(V, plant, y0, t0, dt, commands, taylor, params, rtol, scale, bo
                     start[l] = False
                     for j in range(n):
                         V[(L_K1 + j) * NL + l] = V[(L_K0 + j) * NL + l]
-        # -- the trial steps, six stages and error norms, all lanes at once ----------------
-        _trials(V, half)
-        _drive_eval(V, dpad, True)
-        _rhs_block(V, 2, volt, rigid, rtol)
-        _rhs_block(V, 3, volt, rigid, rtol)
-        _rhs_block(V, 4, volt, rigid, rtol)
-        _rhs_block(V, 5, volt, rigid, rtol)
-        _rhs_block(V, 6, volt, rigid, rtol)
-        _rhs_block(V, 7, volt, rigid, rtol)
-        _error_norms(V, n_act)
-        # -- kink location: a trial that crosses a kink is abandoned, redone to end on it --
-        for l in range(NL):
-            V[L_SKIP * NL + l] = 0.0
-        if locate and _kink_candidates(V, rigid) > 0:
-            for l in range(NL):
-                if (V[L_KINK * NL + l] > 0.0 and V[L_CUT * NL + l] < 0.5
-                        and V[L_DONE * NL + l] < 0.5):
-                    h_try = V[L_H * NL + l]
-                    th = _lane_kink_fraction(V, l, h_try, rigid)
-                    if kink_cut(th, h_try, V[L_HMIN * NL + l]):
-                        V[L_H * NL + l] = th * h_try
-                        V[L_CUT * NL + l] = 1.0
-                        V[L_CUTP * NL + l] = 1.0
-                        V[L_SKIP * NL + l] = 1.0
-                        V[L_STEPS * NL + l] += 1.0
-        # -- verdicts: accepted lanes in bulk, rejected / non-finite ones one by one ----------
-        n_care = _verdicts(V)
-        for l in range(NL if n_care > 0 else 0):
-            if V[L_SKIP * NL + l] > 0.5 and V[L_CUTP * NL + l] < 0.5:
-                h_try = V[L_H * NL + l]
-                err = V[L_ERR * NL + l]
-                if not math.isfinite(err):
-                    h_next, failed = nonfinite_step(h_try, V[L_HMIN * NL + l])
-                    if failed:
-                        for j in range(n):
-                            V[(L_Y + j) * NL + l] = V[(L_YN + j) * NL + l]
-                        _lane_stop(V, l, plant[l], 1, kidx[l], y0, status)
-                        continue
-                    V[L_HH * NL + l] = h_next
-                    continue
-                V[L_STEPS * NL + l] += 1.0
-                h_next, underflow = rejected_step(h_try, err, V[L_HMIN * NL + l])
-                V[L_HH * NL + l] = h_next
-                if underflow:
-                    _lane_stop(V, l, plant[l], 3, kidx[l], y0, status)
-        n_bad, n_end = _accept_advance(V, n)
-        for l in range(NL if n_bad > 0 else 0):
-            if V[L_BAD * NL + l] > 0.0:
-                _lane_stop(V, l, plant[l], _check_lane(V, l), kidx[l], y0, status)
+        # -- one trial step of every live lane: stages, error norms, kink cuts, verdicts ------
+        n_end, n_fail = _trial_round(V, fail, half, dpad, rigid, rtol, locate, n_act, n,
+                                     volt)
+        for l in range(NL if n_fail > 0 else 0):
+            if fail[l] != 0:
+                _lane_stop(V, l, plant[l], fail[l], kidx[l], y0, status)
+                fail[l] = 0
         # -- sample-interval ends ------------------------------------------------------------
         for l in range(NL if n_end > 0 else 0):
             if V[L_ACPT * NL + l] > 0.5 and not (V[L_TT * NL + l] < V[L_TEND * NL + l]):
                 m = plant[l]
                 k = kidx[l]
                 _lane_outputs(V, l, outputs, m, k)
-                # the interval-end drive (_interval_end_drive: the polynomial at +dt/2) is
-                # the last stage's when its argument was dt/2 exactly (same Horner sum);
-                # a kink-cut redo that rounds onto the interval end was not flagged last
-                if V[L_LAST * NL + l] > 0.5:
-                    V[(L_Y + S_X) * NL + l] = V[(L_X + 5) * NL + l]
-                    V[(L_Y + S_XD) * NL + l] = V[(L_XD + 5) * NL + l]
-                else:
-                    xe, xde = _lane_drive(V, l, half, dpad)
-                    V[(L_Y + S_X) * NL + l] = xe
-                    V[(L_Y + S_XD) * NL + l] = xde
+                _lane_end_drive(V, l, half, dpad)
                 k += 1
                 kidx[l] = k
                 V[L_STEPS * NL + l] = 0.0

@@ -60,7 +60,6 @@ ALLOWED = {
     # sizes, drive table and scope check); the test drives simulate_many with the study's
     # lane batcher to compare whole results
     ("acsr/_fxlms_lanes.py", "controllers.fxlms_block._fxlms_sample"),
-    ("acsr/_fxlms_lanes.py", "plants._dp5"),
     ("acsr/_fxlms_lanes.py", "plants._eha_kernel"),
     ("acsr/_fxlms_lanes.py", "plants._eha_lanes"),
     ("acsr/_fxlms_batch.py", "plants._eha_kernel"),
