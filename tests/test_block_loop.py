@@ -22,6 +22,8 @@ def plant():
 
 
 def _assert_same(a, b, skip_diag=()):
+    """Every signal, time, diagnostic (but ``skip_diag``: wall-clock ones), event and the
+    final state (when the run has one: a failed run's Result does not) bit for bit."""
     assert a.signals.keys() == b.signals.keys()
     for k in a.signals:
         assert np.array_equal(a[k], b[k], equal_nan=True), k
@@ -31,8 +33,8 @@ def _assert_same(a, b, skip_diag=()):
     for k in a.diagnostics:
         if k not in skip_diag:
             assert np.array_equal(a.diagnostics[k], b.diagnostics[k], equal_nan=True), k
-    assert a.metadata["events"] == b.metadata["events"]
-    assert a.metadata["final_state"] == b.metadata["final_state"]
+    assert a.metadata.get("events") == b.metadata.get("events")
+    assert a.metadata.get("final_state") == b.metadata.get("final_state")
 
 
 def _pair(plant, make, scenario):

@@ -15,6 +15,7 @@ from acsr import Scenario, simulate
 from acsr.loop import simulate_many
 from acsr.study import _LaneBatcher
 from controllers import FxLMS, SecondaryPath, Supervisor
+from tests.test_block_loop import _assert_same
 
 
 def _plant(bulk_modulus_pa, max_steps=None):
@@ -35,21 +36,6 @@ def _never():
     c = FxLMS()
     c.supervisor = Supervisor(least_unloaded="never")
     return c
-
-
-def _assert_same(a, b):
-    """Every signal, time, diagnostic, event and the final state (when the run has one:
-    a failed run's Result does not) bit for bit."""
-    assert a.signals.keys() == b.signals.keys()
-    for k in a.signals:
-        assert np.array_equal(a[k], b[k], equal_nan=True), k
-    assert np.array_equal(a.time, b.time)
-    assert np.array_equal(a.diagnostics_time, b.diagnostics_time)
-    assert a.diagnostics.keys() == b.diagnostics.keys()
-    for k in a.diagnostics:
-        assert np.array_equal(a.diagnostics[k], b.diagnostics[k], equal_nan=True), k
-    assert a.metadata.get("events") == b.metadata.get("events")
-    assert a.metadata.get("final_state") == b.metadata.get("final_state")
 
 
 def _tight():
