@@ -6,7 +6,8 @@ of a round (every live FxLMS run waiting on its next compiled call). Requests wh
 share a drive (the content of the time base and drive arrays: one drive Taylor table for
 all), integrator tolerance and step limit, on the EHA's one-sample kernel
 (:func:`acsr._fxlms_loop._run_eha`) with plants the lanes support
-(:func:`plants._eha_lanes.lanes_supported`), at least :data:`MIN_LANES` of them, go to the
+(:func:`plants._eha_lanes.lanes_supported`) in torque mode (the lane loop's one
+specialisation), at least :data:`MIN_LANES` of them, go to the
 lanes in blocks of up to :data:`plants._eha_lanes.NL` (evenly split); each run's lane
 starts at its own sample. The others -- and all of them should a lane call fail to build
 -- run their own compiled loop (``request.run()``), as before. Either way each reply is
@@ -21,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from plants._eha_kernel import N_ERR, N_PARAM, N_STATE
+from plants._eha_kernel import N_ERR, N_PARAM, N_STATE, P_VOLTAGE
 
 __all__ = ["FxLMSLanes", "MIN_LANES"]
 
@@ -85,8 +86,11 @@ class FxLMSLanes:
         if why is None:
             if len(self._why) >= 64:
                 self._why.clear()
-            why = self._why[pk] = lanes_supported(
-                np.stack([reqs[j].fused[1][0] for j in js]), np.array([low]))
+            params = np.stack([reqs[j].fused[1][0] for j in js])
+            # the lane loop is compiled for the torque mode alone (acsr._fxlms_lanes)
+            why = "voltage mode" if (params[:, P_VOLTAGE] > 0.5).any() else \
+                lanes_supported(params, np.array([low]))
+            self._why[pk] = why
         return why
 
     def __call__(self, reqs: list[Any]) -> list[Any]:

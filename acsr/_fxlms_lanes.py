@@ -152,23 +152,27 @@ def lanes_loop(lanes, n_lanes, k0, k1, t0, dt, phase0, omega, taylor, dpad, Y, P
     its Taylor table ``taylor`` at degree ``dpad`` (:func:`plants._eha_lanes._drive_bucket`);
     ``commands`` (NL, >= max k1): work space. Out: per lane ``done[l]`` samples done and
     ``code[l]``; ``counts`` += (lane-trials, lane slots of the intervals, samples)."""
+    # torque mode only (the motor's ideal current loop, seven states): FxLMS's sweeps run
+    # it; a voltage-mode plant (eight states) runs its own compiled loop
+    # (acsr._fxlms_batch), and compiling its specialisation here too doubled this kernel's
+    # first compilation (~4 min on the 2-core machine) for a path no sweep took
+    if P2[0, P_VOLTAGE] > 0.5:
+        raise ValueError("acsr._fxlms_lanes.lanes_loop: voltage-mode plants are not "
+                         "taken (acsr._fxlms_batch runs them on their own loop)")
     V = np.zeros(N_LROWS * NL)
     for l in range(NL):
         _lane_load(V, l, l if l < n_lanes else 0, Y, P2, SC2, BD2)
         V[L_DONE * NL + l] = 1.0
-    if P2[0, P_VOLTAGE] > 0.5:
-        _lanes_samples(V, lanes, n_lanes, k0, k1, t0, dt, phase0, omega, taylor, dpad, Y,
-                       P2, rtol, max_steps, keep, commands, done, code, counts, 8, 8, True)
-    else:
-        _lanes_samples(V, lanes, n_lanes, k0, k1, t0, dt, phase0, omega, taylor, dpad, Y,
-                       P2, rtol, max_steps, keep, commands, done, code, counts, 7, 7, False)
+    _lanes_samples(V, lanes, n_lanes, k0, k1, t0, dt, phase0, omega, taylor, dpad, Y, P2,
+                   rtol, max_steps, keep, commands, done, code, counts, 7, 7, False)
 
 
 @njit(cache=True, error_model="numpy")
 def _lanes_samples(V, lanes, n_lanes, k0, k1, t0, dt, phase0, omega, taylor, dpad, Y, P2,
                    rtol, max_steps, keep, commands, done, code, counts, n, n_err, volt):
     """The sample loop of :func:`lanes_loop`, specialised on the state count and motor
-    mode (compile-time literals, as ``_block_steps``)."""
+    mode (compile-time literals, as ``_block_steps``; :func:`lanes_loop` compiles the
+    torque mode's)."""
     literally(n)
     literally(n_err)
     literally(volt)

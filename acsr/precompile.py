@@ -66,7 +66,7 @@ def _fxlms_lanes() -> None:
     from plants import ResonantEHA
 
     # six FxLMS runs sharing a drive: their loops side by side on the lane kernel
-    # (acsr._fxlms_lanes; both motor modes compile in its first call)
+    # (acsr._fxlms_lanes; torque mode, its one specialisation)
     sc = Scenario(duration_s=0.15)
     simulate_many([{"plant": ResonantEHA.proof_of_concept(), "controller": FxLMS(),
                     "scenario": sc} for _ in range(6)], _LaneBatcher())
