@@ -154,8 +154,9 @@ def lanes_loop(lanes, n_lanes, k0, k1, t0, dt, phase0, omega, taylor, dpad, Y, P
     ``code[l]``; ``counts`` += (lane-trials, lane slots of the intervals, samples)."""
     # torque mode only (the motor's ideal current loop, seven states): FxLMS's sweeps run
     # it; a voltage-mode plant (eight states) runs its own compiled loop
-    # (acsr._fxlms_batch), and compiling its specialisation here too doubled this kernel's
-    # first compilation (~4 min on the 2-core machine) for a path no sweep took
+    # (acsr._fxlms_batch), and compiling its specialisation here too lengthened this
+    # kernel's first compilation by half again for a path no sweep took (measured:
+    # docs/performance.md, 2026-12-18, morning, the lead's section)
     if P2[0, P_VOLTAGE] > 0.5:
         raise ValueError("acsr._fxlms_lanes.lanes_loop: voltage-mode plants are not "
                          "taken (acsr._fxlms_batch runs them on their own loop)")
