@@ -10,6 +10,7 @@ pickling; otherwise joblib's process backend (loky) runs up to ``n_jobs`` worker
 tqdm bar advances as jobs *finish* (not as they are submitted). ``backend="dask"`` runs
 the same jobs on a dask.distributed cluster (``client=``), with the same contract.
 ``on_result(index, value)`` is called here as each job finishes (persist it at once).
+:func:`local_cluster` starts the ``distributed.LocalCluster`` of ``--cluster local``.
 Every job is seeded by its
 own arguments, so the results do not depend on ``n_jobs`` or on the completion order.
 
@@ -37,7 +38,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
-__all__ = ["default_n_jobs", "parallel_map", "shutdown_workers"]
+__all__ = ["default_n_jobs", "local_cluster", "parallel_map", "shutdown_workers"]
 
 
 def default_n_jobs() -> int:
@@ -46,6 +47,51 @@ def default_n_jobs() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not on Linux
         return max(1, os.cpu_count() or 1)
+
+
+#: dask settings of a LocalCluster that acsr starts (:func:`local_cluster`): its periodic
+#: background work made rare or off. On a small machine the scheduler and the client
+#: share the workers' cores, and with the defaults an idle two-worker cluster keeps about
+#: a tenth of a core busy (docs/performance.md, 2026-12-18, "the LocalCluster's
+#: background work"). None of them changes what the workers compute.
+LEAN_LOCAL_CLUSTER: dict[str, Any] = {
+    # the workers' statistical profiler (a stack sample every 10 ms) feeds the
+    # dashboard, which an acsr cluster does not serve
+    "distributed.worker.profile.enabled": False,
+    # the event-loop responsiveness check (every 20 ms); it warns of a loop blocked for
+    # 3 s, which a 1 s period still sees
+    "distributed.admin.tick.interval": "1s",
+    # the dashboard's CPU / memory / network history (every 500 ms)
+    "distributed.admin.system-monitor.interval": "10s",
+    # the nanny's check of its worker's memory against the limit (every 100 ms); a
+    # sweep run's memory grows over seconds, not within one
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
+def local_cluster(n_workers: int | None = None) -> Any:
+    """A ``distributed.LocalCluster`` for a sweep: ``n_workers`` processes (None: the CPUs
+    available, :func:`default_n_jobs`), one thread each (the runs are CPU-bound Python
+    and compiled code: threads would share one GIL), no dashboard, and the background
+    settings :data:`LEAN_LOCAL_CLUSTER` (read when the scheduler, nannies and workers
+    start, so they last for the cluster's life). The caller closes it.
+
+    Raises
+    ------
+    ValueError
+        ``n_workers`` not a positive integer, before anything starts.
+    """
+    import dask
+    from distributed import LocalCluster
+
+    if n_workers is None:
+        n_workers = default_n_jobs()
+    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
+        raise ValueError(f"local_cluster: n_workers = {n_workers!r} - a positive integer "
+                         "(processes) or None")
+    with dask.config.set(LEAN_LOCAL_CLUSTER):
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None)
 
 
 def _call(fn: Callable[..., Any], job: Any) -> Any:

@@ -1022,7 +1022,8 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
         cluster: ignored (the cluster's workers run the jobs).
     cluster : {"local"} or None
         ``"local"``: start a ``distributed.LocalCluster`` (processes, one thread each,
-        ``n_jobs`` workers) for this sweep.
+        ``n_jobs`` workers, its background work made rare:
+        :func:`acsr.parallel.local_cluster`) for this sweep.
     scheduler : str or None
         Address of a running dask scheduler (``tcp://host:8786``).
     progress : bool
@@ -1080,16 +1081,15 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
                          progress=progress, desc=f"sweep {spec.name}", on_result=keep)
             wall = time.perf_counter() - t0
         else:
-            from distributed import Client, LocalCluster
+            from distributed import Client
 
             ts = time.perf_counter()
             lc = None
             if cluster == "local":
-                from acsr.parallel import default_n_jobs
+                from acsr.parallel import default_n_jobs, local_cluster
 
                 workers = n_jobs or default_n_jobs()
-                lc = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                  dashboard_address=None)
+                lc = local_cluster(workers)
                 client = Client(lc)
                 backend_info = {"backend": "dask LocalCluster", "workers": workers}
             else:

@@ -144,11 +144,12 @@ def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
                           progress=False, figures=False)
             out.update(_figures(r, name))
         # LocalCluster: its start, a warm-up sweep on its workers, the measured sweep
-        from distributed import Client, LocalCluster
+        from distributed import Client
+
+        from acsr.parallel import local_cluster
 
         ts = time.perf_counter()
-        lc = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True,
-                          dashboard_address=None)
+        lc = local_cluster(n_jobs)  # the cluster `acsr sweep --cluster local` starts
         client = Client(lc)
         out["local_cluster_setup_s"] = time.perf_counter() - ts
         try:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from acsr.parallel import parallel_map
+from acsr.parallel import LEAN_LOCAL_CLUSTER, local_cluster, parallel_map
 
 
 def square_plus(x: float, offset: float = 0.0) -> float:
@@ -59,6 +59,35 @@ def test_bad_n_jobs(n_jobs):
         parallel_map(square_plus, [{"x": 1.0}], n_jobs=n_jobs, progress=False)
 
 
+@pytest.mark.parametrize("n", [0, -2, 1.5, True, "2"])
+def test_bad_local_cluster_size(n):
+    with pytest.raises(ValueError, match="n_workers"):
+        local_cluster(n)
+
+
+def _dask_settings() -> dict:
+    import dask
+
+    return {k: dask.config.get(k) for k in LEAN_LOCAL_CLUSTER}
+
+
+@pytest.mark.slow
+def test_local_cluster_workers_run_with_the_lean_settings():
+    """The settings reach the worker processes (the nanny hands its configuration to the
+    worker it spawns) and stay after the factory returns; this process keeps its own."""
+    from distributed import Client
+
+    before = _dask_settings()
+    lc = local_cluster(1)
+    try:
+        with Client(lc) as client:
+            got = client.run(_dask_settings)
+    finally:
+        lc.close()
+    assert list(got.values()) == [LEAN_LOCAL_CLUSTER]
+    assert _dask_settings() == before != LEAN_LOCAL_CLUSTER
+
+
 @pytest.mark.slow
 def test_workers_of_a_killed_parent_exit():
     """SIGKILL leaves the parent no chance to shut its workers down: they notice they
@@ -69,7 +98,7 @@ def test_workers_of_a_killed_parent_exit():
 
     code = textwrap.dedent("""
         import time
-        from acsr.parallel import parallel_map
+        from acsr.parallel import LEAN_LOCAL_CLUSTER, local_cluster, parallel_map
         def nap(s):
             time.sleep(s)
             return s
