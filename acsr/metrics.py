@@ -37,6 +37,8 @@ __all__ = [
     "fundamental",
     "harmonic_amplitudes",
     "rms",
+    "plant_baseline",
+    "scaled_baseline_damping",
     "rms_equivalent_amplitude",
     "baseline_strut_harmonics",
     "baseline_strut_rms",
@@ -56,6 +58,16 @@ __all__ = [
 BASELINE_STRUT_DAMPING = 40e3
 #: Strut (flex plate) stiffness of the proof-of-concept rig, Table 5.2 / 6.1 [N/m].
 PROOF_OF_CONCEPT_STRUT_STIFFNESS = 14.6e6
+
+
+def scaled_baseline_damping(strut_stiffness: float) -> float:
+    """c_St of eq 6.1's baseline strut for a strut of stiffness ``strut_stiffness`` [N/m]
+    [N s/m]: Section 6.1.1's 40 kN s/m at the rig's 14.6 kN/mm scaled with the stiffness
+    (the same c / k: the same loss factor at a given frequency). The thesis gives c_St for
+    the rig only; every plant of another size publishes this (``ResonantEHA``,
+    ``LinearPlant``, ``TwoMassStrut``)."""
+    k = check_value("strut_stiffness", strut_stiffness, "N/m")
+    return BASELINE_STRUT_DAMPING * k / PROOF_OF_CONCEPT_STRUT_STIFFNESS
 
 
 def _signal(result: Result, signal: str, channel: int) -> np.ndarray:
@@ -152,13 +164,15 @@ def _scenario_of(result: Result) -> Scenario:
                          "one)") from None
 
 
-def _baseline_of(result: Result, baseline: dict[str, Any]) -> dict[str, Any]:
+def plant_baseline(result: Result, baseline: dict[str, Any] | None = None) -> dict[str, Any]:
     """The baseline strut of the result's plant: ``metadata["limits"]`` as
     :func:`acsr.simulate` records it from the plant (``baseline_stiffness_n_per_m``,
     ``baseline_damping_n_s_per_m``); explicit ``strut_stiffness`` / ``strut_damping``
-    win; a result without them (older files, hand-made results) gets the Table 5.2 rig."""
+    win; a result without them (older files, hand-made results) gets the Table 5.2 rig.
+    Returns the keyword arguments of :func:`baseline_strut_harmonics` (``strut_stiffness``
+    [N/m], ``strut_damping`` [N s/m]) that differ from its defaults."""
     lim = result.metadata.get("limits", {}) if isinstance(result.metadata, dict) else {}
-    out = dict(baseline)
+    out = dict(baseline or {})
     if "baseline_stiffness_n_per_m" in lim:
         out.setdefault("strut_stiffness", lim["baseline_stiffness_n_per_m"])
     if "baseline_damping_n_s_per_m" in lim:
@@ -170,10 +184,10 @@ def fundamental_vs_baseline_db(result: Result, signal: str = "F_net",
                                last_revolutions: float = 10, **baseline: Any) -> float:
     """Attenuation of the fundamental of ``signal`` against the eq 6.1 baseline strut for
     the result's own scenario [dB] (positive = below the baseline). The strut is the
-    result's plant's (see :func:`_baseline_of`); ``baseline`` overrides it
+    result's plant's (see :func:`plant_baseline`); ``baseline`` overrides it
     (``strut_stiffness`` [N/m], ``strut_damping`` [N s/m])."""
     ref = baseline_strut_harmonics(_scenario_of(result), 1,
-                                   **_baseline_of(result, baseline))[0]
+                                   **plant_baseline(result, baseline))[0]
     return attenuation_db(fundamental(result, signal, last_revolutions), ref)
 
 
@@ -184,7 +198,7 @@ def rms_ratio_vs_baseline(result: Result, signal: str = "F_net", last_revolution
     strut is the result's plant's (stiffness and damping its ``controller_info_data()``
     publishes, recorded by :func:`acsr.simulate`); ``baseline`` overrides it."""
     return rms(result, signal, last_revolutions) / baseline_strut_rms(
-        _scenario_of(result), n, **_baseline_of(result, baseline))
+        _scenario_of(result), n, **plant_baseline(result, baseline))
 
 
 def attenuation_db(value: float, reference: float) -> float:

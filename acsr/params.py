@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -597,9 +598,10 @@ class EHAParams(ParamsBase):
         if name not in sizes:
             raise ValueError(f"EHAParams.from_rotorcraft_size: name = {name!r}; expected one "
                              f"of {sorted(sizes)}")
-        if isinstance(pump, bool) or pump not in (1, 2, 3):
-            raise ValueError(f"EHAParams.from_rotorcraft_size: pump = {pump!r}; expected 1, 2 "
-                             "or 3 (Appendix C pump options)")
+        if (isinstance(pump, bool) or not isinstance(pump, numbers.Integral)
+                or pump not in (1, 2, 3)):  # (2.0 == 2, but it indexes nothing)
+            raise ValueError(f"EHAParams.from_rotorcraft_size: pump = {pump!r}; expected the "
+                             "integer 1, 2 or 3 (Appendix C pump options)")
         b = check_value("bulk_modulus", bulk_modulus, "Pa")
         zeta = check_value("damping_ratio", damping_ratio, "-", "ratio")
         size = sizes[name]

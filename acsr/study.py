@@ -60,8 +60,9 @@ METRICS: dict[str, tuple[str, str]] = {
     "harmonic_n_h{k}": ("N", "F_net amplitude of order k"),
     "fundamental_n": ("N", "F_net fundamental amplitude"),
     "rms_n": ("N", "F_net RMS, mean removed"),
-    "rms_ratio_vs_baseline": ("-", "F_net RMS over the eq 6.1 baseline strut's "
-                                   "(40 kN s/m, 14.6 kN/mm), orders 1..n"),
+    "rms_ratio_vs_baseline": ("-", "F_net RMS over the eq 6.1 baseline strut's (the "
+                                   "plant's strut stiffness and damping; the rig: 14.6 "
+                                   "kN/mm, 40 kN s/m), orders 1..n"),
     "rms_ratio_vs_passive": ("-", "F_net RMS over the passive EHA's"),
     "peak_torque_nm": ("N m", "peak |command| over the whole record"),
     "rms_torque_nm": ("N m", "RMS command including the mean (thermal load)"),
@@ -312,7 +313,10 @@ def _measure(result: Result, passive: Result, scenario: Scenario, n_harmonics: i
         f_rev_pas = M.fundamental_per_revolution(passive, "F_net", channel)
     else:
         h, h0, tq, power, f_rev, f_rev_pas = shared
-    base = M.baseline_strut_harmonics(scenario, n)
+    # the baseline strut of the result's plant (its published stiffness and damping,
+    # recorded by simulate: acsr.metrics.plant_baseline), not the rig's
+    strut = M.plant_baseline(result)
+    base = M.baseline_strut_harmonics(scenario, n, **strut)
     phase = result["rotor_phase"]
     last = phase >= phase[-1] - last_revolutions * 2 * math.pi
     if convergence_revolutions is None:
@@ -338,7 +342,7 @@ def _measure(result: Result, passive: Result, scenario: Scenario, n_harmonics: i
     out.update({
         "fundamental_n": float(h[0]),
         "rms_n": rms,
-        "rms_ratio_vs_baseline": rms / M.baseline_strut_rms(scenario, n),
+        "rms_ratio_vs_baseline": rms / M.baseline_strut_rms(scenario, n, **strut),
         "rms_ratio_vs_passive": rms / M.rms(passive, "F_net", last_revolutions, channel),
         "peak_torque_nm": M.torque_peak(result, "command"),
         "rms_torque_nm": M.torque_rms(result, "command", last_revolutions),

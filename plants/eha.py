@@ -55,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from acsr.metrics import scaled_baseline_damping
 from acsr.params import EHAParams, check_value
 from acsr.protocols import Drive
 from plants import _eha_kernel as K
@@ -606,6 +607,6 @@ class ResonantEHA(EHALinearModels):
             "torque_limit_nm": pr.motor.peak_torque,
             "rms_torque_limit_nm": pr.motor.continuous_torque,
             "baseline_stiffness_n_per_m": pr.strut_stiffness,
-            "baseline_damping_n_s_per_m": 40e3 * pr.strut_stiffness / 14.6e6,
+            "baseline_damping_n_s_per_m": scaled_baseline_damping(pr.strut_stiffness),
             "shaft_torque_model": self.shaft_torque_model,
         }

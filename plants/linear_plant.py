@@ -23,6 +23,8 @@ import numpy as np
 from scipy.linalg import expm
 
 from acsr.errors import SimulationError
+from acsr.metrics import scaled_baseline_damping
+from acsr.params import check_value
 from acsr.protocols import Drive
 from plants.linear import SingleDOF, ZeroDOF
 
@@ -44,6 +46,16 @@ class LinearPlant:
         speed.
     name : str, optional
         Name used in results and error messages.
+    peak_torque, continuous_torque : float, optional
+        The motor's peak and continuous (RMS) torque [N m], published as the loop's
+        torque limits (``torque_limit_nm`` / ``rms_torque_limit_nm``). The lumped models
+        carry no motor ratings (eq 4.1-4.14): without them the loop falls back to the
+        Table 5.2 rig's 6 / 2.1 N m and says so (``acsr.loop.plant_limits``).
+        :meth:`from_params` takes them from an :class:`acsr.params.EHAParams`.
+
+    The baseline strut of eq 6.1 (the metrics' ``*_vs_baseline``) is the model's own
+    strut, stiffness ``model.strut_stiffness``, damping
+    :func:`acsr.metrics.scaled_baseline_damping` (as for :class:`plants.ResonantEHA`).
 
     Attributes
     ----------
@@ -70,15 +82,37 @@ class LinearPlant:
     sensor_names = ("F_net",)
     state_names = ("theta", "omega")
 
-    def __init__(self, model: SingleDOF | ZeroDOF, name: str | None = None) -> None:
+    def __init__(self, model: SingleDOF | ZeroDOF, name: str | None = None, *,
+                 peak_torque: float | None = None,
+                 continuous_torque: float | None = None) -> None:
         if not isinstance(model, (SingleDOF, ZeroDOF)):
             raise ValueError(
                 f"model must be a plants.SingleDOF or plants.ZeroDOF, got {type(model).__name__}")
+        self.peak_torque = None if peak_torque is None else check_value(
+            "LinearPlant.peak_torque", peak_torque, "N m")
+        self.continuous_torque = None if continuous_torque is None else check_value(
+            "LinearPlant.continuous_torque", continuous_torque, "N m")
+        if (self.peak_torque is not None and self.continuous_torque is not None
+                and self.continuous_torque > self.peak_torque):
+            raise ValueError(f"LinearPlant.continuous_torque = {self.continuous_torque} N m "
+                             f"exceeds peak_torque = {self.peak_torque} N m")
         self.model = model
         self.name = name or f"linear_{'single' if isinstance(model, SingleDOF) else 'zero'}_dof"
         self._single = isinstance(model, SingleDOF)
         self._n = model.gear_ratio
         self._cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
+
+    @classmethod
+    def from_params(cls, params: Any, single_dof: bool = True, name: str | None = None,
+                    bulk_modulus: float | None = None) -> "LinearPlant":
+        """The linear model of an :class:`acsr.params.EHAParams` device
+        (``params.linear()``: no friction or leakage terms) with its motor's peak and
+        continuous torque as the limits; ``single_dof=False`` for the zero-DOF model
+        (its damping is then 0: ``EHAParams.linear`` sets none)."""
+        lin = params.linear(bulk_modulus)
+        model = SingleDOF.from_params(lin) if single_dof else ZeroDOF.from_params(lin)
+        return cls(model, name, peak_torque=params.motor.peak_torque,
+                   continuous_torque=params.motor.continuous_torque)
 
     # -- protocol ----------------------------------------------------------------------
     def reset(self, scenario: Any = None) -> np.ndarray:
@@ -101,9 +135,19 @@ class LinearPlant:
             [N m/m] (m,); ``passive_force``: callable, [Hz] -> complex F/X [N/m] (m,);
             ``motor_inertia`` [kg m^2]; ``gear_ratio`` A/D [rad/m];
             ``hydraulic_stiffness`` k2 [N m/rad] (inf for a zero-DOF model);
-            ``model``: repr of the model.
+            ``model``: repr of the model; ``baseline_stiffness_n_per_m`` (the model's
+            strut) and ``baseline_damping_n_s_per_m`` of eq 6.1's baseline strut;
+            ``torque_limit_nm`` / ``rms_torque_limit_nm`` when the motor's ratings were
+            given.
         """
         model = self.model
+        k = float(model.strut_stiffness)
+        limits: dict[str, Any] = {"baseline_stiffness_n_per_m": k,
+                                  "baseline_damping_n_s_per_m": scaled_baseline_damping(k)}
+        if self.peak_torque is not None:
+            limits["torque_limit_nm"] = self.peak_torque
+        if self.continuous_torque is not None:
+            limits["rms_torque_limit_nm"] = self.continuous_torque
 
         def secondary_path(frequency_hz: np.ndarray) -> np.ndarray:
             f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
@@ -117,6 +161,7 @@ class LinearPlant:
             "gear_ratio": self._n,
             "hydraulic_stiffness": (model.hydraulic_stiffness if self._single else math.inf),
             "model": repr(model),
+            **limits,
         }
 
     def advance(self, state: np.ndarray, t0: float, dt: float, command: np.ndarray,

@@ -30,6 +30,7 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
 
+from acsr.metrics import scaled_baseline_damping
 from acsr.params import check_value
 from acsr.protocols import Drive
 from plants.linear import SingleDOF
@@ -201,13 +202,24 @@ class TwoMassStrut:
     # -- Plant protocol ----------------------------------------------------------------
     def controller_info_data(self) -> dict[str, Any]:
         """``secondary_path`` (a_fuselage per N m, (m, 1, 1)), ``gearbox_force_path``
-        (a_fuselage per N of F_gearbox, (m,)), strut baseline stiffness."""
-        return {
+        (a_fuselage per N of F_gearbox, (m,)); eq 6.1's baseline strut of this device,
+        ``baseline_stiffness_n_per_m`` (its strut) and ``baseline_damping_n_s_per_m``
+        (:func:`acsr.metrics.scaled_baseline_damping`); for a ``ResonantEHA`` its motor's
+        peak and continuous torque as ``torque_limit_nm`` / ``rms_torque_limit_nm`` (a
+        lumped ``SingleDOF`` carries no motor ratings: the loop then says it uses the
+        rig's)."""
+        params = getattr(self.eha, "params", None)
+        k = float(params.strut_stiffness if params is not None else self.eha.strut_stiffness)
+        out: dict[str, Any] = {
             "secondary_path": lambda f: self.frequency_response(f)[:, 0, 1].reshape(-1, 1, 1),
             "gearbox_force_path": lambda f: self.frequency_response(f)[:, 0, 0],
-            "baseline_stiffness_n_per_m": float(getattr(self.eha, "strut_stiffness", 0.0)
-                                                or self.eha.params.strut_stiffness),
+            "baseline_stiffness_n_per_m": k,
+            "baseline_damping_n_s_per_m": scaled_baseline_damping(k),
         }
+        if params is not None:
+            out["torque_limit_nm"] = params.motor.peak_torque
+            out["rms_torque_limit_nm"] = params.motor.continuous_torque
+        return out
 
     def reset(self, scenario: Any = None) -> np.ndarray:
         """Zero state [m, m/s, EHA states]."""

@@ -105,8 +105,11 @@ def test_from_rotorcraft_size_notch_tuning(notch):
 def test_from_rotorcraft_size_bad_input():
     with pytest.raises(ValueError, match="name"):
         EHAParams.from_rotorcraft_size("Huge")
-    with pytest.raises(ValueError, match="pump"):
-        EHAParams.from_rotorcraft_size("Heavy", pump=4)
+    for pump in (4, 0, 2.0, "2", True):
+        with pytest.raises(ValueError, match="pump"):
+            EHAParams.from_rotorcraft_size("Heavy", pump=pump)
+    assert EHAParams.from_rotorcraft_size("Heavy", pump=np.int64(2)) == \
+        EHAParams.from_rotorcraft_size("Heavy", pump=2)
     with pytest.raises(ValueError, match="bulk_modulus.*Pa"):
         EHAParams.from_rotorcraft_size("Heavy", bulk_modulus=-1.0)
     with pytest.raises(ValueError, match="notch_hz"):

@@ -189,6 +189,15 @@ def test_limits_and_baseline_follow_the_plant():
     # an explicit strut wins
     assert M.rms_ratio_vs_baseline(a, strut_stiffness=14.6e6, strut_damping=40e3) == \
         pytest.approx(M.rms_ratio_vs_baseline(b), rel=1e-12)
+    # and so is the study's (acsr.study.measure: every experiment's and sweep's metrics)
+    from acsr import study
+
+    for r in (a, b):
+        m = study.measure(r, r, sc2, n_harmonics=5, last_revolutions=10)
+        assert m["rms_ratio_vs_baseline"] == pytest.approx(
+            M.rms_ratio_vs_baseline(r, n=5, last_revolutions=10), rel=1e-12)
+        assert m["attenuation_vs_baseline_db_h1"] == pytest.approx(
+            M.fundamental_vs_baseline_db(r, last_revolutions=10), rel=1e-9)
 
 
 def test_eha_plant_publishes_its_motor_limits():
@@ -198,6 +207,42 @@ def test_eha_plant_publishes_its_motor_limits():
     assert lim["torque_limit_nm"] == 6.0 and lim["rms_torque_limit_nm"] == 2.1
     assert lim["baseline_stiffness_n_per_m"] == pytest.approx(14.6e6)
     assert lim["source"]["torque_limit_nm"] == "plant"
+
+
+def test_linear_and_two_mass_plants_publish_their_strut_and_motor():
+    from acsr.params import EHAParams
+    from plants import LinearPlant, ResonantEHA, SingleDOF, TwoMassStrut
+
+    heavy = EHAParams.from_rotorcraft_size("Heavy")
+    k = heavy.strut_stiffness
+    assert k == pytest.approx(100e6)  # Appendix A: 100 kN/mm
+    for plant in (LinearPlant.from_params(heavy), TwoMassStrut(ResonantEHA(heavy))):
+        lim = plant_limits(plant)
+        assert lim["torque_limit_nm"] == heavy.motor.peak_torque
+        assert lim["rms_torque_limit_nm"] == heavy.motor.continuous_torque
+        assert lim["baseline_stiffness_n_per_m"] == k
+        assert lim["baseline_damping_n_s_per_m"] == pytest.approx(40e3 * k / 14.6e6, rel=1e-12)
+        assert set(lim["source"].values()) == {"plant"}
+    # a lumped model alone has no motor ratings: its own strut, the rig's motor, said so
+    for plant in (LinearPlant(SingleDOF.from_params(heavy.linear())),
+                  TwoMassStrut(SingleDOF.from_params(heavy.linear()))):
+        lim = plant_limits(plant)
+        assert lim["baseline_stiffness_n_per_m"] == k
+        assert lim["torque_limit_nm"] == RIG_LIMITS["torque_limit_nm"]
+        assert lim["source"]["torque_limit_nm"].startswith("Table 5.2")
+    # the rig's own linear model gives the rig's strut (eq 6.1's 14.6 kN/mm, 40 kN s/m)
+    lim = plant_limits(LinearPlant(SingleDOF.table_6_1()))
+    assert (lim["baseline_stiffness_n_per_m"], lim["baseline_damping_n_s_per_m"]) == \
+        (14.6e6, 40e3)
+    # the loop follows: a Heavy linear plant takes 8 N m, the rig's limit would refuse it
+    sc = Scenario(duration_s=0.05, frequency_hz=18.0)
+    simulate(LinearPlant.from_params(heavy), ConstantController(8.0), sc)
+    with pytest.raises(SimulationError, match="torque limit"):
+        simulate(LinearPlant(SingleDOF.from_params(heavy.linear())), ConstantController(8.0), sc)
+    with pytest.raises(ValueError, match="continuous_torque"):
+        LinearPlant(SingleDOF.table_6_1(), peak_torque=2.0, continuous_torque=3.0)
+    with pytest.raises(ValueError, match="peak_torque.*N m"):
+        LinearPlant(SingleDOF.table_6_1(), peak_torque=-1.0)
 
 
 # ---------------------------------------------------------------- controllers
