@@ -13,6 +13,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from acsr import simulate
+from acsr.params import EHAParams
 from acsr.results import phase_fourier
 from acsr.scenarios import ConstantSpeed, Fault
 from controllers import HHC, FxLMS, QPAllocator
@@ -117,14 +118,16 @@ class SensedAirframe:
         return d
 
 
-def make_airframe(plant_model: str, weights: str = "acceleration") -> tuple[Any, Any]:
-    """``(af, plant)``: ``aw101_scale(plant_model)`` with the other path on, and the
-    :class:`SensedAirframe` the controllers see (for nonlinear EHAs their model is the
-    ``"linearised"`` airframe)."""
+def make_airframe(plant_model: str, weights: str = "acceleration", eha: Any = None
+                  ) -> tuple[Any, Any]:
+    """``(af, plant)``: ``aw101_scale(plant_model, eha=eha)`` with the other path on, and
+    the :class:`SensedAirframe` the controllers see (for nonlinear EHAs their model is the
+    ``"linearised"`` airframe). ``eha``: an :class:`acsr.params.EHAParams` for the struts
+    (an experiment's ``--params``), None for Appendix C Heavy."""
     from plants import GearboxAirframe
 
-    af = GearboxAirframe.aw101_scale(plant_model, other_path=True)
-    model = (GearboxAirframe.aw101_scale("linearised", other_path=True)
+    af = GearboxAirframe.aw101_scale(plant_model, other_path=True, eha=eha)
+    model = (GearboxAirframe.aw101_scale("linearised", other_path=True, eha=eha)
              if plant_model == "nonlinear" else None)
     return af, SensedAirframe(af, weights, model)
 
@@ -519,7 +522,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     The saturation study and the strut-force-nulling QP keep the model's T."""
     t0 = time.perf_counter()
     plant_model = "linear" if config.quick else PLANT_MODEL
-    af, plant = make_airframe(plant_model)
+    af, plant = make_airframe(plant_model, eha=config.params)
     pdata = plant.controller_info_data()
     w = np.asarray(pdata["sensor_weights"])[:plant.n_accelerometers]
     fs = 1000.0
@@ -647,7 +650,7 @@ def _figure(config: ExperimentConfig, cases: dict[str, Any], w: np.ndarray,
     save_figure(fig, config.directory, "convergence")
 
 
-main = make_main(__name__, run)
+main = make_main(__name__, run, params=EHAParams)
 
 if __name__ == "__main__":
     raise SystemExit(main())

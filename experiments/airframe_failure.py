@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from acsr.params import EHAParams
 from acsr.scenarios import Fault
 from controllers import HHC, QPAllocator
 from experiments._common import ExperimentConfig, make_main
@@ -47,7 +48,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     ``--quick``: linear EHAs, 32 revolutions."""
     t0 = time.perf_counter()
     plant_model = "linear" if config.quick else PLANT_MODEL
-    af, plant = make_airframe(plant_model)
+    af, plant = make_airframe(plant_model, eha=config.params)
     w = np.asarray(plant.controller_info_data()["sensor_weights"])[:plant.n_accelerometers]
     fs = 1000.0
     revs = 32.0 if config.quick else 80.0
@@ -139,7 +140,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     }
 
 
-main = make_main(__name__, run)
+main = make_main(__name__, run, params=EHAParams)
 
 if __name__ == "__main__":
     raise SystemExit(main())

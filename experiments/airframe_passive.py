@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from acsr.loop import run_open_loop
+from acsr.params import EHAParams
 from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
 from plants import GearboxAirframe, hub_load_scenario
 
@@ -88,7 +89,7 @@ def control_bound(plant: GearboxAirframe, hub: np.ndarray,
 
 def run(config: ExperimentConfig) -> dict[str, Any]:
     """Sweep the cases; write the summary, data and a figure."""
-    base = GearboxAirframe.aw101_scale("linear")
+    base = GearboxAirframe.aw101_scale("linear", eha=config.params)
     hub = base.hub_loads_aw101((1,))[0]
     freqs = np.linspace(14.0, 22.0, 17 if config.quick else 81)
     if not np.any(np.isclose(freqs, BPF_HZ)):
@@ -155,7 +156,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     return summary
 
 
-main = make_main(__name__, run)
+main = make_main(__name__, run, params=EHAParams)
 
 if __name__ == "__main__":
     raise SystemExit(main())

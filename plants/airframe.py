@@ -394,7 +394,7 @@ class GearboxAirframe:
     @classmethod
     def aw101_scale(cls, actuators: str | Sequence[Any] = "linear", *, n_sensors: int = 8,
                     other_path: bool = True, pump: int = 1, bulk_modulus: float = 700e6,
-                    **overrides: Any) -> GearboxAirframe:
+                    eha: EHAParams | None = None, **overrides: Any) -> GearboxAirframe:
         """The 15 t (AW101-scale) airframe of Appendix A with Appendix C Heavy EHAs.
 
         Values, each with its source ("assumed" with its range otherwise; the README's
@@ -453,10 +453,24 @@ class GearboxAirframe:
             Include the other-path disturbance.
         pump, bulk_modulus
             Passed to :meth:`acsr.params.EHAParams.from_rotorcraft_size` [-, Pa].
+        eha : EHAParams or None
+            A device for the four struts instead of Appendix C Heavy (``pump`` and
+            ``bulk_modulus`` must then keep their defaults): e.g. an experiment's
+            ``--params FILE.toml``. Its strut stiffness is the struts' (it sets the
+            baseline and EHA damping by the rules above); the rest of the airframe is
+            unchanged.
         **overrides
             Constructor arguments to replace.
         """
-        eha = EHAParams.from_rotorcraft_size("Heavy", pump=pump, bulk_modulus=bulk_modulus)
+        if eha is None:
+            eha = EHAParams.from_rotorcraft_size("Heavy", pump=pump, bulk_modulus=bulk_modulus)
+        elif not isinstance(eha, EHAParams):
+            raise ValueError(f"aw101_scale: eha = {type(eha).__name__}; expected an "
+                             "acsr.params.EHAParams (or None: Appendix C Heavy)")
+        elif pump != 1 or bulk_modulus != 700e6:
+            raise ValueError(f"aw101_scale: eha given with pump = {pump!r} / bulk_modulus = "
+                             f"{bulk_modulus!r} Pa: those choose the Heavy size's device; "
+                             "give one or the other")
         f_bp = 18.0
         k = eha.strut_stiffness
         # eq 6.1 baseline 40 kN s/m and Table 6.1's c1 = 24 kN s/m at the rig's 14.6 kN/mm,

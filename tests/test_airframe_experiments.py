@@ -60,3 +60,35 @@ def test_airframe_passive_quick(tmp_path):
             assert row["reduction_db"] >= row["strut_force_nulling_reduction_db"] - 1e-9
             assert row["reduction_db"] > 0
         assert bound[speed]["rms_torque_nm"] < bound["limits"]["rms_torque_nm"]
+
+
+def test_airframe_experiments_take_a_device_preset(tmp_path):
+    """``--params FILE.toml`` (an EHAParams preset) puts that device in the four struts
+    of ``aw101_scale()``: the passive isolation is the one of the airframe built with it,
+    not the default Heavy's, and the summary records the file."""
+    import pytest
+
+    from acsr.params import EHAParams, save_toml
+    from plants import GearboxAirframe
+
+    dev = EHAParams.from_rotorcraft_size("Heavy", notch_hz=17.0)
+    path = save_toml(dev, tmp_path / "notch17.toml")
+    assert airframe_passive.main(["--quick", "--out", str(tmp_path / "p"), "--no-progress",
+                                  "--params", str(path)]) == 0
+    s = json.loads((tmp_path / "p" / "airframe_passive" / "summary.json").read_text())
+    assert s["provenance"]["params_file"] == str(path)
+    af = GearboxAirframe.aw101_scale("linear", eha=dev)
+    assert af.eha == dev
+
+    def isolation_db(plant):
+        hub, f = plant.hub_loads_aw101((1,))[0], np.array([18.0])
+        rigid = airframe_passive.vertical_rms_g(plant.with_actuators("rigid"), f, hub)
+        return float(20 * np.log10(rigid / airframe_passive.vertical_rms_g(plant, f, hub))[0])
+
+    assert_allclose(s["passive_isolation_db_at_bpf"], isolation_db(af), rtol=1e-12)
+    # a different device, a different isolation (the default Heavy's 4.3 dB)
+    assert abs(isolation_db(af) - isolation_db(GearboxAirframe.aw101_scale("linear"))) > 0.5
+    with pytest.raises(ValueError, match="EHAParams"):
+        GearboxAirframe.aw101_scale(eha="Heavy")
+    with pytest.raises(ValueError, match="pump"):
+        GearboxAirframe.aw101_scale(eha=dev, pump=2)
