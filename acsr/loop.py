@@ -220,6 +220,17 @@ class _Setup:
             raise ValueError(f"Scenario.hub_loads given ({len(scenario.hub_loads)} orders) but "
                              f"plant {_plant_name(plant)} takes no hub loads (it declares no "
                              "accepts_hub_loads): they would be ignored")
+        if scenario.amplitude_m > 0.0 and not getattr(plant, "accepts_displacement_input",
+                                                      True):
+            raise ValueError(f"Scenario.amplitude_m = {scenario.amplitude_m} m but plant "
+                             f"{_plant_name(plant)} is driven by hub loads, not a gearbox "
+                             "displacement: it would be ignored (plants.hub_load_scenario "
+                             "sets amplitude_m = 0)")
+        if not len(scenario.hub_loads) and getattr(plant, "accepts_hub_loads", False) \
+                and not getattr(plant, "accepts_displacement_input", True):
+            raise ValueError(f"plant {_plant_name(plant)} is driven by hub loads and the "
+                             "scenario has none (Scenario.hub_loads empty): build it with "
+                             "plants.hub_load_scenario(hub, orders, ...)")
         _check_nyquist("Scenario.harmonics", float(np.max(scenario.orders)), scenario, self.fs)
         self.output_names = tuple(plant.output_names)
         self.sensor_names = tuple(plant.sensor_names)

@@ -292,6 +292,9 @@ class GearboxAirframe:
     #: driven by the hub loads ``Scenario.hub_loads`` (acsr.loop refuses hub loads for plants
     #: that do not declare this, since they would be ignored)
     accepts_hub_loads = True
+    #: not driven by a gearbox displacement (acsr.loop refuses a Scenario.amplitude_m or
+    #: force_amplitude_n here: they would be ignored)
+    accepts_displacement_input = False
 
     state_names: tuple[str, ...]
 
@@ -529,23 +532,31 @@ class GearboxAirframe:
         Shape (assumed, typical of a 5-bladed rotor in forward flight, N/rev): vertical
         force 1, in-plane forces 0.5 and 0.4 at 90 and 45 deg, pitch and roll moments 1.2 m
         and 0.8 m times the vertical force, yaw moment 0.1 m; harmonics 2 and 3 at 30 % and
-        15 % with phases 40 and 110 deg. Scaled so that, with rigid struts, the RMS over the
-        vertical accelerometers of the fundamental is ``target_g`` (0.1-0.15 g published
-        for this class; default 0.12 g), i.e. hub loads are assumed, the vibration level
-        is the published figure.
+        15 % with phases 40 and 110 deg, any higher order 5 % (assumed). Scaled so that,
+        with rigid struts, the RMS over the vertical accelerometers of the fundamental is
+        ``target_g`` (0.1-0.15 g published for this class; default 0.12 g; above 1 g, or
+        an airframe without a vertical accelerometer, is a ValueError), i.e. hub loads are
+        assumed, the vibration level is the published figure.
         """
-        check_value("target_g", target_g, "-")
+        target_g = check_value("target_g", target_g, "g")
+        if target_g > 1.0:  # (published levels are 0.05-0.3 g; 1 g lifts a loose object)
+            raise ValueError(f"hub_loads_aw101: target_g = {target_g} g; expected a "
+                             "vibration level below 1 g (0.1-0.15 g published)")
+        vert = np.abs(self.sensor_directions[:, 2]) > 0.5
+        if not vert.any():
+            raise ValueError("hub_loads_aw101: the airframe has no vertical accelerometer "
+                             "(sensor_directions with a z component); the loads are scaled "
+                             "to the vertical RMS")
         shape = np.array([0.5j, 0.4 * np.exp(0.25j * math.pi), 1.0, 0.8, 1.2 * np.exp(0.5j),
                           0.1])
         ratios = {1: (1.0, 0.0), 2: (0.3, math.radians(40)), 3: (0.15, math.radians(110))}
         rigid = self.with_actuators(["rigid"] * 4)
         a = rigid.hub_response(self.blade_passing_frequency_hz)[0] @ shape  # per unit
-        vert = np.abs(self.sensor_directions[:, 2]) > 0.5
         rms_g = math.sqrt(np.mean(np.abs(a[vert]) ** 2) / 2.0) / _G
         scale = target_g / rms_g
         rows = []
         for o in orders:
-            r, ph = ratios.get(int(o), (0.05, 0.0))
+            r, ph = ratios.get(int(o), (0.05, 0.0))  # (orders >= 4: 5 %, assumed)
             rows.append(scale * r * np.exp(1j * ph) * shape)
         return np.array(rows)
 

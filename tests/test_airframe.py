@@ -134,6 +134,27 @@ def test_scenario_hub_loads_round_trip_and_validation():
         hub_load_scenario(np.ones((1, 5)), (1,))
 
 
+def test_airframe_refuses_an_input_it_would_ignore(aw101):
+    """The airframe is driven by hub loads: a gearbox displacement, or no hub loads at
+    all, is an error before the run (as hub loads are for a single strut)."""
+    from dataclasses import replace
+
+    from acsr.loop import run_open_loop
+
+    sc = hub_load_scenario(aw101.hub_loads_aw101((1,)), (1,), duration_s=0.01)
+    run_open_loop(aw101, sc, sample_rate_hz=2000.0)
+    with pytest.raises(ValueError, match="amplitude_m = 0.001 m.*hub loads"):
+        run_open_loop(aw101, replace(sc, amplitude_m=1e-3), sample_rate_hz=2000.0)
+    with pytest.raises(ValueError, match="hub_load_scenario"):
+        run_open_loop(aw101, Scenario(amplitude_m=0.0, duration_s=0.01),
+                      sample_rate_hz=2000.0)
+    with pytest.raises(ValueError, match="target_g = 5.0 g"):
+        aw101.hub_loads_aw101((1,), target_g=5.0)
+    with pytest.raises(ValueError, match="vertical accelerometer"):
+        GearboxAirframe.aw101_scale(sensor_directions=np.array([[0.0, 1.0, 0.0]] * 8)
+                                    ).hub_loads_aw101((1,))
+
+
 # --------------------------------------------------------------------------------------
 # TwoMassStrut
 # --------------------------------------------------------------------------------------
