@@ -12,8 +12,13 @@ and small rotation [rad] about its centre of gravity, fuselage rigid translation
 rotation about its centre of gravity, elastic modal coordinates ``eta`` [-]. A point ``r``
 of the gearbox moves by ``u_g + phi_g x (r - c_g)``; a fuselage point by ``u_f + phi_f x
 (r - c_f) + sum_k eta_k psi_k(r)`` with ``psi_k`` the mode shape there (data). Elastic
-shapes are taken mass-orthogonal to the rigid-body modes (modal model: ``m_k (eta'' +
-2 zeta_k w_k eta' + w_k^2 eta) = psi_k . f``).
+shapes are *assumed* mass-orthogonal to the rigid-body modes (modal model: ``m_k (eta'' +
+2 zeta_k w_k eta' + w_k^2 eta) = psi_k . f``, no inertial coupling to the rigid
+coordinates). The preset's shapes are a uniform free-free beam's, orthogonal for a
+uniform mass distribution, whose pitch inertia (m L^2 / 12, 4.2e5 kg m^2 for 14 t over
+19 m) is 3.5x the preset's assumed rigid pitch inertia (1.2e5): the coupling a
+non-uniform airframe would add between the two is outside this model, one more reason
+the fuselage is "assumed" (README's airframe table).
 
 Strut i joins gearbox point ``G_i`` to fuselage point ``P_i``; its unit vector ``e_i`` points
 from ``P_i`` to ``G_i``; its extension is ``delta_i = b_i . q`` (pin-jointed: axial only)
