@@ -12,6 +12,7 @@ from acsr import lazy_exports
 
 _EXPORTS = {name: "_common" for name in (
     "ExperimentConfig", "Option", "floats", "names", "number", "integer", "make_main",
-    "write_summary", "save_figure", "save_npz", "save_text", "provenance", "deviation")}
+    "write_summary", "save_figure", "save_npz", "save_text", "provenance", "deviation",
+    "check_record")}
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

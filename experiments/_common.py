@@ -58,6 +58,8 @@ __all__ = [
     "number",
     "integer",
     "make_main",
+    "check_record",
+    "MAX_RUN_SAMPLES",
     "write_summary",
     "save_figure",
     "save_npz",
@@ -384,8 +386,50 @@ def _params_types(params: Any) -> tuple[type, ...]:
     return tuple(params) if isinstance(params, (tuple, list)) else (params,)
 
 
+#: most samples one run may record: beyond it a duration is refused before the run (each
+#: recorded signal is 8 bytes a sample: 1e8 samples, 0.8 GB a signal, ~14 h at 2 kHz)
+MAX_RUN_SAMPLES = 100_000_000
+
+
+def check_record(frequencies_hz: Sequence[float], duration_s: float | None,
+                 sample_rate_hz: float, max_order: int = 5,
+                 last_revolutions: float = 10.0, option: str = "--frequencies",
+                 duration_option: str = "--duration") -> None:
+    """Refuse, before a study runs, the records its runs could not make or measure
+    (``ValueError`` naming the option, the value and its unit):
+
+    - a frequency whose highest order ``max_order`` lies at or above the Nyquist frequency
+      of ``sample_rate_hz`` (the loop refuses it per run: ``acsr.loop``);
+    - a ``duration_s`` shorter than the ``last_revolutions`` the metrics read at the
+      lowest frequency (``acsr.metrics`` refuses it per run);
+    - a ``duration_s`` of more than :data:`MAX_RUN_SAMPLES` samples (the record would not
+      fit in memory).
+
+    ``duration_s`` None skips the duration checks (the study's default is used)."""
+    freqs = [float(f) for f in frequencies_hz]
+    for f in freqs:
+        if not f * max_order < sample_rate_hz / 2.0:
+            raise ValueError(f"{option}: {f:g} Hz -- its order {max_order} ({f * max_order:g} "
+                             f"Hz) is at or above the Nyquist frequency {sample_rate_hz / 2:g} "
+                             f"Hz of the study's {sample_rate_hz:g} Hz sample rate; at most "
+                             f"{sample_rate_hz / (2 * max_order):g} Hz")
+    if duration_s is None or not freqs:
+        return
+    need = last_revolutions / min(freqs)
+    if duration_s < need:
+        raise ValueError(f"{duration_option}: {duration_s:g} s is shorter than the "
+                         f"{last_revolutions:g} revolutions the metrics read "
+                         f"({need:.4g} s at {min(freqs):g} Hz)")
+    n = duration_s * sample_rate_hz
+    if n > MAX_RUN_SAMPLES:
+        raise ValueError(f"{duration_option}: {duration_s:g} s is {n:.3g} samples at "
+                         f"{sample_rate_hz:g} Hz, more than the {MAX_RUN_SAMPLES:.0e} one run "
+                         f"may record ({8 * n / 1e9:.3g} GB a signal)")
+
+
 def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]],
-              options: Sequence[Option] = (), params: Any = None):
+              options: Sequence[Option] = (), params: Any = None,
+              check: Callable[[ExperimentConfig], None] | None = None):
     """Build ``main(argv=None, prog=None) -> int`` for an experiment module.
 
     Parameters
@@ -399,6 +443,10 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
     params : type | tuple of types | None
         The :class:`acsr.params.ParamsBase` types ``--params`` accepts (None: the study
         takes no preset, and ``--params`` is refused before the run).
+    check : callable or None
+        ``check(config)`` before anything is written: raises ``ValueError`` for options
+        the study cannot run (e.g. :func:`check_record`); its message becomes the usage
+        error, exit status 2.
     """
     module = sys.modules[module_name]
     if module_name == "__main__":  # run as ``python -m experiments.NAME``
@@ -444,13 +492,18 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
             if not isinstance(preset, types):
                 parser.error(f"--params {args.params}: a {type(preset).__name__} preset; "
                              f"{name} takes {kinds}")
-        directory = _prepare_directory(parser, args.out, name)
         config = ExperimentConfig(
             name=name, quick=args.quick, out=args.out, seed=args.seed,
             progress=not args.no_progress,
             extra={"params_file": None if args.params is None else str(args.params)},
             options={o.name: getattr(args, f"opt_{o.name}") for o in declared},
             params=preset, n_jobs=args.jobs)
+        if check is not None:
+            try:
+                check(config)
+            except ValueError as exc:
+                parser.error(str(exc))
+        directory = _prepare_directory(parser, args.out, name)
         command = " ".join([prog] + [shlex.quote(a) for a in argv])
         prov = provenance(config, command)
         wall0 = time.time() - 1.0  # file times have a coarse resolution on some systems

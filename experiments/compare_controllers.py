@@ -46,6 +46,7 @@ from acsr.params import EHAParams
 from experiments._common import (
     ExperimentConfig,
     Option,
+    check_record,
     deviation,
     floats,
     make_main,
@@ -450,7 +451,15 @@ def _convergence_figure(per_rev: dict[str, np.ndarray], config: ExperimentConfig
     save_figure(fig, config.directory, "convergence")
 
 
-main = make_main(__name__, run, options=OPTIONS, params=EHAParams)
+def check(config: ExperimentConfig) -> None:
+    """Options the runs cannot make (before anything is written): every frequency (the
+    main comparison's 20 Hz and ``--frequencies``) with orders 1-5 below the loop's 2 kHz
+    Nyquist, and a ``--duration`` that holds the 10 revolutions the metrics read."""
+    freqs = list(config.opt("frequencies", ())) + [20.0]
+    check_record(freqs, config.opt("duration", None), 2000.0)
+
+
+main = make_main(__name__, run, options=OPTIONS, params=EHAParams, check=check)
 
 if __name__ == "__main__":
     raise SystemExit(main())

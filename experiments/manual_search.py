@@ -39,6 +39,7 @@ from controllers.manual_search import ManualSearch, SearchSettings, manual_searc
 from experiments._common import (
     ExperimentConfig,
     Option,
+    check_record,
     deviation,
     floats,
     make_main,
@@ -420,7 +421,13 @@ def _figures(config, rows, traces, summary) -> None:
     save_figure(fig, config.directory, "fig_6_15_active")
 
 
-main = make_main(__name__, run, options=OPTIONS, params=EHAParams)
+def check(config: ExperimentConfig) -> None:
+    """``--frequencies`` with orders 1-5 below the Nyquist frequency of ``FS`` (before
+    anything is written; the runs' lengths are set in revolutions)."""
+    check_record(config.opt("frequencies", ()), None, FS)
+
+
+main = make_main(__name__, run, options=OPTIONS, params=EHAParams, check=check)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -42,6 +42,7 @@ from acsr.params import EHAParams
 from experiments._common import (
     ExperimentConfig,
     Option,
+    check_record,
     deviation,
     floats,
     make_main,
@@ -374,7 +375,16 @@ def _figures(config, f, fund, rms, base, harm, f_rej, fund_rej, band, f_min,
     save_figure(fig, config.directory, "fig_6_3_passive_response")
 
 
-main = make_main(__name__, run, options=OPTIONS, params=EHAParams)
+def check(config: ExperimentConfig) -> None:
+    """Both frequency grids with orders 1-5 below the Nyquist frequency of the run's
+    sample rate (before anything is written)."""
+    st = _settings(config)
+    check_record(st["frequencies"], None, st["fs"])
+    check_record(st["rejected_frequencies"], None, st["fs"],
+                 option="--rejected-frequencies")
+
+
+main = make_main(__name__, run, options=OPTIONS, params=EHAParams, check=check)
 
 if __name__ == "__main__":
     raise SystemExit(main())

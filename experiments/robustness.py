@@ -36,6 +36,7 @@ from acsr.params import EHAParams
 from experiments._common import (
     ExperimentConfig,
     Option,
+    check_record,
     deviation,
     floats,
     make_main,
@@ -296,7 +297,19 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     return summary
 
 
-main = make_main(__name__, run, options=OPTIONS, params=EHAParams)
+def check(config: ExperimentConfig) -> None:
+    """Before anything is written: ``--frequency`` with orders 1-5 below the 2 kHz loop's
+    Nyquist, ``--duration`` holding the metrics' 10 revolutions, and a phase grid with 0
+    deg (the reference every margin is read from)."""
+    check_record([config.opt("frequency", 20.0)], config.opt("duration", None), 2000.0,
+                 option="--frequency")
+    phases = config.opt("phase_errors_deg", None)
+    if phases is not None and 0.0 not in phases:
+        raise ValueError(f"--phase-errors-deg {','.join(f'{p:g}' for p in phases)} [deg]: "
+                         "the grid must include 0 deg")
+
+
+main = make_main(__name__, run, options=OPTIONS, params=EHAParams, check=check)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -101,6 +101,36 @@ def test_bad_arguments_stop_before_the_run(tmp_path, capsys, argv, message):
     assert not (tmp_path / "fake_study" / "summary.json").exists()
 
 
+@pytest.mark.parametrize("study, argv, message", [
+    ("compare_controllers", ["--frequencies", "15,1e6"], "order 5 (5e+06 Hz) is at or above"),
+    ("compare_controllers", ["--duration", "0.2"], "shorter than the 10 revolutions"),
+    ("compare_controllers", ["--frequencies", "15", "--duration", "0.6"],
+     "(0.6667 s at 15 Hz)"),
+    ("compare_controllers", ["--duration", "1e9"], "more than the 1e+08"),
+    ("robustness", ["--phase-errors-deg", "10,20"], "must include 0 deg"),
+    ("robustness", ["--frequency", "250"], "--frequency: 250 Hz"),
+    ("manual_search", ["--frequencies", "999"], "at most 200 Hz"),
+    ("passive_response", ["--rejected-frequencies", "300"], "--rejected-frequencies: 300 Hz"),
+])
+def test_options_no_run_could_make_stop_before_the_run(tmp_path, capsys, study, argv,
+                                                        message):
+    """The studies' own checks (make_main's ``check``): a usage error naming the option,
+    value and unit, nothing written."""
+    import importlib
+
+    mod = importlib.import_module(f"experiments.{study}")
+    with pytest.raises(SystemExit) as exc:
+        mod.main(["--quick", "--out", str(tmp_path)] + argv)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / study).exists()
+
+
+def test_check_record_accepts_what_runs():
+    _common.check_record([15.0, 20.0, 199.0], 0.7, 2000.0)  # 10.5 revolutions at 15 Hz
+    _common.check_record([20.0], None, 2000.0)
+
+
 def test_bad_out_and_params_found_before_the_run(tmp_path, capsys):
     ran = []
     mod = _module(lambda config: ran.append(1) or {}, params=EHAParams)
