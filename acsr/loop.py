@@ -306,7 +306,21 @@ class _Setup:
             "sensor_names": list(self.sensor_names),
             "input_names": list(plant.input_names),
             "faults": self.faults.windows,
+            "units": _signal_units(plant, self.output_names, self.sensor_names),
         }
+
+
+def _signal_units(plant: Any, outputs: Sequence[str], sensors: Sequence[str]
+                  ) -> dict[str, str]:
+    """Units of the recorded plant signals from the plant's ``output_units`` (a mapping
+    output name -> unit; a plant without one records none), and of ``measurement`` when
+    every sensor has the same unit (:meth:`acsr.results.Result.units` reads them)."""
+    known = getattr(plant, "output_units", None) or {}
+    out = {str(n): str(known[n]) for n in outputs if n in known}
+    su = {out.get(s) for s in sensors}
+    if len(su) == 1 and None not in su:
+        out["measurement"] = su.pop()
+    return out
 
 
 def _nonfinite_error(setup: _Setup, outputs: np.ndarray, k: int, plant: Any

@@ -69,6 +69,7 @@ class SensedAirframe:
         self.sensor_names = base + extra
         self.input_names = tuple(plant.input_names)
         self.output_names = tuple(plant.output_names)
+        self.output_units = dict(getattr(plant, "output_units", {}))
         self.state_names = tuple(getattr(plant, "state_names", ()))
         self.n_accelerometers = len(base)
 

@@ -109,6 +109,16 @@ OUTPUT_NAMES = (
     "Q_c2", "Q_1f", "voltage",
 )
 N_OUT = len(OUTPUT_NAMES)
+#: The outputs' units (pressures absolute; flows through the check valves and the
+#: accumulator's refeed line; ``torque`` the applied motor torque, ``shaft_torque`` the
+#: split shaft's, ``pump_torque`` the pump's hydraulic torque).
+OUTPUT_UNITS = {
+    "F_net": "N", "P1": "Pa", "P2": "Pa", "theta_m": "rad", "omega_m": "rad/s",
+    "theta_p": "rad", "omega_p": "rad/s", "current": "A", "x": "m", "x_dot": "m/s",
+    "torque": "N m", "electrical_power": "W", "shaft_torque": "N m", "pump_torque": "N m",
+    "P_acc": "Pa", "Q_c1": "m^3/s", "Q_c2": "m^3/s", "Q_1f": "m^3/s", "voltage": "V",
+}
+assert tuple(OUTPUT_UNITS) == OUTPUT_NAMES
 
 # ---- names, scales and packing -------------------------------------------------------
 #: Names of the state vector entries (units: rad, rad/s, Pa, A, m, m/s, m^3/s, J, s).

@@ -386,6 +386,9 @@ class GearboxAirframe:
                             + tuple(f"stroke_{i + 1}" for i in range(4))
                             + tuple(f"omega_m_{i + 1}" for i in range(4)))
         self.output_names = self._out_linear + tuple(f"power_{i + 1}" for i in range(4))
+        kinds = {"a": "m/s^2", "F_strut": "N", "stroke": "m", "omega_m": "rad/s",
+                 "power": "W"}
+        self.output_units = {n: kinds[n.rsplit("_", 1)[0]] for n in self.output_names}
         self._n_out = len(self.output_names)
         self._build()
         self.start_steady = True

@@ -63,6 +63,7 @@ from plants._eha_layout import (
     DIVERGENCE_BOUND,
     ERROR_SCALE,
     OUTPUT_NAMES,
+    OUTPUT_UNITS,
     STATE_NAMES,
     TYPICAL_MAGNITUDE,
     pack_parameters,
@@ -186,6 +187,7 @@ class ResonantEHA(EHALinearModels):
 
     input_names = ("T",)
     output_names = OUTPUT_NAMES
+    output_units = OUTPUT_UNITS
     sensor_names = ("F_net",)
     state_names = STATE_NAMES
     block_advance = True

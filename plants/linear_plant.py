@@ -79,6 +79,8 @@ class LinearPlant:
 
     input_names = ("T",)
     output_names = ("F_net", "theta_m", "omega_m", "x", "x_dot", "torque")
+    output_units = {"F_net": "N", "theta_m": "rad", "omega_m": "rad/s", "x": "m",
+                    "x_dot": "m/s", "torque": "N m"}
     sensor_names = ("F_net",)
     state_names = ("theta", "omega")
 

@@ -76,6 +76,8 @@ class TwoMassStrut:
     #: for plants that do not declare this)
     accepts_force_input = True
     output_names = ("a_fuselage", "F_strut", "x_gearbox", "x_fuselage")
+    output_units = {"a_fuselage": "m/s^2", "F_strut": "N", "x_gearbox": "m",
+                    "x_fuselage": "m"}
     sensor_names = ("a_fuselage",)
 
     def __init__(self, eha: Any = None, gearbox_mass: float = 50.0,

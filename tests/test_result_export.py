@@ -71,3 +71,28 @@ def test_dataframe_and_xarray(rng):
     import json
 
     assert json.loads(ds.attrs["metadata_json"])["scenario"]["frequency_hz"] == 20.0
+
+
+def test_simulated_results_carry_every_plant_signals_unit():
+    """The plants publish ``output_units`` and the loop records them: every recorded
+    signal of a simulated Result has its unit in ``units()`` and in the xarray attributes
+    (the measurement's too, when its sensors share one)."""
+    from acsr import Scenario, simulate
+    from acsr.loop import run_open_loop
+    from plants import GearboxAirframe, LinearPlant, ResonantEHA, SingleDOF, hub_load_scenario
+
+    runs = [simulate(LinearPlant(SingleDOF.table_6_1()), None, Scenario(duration_s=0.05)),
+            simulate(ResonantEHA.proof_of_concept(), None, Scenario(duration_s=0.02))]
+    af = GearboxAirframe.aw101_scale("linear")
+    runs.append(run_open_loop(af, hub_load_scenario(af.hub_loads_aw101((1,)), (1,),
+                                                    duration_s=0.01), sample_rate_hz=2000.0))
+    for r in runs:
+        units = r.units()
+        assert set(r.signals) <= set(units), set(r.signals) - set(units)
+        ds = r.to_xarray()
+        for name in r.signals:
+            assert ds[name].attrs["units"] == units[name]
+    assert runs[0].units()["F_net"] == "N" and runs[1].units()["P_acc"] == "Pa"
+    assert runs[1].units()["measurement"] == "N"
+    assert runs[2].units()["a_1"] == "m/s^2" and runs[2].units()["power_4"] == "W"
+    assert runs[2].units()["measurement"] == "m/s^2"
