@@ -1,7 +1,8 @@
 """Faults that start and end, and a 36 deg path error over 15-25 Hz: ride-through and recovery.
 
 Part 1, the fault table: each adaptive controller (FxLMS, HHC, QPAllocator, defaults) on
-the proof-of-concept ResonantEHA (``plants.default_plant``) at 20 Hz, the
+the proof-of-concept ResonantEHA (``plants.default_plant``; ``--params FILE.toml``: another
+device) at 20 Hz, the
 default scenario, one fault of each kind (:data:`acsr.scenarios.FAULT_KINDS`) active from
 ``FAULT_START_S`` to ``FAULT_END_S``. Per run: crashed (a ``SimulationError``), the
 attenuation of the F_net fundamental against the passive EHA [dB] during the fault
@@ -34,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from acsr.params import EHAParams
 from experiments._common import ExperimentConfig, make_main
 
 __all__ = ["run", "main", "FAULTS", "fault_run", "robustness_run", "passive_beat",
@@ -85,7 +87,7 @@ def _window_db(res: Any, passive: Any, t0: float, t1: float, f_hz: float) -> flo
 
 
 def fault_run(name: str, kind: str, value: float | None, duration_s: float,
-              seed: int = 0) -> dict[str, Any]:
+              seed: int = 0, params: Any = None) -> dict[str, Any]:
     """One controller through one fault (``kind`` None: the no-fault run)."""
     from acsr import Scenario, SimulationError, simulate
     from acsr.loop import run_open_loop
@@ -93,7 +95,7 @@ def fault_run(name: str, kind: str, value: float | None, duration_s: float,
     from plants import default_plant
 
     f_hz = 20.0
-    plant = default_plant(f_hz)
+    plant = default_plant(f_hz, params=params)
     faults = () if kind is None else (Fault(kind, FAULT_START_S, value, None, FAULT_END_S),)
     sc = Scenario(duration_s=duration_s, seed=seed, faults=faults)
     passive = run_open_loop(plant, Scenario(duration_s=duration_s, seed=seed))
@@ -146,13 +148,13 @@ def _recovery(run: dict[str, Any], ref: dict[str, Any], f_hz: float = 20.0) -> f
 
 
 def robustness_run(name: str, frequency_hz: float, phase_deg: float, duration_s: float,
-                   seed: int = 0) -> dict[str, Any]:
+                   seed: int = 0, params: Any = None) -> dict[str, Any]:
     """One controller with a ``phase_deg`` path error at ``frequency_hz``."""
     from acsr import Scenario, simulate
     from acsr.loop import run_open_loop
     from plants import default_plant
 
-    plant = default_plant(frequency_hz)
+    plant = default_plant(frequency_hz, params=params)
     sc = Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed)
     passive = run_open_loop(plant, sc)
     ctl = _controller(name, phase_deg)
@@ -169,14 +171,15 @@ def robustness_run(name: str, frequency_hz: float, phase_deg: float, duration_s:
             "converged": bool(att >= 20.0 and not ctl.fallback)}
 
 
-def passive_beat(frequency_hz: float, duration_s: float, seed: int = 0) -> float:
+def passive_beat(frequency_hz: float, duration_s: float, seed: int = 0,
+                 params: Any = None) -> float:
     """Largest over smallest per-revolution variance of the passive EHA's F_net after
     the first 5 revolutions [-] (1: a periodic steady state)."""
     from acsr import Scenario
     from acsr.loop import run_open_loop
     from plants import default_plant
 
-    r = run_open_loop(default_plant(frequency_hz),
+    r = run_open_loop(default_plant(frequency_hz, params=params),
                       Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed))
     y = np.asarray(r["F_net"], float)
     n = int(round(r.time.size / (duration_s * frequency_hz)))  # samples per revolution
@@ -185,7 +188,8 @@ def passive_beat(frequency_hz: float, duration_s: float, seed: int = 0) -> float
 
 
 def late_engagement_run(name: str, frequency_hz: float, start_revolutions: float,
-                        duration_s: float, seed: int = 0) -> dict[str, Any]:
+                        duration_s: float, seed: int = 0, params: Any = None
+                        ) -> dict[str, Any]:
     """One controller with an exact path whose adaptation starts after
     ``start_revolutions`` [rev] of passive running (module docstring, part 3)."""
     import controllers as C
@@ -193,7 +197,7 @@ def late_engagement_run(name: str, frequency_hz: float, start_revolutions: float
     from acsr.loop import run_open_loop
     from plants import default_plant
 
-    plant = default_plant(frequency_hz)
+    plant = default_plant(frequency_hz, params=params)
     sc = Scenario(frequency_hz=frequency_hz, duration_s=duration_s, seed=seed)
     cls = {"fxlms": C.FxLMS, "hhc": C.HHC}[name]
     ctl = cls(start_revolutions=start_revolutions)
@@ -213,7 +217,8 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     kinds = [(k, v) for k, v in FAULTS if not config.quick or k in QUICK_FAULTS]
     names = ("fxlms",) if config.quick else CONTROLLERS
     jobs = [(n, None, None) for n in names] + [(n, k, v) for n in names for k, v in kinds]
-    runs = Parallel(n_jobs=2)(delayed(fault_run)(n, k, v, duration, config.seed)
+    p = config.params  # (--params: another device; None: the proof-of-concept)
+    runs = Parallel(n_jobs=2)(delayed(fault_run)(n, k, v, duration, config.seed, p)
                               for n, k, v in jobs)
     ref = {r["controller"]: r for r in runs if r["fault"] == "none"}
     table = []
@@ -230,16 +235,16 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         table.append(row)
     freqs = (25.0,) if config.quick else (15.0, 20.0, 25.0)
     rob_dur = 3.0 if config.quick else 6.0
-    rob = Parallel(n_jobs=2)(delayed(robustness_run)(n, f, 36.0, rob_dur, config.seed)
+    rob = Parallel(n_jobs=2)(delayed(robustness_run)(n, f, 36.0, rob_dur, config.seed, p)
                              for n in names for f in freqs)
     late: dict[str, Any] = {}
     if not config.quick:
         late_jobs = [(n, f, s) for n in ("fxlms", "hhc") for f in (20.0, 25.0)
                      for s in (2.0, 3.0, 25.0)]
-        late = {"passive_beat": {f"{f:g}": passive_beat(f, 4.0, config.seed)
+        late = {"passive_beat": {f"{f:g}": passive_beat(f, 4.0, config.seed, p)
                                  for f in (15.0, 20.0, 25.0)},
                 "late_start": Parallel(n_jobs=2)(
-                    delayed(late_engagement_run)(n, f, s, 4.0, config.seed)
+                    delayed(late_engagement_run)(n, f, s, 4.0, config.seed, p)
                     for n, f, s in late_jobs)}
     return {
         "fault_window_s": [FAULT_START_S, FAULT_END_S],
@@ -257,7 +262,7 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     }
 
 
-main = make_main(__name__, run)
+main = make_main(__name__, run, params=EHAParams)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -356,10 +356,12 @@ class ShaftModelPlant:
 
 
 @functools.lru_cache(maxsize=8)
-def default_plant(frequency_hz: float = 20.0, kind: str = "linearised") -> ShaftModelPlant:
-    """The proof-of-concept ResonantEHA (Table 5.2) publishing a shaft-torque model,
-    linearised (default) or identified at ``frequency_hz`` [Hz]; cached per process (the
-    plant keeps no state between runs: ``simulate`` resets it).
+def default_plant(frequency_hz: float = 20.0, kind: str = "linearised",
+                  params: EHAParams | None = None) -> ShaftModelPlant:
+    """The proof-of-concept ResonantEHA (Table 5.2; ``params``: another device, e.g. an
+    experiment's ``--params``) publishing a shaft-torque model, linearised (default) or
+    identified at ``frequency_hz`` [Hz]; cached per process (the plant keeps no state
+    between runs: ``simulate`` resets it).
 
     Why linearised: it takes the Coulomb frictions by their describing functions for the
     thesis's 0.18 mm at ``frequency_hz`` and so predicts the simulated shaft fundamental
@@ -368,4 +370,5 @@ def default_plant(frequency_hz: float = 20.0, kind: str = "linearised") -> Shaft
     shaft unloads during the identification runs, and made the QPAllocator's shaft
     constraint infeasible at 25 Hz (``experiments.compare_controllers`` summary
     ``shaft_model_check``; docs/thesis_deviations.md)."""
-    return ShaftModelPlant(ResonantEHA.proof_of_concept(), kind=kind, frequency_hz=frequency_hz)
+    eha = ResonantEHA.proof_of_concept() if params is None else ResonantEHA(params)
+    return ShaftModelPlant(eha, kind=kind, frequency_hz=frequency_hz)

@@ -213,3 +213,25 @@ def test_killed_experiment_shuts_its_workers_down(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_controller_and_airframe_studies_take_a_device_preset():
+    """The studies that run a plant of their own take ``--params`` (an EHAParams device);
+    faults' runs are built on it (``plants.default_plant(params=...)``)."""
+    import dataclasses
+    import importlib
+
+    from plants import default_plant
+
+    for study in ("compare_controllers", "robustness", "manual_search", "passive_response",
+                  "rotor_speed", "faults", "airframe_passive", "airframe_control",
+                  "airframe_failure"):
+        mod = importlib.import_module(f"experiments.{study}")
+        assert EHAParams in mod.main.params_types, study
+    p = EHAParams.table_5_2()
+    p = dataclasses.replace(p, hydraulics=dataclasses.replace(p.hydraulics,
+                                                              bulk_modulus=600e6))
+    plant = default_plant(20.0, params=p)
+    assert plant.controller_info_data()["secondary_path"] is not None
+    assert plant._plant.params == p
+    assert default_plant(20.0)._plant.params.hydraulics.bulk_modulus == 700e6
