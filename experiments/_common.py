@@ -476,7 +476,8 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
                                   "not taken: this study reproduces fixed thesis tables"))
         for o in declared:
             parser.add_argument(o.flag, dest=f"opt_{o.name}", type=o.parse, default=o.default,
-                                help=o.help, metavar=o.name.upper())
+                                help=o.help.replace("%", "%%"),  # (argparse formats help)
+                                metavar=o.name.upper())
         args = parser.parse_args(_join_negative_values(argv, parser))
         preset = None
         if args.params is not None and not types:

@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from acsr.params import EHAParams
-from experiments._common import ExperimentConfig, make_main
+from experiments._common import ExperimentConfig, Option, check_record, make_main, names, number
+from experiments._common import floats as _floats
 
 __all__ = ["run", "main", "FAULTS", "fault_run", "robustness_run", "passive_beat",
            "late_engagement_run"]
@@ -214,8 +215,12 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     from joblib import Parallel, delayed
 
     duration = 3.0 if config.quick else FAULT_END_S + 30 / 20.0 + 0.5
-    kinds = [(k, v) for k, v in FAULTS if not config.quick or k in QUICK_FAULTS]
-    names = ("fxlms",) if config.quick else CONTROLLERS
+    chosen_faults = config.opt("faults", QUICK_FAULTS if config.quick else
+                               tuple(k for k, _ in FAULTS))
+    kinds = [(k, v) for k, v in FAULTS if k in chosen_faults]
+    names = tuple(n for n in CONTROLLERS if n in config.opt(
+        "controllers", ("fxlms",) if config.quick else CONTROLLERS))
+    phase_error = config.opt("phase_error_deg", 36.0)
     jobs = [(n, None, None) for n in names] + [(n, k, v) for n in names for k, v in kinds]
     p = config.params  # (--params: another device; None: the proof-of-concept)
     runs = Parallel(n_jobs=2)(delayed(fault_run)(n, k, v, duration, config.seed, p)
@@ -233,9 +238,10 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
         row["recovered_within_30_rev"] = (row["recovery_revolutions"] is not None
                                           and row["recovery_revolutions"] <= 30)
         table.append(row)
-    freqs = (25.0,) if config.quick else (15.0, 20.0, 25.0)
+    freqs = tuple(config.opt("frequencies", (25.0,) if config.quick else (15.0, 20.0, 25.0)))
     rob_dur = 3.0 if config.quick else 6.0
-    rob = Parallel(n_jobs=2)(delayed(robustness_run)(n, f, 36.0, rob_dur, config.seed, p)
+    rob = Parallel(n_jobs=2)(delayed(robustness_run)(n, f, phase_error, rob_dur, config.seed,
+                                                     p)
                              for n in names for f in freqs)
     late: dict[str, Any] = {}
     if not config.quick:
@@ -257,12 +263,31 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                                           if not r.get("finite_outputs", True)),
         "runs_not_recovered_within_30_rev": sum(1 for r in table
                                                 if not r["recovered_within_30_rev"]),
-        "robustness_36deg": rob,
+        "robustness_36deg": rob,  # (the key's name is the default's: see phase_error_deg)
+        "robustness_phase_error_deg": phase_error,
         "late_engagement": late,
     }
 
 
-main = make_main(__name__, run, params=EHAParams)
+OPTIONS = (
+    Option("controllers", names(CONTROLLERS), "controllers (default fxlms,hhc,qp; --quick "
+           "fxlms)"),
+    Option("faults", names(tuple(k for k, _ in FAULTS)), "fault kinds of the fault table "
+           f"(default all; --quick {','.join(QUICK_FAULTS)})"),
+    Option("frequencies", _floats("Hz"), "rotor frequencies of the robustness part [Hz] "
+           "(default 15,20,25; --quick 25)"),
+    Option("phase_error_deg", number("deg", "finite"), "secondary-path phase error of the "
+           "robustness part [deg] (default 36: a tenth of a cycle)"),
+)
+
+
+def check(config: ExperimentConfig) -> None:
+    """``--frequencies`` with orders 1-5 below the 2 kHz loop's Nyquist (before anything
+    is written)."""
+    check_record(config.opt("frequencies", ()), None, 2000.0)
+
+
+main = make_main(__name__, run, options=OPTIONS, params=EHAParams, check=check)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -184,6 +184,25 @@ def test_cli_help_shows_the_study_options(capsys):
     for flag in ("--frequencies", "--controllers", "--duration", "--params", "--seed"):
         assert flag in out
     assert out.startswith("usage: acsr run compare_controllers")
+    # every experiment's help renders (a '%' in an option's help once broke argparse)
+    import importlib
+
+    for name in cli.list_experiments():
+        with pytest.raises(SystemExit) as exc:
+            importlib.import_module(f"experiments.{name}").main(["--help"])
+        assert exc.value.code == 0, name
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["run", "faults", "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    for flag in ("--phase-error-deg", "--frequencies", "--controllers", "--faults",
+                 "--params"):
+        assert flag in out
+    mod = _module(lambda config: {}, options=(Option("x", number("%"), "a 10 % share"),))
+    with pytest.raises(SystemExit):
+        mod.main(["--help"])
+    assert "a 10 % share" in capsys.readouterr().out
 
 
 @pytest.mark.slow
