@@ -274,10 +274,15 @@ def saturation_study(af: Any, plant: Any, fs: float, revolutions: float,
                      load_factor: float) -> dict[str, Any]:
     """QP against HHC clipped and HHC scaled when the hub loads need more than the peak
     torque: the comparison of Padthe, Friedmann & Bernstein (one amplitude limit for all
-    three -- clipping enforces nothing else; the RMS limit is the motor's continuous rating,
-    which the loop will not exceed; the same fixed offset, no shaft constraint). Cost:
-    weighted sum of squared accelerometer amplitudes over orders 1-3 in the last 10
-    revolutions."""
+    three; the same fixed offset, no shaft constraint). The loop clips every command at
+    the motor's peak torque; the RMS limit (the motor's continuous rating) is a constraint
+    of the QP and of the scaled HHC only -- clipping enforces the peak alone, so the
+    clipped HHC may run above the rating (``*_rms_torque_nm`` records each case's largest
+    per-actuator RMS over the last 10 revolutions: the comparison favours the clipped HHC,
+    not the QP). The stroke limit is left out of all three (``stroke_sensors=None``): this
+    compares torque saturation; ``*_max_stroke_m`` records the largest stroke amplitude
+    against the actuator's 0.35 mm. Cost: weighted sum of squared accelerometer amplitudes
+    over orders 1-3 in the last 10 revolutions."""
     sc = airframe_scenario(af, 1.0, revolutions, load_factor)
     lim = _limits(af)
     # the loop refuses an RMS limit above the motor's continuous rating, so the RMS limit
@@ -289,7 +294,11 @@ def saturation_study(af: Any, plant: Any, fs: float, revolutions: float,
     p_cost = float(weighted_harmonics(passive, w).sum())
     out: dict[str, Any] = {"passive": p_cost, "load_factor": load_factor,
                            "unit": "(m/s^2)^2, weighted sum over orders 1-3",
-                           "limit": "peak torque, RMS at the motor's continuous rating"}
+                           "limit": "peak torque (all three, by the loop's clip); RMS at "
+                                    "the motor's continuous rating (QP and scaled HHC only); "
+                                    "no stroke limit",
+                           "rms_torque_rating_nm": lim["rms_torque_limit_nm"],
+                           "stroke_limit_m": 0.35e-3}
     ctrls = {"qp": QPAllocator(non_reversing=False, power_limit_w=None, stroke_sensors=None),
              "hhc_clipped": HHC(saturation="clip", offset="fixed", power_limit_w=None),
              "hhc_scaled": HHC(saturation="scale", offset="fixed", power_limit_w=None)}
@@ -299,6 +308,12 @@ def saturation_study(af: Any, plant: Any, fs: float, revolutions: float,
         out[name] = cost
         out[f"{name}_reduction_db"] = 10 * math.log10(p_cost / cost)
         out[f"{name}_peak_torque_nm"] = float(np.max(np.abs(r["command"])))
+        last = r["rotor_phase"] >= r["rotor_phase"][-1] - 10 * 2 * math.pi
+        cmd = r["command"][last]
+        out[f"{name}_rms_torque_nm"] = float(np.max(np.sqrt(np.mean(cmd ** 2, axis=0))))
+        strokes = [r[n][last] for n in plant.output_names if n.startswith("stroke_")]
+        out[f"{name}_max_stroke_m"] = float(max(0.5 * (np.max(x) - np.min(x))
+                                                for x in strokes)) if strokes else math.nan
     out["qp_below_both"] = bool(out["qp"] < out["hhc_clipped"] and out["qp"] < out["hhc_scaled"])
     return out
 
