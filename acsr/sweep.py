@@ -81,6 +81,7 @@ import time
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, is_dataclass, replace
+from decimal import Decimal
 from pathlib import Path
 from typing import Any
 
@@ -118,6 +119,11 @@ _CONTROLLER_SCENARIO = ("phase_error_deg", "gain_error")
 
 # unit -> (SI unit, factor); "deg" and the thesis's units through acsr.units
 _UNITS: dict[str, tuple[str, float]] = {}
+# unit -> its factor as an exact decimal, for the units whose factor is a power of ten:
+# the number is scaled in decimal and rounded to float once ("0.18 mm" -> 0.18e-3
+# exactly, where 0.18 * 1e-3 gives 0.00017999999999999998). The others (deg, cm^3/rev:
+# factors with pi) multiply in float as before.
+_EXACT: dict[str, Decimal] = {}
 
 
 def _init_units() -> None:
@@ -141,6 +147,13 @@ def _init_units() -> None:
         "N s/m": ("N s/m", 1.0), "N m s/rad": ("N m s/rad", 1.0),
         "-": ("-", 1.0),
     }
+    exact = {}
+    for unit, (_, factor) in table.items():
+        dec = Decimal(repr(factor))
+        # a factor that is a power of ten (1e-3, 1e6, ...): its shortest repr is exact
+        if dec.normalize().as_tuple().digits == (1,):
+            exact[unit] = dec
+    _EXACT.update(exact)
     _UNITS.update(table)
 
 
@@ -148,14 +161,22 @@ _QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)
 
 
 def parse_quantity(value: Any, unit: str | None, name: str) -> float:
-    """A spec quantity in SI: a number (already SI) or ``"<number> <unit>"``.
+    """A spec quantity in the field's unit: a number (already in it) or
+    ``"<number> <unit>"``.
+
+    The field's unit is SI (``"Pa"``, ``"rad"``, ...) except for the scenario's
+    ``*_deg`` fields, which are in degrees (``unit="deg"``): there ``"45 deg"`` is 45.0
+    and ``"1 rad"`` 57.2958 (degrees), while a ``"rad"`` field takes ``"45 deg"`` as
+    0.785398 rad. A unit whose factor is a power of ten is applied in decimal and rounded
+    once (``"0.18 mm"`` is exactly ``0.18e-3``: a grid coordinate selects with the float
+    literal); ``deg`` and ``cm^3/rev`` (factors with pi) multiply in float.
 
     Parameters
     ----------
     value : float or str
         ``500e6`` or ``"500 MPa"``; ``"50 %"`` is 0.5 (a fraction).
     unit : str or None
-        The SI unit the field expects (``"Pa"``); None: no check.
+        The unit the field expects (``"Pa"``, ``"deg"``); None: no check (SI).
     name : str
         Spec field, for the error message.
 
@@ -174,18 +195,25 @@ def parse_quantity(value: Any, unit: str | None, name: str) -> float:
         m = _QUANTITY.match(value)
         if not m:
             raise ValueError(f"{name} = {value!r}: expected a number or '<number> <unit>'")
-        v, text = float(m.group(1)), m.group(2)
+        number, text = m.group(1), m.group(2)
+        v = float(number)
         if text == "%":
-            v = v / 100.0
+            v = float(Decimal(number).scaleb(-2))
         elif text:
             if text not in _UNITS:
                 raise ValueError(f"{name} = {value!r}: unknown unit {text!r}; known: "
                                  f"{sorted(_UNITS)}")
             si, factor = _UNITS[text]
-            if unit is not None and unit not in ("", "-") and si != unit:
+            field_si = "rad" if unit == "deg" else unit
+            if field_si is not None and field_si not in ("", "-") and si != field_si:
                 raise ValueError(f"{name} = {value!r}: unit {text!r} is {si}, the field "
                                  f"is in {unit}")
-            v = v * factor
+            if unit == "deg":  # a degree field: degrees as given, other angles converted
+                v = v if text == "deg" else math.degrees(v * factor)
+            elif text in _EXACT:
+                v = float(Decimal(number) * _EXACT[text])
+            else:
+                v = v * factor
     else:
         raise ValueError(f"{name} = {value!r}: expected a number or '<number> <unit>'")
     if not math.isfinite(v):
@@ -430,24 +458,51 @@ _SCENARIO_KEYS = ("frequency_hz", "amplitude_m", "duration_s", "noise", "offset_
                   "gain_error")
 
 
+class SweepSpecError(ValueError):
+    """A sweep spec (or its results folder) refused before any run: the message names the
+    field, the value and its unit. ``acsr sweep`` prints it on one line and exits 2."""
+
+
 def load_spec(spec: str | Path | Mapping[str, Any]) -> SweepSpec:
-    """Parse and validate a spec (TOML path, TOML text or dict); ``ValueError`` naming
-    the field on any problem, before a run starts."""
+    """Parse and validate a spec (TOML path, TOML text or dict).
+
+    Raises :class:`SweepSpecError` (a ``ValueError``) naming the field, value and unit on
+    any problem, before a run starts (:func:`_check_buildable` says what is checked and
+    what is left to the runs). A :class:`~pathlib.Path` is always a file; a string is a
+    file when it is one line ending in ``.toml``, else TOML text."""
     if isinstance(spec, SweepSpec):
         return spec
+    try:
+        return _load_spec(spec)
+    except SweepSpecError:
+        raise
+    except ValueError as exc:  # (the parsers' and the dataclasses' checks)
+        raise SweepSpecError(str(exc)) from exc
+
+
+def _load_spec(spec: str | Path | Mapping[str, Any]) -> SweepSpec:
     if isinstance(spec, Mapping):
         raw = json.loads(json.dumps(dict(spec)))
         base = Path.cwd()
     else:
         text = str(spec)
         path = Path(text)
-        if "\n" not in text and path.suffix == ".toml":
+        if isinstance(spec, Path) or ("\n" not in text and path.suffix == ".toml"):
             if not path.is_file():
-                raise ValueError(f"sweep spec {text!r}: no such file")
-            raw = tomllib.loads(path.read_text())
+                raise SweepSpecError(f"sweep spec {text!r}: no such file")
+            try:
+                raw = tomllib.loads(path.read_text())
+            except tomllib.TOMLDecodeError as exc:
+                raise SweepSpecError(f"sweep spec {text}: TOML syntax error: {exc}") from exc
+            except (OSError, UnicodeDecodeError) as exc:
+                raise SweepSpecError(f"sweep spec {text}: cannot be read: {exc}") from exc
             base = path.resolve().parent
         else:
-            raw = tomllib.loads(text)
+            try:
+                raw = tomllib.loads(text)
+            except tomllib.TOMLDecodeError as exc:
+                raise SweepSpecError(f"sweep spec (TOML text): TOML syntax error: {exc}"
+                                     ) from exc
             base = Path.cwd()
     unknown = set(raw) - {"sweep", "plant", "parameters", "scenario", "controllers"}
     if unknown:
@@ -519,10 +574,13 @@ def load_spec(spec: str | Path | Mapping[str, Any]) -> SweepSpec:
             raise ValueError(f"parameters.{pname}: unknown key(s) {sorted(extra)}")
         qunit = None if relative else unit
         if "values" in table:
+            if not isinstance(table["values"], list):
+                raise ValueError(f"parameters.{pname}.values = {table['values']!r}: a list")
             vals = tuple(parse_quantity(v, qunit, f"parameters.{pname}.values")
                          for v in table["values"])
             if not vals:
                 raise ValueError(f"parameters.{pname}.values is empty")
+            _check_unique(f"parameters.{pname}.values", table["values"], vals, unit)
             quantities.append(Quantity(pname, "parameter", unit, values=vals, fields=paths,
                                        relative=relative))
         else:
@@ -537,24 +595,27 @@ def load_spec(spec: str | Path | Mapping[str, Any]) -> SweepSpec:
         unit = _quantity_unit(key)
         if key in ("rotor_speed", "harmonics"):
             if key == "rotor_speed" and isinstance(value, list):
+                if not value:
+                    raise ValueError("scenario.rotor_speed is empty")
+                _check_unique("scenario.rotor_speed", value,
+                              [json.dumps(v, sort_keys=True) for v in value], "")
                 quantities.append(Quantity(key, "scenario", "", values=tuple(value)))
             else:
                 fixed[key] = value
             continue
+        # (a *_deg field is in degrees: "45 deg" is 45, "1 rad" 57.3; parse_quantity)
         if isinstance(value, Mapping):
             quantities.append(Quantity(key, "scenario", unit,
-                                       distribution=_distribution(value, unit if unit != "deg"
-                                                                  else None,
+                                       distribution=_distribution(value, unit,
                                                                   f"scenario.{key}")))
         elif isinstance(value, list):
-            vals = tuple(parse_quantity(v, unit if unit != "deg" else None, f"scenario.{key}")
-                         for v in value)
+            vals = tuple(parse_quantity(v, unit, f"scenario.{key}") for v in value)
             if not vals:
                 raise ValueError(f"scenario.{key} is empty")
+            _check_unique(f"scenario.{key}", value, vals, unit)
             quantities.append(Quantity(key, "scenario", unit, values=vals))
         else:
-            fixed[key] = parse_quantity(value, unit if unit != "deg" else None,
-                                        f"scenario.{key}")
+            fixed[key] = parse_quantity(value, unit, f"scenario.{key}")
     names = [q.name for q in quantities]
     if len(set(names)) != len(names) or {"controller", "sample"} & set(names):
         raise ValueError(f"sweep spec: axis names must be unique and not 'controller' / "
@@ -571,6 +632,15 @@ def load_spec(spec: str | Path | Mapping[str, Any]) -> SweepSpec:
     for c in ct:
         if c not in cnames:
             raise ValueError(f"controllers.{c}: options for a controller not in names")
+        if not isinstance(ct[c], Mapping):
+            raise ValueError(f"controllers.{c} = {ct[c]!r}: a table of constructor options")
+        _check_controller_options(c, ct[c])
+    if samples > 1 and not any(q.sampled for q in quantities) and not _has_noise(
+            fixed, quantities):
+        raise ValueError(f"sweep.samples = {samples} but nothing is sampled (no "
+                         "distribution) and scenario.noise = 0: the samples would be "
+                         "identical repeats; give a distribution or noise > 0, or "
+                         "samples = 1")
     spec = SweepSpec(raw=raw, name=name, seed=seed, samples=samples, metrics=metrics,
                      targets=targets, n_harmonics=n_h, plant_preset=preset,
                      plant_options=options, params_file=params_file,
@@ -580,14 +650,215 @@ def load_spec(spec: str | Path | Mapping[str, Any]) -> SweepSpec:
     return spec
 
 
+def _check_unique(name: str, given: list[Any], values: Any, unit: str) -> None:
+    """Refuse repeated grid values: a duplicated coordinate makes ``ds.sel`` of it
+    ambiguous (and the runs at it repeats)."""
+    seen: dict[Any, Any] = {}
+    for g, v in zip(given, values):
+        if v in seen:
+            raise ValueError(f"{name}: {seen[v]!r} and {g!r} are the same value ({v} "
+                             f"{unit or '-'}); a grid value may appear once")
+        seen[v] = g
+
+
+def _check_controller_options(name: str, options: Mapping[str, Any]) -> None:
+    """Refuse an option the controller's constructor does not take (at load time, with
+    the valid ones listed: a typo would otherwise fail every run with a TypeError)."""
+    import inspect
+
+    from acsr.study import CONTROLLERS
+
+    cls_name = CONTROLLERS.get(name)
+    if cls_name is None:
+        if options:
+            raise ValueError(f"controllers.{name}: the passive strut takes no options, got "
+                             f"{sorted(options)}")
+        return
+    import controllers
+
+    sig = inspect.signature(getattr(controllers, cls_name).__init__)
+    params = [p for p in sig.parameters.values() if p.name != "self"]
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        return
+    valid = sorted(p.name for p in params if p.kind in (
+        inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY))
+    bad = sorted(set(options) - set(valid))
+    if bad:
+        raise ValueError(f"controllers.{name}: unknown option(s) {bad} of {cls_name}; valid: "
+                         f"{valid}")
+
+
+def _has_noise(fixed: Mapping[str, Any], quantities: Any) -> bool:
+    if float(fixed.get("noise", 0.0)) > 0.0:
+        return True
+    return any(q.name == "noise" and q.values is not None and max(q.values) > 0.0
+               for q in quantities)
+
+
+def _sample_rate_hz() -> float:
+    """Sample rate of every sweep run [Hz]: :func:`acsr.simulate`'s default (the sweep
+    sets none); the Nyquist and size checks use it."""
+    import inspect
+
+    from acsr.loop import simulate
+
+    return float(inspect.signature(simulate).parameters["sample_rate_hz"].default)
+
+
+def _last_revolutions() -> float:
+    """The metrics' analysis window [rev]: :func:`acsr.study.evaluate`'s default (the
+    sweep sets none)."""
+    import inspect
+
+    from acsr.study import evaluate
+
+    return float(inspect.signature(evaluate).parameters["last_revolutions"].default)
+
+
+#: Recorded bytes per sample of one run [B]: measured 368 B for the proof-of-concept EHA
+#: (23 float64 channels of the closed loop, and as many of its passive reference),
+#: rounded up. Used for the size check only.
+_BYTES_PER_SAMPLE = 400
+#: Most recorded data one run may hold [B]: 1 GiB (about 2.7e6 samples, 1342 s of plant
+#: time at 2 kHz). A run holds its record in memory until measured, one per worker
+#: process at once: 2 workers on this 23 GiB, 2-core machine stay at a few GiB, and a run
+#: of that length takes minutes (about 100 plant-s/s on 2 cores, docs/performance.md); a
+#: duration beyond is a typo (1e9 s asked for 14.6 TiB) or a study for another tool.
+_MAX_RUN_BYTES = 1 << 30
+
+#: most scenario combinations checked one by one before the runs (beyond: every axis's
+#: values one at a time, the others at their first value)
+_MAX_CHECKED_COMBINATIONS = 4096
+
+
+def _candidates(spec: SweepSpec, q: Quantity) -> list[tuple[str, Any, Any]]:
+    """(spec field, value, value as given) of every value of ``q`` checked before the
+    runs: each grid value; a uniform / log-uniform distribution's bounds (every draw lies
+    between them); a normal distribution's mean (it has no bounds: a draw in its tail
+    outside the field's valid range fails that run, recorded)."""
+    table = "parameters" if q.group == "parameter" else "scenario"
+    given = spec.raw.get(table, {}).get(q.name, {})
+    if not q.sampled:
+        if q.group == "parameter":
+            return [(f"{table}.{q.name}.values[{i}]", v, given["values"][i])
+                    for i, v in enumerate(q.values)]
+        return [(f"{table}.{q.name}[{i}]", v, given[i]) for i, v in enumerate(q.values)]
+    d = q.distribution
+    keys = ("mean",) if d.kind == "normal" else ("low", "high")
+    return [(f"{table}.{q.name}.{k}", getattr(d, k), given.get(k)) for k in keys]
+
+
+def _shown(field_name: str, given: Any, value: Any, unit: str) -> str:
+    """``field = <as given> (<value> <unit>)`` for an error message."""
+    if isinstance(value, Mapping):
+        return f"{field_name} = {value!r}"
+    text = f"{value}" if unit in ("", "-") else f"{value} {unit}"
+    return f"{field_name} = {given!r} ({text})" if isinstance(given, str) else \
+        f"{field_name} = {text}"
+
+
 def _check_buildable(spec: SweepSpec) -> None:
-    """Build the nominal plant, scenario and controllers once (bad options raise here)."""
-    _nominal_plant(spec)
-    _scenario(spec, {q.name: (q.values[0] if not q.sampled else
-                                        q.distribution.sample(np.random.default_rng(0), 1)[0])
-                                for q in spec.quantities if q.group == "scenario"}, 0)
+    """Everything a run can be refused for that is known before the runs, as a
+    ``ValueError`` naming the field, value and unit (so that no sweep records every run
+    "failed"):
+
+    - the nominal plant and each controller (its options) build;
+    - every parameter value a run can take is valid for its field (each grid value and
+      each distribution bound, or a normal distribution's mean, set on the nominal
+      parameters with the others nominal: the parameter dataclasses' own checks). Left to
+      the runs (recorded "failed"): a normal draw in its tail outside the field's range,
+      and checks of the assembled plant (e.g. ``ResonantEHA``'s motor inertia above the
+      pump-gear inertia) or of a combination of parameter values;
+    - every scenario the grid and distribution bounds combine into builds
+      (:class:`acsr.Scenario`'s checks), with each harmonic order below the Nyquist
+      frequency of the runs' sample rate at the fastest rotor speed (as
+      :func:`acsr.simulate` checks), a record holding at most ``_MAX_RUN_BYTES``
+      (``_BYTES_PER_SAMPLE`` per sample) and spanning the metrics' window
+      (``last_revolutions``, 10) at its frequency and rotor-speed schedule;
+    - the secondary-path errors (``phase_error_deg``, ``gain_error``) build every
+      controller.
+    """
+    import itertools
+
+    from acsr.loop import _check_nyquist
+
+    nominal = _nominal_plant(spec)
+    for q in spec.quantities:
+        if q.group != "parameter":
+            continue
+        for fname, v, given in _candidates(spec, q):
+            for path in q.fields:
+                new = get_field(nominal.params, path) * v if q.relative else v
+                try:
+                    set_field(nominal.params, path, new)
+                except ValueError as exc:
+                    extra = (f" (x {get_field(nominal.params, path):.6g} nominal = "
+                             f"{new:.6g} for {path})" if q.relative else "")
+                    raise SweepSpecError(f"{_shown(fname, given, v, q.unit)}{extra}: {exc}"
+                                         ) from exc
+    fs = _sample_rate_hz()
+    window = _last_revolutions()
+    scen = [q for q in spec.quantities if q.group == "scenario"
+            and q.name not in _CONTROLLER_SCENARIO]
+    axes = [_candidates(spec, q) for q in scen]
+    if math.prod(len(a) for a in axes) <= _MAX_CHECKED_COMBINATIONS:
+        combos = list(itertools.product(*axes))
+    else:  # each axis's values with the others at their first
+        combos = [tuple(a[0] for a in axes)]
+        for k, a in enumerate(axes):
+            combos.extend(tuple(x if j == k else axes[j][0] for j in range(len(axes)))
+                          for x in a[1:])
+    for combo in combos:
+        values = {q.name: v for q, (_, v, _) in zip(scen, combo)}
+        where = ", ".join(_shown(f, g, v, q.unit) for q, (f, v, g) in zip(scen, combo))
+        where = f"scenario ({where})" if where else "scenario"
+        try:
+            sc = _scenario(spec, values, 0)[0]
+        except ValueError as exc:
+            raise SweepSpecError(f"{where}: {exc}") from exc
+        fixed = ", ".join(f"{k} = {v!r}" for k, v in spec.scenario.items()
+                          if k in ("duration_s", "frequency_hz") and k not in values)
+        if fixed:
+            where = f"{where} with {fixed}"
+        n = int(round(sc.duration_s * fs))
+        size = n * _BYTES_PER_SAMPLE
+        if size > _MAX_RUN_BYTES:
+            raise SweepSpecError(
+                f"{where}: duration_s = {sc.duration_s} s is {n} samples at {fs:g} Hz, "
+                f"about {size / 2**30:.3g} GiB of record per run ({_BYTES_PER_SAMPLE} B "
+                f"per sample); at most {_MAX_RUN_BYTES / 2**30:g} GiB "
+                f"(duration_s <= {_MAX_RUN_BYTES // _BYTES_PER_SAMPLE / fs:.0f} s at "
+                f"{fs:g} Hz)")
+        try:
+            _check_nyquist("Scenario.harmonics", float(np.max(sc.orders)), sc, fs)
+            n = sc.n_samples(fs)
+        except ValueError as exc:
+            raise SweepSpecError(f"{where}: {exc}") from exc
+        ph = sc.phase(np.array([0.0, (n - 1) / fs]))
+        revs = float(ph[1] - ph[0]) / (2.0 * math.pi)
+        if revs < window * (1.0 - 1e-9):  # (acsr.results._window's test)
+            raise SweepSpecError(
+                f"{where}: duration_s = {sc.duration_s} s spans {revs:.3f} revolutions at "
+                f"{fs:g} Hz sampling; the metrics need the last {window:g} revolutions "
+                f"(duration_s >= {sc.duration_s * window / revs:.4g} s at this frequency "
+                "and rotor speed)")
+    ctl = [q for q in spec.quantities if q.name in _CONTROLLER_SCENARIO]
+    phases = [(None, float(spec.scenario.get("phase_error_deg", 0.0)), None)]
+    gains = [(None, float(spec.scenario.get("gain_error", 1.0)), None)]
+    for q in ctl:
+        if q.name == "phase_error_deg":
+            phases = _candidates(spec, q)
+        else:
+            gains = _candidates(spec, q)
     for c in spec.controllers:
-        _controller(spec, c, 0.0, 1.0)
+        for (pf, p, pg), (gf, g, gg) in itertools.product(phases, gains):
+            try:
+                _controller(spec, c, p, g)
+            except (ValueError, TypeError) as exc:
+                at = ", ".join(_shown(f, given, v, u) for f, given, v, u in
+                               ((pf, pg, p, "deg"), (gf, gg, g, "-")) if f is not None)
+                raise SweepSpecError(f"controllers.{c}{' at ' + at if at else ''}: "
+                                     f"{exc}") from exc
 
 
 # ------------------------------------------------------------------ building one run
@@ -964,7 +1235,7 @@ def _claim_directory(spec: SweepSpec, directory: Path) -> None:
     if path.exists():
         old = json.loads(path.read_text())
         if old.get("fingerprint") != fp:
-            raise ValueError(f"--out {directory}: holds the runs of another spec "
+            raise SweepSpecError(f"--out {directory}: holds the runs of another spec "
                              f"({old.get('name')!r}, fingerprint {old.get('fingerprint')!r}); "
                              "use a new folder")
         return
@@ -1046,9 +1317,9 @@ def run(spec: str | Path | Mapping[str, Any] | SweepSpec, out: str | Path | None
 
     spec = load_spec(spec)
     if cluster is not None and cluster != "local":
-        raise ValueError(f"cluster = {cluster!r}: 'local' or None")
+        raise SweepSpecError(f"cluster = {cluster!r}: 'local' or None")
     if cluster is not None and scheduler is not None:
-        raise ValueError("give cluster='local' or scheduler=ADDRESS, not both")
+        raise SweepSpecError("give cluster='local' or scheduler=ADDRESS, not both")
     directory = Path(out) if out is not None else Path("results") / "sweeps" / spec.name
     _claim_directory(spec, directory)
     done = _read_records(directory, spec.n_runs)
@@ -1279,22 +1550,63 @@ def sensitivity(spec: SweepSpec, ds: Any, metric: str) -> dict[str, dict[str, fl
     return out
 
 
+#: How summary.json's per-metric statistics are computed (written beside them).
+STATISTICS_NOTE = (
+    "median / p05 / p95 over the successful runs (not failed) whose metric is not NaN, "
+    "n of them; a run that never converged (convergence_revolutions = inf) or any other "
+    "infinite value is kept: the percentiles are numpy's linear interpolation between "
+    "order statistics, and where one of the two is infinite the nearer one, so they are "
+    "inf when the inf runs reach that rank. n_inf counts the infinite values (for a "
+    "convergence metric: the runs that never converged); 'finite' holds the same "
+    "statistics over the finite values only")
+
+
+def _quantile(v: np.ndarray, q: float) -> float:
+    """The ``q`` percentile of ``v`` (no NaN) with infinite values kept: numpy's linear
+    interpolation between the bracketing order statistics when both are finite (its
+    value bit for bit), the nearer of the two when one is infinite (an interpolation
+    towards inf is inf, and numpy's gives NaN at a weight of 0)."""
+    if np.all(np.isfinite(v)):
+        return float(np.percentile(v, q))
+    x = np.sort(v)
+    pos = q / 100.0 * (x.size - 1)
+    lo = int(math.floor(pos))
+    hi = min(lo + 1, x.size - 1)
+    frac = pos - lo
+    a, b = float(x[lo]), float(x[hi])
+    if frac == 0.0 or a == b:
+        return a
+    return a if frac < 0.5 else b
+
+
+def metric_statistics(values: np.ndarray) -> dict[str, Any]:
+    """Statistics of one metric over runs (:data:`STATISTICS_NOTE`): ``median``,
+    ``p05``, ``p95``, ``n`` with infinite values kept, ``n_inf``, and ``finite`` (the
+    same over the finite values). NaN values (not measured) are left out."""
+    v = np.asarray(values, dtype=float)
+    v = v[~np.isnan(v)]
+    fin = v[np.isfinite(v)]
+
+    def stats(x: np.ndarray) -> dict[str, Any]:
+        if not x.size:
+            return {"median": math.nan, "p05": math.nan, "p95": math.nan, "n": 0}
+        return {"median": _quantile(x, 50.0), "p05": _quantile(x, 5.0),
+                "p95": _quantile(x, 95.0), "n": int(x.size)}
+
+    return {**stats(v), "n_inf": int(v.size - fin.size), "finite": stats(fin)}
+
+
 def summarise(spec: SweepSpec, ds: Any) -> dict[str, Any]:
-    """Per-controller statistics (median, 5th / 95th percentile over successful runs),
-    the fraction of runs meeting the targets, the failures and the sensitivity ranking."""
+    """Per-controller statistics (:func:`metric_statistics`: median, 5th / 95th
+    percentile over the successful runs, a non-converged run counted as inf, and the
+    count of infinite values), the fraction of runs meeting the targets, the failures
+    and the sensitivity ranking."""
     per: dict[str, Any] = {}
     meets = _meets(spec, ds)
     for c in spec.controllers:
         sub = ds.sel(controller=c)
         okm = (sub["failed"] == 0) & (sub["completed"] == 1)
-        stats = {}
-        for m in spec.metrics:
-            v = sub[m].values[okm.values]
-            v = v[np.isfinite(v)]
-            stats[m] = ({"median": float(np.median(v)), "p05": float(np.percentile(v, 5)),
-                         "p95": float(np.percentile(v, 95)), "n": int(v.size)}
-                        if v.size else {"median": math.nan, "p05": math.nan,
-                                        "p95": math.nan, "n": 0})
+        stats = {m: metric_statistics(sub[m].values[okm.values]) for m in spec.metrics}
         n = int(sub["completed"].sum())
         per[c] = {"metrics": stats, "runs": n, "failed": int(sub["failed"].sum()),
                   "target_fraction": (float(meets.sel(controller=c).sum()) / n) if n else
@@ -1308,7 +1620,7 @@ def summarise(spec: SweepSpec, ds: Any) -> dict[str, Any]:
             "n_completed": int(ds["completed"].sum()), "n_failed": int(ds["failed"].sum()),
             "dims": {d: int(s) for d, s in zip(spec.dims, spec.shape)},
             "targets": {m: f"{op} {v}" for m, (op, v) in spec.targets.items()},
-            "controllers": per, "sensitivity_metric": first,
+            "controllers": per, "statistics": STATISTICS_NOTE, "sensitivity_metric": first,
             "sensitivity_spearman": {c: dict(r) for c, r in ranking.items()},
             "errors": errors[:20], "spec": spec.raw,
             "metric_units": {m: _metric_unit(m) for m in spec.metrics}}
@@ -1327,13 +1639,22 @@ def _figures(spec: SweepSpec, ds: Any, directory: Path) -> dict[str, Path]:
     fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.0 * nrow), squeeze=False)
     for ax, m in zip(axes.ravel(), ms):
         data = []
+        labels = []
         for c in spec.controllers:
             v = ds[m].sel(controller=c).values[ok.sel(controller=c).values]
-            data.append(v[np.isfinite(v)])
+            v = v[~np.isnan(v)]
+            fin = v[np.isfinite(v)]
+            data.append(fin)
+            # the runs whose value is infinite (never converged) cannot be drawn: their
+            # share is under the controller's name, the box is of the finite ones only
+            labels.append(f"{c}\n{v.size - fin.size}/{v.size} inf" if v.size > fin.size
+                          else c)
         if any(d.size for d in data):
             ax.boxplot([d if d.size else [np.nan] for d in data], showfliers=True)
-            ax.set_xticks(range(1, len(spec.controllers) + 1), spec.controllers)
-        ax.set_title(f"{m} [{_metric_unit(m)}]", fontsize=8)
+        ax.set_xticks(range(1, len(spec.controllers) + 1), labels, fontsize=7)
+        inf_share = any("inf" in lb for lb in labels)
+        ax.set_title(f"{m} [{_metric_unit(m)}]" + (" (box: finite runs)" if inf_share else
+                                                    ""), fontsize=8)
         ax.grid(alpha=0.3)
     for ax in axes.ravel()[len(ms):]:
         ax.axis("off")
@@ -1421,13 +1742,21 @@ def add_subcommand(sub: Any) -> None:
 
 
 def _cli(args: Any) -> int:
+    """``acsr sweep``: a refused spec, results folder or option (:class:`SweepSpecError`)
+    is one line on stderr, ``acsr sweep: error: ...``, and exit status 2 (argparse's
+    convention for usage errors); anything else propagates (a bug: its traceback)."""
     import sys
 
-    if args.jobs is not None and args.jobs < 1:
-        raise SystemExit(f"acsr sweep: --jobs = {args.jobs}: an integer >= 1")
-    res = run(args.spec, args.out, n_jobs=args.jobs, cluster=args.cluster,
-              scheduler=args.scheduler, progress=not args.no_progress,
-              figures=not args.no_figures, command="acsr " + " ".join(sys.argv[1:]))
+    try:
+        if args.jobs is not None and args.jobs < 1:
+            raise SweepSpecError(f"--jobs = {args.jobs}: an integer >= 1")
+        spec = load_spec(args.spec)
+        res = run(spec, args.out, n_jobs=args.jobs, cluster=args.cluster,
+                  scheduler=args.scheduler, progress=not args.no_progress,
+                  figures=not args.no_figures, command="acsr " + " ".join(sys.argv[1:]))
+    except SweepSpecError as exc:
+        print(f"acsr sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
     s = res.summary
     ex = s["execution"]
     print(f"sweep {s['sweep']}: {res.n_runs} runs ({res.n_computed} computed, "

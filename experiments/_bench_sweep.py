@@ -114,7 +114,7 @@ def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
         # local processes: a warm-up sweep on the same (reused) joblib workers, then the
         # measured one
         ts = time.perf_counter()
-        sweep.run(_spec(2 * n_jobs * sweep._BATCH_MIN_TASK, 0.2, "startup"), root / "s",
+        sweep.run(_spec(2 * n_jobs * sweep._BATCH_MIN_TASK, 0.6, "startup"), root / "s",
                   n_jobs=n_jobs, progress=False, figures=False)
         out["local_startup_s"] = time.perf_counter() - ts
         loc = sweep.run(_spec(RUNS, DURATION_S, "local"), root / "l", n_jobs=n_jobs,
@@ -137,7 +137,7 @@ def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
             # loaded here)
             warm = 2 * n_jobs * sweep._BATCH_MIN_TASK if n >= sweep._BATCH_MIN_RUNS \
                 else 2 * n_jobs
-            sweep.run(_spec(warm, 0.2, f"{name}_startup", name),
+            sweep.run(_spec(warm, 0.6, f"{name}_startup", name),
                       root / f"{name}_startup", n_jobs=n_jobs, progress=False, figures=False)
             out[f"{name}_startup_s"] = time.perf_counter() - ts
             r = sweep.run(_spec(n, DURATION_S, name, name), root / name, n_jobs=n_jobs,
@@ -154,7 +154,7 @@ def sweep_throughput(quick: bool, n_jobs: int = 2) -> dict[str, Any]:
         out["local_cluster_setup_s"] = time.perf_counter() - ts
         try:
             ts = time.perf_counter()
-            sweep.run(_spec(2 * n_jobs * sweep._BATCH_MIN_TASK, 0.2, "startup"),
+            sweep.run(_spec(2 * n_jobs * sweep._BATCH_MIN_TASK, 0.6, "startup"),
                       root / "cs", scheduler=lc.scheduler_address, progress=False,
                       figures=False)
             out["local_cluster_startup_s"] = time.perf_counter() - ts
