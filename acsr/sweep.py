@@ -1576,6 +1576,9 @@ def _quantile(v: np.ndarray, q: float) -> float:
     a, b = float(x[lo]), float(x[hi])
     if frac == 0.0 or a == b:
         return a
+    if math.isfinite(a) and math.isfinite(b):  # numpy's lerp (its formula, its value)
+        d = b - a
+        return a + d * frac if frac < 0.5 else b - d * (1.0 - frac)
     return a if frac < 0.5 else b
 
 
