@@ -8,7 +8,9 @@ sampled parameters (``model_plant``). The runs go through
 dask.distributed cluster (``cluster="local"`` for a ``LocalCluster``, ``scheduler=ADDRESS``
 for a running one) with the same spec and results.
 
-Spec (TOML; quantities as numbers in SI or strings with a unit, ``"500 MPa"``)::
+Spec (TOML; quantities as numbers in the field's unit -- SI, but degrees for the
+``*_deg`` fields -- or strings with a unit, ``"500 MPa"``, ``"45 deg"``; a power-of-ten
+unit is scaled in decimal, so ``"0.18 mm"`` is exactly ``0.18e-3``, :func:`parse_quantity`)::
 
     [sweep]
     name = "robustness_mc"      # results are DIR/<files>; the name labels them
@@ -40,13 +42,21 @@ Spec (TOML; quantities as numbers in SI or strings with a unit, ``"500 MPa"``)::
     amplitude_m = "0.18 mm"
     noise = 0.0
     rotor_speed = { kind = "ramp", change = -0.1, start_s = 0.5, duration_s = 1.0 }
-    phase_error_deg = { distribution = "uniform", low = -45.0, high = 45.0 }
+    phase_error_deg = { distribution = "uniform", low = -45.0, high = 45.0 }  # degrees
     gain_error = 1.0            # secondary-path estimate errors (SecondaryPath
                                 #   phase_offset_deg, gain_factor) of every controller
     [controllers]
     names = ["fxlms", "hhc", "qp"]
     [controllers.fxlms]         # constructor options of one controller
     step_size = 0.25
+
+Checks (:func:`load_spec`, before any run; :class:`SweepSpecError` naming the field, the
+value and its unit; ``acsr sweep`` prints it on one line and exits 2): every grid value and
+every distribution bound (a normal distribution's mean) valid for its field; every
+scenario the scenario axes combine into valid, below Nyquist at the runs' 2 kHz, with a
+record of at most 1 GiB and spanning the metrics' last 10 revolutions; controller options
+the constructor takes; no repeated grid value; ``samples > 1`` only with something
+sampled or noise (:func:`_check_buildable` lists what is left to the runs).
 
 Dimensions: ``controller``, then the parameter grids, then the scenario grids (spec order),
 then ``sample``; sampled values are coordinates along ``sample`` (the same draws for every
@@ -66,8 +76,10 @@ batched task finish together). ``DIR/spec.json``
 records the spec: a restart with a different spec in the same folder is refused. A run
 that raises records ``failed`` and its ``error`` and the sweep goes on. At the end:
 ``DIR/<name>.nc`` (netCDF4), ``DIR/<name>.csv`` (one row per run), ``DIR/summary.json``
-and the figures (metric distributions per controller, fraction meeting the targets,
-sensitivity ranking of the sampled parameters).
+(statistics per controller and metric with the runs that never converged counted as inf,
+:data:`STATISTICS_NOTE`) and the figures (metric distributions per controller, with the
+share of non-converged runs, fraction meeting the targets, sensitivity ranking of the
+sampled parameters).
 """
 
 from __future__ import annotations
