@@ -658,6 +658,10 @@ def _load_spec(spec: str | Path | Mapping[str, Any]) -> SweepSpec:
                      plant_options=options, params_file=params_file,
                      quantities=tuple(quantities), scenario=fixed, controllers=cnames,
                      controller_options={c: dict(v) for c, v in ct.items()})
+    if spec.n_runs > _MAX_RUNS:
+        raise SweepSpecError(f"sweep: {spec.n_runs} runs (dims "
+                             + ", ".join(f"{d} = {n}" for d, n in zip(spec.dims, spec.shape))
+                             + f") exceed {_MAX_RUNS}; reduce sweep.samples or the grids")
     _check_buildable(spec)
     return spec
 
@@ -737,6 +741,11 @@ _BYTES_PER_SAMPLE = 400
 #: of that length takes minutes (about 100 plant-s/s on 2 cores, docs/performance.md); a
 #: duration beyond is a typo (1e9 s asked for 14.6 TiB) or a study for another tool.
 _MAX_RUN_BYTES = 1 << 30
+
+#: Most runs in one sweep: 1e6 (each is a file in DIR/runs, ~1 kB, and a row of the
+#: dataset; at the ~1 CPU-s a 2 s run takes, 1e6 runs are ~6 days on 2 cores): beyond
+#: is a typo (``samples = 1e9``), refused before the draws are allocated.
+_MAX_RUNS = 1_000_000
 
 #: most scenario combinations checked one by one before the runs (beyond: every axis's
 #: values one at a time, the others at their first value)

@@ -67,6 +67,9 @@ def test_a_degree_field_takes_degrees_and_converts_radians():
     # ... and with a rotor-speed run-down
     ({"scenario": {"rotor_speed": {"kind": "ramp", "change": -0.5, "start_s": 0.1,
                                    "duration_s": 0.4}}}, r"spans 8\.995 revolutions"),
+    ({"sweep": {"samples": 10**9}, "parameters": {"bulk_modulus": {
+        "distribution": "uniform", "low": "500 MPa", "high": "900 MPa"}}},
+     r"sweep: 1000000000 runs \(dims controller = 1, sample = 1000000000\) exceed 1000000"),
     ({"scenario": {"gain_error": [1.0, -1.0]}},
      r"controllers\.hhc at scenario\.gain_error\[1\] = -1\.0: .*gain_factor"),
 ])
