@@ -1794,7 +1794,8 @@ def _cli(args: Any) -> int:
     for c, d in s["controllers"].items():
         st = d["metrics"].get(metric, {})
         print(f"  {c:8s} {metric} median {st.get('median', math.nan):.2f} "
-              f"[p05 {st.get('p05', math.nan):.2f}, p95 {st.get('p95', math.nan):.2f}]; "
+              f"[p05 {st.get('p05', math.nan):.2f}, p95 {st.get('p95', math.nan):.2f}"
+              + (f"; {st['n_inf']}/{st['n']} inf" if st.get("n_inf") else "") + "]; "
               f"meets {', '.join(f'{m} {t}' for m, t in tgt.items())}: "
               f"{100 * d['target_fraction']:.0f} %; failed {d['failed']}")
         sens = s["sensitivity_spearman"].get(c)
