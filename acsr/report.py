@@ -30,7 +30,7 @@ import json
 import math
 import platform
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -81,12 +81,55 @@ class _Folder:
     name: str
     kind: str  # "experiment" or "sweep"
     summary: dict[str, Any]
-    figures: list[Path]
+    figures: list[Path]  # the figures of this run (embedded)
+    stale: list[Path] = field(default_factory=list)  # figures left from an earlier run
+    complete: bool = True
+    warnings: list[str] = field(default_factory=list)
+
+
+def _parse_utc(text: Any) -> float | None:
+    """``provenance.started_utc`` (ISO 8601, as experiments and sweeps write it) as a
+    POSIX time [s], None when absent or unreadable."""
+    import datetime as _dt
+
+    if not isinstance(text, str) or not text:
+        return None
+    try:
+        t = _dt.datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError:
+        return None
+    if t.tzinfo is None:
+        t = t.replace(tzinfo=_dt.timezone.utc)
+    return t.timestamp()
+
+
+def _split_figures(d: Path, summary: Mapping[str, Any]) -> tuple[list[Path], list[Path]]:
+    """(current, stale) PNGs of a result folder.
+
+    A complete experiment lists the files it wrote in ``provenance.files``: any other PNG
+    in the folder is an earlier run's. Otherwise (an interrupted run, or an older summary
+    without the list) a PNG older than ``provenance.started_utc`` (with 2 s for coarse
+    file times) is stale; a folder that records neither is taken as it is."""
+    pngs = sorted(d.glob("*.png"))
+    prov = summary.get("provenance") or {}
+    files = prov.get("files") if isinstance(prov, Mapping) else None
+    if isinstance(files, list) and summary.get("complete", True) is not False:
+        listed = {str(x) for x in files}
+        return [q for q in pngs if q.name in listed], [q for q in pngs if q.name not in listed]
+    t0 = _parse_utc(prov.get("started_utc") if isinstance(prov, Mapping) else None)
+    if t0 is None:
+        return pngs, []
+    return ([q for q in pngs if q.stat().st_mtime >= t0 - 2.0],
+            [q for q in pngs if q.stat().st_mtime < t0 - 2.0])
 
 
 def load_results(paths: Iterable[str | Path]) -> list[_Folder]:
     """Result folders: each path is a folder with ``summary.json``, or a folder whose
-    sub-folders have one (e.g. an ``--out`` root). ``ValueError`` when none is found."""
+    sub-folders have one (e.g. an ``--out`` root). ``ValueError`` when none is found.
+
+    A summary with ``"complete": false`` (a run still going, or interrupted: its status
+    says so) is loaded with ``complete`` False and a warning; figures of an earlier run
+    (:func:`_split_figures`) go to ``stale`` and are not embedded."""
     folders: list[_Folder] = []
     for p in paths:
         p = Path(p)
@@ -103,9 +146,22 @@ def load_results(paths: Iterable[str | Path]) -> list[_Folder]:
             except json.JSONDecodeError as exc:
                 raise ValueError(f"acsr report: {d / 'summary.json'} is not JSON: {exc}") \
                     from None
+            if not isinstance(summary, dict):
+                raise ValueError(f"acsr report: {d / 'summary.json'} is not a JSON object")
             kind = "sweep" if summary.get("kind") == "sweep" else "experiment"
             name = str(summary.get("sweep") or summary.get("experiment") or d.name)
-            folders.append(_Folder(d, name, kind, summary, sorted(d.glob("*.png"))))
+            figs, stale = _split_figures(d, summary)
+            complete = summary.get("complete", True) is not False
+            warns = []
+            if not complete:
+                warns.append(f"{name} ({d}): INCOMPLETE result - summary.json says "
+                             f"complete: false (status {summary.get('status', '?')!r}); "
+                             "its numbers are not a finished run's")
+            if stale:
+                warns.append(f"{name} ({d}): {len(stale)} figure(s) older than this run "
+                             f"(an earlier run's), not embedded: "
+                             + ", ".join(q.name for q in stale))
+            folders.append(_Folder(d, name, kind, summary, figs, stale, complete, warns))
     return folders
 
 
@@ -130,34 +186,151 @@ class _Figure:
         return "data:image/png;base64," + base64.b64encode(self.png).decode("ascii")
 
 
-def _plant_of(folders: Sequence[_Folder]) -> tuple[Any, str]:
+# ------------------------------------------------------------------ which plant
+# Experiments that, without ``--params``, run on ``ResonantEHA.proof_of_concept()``
+# (Table 5.2; through ``acsr.study.default_plant`` / ``plants.default_plant``, or directly):
+# read off their modules (compare_controllers, robustness, rotor_speed: study.default_plant;
+# manual_search, passive_response: Table 5.2; faults: plants.default_plant). Any other
+# experiment without recorded params is reported as "plant not recorded".
+_DEFAULT_PROOF_OF_CONCEPT = frozenset({"compare_controllers", "robustness", "rotor_speed",
+                                       "manual_search", "passive_response", "faults"})
+# experiments whose ``--params`` EHAParams is the device in each strut of an airframe
+_AIRFRAME = frozenset({"airframe_control", "airframe_failure", "airframe_passive"})
+
+
+@dataclass
+class _PlantUse:
+    """The plant one result folder ran on: ``plant`` None when it cannot be told."""
+
+    plant: Any
+    preset: str  # "proof_of_concept", "table_4_2" or "params file ..." / "recorded params"
+    note: str  # how it was found out (or why not)
+    axes: list[dict[str, str]]  # a sweep's parameter axes around the nominal plant
+
+
+def _sweep_axes(spec: Mapping[str, Any]) -> list[dict[str, str]]:
+    rows = []
+    for name, t in (spec.get("parameters") or {}).items():
+        if not isinstance(t, Mapping):
+            continue
+        fields_ = ", ".join(map(str, t.get("fields", [name])))
+        if "values" in t:
+            rng = "values " + ", ".join(fmt(v) for v in t["values"])
+        else:
+            rng = f"{t.get('distribution', '?')} " + ", ".join(
+                f"{k} {fmt(t[k])}" for k in ("low", "high", "mean", "std") if k in t)
+        rows.append({"axis": str(name), "fields": fields_,
+                     "relative": "yes" if t.get("relative") else "no", "range": rng})
+    return rows
+
+
+def _plant_use(f: _Folder) -> _PlantUse:
+    """The plant of one result folder, from what its summary records.
+
+    Sweeps: ``spec.plant`` (preset, options, params file) -- the nominal plant, with the
+    spec's parameter axes. Experiments: ``provenance.params`` (the ``--params`` preset, as
+    ``EHAParams.to_dict``) on ``ResonantEHA(params)`` as :func:`acsr.study.default_plant`
+    builds it; without it the experiments of ``_DEFAULT_PROOF_OF_CONCEPT`` ran on the
+    proof-of-concept plant; for any other folder the plant is not known (``plant``
+    None) and the report says so."""
+    from acsr.params import EHAParams, load_toml
     from plants import ResonantEHA
 
-    for f in folders:
-        spec = f.summary.get("spec") if f.kind == "sweep" else None
-        if spec:
-            preset = spec.get("plant", {}).get("preset", "proof_of_concept")
-            return getattr(ResonantEHA, preset)(), preset
-    return ResonantEHA.proof_of_concept(), "proof_of_concept"
+    s = f.summary
+    if f.kind == "sweep":
+        spec = s.get("spec") or {}
+        pl = dict(spec.get("plant") or {})
+        preset = str(pl.get("preset", "proof_of_concept"))
+        options = dict(pl.get("options") or {})
+        axes = _sweep_axes(spec)
+        if preset not in ("proof_of_concept", "table_4_2"):
+            return _PlantUse(None, preset, f"sweep {f.name}: unknown plant preset "
+                             f"{preset!r}", axes)
+        plant = getattr(ResonantEHA, preset)(**options)
+        note = f"sweep {f.name}: nominal plant of its spec (preset {preset}"
+        if options:
+            note += ", options " + ", ".join(f"{k}={v}" for k, v in options.items())
+        if pl.get("params"):
+            pf = Path(str(pl["params"]))
+            pf = pf if pf.is_absolute() else f.path / pf
+            if not pf.is_file():
+                return _PlantUse(None, preset, f"sweep {f.name}: its spec's plant.params "
+                                 f"{str(pl['params'])!r} is not found (from {f.path}); the "
+                                 "nominal plant cannot be shown", axes)
+            plant = plant.with_options(params=load_toml(pf))
+            note += f", params file {pf}"
+            preset = f"params file {pf.name}"
+        return _PlantUse(plant, preset, note + "); each run varies the axes below", axes)
+    prov = s.get("provenance") or {}
+    params = prov.get("params") if isinstance(prov, Mapping) else None
+    pfile = prov.get("params_file") if isinstance(prov, Mapping) else None
+    if isinstance(params, Mapping):
+        try:
+            ep = EHAParams.from_dict(dict(params))
+        except (ValueError, TypeError) as exc:
+            return _PlantUse(None, "recorded params", f"{f.name}: provenance.params is not "
+                             f"an EHAParams set ({exc}); plant not shown", [])
+        where = f"params file {Path(str(pfile)).name}" if pfile else "recorded params"
+        note = (f"{f.name}: the EHAParams recorded in its provenance.params"
+                + (f" (from --params {pfile})" if pfile else ""))
+        if f.name in _AIRFRAME:
+            note += "; the device in each strut of GearboxAirframe.aw101_scale"
+        return _PlantUse(ResonantEHA(ep), where, note, [])
+    if f.name in _DEFAULT_PROOF_OF_CONCEPT:
+        return _PlantUse(ResonantEHA.proof_of_concept(), "proof_of_concept",
+                         f"{f.name}: no --params recorded; the experiment's default plant, "
+                         "ResonantEHA.proof_of_concept() (Table 5.2)", [])
+    return _PlantUse(None, "", f"{f.name}: its summary records no ResonantEHA plant (no "
+                     "provenance.params, and it is not an experiment known to run on the "
+                     "proof-of-concept plant); no plant is shown for it", [])
 
 
-def _frequencies(folders: Sequence[_Folder]) -> list[float]:
-    out: list[float] = []
-    for f in folders:
-        sc = (f.summary.get("spec") or {}).get("scenario", {}) if f.kind == "sweep" else {}
-        v = sc.get("frequency_hz")
-        if isinstance(v, list):
-            out += [float(x) for x in v]
-        elif isinstance(v, (int, float)):
-            out.append(float(v))
-    out = sorted(set(out)) or [20.0]
-    return out[:3]
+def _plant_key(plant: Any) -> str:
+    return json.dumps([type(plant).__name__, plant.circuit, bool(plant.free_play),
+                       plant.params.to_dict()], sort_keys=True, default=str)
+
+
+def _frequencies_of(f: _Folder) -> list[float]:
+    """The rotor frequencies [Hz] a result folder ran at: a sweep's
+    ``spec.scenario.frequency_hz``; an experiment's ``frequency_hz``, its ``by_frequency``
+    keys and its ``--frequencies`` option."""
+    s = f.summary
+    vals: list[Any] = []
+    if f.kind == "sweep":
+        v = ((s.get("spec") or {}).get("scenario") or {}).get("frequency_hz")
+        vals += v if isinstance(v, list) else [v]
+    else:
+        vals.append(s.get("frequency_hz"))
+        bf = s.get("by_frequency")
+        if isinstance(bf, Mapping):
+            vals += list(bf)
+        opts = ((s.get("provenance") or {}).get("options") or {})
+        v = opts.get("frequencies") if isinstance(opts, Mapping) else None
+        vals += v if isinstance(v, list) else [v]
+    out = []
+    for v in vals:
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            continue
+        if math.isfinite(x) and x > 0:
+            out.append(x)
+    return sorted(set(out))
 
 
 def _parameter_rows(params: Any, preset: str) -> list[dict[str, str]]:
+    """One row per parameter: value, unit, description, and its source -- the thesis
+    table of the preset, or, for a value that differs from that table (a ``--params``
+    file, a spec's params), where it came from and the table's value beside it."""
     import dataclasses
 
-    source = {"proof_of_concept": "Table 5.2", "table_4_2": "Table 4.2"}.get(preset, preset)
+    from acsr.params import EHAParams
+
+    if preset == "table_4_2":
+        ref, table = EHAParams.table_4_2(), "Table 4.2"
+    else:
+        ref, table = EHAParams.table_5_2(), "Table 5.2"
+    ref_flat = flatten(ref.to_dict())
     rows: list[dict[str, str]] = []
 
     def walk(obj: Any, prefix: str) -> None:
@@ -168,14 +341,23 @@ def _parameter_rows(params: Any, preset: str) -> list[dict[str, str]]:
                 walk(v, f"{prefix}{fld.name}.")
             elif v is not None:
                 unit, doc = desc.get(fld.name, ("", ""))
-                rows.append({"name": f"{prefix}{fld.name}", "value": fmt(v), "unit": unit,
-                             "description": doc, "source": source})
+                name = f"{prefix}{fld.name}"
+                r = ref_flat.get(name, None)
+                same = r is not None and (r == v or (isinstance(v, float) and isinstance(
+                    r, (int, float)) and math.isclose(v, r, rel_tol=1e-12)))
+                src = table if same else (f"{preset}; {table}: {fmt(r)}" if r is not None
+                                          else preset)
+                rows.append({"name": name, "value": fmt(v), "unit": unit,
+                             "description": doc, "source": src})
 
     walk(params, "")
     return rows
 
 
-def _linear_analysis(plant: Any, f0: float, orders: Sequence[int]) -> tuple[list, list]:
+def _linear_analysis(plant: Any, frequencies: Sequence[float], orders: Sequence[int]
+                     ) -> tuple[list, list]:
+    """The secondary-path Bode with the harmonics of every frequency in ``frequencies``
+    [Hz] marked (and tabulated), and the passive transmissibility, of ``plant``."""
     from acsr._io import pyplot
     from plants import SingleDOF, baseline_strut_force
 
@@ -184,22 +366,28 @@ def _linear_analysis(plant: Any, f0: float, orders: Sequence[int]) -> tuple[list
     T = plant.secondary_path(f)[:, 0, 0]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.5, 5.2), sharex=True)
     a1.loglog(f, np.abs(T), color="C0")
-    a2.semilogx(f, np.degrees(np.unwrap(np.angle(T))), color="C0")
-    Tk = plant.secondary_path(np.asarray(orders, float) * f0)[:, 0, 0]
+    ph = np.degrees(np.unwrap(np.angle(T)))
+    a2.semilogx(f, ph, color="C0")
     rows = []
-    for k, t in zip(orders, Tk):
-        a1.plot(k * f0, abs(t), "o", color="C3")
-        a1.annotate(f"h{k}", (k * f0, abs(t)), textcoords="offset points", xytext=(3, 4),
-                    fontsize=8)
-        a2.plot(k * f0, math.degrees(np.angle(t)) + 360 * np.round(
-            (np.degrees(np.unwrap(np.angle(T)))[np.argmin(abs(f - k * f0))]
-             - math.degrees(np.angle(t))) / 360), "o", color="C3")
-        rows.append({"order": k, "frequency_hz": fmt(k * f0), "abs": fmt(abs(t)),
-                     "phase_deg": fmt(math.degrees(np.angle(t)))})
+    for i, f0 in enumerate(frequencies):
+        Tk = plant.secondary_path(np.asarray(orders, float) * f0)[:, 0, 0]
+        c = f"C{3 + i % 6}"
+        for k, t in zip(orders, Tk):
+            a1.plot(k * f0, abs(t), "o", color=c, label=f"harmonics of {fmt(f0)} Hz"
+                    if k == orders[0] else None)
+            a1.annotate(f"h{k}", (k * f0, abs(t)), textcoords="offset points",
+                        xytext=(3, 4), fontsize=8)
+            a2.plot(k * f0, math.degrees(np.angle(t)) + 360 * np.round(
+                (ph[np.argmin(abs(f - k * f0))] - math.degrees(np.angle(t))) / 360), "o",
+                color=c)
+            rows.append({"f0": fmt(f0), "order": k, "frequency_hz": fmt(k * f0),
+                         "abs": fmt(abs(t)), "phase_deg": fmt(math.degrees(np.angle(t)))})
+    a1.legend(fontsize=8)
     a1.set_ylabel("|F_net / T| [N / N m]")
     a2.set_ylabel("phase [deg]")
     a2.set_xlabel("frequency [Hz]")
-    a1.set_title(f"secondary path of the linearised plant, harmonics of {fmt(f0)} Hz")
+    a1.set_title("secondary path of the linearised plant, harmonics of "
+                 + ", ".join(fmt(x) for x in frequencies) + " Hz")
     for a in (a1, a2):
         a.grid(alpha=0.3, which="both")
     figs = [_Figure("secondary_path", "Secondary path F_net/T of the linearised "
@@ -284,12 +472,94 @@ def _measured_margins(folders: Sequence[_Folder]) -> list[dict[str, str]]:
     return rows
 
 
+# metric rows of the comparison tables, in the order of issue 14 §3: attenuation of the
+# fundamental and of orders 2..n, convergence, peak / RMS torque, torque per harmonic,
+# power, shaft reversals. (key in an entry, label; units from acsr.study.METRICS)
+_COMPARISON = (
+    ("fundamental_attenuation_db", "attenuation, fundamental"),
+    ("harmonic_attenuation_db.{k}", "attenuation, order {k}"),
+    ("rms_ratio_vs_passive", "F_net RMS / passive"),
+    ("rms_ratio_vs_baseline", "F_net RMS / baseline strut (eq 6.1)"),
+    ("convergence_revolutions", "convergence (within 1 dB of final)"),
+    ("convergence_revolutions_30db", "convergence (30 dB below passive)"),
+    ("peak_torque_nm", "peak torque"),
+    ("rms_torque_nm", "RMS torque"),
+    ("mean_torque_nm", "mean torque"),
+    ("torque_per_harmonic_nm[{i}]", "torque, order {k}"),
+    ("mean_electrical_power_w", "mean electrical power"),
+    ("torque_reversals", "shaft torque reversals (window)"),
+    ("torque_reversals_whole_record", "shaft torque reversals (whole record)"),
+    ("shaft_unloaded_fraction", "shaft unloaded fraction"),
+)
+_UNIT_OF = {"harmonic_attenuation_db": "dB", "torque_per_harmonic_nm": "N m"}
+
+
+def _is_entry(v: Any) -> bool:
+    """A controller's metrics entry (:func:`acsr.study.measure` keys: its attenuation and
+    at least two more)."""
+    from acsr.study import METRICS
+
+    return (isinstance(v, Mapping) and ("fundamental_attenuation_db" in v
+                                         or "rms_ratio_vs_passive" in v)
+            and sum(k in METRICS for k in v) >= 3)
+
+
+def _comparison_tables(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Controller x metric tables of an experiment summary: every mapping of controller
+    name -> metrics entry (``controllers``, ``by_frequency.<f>``, ``fixed_offset``, ...),
+    one table each; cells are the summary's numbers through :func:`fmt`, keyed as
+    :func:`flatten` keys them (``<path>.<controller>.<metric key>``)."""
+    from acsr.study import METRICS
+
+    tables: list[dict[str, Any]] = []
+
+    def walk(d: Any, path: list[str]) -> None:
+        if not isinstance(d, Mapping) or path[:1] in (["provenance"], ["settings"]):
+            return
+        ctls = [k for k, v in d.items() if _is_entry(v)]
+        if ctls:
+            entries = {c: flatten(d[c]) for c in ctls}
+            rows = []
+            n_h = max([len(d[c].get("torque_per_harmonic_nm") or []) for c in ctls] +
+                      [1 + len(d[c].get("harmonic_attenuation_db") or {}) for c in ctls])
+            for key, label in _COMPARISON:
+                expanded = ([(key.format(k=k, i=k - 1), label.format(k=k))
+                             for k in range(2 if "harmonic_att" in key else 1, n_h + 1)]
+                            if "{" in key else [(key, label)])
+                for kk, lab in expanded:
+                    if not any(kk in entries[c] for c in ctls):
+                        continue
+                    base = kk.split(".")[0].split("[")[0]
+                    unit = _UNIT_OF.get(base) or METRICS.get(base, ("", ""))[0]
+                    rows.append({"metric": lab, "unit": unit, "key": kk,
+                                 "cells": [fmt(entries[c].get(kk)) for c in ctls]})
+            label = ".".join(path)
+            freq = None
+            if len(path) >= 2 and path[-2] == "by_frequency":
+                freq = path[-1]
+            elif isinstance(summary.get("frequency_hz"), (int, float)):
+                freq = fmt(summary["frequency_hz"])
+            if rows:
+                tables.append({"path": label, "frequency": freq or "", "controllers": ctls,
+                               "rows": rows})
+        for k, v in d.items():
+            if k not in ctls:
+                walk(v, path + [str(k)])
+
+    walk(summary, [])
+    return tables
+
+
 def _result_sections(folders: Sequence[_Folder], md_dir: Path | None) -> list[dict[str, Any]]:
     out = []
     for f in folders:
         figs = [_Figure(p.stem, f"{f.name}: {p.name}", p.read_bytes()) for p in f.figures]
         sec: dict[str, Any] = {"name": f.name, "kind": f.kind, "path": str(f.path),
-                               "figures": figs}
+                               "figures": figs, "complete": f.complete,
+                               "warnings": list(f.warnings),
+                               "stale": [q.name for q in f.stale],
+                               "tables": [] if f.kind == "sweep"
+                               else _comparison_tables(f.summary)}
         if f.kind == "sweep":
             s = f.summary
             rows = []
@@ -313,11 +583,14 @@ def _result_sections(folders: Sequence[_Folder], md_dir: Path | None) -> list[di
             sec["execution"] = {k: fmt(v) for k, v in ex.items()}
         skip = ("provenance", "deviations", "spec", "controllers", "sensitivity_spearman",
                 "metric_units", "execution", "errors")
+        if f.kind != "sweep":
+            skip = ("provenance", "deviations")
         flat = flatten({k: v for k, v in f.summary.items() if k not in skip})
         sec["scalars"] = [{"key": k, "value": fmt(v)} for k, v in sorted(flat.items())
                           if not isinstance(v, str) or len(v) < 80]
         hi = ("convergence", "torque", "power", "reversal", "attenuation")
-        sec["highlights"] = [r for r in sec["scalars"] if any(h in r["key"] for h in hi)][:40]
+        sec["highlights"] = [] if sec["tables"] else [
+            r for r in sec["scalars"] if any(h in r["key"] for h in hi)][:40]
         out.append(sec)
     return out
 
@@ -384,9 +657,53 @@ class ReportResult:
     context: dict[str, Any]
 
 
+def _plant_sections(folders: Sequence[_Folder], orders: Sequence[int]
+                    ) -> tuple[list[dict[str, Any]], list[dict[str, str]]]:
+    """One section per distinct plant the results ran on (:func:`_plant_use`; plants with
+    equal class, circuit, free play and parameters are one), each with its linear
+    analysis and controller design at every frequency its results used; and the folders
+    whose plant is not known, with the reason."""
+    groups: dict[str, dict[str, Any]] = {}
+    unknown: list[dict[str, str]] = []
+    for f in folders:
+        use = _plant_use(f)
+        if use.plant is None:
+            unknown.append({"source": f.name, "reason": use.note})
+            continue
+        g = groups.setdefault(_plant_key(use.plant), {"use": use, "users": [], "notes": [],
+                                                       "freqs": set(), "axes": []})
+        g["users"].append(f.name)
+        g["notes"].append(use.note)
+        g["axes"] += [dict(r, sweep=f.name) for r in use.axes]
+        fr = _frequencies_of(f)
+        g["freqs"].update(fr)
+        if not fr:
+            g["notes"].append(f"{f.name}: no rotor frequency recorded; analysed at 20 Hz "
+                              "(the thesis's test frequency, Section 6.1.1)")
+    out = []
+    for i, g in enumerate(groups.values()):
+        plant, use = g["use"].plant, g["use"]
+        freqs = sorted(g["freqs"]) or [20.0]
+        lin_figs, sp_rows = _linear_analysis(plant, freqs, orders)
+        for fig in lin_figs:
+            fig.name = f"plant{i + 1}_{fig.name}"
+            fig.caption = f"Plant {i + 1}: {fig.caption}"
+        T_rows, loop_rows, bound_rows = _controller_design(plant, freqs, orders)
+        out.append({"index": i + 1, "preset": use.preset, "class": type(plant).__name__,
+                    "circuit": plant.circuit, "free_play": plant.free_play,
+                    "used_by": ", ".join(g["users"]), "notes": g["notes"], "axes": g["axes"],
+                    "parameters": _parameter_rows(plant.params, use.preset),
+                    "linear": {"figures": lin_figs, "rows": sp_rows,
+                               "f0": ", ".join(fmt(x) for x in freqs)},
+                    "design": {"T_rows": T_rows, "loop_rows": loop_rows,
+                               "bound_rows": bound_rows,
+                               "frequencies": ", ".join(fmt(x) for x in freqs)}})
+    return out, unknown
+
+
 def build(results: Sequence[str | Path], out: str | Path = "report.html",
-          title: str | None = None, harmonics: Sequence[int] = (1, 2, 3, 4, 5)
-          ) -> ReportResult:
+          title: str | None = None, harmonics: Sequence[int] = (1, 2, 3, 4, 5),
+          require_complete: bool = False) -> ReportResult:
     """Write the HTML report ``out`` and its Markdown twin (``out`` with ``.md``).
 
     Parameters
@@ -400,33 +717,49 @@ def build(results: Sequence[str | Path], out: str | Path = "report.html",
         Page title.
     harmonics : sequence of int
         Orders analysed in the linear and controller-design sections.
+    require_complete : bool
+        Refuse (``ValueError``) a folder whose summary says ``"complete": false``. By
+        default such a folder is reported, with a warning at the top of the report, in
+        its section and on stderr; in every case figures older than the run
+        (:func:`_split_figures`) are listed as stale and not embedded.
+
+    The plant, linear-analysis and design sections show the plant(s) the results ran on
+    (:func:`_plant_sections`), at the frequencies they used; a folder whose plant is not
+    recorded is named in section 1 with the reason, and no plant is assumed for it.
     """
+    import sys
+
     import jinja2
 
     from acsr._io import atomic_write_bytes, atomic_write_text
 
-    folders = load_results(results)
     out = Path(out)
     if out.suffix.lower() not in (".html", ".htm"):
         raise ValueError(f"acsr report: --out {str(out)!r} must end in .html")
+    orders = [int(k) for k in harmonics]
+    if not orders or min(orders) < 1:
+        raise ValueError(f"acsr report: harmonics = {list(harmonics)!r} [-]: orders >= 1")
+    folders = load_results(results)
+    incomplete = [f for f in folders if not f.complete]
+    if require_complete and incomplete:
+        raise ValueError("--require-complete: incomplete result folder(s) "
+                         + ", ".join(f"{f.path} (complete: false, status "
+                                     f"{f.summary.get('status', '?')!r})" for f in incomplete))
+    warnings_ = [w for f in folders for w in f.warnings]
+    for w in warnings_:
+        print(f"acsr report: warning: {w}", file=sys.stderr)
     md_path = out.with_suffix(".md")
     files = out.parent / f"{out.stem}_files"
-    plant, preset = _plant_of(folders)
-    freqs = _frequencies(folders)
-    orders = [int(k) for k in harmonics]
-    lin_figs, sp_rows = _linear_analysis(plant, freqs[0], orders)
-    T_rows, loop_rows, bound_rows = _controller_design(plant, freqs, orders)
+    plants_, unknown = _plant_sections(folders, orders)
     sections = _result_sections(folders, files)
     ctx: dict[str, Any] = {
         "title": title or "Control-design report: " + ", ".join(f.name for f in folders),
-        "folders": [{"name": f.name, "kind": f.kind, "path": str(f.path)} for f in folders],
-        "plant": {"preset": preset, "class": type(plant).__name__,
-                  "circuit": plant.circuit, "free_play": plant.free_play,
-                  "parameters": _parameter_rows(plant.params, preset)},
-        "linear": {"figures": lin_figs, "rows": sp_rows, "f0": fmt(freqs[0])},
-        "design": {"T_rows": T_rows, "loop_rows": loop_rows, "bound_rows": bound_rows,
-                   "measured_margins": _measured_margins(folders),
-                   "frequencies": ", ".join(fmt(f) for f in freqs)},
+        "folders": [{"name": f.name, "kind": f.kind, "path": str(f.path),
+                     "complete": f.complete} for f in folders],
+        "warnings": warnings_,
+        "plants": plants_,
+        "unknown_plants": unknown,
+        "measured_margins": _measured_margins(folders),
         "results": sections,
         "deviations": _deviations(folders),
         "reproduction": {"rows": _provenance_rows(folders), "versions": _versions(),
@@ -435,7 +768,8 @@ def build(results: Sequence[str | Path], out: str | Path = "report.html",
                                     + f" --out {out}"},
     }
     # figures: data URIs in the HTML, files for the Markdown
-    all_figs = list(lin_figs) + [g for s in sections for g in s["figures"]]
+    all_figs = [g for pl in plants_ for g in pl["linear"]["figures"]] + [
+        g for s in sections for g in s["figures"]]
     names: dict[int, str] = {}
     for i, g in enumerate(all_figs):
         names[id(g)] = f"{i:02d}_{g.name}.png"
@@ -462,12 +796,16 @@ def add_subcommand(sub: Any) -> None:
     p.add_argument("--out", type=Path, default=Path("report.html"),
                    help="HTML file; the Markdown is written beside it (default report.html)")
     p.add_argument("--title", default=None, help="page title")
+    p.add_argument("--require-complete", action="store_true",
+                   help="refuse a result folder whose summary says complete: false "
+                        "(default: report it, flagged, with a warning on stderr)")
     p.set_defaults(handler=_cli)
 
 
 def _cli(args: Any) -> int:
     try:
-        r = build(args.results, args.out, args.title)
+        r = build(args.results, args.out, args.title,
+                  require_complete=args.require_complete)
     except ValueError as exc:
         raise SystemExit(f"acsr report: {exc}") from None
     n = len(r.context["results"])
