@@ -96,6 +96,198 @@ def test_numbers_equal_the_summaries(results):
     assert "Table 5.2" in md and "hydraulics.bulk_modulus" in md
 
 
+@pytest.fixture(scope="module")
+def cc_results(tmp_path_factory):
+    """compare_controllers --quick on a 600 MPa plant (--params) at 15 and 20 Hz."""
+    import dataclasses
+
+    from acsr.params import EHAParams, save_toml
+    from experiments import compare_controllers
+
+    root = tmp_path_factory.mktemp("cc")
+    p = EHAParams.table_5_2()
+    p = dataclasses.replace(p, hydraulics=dataclasses.replace(p.hydraulics,
+                                                              bulk_modulus=600e6))
+    save_toml(p, root / "poc600.toml")
+    assert compare_controllers.main(["--quick", "--out", str(root), "--no-progress",
+                                     "--params", str(root / "poc600.toml"),
+                                     "--frequencies", "15,20"]) == 0
+    out = root / "report.html"
+    assert cli(["report", str(root / "compare_controllers"), "--out", str(out)]) == 0
+    return root, out, p
+
+
+def _md_tables(md: str) -> list[tuple[str, list[str], list[list[str]]]]:
+    """Markdown tables: (the paragraph line above, header cells, body rows)."""
+    lines = md.splitlines()
+    out = []
+    i = 0
+    while i < len(lines):
+        if lines[i].startswith("| ") and i + 1 < len(lines) and lines[i + 1].startswith(
+                "| --- "):
+            head = [c.strip() for c in lines[i].strip().strip("|").split("|")]
+            j = i + 2
+            body = []
+            while j < len(lines) and lines[j].startswith("| "):
+                body.append([c.strip() for c in lines[j].strip().strip("|").split("|")])
+                j += 1
+            above = next((ln for ln in reversed(lines[:i]) if ln.strip()), "")
+            out.append((above, head, body))
+            i = j
+        else:
+            i += 1
+    return out
+
+
+def test_plant_section_is_the_plant_the_results_ran_on(cc_results):
+    """--params poc600.toml (600 MPa): the report's plant is that one, with every
+    parameter's value, and the design numbers are that plant's at 15 and 20 Hz."""
+    root, out, params = cc_results
+    md = out.with_suffix(".md").read_text()
+    summary = json.loads((root / "compare_controllers" / "summary.json").read_text())
+    assert summary["provenance"]["params"]["hydraulics"]["bulk_modulus"] == 600e6
+    assert "| hydraulics.bulk_modulus | 6e+08 | Pa |" in md
+    assert "Table 5.2: 7e+08" in md  # the deviation from the thesis table is named
+    assert "| hydraulics.bulk_modulus | 7e+08 |" not in md
+    assert "poc600.toml" in md and "Plant 2" not in md
+    flat = report.flatten(params.to_dict())
+    rows = {r[0]: r[1] for _, h, b in _md_tables(md) if h[:2] == ["parameter", "value"]
+            for r in b}
+    for key, v in flat.items():
+        assert rows[key] == report.fmt(v), key
+    from controllers import HHC, FxLMS
+    from controllers.adaptation_loop import bind
+    from plants import ResonantEHA
+
+    plant = ResonantEHA(params)
+    for f0 in (15.0, 20.0):
+        T = bind(FxLMS(), plant, f0).model_matrix(None)[:, 0, 0]
+        for k in (1, 2, 3, 4, 5):
+            assert (f"| {report.fmt(f0)} | {k} | {report.fmt(abs(T[k - 1]))} | "
+                    f"{report.fmt(math.degrees(np.angle(T[k - 1])))} |") in md, (f0, k)
+            lp = HHC().adaptation_loop(k, plant, f0)
+            assert (f"| hhc | {report.fmt(f0)} | {k} | "
+                    f"{report.fmt(lp.convergence_factor_per_revolution)} | "
+                    f"{report.fmt(lp.revolutions_to_30db)} |") in md, (f0, k)
+    # the proof-of-concept plant's 20 Hz T-matrix is not there (it differs at 600 MPa)
+    Tp = bind(FxLMS(), ResonantEHA.proof_of_concept(), 20.0).model_matrix(None)[:, 0, 0]
+    Tm = bind(FxLMS(), plant, 20.0).model_matrix(None)[:, 0, 0]
+    assert report.fmt(abs(Tp[1])) != report.fmt(abs(Tm[1]))
+    assert f"| 20 | 2 | {report.fmt(abs(Tp[1]))} |" not in md
+
+
+def test_comparison_tables_equal_the_summary(cc_results):
+    """controller x metric tables for 20 Hz and each by_frequency entry; every cell is
+    the summary's number."""
+    root, out, _ = cc_results
+    md = out.with_suffix(".md").read_text()
+    html = out.read_text()
+    summary = json.loads((root / "compare_controllers" / "summary.json").read_text())
+    tables = {re.search(r"Comparison `([^`]*)`", above).group(1): (h, b)
+              for above, h, b in _md_tables(md) if above.startswith("Comparison `")}
+    assert {"controllers", "by_frequency.15", "by_frequency.20", "fixed_offset",
+            "managed_offset"} <= set(tables)
+    assert "Comparison `by_frequency.15` at 15 Hz:" in md
+    n_cells = 0
+    for path, (head, body) in tables.items():
+        assert head[:3] == ["metric", "unit", "key"]
+        d = summary
+        for part in path.split("."):
+            d = d[part]
+        keys = [r[2] for r in body]
+        for must in ("fundamental_attenuation_db", "harmonic_attenuation_db.2",
+                     "harmonic_attenuation_db.5", "convergence_revolutions_30db",
+                     "peak_torque_nm", "rms_torque_nm", "torque_per_harmonic_nm[0]",
+                     "torque_per_harmonic_nm[4]", "mean_electrical_power_w",
+                     "torque_reversals"):
+            assert must in keys, (path, must)
+        for r in body:
+            for ctl, cell in zip(head[3:], r[3:]):
+                v = report.flatten(d[ctl]).get(r[2])
+                assert cell == report.fmt(v), (path, ctl, r[2])
+                if isinstance(v, float) and math.isfinite(v):
+                    assert float(cell) == pytest.approx(v, rel=5e-6, abs=1e-300)
+                n_cells += 1
+    assert n_cells > 300
+    units = {r[2]: r[1] for r in tables["controllers"][1]}
+    assert units["fundamental_attenuation_db"] == "dB" and units["peak_torque_nm"] == "N m"
+    assert units["mean_electrical_power_w"] == "W"
+    assert units["convergence_revolutions_30db"] == "rev"
+    assert set(tables["by_frequency.15"][0][3:]) >= {"hhc", "fxlms", "qp", "passive"}
+    # the flat dump stays, collapsed, in the HTML
+    assert "<details><summary>Appendix: all scalars of compare_controllers" in html
+
+
+def test_incomplete_result_is_flagged_and_its_stale_figures_not_embedded(cc_results, tmp_path,
+                                                                        capsys):
+    """A folder whose summary says complete: false, with a PNG older than the run's
+    start: warned at the top, in its section and on stderr; the old PNG is not embedded;
+    --require-complete refuses the folder."""
+    import os
+    import time
+
+    root, _, _ = cc_results
+    d = tmp_path / "compare_controllers"
+    shutil.copytree(root / "compare_controllers", d)
+    s = json.loads((d / "summary.json").read_text())
+    prov = {k: v for k, v in s["provenance"].items() if k not in ("files", "finished_utc")}
+    now = time.time()
+    prov["started_utc"] = time.strftime("%Y-%m-%dT%H:%M:%S+00:00", time.gmtime(now))
+    (d / "summary.json").write_text(json.dumps({
+        "experiment": "compare_controllers", "complete": False,
+        "status": "running (or interrupted)", "provenance": prov}))
+    old = d / "convergence.png"
+    os.utime(old, (now - 3600, now - 3600))
+    os.utime(d / "compare_controllers.png", (now + 5, now + 5))  # written by this run
+    out = tmp_path / "r.html"
+    capsys.readouterr()
+    r = report.build([d], out)
+    err = capsys.readouterr().err
+    assert "INCOMPLETE" in err and "convergence.png" in err
+    md = r.markdown.read_text()
+    html = out.read_text()
+    assert md.index("**Warnings**") < md.index("## 1. Plant")
+    assert "INCOMPLETE result" in md and "complete: false" in md
+    assert "not embedded: convergence.png" in md
+    assert "convergence.png" not in "".join(
+        re.findall(r"!\[[^\]]*\]\([^)]*\)", md))
+    assert md.count("](r_files/") == 2 + 1  # plant figures + this run's one figure
+    assert html.count('<img src="data:image/png;base64,') == 3
+    assert old.read_bytes() and base64_of(old) not in html
+    with pytest.raises(ValueError, match="require-complete.*complete: false"):
+        report.build([d], tmp_path / "r2.html", require_complete=True)
+    assert not (tmp_path / "r2.html").exists()
+
+
+def base64_of(path: Path) -> str:
+    import base64
+
+    return base64.b64encode(path.read_bytes()).decode("ascii")[:200]
+
+
+def test_plants_of_combined_results_and_an_unrecorded_plant(results, cc_results, tmp_path):
+    """The 600 MPa experiment and the proof-of-concept sweep: two plant sections, each
+    naming its folders; a folder without a recorded plant (scalability-like) is named
+    with the reason, and no plant is assumed for it."""
+    root, _ = results
+    ccroot, _, _ = cc_results
+    fake = tmp_path / "scalability"
+    fake.mkdir()
+    (fake / "summary.json").write_text(json.dumps({
+        "experiment": "scalability", "complete": True, "provenance": {"params": None}}))
+    r = report.build([ccroot / "compare_controllers", root / "mini", fake],
+                     tmp_path / "both.html")
+    md = r.markdown.read_text()
+    assert "### Plant 1: ResonantEHA params file poc600.toml (used by compare_controllers)" in md
+    assert "### Plant 2: ResonantEHA proof_of_concept (used by mini)" in md
+    assert "| hydraulics.bulk_modulus | 7e+08 | Pa |" in md  # the sweep's nominal plant
+    assert "| mini | bulk_modulus | bulk_modulus | no | uniform low 600 MPa, high 800 MPa |" in md
+    assert "Plant not shown for `scalability`" in md
+    alone = report.build([fake], tmp_path / "alone.html").markdown.read_text()
+    assert "### Plant 1" not in alone and "Plant not shown for `scalability`" in alone
+    assert "hydraulics.bulk_modulus" not in alone
+
+
 def test_passive_transmissibility_shows_the_notch_at_the_test_amplitude(results):
     """The linear-analysis figure draws the ResonantEHA linearised with describing-function
     friction at the 0.18 mm test amplitude: its minimum lies where the nonlinear plant's
