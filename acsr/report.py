@@ -7,16 +7,36 @@ templates ``acsr/templates/report.{html,md}.j2`` (jinja2). The HTML embeds every
 a ``data:image/png;base64`` URI and its style inline: it loads nothing from anywhere. The
 Markdown has the same text and tables; its figures are PNG files in ``<stem>_files/``.
 
-Sections: the plant and its parameters (values, units, and the description and source of
-each field from :meth:`acsr.params.ParamsBase.describe`); linear analysis (the secondary
-path F_net/T of the plant's linearisation with each harmonic marked, and its passive
-F_net/X against the single-DOF model and the eq 6.1 baseline strut); controller design
-(the T-matrix per harmonic, HHC's and FxLMS's adaptation loops from
-:mod:`controllers.adaptation_loop`: convergence factor per revolution, phase and gain
-margins, FxLMS's quasi-static step-size bound, and the measured phase-error margins of
-any ``robustness`` results); results (each summary's figures and its scalars, sweep
-statistics per controller); deviations from the thesis (every summary's ``deviations``);
-reproduction (provenance of every summary and the versions used here).
+Sections: the plant(s) the results ran on and their parameters (values, units, the
+description of each field from :meth:`acsr.params.ParamsBase.describe`, and its source: the
+thesis table, or the params file with the table's value beside it); linear analysis (the
+secondary path F_net/T of each plant's linearisation with the harmonics of every rotor
+frequency its results used marked, and its passive F_net/X against the single-DOF model and
+the eq 6.1 baseline strut); controller design (per plant and per frequency: the T-matrix
+per harmonic, HHC's and FxLMS's adaptation loops from :mod:`controllers.adaptation_loop`:
+convergence factor per revolution, phase and gain margins, FxLMS's quasi-static step-size
+bound; and the measured phase-error margins of any ``robustness`` results); results (per
+folder: controller x metric comparison tables -- attenuation of the fundamental and orders
+2..n, convergence, peak / RMS / mean torque, torque per harmonic, power, shaft reversals,
+with units from :data:`acsr.study.METRICS` -- for every controller table of the summary
+(``controllers``, ``by_frequency.<f>``, ...), its figures, sweep statistics per controller,
+and the full flat dump of its scalars in a collapsed appendix); deviations from the thesis
+(every summary's ``deviations``); reproduction (provenance of every summary and the
+versions used here).
+
+Which plant (issue 14 §3 audit item 1): a sweep's nominal plant is its ``spec.plant``
+(preset, options, params file) and its parameter axes are listed; an experiment's is the
+``provenance.params`` recorded by ``--params`` (on ``ResonantEHA(params)``, as
+:func:`acsr.study.default_plant` builds it), or, without it, the proof-of-concept plant
+for the experiments known to use it by default (``_DEFAULT_PROOF_OF_CONCEPT``). Results on
+equal plants share one plant section; a folder whose plant is not recorded (e.g.
+``scalability``, ``torque_required``: Appendix C / Table 4.1 models, no ResonantEHA) is
+named with that reason and no plant is assumed for it.
+
+Incomplete results (audit item 2): a summary with ``"complete": false`` is reported, but
+flagged at the top of the report, in its section and on stderr (``--require-complete``
+refuses it instead); figures the run did not write (not in ``provenance.files``, or older
+than ``provenance.started_utc``) are listed as stale and never embedded.
 
 Every number of a summary is printed with :func:`fmt` (6 significant digits), so that the
 report's numbers are the summaries' numbers (the tests parse them back).
@@ -259,7 +279,7 @@ def _plant_use(f: _Folder) -> _PlantUse:
                                  "nominal plant cannot be shown", axes)
             plant = plant.with_options(params=load_toml(pf))
             note += f", params file {pf}"
-            preset = f"params file {pf.name}"
+            preset = f"{preset} + params file {pf.name}"
         return _PlantUse(plant, preset, note + "); each run varies the axes below", axes)
     prov = s.get("provenance") or {}
     params = prov.get("params") if isinstance(prov, Mapping) else None
@@ -326,7 +346,7 @@ def _parameter_rows(params: Any, preset: str) -> list[dict[str, str]]:
 
     from acsr.params import EHAParams
 
-    if preset == "table_4_2":
+    if preset.startswith("table_4_2"):
         ref, table = EHAParams.table_4_2(), "Table 4.2"
     else:
         ref, table = EHAParams.table_5_2(), "Table 5.2"
