@@ -664,7 +664,9 @@ def _provenance_rows(folders: Sequence[_Folder]) -> list[dict[str, str]]:
                      "seed": fmt(p.get("seed", f.summary.get("seed"))),
                      "version": str(p.get("acsr_version", "")),
                      "commit": str(p.get("git_commit", "")),
-                     "finished": str(p.get("finished_utc", ""))})
+                     "started": str(p.get("started_utc", "")),
+                     "finished": str(p.get("finished_utc", "")),
+                     "complete": fmt(f.complete)})
     return rows
 
 

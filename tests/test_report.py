@@ -254,6 +254,8 @@ def test_incomplete_result_is_flagged_and_its_stale_figures_not_embedded(cc_resu
     assert md.count("](r_files/") == 2 + 1  # plant figures + this run's one figure
     assert html.count('<img src="data:image/png;base64,') == 3
     assert old.read_bytes() and base64_of(old) not in html
+    assert re.search(r"\| compare_controllers \| `[^`]*` \| 0 \| [^|]* \| [^|]* \| "
+                     + re.escape(prov["started_utc"]) + r" \|  \| false \|", md)
     with pytest.raises(ValueError, match="require-complete.*complete: false"):
         report.build([d], tmp_path / "r2.html", require_complete=True)
     assert not (tmp_path / "r2.html").exists()
@@ -365,7 +367,7 @@ def _check_page(page: Path, tmp_path: Path) -> tuple[dict, list[str]]:
 
 @pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (.ci/run installs it)")
-def test_report_renders_in_chromium(results, tmp_path):
+def test_report_renders_in_chromium(results, cc_results, tmp_path):
     """Headless Chromium: no console error or warning, every image decoded, nothing
     fetched, and a screenshot that is not blank. The checker itself catches a broken
     page (a missing image and a console error)."""
@@ -381,6 +383,10 @@ def test_report_renders_in_chromium(results, tmp_path):
     assert check["bad"] == [] and check["n_images"] >= 8
     assert check["resources"] == []
     assert console == []
+    # the comparison tables of an experiment and its plant from --params
+    check, console = _check_page(cc_results[1], tmp_path)
+    assert check["errors"] == [] and check["bad"] == [] and check["resources"] == []
+    assert check["n_images"] >= 4 and console == []
     shot = tmp_path / "report.png"
     r = _chromium(["--window-size=1200,2400", "--hide-scrollbars",
                    f"--screenshot={shot}", out.as_uri()])
