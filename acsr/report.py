@@ -271,8 +271,13 @@ def _plant_use(f: _Folder) -> _PlantUse:
         if options:
             note += ", options " + ", ".join(f"{k}={v}" for k, v in options.items())
         if pl.get("params"):
-            pf = Path(str(pl["params"]))
-            pf = pf if pf.is_absolute() else f.path / pf
+            # spec.raw keeps the path as written, relative to the spec's folder, which
+            # the summary does not record: tried as given, then from the result folder
+            # and its parent
+            raw_pf = Path(str(pl["params"]))
+            cands = [raw_pf] if raw_pf.is_absolute() else [raw_pf, f.path / raw_pf,
+                                                           f.path.parent / raw_pf]
+            pf = next((c for c in cands if c.is_file()), raw_pf)
             if not pf.is_file():
                 return _PlantUse(None, preset, f"sweep {f.name}: its spec's plant.params "
                                  f"{str(pl['params'])!r} is not found (from {f.path}); the "
@@ -310,14 +315,28 @@ def _plant_key(plant: Any) -> str:
                        plant.params.to_dict()], sort_keys=True, default=str)
 
 
-def _frequencies_of(f: _Folder) -> list[float]:
-    """The rotor frequencies [Hz] a result folder ran at: a sweep's
-    ``spec.scenario.frequency_hz``; an experiment's ``frequency_hz``, its ``by_frequency``
-    keys and its ``--frequencies`` option."""
+def _frequencies_of(f: _Folder) -> tuple[list[float], str]:
+    """The rotor frequencies [Hz] a result folder ran at, and a note when they are a
+    range: a sweep's ``spec.scenario.frequency_hz`` (a value, a list, or an axis table:
+    its ``values``, or the ends ``low`` / ``high`` of a sampled distribution, the design
+    then shown at both ends); an experiment's ``frequency_hz``, its ``by_frequency`` keys
+    and its ``--frequencies`` option."""
     s = f.summary
     vals: list[Any] = []
+    note = ""
     if f.kind == "sweep":
         v = ((s.get("spec") or {}).get("scenario") or {}).get("frequency_hz")
+        if isinstance(v, Mapping):
+            if "values" in v:
+                v = v["values"]
+            else:
+                ends = [v[k] for k in ("low", "high") if k in v]
+                if not ends and "mean" in v:
+                    ends = [v["mean"]]
+                note = (f"{f.name}: rotor frequency sampled ({v.get('distribution', '?')}); "
+                        "the design is shown at " + ("the ends of its range" if len(ends) == 2
+                                                     else "its mean"))
+                v = ends
         vals += v if isinstance(v, list) else [v]
     else:
         vals.append(s.get("frequency_hz"))
@@ -327,15 +346,23 @@ def _frequencies_of(f: _Folder) -> list[float]:
         opts = ((s.get("provenance") or {}).get("options") or {})
         v = opts.get("frequencies") if isinstance(opts, Mapping) else None
         vals += v if isinstance(v, list) else [v]
+    from acsr.sweep import parse_quantity
+
     out = []
     for v in vals:
-        try:
-            x = float(v)
-        except (TypeError, ValueError):
+        if v is None:
             continue
+        try:
+            x = float(v) if not isinstance(v, str) else parse_quantity(v, "Hz",
+                                                                       "frequency_hz")
+        except (TypeError, ValueError):
+            try:
+                x = float(v)  # a by_frequency key such as "15"
+            except (TypeError, ValueError):
+                continue
         if math.isfinite(x) and x > 0:
             out.append(x)
-    return sorted(set(out))
+    return sorted(set(out)), note
 
 
 def _parameter_rows(params: Any, preset: str) -> list[dict[str, str]]:
@@ -697,8 +724,10 @@ def _plant_sections(folders: Sequence[_Folder], orders: Sequence[int]
         g["users"].append(f.name)
         g["notes"].append(use.note)
         g["axes"] += [dict(r, sweep=f.name) for r in use.axes]
-        fr = _frequencies_of(f)
+        fr, fnote = _frequencies_of(f)
         g["freqs"].update(fr)
+        if fnote:
+            g["notes"].append(fnote)
         if not fr:
             g["notes"].append(f"{f.name}: no rotor frequency recorded; analysed at 20 Hz "
                               "(the thesis's test frequency, Section 6.1.1)")

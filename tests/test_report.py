@@ -261,6 +261,53 @@ def test_incomplete_result_is_flagged_and_its_stale_figures_not_embedded(cc_resu
     assert not (tmp_path / "r2.html").exists()
 
 
+def test_complete_run_with_an_earlier_runs_figure(cc_results, tmp_path, capsys):
+    """A complete run lists the files it wrote (provenance.files): a PNG beside them that
+    is not listed is an earlier run's -- warned, not embedded, the run not flagged
+    incomplete; --require-complete accepts it and refuses the incomplete copy (CLI)."""
+    root, _, _ = cc_results
+    d = tmp_path / "compare_controllers"
+    shutil.copytree(root / "compare_controllers", d)
+    extra = d / "leftover_from_before.png"
+    shutil.copy(d / "convergence.png", extra)
+    capsys.readouterr()
+    r = report.build([d], tmp_path / "c.html", require_complete=True)
+    err = capsys.readouterr().err
+    md = r.markdown.read_text()
+    assert "leftover_from_before.png" in err and "INCOMPLETE" not in err
+    assert "not embedded: leftover_from_before.png" in md and "INCOMPLETE" not in md
+    assert md.count("](c_files/") == 2 + 2  # plant figures + the run's two figures
+    s = json.loads((d / "summary.json").read_text())
+    s["complete"] = False
+    (d / "summary.json").write_text(json.dumps(s))
+    with pytest.raises(SystemExit, match="require-complete"):
+        cli(["report", str(d), "--out", str(tmp_path / "d.html"), "--require-complete"])
+    assert not (tmp_path / "d.html").exists()
+
+
+def test_sweep_with_a_sampled_frequency_is_designed_at_both_ends(tmp_path):
+    """A sweep whose rotor frequency is a distribution (uniform 18..22 Hz): the design
+    tables are at 18 and 22 Hz (the loops' own numbers), and the report says why."""
+    from controllers import HHC
+    from plants import ResonantEHA
+
+    d = tmp_path / "fsweep"
+    d.mkdir()
+    (d / "summary.json").write_text(json.dumps({
+        "kind": "sweep", "sweep": "fsweep",
+        "spec": {"plant": {"preset": "proof_of_concept"},
+                 "scenario": {"frequency_hz": {"distribution": "uniform", "low": "18 Hz",
+                                               "high": 22.0}}}}))
+    md = report.build([d], tmp_path / "f.html").markdown.read_text()
+    assert "rotor frequency sampled (uniform); the design is shown at the ends" in md
+    plant = ResonantEHA.proof_of_concept()
+    for f0 in (18.0, 22.0):
+        lp = HHC().adaptation_loop(2, plant, f0)
+        assert (f"| hhc | {report.fmt(f0)} | 2 | "
+                f"{report.fmt(lp.convergence_factor_per_revolution)} |") in md
+    assert "| hhc | 20 | " not in md
+
+
 def base64_of(path: Path) -> str:
     import base64
 
