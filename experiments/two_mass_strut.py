@@ -14,6 +14,10 @@ input and a quarter-fuselage mass whose acceleration is minimised
   ``|Z| / w^2`` for heavy masses), and the same for the zero-DOF device with damping ratio
   0.3 (eq 4.14), whose heavy-mass limit is ``1 / (1 - 2 zeta^2)`` = 1.22 (22 % apart);
 * ``mass_ratio_sweep``: the damped null against quarter gearbox and fuselage masses.
+
+``--params FILE.toml``: another device (a ``LinearEHAParams``, or an ``EHAParams`` through
+its ``linear()`` lumped parameters) in place of Table 4.1's; its zero-DOF twin keeps the
+damping ratio 0.3. ``--gearbox-mass`` / ``--fuselage-mass``: the quarter masses [kg].
 """
 
 from __future__ import annotations
@@ -23,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from experiments._common import ExperimentConfig, make_main, pyplot, save_figure
+from acsr.params import EHAParams, LinearEHAParams
+from experiments._common import ExperimentConfig, Option, make_main, number, pyplot, save_figure
 from plants import SingleDOF, TwoMassStrut, ZeroDOF
 
 
@@ -40,10 +45,22 @@ def zero_dof_as_single(z: ZeroDOF, bulk_modulus: float = 1e14) -> SingleDOF:
                      z.damping, 0.0, bulk_modulus, s.fluid_volume)
 
 
+def devices(params: Any = None) -> tuple[SingleDOF, ZeroDOF]:
+    """The single-DOF device and its zero-DOF twin (damping ratio 0.3, eq 4.14): Table
+    4.1's, or those of ``params`` (LinearEHAParams, or EHAParams by ``linear()``)."""
+    if params is None:
+        return SingleDOF.table_4_1(), ZeroDOF.table_4_1(0.3)
+    lin = params.linear() if isinstance(params, EHAParams) else params
+    return SingleDOF.from_params(lin), ZeroDOF.from_damping_ratio(
+        lin.strut_stiffness, lin.piston_area, lin.pump_displacement, lin.inertia, 0.3)
+
+
 def run(config: ExperimentConfig) -> dict[str, Any]:
     """Compute the nulls and minima; write the summary, data and a figure."""
-    base = TwoMassStrut()
-    device = base.eha
+    device, z = devices(config.params)
+    defaults = TwoMassStrut()
+    base = TwoMassStrut(device, config.opt("gearbox_mass", defaults.gearbox_mass),
+                        config.opt("fuselage_mass", defaults.fuselage_mass))
     und = TwoMassStrut(_undamped(device), base.gearbox_mass, base.fuselage_mass)
     null_u = und.fuselage_null_frequency_hz()
     anti = und.strut_minimum_frequency_hz()
@@ -76,7 +93,6 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
                           "null_frequency_hz": f,
                           "shift_vs_single_strut": None if f is None else f / strut_min - 1.0})
     # zero-DOF device, damping ratio 0.3 (eq 4.14), towards the heavy-mass limit
-    z = ZeroDOF.table_4_1(0.3)
     zs = zero_dof_as_single(z)
     z_min = TwoMassStrut(zs).strut_minimum_frequency_hz()
     z_rows = []
@@ -107,7 +123,10 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
             "by_mass_scale": z_rows,
         },
         "masses": {"gearbox_mass_kg": base.gearbox_mass, "fuselage_mass_kg": base.fuselage_mass,
-                   "source": "assumed: quarter of 10 % / 90 % of Table 4.1's 2 t rotorcraft"},
+                   "source": ("assumed: quarter of 10 % / 90 % of Table 4.1's 2 t rotorcraft"
+                              if (base.gearbox_mass, base.fuselage_mass)
+                              == (defaults.gearbox_mass, defaults.fuselage_mass)
+                              else "--gearbox-mass / --fuselage-mass")},
         "device": repr(device),
         "note": ("Displacement-input modelling (the thesis) places the best isolation at the "
                  "strut's |Z| minimum; with the gearbox as a force-driven mass and the "
@@ -132,7 +151,13 @@ def run(config: ExperimentConfig) -> dict[str, Any]:
     return summary
 
 
-main = make_main(__name__, run)
+OPTIONS = (
+    Option("gearbox_mass", number("kg"), "quarter gearbox mass [kg] (default 50: a quarter "
+           "of 10 % of Table 4.1's 2 t)"),
+    Option("fuselage_mass", number("kg"), "quarter fuselage mass [kg] (default 450)"),
+)
+
+main = make_main(__name__, run, options=OPTIONS, params=(LinearEHAParams, EHAParams))
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -92,3 +92,22 @@ def test_airframe_experiments_take_a_device_preset(tmp_path):
         GearboxAirframe.aw101_scale(eha="Heavy")
     with pytest.raises(ValueError, match="pump"):
         GearboxAirframe.aw101_scale(eha=dev, pump=2)
+
+
+def test_two_mass_strut_takes_a_device_and_masses(tmp_path):
+    """``--params`` (a LinearEHAParams device) and the quarter masses: the undamped null
+    is that device's anti-resonance (the 1 % claim holds for any device), the masses are
+    recorded as given."""
+    from acsr.params import LinearEHAParams, save_toml
+
+    path = save_toml(LinearEHAParams.table_6_1(), tmp_path / "t61.toml")
+    assert two_mass_strut.main(["--quick", "--out", str(tmp_path), "--no-progress",
+                                "--params", str(path), "--gearbox-mass", "80",
+                                "--fuselage-mass", "900"]) == 0
+    s = json.loads((tmp_path / "two_mass_strut" / "summary.json").read_text())
+    dev, _ = two_mass_strut.devices(LinearEHAParams.table_6_1())
+    anti = two_mass_strut._undamped(dev).passive_min_frequency_hz()
+    assert_allclose(s["antiresonance_hz_eq_4_13"], anti, rtol=1e-12)
+    assert abs(s["null_frequency_hz_undamped"] / anti - 1.0) < 1e-6
+    assert abs(anti - 22.667) > 1.0  # not Table 4.1's device
+    assert (s["masses"]["gearbox_mass_kg"], s["masses"]["fuselage_mass_kg"]) == (80.0, 900.0)

@@ -247,6 +247,10 @@ def test_controller_and_airframe_studies_take_a_device_preset():
                   "airframe_failure"):
         mod = importlib.import_module(f"experiments.{study}")
         assert EHAParams in mod.main.params_types, study
+    from acsr.params import LinearEHAParams
+    from experiments import two_mass_strut
+
+    assert set(two_mass_strut.main.params_types) == {EHAParams, LinearEHAParams}
     p = EHAParams.table_5_2()
     p = dataclasses.replace(p, hydraulics=dataclasses.replace(p.hydraulics,
                                                               bulk_modulus=600e6))
