@@ -537,6 +537,12 @@ def _prepare(plant: Any, controller: Any, scenario: Scenario | None, model_plant
         open_kw = {k: simulate_options[k] for k in ("sample_rate_hz", "record")
                    if k in simulate_options}
         passive = run_open_loop(plant, scenario, **open_kw)
+    if "F_net" in passive.signals:  # (the channel analysed must exist: before the closed loop)
+        width = 1 if passive["F_net"].ndim == 1 else passive["F_net"].shape[1]
+        if isinstance(channel, bool) or not isinstance(channel, (int, np.integer)) \
+                or not 0 <= channel < width:
+            raise ValueError(f"evaluate: channel = {channel!r}; F_net has {width} channel(s) "
+                             f"(0..{width - 1})")
     desc = describe(controller) if controller is not None else {}
     if controller is None:
         metrics = measure(passive, passive, scenario, n_harmonics, last_revolutions, channel,

@@ -144,11 +144,14 @@ def integer(check: str = "positive") -> Callable[[str], int]:
 def floats(unit: str, check: str = "positive") -> Callable[[str], tuple[float, ...]]:
     """Parser of a comma-separated list of numbers in ``unit`` (``15,20,25``)."""
     def parse(text: str) -> tuple[float, ...]:
-        items = [s.strip() for s in text.split(",") if s.strip()]
-        if not items:
+        items = [s.strip() for s in text.split(",")]
+        if not any(items) or not all(items):
             raise argparse.ArgumentTypeError(f"{text!r}: expected a comma-separated list "
-                                             f"of numbers [{unit}]")
-        return tuple(_number(s, unit, check) for s in items)
+                                             f"of numbers [{unit}], no empty item")
+        values = tuple(_number(s, unit, check) for s in items)
+        if len(set(values)) < len(values):
+            raise argparse.ArgumentTypeError(f"{text!r} [{unit}]: a value is repeated")
+        return values
 
     parse.__name__ = f"floats[{unit}]"
     return parse
@@ -159,10 +162,12 @@ def names(choices: Sequence[str]) -> Callable[[str], tuple[str, ...]]:
     allowed = tuple(choices)
 
     def parse(text: str) -> tuple[str, ...]:
-        items = tuple(s.strip() for s in text.split(",") if s.strip())
+        items = tuple(s.strip() for s in text.split(","))
         bad = [s for s in items if s not in allowed]
         if bad or not items:
             raise argparse.ArgumentTypeError(f"{text!r}: names from {', '.join(allowed)}")
+        if len(set(items)) < len(items):
+            raise argparse.ArgumentTypeError(f"{text!r}: a name is repeated")
         return items
 
     parse.__name__ = "names"

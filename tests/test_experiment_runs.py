@@ -87,6 +87,9 @@ def test_options_params_and_provenance(tmp_path):
     (["--frequencies", "-15"], "--frequencies"),
     (["--frequencies", "-15,20"], "must be > 0"),
     (["--controllers", "fxlms,lms"], "--controllers"),
+    (["--controllers", "fxlms,fxlms"], "a name is repeated"),
+    (["--frequencies", "15,,20"], "no empty item"),
+    (["--frequencies", "15,15.0"], "a value is repeated"),
     (["--phase-error-deg", "nan"], "--phase-error-deg"),
     (["--jobs", "0"], "--jobs"),
 ])

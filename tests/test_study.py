@@ -106,6 +106,9 @@ def test_bad_arguments_raise_before_work():
         study.ModelPlant(ToyPlant(), object())
     with pytest.raises(ValueError, match="no options"):
         study.make_controller("passive", step_size=1.0)
+    for bad in (3, -1, 1.0, True):  # ToyPlant's F_net has one channel
+        with pytest.raises(ValueError, match="channel"):
+            study.evaluate(ToyPlant(), ConstantController(0.0), SC, channel=bad)
 
 
 @pytest.mark.slow
