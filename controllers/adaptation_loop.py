@@ -56,6 +56,7 @@ __all__ = [
     "bind",
     "estimator_lag",
     "fxlms_loop",
+    "fxlms_step_size_limit",
     "hhc_loop",
 ]
 
@@ -120,6 +121,13 @@ class AdaptationLoop:
     phase_error_margin_deg : float
         ``phase_margin_deg - |phase_error_deg|`` [deg]: the further phase error the loop
         tolerates (> 0: stable).
+    step_size_limit_per_rev : float
+        FxLMS: the smallest step ``alpha`` [1/rev] at which the lifted loop diverges
+        (:class:`_FxLMSLifted`; inf if none up to 1e4 times the step); the bound that
+        holds on the plant, where ``gain_margin`` (the averaged loop's) does not. HHC: nan.
+    plant_dynamics : bool
+        FxLMS: whether the lifted loop has the plant's sampled dynamics
+        (:func:`sampled_plant`) or the quasi-static path. HHC: False (quasi-static).
     """
 
     open_loop: Any
@@ -134,6 +142,8 @@ class AdaptationLoop:
     phase_margin_deg: float
     gain_margin: float
     phase_error_margin_deg: float
+    step_size_limit_per_rev: float = math.nan
+    plant_dynamics: bool = False
 
     @property
     def revolutions_to_30db(self) -> float:
@@ -238,6 +248,18 @@ def estimator_lag(estimator: Any, info: Any, harmonic: int, revolutions: int = 6
     return EstimatorLag(missing, per_rev, beta, n)
 
 
+def _exact_roots_poly(roots: list[float]) -> np.ndarray:
+    """``prod (z - p)`` over the real ``roots``; with a root at exactly 1 the constant
+    term is set so that the polynomial is exactly 0 at ``z = 1`` in Horner's evaluation
+    (python-control's): an integrator's loop then has ``L(1) = inf``, not a huge finite
+    value of either sign, which ``ct.stability_margins`` would report as a phase crossover
+    at ``w = 0`` (gain margin ~1e-15)."""
+    den = np.poly(np.asarray(roots, float))
+    if 1.0 in roots:
+        den[-1] = -np.polyval(den[:-1], 1.0)
+    return den
+
+
 def _real_form(a: np.ndarray) -> np.ndarray:
     """Complex matrix -> real matrix acting on stacked (Re, Im)."""
     a = np.atleast_2d(np.asarray(a, complex))
@@ -274,6 +296,144 @@ def _margins(num: np.ndarray, den: np.ndarray, dt: float) -> tuple[float, float]
     return float(gm), float(pm)
 
 
+def sampled_plant(plant: Any, sample_rate_hz: float) -> Any:
+    """The plant's secondary path sampled with the zero-order hold, ``(A, B, C, D)`` of
+    ``x_{i+1} = A x_i + B T_i``, ``F_i = C x_i + D T_{i-1}`` at ``1 / sample_rate_hz``
+    [s], when ``plant`` is linear with one sensor and publishes it
+    (:class:`plants.LinearPlant`: ``model.force_per_torque()``, eq 4.11's torque term);
+    else None (the lifted loop then takes the path as quasi-static, ``T_k`` per
+    harmonic)."""
+    import control as ct
+
+    fpt = getattr(getattr(plant, "model", None), "force_per_torque", None)
+    if fpt is None or len(getattr(plant, "sensor_names", ())) != 1:
+        return None
+    sysd = ct.sample_system(ct.tf2ss(fpt()), 1.0 / sample_rate_hz, method="zoh")
+    return tuple(np.asarray(m, float) for m in (sysd.A, sysd.B, sysd.C, sysd.D))
+
+
+class _FxLMSLifted:
+    """FxLMS's (``error="kalman"``) adaptation over one revolution, sample by sample, as
+    a linear map of the state ``s = [plant state, estimator state, (Re W_k, Im W_k) for k
+    in ks]`` (the per-revolution monodromy of the periodic per-sample loop). ``ks``:
+    indices of the orders whose weights adapt (one: the per-harmonic loop of
+    :func:`fxlms_loop`; all: the coupled loop of :func:`fxlms_step_size_limit`); ``T``:
+    the true sampled path per order (m,), used without a sampled plant.
+
+    Per sample ``i`` at phase ``phi_i = 2 pi i / N`` (``N`` whole samples a revolution):
+    the command held over the last sample, ``T_{i-1} = Re{W_k e^{i k phi_{i-1}}}``, drives
+    the ZOH-sampled plant (:func:`sampled_plant`; without one, the quasi-static
+    ``F_i = Re{T_k W_k e^{i k phi_i}}``), the estimator takes the real sample with its
+    own settled, phase-periodic Kalman gain ``K_i`` (``x_i = x_{i-1} + K_i (F_i - h_i^T
+    x_{i-1})``: random walk, ``F = I``), then ``W_k <- l W_k - (mu_k / 2) T_hat_k^H z_k``
+    (:func:`controllers.fxlms._kalman_gradient_step`). Nothing is averaged: the real
+    (not complex) measurement, the estimator's ripple at ``2 k phi`` and the plant's
+    transient after each per-sample change of the weight are all in the map, which is
+    what bounds the step on the plant (on the single-DOF plant at 20 Hz the loop
+    diverges near ``alpha = 1.4`` /rev, as the simulation does, where the averaged loop
+    would allow 5e4). Left out: the weights of the orders not in ``ks`` (held at zero),
+    the torque limits and the offset rule (inactive in small-signal operation) and the
+    rotor-speed tracking (constant speed).
+
+    Input of :meth:`system`: the disturbance phasor ``d`` (Re, Im) at order ``ks[0]`` in
+    the sensor, constant over the revolution; output: the estimator's phasor of that
+    order (Re, Im) at the revolution's end.
+    """
+
+    def __init__(self, ctl: Any, ks: list[int], T: np.ndarray, plant_d: Any) -> None:
+        est = copy.deepcopy(ctl.estimator)
+        est.reset(ctl.info)
+        n = round(ctl.samples_per_rev)
+        dphi = 2 * math.pi / n
+        nx, i0 = est.n_per_channel, est.first_harmonic_index
+        orders = np.asarray(ctl.orders, float)
+        m = len(ks)
+        for i in range(10 * n):  # the covariance (independent of the data) settles
+            est.step(np.zeros(1), (i * dphi) % (2 * math.pi))
+        P = np.array(est.kf.P, float)
+        q, r = est._q, est._r
+        npl = 0 if plant_d is None else plant_d[0].shape[0]
+        ns = npl + nx + 2 * m
+        iu = npl + nx  # Re W, Im W of weight j at iu + 2 j, iu + 2 j + 1
+        self.n, self.ns, self.npl, self.nx = n, ns, npl, nx
+        self.A: list[np.ndarray] = []  # plant + estimator step (weights held)
+        self.b: list[np.ndarray] = []  # disturbance (Re d, Im d) -> state, per sample
+        for i in range(n):
+            ph = i * dphi
+            h = est.row(ph)
+            Pm = P + q * np.eye(nx)
+            K = Pm @ h / float(h @ Pm @ h + r)
+            P = Pm - np.outer(K, h @ Pm)
+            A = np.eye(ns)
+            cy = np.zeros(ns)  # sensor sample as a row on the previous state
+            if plant_d is None:
+                for j, k in enumerate(ks):
+                    e = complex(T[k]) * np.exp(1j * orders[k] * ph)
+                    cy[iu + 2 * j], cy[iu + 2 * j + 1] = e.real, -e.imag
+            else:
+                Ad, Bd, Cd, Dd = plant_d
+                cc = np.zeros(ns)
+                for j, k in enumerate(ks):
+                    e = np.exp(1j * orders[k] * (ph - dphi))  # the command held since i - 1
+                    cc[iu + 2 * j], cc[iu + 2 * j + 1] = e.real, -e.imag
+                A[:npl, :] = np.outer(Bd[:, 0], cc)
+                A[:npl, :npl] += Ad
+                cy = Cd[0] @ A[:npl, :] + Dd[0, 0] * cc
+            hf = np.zeros(ns)
+            hf[npl:iu] = h
+            A[npl:iu, :] += np.outer(K, cy - hf)
+            self.A.append(A)
+            bd = np.zeros((ns, 2))
+            c, s = math.cos(orders[ks[0]] * ph), math.sin(orders[ks[0]] * ph)
+            bd[npl:iu, 0] = K * c  # Re{d e^{i k phi}} = Re d cos - Im d sin
+            bd[npl:iu, 1] = -K * s
+            self.b.append(bd)
+        # weight update W <- l W + g (x_a - i x_b), g = -(mu / 2) T_hat^H
+        self.G = np.zeros((ns, ns))
+        self.L = np.eye(ns)
+        for j, k in enumerate(ks):
+            g = -ctl.mu[k] / 2.0 * complex(ctl._TH[k][0, 0])
+            ia, w = npl + i0 + 2 * k, iu + 2 * j
+            self.G[w, ia], self.G[w, ia + 1] = g.real, g.imag
+            self.G[w + 1, ia], self.G[w + 1, ia + 1] = g.imag, -g.real
+            self.L[w, w] = self.L[w + 1, w + 1] = ctl._leak
+        ia = npl + i0 + 2 * ks[0]
+        self.C = np.zeros((2, ns))
+        self.C[0, ia], self.C[1, ia + 1] = 1.0, -1.0  # z = x_a - i x_b
+
+    def system(self, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """Monodromy ``Phi`` (ns, ns) and disturbance input ``B`` (ns, 2) of one
+        revolution with the step scaled by ``scale`` [-]."""
+        U = self.L + scale * self.G
+        Phi = np.eye(self.ns)
+        B = np.zeros((self.ns, 2))
+        for A, bd in zip(self.A, self.b):
+            Phi = U @ (A @ Phi)
+            B = U @ (A @ B + bd)
+        return Phi, B
+
+    def radius(self, scale: float = 1.0) -> float:
+        """Spectral radius of the monodromy per revolution [-] (< 1: converges)."""
+        return float(np.abs(np.linalg.eigvals(self.system(scale)[0])).max())
+
+    def stable_scale_limit(self) -> float:
+        """Smallest step scale [-] at which the loop diverges (``radius`` reaches 1),
+        from a geometric scan (ratio 1.25, from 1e-3) refined by bisection to 1e-3
+        relative; inf if it converges up to 1e4."""
+        lo, s = 0.0, 1e-3
+        while s <= 1e4:
+            if self.radius(s) >= 1.0:
+                break
+            lo, s = s, s * 1.25
+        else:
+            return math.inf
+        hi = s
+        while hi - lo > 1e-3 * hi:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if self.radius(mid) < 1.0 else (lo, mid)
+        return hi
+
+
 def _single_channel(ctl: Any) -> None:
     if ctl.n_a != 1 or ctl.n_s != 1:
         raise ValueError(f"{type(ctl).__name__}: the adaptation loop is implemented for one "
@@ -301,18 +461,21 @@ def hhc_loop(hhc: Any, harmonic: int = 1, plant: Any = None, frequency_hz: float
     a = ctl.relaxation
     f = ctl.info.nominal_frequency_hz
     dt = nu / f
-    # L = a |c| (1 - r (z - 1) / (z - gamma)) / (z - 1), real parts of r, gamma (their
-    # imaginary parts are the estimator's cross-harmonic ripple, < 1e-3 of them)
+    # L = a |c| (1 - r (z - 1) / (z - gamma)) / (z - 1) with the real parts of r, gamma
+    # in both the open and the closed loop, so that feedback(L, 1) has the closed loop's
+    # poles at c = |c|; their imaginary parts are the estimator's cross-harmonic ripple
+    # (at 20 Hz, 2000 Hz, 2 revolutions an update: Im r / Re r = 0.07, Im gamma / Re gamma
+    # = 0.006; they move the convergence factor by 1 %)
     rr, gg = r.real, gamma.real
     num = a * abs(c) * np.array([1.0 - rr, -(gg - rr)])
-    den = np.polymul([1.0, -1.0], [1.0, -gg])
-    open_loop = ct.tf2ss(ct.tf(num, den, dt))
+    den = _exact_roots_poly([1.0, gg])
+    open_loop = ct.tf(num, den, dt)
     # closed loop (complex): states u_n and the lag state w_n = sum_i gamma^i du_{n-i};
     # z_read = d + T (u_n - r w_n); u+ = u - a G z_read; w+ = gamma w + (u+ - u)
     #   du = -a (G d + c (u - r w))
-    A = np.array([[1 - a * c, a * c * r], [-a * c, gamma + a * c * r]], complex)
+    A = np.array([[1 - a * c, a * c * rr], [-a * c, gg + a * c * rr]], complex)
     B = np.array([[-a], [-a]], complex)  # input: G d, the disturbance seen through G
-    C = np.array([[c, -c * r]], complex)  # output: G z_read, the error the update uses
+    C = np.array([[c, -c * rr]], complex)  # output: G z_read, the error the update uses
     D = np.array([[1.0]], complex)
     closed = ct.ss(_real_form(A), _real_form(B), _real_form(C), _real_form(D), dt)
     rho_update = float(np.abs(np.linalg.eigvals(A)).max())
@@ -345,22 +508,41 @@ def fxlms_loop(fxlms: Any, harmonic: int = 1, plant: Any = None,
     leak = ctl._leak
     g = ctl.step_size * abs(c) / n
     dt = 1.0 / ctl.fs
+    # the averaged loop (small steps): L = g (1 - beta) z / ((z - beta) (z - l))
     num = g * (1.0 - beta) * np.array([1.0, 0.0])
-    den = np.polymul([1.0, -beta], [1.0, -leak])
-    open_loop = ct.tf2ss(ct.tf(num, den, dt))
-    # closed loop per sample (complex), states [u, e] with e = z_hat / T the estimated
-    # error in command units: e_i = beta e_{i-1} + (1 - beta) (d / T + u_{i-1});
-    # u_i = leak u_{i-1} - g_c e_i with g_c = alpha c / N; input d / T, output e
-    gc = ctl.step_size * c / n
-    A1 = np.array([[leak - gc * (1 - beta), -gc * beta], [(1 - beta), beta]], complex)
-    B1 = np.array([[-gc * (1 - beta)], [1 - beta]], complex)
-    n_int = round(n)  # the per-revolution system holds whole samples
-    A = np.linalg.matrix_power(A1, n_int)
-    Bsum = sum(np.linalg.matrix_power(A1, i) for i in range(n_int)) @ B1
-    C = np.array([[0.0, 1.0]], complex)
-    closed = ct.ss(_real_form(A), _real_form(Bsum), _real_form(C), np.zeros((2, 2)), n_int * dt)
-    rho_rev = float(np.abs(np.linalg.eigvals(A1)).max() ** n)  # N need not be whole
+    den = _exact_roots_poly([beta, leak])
+    open_loop = ct.tf(num, den, dt)
+    # the lifted loop (any step): the per-revolution monodromy of the per-sample loop
+    source = true_plant if true_plant is not None else plant
+    lifted = _FxLMSLifted(ctl, [k], _true_path(ctl, true_plant)[:, 0, 0],
+                          sampled_plant(source, ctl.fs))
+    Phi, Bsum = lifted.system()
+    n_int = lifted.n
+    closed = ct.ss(Phi, Bsum, lifted.C, np.zeros((2, 2)), n_int * dt)
+    rho_rev = float(np.abs(np.linalg.eigvals(Phi)).max())
+    step_limit = ctl.step_size * lifted.stable_scale_limit()
     gm, pm = _margins(num, den, dt)
     pe = math.degrees(np.angle(c))
     return AdaptationLoop(open_loop, closed, n_int * dt, harmonic, ctl.info.nominal_frequency_hz,
-                          c, pe, abs(c), rho_rev, pm, gm, pm - abs(pe))
+                          c, pe, abs(c), rho_rev, pm, gm, pm - abs(pe), step_limit,
+                          lifted.npl > 0)
+
+
+def fxlms_step_size_limit(fxlms: Any, plant: Any = None, frequency_hz: float | None = None,
+                          true_plant: Any = None, sample_rate_hz: float = 2000.0) -> float:
+    """The smallest FxLMS step ``alpha`` [1/rev] at which the lifted loop with the weights
+    of all the controller's orders adapting together diverges (:class:`_FxLMSLifted`;
+    inf if none up to 1e4 times ``fxlms.step_size``): the controller's step bound on
+    ``plant`` at ``frequency_hz`` [Hz]. The per-harmonic loops'
+    ``step_size_limit_per_rev`` ignore the orders' coupling through the estimator, which
+    lowers the bound (single-DOF plant at 20 Hz: 1.52 /rev for order 2 alone, 1.3 all
+    together). Arguments as :func:`fxlms_loop`."""
+    ctl = bind(fxlms, plant, frequency_hz, sample_rate_hz)
+    _single_channel(ctl)
+    if ctl.error != "kalman" or ctl.secondary_path.identify is not None:
+        raise ValueError("fxlms_step_size_limit: implemented for error='kalman' and a model "
+                         "or array path")
+    source = true_plant if true_plant is not None else plant
+    lifted = _FxLMSLifted(ctl, list(range(len(ctl.orders))), _true_path(ctl, true_plant)[:, 0, 0],
+                          sampled_plant(source, ctl.fs))
+    return ctl.step_size * lifted.stable_scale_limit()
