@@ -25,13 +25,34 @@ decays by ``gamma`` per update. With an ideal estimator (``r = 0``) the closed-l
 
 FxLMS (:class:`~controllers.FxLMS`, ``error="kalman"``: per sample ``u_i = l u_{i-1} -
 (mu / 2) T_hat^H z_hat_i``, ``l = 1 - nu / N`` the leakage, ``mu = 2 alpha / (N lambda)``),
-with the estimate following the true phasor as ``z_hat_i = beta z_hat_{i-1} + (1 - beta)
-(d + T u_{i-1})``, sampled at the controller rate ``dt = 1 / fs``::
+has two models. The *averaged* loop takes the estimate as following the true phasor as
+``z_hat_i = beta z_hat_{i-1} + (1 - beta) (d + T u_{i-1})``, sampled at the controller
+rate ``dt = 1 / fs``::
 
     L(z) = (alpha c / N) (1 - beta) z / ((z - beta) (z - l))
 
-Its closed loop sampled once per revolution (``A^N``) gives the per-revolution
-convergence factor.
+It is the classical averaged analysis of the filtered-reference LMS (Elliott, *Signal
+Processing for Active Control*, Academic Press 2001, ch. 3, the filtered-reference LMS
+algorithm: the controller is assumed to change slowly compared with the secondary path's
+response, so that the filtered reference and the error can be averaged), and it holds only
+for small steps: its closed loop sampled per revolution agrees with the lifted loop below to
+0.1 % at ``alpha = 0.05``, 0.2 % at 0.1 and 3 % at the default 0.25 /rev (single-DOF plant,
+16 Hz; tested), but from ``alpha ~ 0.25`` its poles are a complex pair of the fixed modulus
+``sqrt(l beta)`` and it stays stable up to ``alpha ~ 4 N^2`` (5e4 /rev at N = 100), while
+the simulation diverges near 1.4 /rev. ``open_loop``, its margins and ``loop_system`` are
+this averaged loop. The *lifted* loop (:class:`_FxLMSLifted`) holds for any step: the
+per-sample loop itself (real sample, the estimator's own phase-periodic Kalman gain, the
+weight update every sample, and the plant's sampled dynamics when the plant publishes
+them, :func:`sampled_plant`) over one revolution, an exact linear map of the state (the
+monodromy of the periodic loop). Its spectral radius is
+``convergence_factor_per_revolution`` and ``closed_loop``; the step at which it reaches
+1 is ``step_size_limit_per_rev`` (per harmonic) and :func:`fxlms_step_size_limit`
+(all orders adapting together, the controller's bound). What bounds the step is the
+plant's transient after each per-sample weight change (with the quasi-static path the
+single-DOF plant's bound at 20 Hz would be about 5 /rev, with its dynamics 1.5 /rev for
+order 2, 1.3 for all orders together; the simulation diverges between 1.25 and 1.5).
+The thesis leaves the adaptive controller to future work (ch. 6, after Fig. 6.15); the
+path is eq 4.11's torque term.
 
 ``r``, ``gamma`` and ``beta`` are not assumed: :func:`estimator_lag` measures them by running
 the controller's own estimator (the same filter, gains and revolution averaging) on a unit
@@ -92,16 +113,23 @@ class AdaptationLoop:
 
     Attributes
     ----------
-    open_loop : control.StateSpace
-        ``|c| L0(z)``, the real-coefficient loop broken at the command (negative feedback),
-        discrete with ``dt`` [s]: ``ct.stability_margins``, ``ct.nyquist_plot`` and
-        ``ct.bode_plot`` apply to it. The mismatch's phase is not in it (see module
+    open_loop : control.TransferFunction
+        ``|c| L0(z)``, the real-coefficient loop broken at the command in python-control's
+        negative-feedback convention (closed loop ``ct.feedback(L, 1)``: HHC's
+        ``closed_loop`` poles at ``c = |c|``; FxLMS's averaged loop), discrete with ``dt``
+        [s]: ``ct.stability_margins``, ``ct.nyquist_plot`` (encirclements of -1; the
+        integrator's ``z = 1`` of a loop without leakage is an open-loop pole on the unit
+        circle, indented) and ``ct.bode_plot`` apply to it. An integrator's pole is
+        exactly at 1 (:func:`_exact_roots_poly`), so python-control finds no phase
+        crossover at ``w = 0``. The mismatch's phase is not in it (see module
         docstring); compare ``phase_error_deg`` with its phase margin.
     closed_loop : control.StateSpace
-        The closed loop with the complex mismatch, in real form (each complex state as a
-        (real, imaginary) pair), sampled per ``closed_loop_dt`` [s]; its poles come in the
-        pairs ``p, conj(p)`` of the complex loop. Input: disturbance phasor (Re, Im);
-        output: the error phasor the controller reads (Re, Im).
+        HHC: the closed loop with the complex mismatch, in real form (each complex state
+        as a (real, imaginary) pair), sampled per ``closed_loop_dt`` [s]; its poles come
+        in the pairs ``p, conj(p)`` of the complex loop. Input: disturbance phasor
+        (Re, Im); output: the error phasor the controller reads (Re, Im). FxLMS: the
+        lifted loop per revolution (:class:`_FxLMSLifted`: states plant, estimator,
+        weight), input the disturbance phasor (Re, Im), output the estimator's phasor.
     harmonic : int
         Order ``k`` [-].
     frequency_hz : float
@@ -117,7 +145,11 @@ class AdaptationLoop:
     phase_margin_deg : float
         Phase margin of ``open_loop`` [deg].
     gain_margin : float
-        Gain margin of ``open_loop`` [-] (inf if none).
+        Gain margin of ``open_loop`` [-] (inf if none), the Nyquist point ``w dt = pi``
+        included: these loops have their phase crossover there, which
+        ``ct.stability_margins`` (python-control 0.10: ``0 <= w dt < pi``) leaves out
+        and reports as inf. For FxLMS it is the averaged loop's, valid for small steps
+        only: ``step_size_limit_per_rev`` is the bound on the plant.
     phase_error_margin_deg : float
         ``phase_margin_deg - |phase_error_deg|`` [deg]: the further phase error the loop
         tolerates (> 0: stable).
@@ -271,8 +303,9 @@ def _margins(num: np.ndarray, den: np.ndarray, dt: float) -> tuple[float, float]
     ``z``, sample time ``dt`` [s]), from its frequency
     response on (0, pi / dt] (the Nyquist frequency included). ``ct.stability_margins``
     gives the same phase margin, but its polynomial method reports the integrator's
-    ``w = 0`` as a phase crossover (gain margin 0) and its frequency-grid method misses a
-    crossover at exactly the Nyquist frequency, where these loops have theirs."""
+    ``w = 0`` as a phase crossover when the integrator's pole is not exactly at 1 (gain
+    margin ~1e-15) and both its methods leave out a crossover at exactly the Nyquist
+    frequency, where these loops have theirs."""
     z = np.exp(1j * np.pi * np.geomspace(1e-6, 1.0, 20001))
     L = np.polyval(num, z) / np.polyval(den, z)
     mag = np.abs(L)
@@ -329,11 +362,12 @@ class _FxLMSLifted:
     (:func:`controllers.fxlms._kalman_gradient_step`). Nothing is averaged: the real
     (not complex) measurement, the estimator's ripple at ``2 k phi`` and the plant's
     transient after each per-sample change of the weight are all in the map, which is
-    what bounds the step on the plant (on the single-DOF plant at 20 Hz the loop
-    diverges near ``alpha = 1.4`` /rev, as the simulation does, where the averaged loop
-    would allow 5e4). Left out: the weights of the orders not in ``ks`` (held at zero),
-    the torque limits and the offset rule (inactive in small-signal operation) and the
-    rotor-speed tracking (constant speed).
+    what bounds the step on the plant (single-DOF plant at 20 Hz: all orders together
+    diverge from ``alpha = 1.26`` /rev, the simulation between 1.25, where the
+    fundamental stalls, and 1.5, where it grows; the averaged loop would allow 5e4).
+    Left out: the weights of the orders not in ``ks`` (held at zero), the torque limits
+    and the offset rule (inactive in small-signal operation) and the rotor-speed tracking
+    (constant speed).
 
     Input of :meth:`system`: the disturbance phasor ``d`` (Re, Im) at order ``ks[0]`` in
     the sensor, constant over the revolution; output: the estimator's phasor of that
@@ -489,7 +523,10 @@ def fxlms_loop(fxlms: Any, harmonic: int = 1, plant: Any = None,
                frequency_hz: float | None = None, true_plant: Any = None,
                sample_rate_hz: float = 2000.0) -> AdaptationLoop:
     """FxLMS's (``error="kalman"``) loop at ``harmonic`` (module docstring), as
-    :func:`hhc_loop`."""
+    :func:`hhc_loop`: ``open_loop`` and the margins are the averaged loop's (small steps),
+    ``convergence_factor_per_revolution``, ``closed_loop`` and ``step_size_limit_per_rev``
+    the lifted loop's (any step; with the plant's sampled dynamics when ``true_plant``,
+    else ``plant``, publishes them: :func:`sampled_plant`)."""
     import control as ct
 
     ctl = bind(fxlms, plant, frequency_hz, sample_rate_hz)

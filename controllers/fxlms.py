@@ -401,7 +401,10 @@ class FxLMS(HarmonicControllerBase):
         """Largest stable ``alpha`` [1/rev] per harmonic from the averaged per-sample map
         ``W <- (1 - mu/2 lambda) W``: ``alpha < 2 N lambda_max(T_hat^H T_hat) Re(l) /
         |l|^2`` over the eigenvalues ``l`` of ``T_hat^H T`` (0 when one has
-        ``Re(l) <= 0``). Quasi-static: the plant's own lag lowers the practical bound.
+        ``Re(l) <= 0``). Quasi-static and without the estimator's lag, it is far above
+        the bound on a plant (200 /rev with ``N = 100`` against 1.3 /rev for the
+        single-DOF plant at 20 Hz):
+        :func:`controllers.adaptation_loop.fxlms_step_size_limit` gives the latter.
 
         Parameters
         ----------
@@ -455,14 +458,20 @@ class FxLMS(HarmonicControllerBase):
         """The adaptation loop at ``harmonic`` as python-control systems with its
         per-revolution convergence factor and margins
         (:class:`controllers.adaptation_loop.AdaptationLoop`; derivation in
-        :mod:`controllers.adaptation_loop`). Arguments as :meth:`HHC.adaptation_loop`."""
+        :mod:`controllers.adaptation_loop`). Arguments as :meth:`HHC.adaptation_loop`.
+        The convergence factor, ``closed_loop`` and ``step_size_limit_per_rev`` are the
+        lifted per-sample loop's (any step, the plant's sampled dynamics when it
+        publishes them); ``open_loop`` and the margins the averaged loop's, valid for
+        small steps (``alpha`` up to about 0.25 /rev; module docstring)."""
         from controllers.adaptation_loop import fxlms_loop
 
         return fxlms_loop(self, harmonic, plant, frequency_hz, true_plant)
 
     def loop_system(self, harmonic: int = 1, plant: Any = None,
                     frequency_hz: float | None = None, true_plant: Any = None):
-        """``adaptation_loop(...).open_loop``: the loop broken at the command, a discrete
-        ``control.StateSpace`` at the controller rate (``dt = 1 / fs`` [s]); its closed
-        loop sampled per revolution is ``adaptation_loop(...).closed_loop``."""
+        """``adaptation_loop(...).open_loop``: the averaged loop broken at the command, a
+        discrete ``control.TransferFunction`` at the controller rate (``dt = 1 / fs``
+        [s]) in python-control's negative-feedback convention (closed loop
+        ``ct.feedback(L, 1)``), valid for small steps; the loop for any step, per
+        revolution, is ``adaptation_loop(...).closed_loop``."""
         return self.adaptation_loop(harmonic, plant, frequency_hz, true_plant).open_loop

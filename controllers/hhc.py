@@ -722,7 +722,12 @@ class HHC(HarmonicControllerBase):
     def loop_system(self, harmonic: int = 1, plant: Any = None,
                     frequency_hz: float | None = None, true_plant: Any = None):
         """``adaptation_loop(...).open_loop``: the loop broken at the command, a discrete
-        ``control.StateSpace`` sampled per update (``dt = update_revolutions / f`` [s])."""
+        ``control.TransferFunction`` sampled per update (``dt = update_revolutions / f``
+        [s]) in python-control's negative-feedback convention: ``ct.feedback(L, 1)`` has
+        ``adaptation_loop(...).closed_loop``'s poles (exact model), ``ct.stability_margins``
+        its phase margin, and its gain margin except at a phase crossover exactly at the
+        Nyquist frequency, which python-control leaves out (the default loop's, gain
+        margin ``-1 / L(-1)``; ``AdaptationLoop.gain_margin`` includes it)."""
         return self.adaptation_loop(harmonic, plant, frequency_hz, true_plant).open_loop
 
     # -------------------------------------------------------------- block stepping
