@@ -329,19 +329,51 @@ def _margins(num: np.ndarray, den: np.ndarray, dt: float) -> tuple[float, float]
     return float(gm), float(pm)
 
 
+def _structural_minimal(A: np.ndarray, B: np.ndarray, C: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C)`` without the states the input never reaches (no input and no other
+    state in their row: the gearbox motion x, x_dot under the torque alone) or that
+    neither the output nor another state reads (the rotor angles, whose integrators
+    would read as marginal modes of the loop), removed until none is left. Exact: the
+    input-output map is unchanged (no slycot needed, as ``ct.minreal`` would)."""
+    keep = list(range(A.shape[0]))
+    while True:
+        drop = None
+        for j in keep:
+            others = [i for i in keep if i != j]
+            if (not np.any(A[j, others]) and not np.any(B[j])) or \
+                    (not np.any(A[others, j]) and not np.any(C[:, j])):
+                drop = j
+                break
+        if drop is None:
+            return A[np.ix_(keep, keep)], B[keep], C[:, keep]
+        keep.remove(drop)
+
+
 def sampled_plant(plant: Any, sample_rate_hz: float) -> Any:
     """The plant's secondary path sampled with the zero-order hold, ``(A, B, C, D)`` of
     ``x_{i+1} = A x_i + B T_i``, ``F_i = C x_i + D T_{i-1}`` at ``1 / sample_rate_hz``
-    [s], when ``plant`` is linear with one sensor and publishes it
-    (:class:`plants.LinearPlant`: ``model.force_per_torque()``, eq 4.11's torque term);
-    else None (the lifted loop then takes the path as quasi-static, ``T_k`` per
-    harmonic)."""
+    [s], when ``plant`` has one sensor and publishes a linear model of it: a
+    :class:`plants.LinearPlant` its ``model.force_per_torque()`` (eq 4.11's torque
+    term), a :class:`plants.ResonantEHA` the linearisation about ``T = -1 N m`` its
+    ``secondary_path`` evaluates (``linearise(-1.0)``, input ``T``: the model the
+    controllers' T-matrix comes from; :func:`_structural_minimal`). Else None: the
+    lifted loop then takes the path as quasi-static, ``T_k`` per harmonic."""
     import control as ct
 
-    fpt = getattr(getattr(plant, "model", None), "force_per_torque", None)
-    if fpt is None or len(getattr(plant, "sensor_names", ())) != 1:
+    if len(getattr(plant, "sensor_names", ())) != 1:
         return None
-    sysd = ct.sample_system(ct.tf2ss(fpt()), 1.0 / sample_rate_hz, method="zoh")
+    fpt = getattr(getattr(plant, "model", None), "force_per_torque", None)
+    if fpt is not None:
+        sysc = ct.tf2ss(fpt())
+    elif callable(getattr(plant, "linearise", None)) and hasattr(plant, "secondary_path"):
+        lin = plant.__dict__.get("_secondary_cache") or plant.linearise(-1.0)
+        A, B = np.asarray(lin.A), np.asarray(lin.B)
+        C, D = np.asarray(lin.C), np.asarray(lin.D)
+        sysc = ct.ss(*_structural_minimal(A, B[:, 1:2], C[0:1, :]), D[0:1, 1:2])
+    else:
+        return None
+    sysd = ct.sample_system(sysc, 1.0 / sample_rate_hz, method="zoh")
     return tuple(np.asarray(m, float) for m in (sysd.A, sysd.B, sysd.C, sysd.D))
 
 
@@ -387,6 +419,12 @@ class _FxLMSLifted:
         P = np.array(est.kf.P, float)
         q, r = est._q, est._r
         npl = 0 if plant_d is None else plant_d[0].shape[0]
+        # the plant's own modes per revolution: those the loop leaves where they are
+        # are the plant's transient (its integrators -- the rotor angles and the
+        # common-mode pressure of a linearised EHA -- and lightly damped modes away from
+        # the harmonics), not the convergence of the error (radius() leaves them out)
+        self.plant_modes = np.zeros(0) if plant_d is None else \
+            np.linalg.eigvals(plant_d[0]).astype(complex) ** n
         ns = npl + nx + 2 * m
         iu = npl + nx  # Re W, Im W of weight j at iu + 2 j, iu + 2 j + 1
         self.n, self.ns, self.npl, self.nx = n, ns, npl, nx
@@ -446,22 +484,43 @@ class _FxLMSLifted:
             B = U @ (A @ B + bd)
         return Phi, B
 
+    def eigenvalues(self, scale: float = 1.0) -> np.ndarray:
+        """The monodromy's eigenvalues per revolution [-] without the plant modes the
+        loop does not move: for each of the plant's own modes per revolution ``mu``, the
+        nearest eigenvalue if it lies within 1e-3 of ``mu`` inside the unit circle, or
+        within 1e-7 of an integrator's ``mu = 1``. A mode the loop drives to or beyond
+        the unit circle is always kept."""
+        ev = np.linalg.eigvals(self.system(scale)[0])
+        keep = np.ones(ev.shape, bool)
+        for mu in self.plant_modes:
+            d = np.where(keep, np.abs(ev - mu), np.inf)
+            j = int(np.argmin(d))
+            if (abs(mu - 1.0) < 1e-9 and d[j] < 1e-7) or (d[j] < 1e-3 and abs(ev[j]) < 1.0):
+                keep[j] = False
+        return ev[keep]
+
     def radius(self, scale: float = 1.0) -> float:
-        """Spectral radius of the monodromy per revolution [-] (< 1: converges)."""
-        return float(np.abs(np.linalg.eigvals(self.system(scale)[0])).max())
+        """Spectral radius of the monodromy per revolution [-] (< 1: converges), the
+        plant modes the loop does not move left out (:meth:`eigenvalues`)."""
+        return float(np.abs(self.eigenvalues(scale)).max())
 
     def stable_scale_limit(self) -> float:
-        """Smallest step scale [-] at which the loop diverges (``radius`` reaches 1),
-        from a geometric scan (ratio 1.25, from 1e-3) refined by bisection to 1e-3
-        relative; inf if it converges up to 1e4."""
-        lo, s = 0.0, 1e-3
-        while s <= 1e4:
-            if self.radius(s) >= 1.0:
-                break
-            lo, s = s, s * 1.25
+        """Step scale [-] at which the loop diverges (``radius`` reaches 1): a geometric
+        scan (ratio 1.25) from 1 up to the first unstable scale, or down to the first
+        stable one (0 if none down to 1e-4), refined by bisection to 1e-3 relative; inf
+        if it converges up to 1e4."""
+        if self.radius(1.0) < 1.0:
+            lo, hi = 1.0, 1.25
+            while self.radius(hi) < 1.0:
+                lo, hi = hi, hi * 1.25
+                if hi > 1e4:
+                    return math.inf
         else:
-            return math.inf
-        hi = s
+            lo, hi = 0.8, 1.0
+            while self.radius(lo) >= 1.0:
+                lo, hi = lo / 1.25, lo
+                if lo < 1e-4:
+                    return 0.0
         while hi - lo > 1e-3 * hi:
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if self.radius(mid) < 1.0 else (lo, mid)
@@ -556,7 +615,7 @@ def fxlms_loop(fxlms: Any, harmonic: int = 1, plant: Any = None,
     Phi, Bsum = lifted.system()
     n_int = lifted.n
     closed = ct.ss(Phi, Bsum, lifted.C, np.zeros((2, 2)), n_int * dt)
-    rho_rev = float(np.abs(np.linalg.eigvals(Phi)).max())
+    rho_rev = lifted.radius()
     step_limit = ctl.step_size * lifted.stable_scale_limit()
     gm, pm = _margins(num, den, dt)
     pe = math.degrees(np.angle(c))
