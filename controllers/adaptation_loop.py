@@ -633,6 +633,11 @@ def fxlms_step_size_limit(fxlms: Any, plant: Any = None, frequency_hz: float | N
     ``step_size_limit_per_rev`` ignore the orders' coupling through the estimator, which
     lowers the bound (single-DOF plant at 20 Hz: 1.52 /rev for order 2 alone, 1.3 all
     together). Arguments as :func:`fxlms_loop`."""
+    from controllers.fxlms import FxLMS
+
+    if not isinstance(fxlms, FxLMS):
+        raise ValueError(f"fxlms_step_size_limit: fxlms = {type(fxlms).__name__}, expected "
+                         "an FxLMS")
     ctl = bind(fxlms, plant, frequency_hz, sample_rate_hz)
     _single_channel(ctl)
     if ctl.error != "kalman" or ctl.secondary_path.identify is not None:

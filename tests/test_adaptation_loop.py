@@ -176,3 +176,31 @@ def test_fxlms_step_bound_separates_the_simulated_stable_and_divergent_steps(pla
             assert rho < 1.0 and a[-2:].max() < 1e-2 * a[2]
         else:
             assert rho > 1.0 and a[10:].max() > a[2]
+
+
+def test_sampled_plant_is_the_controllers_path():
+    """The lifted loop's sampled plant reproduces the secondary path the controllers use
+    (ZOH included) to 1e-5 at orders 1-3 of 20 Hz: the single-DOF model and the
+    linearised Resonant EHA (its gearbox-motion states dropped, 7 of 9 states kept);
+    on the EHA the loops converge at the default step and the all-orders bound at 20 Hz
+    (1.39 /rev when written) lies far below the quasi-static 200."""
+    from controllers._harmonic import zoh_factor
+    from controllers.adaptation_loop import fxlms_step_size_limit, sampled_plant
+    from plants import ResonantEHA
+
+    f = np.array([20.0, 40.0, 60.0])
+    z = np.exp(2j * np.pi * f / 2000.0)
+    for p in (LinearPlant(SingleDOF.table_6_1()), ResonantEHA.proof_of_concept()):
+        A, B, C, D = sampled_plant(p, 2000.0)
+        G = np.array([(C @ np.linalg.solve(zz * np.eye(A.shape[0]) - A, B))[0, 0] + D[0, 0]
+                      for zz in z])
+        T = p.controller_info_data()["secondary_path"](f).ravel() * zoh_factor(f, 2000.0)
+        np.testing.assert_allclose(G, T, rtol=1e-5)
+    assert A.shape == (7, 7)
+    eha = ResonantEHA.proof_of_concept()
+    loop = FxLMS().adaptation_loop(1, eha, 20.0)
+    assert loop.plant_dynamics and loop.convergence_factor_per_revolution < 0.7
+    assert 1.0 < fxlms_step_size_limit(FxLMS(), eha, 20.0) < 2.0
+    assert sampled_plant(object(), 2000.0) is None
+    with pytest.raises(ValueError, match="FxLMS"):
+        fxlms_step_size_limit(HHC(), eha, 20.0)
