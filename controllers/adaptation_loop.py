@@ -141,7 +141,11 @@ class AdaptationLoop:
     gain_ratio : float
         ``|c|`` [-].
     convergence_factor_per_revolution : float
-        Spectral radius of the closed loop per revolution [-]; < 1 converges.
+        Spectral radius of the closed loop per revolution [-]; < 1 converges. FxLMS: of
+        the lifted loop, without the plant's own modes the loop does not move (its
+        integrators and its lightly damped modes away from the harmonics, e.g. the EHA's
+        1.3 kHz hydraulic mode at 0.97 per revolution: the plant's transient, not the
+        error's convergence; :meth:`_FxLMSLifted.eigenvalues`).
     phase_margin_deg : float
         Phase margin of ``open_loop`` [deg].
     gain_margin : float
