@@ -184,7 +184,7 @@ def test_sampled_plant_is_the_controllers_path():
     linearised Resonant EHA (its gearbox-motion states dropped, 7 of 9 states kept);
     on the EHA the loops converge at the default step and the all-orders bound at 20 Hz
     (1.39 /rev when written) lies far below the quasi-static 200."""
-    from controllers._harmonic import zoh_factor
+    from controllers import zoh_factor
     from controllers.adaptation_loop import fxlms_step_size_limit, sampled_plant
     from plants import ResonantEHA
 
