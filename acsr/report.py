@@ -485,7 +485,7 @@ def _linear_analysis(plant: Any, frequencies: Sequence[float], orders: Sequence[
 def _controller_design(plant: Any, frequencies: Sequence[float], orders: Sequence[int]
                        ) -> tuple[list, list, list]:
     from controllers import HHC, FxLMS
-    from controllers.adaptation_loop import bind
+    from controllers.adaptation_loop import bind, fxlms_step_size_limit
 
     loops: list[dict[str, str]] = []
     bounds: list[dict[str, str]] = []
@@ -495,13 +495,17 @@ def _controller_design(plant: Any, frequencies: Sequence[float], orders: Sequenc
         b = bind(fx, plant, f0)
         T = b.model_matrix(None)[:, 0, 0]
         sb = b.step_size_bound(b.model_matrix(None))
+        # the bound that holds: the lifted per-sample loop, all orders adapting together
+        lim_all = fxlms_step_size_limit(fx, plant, f0)
         for j, k in enumerate(orders):
             T_rows.append({"frequency_hz": fmt(f0), "order": k, "abs": fmt(abs(T[j])),
                            "phase_deg": fmt(math.degrees(np.angle(T[j])))})
+            lps = {name: ctl.adaptation_loop(k, plant, f0)
+                   for name, ctl in (("hhc", hhc), ("fxlms", fx))}
             bounds.append({"frequency_hz": fmt(f0), "order": k, "bound": fmt(sb[j]),
-                           "step_size": fmt(fx.step_size)})
-            for name, ctl in (("hhc", hhc), ("fxlms", fx)):
-                lp = ctl.adaptation_loop(k, plant, f0)
+                           "limit": fmt(lps["fxlms"].step_size_limit_per_rev),
+                           "limit_all": fmt(lim_all), "step_size": fmt(fx.step_size)})
+            for name, lp in lps.items():
                 loops.append({"controller": name, "frequency_hz": fmt(f0), "order": k,
                               "rho": fmt(lp.convergence_factor_per_revolution),
                               "rev30": fmt(lp.revolutions_to_30db),

@@ -169,6 +169,17 @@ def test_plant_section_is_the_plant_the_results_ran_on(cc_results):
             assert (f"| hhc | {report.fmt(f0)} | {k} | "
                     f"{report.fmt(lp.convergence_factor_per_revolution)} | "
                     f"{report.fmt(lp.revolutions_to_30db)} |") in md, (f0, k)
+        # the FxLMS step bounds: the lifted loop's, all orders together, beside the
+        # quasi-static one (the bound that holds is far below it)
+        from controllers.adaptation_loop import fxlms_step_size_limit
+
+        lim = fxlms_step_size_limit(FxLMS(), plant, f0)
+        sb = bind(FxLMS(), plant, f0).step_size_bound(
+            bind(FxLMS(), plant, f0).model_matrix(None))
+        lp1 = FxLMS().adaptation_loop(1, plant, f0)
+        assert (f"| {report.fmt(f0)} | 1 | {report.fmt(sb[0])} | "
+                f"{report.fmt(lp1.step_size_limit_per_rev)} | {report.fmt(lim)} | ") in md
+        assert lim < sb[0] / 10
     # the proof-of-concept plant's 20 Hz T-matrix is not there (it differs at 600 MPa)
     Tp = bind(FxLMS(), ResonantEHA.proof_of_concept(), 20.0).model_matrix(None)[:, 0, 0]
     Tm = bind(FxLMS(), plant, 20.0).model_matrix(None)[:, 0, 0]
