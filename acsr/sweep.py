@@ -1766,9 +1766,11 @@ def add_subcommand(sub: Any) -> None:
 
 
 def _cli(args: Any) -> int:
-    """``acsr sweep``: a refused spec, results folder or option (:class:`SweepSpecError`)
-    is one line on stderr, ``acsr sweep: error: ...``, and exit status 2 (argparse's
-    convention for usage errors); anything else propagates (a bug: its traceback)."""
+    """``acsr sweep``: a refused spec, results folder or option (:class:`SweepSpecError`),
+    or a scheduler that cannot be reached, is one line on stderr, ``acsr sweep: error:
+    ...``, and exit status 2 (argparse's convention for usage errors); an interrupt (Ctrl-C,
+    SIGTERM) one line and status 130 (the finished runs are on disk); anything else
+    propagates (a bug: its traceback)."""
     import sys
 
     try:
@@ -1780,6 +1782,15 @@ def _cli(args: Any) -> int:
                   figures=not args.no_figures, command="acsr " + " ".join(sys.argv[1:]))
     except SweepSpecError as exc:
         print(f"acsr sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (parallel_map stopped the workers)
+        print("acsr sweep: interrupted; every finished run is kept in the results folder's "
+              "runs/: the same command resumes", file=sys.stderr)
+        return 130
+    except OSError as exc:
+        if args.scheduler is None or "connect" not in str(exc).lower():
+            raise
+        print(f"acsr sweep: error: --scheduler {args.scheduler}: {exc}", file=sys.stderr)
         return 2
     s = res.summary
     ex = s["execution"]

@@ -214,3 +214,38 @@ def test_acsr_sweep_refuses_a_missing_file_and_bad_jobs(tmp_path, capsys):
     spec.write_text('[scenario]\nfrequency_hz = 20.0\n')
     assert cli(["sweep", str(spec), "--jobs", "0"]) == 2
     assert capsys.readouterr().err.startswith("acsr sweep: error: --jobs = 0")
+
+
+def test_cli_interrupt_and_unreachable_scheduler_are_one_line(tmp_path, capsys, monkeypatch):
+    """``acsr sweep``: an interrupt is one line and status 130 (the finished runs stay on
+    disk: tests/test_sweep.py resumes a killed sweep); a scheduler that cannot be reached
+    one line and status 2; any other OSError (e.g. a full disk) keeps its traceback."""
+    import argparse
+
+    args = argparse.Namespace(spec=_spec(), out=str(tmp_path / "o"), jobs=None,
+                              cluster=None, scheduler=None, no_progress=True,
+                              no_figures=True)
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep, "run", interrupted)
+    assert sweep._cli(args) == 130
+    assert "interrupted" in capsys.readouterr().err
+
+    def unreachable(*a, **k):
+        raise OSError("Timed out trying to connect to tcp://127.0.0.1:1 after 30 s")
+
+    monkeypatch.setattr(sweep, "run", unreachable)
+    args.scheduler = "tcp://127.0.0.1:1"
+    assert sweep._cli(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("acsr sweep: error: --scheduler tcp://127.0.0.1:1") and \
+        len(err.strip().splitlines()) == 1
+
+    def disk_full(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(sweep, "run", disk_full)
+    with pytest.raises(OSError, match="No space"):
+        sweep._cli(args)
