@@ -478,7 +478,9 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
         parser.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
                             help=(f"parameter preset written by acsr.params.save_toml "
                                   f"({kinds}); default: the study's own plant" if types else
-                                  "not taken: this study reproduces fixed thesis tables"))
+                                  "not taken: this study's plants are fixed (thesis "
+                                  "tables it reproduces, or a benchmark's reference "
+                                  "plants)"))
         for o in declared:
             parser.add_argument(o.flag, dest=f"opt_{o.name}", type=o.parse, default=o.default,
                                 help=o.help.replace("%", "%%"),  # (argparse formats help)
@@ -486,8 +488,9 @@ def make_main(module_name: str, run: Callable[[ExperimentConfig], dict[str, Any]
         args = parser.parse_args(_join_negative_values(argv, parser))
         preset = None
         if args.params is not None and not types:
-            parser.error(f"--params {args.params}: {name} takes no parameter preset (it "
-                         "reproduces fixed thesis tables)")
+            parser.error(f"--params {args.params}: {name} takes no parameter preset (its "
+                         "plants are fixed: thesis tables it reproduces, or a benchmark's "
+                         "reference plants)")
         if args.params is not None:
             from acsr.params import load_toml
 

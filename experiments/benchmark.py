@@ -411,8 +411,8 @@ def _select(chosen: tuple[str, ...] | None) -> list[Section]:
 
 
 OPTIONS = (Option("sections", lambda text: names(tuple(s.name for s in SECTIONS))(text),
-                  "run only these sections (and what they require), comma-separated "
-                  "(default: all)"),)
+                  "run only these sections (and what they require), comma-separated, from "
+                  + ", ".join(s.name for s in SECTIONS) + " (default: all)"),)
 
 
 def run(config: ExperimentConfig) -> dict:
