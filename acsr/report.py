@@ -229,8 +229,10 @@ class _PlantUse:
 
 
 def _sweep_axes(spec: Mapping[str, Any]) -> list[dict[str, str]]:
+    from acsr.sweep import _flat_parameters  # (TOML's nested tables of a dotted path)
+
     rows = []
-    for name, t in (spec.get("parameters") or {}).items():
+    for name, t in _flat_parameters(spec.get("parameters") or {}).items():
         if not isinstance(t, Mapping):
             continue
         fields_ = ", ".join(map(str, t.get("fields", [name])))

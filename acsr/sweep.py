@@ -327,6 +327,26 @@ def _param_fields(params: Any, prefix: str = "") -> dict[str, tuple[str, Any]]:
     return out
 
 
+#: the keys of one parameter axis's table
+_AXIS_KEYS = frozenset({"fields", "relative", "values", "distribution", "low", "high", "mean",
+                        "std"})
+
+
+def _flat_parameters(tables: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """The ``[parameters]`` tables with TOML's nested form of a dotted path flattened:
+    ``[parameters.pump.internal_leakage_pos]`` (a table ``pump`` holding only tables, none
+    of them an axis key) is the axis ``"pump.internal_leakage_pos"``, as the quoted
+    ``[parameters."pump.internal_leakage_pos"]`` is."""
+    out: dict[str, Any] = {}
+    for name, table in tables.items():
+        if (isinstance(table, Mapping) and table and not (set(table) & _AXIS_KEYS)
+                and all(isinstance(v, Mapping) for v in table.values())):
+            out.update(_flat_parameters(table, f"{prefix}{name}."))
+        else:
+            out[f"{prefix}{name}"] = table
+    return out
+
+
 def _resolve_field(name: str, leaves: Mapping[str, tuple[str, Any]]) -> str:
     if name in leaves:
         return name
@@ -571,7 +591,7 @@ def _load_spec(spec: str | Path | Mapping[str, Any]) -> SweepSpec:
         EHAParams.table_5_2() if preset == "proof_of_concept" else EHAParams.table_4_2())
     leaves = _param_fields(nominal)
     quantities: list[Quantity] = []
-    for pname, table in dict(raw.get("parameters", {})).items():
+    for pname, table in _flat_parameters(dict(raw.get("parameters", {}))).items():
         if not isinstance(table, Mapping):
             raise ValueError(f"parameters.{pname}: a table (values = [...] or distribution)")
         relative = bool(table.get("relative", False))
@@ -758,7 +778,8 @@ def _candidates(spec: SweepSpec, q: Quantity) -> list[tuple[str, Any, Any]]:
     between them); a normal distribution's mean (it has no bounds: a draw in its tail
     outside the field's valid range fails that run, recorded)."""
     table = "parameters" if q.group == "parameter" else "scenario"
-    given = spec.raw.get(table, {}).get(q.name, {})
+    tables = spec.raw.get(table, {})
+    given = (_flat_parameters(tables) if q.group == "parameter" else tables).get(q.name, {})
     if not q.sampled:
         if q.group == "parameter":
             return [(f"{table}.{q.name}.values[{i}]", v, given["values"][i])

@@ -249,3 +249,14 @@ def test_cli_interrupt_and_unreachable_scheduler_are_one_line(tmp_path, capsys, 
     monkeypatch.setattr(sweep, "run", disk_full)
     with pytest.raises(OSError, match="No space"):
         sweep._cli(args)
+
+
+def test_a_nested_parameter_table_is_its_dotted_path():
+    """``[parameters.pump.internal_leakage_pos]`` (TOML's nested tables) is the same axis
+    as the quoted ``[parameters."pump.internal_leakage_pos"]``."""
+    axis = {"values": ["1e-13 m^3/(s Pa)", "2e-13 m^3/(s Pa)"]}
+    nested = sweep.load_spec(_spec(parameters={"pump": {"internal_leakage_pos": axis}}))
+    quoted = sweep.load_spec(_spec(parameters={"pump.internal_leakage_pos": axis}))
+    assert [q.name for q in nested.quantities] == ["pump.internal_leakage_pos"]
+    assert nested.quantities == quoted.quantities
+    assert nested.run_values(1) == quoted.run_values(1)
