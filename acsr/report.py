@@ -603,6 +603,51 @@ def _comparison_tables(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
     return tables
 
 
+def _robustness_tables(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Controller tables of a secondary-path robustness summary (``experiments.robustness``:
+    ``phase_grid``, ``boundaries``, ``gain_error``), in the comparison tables' form: the
+    attenuation at each phase error (marked where the run was not stable by the study's
+    criterion), the phase-error boundaries found by bisection, the attenuation at each
+    gain error. Cells are the summary's numbers through :func:`fmt`."""
+    grid, bnd, gain = (summary.get(k) for k in ("phase_grid", "boundaries", "gain_error"))
+    tables: list[dict[str, Any]] = []
+    if not (isinstance(grid, Mapping) and grid
+            and all(isinstance(v, Mapping) and "phase_deg" in v for v in grid.values())):
+        return tables
+    ctls = list(grid)
+    phases = list(grid[ctls[0]]["phase_deg"])
+    freq = fmt(summary["frequency_hz"]) if "frequency_hz" in summary else ""
+    if all(list(grid[c]["phase_deg"]) == phases for c in ctls):
+        rows = [{"metric": f"attenuation at {fmt(ph)} deg phase error", "unit": "dB",
+                 "key": f"phase_grid.*.attenuation_db[{i}]",
+                 "cells": [fmt(grid[c]["attenuation_db"][i])
+                           + ("" if grid[c].get("stable", [True] * len(phases))[i]
+                              else " (not stable)") for c in ctls]}
+                for i, ph in enumerate(phases)]
+        tables.append({"path": "phase_grid", "frequency": freq, "controllers": ctls,
+                       "rows": rows})
+    if isinstance(bnd, Mapping) and all(c in bnd for c in ctls):
+        rows = [{"metric": f"{side} phase error: {what}", "unit": "deg",
+                 "key": f"boundaries.*.{side}.{key}",
+                 "cells": [fmt(bnd[c].get(side, {}).get(key)) for c in ctls]}
+                for side in ("negative", "positive")
+                for key, what in (("stable_deg", "largest stable"),
+                                  ("unstable_deg", "smallest unstable"))]
+        tables.append({"path": "boundaries", "frequency": freq, "controllers": ctls,
+                       "rows": rows})
+    if isinstance(gain, Mapping) and all(isinstance(gain.get(c), Mapping) for c in ctls):
+        gains = list(gain[ctls[0]])
+        if all(list(gain[c]) == gains for c in ctls):
+            rows = [{"metric": f"attenuation at {g} x path gain (0 deg)", "unit": "dB",
+                     "key": f"gain_error.*.{g}.attenuation_db",
+                     "cells": [fmt(gain[c][g].get("attenuation_db"))
+                               + ("" if gain[c][g].get("stable", True) else " (not stable)")
+                               for c in ctls]} for g in gains]
+            tables.append({"path": "gain_error", "frequency": freq, "controllers": ctls,
+                           "rows": rows})
+    return tables
+
+
 def _result_sections(folders: Sequence[_Folder], md_dir: Path | None) -> list[dict[str, Any]]:
     out = []
     for f in folders:
@@ -612,7 +657,8 @@ def _result_sections(folders: Sequence[_Folder], md_dir: Path | None) -> list[di
                                "warnings": list(f.warnings),
                                "stale": [q.name for q in f.stale],
                                "tables": [] if f.kind == "sweep"
-                               else _comparison_tables(f.summary)}
+                               else (_comparison_tables(f.summary)
+                                     + _robustness_tables(f.summary))}
         if f.kind == "sweep":
             s = f.summary
             rows = []

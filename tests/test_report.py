@@ -229,6 +229,38 @@ def test_comparison_tables_equal_the_summary(cc_results):
     assert "<details><summary>Appendix: all scalars of compare_controllers" in html
 
 
+def test_robustness_results_get_controller_tables(tmp_path):
+    """A robustness folder: attenuation per phase error (the runs the study's criterion
+    calls unstable marked), the bisected boundaries and the gain errors, controller by
+    controller, every cell the summary's number."""
+    from experiments import robustness
+
+    assert robustness.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    out = tmp_path / "report.html"
+    assert cli(["report", str(tmp_path / "robustness"), "--out", str(out)]) == 0
+    s = json.loads((tmp_path / "robustness" / "summary.json").read_text())
+    tables = {above: (head, body) for above, head, body in
+              _md_tables(out.with_suffix(".md").read_text())}
+    head, body = tables["Comparison `phase_grid` at 20 Hz:"]
+    ctls = head[3:]
+    assert ctls == list(s["phase_grid"])
+    for i, row in enumerate(body):
+        for c, cell in zip(ctls, row[3:]):
+            g = s["phase_grid"][c]
+            assert cell == report.fmt(g["attenuation_db"][i]) + (
+                "" if g["stable"][i] else " (not stable)"), (c, i)
+    assert any("(not stable)" in c for r in body for c in r) and \
+        any(not c.endswith(")") for r in body for c in r[3:])
+    head, body = tables["Comparison `boundaries` at 20 Hz:"]
+    assert body[0][3:] == [report.fmt(s["boundaries"][c]["negative"]["stable_deg"])
+                           for c in ctls]
+    head, body = tables["Comparison `gain_error` at 20 Hz:"]
+    assert [r[3:] for r in body] == [[report.fmt(s["gain_error"][c][g]["attenuation_db"])
+                                      + ("" if s["gain_error"][c][g]["stable"]
+                                         else " (not stable)") for c in ctls]
+                                     for g in s["gain_error"][ctls[0]]]
+
+
 def test_incomplete_result_is_flagged_and_its_stale_figures_not_embedded(cc_results, tmp_path,
                                                                         capsys):
     """A folder whose summary says complete: false, with a PNG older than the run's
