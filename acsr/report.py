@@ -648,6 +648,39 @@ def _robustness_tables(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
     return tables
 
 
+def _rotor_speed_tables(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Per speed-change case of an ``experiments.rotor_speed`` summary, a table of its
+    controller / secondary-path-mode columns: the fundamental's attenuation before, during
+    and after the change, the peak and RMS torque, the fallback and the torque limit at
+    the end (``fundamental_attenuation_db``, ``runs``). Cells are the summary's."""
+    att, runs = summary.get("fundamental_attenuation_db"), summary.get("runs")
+    tables: list[dict[str, Any]] = []
+    if not (isinstance(att, Mapping) and isinstance(runs, Mapping)):
+        return tables
+    for case, by_ctl in att.items():
+        if not (isinstance(by_ctl, Mapping) and isinstance(runs.get(case), Mapping)
+                and all(isinstance(v, Mapping) and "after" in v for v in by_ctl.values())):
+            continue
+        ctls = list(by_ctl)
+        rr = runs[case]
+        rows = [{"metric": f"attenuation, fundamental, {w} the change", "unit": "dB",
+                 "key": f"fundamental_attenuation_db.{case}.*.{w}",
+                 "cells": [fmt(by_ctl[c].get(w)) for c in ctls]}
+                for w in ("before", "during", "after")]
+        for key, label, unit in (("peak_torque_nm", "peak torque", "N m"),
+                                 ("rms_torque_last_10_rev_nm", "RMS torque, last 10 rev",
+                                  "N m"),
+                                 ("fallback", "fallback", "-"),
+                                 ("limit_active_at_end", "torque limit active at the end",
+                                  "-")):
+            if any(key in rr.get(c, {}) for c in ctls):
+                rows.append({"metric": label, "unit": unit, "key": f"runs.{case}.*.{key}",
+                             "cells": [fmt(rr.get(c, {}).get(key)) for c in ctls]})
+        tables.append({"path": f"rotor_speed.{case}", "frequency": "", "controllers": ctls,
+                       "rows": rows})
+    return tables
+
+
 def _result_sections(folders: Sequence[_Folder], md_dir: Path | None) -> list[dict[str, Any]]:
     out = []
     for f in folders:
@@ -658,7 +691,8 @@ def _result_sections(folders: Sequence[_Folder], md_dir: Path | None) -> list[di
                                "stale": [q.name for q in f.stale],
                                "tables": [] if f.kind == "sweep"
                                else (_comparison_tables(f.summary)
-                                     + _robustness_tables(f.summary))}
+                                     + _robustness_tables(f.summary)
+                                     + _rotor_speed_tables(f.summary))}
         if f.kind == "sweep":
             s = f.summary
             rows = []

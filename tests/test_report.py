@@ -261,6 +261,29 @@ def test_robustness_results_get_controller_tables(tmp_path):
                                      for g in s["gain_error"][ctls[0]]]
 
 
+def test_rotor_speed_results_get_a_table_per_case(tmp_path):
+    """A rotor_speed folder: one table per speed change, the controller / path-mode
+    columns, the attenuation before / during / after and the torques, cell by cell."""
+    from experiments import rotor_speed
+
+    assert rotor_speed.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    out = tmp_path / "report.html"
+    assert cli(["report", str(tmp_path / "rotor_speed"), "--out", str(out)]) == 0
+    s = json.loads((tmp_path / "rotor_speed" / "summary.json").read_text())
+    tables = {above: (head, body) for above, head, body in
+              _md_tables(out.with_suffix(".md").read_text())}
+    for case, by_ctl in s["fundamental_attenuation_db"].items():
+        head, body = tables[f"Comparison `rotor_speed.{case}`:"]
+        ctls = head[3:]
+        assert ctls == list(by_ctl)
+        rows = {r[0]: r[3:] for r in body}
+        for w in ("before", "during", "after"):
+            assert rows[f"attenuation, fundamental, {w} the change"] == \
+                [report.fmt(by_ctl[c][w]) for c in ctls]
+        assert rows["peak torque"] == [report.fmt(s["runs"][case][c]["peak_torque_nm"])
+                                       for c in ctls]
+
+
 def test_incomplete_result_is_flagged_and_its_stale_figures_not_embedded(cc_results, tmp_path,
                                                                         capsys):
     """A folder whose summary says complete: false, with a PNG older than the run's
