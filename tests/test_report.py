@@ -229,18 +229,25 @@ def test_comparison_tables_equal_the_summary(cc_results):
     assert "<details><summary>Appendix: all scalars of compare_controllers" in html
 
 
+def _quick_report(tmp_path, study: str) -> tuple[dict, dict]:
+    """``acsr run STUDY --quick`` and its report: (the summary, the Markdown's tables by
+    the line above each: (header, body))."""
+    import importlib
+
+    mod = importlib.import_module(f"experiments.{study}")
+    assert mod.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    out = tmp_path / "report.html"
+    assert cli(["report", str(tmp_path / study), "--out", str(out)]) == 0
+    s = json.loads((tmp_path / study / "summary.json").read_text())
+    return s, {above: (head, body) for above, head, body in
+               _md_tables(out.with_suffix(".md").read_text())}
+
+
 def test_robustness_results_get_controller_tables(tmp_path):
     """A robustness folder: attenuation per phase error (the runs the study's criterion
     calls unstable marked), the bisected boundaries and the gain errors, controller by
     controller, every cell the summary's number."""
-    from experiments import robustness
-
-    assert robustness.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
-    out = tmp_path / "report.html"
-    assert cli(["report", str(tmp_path / "robustness"), "--out", str(out)]) == 0
-    s = json.loads((tmp_path / "robustness" / "summary.json").read_text())
-    tables = {above: (head, body) for above, head, body in
-              _md_tables(out.with_suffix(".md").read_text())}
+    s, tables = _quick_report(tmp_path, "robustness")
     head, body = tables["Comparison `phase_grid` at 20 Hz:"]
     ctls = head[3:]
     assert ctls == list(s["phase_grid"])
@@ -264,14 +271,7 @@ def test_robustness_results_get_controller_tables(tmp_path):
 def test_rotor_speed_results_get_a_table_per_case(tmp_path):
     """A rotor_speed folder: one table per speed change, the controller / path-mode
     columns, the attenuation before / during / after and the torques, cell by cell."""
-    from experiments import rotor_speed
-
-    assert rotor_speed.main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
-    out = tmp_path / "report.html"
-    assert cli(["report", str(tmp_path / "rotor_speed"), "--out", str(out)]) == 0
-    s = json.loads((tmp_path / "rotor_speed" / "summary.json").read_text())
-    tables = {above: (head, body) for above, head, body in
-              _md_tables(out.with_suffix(".md").read_text())}
+    s, tables = _quick_report(tmp_path, "rotor_speed")
     for case, by_ctl in s["fundamental_attenuation_db"].items():
         head, body = tables[f"Comparison `rotor_speed.{case}`:"]
         ctls = head[3:]
