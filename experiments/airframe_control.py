@@ -207,6 +207,24 @@ def shaft_torque(result: Any, inertia: float, fs: float) -> np.ndarray:
     return cmd + inertia * np.gradient(om, 1.0 / fs, axis=0)
 
 
+def _window_start(result: Any, n_last: float) -> int:
+    """First sample of the last ``n_last`` revolutions of ``result``."""
+    ph = result["rotor_phase"]
+    return int(np.searchsorted(ph, ph[-1] - 2 * math.pi * n_last))
+
+
+def _torque_and_stroke(result: Any, i0: int) -> tuple[float, float]:
+    """From sample ``i0`` on: the largest per-actuator RMS command [N m] and the largest
+    stroke excursion about its mean [m] (nan without stroke outputs)."""
+    cmd = result["command"][i0:]
+    names = [f"stroke_{i + 1}" for i in range(cmd.shape[1])]
+    if not all(n in result.signals for n in names):
+        return float(np.max(np.sqrt(np.mean(cmd ** 2, axis=0)))), math.nan
+    strokes = np.column_stack([result[n] for n in names])[i0:]
+    return (float(np.max(np.sqrt(np.mean(cmd ** 2, axis=0)))),
+            float(np.max(np.abs(strokes - strokes.mean(axis=0)))))
+
+
 def measure(result: Any, passive_h: np.ndarray, passive_rev: float, weights: np.ndarray,
             plant_data: dict[str, Any], fs: float, n_last: float = 10.0) -> dict[str, Any]:
     """The summary figures of one closed-loop run (see the module's ``run``)."""
@@ -218,25 +236,24 @@ def measure(result: Any, passive_h: np.ndarray, passive_rev: float, weights: np.
     above = np.flatnonzero(10 * np.log10(passive_rev / per_rev) < 30.0)
     conv = (math.inf if above.size and above[-1] == per_rev.size - 1
             else float(above[-1] + 1 if above.size else 0))
-    ph = result["rotor_phase"]
-    i0 = int(np.searchsorted(ph, ph[-1] - 2 * math.pi * n_last))
+    i0 = _window_start(result, n_last)
     a = _accelerations(result, len(weights))[i0:]
     cmd = result["command"]
     win = cmd[i0:]
     pw = np.column_stack([result[f"power_{i + 1}"] for i in range(cmd.shape[1])])[i0:]
     tau = shaft_torque(result, float(plant_data["motor_inertia"]), fs)[i0:]
-    strokes = np.column_stack([result[f"stroke_{i + 1}"] for i in range(cmd.shape[1])])[i0:]
+    rms_torque, max_stroke = _torque_and_stroke(result, i0)
     return {
         "acceleration_reduction_db": float(red[0]),
         "harmonic_reduction_db": {f"h{k}": float(v) for k, v in zip(ORDERS, red)},
         "max_acceleration_g": float(np.max(np.abs(a - a.mean(axis=0))) / G),
         "peak_torque_nm": float(np.max(np.abs(cmd))),
-        "rms_torque_nm": float(np.max(np.sqrt(np.mean(win ** 2, axis=0)))),
+        "rms_torque_nm": rms_torque,
         "max_power_w": float(np.max(pw.mean(axis=0))),
         "shaft_torque_reversals": int(sum(torque_reversals(tau[:, j]) for j in range(4))),
         "command_reversals": int(sum(torque_reversals(win[:, j]) for j in range(4))),
         "convergence_revolutions_30db": conv,
-        "max_stroke_m": float(np.max(np.abs(strokes - strokes.mean(axis=0)))),
+        "max_stroke_m": max_stroke,
         "weighted_cost_h1_m2_s4": float(h[0]),
     }
 
@@ -280,9 +297,10 @@ def saturation_study(af: Any, plant: Any, fs: float, revolutions: float,
     clipped HHC may run above the rating (``*_rms_torque_nm`` records each case's largest
     per-actuator RMS over the last 10 revolutions: the comparison favours the clipped HHC,
     not the QP). The stroke limit is left out of all three (``stroke_sensors=None``): this
-    compares torque saturation; ``*_max_stroke_m`` records the largest stroke amplitude
-    against the actuator's 0.35 mm. Cost: weighted sum of squared accelerometer amplitudes
-    over orders 1-3 in the last 10 revolutions."""
+    compares torque saturation; ``*_max_stroke_m`` records the largest stroke excursion
+    about its mean against the actuator's 0.35 mm (both as ``measure`` reads them). Cost:
+    weighted sum of squared accelerometer amplitudes over orders 1-3 in the last 10
+    revolutions."""
     sc = airframe_scenario(af, 1.0, revolutions, load_factor)
     lim = _limits(af)
     # the loop refuses an RMS limit above the motor's continuous rating, so the RMS limit
@@ -308,12 +326,8 @@ def saturation_study(af: Any, plant: Any, fs: float, revolutions: float,
         out[name] = cost
         out[f"{name}_reduction_db"] = 10 * math.log10(p_cost / cost)
         out[f"{name}_peak_torque_nm"] = float(np.max(np.abs(r["command"])))
-        last = r["rotor_phase"] >= r["rotor_phase"][-1] - 10 * 2 * math.pi
-        cmd = r["command"][last]
-        out[f"{name}_rms_torque_nm"] = float(np.max(np.sqrt(np.mean(cmd ** 2, axis=0))))
-        strokes = [r[n][last] for n in plant.output_names if n.startswith("stroke_")]
-        out[f"{name}_max_stroke_m"] = float(max(0.5 * (np.max(x) - np.min(x))
-                                                for x in strokes)) if strokes else math.nan
+        out[f"{name}_rms_torque_nm"], out[f"{name}_max_stroke_m"] = _torque_and_stroke(
+            r, _window_start(r, 10))
     out["qp_below_both"] = bool(out["qp"] < out["hhc_clipped"] and out["qp"] < out["hhc_scaled"])
     return out
 

@@ -36,8 +36,15 @@ from typing import Any
 import numpy as np
 
 from acsr.params import EHAParams
-from experiments._common import ExperimentConfig, Option, check_record, make_main, names, number
-from experiments._common import floats as _floats
+from experiments._common import (
+    ExperimentConfig,
+    Option,
+    check_record,
+    floats,
+    make_main,
+    names,
+    number,
+)
 
 __all__ = ["run", "main", "FAULTS", "fault_run", "robustness_run", "passive_beat",
            "late_engagement_run"]
@@ -274,7 +281,7 @@ OPTIONS = (
            "fxlms)"),
     Option("faults", names(tuple(k for k, _ in FAULTS)), "fault kinds of the fault table "
            f"(default all; --quick {','.join(QUICK_FAULTS)})"),
-    Option("frequencies", _floats("Hz"), "rotor frequencies of the robustness part [Hz] "
+    Option("frequencies", floats("Hz"), "rotor frequencies of the robustness part [Hz] "
            "(default 15,20,25; --quick 25)"),
     Option("phase_error_deg", number("deg", "finite"), "secondary-path phase error of the "
            "robustness part [deg] (default 36: a tenth of a cycle)"),
